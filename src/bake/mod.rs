@@ -1,0 +1,1 @@
+//! Bake: the precomputed grid functions of a fabric under its sun positions.

@@ -1,0 +1,23 @@
+//! weavelight: renders woven cloth from the physics of its yarns.
+//!
+//! The modules follow the flow of data, after the Keldysh Institute paper restated in
+//! `docs/METHOD.md`:
+//!
+//! weave (control points, patterns, WIF) → geometry (spline axes, tubes, `(u,v)` grids)
+//! → rays (Embree, obvhs and an exact reference behind one trait) → optics (the yarn's BSSRDF by
+//! a photon random walk) → light (sun, shadow masks, L1/L2/L3) → bake → render.
+//!
+//! Units: lengths in millimetres, extinction in 1/mm, angles in radians unless a name says `_deg`.
+
+// All `unsafe` lives in `rays::embree`, the one wrapper around Embree's C API.
+#![deny(unsafe_code)]
+
+pub mod bake;
+pub mod geometry;
+pub mod light;
+pub mod optics;
+pub mod rays;
+pub mod render;
+pub mod weave;
+
+pub mod io;

@@ -1,0 +1,1 @@
+//! Light: the sun, attenuation through yarns, shadow masks, radiance L1, L2, L3.

@@ -1,0 +1,38 @@
+//! The `weavelight` command line.
+
+#![deny(unsafe_code)]
+
+mod cli;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+/// Renders woven cloth from the physics of its yarns.
+#[derive(Parser)]
+#[command(name = "weavelight", version, about, long_about = None, propagate_version = true)]
+struct Cli {
+    #[command(flatten)]
+    global: cli::GlobalArgs,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Cross-check the ray backends against each other and the exact reference.
+    Check(cli::check::CheckArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = cli::init(&cli.global).and_then(|()| match cli.command {
+        Command::Check(args) => cli::check::run(args, &cli.global),
+    });
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("error: {err:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,1 @@
+//! Yarn optics: the BSSRDF of a yarn by a Monte Carlo photon random walk.

@@ -1,0 +1,1 @@
+//! Render: camera rays, shading from a bake, linear EXR and sRGB PNG output.
