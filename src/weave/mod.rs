@@ -48,6 +48,10 @@ pub struct YarnPath {
     pub material: usize,
     /// Points the yarn's axis passes through, in mm.
     pub control_points: Vec<DVec3>,
+    /// True when the points span whole repeats of a weave pattern, so the path continues past
+    /// each end as a translated copy of itself (last − first): the spline then takes its end
+    /// tangents from that continuation instead of the natural end condition.
+    pub periodic: bool,
 }
 
 /// A whole fabric sample: materials and yarns, ready for `geometry`.
