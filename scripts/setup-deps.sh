@@ -1,0 +1,18 @@
+#!/usr/bin/env bash
+# Installs the Debian packages weavelight builds against, when they are missing:
+# Embree 3.13 (the ray-query library) and libclang (bindgen reads Embree's header with it).
+set -euo pipefail
+
+packages=(libembree-dev libclang-dev)
+missing=()
+for p in "${packages[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if ((${#missing[@]})); then
+  sudo=""
+  [ "$(id -u)" -eq 0 ] || sudo="sudo"
+  echo "setup: installing ${missing[*]}" >&2
+  $sudo apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq "${missing[@]}" >/dev/null
+fi
+command -v cargo >/dev/null || { echo "setup: cargo not found; install Rust (rustup) first" >&2; exit 1; }
