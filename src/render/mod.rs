@@ -1,1 +1,3 @@
 //! Render: camera rays, shading from a bake, linear EXR and sRGB PNG output.
+
+pub mod image;

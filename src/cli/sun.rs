@@ -1,0 +1,161 @@
+//! `weavelight sun`: where the sun stands, how strong and what colour, for a date, time and place.
+
+use super::GlobalArgs;
+use clap::Args;
+use serde::Serialize;
+use weavelight::light::sun::{CivilDate, DEFAULT_YEAR, LocalTime, Sun, SunParams};
+
+/// Defaults: Moscow (55.7558 N, 37.6173 E, UTC+3), 21 June 2026 (a fixed year, so a default run
+/// is reproducible), 12:00, sea level, standard air, a clear sky.
+#[derive(Args, Debug)]
+pub struct SunArgs {
+    /// Local date, YYYY-MM-DD [default: 2026-06-21].
+    #[arg(long, value_name = "YYYY-MM-DD")]
+    pub date: Option<CivilDate>,
+    /// Local wall-clock time, HH:MM or HH:MM:SS (seconds may have a fraction).
+    #[arg(long, value_name = "HH:MM[:SS]", default_value = "12:00")]
+    pub time: LocalTime,
+    /// Local time minus UTC in hours, −14 to 14; may be fractional (5.5 for India).
+    #[arg(
+        long,
+        value_name = "H",
+        default_value_t = 3.0,
+        allow_negative_numbers = true
+    )]
+    pub utc_offset: f64,
+    /// Latitude in degrees, north positive, −90 to 90.
+    #[arg(
+        long,
+        value_name = "DEG",
+        default_value_t = 55.7558,
+        allow_negative_numbers = true
+    )]
+    pub lat: f64,
+    /// Longitude in degrees, east positive, −180 to 180.
+    #[arg(
+        long,
+        value_name = "DEG",
+        default_value_t = 37.6173,
+        allow_negative_numbers = true
+    )]
+    pub lon: f64,
+    /// Observer's height above sea level, metres.
+    #[arg(
+        long,
+        value_name = "M",
+        default_value_t = 0.0,
+        allow_negative_numbers = true
+    )]
+    pub height: f64,
+    /// Air pressure at the observer, hPa (refraction and Rayleigh scattering).
+    #[arg(long, value_name = "HPA", default_value_t = 1013.25)]
+    pub pressure: f64,
+    /// Air temperature at the observer, °C (refraction).
+    #[arg(
+        long,
+        value_name = "C",
+        default_value_t = 15.0,
+        allow_negative_numbers = true
+    )]
+    pub temperature: f64,
+    /// ΔT = TT − UT1 in seconds [default: estimated from the date].
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    pub delta_t: Option<f64>,
+    /// Atmospheric turbidity, 2 (very clear) to 10 (hazy); colours the beam.
+    #[arg(long, value_name = "T", default_value_t = 3.0)]
+    pub turbidity: f64,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+impl SunArgs {
+    fn params(&self) -> SunParams {
+        SunParams {
+            date: self.date.unwrap_or(CivilDate {
+                year: DEFAULT_YEAR,
+                month: 6,
+                day: 21,
+            }),
+            time: self.time,
+            utc_offset_h: self.utc_offset,
+            latitude_deg: self.lat,
+            longitude_deg: self.lon,
+            height_m: self.height,
+            pressure_hpa: self.pressure,
+            temperature_c: self.temperature,
+            delta_t_s: self.delta_t,
+            turbidity: self.turbidity,
+        }
+    }
+}
+
+/// The JSON object: the sun's fields at top level, then the inputs that produced it.
+#[derive(Serialize)]
+struct Report {
+    #[serde(flatten)]
+    sun: Sun,
+    direction: [f64; 3],
+    horizontal_irradiance_w_m2: f64,
+    delta_t_s: f64,
+    params: SunParams,
+}
+
+pub fn run(args: SunArgs, _global: &GlobalArgs) -> anyhow::Result<()> {
+    let params = args.params();
+    let sun = Sun::compute(&params)?;
+    let report = Report {
+        sun,
+        direction: sun.direction().to_array(),
+        horizontal_irradiance_w_m2: sun.horizontal_irradiance_w_m2(),
+        delta_t_s: params.delta_t()?,
+        params,
+    };
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+        return Ok(());
+    }
+    let p = &params;
+    println!(
+        "sun at {}° {}, {}° {} on {} {} UTC{:+} (ΔT {:.1} s)",
+        p.latitude_deg.abs(),
+        if p.latitude_deg >= 0.0 { "N" } else { "S" },
+        p.longitude_deg.abs(),
+        if p.longitude_deg >= 0.0 { "E" } else { "W" },
+        p.date,
+        p.time,
+        p.utc_offset_h,
+        report.delta_t_s
+    );
+    println!("  elevation           {:9.4}° geometric", sun.elevation_deg);
+    println!(
+        "                      {:9.4}° apparent (refracted)",
+        sun.apparent_elevation_deg
+    );
+    println!(
+        "  azimuth             {:9.4}° clockwise from north",
+        sun.azimuth_deg
+    );
+    println!("  zenith              {:9.4}° apparent", sun.zenith_deg);
+    if !sun.above_horizon {
+        println!("  the sun is below the horizon: no direct light");
+        return Ok(());
+    }
+    let [x, y, z] = report.direction;
+    println!("  direction           ({x:.4}, {y:.4}, {z:.4})  x east, y north, z up");
+    println!(
+        "  air mass            {:9.3}",
+        sun.air_mass.unwrap_or(f64::NAN)
+    );
+    println!(
+        "  direct normal       {:9.1} W/m²  ({:.0} lx)",
+        sun.irradiance_w_m2, sun.illuminance_lux
+    );
+    println!(
+        "  on the fabric plane {:9.1} W/m²",
+        report.horizontal_irradiance_w_m2
+    );
+    let [r, g, b] = sun.rgb;
+    println!("  colour (linear sRGB, luminance = W/m²)  ({r:.1}, {g:.1}, {b:.1})");
+    Ok(())
+}

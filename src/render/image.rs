@@ -1,0 +1,321 @@
+//! Rendered images on disk: linear-light OpenEXR with named extra layers and string metadata,
+//! and sRGB PNG previews.
+//!
+//! The EXR is the result: 32-bit float, scene-linear Rec. 709 / sRGB primaries, ZIP-compressed
+//! scan lines. The beauty image is the `R`, `G`, `B` channels; extra layers follow the usual
+//! `layer.channel` naming (`L1.R`, `L2.G`, `shadow.Y`, …) in the same part, which compositing
+//! tools show as separate layers. Metadata are EXR `string` attributes holding UTF-8.
+//!
+//! The PNG is only a preview: exposure in stops, clip to [0, 1], then the sRGB transfer
+//! function of IEC 61966-2-1, 8 bits per channel.
+//!
+//! Both are written atomically (`crate::io::write_atomically`): a reader never sees a
+//! half-written file.
+
+use exr::prelude::{self as x, ReadChannels, ReadLayers, WritableImage};
+use std::io;
+use std::path::{Path, PathBuf};
+use thiserror::Error;
+
+/// Why an image could not be built, written or read.
+#[derive(Debug, Error)]
+pub enum ImageError {
+    #[error("image size {width} × {height} is empty or too large")]
+    Size { width: usize, height: usize },
+    #[error("layer {name:?} has {got} values, the image needs {want}")]
+    LayerSize {
+        name: String,
+        got: usize,
+        want: usize,
+    },
+    #[error("name {0:?} is not usable in EXR: printable ASCII, 1–255 bytes, no clash")]
+    Name(String),
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: io::Error },
+    #[error("{path}: not a readable EXR: {reason}")]
+    Exr { path: PathBuf, reason: String },
+}
+
+/// A linear-light image: an RGB beauty pass, optional named single-channel layers, and
+/// string metadata. Pixels are row-major from the top-left.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LinearImage {
+    width: usize,
+    height: usize,
+    rgb: Vec<[f32; 3]>,
+    /// Extra channels by full EXR name (`"L2.R"`, `"shadow.Y"`), in insertion order.
+    channels: Vec<(String, Vec<f32>)>,
+    metadata: Vec<(String, String)>,
+}
+
+/// Largest side accepted (EXR allows more; this guards against absurd allocations).
+pub const MAX_SIDE: usize = 1 << 16;
+
+fn valid_name(name: &str) -> bool {
+    (1..=255).contains(&name.len()) && name.bytes().all(|b| b.is_ascii_graphic() || b == b' ')
+}
+
+impl LinearImage {
+    /// A black image.
+    pub fn new(width: usize, height: usize) -> Result<Self, ImageError> {
+        if width == 0 || height == 0 || width > MAX_SIDE || height > MAX_SIDE {
+            return Err(ImageError::Size { width, height });
+        }
+        Ok(Self {
+            width,
+            height,
+            rgb: vec![[0.0; 3]; width * height],
+            channels: Vec::new(),
+            metadata: Vec::new(),
+        })
+    }
+
+    /// An image from its beauty pass, `width × height` RGB triples, row-major from the top.
+    pub fn from_rgb(width: usize, height: usize, rgb: Vec<[f32; 3]>) -> Result<Self, ImageError> {
+        let mut image = Self::new(width, height)?;
+        if rgb.len() != image.rgb.len() {
+            return Err(ImageError::LayerSize {
+                name: "RGB".into(),
+                got: rgb.len(),
+                want: image.rgb.len(),
+            });
+        }
+        image.rgb = rgb;
+        Ok(image)
+    }
+
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
+    pub fn height(&self) -> usize {
+        self.height
+    }
+
+    /// The beauty pass.
+    pub fn rgb(&self) -> &[[f32; 3]] {
+        &self.rgb
+    }
+
+    pub fn rgb_mut(&mut self) -> &mut [[f32; 3]] {
+        &mut self.rgb
+    }
+
+    /// Adds one extra channel under its full EXR name (e.g. `"shadow.Y"`, `"depth.Z"`).
+    pub fn add_channel(&mut self, name: &str, values: Vec<f32>) -> Result<(), ImageError> {
+        let taken = ["R", "G", "B"].contains(&name) || self.channel(name).is_some();
+        if !valid_name(name) || taken {
+            return Err(ImageError::Name(name.to_owned()));
+        }
+        if values.len() != self.rgb.len() {
+            return Err(ImageError::LayerSize {
+                name: name.to_owned(),
+                got: values.len(),
+                want: self.rgb.len(),
+            });
+        }
+        self.channels.push((name.to_owned(), values));
+        Ok(())
+    }
+
+    /// Adds an RGB layer as channels `layer.R`, `layer.G`, `layer.B`.
+    pub fn add_rgb_layer(&mut self, layer: &str, rgb: &[[f32; 3]]) -> Result<(), ImageError> {
+        if rgb.len() != self.rgb.len() {
+            return Err(ImageError::LayerSize {
+                name: layer.to_owned(),
+                got: rgb.len(),
+                want: self.rgb.len(),
+            });
+        }
+        for (c, suffix) in ["R", "G", "B"].into_iter().enumerate() {
+            self.add_channel(
+                &format!("{layer}.{suffix}"),
+                rgb.iter().map(|p| p[c]).collect(),
+            )?;
+        }
+        Ok(())
+    }
+
+    /// An extra channel by full name.
+    pub fn channel(&self, name: &str) -> Option<&[f32]> {
+        self.channels
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, v)| v.as_slice())
+    }
+
+    /// Names of the extra channels, in the order added.
+    pub fn channel_names(&self) -> impl Iterator<Item = &str> {
+        self.channels.iter().map(|(n, _)| n.as_str())
+    }
+
+    /// Sets a string attribute (replacing one of the same key).
+    pub fn set_metadata(&mut self, key: &str, value: &str) -> Result<(), ImageError> {
+        if !valid_name(key) {
+            return Err(ImageError::Name(key.to_owned()));
+        }
+        self.metadata.retain(|(k, _)| k != key);
+        self.metadata.push((key.to_owned(), value.to_owned()));
+        Ok(())
+    }
+
+    /// A string attribute by key.
+    pub fn metadata(&self, key: &str) -> Option<&str> {
+        self.metadata
+            .iter()
+            .find(|(k, _)| k == key)
+            .map(|(_, v)| v.as_str())
+    }
+}
+
+fn text(s: &str) -> x::Text {
+    // EXR strings are length-prefixed bytes; store UTF-8 as is (exr's own constructor
+    // accepts Latin-1 only).
+    x::Text::from_slice_unchecked(s.as_bytes())
+}
+
+/// Writes `image` as a linear-light EXR at `path`, atomically.
+pub fn write_exr(path: &Path, image: &LinearImage) -> Result<(), ImageError> {
+    let size = (image.width, image.height);
+    let beauty = ["R", "G", "B"]
+        .into_iter()
+        .enumerate()
+        .map(|(c, name)| (name.to_owned(), image.rgb.iter().map(|p| p[c]).collect()));
+    let extra = image.channels.iter().cloned();
+    let channels: x::SmallVec<[_; 4]> = beauty
+        .chain(extra)
+        .map(|(name, values)| x::AnyChannel::new(text(&name), x::FlatSamples::F32(values)))
+        .collect();
+    let mut attributes = x::LayerAttributes::default();
+    for (key, value) in &image.metadata {
+        attributes
+            .other
+            .insert(text(key), x::AttributeValue::Text(text(value)));
+    }
+    let layer = x::Layer::new(
+        size,
+        attributes,
+        x::Encoding::SMALL_LOSSLESS,
+        x::AnyChannels::sort(channels),
+    );
+    let exr_image = x::Image::from_layer(layer);
+    crate::io::write_atomically(path, |out| {
+        exr_image.write().to_buffered(out).map_err(io::Error::other)
+    })
+    .map_err(|source| ImageError::Io {
+        path: path.to_owned(),
+        source,
+    })
+}
+
+/// Reads an EXR written by [`write_exr`] (or any single-part float/half EXR with R, G, B).
+pub fn read_exr(path: &Path) -> Result<LinearImage, ImageError> {
+    let fail = |reason: String| ImageError::Exr {
+        path: path.to_owned(),
+        reason,
+    };
+    let file = std::fs::File::open(path).map_err(|source| ImageError::Io {
+        path: path.to_owned(),
+        source,
+    })?;
+    let exr_image = x::read()
+        .no_deep_data()
+        .largest_resolution_level()
+        .all_channels()
+        .first_valid_layer()
+        .all_attributes()
+        .from_buffered(io::BufReader::new(file))
+        .map_err(|e| fail(e.to_string()))?;
+    let layer = exr_image.layer_data;
+    let (width, height) = (layer.size.width(), layer.size.height());
+    let mut image = LinearImage::new(width, height)?;
+    let mut found = [false; 3];
+    for channel in &layer.channel_data.list {
+        let name = String::from_utf8_lossy(channel.name.bytes()).into_owned();
+        let values: Vec<f32> = channel.sample_data.values_as_f32().collect();
+        match ["R", "G", "B"].iter().position(|&c| c == name) {
+            Some(c) => {
+                found[c] = true;
+                for (p, v) in image.rgb.iter_mut().zip(values) {
+                    p[c] = v;
+                }
+            }
+            None => image.add_channel(&name, values)?,
+        }
+    }
+    if found != [true; 3] {
+        return Err(fail("no R, G, B channels".into()));
+    }
+    let mut metadata: Vec<(String, String)> = layer
+        .attributes
+        .other
+        .iter()
+        .filter_map(|(k, v)| match v {
+            x::AttributeValue::Text(t) => Some((
+                String::from_utf8_lossy(k.bytes()).into_owned(),
+                String::from_utf8_lossy(t.bytes()).into_owned(),
+            )),
+            _ => None,
+        })
+        .collect();
+    metadata.sort();
+    image.metadata = metadata;
+    Ok(image)
+}
+
+/// The sRGB transfer function (IEC 61966-2-1): linear `[0, 1]` to encoded `[0, 1]`.
+pub fn srgb_encode(linear: f32) -> f32 {
+    // In f64, so that 1 encodes to exactly 1 (in f32, 1.055 − 0.055 rounds below it).
+    let l = f64::from(linear.clamp(0.0, 1.0));
+    let encoded = if l <= 0.003_130_8 {
+        12.92 * l
+    } else {
+        1.055 * l.powf(1.0 / 2.4) - 0.055
+    };
+    encoded as f32
+}
+
+/// The inverse of [`srgb_encode`].
+pub fn srgb_decode(encoded: f32) -> f32 {
+    let e = f64::from(encoded.clamp(0.0, 1.0));
+    let linear = if e <= 0.040_45 {
+        e / 12.92
+    } else {
+        ((e + 0.055) / 1.055).powf(2.4)
+    };
+    linear as f32
+}
+
+/// Writes an 8-bit sRGB PNG preview of the beauty pass at `path`, atomically: each linear
+/// value is multiplied by `2^exposure_stops`, clipped to [0, 1] (NaN to 0) and sRGB-encoded.
+pub fn write_png_preview(
+    path: &Path,
+    image: &LinearImage,
+    exposure_stops: f32,
+) -> Result<(), ImageError> {
+    let gain = exposure_stops.exp2();
+    let bytes: Vec<u8> = image
+        .rgb
+        .iter()
+        .flat_map(|p| {
+            p.map(|c| {
+                let v = if c.is_nan() { 0.0 } else { c * gain };
+                (srgb_encode(v) * 255.0).round() as u8
+            })
+        })
+        .collect();
+    let (w, h) = (image.width as u32, image.height as u32);
+    let buffer = image::RgbImage::from_raw(w, h, bytes).ok_or(ImageError::Size {
+        width: image.width,
+        height: image.height,
+    })?;
+    crate::io::write_atomically(path, |out| {
+        buffer
+            .write_to(out, image::ImageFormat::Png)
+            .map_err(io::Error::other)
+    })
+    .map_err(|source| ImageError::Io {
+        path: path.to_owned(),
+        source,
+    })
+}
