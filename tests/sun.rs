@@ -241,3 +241,29 @@ fn irradiance_falls_monotonically_towards_the_horizon() {
 fn dates_parse_from_text() {
     assert_eq!("2026-06-21".parse::<CivilDate>().unwrap().day, 21);
 }
+
+#[test]
+fn extreme_but_valid_inputs_give_a_finite_sun_or_a_clear_error() {
+    for date in ["1583-01-01", "2000-02-29", "2999-12-31"] {
+        for time in ["00:00", "12:00:00", "23:59:59.999"] {
+            for utc_offset_h in [-14.0, -3.5, 0.0, 14.0] {
+                for (lat, lon) in [(-90.0, -180.0), (90.0, 180.0), (0.0, 0.0), (89.99, -0.01)] {
+                    let p = params(date, time, utc_offset_h, lat, lon);
+                    let sun = Sun::compute(&p).unwrap_or_else(|e| panic!("{p:?}: {e}"));
+                    let finite = [
+                        sun.elevation_deg,
+                        sun.apparent_elevation_deg,
+                        sun.azimuth_deg,
+                    ]
+                    .iter()
+                    .chain(&sun.rgb)
+                    .all(|v| v.is_finite());
+                    assert!(finite, "{p:?}: {sun:?}");
+                    assert!((0.0..360.0).contains(&sun.azimuth_deg), "{sun:?}");
+                    assert!((sun.direction().length() - 1.0).abs() < 1e-12);
+                    assert!(sun.irradiance_w_m2 >= 0.0 && sun.rgb.iter().all(|&c| c >= 0.0));
+                }
+            }
+        }
+    }
+}

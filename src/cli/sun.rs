@@ -3,7 +3,8 @@
 use super::GlobalArgs;
 use clap::Args;
 use serde::Serialize;
-use weavelight::light::sun::{CivilDate, DEFAULT_YEAR, LocalTime, Sun, SunParams};
+use weavelight::light::sky::Sky;
+use weavelight::light::sun::{CivilDate, DEFAULT_YEAR, LocalTime, Sun, SunParams, spectrum};
 
 /// Defaults: Moscow (55.7558 N, 37.6173 E, UTC+3), 21 June 2026 (a fixed year, so a default run
 /// is reproducible), 12:00, sea level, standard air, a clear sky.
@@ -64,6 +65,9 @@ pub struct SunArgs {
     /// Atmospheric turbidity, 2 (very clear) to 10 (hazy); colours the beam.
     #[arg(long, value_name = "T", default_value_t = 3.0)]
     pub turbidity: f64,
+    /// Also describe Preetham's clear sky for this sun (an error when the sun is down).
+    #[arg(long)]
+    pub sky: bool,
     /// Print one JSON object instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -98,7 +102,35 @@ struct Report {
     direction: [f64; 3],
     horizontal_irradiance_w_m2: f64,
     delta_t_s: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    sky: Option<SkyReport>,
     params: SunParams,
+}
+
+/// The sky's summary, on the sun's scale (linear sRGB, W/m² and W/m²/sr).
+#[derive(Serialize)]
+struct SkyReport {
+    zenith_luminance_cd_m2: f64,
+    zenith_rgb: [f64; 3],
+    horizontal_irradiance_rgb: [f64; 3],
+    horizontal_illuminance_lux: f64,
+    ambient_rgb: [f64; 3],
+}
+
+impl SkyReport {
+    fn new(sun: &Sun, turbidity: f64) -> anyhow::Result<Self> {
+        let sky = Sky::preetham(sun, turbidity)?;
+        let up = glam::DVec3::Z;
+        let horizontal = sky.horizontal_irradiance();
+        Ok(Self {
+            zenith_luminance_cd_m2: sky.yxy(up).map_or(0.0, |[y, _, _]| y),
+            zenith_rgb: sky.radiance(up),
+            horizontal_irradiance_rgb: horizontal,
+            horizontal_illuminance_lux: spectrum::luminance(horizontal) * sun.illuminance_lux
+                / sun.irradiance_w_m2,
+            ambient_rgb: sky.ambient_radiance(),
+        })
+    }
 }
 
 pub fn run(args: SunArgs, _global: &GlobalArgs) -> anyhow::Result<()> {
@@ -109,6 +141,11 @@ pub fn run(args: SunArgs, _global: &GlobalArgs) -> anyhow::Result<()> {
         direction: sun.direction().to_array(),
         horizontal_irradiance_w_m2: sun.horizontal_irradiance_w_m2(),
         delta_t_s: params.delta_t()?,
+        sky: if args.sky {
+            Some(SkyReport::new(&sun, params.turbidity)?)
+        } else {
+            None
+        },
         params,
     };
     if args.json {
@@ -157,5 +194,13 @@ pub fn run(args: SunArgs, _global: &GlobalArgs) -> anyhow::Result<()> {
     );
     let [r, g, b] = sun.rgb;
     println!("  colour (linear sRGB, luminance = W/m²)  ({r:.1}, {g:.1}, {b:.1})");
+    if let Some(sky) = &report.sky {
+        let [r, g, b] = sky.horizontal_irradiance_rgb;
+        println!(
+            "  sky (Preetham)      zenith {:.0} cd/m², {:.0} lx on the fabric plane",
+            sky.zenith_luminance_cd_m2, sky.horizontal_illuminance_lux
+        );
+        println!("                      irradiance (linear sRGB, W/m²)  ({r:.1}, {g:.1}, {b:.1})");
+    }
     Ok(())
 }

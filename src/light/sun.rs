@@ -72,8 +72,9 @@ pub struct CivilDate {
     pub day: u32,
 }
 
-/// Years accepted: the Gregorian calendar's own (from 1583) to the end of the ΔT model's range.
-pub const YEARS: std::ops::RangeInclusive<i32> = 1583..=3000;
+/// Years accepted: from the Gregorian calendar's first full year to the last one the ΔT
+/// estimate (Espenak & Meeus, valid to 3000.0) covers.
+pub const YEARS: std::ops::RangeInclusive<i32> = 1583..=2999;
 
 impl CivilDate {
     /// A checked date: month 1–12, day within that month (leap years by the Gregorian rule).
@@ -570,7 +571,7 @@ mod tests {
             ("2023-13-01", "month 13"),
             ("2023-6", "three fields"),
             ("20x3-06-01", "not a number"),
-            ("1200-06-01", "outside 1583–3000"),
+            ("1200-06-01", "outside 1583–2999"),
         ] {
             let err = bad.parse::<CivilDate>().unwrap_err().to_string();
             assert!(err.contains(why), "{bad}: {err}");
