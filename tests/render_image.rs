@@ -60,6 +60,10 @@ fn exr_round_trips_every_channel_and_attribute_exactly() {
     );
     // Only the file itself is left in the directory (no temporary).
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+    // The primaries are stated in the file: Rec. 709 / sRGB with a D65 white.
+    let meta = exr::meta::MetaData::read_from_file(&path, false).unwrap();
+    let chroma = meta.headers[0].shared_attributes.chromaticities.unwrap();
+    assert_eq!((chroma.red.x(), chroma.white.y()), (0.64, 0.3290));
     // A standard EXR: the magic number 76 2f 31 01 opens the file.
     assert_eq!(
         &std::fs::read(&path).unwrap()[..4],

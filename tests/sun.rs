@@ -139,8 +139,8 @@ const TROMSO: (f64, f64) = (69.6492, 18.9553);
 
 #[test]
 fn polar_day_in_tromso() {
-    // Midsummer midnight, UTC+2 (CEST): the midnight sun, due north and a few degrees up
-    // (90 − 69.65 − 23.44 = −3.1° is the *depth* of the pole below… i.e. 23.44 − 20.35 = 3.1°).
+    // Midsummer midnight, UTC+2 (CEST): the midnight sun stands due north, at its lowest
+    // δ − (90° − φ) = 23.44° − 20.35° = 3.1° (plus refraction), near 00:45 local time.
     let midnight = Sun::lighting(&params("2026-06-21", "00:00", 2.0, TROMSO.0, TROMSO.1)).unwrap();
     assert!(
         (1.5..4.0).contains(&midnight.elevation_deg),

@@ -11,6 +11,8 @@
 //! **Strength.** Kasten–Young air mass of the apparent zenith angle, then Meinel & Meinel's
 //! clear-sky transmittance with Laue's height correction ([`atmosphere`]), for the sun's
 //! actual distance. The result, `irradiance_w_m2`, is the broadband direct *normal* irradiance.
+//! Meinel's fit is one typical clear atmosphere: turbidity changes the colour (and the sky),
+//! not this number.
 //!
 //! **Colour.** The extraterrestrial spectrum ([`spectrum`]) times a spectral Beer–Lambert
 //! transmittance (Rayleigh + Ångström aerosol of the chosen turbidity) along the same air mass,
@@ -206,11 +208,14 @@ impl FromStr for LocalTime {
                 .map_err(|_| fail(format!("{what} {text:?} is too large")))
         };
         let (hour, minute) = (int(h, "hour")?, int(m, "minute")?);
-        let second = if sec.bytes().all(|b| b.is_ascii_digit() || b == b'.') && !sec.is_empty() {
-            sec.parse::<f64>()
-                .map_err(|_| fail(format!("second {sec:?} is not a number")))?
-        } else {
-            return Err(fail(format!("second {sec:?} is not a number")));
+        // Digits with at most one decimal point: refuses "nan", "inf", "1e1" and signs,
+        // which `f64::from_str` would take.
+        let decimal = !sec.is_empty()
+            && sec.bytes().all(|b| b.is_ascii_digit() || b == b'.')
+            && sec.bytes().filter(|&b| b == b'.').count() <= 1;
+        let second = match sec.parse::<f64>() {
+            Ok(v) if decimal => v,
+            _ => return Err(fail(format!("second {sec:?} is not a number"))),
         };
         Self::new(hour, minute, second).map_err(fail)
     }

@@ -198,7 +198,14 @@ pub fn write_exr(path: &Path, image: &LinearImage) -> Result<(), ImageError> {
         x::Encoding::SMALL_LOSSLESS,
         x::AnyChannels::sort(channels),
     );
-    let exr_image = x::Image::from_layer(layer);
+    let mut exr_image = x::Image::from_layer(layer);
+    // Say so in the file: Rec. 709 primaries, D65 white (what "linear sRGB" means).
+    exr_image.attributes.chromaticities = Some(x::attribute::Chromaticities {
+        red: x::Vec2(0.64, 0.33),
+        green: x::Vec2(0.30, 0.60),
+        blue: x::Vec2(0.15, 0.06),
+        white: x::Vec2(0.3127, 0.3290),
+    });
     crate::io::write_atomically(path, |out| {
         exr_image.write().to_buffered(out).map_err(io::Error::other)
     })
