@@ -240,6 +240,10 @@ pub fn read_exr(path: &Path) -> Result<LinearImage, ImageError> {
     for channel in &layer.channel_data.list {
         let name = String::from_utf8_lossy(channel.name.bytes()).into_owned();
         let values: Vec<f32> = channel.sample_data.values_as_f32().collect();
+        if values.len() != width * height {
+            // A subsampled channel (e.g. chroma in a YC file) is not ours to read.
+            return Err(fail(format!("channel {name:?} is subsampled")));
+        }
         match ["R", "G", "B"].iter().position(|&c| c == name) {
             Some(c) => {
                 found[c] = true;
