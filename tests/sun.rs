@@ -101,6 +101,13 @@ fn moscow_default_is_high_at_noon_and_up_at_five() {
     .unwrap();
     assert!(five.elevation_deg > 25.0, "{}", five.elevation_deg);
     assert!(five.irradiance_w_m2 < noon.irradiance_w_m2);
+    // Luminous efficacy of the direct beam: 90–105 lm/W measured under clear skies at high
+    // sun (Littlefair, "The luminous efficacy of daylight: a review", Lighting Res. Technol.
+    // 17(4), 1985); ours comes from the spectral model over the broadband Meinel irradiance.
+    for sun in [noon, five] {
+        let efficacy = sun.illuminance_lux / sun.irradiance_w_m2;
+        assert!((85.0..110.0).contains(&efficacy), "{efficacy} lm/W");
+    }
     // The lower sun is redder: less blue relative to red.
     assert!(five.rgb[2] / five.rgb[0] < noon.rgb[2] / noon.rgb[0]);
 }

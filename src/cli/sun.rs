@@ -4,7 +4,9 @@ use super::GlobalArgs;
 use clap::Args;
 use serde::Serialize;
 use weavelight::light::sky::Sky;
-use weavelight::light::sun::{CivilDate, DEFAULT_YEAR, LocalTime, Sun, SunParams, spectrum};
+use weavelight::light::sun::{
+    CivilDate, DEFAULT_YEAR, LocalTime, Sun, SunError, SunParams, spectrum,
+};
 
 /// Defaults: Moscow (55.7558 N, 37.6173 E, UTC+3), 21 June 2026 (a fixed year, so a default run
 /// is reproducible), 12:00, sea level, standard air, a clear sky.
@@ -133,9 +135,29 @@ impl SkyReport {
     }
 }
 
+/// The flag that sets a `SunParams` field, to name it in errors.
+fn flag_of(field: &str) -> &'static str {
+    match field {
+        "utc_offset_h" => "--utc-offset",
+        "latitude_deg" => "--lat",
+        "longitude_deg" => "--lon",
+        "height_m" => "--height",
+        "pressure_hpa" => "--pressure",
+        "temperature_c" => "--temperature",
+        "delta_t_s" => "--delta-t",
+        "turbidity" => "--turbidity",
+        _ => "input",
+    }
+}
+
 pub fn run(args: SunArgs, _global: &GlobalArgs) -> anyhow::Result<()> {
     let params = args.params();
-    let sun = Sun::compute(&params)?;
+    let sun = Sun::compute(&params).map_err(|err| match &err {
+        SunError::OutOfRange { name, .. } => {
+            anyhow::Error::new(err.clone()).context(format!("{} is refused", flag_of(name)))
+        }
+        _ => anyhow::Error::new(err),
+    })?;
     let report = Report {
         sun,
         direction: sun.direction().to_array(),

@@ -269,6 +269,25 @@ mod tests {
     }
 
     #[test]
+    fn sky_is_symmetric_about_the_sun_vertical() {
+        // Perez's distribution depends only on the view's zenith angle and its angle to the
+        // sun, so mirroring a view in the sun's vertical plane leaves its radiance unchanged.
+        let (sun, sky) = sky_at("16:00");
+        let s = DVec3::new(sun.direction().x, sun.direction().y, 0.0).normalize();
+        for (along, across, up) in [(0.3, 0.5, 0.4), (-0.7, 0.2, 0.1), (0.1, -0.9, 0.8)] {
+            let a = (s * along + s.cross(DVec3::Z) * across + DVec3::Z * up).normalize();
+            let b = (s * along - s.cross(DVec3::Z) * across + DVec3::Z * up).normalize();
+            let (la, lb) = (sky.radiance(a), sky.radiance(b));
+            for c in 0..3 {
+                assert!(
+                    (la[c] - lb[c]).abs() < 1e-9 * la[c].abs().max(1.0),
+                    "{la:?} {lb:?}"
+                );
+            }
+        }
+    }
+
+    #[test]
     fn night_and_bad_turbidity_are_refused() {
         let night = Sun::compute(&SunParams {
             time: "01:30".parse().unwrap(),
