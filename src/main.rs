@@ -21,12 +21,15 @@ struct Cli {
 enum Command {
     /// Cross-check the ray backends against each other and the exact reference.
     Check(cli::check::CheckArgs),
+    /// Write a fabric's yarn tubes as a PLY or OBJ mesh.
+    Export(cli::export::ExportArgs),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = cli::init(&cli.global).and_then(|()| match cli.command {
         Command::Check(args) => cli::check::run(args, &cli.global),
+        Command::Export(args) => cli::export::run(args, &cli.global),
     });
     match result {
         Ok(()) => ExitCode::SUCCESS,

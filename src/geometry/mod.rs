@@ -4,11 +4,29 @@
 //! A yarn is a smooth tube of constant radius around its axis. The axis is kept as a densely
 //! sampled polyline ([`YarnTube::axis`]); ray backends turn it into Embree curves, exact
 //! cylinder segments, or an N-gon triangle mesh ([`tube::TubeMesh`]).
+//!
+//! [`FabricGeometry::build`] is the entry point: per yarn a cubic spline through the control
+//! points ([`spline`]), its adaptive samples with rotation-minimising frames ([`frame`]), the
+//! exact round tube with its `(u,v)` parameterisation and grid ([`uv`]), and the f32
+//! [`YarnTube`] for the ray backends. [`interpenetration`] reports yarns that pass through
+//! each other; [`export`] writes the tubes as PLY or OBJ.
+//!
+//! Geometry is computed in f64; only [`YarnTube`] and [`tube::TubeMesh`] are f32 (Embree's
+//! precision).
 
+pub mod export;
+pub mod frame;
+pub mod interpenetration;
 pub mod patch;
+pub mod spline;
 pub mod tube;
+pub mod uv;
 
-use glam::Vec3;
+use crate::weave::{Fabric, YarnPath, YarnSet};
+use glam::{DVec3, Vec3};
+use spline::{CubicSpline, EndCondition, SplineError};
+use thiserror::Error;
+use uv::{UvGrid, YarnSurface};
 
 /// One yarn's tube as every ray backend sees it: the sampled axis and the radius.
 #[derive(Clone, Debug, PartialEq)]
@@ -40,4 +58,328 @@ pub fn bounds(tubes: &[YarnTube]) -> (Vec3, Vec3) {
         (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
         |(lo, hi), (a, b)| (lo.min(a), hi.max(b)),
     )
+}
+
+/// How finely [`FabricGeometry::build`] samples, meshes and grids the yarns.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GeometryOptions {
+    /// Largest distance between the spline axis and its sampled polyline, mm.
+    pub chord_tolerance_mm: f64,
+    /// Longest axis segment, mm, however straight the yarn.
+    pub max_segment_mm: f64,
+    /// Control points closer than this are merged into one, mm.
+    pub merge_distance_mm: f64,
+    /// Sides of the polygonal cross-section of meshes.
+    pub sides: usize,
+    /// Target cell size of the `(u,v)` grids, mm (around and along).
+    pub uv_spacing_mm: f64,
+    /// Tube overlaps shallower than this are not reported as interpenetration, mm.
+    pub penetration_tolerance_mm: f64,
+}
+
+impl Default for GeometryOptions {
+    /// 1 µm chord error (0.5 % of a 0.2 mm radius; below what a renderer can show at yarn
+    /// scale), segments ≤ 0.25 mm, merging below 0.1 µm, hexagons as in the paper, 20 µm grid
+    /// cells, overlaps reported from 1 µm.
+    fn default() -> Self {
+        Self {
+            chord_tolerance_mm: 1e-3,
+            max_segment_mm: 0.25,
+            merge_distance_mm: 1e-4,
+            sides: 6,
+            uv_spacing_mm: 0.02,
+            penetration_tolerance_mm: 1e-3,
+        }
+    }
+}
+
+impl GeometryOptions {
+    /// Refuses non-finite, non-positive or out-of-range values, naming the option.
+    pub fn validate(&self) -> Result<(), GeometryError> {
+        // Below ~1e-6 mm the f32 tubes cannot hold the difference anyway.
+        if !(self.chord_tolerance_mm.is_finite() && self.chord_tolerance_mm >= 1e-6) {
+            return Err(GeometryError::Option {
+                name: "chord_tolerance_mm",
+                value: self.chord_tolerance_mm.to_string(),
+                reason: "must be at least 1e-6 mm (f32 precision of the tubes)",
+            });
+        }
+        let positive = [
+            ("max_segment_mm", self.max_segment_mm),
+            ("uv_spacing_mm", self.uv_spacing_mm),
+        ];
+        for (name, value) in positive {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(GeometryError::Option {
+                    name,
+                    value: value.to_string(),
+                    reason: "must be a positive number",
+                });
+            }
+        }
+        let non_negative = [
+            ("merge_distance_mm", self.merge_distance_mm),
+            ("penetration_tolerance_mm", self.penetration_tolerance_mm),
+        ];
+        for (name, value) in non_negative {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(GeometryError::Option {
+                    name,
+                    value: value.to_string(),
+                    reason: "must be a non-negative number",
+                });
+            }
+        }
+        if !(3..=1024).contains(&self.sides) {
+            return Err(GeometryError::Option {
+                name: "sides",
+                value: self.sides.to_string(),
+                reason: "must be between 3 and 1024",
+            });
+        }
+        Ok(())
+    }
+}
+
+#[derive(Debug, Error, PartialEq)]
+pub enum GeometryError {
+    #[error("geometry option {name} = {value}: {reason}")]
+    Option {
+        name: &'static str,
+        value: String,
+        reason: &'static str,
+    },
+    #[error("fabric has no yarns")]
+    NoYarns,
+    #[error("yarn {yarn} ({set:?} {index}): radius_mm must be a positive number, got {radius}")]
+    Radius {
+        yarn: usize,
+        set: YarnSet,
+        index: usize,
+        radius: f64,
+    },
+    #[error("yarn {yarn} ({set:?} {index}): {source}")]
+    Spline {
+        yarn: usize,
+        set: YarnSet,
+        index: usize,
+        source: SplineError,
+    },
+    #[error(
+        "yarn {yarn} ({set:?} {index}): axis needs {samples} samples at a chord tolerance of \
+         {chord_tolerance_mm} mm, more than the limit of {limit}"
+    )]
+    TooManySamples {
+        yarn: usize,
+        set: YarnSet,
+        index: usize,
+        samples: usize,
+        chord_tolerance_mm: f64,
+        limit: usize,
+    },
+}
+
+/// Most axis samples one yarn may get: a guard against a tolerance typo turning into an
+/// out-of-memory (10⁷ samples are 10 m of yarn at 1 µm spacing).
+const MAX_SAMPLES_PER_YARN: usize = 10_000_000;
+
+/// One yarn's geometry.
+#[derive(Clone, Debug)]
+pub struct YarnGeometry {
+    set: YarnSet,
+    index: usize,
+    material: usize,
+    periodic: bool,
+    surface: YarnSurface,
+    grid: UvGrid,
+    /// Largest `r κ` along the sampled axis: at 1 the tube folds onto itself on the inside of a
+    /// bend.
+    max_bend: f64,
+}
+
+impl YarnGeometry {
+    fn build(yarn_id: usize, yarn: &YarnPath, options: &GeometryOptions) -> Result<Self, GeometryError> {
+        let (set, index) = (yarn.set, yarn.index);
+        if !(yarn.radius_mm.is_finite() && yarn.radius_mm > 0.0) {
+            return Err(GeometryError::Radius {
+                yarn: yarn_id,
+                set,
+                index,
+                radius: yarn.radius_mm,
+            });
+        }
+        let end = if yarn.periodic {
+            EndCondition::PeriodicContinuation
+        } else {
+            EndCondition::Natural
+        };
+        let spline = CubicSpline::new(&yarn.control_points, end, options.merge_distance_mm).map_err(
+            |source| GeometryError::Spline {
+                yarn: yarn_id,
+                set,
+                index,
+                source,
+            },
+        )?;
+        // Too-fine sampling is refused before allocating it (the chord tolerance has a floor,
+        // so the segment limit is what can blow up).
+        let estimate = (spline.length() / options.max_segment_mm) as usize;
+        if estimate > MAX_SAMPLES_PER_YARN {
+            return Err(GeometryError::TooManySamples {
+                yarn: yarn_id,
+                set,
+                index,
+                samples: estimate,
+                chord_tolerance_mm: options.chord_tolerance_mm,
+                limit: MAX_SAMPLES_PER_YARN,
+            });
+        }
+        let surface = YarnSurface::new(
+            spline,
+            yarn.radius_mm,
+            options.chord_tolerance_mm,
+            options.max_segment_mm,
+        );
+        let grid = surface.grid(options.uv_spacing_mm);
+        let max_bend = surface
+            .samples()
+            .iter()
+            .map(|s| {
+                let p = surface.spline().eval(s.t);
+                let speed2 = p.d1.length_squared();
+                (p.d1.cross(p.d2).length() / (speed2 * speed2.sqrt())) * yarn.radius_mm
+            })
+            .fold(0.0, f64::max);
+        Ok(Self {
+            set,
+            index,
+            material: yarn.material,
+            periodic: yarn.periodic,
+            surface,
+            grid,
+            max_bend,
+        })
+    }
+
+    pub fn set(&self) -> YarnSet {
+        self.set
+    }
+    /// Index within its set (warp end or weft pick).
+    pub fn index(&self) -> usize {
+        self.index
+    }
+    /// Index into `Fabric::materials`.
+    pub fn material(&self) -> usize {
+        self.material
+    }
+    pub fn periodic(&self) -> bool {
+        self.periodic
+    }
+    pub fn radius(&self) -> f64 {
+        self.surface.radius()
+    }
+    /// Arc length of the axis, mm.
+    pub fn length(&self) -> f64 {
+        self.surface.length()
+    }
+    /// The round tube: spline axis (with its arc-length table), samples and frames, `(u,v)`.
+    pub fn surface(&self) -> &YarnSurface {
+        &self.surface
+    }
+    pub fn spline(&self) -> &CubicSpline {
+        self.surface.spline()
+    }
+    /// The `(u,v)` grid at [`GeometryOptions::uv_spacing_mm`].
+    pub fn grid(&self) -> &UvGrid {
+        &self.grid
+    }
+    /// Largest radius × curvature along the axis (≥ 1: the tube folds on the inside of a bend).
+    pub fn max_bend(&self) -> f64 {
+        self.max_bend
+    }
+    /// How the axis continues past its ends, for curve end tangents.
+    pub fn curve_ends(&self) -> tube::CurveEnds {
+        if self.periodic {
+            tube::CurveEnds::Continued(self.spline().repeat_offset().as_vec3())
+        } else {
+            tube::CurveEnds::Open
+        }
+    }
+}
+
+/// The geometry of a whole fabric, one [`YarnGeometry`] and one [`YarnTube`] per yarn, in the
+/// order of `Fabric::yarns` (which is how ray backends number yarns).
+#[derive(Clone, Debug)]
+pub struct FabricGeometry {
+    yarns: Vec<YarnGeometry>,
+    tubes: Vec<YarnTube>,
+    options: GeometryOptions,
+}
+
+impl FabricGeometry {
+    /// Splines, samples, frames and grids of every yarn of `fabric`.
+    pub fn build(fabric: &Fabric, options: &GeometryOptions) -> Result<Self, GeometryError> {
+        options.validate()?;
+        if fabric.yarns.is_empty() {
+            return Err(GeometryError::NoYarns);
+        }
+        use rayon::prelude::*;
+        let yarns = fabric
+            .yarns
+            .par_iter()
+            .enumerate()
+            .map(|(id, y)| YarnGeometry::build(id, y, options))
+            .collect::<Result<Vec<_>, _>>()?;
+        let tubes = yarns
+            .iter()
+            .map(|y| YarnTube {
+                axis: y.surface.samples().iter().map(|s| s.position.as_vec3()).collect(),
+                radius: y.radius() as f32,
+            })
+            .collect();
+        Ok(Self {
+            yarns,
+            tubes,
+            options: options.clone(),
+        })
+    }
+
+    pub fn yarns(&self) -> &[YarnGeometry] {
+        &self.yarns
+    }
+    /// The sampled tubes for the ray backends (yarn `i` is `tubes()[i]`).
+    pub fn tubes(&self) -> &[YarnTube] {
+        &self.tubes
+    }
+    pub fn options(&self) -> &GeometryOptions {
+        &self.options
+    }
+
+    /// Yarn `yarn`'s triangle tube with [`GeometryOptions::sides`] sides, from the exact spline
+    /// frames (so mesh `u` agrees with [`uv::YarnSurface::uv_of`] at the vertices).
+    pub fn mesh(&self, yarn: usize) -> tube::TubeMesh {
+        let y = &self.yarns[yarn];
+        let samples = y.surface.samples();
+        let centres: Vec<DVec3> = samples.iter().map(|s| s.position).collect();
+        let frames: Vec<frame::AxisFrame> = samples.iter().map(|s| s.frame).collect();
+        let v: Vec<f64> = samples.iter().map(|s| s.v).collect();
+        tube::mesh_from_frames(&centres, &frames, &v, y.radius(), self.options.sides)
+    }
+
+    /// Round-curve control points of yarn `yarn` for Embree (see [`tube::curve_control_points`]),
+    /// with end tangents from the periodic continuation where the yarn has one.
+    pub fn curve_control_points(&self, yarn: usize, basis: tube::CurveBasis) -> Vec<glam::Vec4> {
+        tube::curve_control_points(&self.tubes[yarn], basis, self.yarns[yarn].curve_ends())
+    }
+
+    /// Pairs of yarns whose tubes pass through each other, deeper than
+    /// [`GeometryOptions::penetration_tolerance_mm`].
+    pub fn interpenetrations(&self) -> Vec<interpenetration::Interpenetration> {
+        interpenetration::find(self, self.options.penetration_tolerance_mm)
+    }
+
+    /// Axis-aligned bounds of all tubes, mm.
+    pub fn bounds(&self) -> (Vec3, Vec3) {
+        bounds(&self.tubes)
+    }
 }

@@ -1,0 +1,187 @@
+//! The yarn tubes as mesh files for Blender and other renderers: PLY (binary little-endian or
+//! ASCII; positions, Phong normals, uv as `s t`, and each vertex's yarn number) and Wavefront
+//! OBJ (`v`/`vn`/`vt`, one `o` object per yarn, named `warp_<i>` / `weft_<i>`).
+//!
+//! `v` of the uv is arc length in mm, not normalised: a texture repeating every millimetre of
+//! yarn maps directly. Files are written atomically ([`crate::io::write_atomically`]).
+
+use super::FabricGeometry;
+use super::tube::TubeMesh;
+use crate::weave::YarnSet;
+use serde::Serialize;
+use std::io::{self, Write};
+use std::path::{Path, PathBuf};
+use thiserror::Error;
+
+/// Mesh file format.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MeshFormat {
+    PlyBinary,
+    PlyAscii,
+    Obj,
+}
+
+#[derive(Debug, Error)]
+pub enum ExportError {
+    #[error("writing {path}: {source}")]
+    Io { path: PathBuf, source: io::Error },
+    #[error("the mesh has {0} vertices, more than a 32-bit index can address")]
+    TooLarge(usize),
+}
+
+/// What was written.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ExportSummary {
+    pub yarns: usize,
+    pub vertices: usize,
+    pub triangles: usize,
+    pub bytes: u64,
+}
+
+/// One named mesh of the file (a yarn).
+pub struct NamedMesh {
+    pub name: String,
+    pub mesh: TubeMesh,
+}
+
+/// Every yarn's mesh of `geometry`, named by set and index.
+pub fn yarn_meshes(geometry: &FabricGeometry) -> Vec<NamedMesh> {
+    use rayon::prelude::*;
+    (0..geometry.yarns().len())
+        .into_par_iter()
+        .map(|k| {
+            let y = &geometry.yarns()[k];
+            let set = match y.set() {
+                YarnSet::Warp => "warp",
+                YarnSet::Weft => "weft",
+            };
+            NamedMesh {
+                name: format!("{set}_{}", y.index()),
+                mesh: geometry.mesh(k),
+            }
+        })
+        .collect()
+}
+
+/// Writes all yarn tubes of `geometry` to `path` in `format`, atomically.
+pub fn export(
+    geometry: &FabricGeometry,
+    path: &Path,
+    format: MeshFormat,
+    comment: &str,
+) -> Result<ExportSummary, ExportError> {
+    let meshes = yarn_meshes(geometry);
+    let vertices: usize = meshes.iter().map(|m| m.mesh.positions.len()).sum();
+    let triangles: usize = meshes.iter().map(|m| m.mesh.triangles.len()).sum();
+    if vertices > u32::MAX as usize {
+        return Err(ExportError::TooLarge(vertices));
+    }
+    crate::io::write_atomically(path, |out| match format {
+        MeshFormat::PlyBinary => write_ply(out, &meshes, true, comment),
+        MeshFormat::PlyAscii => write_ply(out, &meshes, false, comment),
+        MeshFormat::Obj => write_obj(out, &meshes, comment),
+    })
+    .map_err(|source| ExportError::Io {
+        path: path.to_owned(),
+        source,
+    })?;
+    let bytes = std::fs::metadata(path)
+        .map_err(|source| ExportError::Io {
+            path: path.to_owned(),
+            source,
+        })?
+        .len();
+    Ok(ExportSummary {
+        yarns: meshes.len(),
+        vertices,
+        triangles,
+        bytes,
+    })
+}
+
+/// PLY with `x y z nx ny nz s t yarn` per vertex and `vertex_indices` per face.
+pub fn write_ply(out: &mut impl Write, meshes: &[NamedMesh], binary: bool, comment: &str) -> io::Result<()> {
+    let vertices: usize = meshes.iter().map(|m| m.mesh.positions.len()).sum();
+    let faces: usize = meshes.iter().map(|m| m.mesh.triangles.len()).sum();
+    let format = if binary {
+        "binary_little_endian"
+    } else {
+        "ascii"
+    };
+    writeln!(out, "ply\nformat {format} 1.0")?;
+    for line in comment.lines() {
+        writeln!(out, "comment {line}")?;
+    }
+    writeln!(out, "comment yarns in vertex property `yarn`, in order: {}", yarn_names(meshes))?;
+    writeln!(out, "element vertex {vertices}")?;
+    for p in ["x", "y", "z", "nx", "ny", "nz", "s", "t"] {
+        writeln!(out, "property float {p}")?;
+    }
+    writeln!(out, "property uint yarn")?;
+    writeln!(out, "element face {faces}")?;
+    writeln!(out, "property list uchar uint vertex_indices")?;
+    writeln!(out, "end_header")?;
+    for (yarn, m) in meshes.iter().enumerate() {
+        let m = &m.mesh;
+        for k in 0..m.positions.len() {
+            let (p, n, uv) = (m.positions[k], m.normals[k], m.uv[k]);
+            let floats = [p.x, p.y, p.z, n.x, n.y, n.z, uv.x, uv.y];
+            if binary {
+                for f in floats {
+                    out.write_all(&f.to_le_bytes())?;
+                }
+                out.write_all(&(yarn as u32).to_le_bytes())?;
+            } else {
+                let [x, y, z, nx, ny, nz, s, t] = floats;
+                writeln!(out, "{x} {y} {z} {nx} {ny} {nz} {s} {t} {yarn}")?;
+            }
+        }
+    }
+    let mut base = 0u32;
+    for m in meshes {
+        for t in &m.mesh.triangles {
+            let [a, b, c] = t.map(|i| base + i);
+            if binary {
+                out.write_all(&[3u8])?;
+                for i in [a, b, c] {
+                    out.write_all(&i.to_le_bytes())?;
+                }
+            } else {
+                writeln!(out, "3 {a} {b} {c}")?;
+            }
+        }
+        base += m.mesh.positions.len() as u32;
+    }
+    Ok(())
+}
+
+/// OBJ with one `o` per yarn; `v`, `vt` and `vn` share indices (`f a/a/a …`).
+pub fn write_obj(out: &mut impl Write, meshes: &[NamedMesh], comment: &str) -> io::Result<()> {
+    for line in comment.lines() {
+        writeln!(out, "# {line}")?;
+    }
+    let mut base = 1u32; // OBJ indices start at 1
+    for NamedMesh { name, mesh: m } in meshes {
+        writeln!(out, "o {name}")?;
+        for p in &m.positions {
+            writeln!(out, "v {} {} {}", p.x, p.y, p.z)?;
+        }
+        for uv in &m.uv {
+            writeln!(out, "vt {} {}", uv.x, uv.y)?;
+        }
+        for n in &m.normals {
+            writeln!(out, "vn {} {} {}", n.x, n.y, n.z)?;
+        }
+        for t in &m.triangles {
+            let [a, b, c] = t.map(|i| base + i);
+            writeln!(out, "f {a}/{a}/{a} {b}/{b}/{b} {c}/{c}/{c}")?;
+        }
+        base += m.positions.len() as u32;
+    }
+    Ok(())
+}
+
+fn yarn_names(meshes: &[NamedMesh]) -> String {
+    meshes.iter().map(|m| m.name.as_str()).collect::<Vec<_>>().join(" ")
+}
