@@ -16,9 +16,15 @@ fn geometry(c: &mut Criterion) {
         b.iter(|| FabricGeometry::build(black_box(&fabric), &options).unwrap())
     });
     c.bench_function("mesh_patch_40_yarns", |b| {
-        b.iter(|| (0..g.yarns().len()).map(|k| g.mesh(k).triangles.len()).sum::<usize>())
+        b.iter(|| {
+            (0..g.yarns().len())
+                .map(|k| g.mesh(k).triangles.len())
+                .sum::<usize>()
+        })
     });
-    c.bench_function("interpenetration_patch", |b| b.iter(|| g.interpenetrations().len()));
+    c.bench_function("interpenetration_patch", |b| {
+        b.iter(|| g.interpenetrations().len())
+    });
     let meshes = export::yarn_meshes(&g);
     c.bench_function("write_binary_ply_patch", |b| {
         let mut buf = Vec::with_capacity(16 << 20);
@@ -39,10 +45,20 @@ fn geometry(c: &mut Criterion) {
         })
         .collect();
     c.bench_function("uv_of_1000_hinted", |b| {
-        b.iter(|| queries.iter().map(|&(p, h)| surface.uv_of(p, Some(h)).u).sum::<f64>())
+        b.iter(|| {
+            queries
+                .iter()
+                .map(|&(p, h)| surface.uv_of(p, Some(h)).u)
+                .sum::<f64>()
+        })
     });
     c.bench_function("uv_of_1000_unhinted", |b| {
-        b.iter(|| queries.iter().map(|&(p, _)| surface.uv_of(p, None).u).sum::<f64>())
+        b.iter(|| {
+            queries
+                .iter()
+                .map(|&(p, _)| surface.uv_of(p, None).u)
+                .sum::<f64>()
+        })
     });
 }
 

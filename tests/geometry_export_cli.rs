@@ -87,7 +87,9 @@ fn parse_ply(bytes: &[u8]) -> Parsed {
             ["element", "vertex", n] => (nv, current) = (n.parse().unwrap(), "vertex"),
             ["element", "face", n] => (nf, current) = (n.parse().unwrap(), "face"),
             ["property", "list", "uchar", "uint", "vertex_indices"] => assert_eq!(current, "face"),
-            ["property", ty, name] if current == "vertex" => vertex_props.push((ty.to_string(), name.to_string())),
+            ["property", ty, name] if current == "vertex" => {
+                vertex_props.push((ty.to_string(), name.to_string()))
+            }
             _ => {}
         }
     }
@@ -97,7 +99,7 @@ fn parse_ply(bytes: &[u8]) -> Parsed {
     let body = &bytes[header_end..];
     if format == "format binary_little_endian 1.0" {
         let mut at = 0;
-        let mut f32_at = |at: &mut usize| {
+        let f32_at = |at: &mut usize| {
             let v = f32::from_le_bytes(body[*at..*at + 4].try_into().unwrap());
             *at += 4;
             v
@@ -107,7 +109,8 @@ fn parse_ply(bytes: &[u8]) -> Parsed {
             m.positions.push([f[0], f[1], f[2]]);
             m.normals.push([f[3], f[4], f[5]]);
             m.uv.push([f[6], f[7]]);
-            m.yarn.push(u32::from_le_bytes(body[at..at + 4].try_into().unwrap()));
+            m.yarn
+                .push(u32::from_le_bytes(body[at..at + 4].try_into().unwrap()));
             at += 4;
         }
         for _ in 0..nf {
@@ -133,7 +136,12 @@ fn parse_ply(bytes: &[u8]) -> Parsed {
             m.yarn.push(w[8].parse().unwrap());
         }
         for _ in 0..nf {
-            let w: Vec<u32> = lines.next().unwrap().split_whitespace().map(|x| x.parse().unwrap()).collect();
+            let w: Vec<u32> = lines
+                .next()
+                .unwrap()
+                .split_whitespace()
+                .map(|x| x.parse().unwrap())
+                .collect();
             assert_eq!(w[0], 3);
             m.triangles.push([w[1], w[2], w[3]]);
         }
@@ -182,9 +190,17 @@ fn parse_obj(text: &str) -> (Parsed, Vec<String>) {
 }
 
 fn json_report(out: &std::process::Output) -> serde_json::Value {
-    assert!(out.status.success(), "stderr: {}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "stderr: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let stdout = String::from_utf8(out.stdout.clone()).unwrap();
-    assert_eq!(stdout.lines().count(), 1, "exactly one JSON object: {stdout}");
+    assert_eq!(
+        stdout.lines().count(),
+        1,
+        "exactly one JSON object: {stdout}"
+    );
     serde_json::from_str(&stdout).unwrap()
 }
 
@@ -201,14 +217,23 @@ fn exports_binary_and_ascii_ply_that_read_back_watertight() {
     let mut parsed_binary = None;
     for (name, extra) in [("patch.ply", None), ("patch-ascii.ply", Some("--ascii"))] {
         let path = dir.path().join(name);
-        let mut args = vec!["export", "builtin:patch", "--out", path.to_str().unwrap(), "--json"];
+        let mut args = vec![
+            "export",
+            "builtin:patch",
+            "--out",
+            path.to_str().unwrap(),
+            "--json",
+        ];
         args.extend(extra);
         let report = json_report(&weavelight(&args));
         assert_eq!(report["yarns"], 40);
         assert_eq!(report["interpenetrations"].as_array().unwrap().len(), 0);
         let m = parse_ply(&std::fs::read(&path).unwrap());
         assert_eq!((m.positions.len(), m.triangles.len()), counts(&report));
-        assert_eq!(report["bytes"].as_u64().unwrap(), std::fs::metadata(&path).unwrap().len());
+        assert_eq!(
+            report["bytes"].as_u64().unwrap(),
+            std::fs::metadata(&path).unwrap().len()
+        );
         m.check(40);
         match &parsed_binary {
             None => parsed_binary = Some(m),
@@ -255,8 +280,17 @@ fn human_output_and_quiet() {
     let out = weavelight(&["export", "builtin:patch", "--out", path.to_str().unwrap()]);
     assert!(out.status.success());
     let text = String::from_utf8(out.stdout).unwrap();
-    assert!(text.starts_with("wrote ") && text.contains("40 yarns"), "{text}");
-    let out = weavelight(&["--quiet", "export", "builtin:patch", "--out", path.to_str().unwrap()]);
+    assert!(
+        text.starts_with("wrote ") && text.contains("40 yarns"),
+        "{text}"
+    );
+    let out = weavelight(&[
+        "--quiet",
+        "export",
+        "builtin:patch",
+        "--out",
+        path.to_str().unwrap(),
+    ]);
     assert!(out.status.success() && out.stdout.is_empty());
 }
 
@@ -266,11 +300,32 @@ fn bad_input_is_refused_clearly() {
     let out_path = dir.path().join("x.ply");
     let out_str = out_path.to_str().unwrap();
     let cases: [(&[&str], &str); 5] = [
-        (&["export", "weaves/none.toml", "--out", out_str], "only `builtin:patch`"),
-        (&["export", "builtin:patch", "--out", "x.stl"], "pass --format ply or --format obj"),
-        (&["export", "builtin:patch", "--out", "x.obj", "--ascii"], "--ascii applies to PLY only"),
-        (&["export", "builtin:patch", "--out", out_str, "--sides", "2"], "sides = 2"),
-        (&["export", "builtin:patch", "--out", out_str, "--chord-tolerance-mm", "-1"], "chord_tolerance_mm"),
+        (
+            &["export", "weaves/none.toml", "--out", out_str],
+            "only `builtin:patch`",
+        ),
+        (
+            &["export", "builtin:patch", "--out", "x.stl"],
+            "pass --format ply or --format obj",
+        ),
+        (
+            &["export", "builtin:patch", "--out", "x.obj", "--ascii"],
+            "--ascii applies to PLY only",
+        ),
+        (
+            &["export", "builtin:patch", "--out", out_str, "--sides", "2"],
+            "sides = 2",
+        ),
+        (
+            &[
+                "export",
+                "builtin:patch",
+                "--out",
+                out_str,
+                "--chord-tolerance-mm=-1",
+            ],
+            "chord_tolerance_mm",
+        ),
     ];
     for (args, message) in cases {
         let out = weavelight(args);
@@ -283,5 +338,8 @@ fn bad_input_is_refused_clearly() {
     // A directory that does not exist: an error naming the path, no panic.
     let out = weavelight(&["export", "builtin:patch", "--out", "/nonexistent-dir/x.ply"]);
     let stderr = String::from_utf8(out.stderr).unwrap();
-    assert!(!out.status.success() && stderr.contains("/nonexistent-dir/x.ply"), "{stderr}");
+    assert!(
+        !out.status.success() && stderr.contains("/nonexistent-dir/x.ply"),
+        "{stderr}"
+    );
 }

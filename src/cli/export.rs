@@ -57,6 +57,7 @@ struct Report<'a> {
     triangles: usize,
     bytes: u64,
     interpenetrations: Vec<weavelight::geometry::interpenetration::Interpenetration>,
+    warnings: Vec<String>,
 }
 
 /// Loads the fabric named on the command line. For now only the built-in patch; the weave
@@ -65,7 +66,9 @@ pub fn load_fabric(path: &str) -> anyhow::Result<Fabric> {
     if path == "builtin:patch" {
         return Ok(plain_weave_fabric(&PatchSpec::default()));
     }
-    anyhow::bail!("cannot load {path}: only `builtin:patch` is supported until weave files are wired in")
+    anyhow::bail!(
+        "cannot load {path}: only `builtin:patch` is supported until weave files are wired in"
+    )
 }
 
 pub fn run(args: ExportArgs, global: &GlobalArgs) -> anyhow::Result<()> {
@@ -95,6 +98,29 @@ pub fn run(args: ExportArgs, global: &GlobalArgs) -> anyhow::Result<()> {
     let geometry = FabricGeometry::build(&fabric, &options)
         .with_context(|| format!("building the yarn geometry of {}", args.file))?;
     let interpenetrations = geometry.interpenetrations();
+    let mut warnings: Vec<String> = interpenetrations
+        .iter()
+        .map(|p| {
+            format!(
+                "yarns {} and {} pass through each other by {:.4} mm at ({:.3}, {:.3}, {:.3}) mm",
+                p.yarn_a,
+                p.yarn_b,
+                p.depth_mm,
+                p.position_mm[0],
+                p.position_mm[1],
+                p.position_mm[2]
+            )
+        })
+        .collect();
+    for (k, y) in geometry.yarns().iter().enumerate() {
+        if y.max_bend() >= 1.0 {
+            warnings.push(format!(
+                "yarn {k} bends tighter than its radius (radius × curvature = {:.2}): its tube \
+                 folds onto itself on the inside of the bend",
+                y.max_bend()
+            ));
+        }
+    }
     let comment = format!(
         "weavelight {} export of {} ({}), lengths in mm, v = arc length in mm",
         env!("CARGO_PKG_VERSION"),
@@ -112,15 +138,13 @@ pub fn run(args: ExportArgs, global: &GlobalArgs) -> anyhow::Result<()> {
             triangles: summary.triangles,
             bytes: summary.bytes,
             interpenetrations,
+            warnings,
         };
         println!("{}", serde_json::to_string(&report)?);
         return Ok(());
     }
-    for p in &interpenetrations {
-        eprintln!(
-            "warning: yarns {} and {} pass through each other by {:.4} mm at ({:.3}, {:.3}, {:.3}) mm",
-            p.yarn_a, p.yarn_b, p.depth_mm, p.position_mm[0], p.position_mm[1], p.position_mm[2]
-        );
+    for w in &warnings {
+        eprintln!("warning: {w}");
     }
     if !global.quiet {
         println!(

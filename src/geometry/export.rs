@@ -101,7 +101,12 @@ pub fn export(
 }
 
 /// PLY with `x y z nx ny nz s t yarn` per vertex and `vertex_indices` per face.
-pub fn write_ply(out: &mut impl Write, meshes: &[NamedMesh], binary: bool, comment: &str) -> io::Result<()> {
+pub fn write_ply(
+    out: &mut impl Write,
+    meshes: &[NamedMesh],
+    binary: bool,
+    comment: &str,
+) -> io::Result<()> {
     let vertices: usize = meshes.iter().map(|m| m.mesh.positions.len()).sum();
     let faces: usize = meshes.iter().map(|m| m.mesh.triangles.len()).sum();
     let format = if binary {
@@ -113,7 +118,11 @@ pub fn write_ply(out: &mut impl Write, meshes: &[NamedMesh], binary: bool, comme
     for line in comment.lines() {
         writeln!(out, "comment {line}")?;
     }
-    writeln!(out, "comment yarns in vertex property `yarn`, in order: {}", yarn_names(meshes))?;
+    writeln!(
+        out,
+        "comment yarns in vertex property `yarn`, in order: {}",
+        yarn_names(meshes)
+    )?;
     writeln!(out, "element vertex {vertices}")?;
     for p in ["x", "y", "z", "nx", "ny", "nz", "s", "t"] {
         writeln!(out, "property float {p}")?;
@@ -183,5 +192,9 @@ pub fn write_obj(out: &mut impl Write, meshes: &[NamedMesh], comment: &str) -> i
 }
 
 fn yarn_names(meshes: &[NamedMesh]) -> String {
-    meshes.iter().map(|m| m.name.as_str()).collect::<Vec<_>>().join(" ")
+    meshes
+        .iter()
+        .map(|m| m.name.as_str())
+        .collect::<Vec<_>>()
+        .join(" ")
 }

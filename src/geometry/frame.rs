@@ -65,7 +65,11 @@ impl AxisFrame {
 
 /// RMFs at `points` with unit `tangents` (exact curve tangents where known), starting from
 /// `first`'s normal: the double-reflection method, re-orthonormalised against round-off.
-pub fn rotation_minimising(points: &[DVec3], tangents: &[DVec3], first: AxisFrame) -> Vec<AxisFrame> {
+pub fn rotation_minimising(
+    points: &[DVec3],
+    tangents: &[DVec3],
+    first: AxisFrame,
+) -> Vec<AxisFrame> {
     assert_eq!(points.len(), tangents.len());
     let mut frames = Vec::with_capacity(points.len());
     if points.is_empty() {
@@ -159,7 +163,10 @@ mod tests {
             assert!((f.tangent.cross(f.normal) - f.binormal).length() < 1e-12);
         }
         for w in frames.windows(2) {
-            assert!(w[0].normal.dot(w[1].normal) > 0.99, "flip between neighbours");
+            assert!(
+                w[0].normal.dot(w[1].normal) > 0.99,
+                "flip between neighbours"
+            );
         }
     }
 

@@ -99,12 +99,8 @@ pub fn find(geometry: &FabricGeometry, tolerance_mm: f64) -> Vec<Interpenetratio
                 }
                 let ta = sa.t.0 + fa * (sa.t.1 - sa.t.0);
                 let tb = sb.t.0 + fb * (sb.t.1 - sb.t.0);
-                let (ta, tb, d) = closest_on_splines(
-                    ya.surface().spline(),
-                    yb.surface().spline(),
-                    ta,
-                    tb,
-                );
+                let (ta, tb, d) =
+                    closest_on_splines(ya.surface().spline(), yb.surface().spline(), ta, tb);
                 if d < limit - tolerance_mm {
                     let (sa, sb, ta, tb) = if sa.yarn < sb.yarn {
                         (sa, sb, ta, tb)
@@ -112,7 +108,10 @@ pub fn find(geometry: &FabricGeometry, tolerance_mm: f64) -> Vec<Interpenetratio
                         (sb, sa, tb, ta)
                     };
                     let (ya, yb) = (&yarns[sa.yarn as usize], &yarns[sb.yarn as usize]);
-                    let (pa, pb) = (ya.surface().spline().position(ta), yb.surface().spline().position(tb));
+                    let (pa, pb) = (
+                        ya.surface().spline().position(ta),
+                        yb.surface().spline().position(tb),
+                    );
                     contacts.push(Contact {
                         yarn_a: sa.yarn,
                         yarn_b: sb.yarn,
@@ -234,7 +233,7 @@ fn closest_on_splines(a: &CubicSpline, b: &CubicSpline, s0: f64, t0: f64) -> (f6
             [-pa.d1.dot(pb.d1), pb.d1.dot(pb.d1) - d.dot(pb.d2)],
         ];
         let det = h[0][0] * h[1][1] - h[0][1] * h[1][0];
-        if !(det.abs() > 1e-18) {
+        if det.abs() <= 1e-18 || !det.is_finite() {
             break;
         }
         let ds = (h[1][1] * g[0] - h[0][1] * g[1]) / det;

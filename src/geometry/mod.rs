@@ -198,7 +198,11 @@ pub struct YarnGeometry {
 }
 
 impl YarnGeometry {
-    fn build(yarn_id: usize, yarn: &YarnPath, options: &GeometryOptions) -> Result<Self, GeometryError> {
+    fn build(
+        yarn_id: usize,
+        yarn: &YarnPath,
+        options: &GeometryOptions,
+    ) -> Result<Self, GeometryError> {
         let (set, index) = (yarn.set, yarn.index);
         if !(yarn.radius_mm.is_finite() && yarn.radius_mm > 0.0) {
             return Err(GeometryError::Radius {
@@ -213,14 +217,13 @@ impl YarnGeometry {
         } else {
             EndCondition::Natural
         };
-        let spline = CubicSpline::new(&yarn.control_points, end, options.merge_distance_mm).map_err(
-            |source| GeometryError::Spline {
+        let spline = CubicSpline::new(&yarn.control_points, end, options.merge_distance_mm)
+            .map_err(|source| GeometryError::Spline {
                 yarn: yarn_id,
                 set,
                 index,
                 source,
-            },
-        )?;
+            })?;
         // Too-fine sampling is refused before allocating it (the chord tolerance has a floor,
         // so the segment limit is what can blow up).
         let estimate = (spline.length() / options.max_segment_mm) as usize;
@@ -333,7 +336,12 @@ impl FabricGeometry {
         let tubes = yarns
             .iter()
             .map(|y| YarnTube {
-                axis: y.surface.samples().iter().map(|s| s.position.as_vec3()).collect(),
+                axis: y
+                    .surface
+                    .samples()
+                    .iter()
+                    .map(|s| s.position.as_vec3())
+                    .collect(),
                 radius: y.radius() as f32,
             })
             .collect();

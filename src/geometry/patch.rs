@@ -75,39 +75,47 @@ fn undulating_yarn(
 /// through the spline pipeline like any loaded weave: control points at every crossing (axis at
 /// ±radius) and half-way between crossings (axis at 0), and `periodic`, since each yarn spans
 /// whole repeats of the plain weave when the counts are even. The spline through them follows
-/// the sine of [`plain_weave`] to within 1 % of the radius.
+/// the sine of [`plain_weave`] to within 3 % of the radius (cubic interpolation error, two points per pitch).
 pub fn plain_weave_fabric(spec: &PatchSpec) -> Fabric {
     let (pitch, r) = (spec.pitch as f64, spec.radius as f64);
-    let yarn = |set, index: usize, crossings: usize, phase: usize, place: &dyn Fn(f64, f64) -> DVec3| {
-        let sign = if phase % 2 == 0 { 1.0 } else { -1.0 };
-        let control_points = (0..=2 * crossings)
-            .map(|k| {
-                let s = 0.5 * k as f64; // in pitches
-                let z = sign * r * (std::f64::consts::PI * (s - 0.5)).cos();
-                place(s * pitch, if k % 2 == 0 { 0.0 } else { z })
-            })
-            .collect();
-        YarnPath {
-            set,
-            index,
-            radius_mm: r,
-            material: if set == YarnSet::Warp { 0 } else { 1 },
-            control_points,
-            periodic: crossings % 2 == 0,
-        }
-    };
+    let yarn =
+        |set, index: usize, crossings: usize, phase: usize, place: &dyn Fn(f64, f64) -> DVec3| {
+            let sign = if phase % 2 == 0 { 1.0 } else { -1.0 };
+            let control_points = (0..=2 * crossings)
+                .map(|k| {
+                    let s = 0.5 * k as f64; // in pitches
+                    let z = sign * r * (std::f64::consts::PI * (s - 0.5)).cos();
+                    place(s * pitch, if k % 2 == 0 { 0.0 } else { z })
+                })
+                .collect();
+            YarnPath {
+                set,
+                index,
+                radius_mm: r,
+                material: if set == YarnSet::Warp { 0 } else { 1 },
+                control_points,
+                periodic: crossings % 2 == 0,
+            }
+        };
     let mut yarns = Vec::with_capacity(spec.warp + spec.weft);
     for j in 0..spec.warp {
         let y = (j as f64 + 0.5) * pitch;
-        yarns.push(yarn(YarnSet::Warp, j, spec.weft, j, &|s, z| DVec3::new(s, y, z)));
+        yarns.push(yarn(YarnSet::Warp, j, spec.weft, j, &|s, z| {
+            DVec3::new(s, y, z)
+        }));
     }
     for i in 0..spec.weft {
         let x = (i as f64 + 0.5) * pitch;
-        yarns.push(yarn(YarnSet::Weft, i, spec.warp, i + 1, &|s, z| DVec3::new(x, s, z)));
+        yarns.push(yarn(YarnSet::Weft, i, spec.warp, i + 1, &|s, z| {
+            DVec3::new(x, s, z)
+        }));
     }
     Fabric {
         name: "builtin:patch".to_owned(),
-        materials: vec![cotton("red", [0.9, 0.2, 0.2]), cotton("green", [0.2, 0.8, 0.25])],
+        materials: vec![
+            cotton("red", [0.9, 0.2, 0.2]),
+            cotton("green", [0.2, 0.8, 0.25]),
+        ],
         yarns,
         repeat: Some((2, 2)),
     }

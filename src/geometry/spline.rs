@@ -126,7 +126,8 @@ impl CubicSpline {
         };
         let mut arc = vec![0.0; spline.knots.len()];
         for i in 0..spline.segment_count() {
-            arc[i + 1] = arc[i] + spline.arc_length_between(i, spline.knots[i], spline.knots[i + 1]);
+            arc[i + 1] =
+                arc[i] + spline.arc_length_between(i, spline.knots[i], spline.knots[i + 1]);
         }
         spline.arc_at_knot = arc;
         Ok(spline)
@@ -193,7 +194,9 @@ impl CubicSpline {
         let (p0, p1) = (self.points[i], self.points[i + 1]);
         let (m0, m1) = (self.second[i], self.second[i + 1]);
         SplinePoint {
-            position: a * p0 + b * p1 + ((a * a * a - a) * m0 + (b * b * b - b) * m1) * (h * h / 6.0),
+            position: a * p0
+                + b * p1
+                + ((a * a * a - a) * m0 + (b * b * b - b) * m1) * (h * h / 6.0),
             d1: (p1 - p0) / h + (-(3.0 * a * a - 1.0) * m0 + (3.0 * b * b - 1.0) * m1) * (h / 6.0),
             d2: a * m0 + b * m1,
         }
@@ -405,7 +408,12 @@ fn periodic_second_derivatives(knots: &[f64], points: &[DVec3]) -> Vec<DVec3> {
 
 /// Solves the cyclic tridiagonal system `lower[i] x[i−1] + diag[i] x[i] + upper[i] x[i+1] = rhs[i]`
 /// (indices mod m) by Sherman–Morrison on top of the Thomas algorithm; tiny systems densely.
-pub(crate) fn solve_cyclic_tridiagonal(lower: &[f64], diag: &[f64], upper: &[f64], rhs: &[DVec3]) -> Vec<DVec3> {
+pub(crate) fn solve_cyclic_tridiagonal(
+    lower: &[f64],
+    diag: &[f64],
+    upper: &[f64],
+    rhs: &[DVec3],
+) -> Vec<DVec3> {
     let m = diag.len();
     if m < 3 {
         // Wrap-around coefficients land on the same entries: assemble and solve densely.
@@ -434,7 +442,12 @@ pub(crate) fn solve_cyclic_tridiagonal(lower: &[f64], diag: &[f64], upper: &[f64
 }
 
 /// Thomas algorithm; `lower[0]` and `upper[m−1]` are ignored.
-pub(crate) fn solve_tridiagonal(lower: &[f64], diag: &[f64], upper: &[f64], rhs: &[DVec3]) -> Vec<DVec3> {
+pub(crate) fn solve_tridiagonal(
+    lower: &[f64],
+    diag: &[f64],
+    upper: &[f64],
+    rhs: &[DVec3],
+) -> Vec<DVec3> {
     let m = diag.len();
     let mut c = vec![0.0; m];
     let mut d = vec![DVec3::ZERO; m];
@@ -462,10 +475,11 @@ fn solve_dense(mut a: Vec<Vec<f64>>, mut b: Vec<DVec3>) -> Vec<DVec3> {
             .unwrap();
         a.swap(col, pivot);
         b.swap(col, pivot);
+        let pivot_row = a[col].clone();
         for row in col + 1..m {
-            let f = a[row][col] / a[col][col];
-            for k in col..m {
-                a[row][k] -= f * a[col][k];
+            let f = a[row][col] / pivot_row[col];
+            for (x, p) in a[row].iter_mut().zip(&pivot_row).skip(col) {
+                *x -= f * p;
             }
             b[row] = b[row] - f * b[col];
         }
@@ -489,7 +503,11 @@ mod tests {
         (0..n)
             .map(|k| {
                 let x = k as f64 * 0.5;
-                DVec3::new(x, 0.1 * (k as f64 * 0.7).sin(), 0.2 * if k % 2 == 0 { 1.0 } else { -1.0 })
+                DVec3::new(
+                    x,
+                    0.1 * (k as f64 * 0.7).sin(),
+                    0.2 * if k % 2 == 0 { 1.0 } else { -1.0 },
+                )
             })
             .collect()
     }
@@ -529,15 +547,31 @@ mod tests {
         // A plain-weave yarn over two repeats, drifting in y as well, so the offset is not
         // along one axis.
         let pts: Vec<DVec3> = (0..=8)
-            .map(|k| DVec3::new(0.5 * k as f64, 0.05 * k as f64, if k % 2 == 0 { 0.2 } else { -0.2 } + if k % 4 == 1 { 0.03 } else { 0.0 }))
+            .map(|k| {
+                DVec3::new(
+                    0.5 * k as f64,
+                    0.05 * k as f64,
+                    if k % 2 == 0 { 0.2 } else { -0.2 } + if k % 4 == 1 { 0.03 } else { 0.0 },
+                )
+            })
             .collect();
         let s = CubicSpline::new(&pts, EndCondition::PeriodicContinuation, 0.0).unwrap();
         let end = s.parameter_end();
         let (before, after) = (s.eval_in(s.segment_count() - 1, end), s.eval_in(0, 0.0));
         let d = s.repeat_offset();
         assert!((before.position - (after.position + d)).length() < 1e-12);
-        assert!((before.d1 - after.d1).length() < 1e-9, "{} vs {}", before.d1, after.d1);
-        assert!((before.d2 - after.d2).length() < 1e-9, "{} vs {}", before.d2, after.d2);
+        assert!(
+            (before.d1 - after.d1).length() < 1e-9,
+            "{} vs {}",
+            before.d1,
+            after.d1
+        );
+        assert!(
+            (before.d2 - after.d2).length() < 1e-9,
+            "{} vs {}",
+            before.d2,
+            after.d2
+        );
         // Evaluating on the continuation matches the translated copy.
         let p = s.eval_continued(end + 0.3).position;
         assert!((p - (s.position(0.3) + d)).length() < 1e-12);
@@ -559,7 +593,11 @@ mod tests {
         assert!(s.eval(0.5).d2.length() < 1e-12);
         assert!((s.length() - 1.0).abs() < 1e-12);
         // Three points: a zigzag repeat; the solver takes the dense path.
-        let pts = [DVec3::ZERO, DVec3::new(0.5, 0.0, 0.2), DVec3::new(1.0, 0.0, 0.0)];
+        let pts = [
+            DVec3::ZERO,
+            DVec3::new(0.5, 0.0, 0.2),
+            DVec3::new(1.0, 0.0, 0.0),
+        ];
         let s = CubicSpline::new(&pts, EndCondition::PeriodicContinuation, 0.0).unwrap();
         let (a, b) = (s.eval(0.0), s.eval_in(1, s.parameter_end()));
         assert!((a.d1 - b.d1).length() < 1e-9 && (a.d2 - b.d2).length() < 1e-9);
@@ -572,7 +610,9 @@ mod tests {
         let lower: Vec<f64> = (0..m).map(|i| 0.3 + 0.1 * i as f64).collect();
         let upper: Vec<f64> = (0..m).map(|i| 0.5 - 0.03 * i as f64).collect();
         let diag: Vec<f64> = (0..m).map(|i| 2.0 + 0.2 * i as f64).collect();
-        let rhs: Vec<DVec3> = (0..m).map(|i| DVec3::new(i as f64, 1.0, -(i as f64).sqrt())).collect();
+        let rhs: Vec<DVec3> = (0..m)
+            .map(|i| DVec3::new(i as f64, 1.0, -(i as f64).sqrt()))
+            .collect();
         let x = solve_cyclic_tridiagonal(&lower, &diag, &upper, &rhs);
         for i in 0..m {
             let ax = lower[i] * x[(i + m - 1) % m] + diag[i] * x[i] + upper[i] * x[(i + 1) % m];
@@ -602,11 +642,22 @@ mod tests {
         let s = CubicSpline::new(&pts, EndCondition::Natural, 0.0).unwrap();
         assert!(s.knots().windows(2).all(|w| w[1] > w[0]));
         // All points within the merge distance: refused with the reason.
-        let err = CubicSpline::new(&[DVec3::ZERO, DVec3::splat(1e-8)], EndCondition::Natural, 1e-6)
-            .unwrap_err();
-        assert!(matches!(err, SplineError::TooFewPoints { distinct: 1, .. }), "{err}");
-        let err = CubicSpline::new(&[DVec3::ZERO, DVec3::splat(f64::NAN)], EndCondition::Natural, 0.0)
-            .unwrap_err();
+        let err = CubicSpline::new(
+            &[DVec3::ZERO, DVec3::splat(1e-8)],
+            EndCondition::Natural,
+            1e-6,
+        )
+        .unwrap_err();
+        assert!(
+            matches!(err, SplineError::TooFewPoints { distinct: 1, .. }),
+            "{err}"
+        );
+        let err = CubicSpline::new(
+            &[DVec3::ZERO, DVec3::splat(f64::NAN)],
+            EndCondition::Natural,
+            0.0,
+        )
+        .unwrap_err();
         assert!(matches!(err, SplineError::NonFinite { index: 1, .. }));
     }
 
@@ -628,8 +679,14 @@ mod tests {
                 .map(|k| s.position(s.parameter_end() * k as f64 / 6000.0).z.abs() - h)
                 .fold(0.0, f64::max);
             let fraction = max_excess / (2.0 * h);
-            assert!(fraction < 0.10, "{end:?}: overshoot {fraction:.4} of the step");
-            assert!(fraction > 0.0, "a cubic spline does overshoot a step; check the measure");
+            assert!(
+                fraction < 0.10,
+                "{end:?}: overshoot {fraction:.4} of the step"
+            );
+            assert!(
+                fraction > 0.0,
+                "a cubic spline does overshoot a step; check the measure"
+            );
         }
     }
 
@@ -644,15 +701,23 @@ mod tests {
                 s.position(t0).distance(s.position(t1))
             })
             .sum();
-        assert!((s.length() - fine).abs() < 1e-8 * fine, "{} vs {fine}", s.length());
+        assert!(
+            (s.length() - fine).abs() < 1e-8 * fine,
+            "{} vs {fine}",
+            s.length()
+        );
         for k in 0..=50 {
             let arc = s.length() * k as f64 / 50.0;
             let t = s.parameter_at_arc_length(arc);
             assert!((s.arc_length_at(t) - arc).abs() < 1e-10, "at {arc}");
         }
         // A straight two-point spline has its chord as length.
-        let line = CubicSpline::new(&[DVec3::ZERO, DVec3::new(3.0, 4.0, 0.0)], EndCondition::Natural, 0.0)
-            .unwrap();
+        let line = CubicSpline::new(
+            &[DVec3::ZERO, DVec3::new(3.0, 4.0, 0.0)],
+            EndCondition::Natural,
+            0.0,
+        )
+        .unwrap();
         assert!((line.length() - 5.0).abs() < 1e-12);
     }
 
@@ -663,7 +728,7 @@ mod tests {
         let params = s.sample(tol, 1.0);
         // Every control point is a sample.
         for &k in s.knots() {
-            assert!(params.iter().any(|&t| t == k), "knot {k} not sampled");
+            assert!(params.contains(&k), "knot {k} not sampled");
         }
         let mut worst: f64 = 0.0;
         for w in params.windows(2) {
@@ -674,7 +739,10 @@ mod tests {
             }
         }
         assert!(worst < tol, "max chord error {worst}");
-        assert!(worst > 0.2 * tol, "sampling much denser than needed: {worst}");
+        assert!(
+            worst > 0.2 * tol,
+            "sampling much denser than needed: {worst}"
+        );
         // Tighter tolerance → about √(tol ratio) more samples (ℓ ∝ √tol).
         let dense = s.sample(tol / 16.0, 1.0).len() as f64;
         let ratio = (dense - 1.0) / (params.len() as f64 - 1.0);

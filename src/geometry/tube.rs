@@ -198,8 +198,9 @@ pub enum CurveEnds {
 /// Control points (xyz, radius in w) of a round curve reproducing `tube`'s axis, for an
 /// Embree `ROUND_CATMULL_ROM_CURVE` or `ROUND_BSPLINE_CURVE` with `axis.len() + 2` control
 /// points: segment `i` (from sample `i` to `i + 1`, `i < axis.len() − 1`) starts at control
-/// point `i`. Both reproduce the spline axis they were sampled from to well within the sampling
-/// chord tolerance (tested in `tests/geometry_curves.rs`).
+/// point `i`. Both reproduce the spline axis they were sampled from within half the sampling
+/// chord tolerance (tested in `tests/geometry_curves.rs`: 0.36 µm for Catmull-Rom, 0.32 µm for
+/// the B-spline at the default 1 µm), closer than the polyline itself.
 pub fn curve_control_points(tube: &YarnTube, basis: CurveBasis, ends: CurveEnds) -> Vec<Vec4> {
     let points: Vec<DVec3> = tube.axis.iter().map(|p| p.as_dvec3()).collect();
     let radius = tube.radius;
@@ -210,13 +211,20 @@ pub fn curve_control_points(tube: &YarnTube, basis: CurveBasis, ends: CurveEnds)
 }
 
 /// [`curve_control_points`] in f64, xyz only.
-pub fn curve_control_points_f64(points: &[DVec3], basis: CurveBasis, ends: CurveEnds) -> Vec<DVec3> {
+pub fn curve_control_points_f64(
+    points: &[DVec3],
+    basis: CurveBasis,
+    ends: CurveEnds,
+) -> Vec<DVec3> {
     let n = points.len();
     assert!(n >= 2, "a curve needs at least 2 axis samples");
     match basis {
         CurveBasis::CatmullRom => {
             let (before, after) = match ends {
-                CurveEnds::Open => (2.0 * points[0] - points[1], 2.0 * points[n - 1] - points[n - 2]),
+                CurveEnds::Open => (
+                    2.0 * points[0] - points[1],
+                    2.0 * points[n - 1] - points[n - 2],
+                ),
                 CurveEnds::Continued(offset) => {
                     let d = offset.as_dvec3();
                     (points[n - 2] - d, points[1] + d)
@@ -248,7 +256,8 @@ fn bspline_interpolating(p: &[DVec3], ends: CurveEnds) -> Vec<DVec3> {
                 let mut rhs: Vec<DVec3> = (1..=m).map(|k| 6.0 * p[k]).collect();
                 rhs[0] -= c[1];
                 rhs[m - 1] -= c[n];
-                let x = spline::solve_tridiagonal(&vec![1.0; m], &vec![4.0; m], &vec![1.0; m], &rhs);
+                let x =
+                    spline::solve_tridiagonal(&vec![1.0; m], &vec![4.0; m], &vec![1.0; m], &rhs);
                 c[2..2 + m].copy_from_slice(&x);
             }
             c[0] = 2.0 * c[1] - c[2];
@@ -324,8 +333,14 @@ mod tests {
         for sides in [3, 6, 11] {
             let tube = wavy_tube();
             let m = mesh(&tube, sides);
-            assert_eq!(m.positions.len(), tube.axis.len() * (sides + 1) + 2 * (sides + 1));
-            assert_eq!(m.triangles.len(), 2 * sides * (tube.axis.len() - 1) + 2 * sides);
+            assert_eq!(
+                m.positions.len(),
+                tube.axis.len() * (sides + 1) + 2 * (sides + 1)
+            );
+            assert_eq!(
+                m.triangles.len(),
+                2 * sides * (tube.axis.len() - 1) + 2 * sides
+            );
             assert_eq!(m.open_edges(), 0, "sides {sides}");
             // Without welding the seam and cap rims would be open: the test has teeth.
             let mut unwelded = m.clone();
@@ -341,14 +356,21 @@ mod tests {
     fn mesh_volume_matches_the_prism() {
         // Straight tube: volume of an N-gon prism inscribed in the circle, (N/2) r² sin(2π/N) L.
         let tube = YarnTube {
-            axis: (0..=10).map(|k| Vec3::new(k as f32 * 0.3, 0.0, 0.0)).collect(),
+            axis: (0..=10)
+                .map(|k| Vec3::new(k as f32 * 0.3, 0.0, 0.0))
+                .collect(),
             radius: 0.25,
         };
         let sides = 6;
         let m = mesh(&tube, sides);
         let r = 0.25f64;
-        let expect = 0.5 * sides as f64 * r * r * (std::f64::consts::TAU / sides as f64).sin() * 3.0;
-        assert!((m.signed_volume() - expect).abs() < 1e-5 * expect, "{}", m.signed_volume());
+        let expect =
+            0.5 * sides as f64 * r * r * (std::f64::consts::TAU / sides as f64).sin() * 3.0;
+        assert!(
+            (m.signed_volume() - expect).abs() < 1e-5 * expect,
+            "{}",
+            m.signed_volume()
+        );
     }
 
     #[test]

@@ -74,7 +74,12 @@ pub struct YarnSurface {
 impl YarnSurface {
     /// Samples `spline` adaptively (see [`CubicSpline::sample`]) and carries rotation-minimising
     /// frames along the samples from exact spline tangents, `u = 0` facing `+z` at the start.
-    pub fn new(spline: CubicSpline, radius: f64, chord_tolerance_mm: f64, max_segment_mm: f64) -> Self {
+    pub fn new(
+        spline: CubicSpline,
+        radius: f64,
+        chord_tolerance_mm: f64,
+        max_segment_mm: f64,
+    ) -> Self {
         let params = spline.sample(chord_tolerance_mm, max_segment_mm);
         let positions: Vec<DVec3> = params.iter().map(|&t| spline.position(t)).collect();
         let tangents: Vec<DVec3> = params.iter().map(|&t| spline.tangent(t)).collect();
@@ -167,7 +172,11 @@ impl YarnSurface {
         };
         let (segment, _) = range
             .map(|k| {
-                let d = point_segment_distance(p, self.samples[k].position, self.samples[k + 1].position);
+                let d = point_segment_distance(
+                    p,
+                    self.samples[k].position,
+                    self.samples[k + 1].position,
+                );
                 (k, d)
             })
             .min_by(|a, b| a.1.total_cmp(&b.1))
@@ -352,7 +361,13 @@ mod tests {
     /// (≈ 0.5 mm) exceeds the radius and the pipe surface is regular.
     fn surface() -> YarnSurface {
         let pts: Vec<DVec3> = (0..=8)
-            .map(|k| DVec3::new(k as f64, 0.04 * k as f64, if k % 2 == 0 { 0.2 } else { -0.2 }))
+            .map(|k| {
+                DVec3::new(
+                    k as f64,
+                    0.04 * k as f64,
+                    if k % 2 == 0 { 0.2 } else { -0.2 },
+                )
+            })
             .collect();
         let spline = CubicSpline::new(&pts, EndCondition::PeriodicContinuation, 1e-6).unwrap();
         YarnSurface::new(spline, 0.2, 1e-3, 0.25)
@@ -368,17 +383,25 @@ mod tests {
                 let u = i as f64 / 37.0;
                 let v = s.length() * j as f64 / 50.0;
                 let p = s.point(u, v);
-                for hint in [None, Some(s.sample_segment_of(s.spline().parameter_at_arc_length(v)))] {
+                for hint in [
+                    None,
+                    Some(s.sample_segment_of(s.spline().parameter_at_arc_length(v))),
+                ] {
                     let q = s.uv_of(p, hint);
                     let du = (q.u - u).abs().min(1.0 - (q.u - u).abs());
-                    worst_uv = worst_uv.max(du * s.radius() * std::f64::consts::TAU).max((q.v - v).abs());
+                    worst_uv = worst_uv
+                        .max(du * s.radius() * std::f64::consts::TAU)
+                        .max((q.v - v).abs());
                     worst_point = worst_point.max(s.point(q.u, q.v).distance(p));
                     assert!((q.distance_from_axis - 0.2).abs() < 1e-9);
                 }
             }
         }
         assert!(worst_uv < 1e-9, "(u,v) round trip off by {worst_uv} mm");
-        assert!(worst_point < 1e-9, "point round trip off by {worst_point} mm");
+        assert!(
+            worst_point < 1e-9,
+            "point round trip off by {worst_point} mm"
+        );
     }
 
     #[test]
@@ -414,7 +437,10 @@ mod tests {
         let s = surface();
         let spacing = 0.02;
         let g = s.grid(spacing);
-        assert_eq!(g.nu(), (std::f64::consts::TAU * 0.2 / spacing).ceil() as usize);
+        assert_eq!(
+            g.nu(),
+            (std::f64::consts::TAU * 0.2 / spacing).ceil() as usize
+        );
         assert_eq!(g.nv(), (s.length() / spacing).ceil() as usize);
         let (du, dv) = g.cell_size_mm();
         assert!(du <= spacing && dv <= spacing);
