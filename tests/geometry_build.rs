@@ -106,6 +106,27 @@ fn hit_points_on_the_mesh_map_to_uv_near_the_vertex_uv() {
     let m = g.mesh(yarn);
     let surface = g.yarns()[yarn].surface();
     let rings = surface.samples().len();
+    // Triangle centroids (points on the flat faces, inside the round tube) map to the
+    // segment the triangle spans, through the public hint helper.
+    for (tri, t) in m.triangles.iter().enumerate().step_by(7) {
+        let c = t
+            .iter()
+            .map(|&i| m.positions[i as usize].as_dvec3())
+            .sum::<glam::DVec3>()
+            / 3.0;
+        let hint = weavelight::geometry::tube::segment_of_triangle(tri, sides, rings - 1);
+        let q = g.uv_of(yarn, c.as_vec3(), Some(hint));
+        let mean_v = t.iter().map(|&i| m.uv[i as usize].y as f64).sum::<f64>() / 3.0;
+        assert!(
+            (q.v - mean_v).abs() < 0.1,
+            "triangle {tri}: v {} vs {mean_v}",
+            q.v
+        );
+        assert!(q.distance_from_axis <= surface.radius() + 1e-6);
+        assert!(q.distance_from_axis > 0.4 * surface.radius());
+        let back = g.point_at(yarn, q.u, q.v);
+        assert!((back.distance(c) - (surface.radius() - q.distance_from_axis)).abs() < 1e-5);
+    }
     for ring in (0..rings).step_by(13) {
         for s in 0..sides {
             let k = ring * (sides + 1) + s;

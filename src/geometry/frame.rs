@@ -196,6 +196,7 @@ mod tests {
             let expect = nf * theta.cos() + bf * theta.sin();
             worst = worst.max((f.normal - expect).length());
         }
+        eprintln!("helix RMF vs analytic: {worst:.1e}");
         assert!(worst < 1e-5, "RMF off the analytic one by {worst}");
     }
 

@@ -166,15 +166,16 @@ pub enum GeometryError {
         source: SplineError,
     },
     #[error(
-        "yarn {yarn} ({set:?} {index}): axis needs {samples} samples at a chord tolerance of \
-         {chord_tolerance_mm} mm, more than the limit of {limit}"
+        "yarn {yarn} ({set:?} {index}): {length_mm} mm of axis at max_segment_mm = \
+         {max_segment_mm} needs about {samples} samples, more than the limit of {limit}"
     )]
     TooManySamples {
         yarn: usize,
         set: YarnSet,
         index: usize,
+        length_mm: f64,
         samples: usize,
-        chord_tolerance_mm: f64,
+        max_segment_mm: f64,
         limit: usize,
     },
 }
@@ -232,8 +233,9 @@ impl YarnGeometry {
                 yarn: yarn_id,
                 set,
                 index,
+                length_mm: spline.length(),
                 samples: estimate,
-                chord_tolerance_mm: options.chord_tolerance_mm,
+                max_segment_mm: options.max_segment_mm,
                 limit: MAX_SAMPLES_PER_YARN,
             });
         }
@@ -378,6 +380,19 @@ impl FabricGeometry {
     /// with end tangents from the periodic continuation where the yarn has one.
     pub fn curve_control_points(&self, yarn: usize, basis: tube::CurveBasis) -> Vec<glam::Vec4> {
         tube::curve_control_points(&self.tubes[yarn], basis, self.yarns[yarn].curve_ends())
+    }
+
+    /// `(u,v)` of a surface point of yarn `yarn` (e.g. a ray hit), with an optional segment hint:
+    /// a curve or segment primitive id, or [`tube::segment_of_triangle`] for mesh hits.
+    pub fn uv_of(&self, yarn: usize, point: Vec3, segment_hint: Option<usize>) -> uv::UvPoint {
+        self.yarns[yarn]
+            .surface
+            .uv_of(point.as_dvec3(), segment_hint)
+    }
+
+    /// The point of yarn `yarn`'s round tube at `(u, v)`, mm.
+    pub fn point_at(&self, yarn: usize, u: f64, v: f64) -> DVec3 {
+        self.yarns[yarn].surface.point(u, v)
     }
 
     /// Pairs of yarns whose tubes pass through each other, deeper than

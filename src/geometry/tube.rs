@@ -173,6 +173,20 @@ pub(crate) fn mesh_from_frames(
     m
 }
 
+/// The axis segment (sample `k` to `k + 1`) a triangle of a [`mesh`] with `sides` sides and
+/// `segments` axis segments belongs to: the segment hint for
+/// [`YarnSurface::uv_of`](super::uv::YarnSurface::uv_of). Cap triangles give the end segments.
+pub fn segment_of_triangle(triangle: usize, sides: usize, segments: usize) -> usize {
+    let side_triangles = 2 * sides * segments;
+    if triangle < side_triangles {
+        triangle / (2 * sides)
+    } else if triangle < side_triangles + sides {
+        0
+    } else {
+        segments.saturating_sub(1)
+    }
+}
+
 /// Embree round-curve bases the tubes can be uploaded as.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum CurveBasis {
@@ -386,6 +400,15 @@ mod tests {
                 assert!((radial - *n).length() < 1e-4, "vertex {k}");
             }
         }
+        // Triangle → segment: side quads ring by ring, then the start cap, then the end cap.
+        let segments = tube.axis.len() - 1;
+        assert_eq!(segment_of_triangle(0, 6, segments), 0);
+        assert_eq!(segment_of_triangle(12 * 5 + 3, 6, segments), 5);
+        assert_eq!(segment_of_triangle(12 * segments, 6, segments), 0);
+        assert_eq!(
+            segment_of_triangle(12 * segments + 6, 6, segments),
+            segments - 1
+        );
         // uv: u steps by 1/N round each ring, seam copy at 1, v increasing along.
         assert_eq!(m.uv[6].x, 1.0);
         assert!((m.uv[1].x - 1.0 / 6.0).abs() < 1e-7);

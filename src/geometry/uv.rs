@@ -397,6 +397,7 @@ mod tests {
                 }
             }
         }
+        eprintln!("(u,v) round trip {worst_uv:.1e} mm, point round trip {worst_point:.1e} mm");
         assert!(worst_uv < 1e-9, "(u,v) round trip off by {worst_uv} mm");
         assert!(
             worst_point < 1e-9,
