@@ -295,3 +295,37 @@ fn periodic_yarn_tangent_matches_across_the_repeat() {
         assert!((start.d1 - end.d1).length() < 1e-9 && (start.d2 - end.d2).length() < 1e-9);
     }
 }
+
+#[test]
+fn fabric_frames_are_orthonormal_and_never_flip() {
+    let g = FabricGeometry::build(
+        &plain_weave_fabric(&PatchSpec::default()),
+        &GeometryOptions::default(),
+    )
+    .unwrap();
+    let mut worst_dot: f64 = 1.0;
+    for y in g.yarns() {
+        let samples = y.surface().samples();
+        for s in samples {
+            let f = s.frame;
+            assert!(
+                (f.normal.length() - 1.0).abs() < 1e-12 && f.normal.dot(f.tangent).abs() < 1e-12
+            );
+            assert!((f.tangent - y.spline().tangent(s.t)).length() < 1e-12);
+        }
+        for w in samples.windows(2) {
+            worst_dot = worst_dot.min(w[0].frame.normal.dot(w[1].frame.normal));
+        }
+        // A plain-weave yarn undulates in one plane: the RMF keeps its binormal across it.
+        let b0 = samples[0].frame.binormal;
+        assert!(
+            samples
+                .iter()
+                .all(|s| s.frame.binormal.dot(b0) > 1.0 - 1e-9)
+        );
+    }
+    assert!(
+        worst_dot > 0.99,
+        "neighbouring frames turn by up to acos({worst_dot})"
+    );
+}

@@ -173,6 +173,13 @@ pub(crate) fn mesh_from_frames(
     m
 }
 
+/// Index of the vertex at `side` (`0 ≤ side ≤ sides`; `sides` is the seam copy of side 0) of
+/// axis ring `ring` in a [`mesh`] with `sides` sides: rings of `sides + 1` vertices come first,
+/// in axis order, then the two caps (centre, then a copy of the ring).
+pub fn ring_vertex(ring: usize, side: usize, sides: usize) -> usize {
+    ring * (sides + 1) + side
+}
+
 /// The axis segment (sample `k` to `k + 1`) a triangle of a [`mesh`] with `sides` sides and
 /// `segments` axis segments belongs to: the segment hint for
 /// [`YarnSurface::uv_of`](super::uv::YarnSurface::uv_of). Cap triangles give the end segments.
@@ -391,7 +398,8 @@ mod tests {
     fn normals_are_unit_and_radial_on_the_sides() {
         let tube = wavy_tube();
         let m = mesh(&tube, 6);
-        let ring_len = 7;
+        let ring_len = ring_vertex(1, 0, 6);
+        assert_eq!(ring_len, 7);
         for (k, (p, n)) in m.positions.iter().zip(&m.normals).enumerate() {
             assert!((n.length() - 1.0).abs() < 1e-5);
             if k < tube.axis.len() * ring_len {
