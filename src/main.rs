@@ -23,6 +23,8 @@ enum Command {
     Check(cli::check::CheckArgs),
     /// Where the sun stands, how strong and what colour, for a date, time and place.
     Sun(cli::sun::SunArgs),
+    /// Write a fabric's yarn tubes as a PLY or OBJ mesh.
+    Export(cli::export::ExportArgs),
 }
 
 fn main() -> ExitCode {
@@ -30,6 +32,7 @@ fn main() -> ExitCode {
     let result = cli::init(&cli.global).and_then(|()| match cli.command {
         Command::Check(args) => cli::check::run(args, &cli.global),
         Command::Sun(args) => cli::sun::run(args, &cli.global),
+        Command::Export(args) => cli::export::run(args, &cli.global),
     });
     match result {
         Ok(()) => ExitCode::SUCCESS,

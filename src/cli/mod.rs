@@ -2,6 +2,7 @@
 
 pub mod check;
 pub mod sun;
+pub mod export;
 
 use anyhow::Context;
 use clap::Args;
