@@ -21,12 +21,15 @@ struct Cli {
 enum Command {
     /// Cross-check the ray backends against each other and the exact reference.
     Check(cli::check::CheckArgs),
+    /// Weave files: inspect them (`weave info`).
+    Weave(cli::weave::WeaveArgs),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = cli::init(&cli.global).and_then(|()| match cli.command {
         Command::Check(args) => cli::check::run(args, &cli.global),
+        Command::Weave(args) => cli::weave::run(args, &cli.global),
     });
     match result {
         Ok(()) => ExitCode::SUCCESS,

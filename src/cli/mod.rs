@@ -1,6 +1,7 @@
 //! Subcommands, one module each; shared flags and start-up here.
 
 pub mod check;
+pub mod weave;
 
 use anyhow::Context;
 use clap::Args;

@@ -2,10 +2,16 @@
 //! through. This is the first stage of the pipeline; `geometry` turns a [`Fabric`] into tubes.
 //!
 //! Sources: hand-written weave files in `weaves/` (explicit points or a weave pattern) and WIF
-//! drafts.
+//! drafts. [`load`] picks the reader by file extension: `.toml` ([`file`]) or `.wif` ([`wif`]).
+
+pub mod file;
+pub mod pattern;
+pub mod wif;
 
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use thiserror::Error;
 
 /// Optical and surface properties of a yarn's material (lengths in mm).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -68,4 +74,103 @@ impl Fabric {
     pub fn count(&self, set: YarnSet) -> usize {
         self.yarns.iter().filter(|y| y.set == set).count()
     }
+}
+
+impl Fabric {
+    /// Axis-aligned bounds of the yarns: control points ± radius, mm. `None` without yarns.
+    pub fn bounds_mm(&self) -> Option<[DVec3; 2]> {
+        self.yarns
+            .iter()
+            .flat_map(|y| y.control_points.iter().map(move |p| (p, y.radius_mm)))
+            .map(|(p, r)| [*p - DVec3::splat(r), *p + DVec3::splat(r)])
+            .reduce(|a, b| [a[0].min(b[0]), a[1].max(b[1])])
+    }
+}
+
+/// Why a weave could not be loaded. Every variant names the file; parse and validation errors
+/// also the line and the field.
+#[derive(Debug, Error)]
+pub enum WeaveError {
+    #[error("{}: cannot read", path.display())]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// TOML syntax or type error.
+    #[error("{}:{line}:{column}: {field}: {message}", path.display())]
+    Toml {
+        path: PathBuf,
+        line: usize,
+        column: usize,
+        field: String,
+        message: String,
+    },
+    /// A value out of range or inconsistent with the rest of the file.
+    #[error("{}:{line}: {field}: {message}", path.display())]
+    Invalid {
+        path: PathBuf,
+        line: usize,
+        field: String,
+        message: String,
+    },
+    /// A defect in a WIF draft.
+    #[error("{}{}: {error}", path.display(), error.line.map(|l| format!(":{l}")).unwrap_or_default())]
+    Wif { path: PathBuf, error: wif::WifError },
+    #[error("{}: unknown weave file type (expected .toml or .wif)", path.display())]
+    UnknownFormat { path: PathBuf },
+}
+
+/// A loaded fabric and the weave-level warnings about it (defaults chosen, yarns scaled,
+/// crossings too tight, floats that never interlace, …).
+#[derive(Clone, Debug)]
+pub struct Loaded {
+    pub fabric: Fabric,
+    pub warnings: Vec<String>,
+}
+
+/// Loads a weave file (`.toml` or `.wif`).
+pub fn load(path: &Path) -> Result<Fabric, WeaveError> {
+    load_with_warnings(path).map(|l| l.fabric)
+}
+
+/// Loads a weave file (`.toml` or `.wif`) with its warnings.
+pub fn load_with_warnings(path: &Path) -> Result<Loaded, WeaveError> {
+    let extension = path
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase());
+    match extension.as_deref() {
+        Some("toml") => {
+            let source = std::fs::read_to_string(path).map_err(|source| WeaveError::Io {
+                path: path.to_owned(),
+                source,
+            })?;
+            file::parse(path, &source)
+        }
+        Some("wif") => {
+            let draft = read_wif(path)?;
+            let name = draft.title.clone().unwrap_or_else(|| {
+                path.file_stem()
+                    .map_or_else(|| "draft".to_owned(), |s| s.to_string_lossy().into_owned())
+            });
+            let (fabric, warnings) = wif::to_fabric(&draft, name, &wif::ColourOptics::default());
+            Ok(Loaded { fabric, warnings })
+        }
+        _ => Err(WeaveError::UnknownFormat {
+            path: path.to_owned(),
+        }),
+    }
+}
+
+/// Reads and decodes a WIF draft. Bytes that are not UTF-8 (older drafts are often Latin-1) are
+/// replaced: only ASCII keys and numbers are read.
+pub fn read_wif(path: &Path) -> Result<wif::Draft, WeaveError> {
+    let bytes = std::fs::read(path).map_err(|source| WeaveError::Io {
+        path: path.to_owned(),
+        source,
+    })?;
+    wif::parse(&String::from_utf8_lossy(&bytes)).map_err(|error| WeaveError::Wif {
+        path: path.to_owned(),
+        error,
+    })
 }

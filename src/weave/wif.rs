@@ -1,0 +1,789 @@
+//! WIF 1.1 drafts (Weaving Information File, 20 April 1997): an INI-style text file with the
+//! loom set-up. This module reads one into a [`Draft`] — the drawdown as an [`Interlacing`],
+//! per-thread colours, spacing and thickness in mm — and turns a draft into a [`Fabric`].
+//!
+//! What is read: `[WEAVING]` (Shafts, Treadles, Rising Shed), `[WARP]`/`[WEFT]` (Threads, Color,
+//! Spacing, Thickness, Units), `[COLOR PALETTE]` (Range), `[COLOR TABLE]`, `[THREADING]`, and
+//! either `[LIFTPLAN]` or `[TIEUP]` with `[TREADLING]`, plus the per-thread `[WARP COLORS]`,
+//! `[WEFT COLORS]`, `[WARP SPACING]`, `[WEFT SPACING]`, `[WARP THICKNESS]`, `[WEFT THICKNESS]`.
+//! Section names and keys are case-insensitive; other sections are ignored; a missing or empty
+//! per-thread entry takes the set's default, and shaft, treadle or thread `0` means "none".
+//!
+//! Drawdown: warp end `j` is lifted on pick `i` when one of its shafts is among the shafts raised
+//! on that pick (the lift plan's, or the union of the tie-ups of the pick's treadles). With a
+//! rising shed a lifted end lies over the pick; with a sinking shed the listed shafts sink, so
+//! an end that is *not* among them lies over.
+//!
+//! Thickness larger than spacing — common, since drafting programs give the yarn's free
+//! diameter while in cloth it flattens — cannot be flattened here (yarn tubes are round), so
+//! [`to_fabric`] scales every radius by one factor, the largest that leaves neighbours side by
+//! side and crossings clear ([`pattern::check`]), and says so in a warning.
+
+use super::pattern::{self, Interlacing, ThreadSet};
+use super::{Fabric, Material};
+use std::collections::{BTreeMap, BTreeSet, HashMap};
+use thiserror::Error;
+
+/// A defect in a draft: where (line, section and key) and what.
+#[derive(Debug, Error, Clone, PartialEq)]
+#[error("{place}: {message}")]
+pub struct WifError {
+    /// 1-based line of the offending entry or section, when there is one.
+    pub line: Option<usize>,
+    /// `[SECTION]` or `[SECTION] key`.
+    pub place: String,
+    pub message: String,
+}
+
+/// One thread set of a draft, per thread.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Threads {
+    pub spacing_mm: Vec<f64>,
+    /// The yarn's diameter as the draft gives it (the spacing where it gives none).
+    pub thickness_mm: Vec<f64>,
+    /// Index into [`Draft::colours`], `None` where the draft gives no colour.
+    pub colour: Vec<Option<usize>>,
+}
+
+/// A WIF draft, decoded.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Draft {
+    pub title: Option<String>,
+    /// The drawdown: `warp_over(pick, end)`.
+    pub interlacing: Interlacing,
+    pub rising_shed: bool,
+    pub warp: Threads,
+    pub weft: Threads,
+    /// Colour table, index → RGB in [0, 1] (the palette range mapped to [0, 1]).
+    pub colours: BTreeMap<usize, [f64; 3]>,
+    /// Defaults the importer had to choose (no spacing, no thickness given).
+    pub warnings: Vec<String>,
+}
+
+/// Material parameters WIF does not carry, applied to every colour of a draft.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ColourOptics {
+    pub tau_per_mm: f64,
+    /// Phong K_d as a fraction of the colour (linear RGB).
+    pub kd_fraction: f64,
+    pub ks: f64,
+    pub phong_exponent: f64,
+    pub hg_g: f64,
+    pub ior: Option<f64>,
+}
+
+impl Default for ColourOptics {
+    /// τ = 5/mm gives a 0.2–0.5 mm yarn an optical thickness of 2–5: translucent at its edges,
+    /// opaque through its middle, like spun cotton or wool; a weak, broad gloss.
+    fn default() -> Self {
+        Self {
+            tau_per_mm: 5.0,
+            kd_fraction: 0.1,
+            ks: 0.04,
+            phong_exponent: 10.0,
+            hg_g: 0.0,
+            ior: None,
+        }
+    }
+}
+
+/// Where no spacing is given at all: 25 threads per inch, a common handweaving sett.
+const DEFAULT_SPACING_MM: f64 = 25.4 / 25.0;
+
+/// The albedo of threads the draft gives no colour: undyed, off-white.
+const UNDYED_LINEAR_RGB: [f64; 3] = [0.7, 0.68, 0.62];
+
+/// The sections, keyed by lower-case name.
+struct Ini<'a> {
+    sections: HashMap<String, Section<'a>>,
+}
+
+struct Section<'a> {
+    /// As written, for messages.
+    name: &'a str,
+    line: usize,
+    /// Lower-case key → (value, line); a later duplicate replaces an earlier one.
+    entries: HashMap<String, (&'a str, usize)>,
+    /// Lines that are not `key=value`: only an error if the section is one we read.
+    stray_line: Option<usize>,
+}
+
+impl<'a> Ini<'a> {
+    fn parse(text: &'a str) -> Self {
+        let mut sections: HashMap<String, Section<'a>> = HashMap::new();
+        let mut current: Option<String> = None;
+        for (n, raw) in text.lines().enumerate() {
+            let line = n + 1;
+            let trimmed = raw.trim().trim_start_matches('\u{feff}');
+            if trimmed.is_empty() || trimmed.starts_with(';') {
+                continue;
+            }
+            if let Some(name) = trimmed.strip_prefix('[').and_then(|t| t.strip_suffix(']')) {
+                let name = name.trim();
+                let key = name.to_ascii_lowercase();
+                sections.entry(key.clone()).or_insert(Section {
+                    name,
+                    line,
+                    entries: HashMap::new(),
+                    stray_line: None,
+                });
+                current = Some(key);
+                continue;
+            }
+            let Some(section) = current.as_ref().and_then(|k| sections.get_mut(k)) else {
+                continue; // text before the first section: not part of any
+            };
+            match trimmed.split_once('=') {
+                Some((key, value)) => {
+                    section
+                        .entries
+                        .insert(key.trim().to_ascii_lowercase(), (value.trim(), line));
+                }
+                None => {
+                    section.stray_line.get_or_insert(line);
+                }
+            }
+        }
+        Self { sections }
+    }
+
+    /// The section, if present; an error if it has lines that are not `key=value`.
+    fn section(&self, name: &str) -> Result<Option<&Section<'a>>, WifError> {
+        match self.sections.get(name) {
+            Some(s) => match s.stray_line {
+                Some(line) => Err(WifError {
+                    line: Some(line),
+                    place: format!("[{}]", s.name),
+                    message: "expected key=value".into(),
+                }),
+                None => Ok(Some(s)),
+            },
+            None => Ok(None),
+        }
+    }
+
+    fn require(&self, name: &str, why: &str) -> Result<&Section<'a>, WifError> {
+        self.section(name)?.ok_or_else(|| WifError {
+            line: None,
+            place: format!("[{}]", name.to_ascii_uppercase()),
+            message: format!("missing section: {why}"),
+        })
+    }
+}
+
+impl<'a> Section<'a> {
+    fn get(&self, key: &str) -> Option<(&'a str, usize)> {
+        self.entries.get(key).copied()
+    }
+
+    fn error(&self, key: &str, line: Option<usize>, message: String) -> WifError {
+        WifError {
+            line: line.or(Some(self.line)),
+            place: format!("[{}] {key}", self.name),
+            message,
+        }
+    }
+
+    /// A value parsed by `parse` (`None` for an absent or empty entry).
+    fn parsed<T>(
+        &self,
+        key: &str,
+        parse: impl Fn(&str) -> Result<T, String>,
+    ) -> Result<Option<T>, WifError> {
+        match self.get(key) {
+            Some((v, _)) if v.is_empty() => Ok(None),
+            Some((v, line)) => parse(v)
+                .map(Some)
+                .map_err(|m| self.error(key, Some(line), m)),
+            None => Ok(None),
+        }
+    }
+
+    /// Entries whose keys are thread, pick or treadle numbers `1..=count`, parsed. Empty values
+    /// are left out (they mean "the default").
+    fn numbered<T>(
+        &self,
+        count: usize,
+        what: &str,
+        parse: impl Fn(&str) -> Result<T, String>,
+    ) -> Result<BTreeMap<usize, T>, WifError> {
+        let mut out = BTreeMap::new();
+        for (key, &(value, line)) in &self.entries {
+            let k: usize = key
+                .parse()
+                .map_err(|_| self.error(key, Some(line), format!("expected a {what} number")))?;
+            if k == 0 || k > count {
+                return Err(self.error(
+                    key,
+                    Some(line),
+                    format!("{what} {k} is outside 1..={count}"),
+                ));
+            }
+            if !value.is_empty() {
+                out.insert(k, parse(value).map_err(|m| self.error(key, Some(line), m))?);
+            }
+        }
+        Ok(out)
+    }
+}
+
+fn parse_bool(v: &str) -> Result<bool, String> {
+    match v.to_ascii_lowercase().as_str() {
+        "true" | "yes" | "on" | "1" => Ok(true),
+        "false" | "no" | "off" | "0" => Ok(false),
+        _ => Err(format!("expected true or false, got {v:?}")),
+    }
+}
+
+fn parse_count(v: &str) -> Result<usize, String> {
+    v.parse()
+        .map_err(|_| format!("expected a whole number, got {v:?}"))
+}
+
+fn parse_positive(v: &str) -> Result<f64, String> {
+    match v.parse::<f64>() {
+        Ok(x) if x.is_finite() && x > 0.0 => Ok(x),
+        Ok(x) => Err(format!("must be a positive length, got {x}")),
+        Err(_) => Err(format!("expected a number, got {v:?}")),
+    }
+}
+
+/// A comma-separated list of numbers; `0` entries ("none") are dropped.
+fn parse_list(v: &str) -> Result<Vec<usize>, String> {
+    v.split(',')
+        .map(str::trim)
+        .filter(|s| !s.is_empty())
+        .map(|s| {
+            s.parse::<usize>()
+                .map_err(|_| format!("expected numbers, got {s:?}"))
+        })
+        .filter(|r| !matches!(r, Ok(0)))
+        .collect()
+}
+
+/// Millimetres per unit.
+fn parse_units(v: &str) -> Result<f64, String> {
+    let u = v.to_ascii_lowercase();
+    if u.starts_with("decipoint") {
+        Ok(25.4 / 720.0)
+    } else if u.starts_with("inch") || u == "in" {
+        Ok(25.4)
+    } else if u.starts_with("centimet") || u == "cm" {
+        Ok(10.0)
+    } else if u.starts_with("millimet") || u == "mm" {
+        Ok(1.0)
+    } else {
+        Err(format!(
+            "unknown unit {v:?} (WIF allows Decipoints, Inches, Centimeters)"
+        ))
+    }
+}
+
+/// Checks every number in `lists` is within `1..=limit` (when the loom's size is given).
+fn within(
+    section: &Section,
+    lists: &BTreeMap<usize, Vec<usize>>,
+    what: &str,
+    limit: Option<(usize, &str)>,
+) -> Result<(), WifError> {
+    let Some((limit, limit_key)) = limit else {
+        return Ok(());
+    };
+    for (k, list) in lists {
+        if let Some(&bad) = list.iter().find(|&&x| x > limit) {
+            let line = section.get(&k.to_string()).map(|(_, l)| l);
+            return Err(section.error(
+                &k.to_string(),
+                line,
+                format!("{what} {bad} does not exist: the loom has {limit_key}={limit}"),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Decodes a draft from the file's text.
+pub fn parse(text: &str) -> Result<Draft, WifError> {
+    let ini = Ini::parse(text);
+    ini.require("wif", "every WIF file starts with [WIF]")?;
+    ini.require("contents", "WIF requires a [CONTENTS] section")?;
+    let mut warnings = Vec::new();
+
+    let weaving = ini.section("weaving")?;
+    let get_count = |key| weaving.map_or(Ok(None), |s| s.parsed(key, parse_count));
+    let shafts = get_count("shafts")?;
+    let treadles = get_count("treadles")?;
+    let rising_shed = weaving
+        .map_or(Ok(None), |s| s.parsed("rising shed", parse_bool))?
+        .unwrap_or(true);
+
+    let palette = ini.section("color palette")?;
+    let range = match palette.and_then(|p| p.get("range").map(|r| (p, r))) {
+        Some((p, (v, line))) => {
+            let bounds: Vec<f64> = v.split(',').filter_map(|x| x.trim().parse().ok()).collect();
+            match bounds[..] {
+                [lo, hi] if lo < hi => (lo, hi),
+                _ => {
+                    return Err(p.error(
+                        "Range",
+                        Some(line),
+                        format!("expected low,high with low < high, got {v:?}"),
+                    ));
+                }
+            }
+        }
+        None => (0.0, 255.0),
+    };
+    let colours = match ini.section("color table")? {
+        Some(table) => table.numbered(usize::MAX, "colour", |v| {
+            let rgb: Vec<f64> = v
+                .split(',')
+                .map(|c| {
+                    c.trim()
+                        .parse::<f64>()
+                        .map_err(|_| format!("expected r,g,b numbers, got {v:?}"))
+                })
+                .collect::<Result<_, _>>()?;
+            let [r, g, b] = rgb[..] else {
+                return Err(format!("expected three numbers r,g,b, got {v:?}"));
+            };
+            let unit = |c: f64| {
+                if (range.0..=range.1).contains(&c) {
+                    Ok((c - range.0) / (range.1 - range.0))
+                } else {
+                    Err(format!(
+                        "colour component {c} is outside the palette range {}..={}",
+                        range.0, range.1
+                    ))
+                }
+            };
+            Ok([unit(r)?, unit(g)?, unit(b)?])
+        })?,
+        None => BTreeMap::new(),
+    };
+    let has_colour_table = ini.section("color table")?.is_some();
+
+    let warp = threads(&ini, "warp", &colours, has_colour_table, &mut warnings)?;
+    let weft = threads(&ini, "weft", &colours, has_colour_table, &mut warnings)?;
+    let (ends, picks) = (warp.spacing_mm.len(), weft.spacing_mm.len());
+
+    let shaft_limit = shafts.map(|n| (n, "Shafts"));
+    let threading = match ini.section("threading")? {
+        Some(s) => {
+            let t = s.numbered(ends, "warp thread", parse_list)?;
+            within(s, &t, "shaft", shaft_limit)?;
+            t
+        }
+        None => BTreeMap::new(),
+    };
+    let lifts = lift_plan(&ini, picks, shaft_limit, treadles.map(|n| (n, "Treadles")))?;
+    if threading.is_empty() {
+        warnings.push(
+            "no [THREADING]: no warp end is on a shaft, so the weft lies over every end".into(),
+        );
+    }
+
+    let interlacing = Interlacing::from_fn(ends, picks, |i, j| {
+        let lifted = match (threading.get(&(j + 1)), lifts.get(&(i + 1))) {
+            (Some(on), Some(raised)) => on.iter().any(|s| raised.contains(s)),
+            _ => false,
+        };
+        lifted == rising_shed
+    });
+    let title = ini
+        .section("text")?
+        .and_then(|s| s.get("title"))
+        .map(|(t, _)| t.to_owned());
+    Ok(Draft {
+        title,
+        interlacing,
+        rising_shed,
+        warp,
+        weft,
+        colours,
+        warnings,
+    })
+}
+
+/// The shafts raised on each pick (1-based pick → shafts), from the lift plan or from the
+/// tie-up and treadling.
+fn lift_plan(
+    ini: &Ini,
+    picks: usize,
+    shafts: Option<(usize, &str)>,
+    treadles: Option<(usize, &str)>,
+) -> Result<BTreeMap<usize, BTreeSet<usize>>, WifError> {
+    if let Some(liftplan) = ini.section("liftplan")? {
+        let plan = liftplan.numbered(picks, "weft pick", parse_list)?;
+        within(liftplan, &plan, "shaft", shafts)?;
+        return Ok(plan
+            .into_iter()
+            .map(|(k, v)| (k, v.into_iter().collect()))
+            .collect());
+    }
+    let (tieup, treadling) = (ini.section("tieup")?, ini.section("treadling")?);
+    let (tieup, treadling) = match (tieup, treadling) {
+        (Some(t), Some(d)) => (t, d),
+        (None, Some(_)) => {
+            return Err(WifError {
+                line: None,
+                place: "[TIEUP]".into(),
+                message: "missing section: [TREADLING] names treadles but no tie-up says which shafts they raise (and there is no [LIFTPLAN])".into(),
+            });
+        }
+        (Some(_), None) => {
+            return Err(WifError {
+                line: None,
+                place: "[TREADLING]".into(),
+                message: "missing section: a [TIEUP] but no treadling says which treadles each pick uses (and there is no [LIFTPLAN])".into(),
+            });
+        }
+        (None, None) => {
+            return Err(WifError {
+                line: None,
+                place: "[LIFTPLAN]".into(),
+                message: "missing section: neither a [LIFTPLAN] nor a [TIEUP] with [TREADLING] says which shafts rise on each pick".into(),
+            });
+        }
+    };
+    let treadle_count = treadles.map_or(usize::MAX, |(n, _)| n);
+    let ties = tieup.numbered(treadle_count, "treadle", parse_list)?;
+    within(tieup, &ties, "shaft", shafts)?;
+    let steps = treadling.numbered(picks, "weft pick", parse_list)?;
+    within(treadling, &steps, "treadle", treadles)?;
+    Ok(steps
+        .into_iter()
+        .map(|(pick, used)| {
+            let raised = used
+                .iter()
+                .filter_map(|t| ties.get(t))
+                .flatten()
+                .copied()
+                .collect();
+            (pick, raised)
+        })
+        .collect())
+}
+
+/// One thread set: count, spacing, thickness and colour per thread.
+fn threads(
+    ini: &Ini,
+    set: &str,
+    colours: &BTreeMap<usize, [f64; 3]>,
+    has_colour_table: bool,
+    warnings: &mut Vec<String>,
+) -> Result<Threads, WifError> {
+    let upper = set.to_ascii_uppercase();
+    let main = ini.require(set, "it gives the number of threads")?;
+    let count = main
+        .parsed("threads", parse_count)?
+        .filter(|&n| n > 0)
+        .ok_or_else(|| {
+            main.error(
+                "Threads",
+                None,
+                "missing or zero: how many threads the set has".into(),
+            )
+        })?;
+    let units = main.parsed("units", parse_units)?;
+    let length = |key: &str, section: &Section, value: f64, line: Option<usize>| {
+        units.map(|u| value * u).ok_or_else(|| {
+            section.error(
+                key,
+                line,
+                format!("a length needs [{upper}] Units (Decipoints, Inches or Centimeters)"),
+            )
+        })
+    };
+
+    // Spacing and thickness: the set's value, overridden per thread.
+    let per_thread = |what: &str,
+                      section_suffix: &str,
+                      warnings: &mut Vec<String>|
+     -> Result<Option<Vec<f64>>, WifError> {
+        let default = match main.parsed(what, parse_positive)? {
+            Some(v) => Some(length(what, main, v, main.get(what).map(|(_, l)| l))?),
+            None => None,
+        };
+        let overrides = match ini.section(&format!("{set} {section_suffix}"))? {
+            Some(s) => {
+                let raw = s.numbered(count, "thread", parse_positive)?;
+                let mut out = BTreeMap::new();
+                for (k, v) in raw {
+                    out.insert(
+                        k,
+                        length(&k.to_string(), s, v, s.get(&k.to_string()).map(|(_, l)| l))?,
+                    );
+                }
+                out
+            }
+            None => BTreeMap::new(),
+        };
+        if default.is_none() && overrides.is_empty() {
+            return Ok(None);
+        }
+        let mut missing = 0;
+        let values = (1..=count)
+            .map(|k| {
+                overrides.get(&k).copied().or(default).unwrap_or_else(|| {
+                    missing += 1;
+                    f64::NAN
+                })
+            })
+            .collect::<Vec<_>>();
+        if missing > 0 {
+            // Some threads have a value, others none and no set default: use the mean given.
+            let given: Vec<f64> = values.iter().copied().filter(|v| !v.is_nan()).collect();
+            let mean = given.iter().sum::<f64>() / given.len() as f64;
+            warnings.push(format!(
+                "[{upper} {}]: {missing} thread(s) have no {what} and [{upper}] gives no default; used the mean, {mean:.3} mm",
+                section_suffix.to_ascii_uppercase()
+            ));
+            return Ok(Some(
+                values
+                    .into_iter()
+                    .map(|v| if v.is_nan() { mean } else { v })
+                    .collect(),
+            ));
+        }
+        Ok(Some(values))
+    };
+    let spacing_mm = match per_thread("spacing", "spacing", warnings)? {
+        Some(s) => s,
+        None => {
+            warnings.push(format!(
+                "[{upper}] gives no spacing: assumed {DEFAULT_SPACING_MM:.3} mm (25 threads per inch)"
+            ));
+            vec![DEFAULT_SPACING_MM; count]
+        }
+    };
+    let thickness_mm = match per_thread("thickness", "thickness", warnings)? {
+        Some(t) => t,
+        None => {
+            warnings.push(format!(
+                "[{upper}] gives no thickness: yarns taken as thick as their spacing"
+            ));
+            spacing_mm.clone()
+        }
+    };
+
+    // Colours: a default index and per-thread indices, all in the colour table.
+    let check_colour = |section: &Section, key: &str, index: usize, line: Option<usize>| {
+        if !has_colour_table {
+            Err(section.error(
+                key,
+                line,
+                format!("colour {index} is used but the draft has no [COLOR TABLE]"),
+            ))
+        } else if !colours.contains_key(&index) {
+            let (lo, hi) = (
+                colours.keys().next().copied().unwrap_or(0),
+                colours.keys().last().copied().unwrap_or(0),
+            );
+            Err(section.error(
+                key,
+                line,
+                format!("colour {index} is not in the [COLOR TABLE] (entries {lo}..={hi})"),
+            ))
+        } else {
+            Ok(index)
+        }
+    };
+    let default_colour = match main.get("color") {
+        Some((v, line)) if !v.is_empty() => {
+            let index = parse_count(v).map_err(|m| main.error("Color", Some(line), m))?;
+            Some(check_colour(main, "Color", index, Some(line))?)
+        }
+        _ => None,
+    };
+    let mut colour = vec![default_colour; count];
+    if let Some(s) = ini.section(&format!("{set} colors"))? {
+        for (k, index) in s.numbered(count, "thread", parse_count)? {
+            let key = k.to_string();
+            let line = s.get(&key).map(|(_, l)| l);
+            colour[k - 1] = Some(check_colour(s, &key, index, line)?);
+        }
+    }
+    Ok(Threads {
+        spacing_mm,
+        thickness_mm,
+        colour,
+    })
+}
+
+/// sRGB-encoded component → linear.
+fn srgb_to_linear(c: f64) -> f64 {
+    if c <= 0.04045 {
+        c / 12.92
+    } else {
+        ((c + 0.055) / 1.055).powf(2.4)
+    }
+}
+
+/// The single-scattering albedo that makes a thick medium reflect `reflectance` diffusely:
+/// the fit of Chiang, Kutz and Burley (2016, "Practical and controllable subsurface scattering
+/// for production path tracing") to path-traced semi-infinite slabs. 0 ↦ 0, 1 ↦ 1.
+pub fn albedo_for_reflectance(reflectance: f64) -> f64 {
+    let a = reflectance.clamp(0.0, 1.0);
+    let s = 4.09712 + 4.20863 * a - (9.59217 + 41.6808 * a + 17.7126 * a * a).sqrt();
+    (1.0 - s * s).clamp(0.0, 1.0)
+}
+
+/// A material whose diffuse colour is `linear_rgb`.
+fn material(name: String, linear_rgb: [f64; 3], optics: &ColourOptics) -> Material {
+    Material {
+        name,
+        tau_per_mm: optics.tau_per_mm,
+        albedo: linear_rgb.map(albedo_for_reflectance),
+        kd: linear_rgb.map(|c| c * optics.kd_fraction),
+        ks: optics.ks,
+        phong_exponent: optics.phong_exponent,
+        hg_g: optics.hg_g,
+        ior: optics.ior,
+    }
+}
+
+/// The fabric a draft weaves, and warnings about what had to be adjusted.
+///
+/// The draft is taken as one tile of the cloth, so every yarn is periodic. Radii are half the
+/// thickness, scaled down together when needed so that no two yarns overlap (see the module
+/// documentation).
+pub fn to_fabric(draft: &Draft, name: String, optics: &ColourOptics) -> (Fabric, Vec<String>) {
+    let mut warnings = draft.warnings.clone();
+    let mut materials = Vec::new();
+    let mut material_of: BTreeMap<Option<usize>, usize> = BTreeMap::new();
+    let mut thread_set = |threads: &Threads| {
+        let material = threads
+            .colour
+            .iter()
+            .map(|c| {
+                *material_of.entry(*c).or_insert_with(|| {
+                    let (name, linear) = match c {
+                        Some(k) => {
+                            let rgb = draft.colours[k];
+                            let hex = rgb.map(|v| (v * 255.0).round() as u8);
+                            (
+                                format!("colour {k} #{:02x}{:02x}{:02x}", hex[0], hex[1], hex[2]),
+                                rgb.map(srgb_to_linear),
+                            )
+                        }
+                        None => ("undyed".to_owned(), UNDYED_LINEAR_RGB),
+                    };
+                    materials.push(material(name, linear, optics));
+                    materials.len() - 1
+                })
+            })
+            .collect();
+        ThreadSet {
+            spacing_mm: threads.spacing_mm.clone(),
+            radius_mm: threads.thickness_mm.iter().map(|t| t / 2.0).collect(),
+            material,
+        }
+    };
+    let mut warp = thread_set(&draft.warp);
+    let mut weft = thread_set(&draft.weft);
+    let report = pattern::check(&draft.interlacing, &warp, &weft, true, true);
+    if report.fitting_scale < 1.0 - 1e-9 {
+        let s = report.fitting_scale;
+        let thicker = draft
+            .warp
+            .thickness_mm
+            .iter()
+            .zip(&draft.warp.spacing_mm)
+            .chain(draft.weft.thickness_mm.iter().zip(&draft.weft.spacing_mm))
+            .filter(|(t, s)| t > s)
+            .count();
+        warnings.push(format!(
+            "radii scaled by {s:.3} (to {:.3}–{:.3} mm) so round yarns neither overlap nor cut through each other at crossings; {thicker} thread(s) are thicker than their spacing",
+            fold_min(&warp.radius_mm, &weft.radius_mm) * s,
+            fold_max(&warp.radius_mm, &weft.radius_mm) * s,
+        ));
+        warp.scale_radii(s);
+        weft.scale_radii(s);
+    }
+    let after = pattern::check(&draft.interlacing, &warp, &weft, true, true);
+    warnings.extend(after.warnings());
+    let yarns = pattern::yarn_paths(&draft.interlacing, &warp, &weft, true, true);
+    let fabric = Fabric {
+        name,
+        materials,
+        yarns,
+        repeat: Some(draft.interlacing.repeat()),
+    };
+    (fabric, warnings)
+}
+
+fn fold_min(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().chain(b).copied().fold(f64::INFINITY, f64::min)
+}
+
+fn fold_max(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().chain(b).copied().fold(0.0, f64::max)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const TWILL: &str = "\
+[wif]\nversion=1.1\n[Contents]\n[weaving]\nshafts=4\ntreadles=4\nRISING SHED=yes\n\
+[warp]\nthreads=4\nspacing=1\nthickness=0.5\nunits=millimeters\n\
+[weft]\nthreads=4\nspacing=0.1\nunits=Centimeters\n\
+[threading]\n1=1\n2=2\n3=3\n4=4\n\
+[tieup]\n1=1,2\n2=2,3\n3=3,4\n4=4,1\n\
+[treadling]\n1=1\n2=2\n3=3\n4=4\n[PRIVATE whatever]\nnot an entry\n";
+
+    #[test]
+    fn tieup_and_treadling_give_the_drawdown_case_insensitively() {
+        let draft = parse(TWILL).unwrap();
+        // Pick i raises shafts {i, i+1} (1-based), end j is on shaft j.
+        assert_eq!(
+            draft.interlacing.to_rows(),
+            ["1100", "0110", "0011", "1001"]
+        );
+        assert_eq!(draft.warp.spacing_mm, [1.0; 4]);
+        assert_eq!(draft.weft.spacing_mm, [1.0; 4]);
+        assert_eq!(draft.warp.thickness_mm, [0.5; 4]);
+        assert!(
+            draft
+                .warnings
+                .iter()
+                .any(|w| w.contains("[WEFT] gives no thickness"))
+        );
+    }
+
+    #[test]
+    fn sinking_shed_inverts_the_drawdown() {
+        let sinking = TWILL.replace("RISING SHED=yes", "rising shed=false");
+        let rows = parse(&sinking).unwrap().interlacing.to_rows();
+        assert_eq!(rows, ["0011", "1001", "1100", "0110"]);
+    }
+
+    #[test]
+    fn defects_are_refused_with_their_place() {
+        let err = parse(&TWILL.replace("3=3,4\n4=4,1", "3=3,5\n4=4,1")).unwrap_err();
+        assert!(
+            err.message.contains("shaft 5 does not exist") && err.place == "[tieup] 3",
+            "{err:?}"
+        );
+        let err = parse(&TWILL.replace("units=millimeters", "units=furlongs")).unwrap_err();
+        assert!(err.message.contains("furlongs"), "{err:?}");
+        assert_eq!(err.line, Some(12));
+        let err = parse(&TWILL.replace("spacing=1\n", "spacing=-1\n")).unwrap_err();
+        assert!(err.message.contains("positive"), "{err:?}");
+        let err = parse(&TWILL.replace("[weaving]", "[weaving]\nstray")).unwrap_err();
+        assert_eq!((err.place.as_str(), err.line), ("[weaving]", Some(5)));
+    }
+
+    #[test]
+    fn albedo_inversion_is_monotonic_and_fixes_the_ends() {
+        assert!(albedo_for_reflectance(0.0).abs() < 1e-4);
+        assert!((albedo_for_reflectance(1.0) - 1.0).abs() < 1e-4);
+        let a: Vec<f64> = (0..=10)
+            .map(|k| albedo_for_reflectance(k as f64 / 10.0))
+            .collect();
+        assert!(a.windows(2).all(|w| w[0] < w[1]), "{a:?}");
+        // Multiple scattering brightens: a thick medium of albedo a reflects less than a.
+        assert!(a[1..10].iter().zip(1..).all(|(&x, k)| x > k as f64 / 10.0));
+    }
+}
