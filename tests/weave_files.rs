@@ -100,7 +100,12 @@ fn twill_satin_and_basket_weave_their_patterns() {
     assert_eq!(satin.fabric.repeat, Some((5, 5)));
     let down = drawdown_from_heights(&satin);
     for j in 0..20 {
-        let under: Vec<usize> = (0..20).filter(|&i| !down[i][j]).collect();
+        let under: Vec<usize> = down
+            .iter()
+            .enumerate()
+            .filter(|(_, row)| !row[j])
+            .map(|(i, _)| i)
+            .collect();
         assert_eq!(under.len(), 4, "warp-faced satin 5: under one pick in five");
         assert!(
             under.iter().all(|&i| i % 5 == (2 * j) % 5),
@@ -218,7 +223,7 @@ fn malformed_files_are_refused_naming_line_and_field() {
         "{message}"
     );
 
-    let bad = paper.replace("ks = 0.04", "ks = \"shiny\"");
+    let bad = paper.replacen("ks = 0.04", "ks = \"shiny\"", 1);
     let message = refuse(&bad);
     assert!(
         message.starts_with(&format!("{}:6: materials.red.ks: ", line_of("ks = 0.04"))),

@@ -202,7 +202,7 @@ fn good_drafts_import_with_the_reference_drawdown_and_heights() {
             !loaded
                 .warnings
                 .iter()
-                .any(|w| w.contains("overlap") || w.contains("too close")),
+                .any(|w| w.contains("neighbouring yarns overlap") || w.contains("too close")),
             "{name}: {:?}",
             loaded.warnings
         );

@@ -369,7 +369,7 @@ pub fn yarn_paths(
     let (warp_centres, weft_centres) = (warp.centres_mm(), weft.centres_mm());
     let (warp_bounds, weft_bounds) = (warp.boundaries_mm(), weft.boundaries_mm());
     let mut yarns = Vec::with_capacity(warp.len() + weft.len());
-    for j in 0..warp.len() {
+    for (j, &y) in warp_centres.iter().enumerate() {
         let heights: Vec<f64> = (0..weft.len())
             .map(|i| {
                 crossing_heights(
@@ -380,7 +380,6 @@ pub fn yarn_paths(
                 .0
             })
             .collect();
-        let y = warp_centres[j];
         yarns.push(YarnPath {
             set: YarnSet::Warp,
             index: j,
@@ -396,7 +395,7 @@ pub fn yarn_paths(
             periodic: periodic_warp,
         });
     }
-    for i in 0..weft.len() {
+    for (i, &x) in weft_centres.iter().enumerate() {
         let heights: Vec<f64> = (0..warp.len())
             .map(|j| {
                 crossing_heights(
@@ -407,7 +406,6 @@ pub fn yarn_paths(
                 .1
             })
             .collect();
-        let x = weft_centres[i];
         yarns.push(YarnPath {
             set: YarnSet::Weft,
             index: i,
@@ -478,14 +476,14 @@ impl CheckReport {
             ("weft pick", &self.unbound_picks),
         ] {
             if !list.is_empty() {
+                let (noun, verb) = if list.len() == 1 {
+                    (set.to_owned(), "interlaces")
+                } else {
+                    (format!("{set}s"), "interlace")
+                };
                 out.push(format!(
-                    "{} {} never interlace (float over or under the whole cloth): {}",
+                    "{} {noun} never {verb} (over or under the whole cloth): {}",
                     list.len(),
-                    if list.len() == 1 {
-                        set.to_owned()
-                    } else {
-                        format!("{set}s")
-                    },
                     index_list(list)
                 ));
             }

@@ -191,7 +191,7 @@ impl<'a> Section<'a> {
         parse: impl Fn(&str) -> Result<T, String>,
     ) -> Result<Option<T>, WifError> {
         match self.get(key) {
-            Some((v, _)) if v.is_empty() => Ok(None),
+            Some(("", _)) => Ok(None),
             Some((v, line)) => parse(v)
                 .map(Some)
                 .map_err(|m| self.error(key, Some(line), m)),
@@ -200,7 +200,7 @@ impl<'a> Section<'a> {
     }
 
     /// Entries whose keys are thread, pick or treadle numbers `1..=count`, parsed. Empty values
-    /// are left out (they mean "the default").
+    /// are left out (they mean "the default"), as are empty or `0` entries past `count`.
     fn numbered<T>(
         &self,
         count: usize,
@@ -212,6 +212,12 @@ impl<'a> Section<'a> {
             let k: usize = key
                 .parse()
                 .map_err(|_| self.error(key, Some(line), format!("expected a {what} number")))?;
+            // Drafting programs write "none" entries past the last thread ("5=0" with
+            // Threads=4): harmless, skipped. Anything else past the end is an inconsistency.
+            let says_nothing = value.split(',').all(|v| matches!(v.trim(), "" | "0"));
+            if k > count && says_nothing {
+                continue;
+            }
             if k == 0 || k > count {
                 return Err(self.error(
                     key,
@@ -693,10 +699,23 @@ pub fn to_fabric(draft: &Draft, name: String, optics: &ColourOptics) -> (Fabric,
             .chain(draft.weft.thickness_mm.iter().zip(&draft.weft.spacing_mm))
             .filter(|(t, s)| t > s)
             .count();
-        warnings.push(format!(
-            "radii scaled by {s:.3} (to {:.3}–{:.3} mm) so round yarns neither overlap nor cut through each other at crossings; {thicker} thread(s) are thicker than their spacing",
+        let (lo, hi) = (
             fold_min(&warp.radius_mm, &weft.radius_mm) * s,
             fold_max(&warp.radius_mm, &weft.radius_mm) * s,
+        );
+        let range = if hi - lo < 5e-4 {
+            format!("{lo:.3} mm")
+        } else {
+            format!("{lo:.3}–{hi:.3} mm")
+        };
+        let thicker = if thicker > 0 {
+            format!("; {thicker} thread(s) are thicker than their spacing")
+        } else {
+            String::new()
+        };
+        warnings.push(format!(
+            "radii scaled by {s:.3} (to {range}) so that round yarns neither overlap nor cut into the yarns they cross (a side change needs spacing ≥ {:.3} × sum of radii){thicker}",
+            pattern::CLEARANCE_PER_RADII
         ));
         warp.scale_radii(s);
         weft.scale_radii(s);
