@@ -434,14 +434,13 @@ fn field_at(source: &str, offset: usize, with_key: bool) -> String {
     key.unwrap_or_else(|| "(top level)".to_owned())
 }
 
-/// `name` of a `[name]` or `[[name]]` line (not of an array value such as `[0.1, 0.2],`).
+/// `name` of a `[name]` or `[[name]]` line (not of an array value such as `[0.1, 0.2],`). An
+/// unclosed header (`[name`, a syntax error) still names its table.
 fn table_header(line: &str) -> Option<&str> {
     let line = line.split('#').next()?.trim();
-    let inner = line.strip_prefix("[[").and_then(|l| l.strip_suffix("]]"));
-    let inner = inner.or_else(|| line.strip_prefix('[').and_then(|l| l.strip_suffix(']')))?;
-    let inner = inner.trim();
-    let is_name = !inner.is_empty()
-        && inner.chars().any(|c| c.is_alphabetic())
+    let inner = line.strip_prefix("[[").or_else(|| line.strip_prefix('['))?;
+    let inner = inner.trim_end_matches(']').trim();
+    let is_name = inner.starts_with(|c: char| c.is_alphabetic() || c == '"')
         && inner
             .chars()
             .all(|c| c.is_alphanumeric() || "_-.\"' ".contains(c));
@@ -833,5 +832,10 @@ points_mm = [
         assert_eq!(field_at(src, src.find("[1, 2]").unwrap(), true), "y[0].q");
         assert_eq!(field_at(src, src.find("z = 3").unwrap(), true), "y[1].z");
         assert_eq!(field_at(src, src.find("z = 3").unwrap(), false), "y[1]");
+        let unclosed = "name = \"x\"\n[pattern\nkind = 1\n";
+        assert_eq!(
+            field_at(unclosed, unclosed.find("[pattern").unwrap() + 8, true),
+            "pattern"
+        );
     }
 }

@@ -768,6 +768,26 @@ mod tests {
     }
 
     #[test]
+    fn clearance_constant_separates_touching_from_cutting_for_a_cosine_path() {
+        // A warp axis z(x) = h cos(π x/d) over a weft whose axis is at (0, −h), h = R/2: the
+        // axes are R = r_warp + r_weft apart at x = 0. They must stay at least R apart.
+        let sum_of_radii = 1.0;
+        let h = sum_of_radii / 2.0;
+        let closest = |d: f64| {
+            (0..=20_000)
+                .map(|k| {
+                    let x = k as f64 / 20_000.0 * d;
+                    let z = h * (std::f64::consts::PI * x / d).cos();
+                    x.hypot(z + h)
+                })
+                .fold(f64::INFINITY, f64::min)
+        };
+        let limit = CLEARANCE_PER_RADII * sum_of_radii;
+        assert!(closest(1.001 * limit) >= sum_of_radii - 1e-12);
+        assert!(closest(0.99 * limit) < sum_of_radii - 1e-6);
+    }
+
+    #[test]
     fn check_flags_overlaps_tight_crossings_and_floats_and_finds_the_fitting_scale() {
         let plain = Pattern::Plain.repeat_tile().unwrap().tiled(4, 4);
         // Pitch 1 mm, radii 0.3 mm: side by side fine (1 ≥ 0.6), crossings need 2.22 × 0.6.

@@ -1,0 +1,37 @@
+//! Loading weaves: the paper's 20 × 20 scene from TOML, and WIF drafts from 4 × 6 to
+//! 641 × 641 threads (parse, drawdown, checks and control points).
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use std::hint::black_box;
+use std::path::Path;
+use weavelight::weave;
+
+fn load(c: &mut Criterion) {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let files = [
+        ("paper.toml (20x20 plain)", root.join("weaves/paper.toml")),
+        (
+            "wif 4x6 two colour",
+            root.join("tests/data/wif/good/two color single treadles.wif"),
+        ),
+        (
+            "wif 641x641 liftplan",
+            root.join("tests/data/wif/good/multi-byte liftplan.wif"),
+        ),
+        (
+            "wif 641x641 multi treadled",
+            root.join("tests/data/wif/good/multi-byte multi treadled.wif"),
+        ),
+    ];
+    let mut group = c.benchmark_group("weave_load");
+    group.sample_size(20);
+    for (name, path) in &files {
+        group.bench_function(*name, |b| {
+            b.iter(|| weave::load_with_warnings(black_box(path)).unwrap())
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, load);
+criterion_main!(benches);
