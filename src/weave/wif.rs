@@ -795,6 +795,34 @@ mod tests {
     }
 
     #[test]
+    fn lift_plan_palette_range_decipoints_and_per_thread_thickness() {
+        let text = "[WIF]\n[CONTENTS]\n[COLOR PALETTE]\nRange=0,65535\n\
+            [COLOR TABLE]\n1=65535,0,32768\n2=0,0,0\n\
+            [WARP]\nThreads=2\nColor=1\nSpacing=36\nThickness=18\nUnits=Decipoints\n\
+            [WARP THICKNESS]\n2=9\n[WARP COLORS]\n2=2\n\
+            [WEFT]\nThreads=2\nSpacing=0.1\nUnits=Inches\n\
+            [THREADING]\n1=1\n2=2\n[LIFTPLAN]\n1=1\n2=2\n";
+        let draft = parse(text).unwrap();
+        assert_eq!(draft.interlacing.to_rows(), ["10", "01"]);
+        assert_eq!(draft.colours[&1], [1.0, 0.0, 32768.0 / 65535.0]);
+        assert_eq!(draft.warp.colour, [Some(1), Some(2)]);
+        assert_eq!(draft.weft.colour, [None, None]);
+        let decipoint = 25.4 / 720.0;
+        assert_eq!(draft.warp.spacing_mm, [36.0 * decipoint; 2]);
+        assert_eq!(draft.warp.thickness_mm, [18.0 * decipoint, 9.0 * decipoint]);
+        assert_eq!(draft.weft.spacing_mm, [2.54; 2]);
+        let (fabric, _) = to_fabric(&draft, "t".into(), &ColourOptics::default());
+        let names: Vec<&str> = fabric.materials.iter().map(|m| m.name.as_str()).collect();
+        assert_eq!(names, ["colour 1 #ff0080", "colour 2 #000000", "undyed"]);
+        let bad = text.replace("Range=0,65535", "Range=0,255");
+        let err = parse(&bad).unwrap_err();
+        assert!(err.message.contains("outside the palette range"), "{err:?}");
+        let bad = text.replace("Units=Inches\n", "");
+        let err = parse(&bad).unwrap_err();
+        assert!(err.message.contains("needs [WEFT] Units"), "{err:?}");
+    }
+
+    #[test]
     fn albedo_inversion_is_monotonic_and_fixes_the_ends() {
         assert!(albedo_for_reflectance(0.0).abs() < 1e-4);
         assert!((albedo_for_reflectance(1.0) - 1.0).abs() < 1e-4);
