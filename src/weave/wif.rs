@@ -504,14 +504,13 @@ fn threads(
 
     // Spacing and thickness: the set's value, overridden per thread.
     let per_thread = |what: &str,
-                      section_suffix: &str,
                       warnings: &mut Vec<String>|
      -> Result<Option<Vec<f64>>, WifError> {
         let default = match main.parsed(what, parse_positive)? {
             Some(v) => Some(length(what, main, v, main.get(what).map(|(_, l)| l))?),
             None => None,
         };
-        let overrides = match ini.section(&format!("{set} {section_suffix}"))? {
+        let overrides = match ini.section(&format!("{set} {what}"))? {
             Some(s) => {
                 let raw = s.numbered(count, "thread", parse_positive)?;
                 let mut out = BTreeMap::new();
@@ -543,7 +542,7 @@ fn threads(
             let mean = given.iter().sum::<f64>() / given.len() as f64;
             warnings.push(format!(
                 "[{upper} {}]: {missing} thread(s) have no {what} and [{upper}] gives no default; used the mean, {mean:.3} mm",
-                section_suffix.to_ascii_uppercase()
+                what.to_ascii_uppercase()
             ));
             return Ok(Some(
                 values
@@ -554,7 +553,7 @@ fn threads(
         }
         Ok(Some(values))
     };
-    let spacing_mm = match per_thread("spacing", "spacing", warnings)? {
+    let spacing_mm = match per_thread("spacing", warnings)? {
         Some(s) => s,
         None => {
             warnings.push(format!(
@@ -563,7 +562,7 @@ fn threads(
             vec![DEFAULT_SPACING_MM; count]
         }
     };
-    let thickness_mm = match per_thread("thickness", "thickness", warnings)? {
+    let thickness_mm = match per_thread("thickness", warnings)? {
         Some(t) => t,
         None => {
             warnings.push(format!(
