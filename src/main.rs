@@ -25,6 +25,8 @@ enum Command {
     Sun(cli::sun::SunArgs),
     /// Write a fabric's yarn tubes as a PLY or OBJ mesh.
     Export(cli::export::ExportArgs),
+    /// Weave files: inspect them (`weave info`).
+    Weave(cli::weave::WeaveArgs),
 }
 
 fn main() -> ExitCode {
@@ -33,6 +35,7 @@ fn main() -> ExitCode {
         Command::Check(args) => cli::check::run(args, &cli.global),
         Command::Sun(args) => cli::sun::run(args, &cli.global),
         Command::Export(args) => cli::export::run(args, &cli.global),
+        Command::Weave(args) => cli::weave::run(args, &cli.global),
     });
     match result {
         Ok(()) => ExitCode::SUCCESS,

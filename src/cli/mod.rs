@@ -3,6 +3,7 @@
 pub mod check;
 pub mod sun;
 pub mod export;
+pub mod weave;
 
 use anyhow::Context;
 use clap::Args;
