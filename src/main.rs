@@ -21,12 +21,18 @@ struct Cli {
 enum Command {
     /// Cross-check the ray backends against each other and the exact reference.
     Check(cli::check::CheckArgs),
+    /// Walk photons through a slab or a yarn cylinder and report where the light goes.
+    Walk(cli::walk::WalkArgs),
+    /// Bake the yarn's BSSRDF grid function F to a safetensors file.
+    BakeBssrdf(cli::bake_bssrdf::BakeBssrdfArgs),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = cli::init(&cli.global).and_then(|()| match cli.command {
         Command::Check(args) => cli::check::run(args, &cli.global),
+        Command::Walk(args) => cli::walk::run(args, &cli.global),
+        Command::BakeBssrdf(args) => cli::bake_bssrdf::run(args, &cli.global),
     });
     match result {
         Ok(()) => ExitCode::SUCCESS,

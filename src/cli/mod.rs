@@ -1,6 +1,8 @@
 //! Subcommands, one module each; shared flags and start-up here.
 
+pub mod bake_bssrdf;
 pub mod check;
+pub mod walk;
 
 use anyhow::Context;
 use clap::Args;

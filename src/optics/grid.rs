@@ -1,0 +1,475 @@
+//! The grid function F: the yarn's BSSRDF tabulated by a photon walk in the straight cylinder.
+//!
+//! # Layout
+//!
+//! `F[θ_l][φ_l][θ_v][φ_v][Δu][Δv][c]`, row-major, `f32`, with
+//!
+//! - θ_l, φ_l: the incident direction ω_l (toward the light) in the entry point's frame, as
+//!   cells: θ_l ∈ [0, 90°] in `theta_l` equal steps, φ_l ∈ [0°, 360°) from the axis x toward y
+//!   in `phi_l` equal steps. Photons of a cell arrive cosine-weighted over the cell, so F holds
+//!   the cell's average, and the grid is reciprocal when the exit-direction cells are the same.
+//! - θ_v, φ_v: the exit direction in the exit point's frame, cells as for ω_l.
+//! - Δu ∈ [−½, ½): the exit point's angle about the axis from the entry point, as a fraction of
+//!   the circumference (increasing along x × z, the geometry module's u), `du` equal steps.
+//! - Δv ∈ [−V, V] mm along the axis, `dv` equal steps. V is chosen from the medium: the |Δv|
+//!   within which all but `dv_energy_tail` (default 10⁻³) of the light leaving under
+//!   Lambertian incidence exits, found by a pilot walk. What leaves beyond V is tallied per
+//!   incident cell as `outside_support`.
+//! - c: RGB channel.
+//!
+//! # Normalisation (METHOD.md)
+//!
+//! F = (photon weight in the bin) / (photons launched × bin area × projected solid angle of the
+//! exit cell), with bin area 2πr ΔU ΔV mm² and projected solid angle ∫cos θ_v dω = ½ Δφ
+//! (sin²θ₁ − sin²θ₀) — the exact bin integral of |cos θ_v| dω. So Σ F · area · projected solid
+//! angle over the exit bins of one incident cell is the fraction of its light that leaves
+//! within the support, and that plus `outside_support`, `specular` and `absorbed` is 1.
+//! Units: 1/(mm² sr).
+
+use super::medium::Medium;
+use super::shape::Shape;
+use super::walker::{Launch, Walker, add_scaled, stream_rng};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::f64::consts::{FRAC_PI_2, TAU};
+use thiserror::Error;
+
+/// Grid sizes of F and the tail that sets its Δv range.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GridSpec {
+    pub theta_l: usize,
+    pub phi_l: usize,
+    pub theta_v: usize,
+    pub phi_v: usize,
+    pub du: usize,
+    pub dv: usize,
+    /// Fraction of the exiting energy allowed to fall beyond ±V along the axis.
+    pub dv_energy_tail: f64,
+}
+
+impl Default for GridSpec {
+    /// The paper's 16 × 16 incident directions; exit directions 4 × 8 and positions 16 × 16.
+    fn default() -> Self {
+        Self {
+            theta_l: 16,
+            phi_l: 16,
+            theta_v: 4,
+            phi_v: 8,
+            du: 16,
+            dv: 16,
+            dv_energy_tail: 1e-3,
+        }
+    }
+}
+
+/// Everything that determines a baked F: a file made with other parameters is another F.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BssrdfParams {
+    pub medium: Medium,
+    pub radius_mm: f64,
+    pub grid: GridSpec,
+    pub photons_per_direction: u64,
+    pub seed: u64,
+}
+
+/// Why F could not be baked.
+#[derive(Debug, Error, PartialEq)]
+pub enum GridError {
+    #[error("yarn radius must be a finite number > 0 mm, got {0}")]
+    Radius(f64),
+    #[error("grid size {axis} must be at least {min}, got {got}")]
+    Size {
+        axis: &'static str,
+        min: usize,
+        got: usize,
+    },
+    #[error("grid of {0} bins is too large")]
+    TooLarge(u128),
+    #[error("Δv energy tail must lie in (0, 1), got {0}")]
+    Tail(f64),
+    #[error("photons per direction must be at least 2 (for a standard error), got {0}")]
+    Photons(u64),
+}
+
+/// Photons per incident cell of the default bake: the knee of the error chart in
+/// `docs/bench-optics.md`.
+pub const DEFAULT_PHOTONS_PER_DIRECTION: u64 = 1 << 16;
+
+/// Photons of the pilot walk that sets the Δv range.
+pub const PILOT_PHOTONS: u64 = 1 << 16;
+
+impl BssrdfParams {
+    /// The paper's yarn as this project models it: radius 0.2 mm, τ = 4 /mm (optical radius
+    /// 0.8), isotropic, index-matched, a red yarn's albedo.
+    pub fn paper_yarn() -> Self {
+        Self {
+            medium: Medium::new(4.0, [0.95, 0.4, 0.3], 0.0, None).expect("valid constants"),
+            radius_mm: 0.2,
+            grid: GridSpec::default(),
+            photons_per_direction: DEFAULT_PHOTONS_PER_DIRECTION,
+            seed: 1,
+        }
+    }
+
+    /// The defaults for a yarn of `material` and radius `radius_mm`.
+    pub fn for_material(
+        material: &crate::weave::Material,
+        radius_mm: f64,
+    ) -> Result<Self, super::MediumError> {
+        Ok(Self {
+            medium: Medium::try_from(material)?,
+            radius_mm,
+            ..Self::paper_yarn()
+        })
+    }
+
+    /// Refuses sizes that cannot make a grid.
+    pub fn validate(&self) -> Result<(), GridError> {
+        if !(self.radius_mm.is_finite() && self.radius_mm > 0.0) {
+            return Err(GridError::Radius(self.radius_mm));
+        }
+        let g = &self.grid;
+        // Δu needs an even count so its bin edges mirror about 0 (reciprocity maps Δ to −Δ).
+        for (axis, min, got) in [
+            ("theta_l", 1, g.theta_l),
+            ("phi_l", 1, g.phi_l),
+            ("theta_v", 1, g.theta_v),
+            ("phi_v", 1, g.phi_v),
+            ("du", 2, g.du),
+            ("dv", 1, g.dv),
+        ] {
+            if got < min {
+                return Err(GridError::Size { axis, min, got });
+            }
+        }
+        let bins = [g.theta_l, g.phi_l, g.theta_v, g.phi_v, g.du, g.dv, 3]
+            .iter()
+            .map(|&n| n as u128)
+            .product::<u128>();
+        if bins > 1 << 31 {
+            return Err(GridError::TooLarge(bins));
+        }
+        if !(g.dv_energy_tail > 0.0 && g.dv_energy_tail < 1.0) {
+            return Err(GridError::Tail(g.dv_energy_tail));
+        }
+        if self.photons_per_direction < 2 {
+            return Err(GridError::Photons(self.photons_per_direction));
+        }
+        Ok(())
+    }
+}
+
+/// Bin edges of F's axes (radians, fractions of the circumference, mm).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Axes {
+    pub theta_l: Vec<f64>,
+    pub phi_l: Vec<f64>,
+    pub theta_v: Vec<f64>,
+    pub phi_v: Vec<f64>,
+    pub du: Vec<f64>,
+    pub dv: Vec<f64>,
+}
+
+fn edges(lo: f64, hi: f64, n: usize) -> Vec<f64> {
+    (0..=n)
+        .map(|i| lo + (hi - lo) * i as f64 / n as f64)
+        .collect()
+}
+
+impl Axes {
+    pub fn new(grid: &GridSpec, dv_max_mm: f64) -> Self {
+        Self {
+            theta_l: edges(0.0, FRAC_PI_2, grid.theta_l),
+            phi_l: edges(0.0, TAU, grid.phi_l),
+            theta_v: edges(0.0, FRAC_PI_2, grid.theta_v),
+            phi_v: edges(0.0, TAU, grid.phi_v),
+            du: edges(-0.5, 0.5, grid.du),
+            dv: edges(-dv_max_mm, dv_max_mm, grid.dv),
+        }
+    }
+}
+
+/// Projected solid angle ∫cos θ dω of the direction cell [θ0, θ1] × [φ0, φ1].
+pub fn projected_solid_angle(theta: [f64; 2], phi: [f64; 2]) -> f64 {
+    0.5 * (phi[1] - phi[0]) * (theta[1].sin().powi(2) - theta[0].sin().powi(2))
+}
+
+/// F and what else each incident cell's photons did.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BssrdfGrid {
+    pub params: BssrdfParams,
+    /// Half-width V of the Δv range, mm.
+    pub dv_max_mm: f64,
+    /// F, laid out as the module docs say, 1/(mm² sr).
+    pub f: Vec<f32>,
+    /// Standard error of each F value.
+    pub f_se: Vec<f32>,
+    /// Per incident cell `[θ_l][φ_l][c]`: light leaving by the lit half (|Δu| ≤ ¼) …
+    pub reflected: Vec<f64>,
+    /// … and by the far half (|Δu| > ¼) of the circumference, both in or beyond the support.
+    pub transmitted: Vec<f64>,
+    pub absorbed: Vec<f64>,
+    /// Light leaving beyond ±V (part of reflected + transmitted, not in F).
+    pub outside_support: Vec<f64>,
+    /// Per incident cell `[θ_l][φ_l]`: reflected specularly at entry (refractive boundary).
+    pub specular: Vec<f64>,
+}
+
+/// Per-cell results of the bake, before they are laid into the grid.
+struct CellResult {
+    f: Vec<f32>,
+    f_se: Vec<f32>,
+    reflected: [f64; 3],
+    transmitted: [f64; 3],
+    absorbed: [f64; 3],
+    outside: [f64; 3],
+    specular: f64,
+    simulated_events: u64,
+}
+
+/// What a bake cost.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct BakeStats {
+    /// Photons walked, the pilot included.
+    pub photons: u64,
+    /// Scattering events simulated, the pilot included.
+    pub simulated_events: u64,
+}
+
+impl BssrdfGrid {
+    /// Dimensions of F: `[θ_l, φ_l, θ_v, φ_v, Δu, Δv, channel]`.
+    pub fn dims(&self) -> [usize; 7] {
+        dims(&self.params.grid)
+    }
+
+    pub fn axes(&self) -> Axes {
+        Axes::new(&self.params.grid, self.dv_max_mm)
+    }
+
+    /// Flat index of F's value at the given cell indices.
+    pub fn index(&self, cell: [usize; 7]) -> usize {
+        let d = self.dims();
+        cell.iter().zip(d).fold(0, |acc, (&i, n)| {
+            debug_assert!(i < n);
+            acc * n + i
+        })
+    }
+
+    /// ∫ F cos θ_v dA dω over the exit bins of incident cell (θ_l, φ_l), per channel.
+    pub fn exit_integral(&self, theta_l: usize, phi_l: usize) -> [f64; 3] {
+        let axes = self.axes();
+        let d = self.dims();
+        let area = self.bin_area_mm2();
+        let mut total = [0.0; 3];
+        for a in 0..d[2] {
+            for b in 0..d[3] {
+                let proj = projected_solid_angle(
+                    [axes.theta_v[a], axes.theta_v[a + 1]],
+                    [axes.phi_v[b], axes.phi_v[b + 1]],
+                );
+                for p in 0..d[4] {
+                    for q in 0..d[5] {
+                        for (c, t) in total.iter_mut().enumerate() {
+                            let v = self.f[self.index([theta_l, phi_l, a, b, p, q, c])];
+                            *t += f64::from(v) * area * proj;
+                        }
+                    }
+                }
+            }
+        }
+        total
+    }
+
+    /// Surface area of one (Δu, Δv) bin, mm².
+    pub fn bin_area_mm2(&self) -> f64 {
+        let g = &self.params.grid;
+        TAU * self.params.radius_mm / g.du as f64 * (2.0 * self.dv_max_mm / g.dv as f64)
+    }
+
+    /// Bakes F for `params`, calling `progress` once per finished incident cell. Cells run in
+    /// parallel on the current rayon pool, each on its own random streams, so the result is
+    /// bit-identical for any thread count.
+    pub fn bake(
+        params: &BssrdfParams,
+        progress: impl Fn() + Sync,
+    ) -> Result<(Self, BakeStats), GridError> {
+        params.validate()?;
+        let shape =
+            Shape::cylinder(params.radius_mm).map_err(|_| GridError::Radius(params.radius_mm))?;
+        let walker = Walker::new(shape, params.medium);
+        let (dv_max_mm, pilot_events) = dv_support(&walker, params);
+        let axes = Axes::new(&params.grid, dv_max_mm);
+        let g = params.grid;
+        let cells: Vec<CellResult> = (0..g.theta_l * g.phi_l)
+            .into_par_iter()
+            .map(|cell| {
+                let r = bake_cell(&walker, params, &axes, cell);
+                progress();
+                r
+            })
+            .collect();
+        let mut grid = BssrdfGrid {
+            params: *params,
+            dv_max_mm,
+            f: Vec::with_capacity(cells.len() * cells[0].f.len()),
+            f_se: Vec::with_capacity(cells.len() * cells[0].f.len()),
+            reflected: Vec::new(),
+            transmitted: Vec::new(),
+            absorbed: Vec::new(),
+            outside_support: Vec::new(),
+            specular: Vec::new(),
+        };
+        let mut stats = BakeStats {
+            photons: PILOT_PHOTONS + params.photons_per_direction * cells.len() as u64,
+            simulated_events: pilot_events,
+        };
+        for c in cells {
+            stats.simulated_events += c.simulated_events;
+            grid.f.extend_from_slice(&c.f);
+            grid.f_se.extend_from_slice(&c.f_se);
+            grid.reflected.extend_from_slice(&c.reflected);
+            grid.transmitted.extend_from_slice(&c.transmitted);
+            grid.absorbed.extend_from_slice(&c.absorbed);
+            grid.outside_support.extend_from_slice(&c.outside);
+            grid.specular.push(c.specular);
+        }
+        Ok((grid, stats))
+    }
+}
+
+fn dims(g: &GridSpec) -> [usize; 7] {
+    [g.theta_l, g.phi_l, g.theta_v, g.phi_v, g.du, g.dv, 3]
+}
+
+/// Random stream of chunk `chunk` of incident cell `cell`; the pilot uses cell index u32::MAX.
+fn cell_stream(cell: usize, chunk: u64) -> u64 {
+    ((cell as u64) << 32) | chunk
+}
+
+/// V: the |Δv| within which all but `dv_energy_tail` of the light leaving under Lambertian
+/// incidence exits (channels summed), from a pilot walk on its own random stream; and the
+/// scattering events the pilot simulated.
+fn dv_support(walker: &Walker, params: &BssrdfParams) -> (f64, u64) {
+    let mut events = 0u64;
+    let mut exits: Vec<(f64, f64)> = Vec::new();
+    let mut rng = stream_rng(params.seed, cell_stream(u32::MAX as usize, 0));
+    let launch = Launch::lambertian();
+    for _ in 0..PILOT_PHOTONS {
+        let omega = launch.sample(&mut rng);
+        let fate = walker.walk(omega, &mut rng, |e| {
+            exits.push((e.delta[1].abs(), e.weight.iter().sum()));
+        });
+        events += u64::from(fate.simulated_events);
+    }
+    exits.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let total: f64 = exits.iter().map(|e| e.1).sum();
+    let fallback = params.radius_mm;
+    if total <= 0.0 {
+        return (fallback, events);
+    }
+    let keep = (1.0 - params.grid.dv_energy_tail) * total;
+    let mut cumulative = 0.0;
+    for &(dv, w) in &exits {
+        cumulative += w;
+        if cumulative >= keep {
+            // A support narrower than a hundredth of the radius would make bins of no width.
+            return (dv.max(0.01 * params.radius_mm), events);
+        }
+    }
+    (
+        exits
+            .last()
+            .map_or(fallback, |e| e.0.max(0.01 * params.radius_mm)),
+        events,
+    )
+}
+
+/// Index of `x` among equal bins of [lo, hi) (`n` of them), clamped into range.
+#[inline]
+fn bin(x: f64, lo: f64, hi: f64, n: usize) -> usize {
+    let i = ((x - lo) / (hi - lo) * n as f64) as isize;
+    i.clamp(0, n as isize - 1) as usize
+}
+
+fn bake_cell(walker: &Walker, params: &BssrdfParams, axes: &Axes, cell: usize) -> CellResult {
+    let g = params.grid;
+    let (it, ip) = (cell / g.phi_l, cell % g.phi_l);
+    let launch = Launch::CosineCell {
+        theta: [axes.theta_l[it], axes.theta_l[it + 1]],
+        phi: [axes.phi_l[ip], axes.phi_l[ip + 1]],
+    };
+    let bins = g.theta_v * g.phi_v * g.du * g.dv;
+    let mut sum = vec![0.0f64; bins * 3];
+    let mut sum_sq = vec![0.0f64; bins * 3];
+    let (mut reflected, mut transmitted, mut absorbed, mut outside) =
+        ([0.0; 3], [0.0; 3], [0.0; 3], [0.0; 3]);
+    let mut specular = 0.0;
+    let mut simulated_events = 0u64;
+    let v = axes.dv[g.dv];
+    let n = params.photons_per_direction;
+    for chunk in 0..n.div_ceil(super::walker::CHUNK_PHOTONS) {
+        let mut rng = stream_rng(params.seed, cell_stream(cell, chunk));
+        let photons = super::walker::CHUNK_PHOTONS.min(n - chunk * super::walker::CHUNK_PHOTONS);
+        for _ in 0..photons {
+            let omega = launch.sample(&mut rng);
+            let fate = walker.walk(omega, &mut rng, |e| {
+                let side = if e.delta[0].abs() <= 0.25 {
+                    &mut reflected
+                } else {
+                    &mut transmitted
+                };
+                add_scaled(side, &e.weight, 1.0);
+                if e.delta[1].abs() > v {
+                    add_scaled(&mut outside, &e.weight, 1.0);
+                    return;
+                }
+                let d = e.dir_local;
+                let theta = d.x.hypot(d.y).atan2(d.z);
+                let phi = d.y.atan2(d.x).rem_euclid(TAU);
+                let a = bin(theta, 0.0, FRAC_PI_2, g.theta_v);
+                let b = bin(phi, 0.0, TAU, g.phi_v);
+                let p = bin(e.delta[0], -0.5, 0.5, g.du);
+                let q = bin(e.delta[1], -v, v, g.dv);
+                let k = (((a * g.phi_v + b) * g.du + p) * g.dv + q) * 3;
+                for c in 0..3 {
+                    sum[k + c] += e.weight[c];
+                    sum_sq[k + c] += e.weight[c] * e.weight[c];
+                }
+            });
+            specular += fate.specular;
+            simulated_events += u64::from(fate.simulated_events);
+            add_scaled(&mut absorbed, &fate.absorbed, 1.0);
+        }
+    }
+    let nf = n as f64;
+    let area = TAU * params.radius_mm / g.du as f64 * (2.0 * v / g.dv as f64);
+    let mut f = vec![0.0f32; bins * 3];
+    let mut f_se = vec![0.0f32; bins * 3];
+    for a in 0..g.theta_v {
+        for b in 0..g.phi_v {
+            let proj = projected_solid_angle(
+                [axes.theta_v[a], axes.theta_v[a + 1]],
+                [axes.phi_v[b], axes.phi_v[b + 1]],
+            );
+            let scale = 1.0 / (nf * area * proj);
+            let start = (a * g.phi_v + b) * g.du * g.dv * 3;
+            for k in start..start + g.du * g.dv * 3 {
+                let mean = sum[k] / nf;
+                let var = (sum_sq[k] / nf - mean * mean).max(0.0);
+                f[k] = (sum[k] * scale) as f32;
+                f_se[k] = ((var / (nf - 1.0)).sqrt() * nf * scale) as f32;
+            }
+        }
+    }
+    let per_photon = |x: [f64; 3]| x.map(|v| v / nf);
+    CellResult {
+        f,
+        f_se,
+        reflected: per_photon(reflected),
+        transmitted: per_photon(transmitted),
+        absorbed: per_photon(absorbed),
+        outside: per_photon(outside),
+        specular: specular / nf,
+        simulated_events,
+    }
+}

@@ -1,0 +1,230 @@
+//! The two bodies a photon walks in: a slab (to validate against published tables) and the
+//! infinite straight cylinder of the paper's yarn.
+//!
+//! Both are placed so the entry point is the origin of the *entry frame*, which is also the
+//! world frame: x along the axis (cylinder) or along the surface (slab), z the outward normal
+//! at the entry point, y = z × x.
+//!
+//! - Slab of thickness d: the medium fills −d ≤ z ≤ 0. The front face z = 0 has outward normal
+//!   +z and frame (x, y, z); the back face z = −d has outward normal −z and frame (x, −y, −z).
+//!   An exit's position is (Δx, Δy) in mm in world coordinates.
+//! - Cylinder of radius r: axis along x through (0, 0, 0), entry point (0, 0, r). The surface
+//!   point at angle ψ has outward normal (0, −sin ψ, cos ψ) and frame x, y = (0, cos ψ, sin ψ),
+//!   normal. An exit's position is (Δu, Δv): Δu = ψ / 2π ∈ [−½, ½) the fraction of the
+//!   circumference, increasing along x × z as the geometry module's `u` does, and Δv = Δx in mm
+//!   along the axis.
+
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+use std::f64::consts::TAU;
+use thiserror::Error;
+
+/// A convex body bounded by the medium's surface.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Shape {
+    Slab { thickness_mm: f64 },
+    Cylinder { radius_mm: f64 },
+}
+
+/// Why a shape was refused.
+#[derive(Debug, Error, PartialEq)]
+pub enum ShapeError {
+    #[error("slab thickness must be a finite number > 0 mm, got {0}")]
+    Thickness(f64),
+    #[error("cylinder radius must be a finite number > 0 mm, got {0}")]
+    Radius(f64),
+}
+
+/// Which face light leaves by: the entry side (reflection) or the far side (transmission).
+/// A cylinder has only one face, so everything leaving it counts as reflected.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Side {
+    Front,
+    Back,
+}
+
+/// A point on the surface, seen from the entry point.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SurfacePoint {
+    pub side: Side,
+    /// Position relative to the entry point: (Δx, Δy) mm for a slab, (Δu, Δv) for a cylinder.
+    pub delta: [f64; 2],
+    /// Outward unit normal (the frame's z).
+    pub normal: DVec3,
+    /// The frame's x.
+    pub tangent: DVec3,
+    /// The frame's y = z × x.
+    pub bitangent: DVec3,
+}
+
+impl SurfacePoint {
+    /// `dir` (world) in this point's local frame.
+    pub fn to_local(&self, dir: DVec3) -> DVec3 {
+        DVec3::new(
+            dir.dot(self.tangent),
+            dir.dot(self.bitangent),
+            dir.dot(self.normal),
+        )
+    }
+}
+
+impl Shape {
+    pub fn slab(thickness_mm: f64) -> Result<Self, ShapeError> {
+        if thickness_mm.is_finite() && thickness_mm > 0.0 {
+            Ok(Shape::Slab { thickness_mm })
+        } else {
+            Err(ShapeError::Thickness(thickness_mm))
+        }
+    }
+
+    pub fn cylinder(radius_mm: f64) -> Result<Self, ShapeError> {
+        if radius_mm.is_finite() && radius_mm > 0.0 {
+            Ok(Shape::Cylinder { radius_mm })
+        } else {
+            Err(ShapeError::Radius(radius_mm))
+        }
+    }
+
+    /// The entry point in world coordinates (its frame is the world frame).
+    pub fn entry_point(&self) -> DVec3 {
+        match *self {
+            Shape::Slab { .. } => DVec3::ZERO,
+            Shape::Cylinder { radius_mm } => DVec3::new(0.0, 0.0, radius_mm),
+        }
+    }
+
+    /// Whether `p` is inside the medium (boundary included).
+    #[inline]
+    pub fn contains(&self, p: DVec3) -> bool {
+        match *self {
+            Shape::Slab { thickness_mm } => p.z <= 0.0 && p.z >= -thickness_mm,
+            Shape::Cylinder { radius_mm } => p.y * p.y + p.z * p.z <= radius_mm * radius_mm,
+        }
+    }
+
+    /// Distance from `p` inside along unit `dir` to the boundary (infinite if never reached).
+    #[inline]
+    pub fn distance_to_exit(&self, p: DVec3, dir: DVec3) -> f64 {
+        match *self {
+            Shape::Slab { thickness_mm } => {
+                if dir.z > 0.0 {
+                    (-p.z / dir.z).max(0.0)
+                } else if dir.z < 0.0 {
+                    ((-thickness_mm - p.z) / dir.z).max(0.0)
+                } else {
+                    f64::INFINITY
+                }
+            }
+            Shape::Cylinder { radius_mm } => {
+                let a = dir.y * dir.y + dir.z * dir.z;
+                if a == 0.0 {
+                    return f64::INFINITY;
+                }
+                let b = p.y * dir.y + p.z * dir.z;
+                // c ≤ 0 inside; clamp rounding so a point on the surface stays on it.
+                let c = (p.y * p.y + p.z * p.z - radius_mm * radius_mm).min(0.0);
+                let root = (b * b - a * c).sqrt();
+                // The larger root of a t² + 2 b t + c = 0, in the form that does not cancel.
+                if b > 0.0 {
+                    -c / (b + root)
+                } else {
+                    (root - b) / a
+                }
+            }
+        }
+    }
+
+    /// The surface point nearest `p` (a point on or just off the boundary after an exit step),
+    /// with its frame and its position relative to the entry point.
+    pub fn surface_point(&self, p: DVec3) -> SurfacePoint {
+        match *self {
+            Shape::Slab { thickness_mm } => {
+                let front = p.z > -0.5 * thickness_mm;
+                let sign = if front { 1.0 } else { -1.0 };
+                SurfacePoint {
+                    side: if front { Side::Front } else { Side::Back },
+                    delta: [p.x, p.y],
+                    normal: DVec3::new(0.0, 0.0, sign),
+                    tangent: DVec3::X,
+                    bitangent: DVec3::new(0.0, sign, 0.0),
+                }
+            }
+            Shape::Cylinder { .. } => {
+                let radial = DVec3::new(0.0, p.y, p.z);
+                let normal = radial.normalize();
+                let psi = (-normal.y).atan2(normal.z);
+                // atan2 gives (−π, π]; fold π onto −π so Δu lies in [−½, ½).
+                let mut du = psi / TAU;
+                if du >= 0.5 {
+                    du -= 1.0;
+                }
+                SurfacePoint {
+                    side: Side::Front,
+                    delta: [du, p.x],
+                    normal,
+                    tangent: DVec3::X,
+                    bitangent: DVec3::new(0.0, normal.z, -normal.y),
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn refuses_impossible_sizes() {
+        assert_eq!(Shape::slab(0.0), Err(ShapeError::Thickness(0.0)));
+        assert!(Shape::cylinder(-0.2).is_err());
+        assert!(Shape::cylinder(f64::NAN).is_err());
+        assert!(Shape::slab(f64::INFINITY).is_err());
+    }
+
+    #[test]
+    fn cylinder_chord_and_frames() {
+        let r = 0.3;
+        let cyl = Shape::cylinder(r).unwrap();
+        // Straight down through the axis: the diameter.
+        let t = cyl.distance_to_exit(cyl.entry_point(), -DVec3::Z);
+        assert!((t - 2.0 * r).abs() < 1e-15);
+        // A line at distance d from the axis, perpendicular to it: 2 sqrt(r² − d²).
+        let d = 0.1;
+        let start = DVec3::new(0.0, d, -(r * r - d * d).sqrt());
+        let t = cyl.distance_to_exit(start, DVec3::Z);
+        assert!((t - 2.0 * (r * r - d * d).sqrt()).abs() < 1e-14);
+        // The entry frame is the world frame; a quarter turn along x × z = −y is Δu = ¼.
+        let entry = cyl.surface_point(cyl.entry_point());
+        assert_eq!(
+            (entry.delta, entry.normal, entry.bitangent),
+            ([0.0, 0.0], DVec3::Z, DVec3::Y)
+        );
+        let quarter = cyl.surface_point(DVec3::new(2.0, -r, 0.0));
+        assert!((quarter.delta[0] - 0.25).abs() < 1e-15 && quarter.delta[1] == 2.0);
+        assert!(
+            quarter
+                .normal
+                .cross(quarter.tangent)
+                .abs_diff_eq(quarter.bitangent, 1e-15)
+        );
+        let opposite = cyl.surface_point(DVec3::new(0.0, 0.0, -r));
+        assert_eq!(opposite.delta[0], -0.5);
+    }
+
+    #[test]
+    fn slab_faces() {
+        let slab = Shape::slab(2.0).unwrap();
+        let down = DVec3::new(0.6, 0.0, -0.8);
+        assert!((slab.distance_to_exit(DVec3::ZERO, down) - 2.5).abs() < 1e-15);
+        let back = slab.surface_point(DVec3::new(1.5, 0.0, -2.0));
+        assert_eq!(back.side, Side::Back);
+        assert!(back.to_local(down).z > 0.0);
+        assert!(
+            back.normal
+                .cross(back.tangent)
+                .abs_diff_eq(back.bitangent, 0.0)
+        );
+    }
+}
