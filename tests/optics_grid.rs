@@ -1,6 +1,6 @@
 //! The grid function F: energy, reciprocity, determinism and its Δv support.
 
-use weavelight::optics::grid::projected_solid_angle;
+use weavelight::optics::grid::{bake_incident_cell, dv_max_mm, projected_solid_angle};
 use weavelight::optics::{BssrdfGrid, BssrdfParams, GridSpec, Medium};
 
 /// A small grid whose exit-direction cells equal its incident cells (so F is reciprocal).
@@ -141,6 +141,11 @@ fn f_is_identical_for_any_thread_count() {
     assert_eq!(bits(&bakes[0]), bits(&bakes[1]));
     assert_eq!(bits(&bakes[0]), bits(&bakes[2]));
     assert_eq!(bakes[0], bakes[2]);
+    // One incident cell baked alone is the same slice of F.
+    let cell = 7;
+    let alone = bake_incident_cell(&params, dv_max_mm(&params).unwrap(), cell).unwrap();
+    let len = alone.len();
+    assert_eq!(alone, bakes[0].f[cell * len..(cell + 1) * len]);
     // And another seed gives another F.
     let other = bake(&BssrdfParams { seed: 6, ..params });
     assert_ne!(bits(&bakes[0]), bits(&other));

@@ -337,6 +337,30 @@ impl BssrdfGrid {
     }
 }
 
+/// The Δv half-width V, mm, that [`BssrdfGrid::bake`] picks for `params` by its pilot walk.
+pub fn dv_max_mm(params: &BssrdfParams) -> Result<f64, GridError> {
+    params.validate()?;
+    let shape =
+        Shape::cylinder(params.radius_mm).map_err(|_| GridError::Radius(params.radius_mm))?;
+    Ok(dv_support(&Walker::new(shape, params.medium), params).0)
+}
+
+/// F of incident cell `cell` (= θ_l index × φ_l cells + φ_l index) alone, laid out
+/// `[θ_v][φ_v][Δu][Δv][c]`, bit for bit what [`BssrdfGrid::bake`] stores for it: for
+/// convergence studies that need many photons in a few cells.
+pub fn bake_incident_cell(
+    params: &BssrdfParams,
+    dv_max_mm: f64,
+    cell: usize,
+) -> Result<Vec<f32>, GridError> {
+    params.validate()?;
+    let shape =
+        Shape::cylinder(params.radius_mm).map_err(|_| GridError::Radius(params.radius_mm))?;
+    let walker = Walker::new(shape, params.medium);
+    let axes = Axes::new(&params.grid, dv_max_mm);
+    Ok(bake_cell(&walker, params, &axes, cell).f)
+}
+
 fn dims(g: &GridSpec) -> [usize; 7] {
     [g.theta_l, g.phi_l, g.theta_v, g.phi_v, g.du, g.dv, 3]
 }
@@ -394,10 +418,10 @@ fn bin(x: f64, lo: f64, hi: f64, n: usize) -> usize {
 fn bake_cell(walker: &Walker, params: &BssrdfParams, axes: &Axes, cell: usize) -> CellResult {
     let g = params.grid;
     let (it, ip) = (cell / g.phi_l, cell % g.phi_l);
-    let launch = Launch::CosineCell {
-        theta: [axes.theta_l[it], axes.theta_l[it + 1]],
-        phi: [axes.phi_l[ip], axes.phi_l[ip + 1]],
-    };
+    let launch = Launch::cosine_cell(
+        [axes.theta_l[it], axes.theta_l[it + 1]],
+        [axes.phi_l[ip], axes.phi_l[ip + 1]],
+    );
     let bins = g.theta_v * g.phi_v * g.du * g.dv;
     let mut sum = vec![0.0f64; bins * 3];
     let mut sum_sq = vec![0.0f64; bins * 3];

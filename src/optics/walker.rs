@@ -36,9 +36,13 @@ pub const WEIGHT_CUTOFF: f64 = 1e-10;
 pub enum Launch {
     /// One direction, unit, with ω_z > 0.
     Direction(DVec3),
-    /// Cosine-weighted (constant radiance) over the cell θ ∈ [θ0, θ1], φ ∈ [φ0, φ1] of the
-    /// hemisphere, radians; the whole hemisphere is Lambertian incidence.
-    CosineCell { theta: [f64; 2], phi: [f64; 2] },
+    /// Cosine-weighted (constant radiance) over a cell of the hemisphere: sin²θ ∈ `sin_sq_theta`,
+    /// φ ∈ `phi` (radians). Built by [`Launch::cosine_cell`]; the whole hemisphere is
+    /// [`Launch::lambertian`].
+    CosineCell {
+        sin_sq_theta: [f64; 2],
+        phi: [f64; 2],
+    },
 }
 
 /// Why a launch was refused.
@@ -65,9 +69,14 @@ impl Launch {
 
     /// Lambertian incidence over the whole hemisphere.
     pub fn lambertian() -> Self {
+        Self::cosine_cell([0.0, FRAC_PI_2], [0.0, TAU])
+    }
+
+    /// Cosine-weighted incidence over θ ∈ [θ0, θ1], φ ∈ [φ0, φ1], radians.
+    pub fn cosine_cell(theta: [f64; 2], phi: [f64; 2]) -> Self {
         Launch::CosineCell {
-            theta: [0.0, FRAC_PI_2],
-            phi: [0.0, TAU],
+            sin_sq_theta: theta.map(|t| t.sin().powi(2)),
+            phi,
         }
     }
 
@@ -75,9 +84,11 @@ impl Launch {
     pub fn sample(&self, rng: &mut impl Rng) -> DVec3 {
         match *self {
             Launch::Direction(d) => d,
-            Launch::CosineCell { theta, phi } => {
+            Launch::CosineCell {
+                sin_sq_theta: [s0, s1],
+                phi,
+            } => {
                 // cos θ dω = ½ d(sin²θ) dφ: sin²θ uniform gives the cosine weighting exactly.
-                let (s0, s1) = (theta[0].sin().powi(2), theta[1].sin().powi(2));
                 let sin_sq = s0 + (s1 - s0) * rng.random::<f64>();
                 let p = phi[0] + (phi[1] - phi[0]) * rng.random::<f64>();
                 let (sin_p, cos_p) = p.sin_cos();
