@@ -20,6 +20,15 @@ fn main() {
     }
 }
 
+/// CPU time of this process, user + system, from /proc (Linux; 100 ticks per second there).
+/// On a shared machine wall time measures the neighbours too; CPU time measures the walk.
+fn cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    let fields: Vec<&str> = stat.rsplit_once(')')?.1.split_whitespace().collect();
+    let ticks: f64 = fields.get(11)?.parse::<f64>().ok()? + fields.get(12)?.parse::<f64>().ok()?;
+    Some(ticks / 100.0)
+}
+
 fn pool(threads: usize) -> rayon::ThreadPool {
     rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
@@ -52,25 +61,32 @@ fn throughput() {
             200_000,
         ),
     ];
-    println!("| medium | threads | photons | scattering events | s | M events/s | M photons/s |");
-    println!("|---|---:|---:|---:|---:|---:|---:|");
+    println!(
+        "| medium | threads | photons | scattering events | wall s | M events/s (wall) | \
+         M photons/s (wall) | M events per CPU-s |"
+    );
+    println!("|---|---:|---:|---:|---:|---:|---:|---:|");
     for (name, walker, launch, photons) in cases {
         for threads in [1, 2] {
             pool(threads).install(|| {
                 walker.run(launch, photons / 20, 99); // warm caches and threads
                 // Best of three: the machine is shared, the minimum is the least disturbed.
-                let mut best = f64::INFINITY;
+                let (mut best, mut best_cpu) = (f64::INFINITY, f64::INFINITY);
                 let mut events = 0;
                 for seed in 1..=3 {
-                    let start = Instant::now();
+                    let (start, cpu) = (Instant::now(), cpu_seconds());
                     let s = walker.run(launch, photons, seed);
                     best = best.min(start.elapsed().as_secs_f64());
+                    if let (Some(a), Some(b)) = (cpu, cpu_seconds()) {
+                        best_cpu = best_cpu.min(b - a);
+                    }
                     events = s.simulated_events;
                 }
                 println!(
-                    "| {name} | {threads} | {photons} | {events} | {best:.3} | {:.1} | {:.2} |",
+                    "| {name} | {threads} | {photons} | {events} | {best:.3} | {:.1} | {:.2} | {:.1} |",
                     events as f64 / best / 1e6,
-                    photons as f64 / best / 1e6
+                    photons as f64 / best / 1e6,
+                    events as f64 / best_cpu / 1e6,
                 );
             });
         }

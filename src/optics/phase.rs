@@ -2,7 +2,7 @@
 //! inverting their cumulative distributions.
 
 use glam::DVec3;
-use std::f64::consts::TAU;
+use rand::Rng;
 
 /// How a photon's direction changes at a scattering event.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -34,16 +34,26 @@ impl Phase {
         }
     }
 
-    /// New unit direction after scattering a photon travelling along unit `dir`, from two
-    /// uniforms in [0, 1).
-    pub fn sample(&self, dir: DVec3, xi_cos: f64, xi_phi: f64) -> DVec3 {
-        let cos_t = self.sample_cos(xi_cos);
-        let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
-        let (sin_p, cos_p) = (TAU * xi_phi).sin_cos();
-        match self {
-            // The isotropic direction does not depend on `dir`: skip building a basis.
-            Phase::Isotropic => DVec3::new(sin_t * cos_p, sin_t * sin_p, cos_t),
+    /// New unit direction after scattering a photon travelling along unit `dir`.
+    #[inline]
+    pub fn sample(&self, dir: DVec3, rng: &mut impl Rng) -> DVec3 {
+        match *self {
+            // Marsaglia (1972): a point uniform in the unit disk maps to a point uniform on the
+            // sphere with one square root and no trigonometry; the direction does not depend on
+            // `dir`, so no basis is built either.
+            Phase::Isotropic => loop {
+                let x = 2.0 * rng.random::<f64>() - 1.0;
+                let y = 2.0 * rng.random::<f64>() - 1.0;
+                let s = x * x + y * y;
+                if s < 1.0 {
+                    let k = 2.0 * (1.0 - s).sqrt();
+                    return DVec3::new(x * k, y * k, 1.0 - 2.0 * s);
+                }
+            },
             Phase::HenyeyGreenstein(_) => {
+                let cos_t = self.sample_cos(rng.random());
+                let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
+                let (cos_p, sin_p) = unit_circle(rng);
                 let (a, b) = dir.any_orthonormal_pair();
                 (a * (sin_t * cos_p) + b * (sin_t * sin_p) + dir * cos_t).normalize()
             }
@@ -51,13 +61,28 @@ impl Phase {
     }
 }
 
+/// (cos φ, sin φ) of a uniform azimuth φ, by rejection from the unit disk: the angle of a
+/// uniform point in the disk is uniform, and its double-angle formulas need no trigonometry.
+#[inline]
+fn unit_circle(rng: &mut impl Rng) -> (f64, f64) {
+    loop {
+        let x = 2.0 * rng.random::<f64>() - 1.0;
+        let y = 2.0 * rng.random::<f64>() - 1.0;
+        let s = x * x + y * y;
+        if s < 1.0 && s > 1e-300 {
+            return ((x * x - y * y) / s, 2.0 * x * y / s);
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rand::{Rng, SeedableRng};
+    use rand::SeedableRng;
     use rand_pcg::Pcg64Mcg;
 
-    /// The mean scattering cosine of HG is g; of isotropic, 0 — checked within 4 standard errors.
+    /// The mean scattering cosine of HG is g; of isotropic, 0 — checked within 4 standard errors;
+    /// and the azimuth about `dir` is uniform (its mean cosine and sine vanish).
     #[test]
     fn mean_cosine_is_g() {
         let mut rng = Pcg64Mcg::seed_from_u64(7);
@@ -65,13 +90,23 @@ mod tests {
         for g in [0.0, 0.3, 0.75, -0.5, 0.95] {
             let phase = Phase::from_g(g);
             let dir = DVec3::new(0.3, -0.4, 0.5).normalize();
-            let (mut sum, mut sum_sq) = (0.0, 0.0);
+            let (a, b) = dir.any_orthonormal_pair();
+            let (mut sum, mut sum_sq, mut azimuth) = (0.0, 0.0, [0.0f64; 2]);
             for _ in 0..n {
-                let d = phase.sample(dir, rng.random(), rng.random());
+                let d = phase.sample(dir, &mut rng);
                 assert!((d.length() - 1.0).abs() < 1e-12);
                 let c = d.dot(dir);
                 sum += c;
                 sum_sq += c * c;
+                azimuth[0] += d.dot(a);
+                azimuth[1] += d.dot(b);
+            }
+            // Each of d·a, d·b has variance ≤ ½: 4 standard errors is 4 √(½ / n).
+            for m in azimuth {
+                assert!(
+                    (m / n as f64).abs() < 4.0 * (0.5 / n as f64).sqrt(),
+                    "g = {g}: {m}"
+                );
             }
             let mean = sum / n as f64;
             let se = ((sum_sq / n as f64 - mean * mean) / (n - 1) as f64).sqrt();

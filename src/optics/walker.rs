@@ -205,7 +205,7 @@ impl Walker {
                     add_scaled(&mut fate.absorbed, &weight, 1.0);
                     break;
                 }
-                dir = self.phase.sample(dir, rng.random(), rng.random());
+                dir = self.phase.sample(dir, rng);
                 continue;
             }
             let t = self.shape.distance_to_exit(pos, dir);
