@@ -64,10 +64,17 @@ fn f_conserves_energy_per_incident_direction() {
 /// the Monte Carlo error — z = difference / combined standard error behaves like a unit normal.
 #[test]
 fn f_is_reciprocal() {
-    let params = small(
-        400_000,
-        Medium::new(4.0, [0.95, 0.6, 0.2], 0.0, None).unwrap(),
-    );
+    assert_reciprocal(Medium::new(4.0, [0.95, 0.6, 0.2], 0.0, None).unwrap());
+}
+
+/// With a refractive boundary (Fresnel at entry and exit) and forward scattering too.
+#[test]
+fn f_is_reciprocal_with_fresnel_boundary() {
+    assert_reciprocal(Medium::new(4.0, [0.95, 0.6, 0.2], 0.5, Some(1.5)).unwrap());
+}
+
+fn assert_reciprocal(medium: Medium) {
+    let params = small(400_000, medium);
     let grid = bake(&params);
     let d = grid.dims();
     let (mut n, mut chi2, mut beyond4, mut compared) = (0usize, 0.0, 0usize, 0usize);
