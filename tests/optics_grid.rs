@@ -148,6 +148,23 @@ fn f_is_identical_for_any_thread_count() {
     assert_eq!(bits(&bakes[0]), bits(&bakes[1]));
     assert_eq!(bits(&bakes[0]), bits(&bakes[2]));
     assert_eq!(bakes[0], bakes[2]);
+    // Lookup finds the stored values: the cell of normal incidence and exit at Δ = 0 is
+    // θ 0, φ 0 (φ of the normal is 0), Δu bin 4 of 8 (Δu = 0 starts it), Δv middle bin 3 of 6.
+    let g = &bakes[0];
+    let k = g.index([0, 0, 0, 0, 4, 3, 0]);
+    let hit = g.lookup(glam::DVec3::Z, [0.0, 0.0], glam::DVec3::Z);
+    assert_eq!(hit, [g.f[k], g.f[k + 1], g.f[k + 2]]);
+    assert!(hit[0] > 0.0);
+    assert_eq!(
+        g.lookup(glam::DVec3::Z, [0.0, 2.0 * g.dv_max_mm], glam::DVec3::Z),
+        [0.0; 3]
+    );
+    // Δu wraps around the circumference.
+    let wrapped = g.lookup(glam::DVec3::Z, [0.9, 0.0], glam::DVec3::Z);
+    assert_eq!(
+        wrapped,
+        g.lookup(glam::DVec3::Z, [-0.1, 0.0], glam::DVec3::Z)
+    );
     // One incident cell baked alone is the same slice of F.
     let cell = 7;
     let alone = bake_incident_cell(&params, dv_max_mm(&params).unwrap(), cell).unwrap();

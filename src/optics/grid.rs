@@ -29,6 +29,7 @@
 use super::medium::Medium;
 use super::shape::Shape;
 use super::walker::{Launch, Walker, add_scaled, stream_rng};
+use glam::DVec3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::{FRAC_PI_2, TAU};
@@ -280,6 +281,31 @@ impl BssrdfGrid {
         total
     }
 
+    /// F, 1/(mm² sr) per channel, of the cells holding incident direction `omega_l` (entry
+    /// frame), exit position `delta` = (Δu, Δv) and exit direction `omega_v` (exit frame), both
+    /// directions unit and outward; zero beyond the Δv support. Nearest cell, no interpolation.
+    pub fn lookup(&self, omega_l: DVec3, delta: [f64; 2], omega_v: DVec3) -> [f32; 3] {
+        let g = &self.params.grid;
+        if delta[1].abs() > self.dv_max_mm || omega_l.z <= 0.0 || omega_v.z <= 0.0 {
+            return [0.0; 3];
+        }
+        let (tl, pl) = polar_azimuth(omega_l);
+        let (tv, pv) = polar_azimuth(omega_v);
+        // Δu is periodic: fold it into [−½, ½).
+        let du = (delta[0] + 0.5).rem_euclid(1.0) - 0.5;
+        let cell = [
+            bin(tl, 0.0, FRAC_PI_2, g.theta_l),
+            bin(pl, 0.0, TAU, g.phi_l),
+            bin(tv, 0.0, FRAC_PI_2, g.theta_v),
+            bin(pv, 0.0, TAU, g.phi_v),
+            bin(du, -0.5, 0.5, g.du),
+            bin(delta[1], -self.dv_max_mm, self.dv_max_mm, g.dv),
+            0,
+        ];
+        let k = self.index(cell);
+        [self.f[k], self.f[k + 1], self.f[k + 2]]
+    }
+
     /// Surface area of one (Δu, Δv) bin, mm².
     pub fn bin_area_mm2(&self) -> f64 {
         let g = &self.params.grid;
@@ -408,6 +434,12 @@ fn dv_support(walker: &Walker, params: &BssrdfParams) -> (f64, u64) {
     )
 }
 
+/// Polar angle from z and azimuth in [0, 2π) from x toward y of unit `d`.
+#[inline]
+fn polar_azimuth(d: DVec3) -> (f64, f64) {
+    (d.x.hypot(d.y).atan2(d.z), d.y.atan2(d.x).rem_euclid(TAU))
+}
+
 /// Index of `x` among equal bins of [lo, hi) (`n` of them), clamped into range.
 #[inline]
 fn bin(x: f64, lo: f64, hi: f64, n: usize) -> usize {
@@ -447,9 +479,7 @@ fn bake_cell(walker: &Walker, params: &BssrdfParams, axes: &Axes, cell: usize) -
                     add_scaled(&mut outside, &e.weight, 1.0);
                     return;
                 }
-                let d = e.dir_local;
-                let theta = d.x.hypot(d.y).atan2(d.z);
-                let phi = d.y.atan2(d.x).rem_euclid(TAU);
+                let (theta, phi) = polar_azimuth(e.dir_local);
                 let a = bin(theta, 0.0, FRAC_PI_2, g.theta_v);
                 let b = bin(phi, 0.0, TAU, g.phi_v);
                 let p = bin(e.delta[0], -0.5, 0.5, g.du);
