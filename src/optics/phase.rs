@@ -55,7 +55,9 @@ impl Phase {
                 let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
                 let (cos_p, sin_p) = unit_circle(rng);
                 let (a, b) = dir.any_orthonormal_pair();
-                (a * (sin_t * cos_p) + b * (sin_t * sin_p) + dir * cos_t).normalize()
+                // (a, b, dir) is orthonormal, so this is unit to rounding; no normalisation,
+                // whose square root and division cost a fifth of an event.
+                a * (sin_t * cos_p) + b * (sin_t * sin_p) + dir * cos_t
             }
         }
     }

@@ -180,13 +180,15 @@ impl Walker {
             }
             weight = [1.0 - r; 3];
         }
+        // Mean free path: multiplying by it is a cycle, dividing by τ a dozen, on every event.
         let tau = self.medium.tau_per_mm();
+        let mean_free_path = 1.0 / tau;
         let albedo = self.medium.albedo();
         let mut pos = self.shape.entry_point();
         let mut events = 0u32;
         loop {
             let free_path = if tau > 0.0 {
-                -(1.0 - rng.random::<f64>()).ln() / tau
+                -(1.0 - rng.random::<f64>()).ln() * mean_free_path
             } else {
                 f64::INFINITY
             };
