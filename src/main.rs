@@ -27,6 +27,10 @@ enum Command {
     Export(cli::export::ExportArgs),
     /// Weave files: inspect them (`weave info`).
     Weave(cli::weave::WeaveArgs),
+    /// Walk photons through a slab or a yarn cylinder and report where the light goes.
+    Walk(cli::walk::WalkArgs),
+    /// Bake the yarn's BSSRDF grid function F to a safetensors file.
+    BakeBssrdf(cli::bake_bssrdf::BakeBssrdfArgs),
 }
 
 fn main() -> ExitCode {
@@ -36,6 +40,8 @@ fn main() -> ExitCode {
         Command::Sun(args) => cli::sun::run(args, &cli.global),
         Command::Export(args) => cli::export::run(args, &cli.global),
         Command::Weave(args) => cli::weave::run(args, &cli.global),
+        Command::Walk(args) => cli::walk::run(args, &cli.global),
+        Command::BakeBssrdf(args) => cli::bake_bssrdf::run(args, &cli.global),
     });
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,9 +1,11 @@
 //! Subcommands, one module each; shared flags and start-up here.
 
+pub mod bake_bssrdf;
 pub mod check;
 pub mod sun;
 pub mod export;
 pub mod weave;
+pub mod walk;
 
 use anyhow::Context;
 use clap::Args;

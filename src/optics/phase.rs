@@ -1,0 +1,121 @@
+//! Phase functions: isotropic (the paper's) and Henyey–Greenstein, sampled exactly by
+//! inverting their cumulative distributions.
+
+use glam::DVec3;
+use rand::Rng;
+
+/// How a photon's direction changes at a scattering event.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Phase {
+    Isotropic,
+    /// Henyey–Greenstein with asymmetry g, −1 < g < 1, g ≠ 0.
+    HenyeyGreenstein(f64),
+}
+
+impl Phase {
+    /// Isotropic for |g| below 1e-6 (where the HG inversion loses precision and differs from
+    /// isotropic by less than that in mean cosine), Henyey–Greenstein otherwise.
+    pub fn from_g(g: f64) -> Self {
+        if g.abs() < 1e-6 {
+            Phase::Isotropic
+        } else {
+            Phase::HenyeyGreenstein(g)
+        }
+    }
+
+    /// Cosine of the scattering angle from a uniform `xi` in [0, 1).
+    pub fn sample_cos(&self, xi: f64) -> f64 {
+        match *self {
+            Phase::Isotropic => 1.0 - 2.0 * xi,
+            Phase::HenyeyGreenstein(g) => {
+                let s = (1.0 - g * g) / (1.0 - g + 2.0 * g * xi);
+                ((1.0 + g * g - s * s) / (2.0 * g)).clamp(-1.0, 1.0)
+            }
+        }
+    }
+
+    /// New unit direction after scattering a photon travelling along unit `dir`.
+    #[inline]
+    pub fn sample(&self, dir: DVec3, rng: &mut impl Rng) -> DVec3 {
+        match *self {
+            // Marsaglia (1972): a point uniform in the unit disk maps to a point uniform on the
+            // sphere with one square root and no trigonometry; the direction does not depend on
+            // `dir`, so no basis is built either.
+            Phase::Isotropic => loop {
+                let x = 2.0 * rng.random::<f64>() - 1.0;
+                let y = 2.0 * rng.random::<f64>() - 1.0;
+                let s = x * x + y * y;
+                if s < 1.0 {
+                    let k = 2.0 * (1.0 - s).sqrt();
+                    return DVec3::new(x * k, y * k, 1.0 - 2.0 * s);
+                }
+            },
+            Phase::HenyeyGreenstein(_) => {
+                let cos_t = self.sample_cos(rng.random());
+                let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
+                let (cos_p, sin_p) = unit_circle(rng);
+                let (a, b) = dir.any_orthonormal_pair();
+                // (a, b, dir) is orthonormal, so this is unit to rounding; no normalisation,
+                // whose square root and division cost a fifth of an event.
+                a * (sin_t * cos_p) + b * (sin_t * sin_p) + dir * cos_t
+            }
+        }
+    }
+}
+
+/// (cos φ, sin φ) of a uniform azimuth φ, by rejection from the unit disk: the angle of a
+/// uniform point in the disk is uniform, and its double-angle formulas need no trigonometry.
+#[inline]
+fn unit_circle(rng: &mut impl Rng) -> (f64, f64) {
+    loop {
+        let x = 2.0 * rng.random::<f64>() - 1.0;
+        let y = 2.0 * rng.random::<f64>() - 1.0;
+        let s = x * x + y * y;
+        if s < 1.0 && s > 1e-300 {
+            return ((x * x - y * y) / s, 2.0 * x * y / s);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_pcg::Pcg64Mcg;
+
+    /// The mean scattering cosine of HG is g; of isotropic, 0 — checked within 4 standard errors;
+    /// and the azimuth about `dir` is uniform (its mean cosine and sine vanish).
+    #[test]
+    fn mean_cosine_is_g() {
+        let mut rng = Pcg64Mcg::seed_from_u64(7);
+        let n = 200_000;
+        for g in [0.0, 0.3, 0.75, -0.5, 0.95] {
+            let phase = Phase::from_g(g);
+            let dir = DVec3::new(0.3, -0.4, 0.5).normalize();
+            let (a, b) = dir.any_orthonormal_pair();
+            let (mut sum, mut sum_sq, mut azimuth) = (0.0, 0.0, [0.0f64; 2]);
+            for _ in 0..n {
+                let d = phase.sample(dir, &mut rng);
+                assert!((d.length() - 1.0).abs() < 1e-12);
+                let c = d.dot(dir);
+                sum += c;
+                sum_sq += c * c;
+                azimuth[0] += d.dot(a);
+                azimuth[1] += d.dot(b);
+            }
+            // Each of d·a, d·b has variance ≤ ½: 4 standard errors is 4 √(½ / n).
+            for m in azimuth {
+                assert!(
+                    (m / n as f64).abs() < 4.0 * (0.5 / n as f64).sqrt(),
+                    "g = {g}: {m}"
+                );
+            }
+            let mean = sum / n as f64;
+            let se = ((sum_sq / n as f64 - mean * mean) / (n - 1) as f64).sqrt();
+            assert!(
+                (mean - g).abs() < 4.0 * se,
+                "g = {g}: mean cosine {mean} ± {se}"
+            );
+        }
+    }
+}
