@@ -1,7 +1,12 @@
 //! `weavelight check`: the ray backends cross-checked on a scene.
 
 use super::GlobalArgs;
+use anyhow::Context;
 use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use weavelight::geometry::{self, YarnTube, patch::PatchSpec};
+use weavelight::rays::crosscheck::{self, Report};
+use weavelight::rays::{RayBackend, select};
 
 #[derive(Args, Debug)]
 pub struct CheckArgs {
@@ -16,8 +21,137 @@ pub struct CheckArgs {
     /// Print one JSON object instead of a table.
     #[arg(long)]
     pub json: bool,
+    /// Backends to compare, comma-separated (default: the `analytic` reference and every fast
+    /// backend). `analytic-mesh`, the exact hexagon-mesh reference, is brute force: give it few
+    /// rays on a big scene.
+    #[arg(long, value_delimiter = ',', value_name = "NAME,…")]
+    pub backends: Option<Vec<String>>,
 }
 
-pub fn run(_args: CheckArgs, _global: &GlobalArgs) -> anyhow::Result<()> {
-    anyhow::bail!("weavelight check is being built (issue 2)")
+pub fn run(args: CheckArgs, global: &GlobalArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(args.rays > 0, "--rays must be at least 1");
+    let (scene, tubes) = load_scene(args.weave.as_deref())?;
+    let names: Vec<&str> = match &args.backends {
+        Some(list) => list.iter().map(String::as_str).collect(),
+        None => select::default_names(),
+    };
+    anyhow::ensure!(
+        names.len() >= 2,
+        "--backends needs at least two backends to compare"
+    );
+    let backends = select::backends(&tubes, &names)?;
+    let refs: Vec<&dyn RayBackend> = backends.iter().map(|b| b.as_ref()).collect();
+
+    let progress = if global.quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(refs.len() as u64).with_style(
+            ProgressStyle::with_template("{msg:>16} {bar:30} {pos}/{len} backends {elapsed}")
+                .expect("valid template"),
+        )
+    };
+    progress.set_message(format!("{} rays", args.rays));
+    let report = crosscheck::cross_check(&tubes, &refs, args.rays, args.seed, |name| {
+        progress.set_message(name.to_owned());
+        progress.inc(1);
+    });
+    progress.finish_and_clear();
+
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string(&report).context("writing JSON")?
+        );
+    } else {
+        print_table(&scene, &report);
+    }
+    let failed: Vec<String> = report
+        .failures()
+        .map(|p| format!("{} vs {}", p.a, p.b))
+        .collect();
+    anyhow::ensure!(
+        failed.is_empty(),
+        "outside tolerance: {}",
+        failed.join(", ")
+    );
+    Ok(())
+}
+
+/// The scene to check and a name for it.
+fn load_scene(weave: Option<&std::path::Path>) -> anyhow::Result<(String, Vec<YarnTube>)> {
+    match weave {
+        // Weave files are being written (issue 1); until `weave` can read them, refuse clearly
+        // rather than silently checking the built-in patch.
+        Some(path) => anyhow::bail!(
+            "{}: weave files are not yet supported by `weavelight check`; run it without a \
+             WEAVE argument to check the built-in plain-weave patch",
+            path.display()
+        ),
+        None => {
+            let spec = PatchSpec::default();
+            let tubes = geometry::patch::plain_weave(&spec);
+            Ok((
+                format!(
+                    "built-in plain weave {}×{}, pitch {} mm, radius {} mm",
+                    spec.warp, spec.weft, spec.pitch, spec.radius
+                ),
+                tubes,
+            ))
+        }
+    }
+}
+
+fn print_table(scene: &str, report: &Report) {
+    println!("{scene}; {} rays, seed {}", report.rays, report.seed);
+    println!();
+    println!(
+        "{:<16} {:>12} {:>12} {:>12}",
+        "backend", "closest/s", "occluded/s", "atten/s"
+    );
+    for b in &report.backends {
+        println!(
+            "{:<16} {:>12.0} {:>12.0} {:>12.0}",
+            b.name, b.closest_rays_per_s, b.occluded_rays_per_s, b.attenuation_rays_per_s
+        );
+    }
+    println!();
+    println!(
+        "{:<16} {:<16} {:>10} {:>10} {:>10} {:>10} {:>10}  verdict",
+        "a", "b", "hit agree", "max|Δt|", "mean|Δt|", "max|ΔL|", "mean|ΔL|"
+    );
+    for p in &report.pairs {
+        let t = &p.tolerance;
+        let verdict = if t.min_hit_agreement.is_none()
+            && t.max_abs_dt_mm.is_none()
+            && t.max_abs_dl_mm.is_none()
+        {
+            "reported".to_owned()
+        } else if p.within_tolerance {
+            "ok".to_owned()
+        } else {
+            "OUTSIDE TOLERANCE".to_owned()
+        };
+        println!(
+            "{:<16} {:<16} {:>10.6} {:>10.2e} {:>10.2e} {:>10.2e} {:>10.2e}  {verdict}",
+            p.a,
+            p.b,
+            p.hit_agreement,
+            p.max_abs_dt_mm,
+            p.mean_abs_dt_mm,
+            p.max_abs_dl_mm,
+            p.mean_abs_dl_mm
+        );
+        let fmt = |v: Option<f64>| v.map_or("-".to_owned(), |x| format!("{x:.2e}"));
+        println!(
+            "{:<33} tolerance: agree ≥ {}, |Δt| ≤ {}, |ΔL| ≤ {} ({})",
+            "",
+            t.min_hit_agreement
+                .map_or("-".to_owned(), |x| x.to_string()),
+            fmt(t.max_abs_dt_mm),
+            fmt(t.max_abs_dl_mm),
+            t.basis
+        );
+    }
+    println!();
+    println!("lengths in mm; Δt over rays both backends hit, ΔL over all rays");
 }

@@ -8,6 +8,11 @@
 //!
 //! Every backend numbers yarns as their index in the `&[YarnTube]` it was built from.
 
+pub mod analytic;
+pub mod bvh;
+pub mod crosscheck;
+pub mod select;
+
 use glam::Vec3;
 use thiserror::Error;
 

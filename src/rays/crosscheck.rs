@@ -1,0 +1,434 @@
+//! Cross-checks ray backends against each other on one scene: the same random rays through
+//! every backend, and per pair of backends the hit agreement and the differences of hit
+//! distance `t` and attenuation length `L`, judged against a tolerance derived from what the
+//! two backends intersect ([`Tolerance::between`]).
+//!
+//! The rays are a fixed function of `(seed, index)`, so results do not depend on the number of
+//! threads; every backend answers every ray once and pairs are compared from those answers.
+
+use super::select::{self, BackendInfo, Precision, TubeShape};
+use super::{Ray, RayBackend};
+use crate::geometry::{self, YarnTube};
+use glam::Vec3;
+use rand::Rng;
+use rand_pcg::Pcg64;
+use rayon::prelude::*;
+use serde::Serialize;
+use std::time::Instant;
+
+/// Where a random ray starts, which decides what it exercises.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RayKind {
+    /// From outside the scene, aimed at a random point of its box (a third of them end there).
+    Outside,
+    /// From a yarn's surface, leaving it, skipping its own yarn: a shadow ray.
+    Surface,
+    /// From inside a tube, in any direction.
+    Inside,
+}
+
+/// One random test ray and the yarn its attenuation query skips.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TestRay {
+    pub ray: Ray,
+    pub skip_yarn: Option<u32>,
+    pub kind: RayKind,
+}
+
+/// `n` rays over `tubes`, half from outside, 35 % shadow rays off yarn surfaces, 15 % from
+/// inside tubes; ray `k` depends on `(seed, k)` only.
+pub fn random_rays(tubes: &[YarnTube], n: usize, seed: u64) -> Vec<TestRay> {
+    assert!(!tubes.is_empty(), "random rays need at least one tube");
+    let (lo, hi) = geometry::bounds(tubes);
+    (0..n)
+        .into_par_iter()
+        .map(|k| {
+            let mut rng = Pcg64::new(u128::from(seed), k as u128);
+            random_ray(tubes, lo, hi, &mut rng)
+        })
+        .collect()
+}
+
+fn random_ray(tubes: &[YarnTube], lo: Vec3, hi: Vec3, rng: &mut Pcg64) -> TestRay {
+    let unit = |rng: &mut Pcg64| {
+        let z: f32 = rng.random_range(-1.0..=1.0);
+        let phi: f32 = rng.random_range(0.0..std::f32::consts::TAU);
+        let s = (1.0 - z * z).max(0.0).sqrt();
+        Vec3::new(s * phi.cos(), s * phi.sin(), z)
+    };
+    let in_box = |rng: &mut Pcg64| lo + (hi - lo) * Vec3::from(rng.random::<[f32; 3]>());
+    let choice: f32 = rng.random();
+    if choice < 0.5 {
+        let centre = 0.5 * (lo + hi);
+        let origin = centre + 0.75 * (hi - lo).length() * unit(rng);
+        let target = in_box(rng);
+        let t_max = if rng.random_bool(1.0 / 3.0) {
+            (target - origin).length()
+        } else {
+            f32::INFINITY
+        };
+        return TestRay {
+            ray: Ray::new(origin, target - origin, 0.0, t_max).expect("finite ray"),
+            skip_yarn: None,
+            kind: RayKind::Outside,
+        };
+    }
+    let yarn = rng.random_range(0..tubes.len());
+    let tube = &tubes[yarn];
+    let segment = rng.random_range(0..tube.axis.len() - 1);
+    let (a, b) = (tube.axis[segment], tube.axis[segment + 1]);
+    let axis = (b - a).normalize();
+    let radial = {
+        let v = unit(rng);
+        (v - v.dot(axis) * axis).normalize_or(axis.any_orthonormal_vector())
+    };
+    if choice < 0.85 {
+        // Mid-segment, so that the point is on this segment's wall and not inside the
+        // neighbouring piece (inside bends, a wall overhangs its mitre plane by r·tan(θ/2)).
+        let p = a + rng.random_range(0.25f32..0.75) * (b - a);
+        let origin = p + tube.radius * radial;
+        // A direction leaving the surface at least 6° above it, and a start 1e-4 mm out,
+        // so that whether the ray meets its own yarn at t ≈ 0 is never decided by rounding.
+        let dir = loop {
+            let d = unit(rng);
+            let c = d.dot(radial);
+            if c.abs() >= 0.1 {
+                break d * c.signum();
+            }
+        };
+        TestRay {
+            ray: Ray::new(origin, dir, 1e-4, f32::INFINITY).expect("finite ray"),
+            skip_yarn: Some(yarn as u32),
+            kind: RayKind::Surface,
+        }
+    } else {
+        let p = a + rng.random::<f32>() * (b - a);
+        let origin = p + 0.9 * tube.radius * rng.random::<f32>().sqrt() * radial;
+        TestRay {
+            ray: Ray::infinite(origin, unit(rng)).expect("finite ray"),
+            skip_yarn: None,
+            kind: RayKind::Inside,
+        }
+    }
+}
+
+/// One backend's answers to one ray.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Answer {
+    /// Distance and yarn of the closest hit.
+    pub hit: Option<(f32, u32)>,
+    pub occluded: bool,
+    pub length: f32,
+}
+
+/// A backend's answers to all rays and how fast it gave them (all threads of the current
+/// rayon pool).
+#[derive(Clone, Debug, Serialize)]
+pub struct BackendRun {
+    pub name: &'static str,
+    #[serde(skip)]
+    pub answers: Vec<Answer>,
+    /// Closest-hit, occlusion and attenuation queries per second, all three counted as one.
+    pub rays_per_s: f64,
+    pub closest_rays_per_s: f64,
+    pub occluded_rays_per_s: f64,
+    pub attenuation_rays_per_s: f64,
+}
+
+/// Asks `backend` every question about every ray, timing each kind of query.
+pub fn run_backend(backend: &dyn RayBackend, rays: &[TestRay]) -> BackendRun {
+    let timed = |f: &(dyn Fn(&TestRay) -> Answer + Sync)| {
+        let start = Instant::now();
+        let v: Vec<Answer> = rays.par_iter().map(f).collect();
+        (v, start.elapsed().as_secs_f64())
+    };
+    let blank = Answer {
+        hit: None,
+        occluded: false,
+        length: 0.0,
+    };
+    let (hits, t_hit) = timed(&|r| Answer {
+        hit: backend.closest_hit(&r.ray).map(|h| (h.t, h.yarn)),
+        ..blank
+    });
+    let (occ, t_occ) = timed(&|r| Answer {
+        occluded: backend.occluded(&r.ray),
+        ..blank
+    });
+    let (len, t_len) = timed(&|r| Answer {
+        length: backend.attenuation_length(&r.ray, r.skip_yarn),
+        ..blank
+    });
+    let answers = hits
+        .iter()
+        .zip(&occ)
+        .zip(&len)
+        .map(|((h, o), l)| Answer {
+            hit: h.hit,
+            occluded: o.occluded,
+            length: l.length,
+        })
+        .collect();
+    let n = rays.len() as f64;
+    let rate = |secs: f64| if secs > 0.0 { n / secs } else { f64::INFINITY };
+    BackendRun {
+        name: backend.name(),
+        answers,
+        rays_per_s: rate(t_hit + t_occ + t_len),
+        closest_rays_per_s: rate(t_hit),
+        occluded_rays_per_s: rate(t_occ),
+        attenuation_rays_per_s: rate(t_len),
+    }
+}
+
+/// The size of the numbers a scene produces, for tolerances.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct SceneScale {
+    /// Largest yarn radius, mm.
+    pub radius_mm: f64,
+    /// Largest |coordinate| a ray point takes: the box's far corner plus the distance from
+    /// which outside rays start, mm. `f32` positions are good to `ε₃₂` times this.
+    pub extent_mm: f64,
+    /// Largest bend between consecutive axis segments, rad.
+    pub max_bend_rad: f64,
+    /// Largest distance of the polyline from a smooth curve through its samples,
+    /// `κ ds² / 8` at the worst joint (κ ≈ bend / ds), mm.
+    pub max_sagitta_mm: f64,
+}
+
+impl SceneScale {
+    pub fn of(tubes: &[YarnTube]) -> Self {
+        let (lo, hi) = geometry::bounds(tubes);
+        let far = lo.abs().max(hi.abs()).max_element() + 1.5 * (hi - lo).length();
+        let mut bend = 0.0f64;
+        let mut sagitta = 0.0f64;
+        for tube in tubes {
+            for w in tube.axis.windows(3) {
+                let (u, v) = ((w[1] - w[0]).as_dvec3(), (w[2] - w[1]).as_dvec3());
+                let theta = u.angle_between(v);
+                let ds = 0.5 * (u.length() + v.length());
+                bend = bend.max(theta);
+                sagitta = sagitta.max(theta / ds * ds * ds / 8.0);
+            }
+        }
+        Self {
+            radius_mm: tubes
+                .iter()
+                .map(|t| f64::from(t.radius))
+                .fold(0.0, f64::max),
+            extent_mm: f64::from(far),
+            max_bend_rad: bend,
+            max_sagitta_mm: sagitta,
+        }
+    }
+}
+
+/// `f32` unit round-off.
+const EPS32: f64 = f32::EPSILON as f64 / 2.0;
+
+/// How closely two backends must agree, and why. `None` bounds are not checked: the two
+/// backends intersect different solids and their difference is reported, not judged.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Tolerance {
+    pub min_hit_agreement: Option<f64>,
+    pub max_abs_dt_mm: Option<f64>,
+    pub max_abs_dl_mm: Option<f64>,
+    pub basis: String,
+}
+
+impl Tolerance {
+    /// The tolerance for backends `a` and `b` on a scene of scale `s`.
+    pub fn between(a: Option<&BackendInfo>, b: Option<&BackendInfo>, s: &SceneScale) -> Self {
+        let (Some(a), Some(b)) = (a, b) else {
+            return Self::unjudged("a backend of unknown shape".into());
+        };
+        let r = s.radius_mm;
+        // Rays and tubes are f32: a position carries ~ε₃₂·extent of error either way.
+        let rounding = EPS32 * s.extent_mm;
+        let f32_maths = a.precision == Precision::F32 || b.precision == Precision::F32;
+        // An f32 chord is the difference of the roots of a quadratic; near tangency an error
+        // δ in position moves the roots by ~√(2 r δ), the dominant f32 error of a round tube.
+        let arithmetic = if f32_maths {
+            (8.0 * r * 16.0 * rounding).sqrt() + 64.0 * rounding
+        } else {
+            // Same f64 formulas on the same f32 inputs: only the order of a sum and the final
+            // rounding to f32 differ.
+            8.0 * rounding
+        };
+        use TubeShape::*;
+        match (a.shape, b.shape) {
+            (MitredCylinders, MitredCylinders) => Self {
+                min_hit_agreement: Some(0.9999),
+                max_abs_dt_mm: Some(arithmetic),
+                max_abs_dl_mm: Some(arithmetic),
+                basis: format!(
+                    "same mitred cylinders: {} arithmetic",
+                    if f32_maths {
+                        "f32 (grazing √(2rδ))"
+                    } else {
+                        "f64 (8 ε₃₂ · extent)"
+                    }
+                ),
+            },
+            (Polygon(m), Polygon(n)) if m == n => Self {
+                min_hit_agreement: Some(0.9999),
+                // A flat face met at grazing incidence moves t without bound in f32: only the
+                // f64 pair has a bound on t and L.
+                max_abs_dt_mm: (!f32_maths).then_some(arithmetic),
+                max_abs_dl_mm: (!f32_maths).then_some(arithmetic),
+                basis: format!("same {n}-gon triangle tubes"),
+            },
+            (SphereJointed, MitredCylinders) | (MitredCylinders, SphereJointed) => {
+                // On the outside of a bend θ the mitre overhangs the joint sphere in a sliver
+                // of thickness r(1/cos(θ/2) − 1) and length 2 r tan(θ/2) along the axis; a ray
+                // can run through at most that length of it.
+                let sliver = 2.0 * r * (s.max_bend_rad / 2.0).tan();
+                Self {
+                    min_hit_agreement: None,
+                    max_abs_dt_mm: Some(sliver + arithmetic),
+                    max_abs_dl_mm: Some(sliver + arithmetic),
+                    basis: "sphere joints vs mitred joints: sliver 2 r tan(θmax/2)".into(),
+                }
+            }
+            (SmoothCurve, MitredCylinders | SphereJointed)
+            | (MitredCylinders | SphereJointed, SmoothCurve) => {
+                // Surfaces δ = sagitta apart: a crossing ray sees ~2δ, a tangent one √(8 r δ).
+                let delta = s.max_sagitta_mm;
+                let bound = (8.0 * r * delta).sqrt() + 2.0 * delta + arithmetic;
+                Self {
+                    min_hit_agreement: None,
+                    max_abs_dt_mm: Some(bound),
+                    max_abs_dl_mm: Some(bound),
+                    basis: "smooth curve vs polyline: sagitta κ ds²/8, grazing √(8 r δ)".into(),
+                }
+            }
+            (Polygon(n), _) | (_, Polygon(n)) => Self::unjudged(format!(
+                "{n}-gon vs round tube: the polygon's chord is up to 2 r sin(π/{n}) = {:.3} mm \
+                 shorter across the axis, unboundedly along it (cylinder error, reported)",
+                2.0 * r * (std::f64::consts::PI / n as f64).sin()
+            )),
+            _ => Self::unjudged("different smooth tubes".into()),
+        }
+    }
+
+    fn unjudged(basis: String) -> Self {
+        Self {
+            min_hit_agreement: None,
+            max_abs_dt_mm: None,
+            max_abs_dl_mm: None,
+            basis,
+        }
+    }
+}
+
+/// How two backends' answers compare.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct PairStats {
+    pub a: &'static str,
+    pub b: &'static str,
+    /// Fraction of rays on which both or neither report a closest hit.
+    pub hit_agreement: f64,
+    /// Fraction of rays on which both give the same occlusion answer.
+    pub occlusion_agreement: f64,
+    /// Over rays both hit: |t_a − t_b|.
+    pub max_abs_dt_mm: f64,
+    pub mean_abs_dt_mm: f64,
+    /// Over all rays: |L_a − L_b|.
+    pub max_abs_dl_mm: f64,
+    pub mean_abs_dl_mm: f64,
+    pub tolerance: Tolerance,
+    pub within_tolerance: bool,
+}
+
+impl PairStats {
+    pub fn compare(a: &BackendRun, b: &BackendRun, tolerance: Tolerance) -> Self {
+        let n = a.answers.len().max(1) as f64;
+        let (mut hit_agree, mut occ_agree, mut both) = (0usize, 0usize, 0usize);
+        let (mut max_dt, mut sum_dt, mut max_dl, mut sum_dl) = (0.0f64, 0.0, 0.0f64, 0.0);
+        for (x, y) in a.answers.iter().zip(&b.answers) {
+            hit_agree += usize::from(x.hit.is_some() == y.hit.is_some());
+            occ_agree += usize::from(x.occluded == y.occluded);
+            if let (Some((tx, _)), Some((ty, _))) = (x.hit, y.hit) {
+                let dt = f64::from((tx - ty).abs());
+                both += 1;
+                max_dt = max_dt.max(dt);
+                sum_dt += dt;
+            }
+            let dl = f64::from((x.length - y.length).abs());
+            max_dl = max_dl.max(dl);
+            sum_dl += dl;
+        }
+        let hit_agreement = hit_agree as f64 / n;
+        let within = tolerance
+            .min_hit_agreement
+            .is_none_or(|m| hit_agreement >= m)
+            && tolerance.max_abs_dt_mm.is_none_or(|m| max_dt <= m)
+            && tolerance.max_abs_dl_mm.is_none_or(|m| max_dl <= m);
+        Self {
+            a: a.name,
+            b: b.name,
+            hit_agreement,
+            occlusion_agreement: occ_agree as f64 / n,
+            max_abs_dt_mm: max_dt,
+            mean_abs_dt_mm: if both > 0 { sum_dt / both as f64 } else { 0.0 },
+            max_abs_dl_mm: max_dl,
+            mean_abs_dl_mm: sum_dl / n,
+            tolerance,
+            within_tolerance: within,
+        }
+    }
+}
+
+/// The whole cross-check of a scene.
+#[derive(Clone, Debug, Serialize)]
+pub struct Report {
+    pub rays: usize,
+    pub seed: u64,
+    pub scale: SceneScale,
+    pub backends: Vec<BackendRun>,
+    pub pairs: Vec<PairStats>,
+}
+
+impl Report {
+    /// Pairs whose tolerance is stated and not met.
+    pub fn failures(&self) -> impl Iterator<Item = &PairStats> {
+        self.pairs.iter().filter(|p| !p.within_tolerance)
+    }
+}
+
+/// Runs `backends` on `n` random rays from `seed` and compares every pair. `on_backend_done`
+/// is called after each backend (for progress).
+pub fn cross_check(
+    tubes: &[YarnTube],
+    backends: &[&dyn RayBackend],
+    n: usize,
+    seed: u64,
+    mut on_backend_done: impl FnMut(&str),
+) -> Report {
+    let rays = random_rays(tubes, n, seed);
+    let runs: Vec<BackendRun> = backends
+        .iter()
+        .map(|b| {
+            let run = run_backend(*b, &rays);
+            on_backend_done(b.name());
+            run
+        })
+        .collect();
+    let scale = SceneScale::of(tubes);
+    let mut pairs = Vec::new();
+    for (i, a) in runs.iter().enumerate() {
+        for b in &runs[i + 1..] {
+            let tol =
+                Tolerance::between(select::info(a.name).ok(), select::info(b.name).ok(), &scale);
+            pairs.push(PairStats::compare(a, b, tol));
+        }
+    }
+    Report {
+        rays: n,
+        seed,
+        scale,
+        backends: runs,
+        pairs,
+    }
+}

@@ -1,0 +1,133 @@
+//! Backends by name: the one place that knows every [`RayBackend`] and the shape of tube each
+//! one traces, so the CLI, the cross-check and the benchmark work on `&dyn RayBackend` only.
+
+use super::RayBackend;
+use super::analytic::{Analytic, AnalyticMesh, TubeError};
+use super::bvh::{ObvhsMesh, ObvhsSegments};
+use crate::geometry::YarnTube;
+use thiserror::Error;
+
+/// Sides of the polygon of every triangle-mesh backend (the paper's hexagon).
+pub const MESH_SIDES: usize = 6;
+
+/// The solid a backend actually intersects; it decides how closely two backends can agree
+/// (see [`crosscheck::Tolerance`](super::crosscheck::Tolerance)).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TubeShape {
+    /// Round cylinders on the axis polyline, mitred at the joints, flat end caps.
+    MitredCylinders,
+    /// Round cylinders on the axis polyline joined by spheres (Embree round linear curves).
+    SphereJointed,
+    /// A round tube around a smooth curve through (or near) the axis samples (Embree B-spline).
+    SmoothCurve,
+    /// The `n`-gon triangle tube of `geometry::tube::mesh` (vertices on the circle).
+    Polygon(usize),
+}
+
+/// How a backend computes: exactly in `f64` (from the `f32` ray), or in `f32`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Precision {
+    F64,
+    F32,
+}
+
+/// What is known about a backend before building it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct BackendInfo {
+    pub name: &'static str,
+    pub shape: TubeShape,
+    pub precision: Precision,
+    /// Brute force over every primitive: only for small scenes or few rays.
+    pub brute_force: bool,
+}
+
+/// Every backend this build can make, references first.
+pub const KNOWN: &[BackendInfo] = &[
+    BackendInfo {
+        name: "analytic",
+        shape: TubeShape::MitredCylinders,
+        precision: Precision::F64,
+        brute_force: true,
+    },
+    BackendInfo {
+        name: "analytic-mesh",
+        shape: TubeShape::Polygon(MESH_SIDES),
+        precision: Precision::F64,
+        brute_force: true,
+    },
+    BackendInfo {
+        name: "obvhs-segments",
+        shape: TubeShape::MitredCylinders,
+        precision: Precision::F64,
+        brute_force: false,
+    },
+    BackendInfo {
+        name: "obvhs-mesh",
+        shape: TubeShape::Polygon(MESH_SIDES),
+        precision: Precision::F64,
+        brute_force: false,
+    },
+    // EMBREE: the Embree backends go here at merge time, one entry each, e.g.
+    // BackendInfo { name: "embree-curve", shape: TubeShape::SmoothCurve, precision: Precision::F32, brute_force: false },
+    // BackendInfo { name: "embree-linear", shape: TubeShape::SphereJointed, precision: Precision::F32, brute_force: false },
+    // BackendInfo { name: "embree-mesh", shape: TubeShape::Polygon(MESH_SIDES), precision: Precision::F32, brute_force: false },
+    // BackendInfo { name: "embree-segments", shape: TubeShape::MitredCylinders, precision: Precision::F32, brute_force: false },
+];
+
+#[derive(Debug, Error)]
+pub enum SelectError {
+    #[error("unknown ray backend {name:?} (known: {known})")]
+    Unknown { name: String, known: String },
+    #[error("building ray backend {name}: {source}")]
+    Build {
+        name: &'static str,
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
+}
+
+/// Facts about backend `name`.
+pub fn info(name: &str) -> Result<&'static BackendInfo, SelectError> {
+    KNOWN
+        .iter()
+        .find(|b| b.name == name)
+        .ok_or_else(|| SelectError::Unknown {
+            name: name.to_owned(),
+            known: KNOWN.iter().map(|b| b.name).collect::<Vec<_>>().join(", "),
+        })
+}
+
+/// Builds the named backends over `tubes`, in the order given.
+pub fn backends(
+    tubes: &[YarnTube],
+    names: &[&str],
+) -> Result<Vec<Box<dyn RayBackend>>, SelectError> {
+    names.iter().map(|name| build(tubes, name)).collect()
+}
+
+/// Every fast (non-brute-force) backend plus the `analytic` reference: the default set of
+/// `weavelight check`.
+pub fn default_names() -> Vec<&'static str> {
+    KNOWN
+        .iter()
+        .filter(|b| b.name == "analytic" || !b.brute_force)
+        .map(|b| b.name)
+        .collect()
+}
+
+fn build(tubes: &[YarnTube], name: &str) -> Result<Box<dyn RayBackend>, SelectError> {
+    let info = info(name)?;
+    let wrap = |source: TubeError| SelectError::Build {
+        name: info.name,
+        source: source.into(),
+    };
+    Ok(match info.name {
+        "analytic" => Box::new(Analytic::new(tubes).map_err(wrap)?),
+        "analytic-mesh" => Box::new(AnalyticMesh::new(tubes, MESH_SIDES).map_err(wrap)?),
+        "obvhs-segments" => Box::new(ObvhsSegments::new(tubes).map_err(wrap)?),
+        "obvhs-mesh" => Box::new(ObvhsMesh::new(tubes, MESH_SIDES).map_err(wrap)?),
+        // EMBREE: one arm per Embree backend, e.g.
+        // "embree-curve" => Box::new(super::embree::CurveBackend::new(tubes).map_err(...)?),
+        other => unreachable!("backend {other} is listed in KNOWN but has no constructor"),
+    })
+}
