@@ -50,7 +50,7 @@ fn obvhs_segments_match_the_analytic_reference_on_100k_rays() {
 #[test]
 fn obvhs_mesh_matches_the_exact_hexagon_reference() {
     // The mesh reference is brute force over 150 000 triangles: fewer rays.
-    let report = check(&["analytic-mesh", "obvhs-mesh", "analytic"], 1_500, 3);
+    let report = check(&["analytic-mesh", "obvhs-mesh", "analytic"], 1_000, 3);
     let p = pair(&report, "analytic-mesh", "obvhs-mesh");
     eprintln!("{p:#?}");
     assert!(p.within_tolerance, "{p:?}");

@@ -461,7 +461,9 @@ impl YarnTriangles {
     /// the *whole line* in any order. Each yarn's tube is closed, so walking its crossings in
     /// order toggles inside/outside, starting outside at `t = −∞`; a second entry while inside
     /// (or exit while outside) is the same surface met again on a shared edge or vertex, and is
-    /// ignored — this is what makes duplicates harmless.
+    /// ignored — this is what makes duplicates harmless. The crossings may stop at `t_max`: a
+    /// yarn still entered after its last crossing is counted up to a finite `t_max` (the ray
+    /// ends inside it).
     pub fn inside_length(
         crossings: &mut [Crossing],
         t_min: f64,
@@ -472,8 +474,13 @@ impl YarnTriangles {
         let mut total = 0.0;
         let mut inside_since: Option<f64> = None;
         let mut current = u32::MAX;
+        let open_to_end = |inside_since: Option<f64>| match inside_since {
+            Some(t_in) if t_max.is_finite() => (t_max - t_in.max(t_min)).max(0.0),
+            _ => 0.0,
+        };
         for c in crossings.iter().filter(|c| Some(c.yarn) != skip_yarn) {
             if c.yarn != current {
+                total += open_to_end(inside_since);
                 current = c.yarn;
                 inside_since = None;
             }
@@ -486,7 +493,7 @@ impl YarnTriangles {
                 _ => {}
             }
         }
-        total
+        total + open_to_end(inside_since)
     }
 }
 
