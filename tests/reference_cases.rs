@@ -292,7 +292,7 @@ fn hexagonal_tubes_have_the_polygons_chord() {
     let round = each(std::slice::from_ref(&tube), &["analytic"]);
     let (mut worst_polygon, mut worst_cylinder) = (0.0f64, 0.0f64);
     for k in 0..400 {
-        let phi = k as f64 * 0.7853;
+        let phi = k as f64 * 2.399_963; // golden angle: directions spread evenly
         let dir2 = DVec2::new(phi.cos(), phi.sin());
         let offset = 0.5 * ((k % 37) as f64 / 18.0 - 1.0);
         let origin2 = -2.0 * dir2 + offset * DVec2::new(-dir2.y, dir2.x);

@@ -165,7 +165,8 @@ impl SegmentCylinder {
                 let c = m.dot(axis).clamp(-1.0, 1.0);
                 (1.0 - c * c).max(0.0).sqrt() / c
             };
-            if !(r * (tan_half(n0) + tan_half(n1)) < (end - start).length()) {
+            let overhang = r * (tan_half(n0) + tan_half(n1));
+            if overhang.is_nan() || overhang >= (end - start).length() {
                 return Err(TubeError::JointTooSharp {
                     yarn,
                     segment,
