@@ -8,6 +8,9 @@
 //!
 //! Every backend numbers yarns as their index in the `&[YarnTube]` it was built from.
 
+#[allow(unsafe_code)]
+pub mod embree;
+
 use glam::Vec3;
 use thiserror::Error;
 

@@ -1,0 +1,387 @@
+//! The Embree [`RayBackend`]s: yarn tubes as round Catmull-Rom curves (`embree-curve`), round
+//! linear curves (`embree-linear`) or N-gon triangle tubes (`embree-mesh`).
+//!
+//! Every yarn is its own geometry, so Embree's geometry id is the yarn index.
+//!
+//! # How each query is answered
+//!
+//! - `closest_hit`: one `rtcIntersect1`; the filter accepts the first candidate (no collection).
+//! - `occluded`: `rtcOccluded1` (no filter on occlusion); `occluded_many` uses 16-ray packets.
+//! - `attenuation_length`: one `rtcIntersect1` whose per-geometry filter records every
+//!   candidate and rejects it, so Embree visits every crossing in `[t_min, t_max]` in a single
+//!   traversal (measured faster than re-casting `rtcIntersect1` from each hit, see
+//!   `docs/bench-embree.md`). Then:
+//!   1. **De-duplication** (in the filter): a crossing of the same yarn, in the same sense, within
+//!      `merge_distance` of a recorded one is dropped. This removes the double report at a
+//!      segment joint (two primitive ids) and the hundreds of reports a curve gives to a ray
+//!      exactly perpendicular to a straight yarn.
+//!   2. **Entry/exit pairing by normal**, per yarn: crossings sorted by `t`; `Ng · dir < 0` is an
+//!      entry (Embree's curve normals point out of the tube on both hits, and the nearer hit
+//!      is not always the entry on a bent yarn). A yarn whose first crossing is an exit holds
+//!      the ray's origin (counts from `t_min`); one still entered at the end holds the ray's end
+//!      (counts to `t_max`, if finite).
+//!   3. **Detection and recovery**: two entries or two exits in a row, or an infinite ray ending
+//!      inside a yarn, mean Embree missed a crossing (it happens for hits lying exactly on a
+//!      joint, ~1e-4 of rays on a woven fabric). The ray is then cast again with its origin
+//!      moved sideways by `nudge` (1e-4 of the smallest radius; the chord changes by about that
+//!      much), up to [`MAX_NUDGES`] times in different directions. Counted in [`PairingStats`].
+//!
+//! # Tube ends
+//!
+//! - `embree-curve`: Embree's round cubic curves are open at their ends, so each yarn end is
+//!   closed by an oriented disc (a flat cap, as an exact cylinder would have). Catmull-Rom
+//!   curves pass through their control points, so the axis samples are the control points,
+//!   plus one extrapolated point at each end (`2 a₀ − a₁`): the end tangent is then the end
+//!   segment's direction, a straight yarn stays straight, and the cap plane is the plane
+//!   where the curve's swept surface ends.
+//! - `embree-linear`: Embree closes the ends with spheres (round caps reaching `radius` past
+//!   the last sample).
+//! - `embree-mesh`: the flat N-gon caps of [`tube::mesh`].
+
+use super::device::{Device, EmbreeError};
+use super::scene::{Crossing, CurveBasis, Scene, SceneBuilder};
+use crate::geometry::{YarnTube, tube};
+use crate::rays::{Hit, Ray, RayBackend};
+use glam::Vec3;
+use std::cell::RefCell;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+/// How many times a ray whose crossings do not pair is re-cast.
+pub const MAX_NUDGES: usize = 3;
+
+/// How the yarn tubes are given to Embree.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TubeShape {
+    /// Round Catmull-Rom curves through the axis samples, closed by flat discs.
+    Curve,
+    /// Round linear curves between the axis samples (cone segments joined by spheres).
+    Linear,
+    /// Triangle tubes with an N-gon cross-section inscribed in the yarn's circle.
+    Mesh { sides: usize },
+}
+
+impl TubeShape {
+    pub fn backend_name(self) -> &'static str {
+        match self {
+            TubeShape::Curve => "embree-curve",
+            TubeShape::Linear => "embree-linear",
+            TubeShape::Mesh { .. } => "embree-mesh",
+        }
+    }
+}
+
+/// How often attenuation queries needed recovery (see the module documentation).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct PairingStats {
+    /// Attenuation queries answered.
+    pub queries: u64,
+    /// Queries whose crossings did not pair at first and were recast.
+    pub recast: u64,
+    /// Queries that still did not pair after [`MAX_NUDGES`] recasts: answered from the
+    /// crossings that did pair.
+    pub unresolved: u64,
+}
+
+#[derive(Default)]
+struct Counters {
+    queries: AtomicU64,
+    recast: AtomicU64,
+    unresolved: AtomicU64,
+}
+
+/// Yarn tubes in an Embree scene.
+pub struct EmbreeBackend {
+    scene: Scene,
+    shape: TubeShape,
+    /// Geometry id of the end discs (`embree-curve`); disc `2 y + e` closes end `e` of yarn `y`.
+    caps: Option<u32>,
+    /// Outward normals of the end discs.
+    cap_normals: Vec<Vec3>,
+    merge_distance: f32,
+    nudge: f32,
+    counters: Counters,
+}
+
+thread_local! {
+    /// Crossings of the current attenuation query, reused to avoid an allocation per ray.
+    static CROSSINGS: RefCell<Vec<Crossing>> = const { RefCell::new(Vec::new()) };
+}
+
+impl EmbreeBackend {
+    /// Uploads `tubes` to a new Embree device as `shape`.
+    pub fn new(tubes: &[YarnTube], shape: TubeShape) -> Result<Self, EmbreeError> {
+        Self::with_device(&Device::new()?, tubes, shape)
+    }
+
+    pub fn with_device(
+        device: &Device,
+        tubes: &[YarnTube],
+        shape: TubeShape,
+    ) -> Result<Self, EmbreeError> {
+        if tubes.is_empty() {
+            return Err(EmbreeError::BadTube {
+                yarn: 0,
+                reason: "no yarns".into(),
+            });
+        }
+        for (yarn, tube) in tubes.iter().enumerate() {
+            validate(tube, shape).map_err(|reason| EmbreeError::BadTube { yarn, reason })?;
+        }
+        let mut builder = SceneBuilder::new(device, matches!(shape, TubeShape::Mesh { .. }))?;
+        for tube in tubes {
+            let r = tube.radius;
+            let n = tube.axis.len() - 1; // segments
+            match shape {
+                TubeShape::Curve => {
+                    let a = &tube.axis;
+                    let mut control = Vec::with_capacity(n + 3);
+                    control.push(with_radius(2.0 * a[0] - a[1], r));
+                    control.extend(a.iter().map(|&p| with_radius(p, r)));
+                    control.push(with_radius(2.0 * a[n] - a[n - 1], r));
+                    let starts: Vec<u32> = (0..n as u32).collect();
+                    builder.add_round_curves(CurveBasis::CatmullRom, &control, &starts)?;
+                }
+                TubeShape::Linear => {
+                    let control: Vec<[f32; 4]> =
+                        tube.axis.iter().map(|&p| with_radius(p, r)).collect();
+                    let starts: Vec<u32> = (0..n as u32).collect();
+                    builder.add_round_curves(CurveBasis::Linear, &control, &starts)?;
+                }
+                TubeShape::Mesh { sides } => {
+                    let mesh = tube::mesh(tube, sides);
+                    builder.add_triangles(&mesh.positions, &mesh.triangles)?;
+                }
+            }
+        }
+        let mut cap_normals = Vec::new();
+        let caps = if shape == TubeShape::Curve {
+            let mut discs = Vec::with_capacity(2 * tubes.len());
+            for tube in tubes {
+                let a = &tube.axis;
+                let n = a.len() - 1;
+                discs.push(with_radius(a[0], tube.radius));
+                cap_normals.push((a[0] - a[1]).normalize());
+                discs.push(with_radius(a[n], tube.radius));
+                cap_normals.push((a[n] - a[n - 1]).normalize());
+            }
+            let normals: Vec<[f32; 3]> = cap_normals.iter().map(|n| n.to_array()).collect();
+            Some(builder.add_oriented_discs(&discs, &normals)?)
+        } else {
+            None
+        };
+        let scene = builder.commit()?;
+        let min_radius = tubes.iter().map(|t| t.radius).fold(f32::INFINITY, f32::min);
+        let (lo, hi) = crate::geometry::bounds(tubes);
+        let extent = (hi - lo).length().max(lo.abs().max(hi.abs()).length());
+        Ok(Self {
+            scene,
+            shape,
+            caps,
+            cap_normals,
+            // Far below any real gap between two crossings of one yarn in one sense (which need
+            // an opposite crossing between them), above the f32 noise of one crossing's t.
+            merge_distance: 1e-4 * min_radius + 8.0 * f32::EPSILON * extent,
+            nudge: 1e-4 * min_radius,
+            counters: Counters::default(),
+        })
+    }
+
+    pub fn shape(&self) -> TubeShape {
+        self.shape
+    }
+
+    /// The Embree version in use, e.g. `Embree 3.13.5`.
+    pub fn embree_version(&self) -> &str {
+        self.scene.device().version()
+    }
+
+    /// Recovery counts of attenuation queries since the backend was built.
+    pub fn pairing_stats(&self) -> PairingStats {
+        PairingStats {
+            queries: self.counters.queries.load(Ordering::Relaxed),
+            recast: self.counters.recast.load(Ordering::Relaxed),
+            unresolved: self.counters.unresolved.load(Ordering::Relaxed),
+        }
+    }
+
+    /// Every distinct crossing of `ray` (after de-duplication, unsorted), as yarn index,
+    /// distance and sense. For tests and diagnostics.
+    pub fn crossings(&self, ray: &Ray) -> Vec<(u32, f32, bool)> {
+        let mut raw = Vec::new();
+        self.scene.crossings(ray, self.merge_distance, &mut raw);
+        raw.iter().map(|c| self.classify(c, ray.dir())).collect()
+    }
+
+    /// (yarn, t, entering) of a crossing.
+    fn classify(&self, c: &Crossing, dir: Vec3) -> (u32, f32, bool) {
+        if Some(c.geometry) == self.caps {
+            let outward = self.cap_normals[c.primitive as usize];
+            (c.primitive / 2, c.t, outward.dot(dir) < 0.0)
+        } else {
+            (c.geometry, c.t, c.entering)
+        }
+    }
+
+    fn outward_normal(&self, c: &Crossing) -> Vec3 {
+        if Some(c.geometry) == self.caps {
+            self.cap_normals[c.primitive as usize]
+        } else {
+            c.normal.normalize_or_zero()
+        }
+    }
+
+    /// Length inside yarns from the crossings in `buf`, or `None` if they do not pair.
+    fn paired_length(
+        &self,
+        ray: &Ray,
+        skip_yarn: Option<u32>,
+        buf: &[Crossing],
+        lenient: bool,
+    ) -> Option<f32> {
+        let mut xs: Vec<(u32, f32, bool)> = buf
+            .iter()
+            .map(|c| self.classify(c, ray.dir()))
+            .filter(|&(yarn, _, _)| Some(yarn) != skip_yarn)
+            .collect();
+        // Per yarn by distance; at equal distance an exit after an entry (a tangent ray).
+        xs.sort_unstable_by(|a, b| (a.0, a.1, !a.2).partial_cmp(&(b.0, b.1, !b.2)).unwrap());
+        let mut total = 0.0f64;
+        let mut k = 0;
+        while k < xs.len() {
+            let yarn = xs[k].0;
+            let mut inside_since: Option<f32> = None;
+            let mut first = true;
+            while k < xs.len() && xs[k].0 == yarn {
+                let (_, t, entering) = xs[k];
+                match (entering, inside_since) {
+                    (true, None) => inside_since = Some(t),
+                    (false, Some(t0)) => {
+                        total += f64::from(t - t0);
+                        inside_since = None;
+                    }
+                    // First crossing an exit: the origin is inside this yarn.
+                    (false, None) if first => total += f64::from(t - ray.t_min()),
+                    _ if lenient => {}
+                    _ => return None,
+                }
+                first = false;
+                k += 1;
+            }
+            if let Some(t0) = inside_since {
+                if ray.t_max().is_finite() {
+                    total += f64::from(ray.t_max() - t0);
+                } else if !lenient {
+                    return None;
+                }
+            }
+        }
+        Some(total as f32)
+    }
+}
+
+fn with_radius(p: Vec3, r: f32) -> [f32; 4] {
+    [p.x, p.y, p.z, r]
+}
+
+fn validate(tube: &YarnTube, shape: TubeShape) -> Result<(), String> {
+    let r = tube.radius;
+    if !(r.is_finite() && r > 0.0) {
+        return Err(format!("radius {r} is not a positive finite number"));
+    }
+    if tube.axis.len() < 2 {
+        return Err(format!("{} axis samples; a tube needs 2", tube.axis.len()));
+    }
+    if let Some(k) = tube.axis.iter().position(|p| !p.is_finite()) {
+        return Err(format!("axis sample {k} is not finite"));
+    }
+    if let Some(k) = tube.axis.windows(2).position(|w| w[0] == w[1]) {
+        return Err(format!("axis samples {k} and {} coincide", k + 1));
+    }
+    match shape {
+        TubeShape::Mesh { sides } if sides < 3 => {
+            return Err(format!("{sides} sides; a tube mesh needs at least 3"));
+        }
+        // Embree's swept-sphere cubic curves need the radius below the curvature radius.
+        TubeShape::Curve => {
+            if let Some((k, rc)) = tube.axis.windows(3).enumerate().find_map(|(k, w)| {
+                let rc = circumradius(w[0], w[1], w[2]);
+                (rc <= r).then_some((k + 1, rc))
+            }) {
+                return Err(format!(
+                    "radius {r} mm exceeds the axis's curvature radius {rc} mm at sample {k}: cannot be a round curve"
+                ));
+            }
+        }
+        _ => {}
+    }
+    Ok(())
+}
+
+/// Radius of the circle through three points (infinite if collinear).
+fn circumradius(a: Vec3, b: Vec3, c: Vec3) -> f32 {
+    let (u, v) = (b - a, c - a);
+    let cross = u.cross(v).length();
+    if cross == 0.0 {
+        return f32::INFINITY;
+    }
+    u.length() * v.length() * (c - b).length() / (2.0 * cross)
+}
+
+impl RayBackend for EmbreeBackend {
+    fn name(&self) -> &'static str {
+        self.shape.backend_name()
+    }
+
+    fn closest_hit(&self, ray: &Ray) -> Option<Hit> {
+        let c = self.scene.closest(ray)?;
+        let (yarn, t, _) = self.classify(&c, ray.dir());
+        Some(Hit {
+            yarn,
+            primitive: c.primitive,
+            t,
+            point: ray.at(t),
+            normal: self.outward_normal(&c),
+        })
+    }
+
+    fn occluded(&self, ray: &Ray) -> bool {
+        self.scene.occluded(ray)
+    }
+
+    fn occluded_many(&self, rays: &[Ray], out: &mut [bool]) {
+        for (rays, out) in rays.chunks(16).zip(out.chunks_mut(16)) {
+            self.scene.occluded16(rays, out);
+        }
+    }
+
+    fn attenuation_length(&self, ray: &Ray, skip_yarn: Option<u32>) -> f32 {
+        self.counters.queries.fetch_add(1, Ordering::Relaxed);
+        CROSSINGS.with_borrow_mut(|buf| {
+            buf.clear();
+            self.scene.crossings(ray, self.merge_distance, buf);
+            if let Some(len) = self.paired_length(ray, skip_yarn, buf, false) {
+                return len;
+            }
+            self.counters.recast.fetch_add(1, Ordering::Relaxed);
+            let (u, v) = ray.dir().any_orthonormal_pair();
+            for k in 0..MAX_NUDGES {
+                let angle = std::f32::consts::TAU * k as f32 / MAX_NUDGES as f32;
+                let side = self.nudge * (u * angle.cos() + v * angle.sin());
+                let Ok(moved) =
+                    Ray::new(ray.origin() + side, ray.dir(), ray.t_min(), ray.t_max())
+                else {
+                    break;
+                };
+                buf.clear();
+                self.scene.crossings(&moved, self.merge_distance, buf);
+                if let Some(len) = self.paired_length(&moved, skip_yarn, buf, false) {
+                    return len;
+                }
+            }
+            self.counters.unresolved.fetch_add(1, Ordering::Relaxed);
+            buf.clear();
+            self.scene.crossings(ray, self.merge_distance, buf);
+            self.paired_length(ray, skip_yarn, buf, true).unwrap_or(0.0)
+        })
+    }
+}

@@ -1,0 +1,231 @@
+//! The Embree device: creation, errors as `Result`s, and the start-up property check.
+
+use super::sys;
+use std::ffi::{CStr, c_char, c_void};
+use std::ptr::NonNull;
+use std::sync::{Arc, Mutex};
+use thiserror::Error;
+
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum EmbreeError {
+    /// Embree reported an error through its callback (or returned a null handle).
+    #[error("Embree error {code} during {during}: {message}")]
+    Api {
+        code: String,
+        during: &'static str,
+        message: String,
+    },
+    /// The library was built without something the queries depend on.
+    #[error(
+        "this Embree ({version}) cannot serve weavelight's queries: {what}; use an Embree built with default options"
+    )]
+    Unsupported { version: String, what: &'static str },
+    /// Geometry refused before upload (Embree does not check it and would read out of bounds).
+    #[error("geometry {id}: {reason}")]
+    BadGeometry { id: u32, reason: String },
+    /// The tubes cannot be represented as asked.
+    #[error("yarn {yarn}: {reason}")]
+    BadTube { yarn: usize, reason: String },
+}
+
+/// What the error callback last saw; Embree may call it from any thread.
+#[derive(Default)]
+struct ErrorSlot(Mutex<Option<(sys::RTCError, String)>>);
+
+struct DeviceInner {
+    handle: NonNull<sys::RTCDeviceTy>,
+    version: String,
+    // Dropped after `handle` is released (see `Drop`), since Embree holds a pointer to it.
+    errors: Box<ErrorSlot>,
+}
+
+// SAFETY: an Embree device is thread-safe (Embree's documentation: all API calls on a device may
+// be made from any thread); `errors` is behind a mutex.
+unsafe impl Send for DeviceInner {}
+unsafe impl Sync for DeviceInner {}
+
+impl Drop for DeviceInner {
+    fn drop(&mut self) {
+        // SAFETY: the handle came from rtcNewDevice and every scene holds an `Arc` to us, so no
+        // object of this device outlives this call.
+        unsafe { sys::rtcReleaseDevice(self.handle.as_ptr()) };
+    }
+}
+
+/// An Embree device, checked at creation to support everything the queries rely on.
+/// Cheap to clone (shared handle).
+#[derive(Clone)]
+pub struct Device(Arc<DeviceInner>);
+
+unsafe extern "C" fn record_error(user: *mut c_void, code: sys::RTCError, message: *const c_char) {
+    // SAFETY: `user` is the `ErrorSlot` the device owns for its whole life (see `Device::new`);
+    // `message` is a NUL-terminated string or null.
+    let slot = unsafe { &*(user as *const ErrorSlot) };
+    let text = if message.is_null() {
+        String::new()
+    } else {
+        unsafe { CStr::from_ptr(message) }
+            .to_string_lossy()
+            .into_owned()
+    };
+    if let Ok(mut last) = slot.0.lock() {
+        last.get_or_insert((code, text));
+    }
+}
+
+impl Device {
+    /// Creates the device and checks its properties: curve and triangle back-face culling
+    /// off (or exits are never reported), filter functions, ray masks and the geometry types
+    /// weavelight uploads.
+    pub fn new() -> Result<Self, EmbreeError> {
+        let errors = Box::new(ErrorSlot::default());
+        // SAFETY: a null config string asks for the defaults.
+        let raw = unsafe { sys::rtcNewDevice(std::ptr::null()) };
+        let Some(handle) = NonNull::new(raw) else {
+            // SAFETY: rtcGetDeviceError accepts null and returns the thread's creation error.
+            let code = unsafe { sys::rtcGetDeviceError(std::ptr::null_mut()) };
+            return Err(EmbreeError::Api {
+                code: format!("{code:?}"),
+                during: "rtcNewDevice",
+                message: "could not create the device".into(),
+            });
+        };
+        let slot_ptr = &*errors as *const ErrorSlot as *mut c_void;
+        // SAFETY: the slot is boxed (stable address) and lives as long as the device.
+        unsafe { sys::rtcSetDeviceErrorFunction(handle.as_ptr(), Some(record_error), slot_ptr) };
+        let mut inner = DeviceInner {
+            handle,
+            version: String::new(),
+            errors,
+        };
+        let property = |p: sys::RTCDeviceProperty| {
+            // SAFETY: valid device, valid property enum.
+            unsafe { sys::rtcGetDeviceProperty(handle.as_ptr(), p) }
+        };
+        let v = property(sys::RTCDeviceProperty::VERSION);
+        inner.version = format!("Embree {}.{}.{}", v / 10000, v / 100 % 100, v % 100);
+        use sys::RTCDeviceProperty as P;
+        let requirements: [(P, bool, &'static str); 7] = [
+            (
+                P::BACKFACE_CULLING_CURVES_ENABLED,
+                false,
+                "back-face culling of curves is on, so tube exits would be missed",
+            ),
+            (
+                P::BACKFACE_CULLING_ENABLED,
+                false,
+                "back-face culling of triangles is on, so tube exits would be missed",
+            ),
+            (
+                P::FILTER_FUNCTION_SUPPORTED,
+                true,
+                "filter functions are off, so crossings cannot be collected",
+            ),
+            (
+                P::RAY_MASK_SUPPORTED,
+                true,
+                "ray masks are off (the queries set all mask bits and rely on them being honoured)",
+            ),
+            (
+                P::CURVE_GEOMETRY_SUPPORTED,
+                true,
+                "curve geometry is not compiled in",
+            ),
+            (
+                P::POINT_GEOMETRY_SUPPORTED,
+                true,
+                "point geometry (the discs closing curve tubes) is not compiled in",
+            ),
+            (
+                P::TRIANGLE_GEOMETRY_SUPPORTED,
+                true,
+                "triangle geometry is not compiled in",
+            ),
+        ];
+        for (p, wanted, what) in requirements {
+            if (property(p) != 0) != wanted {
+                return Err(EmbreeError::Unsupported {
+                    version: inner.version.clone(),
+                    what,
+                });
+            }
+        }
+        let device = Self(Arc::new(inner));
+        device.check("device properties")?;
+        Ok(device)
+    }
+
+    /// `Embree 3.13.5`, `Embree 4.4.0`, … as the library reports it.
+    pub fn version(&self) -> &str {
+        &self.0.version
+    }
+
+    pub(crate) fn raw(&self) -> sys::RTCDevice {
+        self.0.handle.as_ptr()
+    }
+
+    /// Turns the error Embree recorded since the last check (if any) into an `Err`.
+    pub(crate) fn check(&self, during: &'static str) -> Result<(), EmbreeError> {
+        // SAFETY: valid device; this also clears the per-thread error code.
+        let code = unsafe { sys::rtcGetDeviceError(self.raw()) };
+        let recorded = self.0.errors.0.lock().ok().and_then(|mut e| e.take());
+        match (code, recorded) {
+            (sys::RTCError::NONE, None) => Ok(()),
+            (_, Some((code, message))) => Err(EmbreeError::Api {
+                code: format!("{code:?}"),
+                during,
+                message,
+            }),
+            (code, None) => Err(EmbreeError::Api {
+                code: format!("{code:?}"),
+                during,
+                message: String::new(),
+            }),
+        }
+    }
+}
+
+impl std::fmt::Debug for Device {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_tuple("Device").field(&self.0.version).finish()
+    }
+}
+
+/// Sets flush-to-zero and denormals-are-zero on the calling thread, once per thread: Embree
+/// runs much slower on denormals and asks every thread that traces rays to set both.
+#[inline]
+pub(crate) fn ensure_ftz_daz() {
+    thread_local!(static DONE: std::cell::Cell<bool> = const { std::cell::Cell::new(false) });
+    DONE.with(|done| {
+        if !done.get() {
+            set_ftz_daz();
+            done.set(true);
+        }
+    });
+}
+
+#[cfg(target_arch = "x86_64")]
+fn set_ftz_daz() {
+    const FTZ: u32 = 1 << 15;
+    const DAZ: u32 = 1 << 6;
+    let mut csr: u32 = 0;
+    // SAFETY: reads and writes this thread's MXCSR through a valid local; setting FTZ and DAZ
+    // only changes how denormals are rounded, which no code here relies on.
+    unsafe {
+        std::arch::asm!("stmxcsr [{}]", in(reg) &mut csr, options(nostack));
+        csr |= FTZ | DAZ;
+        std::arch::asm!("ldmxcsr [{}]", in(reg) &csr, options(nostack, readonly));
+    }
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+fn set_ftz_daz() {}
+
+/// The MXCSR FTZ and DAZ bits of the calling thread, for tests.
+#[cfg(target_arch = "x86_64")]
+pub fn ftz_daz_set() -> bool {
+    let mut csr: u32 = 0;
+    // SAFETY: stores this thread's MXCSR into a valid local.
+    unsafe { std::arch::asm!("stmxcsr [{}]", in(reg) &mut csr, options(nostack)) };
+    csr & (1 << 15) != 0 && csr & (1 << 6) != 0
+}

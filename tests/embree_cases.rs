@@ -1,0 +1,274 @@
+//! The cases that break naive ray/tube code, on the real Embree (3.13 or 4, whichever build.rs
+//! found): each test asserts what Embree measurably does, and that the backend's attenuation
+//! length still comes out right (or the failure is detected and recovered from).
+//!
+//! References are exact and in f64: the chord `2 sqrt(r² − d²)` of a straight cylinder for
+//! the curve and linear backends, and the chord of the convex N-gon prism for the mesh.
+
+use glam::{DVec3, Vec3};
+use weavelight::geometry::{YarnTube, tube};
+use weavelight::rays::embree::{CurveBasis, Device, EmbreeBackend, SceneBuilder, TubeShape};
+use weavelight::rays::{Ray, RayBackend};
+
+const R: f32 = 0.2;
+/// Straight yarn along x from -HALF to +HALF (samples every STEP mm), axis through y = z = 0.
+const HALF: f32 = 5.0;
+const STEP: f32 = 0.5;
+
+fn straight_yarn() -> YarnTube {
+    let n = (2.0 * HALF / STEP) as usize;
+    YarnTube {
+        axis: (0..=n)
+            .map(|k| Vec3::new(-HALF + STEP * k as f32, 0.0, 0.0))
+            .collect(),
+        radius: R,
+    }
+}
+
+const SHAPES: [TubeShape; 3] = [
+    TubeShape::Curve,
+    TubeShape::Linear,
+    TubeShape::Mesh { sides: 6 },
+];
+
+fn backend(shape: TubeShape) -> EmbreeBackend {
+    EmbreeBackend::new(&[straight_yarn()], shape).expect("Embree backend")
+}
+
+/// Exact chord of the infinite cylinder of radius R around the x axis, f64.
+fn cylinder_chord(o: Vec3, d: Vec3) -> f64 {
+    let (o, d) = (o.as_dvec3(), d.as_dvec3().normalize());
+    // |(o + t d)_yz|² = r²
+    let (a, b, c) = (
+        d.y * d.y + d.z * d.z,
+        2.0 * (o.y * d.y + o.z * d.z),
+        o.y * o.y + o.z * o.z - f64::from(R) * f64::from(R),
+    );
+    let disc = b * b - 4.0 * a * c;
+    if a == 0.0 || disc <= 0.0 {
+        return 0.0;
+    }
+    let (t0, t1) = ((-b - disc.sqrt()) / (2.0 * a), (-b + disc.sqrt()) / (2.0 * a));
+    (t1.max(0.0) - t0.max(0.0)).max(0.0)
+}
+
+/// Exact length of the ray `o + t d, t ≥ 0` inside the convex polyhedron bounded by the
+/// triangles' planes (Cyrus-Beck clipping), f64.
+fn convex_mesh_chord(mesh: &tube::TubeMesh, o: Vec3, d: Vec3) -> f64 {
+    let (o, d) = (o.as_dvec3(), d.as_dvec3().normalize());
+    let (mut t0, mut t1) = (0.0f64, f64::INFINITY);
+    for tri in &mesh.triangles {
+        let [a, b, c] = tri.map(|i| mesh.positions[i as usize].as_dvec3());
+        let n = (b - a).cross(c - a); // outward (counter-clockwise seen from outside)
+        let (num, den) = (n.dot(a - o), n.dot(d));
+        if den == 0.0 {
+            if num < 0.0 {
+                return 0.0;
+            }
+        } else if den > 0.0 {
+            t1 = t1.min(num / den);
+        } else {
+            t0 = t0.max(num / den);
+        }
+    }
+    (t1 - t0).max(0.0)
+}
+
+fn reference(shape: TubeShape, o: Vec3, d: Vec3) -> f64 {
+    match shape {
+        TubeShape::Mesh { sides } => convex_mesh_chord(&tube::mesh(&straight_yarn(), sides), o, d),
+        _ => cylinder_chord(o, d),
+    }
+}
+
+fn ray(o: Vec3, d: Vec3) -> Ray {
+    Ray::infinite(o, d).unwrap()
+}
+
+/// Raw crossings of a one-yarn curve scene *without* our end discs or de-duplication.
+fn raw_crossings(basis: CurveBasis, tube: &YarnTube, r: &Ray) -> Vec<(f32, bool)> {
+    let device = Device::new().unwrap();
+    let mut b = SceneBuilder::new(&device, false).unwrap();
+    let a = &tube.axis;
+    let n = a.len() - 1;
+    let p = |v: Vec3| [v.x, v.y, v.z, tube.radius];
+    let (control, starts): (Vec<[f32; 4]>, Vec<u32>) = match basis {
+        CurveBasis::CatmullRom => (
+            std::iter::once(p(2.0 * a[0] - a[1]))
+                .chain(a.iter().map(|&v| p(v)))
+                .chain(std::iter::once(p(2.0 * a[n] - a[n - 1])))
+                .collect(),
+            (0..n as u32).collect(),
+        ),
+        CurveBasis::Linear => (a.iter().map(|&v| p(v)).collect(), (0..n as u32).collect()),
+    };
+    b.add_round_curves(basis, &control, &starts).unwrap();
+    let scene = b.commit().unwrap();
+    let mut out = Vec::new();
+    scene.crossings(r, 0.0, &mut out);
+    out.sort_by(|a, b| a.t.partial_cmp(&b.t).unwrap());
+    out.iter().map(|c| (c.t, c.entering)).collect()
+}
+
+#[test]
+fn device_reports_version_and_sets_ftz_daz() {
+    let b = backend(TubeShape::Linear);
+    let v = b.embree_version();
+    assert!(v.starts_with("Embree 3.") || v.starts_with("Embree 4."), "{v}");
+    let r = ray(Vec3::new(0.0, 0.0, 5.0), Vec3::NEG_Z);
+    std::thread::spawn(move || {
+        assert!(b.occluded(&r));
+        assert!(weavelight::rays::embree::device::ftz_daz_set());
+    })
+    .join()
+    .unwrap();
+}
+
+#[test]
+fn perpendicular_ray_on_straight_curve_repeats_the_hit() {
+    let o = Vec3::new(0.13, 0.05, 5.0);
+    let r = ray(o, Vec3::NEG_Z);
+    let raw = raw_crossings(CurveBasis::CatmullRom, &straight_yarn(), &r);
+    eprintln!("perpendicular Catmull-Rom: {} raw crossings", raw.len());
+    // Measured: the entry and the exit are each reported many times.
+    assert!(raw.len() > 2, "{raw:?}");
+    for shape in SHAPES {
+        let b = backend(shape);
+        let len = f64::from(b.attenuation_length(&r, None));
+        let exact = reference(shape, o, Vec3::NEG_Z);
+        assert!((len - exact).abs() < 2e-6, "{}: {len} vs {exact}", b.name());
+        assert_eq!(b.crossings(&r).len(), 2, "{}: de-duplicated", b.name());
+    }
+}
+
+#[test]
+fn ray_through_a_joint() {
+    // x = 0.5 is an axis sample: the joint between two segments.
+    let o = Vec3::new(0.5, 0.07, 5.0);
+    let r = ray(o, Vec3::NEG_Z);
+    for basis in [CurveBasis::Linear, CurveBasis::CatmullRom] {
+        let raw = raw_crossings(basis, &straight_yarn(), &r);
+        eprintln!("joint {basis:?}: raw {raw:?}");
+        assert!(!raw.is_empty());
+    }
+    for shape in SHAPES {
+        let b = backend(shape);
+        let len = f64::from(b.attenuation_length(&r, None));
+        let exact = reference(shape, o, Vec3::NEG_Z);
+        assert!((len - exact).abs() < 2e-6, "{}: {len} vs {exact}", b.name());
+    }
+}
+
+#[test]
+fn grazing_rays() {
+    // Distance r (1 − 1e-6) from the axis: the exact chord is 2 r sqrt(2e-6) ≈ 5.7e-4 mm.
+    for shape in SHAPES {
+        let b = backend(shape);
+        let r_eff = match shape {
+            TubeShape::Mesh { .. } => R * (std::f32::consts::PI / 6.0).cos(), // hexagon apothem
+            _ => R,
+        };
+        let mut worst = 0.0f64;
+        for k in 0..50 {
+            let x = -3.0 + 0.123 * k as f32;
+            let d = r_eff * (1.0 - 1e-6);
+            let o = Vec3::new(x, d, 5.0);
+            let len = f64::from(b.attenuation_length(&ray(o, Vec3::NEG_Z), None));
+            let exact = reference(shape, o, Vec3::NEG_Z);
+            worst = worst.max((len - exact).abs());
+        }
+        eprintln!("grazing {}: worst error {worst:e} mm", b.name());
+        // f32 cannot place a 5.7e-4 mm chord 5 mm from the origin better than a few 1e-6 mm.
+        assert!(worst < 1e-4, "{}: {worst}", b.name());
+    }
+}
+
+#[test]
+fn rays_starting_inside() {
+    for shape in SHAPES {
+        let b = backend(shape);
+        for (o, d) in [
+            (Vec3::new(0.25, 0.05, 0.0), Vec3::Z),
+            (Vec3::new(-1.3, 0.0, 0.1), Vec3::new(0.0, 1.0, -1.0)),
+            (Vec3::new(2.2, -0.03, 0.02), Vec3::new(0.3, 0.5, 0.8)),
+        ] {
+            let len = f64::from(b.attenuation_length(&ray(o, d), None));
+            let exact = reference(shape, o, d);
+            assert!((len - exact).abs() < 2e-6, "{}: {len} vs {exact}", b.name());
+        }
+    }
+}
+
+#[test]
+fn rays_along_the_axis() {
+    let o = Vec3::new(-10.0, 0.05, 0.03);
+    let rho = (0.05f64 * 0.05 + 0.03 * 0.03).sqrt();
+    let length = 2.0 * f64::from(HALF);
+    for shape in SHAPES {
+        let b = backend(shape);
+        let len = f64::from(b.attenuation_length(&ray(o, Vec3::X), None));
+        let exact = match shape {
+            // Embree closes round linear curves with spheres of the tube's radius.
+            TubeShape::Linear => length + 2.0 * (f64::from(R).powi(2) - rho * rho).sqrt(),
+            _ => length,
+        };
+        eprintln!("along axis {}: {len} (exact {exact}) {:?}", b.name(), b.crossings(&ray(o, Vec3::X)));
+        assert!((len - exact).abs() < 1e-4, "{}: {len} vs {exact}", b.name());
+    }
+}
+
+#[test]
+fn open_tube_ends() {
+    // Enters through the end at x = -HALF, leaves through the side.
+    let o = Vec3::new(-HALF - 1.0, 0.0, 0.0);
+    let d = Vec3::new(1.0, 0.0, 0.1);
+    let r = ray(o, d);
+    let raw = raw_crossings(CurveBasis::CatmullRom, &straight_yarn(), &r);
+    eprintln!("open end Catmull-Rom raw: {raw:?}");
+    // Measured: the cubic curve is open, only the exit is reported.
+    assert_eq!(raw.len(), 1);
+    assert!(!raw[0].1);
+    // Exact: from the end plane x = -HALF to the exit through the side.
+    let dn = d.as_dvec3().normalize();
+    let t_end = 1.0 / dn.x;
+    let exit = f64::from(R) / dn.z;
+    let exact = exit - t_end;
+    let b = backend(TubeShape::Curve);
+    let len = f64::from(b.attenuation_length(&r, None));
+    assert!((len - exact).abs() < 2e-6, "embree-curve: {len} vs {exact}");
+}
+
+#[test]
+fn unnormalised_directions_give_the_same_answers() {
+    let o = Vec3::new(0.3, -2.0, 0.6);
+    let d = Vec3::new(0.1, 1.0, -0.3);
+    for shape in SHAPES {
+        let b = backend(shape);
+        let base = b.attenuation_length(&ray(o, d), None);
+        assert!(base > 0.0);
+        for scale in [1e-3f32, 7.0, 1e4] {
+            let len = b.attenuation_length(&ray(o, d * scale), None);
+            assert!((len - base).abs() < 1e-6, "{}: {len} vs {base}", b.name());
+            let exact = reference(shape, o, d);
+            assert!((f64::from(len) - exact).abs() < 2e-6);
+        }
+    }
+}
+
+#[test]
+fn own_yarn_is_skipped() {
+    for shape in SHAPES {
+        let b = backend(shape);
+        // From the top of the yarn, down through it.
+        let o = Vec3::new(0.31, 0.0, 0.5);
+        let r = ray(o, Vec3::NEG_Z);
+        let hit = b.closest_hit(&r).unwrap();
+        assert_eq!(hit.yarn, 0);
+        assert!(hit.is_entry(&r), "{}: outward normal {:?}", b.name(), hit.normal);
+        let through = ray(hit.point, Vec3::NEG_Z);
+        assert_eq!(b.attenuation_length(&through, Some(0)), 0.0);
+        let len = f64::from(b.attenuation_length(&through, None));
+        let exact = reference(shape, hit.point, Vec3::NEG_Z);
+        assert!((len - exact).abs() < 1e-5, "{}: {len} vs {exact}", b.name());
+    }
+}
