@@ -93,7 +93,7 @@ fn raw_crossings(basis: CurveBasis, tube: &YarnTube, r: &Ray) -> Vec<(f32, bool)
     let n = a.len() - 1;
     let p = |v: Vec3| [v.x, v.y, v.z, tube.radius];
     let (control, starts): (Vec<[f32; 4]>, Vec<u32>) = match basis {
-        CurveBasis::CatmullRom => (
+        CurveBasis::CatmullRom | CurveBasis::BSpline => (
             std::iter::once(p(2.0 * a[0] - a[1]))
                 .chain(a.iter().map(|&v| p(v)))
                 .chain(std::iter::once(p(2.0 * a[n] - a[n - 1])))
@@ -125,19 +125,25 @@ fn device_reports_version_and_sets_ftz_daz() {
 }
 
 #[test]
-fn perpendicular_ray_on_straight_curve_repeats_the_hit() {
-    let o = Vec3::new(0.13, 0.05, 5.0);
-    let r = ray(o, Vec3::NEG_Z);
-    let raw = raw_crossings(CurveBasis::CatmullRom, &straight_yarn(), &r);
-    eprintln!("perpendicular Catmull-Rom: {} raw crossings", raw.len());
-    // Measured: the entry and the exit are each reported many times.
-    assert!(raw.len() > 2, "{raw:?}");
-    for shape in SHAPES {
-        let b = backend(shape);
-        let len = f64::from(b.attenuation_length(&r, None));
-        let exact = reference(shape, o, Vec3::NEG_Z);
-        assert!((len - exact).abs() < 2e-6, "{}: {len} vs {exact}", b.name());
-        assert_eq!(b.crossings(&r).len(), 2, "{}: de-duplicated", b.name());
+fn perpendicular_rays_on_a_straight_yarn() {
+    // Exactly perpendicular to the axis, between samples, on the axis and on a sample.
+    for (x, y) in [(0.13f32, 0.05f32), (0.13, 0.0), (0.5, 0.0), (0.0, 0.0)] {
+        let o = Vec3::new(x, y, 5.0);
+        let r = ray(o, Vec3::NEG_Z);
+        for basis in [CurveBasis::BSpline, CurveBasis::CatmullRom, CurveBasis::Linear] {
+            let raw = raw_crossings(basis, &straight_yarn(), &r);
+            // Measured on Embree 3.13.5 and 4.4: the entry and the exit, each exactly once (the
+            // repeats reported for sun rays over flat B-spline yarns come from grazing, below).
+            assert!(raw.len() >= 2, "{basis:?} {raw:?}");
+            assert!(raw.len() <= 8, "{basis:?}: {} repeats", raw.len());
+        }
+        for shape in SHAPES {
+            let b = backend(shape);
+            let len = f64::from(b.attenuation_length(&r, None));
+            let exact = reference(shape, o, Vec3::NEG_Z);
+            assert!((len - exact).abs() < 2e-6, "{}: {len} vs {exact}", b.name());
+            assert_eq!(b.crossings(&r).len(), 2, "{}: de-duplicated", b.name());
+        }
     }
 }
 
@@ -162,6 +168,19 @@ fn ray_through_a_joint() {
 #[test]
 fn grazing_rays() {
     // Distance r (1 − 1e-6) from the axis: the exact chord is 2 r sqrt(2e-6) ≈ 5.7e-4 mm.
+    let probe = ray(Vec3::new(-3.0, R * (1.0 - 1e-6), 5.0), Vec3::NEG_Z);
+    let raw = raw_crossings(CurveBasis::CatmullRom, &straight_yarn(), &probe);
+    let (first, last) = (raw[0].0, raw[raw.len() - 1].0);
+    eprintln!(
+        "grazing Catmull-Rom: {} raw crossings spread over {:e} mm",
+        raw.len(),
+        last - first
+    );
+    // Measured: one entry and one exit reported ~100–300 times each, scattered over more
+    // than the chord itself; every entry still comes before every exit.
+    assert!(raw.len() > 10);
+    let first_exit = raw.iter().position(|c| !c.1).unwrap();
+    assert!(raw[..first_exit].iter().all(|c| c.1) && raw[first_exit..].iter().all(|c| !c.1));
     for shape in SHAPES {
         let b = backend(shape);
         let r_eff = match shape {
@@ -171,15 +190,16 @@ fn grazing_rays() {
         let mut worst = 0.0f64;
         for k in 0..50 {
             let x = -3.0 + 0.123 * k as f32;
-            let d = r_eff * (1.0 - 1e-6);
-            let o = Vec3::new(x, d, 5.0);
+            let o = Vec3::new(x, r_eff * (1.0 - 1e-6), 5.0);
             let len = f64::from(b.attenuation_length(&ray(o, Vec3::NEG_Z), None));
             let exact = reference(shape, o, Vec3::NEG_Z);
             worst = worst.max((len - exact).abs());
         }
         eprintln!("grazing {}: worst error {worst:e} mm", b.name());
-        // f32 cannot place a 5.7e-4 mm chord 5 mm from the origin better than a few 1e-6 mm.
-        assert!(worst < 1e-4, "{}: {worst}", b.name());
+        // At this distance the chord changes by 1400 mm per mm of d, and f32 arithmetic on
+        // points 5 mm from the origin (ulp 4.8e-7 mm) blurs d by ~1e-7 mm: 1.5e-4 mm is the
+        // precision f32 allows. (Pairing the scattered repeats naively gave 5e-3 mm.)
+        assert!(worst < 1.5e-4, "{}: {worst}", b.name());
     }
 }
 
@@ -202,19 +222,31 @@ fn rays_starting_inside() {
 #[test]
 fn rays_along_the_axis() {
     let o = Vec3::new(-10.0, 0.05, 0.03);
-    let rho = (0.05f64 * 0.05 + 0.03 * 0.03).sqrt();
     let length = 2.0 * f64::from(HALF);
-    for shape in SHAPES {
+    for shape in [TubeShape::Curve, TubeShape::Mesh { sides: 6 }] {
         let b = backend(shape);
         let len = f64::from(b.attenuation_length(&ray(o, Vec3::X), None));
-        let exact = match shape {
-            // Embree closes round linear curves with spheres of the tube's radius.
-            TubeShape::Linear => length + 2.0 * (f64::from(R).powi(2) - rho * rho).sqrt(),
-            _ => length,
-        };
-        eprintln!("along axis {}: {len} (exact {exact}) {:?}", b.name(), b.crossings(&ray(o, Vec3::X)));
-        assert!((len - exact).abs() < 1e-4, "{}: {len} vs {exact}", b.name());
+        assert!((len - length).abs() < 1e-5, "{}: {len} vs {length}", b.name());
     }
+    // Measured: round linear curves miss their end spheres (and so the whole yarn) for rays
+    // within 1e-4 rad of the axis; from 1e-3 rad on, both crossings are found. A known Embree
+    // limitation of `embree-linear`, which cannot be detected from the crossings (there are
+    // none): use `embree-curve` where rays along straight yarns matter.
+    let b = backend(TubeShape::Linear);
+    for tilt in [0.0f32, 1e-6, 1e-4] {
+        let r = ray(o, Vec3::new(1.0, tilt, 0.0));
+        assert!(b.crossings(&r).is_empty(), "tilt {tilt}");
+    }
+    let r = ray(o, Vec3::new(1.0, 1e-3, 0.0));
+    let rho_end = |x: f64| {
+        let y = 0.05 + 1e-3 * (x + 10.0);
+        (y * y + 0.03f64 * 0.03).sqrt()
+    };
+    // Through the spheres closing both ends.
+    let cap = |x: f64| (f64::from(R).powi(2) - rho_end(x).powi(2)).sqrt();
+    let exact = (length + cap(-5.0) + cap(5.0)) * (1.0 + 1e-6f64).sqrt();
+    let len = f64::from(b.attenuation_length(&r, None));
+    assert!((len - exact).abs() < 2e-3, "embree-linear tilted: {len} vs {exact}");
 }
 
 #[test]

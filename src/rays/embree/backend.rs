@@ -12,14 +12,16 @@
 //!   traversal (measured faster than re-casting `rtcIntersect1` from each hit, see
 //!   `docs/bench-embree.md`). Then:
 //!   1. **De-duplication** (in the filter): a crossing of the same yarn, in the same sense, within
-//!      `merge_distance` of a recorded one is dropped. This removes the double report at a
-//!      segment joint (two primitive ids) and the hundreds of reports a curve gives to a ray
-//!      exactly perpendicular to a straight yarn.
+//!      `merge_distance` (1e-4 r) of a recorded one is merged into it. This removes the double
+//!      report at a segment joint (two primitive ids) and exact repeats.
 //!   2. **Entry/exit pairing by normal**, per yarn: crossings sorted by `t`; `Ng · dir < 0` is an
 //!      entry (Embree's curve normals point out of the tube on both hits, and the nearer hit
-//!      is not always the entry on a bent yarn). A yarn whose first crossing is an exit holds
-//!      the ray's origin (counts from `t_min`); one still entered at the end holds the ray's end
-//!      (counts to `t_max`, if finite).
+//!      is not always the entry on a bent yarn). A run of entries (or exits) closer together
+//!      than `collapse_distance` (1e-2 r) is one crossing reported at scattered distances —
+//!      measured: a curve hit at grazing incidence is reported 100–300 times spread over
+//!      ~4e-4 mm — and the ray is inside from the last entry to the first exit of the runs.
+//!      A yarn whose first crossing is an exit holds the ray's origin (counts from `t_min`);
+//!      one still entered at the end holds the ray's end (counts to `t_max`, if finite).
 //!   3. **Detection and recovery**: two entries or two exits in a row, or an infinite ray ending
 //!      inside a yarn, mean Embree missed a crossing (it happens for hits lying exactly on a
 //!      joint, ~1e-4 of rays on a woven fabric). The ray is then cast again with its origin
@@ -98,13 +100,21 @@ pub struct EmbreeBackend {
     /// Outward normals of the end discs.
     cap_normals: Vec<Vec3>,
     merge_distance: f32,
+    /// Same-sense crossings of one yarn closer than this are one crossing (see `paired_length`).
+    collapse_distance: f32,
     nudge: f32,
     counters: Counters,
 }
 
+/// Buffers of the current attenuation query, reused to avoid allocations per ray.
+#[derive(Default)]
+struct Scratch {
+    raw: Vec<Crossing>,
+    sorted: Vec<(u32, f32, bool)>,
+}
+
 thread_local! {
-    /// Crossings of the current attenuation query, reused to avoid an allocation per ray.
-    static CROSSINGS: RefCell<Vec<Crossing>> = const { RefCell::new(Vec::new()) };
+    static SCRATCH: RefCell<Scratch> = RefCell::new(Scratch::default());
 }
 
 impl EmbreeBackend {
@@ -181,6 +191,7 @@ impl EmbreeBackend {
             // Far below any real gap between two crossings of one yarn in one sense (which need
             // an opposite crossing between them), above the f32 noise of one crossing's t.
             merge_distance: 1e-4 * min_radius + 8.0 * f32::EPSILON * extent,
+            collapse_distance: 1e-2 * min_radius,
             nudge: 1e-4 * min_radius,
             counters: Counters::default(),
         })
@@ -230,42 +241,55 @@ impl EmbreeBackend {
         }
     }
 
-    /// Length inside yarns from the crossings in `buf`, or `None` if they do not pair.
+    /// Length inside yarns from the crossings in `raw`, or `None` if they do not pair.
+    /// `sorted` is scratch space.
     fn paired_length(
         &self,
         ray: &Ray,
         skip_yarn: Option<u32>,
-        buf: &[Crossing],
+        raw: &[Crossing],
+        sorted: &mut Vec<(u32, f32, bool)>,
         lenient: bool,
     ) -> Option<f32> {
-        let mut xs: Vec<(u32, f32, bool)> = buf
-            .iter()
-            .map(|c| self.classify(c, ray.dir()))
-            .filter(|&(yarn, _, _)| Some(yarn) != skip_yarn)
-            .collect();
-        // Per yarn by distance; at equal distance an exit after an entry (a tangent ray).
-        xs.sort_unstable_by(|a, b| (a.0, a.1, !a.2).partial_cmp(&(b.0, b.1, !b.2)).unwrap());
+        sorted.clear();
+        sorted.extend(
+            raw.iter()
+                .map(|c| self.classify(c, ray.dir()))
+                .filter(|&(yarn, _, _)| Some(yarn) != skip_yarn),
+        );
+        // Per yarn by distance; at equal distance an entry before an exit (a tangent ray).
+        sorted.sort_unstable_by(|a, b| (a.0, a.1, !a.2).partial_cmp(&(b.0, b.1, !b.2)).unwrap());
         let mut total = 0.0f64;
         let mut k = 0;
-        while k < xs.len() {
-            let yarn = xs[k].0;
+        while k < sorted.len() {
+            let yarn = sorted[k].0;
             let mut inside_since: Option<f32> = None;
-            let mut first = true;
-            while k < xs.len() && xs[k].0 == yarn {
-                let (_, t, entering) = xs[k];
-                match (entering, inside_since) {
-                    (true, None) => inside_since = Some(t),
-                    (false, Some(t0)) => {
+            let mut last_exit: Option<f32> = None;
+            while k < sorted.len() && sorted[k].0 == yarn {
+                let (_, t, entering) = sorted[k];
+                k += 1;
+                match (entering, inside_since, last_exit) {
+                    (true, None, _) => inside_since = Some(t),
+                    // A cluster of entries (one crossing reported at scattered distances, as
+                    // curves do at grazing incidence): the ray is inside from the last of them.
+                    (true, Some(t0), _) if t - t0 <= self.collapse_distance => {
+                        inside_since = Some(t);
+                    }
+                    (false, Some(t0), _) => {
                         total += f64::from(t - t0);
                         inside_since = None;
+                        last_exit = Some(t);
                     }
+                    // A cluster of exits: the ray left at the first of them.
+                    (false, None, Some(t1)) if t - t1 <= self.collapse_distance => {}
                     // First crossing an exit: the origin is inside this yarn.
-                    (false, None) if first => total += f64::from(t - ray.t_min()),
+                    (false, None, None) => {
+                        total += f64::from(t - ray.t_min());
+                        last_exit = Some(t);
+                    }
                     _ if lenient => {}
                     _ => return None,
                 }
-                first = false;
-                k += 1;
             }
             if let Some(t0) = inside_since {
                 if ray.t_max().is_finite() {
@@ -356,10 +380,10 @@ impl RayBackend for EmbreeBackend {
 
     fn attenuation_length(&self, ray: &Ray, skip_yarn: Option<u32>) -> f32 {
         self.counters.queries.fetch_add(1, Ordering::Relaxed);
-        CROSSINGS.with_borrow_mut(|buf| {
-            buf.clear();
-            self.scene.crossings(ray, self.merge_distance, buf);
-            if let Some(len) = self.paired_length(ray, skip_yarn, buf, false) {
+        SCRATCH.with_borrow_mut(|Scratch { raw, sorted }| {
+            raw.clear();
+            self.scene.crossings(ray, self.merge_distance, raw);
+            if let Some(len) = self.paired_length(ray, skip_yarn, raw, sorted, false) {
                 return len;
             }
             self.counters.recast.fetch_add(1, Ordering::Relaxed);
@@ -372,16 +396,17 @@ impl RayBackend for EmbreeBackend {
                 else {
                     break;
                 };
-                buf.clear();
-                self.scene.crossings(&moved, self.merge_distance, buf);
-                if let Some(len) = self.paired_length(&moved, skip_yarn, buf, false) {
+                raw.clear();
+                self.scene.crossings(&moved, self.merge_distance, raw);
+                if let Some(len) = self.paired_length(&moved, skip_yarn, raw, sorted, false) {
                     return len;
                 }
             }
             self.counters.unresolved.fetch_add(1, Ordering::Relaxed);
-            buf.clear();
-            self.scene.crossings(ray, self.merge_distance, buf);
-            self.paired_length(ray, skip_yarn, buf, true).unwrap_or(0.0)
+            raw.clear();
+            self.scene.crossings(ray, self.merge_distance, raw);
+            self.paired_length(ray, skip_yarn, raw, sorted, true)
+                .unwrap_or(0.0)
         })
     }
 }

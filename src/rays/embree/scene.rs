@@ -17,6 +17,9 @@ pub enum CurveBasis {
     /// Cubic Catmull-Rom: passes through its control points; segment `i` runs from control
     /// point `i + 1` to `i + 2`.
     CatmullRom,
+    /// Cubic uniform B-spline: approximates its control points (segment `i` uses points
+    /// `i..i + 4`).
+    BSpline,
     /// Linear cones between consecutive points, closed by spheres where a segment has no
     /// neighbour (neighbours are consecutive indices).
     Linear,
@@ -103,7 +106,7 @@ impl SceneBuilder {
     ) -> Result<u32, EmbreeError> {
         let id = self.next_id;
         let span = match basis {
-            CurveBasis::CatmullRom => 4,
+            CurveBasis::CatmullRom | CurveBasis::BSpline => 4,
             CurveBasis::Linear => 2,
         };
         check_points(id, control)?;
@@ -124,6 +127,7 @@ impl SceneBuilder {
         }
         let kind = match basis {
             CurveBasis::CatmullRom => sys::RTCGeometryType::ROUND_CATMULL_ROM_CURVE,
+            CurveBasis::BSpline => sys::RTCGeometryType::ROUND_BSPLINE_CURVE,
             CurveBasis::Linear => sys::RTCGeometryType::ROUND_LINEAR_CURVE,
         };
         let geometry = self.new_geometry(kind)?;
@@ -269,7 +273,7 @@ struct Collector<'a> {
     dir: Vec3,
     /// Candidates within this distance of a stored crossing of the same geometry and the same
     /// sense (entry/exit) are the same crossing reported again (by two segments at a joint, or
-    /// hundreds of times by a B-spline hit exactly perpendicularly) and are dropped.
+    /// hundreds of times by a curve hit at grazing incidence) and are merged.
     merge_distance: f32,
 }
 
@@ -379,13 +383,15 @@ unsafe extern "C" fn collect_crossings(args: *const sys::RTCFilterFunctionNArgum
         normal,
         entering: normal.dot(collector.dir) < 0.0,
     };
-    let repeated = collector.crossings.iter().any(|c| {
+    // A repeat keeps the innermost of the two distances: the latest entry, the earliest exit.
+    match collector.crossings.iter_mut().find(|c| {
         c.geometry == crossing.geometry
             && c.entering == crossing.entering
             && (c.t - crossing.t).abs() <= collector.merge_distance
-    });
-    if !repeated {
-        collector.crossings.push(crossing);
+    }) {
+        Some(c) if c.entering => c.t = c.t.max(crossing.t),
+        Some(c) => c.t = c.t.min(crossing.t),
+        None => collector.crossings.push(crossing),
     }
     // SAFETY: valid[0] exists for N = 1; zero rejects the hit so traversal goes on.
     unsafe { *args.valid = 0 };
