@@ -391,8 +391,7 @@ impl RayBackend for EmbreeBackend {
             for k in 0..MAX_NUDGES {
                 let angle = std::f32::consts::TAU * k as f32 / MAX_NUDGES as f32;
                 let side = self.nudge * (u * angle.cos() + v * angle.sin());
-                let Ok(moved) =
-                    Ray::new(ray.origin() + side, ray.dir(), ray.t_min(), ray.t_max())
+                let Ok(moved) = Ray::new(ray.origin() + side, ray.dir(), ray.t_min(), ray.t_max())
                 else {
                     break;
                 };

@@ -131,8 +131,18 @@ impl SceneBuilder {
             CurveBasis::Linear => sys::RTCGeometryType::ROUND_LINEAR_CURVE,
         };
         let geometry = self.new_geometry(kind)?;
-        self.fill(geometry, sys::RTCBufferType::VERTEX, sys::RTCFormat::FLOAT4, control)?;
-        self.fill(geometry, sys::RTCBufferType::INDEX, sys::RTCFormat::UINT, segment_starts)?;
+        self.fill(
+            geometry,
+            sys::RTCBufferType::VERTEX,
+            sys::RTCFormat::FLOAT4,
+            control,
+        )?;
+        self.fill(
+            geometry,
+            sys::RTCBufferType::INDEX,
+            sys::RTCFormat::UINT,
+            segment_starts,
+        )?;
         self.attach(geometry)
     }
 
@@ -154,8 +164,18 @@ impl SceneBuilder {
             return Err(bad(id, "disc normal zero or not finite"));
         }
         let geometry = self.new_geometry(sys::RTCGeometryType::ORIENTED_DISC_POINT)?;
-        self.fill(geometry, sys::RTCBufferType::VERTEX, sys::RTCFormat::FLOAT4, discs)?;
-        self.fill(geometry, sys::RTCBufferType::NORMAL, sys::RTCFormat::FLOAT3, normals)?;
+        self.fill(
+            geometry,
+            sys::RTCBufferType::VERTEX,
+            sys::RTCFormat::FLOAT4,
+            discs,
+        )?;
+        self.fill(
+            geometry,
+            sys::RTCBufferType::NORMAL,
+            sys::RTCFormat::FLOAT3,
+            normals,
+        )?;
         self.attach(geometry)
     }
 
@@ -172,13 +192,27 @@ impl SceneBuilder {
         if triangles.is_empty() {
             return Err(bad(id, "no triangles"));
         }
-        if triangles.iter().flatten().any(|&i| i as usize >= positions.len()) {
+        if triangles
+            .iter()
+            .flatten()
+            .any(|&i| i as usize >= positions.len())
+        {
             return Err(bad(id, "triangle index out of range"));
         }
         let points: Vec<[f32; 3]> = positions.iter().map(|p| p.to_array()).collect();
         let geometry = self.new_geometry(sys::RTCGeometryType::TRIANGLE)?;
-        self.fill(geometry, sys::RTCBufferType::VERTEX, sys::RTCFormat::FLOAT3, &points)?;
-        self.fill(geometry, sys::RTCBufferType::INDEX, sys::RTCFormat::UINT3, triangles)?;
+        self.fill(
+            geometry,
+            sys::RTCBufferType::VERTEX,
+            sys::RTCFormat::FLOAT3,
+            &points,
+        )?;
+        self.fill(
+            geometry,
+            sys::RTCBufferType::INDEX,
+            sys::RTCFormat::UINT3,
+            triangles,
+        )?;
         self.attach(geometry)
     }
 
@@ -374,7 +408,12 @@ unsafe extern "C" fn collect_crossings(args: *const sys::RTCFilterFunctionNArgum
         return; // crossings are only collected by single-ray queries
     }
     // SAFETY: for N = 1 the SOA ray and hit are laid out as RTCRay and RTCHit.
-    let (ray, hit) = unsafe { (&*(args.ray as *const sys::RTCRay), &*(args.hit as *const sys::RTCHit)) };
+    let (ray, hit) = unsafe {
+        (
+            &*(args.ray as *const sys::RTCRay),
+            &*(args.hit as *const sys::RTCHit),
+        )
+    };
     let normal = Vec3::new(hit.Ng_x, hit.Ng_y, hit.Ng_z);
     let crossing = Crossing {
         t: ray.tfar,

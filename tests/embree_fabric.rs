@@ -1,0 +1,284 @@
+//! The Embree backends on the built-in woven patch (40 interlaced yarns), against an exact f64
+//! reference of our own: `embree-linear`'s tube is exactly the union of capsules (sphere swept
+//! along each axis segment), so the length inside it is computed per capsule and united.
+//! Also checks the three queries agree with each other.
+
+use glam::{DVec3, Vec3};
+use weavelight::geometry::YarnTube;
+use weavelight::geometry::patch::{PatchSpec, plain_weave};
+use weavelight::rays::embree::{EmbreeBackend, EmbreeError, TubeShape};
+use weavelight::rays::{Ray, RayBackend};
+
+/// Deterministic rays from above the patch, tilted up to ~50° from the zenith.
+fn sun_rays(n: usize) -> Vec<Ray> {
+    let mut state = 0x9E37_79B9_7F4A_7C15u64;
+    let mut next = move || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (state >> 40) as f32 / (1u64 << 24) as f32
+    };
+    (0..n)
+        .map(|_| {
+            let o = Vec3::new(2.0 + 16.0 * next(), 2.0 + 16.0 * next(), 3.0);
+            let d = Vec3::new(next() - 0.5, next() - 0.5, -1.0);
+            Ray::infinite(o, d).unwrap()
+        })
+        .collect()
+}
+
+/// Interval of `o + t d` inside the capsule of radius r around segment ab (d unit).
+fn capsule(o: DVec3, d: DVec3, a: DVec3, b: DVec3, r: f64) -> Option<(f64, f64)> {
+    let mut lo = f64::INFINITY;
+    let mut hi = f64::NEG_INFINITY;
+    for c in [a, b] {
+        let oc = o - c;
+        let (hb, cc) = (oc.dot(d), oc.length_squared() - r * r);
+        let disc = hb * hb - cc;
+        if disc > 0.0 {
+            lo = lo.min(-hb - disc.sqrt());
+            hi = hi.max(-hb + disc.sqrt());
+        }
+    }
+    let axis = (b - a).normalize();
+    let len = (b - a).length();
+    let (oa, dp) = (o - a, d - axis * d.dot(axis));
+    let op = oa - axis * oa.dot(axis);
+    let (qa, qb, qc) = (
+        dp.length_squared(),
+        2.0 * op.dot(dp),
+        op.length_squared() - r * r,
+    );
+    let disc = qb * qb - 4.0 * qa * qc;
+    if qa > 0.0 && disc > 0.0 {
+        let (mut t0, mut t1) = (
+            (-qb - disc.sqrt()) / (2.0 * qa),
+            (-qb + disc.sqrt()) / (2.0 * qa),
+        );
+        // Slab 0 ≤ (p − a)·axis ≤ len.
+        let (s0, ds) = (oa.dot(axis), d.dot(axis));
+        if ds != 0.0 {
+            let (u0, u1) = ((0.0 - s0) / ds, (len - s0) / ds);
+            t0 = t0.max(u0.min(u1));
+            t1 = t1.min(u0.max(u1));
+        } else if !(0.0..=len).contains(&s0) {
+            t1 = t0 - 1.0;
+        }
+        if t1 > t0 {
+            lo = lo.min(t0);
+            hi = hi.max(t1);
+        }
+    }
+    (hi > lo).then_some((lo, hi))
+}
+
+fn capsule_reference(tubes: &[YarnTube], ray: &Ray, skip: Option<u32>) -> f64 {
+    let (o, d) = (ray.origin().as_dvec3(), ray.dir().as_dvec3());
+    let mut total = 0.0;
+    for (y, tube) in tubes.iter().enumerate() {
+        if Some(y as u32) == skip {
+            continue;
+        }
+        let mut iv: Vec<(f64, f64)> = tube
+            .segments()
+            .filter_map(|(a, b)| capsule(o, d, a.as_dvec3(), b.as_dvec3(), f64::from(tube.radius)))
+            .map(|(lo, hi)| {
+                (
+                    lo.max(f64::from(ray.t_min())),
+                    hi.min(f64::from(ray.t_max())),
+                )
+            })
+            .filter(|(lo, hi)| hi > lo)
+            .collect();
+        iv.sort_by(|a, b| a.0.partial_cmp(&b.0).unwrap());
+        let mut cur: Option<(f64, f64)> = None;
+        for (lo, hi) in iv {
+            match cur {
+                Some((cl, ch)) if lo <= ch => cur = Some((cl, ch.max(hi))),
+                Some((cl, ch)) => {
+                    total += ch - cl;
+                    cur = Some((lo, hi));
+                }
+                None => cur = Some((lo, hi)),
+            }
+        }
+        if let Some((cl, ch)) = cur {
+            total += ch - cl;
+        }
+    }
+    total
+}
+
+#[test]
+fn linear_matches_the_exact_capsule_union_on_the_woven_patch() {
+    let tubes = plain_weave(&PatchSpec::default());
+    let b = EmbreeBackend::new(&tubes, TubeShape::Linear).unwrap();
+    let rays = sun_rays(3000);
+    let (mut sum, mut worst, mut hits) = (0.0f64, 0.0f64, 0);
+    for r in &rays {
+        let exact = capsule_reference(&tubes, r, None);
+        let err = (f64::from(b.attenuation_length(r, None)) - exact).abs();
+        sum += err;
+        worst = worst.max(err);
+        hits += usize::from(exact > 0.0);
+    }
+    let stats = b.pairing_stats();
+    eprintln!(
+        "embree-linear vs capsules: {hits}/{} rays hit, mean error {:e} mm, worst {worst:e} mm, {stats:?}",
+        rays.len(),
+        sum / rays.len() as f64
+    );
+    assert!(hits > 1500);
+    assert!(
+        sum / (rays.len() as f64) < 1e-5,
+        "mean {}",
+        sum / rays.len() as f64
+    );
+    assert!(worst < 1e-3, "worst {worst}");
+    assert_eq!(stats.unresolved, 0);
+}
+
+#[test]
+fn curve_and_mesh_agree_with_the_capsules_to_their_shape_difference() {
+    let tubes = plain_weave(&PatchSpec::default());
+    let rays = sun_rays(1000);
+    let exact: Vec<f64> = rays
+        .iter()
+        .map(|r| capsule_reference(&tubes, r, None))
+        .collect();
+    let mean_exact = exact.iter().sum::<f64>() / exact.len() as f64;
+    // Catmull-Rom through the samples bulges ≤ 1e-3 mm off the polyline; the inscribed hexagon
+    // has 0.827 of the circle's area, and a mean chord over spread rays is area / width.
+    for (shape, lo, hi) in [
+        (TubeShape::Curve, 0.995, 1.005),
+        (TubeShape::Mesh { sides: 6 }, 0.78, 0.87),
+    ] {
+        let b = EmbreeBackend::new(&tubes, shape).unwrap();
+        let mean = rays
+            .iter()
+            .map(|r| f64::from(b.attenuation_length(r, None)))
+            .sum::<f64>()
+            / rays.len() as f64;
+        let ratio = mean / mean_exact;
+        eprintln!(
+            "{}: mean length ratio to capsules {ratio}, {:?}",
+            b.name(),
+            b.pairing_stats()
+        );
+        assert!((lo..hi).contains(&ratio), "{}: {ratio}", b.name());
+        assert_eq!(b.pairing_stats().unresolved, 0);
+    }
+}
+
+#[test]
+fn queries_agree_with_each_other() {
+    let tubes = plain_weave(&PatchSpec::default());
+    let rays = sun_rays(2000);
+    for shape in [
+        TubeShape::Curve,
+        TubeShape::Linear,
+        TubeShape::Mesh { sides: 6 },
+    ] {
+        let b = EmbreeBackend::new(&tubes, shape).unwrap();
+        let mut packet = vec![false; rays.len()];
+        b.occluded_many(&rays, &mut packet);
+        for (r, &in_packet) in rays.iter().zip(&packet) {
+            let hit = b.closest_hit(r);
+            assert_eq!(b.occluded(r), hit.is_some(), "{}", b.name());
+            assert_eq!(in_packet, hit.is_some(), "{}: packet", b.name());
+            let len = b.attenuation_length(r, None);
+            assert_eq!(len > 0.0, hit.is_some(), "{}", b.name());
+            if let Some(h) = hit {
+                assert!(
+                    h.is_entry(r),
+                    "{}: nearest hit from outside is an entry",
+                    b.name()
+                );
+                assert!((h.normal.length() - 1.0).abs() < 1e-5);
+                assert!((h.yarn as usize) < tubes.len());
+                // The rest of the ray from the hit skipping that yarn sees less material.
+                let rest = Ray::infinite(h.point, r.dir()).unwrap();
+                assert!(b.attenuation_length(&rest, Some(h.yarn)) <= len + 1e-5);
+            }
+        }
+    }
+}
+
+#[test]
+fn bad_tubes_are_refused_with_the_reason() {
+    let good = YarnTube {
+        axis: vec![Vec3::ZERO, Vec3::X],
+        radius: 0.1,
+    };
+    let cases = [
+        (
+            YarnTube {
+                radius: -0.1,
+                ..good.clone()
+            },
+            "radius",
+        ),
+        (
+            YarnTube {
+                radius: f32::NAN,
+                ..good.clone()
+            },
+            "radius",
+        ),
+        (
+            YarnTube {
+                axis: vec![Vec3::ZERO],
+                ..good.clone()
+            },
+            "axis samples",
+        ),
+        (
+            YarnTube {
+                axis: vec![Vec3::ZERO, Vec3::ZERO],
+                ..good.clone()
+            },
+            "coincide",
+        ),
+        (
+            YarnTube {
+                axis: vec![Vec3::ZERO, Vec3::new(f32::INFINITY, 0.0, 0.0)],
+                ..good.clone()
+            },
+            "not finite",
+        ),
+    ];
+    for (tube, why) in cases {
+        for shape in [
+            TubeShape::Curve,
+            TubeShape::Linear,
+            TubeShape::Mesh { sides: 6 },
+        ] {
+            match EmbreeBackend::new(&[good.clone(), tube.clone()], shape) {
+                Err(e @ EmbreeError::BadTube { yarn: 1, .. }) => {
+                    assert!(e.to_string().contains(why), "{e}")
+                }
+                Err(e) => panic!("{e}"),
+                Ok(_) => panic!("{tube:?} accepted"),
+            }
+        }
+    }
+    // A bend tighter than the radius cannot be a round cubic curve.
+    let kink = YarnTube {
+        axis: vec![
+            Vec3::ZERO,
+            Vec3::new(0.1, 0.0, 0.0),
+            Vec3::new(0.1, 0.1, 0.0),
+        ],
+        radius: 0.2,
+    };
+    let e = EmbreeBackend::new(&[kink.clone()], TubeShape::Curve)
+        .err()
+        .unwrap();
+    assert!(e.to_string().contains("curvature radius"), "{e}");
+    assert!(EmbreeBackend::new(&[kink], TubeShape::Linear).is_ok());
+    assert!(EmbreeBackend::new(&[], TubeShape::Linear).is_err());
+    let e = EmbreeBackend::new(&[good], TubeShape::Mesh { sides: 2 })
+        .err()
+        .unwrap();
+    assert!(e.to_string().contains("sides"), "{e}");
+}
