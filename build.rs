@@ -67,7 +67,10 @@ impl Embree {
     /// The Embree of API version `major` under `prefix`, if both its header and library are there.
     fn under(prefix: &Path, major: u32) -> Option<Self> {
         let include_dir = prefix.join("include");
-        if !include_dir.join(format!("embree{major}/rtcore.h")).is_file() {
+        if !include_dir
+            .join(format!("embree{major}/rtcore.h"))
+            .is_file()
+        {
             return None;
         }
         let lib = format!("libembree{major}.so");

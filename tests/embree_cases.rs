@@ -48,7 +48,10 @@ fn cylinder_chord(o: Vec3, d: Vec3) -> f64 {
     if a == 0.0 || disc <= 0.0 {
         return 0.0;
     }
-    let (t0, t1) = ((-b - disc.sqrt()) / (2.0 * a), (-b + disc.sqrt()) / (2.0 * a));
+    let (t0, t1) = (
+        (-b - disc.sqrt()) / (2.0 * a),
+        (-b + disc.sqrt()) / (2.0 * a),
+    );
     (t1.max(0.0) - t0.max(0.0)).max(0.0)
 }
 
@@ -114,7 +117,10 @@ fn raw_crossings(basis: CurveBasis, tube: &YarnTube, r: &Ray) -> Vec<(f32, bool)
 fn device_reports_version_and_sets_ftz_daz() {
     let b = backend(TubeShape::Linear);
     let v = b.embree_version();
-    assert!(v.starts_with("Embree 3.") || v.starts_with("Embree 4."), "{v}");
+    assert!(
+        v.starts_with("Embree 3.") || v.starts_with("Embree 4."),
+        "{v}"
+    );
     let r = ray(Vec3::new(0.0, 0.0, 5.0), Vec3::NEG_Z);
     std::thread::spawn(move || {
         assert!(b.occluded(&r));
@@ -130,7 +136,11 @@ fn perpendicular_rays_on_a_straight_yarn() {
     for (x, y) in [(0.13f32, 0.05f32), (0.13, 0.0), (0.5, 0.0), (0.0, 0.0)] {
         let o = Vec3::new(x, y, 5.0);
         let r = ray(o, Vec3::NEG_Z);
-        for basis in [CurveBasis::BSpline, CurveBasis::CatmullRom, CurveBasis::Linear] {
+        for basis in [
+            CurveBasis::BSpline,
+            CurveBasis::CatmullRom,
+            CurveBasis::Linear,
+        ] {
             let raw = raw_crossings(basis, &straight_yarn(), &r);
             // Measured on Embree 3.13.5 and 4.4: the entry and the exit, each exactly once (the
             // repeats reported for sun rays over flat B-spline yarns come from grazing, below).
@@ -226,7 +236,11 @@ fn rays_along_the_axis() {
     for shape in [TubeShape::Curve, TubeShape::Mesh { sides: 6 }] {
         let b = backend(shape);
         let len = f64::from(b.attenuation_length(&ray(o, Vec3::X), None));
-        assert!((len - length).abs() < 1e-5, "{}: {len} vs {length}", b.name());
+        assert!(
+            (len - length).abs() < 1e-5,
+            "{}: {len} vs {length}",
+            b.name()
+        );
     }
     // Measured: round linear curves miss their end spheres (and so the whole yarn) for rays
     // within 1e-4 rad of the axis; from 1e-3 rad on, both crossings are found. A known Embree
@@ -246,7 +260,10 @@ fn rays_along_the_axis() {
     let cap = |x: f64| (f64::from(R).powi(2) - rho_end(x).powi(2)).sqrt();
     let exact = (length + cap(-5.0) + cap(5.0)) * (1.0 + 1e-6f64).sqrt();
     let len = f64::from(b.attenuation_length(&r, None));
-    assert!((len - exact).abs() < 2e-3, "embree-linear tilted: {len} vs {exact}");
+    assert!(
+        (len - exact).abs() < 2e-3,
+        "embree-linear tilted: {len} vs {exact}"
+    );
 }
 
 #[test]
@@ -296,7 +313,12 @@ fn own_yarn_is_skipped() {
         let r = ray(o, Vec3::NEG_Z);
         let hit = b.closest_hit(&r).unwrap();
         assert_eq!(hit.yarn, 0);
-        assert!(hit.is_entry(&r), "{}: outward normal {:?}", b.name(), hit.normal);
+        assert!(
+            hit.is_entry(&r),
+            "{}: outward normal {:?}",
+            b.name(),
+            hit.normal
+        );
         let through = ray(hit.point, Vec3::NEG_Z);
         assert_eq!(b.attenuation_length(&through, Some(0)), 0.0);
         let len = f64::from(b.attenuation_length(&through, None));
