@@ -197,6 +197,11 @@ impl EmbreeBackend {
         })
     }
 
+    /// The underlying scene, for lower-level queries.
+    pub fn scene(&self) -> &Scene {
+        &self.scene
+    }
+
     pub fn shape(&self) -> TubeShape {
         self.shape
     }

@@ -474,6 +474,18 @@ impl Scene {
         self.intersect1(&mut context, &mut rh);
     }
 
+    /// The alternative to [`crossings`](Self::crossings) (kept to measure it against, see
+    /// `docs/bench-embree.md`): one `rtcIntersect1` per crossing, each starting just past the
+    /// last. Slower, and it would loop on repeats at one distance without the `next_up` step.
+    pub fn crossings_by_recasting(&self, ray: &Ray, out: &mut Vec<Crossing>) {
+        let mut t_min = ray.t_min();
+        while let Ok(rest) = Ray::new(ray.origin(), ray.dir(), t_min, ray.t_max()) {
+            let Some(c) = self.closest(&rest) else { break };
+            out.push(c);
+            t_min = c.t.next_up();
+        }
+    }
+
     /// True if any surface lies in `[t_min, t_max]`.
     pub fn occluded(&self, ray: &Ray) -> bool {
         ensure_ftz_daz();
