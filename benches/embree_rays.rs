@@ -48,10 +48,16 @@ fn main() {
     let n = rays.len();
     let repeats = 5;
     println!("{n} sun rays, 40-yarn plain weave, one thread, best of {repeats} runs (Mrays/s)\n");
-    println!("| backend | occluded | occluded_many (16-ray packets) | attenuation (filter) | attenuation (re-cast) | attenuation / occluded |");
+    println!(
+        "| backend | occluded | occluded_many (16-ray packets) | attenuation (filter) | attenuation (re-cast) | attenuation / occluded |"
+    );
     println!("|---|---|---|---|---|---|");
     let mut version = String::new();
-    for shape in [TubeShape::Curve, TubeShape::Linear, TubeShape::Mesh { sides: 6 }] {
+    for shape in [
+        TubeShape::Curve,
+        TubeShape::Linear,
+        TubeShape::Mesh { sides: 6 },
+    ] {
         let b = EmbreeBackend::new(&tubes, shape).expect("Embree backend");
         version = b.embree_version().to_owned();
         let occluded = rate(n, repeats, || {

@@ -5,7 +5,7 @@
 //! References are exact and in f64: the chord `2 sqrt(r² − d²)` of a straight cylinder for
 //! the curve and linear backends, and the chord of the convex N-gon prism for the mesh.
 
-use glam::{DVec3, Vec3};
+use glam::Vec3;
 use weavelight::geometry::{YarnTube, tube};
 use weavelight::rays::embree::{CurveBasis, Device, EmbreeBackend, SceneBuilder, TubeShape};
 use weavelight::rays::{Ray, RayBackend};
@@ -25,10 +25,11 @@ fn straight_yarn() -> YarnTube {
     }
 }
 
-const SHAPES: [TubeShape; 3] = [
+const SHAPES: [TubeShape; 4] = [
     TubeShape::Curve,
     TubeShape::Linear,
     TubeShape::Mesh { sides: 6 },
+    TubeShape::Segments,
 ];
 
 fn backend(shape: TubeShape) -> EmbreeBackend {
@@ -233,7 +234,11 @@ fn rays_starting_inside() {
 fn rays_along_the_axis() {
     let o = Vec3::new(-10.0, 0.05, 0.03);
     let length = 2.0 * f64::from(HALF);
-    for shape in [TubeShape::Curve, TubeShape::Mesh { sides: 6 }] {
+    for shape in [
+        TubeShape::Curve,
+        TubeShape::Mesh { sides: 6 },
+        TubeShape::Segments,
+    ] {
         let b = backend(shape);
         let len = f64::from(b.attenuation_length(&ray(o, Vec3::X), None));
         assert!(

@@ -9,6 +9,13 @@ use weavelight::geometry::patch::{PatchSpec, plain_weave};
 use weavelight::rays::embree::{EmbreeBackend, EmbreeError, TubeShape};
 use weavelight::rays::{Ray, RayBackend};
 
+const ALL_SHAPES: [TubeShape; 4] = [
+    TubeShape::Curve,
+    TubeShape::Linear,
+    TubeShape::Mesh { sides: 6 },
+    TubeShape::Segments,
+];
+
 /// Deterministic rays from above the patch, tilted up to ~50° from the zenith.
 fn sun_rays(n: usize) -> Vec<Ray> {
     let mut state = 0x9E37_79B9_7F4A_7C15u64;
@@ -139,7 +146,7 @@ fn linear_matches_the_exact_capsule_union_on_the_woven_patch() {
 }
 
 #[test]
-fn curve_and_mesh_agree_with_the_capsules_to_their_shape_difference() {
+fn curve_mesh_and_segments_agree_with_the_capsules_to_their_shape_difference() {
     let tubes = plain_weave(&PatchSpec::default());
     let rays = sun_rays(1000);
     let exact: Vec<f64> = rays
@@ -152,6 +159,8 @@ fn curve_and_mesh_agree_with_the_capsules_to_their_shape_difference() {
     for (shape, lo, hi) in [
         (TubeShape::Curve, 0.995, 1.005),
         (TubeShape::Mesh { sides: 6 }, 0.78, 0.87),
+        // Mitred joints differ from capsules' round ones only on the outside of bends.
+        (TubeShape::Segments, 0.999, 1.001),
     ] {
         let b = EmbreeBackend::new(&tubes, shape).unwrap();
         let mean = rays
@@ -276,6 +285,14 @@ fn bad_tubes_are_refused_with_the_reason() {
         .unwrap();
     assert!(e.to_string().contains("curvature radius"), "{e}");
     assert!(EmbreeBackend::new(&[kink], TubeShape::Linear).is_ok());
+    let hairpin = YarnTube {
+        axis: vec![Vec3::ZERO, Vec3::X, Vec3::new(0.0, 0.1, 0.0)],
+        radius: 0.01,
+    };
+    let e = EmbreeBackend::new(&[hairpin], TubeShape::Segments)
+        .err()
+        .unwrap();
+    assert!(e.to_string().contains("120°"), "{e}");
     assert!(EmbreeBackend::new(&[], TubeShape::Linear).is_err());
     let e = EmbreeBackend::new(&[good], TubeShape::Mesh { sides: 2 })
         .err()

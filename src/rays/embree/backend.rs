@@ -1,5 +1,6 @@
 //! The Embree [`RayBackend`]s: yarn tubes as round Catmull-Rom curves (`embree-curve`), round
-//! linear curves (`embree-linear`) or N-gon triangle tubes (`embree-mesh`).
+//! linear curves (`embree-linear`), N-gon triangle tubes (`embree-mesh`) or exact clipped
+//! cylinder pieces as user geometry (`embree-segments`).
 //!
 //! Every yarn is its own geometry, so Embree's geometry id is the yarn index.
 //!
@@ -28,6 +29,13 @@
 //!      moved sideways by `nudge` (1e-4 of the smallest radius; the chord changes by about that
 //!      much), up to [`MAX_NUDGES`] times in different directions. Counted in [`PairingStats`].
 //!
+//! `embree-segments` answers attenuation differently: the tube is tiled by cylinder pieces cut
+//! by the bisector planes at the joints ([`ClippedCylinder`]), the intersect callback adds each
+//! piece's exact f64 chord and reports no hit, and the answer is the sum — no pairing,
+//! no de-duplication, nothing a joint can break. (Embree never calls filter functions for user
+//! geometry, so the callback does the work itself.) Its `occluded_many` uses single rays: our
+//! callbacks handle one ray at a time.
+//!
 //! # Tube ends
 //!
 //! - `embree-curve`: Embree's round cubic curves are open at their ends, so each yarn end is
@@ -39,9 +47,11 @@
 //! - `embree-linear`: Embree closes the ends with spheres (round caps reaching `radius` past
 //!   the last sample).
 //! - `embree-mesh`: the flat N-gon caps of [`tube::mesh`].
+//! - `embree-segments`: flat caps perpendicular to the end segments.
 
 use super::device::{Device, EmbreeError};
 use super::scene::{Crossing, CurveBasis, Scene, SceneBuilder};
+use super::segments::ClippedCylinder;
 use crate::geometry::{YarnTube, tube};
 use crate::rays::{Hit, Ray, RayBackend};
 use glam::Vec3;
@@ -60,6 +70,8 @@ pub enum TubeShape {
     Linear,
     /// Triangle tubes with an N-gon cross-section inscribed in the yarn's circle.
     Mesh { sides: usize },
+    /// User geometry: exact cylinder pieces between the bisector planes at the joints.
+    Segments,
 }
 
 impl TubeShape {
@@ -68,6 +80,7 @@ impl TubeShape {
             TubeShape::Curve => "embree-curve",
             TubeShape::Linear => "embree-linear",
             TubeShape::Mesh { .. } => "embree-mesh",
+            TubeShape::Segments => "embree-segments",
         }
     }
 }
@@ -160,6 +173,10 @@ impl EmbreeBackend {
                 TubeShape::Mesh { sides } => {
                     let mesh = tube::mesh(tube, sides);
                     builder.add_triangles(&mesh.positions, &mesh.triangles)?;
+                }
+                TubeShape::Segments => {
+                    let pieces = ClippedCylinder::pieces(tube).expect("validated");
+                    builder.add_clipped_cylinders(pieces)?;
                 }
             }
         }
@@ -330,6 +347,13 @@ fn validate(tube: &YarnTube, shape: TubeShape) -> Result<(), String> {
         TubeShape::Mesh { sides } if sides < 3 => {
             return Err(format!("{sides} sides; a tube mesh needs at least 3"));
         }
+        TubeShape::Segments => {
+            if let Err(k) = ClippedCylinder::pieces(tube) {
+                return Err(format!(
+                    "the axis turns by more than 120° at sample {k}: cannot be cut into pieces"
+                ));
+            }
+        }
         // Embree's swept-sphere cubic curves need the radius below the curvature radius.
         TubeShape::Curve => {
             if let Some((k, rc)) = tube.axis.windows(3).enumerate().find_map(|(k, w)| {
@@ -378,6 +402,12 @@ impl RayBackend for EmbreeBackend {
     }
 
     fn occluded_many(&self, rays: &[Ray], out: &mut [bool]) {
+        if self.shape == TubeShape::Segments {
+            for (r, o) in rays.iter().zip(out.iter_mut()) {
+                *o = self.scene.occluded(r);
+            }
+            return;
+        }
         for (rays, out) in rays.chunks(16).zip(out.chunks_mut(16)) {
             self.scene.occluded16(rays, out);
         }
@@ -385,6 +415,9 @@ impl RayBackend for EmbreeBackend {
 
     fn attenuation_length(&self, ray: &Ray, skip_yarn: Option<u32>) -> f32 {
         self.counters.queries.fetch_add(1, Ordering::Relaxed);
+        if self.shape == TubeShape::Segments {
+            return self.scene.pieces_length(ray, skip_yarn) as f32;
+        }
         SCRATCH.with_borrow_mut(|Scratch { raw, sorted }| {
             raw.clear();
             self.scene.crossings(ray, self.merge_distance, raw);

@@ -6,6 +6,7 @@
 //! flag needed), and the context handed to Embree is always the one the filter expects.
 
 use super::device::{Device, EmbreeError, ensure_ftz_daz};
+use super::segments::ClippedCylinder;
 use super::sys;
 use crate::rays::Ray;
 use glam::Vec3;
@@ -49,6 +50,8 @@ pub struct SceneBuilder {
 pub struct Scene {
     device: Device,
     handle: NonNull<sys::RTCSceneTy>,
+    /// The pieces user geometries point at; dropped after the scene is released.
+    pieces: Vec<Box<[ClippedCylinder]>>,
 }
 
 // SAFETY: Embree allows concurrent queries on a committed scene from any thread, and `Scene`
@@ -81,6 +84,7 @@ impl SceneBuilder {
         let scene = Scene {
             device: device.clone(),
             handle,
+            pieces: Vec::new(),
         };
         let flags = if robust {
             sys::RTCSceneFlags::ROBUST
@@ -216,6 +220,43 @@ impl SceneBuilder {
         self.attach(geometry)
     }
 
+    /// Adds user geometry, one primitive per piece, intersected exactly (f64) by our callbacks.
+    /// Returns the geometry id.
+    pub fn add_clipped_cylinders(
+        &mut self,
+        pieces: Vec<ClippedCylinder>,
+    ) -> Result<u32, EmbreeError> {
+        let id = self.next_id;
+        if pieces.is_empty() {
+            return Err(bad(id, "no pieces"));
+        }
+        for (k, p) in pieces.iter().enumerate() {
+            let finite = [p.a, p.b, p.start_normal, p.end_normal]
+                .iter()
+                .all(|v| v.is_finite());
+            if !finite || !(p.radius > 0.0 && p.radius.is_finite()) || p.a == p.b {
+                return Err(bad(id, format!("piece {k} {p:?} is degenerate")));
+            }
+        }
+        let count = u32::try_from(pieces.len()).map_err(|_| bad(id, "too many pieces"))?;
+        let pieces: Box<[ClippedCylinder]> = pieces.into_boxed_slice();
+        let user = pieces.as_ptr() as *mut std::ffi::c_void;
+        let geometry = self.new_geometry(sys::RTCGeometryType::USER)?;
+        // SAFETY: valid geometry; `user` points at `count` pieces that live in `self.scene`
+        // (boxed, so they do not move) until after the scene is released; the callbacks read
+        // only `pieces[primID]` with primID < count.
+        unsafe {
+            sys::rtcSetGeometryUserPrimitiveCount(geometry.0.as_ptr(), count);
+            sys::rtcSetGeometryUserData(geometry.0.as_ptr(), user);
+            sys::rtcSetGeometryBoundsFunction(geometry.0.as_ptr(), Some(piece_bounds), user);
+            sys::rtcSetGeometryIntersectFunction(geometry.0.as_ptr(), Some(piece_intersect));
+            sys::rtcSetGeometryOccludedFunction(geometry.0.as_ptr(), Some(piece_occluded));
+        }
+        self.scene.device.check("user geometry set-up")?;
+        self.scene.pieces.push(pieces);
+        self.attach(geometry)
+    }
+
     /// Builds the acceleration structure.
     pub fn commit(self) -> Result<Scene, EmbreeError> {
         // SAFETY: valid scene; every geometry attached is committed.
@@ -304,6 +345,11 @@ fn check_points(id: u32, points: &[[f32; 4]]) -> Result<(), EmbreeError> {
 /// What the filter function does with a candidate hit.
 struct Collector<'a> {
     crossings: &'a mut Vec<Crossing>,
+    /// Sum of the exact chords of user-geometry pieces, skipping geometry `skip_geometry`.
+    length: f64,
+    skip_geometry: u32,
+    /// Only `length` is wanted: pieces need not record their crossings.
+    length_only: bool,
     dir: Vec3,
     /// Candidates within this distance of a stored crossing of the same geometry and the same
     /// sense (entry/exit) are the same crossing reported again (by two segments at a joint, or
@@ -466,12 +512,35 @@ impl Scene {
         ensure_ftz_daz();
         let mut collector = Collector {
             crossings: out,
+            length: 0.0,
+            skip_geometry: sys::INVALID_ID,
+            length_only: false,
             dir: ray.dir(),
             merge_distance,
         };
         let mut context = QueryContext::new(Some(&mut collector));
         let mut rh = padded_ray_hit(ray);
         self.intersect1(&mut context, &mut rh);
+    }
+
+    /// Sum over user-geometry pieces (see [`SceneBuilder::add_clipped_cylinders`]) of the
+    /// exact length of `[t_min, t_max]` inside each, skipping geometry `skip`. Other
+    /// geometry's crossings are ignored.
+    pub fn pieces_length(&self, ray: &Ray, skip: Option<u32>) -> f64 {
+        ensure_ftz_daz();
+        let mut ignored = Vec::new();
+        let mut collector = Collector {
+            crossings: &mut ignored,
+            length: 0.0,
+            skip_geometry: skip.unwrap_or(sys::INVALID_ID),
+            length_only: true,
+            dir: ray.dir(),
+            merge_distance: 0.0,
+        };
+        let mut context = QueryContext::new(Some(&mut collector));
+        let mut rh = padded_ray_hit(ray);
+        self.intersect1(&mut context, &mut rh);
+        context.collector.map_or(0.0, |c| c.length)
     }
 
     /// The alternative to [`crossings`](Self::crossings) (kept to measure it against, see
@@ -566,6 +635,95 @@ impl Scene {
 
 #[repr(C, align(64))]
 struct Valid16([i32; 16]);
+
+/// # Safety
+/// Called by Embree with the user pointer set in `add_clipped_cylinders` and a valid primID.
+unsafe extern "C" fn piece_bounds(args: *const sys::RTCBoundsFunctionArguments) {
+    // SAFETY: see the contract.
+    let args = unsafe { &*args };
+    let piece =
+        unsafe { &*(args.geometryUserPtr as *const ClippedCylinder).add(args.primID as usize) };
+    let (lo, hi) = piece.bounds();
+    let out = unsafe { &mut *args.bounds_o };
+    (out.lower_x, out.lower_y, out.lower_z) = (lo.x, lo.y, lo.z);
+    (out.upper_x, out.upper_y, out.upper_z) = (hi.x, hi.y, hi.z);
+}
+
+/// Intersect callback of the pieces: with a collector, adds the piece's chord to the sum (or
+/// its surface points to the crossings) and reports nothing, so traversal visits every piece
+/// on the ray; without, reports the nearest surface point as a hit.
+///
+/// # Safety
+/// Called by Embree only: valid arguments, user pointer and primID as for `piece_bounds`,
+/// and `args.context` our `QueryContext` (every query path passes one).
+unsafe extern "C" fn piece_intersect(args: *const sys::RTCIntersectFunctionNArguments) {
+    // SAFETY: see the contract; for N = 1 the SOA ray-hit is laid out as RTCRayHit.
+    let args = unsafe { &*args };
+    if args.N != 1 || unsafe { *args.valid } == 0 {
+        return;
+    }
+    let piece =
+        unsafe { &*(args.geometryUserPtr as *const ClippedCylinder).add(args.primID as usize) };
+    let context = unsafe { &mut *(args.context as *mut QueryContext) };
+    let rh = unsafe { &mut *(args.rayhit as *mut sys::RTCRayHit) };
+    let o = Vec3::new(rh.ray.org_x, rh.ray.org_y, rh.ray.org_z);
+    let d = Vec3::new(rh.ray.dir_x, rh.ray.dir_y, rh.ray.dir_z);
+    let (t_min, t_max) = (rh.ray.tnear, rh.ray.tfar);
+    match context.collector.as_deref_mut() {
+        Some(c) => {
+            if args.geomID != c.skip_geometry {
+                c.length += piece.chord(o, d, t_min, t_max);
+            }
+            if c.length_only {
+                return;
+            }
+            for h in piece.surface_hits(o, d, t_min, t_max) {
+                c.crossings.push(Crossing {
+                    t: h.t,
+                    geometry: args.geomID,
+                    primitive: args.primID,
+                    normal: h.normal,
+                    entering: h.normal.dot(d) < 0.0,
+                });
+            }
+        }
+        None => {
+            if let Some(h) = piece.surface_hits(o, d, t_min, t_max).next() {
+                rh.ray.tfar = h.t;
+                rh.hit.Ng_x = h.normal.x;
+                rh.hit.Ng_y = h.normal.y;
+                rh.hit.Ng_z = h.normal.z;
+                rh.hit.u = 0.0;
+                rh.hit.v = 0.0;
+                rh.hit.primID = args.primID;
+                rh.hit.geomID = args.geomID;
+                rh.hit.instID[0] = sys::INVALID_ID;
+            }
+        }
+    }
+}
+
+/// # Safety
+/// As for `piece_intersect`; for N = 1 the SOA ray is laid out as RTCRay.
+unsafe extern "C" fn piece_occluded(args: *const sys::RTCOccludedFunctionNArguments) {
+    // SAFETY: see the contract.
+    let args = unsafe { &*args };
+    if args.N != 1 || unsafe { *args.valid } == 0 {
+        return;
+    }
+    let piece =
+        unsafe { &*(args.geometryUserPtr as *const ClippedCylinder).add(args.primID as usize) };
+    let ray = unsafe { &mut *(args.ray as *mut sys::RTCRay) };
+    let o = Vec3::new(ray.org_x, ray.org_y, ray.org_z);
+    let d = Vec3::new(ray.dir_x, ray.dir_y, ray.dir_z);
+    if piece
+        .surface_hits(o, d, ray.tnear, ray.tfar)
+        .next()
+        .is_some()
+    {
+        ray.tfar = f32::NEG_INFINITY;
+    }
+}
 
 #[cfg(embree4)]
 fn occluded_args(context: &mut QueryContext) -> sys::RTCOccludedArguments {
