@@ -183,11 +183,7 @@ fn curve_mesh_and_segments_agree_with_the_capsules_to_their_shape_difference() {
 fn queries_agree_with_each_other() {
     let tubes = plain_weave(&PatchSpec::default());
     let rays = sun_rays(2000);
-    for shape in [
-        TubeShape::Curve,
-        TubeShape::Linear,
-        TubeShape::Mesh { sides: 6 },
-    ] {
+    for shape in ALL_SHAPES {
         let b = EmbreeBackend::new(&tubes, shape).unwrap();
         let mut packet = vec![false; rays.len()];
         b.occluded_many(&rays, &mut packet);
@@ -257,11 +253,7 @@ fn bad_tubes_are_refused_with_the_reason() {
         ),
     ];
     for (tube, why) in cases {
-        for shape in [
-            TubeShape::Curve,
-            TubeShape::Linear,
-            TubeShape::Mesh { sides: 6 },
-        ] {
+        for shape in ALL_SHAPES {
             match EmbreeBackend::new(&[good.clone(), tube.clone()], shape) {
                 Err(e @ EmbreeError::BadTube { yarn: 1, .. }) => {
                     assert!(e.to_string().contains(why), "{e}")
@@ -280,7 +272,7 @@ fn bad_tubes_are_refused_with_the_reason() {
         ],
         radius: 0.2,
     };
-    let e = EmbreeBackend::new(&[kink.clone()], TubeShape::Curve)
+    let e = EmbreeBackend::new(std::slice::from_ref(&kink), TubeShape::Curve)
         .err()
         .unwrap();
     assert!(e.to_string().contains("curvature radius"), "{e}");

@@ -234,7 +234,7 @@ impl SceneBuilder {
             let finite = [p.a, p.b, p.start_normal, p.end_normal]
                 .iter()
                 .all(|v| v.is_finite());
-            if !finite || !(p.radius > 0.0 && p.radius.is_finite()) || p.a == p.b {
+            if !(finite && p.radius > 0.0 && p.radius.is_finite()) || p.a == p.b {
                 return Err(bad(id, format!("piece {k} {p:?} is degenerate")));
             }
         }
@@ -545,13 +545,14 @@ impl Scene {
 
     /// The alternative to [`crossings`](Self::crossings) (kept to measure it against, see
     /// `docs/bench-embree.md`): one `rtcIntersect1` per crossing, each starting just past the
-    /// last. Slower, and it would loop on repeats at one distance without the `next_up` step.
+    /// last. Slower, and it would loop on repeats at one distance without stepping past them.
     pub fn crossings_by_recasting(&self, ray: &Ray, out: &mut Vec<Crossing>) {
         let mut t_min = ray.t_min();
         while let Ok(rest) = Ray::new(ray.origin(), ray.dir(), t_min, ray.t_max()) {
             let Some(c) = self.closest(&rest) else { break };
             out.push(c);
-            t_min = c.t.next_up();
+            // The next f32 up (f32::next_up needs Rust 1.86; t ≥ 0 here).
+            t_min = f32::from_bits(c.t.max(0.0).to_bits() + 1);
         }
     }
 
