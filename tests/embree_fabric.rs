@@ -9,12 +9,7 @@ use weavelight::geometry::patch::{PatchSpec, plain_weave};
 use weavelight::rays::embree::{EmbreeBackend, EmbreeError, TubeShape};
 use weavelight::rays::{Ray, RayBackend};
 
-const ALL_SHAPES: [TubeShape; 4] = [
-    TubeShape::Curve,
-    TubeShape::Linear,
-    TubeShape::Mesh { sides: 6 },
-    TubeShape::Segments,
-];
+const ALL_SHAPES: [TubeShape; 4] = TubeShape::ALL;
 
 /// Deterministic rays from above the patch, tilted up to ~50° from the zenith.
 fn sun_rays(n: usize) -> Vec<Ray> {
@@ -207,6 +202,21 @@ fn queries_agree_with_each_other() {
             }
         }
     }
+}
+
+#[test]
+fn backend_names_round_trip() {
+    let tubes = plain_weave(&PatchSpec::default());
+    for name in [
+        "embree-curve",
+        "embree-linear",
+        "embree-mesh",
+        "embree-segments",
+    ] {
+        let shape = TubeShape::from_backend_name(name).unwrap();
+        assert_eq!(EmbreeBackend::new(&tubes, shape).unwrap().name(), name);
+    }
+    assert_eq!(TubeShape::from_backend_name("embree"), None);
 }
 
 #[test]

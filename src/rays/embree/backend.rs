@@ -75,6 +75,20 @@ pub enum TubeShape {
 }
 
 impl TubeShape {
+    /// Every shape, with the paper's 6-sided mesh.
+    pub const ALL: [TubeShape; 4] = [
+        TubeShape::Curve,
+        TubeShape::Linear,
+        TubeShape::Mesh { sides: 6 },
+        TubeShape::Segments,
+    ];
+
+    /// The shape a backend name (as [`backend_name`](Self::backend_name) gives) stands for;
+    /// `embree-mesh` has 6 sides.
+    pub fn from_backend_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|s| s.backend_name() == name)
+    }
+
     pub fn backend_name(self) -> &'static str {
         match self {
             TubeShape::Curve => "embree-curve",
