@@ -53,11 +53,7 @@ fn main() {
     );
     println!("|---|---|---|---|---|---|");
     let mut version = String::new();
-    for shape in [
-        TubeShape::Curve,
-        TubeShape::Linear,
-        TubeShape::Mesh { sides: 6 },
-    ] {
+    for shape in TubeShape::ALL {
         let b = EmbreeBackend::new(&tubes, shape).expect("Embree backend");
         version = b.embree_version().to_owned();
         let occluded = rate(n, repeats, || {
