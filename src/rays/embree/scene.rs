@@ -135,18 +135,24 @@ impl SceneBuilder {
             CurveBasis::Linear => sys::RTCGeometryType::ROUND_LINEAR_CURVE,
         };
         let geometry = self.new_geometry(kind)?;
-        self.fill(
-            geometry,
-            sys::RTCBufferType::VERTEX,
-            sys::RTCFormat::FLOAT4,
-            control,
-        )?;
-        self.fill(
-            geometry,
-            sys::RTCBufferType::INDEX,
-            sys::RTCFormat::UINT,
-            segment_starts,
-        )?;
+        // SAFETY: the element type matches the format.
+        unsafe {
+            self.fill(
+                &geometry,
+                sys::RTCBufferType::VERTEX,
+                sys::RTCFormat::FLOAT4,
+                control,
+            )
+        }?;
+        // SAFETY: the element type matches the format.
+        unsafe {
+            self.fill(
+                &geometry,
+                sys::RTCBufferType::INDEX,
+                sys::RTCFormat::UINT,
+                segment_starts,
+            )
+        }?;
         self.attach(geometry)
     }
 
@@ -168,18 +174,24 @@ impl SceneBuilder {
             return Err(bad(id, "disc normal zero or not finite"));
         }
         let geometry = self.new_geometry(sys::RTCGeometryType::ORIENTED_DISC_POINT)?;
-        self.fill(
-            geometry,
-            sys::RTCBufferType::VERTEX,
-            sys::RTCFormat::FLOAT4,
-            discs,
-        )?;
-        self.fill(
-            geometry,
-            sys::RTCBufferType::NORMAL,
-            sys::RTCFormat::FLOAT3,
-            normals,
-        )?;
+        // SAFETY: the element type matches the format.
+        unsafe {
+            self.fill(
+                &geometry,
+                sys::RTCBufferType::VERTEX,
+                sys::RTCFormat::FLOAT4,
+                discs,
+            )
+        }?;
+        // SAFETY: the element type matches the format.
+        unsafe {
+            self.fill(
+                &geometry,
+                sys::RTCBufferType::NORMAL,
+                sys::RTCFormat::FLOAT3,
+                normals,
+            )
+        }?;
         self.attach(geometry)
     }
 
@@ -205,18 +217,24 @@ impl SceneBuilder {
         }
         let points: Vec<[f32; 3]> = positions.iter().map(|p| p.to_array()).collect();
         let geometry = self.new_geometry(sys::RTCGeometryType::TRIANGLE)?;
-        self.fill(
-            geometry,
-            sys::RTCBufferType::VERTEX,
-            sys::RTCFormat::FLOAT3,
-            &points,
-        )?;
-        self.fill(
-            geometry,
-            sys::RTCBufferType::INDEX,
-            sys::RTCFormat::UINT3,
-            triangles,
-        )?;
+        // SAFETY: the element type matches the format.
+        unsafe {
+            self.fill(
+                &geometry,
+                sys::RTCBufferType::VERTEX,
+                sys::RTCFormat::FLOAT3,
+                &points,
+            )
+        }?;
+        // SAFETY: the element type matches the format.
+        unsafe {
+            self.fill(
+                &geometry,
+                sys::RTCBufferType::INDEX,
+                sys::RTCFormat::UINT3,
+                triangles,
+            )
+        }?;
         self.attach(geometry)
     }
 
@@ -278,16 +296,19 @@ impl SceneBuilder {
     }
 
     /// Copies `items` into a new Embree-owned buffer (which Embree pads as its SIMD loads need).
-    fn fill<T: Copy>(
+    ///
+    /// # Safety
+    /// `T` must have the layout of `format` (`[f32; 4]` for FLOAT4, `[u32; 3]` for UINT3, …).
+    unsafe fn fill<T: Copy>(
         &self,
-        geometry: Geometry,
+        geometry: &Geometry,
         kind: sys::RTCBufferType,
         format: sys::RTCFormat,
         items: &[T],
     ) -> Result<(), EmbreeError> {
         let device = &self.scene.device;
         // SAFETY: valid geometry; the buffer is `items.len()` elements of `size_of::<T>()`
-        // bytes, and `T` is the layout of `format` (callers pair [f32; 4] with FLOAT4, etc.).
+        // bytes, and `T` is the layout of `format` (the caller's promise).
         unsafe {
             let dst = sys::rtcSetNewGeometryBuffer(
                 geometry.0.as_ptr(),
@@ -309,12 +330,11 @@ impl SceneBuilder {
     fn attach(&mut self, geometry: Geometry) -> Result<u32, EmbreeError> {
         let id = self.next_id;
         let device = &self.scene.device;
-        // SAFETY: valid geometry and scene; the scene keeps its own reference, so ours is
-        // released right after attaching.
+        // SAFETY: valid geometry and scene; the scene takes its own reference, and ours is
+        // released when `geometry` drops at the end of this function.
         unsafe {
             sys::rtcCommitGeometry(geometry.0.as_ptr());
             sys::rtcAttachGeometryByID(self.scene.handle.as_ptr(), geometry.0.as_ptr(), id);
-            sys::rtcReleaseGeometry(geometry.0.as_ptr());
         }
         device.check("rtcAttachGeometryByID")?;
         self.next_id += 1;
@@ -322,9 +342,16 @@ impl SceneBuilder {
     }
 }
 
-/// A geometry handle between creation and attachment.
-#[derive(Clone, Copy)]
+/// Our reference to a geometry between creation and attachment (released on drop; the scene
+/// holds its own once attached).
 struct Geometry(NonNull<sys::RTCGeometryTy>);
+
+impl Drop for Geometry {
+    fn drop(&mut self) {
+        // SAFETY: handle from rtcNewGeometry, our one reference, released once.
+        unsafe { sys::rtcReleaseGeometry(self.0.as_ptr()) };
+    }
+}
 
 fn check_points(id: u32, points: &[[f32; 4]]) -> Result<(), EmbreeError> {
     match points
