@@ -12,6 +12,8 @@ pub mod analytic;
 pub mod bvh;
 pub mod crosscheck;
 pub mod select;
+#[allow(unsafe_code)]
+pub mod embree;
 
 use glam::Vec3;
 use thiserror::Error;
