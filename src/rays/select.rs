@@ -4,6 +4,7 @@
 use super::RayBackend;
 use super::analytic::{Analytic, AnalyticMesh, TubeError};
 use super::bvh::{ObvhsMesh, ObvhsSegments};
+use super::embree::{EmbreeBackend, TubeShape as EmbreeShape};
 use crate::geometry::YarnTube;
 use thiserror::Error;
 
@@ -67,11 +68,30 @@ pub const KNOWN: &[BackendInfo] = &[
         precision: Precision::F64,
         brute_force: false,
     },
-    // EMBREE: the Embree backends go here at merge time, one entry each, e.g.
-    // BackendInfo { name: "embree-curve", shape: TubeShape::SmoothCurve, precision: Precision::F32, brute_force: false },
-    // BackendInfo { name: "embree-linear", shape: TubeShape::SphereJointed, precision: Precision::F32, brute_force: false },
-    // BackendInfo { name: "embree-mesh", shape: TubeShape::Polygon(MESH_SIDES), precision: Precision::F32, brute_force: false },
-    // BackendInfo { name: "embree-segments", shape: TubeShape::MitredCylinders, precision: Precision::F32, brute_force: false },
+    BackendInfo {
+        name: "embree-curve",
+        shape: TubeShape::SmoothCurve,
+        precision: Precision::F32,
+        brute_force: false,
+    },
+    BackendInfo {
+        name: "embree-linear",
+        shape: TubeShape::SphereJointed,
+        precision: Precision::F32,
+        brute_force: false,
+    },
+    BackendInfo {
+        name: "embree-mesh",
+        shape: TubeShape::Polygon(MESH_SIDES),
+        precision: Precision::F32,
+        brute_force: false,
+    },
+    BackendInfo {
+        name: "embree-segments",
+        shape: TubeShape::MitredCylinders,
+        precision: Precision::F32,
+        brute_force: false,
+    },
 ];
 
 #[derive(Debug, Error)]
@@ -126,8 +146,17 @@ fn build(tubes: &[YarnTube], name: &str) -> Result<Box<dyn RayBackend>, SelectEr
         "analytic-mesh" => Box::new(AnalyticMesh::new(tubes, MESH_SIDES).map_err(wrap)?),
         "obvhs-segments" => Box::new(ObvhsSegments::new(tubes).map_err(wrap)?),
         "obvhs-mesh" => Box::new(ObvhsMesh::new(tubes, MESH_SIDES).map_err(wrap)?),
-        // EMBREE: one arm per Embree backend, e.g.
-        // "embree-curve" => Box::new(super::embree::CurveBackend::new(tubes).map_err(...)?),
+        embree if embree.starts_with("embree-") => {
+            let shape = match embree {
+                "embree-mesh" => EmbreeShape::Mesh { sides: MESH_SIDES },
+                other => EmbreeShape::from_backend_name(other)
+                    .unwrap_or_else(|| unreachable!("{other} is listed in KNOWN")),
+            };
+            Box::new(EmbreeBackend::new(tubes, shape).map_err(|e| SelectError::Build {
+                name: info.name,
+                source: e.into(),
+            })?)
+        }
         other => unreachable!("backend {other} is listed in KNOWN but has no constructor"),
     })
 }
