@@ -120,6 +120,26 @@ fn rays_along_the_axis_cross_both_caps() {
 }
 
 #[test]
+fn mesh_rays_along_the_axis_cross_both_caps_once() {
+    // Through the caps' centre vertex (six triangles meet there: duplicates) and off it.
+    for b in each(&[straight(0.3)], MESH) {
+        for off in [0.0f32, 0.2] {
+            let ray = Ray::infinite(Vec3::new(-1.0, off, 0.0), Vec3::X).unwrap();
+            close(b.attenuation_length(&ray, None), 2.0, EXACT_MM, b.name());
+            let hit = b.closest_hit(&ray).expect("the start cap");
+            close(hit.t, 1.0, EXACT_MM, b.name());
+            assert!(
+                (hit.normal + Vec3::X).length() < 1e-6,
+                "{}: cap normal",
+                b.name()
+            );
+            let back = Ray::infinite(Vec3::new(1.5, off, 0.0), -Vec3::X).unwrap();
+            close(b.attenuation_length(&back, None), 1.5, EXACT_MM, b.name());
+        }
+    }
+}
+
+#[test]
 fn rays_through_a_joint_count_it_once() {
     // A bend of 2α = 0.2 rad at the joint (1, 0, 0), in the xy plane.
     let alpha = 0.1f64;

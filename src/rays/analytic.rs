@@ -582,6 +582,31 @@ mod tests {
     }
 
     #[test]
+    fn piece_bounds_hold_the_rims_of_both_mitre_ellipses() {
+        // The BVH backends cull with these boxes: a box too small would lose chords unseen.
+        let tubes = crate::geometry::patch::plain_weave(&Default::default());
+        for (y, tube) in tubes.iter().enumerate().step_by(7) {
+            for p in SegmentCylinder::pieces(tube, y).unwrap() {
+                let (lo, hi) = p.bounds();
+                let e1 = p.axis.any_orthonormal_vector();
+                let e2 = p.axis.cross(e1);
+                for (centre, normal) in [(p.start, p.start_normal), (p.end, p.end_normal)] {
+                    for k in 0..64 {
+                        let phi = std::f64::consts::TAU * f64::from(k) / 64.0;
+                        let e = phi.cos() * e1 + phi.sin() * e2;
+                        let s = -p.radius * normal.dot(e) / normal.dot(p.axis);
+                        let x = centre + p.radius * e + s * p.axis;
+                        assert!(
+                            x.cmpge(lo).all() && x.cmple(hi).all(),
+                            "{x} outside {lo}..{hi}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
     fn bad_tubes_are_refused() {
         assert!(matches!(
             Analytic::new(&[straight(-1.0)]),
@@ -589,7 +614,7 @@ mod tests {
         ));
         let sharp = YarnTube {
             axis: vec![Vec3::ZERO, Vec3::X, Vec3::new(1.0, 1.0, 0.0)],
-            radius: 0.9,
+            radius: 1.2, // a 90° bend: the mitre reaches 1.2 mm back along a 1 mm segment
         };
         assert!(matches!(
             Analytic::new(&[sharp]),
