@@ -24,6 +24,8 @@ use thiserror::Error;
 pub enum TubeError {
     #[error("yarn {yarn}: radius {radius} mm is not a positive finite number")]
     Radius { yarn: usize, radius: f32 },
+    #[error("a triangle tube needs at least 3 sides, got {0}")]
+    Sides(usize),
     #[error("yarn {yarn}: an axis needs at least 2 samples, got {samples}")]
     TooFewSamples { yarn: usize, samples: usize },
     #[error("yarn {yarn}: axis sample {sample} is not finite")]
@@ -301,7 +303,7 @@ impl SegmentCylinder {
     }
 }
 
-/// The surface a ray meets first among `pieces` of yarn `yarn`, as a [`Hit`].
+/// The [`Hit`] of `ray` at distance `t` on surface `boundary` of `piece`.
 pub(crate) fn hit_on_piece(
     piece: &SegmentCylinder,
     ray: &Ray,
@@ -409,6 +411,9 @@ pub struct Crossing {
 impl YarnTriangles {
     /// The `sides`-gon tubes of `tubes` (validated as for [`Analytic`]).
     pub fn new(tubes: &[YarnTube], sides: usize) -> Result<Self, TubeError> {
+        if sides < 3 {
+            return Err(TubeError::Sides(sides));
+        }
         let mut soup = Self {
             triangles: Vec::new(),
             yarn: Vec::new(),
@@ -416,7 +421,7 @@ impl YarnTriangles {
         };
         for (y, t) in tubes.iter().enumerate() {
             SegmentCylinder::pieces(t, y)?; // same validity rules as the round reference
-            let m = tube::mesh(t, sides.max(3));
+            let m = tube::mesh(t, sides);
             for (k, tri) in m.triangles.iter().enumerate() {
                 soup.triangles.push(tri.map(|i| m.positions[i as usize]));
                 soup.yarn.push(y as u32);

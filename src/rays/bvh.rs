@@ -208,7 +208,8 @@ impl ObvhsMesh {
         self.bvh.primitive_indices[primitive_index] as usize
     }
 
-    /// Where the line `o + t d` enters the (slightly grown) scene box, if it meets it.
+    /// Where the line `o + t d` enters the scene box grown by 1 mm (so that the traversal
+    /// starts well clear of every surface), if it meets it.
     fn box_entry(&self, o: DVec3, d: DVec3) -> Option<f64> {
         let (lo, hi) = (self.scene.0 - 1.0, self.scene.1 + 1.0);
         let (mut near, mut far) = (f64::NEG_INFINITY, f64::INFINITY);
