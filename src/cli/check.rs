@@ -141,6 +141,13 @@ fn print_table(scene: &str, report: &Report) {
             p.max_abs_dl_mm,
             p.mean_abs_dl_mm
         );
+        let d = &p.hit_disagreements;
+        if d.outside + d.surface + d.inside > 0 {
+            println!(
+                "{:<33} hit/miss disagreements: {} outside, {} surface, {} inside rays",
+                "", d.outside, d.surface, d.inside
+            );
+        }
         let fmt = |v: Option<f64>| v.map_or("-".to_owned(), |x| format!("{x:.2e}"));
         println!(
             "{:<33} tolerance: agree ≥ {}, |Δt| ≤ {}, |ΔL| ≤ {} ({})",

@@ -339,15 +339,41 @@ pub struct PairStats {
     pub mean_abs_dl_mm: f64,
     pub tolerance: Tolerance,
     pub within_tolerance: bool,
+    /// Rays of each kind on which the two disagree on hit or miss: where to look first.
+    pub hit_disagreements: KindCounts,
+}
+
+/// A count per [`RayKind`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct KindCounts {
+    pub outside: usize,
+    pub surface: usize,
+    pub inside: usize,
+}
+
+impl KindCounts {
+    fn add(&mut self, kind: RayKind) {
+        match kind {
+            RayKind::Outside => self.outside += 1,
+            RayKind::Surface => self.surface += 1,
+            RayKind::Inside => self.inside += 1,
+        }
+    }
 }
 
 impl PairStats {
-    pub fn compare(a: &BackendRun, b: &BackendRun, tolerance: Tolerance) -> Self {
+    /// Compares the answers of `a` and `b` to `rays`.
+    pub fn compare(rays: &[TestRay], a: &BackendRun, b: &BackendRun, tolerance: Tolerance) -> Self {
         let n = a.answers.len().max(1) as f64;
         let (mut hit_agree, mut occ_agree, mut both) = (0usize, 0usize, 0usize);
         let (mut max_dt, mut sum_dt, mut max_dl, mut sum_dl) = (0.0f64, 0.0, 0.0f64, 0.0);
-        for (x, y) in a.answers.iter().zip(&b.answers) {
-            hit_agree += usize::from(x.hit.is_some() == y.hit.is_some());
+        let mut hit_disagreements = KindCounts::default();
+        for ((x, y), ray) in a.answers.iter().zip(&b.answers).zip(rays) {
+            if x.hit.is_some() == y.hit.is_some() {
+                hit_agree += 1;
+            } else {
+                hit_disagreements.add(ray.kind);
+            }
             occ_agree += usize::from(x.occluded == y.occluded);
             if let (Some((tx, _)), Some((ty, _))) = (x.hit, y.hit) {
                 let dt = f64::from((tx - ty).abs());
@@ -376,6 +402,7 @@ impl PairStats {
             mean_abs_dl_mm: sum_dl / n,
             tolerance,
             within_tolerance: within,
+            hit_disagreements,
         }
     }
 }
@@ -421,7 +448,7 @@ pub fn cross_check(
         for b in &runs[i + 1..] {
             let tol =
                 Tolerance::between(select::info(a.name).ok(), select::info(b.name).ok(), &scale);
-            pairs.push(PairStats::compare(a, b, tol));
+            pairs.push(PairStats::compare(&rays, a, b, tol));
         }
     }
     Report {
