@@ -7,9 +7,7 @@
 //!   written as CSV to `target/bench-optics-error.csv`.
 
 use std::time::Instant;
-use weavelight::optics::grid::{
-    Axes, DEFAULT_PHOTONS_PER_DIRECTION, bake_incident_cell, dv_max_mm, projected_solid_angle,
-};
+use weavelight::optics::grid::{Axes, bake_incident_cell, dv_max_mm, projected_solid_angle};
 use weavelight::optics::{BssrdfParams, Launch, Medium, Shape, Walker};
 
 fn main() {
@@ -93,6 +91,10 @@ fn throughput() {
     }
 }
 
+/// Photons per direction of the reference: 100× the 65 536 of the highest point the sweep
+/// compares fairly (beyond it the reference's own noise is a fifth or more of the error).
+const REFERENCE_PHOTONS: u64 = 100 << 16;
+
 /// Incident cells of the 16 × 16 grid sampled by the sweep: normal to near-grazing.
 const CELLS: [(usize, usize); 4] = [(0, 0), (5, 3), (10, 6), (15, 9)];
 
@@ -113,13 +115,13 @@ fn error_sweep() {
             )
         })
         .collect();
-    let bake = |photons: u64, seed: u64| -> (Vec<Vec<f32>>, f64) {
+    let bake = |photons: u64, seed: u64| -> (Vec<Vec<f32>>, f64, f64) {
         let params = BssrdfParams {
             photons_per_direction: photons,
             seed,
             ..base
         };
-        let start = Instant::now();
+        let (start, cpu) = (Instant::now(), cpu_seconds());
         let f = pool(2).install(|| {
             use rayon::prelude::*;
             cells
@@ -127,10 +129,12 @@ fn error_sweep() {
                 .map(|&c| bake_incident_cell(&params, dv, c).unwrap())
                 .collect()
         });
-        (f, start.elapsed().as_secs_f64())
+        let cpu = cpu.zip(cpu_seconds()).map_or(f64::NAN, |(a, b)| b - a);
+        (f, start.elapsed().as_secs_f64(), cpu)
     };
-    let reference_photons = 100 * DEFAULT_PHOTONS_PER_DIRECTION;
-    let (reference, ref_seconds) = bake(reference_photons, 1_000);
+    // 100× the largest count swept that is not marked as reference-limited.
+    let reference_photons = REFERENCE_PHOTONS;
+    let (reference, ref_seconds, _) = bake(reference_photons, 1_000);
     eprintln!("reference: {reference_photons} photons per direction in {ref_seconds:.1} s");
     let mut csv = String::from(
         "photons_per_direction,relative_rms_error,seconds_4_cells,seconds_full_grid_estimate\n",
@@ -140,23 +144,29 @@ fn error_sweep() {
     );
     println!();
     println!(
-        "| photons per direction | relative RMS error of F | s for 4 cells (2 threads) | est. s for the 16 × 16 grid |"
+        "| photons per direction | relative RMS error of F | relative L1 error of F | \
+         wall s, 4 cells (2 threads) | CPU s, 4 cells | est. wall s, 16 × 16 grid |"
     );
-    println!("|---:|---:|---:|---:|");
-    for shift in (8..=20).step_by(2) {
+    println!("|---:|---:|---:|---:|---:|---:|");
+    for shift in (8..=18).step_by(2) {
         let photons = 1u64 << shift;
-        let (f, seconds) = bake(photons, 1);
-        let (mut num, mut den) = (0.0, 0.0);
+        let (f, seconds, cpu) = bake(photons, 1);
+        // RMS: dominated by the sharp unscattered peak. L1: the fraction of exiting energy put
+        // in the wrong bins, which weighs the diffuse halo as the L2 gather sees it.
+        let (mut num, mut den, mut num1, mut den1) = (0.0, 0.0, 0.0, 0.0);
         for (fc, rc) in f.iter().zip(&reference) {
             for ((&x, &r), w) in fc.iter().zip(rc).zip(&bin_weights) {
-                num += w * (f64::from(x) - f64::from(r)).powi(2);
-                den += w * f64::from(r).powi(2);
+                let (x, r) = (f64::from(x), f64::from(r));
+                num += w * (x - r).powi(2);
+                den += w * r * r;
+                num1 += w * (x - r).abs();
+                den1 += w * r.abs();
             }
         }
-        let error = (num / den).sqrt();
+        let (error, error1) = ((num / den).sqrt(), num1 / den1);
         let full = seconds * (g.theta_l * g.phi_l) as f64 / cells.len() as f64;
-        println!("| {photons} | {error:.4} | {seconds:.3} | {full:.1} |");
-        csv += &format!("{photons},{error},{seconds},{full}\n");
+        println!("| {photons} | {error:.4} | {error1:.4} | {seconds:.3} | {cpu:.2} | {full:.1} |");
+        csv += &format!("{photons},{error},{error1},{seconds},{cpu},{full}\n");
     }
     let path =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("target/bench-optics-error.csv");

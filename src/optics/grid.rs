@@ -93,8 +93,9 @@ pub enum GridError {
 }
 
 /// Photons per incident cell of the default bake: the knee of the error chart in
-/// `docs/bench-optics.md`.
-pub const DEFAULT_PHOTONS_PER_DIRECTION: u64 = 1 << 16;
+/// `docs/bench-optics.md` — below it the bake's time is mostly fixed cost, above it time grows
+/// with the photons while the error falls only as their square root.
+pub const DEFAULT_PHOTONS_PER_DIRECTION: u64 = 1 << 14;
 
 /// Photons of the pilot walk that sets the Δv range.
 pub const PILOT_PHOTONS: u64 = 1 << 16;
