@@ -137,7 +137,8 @@ fn error_sweep() {
     let (reference, ref_seconds, _) = bake(reference_photons, 1_000);
     eprintln!("reference: {reference_photons} photons per direction in {ref_seconds:.1} s");
     let mut csv = String::from(
-        "photons_per_direction,relative_rms_error,seconds_4_cells,seconds_full_grid_estimate\n",
+        "photons_per_direction,relative_rms_error,relative_l1_error,wall_seconds_4_cells,\
+         cpu_seconds_4_cells,wall_seconds_full_grid_estimate\n",
     );
     println!(
         "Δv support ±{dv:.4} mm; reference {reference_photons} photons per direction, 4 incident cells {CELLS:?}"
