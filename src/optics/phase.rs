@@ -29,7 +29,9 @@ impl Phase {
             Phase::Isotropic => 1.0 - 2.0 * xi,
             Phase::HenyeyGreenstein(g) => {
                 let s = (1.0 - g * g) / (1.0 - g + 2.0 * g * xi);
-                ((1.0 + g * g - s * s) / (2.0 * g)).clamp(-1.0, 1.0)
+                // Multiplying by 1/(2g), which the compiler hoists out of the walk's loop, saves
+                // one of the two divisions per event.
+                ((1.0 + g * g - s * s) * (0.5 / g)).clamp(-1.0, 1.0)
             }
         }
     }
