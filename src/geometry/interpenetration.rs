@@ -66,9 +66,9 @@ pub fn find(geometry: &FabricGeometry, tolerance_mm: f64) -> Vec<Interpenetratio
         let hi = ((s.a.max(s.b) + grow) / cell).floor().as_ivec3();
         (lo, hi)
     };
+    let ranges: Vec<_> = segments.iter().map(cell_range).collect();
     let mut cells: HashMap<[i32; 3], Vec<u32>> = HashMap::new();
-    for (id, s) in segments.iter().enumerate() {
-        let (lo, hi) = cell_range(s);
+    for (id, &(lo, hi)) in ranges.iter().enumerate() {
         for x in lo.x..=hi.x {
             for y in lo.y..=hi.y {
                 for z in lo.z..=hi.z {
@@ -86,8 +86,7 @@ pub fn find(geometry: &FabricGeometry, tolerance_mm: f64) -> Vec<Interpenetratio
                     continue;
                 }
                 // Visit each pair once: in the cell of the low corner of the boxes' overlap.
-                let (la, _) = cell_range(sa);
-                let (lb, _) = cell_range(sb);
+                let (la, lb) = (ranges[ia as usize].0, ranges[ib as usize].0);
                 if la.max(lb).to_array() != *key {
                     continue;
                 }
