@@ -227,12 +227,26 @@ impl CubicSpline {
             .partition_point(|&a| a <= s)
             .saturating_sub(1)
             .min(self.segment_count() - 1);
-        let (mut lo, mut hi) = (self.knots[i], self.knots[i + 1]);
-        let target = s - self.arc_at_knot[i];
-        let seg_arc = self.arc_at_knot[i + 1] - self.arc_at_knot[i];
-        let mut t = lo + (hi - lo) * (target / seg_arc).clamp(0.0, 1.0);
+        self.parameter_at_arc_length_within(
+            s,
+            (self.knots[i], self.arc_at_knot[i]),
+            (self.knots[i + 1], self.arc_at_knot[i + 1]),
+        )
+    }
+
+    /// [`Self::parameter_at_arc_length`] when `s` is known to lie between two points
+    /// `(t, arc length)` of one knot interval, e.g. neighbouring axis samples: a tighter start
+    /// and a shorter quadrature.
+    pub fn parameter_at_arc_length_within(&self, s: f64, lo: (f64, f64), hi: (f64, f64)) -> f64 {
+        let i = self.segment_of(0.5 * (lo.0 + hi.0));
+        let (t_start, s_start) = lo;
+        let (mut lo, mut hi) = (lo.0, hi.0);
+        let target = s - s_start;
+        let span = hi - lo;
+        let arc_span = self.arc_length_between(i, lo, hi);
+        let mut t = lo + span * (target / arc_span).clamp(0.0, 1.0);
         for _ in 0..50 {
-            let f = self.arc_length_between(i, self.knots[i], t) - target;
+            let f = self.arc_length_between(i, t_start, t) - target;
             if f.abs() < 1e-13 * self.length().max(1.0) {
                 break;
             }

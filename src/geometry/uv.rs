@@ -138,6 +138,20 @@ impl YarnSurface {
         }
     }
 
+    /// The spline parameter at arc length `v` (clamped to `[0, length]`), bracketed by the
+    /// samples around it.
+    pub fn parameter_at_v(&self, v: f64) -> f64 {
+        let v = v.clamp(0.0, self.length());
+        let k = self
+            .samples
+            .partition_point(|s| s.v <= v)
+            .saturating_sub(1)
+            .min(self.samples.len() - 2);
+        let (a, b) = (&self.samples[k], &self.samples[k + 1]);
+        self.spline
+            .parameter_at_arc_length_within(v, (a.t, a.v), (b.t, b.v))
+    }
+
     /// Index `k` of the sample interval `[t_k, t_{k+1}]` containing `t` (clamped).
     fn sample_segment_of(&self, t: f64) -> usize {
         self.samples
@@ -148,14 +162,14 @@ impl YarnSurface {
 
     /// The point of the round tube at `(u, v)` (`v` clamped to `[0, length]`).
     pub fn point(&self, u: f64, v: f64) -> DVec3 {
-        let t = self.spline.parameter_at_arc_length(v);
+        let t = self.parameter_at_v(v);
         self.spline.position(t) + self.radius * self.axis_frame_at(t).radial(u)
     }
 
     /// The local frame at `(u, v)`: x along the yarn, z the outward normal. On a pipe surface of
     /// constant radius the normal is exactly the radial direction.
     pub fn frame(&self, u: f64, v: f64) -> SurfaceFrame {
-        let t = self.spline.parameter_at_arc_length(v);
+        let t = self.parameter_at_v(v);
         let f = self.axis_frame_at(t);
         SurfaceFrame::new(f.tangent, f.radial(u))
     }
@@ -279,7 +293,7 @@ impl UvGrid {
         let rows = (0..nv)
             .map(|iv| {
                 let v = (iv as f64 + 0.5) * length / nv as f64;
-                let t = spline.parameter_at_arc_length(v);
+                let t = surface.parameter_at_v(v);
                 let s = spline.eval(t);
                 let speed2 = s.d1.length_squared();
                 let tangent = s.d1 / speed2.sqrt();
