@@ -704,6 +704,25 @@ mod tests {
                 "a cubic spline does overshoot a step; check the measure"
             );
         }
+        // The weave convention (`weave::pattern`): a control point on every cell boundary at
+        // the mean of its neighbours' heights, so a side change passes through 0. The bound we
+        // state there: below 5 % of the step.
+        let z = [h, h, h, h, h, 0.0, -h, -h, -h, -h, -h];
+        let pts: Vec<DVec3> = z
+            .iter()
+            .enumerate()
+            .map(|(k, &z)| DVec3::new(0.25 * k as f64, 0.0, z))
+            .collect();
+        let s = CubicSpline::new(&pts, EndCondition::Natural, 0.0).unwrap();
+        let max_excess = (0..=6000)
+            .map(|k| s.position(s.parameter_end() * k as f64 / 6000.0).z.abs() - h)
+            .fold(0.0, f64::max);
+        let fraction = max_excess / (2.0 * h);
+        eprintln!(
+            "with a mid-plane point at the side change: overshoot {:.2} %",
+            100.0 * fraction
+        );
+        assert!(fraction < 0.05, "overshoot {fraction:.4} of the step");
     }
 
     #[test]
