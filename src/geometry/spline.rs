@@ -267,10 +267,15 @@ impl CubicSpline {
     }
 
     /// `∫ |S'(t)| dt` from `a` to `b`, both on knot interval `i`.
+    /// Pieces are at most a quarter of the knot interval long, so a short stretch (between
+    /// two axis samples, say) costs one 5-point rule at the same accuracy.
     fn arc_length_between(&self, i: usize, a: f64, b: f64) -> f64 {
-        let step = (b - a) / ARC_SUBDIVISIONS as f64;
+        let knot_span = self.knots[i + 1] - self.knots[i];
+        let pieces = ((ARC_SUBDIVISIONS as f64 * (b - a).abs() / knot_span).ceil() as usize)
+            .clamp(1, ARC_SUBDIVISIONS);
+        let step = (b - a) / pieces as f64;
         let mut sum = 0.0;
-        for k in 0..ARC_SUBDIVISIONS {
+        for k in 0..pieces {
             let mid = a + (k as f64 + 0.5) * step;
             for (x, w) in GAUSS_X.iter().zip(GAUSS_W) {
                 sum += w * self.eval_in(i, mid + 0.5 * step * x).d1.length();
