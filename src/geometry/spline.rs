@@ -227,12 +227,26 @@ impl CubicSpline {
             .partition_point(|&a| a <= s)
             .saturating_sub(1)
             .min(self.segment_count() - 1);
-        let (mut lo, mut hi) = (self.knots[i], self.knots[i + 1]);
-        let target = s - self.arc_at_knot[i];
-        let seg_arc = self.arc_at_knot[i + 1] - self.arc_at_knot[i];
-        let mut t = lo + (hi - lo) * (target / seg_arc).clamp(0.0, 1.0);
+        self.parameter_at_arc_length_within(
+            s,
+            (self.knots[i], self.arc_at_knot[i]),
+            (self.knots[i + 1], self.arc_at_knot[i + 1]),
+        )
+    }
+
+    /// [`Self::parameter_at_arc_length`] when `s` is known to lie between two points
+    /// `(t, arc length)` of one knot interval, e.g. neighbouring axis samples: a tighter start
+    /// and a shorter quadrature.
+    pub fn parameter_at_arc_length_within(&self, s: f64, lo: (f64, f64), hi: (f64, f64)) -> f64 {
+        let i = self.segment_of(0.5 * (lo.0 + hi.0));
+        let (t_start, s_start) = lo;
+        let (mut lo, mut hi) = (lo.0, hi.0);
+        let target = s - s_start;
+        let span = hi - lo;
+        let arc_span = self.arc_length_between(i, lo, hi);
+        let mut t = lo + span * (target / arc_span).clamp(0.0, 1.0);
         for _ in 0..50 {
-            let f = self.arc_length_between(i, self.knots[i], t) - target;
+            let f = self.arc_length_between(i, t_start, t) - target;
             if f.abs() < 1e-13 * self.length().max(1.0) {
                 break;
             }
@@ -253,10 +267,15 @@ impl CubicSpline {
     }
 
     /// `∫ |S'(t)| dt` from `a` to `b`, both on knot interval `i`.
+    /// Pieces are at most a quarter of the knot interval long, so a short stretch (between
+    /// two axis samples, say) costs one 5-point rule at the same accuracy.
     fn arc_length_between(&self, i: usize, a: f64, b: f64) -> f64 {
-        let step = (b - a) / ARC_SUBDIVISIONS as f64;
+        let knot_span = self.knots[i + 1] - self.knots[i];
+        let pieces = ((ARC_SUBDIVISIONS as f64 * (b - a).abs() / knot_span).ceil() as usize)
+            .clamp(1, ARC_SUBDIVISIONS);
+        let step = (b - a) / pieces as f64;
         let mut sum = 0.0;
-        for k in 0..ARC_SUBDIVISIONS {
+        for k in 0..pieces {
             let mid = a + (k as f64 + 0.5) * step;
             for (x, w) in GAUSS_X.iter().zip(GAUSS_W) {
                 sum += w * self.eval_in(i, mid + 0.5 * step * x).d1.length();
@@ -690,6 +709,25 @@ mod tests {
                 "a cubic spline does overshoot a step; check the measure"
             );
         }
+        // The weave convention (`weave::pattern`): a control point on every cell boundary at
+        // the mean of its neighbours' heights, so a side change passes through 0. The bound we
+        // state there: below 5 % of the step.
+        let z = [h, h, h, h, h, 0.0, -h, -h, -h, -h, -h];
+        let pts: Vec<DVec3> = z
+            .iter()
+            .enumerate()
+            .map(|(k, &z)| DVec3::new(0.25 * k as f64, 0.0, z))
+            .collect();
+        let s = CubicSpline::new(&pts, EndCondition::Natural, 0.0).unwrap();
+        let max_excess = (0..=6000)
+            .map(|k| s.position(s.parameter_end() * k as f64 / 6000.0).z.abs() - h)
+            .fold(0.0, f64::max);
+        let fraction = max_excess / (2.0 * h);
+        eprintln!(
+            "with a mid-plane point at the side change: overshoot {:.2} %",
+            100.0 * fraction
+        );
+        assert!(fraction < 0.05, "overshoot {fraction:.4} of the step");
     }
 
     #[test]
