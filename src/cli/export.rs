@@ -7,9 +7,7 @@ use clap::{Args, ValueEnum};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use weavelight::geometry::export::{self, MeshFormat};
-use weavelight::geometry::patch::{PatchSpec, plain_weave_fabric};
 use weavelight::geometry::{FabricGeometry, GeometryOptions};
-use weavelight::weave::Fabric;
 
 #[derive(Args, Debug)]
 pub struct ExportArgs {
@@ -62,15 +60,6 @@ struct Report<'a> {
 
 /// Loads the fabric named on the command line. For now only the built-in patch; the weave
 /// loader (`weave::load`) is wired in here at merge time.
-pub fn load_fabric(path: &str) -> anyhow::Result<Fabric> {
-    if path == "builtin:patch" {
-        return Ok(plain_weave_fabric(&PatchSpec::default()));
-    }
-    anyhow::bail!(
-        "cannot load {path}: only `builtin:patch` is supported until weave files are wired in"
-    )
-}
-
 pub fn run(args: ExportArgs, global: &GlobalArgs) -> anyhow::Result<()> {
     let format = match (args.format, extension_format(&args.out)) {
         (Some(f), _) | (None, Some(f)) => f,
@@ -88,7 +77,7 @@ pub fn run(args: ExportArgs, global: &GlobalArgs) -> anyhow::Result<()> {
         FormatArg::Ply => MeshFormat::PlyBinary,
         FormatArg::Obj => MeshFormat::Obj,
     };
-    let fabric = load_fabric(&args.file)?;
+    let fabric = super::load_fabric(&args.file, global.quiet)?;
     let options = GeometryOptions {
         sides: args.sides,
         chord_tolerance_mm: args.chord_tolerance_mm,

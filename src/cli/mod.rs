@@ -32,3 +32,23 @@ pub fn init(global: &GlobalArgs) -> anyhow::Result<()> {
     }
     Ok(())
 }
+
+/// The name that stands for the built-in 20 × 20 plain-weave patch wherever a weave file is
+/// expected.
+pub const BUILTIN_PATCH: &str = "builtin:patch";
+
+/// Loads a weave file (TOML or WIF, by extension), or the built-in patch for
+/// [`BUILTIN_PATCH`]; weave-level warnings go to stderr unless `quiet`.
+pub fn load_fabric(path: &str, quiet: bool) -> anyhow::Result<weavelight::weave::Fabric> {
+    use weavelight::geometry::patch::{PatchSpec, plain_weave_fabric};
+    if path == BUILTIN_PATCH {
+        return Ok(plain_weave_fabric(&PatchSpec::default()));
+    }
+    let loaded = weavelight::weave::load_with_warnings(std::path::Path::new(path))?;
+    if !quiet {
+        for w in &loaded.warnings {
+            eprintln!("warning: {path}: {w}");
+        }
+    }
+    Ok(loaded.fabric)
+}
