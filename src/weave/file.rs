@@ -34,7 +34,7 @@ struct FileSpec {
     #[serde(default, rename = "yarn")]
     yarns: Vec<Spanned<YarnSpec>>,
     wif: Option<Spanned<String>>,
-    wif_optics: Option<OpticsSpec>,
+    wif_optics: Option<Spanned<OpticsSpec>>,
 }
 
 /// Flat rather than a tagged enum: serde buffers tagged enums, which loses the spans.
@@ -471,9 +471,8 @@ pub fn parse(path: &Path, source: &str) -> Result<Loaded, WeaveError> {
         return wif_fabric(&v, &spec, draft, name);
     }
     if let Some(o) = &spec.wif_optics {
-        let span = o.tau_per_mm.as_ref().map_or(0..0, Spanned::span);
         return Err(v.invalid(
-            span,
+            o.span(),
             "wif_optics",
             "only applies with wif = \"draft.wif\"".into(),
         ));
@@ -615,7 +614,7 @@ fn wif_fabric(
         ));
     }
     let mut optics = ColourOptics::default();
-    if let Some(o) = &spec.wif_optics {
+    if let Some(o) = spec.wif_optics.as_ref().map(Spanned::get_ref) {
         let set =
             |dst: &mut f64, src: &Option<Spanned<f64>>, key: &str, range: Range<f64>, closed| {
                 if let Some(s) = src {
