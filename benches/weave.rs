@@ -31,6 +31,19 @@ fn load(c: &mut Criterion) {
         });
     }
     group.finish();
+
+    // The 641 × 641 draft in its two stages: reading the draft, building the fabric.
+    let big = &files[2].1;
+    let draft = weave::read_wif(big).unwrap();
+    let mut group = c.benchmark_group("wif_641x641_stages");
+    group.sample_size(20);
+    group.bench_function("read_wif (parse + drawdown)", |b| {
+        b.iter(|| weave::read_wif(black_box(big)).unwrap())
+    });
+    group.bench_function("to_fabric (checks + control points)", |b| {
+        b.iter(|| weave::wif::to_fabric(black_box(&draft), String::new(), &Default::default()))
+    });
+    group.finish();
 }
 
 criterion_group!(benches, load);
