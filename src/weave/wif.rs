@@ -389,11 +389,29 @@ pub fn parse(text: &str) -> Result<Draft, WifError> {
         );
     }
 
+    // Dense tables for the ends × picks loop: each end's shafts, each pick's raised shafts.
+    let shafts_of: Vec<&[usize]> = (1..=ends)
+        .map(|j| threading.get(&j).map_or(&[][..], Vec::as_slice))
+        .collect();
+    let highest_shaft = shafts_of
+        .iter()
+        .flat_map(|s| s.iter())
+        .max()
+        .copied()
+        .unwrap_or(0);
+    let raised: Vec<Vec<bool>> = (1..=picks)
+        .map(|i| {
+            let mut up = vec![false; highest_shaft + 1];
+            for &s in lifts.get(&i).into_iter().flatten() {
+                if s <= highest_shaft {
+                    up[s] = true;
+                }
+            }
+            up
+        })
+        .collect();
     let interlacing = Interlacing::from_fn(ends, picks, |i, j| {
-        let lifted = match (threading.get(&(j + 1)), lifts.get(&(i + 1))) {
-            (Some(on), Some(raised)) => on.iter().any(|s| raised.contains(s)),
-            _ => false,
-        };
+        let lifted = shafts_of[j].iter().any(|&s| raised[i][s]);
         lifted == rising_shed
     });
     let title = ini
@@ -687,7 +705,7 @@ pub fn to_fabric(draft: &Draft, name: String, optics: &ColourOptics) -> (Fabric,
     };
     let mut warp = thread_set(&draft.warp);
     let mut weft = thread_set(&draft.weft);
-    let report = pattern::check(&draft.interlacing, &warp, &weft, true, true);
+    let mut report = pattern::check(&draft.interlacing, &warp, &weft, true, true);
     if report.fitting_scale < 1.0 - 1e-9 {
         let s = report.fitting_scale;
         let thicker = draft
@@ -718,9 +736,10 @@ pub fn to_fabric(draft: &Draft, name: String, optics: &ColourOptics) -> (Fabric,
         ));
         warp.scale_radii(s);
         weft.scale_radii(s);
+        // What is left to report after the fit (floats that never interlace).
+        report = pattern::check(&draft.interlacing, &warp, &weft, true, true);
     }
-    let after = pattern::check(&draft.interlacing, &warp, &weft, true, true);
-    warnings.extend(after.warnings());
+    warnings.extend(report.warnings());
     let yarns = pattern::yarn_paths(&draft.interlacing, &warp, &weft, true, true);
     let fabric = Fabric {
         name,
