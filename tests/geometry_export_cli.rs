@@ -302,7 +302,7 @@ fn bad_input_is_refused_clearly() {
     let cases: [(&[&str], &str); 5] = [
         (
             &["export", "weaves/none.toml", "--out", out_str],
-            "only `builtin:patch`",
+            "weaves/none.toml: cannot read",
         ),
         (
             &["export", "builtin:patch", "--out", "x.stl"],

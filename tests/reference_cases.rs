@@ -314,7 +314,10 @@ fn hexagonal_tubes_have_the_polygons_chord() {
     for k in 0..400 {
         let phi = k as f64 * 2.399_963; // golden angle: directions spread evenly
         let dir2 = DVec2::new(phi.cos(), phi.sin());
-        let offset = 0.5 * ((k % 37) as f64 / 18.0 - 1.0);
+        // Offsets stop short of ±r: a ray exactly tangent to a polygon vertex (the hexagon has
+        // vertices at ±z) touches it with a zero-length chord, and whether that counts as a
+        // hit is not what this test is about (grazing rays have their own test).
+        let offset = 0.499 * ((k % 37) as f64 / 18.0 - 1.0);
         let origin2 = -2.0 * dir2 + offset * DVec2::new(-dir2.y, dir2.x);
         let origin = Vec3::new(0.3 + 0.004 * k as f32, origin2.x as f32, origin2.y as f32);
         let dir = Vec3::new(0.0, dir2.x as f32, dir2.y as f32);
