@@ -6,7 +6,7 @@
 use glam::{DVec3, Vec3};
 use weavelight::geometry::YarnTube;
 use weavelight::geometry::patch::{PatchSpec, plain_weave};
-use weavelight::rays::embree::{EmbreeBackend, EmbreeError, TubeShape};
+use weavelight::rays::embree::{ClippedCylinder, EmbreeBackend, EmbreeError, TubeShape};
 use weavelight::rays::{Ray, RayBackend};
 
 const ALL_SHAPES: [TubeShape; 4] = TubeShape::ALL;
@@ -300,4 +300,85 @@ fn bad_tubes_are_refused_with_the_reason() {
         .err()
         .unwrap();
     assert!(e.to_string().contains("sides"), "{e}");
+}
+
+/// Rays aimed exactly at points of the joint circles (surface points at axis samples) of a
+/// few yarns, from several directions.
+fn joint_rays(tubes: &[YarnTube]) -> Vec<Ray> {
+    let mut rays = Vec::new();
+    for y in [0usize, 3, 25] {
+        let a = &tubes[y].axis;
+        for k in 1..a.len() - 1 {
+            let t = (a[k + 1] - a[k - 1]).normalize();
+            let side = t.cross(Vec3::Z).normalize();
+            let up = side.cross(t);
+            for (i, angle) in [0.3f32, 1.0, 1.5, 2.2].into_iter().enumerate() {
+                let n = up * angle.cos() + side * angle.sin();
+                let d = -(n + t * 0.3 * i as f32).normalize();
+                rays.push(Ray::infinite(a[k] + tubes[y].radius * n - 3.0 * d, d).unwrap());
+            }
+        }
+    }
+    rays
+}
+
+#[test]
+fn rays_aimed_at_joints_are_recovered() {
+    let tubes = plain_weave(&PatchSpec::default());
+    let rays = joint_rays(&tubes);
+    let b = EmbreeBackend::new(&tubes, TubeShape::Linear).unwrap();
+    let mut worst = 0.0f64;
+    for r in &rays {
+        let exact = capsule_reference(&tubes, r, None);
+        // Relative: many of these rays run nearly horizontally through up to 20 yarns.
+        let err = (f64::from(b.attenuation_length(r, None)) - exact).abs() / exact.max(0.1);
+        worst = worst.max(err);
+    }
+    let stats = b.pairing_stats();
+    eprintln!("joint rays, embree-linear: worst relative error {worst:e}, {stats:?}");
+    // Measured on 3.13.5: on ~5 % of these rays Embree misses a crossing of the aimed-at yarn
+    // (a few show as two entries or exits in a row, most as a missed entry that would pass
+    // for "the ray starts inside": 3 mm errors before the containment check). Each such yarn
+    // is recomputed from its exact pieces, whose mitred joints differ from the capsules'
+    // round ones by up to ~4e-4 mm on a ray entering right at a joint.
+    assert!(stats.exact_fallback > 0, "{stats:?}");
+    assert_eq!(stats.recast + stats.unresolved, 0, "{stats:?}");
+    assert!(worst < 1e-3, "worst {worst}");
+    // Flat-ended shapes against the flat-ended mitred tube, summed on the CPU in f64: exactly
+    // `embree-segments`' shape, and `embree-curve`'s to within the Catmull-Rom bulge.
+    let pieces: Vec<ClippedCylinder> = tubes
+        .iter()
+        .flat_map(|t| ClippedCylinder::pieces(t).unwrap())
+        .collect();
+    let s = EmbreeBackend::new(&tubes, TubeShape::Segments).unwrap();
+    let c = EmbreeBackend::new(&tubes, TubeShape::Curve).unwrap();
+    let (mut worst_s, mut sum_c, mut curve_missed) = (0.0f64, 0.0f64, 0);
+    for r in &rays {
+        let exact: f64 = pieces
+            .iter()
+            .map(|p| p.chord(r.origin(), r.dir(), r.t_min(), r.t_max()))
+            .sum();
+        worst_s = worst_s.max((f64::from(s.attenuation_length(r, None)) - exact).abs());
+        let curve = f64::from(c.attenuation_length(r, None));
+        sum_c += (curve - exact).abs();
+        // A yarn missed whole: the length falls by about a chord (≥ 0.1 mm here).
+        curve_missed += usize::from(exact - curve > 0.1);
+    }
+    let mean_c = sum_c / rays.len() as f64;
+    eprintln!(
+        "joint rays: embree-segments worst {worst_s:e} mm; embree-curve mean difference {mean_c:e} mm, {curve_missed} yarns missed whole, {:?}",
+        c.pairing_stats()
+    );
+    assert!(worst_s < 1e-5, "{worst_s}");
+    // Measured (3.13.5): on rays aimed exactly at joint points the Catmull-Rom curve misses
+    // *both* crossings of the aimed-at yarn 2.7 % of the time (102 of 3 828) — nothing to pair,
+    // so nothing to detect. A known limitation of `embree-curve` (none of the 3 000 sun rays
+    // above is affected); `embree-linear` and `embree-segments` get these rays right.
+    // (Its surface is not the polyline's, so the other rays are not compared here.)
+    assert!(
+        curve_missed <= rays.len() / 20,
+        "{curve_missed} yarns missed"
+    );
+    assert!(mean_c.is_finite());
+    assert_eq!(c.pairing_stats().unresolved, 0);
 }

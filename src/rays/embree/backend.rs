@@ -20,14 +20,23 @@
 //!      is not always the entry on a bent yarn). A run of entries (or exits) closer together
 //!      than `collapse_distance` (1e-2 r) is one crossing reported at scattered distances —
 //!      measured: a curve hit at grazing incidence is reported 100–300 times spread over
-//!      ~4e-4 mm — and the ray is inside from the last entry to the first exit of the runs.
+//!      ~1e-3 mm — and the ray is inside from the last entry to the first exit of the runs.
 //!      A yarn whose first crossing is an exit holds the ray's origin (counts from `t_min`);
-//!      one still entered at the end holds the ray's end (counts to `t_max`, if finite).
-//!   3. **Detection and recovery**: two entries or two exits in a row, or an infinite ray ending
-//!      inside a yarn, mean Embree missed a crossing (it happens for hits lying exactly on a
-//!      joint, ~1e-4 of rays on a woven fabric). The ray is then cast again with its origin
-//!      moved sideways by `nudge` (1e-4 of the smallest radius; the chord changes by about that
-//!      much), up to [`MAX_NUDGES`] times in different directions. Counted in [`PairingStats`].
+//!      one still entered at the end holds the ray's end (counts to `t_max`, if finite) — both
+//!      claims checked against the axis polyline, since a missed entry (exit) looks the same.
+//!   3. **Detection and recovery**: two entries or two exits in a row, a ray starting or ending
+//!      inside a yarn that does not contain its start or end point, or an infinite ray ending
+//!      inside a yarn, mean Embree missed a crossing (measured: for hits lying on or next to
+//!      a joint, see `tests/embree_fabric.rs`). For `embree-curve` and `embree-linear` that
+//!      yarn's length is then recomputed exactly from its clipped-cylinder pieces (the
+//!      `embree-segments` method, on the CPU, plus the round ends for `embree-linear`: the
+//!      true tube but for mitred instead of round joints, ≤ ~1e-3 mm on a ray). `embree-mesh`
+//!      (never seen failing: robust mode) re-casts the ray with its origin moved sideways by
+//!      `nudge` (1e-5 r), then 10 and 100 times that. Counted in [`PairingStats`].
+//!
+//! Known limitation, measured on rays aimed exactly at joint points: Embree's Catmull-Rom
+//! curve sometimes misses *both* crossings of a yarn (2.7 % of such rays), which no pairing
+//! can detect; `embree-linear` and `embree-segments` get those rays right.
 //!
 //! `embree-segments` answers attenuation differently: the tube is tiled by cylinder pieces cut
 //! by the bisector planes at the joints ([`ClippedCylinder`]), the intersect callback adds each
@@ -45,13 +54,15 @@
 //!   segment's direction, a straight yarn stays straight, and the cap plane is the plane
 //!   where the curve's swept surface ends.
 //! - `embree-linear`: Embree closes the ends with spheres (round caps reaching `radius` past
-//!   the last sample).
+//!   the last sample). **Known limitation** (measured, Embree 3.13.5): rays within ~1e-4 rad
+//!   of an end segment's direction miss its end sphere, so a ray along a straight yarn sees
+//!   nothing of it; nothing in the crossings shows it. Use another shape where that matters.
 //! - `embree-mesh`: the flat N-gon caps of [`tube::mesh`].
 //! - `embree-segments`: flat caps perpendicular to the end segments.
 
 use super::device::{Device, EmbreeError};
 use super::scene::{Crossing, CurveBasis, Scene, SceneBuilder};
-use super::segments::ClippedCylinder;
+use super::segments::{ClippedCylinder, end_sphere_chord};
 use crate::geometry::{YarnTube, tube};
 use crate::rays::{Hit, Ray, RayBackend};
 use glam::Vec3;
@@ -104,7 +115,11 @@ impl TubeShape {
 pub struct PairingStats {
     /// Attenuation queries answered.
     pub queries: u64,
-    /// Queries whose crossings did not pair at first and were recast.
+    /// Yarns (on any ray) whose crossings did not pair and whose length was recomputed from
+    /// their exact pieces.
+    pub exact_fallback: u64,
+    /// Queries with a yarn whose crossings did not pair and that has no exact pieces
+    /// (`embree-mesh`), recast.
     pub recast: u64,
     /// Queries that still did not pair after [`MAX_NUDGES`] recasts: answered from the
     /// crossings that did pair.
@@ -114,6 +129,7 @@ pub struct PairingStats {
 #[derive(Default)]
 struct Counters {
     queries: AtomicU64,
+    exact: AtomicU64,
     recast: AtomicU64,
     unresolved: AtomicU64,
 }
@@ -126,6 +142,11 @@ pub struct EmbreeBackend {
     caps: Option<u32>,
     /// Outward normals of the end discs.
     cap_normals: Vec<Vec3>,
+    /// The yarns' axes and radii, to check a claim that a ray starts or ends inside a yarn.
+    tubes: Vec<YarnTube>,
+    /// Exact pieces of each yarn (`embree-curve` and `embree-linear`), to recompute a yarn
+    /// whose crossings do not pair.
+    pieces: Vec<Option<Vec<ClippedCylinder>>>,
     merge_distance: f32,
     /// Same-sense crossings of one yarn closer than this are one crossing (see `paired_length`).
     collapse_distance: f32,
@@ -217,13 +238,21 @@ impl EmbreeBackend {
         Ok(Self {
             scene,
             shape,
+            tubes: tubes.to_vec(),
+            pieces: tubes
+                .iter()
+                .map(|t| match shape {
+                    TubeShape::Curve | TubeShape::Linear => ClippedCylinder::pieces(t).ok(),
+                    _ => None,
+                })
+                .collect(),
             caps,
             cap_normals,
             // Far below any real gap between two crossings of one yarn in one sense (which need
             // an opposite crossing between them), above the f32 noise of one crossing's t.
             merge_distance: 1e-4 * min_radius + 8.0 * f32::EPSILON * extent,
             collapse_distance: 1e-2 * min_radius,
-            nudge: 1e-4 * min_radius,
+            nudge: 1e-5 * min_radius,
             counters: Counters::default(),
         })
     }
@@ -246,6 +275,7 @@ impl EmbreeBackend {
     pub fn pairing_stats(&self) -> PairingStats {
         PairingStats {
             queries: self.counters.queries.load(Ordering::Relaxed),
+            exact_fallback: self.counters.exact.load(Ordering::Relaxed),
             recast: self.counters.recast.load(Ordering::Relaxed),
             unresolved: self.counters.unresolved.load(Ordering::Relaxed),
         }
@@ -277,8 +307,8 @@ impl EmbreeBackend {
         }
     }
 
-    /// Length inside yarns from the crossings in `raw`, or `None` if they do not pair.
-    /// `sorted` is scratch space.
+    /// Length inside yarns from the crossings in `raw`, or `None` if some yarn's crossings do
+    /// not pair and it has no exact pieces to fall back on. `sorted` is scratch space.
     fn paired_length(
         &self,
         ray: &Ray,
@@ -296,46 +326,88 @@ impl EmbreeBackend {
         // Per yarn by distance; at equal distance an entry before an exit (a tangent ray).
         sorted.sort_unstable_by(|a, b| (a.0, a.1, !a.2).partial_cmp(&(b.0, b.1, !b.2)).unwrap());
         let mut total = 0.0f64;
-        let mut k = 0;
-        while k < sorted.len() {
-            let yarn = sorted[k].0;
-            let mut inside_since: Option<f32> = None;
-            let mut last_exit: Option<f32> = None;
-            while k < sorted.len() && sorted[k].0 == yarn {
-                let (_, t, entering) = sorted[k];
-                k += 1;
-                match (entering, inside_since, last_exit) {
-                    (true, None, _) => inside_since = Some(t),
-                    // A cluster of entries (one crossing reported at scattered distances, as
-                    // curves do at grazing incidence): the ray is inside from the last of them.
-                    (true, Some(t0), _) if t - t0 <= self.collapse_distance => {
-                        inside_since = Some(t);
-                    }
-                    (false, Some(t0), _) => {
-                        total += f64::from(t - t0);
-                        inside_since = None;
-                        last_exit = Some(t);
-                    }
-                    // A cluster of exits: the ray left at the first of them.
-                    (false, None, Some(t1)) if t - t1 <= self.collapse_distance => {}
-                    // First crossing an exit: the origin is inside this yarn.
-                    (false, None, None) => {
-                        total += f64::from(t - ray.t_min());
-                        last_exit = Some(t);
-                    }
-                    _ if lenient => {}
-                    _ => return None,
+        for group in sorted.chunk_by(|a, b| a.0 == b.0) {
+            let yarn = group[0].0;
+            if let Some(len) = self.yarn_length(ray, yarn, group, lenient) {
+                total += len;
+            } else if let Some(pieces) = &self.pieces[yarn as usize] {
+                self.counters.exact.fetch_add(1, Ordering::Relaxed);
+                let (o, d, t0, t1) = (ray.origin(), ray.dir(), ray.t_min(), ray.t_max());
+                total += pieces.iter().map(|p| p.chord(o, d, t0, t1)).sum::<f64>();
+                if self.shape == TubeShape::Linear {
+                    // Round linear curves end in spheres, the pieces in flat caps.
+                    let (first, last) = (pieces[0], pieces[pieces.len() - 1]);
+                    total +=
+                        end_sphere_chord(first.a, first.start_normal, first.radius, o, d, t0, t1)
+                            + end_sphere_chord(last.b, last.end_normal, last.radius, o, d, t0, t1);
                 }
-            }
-            if let Some(t0) = inside_since {
-                if ray.t_max().is_finite() {
-                    total += f64::from(ray.t_max() - t0);
-                } else if !lenient {
-                    return None;
-                }
+            } else {
+                return None;
             }
         }
         Some(total as f32)
+    }
+
+    /// Length inside one yarn from its crossings `group` (sorted by distance), or `None` if
+    /// they do not pair (see the module documentation); `lenient` skips what does not pair.
+    fn yarn_length(
+        &self,
+        ray: &Ray,
+        yarn: u32,
+        group: &[(u32, f32, bool)],
+        lenient: bool,
+    ) -> Option<f64> {
+        let mut total = 0.0f64;
+        let mut inside_since: Option<f32> = None;
+        let mut last_exit: Option<f32> = None;
+        for &(_, t, entering) in group {
+            match (entering, inside_since, last_exit) {
+                (true, None, _) => inside_since = Some(t),
+                // A cluster of entries (one crossing reported at scattered distances, as
+                // curves do at grazing incidence): the ray is inside from the last of them.
+                (true, Some(t0), _) if t - t0 <= self.collapse_distance => {
+                    inside_since = Some(t);
+                }
+                (false, Some(t0), _) => {
+                    total += f64::from(t - t0);
+                    inside_since = None;
+                    last_exit = Some(t);
+                }
+                // A cluster of exits: the ray left at the first of them.
+                (false, None, Some(t1)) if t - t1 <= self.collapse_distance => {}
+                // First crossing an exit: the origin is inside this yarn — or Embree missed
+                // the entry, which the check tells apart.
+                (false, None, None) if lenient || self.contains(yarn, ray.at(ray.t_min())) => {
+                    total += f64::from(t - ray.t_min());
+                    last_exit = Some(t);
+                }
+                _ if lenient => {}
+                _ => return None,
+            }
+        }
+        if let Some(t0) = inside_since {
+            if ray.t_max().is_finite() && (lenient || self.contains(yarn, ray.at(ray.t_max()))) {
+                total += f64::from(ray.t_max() - t0);
+            } else if !lenient {
+                return None;
+            }
+        }
+        Some(total)
+    }
+}
+
+impl EmbreeBackend {
+    /// Whether `p` lies inside yarn `yarn`, to within 1 % of its radius (the shapes differ
+    /// from the polyline's capsules by less: Catmull-Rom bulges, inscribed N-gons, flat caps).
+    /// Linear in the yarn's samples, but only asked when a ray seems to start or end inside.
+    fn contains(&self, yarn: u32, p: Vec3) -> bool {
+        let tube = &self.tubes[yarn as usize];
+        let reach = tube.radius * 1.01;
+        tube.segments().any(|(a, b)| {
+            let ab = b - a;
+            let s = ((p - a).dot(ab) / ab.length_squared()).clamp(0.0, 1.0);
+            (a + s * ab).distance_squared(p) <= reach * reach
+        })
     }
 }
 
@@ -441,8 +513,11 @@ impl RayBackend for EmbreeBackend {
             self.counters.recast.fetch_add(1, Ordering::Relaxed);
             let (u, v) = ray.dir().any_orthonormal_pair();
             for k in 0..MAX_NUDGES {
+                // Growing steps (1, 10, 100 × nudge) in turning directions: the smallest move
+                // that gets off the joint changes the answer least.
                 let angle = std::f32::consts::TAU * k as f32 / MAX_NUDGES as f32;
-                let side = self.nudge * (u * angle.cos() + v * angle.sin());
+                let step = self.nudge * 10f32.powi(k as i32);
+                let side = step * (u * angle.cos() + v * angle.sin());
                 let Ok(moved) = Ray::new(ray.origin() + side, ray.dir(), ray.t_min(), ray.t_max())
                 else {
                     break;

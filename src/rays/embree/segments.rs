@@ -200,6 +200,44 @@ impl ClippedCylinder {
     }
 }
 
+/// Length of `o + t d, t ∈ [t_min, t_max]` (d unit) inside the half of the sphere
+/// (`centre`, `radius`) beyond the plane through `centre` with normal `outward`: the round end
+/// a capsule (or an Embree round linear curve) has past a flat-capped piece.
+pub fn end_sphere_chord(
+    centre: Vec3,
+    outward: Vec3,
+    radius: f32,
+    o: Vec3,
+    d: Vec3,
+    t_min: f32,
+    t_max: f32,
+) -> f64 {
+    let (c, n, o, d) = (
+        centre.as_dvec3(),
+        outward.as_dvec3(),
+        o.as_dvec3(),
+        d.as_dvec3(),
+    );
+    let r = f64::from(radius);
+    let oc = o - c;
+    let (hb, cc) = (oc.dot(d), oc.length_squared() - r * r);
+    let disc = hb * hb - cc;
+    if disc <= 0.0 {
+        return 0.0;
+    }
+    let (mut lo, mut hi) = (-hb - disc.sqrt(), -hb + disc.sqrt());
+    // Beyond the plane: n · (o + t d − c) ≥ 0.
+    let (s, v) = (n.dot(d), n.dot(oc));
+    if s > 0.0 {
+        lo = lo.max(-v / s);
+    } else if s < 0.0 {
+        hi = hi.min(-v / s);
+    } else if v < 0.0 {
+        return 0.0;
+    }
+    (hi.min(f64::from(t_max)) - lo.max(f64::from(t_min))).max(0.0)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
