@@ -279,9 +279,9 @@ fn open_tube_ends() {
     let r = ray(o, d);
     let raw = raw_crossings(CurveBasis::CatmullRom, &straight_yarn(), &r);
     eprintln!("open end Catmull-Rom raw: {raw:?}");
-    // Measured: the cubic curve is open, only the exit is reported.
-    assert_eq!(raw.len(), 1);
-    assert!(!raw[0].1);
+    // Measured: the cubic curve is open, so no entry. Embree 3.13.5 reports the exit
+    // (3.6 mm further on, in the third segment); Embree 4.4 reports nothing at all.
+    assert!(raw.len() <= 1 && raw.iter().all(|c| !c.1), "{raw:?}");
     // Exact: from the end plane x = -HALF to the exit through the side.
     let dn = d.as_dvec3().normalize();
     let t_end = 1.0 / dn.x;
