@@ -11,4 +11,4 @@ cargo test "${tests[@]}"
 
 scripts/install-embree4.sh /opt/embree4
 EMBREE_DIR=/opt/embree4 CARGO_TARGET_DIR=target/embree4 cargo test "${tests[@]}"
-EMBREE_DIR=/opt/embree4 CARGO_TARGET_DIR=target/embree4 cargo build --features embree4-sys
+EMBREE_DIR=/opt/embree4 CARGO_TARGET_DIR=target/embree4 cargo test --features embree4-sys --test embree_cases
