@@ -29,6 +29,8 @@ enum Command {
     Weave(cli::weave::WeaveArgs),
     /// Walk photons through a slab or a yarn cylinder and report where the light goes.
     Walk(cli::walk::WalkArgs),
+    /// Bake a fabric's shadow masks, L2 and L3 for its sun positions.
+    Bake(cli::bake::BakeArgs),
     /// Bake the yarn's BSSRDF grid function F to a safetensors file.
     BakeBssrdf(cli::bake_bssrdf::BakeBssrdfArgs),
 }
@@ -41,6 +43,7 @@ fn main() -> ExitCode {
         Command::Export(args) => cli::export::run(args, &cli.global),
         Command::Weave(args) => cli::weave::run(args, &cli.global),
         Command::Walk(args) => cli::walk::run(args, &cli.global),
+        Command::Bake(args) => cli::bake::run(args, &cli.global),
         Command::BakeBssrdf(args) => cli::bake_bssrdf::run(args, &cli.global),
     });
     match result {

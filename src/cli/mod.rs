@@ -1,5 +1,6 @@
 //! Subcommands, one module each; shared flags and start-up here.
 
+pub mod bake;
 pub mod bake_bssrdf;
 pub mod check;
 pub mod sun;

@@ -1,6 +1,10 @@
 //! Light: the sun, attenuation through yarns, shadow masks, radiance L1, L2, L3.
 
+pub mod interreflection;
+pub mod radiance;
+pub mod shadow;
 pub mod sky;
+pub mod subsurface;
 pub mod sun;
 
 use glam::{DVec3, Vec3};

@@ -1,0 +1,151 @@
+//! L1 (Phong, shadowed) at render time and [`BakedLighting`], the [`SurfaceRadiance`] a renderer
+//! queries: per yarn the shadow mask and the baked L2 and L3 grids of one sun position.
+//!
+//! Units: the sun's direct normal irradiance `E` in W/m² per linear-sRGB channel, radiance in
+//! W/(m² sr).
+
+use super::shadow::{ShadowMask, bilinear};
+use super::{RadianceComponents, SurfacePoint, SurfaceRadiance};
+use crate::weave::Material;
+use glam::{DVec3, Vec3};
+use std::f64::consts::PI;
+use thiserror::Error;
+
+/// The paper's Phong surface term, in its energy-normalised form: BRDF
+/// `K_d/π + K_s (c + 2)/(2π) · max(r_r·r_v, 0)^c`, so a surface with `K_d + K_s ≤ 1` never
+/// reflects more than it receives (the paper writes the same lobes without the constants).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Phong {
+    pub kd: [f64; 3],
+    pub ks: f64,
+    pub exponent: f64,
+}
+
+impl Phong {
+    pub fn from_material(m: &Material) -> Self {
+        Self {
+            kd: m.kd,
+            ks: m.ks,
+            exponent: m.phong_exponent,
+        }
+    }
+
+    /// BRDF × `cos θ_l` for unit normal `n`, directions towards the light and the viewer; zero
+    /// where the light is behind the surface.
+    pub fn reflect(&self, n: DVec3, to_light: DVec3, to_viewer: DVec3) -> [f64; 3] {
+        let cos_l = n.dot(to_light);
+        if cos_l <= 0.0 {
+            return [0.0; 3];
+        }
+        let mirror = 2.0 * cos_l * n - to_light;
+        let lobe = mirror.dot(to_viewer).max(0.0).powf(self.exponent);
+        let glossy = self.ks * (self.exponent + 2.0) / (2.0 * PI) * lobe;
+        self.kd.map(|kd| (kd / PI + glossy) * cos_l)
+    }
+
+    /// The diffuse part alone, BRDF × `cos θ_l` (what inter-reflection passes on: the glossy
+    /// lobe is too narrow to matter between yarns).
+    pub fn diffuse(&self, n: DVec3, to_light: DVec3) -> [f64; 3] {
+        let cos_l = n.dot(to_light).max(0.0);
+        self.kd.map(|kd| kd / PI * cos_l)
+    }
+}
+
+#[derive(Debug, Error, PartialEq)]
+pub enum RadianceError {
+    #[error("radiance grid of {nu} × {nv} points given {len} values")]
+    Size { nu: usize, nv: usize, len: usize },
+}
+
+/// RGB radiance on a cell-centred `nu × nv` grid over one yarn's `(u, v)`: `u` periodic, the
+/// rows spread evenly over the yarn's length.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RadianceGrid {
+    nu: usize,
+    nv: usize,
+    rgb: Vec<[f32; 3]>,
+}
+
+impl RadianceGrid {
+    pub fn new(nu: usize, nv: usize, rgb: Vec<[f32; 3]>) -> Result<Self, RadianceError> {
+        if nu == 0 || nv == 0 || rgb.len() != nu * nv {
+            return Err(RadianceError::Size {
+                nu,
+                nv,
+                len: rgb.len(),
+            });
+        }
+        Ok(Self { nu, nv, rgb })
+    }
+    pub fn zeros(nu: usize, nv: usize) -> Self {
+        Self {
+            nu,
+            nv,
+            rgb: vec![[0.0; 3]; nu * nv],
+        }
+    }
+    pub fn nu(&self) -> usize {
+        self.nu
+    }
+    pub fn nv(&self) -> usize {
+        self.nv
+    }
+    /// Values in grid order, index `iv · nu + iu`.
+    pub fn values(&self) -> &[[f32; 3]] {
+        &self.rgb
+    }
+    pub fn get(&self, iu: usize, iv: usize) -> [f32; 3] {
+        self.rgb[iv * self.nu + iu]
+    }
+    /// Bilinear value at `u` and `t = v / length`.
+    pub fn at(&self, u: f64, t: f64) -> [f32; 3] {
+        bilinear(self.nu, self.nv, u, t, |iu, iv| self.get(iu, iv))
+    }
+}
+
+/// Everything one yarn needs at render time for one sun position.
+#[derive(Clone, Debug, PartialEq)]
+pub struct YarnLighting {
+    pub length_mm: f64,
+    pub phong: Phong,
+    pub shadow: ShadowMask,
+    pub l2: RadianceGrid,
+    pub l3: RadianceGrid,
+}
+
+/// The baked lighting of a fabric under one sun: what `weavelight render` reads from a bake.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BakedLighting {
+    /// Unit direction towards the sun, scene frame.
+    pub to_sun: DVec3,
+    /// Direct normal irradiance of the sun per channel, W/m².
+    pub irradiance: [f64; 3],
+    /// One entry per yarn, in the geometry's order.
+    pub yarns: Vec<YarnLighting>,
+}
+
+impl BakedLighting {
+    /// L1 at `point` towards `to_viewer`: `E · S(u, v) · Phong`.
+    pub fn l1(&self, point: &SurfacePoint, to_viewer: DVec3) -> Vec3 {
+        let Some(y) = self.yarns.get(point.yarn as usize) else {
+            return Vec3::ZERO;
+        };
+        let s = f64::from(y.shadow.at(point.u, point.v, y.length_mm));
+        let f = y.phong.reflect(point.frame.z, self.to_sun, to_viewer);
+        Vec3::from_array(std::array::from_fn(|c| (self.irradiance[c] * s * f[c]) as f32))
+    }
+}
+
+impl SurfaceRadiance for BakedLighting {
+    fn radiance(&self, point: &SurfacePoint, to_viewer: DVec3) -> RadianceComponents {
+        let Some(y) = self.yarns.get(point.yarn as usize) else {
+            return RadianceComponents::default();
+        };
+        let t = point.v / y.length_mm;
+        RadianceComponents {
+            l1: self.l1(point, to_viewer),
+            l2: Vec3::from_array(y.l2.at(point.u, t)),
+            l3: Vec3::from_array(y.l3.at(point.u, t)),
+        }
+    }
+}

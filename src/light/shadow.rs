@@ -1,0 +1,149 @@
+//! Shadow masks `S(u, v)`: per yarn and sun direction, the fraction of the sun's beam that
+//! reaches each grid point through the *other* yarns, `exp(−τ L)` with `L` the backend's
+//! attenuation length of the ray from the point towards the sun.
+//!
+//! The yarn's own body is skipped: light reaching its far side through the yarn itself is the
+//! subsurface term's business (L2), not a shadow. Points facing away from the sun (`n·l ≤ 0`)
+//! get `S = 0`: no direct light arrives through their surface, and neither L1 nor the L2
+//! gather (weighted by `cos θ_l`) would use a value there, so no ray is traced for them.
+
+use crate::geometry::FabricGeometry;
+use crate::rays::{Ray, RayBackend};
+use glam::DVec3;
+use rayon::prelude::*;
+use thiserror::Error;
+
+#[derive(Debug, Error, PartialEq)]
+pub enum ShadowError {
+    #[error("sun direction {0} is not a finite non-zero vector")]
+    Direction(DVec3),
+    #[error("extinction τ must be a finite number ≥ 0 per mm, got {0}")]
+    Tau(f64),
+    #[error("yarn {yarn} does not exist (the fabric has {count} yarns)")]
+    Yarn { yarn: usize, count: usize },
+    #[error("shadow mask of {nu} × {nv} points given {len} values")]
+    Size { nu: usize, nv: usize, len: usize },
+}
+
+/// `S` at every grid point of one yarn, laid out as [`UvGrid::index`](crate::geometry::uv::UvGrid::index).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ShadowMask {
+    nu: usize,
+    nv: usize,
+    values: Vec<f32>,
+}
+
+impl ShadowMask {
+    /// Traces one ray per sunlit grid point of yarn `yarn` towards `to_sun` (a direction in the
+    /// scene frame, normalised here), row by row so neighbouring rays are coherent.
+    pub fn compute(
+        geometry: &FabricGeometry,
+        backend: &dyn RayBackend,
+        yarn: usize,
+        to_sun: DVec3,
+        tau_per_mm: f64,
+    ) -> Result<Self, ShadowError> {
+        let to_sun = to_sun.try_normalize().ok_or(ShadowError::Direction(to_sun))?;
+        if !(tau_per_mm.is_finite() && tau_per_mm >= 0.0) {
+            return Err(ShadowError::Tau(tau_per_mm));
+        }
+        let count = geometry.yarns().len();
+        let grid = geometry
+            .yarns()
+            .get(yarn)
+            .ok_or(ShadowError::Yarn { yarn, count })?
+            .grid();
+        let (nu, nv) = (grid.nu(), grid.nv());
+        let dir = to_sun.as_vec3();
+        let rows: Vec<Vec<f32>> = (0..nv)
+            .into_par_iter()
+            .map(|iv| {
+                let lit: Vec<(usize, Ray)> = (0..nu)
+                    .filter_map(|iu| {
+                        let p = grid.point(iu, iv);
+                        (p.frame.z.dot(to_sun) > 0.0).then(|| {
+                            let ray = Ray::infinite(p.position.as_vec3(), dir)
+                                .expect("grid points are finite and the direction is unit");
+                            (iu, ray)
+                        })
+                    })
+                    .collect();
+                let rays: Vec<Ray> = lit.iter().map(|(_, r)| *r).collect();
+                let mut lengths = vec![0.0f32; rays.len()];
+                backend.attenuation_length_many(&rays, Some(yarn as u32), &mut lengths);
+                let mut row = vec![0.0f32; nu];
+                for ((iu, _), l) in lit.iter().zip(lengths) {
+                    row[*iu] = (-tau_per_mm * f64::from(l)).exp() as f32;
+                }
+                row
+            })
+            .collect();
+        Ok(Self {
+            nu,
+            nv,
+            values: rows.concat(),
+        })
+    }
+
+    /// A mask from stored values (e.g. a bake file), `nu · nv` of them in grid order.
+    pub fn from_values(nu: usize, nv: usize, values: Vec<f32>) -> Result<Self, ShadowError> {
+        if nu == 0 || nv == 0 || values.len() != nu * nv {
+            return Err(ShadowError::Size {
+                nu,
+                nv,
+                len: values.len(),
+            });
+        }
+        Ok(Self { nu, nv, values })
+    }
+
+    pub fn nu(&self) -> usize {
+        self.nu
+    }
+    pub fn nv(&self) -> usize {
+        self.nv
+    }
+    /// `S` per grid point, index `iv · nu + iu`.
+    pub fn values(&self) -> &[f32] {
+        &self.values
+    }
+    pub fn get(&self, iu: usize, iv: usize) -> f32 {
+        self.values[iv * self.nu + iu]
+    }
+
+    /// `S` at `(u, v)` of a yarn of arc length `length_mm`, bilinear between grid points
+    /// (periodic in `u`, clamped in `v`).
+    pub fn at(&self, u: f64, v: f64, length_mm: f64) -> f32 {
+        bilinear(self.nu, self.nv, u, v / length_mm, |iu, iv| {
+            [self.get(iu, iv), 0.0, 0.0]
+        })[0]
+    }
+}
+
+/// Bilinear interpolation on a cell-centred `nu × nv` grid at `u ∈ [0,1)` (periodic) and
+/// `t = v / length ∈ [0,1]` (clamped), of up to three channels given by `fetch(iu, iv)`.
+pub(crate) fn bilinear(
+    nu: usize,
+    nv: usize,
+    u: f64,
+    t: f64,
+    fetch: impl Fn(usize, usize) -> [f32; 3],
+) -> [f32; 3] {
+    let x = u.rem_euclid(1.0) * nu as f64 - 0.5;
+    let y = (t * nv as f64 - 0.5).clamp(0.0, (nv - 1) as f64);
+    let (x0, y0) = (x.floor(), y.floor());
+    let (fx, fy) = ((x - x0) as f32, (y - y0) as f32);
+    let iu0 = (x0 as isize).rem_euclid(nu as isize) as usize;
+    let iu1 = (iu0 + 1) % nu;
+    let iv0 = y0 as usize;
+    let iv1 = (iv0 + 1).min(nv - 1);
+    let (a, b, c, d) = (
+        fetch(iu0, iv0),
+        fetch(iu1, iv0),
+        fetch(iu0, iv1),
+        fetch(iu1, iv1),
+    );
+    std::array::from_fn(|k| {
+        (a[k] * (1.0 - fx) + b[k] * fx) * (1.0 - fy) + (c[k] * (1.0 - fx) + d[k] * fx) * fy
+    })
+}

@@ -1,0 +1,302 @@
+//! L2, the BSSRDF gather over the same yarn (METHOD.md, "L2 as a gather"):
+//! `L2(p) = Σ_q E · S(q) · cos θ_l(q) · F(ω_l in q's frame; p − q; ω_v) · ΔA_q`.
+//!
+//! # What is stored, and why
+//!
+//! - **Exit direction**: F's exit-direction cells are integrated out, `R = ∫ F cos θ_v dω_v`,
+//!   and L2 is stored as the Lambertian-equivalent radiance `M / π` of the exitance `M`. Light
+//!   leaving a multiply scattering medium is close to Lambertian; [`exit_anisotropy`] measures
+//!   how close for a baked F (see `docs/bench-bake.md`), so the error of this choice is a
+//!   number, not an assumption.
+//! - **Resolution**: F is piecewise constant on its `(Δu, Δv)` bins, so nothing is gained by
+//!   gathering on a finer grid than those bins. L2 lives on a grid of F's `du` cells around and
+//!   rows of F's Δv bin height along the yarn; the kernel between two such cells is the exact
+//!   cell average of F's bins ([`SubsurfaceKernel`]), so the coarse gather conserves energy
+//!   exactly. The sun's power is collected from the fine shadow-mask grid into those cells,
+//!   keeping the incident direction of each fine point.
+//! - **Support**: only |Δv| ≤ V (F's support, which holds all but `dv_energy_tail` of the
+//!   exiting light) is gathered.
+
+use super::radiance::RadianceGrid;
+use super::shadow::ShadowMask;
+use crate::geometry::YarnGeometry;
+use crate::optics::grid::{BssrdfGrid, projected_solid_angle};
+use glam::DVec3;
+use rayon::prelude::*;
+use std::f64::consts::{FRAC_PI_2, PI, TAU};
+
+/// Incident power collected in one cell of the L2 grid: `(incident cell, W/m² · mm²)` pairs,
+/// the incident cell indexing F's `(θ_l, φ_l)` or [`SubsurfaceKernel::diffuse_cell`].
+pub type CellPower = Vec<(u16, [f32; 3])>;
+
+/// The L2 grid's shape on one yarn and the exitance kernel between its cells.
+#[derive(Clone, Debug)]
+pub struct SubsurfaceKernel {
+    theta_l: usize,
+    phi_l: usize,
+    /// Cells around the yarn (F's Δu bins).
+    nu: usize,
+    /// Rows along the yarn.
+    nv: usize,
+    /// Rows of reach either side: the kernel is zero beyond.
+    reach: usize,
+    /// `K[cell][ku][jv + reach]`, 1/mm²: the exitance at a cell per unit power entering a cell
+    /// `ku` around and `jv` rows behind it.
+    k: Vec<[f32; 3]>,
+}
+
+impl SubsurfaceKernel {
+    /// The kernel of `f` on a yarn of arc length `length_mm`.
+    pub fn new(f: &BssrdfGrid, length_mm: f64) -> Self {
+        let d = f.dims();
+        let (theta_l, phi_l, du_bins, dv_bins) = (d[0], d[1], d[4], d[5]);
+        let axes = f.axes();
+        let bin_v = 2.0 * f.dv_max_mm / dv_bins as f64;
+        let nu = du_bins;
+        let nv = ((length_mm / bin_v).round() as usize).max(1);
+        let cell_v = length_mm / nv as f64;
+        let reach = ((f.dv_max_mm + 0.5 * cell_v) / cell_v).ceil() as usize;
+        let exitance = exitance(f);
+        let cells = theta_l * phi_l;
+        // Fractions of each cell offset that fall in each of F's bins, per axis.
+        let u_overlap: Vec<Vec<(usize, f64)>> = (0..nu)
+            .map(|ku| {
+                let centre = ku as f64 / nu as f64;
+                overlaps(centre, 1.0 / nu as f64, &axes.du, true)
+            })
+            .collect();
+        let v_overlap: Vec<Vec<(usize, f64)>> = (0..=2 * reach)
+            .map(|j| {
+                let centre = (j as f64 - reach as f64) * cell_v;
+                overlaps(centre, cell_v, &axes.dv, false)
+            })
+            .collect();
+        let span = 2 * reach + 1;
+        let mut k = vec![[0.0f32; 3]; (cells + 1) * nu * span];
+        // Lambertian incidence: F's incident cells weighted by their share of cos θ dω.
+        let weights: Vec<f64> = (0..cells)
+            .map(|c| {
+                let (it, ip) = (c / phi_l, c % phi_l);
+                projected_solid_angle(
+                    [axes.theta_l[it], axes.theta_l[it + 1]],
+                    [axes.phi_l[ip], axes.phi_l[ip + 1]],
+                ) / PI
+            })
+            .collect();
+        for cell in 0..=cells {
+            for (ku, uo) in u_overlap.iter().enumerate() {
+                for (jv, vo) in v_overlap.iter().enumerate() {
+                    let mut sum = [0.0f64; 3];
+                    for &(bu, fu) in uo {
+                        for &(bv, fv) in vo {
+                            for (ch, s) in sum.iter_mut().enumerate() {
+                                let r = if cell < cells {
+                                    exitance[((cell * du_bins + bu) * dv_bins + bv) * 3 + ch]
+                                } else {
+                                    (0..cells)
+                                        .map(|c| {
+                                            weights[c]
+                                                * exitance
+                                                    [((c * du_bins + bu) * dv_bins + bv) * 3 + ch]
+                                        })
+                                        .sum()
+                                };
+                                *s += r * fu * fv;
+                            }
+                        }
+                    }
+                    k[(cell * nu + ku) * span + jv] = sum.map(|x| x as f32);
+                }
+            }
+        }
+        Self {
+            theta_l,
+            phi_l,
+            nu,
+            nv,
+            reach,
+            k,
+        }
+    }
+
+    /// Cells around and rows along of the L2 grid.
+    pub fn shape(&self) -> (usize, usize) {
+        (self.nu, self.nv)
+    }
+
+    /// The incident-cell index meaning "Lambertian (diffuse) incidence".
+    pub fn diffuse_cell(&self) -> u16 {
+        (self.theta_l * self.phi_l) as u16
+    }
+
+    /// F's incident cell of `omega_l` (unit, entry frame, `z > 0`).
+    pub fn incident_cell(&self, omega_l: DVec3) -> u16 {
+        let theta = omega_l.x.hypot(omega_l.y).atan2(omega_l.z);
+        let phi = omega_l.y.atan2(omega_l.x).rem_euclid(TAU);
+        let it = ((theta / FRAC_PI_2 * self.theta_l as f64) as usize).min(self.theta_l - 1);
+        let ip = ((phi / TAU * self.phi_l as f64) as usize).min(self.phi_l - 1);
+        (it * self.phi_l + ip) as u16
+    }
+
+    /// The L2 cell holding `(u, v)` of a yarn of length `length_mm`, as a grid index.
+    pub fn cell_of(&self, u: f64, v: f64, length_mm: f64) -> usize {
+        let iu = ((u.rem_euclid(1.0) * self.nu as f64) as usize).min(self.nu - 1);
+        let iv = ((v / length_mm * self.nv as f64).max(0.0) as usize).min(self.nv - 1);
+        iv * self.nu + iu
+    }
+
+    /// Outgoing Lambertian-equivalent radiance `M / π` of every cell, from the power entering
+    /// each cell (`incident[iv · nu + iu]`). Rows run in parallel; each sums in a fixed order.
+    pub fn gather(&self, incident: &[CellPower]) -> RadianceGrid {
+        assert_eq!(incident.len(), self.nu * self.nv, "one power list per cell");
+        let span = 2 * self.reach + 1;
+        let rgb: Vec<[f32; 3]> = (0..self.nu * self.nv)
+            .into_par_iter()
+            .map(|p| {
+                let (iu_p, iv_p) = (p % self.nu, p / self.nu);
+                let lo = iv_p.saturating_sub(self.reach);
+                let hi = (iv_p + self.reach).min(self.nv - 1);
+                let mut m = [0.0f64; 3];
+                for iv_q in lo..=hi {
+                    let jv = iv_p + self.reach - iv_q;
+                    for iu_q in 0..self.nu {
+                        let ku = (iu_p + self.nu - iu_q) % self.nu;
+                        for (cell, power) in &incident[iv_q * self.nu + iu_q] {
+                            let k = self.k[(*cell as usize * self.nu + ku) * span + jv];
+                            for c in 0..3 {
+                                m[c] += f64::from(power[c]) * f64::from(k[c]);
+                            }
+                        }
+                    }
+                }
+                m.map(|x| (x / PI) as f32)
+            })
+            .collect();
+        RadianceGrid::new(self.nu, self.nv, rgb).expect("one value per cell")
+    }
+
+    /// The sun's power entering each L2 cell of `yarn`: `E · S · cos θ_l · ΔA` of every fine
+    /// grid point, kept apart by F's incident cell.
+    pub fn sun_power(
+        &self,
+        yarn: &YarnGeometry,
+        mask: &ShadowMask,
+        to_sun: DVec3,
+        irradiance: [f64; 3],
+    ) -> Vec<CellPower> {
+        let mut cells = vec![CellPower::new(); self.nu * self.nv];
+        let length = yarn.length();
+        for p in yarn.grid().points() {
+            let cos = p.frame.z.dot(to_sun);
+            let s = f64::from(mask.get(p.iu, p.iv));
+            if cos <= 0.0 || s <= 0.0 {
+                continue;
+            }
+            let w = s * cos * p.area_mm2;
+            let incident = self.incident_cell(p.frame.to_local(to_sun));
+            add(
+                &mut cells[self.cell_of(p.u, p.v, length)],
+                incident,
+                irradiance.map(|e| e * w),
+            );
+        }
+        cells
+    }
+}
+
+/// Adds `power` to the entry of incident cell `cell`.
+pub fn add(list: &mut CellPower, cell: u16, power: [f64; 3]) {
+    let power = power.map(|x| x as f32);
+    match list.iter_mut().find(|(c, _)| *c == cell) {
+        Some((_, p)) => (0..3).for_each(|k| p[k] += power[k]),
+        None => list.push((cell, power)),
+    }
+}
+
+/// `R[θ_l, φ_l][Δu][Δv][c] = Σ_exit cells F · projected solid angle`, 1/mm².
+fn exitance(f: &BssrdfGrid) -> Vec<f64> {
+    let d = f.dims();
+    let axes = f.axes();
+    let mut r = vec![0.0; d[0] * d[1] * d[4] * d[5] * 3];
+    for it in 0..d[0] {
+        for ip in 0..d[1] {
+            let cell = it * d[1] + ip;
+            for a in 0..d[2] {
+                for b in 0..d[3] {
+                    let proj = projected_solid_angle(
+                        [axes.theta_v[a], axes.theta_v[a + 1]],
+                        [axes.phi_v[b], axes.phi_v[b + 1]],
+                    );
+                    for bu in 0..d[4] {
+                        for bv in 0..d[5] {
+                            for c in 0..3 {
+                                let v = f.f[f.index([it, ip, a, b, bu, bv, c])];
+                                r[((cell * d[4] + bu) * d[5] + bv) * 3 + c] += f64::from(v) * proj;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+    r
+}
+
+/// How far F's exit directions are from Lambertian: `Σ |F − F̄| cos θ_v dω / Σ F cos θ_v dω`
+/// over all bins, `F̄` the cosine-weighted mean over exit directions of each (incident cell,
+/// exit position, channel). 0 for a perfectly Lambertian exit; the relative error in L2's
+/// integral of storing only `F̄`.
+pub fn exit_anisotropy(f: &BssrdfGrid) -> f64 {
+    let d = f.dims();
+    let axes = f.axes();
+    let proj: Vec<f64> = (0..d[2] * d[3])
+        .map(|ab| {
+            let (a, b) = (ab / d[3], ab % d[3]);
+            projected_solid_angle(
+                [axes.theta_v[a], axes.theta_v[a + 1]],
+                [axes.phi_v[b], axes.phi_v[b + 1]],
+            )
+        })
+        .collect();
+    let total_proj: f64 = proj.iter().sum();
+    let (mut dev, mut sum) = (0.0, 0.0);
+    for it in 0..d[0] {
+        for ip in 0..d[1] {
+            for bu in 0..d[4] {
+                for bv in 0..d[5] {
+                    for c in 0..3 {
+                        let at = |ab: usize| {
+                            f64::from(f.f[f.index([it, ip, ab / d[3], ab % d[3], bu, bv, c])])
+                        };
+                        let integral: f64 = (0..proj.len()).map(|ab| at(ab) * proj[ab]).sum();
+                        let mean = integral / total_proj;
+                        dev += (0..proj.len())
+                            .map(|ab| (at(ab) - mean).abs() * proj[ab])
+                            .sum::<f64>();
+                        sum += integral;
+                    }
+                }
+            }
+        }
+    }
+    if sum > 0.0 { dev / sum } else { 0.0 }
+}
+
+/// `(bin, fraction of the interval)` for every bin of `edges` that the interval of `width`
+/// centred on `centre` overlaps; periodic with period 1 if `periodic`.
+fn overlaps(centre: f64, width: f64, edges: &[f64], periodic: bool) -> Vec<(usize, f64)> {
+    let (lo, hi) = (centre - 0.5 * width, centre + 0.5 * width);
+    let shifts: &[f64] = if periodic { &[-1.0, 0.0, 1.0] } else { &[0.0] };
+    let mut out = Vec::new();
+    for b in 0..edges.len() - 1 {
+        let mut f = 0.0;
+        for s in shifts {
+            let overlap = (hi.min(edges[b + 1] + s) - lo.max(edges[b] + s)).max(0.0);
+            f += overlap / width;
+        }
+        if f > 0.0 {
+            out.push((b, f));
+        }
+    }
+    out
+}

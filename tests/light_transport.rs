@@ -1,0 +1,283 @@
+//! L1, L2 and L3 on hand-made scenes: energy balance, the absorbing limit, a single yarn's
+//! empty inter-reflection, colour bleeding, and thread-count independence.
+
+use glam::DVec3;
+use std::f64::consts::{PI, TAU};
+use weavelight::geometry::{FabricGeometry, GeometryOptions};
+use weavelight::light::interreflection::{self, InterreflectionParams, LitYarn};
+use weavelight::light::radiance::{BakedLighting, Phong, RadianceGrid, YarnLighting};
+use weavelight::light::shadow::ShadowMask;
+use weavelight::light::subsurface::{SubsurfaceKernel, exit_anisotropy};
+use weavelight::light::{SurfacePoint, SurfaceRadiance};
+use weavelight::optics::{BssrdfGrid, BssrdfParams};
+use weavelight::rays::{RayBackend, select};
+use weavelight::weave::{Fabric, Material, YarnPath, YarnSet};
+
+const R: f64 = 0.2;
+const PHOTONS: u64 = 1 << 11;
+const E: [f64; 3] = [800.0, 800.0, 800.0];
+
+fn material(tau: f64, albedo: [f64; 3], kd: [f64; 3]) -> Material {
+    Material {
+        name: "m".into(),
+        tau_per_mm: tau,
+        albedo,
+        kd,
+        ks: 0.04,
+        phong_exponent: 10.0,
+        hg_g: 0.0,
+        ior: None,
+    }
+}
+
+/// Straight yarns along x from x = −len/2 to len/2, at the given (y, z) and materials.
+fn scene(materials: Vec<Material>, yarns: &[(f64, f64, usize)], len: f64) -> FabricGeometry {
+    let yarns = yarns
+        .iter()
+        .enumerate()
+        .map(|(i, &(y, z, material))| YarnPath {
+            set: YarnSet::Warp,
+            index: i,
+            radius_mm: R,
+            material,
+            control_points: (0..=8)
+                .map(|k| DVec3::new(len * (k as f64 / 8.0 - 0.5), y, z))
+                .collect(),
+            periodic: false,
+        })
+        .collect();
+    let fabric = Fabric {
+        name: "test".into(),
+        materials,
+        yarns,
+        repeat: None,
+    };
+    let options = GeometryOptions {
+        uv_spacing_mm: 0.02,
+        ..GeometryOptions::default()
+    };
+    FabricGeometry::build(&fabric, &options).unwrap()
+}
+
+fn bake_f(m: &Material) -> BssrdfGrid {
+    let params = BssrdfParams {
+        photons_per_direction: PHOTONS,
+        ..BssrdfParams::for_material(m, R).unwrap()
+    };
+    BssrdfGrid::bake(&params, || {}).unwrap().0
+}
+
+struct Lit {
+    masks: Vec<ShadowMask>,
+    kernels: Vec<SubsurfaceKernel>,
+    l2: Vec<RadianceGrid>,
+    /// Power entering each yarn, per channel, W/m² · mm².
+    incident: Vec<[f64; 3]>,
+}
+
+fn light(g: &FabricGeometry, backend: &dyn RayBackend, fs: &[BssrdfGrid], tau: f64, sun: DVec3) -> Lit {
+    let (mut masks, mut kernels, mut l2, mut incident) = (vec![], vec![], vec![], vec![]);
+    for (i, y) in g.yarns().iter().enumerate() {
+        let mask = ShadowMask::compute(g, backend, i, sun, tau).unwrap();
+        let k = SubsurfaceKernel::new(&fs[y.material()], y.length());
+        let power = k.sun_power(y, &mask, sun, E);
+        let mut total = [0.0; 3];
+        for cell in &power {
+            for (_, p) in cell {
+                (0..3).for_each(|c| total[c] += f64::from(p[c]));
+            }
+        }
+        l2.push(k.gather(&power));
+        incident.push(total);
+        masks.push(mask);
+        kernels.push(k);
+    }
+    Lit {
+        masks,
+        kernels,
+        l2,
+        incident,
+    }
+}
+
+/// Power leaving a yarn as L2, W/m² · mm²: Σ π L2 · cell area.
+fn exiting(g: &FabricGeometry, yarn: usize, l2: &RadianceGrid) -> [f64; 3] {
+    let y = &g.yarns()[yarn];
+    let area = TAU * y.radius() / l2.nu() as f64 * y.length() / l2.nv() as f64;
+    let mut out = [0.0; 3];
+    for v in l2.values() {
+        (0..3).for_each(|c| out[c] += PI * f64::from(v[c]) * area);
+    }
+    out
+}
+
+#[test]
+fn a_white_non_absorbing_yarn_never_returns_more_light_than_reaches_it() {
+    let m = material(5.0, [1.0; 3], [0.0; 3]);
+    let f = bake_f(&m);
+    let g = scene(vec![m], &[(0.0, 0.0, 0)], 8.0);
+    let backend = select::backends(g.tubes(), &["analytic"]).unwrap().remove(0);
+    let sun = DVec3::new(0.3, 0.4, 1.0).normalize();
+    let lit = light(&g, backend.as_ref(), &[f.clone()], 5.0, sun);
+    let (out, inc) = (exiting(&g, 0, &lit.l2[0]), lit.incident[0]);
+    // The escape fraction of one incident cell has a standard error below ½/√N; the L2 sum is
+    // an average over cells, so 3 such errors bound its noise.
+    let se = 0.5 / (PHOTONS as f64).sqrt();
+    for c in 0..3 {
+        let ratio = out[c] / inc[c];
+        assert!(ratio <= 1.0 + 3.0 * se, "channel {c}: out/in = {ratio}");
+        // Nothing is absorbed: all but F's support tail and the yarn's ends comes back.
+        assert!(ratio > 0.9, "channel {c}: out/in = {ratio}");
+    }
+    // The Lambertian-exit storage is measured, not assumed.
+    let a = exit_anisotropy(&f);
+    assert!((0.0..1.0).contains(&a), "anisotropy {a}");
+}
+
+#[test]
+fn l2_vanishes_as_the_yarn_becomes_absorbing_and_opaque() {
+    // Channels are three albedos; τ = 50/mm makes the yarn opaque (e^(−20) ballistic).
+    let albedo = [0.5, 0.1, 0.01];
+    let m = material(50.0, albedo, [0.0; 3]);
+    let f = bake_f(&m);
+    let g = scene(vec![m.clone()], &[(0.0, 0.0, 0)], 4.0);
+    let backend = select::backends(g.tubes(), &["analytic"]).unwrap().remove(0);
+    let lit = light(&g, backend.as_ref(), &[f.clone()], 50.0, DVec3::Z);
+    let (out, inc) = (exiting(&g, 0, &lit.l2[0]), lit.incident[0]);
+    let ratio: Vec<f64> = (0..3).map(|c| out[c] / inc[c]).collect();
+    let se = 0.5 / (PHOTONS as f64).sqrt();
+    for c in 0..3 {
+        // Only light scattered at least once leaves: at most the albedo of it.
+        assert!(ratio[c] <= albedo[c] + 3.0 * se * albedo[c].sqrt(), "{ratio:?}");
+    }
+    assert!(ratio[0] > ratio[1] && ratio[1] > ratio[2], "{ratio:?}");
+    assert!(ratio[2] < 0.01, "{ratio:?}");
+    // And the kernel's reach shrinks with the mean free path.
+    let thin = bake_f(&material(5.0, albedo, [0.0; 3]));
+    assert!(f.dv_max_mm < thin.dv_max_mm / 4.0, "{} vs {}", f.dv_max_mm, thin.dv_max_mm);
+}
+
+fn lighting(g: &FabricGeometry, lit: &Lit, l3: Vec<RadianceGrid>, phong: &[Phong], sun: DVec3) -> BakedLighting {
+    BakedLighting {
+        to_sun: sun,
+        irradiance: E,
+        yarns: (0..g.yarns().len())
+            .map(|i| YarnLighting {
+                length_mm: g.yarns()[i].length(),
+                phong: phong[g.yarns()[i].material()],
+                shadow: lit.masks[i].clone(),
+                l2: lit.l2[i].clone(),
+                l3: l3[i].clone(),
+            })
+            .collect(),
+    }
+}
+
+#[test]
+fn l1_is_phong_times_the_mask_and_zero_facing_away() {
+    let m = material(5.0, [0.9; 3], [0.1, 0.2, 0.3]);
+    let phong = Phong::from_material(&m);
+    let f = bake_f(&m);
+    let g = scene(vec![m], &[(0.0, 0.0, 0)], 4.0);
+    let backend = select::backends(g.tubes(), &["analytic"]).unwrap().remove(0);
+    let sun = DVec3::new(0.0, 0.6, 0.8);
+    let lit = light(&g, backend.as_ref(), &[f], 5.0, sun);
+    let (nu, nv) = lit.kernels[0].shape();
+    let baked = lighting(&g, &lit, vec![RadianceGrid::zeros(nu, nv)], &[phong], sun);
+    let surface = g.yarns()[0].surface();
+    let viewer = DVec3::new(0.0, -0.3, 1.0).normalize();
+    for k in 0..32 {
+        let (u, v) = (k as f64 / 32.0, 2.0);
+        let frame = surface.frame(u, v);
+        let point = SurfacePoint {
+            yarn: 0,
+            u,
+            v,
+            position: surface.point(u, v),
+            frame,
+        };
+        let l1 = baked.radiance(&point, viewer).l1;
+        let cos = frame.z.dot(sun);
+        if cos <= 0.0 {
+            assert_eq!(l1, glam::Vec3::ZERO, "u = {u}");
+        } else {
+            // Unshadowed single yarn: S = 1 wherever the interpolation stays on the lit side.
+            let want = phong.reflect(frame.z, sun, viewer);
+            let s = baked.yarns[0].shadow.at(u, v, baked.yarns[0].length_mm);
+            for c in 0..3 {
+                let expect = (E[c] * f64::from(s) * want[c]) as f32;
+                assert!((l1[c] - expect).abs() <= 1e-4 * expect.max(1.0), "u = {u}");
+            }
+            if cos > 0.2 {
+                assert_eq!(s, 1.0, "u = {u}");
+            }
+        }
+    }
+}
+
+fn l3_of(g: &FabricGeometry, backend: &dyn RayBackend, lit: &Lit, phong: &[Phong], sun: DVec3) -> Vec<RadianceGrid> {
+    let yarns: Vec<LitYarn<'_>> = (0..g.yarns().len())
+        .map(|i| LitYarn {
+            phong: phong[g.yarns()[i].material()],
+            shadow: &lit.masks[i],
+            kernel: &lit.kernels[i],
+            l2: &lit.l2[i],
+        })
+        .collect();
+    let params = InterreflectionParams {
+        rays_per_cell: 16,
+        seed: 7,
+    };
+    interreflection::one_bounce(g, backend, &yarns, sun, E, &params)
+}
+
+#[test]
+fn a_single_yarn_has_no_inter_reflection() {
+    let m = material(5.0, [0.9; 3], [0.1; 3]);
+    let phong = [Phong::from_material(&m)];
+    let f = bake_f(&m);
+    let g = scene(vec![m], &[(0.0, 0.0, 0)], 4.0);
+    let backend = select::backends(g.tubes(), &["obvhs-segments"]).unwrap().remove(0);
+    let sun = DVec3::new(0.2, 0.3, 1.0).normalize();
+    let lit = light(&g, backend.as_ref(), &[f], 5.0, sun);
+    let l3 = l3_of(&g, backend.as_ref(), &lit, &phong, sun);
+    assert!(l3[0].values().iter().all(|v| *v == [0.0; 3]));
+}
+
+#[test]
+fn red_next_to_green_bleeds_green_into_red_whatever_the_thread_count() {
+    let red = material(5.0, [0.9, 0.2, 0.2], [0.09, 0.02, 0.02]);
+    let green = material(5.0, [0.2, 0.85, 0.25], [0.02, 0.085, 0.025]);
+    let phong = [Phong::from_material(&red), Phong::from_material(&green)];
+    let fs = [bake_f(&red), bake_f(&green)];
+    // Two parallel yarns 0.1 mm apart.
+    let g = scene(vec![red, green], &[(-0.25, 0.0, 0), (0.25, 0.0, 1)], 4.0);
+    let backend = select::backends(g.tubes(), &["obvhs-segments"]).unwrap().remove(0);
+    let sun = DVec3::new(0.1, 0.2, 1.0).normalize();
+    let lit = light(&g, backend.as_ref(), &fs, 5.0, sun);
+    let run = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| l3_of(&g, backend.as_ref(), &lit, &phong, sun))
+    };
+    let l3 = run(1);
+    assert_eq!(l3, run(2), "L3 depends on the thread count");
+    let sum = |grid: &RadianceGrid| {
+        grid.values().iter().fold([0.0f64; 3], |mut a, v| {
+            (0..3).for_each(|c| a[c] += f64::from(v[c]));
+            a
+        })
+    };
+    let (own, bled) = (sum(&lit.l2[0]), sum(&l3[0]));
+    assert!(bled.iter().all(|&x| x > 0.0), "L3 of the red yarn {bled:?}");
+    // The red yarn's own light is red; what it gets from its neighbour is much greener.
+    let green_share = |x: [f64; 3]| x[1] / (x[0] + x[1] + x[2]);
+    assert!(
+        green_share(bled) > 2.0 * green_share(own),
+        "own {own:?}, bled {bled:?}"
+    );
+    // And L3 is a fraction of the direct light.
+    assert!(bled[0] < own[0], "own {own:?}, bled {bled:?}");
+}
