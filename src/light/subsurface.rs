@@ -242,10 +242,11 @@ fn exitance(f: &BssrdfGrid) -> Vec<f64> {
     r
 }
 
-/// How far F's exit directions are from Lambertian: `Σ |F − F̄| cos θ_v dω / Σ F cos θ_v dω`
-/// over all bins, `F̄` the cosine-weighted mean over exit directions of each (incident cell,
-/// exit position, channel). 0 for a perfectly Lambertian exit; the relative error in L2's
-/// integral of storing only `F̄`.
+/// How far F's exit directions are from Lambertian: `Σ |F − F̄| cos θ_v dω / Σ F cos θ_v dω`,
+/// with F summed over Δv (to keep Monte Carlo noise out of the measure) and `F̄` the
+/// cosine-weighted mean over exit directions of each (incident cell, Δu, channel). 0 for a
+/// perfectly Lambertian exit; the mean relative error of the stored radiance over exit
+/// directions. Noise still adds to it at few photons: measure with many.
 pub fn exit_anisotropy(f: &BssrdfGrid) -> f64 {
     let d = f.dims();
     let axes = f.axes();
@@ -263,18 +264,20 @@ pub fn exit_anisotropy(f: &BssrdfGrid) -> f64 {
     for it in 0..d[0] {
         for ip in 0..d[1] {
             for bu in 0..d[4] {
-                for bv in 0..d[5] {
-                    for c in 0..3 {
-                        let at = |ab: usize| {
-                            f64::from(f.f[f.index([it, ip, ab / d[3], ab % d[3], bu, bv, c])])
-                        };
-                        let integral: f64 = (0..proj.len()).map(|ab| at(ab) * proj[ab]).sum();
-                        let mean = integral / total_proj;
-                        dev += (0..proj.len())
-                            .map(|ab| (at(ab) - mean).abs() * proj[ab])
-                            .sum::<f64>();
-                        sum += integral;
-                    }
+                for c in 0..3 {
+                    let at = |ab: usize| {
+                        (0..d[5])
+                            .map(|bv| {
+                                f64::from(f.f[f.index([it, ip, ab / d[3], ab % d[3], bu, bv, c])])
+                            })
+                            .sum::<f64>()
+                    };
+                    let integral: f64 = (0..proj.len()).map(|ab| at(ab) * proj[ab]).sum();
+                    let mean = integral / total_proj;
+                    dev += (0..proj.len())
+                        .map(|ab| (at(ab) - mean).abs() * proj[ab])
+                        .sum::<f64>();
+                    sum += integral;
                 }
             }
         }
