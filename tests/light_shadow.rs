@@ -86,11 +86,18 @@ fn a_yarn_under_another_is_shadowed_by_the_chord_through_it() {
             // The vertical ray from (x, y, z) crosses the upper yarn at distance |x| from its
             // axis (which runs along y at x = 0): chord 2√(r² − x²).
             let d = p.position.x.abs();
-            let chord = if d < R { 2.0 * (R * R - d * d).sqrt() } else { 0.0 };
+            let chord = if d < R {
+                2.0 * (R * R - d * d).sqrt()
+            } else {
+                0.0
+            };
             // The mask is exactly exp(−τ L) of the backend's own attenuation length …
             let ray = Ray::infinite(p.position.as_vec3(), sun.as_vec3()).unwrap();
             let l = f64::from(backend.attenuation_length(&ray, Some(0)));
-            assert!((s - (-TAU * l).exp()).abs() < 1e-6, "{name}: S {s} vs L {l}");
+            assert!(
+                (s - (-TAU * l).exp()).abs() < 1e-6,
+                "{name}: S {s} vs L {l}"
+            );
             // … and that length is the chord, to f32 precision (and the 1 µm chord tolerance
             // of the sampled axis, which is straight here).
             assert!(
@@ -103,7 +110,10 @@ fn a_yarn_under_another_is_shadowed_by_the_chord_through_it() {
                 assert!(s < 0.61, "{name}: a point under the yarn has S = {s}");
             }
         }
-        assert!(shadowed > 100, "{name}: only {shadowed} points under the cover");
+        assert!(
+            shadowed > 100,
+            "{name}: only {shadowed} points under the cover"
+        );
     }
 }
 
@@ -140,7 +150,9 @@ fn a_sun_half_a_degree_above_the_horizon_gives_finite_masks() {
 #[test]
 fn bad_sun_directions_and_densities_are_refused() {
     let g = scene(false);
-    let backend = select::backends(g.tubes(), &["analytic"]).unwrap().remove(0);
+    let backend = select::backends(g.tubes(), &["analytic"])
+        .unwrap()
+        .remove(0);
     assert!(ShadowMask::compute(&g, backend.as_ref(), 0, DVec3::ZERO, TAU).is_err());
     assert!(ShadowMask::compute(&g, backend.as_ref(), 0, DVec3::Z, f64::NAN).is_err());
     assert!(ShadowMask::compute(&g, backend.as_ref(), 3, DVec3::Z, TAU).is_err());

@@ -75,7 +75,13 @@ struct Lit {
     incident: Vec<[f64; 3]>,
 }
 
-fn light(g: &FabricGeometry, backend: &dyn RayBackend, fs: &[BssrdfGrid], tau: f64, sun: DVec3) -> Lit {
+fn light(
+    g: &FabricGeometry,
+    backend: &dyn RayBackend,
+    fs: &[BssrdfGrid],
+    tau: f64,
+    sun: DVec3,
+) -> Lit {
     let (mut masks, mut kernels, mut l2, mut incident) = (vec![], vec![], vec![], vec![]);
     for (i, y) in g.yarns().iter().enumerate() {
         let mask = ShadowMask::compute(g, backend, i, sun, tau).unwrap();
@@ -116,9 +122,11 @@ fn a_white_non_absorbing_yarn_never_returns_more_light_than_reaches_it() {
     let m = material(5.0, [1.0; 3], [0.0; 3]);
     let f = bake_f(&m);
     let g = scene(vec![m], &[(0.0, 0.0, 0)], 8.0);
-    let backend = select::backends(g.tubes(), &["analytic"]).unwrap().remove(0);
+    let backend = select::backends(g.tubes(), &["analytic"])
+        .unwrap()
+        .remove(0);
     let sun = DVec3::new(0.3, 0.4, 1.0).normalize();
-    let lit = light(&g, backend.as_ref(), &[f.clone()], 5.0, sun);
+    let lit = light(&g, backend.as_ref(), std::slice::from_ref(&f), 5.0, sun);
     let (out, inc) = (exiting(&g, 0, &lit.l2[0]), lit.incident[0]);
     // The escape fraction of one incident cell has a standard error below ½/√N; the L2 sum is
     // an average over cells, so 3 such errors bound its noise.
@@ -141,23 +149,45 @@ fn l2_vanishes_as_the_yarn_becomes_absorbing_and_opaque() {
     let m = material(50.0, albedo, [0.0; 3]);
     let f = bake_f(&m);
     let g = scene(vec![m.clone()], &[(0.0, 0.0, 0)], 4.0);
-    let backend = select::backends(g.tubes(), &["analytic"]).unwrap().remove(0);
-    let lit = light(&g, backend.as_ref(), &[f.clone()], 50.0, DVec3::Z);
+    let backend = select::backends(g.tubes(), &["analytic"])
+        .unwrap()
+        .remove(0);
+    let lit = light(
+        &g,
+        backend.as_ref(),
+        std::slice::from_ref(&f),
+        50.0,
+        DVec3::Z,
+    );
     let (out, inc) = (exiting(&g, 0, &lit.l2[0]), lit.incident[0]);
     let ratio: Vec<f64> = (0..3).map(|c| out[c] / inc[c]).collect();
     let se = 0.5 / (PHOTONS as f64).sqrt();
     for c in 0..3 {
         // Only light scattered at least once leaves: at most the albedo of it.
-        assert!(ratio[c] <= albedo[c] + 3.0 * se * albedo[c].sqrt(), "{ratio:?}");
+        assert!(
+            ratio[c] <= albedo[c] + 3.0 * se * albedo[c].sqrt(),
+            "{ratio:?}"
+        );
     }
     assert!(ratio[0] > ratio[1] && ratio[1] > ratio[2], "{ratio:?}");
     assert!(ratio[2] < 0.01, "{ratio:?}");
     // And the kernel's reach shrinks with the mean free path.
     let thin = bake_f(&material(5.0, albedo, [0.0; 3]));
-    assert!(f.dv_max_mm < thin.dv_max_mm / 4.0, "{} vs {}", f.dv_max_mm, thin.dv_max_mm);
+    assert!(
+        f.dv_max_mm < thin.dv_max_mm / 4.0,
+        "{} vs {}",
+        f.dv_max_mm,
+        thin.dv_max_mm
+    );
 }
 
-fn lighting(g: &FabricGeometry, lit: &Lit, l3: Vec<RadianceGrid>, phong: &[Phong], sun: DVec3) -> BakedLighting {
+fn lighting(
+    g: &FabricGeometry,
+    lit: &Lit,
+    l3: Vec<RadianceGrid>,
+    phong: &[Phong],
+    sun: DVec3,
+) -> BakedLighting {
     BakedLighting {
         to_sun: sun,
         irradiance: E,
@@ -179,7 +209,9 @@ fn l1_is_phong_times_the_mask_and_zero_facing_away() {
     let phong = Phong::from_material(&m);
     let f = bake_f(&m);
     let g = scene(vec![m], &[(0.0, 0.0, 0)], 4.0);
-    let backend = select::backends(g.tubes(), &["analytic"]).unwrap().remove(0);
+    let backend = select::backends(g.tubes(), &["analytic"])
+        .unwrap()
+        .remove(0);
     let sun = DVec3::new(0.0, 0.6, 0.8);
     let lit = light(&g, backend.as_ref(), &[f], 5.0, sun);
     let (nu, nv) = lit.kernels[0].shape();
@@ -215,7 +247,13 @@ fn l1_is_phong_times_the_mask_and_zero_facing_away() {
     }
 }
 
-fn l3_of(g: &FabricGeometry, backend: &dyn RayBackend, lit: &Lit, phong: &[Phong], sun: DVec3) -> Vec<RadianceGrid> {
+fn l3_of(
+    g: &FabricGeometry,
+    backend: &dyn RayBackend,
+    lit: &Lit,
+    phong: &[Phong],
+    sun: DVec3,
+) -> Vec<RadianceGrid> {
     let yarns: Vec<LitYarn<'_>> = (0..g.yarns().len())
         .map(|i| LitYarn {
             phong: phong[g.yarns()[i].material()],
@@ -237,7 +275,9 @@ fn a_single_yarn_has_no_inter_reflection() {
     let phong = [Phong::from_material(&m)];
     let f = bake_f(&m);
     let g = scene(vec![m], &[(0.0, 0.0, 0)], 4.0);
-    let backend = select::backends(g.tubes(), &["obvhs-segments"]).unwrap().remove(0);
+    let backend = select::backends(g.tubes(), &["obvhs-segments"])
+        .unwrap()
+        .remove(0);
     let sun = DVec3::new(0.2, 0.3, 1.0).normalize();
     let lit = light(&g, backend.as_ref(), &[f], 5.0, sun);
     let l3 = l3_of(&g, backend.as_ref(), &lit, &phong, sun);
@@ -252,7 +292,9 @@ fn red_next_to_green_bleeds_green_into_red_whatever_the_thread_count() {
     let fs = [bake_f(&red), bake_f(&green)];
     // Two parallel yarns 0.1 mm apart.
     let g = scene(vec![red, green], &[(-0.25, 0.0, 0), (0.25, 0.0, 1)], 4.0);
-    let backend = select::backends(g.tubes(), &["obvhs-segments"]).unwrap().remove(0);
+    let backend = select::backends(g.tubes(), &["obvhs-segments"])
+        .unwrap()
+        .remove(0);
     let sun = DVec3::new(0.1, 0.2, 1.0).normalize();
     let lit = light(&g, backend.as_ref(), &fs, 5.0, sun);
     let run = |threads: usize| {

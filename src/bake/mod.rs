@@ -104,8 +104,10 @@ pub enum BakeError {
 /// What a bake made, with the baked F files it reused or wrote.
 pub struct Baked {
     pub bake: store::Bake,
-    /// Per distinct F: material name, and whether it came from the cache.
-    pub bssrdf: Vec<(String, bool)>,
+    /// Per distinct F: material name, whether it came from the cache, and its
+    /// [`exit_anisotropy`](crate::light::subsurface::exit_anisotropy) (the error of storing
+    /// L2 as Lambertian).
+    pub bssrdf: Vec<(String, bool, f64)>,
 }
 
 /// Stages [`bake`] reports, for progress bars.
@@ -123,10 +125,18 @@ pub fn fingerprint(weave_bytes: &[u8], params: &BakeParams, suns: &[SunPosition]
     let mut w = crc32fast::Hasher::new();
     w.update(weave_bytes);
     let mut p = crc32fast::Hasher::new();
-    p.update(serde_json::to_string(params).expect("params serialise").as_bytes());
+    p.update(
+        serde_json::to_string(params)
+            .expect("params serialise")
+            .as_bytes(),
+    );
     for s in suns {
         p.update(s.label.as_bytes());
-        p.update(serde_json::to_string(&s.params).expect("sun serialises").as_bytes());
+        p.update(
+            serde_json::to_string(&s.params)
+                .expect("sun serialises")
+                .as_bytes(),
+        );
     }
     format!(
         "weave-crc32:{:08x};params-crc32:{:08x}",
@@ -225,12 +235,17 @@ pub fn bake(
                 }
             })?
         };
-        let (f, cached) = cached_bssrdf(&bssrdf, cache_dir).map_err(|source| BakeError::Bssrdf {
-            name: m.name.clone(),
-            source,
-        })?;
+        let (f, cached) =
+            cached_bssrdf(&bssrdf, cache_dir).map_err(|source| BakeError::Bssrdf {
+                name: m.name.clone(),
+                source,
+            })?;
         progress(Stage::Bssrdf { cached });
-        reports.push((m.name.clone(), cached));
+        reports.push((
+            m.name.clone(),
+            cached,
+            crate::light::subsurface::exit_anisotropy(&f),
+        ));
         fs.push(f);
     }
     let kernels: Vec<SubsurfaceKernel> = geometry

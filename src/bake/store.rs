@@ -53,13 +53,17 @@ pub enum BakeStoreError {
     },
     #[error("{path}: not a weavelight bake ({reason})")]
     Foreign { path: PathBuf, reason: String },
-    #[error("{path}: checksum mismatch (stored {stored}, computed {computed}): the file is corrupted")]
+    #[error(
+        "{path}: checksum mismatch (stored {stored}, computed {computed}): the file is corrupted"
+    )]
     Checksum {
         path: PathBuf,
         stored: String,
         computed: String,
     },
-    #[error("{path}: stale bake: made from {made_from} with fingerprint {stored}, but {weave} now gives {current}; bake it again")]
+    #[error(
+        "{path}: stale bake: made from {made_from} with fingerprint {stored}, but {weave} now gives {current}; bake it again"
+    )]
     Stale {
         path: PathBuf,
         made_from: String,
@@ -91,12 +95,30 @@ fn tensors(bake: &Bake) -> Vec<Tensor> {
     let mut out: Vec<Tensor> = Vec::new();
     let first = &bake.times[0].lighting.yarns;
     let lengths: Vec<f64> = first.iter().map(|y| y.length_mm).collect();
-    out.push(("yarn_length_mm".into(), Dtype::F64, vec![lengths.len()], f64s(&lengths)));
+    out.push((
+        "yarn_length_mm".into(),
+        Dtype::F64,
+        vec![lengths.len()],
+        f64s(&lengths),
+    ));
     let phong: Vec<f64> = first
         .iter()
-        .flat_map(|y| [y.phong.kd[0], y.phong.kd[1], y.phong.kd[2], y.phong.ks, y.phong.exponent])
+        .flat_map(|y| {
+            [
+                y.phong.kd[0],
+                y.phong.kd[1],
+                y.phong.kd[2],
+                y.phong.ks,
+                y.phong.exponent,
+            ]
+        })
         .collect();
-    out.push(("phong".into(), Dtype::F64, vec![first.len(), 5], f64s(&phong)));
+    out.push((
+        "phong".into(),
+        Dtype::F64,
+        vec![first.len(), 5],
+        f64s(&phong),
+    ));
     let rgb16 = |g: &RadianceGrid| -> Vec<u8> {
         g.values()
             .iter()
@@ -106,8 +128,18 @@ fn tensors(bake: &Bake) -> Vec<Tensor> {
     };
     for (i, t) in bake.times.iter().enumerate() {
         let l = &t.lighting;
-        out.push((format!("t{i}.to_sun"), Dtype::F64, vec![3], f64s(&l.to_sun.to_array())));
-        out.push((format!("t{i}.irradiance"), Dtype::F64, vec![3], f64s(&l.irradiance)));
+        out.push((
+            format!("t{i}.to_sun"),
+            Dtype::F64,
+            vec![3],
+            f64s(&l.to_sun.to_array()),
+        ));
+        out.push((
+            format!("t{i}.irradiance"),
+            Dtype::F64,
+            vec![3],
+            f64s(&l.irradiance),
+        ));
         for (j, y) in l.yarns.iter().enumerate() {
             let s: Vec<u8> = y
                 .shadow
@@ -115,9 +147,19 @@ fn tensors(bake: &Bake) -> Vec<Tensor> {
                 .iter()
                 .map(|&s| (s.clamp(0.0, 1.0) * 255.0).round() as u8)
                 .collect();
-            out.push((format!("t{i}.y{j}.S"), Dtype::U8, vec![y.shadow.nv(), y.shadow.nu()], s));
+            out.push((
+                format!("t{i}.y{j}.S"),
+                Dtype::U8,
+                vec![y.shadow.nv(), y.shadow.nu()],
+                s,
+            ));
             for (name, g) in [("L2", &y.l2), ("L3", &y.l3)] {
-                out.push((format!("t{i}.y{j}.{name}"), Dtype::F16, vec![g.nv(), g.nu(), 3], rgb16(g)));
+                out.push((
+                    format!("t{i}.y{j}.{name}"),
+                    Dtype::F16,
+                    vec![g.nv(), g.nu(), 3],
+                    rgb16(g),
+                ));
             }
         }
     }
@@ -147,7 +189,10 @@ pub fn save(path: &Path, bake: &Bake) -> Result<usize, BakeStoreError> {
         ("format_version", FORMAT_VERSION.to_string()),
         ("fingerprint", bake.fingerprint.clone()),
         ("weave", bake.weave.clone()),
-        ("params", serde_json::to_string(&bake.params).expect("params serialise")),
+        (
+            "params",
+            serde_json::to_string(&bake.params).expect("params serialise"),
+        ),
         ("times", serde_json::Value::Array(times).to_string()),
         ("checksum", checksum(&ts)),
     ]
@@ -156,12 +201,18 @@ pub fn save(path: &Path, bake: &Bake) -> Result<usize, BakeStoreError> {
     .collect();
     let views: Vec<(&str, TensorView<'_>)> = ts
         .iter()
-        .map(|(n, d, s, b)| (n.as_str(), TensorView::new(*d, s.clone(), b).expect("shape matches bytes")))
+        .map(|(n, d, s, b)| {
+            (
+                n.as_str(),
+                TensorView::new(*d, s.clone(), b).expect("shape matches bytes"),
+            )
+        })
         .collect();
-    let bytes = safetensors::serialize(views, Some(metadata)).map_err(|e| BakeStoreError::Foreign {
-        path: path.to_owned(),
-        reason: e.to_string(),
-    })?;
+    let bytes =
+        safetensors::serialize(views, Some(metadata)).map_err(|e| BakeStoreError::Foreign {
+            path: path.to_owned(),
+            reason: e.to_string(),
+        })?;
     crate::io::write_bytes_atomically(path, &bytes).map_err(|source| BakeStoreError::Io {
         path: path.to_owned(),
         source,
@@ -182,13 +233,19 @@ pub fn load(path: &Path) -> Result<Bake, BakeStoreError> {
     let (_, header) = SafeTensors::read_metadata(&bytes).map_err(|e| foreign(e.to_string()))?;
     let st = SafeTensors::deserialize(&bytes).map_err(|e| foreign(e.to_string()))?;
     let meta = header.metadata().clone().unwrap_or_default();
-    let get = |k: &str| meta.get(k).cloned().ok_or_else(|| foreign(format!("no {k} in metadata")));
+    let get = |k: &str| {
+        meta.get(k)
+            .cloned()
+            .ok_or_else(|| foreign(format!("no {k} in metadata")))
+    };
     if get("format")? != FORMAT {
         return Err(foreign("format is not weavelight.bake".into()));
     }
     let version = get("format_version")?;
     if version != FORMAT_VERSION.to_string() {
-        return Err(foreign(format!("format version {version}, this build reads {FORMAT_VERSION}")));
+        return Err(foreign(format!(
+            "format version {version}, this build reads {FORMAT_VERSION}"
+        )));
     }
     let mut ts: Vec<Tensor> = st
         .tensors()
@@ -211,7 +268,9 @@ pub fn load(path: &Path) -> Result<Bake, BakeStoreError> {
             .ok_or_else(|| foreign(format!("no {dtype:?} tensor {name}")))
     };
     let f64_of = |b: &[u8]| -> Vec<f64> {
-        b.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes"))).collect()
+        b.chunks_exact(8)
+            .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
+            .collect()
     };
     let params: BakeParams =
         serde_json::from_str(&get("params")?).map_err(|e| foreign(format!("params: {e}")))?;
@@ -220,13 +279,16 @@ pub fn load(path: &Path) -> Result<Bake, BakeStoreError> {
     let lengths = f64_of(find("yarn_length_mm", Dtype::F64)?.1);
     let phong = f64_of(find("phong", Dtype::F64)?.1);
     if phong.len() != 5 * lengths.len() {
-        return Err(foreign("phong and yarn_length_mm disagree on the yarn count".into()));
+        return Err(foreign(
+            "phong and yarn_length_mm disagree on the yarn count".into(),
+        ));
     }
     let mut times = Vec::new();
     for (i, tm) in times_meta.iter().enumerate() {
         let v3 = |name: &str| -> Result<[f64; 3], BakeStoreError> {
             let v = f64_of(find(&format!("t{i}.{name}"), Dtype::F64)?.1);
-            v.try_into().map_err(|_| foreign(format!("t{i}.{name} is not 3 values")))
+            v.try_into()
+                .map_err(|_| foreign(format!("t{i}.{name} is not 3 values")))
         };
         let to_sun = DVec3::from_array(v3("to_sun")?);
         let irradiance = v3("irradiance")?;

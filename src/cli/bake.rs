@@ -23,7 +23,12 @@ pub struct BakeArgs {
     #[arg(long, value_name = "YYYY-MM-DD")]
     pub date: Option<CivilDate>,
     /// Local wall-clock times to bake, comma-separated HH:MM[:SS].
-    #[arg(long, value_name = "HH:MM,…", value_delimiter = ',', default_value = "12:00,17:00")]
+    #[arg(
+        long,
+        value_name = "HH:MM,…",
+        value_delimiter = ',',
+        default_value = "12:00,17:00"
+    )]
     pub times: Vec<String>,
     /// Latitude in degrees, north positive.
     #[arg(long, value_name = "DEG", default_value_t = MOSCOW.0, allow_negative_numbers = true)]
@@ -32,7 +37,12 @@ pub struct BakeArgs {
     #[arg(long, value_name = "DEG", default_value_t = MOSCOW.1, allow_negative_numbers = true)]
     pub lon: f64,
     /// Local time minus UTC in hours (3 for Moscow).
-    #[arg(long, value_name = "H", default_value_t = 3.0, allow_negative_numbers = true)]
+    #[arg(
+        long,
+        value_name = "H",
+        default_value_t = 3.0,
+        allow_negative_numbers = true
+    )]
     pub utc_offset: f64,
     /// Ray backend for shadow and inter-reflection rays [default: embree-curve if built, else
     /// obvhs-segments].
@@ -69,7 +79,10 @@ pub fn run(args: BakeArgs, global: &GlobalArgs) -> anyhow::Result<()> {
         .times
         .iter()
         .map(|label| {
-            let time: LocalTime = label.trim().parse().with_context(|| format!("--times {label}"))?;
+            let time: LocalTime = label
+                .trim()
+                .parse()
+                .with_context(|| format!("--times {label}"))?;
             Ok((
                 label.trim().to_owned(),
                 SunParams {
@@ -91,16 +104,21 @@ pub fn run(args: BakeArgs, global: &GlobalArgs) -> anyhow::Result<()> {
             rays_per_cell: args.l3_rays,
             seed: args.seed,
         },
-        backend: args.backend.clone().unwrap_or_else(|| bake::default_backend().to_owned()),
+        backend: args
+            .backend
+            .clone()
+            .unwrap_or_else(|| bake::default_backend().to_owned()),
     };
 
     let bar = if global.quiet || args.json {
         ProgressBar::hidden()
     } else {
         ProgressBar::new(suns.len() as u64).with_style(
-            ProgressStyle::with_template("{msg:>12} [{bar:30}] {pos}/{len} sun positions, {elapsed}")
-                .expect("valid template")
-                .progress_chars("=> "),
+            ProgressStyle::with_template(
+                "{msg:>12} [{bar:30}] {pos}/{len} sun positions, {elapsed}",
+            )
+            .expect("valid template")
+            .progress_chars("=> "),
         )
     };
     bar.set_message("BSSRDF F");
@@ -109,8 +127,14 @@ pub fn run(args: BakeArgs, global: &GlobalArgs) -> anyhow::Result<()> {
         Stage::Bssrdf { .. } => bar.set_message("lighting"),
         Stage::SunPosition => bar.inc(1),
     };
-    let baked = bake::bake(&args.weave, &suns, &params, Some(&args.cache_dir), &progress)
-        .with_context(|| format!("baking {}", args.weave.display()))?;
+    let baked = bake::bake(
+        &args.weave,
+        &suns,
+        &params,
+        Some(&args.cache_dir),
+        &progress,
+    )
+    .with_context(|| format!("baking {}", args.weave.display()))?;
     let bytes = store::save(&args.out, &baked.bake)?;
     let seconds = start.elapsed().as_secs_f64();
     bar.finish_and_clear();
@@ -127,7 +151,7 @@ pub fn run(args: BakeArgs, global: &GlobalArgs) -> anyhow::Result<()> {
                 "azimuth_deg": s.sun.azimuth_deg,
             })).collect::<Vec<_>>(),
             "yarns": baked.bake.times[0].lighting.yarns.len(),
-            "bssrdf": baked.bssrdf.iter().map(|(m, cached)| json!({"material": m, "cached": cached})).collect::<Vec<_>>(),
+            "bssrdf": baked.bssrdf.iter().map(|(m, cached, a)| json!({"material": m, "cached": cached, "exit_anisotropy": a})).collect::<Vec<_>>(),
             "bytes": bytes,
             "seconds": seconds,
             "fabric_sun_positions_per_minute": per_minute,
@@ -135,8 +159,9 @@ pub fn run(args: BakeArgs, global: &GlobalArgs) -> anyhow::Result<()> {
         });
         println!("{report}");
     } else if !global.quiet {
-        for (m, cached) in &baked.bssrdf {
-            println!("F of {m}: {}", if *cached { "from the cache" } else { "baked" });
+        for (m, cached, a) in &baked.bssrdf {
+            let source = if *cached { "from the cache" } else { "baked" };
+            println!("F of {m}: {source}, exit anisotropy {a:.3}");
         }
         for s in &suns {
             println!(

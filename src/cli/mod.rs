@@ -3,10 +3,10 @@
 pub mod bake;
 pub mod bake_bssrdf;
 pub mod check;
-pub mod sun;
 pub mod export;
-pub mod weave;
+pub mod sun;
 pub mod walk;
+pub mod weave;
 
 use anyhow::Context;
 use clap::Args;

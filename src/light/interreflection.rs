@@ -117,7 +117,11 @@ pub fn one_bounce(
                 .collect();
             let mut entering = vec![CellPower::new(); nu * nv];
             for (cell, e) in arriving.iter().enumerate() {
-                add(&mut entering[cell], y.kernel.diffuse_cell(), e.map(|x| x * du * dv));
+                add(
+                    &mut entering[cell],
+                    y.kernel.diffuse_cell(),
+                    e.map(|x| x * du * dv),
+                );
             }
             let subsurface = y.kernel.gather(&entering);
             let rgb = arriving

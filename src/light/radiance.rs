@@ -132,7 +132,9 @@ impl BakedLighting {
         };
         let s = f64::from(y.shadow.at(point.u, point.v, y.length_mm));
         let f = y.phong.reflect(point.frame.z, self.to_sun, to_viewer);
-        Vec3::from_array(std::array::from_fn(|c| (self.irradiance[c] * s * f[c]) as f32))
+        Vec3::from_array(std::array::from_fn(|c| {
+            (self.irradiance[c] * s * f[c]) as f32
+        }))
     }
 }
 

@@ -43,7 +43,9 @@ impl ShadowMask {
         to_sun: DVec3,
         tau_per_mm: f64,
     ) -> Result<Self, ShadowError> {
-        let to_sun = to_sun.try_normalize().ok_or(ShadowError::Direction(to_sun))?;
+        let to_sun = to_sun
+            .try_normalize()
+            .ok_or(ShadowError::Direction(to_sun))?;
         if !(tau_per_mm.is_finite() && tau_per_mm >= 0.0) {
             return Err(ShadowError::Tau(tau_per_mm));
         }
