@@ -67,10 +67,10 @@ pub struct SunPosition {
 
 #[derive(Debug, Error)]
 pub enum BakeError {
-    #[error("{path}: {source}")]
+    #[error("{path}: {error}")]
     Read {
         path: PathBuf,
-        source: std::io::Error,
+        error: std::io::Error,
     },
     #[error(transparent)]
     Weave(#[from] WeaveError),
@@ -78,8 +78,9 @@ pub enum BakeError {
     Geometry(#[from] GeometryError),
     #[error(transparent)]
     Backend(#[from] SelectError),
-    #[error("sun position {label}: {source}")]
-    Sun { label: String, source: SunError },
+    // Errors are shown in the message, not chained as sources, so the CLI prints them once.
+    #[error("sun position {label}: {error}")]
+    Sun { label: String, error: SunError },
     #[error("material {name}: {source}")]
     Medium { name: String, source: MediumError },
     #[error("material {name}: F: {source}")]
@@ -155,9 +156,9 @@ pub fn sun_positions(suns: &[(String, SunParams)]) -> Result<Vec<SunPosition>, B
                     params: *params,
                     sun,
                 })
-                .map_err(|source| BakeError::Sun {
+                .map_err(|error| BakeError::Sun {
                     label: label.clone(),
-                    source,
+                    error,
                 })
         })
         .collect()
@@ -190,9 +191,9 @@ pub fn bake(
             reason: "must be at least 1",
         });
     }
-    let bytes = std::fs::read(weave_path).map_err(|source| BakeError::Read {
+    let bytes = std::fs::read(weave_path).map_err(|error| BakeError::Read {
         path: weave_path.to_owned(),
-        source,
+        error,
     })?;
     let fabric = crate::weave::load(weave_path)?;
     let mut taus: Vec<f64> = fabric.materials.iter().map(|m| m.tau_per_mm).collect();
