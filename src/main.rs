@@ -31,6 +31,8 @@ enum Command {
     Walk(cli::walk::WalkArgs),
     /// Bake the yarn's BSSRDF grid function F to a safetensors file.
     BakeBssrdf(cli::bake_bssrdf::BakeBssrdfArgs),
+    /// Render the fabric in sunlight: linear EXR with L1, L2, L3 layers and a PNG preview.
+    Render(cli::render::RenderArgs),
 }
 
 fn main() -> ExitCode {
@@ -42,6 +44,7 @@ fn main() -> ExitCode {
         Command::Weave(args) => cli::weave::run(args, &cli.global),
         Command::Walk(args) => cli::walk::run(args, &cli.global),
         Command::BakeBssrdf(args) => cli::bake_bssrdf::run(args, &cli.global),
+        Command::Render(args) => cli::render::run(args, &cli.global),
     });
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -4,6 +4,7 @@ pub mod bake_bssrdf;
 pub mod check;
 pub mod sun;
 pub mod export;
+pub mod render;
 pub mod weave;
 pub mod walk;
 

@@ -1,0 +1,373 @@
+//! Cameras: where the eye is, where it looks, and which ray leaves it through each pixel.
+//!
+//! Scene frame as everywhere in the crate: x east, y north, z up, millimetres; the fabric lies
+//! in `z ≈ 0` facing `+z`. Image pixels are row-major from the top-left; pixel `(px, py)`
+//! covers `[px, px + 1] × [py, py + 1]` of the image plane, so its centre is at offset
+//! `(0.5, 0.5)`.
+//!
+//! [`View`] gives the paper's two viewpoints, framed on the fabric's bounds by
+//! [`Camera::framing`]: straight down, and 45° oblique from the south.
+
+use crate::rays::Ray;
+use glam::DVec3;
+use rand::SeedableRng;
+use rand::seq::SliceRandom;
+use rand_pcg::Pcg64Mcg;
+use thiserror::Error;
+
+/// How the image plane maps to rays.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Projection {
+    /// A pinhole with this vertical field of view, degrees (0, 180).
+    Perspective { vertical_fov_deg: f64 },
+    /// Parallel rays; the image spans this height in mm.
+    Orthographic { height_mm: f64 },
+}
+
+/// Why a camera could not be set up.
+#[derive(Debug, Error, PartialEq)]
+pub enum CameraError {
+    #[error("image size {width} × {height}: both sides must be 1 to {max}", max = super::image::MAX_SIDE)]
+    Size { width: usize, height: usize },
+    #[error("camera eye {eye} and target {target} must be finite and distinct")]
+    Placement { eye: DVec3, target: DVec3 },
+    #[error("camera up vector {0} is zero, not finite or parallel to the view direction")]
+    Up(DVec3),
+    #[error("field of view {0}° must lie strictly between 0° and 180°")]
+    FieldOfView(f64),
+    #[error("orthographic height {0} mm must be a positive number")]
+    OrthographicHeight(f64),
+    #[error("scene bounds {lo} – {hi} are empty or not finite")]
+    Bounds { lo: DVec3, hi: DVec3 },
+}
+
+/// The paper shows the fabric from two viewpoints.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum View {
+    /// Straight down onto the fabric, north up in the image.
+    Top,
+    /// From the south, 45° above the fabric's plane, looking at its centre.
+    Oblique,
+}
+
+impl View {
+    /// Short stable name, used in file names (`paper-1200-top.exr`).
+    pub fn name(self) -> &'static str {
+        match self {
+            View::Top => "top",
+            View::Oblique => "oblique",
+        }
+    }
+
+    /// Unit direction from the fabric's centre towards the eye, and the world direction that
+    /// should point up in the image.
+    fn placement(self) -> (DVec3, DVec3) {
+        match self {
+            View::Top => (DVec3::Z, DVec3::Y),
+            View::Oblique => {
+                let (s, c) = 45f64.to_radians().sin_cos();
+                (DVec3::new(0.0, -c, s), DVec3::Z)
+            }
+        }
+    }
+}
+
+/// Vertical field of view of the default pinhole, degrees: a moderate telephoto, so that
+/// perspective foreshortening across the sample stays small, as in a photograph of cloth.
+pub const DEFAULT_FOV_DEG: f64 = 30.0;
+
+/// Fraction of the image left free around the framed bounds, on each side.
+const FRAMING_MARGIN: f64 = 0.03;
+
+/// A camera: eye, orthonormal basis and projection, for an image of `width × height` pixels.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Camera {
+    eye: DVec3,
+    /// Unit view direction.
+    forward: DVec3,
+    /// Unit image-plane axes: `right` along +px, `up` along −py.
+    right: DVec3,
+    up: DVec3,
+    projection: Projection,
+    width: usize,
+    height: usize,
+}
+
+impl Camera {
+    /// A camera at `eye` looking at `target`, with `up` (not parallel to the view) up in the image.
+    pub fn look_at(
+        eye: DVec3,
+        target: DVec3,
+        up: DVec3,
+        projection: Projection,
+        width: usize,
+        height: usize,
+    ) -> Result<Self, CameraError> {
+        if width == 0 || height == 0 || width > super::image::MAX_SIDE || height > super::image::MAX_SIDE
+        {
+            return Err(CameraError::Size { width, height });
+        }
+        let view = target - eye;
+        if !(eye.is_finite() && target.is_finite() && view.length_squared() > 0.0) {
+            return Err(CameraError::Placement { eye, target });
+        }
+        match projection {
+            Projection::Perspective { vertical_fov_deg: f } if !(f > 0.0 && f < 180.0) => {
+                return Err(CameraError::FieldOfView(f));
+            }
+            Projection::Orthographic { height_mm: h } if !(h.is_finite() && h > 0.0) => {
+                return Err(CameraError::OrthographicHeight(h));
+            }
+            _ => {}
+        }
+        let forward = view.normalize();
+        let right = forward.cross(up);
+        if !(right.is_finite() && right.length_squared() > 1e-12) {
+            return Err(CameraError::Up(up));
+        }
+        let right = right.normalize();
+        Ok(Self {
+            eye,
+            forward,
+            right,
+            up: right.cross(forward),
+            projection,
+            width,
+            height,
+        })
+    }
+
+    /// A camera for `view` that frames the box `bounds` (mm) as tightly as the image's aspect
+    /// allows, with a small margin: for a pinhole, the distance is the least that keeps all
+    /// eight corners inside the frustum; orthographically, the height covers them.
+    pub fn framing(
+        view: View,
+        bounds: (DVec3, DVec3),
+        orthographic: bool,
+        width: usize,
+        height: usize,
+    ) -> Result<Self, CameraError> {
+        let (lo, hi) = bounds;
+        if !(lo.is_finite() && hi.is_finite() && lo.cmple(hi).all()) {
+            return Err(CameraError::Bounds { lo, hi });
+        }
+        let centre = 0.5 * (lo + hi);
+        let (to_eye, up_hint) = view.placement();
+        let aspect = width as f64 / height.max(1) as f64;
+        // The basis depends only on the direction, so find it with a unit-distance camera.
+        let probe = Self::look_at(
+            centre + to_eye,
+            centre,
+            up_hint,
+            Projection::Orthographic { height_mm: 1.0 },
+            width,
+            height,
+        )?;
+        let corners = (0..8).map(|i| {
+            let pick = |bit: usize, a: f64, b: f64| if i & bit == 0 { a } else { b };
+            DVec3::new(pick(1, lo.x, hi.x), pick(2, lo.y, hi.y), pick(4, lo.z, hi.z)) - centre
+        });
+        let scale = 1.0 + 2.0 * FRAMING_MARGIN;
+        let radius = (hi - lo).length().max(1e-3);
+        if orthographic {
+            let half = corners
+                .map(|c| c.dot(probe.up).abs().max(c.dot(probe.right).abs() / aspect))
+                .fold(0.0, f64::max);
+            let height_mm = (2.0 * half * scale).max(1e-3);
+            // Far enough back that nothing of the box lies behind the eye.
+            let eye = centre + to_eye * 2.0 * radius;
+            return Self::look_at(
+                eye,
+                centre,
+                up_hint,
+                Projection::Orthographic { height_mm },
+                width,
+                height,
+            );
+        }
+        let tan_v = (DEFAULT_FOV_DEG.to_radians() / 2.0).tan() / scale;
+        let tan_h = tan_v * aspect;
+        // A corner at camera coordinates (r, u, f) relative to the centre is inside when
+        // |r| ≤ tan_h (d + f) and |u| ≤ tan_v (d + f), d the eye's distance from the centre.
+        let distance = corners
+            .map(|c| {
+                let f = c.dot(probe.forward);
+                (c.dot(probe.right).abs() / tan_h - f).max(c.dot(probe.up).abs() / tan_v - f)
+            })
+            .fold(1e-3, f64::max);
+        Self::look_at(
+            centre + to_eye * distance,
+            centre,
+            up_hint,
+            Projection::Perspective {
+                vertical_fov_deg: DEFAULT_FOV_DEG,
+            },
+            width,
+            height,
+        )
+    }
+
+    pub fn width(&self) -> usize {
+        self.width
+    }
+    pub fn height(&self) -> usize {
+        self.height
+    }
+    pub fn eye(&self) -> DVec3 {
+        self.eye
+    }
+    pub fn forward(&self) -> DVec3 {
+        self.forward
+    }
+    pub fn projection(&self) -> Projection {
+        self.projection
+    }
+
+    /// The ray through image point `(px + offset[0], py + offset[1])`; `offset = [0.5, 0.5]`
+    /// is the pixel's centre. Built in `f64` and rounded once.
+    pub fn ray(&self, px: usize, py: usize, offset: [f64; 2]) -> Ray {
+        let h = self.height as f64;
+        // Image-plane coordinates in units of half the image height, +y up.
+        let sx = (2.0 * (px as f64 + offset[0]) - self.width as f64) / h;
+        let sy = (h - 2.0 * (py as f64 + offset[1])) / h;
+        let (origin, dir) = match self.projection {
+            Projection::Perspective { vertical_fov_deg } => {
+                let t = (vertical_fov_deg.to_radians() / 2.0).tan();
+                let d = self.forward + self.right * (sx * t) + self.up * (sy * t);
+                (self.eye, d)
+            }
+            Projection::Orthographic { height_mm } => {
+                let half = height_mm / 2.0;
+                let o = self.eye + self.right * (sx * half) + self.up * (sy * half);
+                (o, self.forward)
+            }
+        };
+        Ray::infinite(origin.as_vec3(), dir.as_vec3())
+            .expect("a validated camera gives finite rays with non-zero directions")
+    }
+}
+
+/// Sub-pixel sample positions of one pixel, each in `[0, 1)²`.
+///
+/// One sample is the pixel centre. `n > 1` samples are stratified in both axes (N-rooks:
+/// sample `i` lies in column stratum `i` and row stratum `π(i)` of an `n × n` grid, jittered
+/// within it), from a generator seeded by `seed` and the pixel's index alone: the pattern does
+/// not depend on which thread renders the pixel, or in what order.
+pub fn pixel_samples(n: usize, seed: u64, pixel: u64) -> Vec<[f64; 2]> {
+    use rand::Rng;
+    if n <= 1 {
+        return vec![[0.5, 0.5]];
+    }
+    // SplitMix64-style mixing so neighbouring pixels get unrelated streams.
+    let mut z = seed ^ pixel.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    let mut rng = Pcg64Mcg::seed_from_u64(z ^ (z >> 31));
+    let mut rows: Vec<usize> = (0..n).collect();
+    rows.shuffle(&mut rng);
+    let cell = 1.0 / n as f64;
+    rows.into_iter()
+        .enumerate()
+        .map(|(col, row)| {
+            [
+                (col as f64 + rng.random::<f64>()) * cell,
+                (row as f64 + rng.random::<f64>()) * cell,
+            ]
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn fabric_box() -> (DVec3, DVec3) {
+        (DVec3::new(-10.0, -5.0, -0.4), DVec3::new(10.0, 5.0, 0.4))
+    }
+
+    #[test]
+    fn centre_pixel_ray_looks_at_the_target() {
+        let cam = Camera::framing(View::Oblique, fabric_box(), false, 101, 51).unwrap();
+        let ray = cam.ray(50, 25, [0.5, 0.5]);
+        let to_centre = (-cam.eye()).normalize().as_vec3();
+        assert!(ray.dir().dot(to_centre) > 1.0 - 1e-6);
+        // 45° above the plane, from the south.
+        assert!((cam.forward().z + 45f64.to_radians().sin()).abs() < 1e-12);
+        assert!(cam.forward().y > 0.0);
+    }
+
+    #[test]
+    fn framing_keeps_every_corner_inside_and_touches_one_side() {
+        for view in [View::Top, View::Oblique] {
+            for ortho in [false, true] {
+                let (w, h) = (64, 48);
+                let cam = Camera::framing(view, fabric_box(), ortho, w, h).unwrap();
+                let (lo, hi) = fabric_box();
+                // Project each corner back to pixel coordinates.
+                let mut max_extent: f64 = 0.0;
+                for i in 0..8 {
+                    let pick = |bit: usize, a: f64, b: f64| if i & bit == 0 { a } else { b };
+                    let c = DVec3::new(pick(1, lo.x, hi.x), pick(2, lo.y, hi.y), pick(4, lo.z, hi.z));
+                    let rel = c - cam.eye;
+                    let f = rel.dot(cam.forward);
+                    assert!(f > 0.0, "{view:?} corner behind the eye");
+                    let (sx, sy) = match cam.projection {
+                        Projection::Perspective { vertical_fov_deg } => {
+                            let t = (vertical_fov_deg.to_radians() / 2.0).tan();
+                            (rel.dot(cam.right) / (f * t), rel.dot(cam.up) / (f * t))
+                        }
+                        Projection::Orthographic { height_mm } => {
+                            (rel.dot(cam.right) / (height_mm / 2.0), rel.dot(cam.up) / (height_mm / 2.0))
+                        }
+                    };
+                    let aspect = w as f64 / h as f64;
+                    assert!(sx.abs() <= aspect + 1e-9 && sy.abs() <= 1.0 + 1e-9);
+                    max_extent = max_extent.max((sx / aspect).abs()).max(sy.abs());
+                }
+                // Tight: the outermost corner sits at the margin.
+                let expected = 1.0 / (1.0 + 2.0 * FRAMING_MARGIN);
+                assert!((max_extent - expected).abs() < 1e-9, "{view:?} {ortho}: {max_extent}");
+            }
+        }
+    }
+
+    #[test]
+    fn top_view_has_north_up_and_east_right() {
+        let cam = Camera::framing(View::Top, fabric_box(), false, 32, 32).unwrap();
+        let top = cam.ray(16, 0, [0.5, 0.5]).dir();
+        let right = cam.ray(31, 16, [0.5, 0.5]).dir();
+        assert!(top.y > 0.0 && right.x > 0.0);
+        assert!(cam.forward().z < -1.0 + 1e-12);
+    }
+
+    #[test]
+    fn bad_cameras_are_refused() {
+        let p = Projection::Perspective { vertical_fov_deg: 30.0 };
+        let e = Camera::look_at(DVec3::Z, DVec3::ZERO, DVec3::Z, p, 8, 8);
+        assert_eq!(e, Err(CameraError::Up(DVec3::Z)));
+        let e = Camera::look_at(DVec3::Z, DVec3::Z, DVec3::Y, p, 8, 8);
+        assert!(matches!(e, Err(CameraError::Placement { .. })));
+        let bad_fov = Projection::Perspective { vertical_fov_deg: 180.0 };
+        let e = Camera::look_at(DVec3::Z, DVec3::ZERO, DVec3::Y, bad_fov, 8, 8);
+        assert_eq!(e, Err(CameraError::FieldOfView(180.0)));
+        let e = Camera::look_at(DVec3::Z, DVec3::ZERO, DVec3::Y, p, 0, 8);
+        assert!(matches!(e, Err(CameraError::Size { .. })));
+        let nan = (DVec3::NAN, DVec3::ONE);
+        assert!(Camera::framing(View::Top, nan, false, 8, 8).is_err());
+    }
+
+    #[test]
+    fn samples_are_stratified_and_depend_only_on_seed_and_pixel() {
+        assert_eq!(pixel_samples(1, 7, 3), vec![[0.5, 0.5]]);
+        let n = 9;
+        let s = pixel_samples(n, 7, 12345);
+        assert_eq!(s, pixel_samples(n, 7, 12345));
+        assert_ne!(s, pixel_samples(n, 7, 12346));
+        let mut cols: Vec<usize> = s.iter().map(|p| (p[0] * n as f64) as usize).collect();
+        let mut rows: Vec<usize> = s.iter().map(|p| (p[1] * n as f64) as usize).collect();
+        cols.sort();
+        rows.sort();
+        assert_eq!(cols, (0..n).collect::<Vec<_>>());
+        assert_eq!(rows, (0..n).collect::<Vec<_>>());
+    }
+}

@@ -1,0 +1,155 @@
+//! Direct sunlight only: the paper's L1 (shadowed Phong) evaluated per camera hit, with
+//! `L2 = L3 = 0`.
+//!
+//! This is the renderer's own, complete-as-far-as-it-goes [`SurfaceRadiance`]: it lets the
+//! render loop, the CLI and their tests run on real light before the full method lands. The
+//! full method — shadow masks on the `(u,v)` grids, the BSSRDF gather L2 and the inter-yarn
+//! bounce L3 — comes from `light` (the bake's `BakedLighting`), behind the same trait.
+//!
+//! `L1 = E_sun · G · [K_d (n·l) + K_s max(0, r·v)^c]`, `r = 2(n·l)n − l` the sun's mirror
+//! direction, `G = exp(−τ L)` with `L` the length of the shadow ray inside *other* yarns
+//! (`RayBackend::attenuation_length`). `K_d` and `K_s` are read as BRDF values per steradian,
+//! as the paper writes the formula, so with the sun's irradiance `E_sun` in W/m² the result is
+//! a radiance in W/(m² sr). Points facing away from the sun get no L1.
+
+use crate::geometry::FabricGeometry;
+use crate::light::sun::Sun;
+use crate::light::{RadianceComponents, SurfacePoint, SurfaceRadiance};
+use crate::rays::{Ray, RayBackend};
+use crate::weave::{Fabric, Material};
+use glam::{DVec3, Vec3};
+use thiserror::Error;
+
+/// Why direct lighting could not be set up.
+#[derive(Debug, Error, PartialEq)]
+pub enum DirectError {
+    #[error("the sun is below the horizon: there is no direct light")]
+    SunDown,
+    #[error("geometry has {geometry} yarns but the fabric {fabric}")]
+    YarnCount { geometry: usize, fabric: usize },
+    #[error("yarn {yarn} names material {material}, but the fabric has {count}")]
+    Material {
+        yarn: usize,
+        material: usize,
+        count: usize,
+    },
+}
+
+/// Shadow rays start this far out along the normal, mm: well above f32 rounding at the scale
+/// of a fabric sample (1e-5 mm at 20 mm), well below a yarn's radius.
+const SHADOW_OFFSET_MM: f64 = 1e-3;
+
+/// Phong terms of one yarn's surface.
+#[derive(Clone, Copy, Debug)]
+struct Surface {
+    kd: DVec3,
+    ks: f64,
+    exponent: f64,
+}
+
+/// Direct sun on every yarn, shadowed through the others (see the module docs).
+pub struct DirectSunLight<'a> {
+    backend: &'a dyn RayBackend,
+    surfaces: Vec<Surface>,
+    /// Unit direction towards the sun.
+    to_sun: DVec3,
+    /// Direct normal irradiance per linear-sRGB channel, W/m².
+    sun_rgb: DVec3,
+    /// Extinction used for `exp(−τ L)`, 1/mm.
+    shadow_tau: f64,
+}
+
+impl<'a> DirectSunLight<'a> {
+    /// Direct light of `sun` on `geometry` (built from `fabric`), shadow rays through
+    /// `backend` (built from `geometry.tubes()`).
+    ///
+    /// The backend reports one total length inside yarns per shadow ray, not one per yarn, so
+    /// `τ` is one number: the fabric's, when all its materials share it (as in the paper);
+    /// otherwise the largest, which errs towards darker shadows.
+    pub fn new(
+        fabric: &Fabric,
+        geometry: &FabricGeometry,
+        backend: &'a dyn RayBackend,
+        sun: &Sun,
+    ) -> Result<Self, DirectError> {
+        if !sun.above_horizon {
+            return Err(DirectError::SunDown);
+        }
+        if geometry.yarns().len() != fabric.yarns.len() {
+            return Err(DirectError::YarnCount {
+                geometry: geometry.yarns().len(),
+                fabric: fabric.yarns.len(),
+            });
+        }
+        let surfaces = geometry
+            .yarns()
+            .iter()
+            .enumerate()
+            .map(|(yarn, y)| {
+                let material: &Material =
+                    fabric
+                        .materials
+                        .get(y.material())
+                        .ok_or(DirectError::Material {
+                            yarn,
+                            material: y.material(),
+                            count: fabric.materials.len(),
+                        })?;
+                Ok::<_, DirectError>(Surface {
+                    kd: DVec3::from_array(material.kd),
+                    ks: material.ks,
+                    exponent: material.phong_exponent,
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let shadow_tau = fabric
+            .materials
+            .iter()
+            .map(|m| m.tau_per_mm)
+            .fold(0.0, f64::max);
+        Ok(Self {
+            backend,
+            surfaces,
+            to_sun: sun.direction(),
+            sun_rgb: DVec3::from_array(sun.rgb),
+            shadow_tau,
+        })
+    }
+
+    /// `G = exp(−τ L)` of the ray from `point` towards the sun, through yarns other than its own.
+    pub fn transmittance(&self, point: &SurfacePoint) -> f64 {
+        let origin = point.position + point.frame.z * SHADOW_OFFSET_MM;
+        let Ok(ray) = Ray::infinite(origin.as_vec3(), self.to_sun.as_vec3()) else {
+            return 0.0;
+        };
+        let length = self.backend.attenuation_length(&ray, Some(point.yarn));
+        (-self.shadow_tau * f64::from(length)).exp()
+    }
+}
+
+impl SurfaceRadiance for DirectSunLight<'_> {
+    fn radiance(&self, point: &SurfacePoint, to_viewer: DVec3) -> RadianceComponents {
+        let n = point.frame.z;
+        let l = self.to_sun;
+        let cos_l = n.dot(l);
+        let Some(surface) = self.surfaces.get(point.yarn as usize) else {
+            return RadianceComponents::default();
+        };
+        if cos_l <= 0.0 || n.dot(to_viewer) <= 0.0 {
+            return RadianceComponents::default();
+        }
+        let g = self.transmittance(point);
+        if g == 0.0 {
+            return RadianceComponents::default();
+        }
+        let mirror = 2.0 * cos_l * n - l;
+        let glossy = surface.ks * mirror.dot(to_viewer).max(0.0).powf(surface.exponent);
+        let reflectance = surface.kd * cos_l + DVec3::splat(glossy);
+        let l1 = self.sun_rgb * g * reflectance;
+        RadianceComponents {
+            l1: l1.as_vec3(),
+            l2: Vec3::ZERO,
+            l3: Vec3::ZERO,
+        }
+    }
+}

@@ -1,0 +1,200 @@
+//! The render loop: one camera ray per sample through a [`RayBackend`], the hit mapped to the
+//! yarn's `(u, v)` and local frame, radiance from a [`SurfaceRadiance`], written to a
+//! [`LinearImage`] with its layers.
+//!
+//! Layers (EXR channel names):
+//! - `R`, `G`, `B`: `L1 + L2 + L3`, linear sRGB, W/(m² sr), averaged over the pixel's samples
+//!   (plus [`BACKGROUND`] for the samples that missed);
+//! - `L1.*`, `L2.*`, `L3.*`: the three components, averaged the same way (with a black
+//!   background they sum to RGB);
+//! - `yarn_id.Y`: index of the yarn seen, `−1` where no yarn is;
+//! - `depth.Z`: distance from the eye along the ray to the hit, mm; `+∞` where no yarn is
+//!   (the OpenEXR convention for empty depth);
+//! - `normal.X/Y/Z`: the shading normal (the round tube's outward normal), world frame; zero
+//!   where no yarn is.
+//!
+//! Ids, depth and normals cannot be averaged meaningfully, so they come from the pixel's first
+//! sample (its centre with one sample per pixel).
+//!
+//! Background: rays that miss every yarn see [`BACKGROUND`], black — the fabric sample is
+//! shown alone, as if in front of a black velvet, so that no light is added that the method
+//! did not compute.
+//!
+//! Pixels are independent and their samples depend only on the seed and the pixel's index
+//! ([`pixel_samples`]), so the image is the same whatever the number of threads.
+
+use super::camera::{Camera, pixel_samples};
+use super::image::{ImageError, LinearImage};
+use crate::geometry::FabricGeometry;
+use crate::geometry::tube::segment_of_triangle;
+use crate::geometry::uv::SurfaceFrame;
+use crate::light::{RadianceComponents, SurfacePoint, SurfaceRadiance};
+use crate::rays::select::{self, TubeShape};
+use crate::rays::{Hit, RayBackend};
+use glam::Vec3;
+use rayon::prelude::*;
+
+/// Radiance of rays that meet no yarn, linear sRGB, W/(m² sr).
+pub const BACKGROUND: [f32; 3] = [0.0; 3];
+
+/// How to sample the image.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct RenderSettings {
+    /// Samples per pixel (at least 1; 1 traces the pixel centre only).
+    pub samples_per_pixel: usize,
+    /// Seed of the sub-pixel pattern.
+    pub seed: u64,
+}
+
+impl Default for RenderSettings {
+    fn default() -> Self {
+        Self {
+            samples_per_pixel: 1,
+            seed: 1,
+        }
+    }
+}
+
+/// What one camera sample found.
+#[derive(Clone, Copy, Debug, Default)]
+struct Sample {
+    radiance: RadianceComponents,
+    /// `(yarn, distance mm, normal)` if a yarn was hit.
+    surface: Option<(u32, f32, Vec3)>,
+}
+
+/// The surface point of a camera hit on `geometry`, `(u, v)` and frame from the exact round
+/// tube (not the backend's tessellation), found near the hit's primitive.
+pub fn surface_point(geometry: &FabricGeometry, shape: TubeShape, hit: &Hit) -> SurfacePoint {
+    let yarn = &geometry.yarns()[hit.yarn as usize];
+    let surface = yarn.surface();
+    let segments = surface.samples().len() - 1;
+    let hint = match shape {
+        TubeShape::Polygon(sides) => segment_of_triangle(hit.primitive as usize, sides, segments),
+        _ => hit.primitive as usize,
+    };
+    let uv = surface.uv_of(hit.point.as_dvec3(), Some(hint));
+    // The axis frame at the nearest axis point gives both the point and the frame without
+    // inverting the arc length again.
+    let axis = surface.axis_frame_at(uv.t);
+    let outward = axis.radial(uv.u);
+    SurfacePoint {
+        yarn: hit.yarn,
+        u: uv.u,
+        v: uv.v,
+        position: surface.spline().position(uv.t) + surface.radius() * outward,
+        frame: SurfaceFrame {
+            x: axis.tangent,
+            y: outward.cross(axis.tangent),
+            z: outward,
+        },
+    }
+}
+
+/// Renders `geometry` seen by `camera`, hits from `backend` (built on `geometry.tubes()`),
+/// light from `light`. `on_row` is called once per finished row (for progress bars).
+pub fn render(
+    camera: &Camera,
+    geometry: &FabricGeometry,
+    backend: &dyn RayBackend,
+    light: &dyn SurfaceRadiance,
+    settings: &RenderSettings,
+    on_row: &(dyn Fn() + Sync),
+) -> Result<LinearImage, ImageError> {
+    let (width, height) = (camera.width(), camera.height());
+    // A backend not in the table (e.g. a test's own) gets segment-index hints.
+    let shape = select::info(backend.name()).map_or(TubeShape::MitredCylinders, |i| i.shape);
+    let spp = settings.samples_per_pixel.max(1);
+
+    let trace = |px: usize, py: usize, offset: [f64; 2]| -> Sample {
+        let ray = camera.ray(px, py, offset);
+        let Some(hit) = backend.closest_hit(&ray) else {
+            return Sample::default();
+        };
+        if hit.yarn as usize >= geometry.yarns().len() {
+            return Sample::default();
+        }
+        let point = surface_point(geometry, shape, &hit);
+        let to_viewer = -ray.dir().as_dvec3();
+        Sample {
+            radiance: light.radiance(&point, to_viewer),
+            surface: Some((hit.yarn, hit.t, point.frame.z.as_vec3())),
+        }
+    };
+
+    let rows: Vec<Vec<Pixel>> = (0..height)
+        .into_par_iter()
+        .map(|py| {
+            let row = (0..width)
+                .map(|px| {
+                    let index = (py * width + px) as u64;
+                    let offsets = pixel_samples(spp, settings.seed, index);
+                    let mut sum = [Vec3::ZERO; 3];
+                    let mut misses = 0usize;
+                    let mut first = None;
+                    for (i, &offset) in offsets.iter().enumerate() {
+                        let s = trace(px, py, offset);
+                        let r = s.radiance;
+                        sum[0] += r.l1;
+                        sum[1] += r.l2;
+                        sum[2] += r.l3;
+                        misses += usize::from(s.surface.is_none());
+                        if i == 0 {
+                            first = s.surface;
+                        }
+                    }
+                    let scale = 1.0 / offsets.len() as f32;
+                    Pixel {
+                        components: sum.map(|c| c * scale),
+                        background: misses as f32 * scale,
+                        surface: first,
+                    }
+                })
+                .collect();
+            on_row();
+            row
+        })
+        .collect();
+
+    let pixels: Vec<Pixel> = rows.into_iter().flatten().collect();
+    let layer = |k: usize| -> Vec<[f32; 3]> {
+        pixels
+            .iter()
+            .map(|p| p.components[k].to_array())
+            .collect()
+    };
+    let background = Vec3::from_array(BACKGROUND);
+    let rgb: Vec<[f32; 3]> = pixels
+        .iter()
+        .map(|p| {
+            let [l1, l2, l3] = p.components;
+            (l1 + l2 + l3 + background * p.background).to_array()
+        })
+        .collect();
+    let mut image = LinearImage::from_rgb(width, height, rgb)?;
+    image.add_rgb_layer("L1", &layer(0))?;
+    image.add_rgb_layer("L2", &layer(1))?;
+    image.add_rgb_layer("L3", &layer(2))?;
+    let of_surface = |f: &dyn Fn(&(u32, f32, Vec3)) -> f32, empty: f32| -> Vec<f32> {
+        pixels
+            .iter()
+            .map(|p| p.surface.as_ref().map_or(empty, f))
+            .collect()
+    };
+    image.add_channel("yarn_id.Y", of_surface(&|s| s.0 as f32, -1.0))?;
+    image.add_channel("depth.Z", of_surface(&|s| s.1, f32::INFINITY))?;
+    for (c, name) in ["normal.X", "normal.Y", "normal.Z"].into_iter().enumerate() {
+        image.add_channel(name, of_surface(&|s| s.2[c], 0.0))?;
+    }
+    Ok(image)
+}
+
+/// One finished pixel: the mean of each component over its samples, and the first sample's
+/// surface.
+#[derive(Clone, Copy, Debug)]
+struct Pixel {
+    components: [Vec3; 3],
+    /// Fraction of the samples that missed every yarn.
+    background: f32,
+    surface: Option<(u32, f32, Vec3)>,
+}

@@ -1,0 +1,223 @@
+//! `weavelight render` run as a user runs it, on the paper's weave, at small sizes; the EXRs
+//! are read back from disk.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use weavelight::light::sun::{LocalTime, Sun, SunParams};
+use weavelight::render::image::{LinearImage, read_exr};
+
+const PAPER: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/weaves/paper.toml");
+
+/// Every layer besides R, G, B.
+const LAYERS: [&str; 14] = [
+    "L1.R", "L1.G", "L1.B", "L2.R", "L2.G", "L2.B", "L3.R", "L3.G", "L3.B", "yarn_id.Y",
+    "depth.Z", "normal.X", "normal.Y", "normal.Z",
+];
+
+fn weavelight(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_weavelight"))
+        .args(args)
+        .output()
+        .expect("the weavelight binary runs")
+}
+
+/// Renders the paper's weave at 48 × 32 into `out` with `extra` flags; returns the JSON report.
+fn render(out: &Path, extra: &[&str]) -> serde_json::Value {
+    let out_dir = out.to_str().unwrap();
+    let base = ["render", PAPER, "--width", "48", "--height", "32", "--out", out_dir, "--json"];
+    let run = weavelight(&[&base[..], extra].concat());
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    serde_json::from_slice(&run.stdout).expect("stdout is exactly one JSON object")
+}
+
+fn written(report: &serde_json::Value) -> Vec<(PathBuf, PathBuf)> {
+    report["images"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|i| {
+            (
+                PathBuf::from(i["exr"].as_str().unwrap()),
+                PathBuf::from(i["png"].as_str().unwrap()),
+            )
+        })
+        .collect()
+}
+
+/// Radiance layers finite and non-negative, depth and normals consistent with the id layer;
+/// returns the number of pixels that see a lit yarn.
+fn check_layers(image: &LinearImage) -> usize {
+    for name in LAYERS {
+        assert!(image.channel(name).is_some(), "no layer {name}");
+    }
+    for p in image.rgb() {
+        assert!(p.iter().all(|c| c.is_finite() && *c >= 0.0), "{p:?}");
+    }
+    for name in &LAYERS[..9] {
+        let values = image.channel(name).unwrap();
+        assert!(values.iter().all(|c| c.is_finite() && *c >= 0.0), "{name}");
+    }
+    let ids = image.channel("yarn_id.Y").unwrap();
+    let depth = image.channel("depth.Z").unwrap();
+    let normal: Vec<&[f32]> = ["normal.X", "normal.Y", "normal.Z"]
+        .map(|n| image.channel(n).unwrap())
+        .to_vec();
+    let mut lit = 0;
+    for (i, &id) in ids.iter().enumerate() {
+        if id >= 0.0 {
+            assert!(id < 40.0 && id.fract() == 0.0, "yarn id {id}");
+            assert!(depth[i].is_finite() && depth[i] > 0.0);
+            let n2: f32 = normal.iter().map(|c| c[i] * c[i]).sum();
+            assert!((n2 - 1.0).abs() < 1e-4);
+            lit += usize::from(image.rgb()[i].iter().any(|c| *c > 0.0));
+        } else {
+            assert_eq!(id, -1.0);
+            assert!(depth[i].is_infinite());
+            assert_eq!(image.rgb()[i], [0.0; 3]);
+        }
+    }
+    lit
+}
+
+/// Mean of the beauty pass over the pixels that see a yarn.
+fn mean_on_yarns(image: &LinearImage) -> [f64; 3] {
+    let ids = image.channel("yarn_id.Y").unwrap();
+    let mut sum = [0.0; 3];
+    let mut n = 0.0;
+    for (p, id) in image.rgb().iter().zip(ids) {
+        if *id >= 0.0 {
+            for c in 0..3 {
+                sum[c] += f64::from(p[c]);
+            }
+            n += 1.0;
+        }
+    }
+    sum.map(|s| s / n)
+}
+
+#[test]
+fn paper_at_noon_and_five_writes_exr_with_layers_and_metadata() {
+    let dir = tempfile::tempdir().unwrap();
+    let report = render(dir.path(), &["--times", "12:00,17:00", "--view", "top,oblique"]);
+    let files = written(&report);
+    assert_eq!(files.len(), 4);
+    let names: Vec<String> = files
+        .iter()
+        .map(|(e, _)| e.file_name().unwrap().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(
+        names,
+        ["paper-1200-top.exr", "paper-1200-oblique.exr", "paper-1700-top.exr", "paper-1700-oblique.exr"]
+    );
+    let weave = weavelight::weave::load(Path::new(PAPER)).unwrap();
+    let mut means = Vec::new();
+    for ((exr, png), entry) in files.iter().zip(report["images"].as_array().unwrap()) {
+        assert!(png.is_file());
+        let image = read_exr(exr).unwrap();
+        assert_eq!((image.width(), image.height()), (48, 32));
+        let lit = check_layers(&image);
+        assert!(lit > 48 * 32 / 4, "{}: only {lit} lit pixels", exr.display());
+        for key in ["date", "time", "latitude_deg", "longitude_deg", "utc_offset_h", "weave", "view"] {
+            assert!(image.metadata(&format!("weavelight/{key}")).is_some(), "no {key}");
+        }
+        assert_eq!(image.metadata("weavelight/date"), Some("2026-06-21"));
+        let elevation: f64 = image.metadata("weavelight/sun_elevation_deg").unwrap().parse().unwrap();
+        assert_eq!(elevation, entry["sun_elevation_deg"].as_f64().unwrap());
+        let azimuth: f64 = image.metadata("weavelight/sun_azimuth_deg").unwrap().parse().unwrap();
+        assert!((0.0..360.0).contains(&azimuth));
+        // The weave's colours: lit red warp is red, lit green weft green.
+        let ids = image.channel("yarn_id.Y").unwrap();
+        for (p, &id) in image.rgb().iter().zip(ids) {
+            if id >= 0.0 && p[0] + p[1] > 0.0 {
+                let material = &weave.materials[weave.yarns[id as usize].material];
+                match material.name.as_str() {
+                    "red" => assert!(p[0] > p[1], "red yarn {id}: {p:?}"),
+                    "green" => assert!(p[1] > p[0], "green yarn {id}: {p:?}"),
+                    other => panic!("material {other}"),
+                }
+            }
+        }
+        means.push(mean_on_yarns(&image));
+    }
+    // A higher, stronger noon sun lights the fabric more than the five o'clock one.
+    for (noon, five) in [(0, 2), (1, 3)] {
+        let sum = |m: [f64; 3]| m.iter().sum::<f64>();
+        assert!(sum(means[noon]) > sum(means[five]), "{:?} vs {:?}", means[noon], means[five]);
+    }
+}
+
+#[test]
+fn same_image_whatever_the_thread_count() {
+    let one = tempfile::tempdir().unwrap();
+    let two = tempfile::tempdir().unwrap();
+    let flags = ["--time", "17:00", "--spp", "4", "--seed", "9"];
+    let a = render(one.path(), &[&["--threads", "1"], &flags[..]].concat());
+    let b = render(two.path(), &[&["--threads", "2"], &flags[..]].concat());
+    assert_eq!(a["threads"], 1);
+    assert_eq!(b["threads"], 2);
+    let (exr_a, png_a) = &written(&a)[0];
+    let (exr_b, png_b) = &written(&b)[0];
+    let (ia, ib) = (read_exr(exr_a).unwrap(), read_exr(exr_b).unwrap());
+    assert_eq!(ia.rgb(), ib.rgb());
+    for name in LAYERS {
+        let (ca, cb) = (ia.channel(name).unwrap(), ib.channel(name).unwrap());
+        assert!(ca.iter().zip(cb).all(|(x, y)| x.to_bits() == y.to_bits()), "{name}");
+    }
+    assert_eq!(std::fs::read(png_a).unwrap(), std::fs::read(png_b).unwrap());
+    // A different seed moves the sub-pixel samples, and so the image.
+    let three = tempfile::tempdir().unwrap();
+    let c = render(three.path(), &["--time", "17:00", "--spp", "4", "--seed", "10"]);
+    assert_ne!(read_exr(&written(&c)[0].0).unwrap().rgb(), ia.rgb());
+}
+
+/// The local time on 21 June 2026 in Moscow when the evening sun stands `elevation_deg`
+/// (apparent) above the horizon, by bisection on the sun model itself.
+fn evening_time_at_elevation(elevation_deg: f64) -> LocalTime {
+    let at = |seconds: f64| {
+        let s = seconds.round();
+        let time = LocalTime::new((s / 3600.0) as u32, ((s % 3600.0) / 60.0) as u32, s % 60.0).unwrap();
+        let sun = Sun::compute(&SunParams { time, ..SunParams::default() }).unwrap();
+        (time, sun.apparent_elevation_deg)
+    };
+    let (mut lo, mut hi) = (17.0 * 3600.0, 23.0 * 3600.0);
+    assert!(at(lo).1 > elevation_deg && at(hi).1 < elevation_deg);
+    while hi - lo > 1.0 {
+        let mid = 0.5 * (lo + hi);
+        if at(mid).1 > elevation_deg { lo = mid } else { hi = mid }
+    }
+    at(lo).0
+}
+
+#[test]
+fn sun_half_a_degree_up_gives_finite_non_negative_images() {
+    let time = evening_time_at_elevation(0.5);
+    let dir = tempfile::tempdir().unwrap();
+    let report = render(dir.path(), &["--time", &time.to_string(), "--view", "top,oblique"]);
+    for (entry, (exr, _)) in report["images"].as_array().unwrap().iter().zip(written(&report)) {
+        let elevation = entry["sun_elevation_deg"].as_f64().unwrap();
+        assert!((elevation - 0.5).abs() < 0.01, "{elevation}");
+        let image = read_exr(&exr).unwrap();
+        let lit = check_layers(&image);
+        // Grazing light still reaches the yarns' sunward flanks.
+        assert!(lit > 0, "{}: no lit pixel", exr.display());
+    }
+}
+
+#[test]
+fn night_and_bad_input_are_refused_with_the_reason() {
+    let dir = tempfile::tempdir().unwrap();
+    let out_dir = dir.path().to_str().unwrap();
+    let night = weavelight(&["render", PAPER, "--time", "23:30", "--out", out_dir]);
+    assert!(!night.status.success());
+    let err = String::from_utf8_lossy(&night.stderr);
+    assert!(err.contains("below the horizon"), "{err}");
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "nothing written");
+
+    let missing = weavelight(&["render", "no/such/weave.toml", "--out", out_dir]);
+    assert!(!missing.status.success());
+    assert!(String::from_utf8_lossy(&missing.stderr).contains("no/such/weave.toml"));
+
+    let zero = weavelight(&["render", PAPER, "--width", "0", "--out", out_dir]);
+    assert!(!zero.status.success());
+    assert!(String::from_utf8_lossy(&zero.stderr).contains("image size"));
+}

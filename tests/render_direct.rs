@@ -1,0 +1,209 @@
+//! Direct sunlight and the render loop against closed-form answers on hand-built fabrics.
+
+use glam::DVec3;
+use weavelight::geometry::{FabricGeometry, GeometryOptions};
+use weavelight::light::sun::Sun;
+use weavelight::light::{SurfacePoint, SurfaceRadiance};
+use weavelight::rays::select;
+use weavelight::render::camera::{Camera, Projection};
+use weavelight::render::direct::DirectSunLight;
+use weavelight::render::integrator::{self, RenderSettings};
+use weavelight::weave::{Fabric, Material, YarnPath, YarnSet};
+
+const RADIUS: f64 = 0.2;
+const TAU: f64 = 5.0;
+const KD: [f64; 3] = [0.09, 0.02, 0.03];
+const KS: f64 = 0.04;
+
+fn material(name: &str) -> Material {
+    Material {
+        name: name.into(),
+        tau_per_mm: TAU,
+        albedo: [0.9, 0.2, 0.3],
+        kd: KD,
+        ks: KS,
+        phong_exponent: 10.0,
+        hg_g: 0.0,
+        ior: None,
+    }
+}
+
+fn straight(set: YarnSet, index: usize, from: DVec3, to: DVec3) -> YarnPath {
+    YarnPath {
+        set,
+        index,
+        radius_mm: RADIUS,
+        material: 0,
+        control_points: vec![from, 0.5 * (from + to), to],
+        periodic: false,
+    }
+}
+
+/// A straight warp yarn along x in z = 0 and, if `with_cover`, a weft yarn along y crossing
+/// above it at z = 1 mm.
+fn fabric(with_cover: bool) -> Fabric {
+    let mut yarns = vec![straight(
+        YarnSet::Warp,
+        0,
+        DVec3::new(-3.0, 0.0, 0.0),
+        DVec3::new(3.0, 0.0, 0.0),
+    )];
+    if with_cover {
+        yarns.push(straight(
+            YarnSet::Weft,
+            0,
+            DVec3::new(0.0, -3.0, 1.0),
+            DVec3::new(0.0, 3.0, 1.0),
+        ));
+    }
+    Fabric {
+        name: "test".into(),
+        materials: vec![material("red")],
+        yarns,
+        repeat: None,
+    }
+}
+
+/// A sun in the zenith with white light of 1000 W/m² per channel.
+fn zenith_sun() -> Sun {
+    Sun {
+        elevation_deg: 90.0,
+        apparent_elevation_deg: 90.0,
+        azimuth_deg: 0.0,
+        zenith_deg: 0.0,
+        air_mass: Some(1.0),
+        declination_deg: 0.0,
+        distance_au: 1.0,
+        irradiance_w_m2: 1000.0,
+        illuminance_lux: 1.0e5,
+        rgb: [1000.0; 3],
+        above_horizon: true,
+    }
+}
+
+/// The point of yarn 0 at `(u, v)`, as the renderer builds it.
+fn point(geometry: &FabricGeometry, u: f64, v: f64) -> SurfacePoint {
+    let surface = geometry.yarns()[0].surface();
+    SurfacePoint {
+        yarn: 0,
+        u,
+        v,
+        position: surface.point(u, v),
+        frame: surface.frame(u, v),
+    }
+}
+
+#[test]
+fn lit_top_of_a_yarn_gives_the_phong_formula() {
+    let fabric = fabric(false);
+    let geometry = FabricGeometry::build(&fabric, &GeometryOptions::default()).unwrap();
+    let backend = select::backends(geometry.tubes(), &["obvhs-segments"]).unwrap();
+    let light = DirectSunLight::new(&fabric, &geometry, backend[0].as_ref(), &zenith_sun()).unwrap();
+    // u = 0 faces +z: normal, light and view all along +z, so the mirror term is K_s.
+    let top = point(&geometry, 0.0, 1.0);
+    assert!((top.frame.z - DVec3::Z).length() < 1e-9);
+    let c = light.radiance(&top, DVec3::Z);
+    for k in 0..3 {
+        let want = 1000.0 * (KD[k] + KS);
+        assert!((f64::from(c.l1[k]) - want).abs() < 1e-3 * want, "{k}: {} vs {want}", c.l1[k]);
+    }
+    assert_eq!(c.l2, glam::Vec3::ZERO);
+    assert_eq!(c.l3, glam::Vec3::ZERO);
+    // 60° round the yarn the normal is tilted 60°: diffuse halves, and seen from the mirror
+    // direction of the sun the glossy lobe is at its peak again.
+    let side = point(&geometry, 1.0 / 6.0, 1.0);
+    let n = side.frame.z;
+    assert!((n.z - 0.5).abs() < 1e-9);
+    let mirror = 2.0 * n.z * n - DVec3::Z;
+    let c = light.radiance(&side, mirror);
+    let want = 1000.0 * (KD[0] * 0.5 + KS);
+    assert!((f64::from(c.l1[0]) - want).abs() < 1e-3 * want);
+    // The underside faces away from the sun.
+    let under = point(&geometry, 0.5, 1.0);
+    assert_eq!(light.radiance(&under, -DVec3::Z).l1, glam::Vec3::ZERO);
+}
+
+#[test]
+fn shadow_of_a_crossing_yarn_is_exp_of_minus_tau_times_its_chord() {
+    let fabric = fabric(true);
+    let geometry = FabricGeometry::build(&fabric, &GeometryOptions::default()).unwrap();
+    for name in ["obvhs-segments", "analytic"] {
+        let backend = select::backends(geometry.tubes(), &[name]).unwrap();
+        let light =
+            DirectSunLight::new(&fabric, &geometry, backend[0].as_ref(), &zenith_sun()).unwrap();
+        // Yarn 0's top at x = 0 lies right under the axis of yarn 1: the sun's ray crosses
+        // it along a diameter.
+        let v_under = 3.0;
+        let under = point(&geometry, 0.0, v_under);
+        assert!(under.position.x.abs() < 1e-9, "{}", under.position);
+        let g = light.transmittance(&under);
+        let want = (-TAU * 2.0 * RADIUS).exp();
+        assert!((g - want).abs() < 1e-4, "{name}: G = {g}, want {want}");
+        let c = light.radiance(&under, DVec3::Z);
+        let lit = 1000.0 * (KD[0] + KS);
+        assert!((f64::from(c.l1[0]) - lit * want).abs() < 1e-3 * lit);
+        // Off to the side of the cover (|x| > r) the sun is unobstructed.
+        assert_eq!(light.transmittance(&point(&geometry, 0.0, v_under + 0.5)), 1.0);
+    }
+}
+
+#[test]
+fn rendered_pixels_agree_with_the_radiance_of_their_hit() {
+    let fabric = fabric(true);
+    let geometry = FabricGeometry::build(&fabric, &GeometryOptions::default()).unwrap();
+    let backend = select::backends(geometry.tubes(), &["obvhs-segments"]).unwrap();
+    let backend = backend[0].as_ref();
+    let light = DirectSunLight::new(&fabric, &geometry, backend, &zenith_sun()).unwrap();
+    let camera = Camera::look_at(
+        DVec3::new(0.0, 0.0, 10.0),
+        DVec3::ZERO,
+        DVec3::Y,
+        Projection::Orthographic { height_mm: 2.0 },
+        41,
+        41,
+    )
+    .unwrap();
+    let image = integrator::render(
+        &camera,
+        &geometry,
+        backend,
+        &light,
+        &RenderSettings::default(),
+        &|| {},
+    )
+    .unwrap();
+    let ids = image.channel("yarn_id.Y").unwrap();
+    let depth = image.channel("depth.Z").unwrap();
+    let nz = image.channel("normal.Z").unwrap();
+    let centre = 20 * 41 + 20;
+    // Straight down onto the crossing: the top of yarn 1 (z = 1.2) at 8.8 mm, normal +z, lit
+    // fully: E (K_d + K_s).
+    assert_eq!(ids[centre], 1.0);
+    assert!((depth[centre] - 8.8).abs() < 1e-4, "{}", depth[centre]);
+    assert!((nz[centre] - 1.0).abs() < 1e-6);
+    let want = 1000.0 * (KD[0] + KS);
+    assert!((f64::from(image.rgb()[centre][0]) - want).abs() < 1e-3 * want);
+    // Along yarn 0 away from the crossing (x = ±0.5 .. ±1 mm): yarn 0, unshadowed.
+    let right = 20 * 41 + 38;
+    assert_eq!(ids[right], 0.0);
+    assert!((f64::from(image.rgb()[right][0]) - want).abs() < 2e-2 * want);
+    // Corners see neither yarn: background black, infinite depth.
+    assert_eq!(ids[0], -1.0);
+    assert!(depth[0].is_infinite());
+    assert_eq!(image.rgb()[0], [0.0; 3]);
+    // RGB is the sum of the layers.
+    let l1 = image.channel("L1.G").unwrap();
+    for (i, p) in image.rgb().iter().enumerate() {
+        assert_eq!(p[1], l1[i]);
+    }
+}
+
+#[test]
+fn a_sun_below_the_horizon_is_refused() {
+    let fabric = fabric(false);
+    let geometry = FabricGeometry::build(&fabric, &GeometryOptions::default()).unwrap();
+    let backend = select::backends(geometry.tubes(), &["obvhs-segments"]).unwrap();
+    let mut sun = zenith_sun();
+    sun.above_horizon = false;
+    assert!(DirectSunLight::new(&fabric, &geometry, backend[0].as_ref(), &sun).is_err());
+}
