@@ -22,16 +22,28 @@ fn main() {
     let fabric = weavelight::weave::load(&paper).expect("weaves/paper.toml loads");
     let t = Instant::now();
     let geometry = FabricGeometry::build(&fabric, &GeometryOptions::default()).unwrap();
-    println!("paper scene: {} yarns, geometry {:.3} s", fabric.yarns.len(), t.elapsed().as_secs_f64());
+    println!(
+        "paper scene: {} yarns, geometry {:.3} s",
+        fabric.yarns.len(),
+        t.elapsed().as_secs_f64()
+    );
     println!("threads: {}", rayon::current_num_threads());
     println!("| backend | time | view | pixels | median s | min s | Mrays/s (camera + shadow) |");
     println!("|---|---|---|---|---|---|---|");
-    let names: Vec<&str> = ["embree-curve", "embree-linear", "obvhs-segments", "obvhs-mesh"]
-        .into_iter()
-        .filter(|n| select::info(n).is_ok())
-        .collect();
+    let names: Vec<&str> = [
+        "embree-curve",
+        "embree-linear",
+        "obvhs-segments",
+        "obvhs-mesh",
+    ]
+    .into_iter()
+    .filter(|n| select::info(n).is_ok())
+    .collect();
     for name in names {
-        let backend = select::backends(geometry.tubes(), &[name]).unwrap().pop().unwrap();
+        let backend = select::backends(geometry.tubes(), &[name])
+            .unwrap()
+            .pop()
+            .unwrap();
         for hour in [12, 17] {
             let params = SunParams {
                 time: LocalTime::new(hour, 0, 0.0).unwrap(),
@@ -42,7 +54,8 @@ fn main() {
             for view in [View::Top, View::Oblique] {
                 let (lo, hi) = geometry.bounds();
                 let camera =
-                    Camera::framing(view, (lo.as_dvec3(), hi.as_dvec3()), false, side, side).unwrap();
+                    Camera::framing(view, (lo.as_dvec3(), hi.as_dvec3()), false, side, side)
+                        .unwrap();
                 let mut times = Vec::new();
                 let mut hits = 0;
                 for _ in 0..repeats {
@@ -57,7 +70,12 @@ fn main() {
                     )
                     .unwrap();
                     times.push(t.elapsed().as_secs_f64());
-                    hits = image.channel("yarn_id.Y").unwrap().iter().filter(|&&id| id >= 0.0).count();
+                    hits = image
+                        .channel("yarn_id.Y")
+                        .unwrap()
+                        .iter()
+                        .filter(|&&id| id >= 0.0)
+                        .count();
                 }
                 times.sort_by(f64::total_cmp);
                 let median = times[times.len() / 2];

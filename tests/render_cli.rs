@@ -10,8 +10,20 @@ const PAPER: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/weaves/paper.toml");
 
 /// Every layer besides R, G, B.
 const LAYERS: [&str; 14] = [
-    "L1.R", "L1.G", "L1.B", "L2.R", "L2.G", "L2.B", "L3.R", "L3.G", "L3.B", "yarn_id.Y",
-    "depth.Z", "normal.X", "normal.Y", "normal.Z",
+    "L1.R",
+    "L1.G",
+    "L1.B",
+    "L2.R",
+    "L2.G",
+    "L2.B",
+    "L3.R",
+    "L3.G",
+    "L3.B",
+    "yarn_id.Y",
+    "depth.Z",
+    "normal.X",
+    "normal.Y",
+    "normal.Z",
 ];
 
 fn weavelight(args: &[&str]) -> Output {
@@ -24,9 +36,15 @@ fn weavelight(args: &[&str]) -> Output {
 /// Renders the paper's weave at 48 × 32 into `out` with `extra` flags; returns the JSON report.
 fn render(out: &Path, extra: &[&str]) -> serde_json::Value {
     let out_dir = out.to_str().unwrap();
-    let base = ["render", PAPER, "--width", "48", "--height", "32", "--out", out_dir, "--json"];
+    let base = [
+        "render", PAPER, "--width", "48", "--height", "32", "--out", out_dir, "--json",
+    ];
     let run = weavelight(&[&base[..], extra].concat());
-    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
     serde_json::from_slice(&run.stdout).expect("stdout is exactly one JSON object")
 }
 
@@ -98,7 +116,10 @@ fn mean_on_yarns(image: &LinearImage) -> [f64; 3] {
 #[test]
 fn paper_at_noon_and_five_writes_exr_with_layers_and_metadata() {
     let dir = tempfile::tempdir().unwrap();
-    let report = render(dir.path(), &["--times", "12:00,17:00", "--view", "top,oblique"]);
+    let report = render(
+        dir.path(),
+        &["--times", "12:00,17:00", "--view", "top,oblique"],
+    );
     let files = written(&report);
     assert_eq!(files.len(), 4);
     let names: Vec<String> = files
@@ -107,7 +128,12 @@ fn paper_at_noon_and_five_writes_exr_with_layers_and_metadata() {
         .collect();
     assert_eq!(
         names,
-        ["paper-1200-top.exr", "paper-1200-oblique.exr", "paper-1700-top.exr", "paper-1700-oblique.exr"]
+        [
+            "paper-1200-top.exr",
+            "paper-1200-oblique.exr",
+            "paper-1700-top.exr",
+            "paper-1700-oblique.exr"
+        ]
     );
     let weave = weavelight::weave::load(Path::new(PAPER)).unwrap();
     let mut means = Vec::new();
@@ -116,14 +142,37 @@ fn paper_at_noon_and_five_writes_exr_with_layers_and_metadata() {
         let image = read_exr(exr).unwrap();
         assert_eq!((image.width(), image.height()), (48, 32));
         let lit = check_layers(&image);
-        assert!(lit > 48 * 32 / 4, "{}: only {lit} lit pixels", exr.display());
-        for key in ["date", "time", "latitude_deg", "longitude_deg", "utc_offset_h", "weave", "view"] {
-            assert!(image.metadata(&format!("weavelight/{key}")).is_some(), "no {key}");
+        assert!(
+            lit > 48 * 32 / 4,
+            "{}: only {lit} lit pixels",
+            exr.display()
+        );
+        for key in [
+            "date",
+            "time",
+            "latitude_deg",
+            "longitude_deg",
+            "utc_offset_h",
+            "weave",
+            "view",
+        ] {
+            assert!(
+                image.metadata(&format!("weavelight/{key}")).is_some(),
+                "no {key}"
+            );
         }
         assert_eq!(image.metadata("weavelight/date"), Some("2026-06-21"));
-        let elevation: f64 = image.metadata("weavelight/sun_elevation_deg").unwrap().parse().unwrap();
+        let elevation: f64 = image
+            .metadata("weavelight/sun_elevation_deg")
+            .unwrap()
+            .parse()
+            .unwrap();
         assert_eq!(elevation, entry["sun_elevation_deg"].as_f64().unwrap());
-        let azimuth: f64 = image.metadata("weavelight/sun_azimuth_deg").unwrap().parse().unwrap();
+        let azimuth: f64 = image
+            .metadata("weavelight/sun_azimuth_deg")
+            .unwrap()
+            .parse()
+            .unwrap();
         assert!((0.0..360.0).contains(&azimuth));
         // The weave's colours: lit red warp is red, lit green weft green.
         let ids = image.channel("yarn_id.Y").unwrap();
@@ -142,7 +191,12 @@ fn paper_at_noon_and_five_writes_exr_with_layers_and_metadata() {
     // A higher, stronger noon sun lights the fabric more than the five o'clock one.
     for (noon, five) in [(0, 2), (1, 3)] {
         let sum = |m: [f64; 3]| m.iter().sum::<f64>();
-        assert!(sum(means[noon]) > sum(means[five]), "{:?} vs {:?}", means[noon], means[five]);
+        assert!(
+            sum(means[noon]) > sum(means[five]),
+            "{:?} vs {:?}",
+            means[noon],
+            means[five]
+        );
     }
 }
 
@@ -161,12 +215,18 @@ fn same_image_whatever_the_thread_count() {
     assert_eq!(ia.rgb(), ib.rgb());
     for name in LAYERS {
         let (ca, cb) = (ia.channel(name).unwrap(), ib.channel(name).unwrap());
-        assert!(ca.iter().zip(cb).all(|(x, y)| x.to_bits() == y.to_bits()), "{name}");
+        assert!(
+            ca.iter().zip(cb).all(|(x, y)| x.to_bits() == y.to_bits()),
+            "{name}"
+        );
     }
     assert_eq!(std::fs::read(png_a).unwrap(), std::fs::read(png_b).unwrap());
     // A different seed moves the sub-pixel samples, and so the image.
     let three = tempfile::tempdir().unwrap();
-    let c = render(three.path(), &["--time", "17:00", "--spp", "4", "--seed", "10"]);
+    let c = render(
+        three.path(),
+        &["--time", "17:00", "--spp", "4", "--seed", "10"],
+    );
     assert_ne!(read_exr(&written(&c)[0].0).unwrap().rgb(), ia.rgb());
 }
 
@@ -175,15 +235,24 @@ fn same_image_whatever_the_thread_count() {
 fn evening_time_at_elevation(elevation_deg: f64) -> LocalTime {
     let at = |seconds: f64| {
         let s = seconds.round();
-        let time = LocalTime::new((s / 3600.0) as u32, ((s % 3600.0) / 60.0) as u32, s % 60.0).unwrap();
-        let sun = Sun::compute(&SunParams { time, ..SunParams::default() }).unwrap();
+        let time =
+            LocalTime::new((s / 3600.0) as u32, ((s % 3600.0) / 60.0) as u32, s % 60.0).unwrap();
+        let sun = Sun::compute(&SunParams {
+            time,
+            ..SunParams::default()
+        })
+        .unwrap();
         (time, sun.apparent_elevation_deg)
     };
     let (mut lo, mut hi) = (17.0 * 3600.0, 23.0 * 3600.0);
     assert!(at(lo).1 > elevation_deg && at(hi).1 < elevation_deg);
     while hi - lo > 1.0 {
         let mid = 0.5 * (lo + hi);
-        if at(mid).1 > elevation_deg { lo = mid } else { hi = mid }
+        if at(mid).1 > elevation_deg {
+            lo = mid
+        } else {
+            hi = mid
+        }
     }
     at(lo).0
 }
@@ -192,8 +261,16 @@ fn evening_time_at_elevation(elevation_deg: f64) -> LocalTime {
 fn sun_half_a_degree_up_gives_finite_non_negative_images() {
     let time = evening_time_at_elevation(0.5);
     let dir = tempfile::tempdir().unwrap();
-    let report = render(dir.path(), &["--time", &time.to_string(), "--view", "top,oblique"]);
-    for (entry, (exr, _)) in report["images"].as_array().unwrap().iter().zip(written(&report)) {
+    let report = render(
+        dir.path(),
+        &["--time", &time.to_string(), "--view", "top,oblique"],
+    );
+    for (entry, (exr, _)) in report["images"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(written(&report))
+    {
         let elevation = entry["sun_elevation_deg"].as_f64().unwrap();
         assert!((elevation - 0.5).abs() < 0.01, "{elevation}");
         let image = read_exr(&exr).unwrap();
@@ -211,7 +288,11 @@ fn night_and_bad_input_are_refused_with_the_reason() {
     assert!(!night.status.success());
     let err = String::from_utf8_lossy(&night.stderr);
     assert!(err.contains("below the horizon"), "{err}");
-    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "nothing written");
+    assert_eq!(
+        std::fs::read_dir(dir.path()).unwrap().count(),
+        0,
+        "nothing written"
+    );
 
     let missing = weavelight(&["render", "no/such/weave.toml", "--out", out_dir]);
     assert!(!missing.status.success());

@@ -98,14 +98,19 @@ fn lit_top_of_a_yarn_gives_the_phong_formula() {
     let fabric = fabric(false);
     let geometry = FabricGeometry::build(&fabric, &GeometryOptions::default()).unwrap();
     let backend = select::backends(geometry.tubes(), &["obvhs-segments"]).unwrap();
-    let light = DirectSunLight::new(&fabric, &geometry, backend[0].as_ref(), &zenith_sun()).unwrap();
+    let light =
+        DirectSunLight::new(&fabric, &geometry, backend[0].as_ref(), &zenith_sun()).unwrap();
     // u = 0 faces +z: normal, light and view all along +z, so the mirror term is K_s.
     let top = point(&geometry, 0.0, 1.0);
     assert!((top.frame.z - DVec3::Z).length() < 1e-9);
     let c = light.radiance(&top, DVec3::Z);
     for k in 0..3 {
         let want = 1000.0 * (KD[k] + KS);
-        assert!((f64::from(c.l1[k]) - want).abs() < 1e-3 * want, "{k}: {} vs {want}", c.l1[k]);
+        assert!(
+            (f64::from(c.l1[k]) - want).abs() < 1e-3 * want,
+            "{k}: {} vs {want}",
+            c.l1[k]
+        );
     }
     assert_eq!(c.l2, glam::Vec3::ZERO);
     assert_eq!(c.l3, glam::Vec3::ZERO);
@@ -143,7 +148,10 @@ fn shadow_of_a_crossing_yarn_is_exp_of_minus_tau_times_its_chord() {
         let lit = 1000.0 * (KD[0] + KS);
         assert!((f64::from(c.l1[0]) - lit * want).abs() < 1e-3 * lit);
         // Off to the side of the cover (|x| > r) the sun is unobstructed.
-        assert_eq!(light.transmittance(&point(&geometry, 0.0, v_under + 0.5)), 1.0);
+        assert_eq!(
+            light.transmittance(&point(&geometry, 0.0, v_under + 0.5)),
+            1.0
+        );
     }
 }
 

@@ -42,13 +42,28 @@ pub struct RenderArgs {
     #[arg(long, value_delimiter = ',', value_name = "HH:MM,…")]
     pub times: Option<Vec<LocalTime>>,
     /// Latitude in degrees, north positive, −90 to 90.
-    #[arg(long, value_name = "DEG", default_value_t = 55.7558, allow_negative_numbers = true)]
+    #[arg(
+        long,
+        value_name = "DEG",
+        default_value_t = 55.7558,
+        allow_negative_numbers = true
+    )]
     pub lat: f64,
     /// Longitude in degrees, east positive, −180 to 180.
-    #[arg(long, value_name = "DEG", default_value_t = 37.6173, allow_negative_numbers = true)]
+    #[arg(
+        long,
+        value_name = "DEG",
+        default_value_t = 37.6173,
+        allow_negative_numbers = true
+    )]
     pub lon: f64,
     /// Local time minus UTC in hours, −14 to 14.
-    #[arg(long, value_name = "H", default_value_t = 3.0, allow_negative_numbers = true)]
+    #[arg(
+        long,
+        value_name = "H",
+        default_value_t = 3.0,
+        allow_negative_numbers = true
+    )]
     pub utc_offset: f64,
     /// Viewpoints, comma-separated: `top` (straight down) and/or `oblique` (45° from the south).
     #[arg(long, value_enum, value_delimiter = ',', default_value = "oblique")]
@@ -72,7 +87,8 @@ pub struct RenderArgs {
     /// obvhs-segments].
     #[arg(long, value_name = "NAME")]
     pub backend: Option<String>,
-    /// PNG preview exposure in stops [default: automatic, see `render --help`].
+    /// PNG preview exposure in stops [default: automatic: the 99th percentile of the
+    /// brightest channel over pixels that see a yarn maps to 1]. The EXR is never scaled.
     #[arg(long, value_name = "STOPS", allow_negative_numbers = true)]
     pub exposure: Option<f32>,
     /// Output directory (created if missing).
@@ -246,8 +262,7 @@ pub fn run(args: RenderArgs, global: &GlobalArgs) -> anyhow::Result<()> {
         let light = DirectSunLight::new(&fabric, &geometry, backend.as_ref(), sun)?;
         for &view in &args.view {
             let view = View::from(view);
-            let camera =
-                Camera::framing(view, bounds, args.orthographic, args.width, args.height)?;
+            let camera = Camera::framing(view, bounds, args.orthographic, args.width, args.height)?;
             let progress = if global.quiet || args.json {
                 ProgressBar::hidden()
             } else {
@@ -278,16 +293,28 @@ pub fn run(args: RenderArgs, global: &GlobalArgs) -> anyhow::Result<()> {
                 ("weavelight/utc_offset_h", params.utc_offset_h.to_string()),
                 ("weavelight/latitude_deg", params.latitude_deg.to_string()),
                 ("weavelight/longitude_deg", params.longitude_deg.to_string()),
-                ("weavelight/sun_elevation_deg", sun.apparent_elevation_deg.to_string()),
+                (
+                    "weavelight/sun_elevation_deg",
+                    sun.apparent_elevation_deg.to_string(),
+                ),
                 ("weavelight/sun_azimuth_deg", sun.azimuth_deg.to_string()),
-                ("weavelight/sun_irradiance_w_m2", sun.irradiance_w_m2.to_string()),
+                (
+                    "weavelight/sun_irradiance_w_m2",
+                    sun.irradiance_w_m2.to_string(),
+                ),
                 ("weavelight/view", view.name().to_owned()),
-                ("weavelight/light", "direct sun (L1 only; L2 = L3 = 0)".to_owned()),
+                (
+                    "weavelight/light",
+                    "direct sun (L1 only; L2 = L3 = 0)".to_owned(),
+                ),
                 ("weavelight/backend", backend.name().to_owned()),
                 ("weavelight/samples_per_pixel", args.spp.to_string()),
                 ("weavelight/seed", args.seed.to_string()),
                 ("weavelight/geometry", format!("{options:?}")),
-                ("weavelight/units", "W/(m² sr), linear sRGB (Rec. 709, D65)".to_owned()),
+                (
+                    "weavelight/units",
+                    "W/(m² sr), linear sRGB (Rec. 709, D65)".to_owned(),
+                ),
             ];
             for (key, value) in &metadata {
                 image.set_metadata(key, value)?;
@@ -344,7 +371,10 @@ pub fn run(args: RenderArgs, global: &GlobalArgs) -> anyhow::Result<()> {
             images,
             total_s: seconds(start),
         };
-        println!("{}", serde_json::to_string(&report).context("writing JSON")?);
+        println!(
+            "{}",
+            serde_json::to_string(&report).context("writing JSON")?
+        );
     }
     Ok(())
 }

@@ -103,7 +103,10 @@ impl Camera {
         width: usize,
         height: usize,
     ) -> Result<Self, CameraError> {
-        if width == 0 || height == 0 || width > super::image::MAX_SIDE || height > super::image::MAX_SIDE
+        if width == 0
+            || height == 0
+            || width > super::image::MAX_SIDE
+            || height > super::image::MAX_SIDE
         {
             return Err(CameraError::Size { width, height });
         }
@@ -112,7 +115,9 @@ impl Camera {
             return Err(CameraError::Placement { eye, target });
         }
         match projection {
-            Projection::Perspective { vertical_fov_deg: f } if !(f > 0.0 && f < 180.0) => {
+            Projection::Perspective {
+                vertical_fov_deg: f,
+            } if !(f > 0.0 && f < 180.0) => {
                 return Err(CameraError::FieldOfView(f));
             }
             Projection::Orthographic { height_mm: h } if !(h.is_finite() && h > 0.0) => {
@@ -165,7 +170,11 @@ impl Camera {
         )?;
         let corners = (0..8).map(|i| {
             let pick = |bit: usize, a: f64, b: f64| if i & bit == 0 { a } else { b };
-            DVec3::new(pick(1, lo.x, hi.x), pick(2, lo.y, hi.y), pick(4, lo.z, hi.z)) - centre
+            DVec3::new(
+                pick(1, lo.x, hi.x),
+                pick(2, lo.y, hi.y),
+                pick(4, lo.z, hi.z),
+            ) - centre
         });
         let scale = 1.0 + 2.0 * FRAMING_MARGIN;
         let radius = (hi - lo).length().max(1e-3);
@@ -307,7 +316,11 @@ mod tests {
                 let mut max_extent: f64 = 0.0;
                 for i in 0..8 {
                     let pick = |bit: usize, a: f64, b: f64| if i & bit == 0 { a } else { b };
-                    let c = DVec3::new(pick(1, lo.x, hi.x), pick(2, lo.y, hi.y), pick(4, lo.z, hi.z));
+                    let c = DVec3::new(
+                        pick(1, lo.x, hi.x),
+                        pick(2, lo.y, hi.y),
+                        pick(4, lo.z, hi.z),
+                    );
                     let rel = c - cam.eye;
                     let f = rel.dot(cam.forward);
                     assert!(f > 0.0, "{view:?} corner behind the eye");
@@ -316,9 +329,10 @@ mod tests {
                             let t = (vertical_fov_deg.to_radians() / 2.0).tan();
                             (rel.dot(cam.right) / (f * t), rel.dot(cam.up) / (f * t))
                         }
-                        Projection::Orthographic { height_mm } => {
-                            (rel.dot(cam.right) / (height_mm / 2.0), rel.dot(cam.up) / (height_mm / 2.0))
-                        }
+                        Projection::Orthographic { height_mm } => (
+                            rel.dot(cam.right) / (height_mm / 2.0),
+                            rel.dot(cam.up) / (height_mm / 2.0),
+                        ),
                     };
                     let aspect = w as f64 / h as f64;
                     assert!(sx.abs() <= aspect + 1e-9 && sy.abs() <= 1.0 + 1e-9);
@@ -326,7 +340,10 @@ mod tests {
                 }
                 // Tight: the outermost corner sits at the margin.
                 let expected = 1.0 / (1.0 + 2.0 * FRAMING_MARGIN);
-                assert!((max_extent - expected).abs() < 1e-9, "{view:?} {ortho}: {max_extent}");
+                assert!(
+                    (max_extent - expected).abs() < 1e-9,
+                    "{view:?} {ortho}: {max_extent}"
+                );
             }
         }
     }
@@ -342,12 +359,16 @@ mod tests {
 
     #[test]
     fn bad_cameras_are_refused() {
-        let p = Projection::Perspective { vertical_fov_deg: 30.0 };
+        let p = Projection::Perspective {
+            vertical_fov_deg: 30.0,
+        };
         let e = Camera::look_at(DVec3::Z, DVec3::ZERO, DVec3::Z, p, 8, 8);
         assert_eq!(e, Err(CameraError::Up(DVec3::Z)));
         let e = Camera::look_at(DVec3::Z, DVec3::Z, DVec3::Y, p, 8, 8);
         assert!(matches!(e, Err(CameraError::Placement { .. })));
-        let bad_fov = Projection::Perspective { vertical_fov_deg: 180.0 };
+        let bad_fov = Projection::Perspective {
+            vertical_fov_deg: 180.0,
+        };
         let e = Camera::look_at(DVec3::Z, DVec3::ZERO, DVec3::Y, bad_fov, 8, 8);
         assert_eq!(e, Err(CameraError::FieldOfView(180.0)));
         let e = Camera::look_at(DVec3::Z, DVec3::ZERO, DVec3::Y, p, 0, 8);

@@ -157,12 +157,8 @@ pub fn render(
         .collect();
 
     let pixels: Vec<Pixel> = rows.into_iter().flatten().collect();
-    let layer = |k: usize| -> Vec<[f32; 3]> {
-        pixels
-            .iter()
-            .map(|p| p.components[k].to_array())
-            .collect()
-    };
+    let layer =
+        |k: usize| -> Vec<[f32; 3]> { pixels.iter().map(|p| p.components[k].to_array()).collect() };
     let background = Vec3::from_array(BACKGROUND);
     let rgb: Vec<[f32; 3]> = pixels
         .iter()
