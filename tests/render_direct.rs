@@ -104,8 +104,8 @@ fn lit_top_of_a_yarn_gives_the_phong_formula() {
     let top = point(&geometry, 0.0, 1.0);
     assert!((top.frame.z - DVec3::Z).length() < 1e-9);
     let c = light.radiance(&top, DVec3::Z);
-    for k in 0..3 {
-        let want = 1000.0 * (KD[k] + KS);
+    for (k, kd) in KD.iter().enumerate() {
+        let want = 1000.0 * (kd + KS);
         assert!(
             (f64::from(c.l1[k]) - want).abs() < 1e-3 * want,
             "{k}: {} vs {want}",
