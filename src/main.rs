@@ -33,6 +33,8 @@ enum Command {
     Bake(cli::bake::BakeArgs),
     /// Bake the yarn's BSSRDF grid function F to a safetensors file.
     BakeBssrdf(cli::bake_bssrdf::BakeBssrdfArgs),
+    /// Render the fabric in sunlight: linear EXR with L1, L2, L3 layers and a PNG preview.
+    Render(cli::render::RenderArgs),
 }
 
 fn main() -> ExitCode {
@@ -45,6 +47,7 @@ fn main() -> ExitCode {
         Command::Walk(args) => cli::walk::run(args, &cli.global),
         Command::Bake(args) => cli::bake::run(args, &cli.global),
         Command::BakeBssrdf(args) => cli::bake_bssrdf::run(args, &cli.global),
+        Command::Render(args) => cli::render::run(args, &cli.global),
     });
     match result {
         Ok(()) => ExitCode::SUCCESS,

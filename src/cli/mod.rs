@@ -5,6 +5,8 @@ pub mod bake_bssrdf;
 pub mod check;
 pub mod export;
 pub mod sun;
+pub mod render;
+pub mod weave;
 pub mod walk;
 pub mod weave;
 
