@@ -8,7 +8,6 @@ pub mod sun;
 pub mod render;
 pub mod weave;
 pub mod walk;
-pub mod weave;
 
 use anyhow::Context;
 use clap::Args;
