@@ -24,6 +24,8 @@ use thiserror::Error;
 pub enum TubeError {
     #[error("yarn {yarn}: radius {radius} mm is not a positive finite number")]
     Radius { yarn: usize, radius: f32 },
+    #[error("a triangle tube needs at least 3 sides, got {0}")]
+    Sides(usize),
     #[error("yarn {yarn}: an axis needs at least 2 samples, got {samples}")]
     TooFewSamples { yarn: usize, samples: usize },
     #[error("yarn {yarn}: axis sample {sample} is not finite")]
@@ -301,7 +303,7 @@ impl SegmentCylinder {
     }
 }
 
-/// The surface a ray meets first among `pieces` of yarn `yarn`, as a [`Hit`].
+/// The [`Hit`] of `ray` at distance `t` on surface `boundary` of `piece`.
 pub(crate) fn hit_on_piece(
     piece: &SegmentCylinder,
     ray: &Ray,
@@ -409,6 +411,9 @@ pub struct Crossing {
 impl YarnTriangles {
     /// The `sides`-gon tubes of `tubes` (validated as for [`Analytic`]).
     pub fn new(tubes: &[YarnTube], sides: usize) -> Result<Self, TubeError> {
+        if sides < 3 {
+            return Err(TubeError::Sides(sides));
+        }
         let mut soup = Self {
             triangles: Vec::new(),
             yarn: Vec::new(),
@@ -416,7 +421,7 @@ impl YarnTriangles {
         };
         for (y, t) in tubes.iter().enumerate() {
             SegmentCylinder::pieces(t, y)?; // same validity rules as the round reference
-            let m = tube::mesh(t, sides.max(3));
+            let m = tube::mesh(t, sides);
             for (k, tri) in m.triangles.iter().enumerate() {
                 soup.triangles.push(tri.map(|i| m.positions[i as usize]));
                 soup.yarn.push(y as u32);
@@ -582,6 +587,31 @@ mod tests {
     }
 
     #[test]
+    fn piece_bounds_hold_the_rims_of_both_mitre_ellipses() {
+        // The BVH backends cull with these boxes: a box too small would lose chords unseen.
+        let tubes = crate::geometry::patch::plain_weave(&Default::default());
+        for (y, tube) in tubes.iter().enumerate().step_by(7) {
+            for p in SegmentCylinder::pieces(tube, y).unwrap() {
+                let (lo, hi) = p.bounds();
+                let e1 = p.axis.any_orthonormal_vector();
+                let e2 = p.axis.cross(e1);
+                for (centre, normal) in [(p.start, p.start_normal), (p.end, p.end_normal)] {
+                    for k in 0..64 {
+                        let phi = std::f64::consts::TAU * f64::from(k) / 64.0;
+                        let e = phi.cos() * e1 + phi.sin() * e2;
+                        let s = -p.radius * normal.dot(e) / normal.dot(p.axis);
+                        let x = centre + p.radius * e + s * p.axis;
+                        assert!(
+                            x.cmpge(lo).all() && x.cmple(hi).all(),
+                            "{x} outside {lo}..{hi}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
     fn bad_tubes_are_refused() {
         assert!(matches!(
             Analytic::new(&[straight(-1.0)]),
@@ -589,7 +619,7 @@ mod tests {
         ));
         let sharp = YarnTube {
             axis: vec![Vec3::ZERO, Vec3::X, Vec3::new(1.0, 1.0, 0.0)],
-            radius: 0.9,
+            radius: 1.2, // a 90° bend: the mitre reaches 1.2 mm back along a 1 mm segment
         };
         assert!(matches!(
             Analytic::new(&[sharp]),
