@@ -1,12 +1,13 @@
 //! The Embree backends on the built-in woven patch (40 interlaced yarns), against an exact f64
-//! reference of our own: `embree-linear`'s tube is exactly the union of capsules (sphere swept
-//! along each axis segment), so the length inside it is computed per capsule and united.
+//! reference: `embree-linear`'s tube is exactly the union of capsules (sphere swept along each
+//! axis segment), whose length inside is computed exactly by `analytic-capsules`.
 //! Also checks the three queries agree with each other.
 
-use glam::{DVec3, Vec3};
+use glam::Vec3;
 use weavelight::geometry::YarnTube;
 use weavelight::geometry::patch::{PatchSpec, plain_weave};
-use weavelight::rays::embree::{ClippedCylinder, EmbreeBackend, EmbreeError, TubeShape};
+use weavelight::rays::analytic::{AnalyticCapsules, SegmentCylinder};
+use weavelight::rays::embree::{EmbreeBackend, EmbreeError, TubeShape};
 use weavelight::rays::{Ray, RayBackend};
 
 const ALL_SHAPES: [TubeShape; 4] = TubeShape::ALL;
@@ -29,96 +30,21 @@ fn sun_rays(n: usize) -> Vec<Ray> {
         .collect()
 }
 
-/// Interval of `o + t d` inside the capsule of radius r around segment ab (d unit).
-fn capsule(o: DVec3, d: DVec3, a: DVec3, b: DVec3, r: f64) -> Option<(f64, f64)> {
-    let mut lo = f64::INFINITY;
-    let mut hi = f64::NEG_INFINITY;
-    for c in [a, b] {
-        let oc = o - c;
-        let (hb, cc) = (oc.dot(d), oc.length_squared() - r * r);
-        let disc = hb * hb - cc;
-        if disc > 0.0 {
-            lo = lo.min(-hb - disc.sqrt());
-            hi = hi.max(-hb + disc.sqrt());
-        }
-    }
-    let axis = (b - a).normalize();
-    let len = (b - a).length();
-    let (oa, dp) = (o - a, d - axis * d.dot(axis));
-    let op = oa - axis * oa.dot(axis);
-    let (qa, qb, qc) = (
-        dp.length_squared(),
-        2.0 * op.dot(dp),
-        op.length_squared() - r * r,
-    );
-    let disc = qb * qb - 4.0 * qa * qc;
-    if qa > 0.0 && disc > 0.0 {
-        let (mut t0, mut t1) = (
-            (-qb - disc.sqrt()) / (2.0 * qa),
-            (-qb + disc.sqrt()) / (2.0 * qa),
-        );
-        // Slab 0 ≤ (p − a)·axis ≤ len.
-        let (s0, ds) = (oa.dot(axis), d.dot(axis));
-        if ds != 0.0 {
-            let (u0, u1) = ((0.0 - s0) / ds, (len - s0) / ds);
-            t0 = t0.max(u0.min(u1));
-            t1 = t1.min(u0.max(u1));
-        } else if !(0.0..=len).contains(&s0) {
-            t1 = t0 - 1.0;
-        }
-        if t1 > t0 {
-            lo = lo.min(t0);
-            hi = hi.max(t1);
-        }
-    }
-    (hi > lo).then_some((lo, hi))
-}
-
-fn capsule_reference(tubes: &[YarnTube], ray: &Ray, skip: Option<u32>) -> f64 {
-    let (o, d) = (ray.origin().as_dvec3(), ray.dir().as_dvec3());
-    let mut total = 0.0;
-    for (y, tube) in tubes.iter().enumerate() {
-        if Some(y as u32) == skip {
-            continue;
-        }
-        let mut iv: Vec<(f64, f64)> = tube
-            .segments()
-            .filter_map(|(a, b)| capsule(o, d, a.as_dvec3(), b.as_dvec3(), f64::from(tube.radius)))
-            .map(|(lo, hi)| {
-                (
-                    lo.max(f64::from(ray.t_min())),
-                    hi.min(f64::from(ray.t_max())),
-                )
-            })
-            .filter(|(lo, hi)| hi > lo)
-            .collect();
-        iv.sort_by(|a, b| a.0.partial_cmp(&b.0).unwrap());
-        let mut cur: Option<(f64, f64)> = None;
-        for (lo, hi) in iv {
-            match cur {
-                Some((cl, ch)) if lo <= ch => cur = Some((cl, ch.max(hi))),
-                Some((cl, ch)) => {
-                    total += ch - cl;
-                    cur = Some((lo, hi));
-                }
-                None => cur = Some((lo, hi)),
-            }
-        }
-        if let Some((cl, ch)) = cur {
-            total += ch - cl;
-        }
-    }
-    total
+/// Length of `ray` inside the tubes as Embree's round linear curves build them (the union of
+/// capsules), exactly: the `analytic-capsules` reference.
+fn capsule_reference(capsules: &AnalyticCapsules, ray: &Ray) -> f64 {
+    f64::from(capsules.attenuation_length(ray, None))
 }
 
 #[test]
 fn linear_matches_the_exact_capsule_union_on_the_woven_patch() {
     let tubes = plain_weave(&PatchSpec::default());
+    let capsules = AnalyticCapsules::new(&tubes).unwrap();
     let b = EmbreeBackend::new(&tubes, TubeShape::Linear).unwrap();
     let rays = sun_rays(3000);
     let (mut sum, mut worst, mut hits) = (0.0f64, 0.0f64, 0);
     for r in &rays {
-        let exact = capsule_reference(&tubes, r, None);
+        let exact = capsule_reference(&capsules, r);
         let err = (f64::from(b.attenuation_length(r, None)) - exact).abs();
         sum += err;
         worst = worst.max(err);
@@ -144,9 +70,10 @@ fn linear_matches_the_exact_capsule_union_on_the_woven_patch() {
 fn curve_mesh_and_segments_agree_with_the_capsules_to_their_shape_difference() {
     let tubes = plain_weave(&PatchSpec::default());
     let rays = sun_rays(1000);
+    let capsules = AnalyticCapsules::new(&tubes).unwrap();
     let exact: Vec<f64> = rays
         .iter()
-        .map(|r| capsule_reference(&tubes, r, None))
+        .map(|r| capsule_reference(&capsules, r))
         .collect();
     let mean_exact = exact.iter().sum::<f64>() / exact.len() as f64;
     // Catmull-Rom through the samples bulges ≤ 1e-3 mm off the polyline; the inscribed hexagon
@@ -287,14 +214,15 @@ fn bad_tubes_are_refused_with_the_reason() {
         .unwrap();
     assert!(e.to_string().contains("curvature radius"), "{e}");
     assert!(EmbreeBackend::new(&[kink], TubeShape::Linear).is_ok());
+    // A 174° turn: the mitre plane reaches r tan 87° = 1.9 mm back along a 1 mm segment.
     let hairpin = YarnTube {
         axis: vec![Vec3::ZERO, Vec3::X, Vec3::new(0.0, 0.1, 0.0)],
-        radius: 0.01,
+        radius: 0.1,
     };
     let e = EmbreeBackend::new(&[hairpin], TubeShape::Segments)
         .err()
         .unwrap();
-    assert!(e.to_string().contains("120°"), "{e}");
+    assert!(e.to_string().contains("bends too sharply"), "{e}");
     assert!(EmbreeBackend::new(&[], TubeShape::Linear).is_err());
     let e = EmbreeBackend::new(&[good], TubeShape::Mesh { sides: 2 })
         .err()
@@ -326,10 +254,11 @@ fn joint_rays(tubes: &[YarnTube]) -> Vec<Ray> {
 fn rays_aimed_at_joints_are_recovered() {
     let tubes = plain_weave(&PatchSpec::default());
     let rays = joint_rays(&tubes);
+    let capsules = AnalyticCapsules::new(&tubes).unwrap();
     let b = EmbreeBackend::new(&tubes, TubeShape::Linear).unwrap();
     let mut worst = 0.0f64;
     for r in &rays {
-        let exact = capsule_reference(&tubes, r, None);
+        let exact = capsule_reference(&capsules, r);
         // Relative: many of these rays run nearly horizontally through up to 20 yarns.
         let err = (f64::from(b.attenuation_length(r, None)) - exact).abs() / exact.max(0.1);
         worst = worst.max(err);
@@ -339,16 +268,16 @@ fn rays_aimed_at_joints_are_recovered() {
     // Measured on 3.13.5: on ~5 % of these rays Embree misses a crossing of the aimed-at yarn
     // (a few show as two entries or exits in a row, most as a missed entry that would pass
     // for "the ray starts inside": 3 mm errors before the containment check). Each such yarn
-    // is recomputed from its exact pieces, whose mitred joints differ from the capsules'
-    // round ones by up to ~4e-4 mm on a ray entering right at a joint.
+    // is recomputed exactly from its own solid, the union of capsules.
     assert!(stats.exact_fallback > 0, "{stats:?}");
     assert_eq!(stats.recast + stats.unresolved, 0, "{stats:?}");
     assert!(worst < 1e-3, "worst {worst}");
     // Flat-ended shapes against the flat-ended mitred tube, summed on the CPU in f64: exactly
     // `embree-segments`' shape, and `embree-curve`'s to within the Catmull-Rom bulge.
-    let pieces: Vec<ClippedCylinder> = tubes
+    let pieces: Vec<SegmentCylinder> = tubes
         .iter()
-        .flat_map(|t| ClippedCylinder::pieces(t).unwrap())
+        .enumerate()
+        .flat_map(|(y, t)| SegmentCylinder::pieces(t, y).unwrap())
         .collect();
     let s = EmbreeBackend::new(&tubes, TubeShape::Segments).unwrap();
     let c = EmbreeBackend::new(&tubes, TubeShape::Curve).unwrap();
@@ -356,7 +285,11 @@ fn rays_aimed_at_joints_are_recovered() {
     for r in &rays {
         let exact: f64 = pieces
             .iter()
-            .map(|p| p.chord(r.origin(), r.dir(), r.t_min(), r.t_max()))
+            .filter_map(|p| {
+                let (o, d) = (r.origin().as_dvec3(), r.dir().as_dvec3());
+                p.chord(o, d, f64::from(r.t_min()), f64::from(r.t_max()))
+            })
+            .map(|c| c.length())
             .sum();
         worst_s = worst_s.max((f64::from(s.attenuation_length(r, None)) - exact).abs());
         let curve = f64::from(c.attenuation_length(r, None));

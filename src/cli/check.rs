@@ -5,7 +5,7 @@ use anyhow::Context;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use weavelight::geometry::{self, YarnTube, patch::PatchSpec};
-use weavelight::rays::crosscheck::{self, Report};
+use weavelight::rays::crosscheck::{self, Report, Verdict};
 use weavelight::rays::{RayBackend, select};
 
 #[derive(Args, Debug)]
@@ -121,15 +121,10 @@ fn print_table(scene: &str, report: &Report) {
     );
     for p in &report.pairs {
         let t = &p.tolerance;
-        let verdict = if t.min_hit_agreement.is_none()
-            && t.max_abs_dt_mm.is_none()
-            && t.max_abs_dl_mm.is_none()
-        {
-            "reported".to_owned()
-        } else if p.within_tolerance {
-            "ok".to_owned()
-        } else {
-            "OUTSIDE TOLERANCE".to_owned()
+        let verdict = match p.verdict {
+            Verdict::Ok => "ok",
+            Verdict::OutsideTolerance => "OUTSIDE TOLERANCE",
+            Verdict::Reported => "reported",
         };
         println!(
             "{:<16} {:<16} {:>10.6} {:>10.2e} {:>10.2e} {:>10.2e} {:>10.2e}  {verdict}",
@@ -148,16 +143,27 @@ fn print_table(scene: &str, report: &Report) {
                 "", d.outside, d.surface, d.inside
             );
         }
-        let fmt = |v: Option<f64>| v.map_or("-".to_owned(), |x| format!("{x:.2e}"));
-        println!(
-            "{:<33} tolerance: agree ≥ {}, |Δt| ≤ {}, |ΔL| ≤ {} ({})",
-            "",
-            t.min_hit_agreement
-                .map_or("-".to_owned(), |x| x.to_string()),
-            fmt(t.max_abs_dt_mm),
-            fmt(t.max_abs_dl_mm),
-            t.basis
-        );
+        if p.own_yarn_hits_excluded > 0 {
+            println!(
+                "{:<33} {} shadow rays with an own-yarn hit nearer than {:.2e} mm not compared",
+                "",
+                p.own_yarn_hits_excluded,
+                t.own_yarn_hits_below_mm.unwrap_or(0.0)
+            );
+        }
+        if t.is_judged() {
+            let fmt = |v: Option<f64>| v.map_or("-".to_owned(), |x| format!("{x:.2e}"));
+            println!(
+                "{:<33} tolerance: agree ≥ {}, |Δt| ≤ {}, |ΔL| ≤ {}, mean |ΔL| ≤ {}",
+                "",
+                t.min_hit_agreement
+                    .map_or("-".to_owned(), |x| format!("{x:.6}")),
+                fmt(t.max_abs_dt_mm),
+                fmt(t.max_abs_dl_mm),
+                fmt(t.max_mean_abs_dl_mm),
+            );
+        }
+        println!("{:<33} basis: {}", "", t.basis);
     }
     println!();
     println!("lengths in mm; Δt over rays both backends hit, ΔL over all rays");

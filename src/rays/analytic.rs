@@ -1,5 +1,5 @@
 //! The exact references every fast backend is checked against, in double precision and without
-//! acceleration structure (brute force over all primitives):
+//! acceleration structure (brute force over all primitives of every yarn a ray can meet):
 //!
 //! - [`Analytic`] (`analytic`): each yarn is its axis polyline, each segment a round cylinder
 //!   clipped by the bisector ("mitre") planes at its joints and by flat caps at the yarn's two
@@ -10,9 +10,12 @@
 //!   [`geometry::tube::mesh`](crate::geometry::tube::mesh), intersected exactly; the length inside
 //!   follows from the ordered entries and exits ([`YarnTriangles::inside_length`]). It is the
 //!   reference for mesh backends, whose chords are the polygon's, not the circle's.
+//! - [`AnalyticCapsules`] (`analytic-capsules`): each yarn the union of the capsules around
+//!   its axis segments ([`CapsuleChain`]) — ball joints, round ends: the solid of Embree's
+//!   round linear curves, and their reference.
 //!
-//! Both are slow by design (every ray meets every primitive); use them on small scenes or a few
-//! thousand rays.
+//! All are slow by design (every ray meets every primitive of every yarn whose box it
+//! crosses); use them on small scenes or a few thousand rays.
 
 use super::{Hit, Ray, RayBackend};
 use crate::geometry::{YarnTube, tube};
@@ -124,25 +127,12 @@ impl SegmentCylinder {
     /// radius of curvature, the same condition Embree's round curves need.
     pub fn pieces(tube: &YarnTube, yarn: usize) -> Result<Vec<Self>, TubeError> {
         let radius = tube.radius;
-        if !(radius.is_finite() && radius > 0.0) {
-            return Err(TubeError::Radius { yarn, radius });
-        }
-        let n = tube.axis.len();
-        if n < 2 {
-            return Err(TubeError::TooFewSamples { yarn, samples: n });
-        }
-        if let Some(sample) = tube.axis.iter().position(|p| !p.is_finite()) {
-            return Err(TubeError::NonFinite { yarn, sample });
-        }
-        let points: Vec<DVec3> = tube.axis.iter().map(|p| p.as_dvec3()).collect();
-        let mut dirs = Vec::with_capacity(n - 1);
-        for (sample, w) in points.windows(2).enumerate() {
-            let d = w[1] - w[0];
-            if d.length_squared() == 0.0 {
-                return Err(TubeError::RepeatedSample { yarn, sample });
-            }
-            dirs.push(d.normalize());
-        }
+        let points = checked_axis(tube, yarn)?;
+        let n = points.len();
+        let dirs: Vec<DVec3> = points
+            .windows(2)
+            .map(|w| (w[1] - w[0]).normalize())
+            .collect();
         // Plane normals at every sample: caps at the ends, bisectors between.
         let mut planes = Vec::with_capacity(n);
         planes.push(dirs[0]);
@@ -189,39 +179,29 @@ impl SegmentCylinder {
         Ok(pieces)
     }
 
+    /// The cylinder of `radius` around `start → end` cut flat at both ends (both ends caps):
+    /// the middle of a capsule.
+    fn flat(start: DVec3, end: DVec3, radius: f64) -> Self {
+        let axis = (end - start).normalize();
+        Self {
+            start,
+            end,
+            axis,
+            radius,
+            start_normal: axis,
+            end_normal: axis,
+            start_is_cap: true,
+            end_is_cap: true,
+        }
+    }
+
     /// The part of `origin + t dir, t ∈ [t_min, t_max]` inside this piece, if any. `dir` need
     /// not be unit length (`t` is then in units of `|dir|`).
     #[inline]
     pub fn chord(&self, origin: DVec3, dir: DVec3, t_min: f64, t_max: f64) -> Option<Chord> {
         // Infinite cylinder: |(w + t d)⊥|² = r², ⊥ = component across the axis.
-        let w = origin - self.start;
-        let w_perp = w - w.dot(self.axis) * self.axis;
-        let d_perp = dir - dir.dot(self.axis) * self.axis;
-        let a = d_perp.length_squared();
-        let half_b = w_perp.dot(d_perp);
-        let c = w_perp.length_squared() - self.radius * self.radius;
-        let (mut lo, mut hi);
-        // Parallel to within 1e-9 rad: the wall is never crossed (the error is the tilt times
-        // the segment's length, far below f32 resolution).
-        if a <= 1e-18 * dir.length_squared() {
-            if c > 0.0 {
-                return None;
-            }
-            (lo, hi) = (f64::NEG_INFINITY, f64::INFINITY);
-        } else {
-            let disc = half_b * half_b - a * c;
-            if disc < 0.0 {
-                return None;
-            }
-            // Stable roots: never subtract nearly equal numbers.
-            let q = if half_b >= 0.0 {
-                -(half_b + disc.sqrt())
-            } else {
-                -half_b + disc.sqrt()
-            };
-            let (t0, t1) = if q == 0.0 { (0.0, 0.0) } else { (q / a, c / q) };
-            (lo, hi) = (t0.min(t1), t0.max(t1));
-        }
+        let (mut lo, mut hi) =
+            infinite_cylinder_interval(self.start, self.axis, self.radius, origin, dir)?;
         let (mut enter, mut exit) = (Boundary::Wall, Boundary::Wall);
         let start_kind = if self.start_is_cap {
             Boundary::StartCap
@@ -303,6 +283,59 @@ impl SegmentCylinder {
     }
 }
 
+/// The interval of `t` in which `origin + t dir` lies inside the infinite cylinder of `radius`
+/// around the line through `point` along unit `axis`; `(−∞, ∞)` for a line parallel to the
+/// axis inside it. `dir` need not be unit length.
+#[inline]
+fn infinite_cylinder_interval(
+    point: DVec3,
+    axis: DVec3,
+    radius: f64,
+    origin: DVec3,
+    dir: DVec3,
+) -> Option<(f64, f64)> {
+    // |(w + t d)⊥|² = r², ⊥ = component across the axis.
+    let w = origin - point;
+    let w_perp = w - w.dot(axis) * axis;
+    let d_perp = dir - dir.dot(axis) * axis;
+    let a = d_perp.length_squared();
+    let c = w_perp.length_squared() - radius * radius;
+    // Parallel to within 1e-9 rad: the wall is never crossed (the error is the tilt times
+    // the segment's length, far below f32 resolution).
+    if a <= 1e-18 * dir.length_squared() {
+        return (c <= 0.0).then_some((f64::NEG_INFINITY, f64::INFINITY));
+    }
+    quadratic_roots(a, w_perp.dot(d_perp), c)
+}
+
+/// The interval of `t` in which `origin + t dir` lies inside the ball (`centre`, `radius`).
+#[inline]
+fn ball_interval(centre: DVec3, radius: f64, origin: DVec3, dir: DVec3) -> Option<(f64, f64)> {
+    let w = origin - centre;
+    quadratic_roots(
+        dir.length_squared(),
+        w.dot(dir),
+        w.length_squared() - radius * radius,
+    )
+}
+
+/// The real roots `t₀ ≤ t₁` of `a t² + 2 half_b t + c` (`a > 0`), computed stably: never by
+/// subtracting nearly equal numbers, which would lose half the digits of a grazing chord.
+#[inline]
+fn quadratic_roots(a: f64, half_b: f64, c: f64) -> Option<(f64, f64)> {
+    let disc = half_b * half_b - a * c;
+    if disc < 0.0 {
+        return None;
+    }
+    let q = if half_b >= 0.0 {
+        -(half_b + disc.sqrt())
+    } else {
+        -half_b + disc.sqrt()
+    };
+    let (t0, t1) = if q == 0.0 { (0.0, 0.0) } else { (q / a, c / q) };
+    Some((t0.min(t1), t0.max(t1)))
+}
+
 /// The [`Hit`] of `ray` at distance `t` on surface `boundary` of `piece`.
 pub(crate) fn hit_on_piece(
     piece: &SegmentCylinder,
@@ -334,30 +367,105 @@ pub(crate) fn ray_f64(ray: &Ray) -> (DVec3, DVec3, f64, f64) {
     )
 }
 
+/// The axis samples of `tube` in `f64`, once its radius and samples are checked: a positive
+/// finite radius, at least two finite samples, no two consecutive ones equal.
+fn checked_axis(tube: &YarnTube, yarn: usize) -> Result<Vec<DVec3>, TubeError> {
+    let radius = tube.radius;
+    if !(radius.is_finite() && radius > 0.0) {
+        return Err(TubeError::Radius { yarn, radius });
+    }
+    let n = tube.axis.len();
+    if n < 2 {
+        return Err(TubeError::TooFewSamples { yarn, samples: n });
+    }
+    if let Some(sample) = tube.axis.iter().position(|p| !p.is_finite()) {
+        return Err(TubeError::NonFinite { yarn, sample });
+    }
+    if let Some(sample) = tube.axis.windows(2).position(|w| w[0] == w[1]) {
+        return Err(TubeError::RepeatedSample { yarn, sample });
+    }
+    Ok(tube.axis.iter().map(|p| p.as_dvec3()).collect())
+}
+
+/// An axis-aligned box around a whole yarn: the references stay brute force over the pieces
+/// of every yarn a ray can meet, but skip the yarns it cannot (exactly: the box holds every
+/// piece, so culling changes no answer, only the time).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct YarnBox {
+    lo: DVec3,
+    hi: DVec3,
+}
+
+impl YarnBox {
+    fn hull(boxes: impl IntoIterator<Item = (DVec3, DVec3)>) -> Self {
+        let (lo, hi) = boxes.into_iter().fold(
+            (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+            |(lo, hi), (a, b)| (lo.min(a), hi.max(b)),
+        );
+        // A margin far above the slab test's f64 rounding, far below any geometry.
+        let margin = DVec3::splat(1e-9 * (1.0 + lo.abs().max(hi.abs()).max_element()));
+        Self {
+            lo: lo - margin,
+            hi: hi + margin,
+        }
+    }
+
+    /// Whether `origin + t dir, t ∈ [t_min, t_max]` can meet the box (slab test).
+    #[inline]
+    fn meets(&self, origin: DVec3, dir: DVec3, t_min: f64, t_max: f64) -> bool {
+        let (mut lo, mut hi) = (t_min, t_max);
+        for k in 0..3 {
+            let (o, d) = (origin[k], dir[k]);
+            if d == 0.0 {
+                if o < self.lo[k] || o > self.hi[k] {
+                    return false;
+                }
+                continue;
+            }
+            let (a, b) = ((self.lo[k] - o) / d, (self.hi[k] - o) / d);
+            lo = lo.max(a.min(b));
+            hi = hi.min(a.max(b));
+            if lo > hi {
+                return false;
+            }
+        }
+        true
+    }
+}
+
 /// The exact segmented-cylinder reference (`analytic`): brute force over every segment piece.
 #[derive(Clone, Debug)]
 pub struct Analytic {
     yarns: Vec<Vec<SegmentCylinder>>,
+    boxes: Vec<YarnBox>,
 }
 
 impl Analytic {
     pub fn new(tubes: &[YarnTube]) -> Result<Self, TubeError> {
-        let yarns = tubes
+        let yarns: Vec<Vec<SegmentCylinder>> = tubes
             .iter()
             .enumerate()
             .map(|(yarn, tube)| SegmentCylinder::pieces(tube, yarn))
             .collect::<Result<_, _>>()?;
-        Ok(Self { yarns })
+        let boxes = yarns
+            .iter()
+            .map(|pieces| YarnBox::hull(pieces.iter().map(SegmentCylinder::bounds)))
+            .collect();
+        Ok(Self { yarns, boxes })
     }
 
     fn chords<'a>(&'a self, ray: &Ray) -> impl Iterator<Item = (u32, u32, Chord)> + 'a {
         let (o, d, t0, t1) = ray_f64(ray);
-        self.yarns.iter().enumerate().flat_map(move |(y, pieces)| {
-            pieces
-                .iter()
-                .enumerate()
-                .filter_map(move |(s, p)| p.chord(o, d, t0, t1).map(|c| (y as u32, s as u32, c)))
-        })
+        self.yarns
+            .iter()
+            .zip(&self.boxes)
+            .enumerate()
+            .filter(move |(_, (_, b))| b.meets(o, d, t0, t1))
+            .flat_map(move |(y, (pieces, _))| {
+                pieces.iter().enumerate().filter_map(move |(s, p)| {
+                    p.chord(o, d, t0, t1).map(|c| (y as u32, s as u32, c))
+                })
+            })
     }
 }
 
@@ -385,6 +493,200 @@ impl RayBackend for Analytic {
             .filter(|&(y, _, _)| Some(y) != skip_yarn)
             .map(|(_, _, c)| c.length())
             .sum::<f64>() as f32
+    }
+}
+
+/// One yarn as Embree's round linear curves build it: the union of the capsules (balls swept
+/// along each axis segment), i.e. cylinders joined by balls at the joints and closed by
+/// half-balls at the two ends.
+///
+/// The union is taken per ray: the parts of the line inside each flat-cut cylinder and each
+/// ball (all convex) are merged into disjoint intervals, whose ends are the surface crossings.
+/// Unlike [`SegmentCylinder`]s these pieces overlap, so their chords cannot simply be summed.
+#[derive(Clone, Debug)]
+pub struct CapsuleChain {
+    /// Axis samples: the balls' centres.
+    points: Vec<DVec3>,
+    /// The cylinder of each segment, cut flat at both ends.
+    cylinders: Vec<SegmentCylinder>,
+    radius: f64,
+    bounds: YarnBox,
+}
+
+/// One part of a ray inside a [`CapsuleChain`]: `[t_in, t_out]`, and whether each end is a
+/// surface crossing (`false`: the ray's own `t_min` or `t_max`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Span {
+    pub t_in: f64,
+    pub t_out: f64,
+    pub enters: bool,
+    pub exits: bool,
+}
+
+impl CapsuleChain {
+    /// The capsule chain of `tube` (yarn number `yarn`, for errors). Any bend is allowed:
+    /// a union of capsules needs no cut planes.
+    pub fn new(tube: &YarnTube, yarn: usize) -> Result<Self, TubeError> {
+        let points = checked_axis(tube, yarn)?;
+        let radius = f64::from(tube.radius);
+        let cylinders = points
+            .windows(2)
+            .map(|w| SegmentCylinder::flat(w[0], w[1], radius))
+            .collect();
+        let bounds = YarnBox::hull(points.iter().map(|&p| (p - radius, p + radius)));
+        Ok(Self {
+            points,
+            cylinders,
+            radius,
+            bounds,
+        })
+    }
+
+    /// The parts of `origin + t dir, t ∈ [t_min, t_max]` inside the chain, in order, replacing
+    /// the contents of `out`. `dir` need not be unit length.
+    pub fn spans(&self, origin: DVec3, dir: DVec3, t_min: f64, t_max: f64, out: &mut Vec<Span>) {
+        out.clear();
+        if !self.bounds.meets(origin, dir, t_min, t_max) {
+            return;
+        }
+        let clip = |(lo, hi): (f64, f64)| {
+            (lo.max(t_min) <= hi.min(t_max)).then_some(Span {
+                t_in: lo.max(t_min),
+                t_out: hi.min(t_max),
+                enters: lo >= t_min,
+                exits: hi <= t_max,
+            })
+        };
+        let balls = self
+            .points
+            .iter()
+            .filter_map(|&c| ball_interval(c, self.radius, origin, dir));
+        let cylinders = self.cylinders.iter().filter_map(|c| {
+            c.chord(origin, dir, f64::NEG_INFINITY, f64::INFINITY)
+                .map(|c| (c.t_in, c.t_out))
+        });
+        out.extend(balls.chain(cylinders).filter_map(clip));
+        out.sort_unstable_by(|a, b| a.t_in.total_cmp(&b.t_in));
+        // Merge overlapping parts in place.
+        let mut merged = 0;
+        for k in 0..out.len() {
+            let s = out[k];
+            if merged > 0 && s.t_in <= out[merged - 1].t_out {
+                let m = &mut out[merged - 1];
+                if s.t_out > m.t_out {
+                    (m.t_out, m.exits) = (s.t_out, s.exits);
+                }
+            } else {
+                out[merged] = s;
+                merged += 1;
+            }
+        }
+        out.truncate(merged);
+    }
+
+    /// Length of `origin + t dir, t ∈ [t_min, t_max]` inside the chain.
+    pub fn length(&self, origin: DVec3, dir: DVec3, t_min: f64, t_max: f64) -> f64 {
+        let mut spans = Vec::new();
+        self.spans(origin, dir, t_min, t_max, &mut spans);
+        spans.iter().map(|s| s.t_out - s.t_in).sum()
+    }
+
+    /// The segment nearest to `point` and the outward unit normal there (for a point on the
+    /// surface: away from the nearest axis point).
+    fn normal_at(&self, point: DVec3) -> (u32, DVec3) {
+        let (segment, nearest) = self
+            .points
+            .windows(2)
+            .enumerate()
+            .map(|(k, w)| {
+                let ab = w[1] - w[0];
+                let s = ((point - w[0]).dot(ab) / ab.length_squared()).clamp(0.0, 1.0);
+                (k, w[0] + s * ab)
+            })
+            .min_by(|a, b| {
+                a.1.distance_squared(point)
+                    .total_cmp(&b.1.distance_squared(point))
+            })
+            .expect("at least one segment");
+        (segment as u32, (point - nearest).normalize_or_zero())
+    }
+}
+
+/// The exact union-of-capsules reference (`analytic-capsules`): the solid of Embree's round
+/// linear curves (`embree-linear`), ball joints and round ends, brute force over every yarn
+/// whose box the ray meets.
+#[derive(Clone, Debug)]
+pub struct AnalyticCapsules {
+    yarns: Vec<CapsuleChain>,
+}
+
+impl AnalyticCapsules {
+    pub fn new(tubes: &[YarnTube]) -> Result<Self, TubeError> {
+        let yarns = tubes
+            .iter()
+            .enumerate()
+            .map(|(yarn, tube)| CapsuleChain::new(tube, yarn))
+            .collect::<Result<_, _>>()?;
+        Ok(Self { yarns })
+    }
+
+    /// The first surface crossing in `[t_min, t_max]`: distance and yarn.
+    fn first_surface(&self, ray: &Ray) -> Option<(f64, u32)> {
+        let (o, d, t0, t1) = ray_f64(ray);
+        let mut spans = Vec::new();
+        let mut best: Option<(f64, u32)> = None;
+        for (y, chain) in self.yarns.iter().enumerate() {
+            chain.spans(o, d, t0, t1.min(best.map_or(t1, |b| b.0)), &mut spans);
+            let first = spans.iter().find_map(|s| {
+                if s.enters {
+                    Some(s.t_in)
+                } else {
+                    s.exits.then_some(s.t_out)
+                }
+            });
+            if let Some(t) = first
+                && best.is_none_or(|b| t < b.0)
+            {
+                best = Some((t, y as u32));
+            }
+        }
+        best
+    }
+}
+
+impl RayBackend for AnalyticCapsules {
+    fn name(&self) -> &'static str {
+        "analytic-capsules"
+    }
+
+    fn closest_hit(&self, ray: &Ray) -> Option<Hit> {
+        let (t, yarn) = self.first_surface(ray)?;
+        let point = ray.origin().as_dvec3() + t * ray.dir().as_dvec3();
+        let (primitive, normal) = self.yarns[yarn as usize].normal_at(point);
+        Some(Hit {
+            yarn,
+            primitive,
+            t: t as f32,
+            point: point.as_vec3(),
+            normal: normal.as_vec3(),
+        })
+    }
+
+    fn occluded(&self, ray: &Ray) -> bool {
+        self.first_surface(ray).is_some()
+    }
+
+    fn attenuation_length(&self, ray: &Ray, skip_yarn: Option<u32>) -> f32 {
+        let (o, d, t0, t1) = ray_f64(ray);
+        let mut spans = Vec::new();
+        let mut total = 0.0;
+        for (y, chain) in self.yarns.iter().enumerate() {
+            if Some(y as u32) != skip_yarn {
+                chain.spans(o, d, t0, t1, &mut spans);
+                total += spans.iter().map(|s| s.t_out - s.t_in).sum::<f64>();
+            }
+        }
+        total as f32
     }
 }
 

@@ -9,7 +9,7 @@
 use super::select::{self, BackendInfo, Precision, TubeShape};
 use super::{Ray, RayBackend};
 use crate::geometry::{self, YarnTube};
-use glam::Vec3;
+use glam::{DVec3, Vec3};
 use rand::Rng;
 use rand_pcg::Pcg64;
 use rayon::prelude::*;
@@ -49,6 +49,10 @@ pub fn random_rays(tubes: &[YarnTube], n: usize, seed: u64) -> Vec<TestRay> {
         })
         .collect()
 }
+
+/// Shadow rays (`Surface`) leave their surface with at least this cosine to the normal
+/// (≈ 6° above the tangent plane).
+pub const SURFACE_RAY_MIN_COS: f32 = 0.1;
 
 fn random_ray(tubes: &[YarnTube], lo: Vec3, hi: Vec3, rng: &mut Pcg64) -> TestRay {
     let unit = |rng: &mut Pcg64| {
@@ -93,7 +97,7 @@ fn random_ray(tubes: &[YarnTube], lo: Vec3, hi: Vec3, rng: &mut Pcg64) -> TestRa
         let dir = loop {
             let d = unit(rng);
             let c = d.dot(radial);
-            if c.abs() >= 0.1 {
+            if c.abs() >= SURFACE_RAY_MIN_COS {
                 break d * c.signum();
             }
         };
@@ -195,6 +199,10 @@ pub struct SceneScale {
     /// Largest distance of the polyline from a smooth curve through its samples,
     /// `κ ds² / 8` at the worst joint (κ ≈ bend / ds), mm.
     pub max_sagitta_mm: f64,
+    /// Largest distance between the uniform Catmull-Rom curve through the axis samples (as
+    /// `embree-curve` builds it, end points extrapolated) and the axis polyline, measured at
+    /// 32 points per segment, mm: the separation of the two tubes' surfaces.
+    pub max_curve_offset_mm: f64,
 }
 
 impl SceneScale {
@@ -213,6 +221,7 @@ impl SceneScale {
             }
         }
         Self {
+            max_curve_offset_mm: tubes.iter().map(catmull_rom_offset).fold(0.0, f64::max),
             radius_mm: tubes
                 .iter()
                 .map(|t| f64::from(t.radius))
@@ -224,24 +233,70 @@ impl SceneScale {
     }
 }
 
+/// Largest distance from the uniform Catmull-Rom curve through `tube`'s samples (end points
+/// extrapolated, `2 a₀ − a₁`) to the segment it spans.
+fn catmull_rom_offset(tube: &YarnTube) -> f64 {
+    let a: Vec<DVec3> = tube.axis.iter().map(|p| p.as_dvec3()).collect();
+    let n = a.len();
+    if n < 3 {
+        return 0.0; // one segment: a straight curve
+    }
+    let at = |k: isize| -> DVec3 {
+        match k {
+            -1 => 2.0 * a[0] - a[1],
+            k if k as usize == n => 2.0 * a[n - 1] - a[n - 2],
+            k => a[k as usize],
+        }
+    };
+    let mut worst = 0.0f64;
+    for k in 0..n - 1 {
+        let (p0, p1, p2, p3) = (at(k as isize - 1), a[k], a[k + 1], at(k as isize + 2));
+        let ab = p2 - p1;
+        for i in 1..32 {
+            let u = f64::from(i) / 32.0;
+            let c = 0.5
+                * (2.0 * p1
+                    + (p2 - p0) * u
+                    + (2.0 * p0 - 5.0 * p1 + 4.0 * p2 - p3) * u * u
+                    + (3.0 * p1 - p0 - 3.0 * p2 + p3) * u * u * u);
+            let s = ((c - p1).dot(ab) / ab.length_squared()).clamp(0.0, 1.0);
+            worst = worst.max(c.distance(p1 + s * ab));
+        }
+    }
+    worst
+}
+
 /// `f32` unit round-off.
 const EPS32: f64 = f32::EPSILON as f64 / 2.0;
 
-/// How closely two backends must agree, and why. `None` bounds are not checked: the two
-/// backends intersect different solids and their difference is reported, not judged.
+/// How closely two backends must agree, and why. `None` bounds are not checked; a pair with
+/// no bound at all intersects two different solids and its difference is reported, not judged
+/// (each of the two is judged against an exact reference of its own solid instead).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Tolerance {
     pub min_hit_agreement: Option<f64>,
     pub max_abs_dt_mm: Option<f64>,
     pub max_abs_dl_mm: Option<f64>,
+    /// Bound on the mean |ΔL| over all rays, mm.
+    pub max_mean_abs_dl_mm: Option<f64>,
+    /// Closest hits on a shadow ray's own yarn nearer than this are not compared (the ray is
+    /// left out of the hit agreement and Δt): the ray starts on one solid's surface, which may
+    /// lie this far inside the other's.
+    pub own_yarn_hits_below_mm: Option<f64>,
     pub basis: String,
 }
 
 impl Tolerance {
-    /// The tolerance for backends `a` and `b` on a scene of scale `s`.
-    pub fn between(a: Option<&BackendInfo>, b: Option<&BackendInfo>, s: &SceneScale) -> Self {
+    /// The tolerance for backends `a` and `b` on a scene of scale `s`, on rays whose mean
+    /// length inside yarns is `mean_length_mm` (by the exact reference).
+    pub fn between(
+        a: Option<&BackendInfo>,
+        b: Option<&BackendInfo>,
+        s: &SceneScale,
+        mean_length_mm: f64,
+    ) -> Self {
         let (Some(a), Some(b)) = (a, b) else {
-            return Self::unjudged("a backend of unknown shape".into());
+            return Self::reported("a backend of unknown shape".into());
         };
         let r = s.radius_mm;
         // Rays and tubes are f32: a position carries ~ε₃₂·extent of error either way.
@@ -256,67 +311,100 @@ impl Tolerance {
             // rounding to f32 differ.
             8.0 * rounding
         };
+        let how = if f32_maths {
+            "f32 (grazing √(2rδ))"
+        } else {
+            "f64 (8 ε₃₂ · extent)"
+        };
+        let same_solid = |what: &str| Self {
+            min_hit_agreement: Some(0.9999),
+            max_abs_dt_mm: Some(arithmetic),
+            max_abs_dl_mm: Some(arithmetic),
+            max_mean_abs_dl_mm: None,
+            own_yarn_hits_below_mm: None,
+            basis: format!("same {what}: {how} arithmetic"),
+        };
         use TubeShape::*;
         match (a.shape, b.shape) {
-            (MitredCylinders, MitredCylinders) => Self {
-                min_hit_agreement: Some(0.9999),
-                max_abs_dt_mm: Some(arithmetic),
-                max_abs_dl_mm: Some(arithmetic),
-                basis: format!(
-                    "same mitred cylinders: {} arithmetic",
-                    if f32_maths {
-                        "f32 (grazing √(2rδ))"
-                    } else {
-                        "f64 (8 ε₃₂ · extent)"
-                    }
-                ),
-            },
+            (MitredCylinders, MitredCylinders) => same_solid("mitred cylinders"),
+            (SphereJointed, SphereJointed) => same_solid("capsule unions"),
             (Polygon(m), Polygon(n)) if m == n => Self {
                 min_hit_agreement: Some(0.9999),
                 // A flat face met at grazing incidence moves t without bound in f32: only the
                 // f64 pair has a bound on t and L.
                 max_abs_dt_mm: (!f32_maths).then_some(arithmetic),
                 max_abs_dl_mm: (!f32_maths).then_some(arithmetic),
+                max_mean_abs_dl_mm: None,
+                own_yarn_hits_below_mm: None,
                 basis: format!("same {n}-gon triangle tubes"),
             },
+            (SmoothCurve, MitredCylinders) | (MitredCylinders, SmoothCurve) => {
+                // No exact reference of the Catmull-Rom tube exists, so it is judged against
+                // the nearest exact solid, the mitred tube, whose surface is everywhere within
+                // δ = the curve's largest offset from the polyline (+ f32 rounding of positions;
+                // the grazing-ray error of f32 roots moves t, not the surface).
+                let delta = s.max_curve_offset_mm + 16.0 * rounding;
+                // A shadow ray leaves the polyline tube rising ≥ SURFACE_RAY_MIN_COS per mm
+                // along it, so it is clear of a surface δ further out once t ≥ δ / cos.
+                let own = delta / f64::from(SURFACE_RAY_MIN_COS);
+                Self {
+                    // Hit and miss differ only on rays whose decisive pass by a yarn has an
+                    // impact parameter within δ of r: a fraction 2δ/(r+δ) of the passes.
+                    min_hit_agreement: Some(1.0 - 2.0 * delta / r),
+                    // A ray almost along the axis runs inside the δ shell for any length: the
+                    // worst Δt and ΔL are unbounded and reported only.
+                    max_abs_dt_mm: None,
+                    max_abs_dl_mm: None,
+                    // The mean is bounded: a ray crosses ~L̄/r surfaces (mean chord of a tube
+                    // is 2r, two surfaces per chord), and a surface crossed at angle θ to its
+                    // normal adds ≤ δ/cosθ, E[1/cosθ] = 2 over random crossings.
+                    max_mean_abs_dl_mm: Some(2.0 * delta * mean_length_mm / r + 64.0 * rounding),
+                    own_yarn_hits_below_mm: Some(own),
+                    basis: format!(
+                        "Catmull-Rom tube vs mitred polyline tube, surfaces ≤ δ = {delta:.2e} mm \
+                         apart: hit agreement ≥ 1 − 2δ/r, mean |ΔL| ≤ 2δ L̄/r, worst case \
+                         unbounded along the axis (reported); own-yarn hits at t < δ/{} not \
+                         compared",
+                        SURFACE_RAY_MIN_COS
+                    ),
+                }
+            }
             (SphereJointed, MitredCylinders) | (MitredCylinders, SphereJointed) => {
-                // On the outside of a bend θ the mitre overhangs the joint sphere in a sliver
-                // of thickness r(1/cos(θ/2) − 1) and length 2 r tan(θ/2) along the axis; a ray
-                // can run through at most that length of it.
-                let sliver = 2.0 * r * (s.max_bend_rad / 2.0).tan();
-                Self {
-                    min_hit_agreement: None,
-                    max_abs_dt_mm: Some(sliver + arithmetic),
-                    max_abs_dl_mm: Some(sliver + arithmetic),
-                    basis: "sphere joints vs mitred joints: sliver 2 r tan(θmax/2)".into(),
-                }
+                Self::reported(format!(
+                    "capsule union vs mitred cylinders: round ends reach r = {r:.3} mm past the \
+                     flat caps; on the outside of a bend θ the mitre overhangs the joint ball by \
+                     a sliver 2 r tan(θ/2) = {:.2e} mm long (cross-solid, reported)",
+                    2.0 * r * (s.max_bend_rad / 2.0).tan()
+                ))
             }
-            (SmoothCurve, MitredCylinders | SphereJointed)
-            | (MitredCylinders | SphereJointed, SmoothCurve) => {
-                // Surfaces δ = sagitta apart: a crossing ray sees ~2δ, a tangent one √(8 r δ).
-                let delta = s.max_sagitta_mm;
-                let bound = (8.0 * r * delta).sqrt() + 2.0 * delta + arithmetic;
-                Self {
-                    min_hit_agreement: None,
-                    max_abs_dt_mm: Some(bound),
-                    max_abs_dl_mm: Some(bound),
-                    basis: "smooth curve vs polyline: sagitta κ ds²/8, grazing √(8 r δ)".into(),
-                }
-            }
-            (Polygon(n), _) | (_, Polygon(n)) => Self::unjudged(format!(
+            (Polygon(n), _) | (_, Polygon(n)) => Self::reported(format!(
                 "{n}-gon vs round tube: the polygon's chord is up to 2 r sin(π/{n}) = {:.3} mm \
                  shorter across the axis, unboundedly along it (cylinder error, reported)",
                 2.0 * r * (std::f64::consts::PI / n as f64).sin()
             )),
-            _ => Self::unjudged("different smooth tubes".into()),
+            (SmoothCurve, SphereJointed) | (SphereJointed, SmoothCurve) => Self::reported(format!(
+                "Catmull-Rom tube with flat ends vs capsule union with round ends reaching \
+                 r = {r:.3} mm further (cross-solid, reported)"
+            )),
+            _ => Self::reported("different tubes (cross-solid, reported)".into()),
         }
     }
 
-    fn unjudged(basis: String) -> Self {
+    /// True if any bound is checked.
+    pub fn is_judged(&self) -> bool {
+        self.min_hit_agreement.is_some()
+            || self.max_abs_dt_mm.is_some()
+            || self.max_abs_dl_mm.is_some()
+            || self.max_mean_abs_dl_mm.is_some()
+    }
+
+    fn reported(basis: String) -> Self {
         Self {
             min_hit_agreement: None,
             max_abs_dt_mm: None,
             max_abs_dl_mm: None,
+            max_mean_abs_dl_mm: None,
+            own_yarn_hits_below_mm: None,
             basis,
         }
     }
@@ -327,8 +415,11 @@ impl Tolerance {
 pub struct PairStats {
     pub a: &'static str,
     pub b: &'static str,
-    /// Fraction of rays on which both or neither report a closest hit.
+    /// Fraction of the compared rays on which both or neither report a closest hit.
     pub hit_agreement: f64,
+    /// Shadow rays left out of the hit comparison: a closest hit on their own yarn nearer
+    /// than [`Tolerance::own_yarn_hits_below_mm`].
+    pub own_yarn_hits_excluded: usize,
     /// Fraction of rays on which both give the same occlusion answer.
     pub occlusion_agreement: f64,
     /// Over rays both hit: |t_a − t_b|.
@@ -337,10 +428,23 @@ pub struct PairStats {
     /// Over all rays: |L_a − L_b|.
     pub max_abs_dl_mm: f64,
     pub mean_abs_dl_mm: f64,
+    /// Index (in the seed's ray sequence) of the ray with the largest |ΔL|, to look it up.
+    pub worst_dl_ray: usize,
     pub tolerance: Tolerance,
     pub within_tolerance: bool,
+    /// `ok`, `outside_tolerance`, or `reported` (different solids: nothing judged).
+    pub verdict: Verdict,
     /// Rays of each kind on which the two disagree on hit or miss: where to look first.
     pub hit_disagreements: KindCounts,
+}
+
+/// What a pair's numbers say.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Verdict {
+    Ok,
+    OutsideTolerance,
+    Reported,
 }
 
 /// A count per [`RayKind`].
@@ -365,43 +469,72 @@ impl PairStats {
     /// Compares the answers of `a` and `b` to `rays`.
     pub fn compare(rays: &[TestRay], a: &BackendRun, b: &BackendRun, tolerance: Tolerance) -> Self {
         let n = a.answers.len().max(1) as f64;
-        let (mut hit_agree, mut occ_agree, mut both) = (0usize, 0usize, 0usize);
+        let (mut hit_agree, mut occ_agree, mut both, mut excluded) = (0usize, 0usize, 0usize, 0);
         let (mut max_dt, mut sum_dt, mut max_dl, mut sum_dl) = (0.0f64, 0.0, 0.0f64, 0.0);
         let mut hit_disagreements = KindCounts::default();
-        for ((x, y), ray) in a.answers.iter().zip(&b.answers).zip(rays) {
+        let own_near = |ray: &TestRay, hit: Option<(f32, u32)>| match (hit, ray.skip_yarn) {
+            (Some((t, yarn)), Some(own)) => {
+                yarn == own
+                    && tolerance
+                        .own_yarn_hits_below_mm
+                        .is_some_and(|m| f64::from(t) < m)
+            }
+            _ => false,
+        };
+        let mut worst_dl_ray = 0;
+        for (k, ((x, y), ray)) in a.answers.iter().zip(&b.answers).zip(rays).enumerate() {
+            occ_agree += usize::from(x.occluded == y.occluded);
+            let dl = f64::from((x.length - y.length).abs());
+            if dl > max_dl {
+                (max_dl, worst_dl_ray) = (dl, k);
+            }
+            sum_dl += dl;
+            if own_near(ray, x.hit) || own_near(ray, y.hit) {
+                excluded += 1;
+                continue;
+            }
             if x.hit.is_some() == y.hit.is_some() {
                 hit_agree += 1;
             } else {
                 hit_disagreements.add(ray.kind);
             }
-            occ_agree += usize::from(x.occluded == y.occluded);
             if let (Some((tx, _)), Some((ty, _))) = (x.hit, y.hit) {
                 let dt = f64::from((tx - ty).abs());
                 both += 1;
                 max_dt = max_dt.max(dt);
                 sum_dt += dt;
             }
-            let dl = f64::from((x.length - y.length).abs());
-            max_dl = max_dl.max(dl);
-            sum_dl += dl;
         }
-        let hit_agreement = hit_agree as f64 / n;
+        let compared = (a.answers.len() - excluded).max(1) as f64;
+        let hit_agreement = hit_agree as f64 / compared;
+        let mean_abs_dl_mm = sum_dl / n;
         let within = tolerance
             .min_hit_agreement
             .is_none_or(|m| hit_agreement >= m)
             && tolerance.max_abs_dt_mm.is_none_or(|m| max_dt <= m)
-            && tolerance.max_abs_dl_mm.is_none_or(|m| max_dl <= m);
+            && tolerance.max_abs_dl_mm.is_none_or(|m| max_dl <= m)
+            && tolerance
+                .max_mean_abs_dl_mm
+                .is_none_or(|m| mean_abs_dl_mm <= m);
+        let verdict = match (tolerance.is_judged(), within) {
+            (false, _) => Verdict::Reported,
+            (true, true) => Verdict::Ok,
+            (true, false) => Verdict::OutsideTolerance,
+        };
         Self {
             a: a.name,
             b: b.name,
             hit_agreement,
+            own_yarn_hits_excluded: excluded,
             occlusion_agreement: occ_agree as f64 / n,
             max_abs_dt_mm: max_dt,
             mean_abs_dt_mm: if both > 0 { sum_dt / both as f64 } else { 0.0 },
             max_abs_dl_mm: max_dl,
-            mean_abs_dl_mm: sum_dl / n,
+            mean_abs_dl_mm,
+            worst_dl_ray,
             tolerance,
             within_tolerance: within,
+            verdict,
             hit_disagreements,
         }
     }
@@ -446,8 +579,20 @@ pub fn cross_check(
     let mut pairs = Vec::new();
     for (i, a) in runs.iter().enumerate() {
         for b in &runs[i + 1..] {
-            let tol =
-                Tolerance::between(select::info(a.name).ok(), select::info(b.name).ok(), &scale);
+            // The mean length inside yarns sets the scale of a mean |ΔL|; either backend's
+            // mean will do for a bound (they differ by that |ΔL|): take the larger.
+            let mean_length = [a, b]
+                .map(|r| {
+                    r.answers.iter().map(|x| f64::from(x.length)).sum::<f64>() / n.max(1) as f64
+                })
+                .into_iter()
+                .fold(0.0, f64::max);
+            let tol = Tolerance::between(
+                select::info(a.name).ok(),
+                select::info(b.name).ok(),
+                &scale,
+                mean_length,
+            );
             pairs.push(PairStats::compare(&rays, a, b, tol));
         }
     }

@@ -2,7 +2,7 @@
 //! one traces, so the CLI, the cross-check and the benchmark work on `&dyn RayBackend` only.
 
 use super::RayBackend;
-use super::analytic::{Analytic, AnalyticMesh, TubeError};
+use super::analytic::{Analytic, AnalyticCapsules, AnalyticMesh, TubeError};
 use super::bvh::{ObvhsMesh, ObvhsSegments};
 use super::embree::{EmbreeBackend, TubeShape as EmbreeShape};
 use crate::geometry::YarnTube;
@@ -17,9 +17,11 @@ pub const MESH_SIDES: usize = 6;
 pub enum TubeShape {
     /// Round cylinders on the axis polyline, mitred at the joints, flat end caps.
     MitredCylinders,
-    /// Round cylinders on the axis polyline joined by spheres (Embree round linear curves).
+    /// The union of capsules around the axis segments: round cylinders joined by balls at the
+    /// joints, closed by half-balls at the ends (Embree round linear curves).
     SphereJointed,
-    /// A round tube around a smooth curve through (or near) the axis samples (Embree B-spline).
+    /// A round tube around the Catmull-Rom curve through the axis samples, closed by flat discs
+    /// (Embree round curves).
     SmoothCurve,
     /// The `n`-gon triangle tube of `geometry::tube::mesh` (vertices on the circle).
     Polygon(usize),
@@ -47,6 +49,12 @@ pub const KNOWN: &[BackendInfo] = &[
     BackendInfo {
         name: "analytic",
         shape: TubeShape::MitredCylinders,
+        precision: Precision::F64,
+        brute_force: true,
+    },
+    BackendInfo {
+        name: "analytic-capsules",
+        shape: TubeShape::SphereJointed,
         precision: Precision::F64,
         brute_force: true,
     },
@@ -125,12 +133,13 @@ pub fn backends(
     names.iter().map(|name| build(tubes, name)).collect()
 }
 
-/// Every fast (non-brute-force) backend plus the `analytic` reference: the default set of
-/// `weavelight check`.
+/// The exact references of the round solids (`analytic`, `analytic-capsules`) and every fast
+/// (non-brute-force) backend: the default set of `weavelight check`. (`analytic-mesh` is left
+/// out: brute force over every triangle, too slow for 100 000 rays.)
 pub fn default_names() -> Vec<&'static str> {
     KNOWN
         .iter()
-        .filter(|b| b.name == "analytic" || !b.brute_force)
+        .filter(|b| matches!(b.name, "analytic" | "analytic-capsules") || !b.brute_force)
         .map(|b| b.name)
         .collect()
 }
@@ -143,6 +152,7 @@ fn build(tubes: &[YarnTube], name: &str) -> Result<Box<dyn RayBackend>, SelectEr
     };
     Ok(match info.name {
         "analytic" => Box::new(Analytic::new(tubes).map_err(wrap)?),
+        "analytic-capsules" => Box::new(AnalyticCapsules::new(tubes).map_err(wrap)?),
         "analytic-mesh" => Box::new(AnalyticMesh::new(tubes, MESH_SIDES).map_err(wrap)?),
         "obvhs-segments" => Box::new(ObvhsSegments::new(tubes).map_err(wrap)?),
         "obvhs-mesh" => Box::new(ObvhsMesh::new(tubes, MESH_SIDES).map_err(wrap)?),
@@ -152,10 +162,12 @@ fn build(tubes: &[YarnTube], name: &str) -> Result<Box<dyn RayBackend>, SelectEr
                 other => EmbreeShape::from_backend_name(other)
                     .unwrap_or_else(|| unreachable!("{other} is listed in KNOWN")),
             };
-            Box::new(EmbreeBackend::new(tubes, shape).map_err(|e| SelectError::Build {
-                name: info.name,
-                source: e.into(),
-            })?)
+            Box::new(
+                EmbreeBackend::new(tubes, shape).map_err(|e| SelectError::Build {
+                    name: info.name,
+                    source: e.into(),
+                })?,
+            )
         }
         other => unreachable!("backend {other} is listed in KNOWN but has no constructor"),
     })

@@ -28,9 +28,11 @@
 //!      inside a yarn that does not contain its start or end point, or an infinite ray ending
 //!      inside a yarn, mean Embree missed a crossing (measured: for hits lying on or next to
 //!      a joint, see `tests/embree_fabric.rs`). For `embree-curve` and `embree-linear` that
-//!      yarn's length is then recomputed exactly from its clipped-cylinder pieces (the
-//!      `embree-segments` method, on the CPU, plus the round ends for `embree-linear`: the
-//!      true tube but for mitred instead of round joints, ≤ ~1e-3 mm on a ray). `embree-mesh`
+//!      yarn's length is then recomputed exactly on the CPU in f64: for `embree-linear` from
+//!      its own solid, the union of capsules ([`CapsuleChain`], the `analytic-capsules`
+//!      reference), so the answer is exact; for `embree-curve` from the mitred cylinder pieces
+//!      ([`SegmentCylinder`], the `embree-segments` method), the nearest exact solid, within the
+//!      Catmull-Rom curve's offset from the polyline. `embree-mesh`
 //!      (never seen failing: robust mode) re-casts the ray with its origin moved sideways by
 //!      `nudge` (1e-5 r), then 10 and 100 times that. Counted in [`PairingStats`].
 //!
@@ -39,7 +41,8 @@
 //! can detect; `embree-linear` and `embree-segments` get those rays right.
 //!
 //! `embree-segments` answers attenuation differently: the tube is tiled by cylinder pieces cut
-//! by the bisector planes at the joints ([`ClippedCylinder`]), the intersect callback adds each
+//! by the bisector planes at the joints ([`SegmentCylinder`], the same exact pieces as the
+//! `analytic` reference and `obvhs-segments`), the intersect callback adds each
 //! piece's exact f64 chord and reports no hit, and the answer is the sum — no pairing,
 //! no de-duplication, nothing a joint can break. (Embree never calls filter functions for user
 //! geometry, so the callback does the work itself.) Its `occluded_many` uses single rays: our
@@ -62,8 +65,8 @@
 
 use super::device::{Device, EmbreeError};
 use super::scene::{Crossing, CurveBasis, Scene, SceneBuilder};
-use super::segments::{ClippedCylinder, end_sphere_chord};
 use crate::geometry::{YarnTube, tube};
+use crate::rays::analytic::{CapsuleChain, SegmentCylinder, TubeError};
 use crate::rays::{Hit, Ray, RayBackend};
 use glam::Vec3;
 use std::cell::RefCell;
@@ -144,9 +147,9 @@ pub struct EmbreeBackend {
     cap_normals: Vec<Vec3>,
     /// The yarns' axes and radii, to check a claim that a ray starts or ends inside a yarn.
     tubes: Vec<YarnTube>,
-    /// Exact pieces of each yarn (`embree-curve` and `embree-linear`), to recompute a yarn
+    /// The exact solid of each yarn (`embree-curve` and `embree-linear`), to recompute a yarn
     /// whose crossings do not pair.
-    pieces: Vec<Option<Vec<ClippedCylinder>>>,
+    exact: Vec<Option<ExactYarn>>,
     merge_distance: f32,
     /// Same-sense crossings of one yarn closer than this are one crossing (see `paired_length`).
     collapse_distance: f32,
@@ -210,7 +213,7 @@ impl EmbreeBackend {
                     builder.add_triangles(&mesh.positions, &mesh.triangles)?;
                 }
                 TubeShape::Segments => {
-                    let pieces = ClippedCylinder::pieces(tube).expect("validated");
+                    let pieces = SegmentCylinder::pieces(tube, 0).expect("validated");
                     builder.add_clipped_cylinders(pieces)?;
                 }
             }
@@ -239,10 +242,12 @@ impl EmbreeBackend {
             scene,
             shape,
             tubes: tubes.to_vec(),
-            pieces: tubes
+            exact: tubes
                 .iter()
-                .map(|t| match shape {
-                    TubeShape::Curve | TubeShape::Linear => ClippedCylinder::pieces(t).ok(),
+                .enumerate()
+                .map(|(y, t)| match shape {
+                    TubeShape::Curve => SegmentCylinder::pieces(t, y).ok().map(ExactYarn::Mitred),
+                    TubeShape::Linear => CapsuleChain::new(t, y).ok().map(ExactYarn::Capsules),
                     _ => None,
                 })
                 .collect(),
@@ -330,17 +335,9 @@ impl EmbreeBackend {
             let yarn = group[0].0;
             if let Some(len) = self.yarn_length(ray, yarn, group, lenient) {
                 total += len;
-            } else if let Some(pieces) = &self.pieces[yarn as usize] {
+            } else if let Some(exact) = &self.exact[yarn as usize] {
                 self.counters.exact.fetch_add(1, Ordering::Relaxed);
-                let (o, d, t0, t1) = (ray.origin(), ray.dir(), ray.t_min(), ray.t_max());
-                total += pieces.iter().map(|p| p.chord(o, d, t0, t1)).sum::<f64>();
-                if self.shape == TubeShape::Linear {
-                    // Round linear curves end in spheres, the pieces in flat caps.
-                    let (first, last) = (pieces[0], pieces[pieces.len() - 1]);
-                    total +=
-                        end_sphere_chord(first.a, first.start_normal, first.radius, o, d, t0, t1)
-                            + end_sphere_chord(last.b, last.end_normal, last.radius, o, d, t0, t1);
-                }
+                total += exact.length(ray);
             } else {
                 return None;
             }
@@ -411,6 +408,30 @@ impl EmbreeBackend {
     }
 }
 
+/// A yarn's exact solid, for a yarn whose Embree crossings do not pair.
+enum ExactYarn {
+    /// Mitred cylinder pieces with flat end caps (for `embree-curve`: the nearest exact solid).
+    Mitred(Vec<SegmentCylinder>),
+    /// The union of capsules: exactly `embree-linear`'s solid.
+    Capsules(CapsuleChain),
+}
+
+impl ExactYarn {
+    /// Length of `ray`'s interval inside the yarn, in `f64`.
+    fn length(&self, ray: &Ray) -> f64 {
+        let (o, d) = (ray.origin().as_dvec3(), ray.dir().as_dvec3());
+        let (t0, t1) = (f64::from(ray.t_min()), f64::from(ray.t_max()));
+        match self {
+            ExactYarn::Mitred(pieces) => pieces
+                .iter()
+                .filter_map(|p| p.chord(o, d, t0, t1))
+                .map(|c| c.length())
+                .sum(),
+            ExactYarn::Capsules(chain) => chain.length(o, d, t0, t1),
+        }
+    }
+}
+
 fn with_radius(p: Vec3, r: f32) -> [f32; 4] {
     [p.x, p.y, p.z, r]
 }
@@ -434,10 +455,17 @@ fn validate(tube: &YarnTube, shape: TubeShape) -> Result<(), String> {
             return Err(format!("{sides} sides; a tube mesh needs at least 3"));
         }
         TubeShape::Segments => {
-            if let Err(k) = ClippedCylinder::pieces(tube) {
-                return Err(format!(
-                    "the axis turns by more than 120° at sample {k}: cannot be cut into pieces"
-                ));
+            match SegmentCylinder::pieces(tube, 0) {
+                Ok(_) => {}
+                Err(TubeError::JointTooSharp { segment, .. }) => {
+                    return Err(format!(
+                        "the axis bends too sharply around segment {segment} for radius {r} mm: \
+                         the mitre planes of its joints meet inside the tube, so it cannot be cut \
+                         into exact pieces"
+                    ));
+                }
+                // The checks above refuse everything else first.
+                Err(e) => return Err(e.to_string()),
             }
         }
         // Embree's swept-sphere cubic curves need the radius below the curvature radius.

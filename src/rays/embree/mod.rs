@@ -4,7 +4,8 @@
 //!   start-up check of the properties the queries rely on, and FTZ/DAZ on querying threads;
 //! - [`scene`]: geometry upload (round curves, round linear curves, oriented discs, triangles,
 //!   user geometry) and the queries (nearest hit, occlusion, every crossing, summed chords);
-//! - [`segments`]: the exact clipped-cylinder pieces of a tube, for user geometry;
+//! - [`segments`]: the exact clipped-cylinder pieces of a tube (the `analytic` reference's
+//!   [`SegmentCylinder`](crate::rays::analytic::SegmentCylinder)) as user geometry;
 //! - [`backend`]: the [`RayBackend`](crate::rays::RayBackend)s `embree-curve`, `embree-linear`
 //!   `embree-mesh` and `embree-segments` built on them.
 //!
@@ -20,4 +21,3 @@ mod sys;
 pub use backend::{EmbreeBackend, PairingStats, TubeShape};
 pub use device::{Device, EmbreeError};
 pub use scene::{Crossing, CurveBasis, Scene, SceneBuilder};
-pub use segments::ClippedCylinder;

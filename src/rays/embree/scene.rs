@@ -6,9 +6,10 @@
 //! flag needed), and the context handed to Embree is always the one the filter expects.
 
 use super::device::{Device, EmbreeError, ensure_ftz_daz};
-use super::segments::ClippedCylinder;
+use super::segments;
 use super::sys;
 use crate::rays::Ray;
+use crate::rays::analytic::SegmentCylinder;
 use glam::Vec3;
 use std::ptr::NonNull;
 
@@ -51,7 +52,7 @@ pub struct Scene {
     device: Device,
     handle: NonNull<sys::RTCSceneTy>,
     /// The pieces user geometries point at; dropped after the scene is released.
-    pieces: Vec<Box<[ClippedCylinder]>>,
+    pieces: Vec<Box<[SegmentCylinder]>>,
 }
 
 // SAFETY: Embree allows concurrent queries on a committed scene from any thread, and `Scene`
@@ -242,22 +243,15 @@ impl SceneBuilder {
     /// Returns the geometry id.
     pub fn add_clipped_cylinders(
         &mut self,
-        pieces: Vec<ClippedCylinder>,
+        pieces: Vec<SegmentCylinder>,
     ) -> Result<u32, EmbreeError> {
         let id = self.next_id;
         if pieces.is_empty() {
             return Err(bad(id, "no pieces"));
         }
-        for (k, p) in pieces.iter().enumerate() {
-            let finite = [p.a, p.b, p.start_normal, p.end_normal]
-                .iter()
-                .all(|v| v.is_finite());
-            if !(finite && p.radius > 0.0 && p.radius.is_finite()) || p.a == p.b {
-                return Err(bad(id, format!("piece {k} {p:?} is degenerate")));
-            }
-        }
+        // Every `SegmentCylinder` is valid by construction (`SegmentCylinder::pieces` checks).
         let count = u32::try_from(pieces.len()).map_err(|_| bad(id, "too many pieces"))?;
-        let pieces: Box<[ClippedCylinder]> = pieces.into_boxed_slice();
+        let pieces: Box<[SegmentCylinder]> = pieces.into_boxed_slice();
         let user = pieces.as_ptr() as *mut std::ffi::c_void;
         let geometry = self.new_geometry(sys::RTCGeometryType::USER)?;
         // SAFETY: valid geometry; `user` points at `count` pieces that live in `self.scene`
@@ -670,8 +664,8 @@ unsafe extern "C" fn piece_bounds(args: *const sys::RTCBoundsFunctionArguments) 
     // SAFETY: see the contract.
     let args = unsafe { &*args };
     let piece =
-        unsafe { &*(args.geometryUserPtr as *const ClippedCylinder).add(args.primID as usize) };
-    let (lo, hi) = piece.bounds();
+        unsafe { &*(args.geometryUserPtr as *const SegmentCylinder).add(args.primID as usize) };
+    let (lo, hi) = segments::bounds(piece);
     let out = unsafe { &mut *args.bounds_o };
     (out.lower_x, out.lower_y, out.lower_z) = (lo.x, lo.y, lo.z);
     (out.upper_x, out.upper_y, out.upper_z) = (hi.x, hi.y, hi.z);
@@ -691,7 +685,7 @@ unsafe extern "C" fn piece_intersect(args: *const sys::RTCIntersectFunctionNArgu
         return;
     }
     let piece =
-        unsafe { &*(args.geometryUserPtr as *const ClippedCylinder).add(args.primID as usize) };
+        unsafe { &*(args.geometryUserPtr as *const SegmentCylinder).add(args.primID as usize) };
     let context = unsafe { &mut *(args.context as *mut QueryContext) };
     let rh = unsafe { &mut *(args.rayhit as *mut sys::RTCRayHit) };
     let o = Vec3::new(rh.ray.org_x, rh.ray.org_y, rh.ray.org_z);
@@ -700,12 +694,12 @@ unsafe extern "C" fn piece_intersect(args: *const sys::RTCIntersectFunctionNArgu
     match context.collector.as_deref_mut() {
         Some(c) => {
             if args.geomID != c.skip_geometry {
-                c.length += piece.chord(o, d, t_min, t_max);
+                c.length += segments::chord_length(piece, o, d, t_min, t_max);
             }
             if c.length_only {
                 return;
             }
-            for h in piece.surface_hits(o, d, t_min, t_max) {
+            for h in segments::surface_hits(piece, o, d, t_min, t_max) {
                 c.crossings.push(Crossing {
                     t: h.t,
                     geometry: args.geomID,
@@ -716,7 +710,7 @@ unsafe extern "C" fn piece_intersect(args: *const sys::RTCIntersectFunctionNArgu
             }
         }
         None => {
-            if let Some(h) = piece.surface_hits(o, d, t_min, t_max).next() {
+            if let Some(h) = segments::surface_hits(piece, o, d, t_min, t_max).next() {
                 rh.ray.tfar = h.t;
                 rh.hit.Ng_x = h.normal.x;
                 rh.hit.Ng_y = h.normal.y;
@@ -740,12 +734,11 @@ unsafe extern "C" fn piece_occluded(args: *const sys::RTCOccludedFunctionNArgume
         return;
     }
     let piece =
-        unsafe { &*(args.geometryUserPtr as *const ClippedCylinder).add(args.primID as usize) };
+        unsafe { &*(args.geometryUserPtr as *const SegmentCylinder).add(args.primID as usize) };
     let ray = unsafe { &mut *(args.ray as *mut sys::RTCRay) };
     let o = Vec3::new(ray.org_x, ray.org_y, ray.org_z);
     let d = Vec3::new(ray.dir_x, ray.dir_y, ray.dir_z);
-    if piece
-        .surface_hits(o, d, ray.tnear, ray.tfar)
+    if segments::surface_hits(piece, o, d, ray.tnear, ray.tfar)
         .next()
         .is_some()
     {

@@ -1,0 +1,90 @@
+//! Issue 2's done criterion: every backend, Embree's included, cross-checked on 100 000 random
+//! rays over the built-in 40-yarn woven patch. Each backend is judged against an exact
+//! reference of its own solid (or, for `embree-curve`, whose Catmull-Rom tube has none, against
+//! the nearest exact solid with a tolerance for their stated separation); pairs of different
+//! solids are reported, not judged.
+
+use weavelight::geometry::patch::{PatchSpec, plain_weave};
+use weavelight::rays::RayBackend;
+use weavelight::rays::crosscheck::{self, PairStats, Report, Verdict};
+use weavelight::rays::select;
+
+fn pair<'a>(report: &'a Report, a: &str, b: &str) -> &'a PairStats {
+    report
+        .pairs
+        .iter()
+        .find(|p| (p.a == a && p.b == b) || (p.a == b && p.b == a))
+        .unwrap_or_else(|| panic!("pair {a} / {b} present"))
+}
+
+#[test]
+fn every_backend_matches_its_own_solid_on_100k_rays() {
+    let tubes = plain_weave(&PatchSpec::default());
+    assert!(tubes.len() >= 40);
+    let names = select::default_names();
+    let backends = select::backends(&tubes, &names).expect("valid patch");
+    let refs: Vec<&dyn RayBackend> = backends.iter().map(|b| b.as_ref()).collect();
+    let report = crosscheck::cross_check(&tubes, &refs, 100_000, 1, |_| {});
+    for p in &report.pairs {
+        eprintln!(
+            "{:<18} {:<18} agree {:.6} (excl. {}) max|Δt| {:.2e} max|ΔL| {:.2e} mean|ΔL| {:.2e} {:?}",
+            p.a,
+            p.b,
+            p.hit_agreement,
+            p.own_yarn_hits_excluded,
+            p.max_abs_dt_mm,
+            p.max_abs_dl_mm,
+            p.mean_abs_dl_mm,
+            p.verdict
+        );
+    }
+    let failed: Vec<String> = report
+        .failures()
+        .map(|p| format!("{} vs {}: {p:?}", p.a, p.b))
+        .collect();
+    assert!(
+        failed.is_empty(),
+        "outside tolerance:\n{}",
+        failed.join("\n")
+    );
+
+    // Every fast backend is judged against an exact reference of its solid.
+    for (fast, reference) in [
+        ("obvhs-segments", "analytic"),
+        ("embree-segments", "analytic"),
+        ("embree-linear", "analytic-capsules"),
+        ("embree-curve", "analytic"),
+        ("embree-mesh", "obvhs-mesh"),
+    ] {
+        let p = pair(&report, fast, reference);
+        assert_eq!(p.verdict, Verdict::Ok, "{p:?}");
+    }
+    // Embree against obvhs on the same geometry: the issue's ≥ 0.9999 and the stated |ΔL|.
+    for (e, o) in [
+        ("embree-mesh", "obvhs-mesh"),
+        ("embree-segments", "obvhs-segments"),
+    ] {
+        let p = pair(&report, e, o);
+        assert!(p.hit_agreement >= 0.9999, "{p:?}");
+        assert!(p.occlusion_agreement >= 0.9999, "{p:?}");
+    }
+    let p = pair(&report, "embree-segments", "obvhs-segments");
+    assert!(
+        p.max_abs_dl_mm <= p.tolerance.max_abs_dl_mm.unwrap(),
+        "{p:?}"
+    );
+    let p = pair(&report, "embree-linear", "analytic-capsules");
+    assert!(p.hit_agreement >= 0.9999, "{p:?}");
+    assert!(
+        p.max_abs_dl_mm <= p.tolerance.max_abs_dl_mm.unwrap(),
+        "{p:?}"
+    );
+    // Different solids are reported, and do differ measurably.
+    let p = pair(&report, "embree-linear", "analytic");
+    assert_eq!(p.verdict, Verdict::Reported);
+    assert!(p.max_abs_dl_mm > 1e-2, "round ends vs flat caps: {p:?}");
+    // The rays are a real test: most hit, and lengths are not all zero.
+    let a = &report.backends[0].answers;
+    assert!(a.iter().filter(|x| x.hit.is_some()).count() > 30_000);
+    assert!(a.iter().filter(|x| x.length > 0.0).count() > 30_000);
+}
