@@ -584,6 +584,25 @@ impl CapsuleChain {
         out.truncate(merged);
     }
 
+    /// The first surface crossing of `origin + t dir` in `[t_min, t_max]`, if any.
+    pub fn first_surface(
+        &self,
+        origin: DVec3,
+        dir: DVec3,
+        t_min: f64,
+        t_max: f64,
+        spans: &mut Vec<Span>,
+    ) -> Option<f64> {
+        self.spans(origin, dir, t_min, t_max, spans);
+        spans.iter().find_map(|s| {
+            if s.enters {
+                Some(s.t_in)
+            } else {
+                s.exits.then_some(s.t_out)
+            }
+        })
+    }
+
     /// Length of `origin + t dir, t ∈ [t_min, t_max]` inside the chain.
     pub fn length(&self, origin: DVec3, dir: DVec3, t_min: f64, t_max: f64) -> f64 {
         let mut spans = Vec::new();
@@ -593,7 +612,7 @@ impl CapsuleChain {
 
     /// The segment nearest to `point` and the outward unit normal there (for a point on the
     /// surface: away from the nearest axis point).
-    fn normal_at(&self, point: DVec3) -> (u32, DVec3) {
+    pub fn normal_at(&self, point: DVec3) -> (u32, DVec3) {
         let (segment, nearest) = self
             .points
             .windows(2)
@@ -636,15 +655,8 @@ impl AnalyticCapsules {
         let mut spans = Vec::new();
         let mut best: Option<(f64, u32)> = None;
         for (y, chain) in self.yarns.iter().enumerate() {
-            chain.spans(o, d, t0, t1.min(best.map_or(t1, |b| b.0)), &mut spans);
-            let first = spans.iter().find_map(|s| {
-                if s.enters {
-                    Some(s.t_in)
-                } else {
-                    s.exits.then_some(s.t_out)
-                }
-            });
-            if let Some(t) = first
+            let t_max = t1.min(best.map_or(t1, |b| b.0));
+            if let Some(t) = chain.first_surface(o, d, t0, t_max, &mut spans)
                 && best.is_none_or(|b| t < b.0)
             {
                 best = Some((t, y as u32));

@@ -57,9 +57,16 @@
 //!   segment's direction, a straight yarn stays straight, and the cap plane is the plane
 //!   where the curve's swept surface ends.
 //! - `embree-linear`: Embree closes the ends with spheres (round caps reaching `radius` past
-//!   the last sample). **Known limitation** (measured, Embree 3.13.5): rays within ~1e-4 rad
-//!   of an end segment's direction miss its end sphere, so a ray along a straight yarn sees
-//!   nothing of it; nothing in the crossings shows it. Use another shape where that matters.
+//!   the last sample). Measured (Embree 3.13.5): rays within ~1e-4 rad of an end segment's
+//!   direction miss its end sphere, so a ray along a straight yarn sees nothing of it, and
+//!   nothing in the crossings shows it. Measured too (100 000 cross-check rays, 3.13.5): a ray
+//!   starting inside a yarn sometimes gets no crossing of it at all (3 rays), and a ray from
+//!   outside sometimes only the exit (1 ray). Such rays are found from the geometry instead:
+//!   a yarn one of whose end segments the ray runs along (within [`PARALLEL_END_RAD`], passing
+//!   within the radius of its end sample) or whose tube may hold the ray's start (within
+//!   1.01 r of the axis) is a *suspect*, answered from its exact solid ([`CapsuleChain`]) in
+//!   all three queries; a nearest hit that is an exit from a yarn not holding the start is a
+//!   missed entry, replaced by the exact one. Counted in [`PairingStats::exact_suspects`].
 //! - `embree-mesh`: the flat N-gon caps of [`tube::mesh`].
 //! - `embree-segments`: flat caps perpendicular to the end segments.
 
@@ -71,6 +78,11 @@ use crate::rays::{Hit, Ray, RayBackend};
 use glam::Vec3;
 use std::cell::RefCell;
 use std::sync::atomic::{AtomicU64, Ordering};
+
+/// Rays closer than this to an end segment's direction (rad) are answered from the exact
+/// solid for that yarn: Embree misses end spheres below ~1e-4 rad (measured) and finds them
+/// from 1e-3 rad on.
+pub const PARALLEL_END_RAD: f32 = 2e-3;
 
 /// How many times a ray whose crossings do not pair is re-cast.
 pub const MAX_NUDGES: usize = 3;
@@ -127,6 +139,9 @@ pub struct PairingStats {
     /// Queries that still did not pair after [`MAX_NUDGES`] recasts: answered from the
     /// crossings that did pair.
     pub unresolved: u64,
+    /// Queries (of any kind, `embree-linear`) with a suspect yarn answered exactly: the ray runs
+    /// along one of its end segments or may start inside it.
+    pub exact_suspects: u64,
 }
 
 #[derive(Default)]
@@ -135,6 +150,7 @@ struct Counters {
     exact: AtomicU64,
     recast: AtomicU64,
     unresolved: AtomicU64,
+    suspects: AtomicU64,
 }
 
 /// Yarn tubes in an Embree scene.
@@ -150,6 +166,11 @@ pub struct EmbreeBackend {
     /// The exact solid of each yarn (`embree-curve` and `embree-linear`), to recompute a yarn
     /// whose crossings do not pair.
     exact: Vec<Option<ExactYarn>>,
+    /// `embree-linear`: each yarn's two ends as (yarn, end sample, unit end-segment direction),
+    /// to find rays running along them.
+    ends: Vec<(u32, Vec3, Vec3)>,
+    /// `embree-linear`: each yarn's box grown by 1 %, to find yarns that may hold a ray's start.
+    boxes: Vec<(Vec3, Vec3)>,
     merge_distance: f32,
     /// Same-sense crossings of one yarn closer than this are one crossing (see `paired_length`).
     collapse_distance: f32,
@@ -251,6 +272,33 @@ impl EmbreeBackend {
                     _ => None,
                 })
                 .collect(),
+            ends: if shape == TubeShape::Linear {
+                tubes
+                    .iter()
+                    .enumerate()
+                    .flat_map(|(y, t)| {
+                        let (a, n) = (&t.axis, t.axis.len());
+                        [
+                            (y as u32, a[0], (a[1] - a[0]).normalize()),
+                            (y as u32, a[n - 1], (a[n - 1] - a[n - 2]).normalize()),
+                        ]
+                    })
+                    .collect()
+            } else {
+                Vec::new()
+            },
+            boxes: if shape == TubeShape::Linear {
+                tubes
+                    .iter()
+                    .map(|t| {
+                        let (lo, hi) = t.bounds();
+                        let grow = Vec3::splat(0.01 * t.radius);
+                        (lo - grow, hi + grow)
+                    })
+                    .collect()
+            } else {
+                Vec::new()
+            },
             caps,
             cap_normals,
             // Far below any real gap between two crossings of one yarn in one sense (which need
@@ -283,6 +331,7 @@ impl EmbreeBackend {
             exact_fallback: self.counters.exact.load(Ordering::Relaxed),
             recast: self.counters.recast.load(Ordering::Relaxed),
             unresolved: self.counters.unresolved.load(Ordering::Relaxed),
+            exact_suspects: self.counters.suspects.load(Ordering::Relaxed),
         }
     }
 
@@ -394,6 +443,64 @@ impl EmbreeBackend {
 }
 
 impl EmbreeBackend {
+    /// The suspect yarns of `ray` (other than `skip`), answered from their exact solids (see
+    /// the module documentation): those one of whose end segments the ray runs along, within
+    /// [`PARALLEL_END_RAD`] and the yarn's radius of its end sample, and those that may hold
+    /// the ray's start. Empty except for `embree-linear`.
+    fn suspects(&self, ray: &Ray, skip: Option<u32>) -> Vec<u32> {
+        let mut yarns: Vec<u32> = Vec::new();
+        if self.shape != TubeShape::Linear {
+            return yarns;
+        }
+        let cos_limit = PARALLEL_END_RAD.cos();
+        for &(yarn, end, dir) in &self.ends {
+            if Some(yarn) == skip || yarns.last() == Some(&yarn) {
+                continue;
+            }
+            let w = end - ray.origin();
+            let off_line = (w - w.dot(ray.dir()) * ray.dir()).length();
+            if ray.dir().dot(dir).abs() >= cos_limit
+                && off_line <= self.tubes[yarn as usize].radius * 1.01
+            {
+                yarns.push(yarn);
+            }
+        }
+        let start = ray.at(ray.t_min());
+        for (yarn, (lo, hi)) in (0u32..).zip(&self.boxes) {
+            if Some(yarn) != skip
+                && start.cmpge(*lo).all()
+                && start.cmple(*hi).all()
+                && !yarns.contains(&yarn)
+                && self.contains(yarn, start)
+            {
+                yarns.push(yarn);
+            }
+        }
+        if !yarns.is_empty() {
+            self.counters.suspects.fetch_add(1, Ordering::Relaxed);
+        }
+        yarns
+    }
+
+    /// The first surface of `yarn`'s exact solid on `ray`, as a hit.
+    fn exact_hit(&self, ray: &Ray, yarn: u32) -> Option<Hit> {
+        let Some(ExactYarn::Capsules(chain)) = &self.exact[yarn as usize] else {
+            return None;
+        };
+        let (o, d) = (ray.origin().as_dvec3(), ray.dir().as_dvec3());
+        let (t0, t1) = (f64::from(ray.t_min()), f64::from(ray.t_max()));
+        let t = chain.first_surface(o, d, t0, t1, &mut Vec::new())?;
+        let point = o + t * d;
+        let (primitive, normal) = chain.normal_at(point);
+        Some(Hit {
+            yarn,
+            primitive,
+            t: t as f32,
+            point: point.as_vec3(),
+            normal: normal.as_vec3(),
+        })
+    }
+
     /// Whether `p` lies inside yarn `yarn`, to within 1 % of its radius (the shapes differ
     /// from the polyline's capsules by less: Catmull-Rom bulges, inscribed N-gons, flat caps).
     /// Linear in the yarn's samples, but only asked when a ray seems to start or end inside.
@@ -500,19 +607,39 @@ impl RayBackend for EmbreeBackend {
     }
 
     fn closest_hit(&self, ray: &Ray) -> Option<Hit> {
-        let c = self.scene.closest(ray)?;
-        let (yarn, t, _) = self.classify(&c, ray.dir());
-        Some(Hit {
-            yarn,
-            primitive: c.primitive,
-            t,
-            point: ray.at(t),
-            normal: self.outward_normal(&c),
-        })
+        let embree = self.scene.closest(ray).map(|c| {
+            let (yarn, t, _) = self.classify(&c, ray.dir());
+            Hit {
+                yarn,
+                primitive: c.primitive,
+                t,
+                point: ray.at(t),
+                normal: self.outward_normal(&c),
+            }
+        });
+        if self.shape != TubeShape::Linear {
+            return embree;
+        }
+        let suspects = self.suspects(ray, None);
+        // An exit from a yarn that cannot hold the start: Embree missed the entry.
+        let missed_entry = embree
+            .filter(|h| !h.is_entry(ray) && !suspects.contains(&h.yarn))
+            .map(|h| h.yarn);
+        let embree = embree.filter(|_| missed_entry.is_none());
+        suspects
+            .into_iter()
+            .chain(missed_entry)
+            .filter_map(|yarn| self.exact_hit(ray, yarn))
+            .chain(embree)
+            .min_by(|a, b| a.t.total_cmp(&b.t))
     }
 
     fn occluded(&self, ray: &Ray) -> bool {
         self.scene.occluded(ray)
+            || self
+                .suspects(ray, None)
+                .into_iter()
+                .any(|yarn| self.exact_hit(ray, yarn).is_some())
     }
 
     fn occluded_many(&self, rays: &[Ray], out: &mut [bool]) {
@@ -525,12 +652,38 @@ impl RayBackend for EmbreeBackend {
         for (rays, out) in rays.chunks(16).zip(out.chunks_mut(16)) {
             self.scene.occluded16(rays, out);
         }
+        if self.shape == TubeShape::Linear {
+            for (r, o) in rays.iter().zip(out.iter_mut()).filter(|(_, o)| !**o) {
+                *o = self
+                    .suspects(r, None)
+                    .into_iter()
+                    .any(|yarn| self.exact_hit(r, yarn).is_some());
+            }
+        }
     }
 
     fn attenuation_length(&self, ray: &Ray, skip_yarn: Option<u32>) -> f32 {
         self.counters.queries.fetch_add(1, Ordering::Relaxed);
         if self.shape == TubeShape::Segments {
             return self.scene.pieces_length(ray, skip_yarn) as f32;
+        }
+        let suspects = self.suspects(ray, skip_yarn);
+        if !suspects.is_empty() {
+            // Those yarns exactly, every other from Embree's crossings as usual.
+            let exact: f64 = suspects
+                .iter()
+                .filter_map(|&y| self.exact[y as usize].as_ref())
+                .map(|e| e.length(ray))
+                .sum();
+            let rest = SCRATCH.with_borrow_mut(|Scratch { raw, sorted }| {
+                raw.clear();
+                self.scene.crossings(ray, self.merge_distance, raw);
+                raw.retain(|c| !suspects.contains(&self.classify(c, ray.dir()).0));
+                // Every `embree-linear` yarn has an exact solid to fall back on: never `None`.
+                self.paired_length(ray, skip_yarn, raw, sorted, false)
+                    .unwrap_or(0.0)
+            });
+            return rest + exact as f32;
         }
         SCRATCH.with_borrow_mut(|Scratch { raw, sorted }| {
             raw.clear();
