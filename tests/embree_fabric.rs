@@ -315,3 +315,47 @@ fn rays_aimed_at_joints_are_recovered() {
     assert!(mean_c.is_finite());
     assert_eq!(c.pairing_stats().unresolved, 0);
 }
+
+/// Four of the 100 000 rays of `weavelight check` (seed 1) on which Embree 3.13.5's round linear
+/// curves were measured to miss crossings without a trace in the crossings: three start inside
+/// a yarn and get no exit from it, one from outside gets only the exit as its nearest hit.
+#[test]
+fn linear_misses_measured_on_the_cross_check_rays_are_answered_exactly() {
+    let tubes = plain_weave(&PatchSpec::default());
+    let capsules = AnalyticCapsules::new(&tubes).unwrap();
+    let b = EmbreeBackend::new(&tubes, TubeShape::Linear).unwrap();
+    let rays = [
+        (
+            [16.33441, 26.133663, 12.96612],
+            [-0.31626952, -0.5197387, -0.7936279],
+        ),
+        (
+            [17.565914, 14.354056, 0.23040663],
+            [-0.603591, -0.6396155, -0.47599363],
+        ),
+        (
+            [14.897096, 16.366522, 0.12105873],
+            [-0.40133178, -0.52513736, -0.7504423],
+        ),
+        (
+            [9.615834, 4.0414205, 0.1400473],
+            [0.46788976, 0.8530407, -0.23108603],
+        ),
+    ]
+    .map(|(o, d)| Ray::infinite(Vec3::from(o), Vec3::from(d)).unwrap());
+    for r in &rays {
+        let exact = capsules.attenuation_length(r, None);
+        let got = b.attenuation_length(r, None);
+        assert!((got - exact).abs() < 1e-4, "{r:?}: L {got} vs {exact}");
+        let (want, hit) = (capsules.closest_hit(r).unwrap(), b.closest_hit(r).unwrap());
+        assert_eq!(hit.yarn, want.yarn, "{r:?}");
+        assert!(
+            (hit.t - want.t).abs() < 1e-4,
+            "{r:?}: t {} vs {}",
+            hit.t,
+            want.t
+        );
+        assert!(b.occluded(r));
+    }
+    assert!(b.pairing_stats().exact_suspects > 0);
+}

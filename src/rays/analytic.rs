@@ -511,7 +511,12 @@ pub struct CapsuleChain {
     cylinders: Vec<SegmentCylinder>,
     radius: f64,
     bounds: YarnBox,
+    /// Boxes of runs of [`CHAIN_RUN`] segments, to skip the capsules a ray passes far from.
+    runs: Vec<YarnBox>,
 }
+
+/// Segments per culling box of a [`CapsuleChain`].
+const CHAIN_RUN: usize = 8;
 
 /// One part of a ray inside a [`CapsuleChain`]: `[t_in, t_out]`, and whether each end is a
 /// surface crossing (`false`: the ray's own `t_min` or `t_max`).
@@ -533,12 +538,22 @@ impl CapsuleChain {
             .windows(2)
             .map(|w| SegmentCylinder::flat(w[0], w[1], radius))
             .collect();
-        let bounds = YarnBox::hull(points.iter().map(|&p| (p - radius, p + radius)));
+        let ball_box = |p: &DVec3| (*p - radius, *p + radius);
+        let bounds = YarnBox::hull(points.iter().map(ball_box));
+        // Run k holds segments k·RUN .. (k+1)·RUN and the balls at both ends of each.
+        let runs = (0..points.len() - 1)
+            .step_by(CHAIN_RUN)
+            .map(|first| {
+                let last = (first + CHAIN_RUN).min(points.len() - 1);
+                YarnBox::hull(points[first..=last].iter().map(ball_box))
+            })
+            .collect();
         Ok(Self {
             points,
             cylinders,
             radius,
             bounds,
+            runs,
         })
     }
 
@@ -557,15 +572,22 @@ impl CapsuleChain {
                 exits: hi <= t_max,
             })
         };
-        let balls = self
-            .points
-            .iter()
-            .filter_map(|&c| ball_interval(c, self.radius, origin, dir));
-        let cylinders = self.cylinders.iter().filter_map(|c| {
-            c.chord(origin, dir, f64::NEG_INFINITY, f64::INFINITY)
-                .map(|c| (c.t_in, c.t_out))
-        });
-        out.extend(balls.chain(cylinders).filter_map(clip));
+        for (run, b) in self.runs.iter().enumerate() {
+            if !b.meets(origin, dir, t_min, t_max) {
+                continue;
+            }
+            let first = run * CHAIN_RUN;
+            let last = (first + CHAIN_RUN).min(self.cylinders.len());
+            // A ball shared by two runs may be listed twice: harmless in a union.
+            let balls = self.points[first..=last]
+                .iter()
+                .filter_map(|&c| ball_interval(c, self.radius, origin, dir));
+            let cylinders = self.cylinders[first..last].iter().filter_map(|c| {
+                c.chord(origin, dir, f64::NEG_INFINITY, f64::INFINITY)
+                    .map(|c| (c.t_in, c.t_out))
+            });
+            out.extend(balls.chain(cylinders).filter_map(clip));
+        }
         out.sort_unstable_by(|a, b| a.t_in.total_cmp(&b.t_in));
         // Merge overlapping parts in place.
         let mut merged = 0;
