@@ -28,6 +28,23 @@ fn check_json_is_one_object_with_the_issue_s_fields() {
             assert!(p[field].is_number(), "{field} in {p}");
         }
         assert!(p["a"].is_string() && p["b"].is_string());
+        // The run exited 0: every judged pair is within its tolerance.
+        let verdict = p["verdict"].as_str().expect("verdict");
+        assert!(verdict == "ok" || verdict == "reported", "{p}");
+    }
+    // Every fast backend, Embree's included, is judged against its own solid's reference.
+    for (a, b) in [
+        ("analytic", "obvhs-segments"),
+        ("analytic", "embree-segments"),
+        ("analytic", "embree-curve"),
+        ("analytic-capsules", "embree-linear"),
+        ("obvhs-mesh", "embree-mesh"),
+    ] {
+        let p = pairs
+            .iter()
+            .find(|p| p["a"] == a && p["b"] == b)
+            .unwrap_or_else(|| panic!("{a} vs {b}"));
+        assert_eq!(p["verdict"], "ok", "{p}");
     }
     let exact = pairs
         .iter()

@@ -948,6 +948,32 @@ mod tests {
     }
 
     #[test]
+    fn capsule_chains_have_round_ends_and_count_overlaps_once() {
+        let caps = AnalyticCapsules::new(&[straight(0.5)]).unwrap();
+        // Across the middle: the cylinder's chord, though the two capsules overlap there.
+        for d in [0.0f32, 0.3, 0.49] {
+            let ray = Ray::infinite(Vec3::new(1.0, d, -3.0), Vec3::Z).unwrap();
+            let want = 2.0 * (0.25f64 - f64::from(d).powi(2)).sqrt();
+            let got = f64::from(caps.attenuation_length(&ray, None));
+            assert!((got - want).abs() < 1e-6, "d {d}: {got} vs {want}");
+        }
+        // Along the axis: the 2 mm axis plus a radius at each end.
+        let along = Ray::infinite(Vec3::new(-5.0, 0.0, 0.0), Vec3::X).unwrap();
+        assert!((caps.attenuation_length(&along, None) - 3.0).abs() < 1e-6);
+        let hit = caps.closest_hit(&along).unwrap();
+        assert!((hit.t - 4.5).abs() < 1e-6 && hit.normal.abs_diff_eq(-Vec3::X, 1e-6));
+        // Through the end ball only, beyond a flat cap's plane.
+        let past_end = Ray::infinite(Vec3::new(2.3, 0.0, -3.0), Vec3::Z).unwrap();
+        let want = 2.0 * (0.25f64 - 0.09).sqrt();
+        assert!((f64::from(caps.attenuation_length(&past_end, None)) - want).abs() < 1e-6);
+        assert_eq!(caps.attenuation_length(&past_end, Some(0)), 0.0);
+        // From inside: the first surface is the exit.
+        let inside = Ray::infinite(Vec3::new(1.0, 0.0, 0.0), Vec3::Z).unwrap();
+        let exit = caps.closest_hit(&inside).unwrap();
+        assert!((exit.t - 0.5).abs() < 1e-6 && !exit.is_entry(&inside));
+    }
+
+    #[test]
     fn bad_tubes_are_refused() {
         assert!(matches!(
             Analytic::new(&[straight(-1.0)]),

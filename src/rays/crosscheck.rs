@@ -3,6 +3,14 @@
 //! distance `t` and attenuation length `L`, judged against a tolerance derived from what the
 //! two backends intersect ([`Tolerance::between`]).
 //!
+//! Two backends on the *same solid* must agree to their arithmetic: every fast backend has an
+//! exact f64 reference of its own solid (`analytic` for the mitred cylinders of
+//! `obvhs-segments` and `embree-segments`, `analytic-capsules` for `embree-linear`'s capsule
+//! union, `obvhs-mesh` ↔ `embree-mesh` and `analytic-mesh` for the hexagon tubes). Pairs of
+//! *different solids* are reported, not judged — except `embree-curve`, whose Catmull-Rom tube
+//! has no exact reference: it is judged against the mitred tube with bounds derived from the
+//! two surfaces' measured separation δ ([`SceneScale::max_curve_offset_mm`]).
+//!
 //! The rays are a fixed function of `(seed, index)`, so results do not depend on the number of
 //! threads; every backend answers every ray once and pairs are compared from those answers.
 

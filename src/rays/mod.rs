@@ -11,9 +11,9 @@
 pub mod analytic;
 pub mod bvh;
 pub mod crosscheck;
-pub mod select;
 #[allow(unsafe_code)]
 pub mod embree;
+pub mod select;
 
 use glam::Vec3;
 use thiserror::Error;
