@@ -12,7 +12,7 @@ scripts/install-embree4.sh /opt/embree4 >&2
 
 echo "== tests against Embree 3.13 (Debian)" >&2
 cargo test
-cargo bench --no-run   # benchmarks compile (they are run by hand: see docs/BENCHMARKS.md)
+cargo test --benches --no-run   # benchmarks compile (run by hand: docs/BENCHMARKS.md)
 
 echo "== ray-query tests against Embree 4" >&2
 ray_tests=()
