@@ -27,9 +27,11 @@ fn info_json_on_the_paper_scene() {
     assert_eq!(info["weft"], 20);
     assert_eq!(info["warnings"], serde_json::json!([]));
     let bbox: Vec<Vec<f64>> = serde_json::from_value(info["bbox_mm"].clone()).unwrap();
+    // From the built tubes (f32 axis samples ± radius): the cloth [0, 20]² grown by the
+    // radius, and crossings at ±0.2 mm grown by it.
     let expected = [[-0.2, -0.2, -0.4], [20.2, 20.2, 0.4]];
     for (got, want) in bbox.iter().flatten().zip(expected.iter().flatten()) {
-        assert!((got - want).abs() < 1e-9, "{bbox:?}");
+        assert!((got - want).abs() < 1e-5, "{bbox:?}");
     }
 }
 

@@ -80,13 +80,23 @@ pub fn run(args: CheckArgs, global: &GlobalArgs) -> anyhow::Result<()> {
 /// The scene to check and a name for it.
 fn load_scene(weave: Option<&std::path::Path>) -> anyhow::Result<(String, Vec<YarnTube>)> {
     match weave {
-        // Weave files are being written (issue 1); until `weave` can read them, refuse clearly
-        // rather than silently checking the built-in patch.
-        Some(path) => anyhow::bail!(
-            "{}: weave files are not yet supported by `weavelight check`; run it without a \
-             WEAVE argument to check the built-in plain-weave patch",
-            path.display()
-        ),
+        Some(path) => {
+            let name = path.to_string_lossy();
+            let fabric = super::load_fabric(&name, false)?;
+            let geometry =
+                geometry::FabricGeometry::build(&fabric, &geometry::GeometryOptions::default())
+                    .with_context(|| format!("building the yarn geometry of {name}"))?;
+            let tubes = geometry.tubes().to_vec();
+            let segments: usize = tubes.iter().map(|t| t.axis.len() - 1).sum();
+            Ok((
+                format!(
+                    "{name}: {} ({} yarns, {segments} axis segments)",
+                    fabric.name,
+                    tubes.len()
+                ),
+                tubes,
+            ))
+        }
         None => {
             let spec = PatchSpec::default();
             let tubes = geometry::patch::plain_weave(&spec);

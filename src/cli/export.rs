@@ -87,29 +87,7 @@ pub fn run(args: ExportArgs, global: &GlobalArgs) -> anyhow::Result<()> {
     let geometry = FabricGeometry::build(&fabric, &options)
         .with_context(|| format!("building the yarn geometry of {}", args.file))?;
     let interpenetrations = geometry.interpenetrations();
-    let mut warnings: Vec<String> = interpenetrations
-        .iter()
-        .map(|p| {
-            format!(
-                "yarns {} and {} pass through each other by {:.4} mm at ({:.3}, {:.3}, {:.3}) mm",
-                p.yarn_a,
-                p.yarn_b,
-                p.depth_mm,
-                p.position_mm[0],
-                p.position_mm[1],
-                p.position_mm[2]
-            )
-        })
-        .collect();
-    for (k, y) in geometry.yarns().iter().enumerate() {
-        if y.max_bend() >= 1.0 {
-            warnings.push(format!(
-                "yarn {k} bends tighter than its radius (radius × curvature = {:.2}): its tube \
-                 folds onto itself on the inside of the bend",
-                y.max_bend()
-            ));
-        }
-    }
+    let warnings = super::geometry_warnings(&geometry, &interpenetrations);
     let comment = format!(
         "weavelight {} export of {} ({}), lengths in mm, v = arc length in mm",
         env!("CARGO_PKG_VERSION"),

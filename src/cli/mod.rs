@@ -2,10 +2,10 @@
 
 pub mod bake_bssrdf;
 pub mod check;
-pub mod sun;
 pub mod export;
-pub mod weave;
+pub mod sun;
 pub mod walk;
+pub mod weave;
 
 use anyhow::Context;
 use clap::Args;
@@ -40,15 +40,78 @@ pub const BUILTIN_PATCH: &str = "builtin:patch";
 /// Loads a weave file (TOML or WIF, by extension), or the built-in patch for
 /// [`BUILTIN_PATCH`]; weave-level warnings go to stderr unless `quiet`.
 pub fn load_fabric(path: &str, quiet: bool) -> anyhow::Result<weavelight::weave::Fabric> {
-    use weavelight::geometry::patch::{PatchSpec, plain_weave_fabric};
-    if path == BUILTIN_PATCH {
-        return Ok(plain_weave_fabric(&PatchSpec::default()));
-    }
-    let loaded = weavelight::weave::load_with_warnings(std::path::Path::new(path))?;
+    let loaded = load_fabric_with_warnings(path)?;
     if !quiet {
         for w in &loaded.warnings {
             eprintln!("warning: {path}: {w}");
         }
     }
     Ok(loaded.fabric)
+}
+
+/// [`load_fabric`] for commands that report the weave-level warnings themselves.
+pub fn load_fabric_with_warnings(path: &str) -> anyhow::Result<weavelight::weave::Loaded> {
+    use weavelight::geometry::patch::{PatchSpec, plain_weave_fabric};
+    if path == BUILTIN_PATCH {
+        return Ok(weavelight::weave::Loaded {
+            fabric: plain_weave_fabric(&PatchSpec::default()),
+            warnings: Vec::new(),
+        });
+    }
+    Ok(weavelight::weave::load_with_warnings(
+        std::path::Path::new(path),
+    )?)
+}
+
+/// Most interpenetrations listed one per line in [`geometry_warnings`]; the rest are counted.
+const LISTED_INTERPENETRATIONS: usize = 20;
+
+/// Warnings about built tubes: yarns passing through each other (the deepest first, with yarn
+/// ids, position and depth; a long list is cut short with a count) and yarns bending tighter
+/// than their radius.
+pub fn geometry_warnings(
+    geometry: &weavelight::geometry::FabricGeometry,
+    interpenetrations: &[weavelight::geometry::interpenetration::Interpenetration],
+) -> Vec<String> {
+    let mut deepest: Vec<_> = interpenetrations.iter().collect();
+    deepest.sort_by(|a, b| b.depth_mm.total_cmp(&a.depth_mm));
+    let mut warnings: Vec<String> = deepest
+        .iter()
+        .take(LISTED_INTERPENETRATIONS)
+        .map(|p| {
+            format!(
+                "yarns {} and {} pass through each other by {:.4} mm at ({:.3}, {:.3}, {:.3}) mm",
+                p.yarn_a,
+                p.yarn_b,
+                p.depth_mm,
+                p.position_mm[0],
+                p.position_mm[1],
+                p.position_mm[2]
+            )
+        })
+        .collect();
+    if !deepest.is_empty() {
+        warnings.push(
+            "yarns that pass through each other: where a float meets a side change the spline \
+             bends harder at the crossing than the clearance rule allows for, by a few µm at \
+             weaves at the clearance limit (docs/weave-files.md, known residual overlaps)"
+                .to_owned(),
+        );
+    }
+    if deepest.len() > LISTED_INTERPENETRATIONS {
+        warnings.push(format!(
+            "… and {} more places where yarns pass through each other (all shallower)",
+            deepest.len() - LISTED_INTERPENETRATIONS
+        ));
+    }
+    for (k, y) in geometry.yarns().iter().enumerate() {
+        if y.max_bend() >= 1.0 {
+            warnings.push(format!(
+                "yarn {k} bends tighter than its radius (radius × curvature = {:.2}): its tube \
+                 folds onto itself on the inside of the bend",
+                y.max_bend()
+            ));
+        }
+    }
+    warnings
 }

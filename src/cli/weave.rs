@@ -3,8 +3,8 @@
 use super::GlobalArgs;
 use clap::{Args, Subcommand};
 use serde::Serialize;
-use std::path::PathBuf;
-use weavelight::weave::{self, YarnSet};
+use weavelight::geometry::{FabricGeometry, GeometryOptions};
+use weavelight::weave::YarnSet;
 
 #[derive(Args, Debug)]
 pub struct WeaveArgs {
@@ -20,8 +20,10 @@ pub enum WeaveCommand {
 
 #[derive(Args, Debug)]
 pub struct InfoArgs {
-    /// Weave file: a TOML weave description or a WIF draft.
-    pub file: PathBuf,
+    /// Weave file: a TOML weave description or a WIF draft, or `builtin:patch` for the
+    /// built-in 20 × 20 plain weave.
+    #[arg(value_name = "FILE")]
+    pub file: String,
     /// Print one JSON object instead of text.
     #[arg(long)]
     pub json: bool,
@@ -49,8 +51,18 @@ struct Info {
 
 fn run_info(args: InfoArgs, _global: &GlobalArgs) -> anyhow::Result<()> {
     // The error already names the file, line and field: no extra context.
-    let loaded = weave::load_with_warnings(&args.file)?;
+    let loaded = super::load_fabric_with_warnings(&args.file)?;
     let fabric = &loaded.fabric;
+    // The box and the interpenetrations come from the tubes every later stage uses, not from
+    // the control points: the spline between them can bulge past them.
+    let geometry = FabricGeometry::build(fabric, &GeometryOptions::default())
+        .map_err(|e| anyhow::anyhow!("{}: {e}", args.file))?;
+    let (lo, hi) = geometry.bounds();
+    let mut warnings = loaded.warnings.clone();
+    warnings.extend(super::geometry_warnings(
+        &geometry,
+        &geometry.interpenetrations(),
+    ));
     let info = Info {
         name: fabric.name.clone(),
         yarns: fabric.yarns.len(),
@@ -58,16 +70,14 @@ fn run_info(args: InfoArgs, _global: &GlobalArgs) -> anyhow::Result<()> {
         weft: fabric.count(YarnSet::Weft),
         repeat: fabric.repeat.map(|(e, p)| [e, p]),
         materials: fabric.materials.iter().map(|m| m.name.clone()).collect(),
-        bbox_mm: fabric
-            .bounds_mm()
-            .map(|[lo, hi]| [lo.to_array(), hi.to_array()]),
-        warnings: loaded.warnings.clone(),
+        bbox_mm: Some([lo.as_dvec3().to_array(), hi.as_dvec3().to_array()]),
+        warnings,
     };
     if args.json {
         println!("{}", serde_json::to_string(&info)?);
         return Ok(());
     }
-    println!("{}  ({})", info.name, args.file.display());
+    println!("{}  ({})", info.name, args.file);
     println!(
         "yarns     {} ({} warp, {} weft)",
         info.yarns, info.warp, info.weft
@@ -79,7 +89,7 @@ fn run_info(args: InfoArgs, _global: &GlobalArgs) -> anyhow::Result<()> {
     println!("materials {}", info.materials.join(", "));
     if let Some([lo, hi]) = info.bbox_mm {
         println!(
-            "bbox      [{:.3}, {:.3}, {:.3}] – [{:.3}, {:.3}, {:.3}] mm (control points ± radius)",
+            "bbox      [{:.3}, {:.3}, {:.3}] – [{:.3}, {:.3}, {:.3}] mm (tubes)",
             lo[0], lo[1], lo[2], hi[0], hi[1], hi[2]
         );
     }

@@ -322,8 +322,29 @@ fn crossing_heights(warp_over: bool, r_warp: f64, r_weft: f64) -> (f64, f64) {
     if warp_over { (h, -h) } else { (-h, h) }
 }
 
+/// Points per stretch between neighbouring crossings (besides the crossings themselves) at
+/// which the path is pinned to its design shape; see [`path_points`].
+const SHAPE_POINTS_PER_STRETCH: usize = 5;
+
+/// Height of a yarn's design path a fraction `s ∈ [0, 1]` of the way from a crossing at height
+/// `from` to the next at `to`: a half cosine, flat at both crossings (a float, `from == to`,
+/// stays flat). Its curvature at a crossing is `|from − to| π²/(2 d²)` for crossings `d` apart,
+/// the bound [`CLEARANCE_PER_RADII`] is derived from.
+fn design_height(from: f64, to: f64, s: f64) -> f64 {
+    0.5 * (from + to) + 0.5 * (from - to) * (std::f64::consts::PI * s).cos()
+}
+
 /// Control points along one yarn, given the heights at its crossings (in order) and the cells
 /// of the yarns it crosses; `along` places a (position along the yarn, height) in space.
+///
+/// Between two crossings the yarn follows [`design_height`], pinned at
+/// [`SHAPE_POINTS_PER_STRETCH`] points, one of them the cell boundary. Pinning only the
+/// crossings and the boundary (as at first) let the interpolating spline overshoot where a
+/// float meets a side change: it bent harder than the half cosine at the crossing and cut up
+/// to 23 µm into the crossing yarn (2 × 2 basket, 2/2 twill, satin 5). With the shape pinned
+/// the spline stays within a fraction of a micrometre of the design path. A periodic yarn
+/// continues across the cloth's edges to the wrapped crossing; an open one stays flat from its
+/// first and last crossings to the edges.
 fn path_points(
     heights: &[f64],
     boundaries: &[f64],
@@ -332,24 +353,65 @@ fn path_points(
     along: impl Fn(f64, f64) -> DVec3,
 ) -> Vec<DVec3> {
     let n = heights.len();
-    let (first, last) = if periodic {
-        let edge = (heights[n - 1] + heights[0]) / 2.0;
-        (edge, edge)
-    } else {
-        (heights[0], heights[n - 1])
+    let width = boundaries[n];
+    let mut points = Vec::with_capacity((SHAPE_POINTS_PER_STRETCH + 1) * (n + 1));
+    // The stretch from crossing at `(c0, h0)` to `(c1, h1)`, restricted to `[lo, hi]` along
+    // the yarn: shape points at even fractions of each half (crossing → boundary → crossing),
+    // so that the boundary `b` is always one of them.
+    let stretch = |c0: f64, h0: f64, b: f64, c1: f64, h1: f64, lo: f64, hi: f64| {
+        let half = SHAPE_POINTS_PER_STRETCH / 2;
+        let mut xs: Vec<f64> = (1..=half)
+            .map(|k| c0 + (b - c0) * k as f64 / (half + 1) as f64)
+            .chain(std::iter::once(b))
+            .chain((1..=half).map(|k| b + (c1 - b) * k as f64 / (half + 1) as f64))
+            .collect();
+        xs.retain(|&x| x >= lo - 1e-12 && x <= hi + 1e-12);
+        xs.into_iter()
+            .map(|x| along(x, design_height(h0, h1, (x - c0) / (c1 - c0))))
+            .collect::<Vec<_>>()
     };
-    let mut points = Vec::with_capacity(2 * n + 1);
-    points.push(along(boundaries[0], first));
+    if periodic {
+        // From the last crossing, wrapped to before the cloth, to the first.
+        points.extend(stretch(
+            centres[n - 1] - width,
+            heights[n - 1],
+            0.0,
+            centres[0],
+            heights[0],
+            0.0,
+            width,
+        ));
+    } else {
+        points.push(along(boundaries[0], heights[0]));
+    }
     for k in 0..n {
         points.push(along(centres[k], heights[k]));
         if k + 1 < n {
-            points.push(along(
+            points.extend(stretch(
+                centres[k],
+                heights[k],
                 boundaries[k + 1],
-                (heights[k] + heights[k + 1]) / 2.0,
+                centres[k + 1],
+                heights[k + 1],
+                f64::NEG_INFINITY,
+                f64::INFINITY,
             ));
         }
     }
-    points.push(along(boundaries[n], last));
+    if periodic {
+        // From the last crossing to the first, wrapped to after the cloth.
+        points.extend(stretch(
+            centres[n - 1],
+            heights[n - 1],
+            width,
+            centres[0] + width,
+            heights[0],
+            0.0,
+            width,
+        ));
+    } else {
+        points.push(along(boundaries[n], heights[n - 1]));
+    }
     points
 }
 
