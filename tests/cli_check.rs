@@ -92,7 +92,8 @@ fn bad_input_is_refused_clearly() {
     let out = weavelight(&["check", "no-such.weave.toml", "--quiet"]);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("weave files are not yet supported"), "{err}");
+    assert!(err.contains("no-such.weave.toml: cannot read"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
     let out = weavelight(&["check", "--rays", "0"]);
     assert!(String::from_utf8_lossy(&out.stderr).contains("--rays must be at least 1"));
     let out = weavelight(&["check", "--backends", "analytic,nonesuch", "--rays", "10"]);
