@@ -1,9 +1,11 @@
 //! `weavelight render`: the fabric in sunlight, as linear EXR (with L1, L2, L3, yarn id,
 //! depth and normal layers) and an sRGB PNG preview, for one or more times of day and views.
 //!
-//! Until the bake lands, light is [`DirectSunLight`]: the paper's L1 per hit, L2 = L3 = 0.
-//! Rendering a BAKE file (the full L1 + L2 + L3 from `light`) is wired in at
-//! [`Input::Bake`] when it exists.
+//! Light is the bake's [`BakedLighting`](weavelight::light::radiance::BakedLighting): L1
+//! (Phong, shadowed), L2 (subsurface) and L3 (one bounce between yarns). A WEAVE is baked in
+//! memory first (one `bake::bake` for all times, the same defaults as `weavelight bake`); a
+//! BAKE file is loaded and checked against its weave file, and a stale one is refused.
+//! `--direct-only` skips the bake and shades L1 alone ([`DirectSunLight`]), for quick looks.
 //!
 //! Preview exposure (unless `--exposure` is given): the gain that maps the 99th percentile of
 //! the brightest channel over the pixels that see a yarn to 1, so that all but the brightest
@@ -16,28 +18,34 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
+use weavelight::bake::{self, BakeParams, SunPosition, store};
 use weavelight::geometry::{FabricGeometry, GeometryOptions};
-use weavelight::light::sun::{CivilDate, DEFAULT_YEAR, LocalTime, Sun, SunParams};
+use weavelight::light::SurfaceRadiance;
+use weavelight::light::interreflection::InterreflectionParams;
+use weavelight::light::radiance::BakedLighting;
+use weavelight::light::sun::{CivilDate, DEFAULT_YEAR, LocalTime, SunParams};
 use weavelight::rays::{RayBackend, select};
 use weavelight::render::camera::{Camera, View};
 use weavelight::render::direct::DirectSunLight;
 use weavelight::render::image::{LinearImage, write_exr, write_png_preview};
 use weavelight::render::integrator::{self, RenderSettings};
-use weavelight::weave::{self, Fabric};
+use weavelight::weave;
 
 /// Defaults: Moscow (55.7558 N, 37.6173 E, UTC+3) on 21 June 2026 at 12:00, oblique view,
 /// 1024 × 1024, one sample per pixel.
 #[derive(Args, Debug)]
 pub struct RenderArgs {
-    /// Weave file (`.toml` or `.wif`) to render; a BAKE file once the bake exists.
+    /// Weave file (`.toml` or `.wif`), baked in memory first, or a bake file
+    /// (`.safetensors`/`.bake`, from `weavelight bake`) whose weave file is unchanged.
     #[arg(value_name = "WEAVE|BAKE")]
     pub input: PathBuf,
     /// Local date, YYYY-MM-DD [default: 2026-06-21].
     #[arg(long, value_name = "YYYY-MM-DD")]
     pub date: Option<CivilDate>,
-    /// Local wall-clock time, HH:MM or HH:MM:SS (ignored when --times is given).
-    #[arg(long, value_name = "HH:MM[:SS]", default_value = "12:00")]
-    pub time: LocalTime,
+    /// Local wall-clock time, HH:MM or HH:MM:SS [default: 12:00 for a WEAVE, every baked
+    /// time for a BAKE] (ignored when --times is given).
+    #[arg(long, value_name = "HH:MM[:SS]")]
+    pub time: Option<LocalTime>,
     /// Several local times, comma-separated, e.g. 12:00,17:00: one image per time and view.
     #[arg(long, value_delimiter = ',', value_name = "HH:MM,…")]
     pub times: Option<Vec<LocalTime>>,
@@ -91,6 +99,24 @@ pub struct RenderArgs {
     /// brightest channel over pixels that see a yarn maps to 1]. The EXR is never scaled.
     #[arg(long, value_name = "STOPS", allow_negative_numbers = true)]
     pub exposure: Option<f32>,
+    /// Shade L1 only (direct sun, shadowed; L2 = L3 = 0) without baking: quick, for a WEAVE.
+    #[arg(long)]
+    pub direct_only: bool,
+    /// Bake: shadow-mask and L2/L3 grid cell size, mm (WEAVE input).
+    #[arg(long, value_name = "MM", default_value_t = BakeParams::default().uv_spacing_mm)]
+    pub uv_spacing: f64,
+    /// Bake: photons per incident direction of each material's BSSRDF F (WEAVE input).
+    #[arg(long, value_name = "N", default_value_t = bake::DEFAULT_BAKE_PHOTONS)]
+    pub photons: u64,
+    /// Bake: hemisphere rays per L2-grid cell for L3 (WEAVE input).
+    #[arg(long, value_name = "N", default_value_t = InterreflectionParams::default().rays_per_cell)]
+    pub l3_rays: u32,
+    /// Bake: seed of L3's random streams (WEAVE input).
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub l3_seed: u64,
+    /// Bake: directory caching each material's F between runs (WEAVE input).
+    #[arg(long, value_name = "DIR", default_value = ".weavelight-cache")]
+    pub cache_dir: PathBuf,
     /// Output directory (created if missing).
     #[arg(long, value_name = "DIR", default_value = "out")]
     pub out: PathBuf,
@@ -116,13 +142,6 @@ impl From<ViewArg> for View {
     }
 }
 
-/// What the command renders from.
-enum Input {
-    /// A weave: geometry built here, direct light only.
-    Weave(Fabric),
-    // Bake(bake::Bake): a baked fabric — geometry and the `light` stage's full L1 + L2 + L3.
-}
-
 #[derive(Serialize)]
 struct Report {
     input: PathBuf,
@@ -134,6 +153,8 @@ struct Report {
     samples_per_pixel: usize,
     threads: usize,
     load_s: f64,
+    bake_s: f64,
+    bake_params: Option<BakeParams>,
     geometry_s: f64,
     backend_build_s: f64,
     images: Vec<ImageReport>,
@@ -152,32 +173,6 @@ struct ImageReport {
     exposure_stops: f32,
     render_s: f64,
     write_s: f64,
-}
-
-/// The default backend: Embree's round curves when this build has them, else the pure-Rust BVH.
-fn default_backend() -> &'static str {
-    ["embree-curve", "obvhs-segments"]
-        .into_iter()
-        .find(|name| select::info(name).is_ok())
-        .expect("obvhs-segments is always built")
-}
-
-fn load_input(path: &Path) -> anyhow::Result<Input> {
-    let ext = path
-        .extension()
-        .map(|e| e.to_string_lossy().to_ascii_lowercase());
-    match ext.as_deref() {
-        Some("toml" | "wif") => Ok(Input::Weave(weave::load(path)?)),
-        Some("safetensors" | "bake") => bail!(
-            "{}: rendering a bake is not available yet (the bake stage has not landed); \
-             render the weave file instead",
-            path.display()
-        ),
-        _ => bail!(
-            "{}: expected a weave file (.toml, .wif) or a bake",
-            path.display()
-        ),
-    }
 }
 
 /// The preview's exposure in stops by the rule in the module docs; 0 for an empty image.
@@ -203,24 +198,44 @@ fn seconds(since: Instant) -> f64 {
     since.elapsed().as_secs_f64()
 }
 
-pub fn run(args: RenderArgs, global: &GlobalArgs) -> anyhow::Result<()> {
-    let start = Instant::now();
-    anyhow::ensure!(args.spp >= 1, "--spp must be at least 1");
-    let Input::Weave(fabric) = load_input(&args.input)?;
-    let load_s = seconds(start);
-    let weave_name = args
-        .input
-        .file_stem()
-        .map_or_else(|| "fabric".to_owned(), |s| s.to_string_lossy().into_owned());
+/// What the command renders from, by the file's extension.
+enum InputKind {
+    Weave,
+    Bake,
+}
 
-    let times = args.times.clone().unwrap_or_else(|| vec![args.time]);
+fn input_kind(path: &Path) -> anyhow::Result<InputKind> {
+    let ext = path
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase());
+    match ext.as_deref() {
+        Some("toml" | "wif") => Ok(InputKind::Weave),
+        Some("safetensors" | "bake") => Ok(InputKind::Bake),
+        _ => bail!(
+            "{}: expected a weave file (.toml, .wif) or a bake (.safetensors, .bake)",
+            path.display()
+        ),
+    }
+}
+
+const NOON: LocalTime = LocalTime {
+    hour: 12,
+    minute: 0,
+    second: 0.0,
+};
+
+/// The sun positions a WEAVE is rendered under, refused below the horizon before any work.
+fn weave_suns(args: &RenderArgs) -> anyhow::Result<Vec<SunPosition>> {
+    let times = args
+        .times
+        .clone()
+        .unwrap_or_else(|| vec![args.time.unwrap_or(NOON)]);
     let date = args.date.unwrap_or(CivilDate {
         year: DEFAULT_YEAR,
         month: 6,
         day: 21,
     });
-    // Every sun first: a time with the sun down is refused before any work is done.
-    let suns = times
+    let suns: Vec<(String, SunParams)> = times
         .iter()
         .map(|&time| {
             let params = SunParams {
@@ -231,23 +246,221 @@ pub fn run(args: RenderArgs, global: &GlobalArgs) -> anyhow::Result<()> {
                 longitude_deg: args.lon,
                 ..SunParams::default()
             };
-            Sun::lighting(&params)
-                .map(|sun| (params, sun))
-                .with_context(|| format!("cannot render {time}"))
+            (time.to_string(), params)
         })
-        .collect::<anyhow::Result<Vec<_>>>()?;
+        .collect();
+    bake::sun_positions(&suns).context("cannot render")
+}
 
+/// The baked times of `bake` that `args` asks for (all by default); a time not baked is
+/// refused with the list of those that are.
+fn chosen_times<'b>(
+    args: &RenderArgs,
+    bake: &'b store::Bake,
+) -> anyhow::Result<Vec<&'b store::BakedTime>> {
+    let wanted = match (&args.times, args.time) {
+        (Some(times), _) => times.clone(),
+        (None, Some(time)) => vec![time],
+        (None, None) => return Ok(bake.times.iter().collect()),
+    };
+    let baked_time = |t: &store::BakedTime| t.label.trim().parse::<LocalTime>().ok();
+    wanted
+        .iter()
+        .map(|w| {
+            bake.times
+                .iter()
+                .find(|t| baked_time(t) == Some(*w))
+                .with_context(|| {
+                    let labels: Vec<&str> = bake.times.iter().map(|t| t.label.as_str()).collect();
+                    format!(
+                        "time {w} is not in the bake (baked: {}); bake it with --times",
+                        labels.join(", ")
+                    )
+                })
+        })
+        .collect()
+}
+
+/// One image's light and the facts about its sun for metadata and reports.
+struct Frame<'a> {
+    time: LocalTime,
+    /// The sun position as JSON (label, parameters, sun): what `bake` stored.
+    sun_position: serde_json::Value,
+    light: FrameLight<'a>,
+}
+
+enum FrameLight<'a> {
+    Baked(&'a BakedLighting),
+    Direct(DirectSunLight<'a>),
+}
+
+impl FrameLight<'_> {
+    fn as_dyn(&self) -> &dyn SurfaceRadiance {
+        match self {
+            Self::Baked(light) => *light,
+            Self::Direct(light) => light,
+        }
+    }
+}
+
+impl Frame<'_> {
+    fn sun_f64(&self, field: &str) -> f64 {
+        self.sun_position
+            .pointer(&format!("/sun/{field}"))
+            .and_then(serde_json::Value::as_f64)
+            .unwrap_or(f64::NAN)
+    }
+
+    fn param(&self, field: &str) -> String {
+        match self.sun_position.pointer(&format!("/params/{field}")) {
+            Some(serde_json::Value::String(s)) => s.clone(),
+            Some(v) => v.to_string(),
+            None => String::new(),
+        }
+    }
+}
+
+pub fn run(args: RenderArgs, global: &GlobalArgs) -> anyhow::Result<()> {
+    let start = Instant::now();
+    anyhow::ensure!(args.spp >= 1, "--spp must be at least 1");
+    let kind = input_kind(&args.input)?;
+    let hidden = global.quiet || args.json;
+
+    // The bake: loaded (and checked against its weave file), or made here in memory.
+    let mut suns = Vec::new();
+    let (bake, weave_path, load_s, bake_s) = match kind {
+        InputKind::Bake => {
+            anyhow::ensure!(
+                !args.direct_only,
+                "--direct-only renders a WEAVE without baking; {} is a bake",
+                args.input.display()
+            );
+            let t = Instant::now();
+            let stored = store::load(&args.input)?;
+            let weave_path = PathBuf::from(&stored.weave);
+            let bake = store::load_for_weave(&args.input, &weave_path)
+                .with_context(|| format!("refusing {}", args.input.display()))?;
+            (Some(bake), weave_path, seconds(t), 0.0)
+        }
+        InputKind::Weave => {
+            suns = weave_suns(&args)?;
+            if args.direct_only {
+                (None, args.input.clone(), 0.0, 0.0)
+            } else {
+                let params = BakeParams {
+                    uv_spacing_mm: args.uv_spacing,
+                    photons_per_direction: args.photons,
+                    interreflection: InterreflectionParams {
+                        rays_per_cell: args.l3_rays,
+                        seed: args.l3_seed,
+                    },
+                    backend: args
+                        .backend
+                        .clone()
+                        .unwrap_or_else(|| bake::default_backend().to_owned()),
+                };
+                let bar = if hidden {
+                    ProgressBar::hidden()
+                } else {
+                    ProgressBar::new(suns.len() as u64).with_style(
+                        ProgressStyle::with_template(
+                            "{msg:>14} {bar:30} {pos}/{len} sun positions {elapsed}",
+                        )
+                        .expect("valid template"),
+                    )
+                };
+                bar.set_message("bake: F");
+                let progress = |stage: bake::Stage| match stage {
+                    bake::Stage::Bssrdf { .. } => bar.set_message("bake: lighting"),
+                    bake::Stage::SunPosition => bar.inc(1),
+                };
+                let t = Instant::now();
+                let baked = bake::bake(
+                    &args.input,
+                    &suns,
+                    &params,
+                    Some(&args.cache_dir),
+                    &progress,
+                )
+                .with_context(|| format!("baking {}", args.input.display()))?;
+                bar.finish_and_clear();
+                (Some(baked.bake), args.input.clone(), 0.0, seconds(t))
+            }
+        }
+    };
     let t = Instant::now();
-    let options = GeometryOptions::default();
+    let fabric = weave::load(&weave_path)?;
+    let load_s = load_s + seconds(t);
+    let weave_name = weave_path
+        .file_stem()
+        .map_or_else(|| "fabric".to_owned(), |s| s.to_string_lossy().into_owned());
+
+    // The render's geometry is the bake's: the same grid the lighting tables were made on.
+    let t = Instant::now();
+    let options = GeometryOptions {
+        uv_spacing_mm: bake
+            .as_ref()
+            .map_or(GeometryOptions::default().uv_spacing_mm, |b| {
+                b.params.uv_spacing_mm
+            }),
+        ..GeometryOptions::default()
+    };
     let geometry = FabricGeometry::build(&fabric, &options)
-        .with_context(|| format!("building the geometry of {}", args.input.display()))?;
+        .with_context(|| format!("building the geometry of {}", weave_path.display()))?;
     let geometry_s = seconds(t);
     let t = Instant::now();
-    let backend_name = args.backend.as_deref().unwrap_or(default_backend());
-    let backend: Box<dyn RayBackend> = select::backends(geometry.tubes(), &[backend_name])?
+    let backend_name = args
+        .backend
+        .clone()
+        .or_else(|| bake.as_ref().map(|b| b.params.backend.clone()))
+        .unwrap_or_else(|| bake::default_backend().to_owned());
+    let backend: Box<dyn RayBackend> = select::backends(geometry.tubes(), &[&backend_name])?
         .pop()
         .expect("one backend asked for");
     let backend_build_s = seconds(t);
+
+    let frames: Vec<Frame<'_>> = match &bake {
+        Some(bake) => chosen_times(&args, bake)?
+            .into_iter()
+            .map(|t| {
+                Ok(Frame {
+                    time: t
+                        .label
+                        .trim()
+                        .parse()
+                        .with_context(|| format!("baked time {:?}", t.label))?,
+                    sun_position: t.sun.clone(),
+                    light: FrameLight::Baked(&t.lighting),
+                })
+            })
+            .collect::<anyhow::Result<_>>()?,
+        None => suns
+            .iter()
+            .map(|s| {
+                Ok(Frame {
+                    time: s.params.time,
+                    sun_position: serde_json::to_value(s).context("sun position")?,
+                    light: FrameLight::Direct(DirectSunLight::new(
+                        &fabric,
+                        &geometry,
+                        backend.as_ref(),
+                        &s.sun,
+                    )?),
+                })
+            })
+            .collect::<anyhow::Result<_>>()?,
+    };
+    let light_name = if bake.is_some() {
+        "L1 + L2 + L3 (bake)"
+    } else {
+        "direct sun (L1 only; L2 = L3 = 0)"
+    };
+    let bake_metadata = bake.as_ref().map(|b| {
+        (
+            serde_json::to_string(&b.params).expect("bake parameters serialise"),
+            b.fingerprint.clone(),
+        )
+    });
 
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
@@ -258,12 +471,13 @@ pub fn run(args: RenderArgs, global: &GlobalArgs) -> anyhow::Result<()> {
         seed: args.seed,
     };
     let mut images = Vec::new();
-    for (params, sun) in &suns {
-        let light = DirectSunLight::new(&fabric, &geometry, backend.as_ref(), sun)?;
+    for frame in &frames {
+        let elevation = frame.sun_f64("apparent_elevation_deg");
+        let azimuth = frame.sun_f64("azimuth_deg");
         for &view in &args.view {
             let view = View::from(view);
             let camera = Camera::framing(view, bounds, args.orthographic, args.width, args.height)?;
-            let progress = if global.quiet || args.json {
+            let progress = if hidden {
                 ProgressBar::hidden()
             } else {
                 ProgressBar::new(args.height as u64).with_style(
@@ -271,13 +485,13 @@ pub fn run(args: RenderArgs, global: &GlobalArgs) -> anyhow::Result<()> {
                         .expect("valid template"),
                 )
             };
-            progress.set_message(format!("{} {}", params.time, view.name()));
+            progress.set_message(format!("{} {}", frame.time, view.name()));
             let t = Instant::now();
             let mut image = integrator::render(
                 &camera,
                 &geometry,
                 backend.as_ref(),
-                &light,
+                frame.light.as_dyn(),
                 &settings,
                 &|| progress.inc(1),
             )?;
@@ -285,28 +499,23 @@ pub fn run(args: RenderArgs, global: &GlobalArgs) -> anyhow::Result<()> {
             progress.finish_and_clear();
 
             let t = Instant::now();
-            let metadata = [
+            let mut metadata = vec![
                 ("weavelight/weave", fabric.name.clone()),
-                ("weavelight/weave_file", args.input.display().to_string()),
-                ("weavelight/date", params.date.to_string()),
-                ("weavelight/time", params.time.to_string()),
-                ("weavelight/utc_offset_h", params.utc_offset_h.to_string()),
-                ("weavelight/latitude_deg", params.latitude_deg.to_string()),
-                ("weavelight/longitude_deg", params.longitude_deg.to_string()),
-                (
-                    "weavelight/sun_elevation_deg",
-                    sun.apparent_elevation_deg.to_string(),
-                ),
-                ("weavelight/sun_azimuth_deg", sun.azimuth_deg.to_string()),
+                ("weavelight/weave_file", weave_path.display().to_string()),
+                ("weavelight/input", args.input.display().to_string()),
+                ("weavelight/date", frame.param("date")),
+                ("weavelight/time", frame.time.to_string()),
+                ("weavelight/utc_offset_h", frame.param("utc_offset_h")),
+                ("weavelight/latitude_deg", frame.param("latitude_deg")),
+                ("weavelight/longitude_deg", frame.param("longitude_deg")),
+                ("weavelight/sun_elevation_deg", elevation.to_string()),
+                ("weavelight/sun_azimuth_deg", azimuth.to_string()),
                 (
                     "weavelight/sun_irradiance_w_m2",
-                    sun.irradiance_w_m2.to_string(),
+                    frame.sun_f64("irradiance_w_m2").to_string(),
                 ),
                 ("weavelight/view", view.name().to_owned()),
-                (
-                    "weavelight/light",
-                    "direct sun (L1 only; L2 = L3 = 0)".to_owned(),
-                ),
+                ("weavelight/light", light_name.to_owned()),
                 ("weavelight/backend", backend.name().to_owned()),
                 ("weavelight/samples_per_pixel", args.spp.to_string()),
                 ("weavelight/seed", args.seed.to_string()),
@@ -316,13 +525,17 @@ pub fn run(args: RenderArgs, global: &GlobalArgs) -> anyhow::Result<()> {
                     "W/(m² sr), linear sRGB (Rec. 709, D65)".to_owned(),
                 ),
             ];
+            if let Some((params, fingerprint)) = &bake_metadata {
+                metadata.push(("weavelight/bake_params", params.clone()));
+                metadata.push(("weavelight/bake_fingerprint", fingerprint.clone()));
+            }
             for (key, value) in &metadata {
                 image.set_metadata(key, value)?;
             }
             let stem = format!(
                 "{weave_name}-{:02}{:02}-{}",
-                params.time.hour,
-                params.time.minute,
+                frame.time.hour,
+                frame.time.minute,
                 view.name()
             );
             let exr = args.out.join(format!("{stem}.exr"));
@@ -331,24 +544,21 @@ pub fn run(args: RenderArgs, global: &GlobalArgs) -> anyhow::Result<()> {
             let exposure_stops = args.exposure.unwrap_or_else(|| auto_exposure_stops(&image));
             write_png_preview(&png, &image, exposure_stops)?;
             let write_s = seconds(t);
-            if !args.json && !global.quiet {
+            if !hidden {
                 println!(
-                    "{}  sun {:.1}° up, azimuth {:.1}°  {:.2} s  (preview {:+.2} stops)",
+                    "{}  sun {elevation:.1}° up, azimuth {azimuth:.1}°  {render_s:.2} s  \
+                     (preview {exposure_stops:+.2} stops)",
                     exr.display(),
-                    sun.apparent_elevation_deg,
-                    sun.azimuth_deg,
-                    render_s,
-                    exposure_stops
                 );
             }
             images.push(ImageReport {
                 exr,
                 png,
-                date: params.date.to_string(),
-                time: params.time.to_string(),
+                date: frame.param("date"),
+                time: frame.time.to_string(),
                 view: view.name(),
-                sun_elevation_deg: sun.apparent_elevation_deg,
-                sun_azimuth_deg: sun.azimuth_deg,
+                sun_elevation_deg: elevation,
+                sun_azimuth_deg: azimuth,
                 exposure_stops,
                 render_s,
                 write_s,
@@ -360,12 +570,18 @@ pub fn run(args: RenderArgs, global: &GlobalArgs) -> anyhow::Result<()> {
             input: args.input.clone(),
             weave: fabric.name.clone(),
             backend: backend.name(),
-            light: "direct-sun",
+            light: if bake.is_some() {
+                "baked"
+            } else {
+                "direct-sun"
+            },
             width: args.width,
             height: args.height,
             samples_per_pixel: args.spp,
             threads: rayon::current_num_threads(),
             load_s,
+            bake_s,
+            bake_params: bake.as_ref().map(|b| b.params.clone()),
             geometry_s,
             backend_build_s,
             images,
