@@ -33,11 +33,19 @@ fn weavelight(args: &[&str]) -> Output {
         .expect("the weavelight binary runs")
 }
 
+/// A coarse bake, so each test takes seconds: 0.08 mm cells, 256 photons, 4 L3 rays per cell.
+const COARSE_BAKE: [&str; 6] = ["--uv-spacing", "0.08", "--photons", "256", "--l3-rays", "4"];
+
 /// Renders the paper's weave at 48 × 32 into `out` with `extra` flags; returns the JSON report.
 fn render(out: &Path, extra: &[&str]) -> serde_json::Value {
+    render_input(PAPER, out, &[&COARSE_BAKE[..], extra].concat())
+}
+
+/// Renders `input` (a weave or a bake) at 48 × 32 into `out`; returns the JSON report.
+fn render_input(input: &str, out: &Path, extra: &[&str]) -> serde_json::Value {
     let out_dir = out.to_str().unwrap();
     let base = [
-        "render", PAPER, "--width", "48", "--height", "32", "--out", out_dir, "--json",
+        "render", input, "--width", "48", "--height", "32", "--out", out_dir, "--json",
     ];
     let run = weavelight(&[&base[..], extra].concat());
     assert!(
@@ -301,4 +309,72 @@ fn night_and_bad_input_are_refused_with_the_reason() {
     let zero = weavelight(&["render", PAPER, "--width", "0", "--out", out_dir]);
     assert!(!zero.status.success());
     assert!(String::from_utf8_lossy(&zero.stderr).contains("image size"));
+}
+
+/// The largest value of `name` over the image.
+fn channel_max(image: &LinearImage, name: &str) -> f32 {
+    image
+        .channel(name)
+        .unwrap()
+        .iter()
+        .copied()
+        .fold(0.0, f32::max)
+}
+
+#[test]
+fn baked_light_has_subsurface_and_interreflection_layers() {
+    let dir = tempfile::tempdir().unwrap();
+    let report = render(dir.path(), &["--time", "12:00"]);
+    assert_eq!(report["light"], "baked");
+    assert_eq!(report["bake_params"]["photons_per_direction"], 256);
+    let (exr, _) = &written(&report)[0];
+    let image = read_exr(exr).unwrap();
+    check_layers(&image);
+    for name in ["L2.R", "L2.G", "L2.B", "L3.R", "L3.G", "L3.B"] {
+        let max = channel_max(&image, name);
+        assert!(max.is_finite() && max > 0.0, "{name} is zero everywhere");
+    }
+}
+
+#[test]
+fn render_from_a_bake_file_equals_render_from_the_weave() {
+    let dir = tempfile::tempdir().unwrap();
+    let bake_file = dir.path().join("paper.safetensors");
+    let bake = weavelight(
+        &[
+            &["bake", PAPER, "--times", "17:00", "--quiet", "--out"][..],
+            &[bake_file.to_str().unwrap()],
+            &COARSE_BAKE[..],
+        ]
+        .concat(),
+    );
+    assert!(
+        bake.status.success(),
+        "{}",
+        String::from_utf8_lossy(&bake.stderr)
+    );
+    let from_weave = render(&dir.path().join("weave"), &["--time", "17:00"]);
+    let from_bake = render_input(bake_file.to_str().unwrap(), &dir.path().join("bake"), &[]);
+    let a = read_exr(&written(&from_weave)[0].0).unwrap();
+    let b = read_exr(&written(&from_bake)[0].0).unwrap();
+    // The file stores L2 and L3 as f16 and S as u8: equal to f16 precision, not bit for bit.
+    let mut worst = 0.0f32;
+    for (p, q) in a.rgb().iter().zip(b.rgb()) {
+        for c in 0..3 {
+            worst = worst.max((p[c] - q[c]).abs() / p[c].abs().max(1e-3));
+        }
+    }
+    assert!(worst < 1e-2, "largest relative difference {worst}");
+
+    let missing = weavelight(&[
+        "render",
+        bake_file.to_str().unwrap(),
+        "--time",
+        "09:00",
+        "--out",
+        dir.path().to_str().unwrap(),
+    ]);
+    assert!(!missing.status.success());
+    let err = String::from_utf8_lossy(&missing.stderr);
+    assert!(err.contains("not in the bake"), "{err}");
 }
