@@ -4,8 +4,8 @@ pub mod bake;
 pub mod bake_bssrdf;
 pub mod check;
 pub mod export;
-pub mod sun;
 pub mod render;
+pub mod sun;
 pub mod walk;
 pub mod weave;
 

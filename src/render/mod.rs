@@ -1,6 +1,6 @@
 //! Render: camera rays, shading from a bake, linear EXR and sRGB PNG output.
 
-pub mod image;
 pub mod camera;
 pub mod direct;
+pub mod image;
 pub mod integrator;
