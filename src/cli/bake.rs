@@ -9,7 +9,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 use weavelight::bake::{self, BakeParams, Stage, store};
 use weavelight::light::interreflection::InterreflectionParams;
-use weavelight::light::sun::{CivilDate, DEFAULT_YEAR, LocalTime, MOSCOW, SunParams};
+use weavelight::light::sun::{CivilDate, DEFAULT_YEAR, LocalTime, SunParams};
 
 /// Defaults: the paper's two times (12:00 and 17:00) on 21 June 2026 in Moscow (UTC+3).
 #[derive(Args, Debug)]
@@ -30,20 +30,8 @@ pub struct BakeArgs {
         default_value = "12:00,17:00"
     )]
     pub times: Vec<String>,
-    /// Latitude in degrees, north positive.
-    #[arg(long, value_name = "DEG", default_value_t = MOSCOW.0, allow_negative_numbers = true)]
-    pub lat: f64,
-    /// Longitude in degrees, east positive.
-    #[arg(long, value_name = "DEG", default_value_t = MOSCOW.1, allow_negative_numbers = true)]
-    pub lon: f64,
-    /// Local time minus UTC in hours (3 for Moscow).
-    #[arg(
-        long,
-        value_name = "H",
-        default_value_t = 3.0,
-        allow_negative_numbers = true
-    )]
-    pub utc_offset: f64,
+    #[command(flatten)]
+    pub place: super::PlaceArgs,
     /// Ray backend for shadow and inter-reflection rays [default: embree-curve if built, else
     /// obvhs-segments].
     #[arg(long, value_name = "NAME")]
@@ -88,9 +76,9 @@ pub fn run(args: BakeArgs, global: &GlobalArgs) -> anyhow::Result<()> {
                 SunParams {
                     date,
                     time,
-                    utc_offset_h: args.utc_offset,
-                    latitude_deg: args.lat,
-                    longitude_deg: args.lon,
+                    utc_offset_h: args.place.utc_offset,
+                    latitude_deg: args.place.lat,
+                    longitude_deg: args.place.lon,
                     ..SunParams::default()
                 },
             ))

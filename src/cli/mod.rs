@@ -117,3 +117,23 @@ pub fn geometry_warnings(
     }
     warnings
 }
+
+/// Where on Earth the sun is computed for: the flags `sun`, `bake` and `render` share
+/// (defaults: Moscow, UTC+3, the paper's setting).
+#[derive(Args, Debug, Clone, Copy)]
+pub struct PlaceArgs {
+    /// Latitude in degrees, north positive, −90 to 90.
+    #[arg(long, value_name = "DEG", default_value_t = weavelight::light::sun::MOSCOW.0, allow_negative_numbers = true)]
+    pub lat: f64,
+    /// Longitude in degrees, east positive, −180 to 180.
+    #[arg(long, value_name = "DEG", default_value_t = weavelight::light::sun::MOSCOW.1, allow_negative_numbers = true)]
+    pub lon: f64,
+    /// Local time minus UTC in hours, −14 to 14.
+    #[arg(
+        long,
+        value_name = "H",
+        default_value_t = 3.0,
+        allow_negative_numbers = true
+    )]
+    pub utc_offset: f64,
+}

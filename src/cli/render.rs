@@ -49,30 +49,8 @@ pub struct RenderArgs {
     /// Several local times, comma-separated, e.g. 12:00,17:00: one image per time and view.
     #[arg(long, value_delimiter = ',', value_name = "HH:MM,…")]
     pub times: Option<Vec<LocalTime>>,
-    /// Latitude in degrees, north positive, −90 to 90.
-    #[arg(
-        long,
-        value_name = "DEG",
-        default_value_t = 55.7558,
-        allow_negative_numbers = true
-    )]
-    pub lat: f64,
-    /// Longitude in degrees, east positive, −180 to 180.
-    #[arg(
-        long,
-        value_name = "DEG",
-        default_value_t = 37.6173,
-        allow_negative_numbers = true
-    )]
-    pub lon: f64,
-    /// Local time minus UTC in hours, −14 to 14.
-    #[arg(
-        long,
-        value_name = "H",
-        default_value_t = 3.0,
-        allow_negative_numbers = true
-    )]
-    pub utc_offset: f64,
+    #[command(flatten)]
+    pub place: super::PlaceArgs,
     /// Viewpoints, comma-separated: `top` (straight down) and/or `oblique` (45° from the south).
     #[arg(long, value_enum, value_delimiter = ',', default_value = "oblique")]
     pub view: Vec<ViewArg>,
@@ -241,9 +219,9 @@ fn weave_suns(args: &RenderArgs) -> anyhow::Result<Vec<SunPosition>> {
             let params = SunParams {
                 date,
                 time,
-                utc_offset_h: args.utc_offset,
-                latitude_deg: args.lat,
-                longitude_deg: args.lon,
+                utc_offset_h: args.place.utc_offset,
+                latitude_deg: args.place.lat,
+                longitude_deg: args.place.lon,
                 ..SunParams::default()
             };
             (time.to_string(), params)

@@ -18,30 +18,8 @@ pub struct SunArgs {
     /// Local wall-clock time, HH:MM or HH:MM:SS (seconds may have a fraction).
     #[arg(long, value_name = "HH:MM[:SS]", default_value = "12:00")]
     pub time: LocalTime,
-    /// Local time minus UTC in hours, −14 to 14; may be fractional (5.5 for India).
-    #[arg(
-        long,
-        value_name = "H",
-        default_value_t = 3.0,
-        allow_negative_numbers = true
-    )]
-    pub utc_offset: f64,
-    /// Latitude in degrees, north positive, −90 to 90.
-    #[arg(
-        long,
-        value_name = "DEG",
-        default_value_t = 55.7558,
-        allow_negative_numbers = true
-    )]
-    pub lat: f64,
-    /// Longitude in degrees, east positive, −180 to 180.
-    #[arg(
-        long,
-        value_name = "DEG",
-        default_value_t = 37.6173,
-        allow_negative_numbers = true
-    )]
-    pub lon: f64,
+    #[command(flatten)]
+    pub place: super::PlaceArgs,
     /// Observer's height above sea level, metres.
     #[arg(
         long,
@@ -84,9 +62,9 @@ impl SunArgs {
                 day: 21,
             }),
             time: self.time,
-            utc_offset_h: self.utc_offset,
-            latitude_deg: self.lat,
-            longitude_deg: self.lon,
+            utc_offset_h: self.place.utc_offset,
+            latitude_deg: self.place.lat,
+            longitude_deg: self.place.lon,
             height_m: self.height,
             pressure_hpa: self.pressure,
             temperature_c: self.temperature,
