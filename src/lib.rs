@@ -21,3 +21,4 @@ pub mod render;
 pub mod weave;
 
 pub mod io;
+pub mod tensor_file;

@@ -15,7 +15,7 @@ use crate::light::radiance::{BakedLighting, Phong, RadianceGrid, YarnLighting};
 use crate::light::shadow::ShadowMask;
 use glam::DVec3;
 use half::f16;
-use safetensors::tensor::{Dtype, SafeTensors, TensorView};
+use safetensors::tensor::{Dtype, SafeTensors};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use thiserror::Error;
@@ -168,12 +168,7 @@ fn tensors(bake: &Bake) -> Vec<Tensor> {
 }
 
 fn checksum(tensors: &[Tensor]) -> String {
-    let mut h = crc32fast::Hasher::new();
-    for t in tensors {
-        h.update(t.0.as_bytes());
-        h.update(&t.3);
-    }
-    format!("crc32:{:08x}", h.finalize())
+    crate::tensor_file::checksum(tensors.iter().map(|t| (t.0.as_str(), t.3.as_slice())))
 }
 
 /// Writes `bake` to `path` atomically; returns the file's size in bytes.
@@ -199,17 +194,8 @@ pub fn save(path: &Path, bake: &Bake) -> Result<usize, BakeStoreError> {
     .into_iter()
     .map(|(k, v)| (k.to_owned(), v))
     .collect();
-    let views: Vec<(&str, TensorView<'_>)> = ts
-        .iter()
-        .map(|(n, d, s, b)| {
-            (
-                n.as_str(),
-                TensorView::new(*d, s.clone(), b).expect("shape matches bytes"),
-            )
-        })
-        .collect();
     let bytes =
-        safetensors::serialize(views, Some(metadata)).map_err(|e| BakeStoreError::Foreign {
+        crate::tensor_file::serialize(&ts, metadata).map_err(|e| BakeStoreError::Foreign {
             path: path.to_owned(),
             reason: e.to_string(),
         })?;

@@ -137,19 +137,10 @@ fn tensors(grid: &BssrdfGrid) -> Vec<(&'static str, Dtype, Vec<usize>, Vec<u8>)>
     t
 }
 
-fn checksum<'a>(named: impl Iterator<Item = (&'a str, &'a [u8])>) -> String {
-    let mut h = crc32fast::Hasher::new();
-    for (name, bytes) in named {
-        h.update(name.as_bytes());
-        h.update(bytes);
-    }
-    format!("crc32:{:08x}", h.finalize())
-}
-
 /// Writes `grid` to `path` atomically.
 pub fn save(path: &Path, grid: &BssrdfGrid) -> Result<(), StoreError> {
     let tensors = tensors(grid);
-    let sum = checksum(tensors.iter().map(|t| (t.0, t.3.as_slice())));
+    let sum = crate::tensor_file::checksum(tensors.iter().map(|t| (t.0, t.3.as_slice())));
     let units = serde_json::json!({
         "F": "1/(mm^2 sr)", "theta": "rad", "phi": "rad", "du": "fraction of circumference",
         "dv": "mm", "radius_mm": "mm", "tau_per_mm": "1/mm", "fractions": "of incident power",
@@ -169,17 +160,8 @@ pub fn save(path: &Path, grid: &BssrdfGrid) -> Result<(), StoreError> {
     .into_iter()
     .map(|(k, v)| (k.to_owned(), v))
     .collect();
-    let views: Vec<(&str, TensorView)> = tensors
-        .iter()
-        .map(|(name, dtype, shape, bytes)| {
-            (
-                *name,
-                TensorView::new(*dtype, shape.clone(), bytes).expect("shape matches bytes"),
-            )
-        })
-        .collect();
     let bytes =
-        safetensors::serialize(views, Some(metadata)).map_err(|e| StoreError::Container {
+        crate::tensor_file::serialize(&tensors, metadata).map_err(|e| StoreError::Container {
             path: path.to_owned(),
             reason: e.to_string(),
         })?;
@@ -238,7 +220,7 @@ pub fn load(path: &Path) -> Result<BssrdfGrid, StoreError> {
             ))
         })
         .collect::<Result<_, StoreError>>()?;
-    let computed = checksum(views.iter().map(|(n, v)| (n.as_str(), v.data())));
+    let computed = crate::tensor_file::checksum(views.iter().map(|(n, v)| (n.as_str(), v.data())));
     let stored = field("checksum")?;
     if stored != &computed {
         return Err(StoreError::Checksum {
