@@ -5,6 +5,7 @@ pub mod bake_bssrdf;
 pub mod check;
 pub mod export;
 pub mod render;
+pub mod render_reference;
 pub mod sun;
 pub mod walk;
 pub mod weave;

@@ -80,6 +80,14 @@ pub struct RenderArgs {
     /// Shade L1 only (direct sun, shadowed; L2 = L3 = 0) without baking: quick, for a WEAVE.
     #[arg(long)]
     pub direct_only: bool,
+    /// How light is computed: `baked` (the paper's method: L1 + L2 + L3 from the bake's
+    /// tables) or `reference` (volumetric path tracing of the same scene with no tables, the
+    /// truth the bake approximates, with a standard-error layer; WEAVE input only).
+    #[arg(long, value_enum, default_value = "baked")]
+    pub method: Method,
+    /// Reference: air hops a path may make between yarns (1 is what the bake's L3 models).
+    #[arg(long, value_name = "N", default_value_t = weavelight::render::reference::DEFAULT_MAX_BOUNCES)]
+    pub max_bounces: u32,
     /// Bake: shadow-mask and L2/L3 grid cell size, mm (WEAVE input).
     #[arg(long, value_name = "MM", default_value_t = BakeParams::default().uv_spacing_mm)]
     pub uv_spacing: f64,
@@ -101,6 +109,14 @@ pub struct RenderArgs {
     /// Print one JSON object (files written, suns, timings) instead of text.
     #[arg(long)]
     pub json: bool,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Method {
+    /// Bake the lighting tables (or read a bake), then look them up per camera hit.
+    Baked,
+    /// Brute-force volumetric path tracing, no tables (`render::reference`).
+    Reference,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -203,7 +219,7 @@ const NOON: LocalTime = LocalTime {
 };
 
 /// The sun positions a WEAVE is rendered under, refused below the horizon before any work.
-fn weave_suns(args: &RenderArgs) -> anyhow::Result<Vec<SunPosition>> {
+pub(super) fn weave_suns(args: &RenderArgs) -> anyhow::Result<Vec<SunPosition>> {
     let times = args
         .times
         .clone()
@@ -302,6 +318,15 @@ pub fn run(args: RenderArgs, global: &GlobalArgs) -> anyhow::Result<()> {
     let start = Instant::now();
     anyhow::ensure!(args.spp >= 1, "--spp must be at least 1");
     let kind = input_kind(&args.input)?;
+    if args.method == Method::Reference {
+        anyhow::ensure!(
+            matches!(kind, InputKind::Weave),
+            "--method reference path-traces a WEAVE file (.toml, .wif) without tables; {} is a \
+             bake, whose tables are the baked method's",
+            args.input.display()
+        );
+        return super::render_reference::run(&args, global);
+    }
     let hidden = global.quiet || args.json;
 
     // The bake: loaded (and checked against its weave file), or made here in memory.

@@ -36,6 +36,20 @@ impl Phase {
         }
     }
 
+    /// Probability density per steradian of scattering by an angle whose cosine is `cos`
+    /// (between the directions of travel before and after); it integrates to 1 over the sphere.
+    /// Next-event estimation weighs a connection to a light by it.
+    pub fn density(&self, cos: f64) -> f64 {
+        const INV_4PI: f64 = 0.25 * std::f64::consts::FRAC_1_PI;
+        match *self {
+            Phase::Isotropic => INV_4PI,
+            Phase::HenyeyGreenstein(g) => {
+                let denom = (1.0 + g * g - 2.0 * g * cos.clamp(-1.0, 1.0)).max(f64::MIN_POSITIVE);
+                INV_4PI * (1.0 - g * g) / (denom * denom.sqrt())
+            }
+        }
+    }
+
     /// New unit direction after scattering a photon travelling along unit `dir`.
     #[inline]
     pub fn sample(&self, dir: DVec3, rng: &mut impl Rng) -> DVec3 {
@@ -84,6 +98,42 @@ mod tests {
     use super::*;
     use rand::SeedableRng;
     use rand_pcg::Pcg64Mcg;
+
+    /// The density integrates to 1 over the sphere and its mean cosine is g (midpoint rule in
+    /// cos θ, fine enough that the rule's error is far below the tolerance), and it agrees with
+    /// the sampler: the fraction of samples with cos θ > ½ matches the density's integral there.
+    #[test]
+    fn density_is_normalised_and_matches_sampling() {
+        let mut rng = Pcg64Mcg::seed_from_u64(11);
+        for g in [0.0, 0.3, -0.5, 0.9] {
+            let phase = Phase::from_g(g);
+            let n = 200_000;
+            let (mut total, mut mean, mut forward) = (0.0, 0.0, 0.0);
+            for i in 0..n {
+                let c = -1.0 + 2.0 * (i as f64 + 0.5) / n as f64;
+                // dω = 2π d(cos θ).
+                let w = phase.density(c) * std::f64::consts::TAU * 2.0 / n as f64;
+                total += w;
+                mean += w * c;
+                if c > 0.5 {
+                    forward += w;
+                }
+            }
+            assert!((total - 1.0).abs() < 1e-4, "g = {g}: ∫p = {total}");
+            assert!((mean - g).abs() < 1e-3, "g = {g}: mean cosine {mean}");
+            let dir = DVec3::Z;
+            let m = 100_000;
+            let hits = (0..m)
+                .filter(|_| phase.sample(dir, &mut rng).z > 0.5)
+                .count() as f64
+                / m as f64;
+            let se = (forward * (1.0 - forward) / m as f64).sqrt();
+            assert!(
+                (hits - forward).abs() < 4.0 * se,
+                "g = {g}: sampled {hits}, density {forward} ± {se}"
+            );
+        }
+    }
 
     /// The mean scattering cosine of HG is g; of isotropic, 0 — checked within 4 standard errors;
     /// and the azimuth about `dir` is uniform (its mean cosine and sine vanish).

@@ -1,0 +1,698 @@
+//! The volumetric reference: brute-force path tracing of the scene the baked renderer draws,
+//! with no tables — the truth that L1 + L2 + L3 from a bake approximate.
+//!
+//! # The model it solves
+//!
+//! The same as the bake's (`light::*`, `bake`): every yarn is a tube of homogeneous medium
+//! (extinction τ, RGB single-scattering albedo, Henyey–Greenstein phase function) behind an
+//! index-matched boundary, with the paper's Phong surface term added on top; a directional sun
+//! of irradiance `E` per channel; a black background (no sky).
+//!
+//! A camera sample traces its ray to the first yarn surface and there:
+//! 1. adds the **surface term**, `E · exp(−τ L) · Phong(n, l, v)`, `L` the length of the sun
+//!    ray inside *other* yarns: exactly the bake's L1 (the energy-normalised
+//!    [`Phong`] of `light::radiance`, from the exact round tube's `(u, v)` frame);
+//! 2. **enters the medium** with its whole weight (the bake's F, too, lets all the sun's light
+//!    in on top of the Phong reflection) and random-walks: free paths drawn with τ, weight ×
+//!    albedo per channel at every event, direction from the phase function, and at every
+//!    scattering vertex a **next-event estimate** towards the sun, `E · p(cos) · exp(−τ L)`
+//!    with `L` the path length inside yarns from the vertex on (the rest of its own yarn and
+//!    every other yarn on the way: `attenuation_length` with no yarn skipped, counting from
+//!    inside);
+//! 3. where the walk leaves its yarn, follows the ray through the air to the next yarn (or the
+//!    black background), and there repeats 1–2 — the inter-reflection that L3 approximates;
+//! 4. bounces off the surface too: one cosine-weighted direction per surface event, weighted by
+//!    the full Phong BRDF, to the next yarn.
+//!
+//! Steps 3 and 4 are **air hops**. `max_bounces` limits them; the default, 1, is what the bake
+//! models (L3 is one bounce of L1 + L2 between yarns), so the reference converges to the limit
+//! of the baked method as its grids, photon counts and tube sides are refined. Larger values
+//! measure what the bake's one-bounce truncation leaves out. The surface and medium branches
+//! are both followed at every event, so the cost grows as 2^`max_bounces`.
+//!
+//! # Colour
+//!
+//! All materials share one τ (the ray backends report one length inside yarns, and the bake
+//! refuses mixed τ for the same reason), so a path's geometry does not depend on the channel:
+//! one path carries an RGB throughput, multiplied by the albedo per channel at each event.
+//! Spectral MIS is not needed because nothing chromatic changes the sampling. Russian roulette
+//! on the largest channel's throughput ends long walks without bias.
+//!
+//! # Layers
+//!
+//! As the baked renderer's ([`integrator`](super::integrator)), split by path type:
+//! `L1` = the surface term at the first hit; `L2` = paths that entered the first-hit yarn and
+//! reached the sun from inside it without crossing air again; `L3` = every path with an air hop
+//! (to another yarn, or back to the same one) or passing from one yarn's medium into another
+//! where tubes overlap. `yarn_id`, `depth` and `normal` come from the first sample. On top:
+//! `stderr.R/G/B`, the standard error of each pixel's mean from the variance of its samples.
+//!
+//! # Geometry of the walk
+//!
+//! The walk asks the same [`RayBackend`] that found the camera hit for the boundary (the first
+//! surface along the ray from an interior point: an exit of the current yarn) and for the next
+//! yarn, so a photon meets the very solid the camera saw and cannot slip through a gap between
+//! two solids. A walk whose exit the backend fails to report (a rare miss at a joint) is ended
+//! and counted in [`ReferenceImage::lost_paths`].
+//!
+//! # Determinism
+//!
+//! Every pixel draws from its own random stream (seed, pixel index) and its sub-pixel offsets
+//! from [`pixel_samples`]; sums run in a fixed order, so the image is the same bytes whatever
+//! the number of threads.
+
+use super::camera::{Camera, pixel_samples};
+use super::image::{ImageError, LinearImage};
+use super::integrator::{BACKGROUND, surface_point};
+use crate::geometry::FabricGeometry;
+use crate::light::SurfacePoint;
+use crate::light::radiance::Phong;
+use crate::light::sun::Sun;
+use crate::optics::phase::Phase;
+use crate::optics::walker::stream_rng;
+use crate::rays::select::{self, TubeShape};
+use crate::rays::{Hit, Ray, RayBackend};
+use crate::weave::Fabric;
+use glam::{DVec3, Vec3};
+use rand::Rng;
+use rand_pcg::Pcg64Mcg;
+use rayon::prelude::*;
+use std::f64::consts::{PI, TAU};
+use std::time::Instant;
+use thiserror::Error;
+
+/// Air hops by default: one, as the bake's L3.
+pub const DEFAULT_MAX_BOUNCES: u32 = 1;
+
+/// Rays leaving a surface start this far along their direction (or the normal), mm: well
+/// above f32 rounding at the scale of a fabric sample (1e-5 mm at 20 mm), well below a yarn's
+/// radius. The same as the baked renderer's shadow-ray offset.
+const SURFACE_OFFSET_MM: f64 = 1e-3;
+
+/// Walk throughput below which Russian roulette plays (largest channel).
+const ROULETTE_BELOW: f64 = 0.02;
+
+/// A walk longer than this many events is ended and counted as lost: only an albedo of 1 in a
+/// yarn whose exits the backend does not report could get there.
+const MAX_EVENTS: u32 = 1_000_000;
+
+/// Boundaries crossed in one walk beyond which it is ended as lost (a backend returning the
+/// same surface again and again).
+const MAX_CROSSINGS: u32 = 64;
+
+/// The scene as the baked renderer sees it.
+#[derive(Clone, Copy)]
+pub struct ReferenceScene<'a> {
+    pub fabric: &'a Fabric,
+    /// Built from `fabric`.
+    pub geometry: &'a FabricGeometry,
+    /// Built on `geometry.tubes()`: camera rays, the walk's boundaries and the sun rays.
+    pub backend: &'a dyn RayBackend,
+    pub camera: &'a Camera,
+    pub sun: &'a Sun,
+}
+
+/// How the reference samples the image.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+pub struct ReferenceSettings {
+    /// Camera paths per pixel (at least 1; at least 2 for a standard error).
+    pub samples_per_pixel: usize,
+    pub seed: u64,
+    /// Air hops between surface events (see the module docs); 1 matches the bake.
+    pub max_bounces: u32,
+}
+
+impl Default for ReferenceSettings {
+    fn default() -> Self {
+        Self {
+            samples_per_pixel: 16,
+            seed: 1,
+            max_bounces: DEFAULT_MAX_BOUNCES,
+        }
+    }
+}
+
+/// A reference render and its error estimate.
+#[derive(Clone, Debug)]
+pub struct ReferenceImage {
+    /// RGB, L1/L2/L3, yarn_id, depth, normal and stderr.R/G/B layers, with metadata.
+    pub image: LinearImage,
+    /// Variance of each pixel's mean (per channel), (W/(m² sr))²; NaN with one sample.
+    pub variance: Vec<[f32; 3]>,
+    pub samples_per_pixel: usize,
+    /// Mean RGB over all pixels (background included).
+    pub mean_rgb: [f64; 3],
+    /// Standard error of [`mean_rgb`](Self::mean_rgb), from the pixels' variances.
+    pub mean_stderr: [f64; 3],
+    /// Walks ended because the backend reported no exit from inside a yarn.
+    pub lost_paths: u64,
+    /// Wall time of the render, s.
+    pub wall_s: f64,
+}
+
+#[derive(Debug, Error)]
+pub enum ReferenceError {
+    #[error("the sun is below the horizon: there is no direct light")]
+    SunDown,
+    #[error("samples per pixel must be at least 1")]
+    Samples,
+    #[error("geometry has {geometry} yarns but the fabric {fabric}")]
+    YarnCount { geometry: usize, fabric: usize },
+    #[error("yarn {yarn} names material {material}, but the fabric has {count}")]
+    Material {
+        yarn: usize,
+        material: usize,
+        count: usize,
+    },
+    #[error("material {name}: {reason}")]
+    Medium { name: String, reason: String },
+    #[error(
+        "material {name} has a refractive boundary (ior {ior}): the reference traces index-matched \
+         yarns only — a directional sun cannot be reached from inside through a refracting \
+         surface by next-event estimation"
+    )]
+    Refractive { name: String, ior: f64 },
+    #[error(
+        "materials differ in extinction τ ({0}): the ray backends report one path length \
+         through all yarns, so the sun's transmittance needs one τ"
+    )]
+    MixedTau(String),
+    #[error(transparent)]
+    Image(#[from] ImageError),
+}
+
+/// Renders the reference image of `scene`. `on_row` is called once per finished row.
+pub fn render_reference(
+    scene: &ReferenceScene<'_>,
+    settings: &ReferenceSettings,
+    on_row: &(dyn Fn() + Sync),
+) -> Result<ReferenceImage, ReferenceError> {
+    let start = Instant::now();
+    if settings.samples_per_pixel == 0 {
+        return Err(ReferenceError::Samples);
+    }
+    let tracer = Tracer::new(scene, settings.max_bounces)?;
+    let camera = scene.camera;
+    let (width, height) = (camera.width(), camera.height());
+    let spp = settings.samples_per_pixel;
+
+    let rows: Vec<Vec<Pixel>> = (0..height)
+        .into_par_iter()
+        .map(|py| {
+            let row = (0..width)
+                .map(|px| {
+                    let index = (py * width + px) as u64;
+                    let mut rng = stream_rng(settings.seed, index);
+                    let mut pixel = Pixel::default();
+                    for (i, offset) in pixel_samples(spp, settings.seed, index)
+                        .into_iter()
+                        .enumerate()
+                    {
+                        let ray = camera.ray(px, py, offset);
+                        let sample = tracer.camera_sample(&ray, &mut rng);
+                        pixel.add(&sample, i == 0);
+                    }
+                    pixel
+                })
+                .collect();
+            on_row();
+            row
+        })
+        .collect();
+    let pixels: Vec<Pixel> = rows.into_iter().flatten().collect();
+    finish(&pixels, (width, height), settings, start)
+}
+
+/// The layers, standard errors and summary of finished pixels.
+fn finish(
+    pixels: &[Pixel],
+    (width, height): (usize, usize),
+    settings: &ReferenceSettings,
+    start: Instant,
+) -> Result<ReferenceImage, ReferenceError> {
+    let spp = settings.samples_per_pixel;
+    let n = spp as f64;
+    let background = DVec3::from_array(BACKGROUND.map(f64::from));
+    let mean_of = |p: &Pixel| p.sum.iter().copied().sum::<DVec3>() / n + background * p.misses / n;
+    let variance: Vec<[f32; 3]> = pixels
+        .iter()
+        .map(|p| {
+            if spp < 2 {
+                return [f32::NAN; 3];
+            }
+            // The background is constant: it adds nothing to the variance of a total
+            // whose samples are `total` or `background`, beyond what the sums below hold.
+            let mean = mean_of(p);
+            let var = ((p.sum_sq / n - mean * mean) * n / (n - 1.0)).max(DVec3::ZERO) / n;
+            var.as_vec3().to_array()
+        })
+        .collect();
+    let rgb: Vec<[f32; 3]> = pixels
+        .iter()
+        .map(|p| mean_of(p).as_vec3().to_array())
+        .collect();
+    let mut image = LinearImage::from_rgb(width, height, rgb.clone())?;
+    for (k, name) in ["L1", "L2", "L3"].into_iter().enumerate() {
+        let layer: Vec<[f32; 3]> = pixels
+            .iter()
+            .map(|p| (p.sum[k] / n).as_vec3().to_array())
+            .collect();
+        image.add_rgb_layer(name, &layer)?;
+    }
+    let of_surface = |f: &dyn Fn(&(u32, f32, Vec3)) -> f32, empty: f32| -> Vec<f32> {
+        pixels
+            .iter()
+            .map(|p| p.surface.as_ref().map_or(empty, f))
+            .collect()
+    };
+    image.add_channel("yarn_id.Y", of_surface(&|s| s.0 as f32, -1.0))?;
+    image.add_channel("depth.Z", of_surface(&|s| s.1, f32::INFINITY))?;
+    for (c, name) in ["normal.X", "normal.Y", "normal.Z"].into_iter().enumerate() {
+        image.add_channel(name, of_surface(&|s| s.2[c], 0.0))?;
+    }
+    let stderr: Vec<[f32; 3]> = variance.iter().map(|v| v.map(f32::sqrt)).collect();
+    image.add_rgb_layer("stderr", &stderr)?;
+
+    let count = pixels.len() as f64;
+    let mut mean_rgb = [0.0; 3];
+    let mut var_sum = [0.0; 3];
+    for (m, v) in rgb.iter().zip(&variance) {
+        for c in 0..3 {
+            mean_rgb[c] += f64::from(m[c]) / count;
+            var_sum[c] += f64::from(v[c]);
+        }
+    }
+    let mean_stderr = var_sum.map(|v| v.sqrt() / count);
+    let lost_paths: u64 = pixels.iter().map(|p| p.lost).sum();
+    let fmt3 = |a: [f64; 3]| format!("{} {} {}", a[0], a[1], a[2]);
+    for (key, value) in [
+        ("weavelight/method", "reference".to_owned()),
+        ("weavelight/max_bounces", settings.max_bounces.to_string()),
+        ("weavelight/mean_rgb", fmt3(mean_rgb)),
+        ("weavelight/mean_stderr", fmt3(mean_stderr)),
+        ("weavelight/lost_paths", lost_paths.to_string()),
+    ] {
+        image.set_metadata(key, &value)?;
+    }
+    Ok(ReferenceImage {
+        image,
+        variance,
+        samples_per_pixel: spp,
+        mean_rgb,
+        mean_stderr,
+        lost_paths,
+        wall_s: start.elapsed().as_secs_f64(),
+    })
+}
+
+/// Index of the three radiance layers.
+const L1: usize = 0;
+const L2: usize = 1;
+const L3: usize = 2;
+
+/// What one camera path gathered.
+#[derive(Clone, Copy, Debug, Default)]
+struct PathSample {
+    /// Radiance per layer, W/(m² sr).
+    layers: [DVec3; 3],
+    /// `(yarn, distance mm, normal)` of the first hit.
+    surface: Option<(u32, f32, Vec3)>,
+    lost: u64,
+}
+
+/// A pixel's running sums.
+#[derive(Clone, Copy, Debug, Default)]
+struct Pixel {
+    sum: [DVec3; 3],
+    /// Sum of squares of each sample's total, per channel.
+    sum_sq: DVec3,
+    misses: f64,
+    surface: Option<(u32, f32, Vec3)>,
+    lost: u64,
+}
+
+impl Pixel {
+    fn add(&mut self, s: &PathSample, first: bool) {
+        let background = DVec3::from_array(BACKGROUND.map(f64::from));
+        let total = if s.surface.is_some() {
+            s.layers.iter().copied().sum::<DVec3>()
+        } else {
+            self.misses += 1.0;
+            background
+        };
+        for k in 0..3 {
+            self.sum[k] += s.layers[k];
+        }
+        self.sum_sq += total * total;
+        self.lost += s.lost;
+        if first {
+            self.surface = s.surface;
+        }
+    }
+}
+
+/// The medium and surface of one yarn.
+#[derive(Clone, Copy, Debug)]
+struct YarnOptics {
+    phong: Phong,
+    albedo: DVec3,
+    phase: Phase,
+}
+
+/// Everything a path needs, fixed for one render.
+struct Tracer<'a> {
+    geometry: &'a FabricGeometry,
+    backend: &'a dyn RayBackend,
+    shape: TubeShape,
+    yarns: Vec<YarnOptics>,
+    tau: f64,
+    to_sun: DVec3,
+    sun_rgb: DVec3,
+    max_bounces: u32,
+}
+
+impl<'a> Tracer<'a> {
+    fn new(scene: &ReferenceScene<'a>, max_bounces: u32) -> Result<Self, ReferenceError> {
+        let (fabric, geometry) = (scene.fabric, scene.geometry);
+        if !scene.sun.above_horizon {
+            return Err(ReferenceError::SunDown);
+        }
+        if geometry.yarns().len() != fabric.yarns.len() {
+            return Err(ReferenceError::YarnCount {
+                geometry: geometry.yarns().len(),
+                fabric: fabric.yarns.len(),
+            });
+        }
+        let mut taus: Vec<f64> = fabric.materials.iter().map(|m| m.tau_per_mm).collect();
+        taus.sort_by(f64::total_cmp);
+        taus.dedup();
+        if taus.len() > 1 {
+            let list = fabric
+                .materials
+                .iter()
+                .map(|m| format!("{} {}/mm", m.name, m.tau_per_mm))
+                .collect::<Vec<_>>()
+                .join(", ");
+            return Err(ReferenceError::MixedTau(list));
+        }
+        let yarns = geometry
+            .yarns()
+            .iter()
+            .enumerate()
+            .map(|(yarn, y)| {
+                let m = fabric
+                    .materials
+                    .get(y.material())
+                    .ok_or(ReferenceError::Material {
+                        yarn,
+                        material: y.material(),
+                        count: fabric.materials.len(),
+                    })?;
+                let medium =
+                    crate::optics::Medium::try_from(m).map_err(|e| ReferenceError::Medium {
+                        name: m.name.clone(),
+                        reason: e.to_string(),
+                    })?;
+                if let Some(ior) = medium.ior() {
+                    return Err(ReferenceError::Refractive {
+                        name: m.name.clone(),
+                        ior,
+                    });
+                }
+                Ok(YarnOptics {
+                    phong: Phong::from_material(m),
+                    albedo: DVec3::from_array(medium.albedo()),
+                    phase: Phase::from_g(medium.g()),
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(Self {
+            geometry,
+            backend: scene.backend,
+            shape: select::info(scene.backend.name())
+                .map_or(TubeShape::MitredCylinders, |i| i.shape),
+            yarns,
+            tau: taus.first().copied().unwrap_or(0.0),
+            to_sun: scene.sun.direction(),
+            sun_rgb: DVec3::from_array(scene.sun.rgb),
+            max_bounces,
+        })
+    }
+
+    /// The yarn hit by `ray`, if it enters one the geometry knows.
+    fn next_surface(&self, ray: &Ray) -> Option<Hit> {
+        self.backend
+            .closest_hit(ray)
+            .filter(|h| (h.yarn as usize) < self.yarns.len())
+    }
+
+    fn camera_sample(&self, ray: &Ray, rng: &mut Pcg64Mcg) -> PathSample {
+        let mut sample = PathSample::default();
+        let Some(hit) = self.next_surface(ray) else {
+            return sample;
+        };
+        let point = surface_point(self.geometry, self.shape, &hit);
+        sample.surface = Some((hit.yarn, hit.t, point.frame.z.as_vec3()));
+        let leg = Leg {
+            throughput: DVec3::ONE,
+            hops: 0,
+            other_medium: false,
+        };
+        self.surface_event(&hit, ray.dir().as_dvec3(), leg, rng, &mut sample);
+        sample
+    }
+
+    /// A path arriving along `dir` at the surface `hit`: the surface term, the surface bounce
+    /// and the walk inside.
+    fn surface_event(
+        &self,
+        hit: &Hit,
+        dir: DVec3,
+        leg: Leg,
+        rng: &mut Pcg64Mcg,
+        out: &mut PathSample,
+    ) {
+        let point = surface_point(self.geometry, self.shape, hit);
+        let optics = self.yarns[hit.yarn as usize];
+        let n = point.frame.z;
+        let to_viewer = -dir;
+        if n.dot(to_viewer) > 0.0 {
+            let f = DVec3::from_array(optics.phong.reflect(n, self.to_sun, to_viewer));
+            if f != DVec3::ZERO {
+                let g = self.surface_transmittance(point.position, n, hit.yarn);
+                let slot = if leg.hops == 0 { L1 } else { L3 };
+                out.layers[slot] += leg.throughput * self.sun_rgb * f * g;
+            }
+            if leg.hops < self.max_bounces {
+                self.surface_bounce(&point, to_viewer, optics.phong, leg, rng, out);
+            }
+        }
+        self.walk(hit.yarn, hit.point.as_dvec3(), dir, leg, rng, out);
+    }
+
+    /// `exp(−τ L)` of the sun ray from a surface point through the other yarns (the bake's S).
+    fn surface_transmittance(&self, position: DVec3, n: DVec3, yarn: u32) -> f64 {
+        let origin = position + n * SURFACE_OFFSET_MM;
+        let Ok(ray) = Ray::infinite(origin.as_vec3(), self.to_sun.as_vec3()) else {
+            return 0.0;
+        };
+        let length = self.backend.attenuation_length(&ray, Some(yarn));
+        (-self.tau * f64::from(length)).exp()
+    }
+
+    /// One cosine-weighted direction off the surface, weighted by Phong's BRDF × π, to the
+    /// next yarn.
+    fn surface_bounce(
+        &self,
+        point: &SurfacePoint,
+        to_viewer: DVec3,
+        phong: Phong,
+        leg: Leg,
+        rng: &mut Pcg64Mcg,
+        out: &mut PathSample,
+    ) {
+        let (r1, r2): (f64, f64) = (rng.random(), rng.random());
+        let (sin_t, cos_t) = (r2.sqrt(), (1.0 - r2).sqrt());
+        if cos_t <= 0.0 {
+            return;
+        }
+        let (sp, cp) = (TAU * r1).sin_cos();
+        let omega = point
+            .frame
+            .to_world(DVec3::new(sin_t * cp, sin_t * sp, cos_t));
+        // BRDF · cos / (cos / π).
+        let weight = DVec3::from_array(phong.reflect(point.frame.z, omega, to_viewer)) * PI / cos_t;
+        if weight == DVec3::ZERO {
+            return;
+        }
+        let origin = point.position + point.frame.z * SURFACE_OFFSET_MM;
+        let Ok(ray) = Ray::infinite(origin.as_vec3(), omega.as_vec3()) else {
+            return;
+        };
+        if let Some(next) = self.next_surface(&ray).filter(|h| h.is_entry(&ray)) {
+            let leg = Leg {
+                throughput: leg.throughput * weight,
+                hops: leg.hops + 1,
+                ..leg
+            };
+            self.surface_event(&next, ray.dir().as_dvec3(), leg, rng, out);
+        }
+    }
+
+    /// Next-event estimate towards the sun from a scattering vertex at `pos`, the path having
+    /// arrived along `dir`: `E · p(dir·l) · exp(−τ L)`, `L` from `pos` through every yarn.
+    fn sun_from_inside(&self, pos: DVec3, dir: DVec3, phase: Phase) -> DVec3 {
+        let p = phase.density(dir.dot(self.to_sun));
+        let Ok(ray) = Ray::infinite(pos.as_vec3(), self.to_sun.as_vec3()) else {
+            return DVec3::ZERO;
+        };
+        let length = self.backend.attenuation_length(&ray, None);
+        self.sun_rgb * (p * (-self.tau * f64::from(length)).exp())
+    }
+
+    /// The random walk of a path entering yarn `yarn` at `entry` along `dir`, and whatever it
+    /// meets after leaving.
+    fn walk(
+        &self,
+        mut yarn: u32,
+        entry: DVec3,
+        mut dir: DVec3,
+        mut leg: Leg,
+        rng: &mut Pcg64Mcg,
+        out: &mut PathSample,
+    ) {
+        let mut pos = entry;
+        // A walk starting on a surface must not meet that surface again at t ≈ 0.
+        let mut on_surface = true;
+        let mut events = 0u32;
+        let mut crossings = 0u32;
+        let leave_at = loop {
+            let t_min = if on_surface { SURFACE_OFFSET_MM } else { 0.0 } as f32;
+            let Ok(ray) = Ray::new(pos.as_vec3(), dir.as_vec3(), t_min, f32::INFINITY) else {
+                return;
+            };
+            let boundary = self.next_surface(&ray);
+            let free_path = if self.tau > 0.0 {
+                -(1.0 - rng.random::<f64>()).ln() / self.tau
+            } else {
+                f64::INFINITY
+            };
+            let Some(b) = boundary else {
+                if on_surface {
+                    // A grazing start: the exit lay within the offset; the ray is outside.
+                    break pos;
+                }
+                out.lost += 1;
+                return;
+            };
+            if free_path < f64::from(b.t) {
+                pos += dir * free_path;
+                on_surface = false;
+                let optics = self.yarns[yarn as usize];
+                leg.throughput *= optics.albedo;
+                out.layers[leg.medium_slot()] +=
+                    leg.throughput * self.sun_from_inside(pos, dir, optics.phase);
+                events += 1;
+                let largest = leg.throughput.max_element();
+                if largest < ROULETTE_BELOW {
+                    let survive = largest / ROULETTE_BELOW;
+                    if rng.random::<f64>() >= survive {
+                        return;
+                    }
+                    leg.throughput /= survive;
+                }
+                if events > MAX_EVENTS {
+                    out.lost += 1;
+                    return;
+                }
+                dir = optics.phase.sample(dir, rng);
+                continue;
+            }
+            crossings += 1;
+            if crossings > MAX_CROSSINGS {
+                out.lost += 1;
+                return;
+            }
+            pos = b.point.as_dvec3();
+            on_surface = true;
+            match (b.yarn == yarn, b.is_entry(&ray)) {
+                // The current yarn's exit.
+                (true, false) => break pos,
+                // Overlapping tubes: into another yarn's medium without crossing air.
+                (false, true) => {
+                    yarn = b.yarn;
+                    leg.other_medium = true;
+                }
+                // Overlapping tubes: out of another yarn, still inside this one.
+                (false, false) => {}
+                // Entering the current yarn means the walk was outside it (a grazing entry
+                // whose exit lay within the offset): it has left where it stood.
+                (true, true) => break ray.origin().as_dvec3(),
+            }
+        };
+        self.leave(yarn, leave_at, dir, leg, rng, out);
+    }
+
+    /// A path leaving yarn `yarn` at `pos` along `dir`: through the air to the next yarn, if
+    /// any hop is left.
+    fn leave(
+        &self,
+        yarn: u32,
+        pos: DVec3,
+        dir: DVec3,
+        leg: Leg,
+        rng: &mut Pcg64Mcg,
+        out: &mut PathSample,
+    ) {
+        if leg.hops >= self.max_bounces {
+            return;
+        }
+        let Ok(ray) = Ray::new(
+            pos.as_vec3(),
+            dir.as_vec3(),
+            SURFACE_OFFSET_MM as f32,
+            f32::INFINITY,
+        ) else {
+            return;
+        };
+        let Some(next) = self.next_surface(&ray) else {
+            return;
+        };
+        if next.is_entry(&ray) {
+            let leg = Leg {
+                hops: leg.hops + 1,
+                ..leg
+            };
+            self.surface_event(&next, dir, leg, rng, out);
+        } else if next.yarn != yarn {
+            // Left this yarn inside another (overlapping tubes): walk on in that one.
+            let leg = Leg {
+                other_medium: true,
+                ..leg
+            };
+            self.walk(next.yarn, pos, dir, leg, rng, out);
+        }
+    }
+}
+
+/// The state a path carries from one surface or medium to the next.
+#[derive(Clone, Copy, Debug)]
+struct Leg {
+    /// Product of albedos, BRDF weights and roulette factors so far, per channel.
+    throughput: DVec3,
+    /// Air hops so far.
+    hops: u32,
+    /// Whether the path has passed from one yarn's medium into another's where tubes overlap.
+    other_medium: bool,
+}
+
+impl Leg {
+    /// The layer light reaching the sun from the medium on this leg belongs to.
+    fn medium_slot(&self) -> usize {
+        if self.hops == 0 && !self.other_medium {
+            L2
+        } else {
+            L3
+        }
+    }
+}
