@@ -28,7 +28,20 @@
 //! models (L3 is one bounce of L1 + L2 between yarns), so the reference converges to the limit
 //! of the baked method as its grids, photon counts and tube sides are refined. Larger values
 //! measure what the bake's one-bounce truncation leaves out. The surface and medium branches
-//! are both followed at every event, so the cost grows as 2^`max_bounces`.
+//! are both followed at every event (the surface bounce by Russian roulette on its weight), so
+//! the cost grows as 2^`max_bounces`.
+//!
+//! Where the reference is the truth and the bake an approximation of it (each is an error the
+//! chart measures, not a choice to copy):
+//! - the sun's beam crossing a yarn unscattered goes on as the sun's beam (it is already in
+//!   the shadow of whatever lies behind); the bake's F also counts it as light leaving the
+//!   yarn, and L2 spreads it as diffuse exitance;
+//! - light leaves the medium in the directions the walk gives it; the bake stores L2 as
+//!   Lambertian;
+//! - at a secondary yarn the whole Phong lobe (glossy included) reflects and the walk may
+//!   come back to the yarn it left (a curved yarn, a neighbour's reflection); the bake's L3
+//!   passes on only the diffuse lobe and skips a yarn's view of itself;
+//! - yarns are the backend's solid with their real curvature; F assumes a straight cylinder.
 //!
 //! # Colour
 //!
@@ -91,6 +104,9 @@ const SURFACE_OFFSET_MM: f64 = 1e-3;
 
 /// Walk throughput below which Russian roulette plays (largest channel).
 const ROULETTE_BELOW: f64 = 0.02;
+
+/// Least probability of following a surface bounce (see `surface_bounce`).
+const BOUNCE_SURVIVAL_MIN: f64 = 0.05;
 
 /// A walk longer than this many events is ended and counted as lost: only an albedo of 1 in a
 /// yarn whose exits the backend does not report could get there.
@@ -521,10 +537,16 @@ impl<'a> Tracer<'a> {
             .frame
             .to_world(DVec3::new(sin_t * cp, sin_t * sp, cos_t));
         // BRDF · cos / (cos / π).
-        let weight = DVec3::from_array(phong.reflect(point.frame.z, omega, to_viewer)) * PI / cos_t;
-        if weight == DVec3::ZERO {
+        let mut weight =
+            DVec3::from_array(phong.reflect(point.frame.z, omega, to_viewer)) * PI / cos_t;
+        // The bounce carries a small weight (K_d ≈ 0.1) but costs a whole walk at the next
+        // yarn: follow it with probability ∝ its weight (at least BOUNCE_SURVIVAL_MIN), and
+        // divide by that probability so the estimate stays unbiased.
+        let survive = weight.max_element().clamp(BOUNCE_SURVIVAL_MIN, 1.0);
+        if weight == DVec3::ZERO || rng.random::<f64>() >= survive {
             return;
         }
+        weight /= survive;
         let origin = point.position + point.frame.z * SURFACE_OFFSET_MM;
         let Ok(ray) = Ray::infinite(origin.as_vec3(), omega.as_vec3()) else {
             return;
