@@ -367,41 +367,64 @@ fn one_or_two_threads_give_identical_images() {
     assert_eq!(one.mean_stderr, two.mean_stderr);
 }
 
-/// What the walk asks of the backend from inside a tube: the first surface along a ray from
-/// an interior point is the yarn's exit (outward normal, at the chord's far end), and the
-/// length inside yarns towards the sun counts from the start point.
+/// What the walk asks of the backend from inside a tube, on every round-tube backend the
+/// reference may use: the first surface along a ray from an interior point is the yarn's exit
+/// (outward normal, at the chord's far end), and the length inside yarns towards the sun
+/// counts from the start point — the rest of its own yarn plus every other yarn crossed.
 #[test]
 fn rays_from_inside_a_tube_find_the_exit_and_count_from_the_start() {
-    let s = scene(single_yarn(material(5.0, [0.5; 3], [0.0; 3], 0.0)));
-    for (offset, dir) in [
-        (0.0, Vec3::Z),
-        (0.1, Vec3::Z),
-        (0.15, Vec3::new(0.0, 0.6, 0.8)),
-        (-0.19, Vec3::new(0.3, 0.0, 1.0)),
-    ] {
-        let origin = Vec3::new(0.1, offset, 0.0);
-        let ray = Ray::infinite(origin, dir).unwrap();
-        let d = ray.dir().as_dvec3();
-        // Exact exit distance from the infinite cylinder y² + z² = r², origin on z = 0.
-        let (a, b, c) = (
-            d.y * d.y + d.z * d.z,
-            2.0 * f64::from(offset) * d.y,
-            f64::from(offset).powi(2) - RADIUS * RADIUS,
-        );
-        let t = (-b + (b * b - 4.0 * a * c).sqrt()) / (2.0 * a);
-        let hit = s.backend.closest_hit(&ray).expect("the exit");
-        assert!(!hit.is_entry(&ray), "offset {offset}: an entry");
-        assert!(
-            (f64::from(hit.t) - t).abs() < 1e-4,
-            "exit at {} vs {t}",
-            hit.t
-        );
-        let inside = s.backend.attenuation_length(&ray, None);
-        assert!(
-            (f64::from(inside) - t).abs() < 1e-4,
-            "length {inside} vs {t}"
-        );
-        assert_eq!(s.backend.attenuation_length(&ray, Some(0)), 0.0);
+    let mut fabric = single_yarn(material(5.0, [0.5; 3], [0.0; 3], 0.0));
+    // A second yarn along y crossing 1 mm above the first at x = 0.
+    fabric.yarns.push(straight(
+        YarnSet::Weft,
+        DVec3::new(0.0, -1.0, 1.0),
+        DVec3::new(0.0, 1.0, 1.0),
+    ));
+    let geometry = FabricGeometry::build(&fabric, &GeometryOptions::default()).unwrap();
+    for name in ["embree-curve", "embree-linear", "obvhs-segments"] {
+        let backend = select::backends(geometry.tubes(), &[name])
+            .unwrap()
+            .remove(0);
+        for (x, offset, dir) in [
+            (0.37, 0.0, Vec3::Z),
+            (0.41, 0.1, Vec3::Z),
+            (0.53, 0.15, Vec3::new(0.0, 0.6, 0.8)),
+            (0.61, -0.19, Vec3::new(0.3, 0.0, 1.0)),
+            (0.0, 0.0, Vec3::Z),
+        ] {
+            let origin = Vec3::new(x, offset, 0.0);
+            let ray = Ray::infinite(origin, dir).unwrap();
+            let d = ray.dir().as_dvec3();
+            // Exact exit distance from the cylinder y² + z² = r², origin on z = 0.
+            let (a, b, c) = (
+                d.y * d.y + d.z * d.z,
+                2.0 * f64::from(offset) * d.y,
+                f64::from(offset).powi(2) - RADIUS * RADIUS,
+            );
+            let t = (-b + (b * b - 4.0 * a * c).sqrt()) / (2.0 * a);
+            // Straight up from the first yarn's axis at x = 0 the ray also crosses the second
+            // yarn along its diameter.
+            let others = if x == 0.0 { 2.0 * RADIUS } else { 0.0 };
+            let hit = backend.closest_hit(&ray).expect("the exit");
+            assert!(!hit.is_entry(&ray), "{name}, offset {offset}: an entry");
+            assert_eq!(hit.yarn, 0);
+            assert!(
+                (f64::from(hit.t) - t).abs() < 1e-4,
+                "{name}: exit at {} vs {t}",
+                hit.t
+            );
+            let inside = backend.attenuation_length(&ray, None);
+            assert!(
+                (f64::from(inside) - t - others).abs() < 1e-4,
+                "{name}: length {inside} vs {}",
+                t + others
+            );
+            let skipping = backend.attenuation_length(&ray, Some(0));
+            assert!(
+                (f64::from(skipping) - others).abs() < 1e-4,
+                "{name}: {skipping}"
+            );
+        }
     }
 }
 
