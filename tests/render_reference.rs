@@ -247,16 +247,96 @@ fn transparent_medium_leaves_only_the_surface_term() {
 /// estimated from uniformly random ω with its standard error.
 #[test]
 fn white_medium_conserves_energy() {
-    use rand::Rng;
     let tau = 5.0;
     let s = scene(single_yarn(material(tau, [1.0; 3], [0.0; 3], 0.0)));
     let sun = white_sun(DVec3::new(0.0, 0.05, 1.0).normalize());
+    let (out, se) = power_leaving(&s, &sun, 96);
+    let length = s.geometry.yarns()[0].length();
+    // Midpoint rule over d: its error (~1e-6) is far below the Monte Carlo error.
+    let steps = 100_000;
+    let ballistic = (0..steps)
+        .map(|i| {
+            let d = RADIUS * (-1.0 + 2.0 * (i as f64 + 0.5) / steps as f64);
+            (-tau * 2.0 * (RADIUS * RADIUS - d * d).sqrt()).exp()
+        })
+        .sum::<f64>()
+        / steps as f64;
+    let incoming = 1000.0 * 2.0 * RADIUS * length;
+    let scattered = incoming * (1.0 - ballistic);
+    println!(
+        "power out {:.2} ± {:.2}, scattered in {scattered:.2} of {incoming:.2} entering \
+         (W/m² · mm²)",
+        out[0], se[0]
+    );
+    assert!(
+        (out[0] - scattered).abs() < 4.0 * se[0],
+        "power out {} ± {} vs scattered in {scattered}",
+        out[0],
+        se[0]
+    );
+}
+
+/// An absorbing, coloured medium: the power leaving the isolated yarn in all directions
+/// equals what the photon walker (`optics::walker`, the code the bake's F comes from, but no
+/// table) says leaves a straight cylinder — per unit length
+/// `E r ∫ cos ψ [R(ψ) − exp(−2τr cos ψ)] dψ` over the lit half, `R(ψ)` the walker's total
+/// reflectance for light arriving at `ψ` from the normal in the cross-section plane, less
+/// the unscattered beam — channel by channel, within the two standard errors combined.
+#[test]
+fn absorbing_medium_returns_what_the_photon_walker_says() {
+    use weavelight::optics::{Launch, Medium, Shape, Walker};
+    let (tau, albedo) = (5.0, [0.9, 0.5, 0.2]);
+    let s = scene(single_yarn(material(tau, albedo, [0.0; 3], 0.0)));
+    let sun = white_sun(DVec3::new(0.0, 0.05, 1.0).normalize());
+    let (out, se) = power_leaving(&s, &sun, 128);
+    let walker = Walker::new(
+        Shape::cylinder(RADIUS).unwrap(),
+        Medium::new(tau, albedo, 0.0, None).unwrap(),
+    );
+    // Midpoint rule over ψ ∈ [0, π/2), doubled by symmetry.
+    let nodes = 32;
+    let h = std::f64::consts::FRAC_PI_2 / nodes as f64;
+    let length = s.geometry.yarns()[0].length();
+    let scale = 1000.0 * RADIUS * length * 2.0 * h;
+    let (mut want, mut want_var) = ([0.0; 3], [0.0; 3]);
+    for k in 0..nodes {
+        let psi = (k as f64 + 0.5) * h;
+        let omega = DVec3::new(0.0, psi.sin(), psi.cos());
+        let summary = walker.run(Launch::Direction(omega), 40_000, 100 + k as u64);
+        let ballistic = (-2.0 * tau * RADIUS * psi.cos()).exp();
+        for c in 0..3 {
+            want[c] += scale * psi.cos() * (summary.reflectance.mean[c] - ballistic);
+            want_var[c] += (scale * psi.cos() * summary.reflectance.se[c]).powi(2);
+        }
+    }
+    for c in 0..3 {
+        let tolerance = 4.0 * se[c].hypot(want_var[c].sqrt());
+        println!(
+            "channel {c}: reference {:.2} ± {:.2}, walker {:.2} ± {:.2}",
+            out[c],
+            se[c],
+            want[c],
+            want_var[c].sqrt()
+        );
+        assert!(
+            (out[c] - want[c]).abs() < tolerance,
+            "channel {c}: reference {} vs walker {} (tolerance {tolerance})",
+            out[c],
+            want[c]
+        );
+    }
+}
+
+/// The power leaving the single yarn of `s` under `sun`, `∫ I(ω) dω` over the sphere, from
+/// orthographic images in `directions` uniformly random directions: mean and standard error
+/// per channel, W/m² · mm².
+fn power_leaving(s: &Scene, sun: &Sun, directions: usize) -> ([f64; 3], [f64; 3]) {
+    use rand::Rng;
     let size = 24;
     let height_mm = 2.6;
     let pixel_area = (height_mm / size as f64).powi(2);
     let mut rng = weavelight::optics::walker::stream_rng(5, 0);
-    let directions = 96;
-    let intensities: Vec<f64> = (0..directions)
+    let intensities: Vec<[f64; 3]> = (0..directions)
         .map(|k| {
             let z: f64 = 2.0 * rng.random::<f64>() - 1.0;
             let phi = std::f64::consts::TAU * rng.random::<f64>();
@@ -272,36 +352,27 @@ fn white_medium_conserves_energy() {
                 size,
             )
             .unwrap();
-            let r = s.reference(&camera, &sun, settings(2, k, 1));
-            assert_eq!(r.lost_paths, 0);
-            r.image.rgb().iter().map(|p| f64::from(p[0])).sum::<f64>() * pixel_area
+            let r = s.reference(&camera, sun, settings(2, k as u64, 1));
+            assert_eq!(r.lost_paths, 0, "view {to_eye}");
+            let mut sum = [0.0; 3];
+            for p in r.image.rgb() {
+                for c in 0..3 {
+                    sum[c] += f64::from(p[c]) * pixel_area;
+                }
+            }
+            sum
         })
         .collect();
     let n = directions as f64;
-    let mean = intensities.iter().sum::<f64>() / n;
-    let var = intensities.iter().map(|i| (i - mean).powi(2)).sum::<f64>() / (n - 1.0);
     let four_pi = 4.0 * std::f64::consts::PI;
-    let (out, se) = (four_pi * mean, four_pi * (var / n).sqrt());
-    let length = s.geometry.yarns()[0].length();
-    // Midpoint rule over d: its error (~1e-6) is far below the Monte Carlo error.
-    let steps = 100_000;
-    let ballistic = (0..steps)
-        .map(|i| {
-            let d = RADIUS * (-1.0 + 2.0 * (i as f64 + 0.5) / steps as f64);
-            (-tau * 2.0 * (RADIUS * RADIUS - d * d).sqrt()).exp()
-        })
-        .sum::<f64>()
-        / steps as f64;
-    let incoming = 1000.0 * 2.0 * RADIUS * length;
-    let scattered = incoming * (1.0 - ballistic);
-    println!(
-        "power out {out:.2} ± {se:.2}, scattered in {scattered:.2} of {incoming:.2} entering \
-         (W/m² · mm²)"
-    );
-    assert!(
-        (out - scattered).abs() < 4.0 * se,
-        "power out {out} ± {se} vs scattered in {scattered}"
-    );
+    let (mut mean, mut se) = ([0.0; 3], [0.0; 3]);
+    for c in 0..3 {
+        let m = intensities.iter().map(|i| i[c]).sum::<f64>() / n;
+        let var = intensities.iter().map(|i| (i[c] - m).powi(2)).sum::<f64>() / (n - 1.0);
+        mean[c] = four_pi * m;
+        se[c] = four_pi * (var / n).sqrt();
+    }
+    (mean, se)
 }
 
 /// The image mean's standard error falls as 1/√spp (ratio ½ from spp to 4 spp, within the

@@ -50,7 +50,7 @@ struct ImageReport {
     mean_rgb: [f64; 3],
     /// Standard error of `mean_rgb` (null with one sample per pixel).
     mean_stderr: [f64; 3],
-    /// Walks ended because the backend reported no exit from inside a yarn.
+    /// Walks stopped by the reference's safety limits.
     lost_paths: u64,
     render_s: f64,
     write_s: f64,
@@ -188,7 +188,7 @@ pub fn run(args: &RenderArgs, global: &GlobalArgs) -> anyhow::Result<()> {
                 );
                 if rendered.lost_paths > 0 {
                     eprintln!(
-                        "warning: {} walks lost an exit the backend did not report",
+                        "warning: {} walks stopped by the safety limits (see render::reference)",
                         rendered.lost_paths
                     );
                 }
