@@ -26,7 +26,8 @@ fn bake(params: &BssrdfParams) -> BssrdfGrid {
     BssrdfGrid::bake(params, || {}).unwrap().0
 }
 
-/// ∫ F cos θ_v dA dω + outside support + specular + absorbed = 1 per incident cell and channel;
+/// ∫ F cos θ_v dA dω + outside support + unscattered + specular + absorbed = 1 per incident cell
+/// and channel;
 /// albedo 1 absorbs nothing; the reflected/transmitted split covers all that left.
 #[test]
 fn f_conserves_energy_per_incident_direction() {
@@ -42,6 +43,7 @@ fn f_conserves_energy_per_incident_direction() {
                     let left = grid.reflected[k] + grid.transmitted[k];
                     let total = integral[c]
                         + grid.outside_support[k]
+                        + grid.unscattered[k]
                         + grid.absorbed[k]
                         + grid.specular[cell];
                     // F is stored as f32: its integral carries rounding of ~1e-7 per bin.
@@ -50,7 +52,10 @@ fn f_conserves_energy_per_incident_direction() {
                         "cell {cell} channel {c}: {total}"
                     );
                     assert!((left + grid.absorbed[k] + grid.specular[cell] - 1.0).abs() < 1e-12);
-                    assert!((integral[c] + grid.outside_support[k] - left).abs() < 1e-5);
+                    assert!(
+                        (integral[c] + grid.outside_support[k] + grid.unscattered[k] - left).abs()
+                            < 1e-5
+                    );
                     if albedo[c] == 1.0 {
                         assert_eq!(grid.absorbed[k], 0.0);
                     }
@@ -205,7 +210,7 @@ fn dv_support_follows_the_medium() {
                 );
                 let k = (it * 4 + ip) * 3;
                 outside += w * grid.outside_support[k];
-                left += w * (grid.reflected[k] + grid.transmitted[k]);
+                left += w * (grid.reflected[k] + grid.transmitted[k] - grid.unscattered[k]);
             }
         }
         let tail = outside / left;
@@ -234,4 +239,53 @@ fn impossible_grids_are_refused() {
     params.radius_mm = 0.2;
     params.grid.dv_energy_tail = 0.0;
     assert!(BssrdfGrid::bake(&params, || {}).is_err());
+}
+
+/// The light that crosses the yarn without scattering is not in F but tallied apart, and it is
+/// the analytic beam: for a direction ω (entry frame: x along the axis, z outward) the chord
+/// from the entry point is 2r ω_z / (ω_y² + ω_z²), so each incident cell's unscattered
+/// fraction is the cosine-weighted mean of exp(−τ · chord) over the cell (midpoint quadrature
+/// here), within 4 binomial standard errors of the walk.
+#[test]
+fn unscattered_light_is_the_analytic_beam_and_not_in_f() {
+    let photons = 20_000;
+    let (tau, albedo) = (4.0, [0.9, 0.5, 0.0]);
+    let params = small(photons, Medium::new(tau, albedo, 0.0, None).unwrap());
+    let grid = bake(&params);
+    let axes = grid.axes();
+    let r = params.radius_mm;
+    let steps = 200;
+    for it in 0..3 {
+        for ip in 0..4 {
+            let (t0, t1) = (axes.theta_l[it], axes.theta_l[it + 1]);
+            let (p0, p1) = (axes.phi_l[ip], axes.phi_l[ip + 1]);
+            let (mut sum, mut weight) = (0.0, 0.0);
+            for a in 0..steps {
+                let theta = t0 + (t1 - t0) * (a as f64 + 0.5) / steps as f64;
+                for b in 0..steps {
+                    let phi = p0 + (p1 - p0) * (b as f64 + 0.5) / steps as f64;
+                    let (wy, wz) = (theta.sin() * phi.sin(), theta.cos());
+                    let chord = 2.0 * r * wz / (wy * wy + wz * wz);
+                    let w = theta.cos() * theta.sin();
+                    sum += w * (-tau * chord).exp();
+                    weight += w;
+                }
+            }
+            let expected = sum / weight;
+            let se = (expected * (1.0 - expected) / photons as f64).sqrt();
+            let k = (it * 4 + ip) * 3;
+            for c in 0..3 {
+                // No scattering event: no albedo factor, the same in every channel.
+                let found = grid.unscattered[k + c];
+                assert!(
+                    (found - expected).abs() < 4.0 * se,
+                    "cell ({it}, {ip}) channel {c}: {found} vs {expected} ± {se}"
+                );
+            }
+        }
+    }
+    // A transparent medium: everything leaves unscattered and F is empty.
+    let clear = bake(&small(2_000, Medium::new(0.0, albedo, 0.0, None).unwrap()));
+    assert!(clear.f.iter().all(|&f| f == 0.0));
+    assert!(clear.unscattered.iter().all(|&u| (u - 1.0).abs() < 1e-12));
 }

@@ -148,8 +148,8 @@ pub fn run(args: BakeBssrdfArgs, global: &GlobalArgs) -> anyhow::Result<()> {
         .map(|m| m.len())
         .unwrap_or(0);
 
-    // Energy: F's integral plus what left beyond the support, was reflected at entry or
-    // absorbed, must be 1 for every incident cell and channel.
+    // Energy: F's integral plus what left beyond the support or unscattered, was reflected at
+    // entry or absorbed, must be 1 for every incident cell and channel.
     let mut worst = 0.0f64;
     for it in 0..g.theta_l {
         for ip in 0..g.phi_l {
@@ -157,7 +157,11 @@ pub fn run(args: BakeBssrdfArgs, global: &GlobalArgs) -> anyhow::Result<()> {
             let integral = grid.exit_integral(it, ip);
             for (c, f) in integral.iter().enumerate() {
                 let k = cell * 3 + c;
-                let total = f + grid.outside_support[k] + grid.absorbed[k] + grid.specular[cell];
+                let total = f
+                    + grid.outside_support[k]
+                    + grid.unscattered[k]
+                    + grid.absorbed[k]
+                    + grid.specular[cell];
                 worst = worst.max((total - 1.0).abs());
             }
         }

@@ -15,6 +15,11 @@
 //!   within which all but `dv_energy_tail` (default 10⁻³) of the light leaving under
 //!   Lambertian incidence exits, found by a pilot walk. What leaves beyond V is tallied per
 //!   incident cell as `outside_support`.
+//! - Light that crosses the yarn without scattering is not in F either: it is the incident
+//!   beam going on in its own direction (a delta in the exit direction, which bins would smear
+//!   into a diffuse glow), and the renderer already carries it as the `exp(−τL)` of the shadow
+//!   rays of whatever lies behind. It is tallied per incident cell as `unscattered`. Counting it
+//!   in F made the bake 17–62 % brighter than the volumetric reference (docs/bench-reference.md).
 //! - c: RGB channel.
 //!
 //! # Normalisation (METHOD.md)
@@ -23,7 +28,8 @@
 //! exit cell), with bin area 2πr ΔU ΔV mm² and projected solid angle ∫cos θ_v dω = ½ Δφ
 //! (sin²θ₁ − sin²θ₀) — the exact bin integral of |cos θ_v| dω. So Σ F · area · projected solid
 //! angle over the exit bins of one incident cell is the fraction of its light that leaves
-//! within the support, and that plus `outside_support`, `specular` and `absorbed` is 1.
+//! within the support after at least one scattering event, and that plus `outside_support`,
+//! `unscattered`, `specular` and `absorbed` is 1.
 //! Units: 1/(mm² sr).
 
 use super::medium::Medium;
@@ -211,8 +217,11 @@ pub struct BssrdfGrid {
     /// … and by the far half (|Δu| > ¼) of the circumference, both in or beyond the support.
     pub transmitted: Vec<f64>,
     pub absorbed: Vec<f64>,
-    /// Light leaving beyond ±V (part of reflected + transmitted, not in F).
+    /// Light leaving beyond ±V after scattering (part of reflected + transmitted, not in F).
     pub outside_support: Vec<f64>,
+    /// Light leaving without a scattering event, anywhere (part of reflected + transmitted,
+    /// not in F: see the module docs).
+    pub unscattered: Vec<f64>,
     /// Per incident cell `[θ_l][φ_l]`: reflected specularly at entry (refractive boundary).
     pub specular: Vec<f64>,
 }
@@ -225,6 +234,7 @@ struct CellResult {
     transmitted: [f64; 3],
     absorbed: [f64; 3],
     outside: [f64; 3],
+    unscattered: [f64; 3],
     specular: f64,
     simulated_events: u64,
 }
@@ -344,6 +354,7 @@ impl BssrdfGrid {
             transmitted: Vec::new(),
             absorbed: Vec::new(),
             outside_support: Vec::new(),
+            unscattered: Vec::new(),
             specular: Vec::new(),
         };
         let mut stats = BakeStats {
@@ -358,6 +369,7 @@ impl BssrdfGrid {
             grid.transmitted.extend_from_slice(&c.transmitted);
             grid.absorbed.extend_from_slice(&c.absorbed);
             grid.outside_support.extend_from_slice(&c.outside);
+            grid.unscattered.extend_from_slice(&c.unscattered);
             grid.specular.push(c.specular);
         }
         Ok((grid, stats))
@@ -397,8 +409,8 @@ fn cell_stream(cell: usize, chunk: u64) -> u64 {
     ((cell as u64) << 32) | chunk
 }
 
-/// V: the |Δv| within which all but `dv_energy_tail` of the light leaving under Lambertian
-/// incidence exits (channels summed), from a pilot walk on its own random stream; and the
+/// V: the |Δv| within which all but `dv_energy_tail` of the scattered light leaving under
+/// Lambertian incidence exits (channels summed; unscattered light is not in F), from a pilot walk on its own random stream; and the
 /// scattering events the pilot simulated.
 fn dv_support(walker: &Walker, params: &BssrdfParams) -> (f64, u64) {
     let mut events = 0u64;
@@ -408,7 +420,9 @@ fn dv_support(walker: &Walker, params: &BssrdfParams) -> (f64, u64) {
     for _ in 0..PILOT_PHOTONS {
         let omega = launch.sample(&mut rng);
         let fate = walker.walk(omega, &mut rng, |e| {
-            exits.push((e.delta[1].abs(), e.weight.iter().sum()));
+            if e.events > 0 {
+                exits.push((e.delta[1].abs(), e.weight.iter().sum()));
+            }
         });
         events += u64::from(fate.simulated_events);
     }
@@ -458,8 +472,8 @@ fn bake_cell(walker: &Walker, params: &BssrdfParams, axes: &Axes, cell: usize) -
     let bins = g.theta_v * g.phi_v * g.du * g.dv;
     let mut sum = vec![0.0f64; bins * 3];
     let mut sum_sq = vec![0.0f64; bins * 3];
-    let (mut reflected, mut transmitted, mut absorbed, mut outside) =
-        ([0.0; 3], [0.0; 3], [0.0; 3], [0.0; 3]);
+    let (mut reflected, mut transmitted, mut absorbed, mut outside, mut unscattered) =
+        ([0.0; 3], [0.0; 3], [0.0; 3], [0.0; 3], [0.0; 3]);
     let mut specular = 0.0;
     let mut simulated_events = 0u64;
     let v = axes.dv[g.dv];
@@ -476,6 +490,10 @@ fn bake_cell(walker: &Walker, params: &BssrdfParams, axes: &Axes, cell: usize) -
                     &mut transmitted
                 };
                 add_scaled(side, &e.weight, 1.0);
+                if e.events == 0 {
+                    add_scaled(&mut unscattered, &e.weight, 1.0);
+                    return;
+                }
                 if e.delta[1].abs() > v {
                     add_scaled(&mut outside, &e.weight, 1.0);
                     return;
@@ -524,6 +542,7 @@ fn bake_cell(walker: &Walker, params: &BssrdfParams, axes: &Axes, cell: usize) -
         transmitted: per_photon(transmitted),
         absorbed: per_photon(absorbed),
         outside: per_photon(outside),
+        unscattered: per_photon(unscattered),
         specular: specular / nf,
         simulated_events,
     }

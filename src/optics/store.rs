@@ -4,7 +4,8 @@
 //! Tensors: `F` and `F_se` (f32, `[θ_l, φ_l, θ_v, φ_v, Δu, Δv, channel]`, 1/(mm² sr)); the bin
 //! edges `theta_l_edges_rad`, `phi_l_edges_rad`, `theta_v_edges_rad`, `phi_v_edges_rad`,
 //! `du_edges` (fraction of the circumference), `dv_edges_mm` (f64); per incident cell
-//! `reflected`, `transmitted`, `absorbed`, `outside_support` (f64, `[θ_l, φ_l, channel]`) and
+//! `reflected`, `transmitted`, `absorbed`, `outside_support`, `unscattered` (f64,
+//! `[θ_l, φ_l, channel]`) and
 //! `specular` (f64, `[θ_l, φ_l]`).
 //!
 //! Metadata: `format` = `weavelight.bssrdf`, `format_version`, `params` (JSON of
@@ -19,7 +20,8 @@ use std::path::{Path, PathBuf};
 use thiserror::Error;
 
 pub const FORMAT: &str = "weavelight.bssrdf";
-pub const FORMAT_VERSION: u32 = 1;
+/// 2: F without the unscattered beam, which has its own tensor `unscattered`.
+pub const FORMAT_VERSION: u32 = 2;
 const AXES: &str = "theta_l,phi_l,theta_v,phi_v,du,dv,channel";
 
 /// Why a file of F could not be written or read.
@@ -129,8 +131,14 @@ fn tensors(grid: &BssrdfGrid) -> Vec<(&'static str, Dtype, Vec<usize>, Vec<u8>)>
         (
             "transmitted",
             Dtype::F64,
-            cells,
+            cells.clone(),
             f64_bytes(&grid.transmitted),
+        ),
+        (
+            "unscattered",
+            Dtype::F64,
+            cells,
+            f64_bytes(&grid.unscattered),
         ),
     ];
     t.sort_by_key(|x| x.0);
@@ -247,6 +255,7 @@ pub fn load(path: &Path) -> Result<BssrdfGrid, StoreError> {
         transmitted: Vec::new(),
         absorbed: Vec::new(),
         outside_support: Vec::new(),
+        unscattered: Vec::new(),
         specular: Vec::new(),
     };
     // The expected tensors of a grid with these parameters: names, dtypes and shapes must match.
@@ -298,6 +307,7 @@ pub fn load(path: &Path) -> Result<BssrdfGrid, StoreError> {
             "outside_support" => grid.outside_support = f64s(),
             "reflected" => grid.reflected = f64s(),
             "transmitted" => grid.transmitted = f64s(),
+            "unscattered" => grid.unscattered = f64s(),
             "specular" => grid.specular = f64s(),
             "du_edges" => edges(&axes.du)?,
             "dv_edges_mm" => edges(&axes.dv)?,
