@@ -71,8 +71,10 @@ struct Lit {
     masks: Vec<ShadowMask>,
     kernels: Vec<SubsurfaceKernel>,
     l2: Vec<RadianceGrid>,
-    /// Power entering each yarn, per channel, W/m² · mm².
+    /// Power entering each yarn, per channel, W/m² · mm² …
     incident: Vec<[f64; 3]>,
+    /// … and the part of it that crosses unscattered (F's `unscattered`, not L2).
+    unscattered: Vec<[f64; 3]>,
 }
 
 fn light(
@@ -82,19 +84,25 @@ fn light(
     tau: f64,
     sun: DVec3,
 ) -> Lit {
-    let (mut masks, mut kernels, mut l2, mut incident) = (vec![], vec![], vec![], vec![]);
+    let (mut masks, mut kernels, mut l2, mut incident, mut unscattered) =
+        (vec![], vec![], vec![], vec![], vec![]);
     for (i, y) in g.yarns().iter().enumerate() {
         let mask = ShadowMask::compute(g, backend, i, sun, tau).unwrap();
         let k = SubsurfaceKernel::new(&fs[y.material()], y.length());
         let power = k.sun_power(y, &mask, sun, E);
-        let mut total = [0.0; 3];
+        let f = &fs[y.material()];
+        let (mut total, mut beam) = ([0.0; 3], [0.0; 3]);
         for cell in &power {
-            for (_, p) in cell {
-                (0..3).for_each(|c| total[c] += f64::from(p[c]));
+            for (incident_cell, p) in cell {
+                for c in 0..3 {
+                    total[c] += f64::from(p[c]);
+                    beam[c] += f64::from(p[c]) * f.unscattered[usize::from(*incident_cell) * 3 + c];
+                }
             }
         }
         l2.push(k.gather(&power));
         incident.push(total);
+        unscattered.push(beam);
         masks.push(mask);
         kernels.push(k);
     }
@@ -103,6 +111,7 @@ fn light(
         kernels,
         l2,
         incident,
+        unscattered,
     }
 }
 
@@ -131,11 +140,25 @@ fn a_white_non_absorbing_yarn_never_returns_more_light_than_reaches_it() {
     // The escape fraction of one incident cell has a standard error below ½/√N; the L2 sum is
     // an average over cells, so 3 such errors bound its noise.
     let se = 0.5 / (PHOTONS as f64).sqrt();
+    // The beam that crosses the yarn unscattered is not L2 (F leaves it out: it goes on as
+    // the sun's beam): subtract its share, summed from F's `unscattered` per incident cell.
     for c in 0..3 {
         let ratio = out[c] / inc[c];
-        assert!(ratio <= 1.0 + 3.0 * se, "channel {c}: out/in = {ratio}");
-        // Nothing is absorbed: all but F's support tail and the yarn's ends comes back.
-        assert!(ratio > 0.9, "channel {c}: out/in = {ratio}");
+        let beam = lit.unscattered[0][c] / inc[c];
+        assert!(
+            beam > 0.05 && beam < 0.5,
+            "channel {c}: unscattered share {beam}"
+        );
+        assert!(
+            ratio <= 1.0 - beam + 3.0 * se,
+            "channel {c}: out/in = {ratio}, unscattered {beam}"
+        );
+        // Nothing is absorbed: all but the beam, F's support tail and the yarn's ends comes
+        // back.
+        assert!(
+            ratio > 0.9 * (1.0 - beam),
+            "channel {c}: out/in = {ratio}, unscattered {beam}"
+        );
     }
     // The Lambertian-exit storage is measured, not assumed.
     let a = exit_anisotropy(&f);

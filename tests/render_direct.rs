@@ -15,6 +15,15 @@ const TAU: f64 = 5.0;
 const KD: [f64; 3] = [0.09, 0.02, 0.03];
 const KS: f64 = 0.04;
 
+const EXPONENT: f64 = 10.0;
+
+/// The energy-normalised Phong BRDF × cos θ_l the renderer uses, for `cos_l` = n·l and
+/// `lobe` = r·v: `(K_d/π + K_s (c+2)/2π lobe^c) cos_l`.
+fn phong(kd: f64, cos_l: f64, lobe: f64) -> f64 {
+    use std::f64::consts::PI;
+    (kd / PI + KS * (EXPONENT + 2.0) / (2.0 * PI) * lobe.powf(EXPONENT)) * cos_l
+}
+
 fn material(name: &str) -> Material {
     Material {
         name: name.into(),
@@ -22,7 +31,7 @@ fn material(name: &str) -> Material {
         albedo: [0.9, 0.2, 0.3],
         kd: KD,
         ks: KS,
-        phong_exponent: 10.0,
+        phong_exponent: EXPONENT,
         hg_g: 0.0,
         ior: None,
     }
@@ -105,7 +114,7 @@ fn lit_top_of_a_yarn_gives_the_phong_formula() {
     assert!((top.frame.z - DVec3::Z).length() < 1e-9);
     let c = light.radiance(&top, DVec3::Z);
     for (k, kd) in KD.iter().enumerate() {
-        let want = 1000.0 * (kd + KS);
+        let want = 1000.0 * phong(*kd, 1.0, 1.0);
         assert!(
             (f64::from(c.l1[k]) - want).abs() < 1e-3 * want,
             "{k}: {} vs {want}",
@@ -121,7 +130,7 @@ fn lit_top_of_a_yarn_gives_the_phong_formula() {
     assert!((n.z - 0.5).abs() < 1e-9);
     let mirror = 2.0 * n.z * n - DVec3::Z;
     let c = light.radiance(&side, mirror);
-    let want = 1000.0 * (KD[0] * 0.5 + KS);
+    let want = 1000.0 * phong(KD[0], 0.5, 1.0);
     assert!((f64::from(c.l1[0]) - want).abs() < 1e-3 * want);
     // The underside faces away from the sun.
     let under = point(&geometry, 0.5, 1.0);
@@ -145,7 +154,7 @@ fn shadow_of_a_crossing_yarn_is_exp_of_minus_tau_times_its_chord() {
         let want = (-TAU * 2.0 * RADIUS).exp();
         assert!((g - want).abs() < 1e-4, "{name}: G = {g}, want {want}");
         let c = light.radiance(&under, DVec3::Z);
-        let lit = 1000.0 * (KD[0] + KS);
+        let lit = 1000.0 * phong(KD[0], 1.0, 1.0);
         assert!((f64::from(c.l1[0]) - lit * want).abs() < 1e-3 * lit);
         // Off to the side of the cover (|x| > r) the sun is unobstructed.
         assert_eq!(
@@ -185,11 +194,11 @@ fn rendered_pixels_agree_with_the_radiance_of_their_hit() {
     let nz = image.channel("normal.Z").unwrap();
     let centre = 20 * 41 + 20;
     // Straight down onto the crossing: the top of yarn 1 (z = 1.2) at 8.8 mm, normal +z, lit
-    // fully: E (K_d + K_s).
+    // fully: E (K_d/π + K_s (c+2)/2π).
     assert_eq!(ids[centre], 1.0);
     assert!((depth[centre] - 8.8).abs() < 1e-4, "{}", depth[centre]);
     assert!((nz[centre] - 1.0).abs() < 1e-6);
-    let want = 1000.0 * (KD[0] + KS);
+    let want = 1000.0 * phong(KD[0], 1.0, 1.0);
     assert!((f64::from(image.rgb()[centre][0]) - want).abs() < 1e-3 * want);
     // Along yarn 0 away from the crossing (x = ±0.5 .. ±1 mm): yarn 0, unshadowed.
     let right = 20 * 41 + 38;

@@ -159,9 +159,8 @@ fn layer(image: &ReferenceImage, name: &str) -> Vec<[f32; 3]> {
 }
 
 /// Albedo 0 and no air hops: nothing scatters, so the reference is its surface term alone —
-/// and that is the `--direct-only` renderer's L1 pixel for pixel, divided by π: with K_s = 0
-/// the bake's energy-normalised Phong (`K_d/π`, which the reference uses) and
-/// `DirectSunLight` (`K_d` per steradian as the paper writes it) differ by exactly that.
+/// and that is the `--direct-only` renderer's L1 pixel for pixel (both use the bake's
+/// energy-normalised Phong).
 #[test]
 fn opaque_black_medium_is_the_surface_term_alone() {
     let s = scene(paper_with(
@@ -188,7 +187,7 @@ fn opaque_black_medium_is_the_surface_term_alone() {
     let mut lit = 0;
     for (i, (r, d)) in reference.image.rgb().iter().zip(baked_l1.rgb()).enumerate() {
         for c in 0..3 {
-            let want = d[c] / std::f32::consts::PI;
+            let want = d[c];
             assert!(
                 (r[c] - want).abs() <= 1e-5 * want.abs().max(1.0),
                 "pixel {i} channel {c}: reference {} vs L1 {want}",

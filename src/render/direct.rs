@@ -6,13 +6,16 @@
 //! full method — shadow masks on the `(u,v)` grids, the BSSRDF gather L2 and the inter-yarn
 //! bounce L3 — comes from `light` (the bake's `BakedLighting`), behind the same trait.
 //!
-//! `L1 = E_sun · G · [K_d (n·l) + K_s max(0, r·v)^c]`, `r = 2(n·l)n − l` the sun's mirror
-//! direction, `G = exp(−τ L)` with `L` the length of the shadow ray inside *other* yarns
-//! (`RayBackend::attenuation_length`). `K_d` and `K_s` are read as BRDF values per steradian,
-//! as the paper writes the formula, so with the sun's irradiance `E_sun` in W/m² the result is
-//! a radiance in W/(m² sr). Points facing away from the sun get no L1.
+//! `L1 = E_sun · G · f_Phong(l, v) (n·l)`, `G = exp(−τ L)` with `L` the length of the shadow
+//! ray inside *other* yarns (`RayBackend::attenuation_length`), and `f_Phong` the bake's
+//! energy-normalised Phong BRDF ([`Phong::reflect`]: `K_d/π + K_s (c+2)/2π · (r·v)^c`), so
+//! that `--direct-only` is exactly the bake's L1 and `K_d`, `K_s` are reflectances (the paper
+//! prints the lobes without the normalisation, which would make `K_d = 1` reflect π times the
+//! light it receives). With the sun's irradiance `E_sun` in W/m² the result is a radiance in
+//! W/(m² sr). Points facing away from the sun get no L1.
 
 use crate::geometry::FabricGeometry;
+use crate::light::radiance::Phong;
 use crate::light::sun::Sun;
 use crate::light::{RadianceComponents, SurfacePoint, SurfaceRadiance};
 use crate::rays::{Ray, RayBackend};
@@ -39,18 +42,11 @@ pub enum DirectError {
 /// of a fabric sample (1e-5 mm at 20 mm), well below a yarn's radius.
 const SHADOW_OFFSET_MM: f64 = 1e-3;
 
-/// Phong terms of one yarn's surface.
-#[derive(Clone, Copy, Debug)]
-struct Surface {
-    kd: DVec3,
-    ks: f64,
-    exponent: f64,
-}
-
 /// Direct sun on every yarn, shadowed through the others (see the module docs).
 pub struct DirectSunLight<'a> {
     backend: &'a dyn RayBackend,
-    surfaces: Vec<Surface>,
+    /// Each yarn's surface reflection.
+    surfaces: Vec<Phong>,
     /// Unit direction towards the sun.
     to_sun: DVec3,
     /// Direct normal irradiance per linear-sRGB channel, W/m².
@@ -95,11 +91,7 @@ impl<'a> DirectSunLight<'a> {
                             material: y.material(),
                             count: fabric.materials.len(),
                         })?;
-                Ok::<_, DirectError>(Surface {
-                    kd: DVec3::from_array(material.kd),
-                    ks: material.ks,
-                    exponent: material.phong_exponent,
-                })
+                Ok::<_, DirectError>(Phong::from_material(material))
             })
             .collect::<Result<Vec<_>, _>>()?;
         let shadow_tau = fabric
@@ -142,10 +134,8 @@ impl SurfaceRadiance for DirectSunLight<'_> {
         if g == 0.0 {
             return RadianceComponents::default();
         }
-        let mirror = 2.0 * cos_l * n - l;
-        let glossy = surface.ks * mirror.dot(to_viewer).max(0.0).powf(surface.exponent);
-        let reflectance = surface.kd * cos_l + DVec3::splat(glossy);
-        let l1 = self.sun_rgb * g * reflectance;
+        let reflected = DVec3::from_array(surface.reflect(n, l, to_viewer));
+        let l1 = self.sun_rgb * g * reflected;
         RadianceComponents {
             l1: l1.as_vec3(),
             l2: Vec3::ZERO,
