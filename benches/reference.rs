@@ -65,7 +65,7 @@ fn main() {
     let quick = std::env::args().any(|a| a == "--quick");
     let side = if quick { 64 } else { 128 };
     let spps: &[usize] = if quick { &[4, 16] } else { &[4, 16, 64] };
-    let truth_spp = if quick { 64 } else { 1024 };
+    let truth_spp = if quick { 64 } else { 256 };
     let paper = Path::new(env!("CARGO_MANIFEST_DIR")).join("weaves/paper.toml");
     let fabric = weavelight::weave::load(&paper).expect("weaves/paper.toml loads");
     let geometry = FabricGeometry::build(&fabric, &GeometryOptions::default()).unwrap();
