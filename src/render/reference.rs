@@ -259,8 +259,8 @@ fn finish(
             if spp < 2 {
                 return [f32::NAN; 3];
             }
-            // The background is constant: it adds nothing to the variance of a total
-            // whose samples are `total` or `background`, beyond what the sums below hold.
+            // `sum_sq` holds every sample's total (the background's for a miss): this is the
+            // unbiased sample variance, divided by n for the variance of the mean.
             let mean = mean_of(p);
             let var = ((p.sum_sq / n - mean * mean) * n / (n - 1.0)).max(DVec3::ZERO) / n;
             var.as_vec3().to_array()
@@ -270,7 +270,7 @@ fn finish(
         .iter()
         .map(|p| mean_of(p).as_vec3().to_array())
         .collect();
-    let mut image = LinearImage::from_rgb(width, height, rgb.clone())?;
+    let mut image = LinearImage::from_rgb(width, height, rgb)?;
     for (k, name) in ["L1", "L2", "L3"].into_iter().enumerate() {
         let layer: Vec<[f32; 3]> = pixels
             .iter()
@@ -292,15 +292,13 @@ fn finish(
     let stderr: Vec<[f32; 3]> = variance.iter().map(|v| v.map(f32::sqrt)).collect();
     image.add_rgb_layer("stderr", &stderr)?;
 
+    // Pixels are independent: the variance of the image mean is the sum of the pixels'
+    // variances over the pixel count squared.
     let count = pixels.len() as f64;
-    let mut mean_rgb = [0.0; 3];
-    let mut var_sum = [0.0; 3];
-    for (m, v) in rgb.iter().zip(&variance) {
-        for c in 0..3 {
-            mean_rgb[c] += f64::from(m[c]) / count;
-            var_sum[c] += f64::from(v[c]);
-        }
-    }
+    let mean_rgb = (pixels.iter().map(mean_of).sum::<DVec3>() / count).to_array();
+    let var_sum = variance.iter().fold([0.0; 3], |acc, v| {
+        std::array::from_fn(|c| acc[c] + f64::from(v[c]))
+    });
     let mean_stderr = var_sum.map(|v| v.sqrt() / count);
     let lost_paths: u64 = pixels.iter().map(|p| p.lost).sum();
     let fmt3 = |a: [f64; 3]| format!("{} {} {}", a[0], a[1], a[2]);
@@ -458,7 +456,7 @@ impl<'a> Tracer<'a> {
         })
     }
 
-    /// The yarn hit by `ray`, if it enters one the geometry knows.
+    /// The nearest surface along `ray` of a yarn the geometry knows: an entry or an exit.
     fn next_surface(&self, ray: &Ray) -> Option<Hit> {
         self.backend
             .closest_hit(ray)
@@ -477,21 +475,21 @@ impl<'a> Tracer<'a> {
             hops: 0,
             other_medium: false,
         };
-        self.surface_event(&hit, ray.dir().as_dvec3(), leg, rng, &mut sample);
+        self.surface_event(&hit, &point, ray.dir().as_dvec3(), leg, rng, &mut sample);
         sample
     }
 
-    /// A path arriving along `dir` at the surface `hit`: the surface term, the surface bounce
-    /// and the walk inside.
+    /// A path arriving along `dir` at the surface `hit` (at `point` on the exact round tube):
+    /// the surface term, the surface bounce and the walk inside.
     fn surface_event(
         &self,
         hit: &Hit,
+        point: &SurfacePoint,
         dir: DVec3,
         leg: Leg,
         rng: &mut Pcg64Mcg,
         out: &mut PathSample,
     ) {
-        let point = surface_point(self.geometry, self.shape, hit);
         let optics = self.yarns[hit.yarn as usize];
         let n = point.frame.z;
         let to_viewer = -dir;
@@ -503,7 +501,7 @@ impl<'a> Tracer<'a> {
                 out.layers[slot] += leg.throughput * self.sun_rgb * f * g;
             }
             if leg.hops < self.max_bounces {
-                self.surface_bounce(&point, to_viewer, optics.phong, leg, rng, out);
+                self.surface_bounce(point, to_viewer, optics.phong, leg, rng, out);
             }
         }
         self.walk(hit.yarn, hit.point.as_dvec3(), dir, leg, rng, out);
@@ -560,7 +558,8 @@ impl<'a> Tracer<'a> {
                 hops: leg.hops + 1,
                 ..leg
             };
-            self.surface_event(&next, ray.dir().as_dvec3(), leg, rng, out);
+            let point = surface_point(self.geometry, self.shape, &next);
+            self.surface_event(&next, &point, ray.dir().as_dvec3(), leg, rng, out);
         }
     }
 
@@ -686,7 +685,8 @@ impl<'a> Tracer<'a> {
                 hops: leg.hops + 1,
                 ..leg
             };
-            self.surface_event(&next, dir, leg, rng, out);
+            let point = surface_point(self.geometry, self.shape, &next);
+            self.surface_event(&next, &point, dir, leg, rng, out);
         } else if next.yarn != yarn {
             // Left this yarn inside another (overlapping tubes): walk on in that one.
             let leg = Leg {
