@@ -327,6 +327,45 @@ fn absorbing_medium_returns_what_the_photon_walker_says() {
     }
 }
 
+/// The phase function is applied the right way round: in the single-scattering limit the
+/// radiance an optically thin yarn sends towards the eye is `α E τ ℓ p(cos θ)`, θ the angle
+/// between the sunlight's direction of travel and the direction to the eye. With the sun
+/// overhead, an eye below looks along the forward lobe and one above along the backward one:
+/// the ratio of the two images is `p(1)/p(−1) = ((1 + g)/(1 − g))³` (6.4 for g = 0.3; the wrong
+/// way round would give its inverse). τr = 0.01, so attenuation and multiple scattering
+/// shift it by about a percent; Monte Carlo noise is a few percent.
+#[test]
+fn forward_scattering_sends_light_on_not_back() {
+    let g = 0.3;
+    let mut m = material(0.05, [1.0; 3], [0.0; 3], 0.0);
+    m.hg_g = g;
+    let s = scene(single_yarn(m));
+    // Tilted off the exact vertical, where Embree reports a straight yarn's hits many times.
+    let sun = white_sun(DVec3::new(0.0, 0.01, 1.0).normalize());
+    let image_sum = |to_eye: DVec3| -> f64 {
+        let camera = Camera::look_at(
+            3.0 * to_eye,
+            DVec3::ZERO,
+            DVec3::X,
+            Projection::Orthographic { height_mm: 0.3 },
+            12,
+            12,
+        )
+        .unwrap();
+        let r = s.reference(&camera, &sun, settings(512, 3, 0));
+        r.image.rgb().iter().map(|p| f64::from(p[0])).sum()
+    };
+    let below = image_sum(DVec3::new(0.0, -0.01, -1.0).normalize());
+    let above = image_sum(DVec3::new(0.0, 0.01, 1.0).normalize());
+    let want = ((1.0 + g) / (1.0 - g)).powi(3);
+    let ratio = below / above;
+    println!("below/above {ratio:.3}, single scattering {want:.3}");
+    assert!(
+        (ratio / want - 1.0).abs() < 0.15,
+        "below/above {ratio}, single scattering says {want}"
+    );
+}
+
 /// The power leaving the single yarn of `s` under `sun`, `∫ I(ω) dω` over the sphere, from
 /// orthographic images in `directions` uniformly random directions: mean and standard error
 /// per channel, W/m² · mm².
