@@ -68,6 +68,13 @@ pub fn run(args: &RenderArgs, global: &GlobalArgs) -> anyhow::Result<()> {
         "--direct-only is a baked-method shortcut; --method reference computes every term"
     );
     let hidden = global.quiet || args.json;
+    if args.spp < 2 && !global.quiet {
+        eprintln!(
+            "warning: --spp {}: one path per pixel gives no standard error (null in --json); \
+             the reference needs many, e.g. --spp 64",
+            args.spp
+        );
+    }
     let suns = weave_suns(args)?;
     let fabric = weave::load(&args.input)?;
     let weave_name = args
