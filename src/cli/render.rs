@@ -6,6 +6,8 @@
 //! memory first (one `bake::bake` for all times, the same defaults as `weavelight bake`); a
 //! BAKE file is loaded and checked against its weave file, and a stale one is refused.
 //! `--direct-only` skips the bake and shades L1 alone ([`DirectSunLight`]), for quick looks.
+//! `--method reference` path-traces the same scene without tables instead
+//! (`super::render_reference`).
 //!
 //! Preview exposure (unless `--exposure` is given): the gain that maps the 99th percentile of
 //! the brightest channel over the pixels that see a yarn to 1, so that all but the brightest
@@ -63,7 +65,8 @@ pub struct RenderArgs {
     /// Image height in pixels.
     #[arg(long, default_value_t = 1024, value_name = "PX")]
     pub height: usize,
-    /// Samples per pixel: 1 traces pixel centres; more are stratified with a fixed seed.
+    /// Samples per pixel: 1 traces pixel centres; more are stratified with a fixed seed (with
+    /// --method reference: camera paths per pixel, at least 2 for a standard error).
     #[arg(long, default_value_t = 1, value_name = "N")]
     pub spp: usize,
     /// Seed of the sub-pixel sample pattern.
