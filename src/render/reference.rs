@@ -28,8 +28,9 @@
 //! models (L3 is one bounce of L1 + L2 between yarns), so the reference converges to the limit
 //! of the baked method as its grids, photon counts and tube sides are refined. Larger values
 //! measure what the bake's one-bounce truncation leaves out. The surface and medium branches
-//! are both followed at every event (the surface bounce by Russian roulette on its weight), so
-//! the cost grows as 2^`max_bounces`.
+//! are both followed at every event, the surface bounce by Russian roulette on its weight; with
+//! the yarns' small `K_d` and absorbing media the cost hardly grows with `max_bounces`
+//! (`docs/bench-reference.md`).
 //!
 //! Where the reference is the truth and the bake an approximation of it (each is an error the
 //! chart measures, not a choice to copy):
