@@ -11,13 +11,10 @@ fn a_bake_round_trips_and_a_changed_weave_is_refused() {
     let weave = dir.path().join("paper.toml");
     std::fs::copy("weaves/paper.toml", &weave).unwrap();
     let time: LocalTime = "17:00".parse().unwrap();
-    let suns = bake::sun_positions(&[(
-        "17:00".to_owned(),
-        SunParams {
-            time,
-            ..SunParams::default()
-        },
-    )])
+    let suns = bake::sun_positions(&[SunParams {
+        time,
+        ..SunParams::default()
+    }])
     .unwrap();
     let params = BakeParams {
         uv_spacing_mm: 0.05,
@@ -27,6 +24,7 @@ fn a_bake_round_trips_and_a_changed_weave_is_refused() {
             seed: 3,
         },
         backend: "obvhs-segments".into(),
+        ..BakeParams::default()
     };
     let baked = bake::bake(&weave, &suns, &params, None, &|_| {}).unwrap();
     let out = dir.path().join("paper.bake");

@@ -1,10 +1,15 @@
-//! Bake: the precomputed lighting of a fabric under its sun positions — per yarn the shadow
-//! mask `S`, and L2 and L3 on their grids — from one geometry, one ray backend and one F per
-//! yarn material shared by every sun position.
+//! Bake: the precomputed lighting of fabrics under their sun positions — per yarn the shadow
+//! mask `S`, and L2 and L3 on their grids.
 //!
-//! [`bake`] runs the pipeline; [`store`] writes and reads the file, refusing one whose weave
-//! file or parameters have changed since (the [`fingerprint`]).
+//! [`bake_weaves`] bakes several weaves in one run and shares what they have in common: one F
+//! per distinct yarn medium and radius across all weaves (the same material parameters give
+//! the same F), one geometry and one ray backend per weave for all its sun positions, one L2
+//! kernel per distinct (F, yarn length), and — with [`BakeParams::share_repeat`] — one set of
+//! tables per class of yarns that the weave's repeat maps onto each other ([`repeat`]).
+//! [`store`] writes and reads the file, refusing one whose weave file or parameters have
+//! changed since (the [`fingerprint`]).
 
+pub mod repeat;
 pub mod store;
 
 use crate::geometry::{FabricGeometry, GeometryError, GeometryOptions};
@@ -12,14 +17,17 @@ use crate::light::interreflection::{self, InterreflectionParams, LitYarn};
 use crate::light::radiance::{BakedLighting, Phong, YarnLighting};
 use crate::light::shadow::{ShadowError, ShadowMask};
 use crate::light::subsurface::SubsurfaceKernel;
-use crate::light::sun::{Sun, SunError, SunParams};
+use crate::light::sun::{LocalTime, Sun, SunError, SunParams};
 use crate::optics::grid::{BssrdfGrid, BssrdfParams, GridError};
 use crate::optics::{self, MediumError};
+use crate::rays::RayBackend;
 use crate::rays::select::{self, SelectError};
-use crate::weave::WeaveError;
+use crate::weave::{Fabric, WeaveError};
 use rayon::prelude::*;
+use repeat::RepeatClasses;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
+use std::time::Instant;
 use thiserror::Error;
 
 /// Photons per incident direction of the F baked for a bake by default: 2¹² keeps F's
@@ -36,6 +44,16 @@ pub struct BakeParams {
     pub interreflection: InterreflectionParams,
     /// Ray backend name (see `rays::select`).
     pub backend: String,
+    /// Bake one yarn per class of yarns equal up to a translation of the weave's repeat and
+    /// share its tables ([`repeat`]). On by default: on the paper's scene it bakes 16 of 40
+    /// yarns, and the image error it causes equals the Monte Carlo noise of L3
+    /// (`docs/bench-bake.md`). Absent from older files, which shared nothing.
+    #[serde(default)]
+    pub share_repeat: bool,
+    /// How far a yarn's neighbourhood reaches for [`share_repeat`](Self::share_repeat), mm;
+    /// `None`: [`repeat::default_reach_mm`] of the fabric's thickness and the lowest sun.
+    #[serde(default)]
+    pub repeat_reach_mm: Option<f64>,
 }
 
 impl Default for BakeParams {
@@ -45,6 +63,8 @@ impl Default for BakeParams {
             photons_per_direction: DEFAULT_BAKE_PHOTONS,
             interreflection: InterreflectionParams::default(),
             backend: default_backend().to_owned(),
+            share_repeat: true,
+            repeat_reach_mm: None,
         }
     }
 }
@@ -57,12 +77,24 @@ pub fn default_backend() -> &'static str {
         .expect("obvhs-segments is always built")
 }
 
-/// One sun position of a bake: its label (the local time as given), what fixed it, and the sun.
+/// One sun position of a bake: its label ([`time_label`] of the local time), what fixed it,
+/// and the sun.
 #[derive(Clone, Debug, Serialize)]
 pub struct SunPosition {
     pub label: String,
     pub params: SunParams,
     pub sun: Sun,
+}
+
+/// The one label of a local time in bakes, fingerprints and reports: `HH:MM` for a whole
+/// minute (`12:00`, as `--times` takes it), else `HH:MM:SS[.sss]`. However the time was
+/// written (`12:00`, `12:00:00`, ` 12:0:0`), the same time gets the same label.
+pub fn time_label(time: LocalTime) -> String {
+    if time.second == 0.0 {
+        format!("{:02}:{:02}", time.hour, time.minute)
+    } else {
+        time.to_string()
+    }
 }
 
 #[derive(Debug, Error)]
@@ -74,8 +106,11 @@ pub enum BakeError {
     },
     #[error(transparent)]
     Weave(#[from] WeaveError),
-    #[error(transparent)]
-    Geometry(#[from] GeometryError),
+    #[error("{path}: {source}")]
+    Geometry {
+        path: PathBuf,
+        source: GeometryError,
+    },
     #[error(transparent)]
     Backend(#[from] SelectError),
     // Errors are shown in the message, not chained as sources, so the CLI prints them once.
@@ -88,10 +123,10 @@ pub enum BakeError {
     #[error(transparent)]
     Shadow(#[from] ShadowError),
     #[error(
-        "materials differ in extinction τ ({0}): the ray backends report one path length \
-         through all yarns, so shadows need one τ"
+        "{path}: materials differ in extinction τ ({list}): the ray backends report one path \
+         length through all yarns, so shadows need one τ"
     )]
-    MixedTau(String),
+    MixedTau { path: PathBuf, list: String },
     #[error("bake parameter {name} = {value}: {reason}")]
     Param {
         name: &'static str,
@@ -100,23 +135,77 @@ pub enum BakeError {
     },
     #[error("no sun positions to bake")]
     NoSuns,
+    #[error("no weaves to bake")]
+    NoWeaves,
 }
 
-/// What a bake made, with the baked F files it reused or wrote.
+/// Wall-clock seconds of each stage of a bake (summed over sun positions; over weaves too in a
+/// [`BakeRun`]'s total).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct StageSeconds {
+    /// Weave files read, geometry and ray backend built.
+    pub prepare_s: f64,
+    /// Every distinct F read from the cache or baked.
+    pub bssrdf_s: f64,
+    /// L2 kernels made from F.
+    pub kernels_s: f64,
+    /// Repeat classes found (with `share_repeat`).
+    pub repeat_s: f64,
+    /// Shadow-mask rays.
+    pub shadow_s: f64,
+    /// L2: the sun's power per cell and the BSSRDF gather.
+    pub l2_s: f64,
+    /// L3: hemisphere rays and the response of the surface and the BSSRDF.
+    pub l3_s: f64,
+}
+
+impl StageSeconds {
+    fn add(&mut self, other: &Self) {
+        self.prepare_s += other.prepare_s;
+        self.bssrdf_s += other.bssrdf_s;
+        self.kernels_s += other.kernels_s;
+        self.repeat_s += other.repeat_s;
+        self.shadow_s += other.shadow_s;
+        self.l2_s += other.l2_s;
+        self.l3_s += other.l3_s;
+    }
+}
+
+/// One distinct F of a bake run.
+#[derive(Clone, Debug, Serialize)]
+pub struct BssrdfReport {
+    /// The materials that use it, as `weave-file-stem:material`.
+    pub materials: Vec<String>,
+    /// Read from the cache directory rather than baked.
+    pub cached: bool,
+    /// [`exit_anisotropy`](crate::light::subsurface::exit_anisotropy): the error of storing L2
+    /// as Lambertian.
+    pub exit_anisotropy: f64,
+}
+
+/// What a bake of one weave made.
 pub struct Baked {
     pub bake: store::Bake,
-    /// Per distinct F: material name, whether it came from the cache, and its
-    /// [`exit_anisotropy`](crate::light::subsurface::exit_anisotropy) (the error of storing
-    /// L2 as Lambertian).
-    pub bssrdf: Vec<(String, bool, f64)>,
+    /// Yarns actually baked (repeat classes; all yarns without `share_repeat`).
+    pub baked_yarns: usize,
+    /// This weave's stages (`prepare_s` overlaps other weaves'; `bssrdf_s` is the run's).
+    pub seconds: StageSeconds,
 }
 
-/// Stages [`bake`] reports, for progress bars.
+/// What [`bake_weaves`] made: one [`Baked`] per weave, in the order given.
+pub struct BakeRun {
+    pub weaves: Vec<Baked>,
+    pub bssrdf: Vec<BssrdfReport>,
+    /// Every stage's wall time over the whole run.
+    pub seconds: StageSeconds,
+}
+
+/// Stages [`bake_weaves`] reports, for progress bars.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Stage {
     /// F of one material is ready (`cached`: read from the cache directory).
     Bssrdf { cached: bool },
-    /// One sun position is done.
+    /// One sun position of one weave is done.
     SunPosition,
 }
 
@@ -146,27 +235,23 @@ pub fn fingerprint(weave_bytes: &[u8], params: &BakeParams, suns: &[SunPosition]
     )
 }
 
-/// The sun for each `(label, params)`, refused below the horizon.
-pub fn sun_positions(suns: &[(String, SunParams)]) -> Result<Vec<SunPosition>, BakeError> {
+/// The sun for each of `suns`, labelled by [`time_label`], refused below the horizon.
+pub fn sun_positions(suns: &[SunParams]) -> Result<Vec<SunPosition>, BakeError> {
     suns.iter()
-        .map(|(label, params)| {
+        .map(|params| {
+            let label = time_label(params.time);
             Sun::lighting(params)
                 .map(|sun| SunPosition {
                     label: label.clone(),
                     params: *params,
                     sun,
                 })
-                .map_err(|error| BakeError::Sun {
-                    label: label.clone(),
-                    error,
-                })
+                .map_err(|error| BakeError::Sun { label, error })
         })
         .collect()
 }
 
-/// Bakes the weave file at `weave_path` under `suns`. F of each material (and yarn radius)
-/// is read from `cache_dir` when a file for exactly its parameters is there, else baked and
-/// written there.
+/// Bakes the weave file at `weave_path` under `suns`: [`bake_weaves`] of one weave.
 pub fn bake(
     weave_path: &Path,
     suns: &[SunPosition],
@@ -174,6 +259,125 @@ pub fn bake(
     cache_dir: Option<&Path>,
     progress: &(dyn Fn(Stage) + Sync),
 ) -> Result<Baked, BakeError> {
+    let mut run = bake_weaves(&[weave_path], suns, params, cache_dir, progress)?;
+    Ok(run.weaves.remove(0))
+}
+
+/// One weave, ready to light: its file's bytes (for the fingerprint), geometry and backend.
+struct Prepared<'p> {
+    path: &'p Path,
+    bytes: Vec<u8>,
+    fabric: Fabric,
+    geometry: FabricGeometry,
+    backend: Box<dyn RayBackend>,
+    tau: f64,
+    prepare_s: f64,
+}
+
+/// Bakes every weave file of `weaves` under `suns`. F of each distinct medium and radius is
+/// read from `cache_dir` when a file for exactly its parameters is there, else baked (once,
+/// for every weave that uses it) and written there. Weaves are read and built in parallel;
+/// each stage of the lighting runs on all threads. The result of a weave does not depend on
+/// which other weaves share the run, nor on the thread count.
+pub fn bake_weaves(
+    weaves: &[&Path],
+    suns: &[SunPosition],
+    params: &BakeParams,
+    cache_dir: Option<&Path>,
+    progress: &(dyn Fn(Stage) + Sync),
+) -> Result<BakeRun, BakeError> {
+    check_params(weaves, suns, params)?;
+    let mut total = StageSeconds::default();
+
+    let t = Instant::now();
+    let prepared: Vec<Prepared<'_>> = weaves
+        .par_iter()
+        .map(|path| prepare(path, params))
+        .collect::<Result<_, _>>()?;
+    total.prepare_s = seconds(t);
+
+    // One F per distinct (medium, radius) over all weaves, keyed by its full parameters.
+    let t = Instant::now();
+    let mut keys: Vec<(String, BssrdfParams)> = Vec::new();
+    let mut users: Vec<Vec<String>> = Vec::new();
+    // F index of every yarn of every weave.
+    let mut f_of_yarn: Vec<Vec<usize>> = Vec::with_capacity(prepared.len());
+    for p in &prepared {
+        let mut of_yarn = Vec::with_capacity(p.geometry.yarns().len());
+        for y in p.geometry.yarns() {
+            let m = &p.fabric.materials[y.material()];
+            let bssrdf = BssrdfParams {
+                photons_per_direction: params.photons_per_direction,
+                ..BssrdfParams::for_material(m, y.radius()).map_err(|source| BakeError::Medium {
+                    name: m.name.clone(),
+                    source,
+                })?
+            };
+            let key = serde_json::to_string(&bssrdf).expect("params serialise");
+            let user = format!("{}:{}", stem(p.path), m.name);
+            let i = match keys.iter().position(|(k, _)| *k == key) {
+                Some(i) => i,
+                None => {
+                    keys.push((key, bssrdf));
+                    users.push(Vec::new());
+                    keys.len() - 1
+                }
+            };
+            if !users[i].contains(&user) {
+                users[i].push(user);
+            }
+            of_yarn.push(i);
+        }
+        f_of_yarn.push(of_yarn);
+    }
+    let mut fs: Vec<BssrdfGrid> = Vec::with_capacity(keys.len());
+    let mut reports = Vec::with_capacity(keys.len());
+    for ((_, bssrdf), materials) in keys.iter().zip(users) {
+        let (f, cached) = cached_bssrdf(bssrdf, cache_dir).map_err(|source| BakeError::Bssrdf {
+            name: materials.join(", "),
+            source,
+        })?;
+        progress(Stage::Bssrdf { cached });
+        reports.push(BssrdfReport {
+            materials,
+            cached,
+            exit_anisotropy: crate::light::subsurface::exit_anisotropy(&f),
+        });
+        fs.push(f);
+    }
+    total.bssrdf_s = seconds(t);
+
+    let mut baked = Vec::with_capacity(prepared.len());
+    for (p, f_of_yarn) in prepared.iter().zip(&f_of_yarn) {
+        let weave = light_weave(p, &fs, f_of_yarn, suns, params, progress)?;
+        total.add(&StageSeconds {
+            prepare_s: 0.0,
+            bssrdf_s: 0.0,
+            ..weave.seconds
+        });
+        baked.push(Baked {
+            seconds: StageSeconds {
+                bssrdf_s: total.bssrdf_s,
+                ..weave.seconds
+            },
+            ..weave
+        });
+    }
+    Ok(BakeRun {
+        weaves: baked,
+        bssrdf: reports,
+        seconds: total,
+    })
+}
+
+fn check_params(
+    weaves: &[&Path],
+    suns: &[SunPosition],
+    params: &BakeParams,
+) -> Result<(), BakeError> {
+    if weaves.is_empty() {
+        return Err(BakeError::NoWeaves);
+    }
     if suns.is_empty() {
         return Err(BakeError::NoSuns);
     }
@@ -191,11 +395,26 @@ pub fn bake(
             reason: "must be at least 1",
         });
     }
-    let bytes = std::fs::read(weave_path).map_err(|error| BakeError::Read {
-        path: weave_path.to_owned(),
+    if let Some(reach) = params.repeat_reach_mm
+        && !(reach.is_finite() && reach >= 0.0)
+    {
+        return Err(BakeError::Param {
+            name: "repeat_reach_mm",
+            value: reach.to_string(),
+            reason: "must be a finite length ≥ 0",
+        });
+    }
+    Ok(())
+}
+
+/// Reads one weave file, builds its geometry and ray backend.
+fn prepare<'p>(path: &'p Path, params: &BakeParams) -> Result<Prepared<'p>, BakeError> {
+    let t = Instant::now();
+    let bytes = std::fs::read(path).map_err(|error| BakeError::Read {
+        path: path.to_owned(),
         error,
     })?;
-    let fabric = crate::weave::load(weave_path)?;
+    let fabric = crate::weave::load(path)?;
     let mut taus: Vec<f64> = fabric.materials.iter().map(|m| m.tau_per_mm).collect();
     taus.dedup();
     if taus.len() > 1 {
@@ -205,106 +424,156 @@ pub fn bake(
             .map(|m| format!("{} {}/mm", m.name, m.tau_per_mm))
             .collect::<Vec<_>>()
             .join(", ");
-        return Err(BakeError::MixedTau(list));
+        return Err(BakeError::MixedTau {
+            path: path.to_owned(),
+            list,
+        });
     }
-    let tau = taus[0];
     let options = GeometryOptions {
         uv_spacing_mm: params.uv_spacing_mm,
         ..GeometryOptions::default()
     };
-    let geometry = FabricGeometry::build(&fabric, &options)?;
+    let geometry =
+        FabricGeometry::build(&fabric, &options).map_err(|source| BakeError::Geometry {
+            path: path.to_owned(),
+            source,
+        })?;
     let backend = select::backends(geometry.tubes(), &[params.backend.as_str()])?.remove(0);
+    Ok(Prepared {
+        path,
+        bytes,
+        tau: taus[0],
+        fabric,
+        geometry,
+        backend,
+        prepare_s: seconds(t),
+    })
+}
 
-    // One F per (material, radius): every yarn of it and every sun position share it.
-    let mut keys: Vec<(usize, u64)> = geometry
+/// The lighting of one prepared weave under every sun position.
+fn light_weave(
+    p: &Prepared<'_>,
+    fs: &[BssrdfGrid],
+    f_of_yarn: &[usize],
+    suns: &[SunPosition],
+    params: &BakeParams,
+    progress: &(dyn Fn(Stage) + Sync),
+) -> Result<Baked, BakeError> {
+    let geometry = &p.geometry;
+    let yarn_count = geometry.yarns().len();
+    let mut secs = StageSeconds {
+        prepare_s: p.prepare_s,
+        ..StageSeconds::default()
+    };
+
+    let t = Instant::now();
+    let classes = if params.share_repeat {
+        let reach = params.repeat_reach_mm.unwrap_or_else(|| {
+            let (lo, hi) = geometry.bounds();
+            let lowest = suns
+                .iter()
+                .map(|s| s.sun.apparent_elevation_deg)
+                .fold(f64::INFINITY, f64::min);
+            repeat::default_reach_mm(f64::from(hi.z - lo.z), lowest)
+        });
+        RepeatClasses::detect(&p.fabric, reach)
+    } else {
+        RepeatClasses::unshared(yarn_count)
+    };
+    let baked_yarns: Vec<usize> = (0..yarn_count)
+        .filter(|&y| classes.is_representative(y))
+        .collect();
+    secs.repeat_s = seconds(t);
+
+    // One kernel per distinct (F, yarn length): yarns of one material and length share it.
+    let t = Instant::now();
+    let mut kernel_keys: Vec<(usize, u64)> = geometry
         .yarns()
         .iter()
-        .map(|y| (y.material(), y.radius().to_bits()))
+        .zip(f_of_yarn)
+        .map(|(y, &f)| (f, y.length().to_bits()))
         .collect();
-    keys.sort_unstable();
-    keys.dedup();
-    let mut fs: Vec<BssrdfGrid> = Vec::new();
-    let mut reports = Vec::new();
-    for &(material, radius_bits) in &keys {
-        let m = &fabric.materials[material];
-        let bssrdf = BssrdfParams {
-            photons_per_direction: params.photons_per_direction,
-            ..BssrdfParams::for_material(m, f64::from_bits(radius_bits)).map_err(|source| {
-                BakeError::Medium {
-                    name: m.name.clone(),
-                    source,
-                }
-            })?
-        };
-        let (f, cached) =
-            cached_bssrdf(&bssrdf, cache_dir).map_err(|source| BakeError::Bssrdf {
-                name: m.name.clone(),
-                source,
-            })?;
-        progress(Stage::Bssrdf { cached });
-        reports.push((
-            m.name.clone(),
-            cached,
-            crate::light::subsurface::exit_anisotropy(&f),
-        ));
-        fs.push(f);
-    }
-    let kernels: Vec<SubsurfaceKernel> = geometry
-        .yarns()
+    kernel_keys.sort_unstable();
+    kernel_keys.dedup();
+    let kernels: Vec<SubsurfaceKernel> = kernel_keys
         .par_iter()
-        .map(|y| {
-            let key = (y.material(), y.radius().to_bits());
-            let f = &fs[keys.binary_search(&key).expect("every key was baked")];
-            SubsurfaceKernel::new(f, y.length())
+        .map(|&(f, length)| SubsurfaceKernel::new(&fs[f], f64::from_bits(length)))
+        .collect();
+    let kernel_of: Vec<&SubsurfaceKernel> = geometry
+        .yarns()
+        .iter()
+        .zip(f_of_yarn)
+        .map(|(y, &f)| {
+            let i = kernel_keys
+                .binary_search(&(f, y.length().to_bits()))
+                .expect("every key has a kernel");
+            &kernels[i]
         })
         .collect();
+    secs.kernels_s = seconds(t);
     let phongs: Vec<Phong> = geometry
         .yarns()
         .iter()
-        .map(|y| Phong::from_material(&fabric.materials[y.material()]))
+        .map(|y| Phong::from_material(&p.fabric.materials[y.material()]))
         .collect();
 
     let mut times = Vec::with_capacity(suns.len());
     for s in suns {
         let to_sun = s.sun.direction();
         let irradiance = s.sun.rgb;
-        let masks = (0..geometry.yarns().len())
-            .map(|y| ShadowMask::compute(&geometry, backend.as_ref(), y, to_sun, tau))
-            .collect::<Result<Vec<_>, _>>()?;
-        let l2: Vec<_> = geometry
-            .yarns()
+
+        let t = Instant::now();
+        let masks: Vec<ShadowMask> = baked_yarns
+            .iter()
+            .map(|&y| ShadowMask::compute(geometry, p.backend.as_ref(), y, to_sun, p.tau))
+            .collect::<Result<_, _>>()?;
+        secs.shadow_s += seconds(t);
+
+        let t = Instant::now();
+        let l2: Vec<_> = baked_yarns
             .par_iter()
-            .zip(&kernels)
             .zip(&masks)
-            .map(|((y, k), mask)| k.gather(&k.sun_power(y, mask, to_sun, irradiance)))
-            .collect();
-        let lit: Vec<LitYarn<'_>> = (0..geometry.yarns().len())
-            .map(|y| LitYarn {
-                phong: phongs[y],
-                shadow: &masks[y],
-                kernel: &kernels[y],
-                l2: &l2[y],
+            .map(|(&y, mask)| {
+                let k = kernel_of[y];
+                k.gather(&k.sun_power(&geometry.yarns()[y], mask, to_sun, irradiance))
             })
             .collect();
-        let l3 = interreflection::one_bounce(
-            &geometry,
-            backend.as_ref(),
+        secs.l2_s += seconds(t);
+
+        // Tables of yarn `y`: its representative's, at position `slot[rep]` of `baked_yarns`.
+        let mut slot = vec![usize::MAX; yarn_count];
+        for (i, &y) in baked_yarns.iter().enumerate() {
+            slot[y] = i;
+        }
+        let table = |y: usize| slot[classes.representative(y)];
+
+        let t = Instant::now();
+        let lit: Vec<LitYarn<'_>> = (0..yarn_count)
+            .map(|y| LitYarn {
+                phong: phongs[y],
+                shadow: &masks[table(y)],
+                kernel: kernel_of[y],
+                l2: &l2[table(y)],
+            })
+            .collect();
+        let l3 = interreflection::one_bounce_of(
+            geometry,
+            p.backend.as_ref(),
             &lit,
+            &baked_yarns,
             to_sun,
             irradiance,
             &params.interreflection,
         );
-        let yarns = masks
-            .into_iter()
-            .zip(l2)
-            .zip(l3)
-            .enumerate()
-            .map(|(y, ((shadow, l2), l3))| YarnLighting {
+        secs.l3_s += seconds(t);
+
+        let yarns = (0..yarn_count)
+            .map(|y| YarnLighting {
                 length_mm: geometry.yarns()[y].length(),
                 phong: phongs[y],
-                shadow,
-                l2,
-                l3,
+                shadow: masks[table(y)].clone(),
+                l2: l2[table(y)].clone(),
+                l3: l3[table(y)].clone(),
             })
             .collect();
         times.push(store::BakedTime {
@@ -320,13 +589,25 @@ pub fn bake(
     }
     Ok(Baked {
         bake: store::Bake {
-            fingerprint: fingerprint(&bytes, params, suns),
-            weave: weave_path.display().to_string(),
+            fingerprint: fingerprint(&p.bytes, params, suns),
+            weave: p.path.display().to_string(),
             params: params.clone(),
+            repeat: classes,
             times,
         },
-        bssrdf: reports,
+        baked_yarns: baked_yarns.len(),
+        seconds: secs,
     })
+}
+
+fn seconds(since: Instant) -> f64 {
+    since.elapsed().as_secs_f64()
+}
+
+/// The file name of `path` without its extension (`weaves/paper.toml` → `paper`).
+pub fn stem(path: &Path) -> String {
+    path.file_stem()
+        .map_or_else(|| "weave".to_owned(), |s| s.to_string_lossy().into_owned())
 }
 
 /// F for `params` from `cache_dir` if a file for exactly these parameters is there; else

@@ -6,11 +6,16 @@
 //! `t{i}.irradiance` (f64 `[3]`); per yarn `yarn_length_mm` (f64 `[yarns]`) and `phong`
 //! (f64 `[yarns, 5]`: K_d RGB, K_s, c).
 //!
+//! With the weave's repeat shared ([`super::repeat`]) only the representative yarns have
+//! `t{i}.y{j}.*` tensors, and `yarn_representative` (u32 `[yarns]`) names the yarn whose
+//! tables each yarn uses; a file without it shares nothing.
+//!
 //! Metadata: `format` = `weavelight.bake`, `format_version`, `fingerprint` (see
 //! [`super::fingerprint`]), `weave`, `params` (JSON of [`BakeParams`]), `times` (JSON list of
 //! each sun position: label, parameters, sun), `checksum` (CRC-32 of all tensors).
 
 use super::BakeParams;
+use super::repeat::RepeatClasses;
 use crate::light::radiance::{BakedLighting, Phong, RadianceGrid, YarnLighting};
 use crate::light::shadow::ShadowMask;
 use glam::DVec3;
@@ -30,6 +35,8 @@ pub struct Bake {
     /// The weave file as given to the bake.
     pub weave: String,
     pub params: BakeParams,
+    /// Which yarn's tables each yarn uses (in memory every yarn has its own copy).
+    pub repeat: RepeatClasses,
     pub times: Vec<BakedTime>,
 }
 
@@ -119,6 +126,18 @@ fn tensors(bake: &Bake) -> Vec<Tensor> {
         vec![first.len(), 5],
         f64s(&phong),
     ));
+    let table = bake.repeat.table();
+    if (0..table.len()).any(|j| !bake.repeat.is_representative(j)) {
+        out.push((
+            "yarn_representative".into(),
+            Dtype::U32,
+            vec![table.len()],
+            table
+                .iter()
+                .flat_map(|&r| (r as u32).to_le_bytes())
+                .collect(),
+        ));
+    }
     let rgb16 = |g: &RadianceGrid| -> Vec<u8> {
         g.values()
             .iter()
@@ -141,6 +160,9 @@ fn tensors(bake: &Bake) -> Vec<Tensor> {
             f64s(&l.irradiance),
         ));
         for (j, y) in l.yarns.iter().enumerate() {
+            if !bake.repeat.is_representative(j) {
+                continue;
+            }
             let s: Vec<u8> = y
                 .shadow
                 .values()
@@ -269,6 +291,21 @@ pub fn load(path: &Path) -> Result<Bake, BakeStoreError> {
             "phong and yarn_length_mm disagree on the yarn count".into(),
         ));
     }
+    let repeat = match ts.iter().find(|t| t.0 == "yarn_representative") {
+        None => RepeatClasses::unshared(lengths.len()),
+        Some((_, Dtype::U32, shape, b)) if shape[..] == [lengths.len()] => {
+            let table = b
+                .chunks_exact(4)
+                .map(|c| u32::from_le_bytes(c.try_into().expect("4 bytes")) as usize)
+                .collect();
+            RepeatClasses::from_table(table).ok_or_else(|| {
+                foreign("yarn_representative names a yarn that is not baked".into())
+            })?
+        }
+        Some(_) => {
+            return Err(foreign("yarn_representative is not u32 [yarns]".into()));
+        }
+    };
     let mut times = Vec::new();
     for (i, tm) in times_meta.iter().enumerate() {
         let v3 = |name: &str| -> Result<[f64; 3], BakeStoreError> {
@@ -278,8 +315,25 @@ pub fn load(path: &Path) -> Result<Bake, BakeStoreError> {
         };
         let to_sun = DVec3::from_array(v3("to_sun")?);
         let irradiance = v3("irradiance")?;
-        let mut yarns = Vec::new();
+        let mut yarns: Vec<YarnLighting> = Vec::new();
         for (j, &length_mm) in lengths.iter().enumerate() {
+            let p = &phong[5 * j..5 * j + 5];
+            let phong = Phong {
+                kd: [p[0], p[1], p[2]],
+                ks: p[3],
+                exponent: p[4],
+            };
+            let rep = repeat.representative(j);
+            if rep != j {
+                // The tables are the representative's, the surface this yarn's own.
+                let shared = YarnLighting {
+                    length_mm,
+                    phong,
+                    ..yarns[rep].clone()
+                };
+                yarns.push(shared);
+                continue;
+            }
             let (shape, s) = find(&format!("t{i}.y{j}.S"), Dtype::U8)?;
             let bad = |e: &dyn std::fmt::Display| foreign(format!("t{i}.y{j}: {e}"));
             let shadow = ShadowMask::from_values(
@@ -302,14 +356,9 @@ pub fn load(path: &Path) -> Result<Bake, BakeStoreError> {
                 )
                 .map_err(|e| bad(&e))
             };
-            let p = &phong[5 * j..5 * j + 5];
             yarns.push(YarnLighting {
                 length_mm,
-                phong: Phong {
-                    kd: [p[0], p[1], p[2]],
-                    ks: p[3],
-                    exponent: p[4],
-                },
+                phong,
                 shadow,
                 l2: grid("L2")?,
                 l3: grid("L3")?,
@@ -329,6 +378,7 @@ pub fn load(path: &Path) -> Result<Bake, BakeStoreError> {
         fingerprint: get("fingerprint")?,
         weave: get("weave")?,
         params,
+        repeat,
         times,
     })
 }

@@ -1,11 +1,13 @@
-//! `weavelight bake`: a fabric's shadow masks, L2 and L3 under its sun positions, to one file.
+//! `weavelight bake`: fabrics' shadow masks, L2 and L3 under their sun positions. One weave
+//! goes to one file; several weaves, baked in one run that shares their F and keeps every core
+//! busy, go to one file per weave in a directory.
 
 use super::GlobalArgs;
 use anyhow::Context;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::json;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 use weavelight::bake::{self, BakeParams, Stage, store};
 use weavelight::light::interreflection::InterreflectionParams;
@@ -14,10 +16,12 @@ use weavelight::light::sun::{CivilDate, DEFAULT_YEAR, LocalTime, SunParams};
 /// Defaults: the paper's two times (12:00 and 17:00) on 21 June 2026 in Moscow (UTC+3).
 #[derive(Args, Debug)]
 pub struct BakeArgs {
-    /// Weave file (`.toml` or `.wif`).
-    pub weave: PathBuf,
-    /// Output bake file (safetensors).
-    #[arg(long, short)]
+    /// Weave files (`.toml` or `.wif`); several are baked in one run.
+    #[arg(required = true, num_args = 1.., value_name = "WEAVE")]
+    pub weaves: Vec<PathBuf>,
+    /// Output: the bake file (safetensors) for one weave; for several, a directory (created if
+    /// missing) receiving `<weave file stem>.bake` per weave.
+    #[arg(long, short, value_name = "FILE_OR_DIR")]
     pub out: PathBuf,
     /// Local date, YYYY-MM-DD [default: 2026-06-21].
     #[arg(long, value_name = "YYYY-MM-DD")]
@@ -48,6 +52,8 @@ pub struct BakeArgs {
     /// Seed of L3's random streams (the bake is identical for any --threads).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    #[command(flatten)]
+    pub repeat: RepeatArgs,
     /// Directory caching each material's F between runs.
     #[arg(long, value_name = "DIR", default_value = ".weavelight-cache")]
     pub cache_dir: PathBuf,
@@ -56,35 +62,83 @@ pub struct BakeArgs {
     pub json: bool,
 }
 
-pub fn run(args: BakeArgs, global: &GlobalArgs) -> anyhow::Result<()> {
-    let date = args.date.unwrap_or(CivilDate {
+/// Sharing tables along the weave's repeat (flags of `bake` and `render`).
+#[derive(Args, Debug, Clone, Copy)]
+pub struct RepeatArgs {
+    /// Bake every yarn on its own instead of one yarn per class of yarns whose neighbourhoods
+    /// are equal up to a translation of the weave's repeat (the default shares that yarn's
+    /// tables: 2.5× faster and smaller on the paper's scene, image error at the Monte Carlo
+    /// noise of L3; yarns near the patch's edge are always baked on their own).
+    #[arg(long)]
+    pub no_share_repeat: bool,
+    /// How far a yarn's neighbourhood reaches when sharing along the repeat, mm [default: the
+    /// fabric's thickness over tan(lowest sun elevation), plus two thicknesses].
+    #[arg(long, value_name = "MM", conflicts_with = "no_share_repeat")]
+    pub repeat_reach: Option<f64>,
+}
+
+/// The sun parameters of each `--times` entry on `date` at `place`.
+pub fn sun_params(
+    times: &[String],
+    date: Option<CivilDate>,
+    place: &super::PlaceArgs,
+) -> anyhow::Result<Vec<SunParams>> {
+    let date = date.unwrap_or(CivilDate {
         year: DEFAULT_YEAR,
         month: 6,
         day: 21,
     });
-    anyhow::ensure!(!args.times.is_empty(), "--times needs at least one time");
-    let suns = args
-        .times
+    anyhow::ensure!(!times.is_empty(), "--times needs at least one time");
+    times
         .iter()
         .map(|label| {
             let time: LocalTime = label
                 .trim()
                 .parse()
                 .with_context(|| format!("--times {label}"))?;
-            Ok((
-                label.trim().to_owned(),
-                SunParams {
-                    date,
-                    time,
-                    utc_offset_h: args.place.utc_offset,
-                    latitude_deg: args.place.lat,
-                    longitude_deg: args.place.lon,
-                    ..SunParams::default()
-                },
-            ))
+            Ok(SunParams {
+                date,
+                time,
+                utc_offset_h: place.utc_offset,
+                latitude_deg: place.lat,
+                longitude_deg: place.lon,
+                ..SunParams::default()
+            })
         })
-        .collect::<anyhow::Result<Vec<_>>>()?;
-    let suns = bake::sun_positions(&suns)?;
+        .collect()
+}
+
+/// Where each weave's bake goes: `out` itself for one weave, `out/<stem>.bake` for several
+/// (two weaves with one stem would overwrite each other, so that is refused).
+fn outputs(weaves: &[PathBuf], out: &Path) -> anyhow::Result<Vec<PathBuf>> {
+    if let [_] = weaves {
+        return Ok(vec![out.to_owned()]);
+    }
+    anyhow::ensure!(
+        !out.is_file(),
+        "--out {} is a file, but several weaves need a directory",
+        out.display()
+    );
+    let paths: Vec<PathBuf> = weaves
+        .iter()
+        .map(|w| out.join(format!("{}.bake", bake::stem(w))))
+        .collect();
+    for (i, p) in paths.iter().enumerate() {
+        if let Some(j) = paths[..i].iter().position(|q| q == p) {
+            anyhow::bail!(
+                "{} and {} would both be baked to {}: rename one or bake them separately",
+                weaves[j].display(),
+                weaves[i].display(),
+                p.display()
+            );
+        }
+    }
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    Ok(paths)
+}
+
+pub fn run(args: BakeArgs, global: &GlobalArgs) -> anyhow::Result<()> {
+    let suns = bake::sun_positions(&sun_params(&args.times, args.date, &args.place)?)?;
     let params = BakeParams {
         uv_spacing_mm: args.uv_spacing,
         photons_per_direction: args.photons,
@@ -96,14 +150,18 @@ pub fn run(args: BakeArgs, global: &GlobalArgs) -> anyhow::Result<()> {
             .backend
             .clone()
             .unwrap_or_else(|| bake::default_backend().to_owned()),
+        share_repeat: !args.repeat.no_share_repeat,
+        repeat_reach_mm: args.repeat.repeat_reach,
     };
+    let outs = outputs(&args.weaves, &args.out)?;
 
+    let jobs = (args.weaves.len() * suns.len()) as u64;
     let bar = if global.quiet || args.json {
         ProgressBar::hidden()
     } else {
-        ProgressBar::new(suns.len() as u64).with_style(
+        ProgressBar::new(jobs).with_style(
             ProgressStyle::with_template(
-                "{msg:>12} [{bar:30}] {pos}/{len} sun positions, {elapsed}",
+                "{msg:>12} [{bar:30}] {pos}/{len} fabric × sun positions, {elapsed}",
             )
             .expect("valid template")
             .progress_chars("=> "),
@@ -115,41 +173,71 @@ pub fn run(args: BakeArgs, global: &GlobalArgs) -> anyhow::Result<()> {
         Stage::Bssrdf { .. } => bar.set_message("lighting"),
         Stage::SunPosition => bar.inc(1),
     };
-    let baked = bake::bake(
-        &args.weave,
-        &suns,
-        &params,
-        Some(&args.cache_dir),
-        &progress,
-    )
-    .with_context(|| format!("baking {}", args.weave.display()))?;
-    let bytes = store::save(&args.out, &baked.bake)?;
+    let weaves: Vec<&Path> = args.weaves.iter().map(PathBuf::as_path).collect();
+    let run = bake::bake_weaves(&weaves, &suns, &params, Some(&args.cache_dir), &progress)
+        .context("baking")?;
+    bar.set_message("writing");
+    let t = Instant::now();
+    let bytes = run
+        .weaves
+        .iter()
+        .zip(&outs)
+        .map(|(b, out)| store::save(out, &b.bake))
+        .collect::<Result<Vec<_>, _>>()?;
+    let write_s = t.elapsed().as_secs_f64();
     let seconds = start.elapsed().as_secs_f64();
     bar.finish_and_clear();
-    let per_minute = suns.len() as f64 / seconds * 60.0;
+    let per_minute = jobs as f64 / seconds * 60.0;
     if args.json {
+        let weaves: Vec<_> = run
+            .weaves
+            .iter()
+            .zip(&outs)
+            .zip(&bytes)
+            .map(|((b, out), bytes)| {
+                json!({
+                    "weave": b.bake.weave,
+                    "out": out,
+                    "fingerprint": b.bake.fingerprint,
+                    "yarns": b.bake.repeat.len(),
+                    "baked_yarns": b.baked_yarns,
+                    "bytes": bytes,
+                    "stage_seconds": b.seconds,
+                })
+            })
+            .collect();
+        let first = &run.weaves[0];
         let report = json!({
-            "weave": args.weave,
+            "weave": args.weaves[0],
             "out": args.out,
-            "fingerprint": baked.bake.fingerprint,
+            "fingerprint": first.bake.fingerprint,
             "backend": params.backend,
             "times": suns.iter().map(|s| json!({
                 "label": s.label,
                 "elevation_deg": s.sun.apparent_elevation_deg,
                 "azimuth_deg": s.sun.azimuth_deg,
             })).collect::<Vec<_>>(),
-            "yarns": baked.bake.times[0].lighting.yarns.len(),
-            "bssrdf": baked.bssrdf.iter().map(|(m, cached, a)| json!({"material": m, "cached": cached, "exit_anisotropy": a})).collect::<Vec<_>>(),
-            "bytes": bytes,
+            "yarns": first.bake.repeat.len(),
+            "baked_yarns": first.baked_yarns,
+            "bssrdf": run.bssrdf,
+            "bytes": bytes.iter().sum::<usize>(),
+            "weaves": weaves,
+            "stage_seconds": run.seconds,
+            "write_s": write_s,
             "seconds": seconds,
             "fabric_sun_positions_per_minute": per_minute,
+            "threads": rayon::current_num_threads(),
             "params": params,
         });
         println!("{report}");
     } else if !global.quiet {
-        for (m, cached, a) in &baked.bssrdf {
-            let source = if *cached { "from the cache" } else { "baked" };
-            println!("F of {m}: {source}, exit anisotropy {a:.3}");
+        for f in &run.bssrdf {
+            let source = if f.cached { "from the cache" } else { "baked" };
+            println!(
+                "F of {}: {source}, exit anisotropy {:.3}",
+                f.materials.join(", "),
+                f.exit_anisotropy
+            );
         }
         for s in &suns {
             println!(
@@ -157,10 +245,20 @@ pub fn run(args: BakeArgs, global: &GlobalArgs) -> anyhow::Result<()> {
                 s.label, s.sun.apparent_elevation_deg, s.sun.azimuth_deg
             );
         }
+        for ((b, out), bytes) in run.weaves.iter().zip(&outs).zip(&bytes) {
+            println!(
+                "wrote {} ({:.2} MB, {} of {} yarns baked)",
+                out.display(),
+                *bytes as f64 / 1e6,
+                b.baked_yarns,
+                b.bake.repeat.len()
+            );
+        }
+        let s = &run.seconds;
         println!(
-            "wrote {} ({:.2} MB) in {seconds:.2} s: {per_minute:.1} fabric × sun positions per minute",
-            args.out.display(),
-            bytes as f64 / 1e6
+            "{seconds:.2} s (geometry {:.2}, F {:.2}, kernels {:.2}, shadows {:.2}, L2 {:.2}, \
+             L3 {:.2}, write {write_s:.2}): {per_minute:.1} fabric × sun positions per minute",
+            s.prepare_s, s.bssrdf_s, s.kernels_s, s.shadow_s, s.l2_s, s.l3_s
         );
     }
     Ok(())

@@ -92,6 +92,9 @@ pub struct RenderArgs {
     /// Bake: seed of L3's random streams (WEAVE input).
     #[arg(long, value_name = "N", default_value_t = 1)]
     pub l3_seed: u64,
+    /// Bake (WEAVE input): sharing tables along the weave's repeat.
+    #[command(flatten)]
+    pub repeat: super::bake::RepeatArgs,
     /// Bake: directory caching each material's F between runs (WEAVE input).
     #[arg(long, value_name = "DIR", default_value = ".weavelight-cache")]
     pub cache_dir: PathBuf,
@@ -213,18 +216,15 @@ fn weave_suns(args: &RenderArgs) -> anyhow::Result<Vec<SunPosition>> {
         month: 6,
         day: 21,
     });
-    let suns: Vec<(String, SunParams)> = times
+    let suns: Vec<SunParams> = times
         .iter()
-        .map(|&time| {
-            let params = SunParams {
-                date,
-                time,
-                utc_offset_h: args.place.utc_offset,
-                latitude_deg: args.place.lat,
-                longitude_deg: args.place.lon,
-                ..SunParams::default()
-            };
-            (time.to_string(), params)
+        .map(|&time| SunParams {
+            date,
+            time,
+            utc_offset_h: args.place.utc_offset,
+            latitude_deg: args.place.lat,
+            longitude_deg: args.place.lon,
+            ..SunParams::default()
         })
         .collect();
     bake::sun_positions(&suns).context("cannot render")
@@ -336,6 +336,8 @@ pub fn run(args: RenderArgs, global: &GlobalArgs) -> anyhow::Result<()> {
                         .backend
                         .clone()
                         .unwrap_or_else(|| bake::default_backend().to_owned()),
+                    share_repeat: !args.repeat.no_share_repeat,
+                    repeat_reach_mm: args.repeat.repeat_reach,
                 };
                 let bar = if hidden {
                     ProgressBar::hidden()

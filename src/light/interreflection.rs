@@ -5,7 +5,11 @@
 //! the BSSRDF under diffuse incidence, gathered like L2.
 //!
 //! Each cell draws its directions from its own random stream (seed, yarn, cell), so the result
-//! does not depend on the thread count.
+//! does not depend on the thread count. The directions are stratified: the unit square that
+//! cosine-weighted sampling maps onto the hemisphere is cut into `rays_per_cell` equal strata
+//! (azimuth × `sin²θ`), one jittered ray in each. The estimate keeps its expectation and loses
+//! much of its variance, since what a cell sees (sky, its own yarn, a neighbour) changes in
+//! large patches over the hemisphere (`docs/bench-bake.md` measures how much).
 
 use super::radiance::{Phong, RadianceGrid};
 use super::shadow::ShadowMask;
@@ -23,16 +27,18 @@ use std::f64::consts::{PI, TAU};
 /// How L3 is estimated.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct InterreflectionParams {
-    /// Hemisphere rays per L2-grid cell.
+    /// Hemisphere rays per L2-grid cell, one per stratum.
     pub rays_per_cell: u32,
     pub seed: u64,
 }
 
 impl Default for InterreflectionParams {
-    /// 32 rays per cell: the cells are about F's bin size, and L3 is a smooth, small term.
+    /// 20 stratified rays per cell (5 azimuth × 4 polar strata): the cells are about F's bin
+    /// size, and L3 is a smooth, small term. Measured on the paper's scene, 20 stratified rays
+    /// leave less noise than the 32 unstratified rays this default replaces (`docs/bench-bake.md`).
     fn default() -> Self {
         Self {
-            rays_per_cell: 32,
+            rays_per_cell: 20,
             seed: 1,
         }
     }
@@ -51,6 +57,22 @@ pub fn one_bounce(
     geometry: &FabricGeometry,
     backend: &dyn RayBackend,
     yarns: &[LitYarn<'_>],
+    to_sun: DVec3,
+    irradiance: [f64; 3],
+    params: &InterreflectionParams,
+) -> Vec<RadianceGrid> {
+    let all: Vec<usize> = (0..yarns.len()).collect();
+    one_bounce_of(geometry, backend, yarns, &all, to_sun, irradiance, params)
+}
+
+/// L3 of the yarns `targets` (indices into the geometry) on their L2 grids, in that order;
+/// `yarns` describes every yarn, since any may send light to a target. A target's result is
+/// the same whichever other targets are asked for.
+pub fn one_bounce_of(
+    geometry: &FabricGeometry,
+    backend: &dyn RayBackend,
+    yarns: &[LitYarn<'_>],
+    targets: &[usize],
     to_sun: DVec3,
     irradiance: [f64; 3],
     params: &InterreflectionParams,
@@ -76,12 +98,11 @@ pub fn one_bounce(
         let l2 = y.l2.at(uv.u, uv.v / length);
         std::array::from_fn(|c| irradiance[c] * s * d[c] + f64::from(l2[c]))
     };
-    geometry
-        .yarns()
+    let (strata_phi, strata_r) = strata(params.rays_per_cell);
+    targets
         .iter()
-        .enumerate()
-        .map(|(yi, g)| {
-            let y = &yarns[yi];
+        .map(|&yi| {
+            let (g, y) = (&geometry.yarns()[yi], &yarns[yi]);
             let (nu, nv) = y.kernel.shape();
             let length = g.length();
             let (du, dv) = (TAU * g.radius() / nu as f64, length / nv as f64);
@@ -95,8 +116,10 @@ pub fn one_bounce(
                     let origin = g.surface().point(u, v) + 1e-4 * frame.z;
                     let mut rng = stream_rng(params.seed, ((yi as u64) << 32) | cell as u64);
                     let mut sum = [0.0f64; 3];
-                    for _ in 0..params.rays_per_cell {
-                        let (r1, r2): (f64, f64) = (rng.random(), rng.random());
+                    for k in 0..params.rays_per_cell {
+                        let (a, b) = (k % strata_phi, k / strata_phi);
+                        let r1 = (f64::from(a) + rng.random::<f64>()) / f64::from(strata_phi);
+                        let r2 = (f64::from(b) + rng.random::<f64>()) / f64::from(strata_r);
                         let (sin_t, cos_t) = (r2.sqrt(), (1.0 - r2).sqrt());
                         let (sp, cp) = (TAU * r1).sin_cos();
                         let dir = frame.to_world(DVec3::new(sin_t * cp, sin_t * sp, cos_t));
@@ -134,4 +157,33 @@ pub fn one_bounce(
             RadianceGrid::new(nu, nv, rgb).expect("one value per cell")
         })
         .collect()
+}
+
+/// Strata of `n` rays: `(azimuth, sin²θ)` counts whose product is `n`, as square as `n`'s
+/// divisors allow, with more azimuth strata (the wider range).
+fn strata(n: u32) -> (u32, u32) {
+    let radial = (1..=n.max(1))
+        .take_while(|d| d * d <= n)
+        .filter(|d| n % d == 0)
+        .last()
+        .unwrap_or(1);
+    (n.max(1) / radial, radial)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::strata;
+
+    #[test]
+    fn strata_tile_the_rays() {
+        assert_eq!(strata(32), (8, 4));
+        assert_eq!(strata(16), (4, 4));
+        assert_eq!(strata(7), (7, 1));
+        assert_eq!(strata(1), (1, 1));
+        for n in 1..100 {
+            let (a, b) = strata(n);
+            assert_eq!(a * b, n);
+            assert!(a >= b);
+        }
+    }
 }

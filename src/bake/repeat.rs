@@ -1,0 +1,247 @@
+//! The weave's repeat: yarns whose neighbourhoods are the same up to a translation see the same
+//! light, so one representative per class is baked and the others share its tables.
+//!
+//! Two yarns `j` and `k` are in one class when, for one translation `t`,
+//! - `k`'s control points are `j`'s plus `t` (same count, same radius, material and end
+//!   condition): the same spline, hence the same `(u, v)` grid;
+//! - every control point of another yarn within `reach` of `j`'s control polygon reappears,
+//!   translated by `t`, as a control point of a yarn of the same material and radius near `k`,
+//!   and the other way round.
+//!
+//! `reach` is how far the tables look: shadow rays cross the fabric's thickness `T` over a
+//! horizontal distance `T / tan(elevation)`, and L3's hemisphere rays mostly land within a few
+//! `T` ([`default_reach_mm`]). Beyond it the test is blind, which is what sharing costs: light
+//! that comes from further away (a grazing L3 ray reaching the patch's edge) is taken from the
+//! representative's surroundings. Yarns near the edge see no neighbour on one side and stay
+//! alone in their class, so they are always baked exactly.
+
+use crate::geometry::spline::point_segment_distance;
+use crate::weave::Fabric;
+use glam::DVec3;
+
+/// Control points closer than this (mm) are the same point: far below any length that changes
+/// the light (0.1 µm), far above the rounding of a translated weave (~1e-13 mm).
+const SAME_POINT_MM: f64 = 1e-4;
+
+/// Which yarn's tables every yarn uses.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct RepeatClasses {
+    /// `representative[k]` ≤ `k`; a representative is its own.
+    representative: Vec<usize>,
+}
+
+impl RepeatClasses {
+    /// Every yarn its own class: nothing shared.
+    pub fn unshared(yarns: usize) -> Self {
+        Self {
+            representative: (0..yarns).collect(),
+        }
+    }
+
+    /// Classes from a stored table (`representative[k]` for each yarn); `None` unless every
+    /// entry points at an earlier-or-same yarn that is its own representative.
+    pub fn from_table(representative: Vec<usize>) -> Option<Self> {
+        let valid = representative
+            .iter()
+            .enumerate()
+            .all(|(k, &r)| r <= k && representative[r] == r);
+        valid.then_some(Self { representative })
+    }
+
+    /// The classes of `fabric`'s yarns under neighbourhoods of `reach_mm` (see the module docs).
+    pub fn detect(fabric: &Fabric, reach_mm: f64) -> Self {
+        let yarns = &fabric.yarns;
+        let neighbourhoods: Vec<Vec<Neighbour>> = (0..yarns.len())
+            .map(|j| neighbourhood(fabric, j, reach_mm))
+            .collect();
+        // The matching pool is a hair wider, so a point at exactly `reach` is never in one
+        // neighbourhood and missing from the other by rounding alone.
+        let pools: Vec<Vec<Neighbour>> = (0..yarns.len())
+            .map(|j| {
+                let mut pool = neighbourhood(fabric, j, reach_mm + 2.0 * SAME_POINT_MM);
+                pool.sort_by(|a, b| a.point.x.total_cmp(&b.point.x));
+                pool
+            })
+            .collect();
+        let mut representative: Vec<usize> = Vec::with_capacity(yarns.len());
+        for k in 0..yarns.len() {
+            let rep = (0..k)
+                .filter(|&j| representative[j] == j)
+                .find(|&j| {
+                    translation(fabric, j, k).is_some_and(|t| {
+                        covered(&neighbourhoods[j], t, &pools[k])
+                            && covered(&neighbourhoods[k], -t, &pools[j])
+                    })
+                })
+                .unwrap_or(k);
+            representative.push(rep);
+        }
+        Self { representative }
+    }
+
+    /// The yarn whose tables `yarn` uses.
+    pub fn representative(&self, yarn: usize) -> usize {
+        self.representative[yarn]
+    }
+
+    /// `representative(k)` for every yarn, in yarn order.
+    pub fn table(&self) -> &[usize] {
+        &self.representative
+    }
+
+    /// True when `yarn` is baked (it is its own representative).
+    pub fn is_representative(&self, yarn: usize) -> bool {
+        self.representative[yarn] == yarn
+    }
+
+    /// Number of classes: the yarns actually baked.
+    pub fn class_count(&self) -> usize {
+        (0..self.representative.len())
+            .filter(|&k| self.is_representative(k))
+            .count()
+    }
+
+    /// Number of yarns.
+    pub fn len(&self) -> usize {
+        self.representative.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.representative.is_empty()
+    }
+}
+
+/// The neighbourhood reach for a fabric of thickness `thickness_mm` (z extent of its tubes)
+/// lit by suns whose lowest apparent elevation is `min_elevation_deg`: the horizontal run of a
+/// shadow ray through the fabric, plus two thicknesses for L3's rays between yarns.
+pub fn default_reach_mm(thickness_mm: f64, min_elevation_deg: f64) -> f64 {
+    // A sun at the horizon would make every yarn see the whole patch: the floor of 1° keeps
+    // the reach finite (sharing then simply finds no class at such a patch size).
+    let elevation = min_elevation_deg.max(1.0).to_radians();
+    thickness_mm / elevation.tan() + 2.0 * thickness_mm
+}
+
+/// A control point of another yarn near the one examined.
+#[derive(Clone, Copy, Debug)]
+struct Neighbour {
+    point: DVec3,
+    material: usize,
+    radius_bits: u64,
+}
+
+/// The translation taking yarn `j` onto yarn `k`, if `k` is `j` moved.
+fn translation(fabric: &Fabric, j: usize, k: usize) -> Option<DVec3> {
+    let (a, b) = (&fabric.yarns[j], &fabric.yarns[k]);
+    let same_kind = a.material == b.material
+        && a.radius_mm.to_bits() == b.radius_mm.to_bits()
+        && a.periodic == b.periodic
+        && a.control_points.len() == b.control_points.len()
+        && !a.control_points.is_empty();
+    if !same_kind {
+        return None;
+    }
+    let t = b.control_points[0] - a.control_points[0];
+    a.control_points
+        .iter()
+        .zip(&b.control_points)
+        .all(|(p, q)| (*p + t).distance(*q) <= SAME_POINT_MM)
+        .then_some(t)
+}
+
+/// Control points of every other yarn within `reach_mm` of yarn `j`'s control polygon.
+fn neighbourhood(fabric: &Fabric, j: usize, reach_mm: f64) -> Vec<Neighbour> {
+    let own = &fabric.yarns[j].control_points;
+    let (lo, hi) = own.iter().fold(
+        (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+        |(lo, hi), p| (lo.min(*p), hi.max(*p)),
+    );
+    let (lo, hi) = (lo - DVec3::splat(reach_mm), hi + DVec3::splat(reach_mm));
+    let near = |p: DVec3| {
+        if own.len() == 1 {
+            return p.distance(own[0]) <= reach_mm;
+        }
+        own.windows(2)
+            .any(|s| point_segment_distance(p, s[0], s[1]) <= reach_mm)
+    };
+    fabric
+        .yarns
+        .iter()
+        .enumerate()
+        .filter(|(m, _)| *m != j)
+        .flat_map(|(_, y)| {
+            y.control_points.iter().map(move |&point| Neighbour {
+                point,
+                material: y.material,
+                radius_bits: y.radius_mm.to_bits(),
+            })
+        })
+        .filter(|n| n.point.cmpge(lo).all() && n.point.cmple(hi).all() && near(n.point))
+        .collect()
+}
+
+/// True when every neighbour moved by `t` is a point of `pool` (sorted by x) of the same kind.
+fn covered(neighbours: &[Neighbour], t: DVec3, pool: &[Neighbour]) -> bool {
+    neighbours.iter().all(|n| {
+        let p = n.point + t;
+        let start = pool.partition_point(|q| q.point.x < p.x - SAME_POINT_MM);
+        pool[start..]
+            .iter()
+            .take_while(|q| q.point.x <= p.x + SAME_POINT_MM)
+            .any(|q| {
+                q.material == n.material
+                    && q.radius_bits == n.radius_bits
+                    && q.point.distance(p) <= SAME_POINT_MM
+            })
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn paper() -> Fabric {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/weaves/paper.toml");
+        crate::weave::load(std::path::Path::new(path)).expect("the shipped weave loads")
+    }
+
+    #[test]
+    fn a_plain_weave_has_two_interior_classes_per_set_and_lone_edge_yarns() {
+        let fabric = paper();
+        let classes = RepeatClasses::detect(&fabric, 1.2);
+        let n = fabric.yarns.len();
+        assert_eq!(classes.len(), n);
+        // Every yarn shares only with a yarn of its own set and material, moved by whole repeats.
+        for k in 0..n {
+            let r = classes.representative(k);
+            assert!(classes.is_representative(r));
+            let (a, b) = (&fabric.yarns[r], &fabric.yarns[k]);
+            assert_eq!(a.set, b.set);
+            assert_eq!(a.material, b.material);
+            assert_eq!(
+                (b.index - a.index) % 2,
+                0,
+                "plain weave repeats every 2 yarns"
+            );
+        }
+        // The first yarn of each set sees no neighbour on one side: alone in its class.
+        for (k, y) in fabric.yarns.iter().enumerate() {
+            if y.index == 0 {
+                assert!(classes.is_representative(k));
+                assert!((k + 1..n).all(|m| classes.representative(m) != k));
+            }
+        }
+        assert!(classes.class_count() < n / 2, "{:?}", classes.table());
+        assert_eq!(
+            RepeatClasses::from_table(classes.table().to_vec()),
+            Some(classes.clone())
+        );
+        assert_eq!(RepeatClasses::from_table(vec![1, 1]), None);
+    }
+
+    #[test]
+    fn a_reach_wider_than_the_patch_shares_nothing() {
+        let fabric = paper();
+        let classes = RepeatClasses::detect(&fabric, 1e3);
+        assert_eq!(classes, RepeatClasses::unshared(fabric.yarns.len()));
+    }
+}

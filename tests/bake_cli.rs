@@ -1,0 +1,141 @@
+//! `weavelight bake` run as a user runs it: several weaves to a directory, the thread count
+//! changing nothing, and a render from a bake file carrying the metadata of a render from the
+//! weave. Coarse bakes (0.08 mm cells, 256 photons, 4 L3 rays per cell) keep each test short.
+
+use std::path::Path;
+use std::process::{Command, Output};
+use weavelight::bake::store;
+use weavelight::render::image::read_exr;
+
+const PAPER: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/weaves/paper.toml");
+const BASKET: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/weaves/basket-2.toml");
+const COARSE: [&str; 6] = ["--uv-spacing", "0.08", "--photons", "256", "--l3-rays", "4"];
+
+fn weavelight(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_weavelight"))
+        .args(args)
+        .args(COARSE)
+        .output()
+        .expect("the weavelight binary runs")
+}
+
+fn succeeded(run: &Output) -> serde_json::Value {
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    serde_json::from_slice(&run.stdout).unwrap_or(serde_json::Value::Null)
+}
+
+#[test]
+fn several_weaves_go_to_one_file_each_in_a_directory_whatever_the_thread_count() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut loaded = Vec::new();
+    for threads in ["1", "2"] {
+        let out = dir.path().join(format!("t{threads}"));
+        let report = succeeded(&weavelight(&[
+            "--threads",
+            threads,
+            "bake",
+            PAPER,
+            BASKET,
+            "--times",
+            "17:00",
+            "--json",
+            "--out",
+            out.to_str().unwrap(),
+        ]));
+        assert!(report["fabric_sun_positions_per_minute"].as_f64().unwrap() > 0.0);
+        for stage in ["shadow_s", "l2_s", "l3_s", "bssrdf_s", "prepare_s"] {
+            assert!(
+                report["stage_seconds"][stage].as_f64().unwrap() >= 0.0,
+                "{stage}"
+            );
+        }
+        let weaves = report["weaves"].as_array().unwrap();
+        assert_eq!(weaves.len(), 2);
+        assert!(weaves[0]["baked_yarns"].as_u64().unwrap() < 40);
+        let files = [out.join("paper.bake"), out.join("basket-2.bake")];
+        for (file, weave) in files.iter().zip([PAPER, BASKET]) {
+            assert!(file.is_file(), "{}", file.display());
+            loaded.push(store::load_for_weave(file, Path::new(weave)).unwrap());
+        }
+    }
+    // One thread or two: every tensor identical.
+    for (a, b) in loaded[..2].iter().zip(&loaded[2..]) {
+        assert_eq!(a.fingerprint, b.fingerprint);
+        assert_eq!(a.repeat, b.repeat);
+        assert_eq!(a.times[0].lighting, b.times[0].lighting);
+    }
+}
+
+#[test]
+fn several_weaves_need_a_directory_and_distinct_names() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("a.bake");
+    std::fs::write(&file, b"").unwrap();
+    let run = weavelight(&["bake", PAPER, BASKET, "--out", file.to_str().unwrap()]);
+    assert!(!run.status.success());
+    assert!(String::from_utf8_lossy(&run.stderr).contains("directory"));
+    let run = weavelight(&["bake", PAPER, PAPER, "--out", dir.path().to_str().unwrap()]);
+    assert!(!run.status.success());
+    assert!(String::from_utf8_lossy(&run.stderr).contains("both be baked to"));
+}
+
+#[test]
+fn a_render_from_a_bake_file_carries_the_metadata_of_a_render_from_the_weave() {
+    let dir = tempfile::tempdir().unwrap();
+    let bake_file = dir.path().join("paper.bake");
+    // The bake is asked for 17:00:00, the render of the weave for 17:00: one time, one label.
+    succeeded(&weavelight(&[
+        "bake",
+        PAPER,
+        "--times",
+        "17:00:00",
+        "--quiet",
+        "--out",
+        bake_file.to_str().unwrap(),
+    ]));
+    let render = |input: &str, out: &str, extra: &[&str]| {
+        let out = dir.path().join(out);
+        let base = [
+            "render",
+            input,
+            "--width",
+            "24",
+            "--height",
+            "16",
+            "--json",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        let report = succeeded(&weavelight(&[&base[..], extra].concat()));
+        read_exr(Path::new(report["images"][0]["exr"].as_str().unwrap())).unwrap()
+    };
+    let from_weave = render(PAPER, "weave", &["--time", "17:00"]);
+    let from_bake = render(bake_file.to_str().unwrap(), "bake", &[]);
+    for key in [
+        "weave",
+        "weave_file",
+        "date",
+        "time",
+        "utc_offset_h",
+        "latitude_deg",
+        "longitude_deg",
+        "sun_elevation_deg",
+        "sun_azimuth_deg",
+        "sun_irradiance_w_m2",
+        "view",
+        "light",
+        "backend",
+        "geometry",
+        "bake_params",
+        "bake_fingerprint",
+    ] {
+        let key = format!("weavelight/{key}");
+        let (a, b) = (from_weave.metadata(&key), from_bake.metadata(&key));
+        assert!(a.is_some(), "{key} missing");
+        assert_eq!(a, b, "{key}");
+    }
+}

@@ -1,0 +1,173 @@
+//! Baking several weaves in one run, sharing tables along the weave's repeat, and the one
+//! label of a sun position: through the library, at coarse settings so each test takes seconds.
+
+use std::path::Path;
+use weavelight::bake::{self, BakeParams, store};
+use weavelight::light::interreflection::InterreflectionParams;
+use weavelight::light::radiance::{BakedLighting, RadianceGrid};
+use weavelight::light::sun::{LocalTime, SunParams};
+
+fn weave(name: &str) -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("weaves")
+        .join(name)
+}
+
+fn suns(times: &[&str]) -> Vec<bake::SunPosition> {
+    let params: Vec<SunParams> = times
+        .iter()
+        .map(|t| SunParams {
+            time: t.parse::<LocalTime>().unwrap(),
+            ..SunParams::default()
+        })
+        .collect();
+    bake::sun_positions(&params).unwrap()
+}
+
+/// Coarse: 0.08 mm shadow cells, 64 photons per direction, `l3_rays` stratified L3 rays.
+fn coarse(l3_rays: u32, seed: u64) -> BakeParams {
+    BakeParams {
+        uv_spacing_mm: 0.08,
+        photons_per_direction: 64,
+        interreflection: InterreflectionParams {
+            rays_per_cell: l3_rays,
+            seed,
+        },
+        ..BakeParams::default()
+    }
+}
+
+#[test]
+fn several_weaves_in_one_run_equal_their_single_bakes_bit_for_bit() {
+    let (paper, basket) = (weave("paper.toml"), weave("basket-2.toml"));
+    let suns = suns(&["12:00", "17:00"]);
+    let params = coarse(2, 7);
+    let run = bake::bake_weaves(&[&paper, &basket], &suns, &params, None, &|_| {}).unwrap();
+    assert_eq!(run.weaves.len(), 2);
+    // paper's red and green, basket's materials: one F each, however many weaves use them.
+    let materials: usize = run.bssrdf.iter().map(|f| f.materials.len()).sum();
+    assert!(run.bssrdf.len() <= materials);
+    for (path, multi) in [&paper, &basket].into_iter().zip(&run.weaves) {
+        let single = bake::bake(path, &suns, &params, None, &|_| {}).unwrap();
+        assert_eq!(multi.bake.fingerprint, single.bake.fingerprint);
+        assert_eq!(multi.bake.weave, single.bake.weave);
+        assert_eq!(multi.bake.times.len(), 2);
+        for (m, s) in multi.bake.times.iter().zip(&single.bake.times) {
+            assert_eq!(m.label, s.label);
+            // Every S, L2 and L3 value identical: the same rays and sums, whoever else runs.
+            assert_eq!(m.lighting, s.lighting, "{} at {}", path.display(), m.label);
+        }
+    }
+}
+
+/// Relative RMS difference of two sets of grids: `sqrt(Σ |a − b|² / Σ |a|²)`.
+fn relative_rms<'a>(pairs: impl Iterator<Item = (&'a RadianceGrid, &'a RadianceGrid)>) -> f64 {
+    let (mut num, mut den) = (0.0f64, 0.0f64);
+    for (a, b) in pairs {
+        for (p, q) in a.values().iter().zip(b.values()) {
+            for c in 0..3 {
+                num += f64::from(p[c] - q[c]).powi(2);
+                den += f64::from(p[c]).powi(2);
+            }
+        }
+    }
+    (num / den).sqrt()
+}
+
+#[test]
+fn repeat_shared_bake_is_within_monte_carlo_noise_of_the_unshared_one_in_the_interior() {
+    let paper = weave("paper.toml");
+    let suns = suns(&["17:00"]);
+    let unshared = BakeParams {
+        share_repeat: false,
+        ..coarse(4, 1)
+    };
+    let shared_params = BakeParams {
+        share_repeat: true,
+        ..unshared.clone()
+    };
+    let other_seed = BakeParams {
+        share_repeat: false,
+        ..coarse(4, 2)
+    };
+    let reference = bake::bake(&paper, &suns, &unshared, None, &|_| {}).unwrap();
+    let shared = bake::bake(&paper, &suns, &shared_params, None, &|_| {}).unwrap();
+    let noise = bake::bake(&paper, &suns, &other_seed, None, &|_| {}).unwrap();
+    let classes = &shared.bake.repeat;
+    assert!(
+        shared.baked_yarns < 40 && shared.baked_yarns == classes.class_count(),
+        "{} yarns baked",
+        shared.baked_yarns
+    );
+    let light = |b: &bake::Baked| -> BakedLighting { b.bake.times[0].lighting.clone() };
+    let (r, s, n) = (light(&reference), light(&shared), light(&noise));
+    let sharing: Vec<usize> = (0..40).filter(|&y| !classes.is_representative(y)).collect();
+    assert!(!sharing.is_empty());
+
+    // A representative's own shadows and L2 are its unshared ones exactly (the same rays).
+    for y in (0..40).filter(|&y| classes.is_representative(y)) {
+        assert_eq!(r.yarns[y].shadow, s.yarns[y].shadow, "yarn {y}");
+        assert_eq!(r.yarns[y].l2, s.yarns[y].l2, "yarn {y}");
+    }
+    // A yarn sharing tables: its shadows and L2 are its own up to rounding (its neighbourhood
+    // within the shadow rays' reach is the representative's), and L3 differs by no more than
+    // Monte Carlo noise: at most 1.5× the difference another L3 seed makes.
+    for &y in &sharing {
+        let (a, b) = (r.yarns[y].shadow.values(), s.yarns[y].shadow.values());
+        let mean_abs = a.iter().zip(b).map(|(p, q)| (p - q).abs()).sum::<f32>() / a.len() as f32;
+        assert!(mean_abs < 1e-3, "yarn {y}: mean |ΔS| {mean_abs}");
+    }
+    let l2 = relative_rms(sharing.iter().map(|&y| (&r.yarns[y].l2, &s.yarns[y].l2)));
+    assert!(l2 < 1e-3, "L2 of the sharing yarns differs by {l2}");
+    let l3 = relative_rms(sharing.iter().map(|&y| (&r.yarns[y].l3, &s.yarns[y].l3)));
+    let floor = relative_rms(sharing.iter().map(|&y| (&r.yarns[y].l3, &n.yarns[y].l3)));
+    assert!(floor > 0.0);
+    assert!(
+        l3 <= 1.5 * floor,
+        "L3 of the sharing yarns differs by {l3}, another seed by {floor}"
+    );
+
+    // The file holds the representatives only and reads back with every yarn's tables.
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("a.bake"), dir.path().join("b.bake"));
+    let full = store::save(&a, &reference.bake).unwrap();
+    let small = store::save(&b, &shared.bake).unwrap();
+    assert!(small * 2 < full, "{small} vs {full} bytes");
+    let back = store::load_for_weave(&b, &paper).unwrap();
+    assert_eq!(&back.repeat, classes);
+    for y in 0..40 {
+        let rep = classes.representative(y);
+        assert_eq!(
+            back.times[0].lighting.yarns[y].l3,
+            back.times[0].lighting.yarns[rep].l3
+        );
+        assert_eq!(
+            back.times[0].lighting.yarns[y].length_mm,
+            s.yarns[y].length_mm
+        );
+    }
+}
+
+#[test]
+fn a_time_has_one_label_and_one_fingerprint_however_it_is_written() {
+    let written = ["17:00", "17:00:00", "17:0:0.0"];
+    let labels: Vec<String> = written
+        .iter()
+        .map(|t| bake::time_label(t.parse().unwrap()))
+        .collect();
+    assert_eq!(labels, ["17:00", "17:00", "17:00"]);
+    assert_eq!(
+        bake::time_label("17:00:30".parse().unwrap()),
+        "17:00:30".to_owned()
+    );
+    let params = BakeParams::default();
+    let fingerprints: Vec<String> = written
+        .iter()
+        .map(|t| bake::fingerprint(b"weave", &params, &suns(&[t])))
+        .collect();
+    assert!(fingerprints.iter().all(|f| *f == fingerprints[0]));
+    assert_ne!(
+        fingerprints[0],
+        bake::fingerprint(b"weave", &params, &suns(&["17:01"]))
+    );
+}
