@@ -46,7 +46,7 @@ pub struct BakeArgs {
     /// Photons per incident direction of each material's BSSRDF F.
     #[arg(long, default_value_t = bake::DEFAULT_BAKE_PHOTONS)]
     pub photons: u64,
-    /// Hemisphere rays per L2-grid cell for L3.
+    /// Stratified hemisphere rays per L2-grid cell for L3.
     #[arg(long, default_value_t = InterreflectionParams::default().rays_per_cell)]
     pub l3_rays: u32,
     /// Seed of L3's random streams (the bake is identical for any --threads).
@@ -112,6 +112,9 @@ pub fn sun_params(
 /// (two weaves with one stem would overwrite each other, so that is refused).
 fn outputs(weaves: &[PathBuf], out: &Path) -> anyhow::Result<Vec<PathBuf>> {
     if let [_] = weaves {
+        if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        }
         return Ok(vec![out.to_owned()]);
     }
     anyhow::ensure!(

@@ -86,7 +86,7 @@ pub struct RenderArgs {
     /// Bake: photons per incident direction of each material's BSSRDF F (WEAVE input).
     #[arg(long, value_name = "N", default_value_t = bake::DEFAULT_BAKE_PHOTONS)]
     pub photons: u64,
-    /// Bake: hemisphere rays per L2-grid cell for L3 (WEAVE input).
+    /// Bake: stratified hemisphere rays per L2-grid cell for L3 (WEAVE input).
     #[arg(long, value_name = "N", default_value_t = InterreflectionParams::default().rays_per_cell)]
     pub l3_rays: u32,
     /// Bake: seed of L3's random streams (WEAVE input).
