@@ -188,6 +188,8 @@ pub struct Baked {
     pub bake: store::Bake,
     /// Yarns actually baked (repeat classes; all yarns without `share_repeat`).
     pub baked_yarns: usize,
+    /// The neighbourhood reach the repeat classes were found with, mm (`None`: not shared).
+    pub repeat_reach_mm: Option<f64>,
     /// This weave's stages (`prepare_s` overlaps other weaves'; `bssrdf_s` is the run's).
     pub seconds: StageSeconds,
 }
@@ -467,18 +469,19 @@ fn light_weave(
     };
 
     let t = Instant::now();
-    let classes = if params.share_repeat {
-        let reach = params.repeat_reach_mm.unwrap_or_else(|| {
+    let reach = params.share_repeat.then(|| {
+        params.repeat_reach_mm.unwrap_or_else(|| {
             let (lo, hi) = geometry.bounds();
             let lowest = suns
                 .iter()
                 .map(|s| s.sun.apparent_elevation_deg)
                 .fold(f64::INFINITY, f64::min);
             repeat::default_reach_mm(f64::from(hi.z - lo.z), lowest)
-        });
-        RepeatClasses::detect(&p.fabric, reach)
-    } else {
-        RepeatClasses::unshared(yarn_count)
+        })
+    });
+    let classes = match reach {
+        Some(reach) => RepeatClasses::detect(&p.fabric, reach),
+        None => RepeatClasses::unshared(yarn_count),
     };
     let baked_yarns: Vec<usize> = (0..yarn_count)
         .filter(|&y| classes.is_representative(y))
@@ -596,6 +599,7 @@ fn light_weave(
             times,
         },
         baked_yarns: baked_yarns.len(),
+        repeat_reach_mm: reach,
         seconds: secs,
     })
 }

@@ -18,6 +18,7 @@
 use crate::geometry::spline::point_segment_distance;
 use crate::weave::Fabric;
 use glam::DVec3;
+use std::collections::HashMap;
 
 /// Control points closer than this (mm) are the same point: far below any length that changes
 /// the light (0.1 µm), far above the rounding of a translated weave (~1e-13 mm).
@@ -51,26 +52,20 @@ impl RepeatClasses {
     /// The classes of `fabric`'s yarns under neighbourhoods of `reach_mm` (see the module docs).
     pub fn detect(fabric: &Fabric, reach_mm: f64) -> Self {
         let yarns = &fabric.yarns;
-        let neighbourhoods: Vec<Vec<Neighbour>> = (0..yarns.len())
-            .map(|j| neighbourhood(fabric, j, reach_mm))
-            .collect();
+        let near = neighbourhoods(fabric, reach_mm);
         // The matching pool is a hair wider, so a point at exactly `reach` is never in one
         // neighbourhood and missing from the other by rounding alone.
-        let pools: Vec<Vec<Neighbour>> = (0..yarns.len())
-            .map(|j| {
-                let mut pool = neighbourhood(fabric, j, reach_mm + 2.0 * SAME_POINT_MM);
-                pool.sort_by(|a, b| a.point.x.total_cmp(&b.point.x));
-                pool
-            })
-            .collect();
+        let mut pools = neighbourhoods(fabric, reach_mm + 2.0 * SAME_POINT_MM);
+        for pool in &mut pools {
+            pool.sort_by(|a, b| a.point.x.total_cmp(&b.point.x));
+        }
         let mut representative: Vec<usize> = Vec::with_capacity(yarns.len());
         for k in 0..yarns.len() {
             let rep = (0..k)
                 .filter(|&j| representative[j] == j)
                 .find(|&j| {
                     translation(fabric, j, k).is_some_and(|t| {
-                        covered(&neighbourhoods[j], t, &pools[k])
-                            && covered(&neighbourhoods[k], -t, &pools[j])
+                        covered(&near[j], t, &pools[k]) && covered(&near[k], -t, &pools[j])
                     })
                 })
                 .unwrap_or(k);
@@ -148,34 +143,66 @@ fn translation(fabric: &Fabric, j: usize, k: usize) -> Option<DVec3> {
         .then_some(t)
 }
 
-/// Control points of every other yarn within `reach_mm` of yarn `j`'s control polygon.
-fn neighbourhood(fabric: &Fabric, j: usize, reach_mm: f64) -> Vec<Neighbour> {
-    let own = &fabric.yarns[j].control_points;
-    let (lo, hi) = own.iter().fold(
-        (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
-        |(lo, hi), p| (lo.min(*p), hi.max(*p)),
-    );
-    let (lo, hi) = (lo - DVec3::splat(reach_mm), hi + DVec3::splat(reach_mm));
-    let near = |p: DVec3| {
-        if own.len() == 1 {
-            return p.distance(own[0]) <= reach_mm;
-        }
-        own.windows(2)
-            .any(|s| point_segment_distance(p, s[0], s[1]) <= reach_mm)
-    };
+/// Control points of every other yarn within `reach_mm` of each yarn's control polygon, for
+/// every yarn. The points are bucketed in cubes of side `reach_mm`, so each polygon segment
+/// looks only at the few cubes its reach overlaps: linear in the fabric's size, not quadratic.
+fn neighbourhoods(fabric: &Fabric, reach_mm: f64) -> Vec<Vec<Neighbour>> {
+    let cell = reach_mm.max(1e-3);
+    let key = |p: DVec3| (p / cell).floor().as_i64vec3().to_array();
+    let points: Vec<(usize, Neighbour)> = fabric
+        .yarns
+        .iter()
+        .enumerate()
+        .flat_map(|(m, y)| {
+            y.control_points.iter().map(move |&point| {
+                let n = Neighbour {
+                    point,
+                    material: y.material,
+                    radius_bits: y.radius_mm.to_bits(),
+                };
+                (m, n)
+            })
+        })
+        .collect();
+    let mut cubes: HashMap<[i64; 3], Vec<usize>> = HashMap::new();
+    for (i, (_, n)) in points.iter().enumerate() {
+        cubes.entry(key(n.point)).or_default().push(i);
+    }
+    // `taken[i] == j + 1`: point i is already in yarn j's neighbourhood.
+    let mut taken = vec![0usize; points.len()];
     fabric
         .yarns
         .iter()
         .enumerate()
-        .filter(|(m, _)| *m != j)
-        .flat_map(|(_, y)| {
-            y.control_points.iter().map(move |&point| Neighbour {
-                point,
-                material: y.material,
-                radius_bits: y.radius_mm.to_bits(),
-            })
+        .map(|(j, yarn)| {
+            let own = &yarn.control_points;
+            let segments: Vec<(DVec3, DVec3)> = if own.len() == 1 {
+                vec![(own[0], own[0])]
+            } else {
+                own.windows(2).map(|s| (s[0], s[1])).collect()
+            };
+            let mut found = Vec::new();
+            for (a, b) in segments {
+                let (lo, hi) = (key(a.min(b) - reach_mm), key(a.max(b) + reach_mm));
+                for x in lo[0]..=hi[0] {
+                    for y in lo[1]..=hi[1] {
+                        for z in lo[2]..=hi[2] {
+                            for &i in cubes.get(&[x, y, z]).into_iter().flatten() {
+                                let (m, n) = &points[i];
+                                if *m != j
+                                    && taken[i] != j + 1
+                                    && point_segment_distance(n.point, a, b) <= reach_mm
+                                {
+                                    taken[i] = j + 1;
+                                    found.push(*n);
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+            found
         })
-        .filter(|n| n.point.cmpge(lo).all() && n.point.cmple(hi).all() && near(n.point))
         .collect()
 }
 

@@ -204,6 +204,7 @@ pub fn run(args: BakeArgs, global: &GlobalArgs) -> anyhow::Result<()> {
                     "fingerprint": b.bake.fingerprint,
                     "yarns": b.bake.repeat.len(),
                     "baked_yarns": b.baked_yarns,
+                    "repeat_reach_mm": b.repeat_reach_mm,
                     "bytes": bytes,
                     "stage_seconds": b.seconds,
                 })
@@ -222,6 +223,7 @@ pub fn run(args: BakeArgs, global: &GlobalArgs) -> anyhow::Result<()> {
             })).collect::<Vec<_>>(),
             "yarns": first.bake.repeat.len(),
             "baked_yarns": first.baked_yarns,
+            "repeat_reach_mm": first.repeat_reach_mm,
             "bssrdf": run.bssrdf,
             "bytes": bytes.iter().sum::<usize>(),
             "weaves": weaves,
