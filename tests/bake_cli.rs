@@ -71,7 +71,7 @@ fn several_weaves_go_to_one_file_each_in_a_directory_whatever_the_thread_count()
 }
 
 #[test]
-fn several_weaves_need_a_directory_and_distinct_names() {
+fn several_weaves_need_a_directory_and_distinct_names_and_a_reach_must_be_a_length() {
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("a.bake");
     std::fs::write(&file, b"").unwrap();
@@ -81,6 +81,17 @@ fn several_weaves_need_a_directory_and_distinct_names() {
     let run = weavelight(&["bake", PAPER, PAPER, "--out", dir.path().to_str().unwrap()]);
     assert!(!run.status.success());
     assert!(String::from_utf8_lossy(&run.stderr).contains("both be baked to"));
+    let run = weavelight(&[
+        "bake",
+        PAPER,
+        "--repeat-reach",
+        "nan",
+        "--out",
+        file.to_str().unwrap(),
+    ]);
+    assert!(!run.status.success());
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(err.contains("repeat_reach_mm = NaN"), "{err}");
 }
 
 #[test]

@@ -2,6 +2,7 @@
 //! label of a sun position: through the library, at coarse settings so each test takes seconds.
 
 use std::path::Path;
+use weavelight::bake::repeat::RepeatClasses;
 use weavelight::bake::{self, BakeParams, store};
 use weavelight::light::interreflection::InterreflectionParams;
 use weavelight::light::radiance::{BakedLighting, RadianceGrid};
@@ -135,6 +136,9 @@ fn repeat_shared_bake_is_within_monte_carlo_noise_of_the_unshared_one_in_the_int
     assert!(small * 2 < full, "{small} vs {full} bytes");
     let back = store::load_for_weave(&b, &paper).unwrap();
     assert_eq!(&back.repeat, classes);
+    // A file without the table (every yarn baked, as files before sharing were) shares nothing.
+    let per_yarn = store::load_for_weave(&a, &paper).unwrap();
+    assert_eq!(per_yarn.repeat, RepeatClasses::unshared(40));
     for y in 0..40 {
         let rep = classes.representative(y);
         assert_eq!(
