@@ -83,7 +83,7 @@ fn main() {
             time: LocalTime::new(hour, 0, 0.0).unwrap(),
             ..SunParams::default()
         };
-        let suns = bake::sun_positions(&[(label.to_owned(), params)]).unwrap();
+        let suns = bake::sun_positions(&[params]).unwrap();
         let sun = suns[0].sun;
         for view in [View::Top, View::Oblique] {
             let camera =

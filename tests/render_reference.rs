@@ -644,7 +644,7 @@ fn refractive_and_mixed_tau_materials_are_refused() {
 fn baked_method_is_near_the_reference_on_the_paper_scene() {
     let path = std::path::Path::new("weaves/paper.toml");
     let s = scene(weave::load(path).unwrap());
-    let suns = bake::sun_positions(&[("12:00".into(), SunParams::default())]).unwrap();
+    let suns = bake::sun_positions(&[SunParams::default()]).unwrap();
     let cache = tempfile::tempdir().unwrap();
     let baked = bake::bake(
         path,
