@@ -94,9 +94,9 @@ pub fn geometry_warnings(
         .collect();
     if !deepest.is_empty() {
         warnings.push(
-            "yarns that pass through each other: where a float meets a side change the spline \
-             bends harder at the crossing than the clearance rule allows for, by a few µm at \
-             weaves at the clearance limit (docs/weave-files.md, known residual overlaps)"
+            "yarns that pass through each other: their crossings are closer than the clearance \
+             their radii need (docs/weave-files.md, \"Clearance\"), or control points given \
+             explicitly put them there"
                 .to_owned(),
         );
     }

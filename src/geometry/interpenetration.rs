@@ -2,9 +2,15 @@
 //! yarns) and shadow masks assume tubes never overlap, so a weave whose crossings are too low
 //! for its radii must be reported, with which yarns and where.
 //!
-//! Method: the sampled axis segments of all yarns go into a uniform grid of cells at least as
-//! large as the largest overlap distance; only segment pairs of different yarns sharing a cell
-//! are compared (each pair once: in the cell holding the low corner of their boxes' overlap).
+//! Method: the sampled axis of every yarn is cut into chunks of up to [`CHUNK_SEGMENTS`]
+//! consecutive segments (at most [`CHUNK_LENGTH_MM`] long), each under a box grown by half the
+//! largest overlap distance. The chunks go into a uniform grid (a sorted array of (cell, chunk)
+//! entries, cells about a chunk's size); chunk pairs of different yarns whose boxes overlap are
+//! compared once, in the cell holding the low corner of their boxes' overlap, cells in
+//! parallel. Within a pair only the segments whose own boxes meet the other chunk's box are
+//! compared, so a crossing costs a few segment pairs, and yarns that are not neighbours never
+//! meet. (The first version put every segment in a hash map of cells: 6.5 minutes on a
+//! 641 × 641 draft; see docs/weave-files.md for the figures.)
 //! Pairs whose polyline distance is within the overlap distance plus both sampling chord
 //! tolerances are refined by Newton's method on the two splines, so the decision is made on the
 //! exact axes: `|A(t_a) − B(t_b)| < r_a + r_b − tolerance`. Overlapping segment pairs of one yarn
@@ -15,9 +21,9 @@
 
 use super::FabricGeometry;
 use super::spline::CubicSpline;
+use super::uv::AxisSample;
 use glam::DVec3;
 use serde::Serialize;
-use std::collections::HashMap;
 
 /// Two yarns whose tubes overlap.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -34,103 +40,193 @@ pub struct Interpenetration {
     pub v_b_mm: f64,
 }
 
+/// Longest run of consecutive axis segments of one yarn grouped under one box, and the longest
+/// such run's extent along the yarn, mm: short enough that a chunk near a crossing holds few
+/// segments far from it, long enough that the grid holds few chunks.
+const CHUNK_SEGMENTS: usize = 16;
+const CHUNK_LENGTH_MM: f64 = 0.5;
+
 /// Every overlap deeper than `tolerance_mm` between tubes of different yarns.
 pub fn find(geometry: &FabricGeometry, tolerance_mm: f64) -> Vec<Interpenetration> {
+    use rayon::prelude::*;
     let yarns = geometry.yarns();
     let max_radius = yarns.iter().map(|y| y.radius()).fold(0.0, f64::max);
     let max_chord_error = geometry.options().chord_tolerance_mm;
     // Two segments can matter only when closer than this.
     let reach = 2.0 * max_radius + 2.0 * max_chord_error;
-    // Segment boxes (grown by half the reach each side) overlap iff their segments may be within
-    // `reach`; a cell size of about a segment's length keeps each box in few cells.
-    let segments: Vec<Segment> = yarns
-        .iter()
+    let grow = DVec3::splat(0.5 * reach);
+    // Chunks of consecutive segments with their boxes grown by half the reach: two segments
+    // closer than `reach` lie in chunks whose boxes overlap.
+    let chunks: Vec<Chunk> = yarns
+        .par_iter()
         .enumerate()
-        .flat_map(|(yarn, y)| {
-            y.surface().samples().windows(2).map(move |w| Segment {
-                yarn: yarn as u32,
-                a: w[0].position,
-                b: w[1].position,
-                t: (w[0].t, w[1].t),
+        .flat_map_iter(|(yarn, y)| chunks_of(yarn as u32, y.surface().samples(), grow))
+        .collect();
+    if chunks.is_empty() {
+        return Vec::new();
+    }
+    let mean_extent = chunks
+        .iter()
+        .map(|c| (c.hi - c.lo).max_element())
+        .sum::<f64>()
+        / chunks.len() as f64;
+    let cell = mean_extent.max(1e-9);
+    let cell_range = |c: &Chunk| {
+        (
+            (c.lo / cell).floor().as_ivec3(),
+            (c.hi / cell).floor().as_ivec3(),
+        )
+    };
+    // (cell, chunk) for every cell a chunk's box touches, sorted by cell: a flat array instead
+    // of a hash map of vectors (one allocation, cache-friendly runs, parallel sort).
+    let mut entries: Vec<(u64, u32)> = chunks
+        .par_iter()
+        .enumerate()
+        .flat_map_iter(|(id, c)| {
+            let (lo, hi) = cell_range(c);
+            (lo.x..=hi.x).flat_map(move |x| {
+                (lo.y..=hi.y)
+                    .flat_map(move |y| (lo.z..=hi.z).map(move |z| (cell_key(x, y, z), id as u32)))
             })
         })
         .collect();
-    if segments.is_empty() {
-        return Vec::new();
-    }
-    let mean_len = segments.iter().map(|s| s.a.distance(s.b)).sum::<f64>() / segments.len() as f64;
-    let cell = mean_len.max(reach).max(1e-9);
-    let grow = DVec3::splat(0.5 * reach);
-    let cell_range = |s: &Segment| {
-        let lo = ((s.a.min(s.b) - grow) / cell).floor().as_ivec3();
-        let hi = ((s.a.max(s.b) + grow) / cell).floor().as_ivec3();
-        (lo, hi)
-    };
-    let ranges: Vec<_> = segments.iter().map(cell_range).collect();
-    let mut cells: HashMap<[i32; 3], Vec<u32>> = HashMap::new();
-    for (id, &(lo, hi)) in ranges.iter().enumerate() {
-        for x in lo.x..=hi.x {
-            for y in lo.y..=hi.y {
-                for z in lo.z..=hi.z {
-                    cells.entry([x, y, z]).or_default().push(id as u32);
+    entries.par_sort_unstable();
+    let runs: Vec<&[(u64, u32)]> = entries.chunk_by(|a, b| a.0 == b.0).collect();
+    let contacts: Vec<Contact> = runs
+        .par_iter()
+        .flat_map_iter(|run| {
+            let key = run[0].0;
+            let mut found = Vec::new();
+            for (i, &(_, ia)) in run.iter().enumerate() {
+                for &(_, ib) in &run[i + 1..] {
+                    let (ca, cb) = (&chunks[ia as usize], &chunks[ib as usize]);
+                    if ca.yarn == cb.yarn || !ca.overlaps(cb) {
+                        continue;
+                    }
+                    // Visit each pair once: in the cell of the low corner of the boxes' overlap.
+                    let corner = ca.lo.max(cb.lo);
+                    let c = (corner / cell).floor().as_ivec3();
+                    if cell_key(c.x, c.y, c.z) != key {
+                        continue;
+                    }
+                    chunk_contacts(geometry, ca, cb, reach, tolerance_mm, &mut found);
                 }
             }
-        }
-    }
-    let mut contacts: Vec<Contact> = Vec::new();
-    for (key, ids) in &cells {
-        for (i, &ia) in ids.iter().enumerate() {
-            for &ib in &ids[i + 1..] {
-                let (sa, sb) = (&segments[ia as usize], &segments[ib as usize]);
-                if sa.yarn == sb.yarn {
-                    continue;
-                }
-                // Visit each pair once: in the cell of the low corner of the boxes' overlap.
-                let (la, lb) = (ranges[ia as usize].0, ranges[ib as usize].0);
-                if la.max(lb).to_array() != *key {
-                    continue;
-                }
-                let (ya, yb) = (&yarns[sa.yarn as usize], &yarns[sb.yarn as usize]);
-                let limit = ya.radius() + yb.radius();
-                let (d, fa, fb) = segment_distance(sa.a, sa.b, sb.a, sb.b);
-                if d >= limit + 2.0 * max_chord_error {
-                    continue;
-                }
-                let ta = sa.t.0 + fa * (sa.t.1 - sa.t.0);
-                let tb = sb.t.0 + fb * (sb.t.1 - sb.t.0);
-                let (ta, tb, d) =
-                    closest_on_splines(ya.surface().spline(), yb.surface().spline(), ta, tb);
-                if d < limit - tolerance_mm {
-                    let (sa, sb, ta, tb) = if sa.yarn < sb.yarn {
-                        (sa, sb, ta, tb)
-                    } else {
-                        (sb, sa, tb, ta)
-                    };
-                    let (ya, yb) = (&yarns[sa.yarn as usize], &yarns[sb.yarn as usize]);
-                    let (pa, pb) = (
-                        ya.surface().spline().position(ta),
-                        yb.surface().spline().position(tb),
-                    );
-                    contacts.push(Contact {
-                        yarn_a: sa.yarn,
-                        yarn_b: sb.yarn,
-                        v_a: ya.surface().spline().arc_length_at(ta),
-                        v_b: yb.surface().spline().arc_length_at(tb),
-                        position: 0.5 * (pa + pb),
-                        depth: limit - d,
-                    });
-                }
-            }
-        }
-    }
+            found
+        })
+        .collect();
     group_into_regions(contacts, |a, b| yarns[a].radius() + yarns[b].radius())
 }
 
-struct Segment {
+/// A cell's coordinates packed in one sortable key (21 bits each, offset to be non-negative:
+/// ±10⁶ cells of ≥ 0.1 mm, far beyond any cloth).
+fn cell_key(x: i32, y: i32, z: i32) -> u64 {
+    const OFFSET: i64 = 1 << 20;
+    const MASK: u64 = (1 << 21) - 1;
+    let f = |v: i32| ((v as i64 + OFFSET) as u64) & MASK;
+    (f(x) << 42) | (f(y) << 21) | f(z)
+}
+
+/// Consecutive axis segments of one yarn under one box (grown by `grow`).
+struct Chunk {
     yarn: u32,
-    a: DVec3,
-    b: DVec3,
-    t: (f64, f64),
+    /// Index of the first sample; the chunk holds segments `first .. first + count`.
+    first: u32,
+    count: u32,
+    lo: DVec3,
+    hi: DVec3,
+}
+
+impl Chunk {
+    fn overlaps(&self, other: &Chunk) -> bool {
+        self.lo.cmple(other.hi).all() && other.lo.cmple(self.hi).all()
+    }
+}
+
+fn chunks_of(yarn: u32, samples: &[AxisSample], grow: DVec3) -> Vec<Chunk> {
+    let mut out = Vec::new();
+    let segments = samples.len().saturating_sub(1);
+    let mut first = 0;
+    while first < segments {
+        let mut end = first + 1;
+        while end < segments
+            && end - first < CHUNK_SEGMENTS
+            && samples[first].position.distance(samples[end + 1].position) <= CHUNK_LENGTH_MM
+        {
+            end += 1;
+        }
+        let (lo, hi) = samples[first..=end].iter().fold(
+            (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+            |(lo, hi), s| (lo.min(s.position), hi.max(s.position)),
+        );
+        out.push(Chunk {
+            yarn,
+            first: first as u32,
+            count: (end - first) as u32,
+            lo: lo - grow,
+            hi: hi + grow,
+        });
+        first = end;
+    }
+    out
+}
+
+/// The segments of `a` and `b` closer than the overlap distance, refined on the splines; those
+/// deeper than `tolerance_mm` are pushed to `out`.
+fn chunk_contacts(
+    geometry: &FabricGeometry,
+    a: &Chunk,
+    b: &Chunk,
+    reach: f64,
+    tolerance_mm: f64,
+    out: &mut Vec<Contact>,
+) {
+    let yarns = geometry.yarns();
+    let max_chord_error = geometry.options().chord_tolerance_mm;
+    let (a, b) = if a.yarn < b.yarn { (a, b) } else { (b, a) };
+    let (ya, yb) = (&yarns[a.yarn as usize], &yarns[b.yarn as usize]);
+    let limit = ya.radius() + yb.radius();
+    let half = DVec3::splat(0.5 * reach);
+    // Segments of one chunk whose own grown box meets the other chunk's box.
+    let near = |c: &Chunk, other: &Chunk, samples: &[AxisSample]| -> Vec<usize> {
+        (c.first as usize..(c.first + c.count) as usize)
+            .filter(|&k| {
+                let (p, q) = (samples[k].position, samples[k + 1].position);
+                let (lo, hi) = (p.min(q) - half, p.max(q) + half);
+                lo.cmple(other.hi).all() && other.lo.cmple(hi).all()
+            })
+            .collect()
+    };
+    let (sa, sb) = (ya.surface().samples(), yb.surface().samples());
+    let (na, nb) = (near(a, b, sa), near(b, a, sb));
+    for &i in &na {
+        for &j in &nb {
+            let (d, fa, fb) = segment_distance(
+                sa[i].position,
+                sa[i + 1].position,
+                sb[j].position,
+                sb[j + 1].position,
+            );
+            if d >= limit + 2.0 * max_chord_error {
+                continue;
+            }
+            let ta = sa[i].t + fa * (sa[i + 1].t - sa[i].t);
+            let tb = sb[j].t + fb * (sb[j + 1].t - sb[j].t);
+            let (spline_a, spline_b) = (ya.surface().spline(), yb.surface().spline());
+            let (ta, tb, d) = closest_on_splines(spline_a, spline_b, ta, tb);
+            if d < limit - tolerance_mm {
+                let (pa, pb) = (spline_a.position(ta), spline_b.position(tb));
+                out.push(Contact {
+                    yarn_a: a.yarn,
+                    yarn_b: b.yarn,
+                    v_a: spline_a.arc_length_at(ta),
+                    v_b: spline_b.arc_length_at(tb),
+                    position: 0.5 * (pa + pb),
+                    depth: limit - d,
+                });
+            }
+        }
+    }
 }
 
 struct Contact {

@@ -10,15 +10,17 @@
 //!   (`(i + ½)·weft pitch`). The cloth's mid-plane is `z = 0`.
 //! - At the crossing of end `j` and pick `i` the upper yarn's axis is at `+h` and the lower's at
 //!   `−h`, `h = (r_warp_j + r_weft_i)/2`: the two round yarns touch and do not overlap.
-//! - Each yarn has a control point at every crossing and one on every cell boundary between
-//!   crossings, at the mean height of its two neighbours: a yarn that floats over several
-//!   crossings stays up between them, one that changes sides passes through the mid-plane there.
+//! - Each yarn has a control point at every crossing and, between crossings, points pinned to a
+//!   C² design path ([`Stretch`]): level at the crossings, flat along a float, crossing the
+//!   mid-plane between two crossings where it changes sides.
 //!   The first and last points lie on the edges of the cloth, so a yarn's points span the cloth's
 //!   whole width `W` and, when the pattern tiles the cloth, `last − first = W` along the yarn
 //!   (see [`YarnPath::periodic`]).
 
 use super::{YarnPath, YarnSet};
 use glam::DVec3;
+use std::collections::HashMap;
+use std::f64::consts::PI;
 use std::fmt::Write as _;
 use thiserror::Error;
 
@@ -322,29 +324,175 @@ fn crossing_heights(warp_over: bool, r_warp: f64, r_weft: f64) -> (f64, f64) {
     if warp_over { (h, -h) } else { (-h, h) }
 }
 
+/// Heights of warp end `j`'s axis at its crossings with every pick, in order.
+fn warp_heights(
+    interlacing: &Interlacing,
+    warp: &ThreadSet,
+    weft: &ThreadSet,
+    j: usize,
+) -> Vec<f64> {
+    (0..weft.len())
+        .map(|i| {
+            crossing_heights(
+                interlacing.warp_over(i, j),
+                warp.radius_mm[j],
+                weft.radius_mm[i],
+            )
+            .0
+        })
+        .collect()
+}
+
+/// Heights of weft pick `i`'s axis at its crossings with every end, in order.
+fn weft_heights(
+    interlacing: &Interlacing,
+    warp: &ThreadSet,
+    weft: &ThreadSet,
+    i: usize,
+) -> Vec<f64> {
+    (0..warp.len())
+        .map(|j| {
+            crossing_heights(
+                interlacing.warp_over(i, j),
+                warp.radius_mm[j],
+                weft.radius_mm[i],
+            )
+            .1
+        })
+        .collect()
+}
+
 /// Points per stretch between neighbouring crossings (besides the crossings themselves) at
 /// which the path is pinned to its design shape; see [`path_points`].
-const SHAPE_POINTS_PER_STRETCH: usize = 5;
+const SHAPE_POINTS_PER_STRETCH: usize = 9;
 
-/// Height of a yarn's design path a fraction `s ∈ [0, 1]` of the way from a crossing at height
-/// `from` to the next at `to`: a half cosine, flat at both crossings (a float, `from == to`,
-/// stays flat). Its curvature at a crossing is `|from − to| π²/(2 d²)` for crossings `d` apart,
-/// the bound [`CLEARANCE_PER_RADII`] is derived from.
-fn design_height(from: f64, to: f64, s: f64) -> f64 {
-    0.5 * (from + to) + 0.5 * (from - to) * (std::f64::consts::PI * s).cos()
+/// A yarn's design path between two neighbouring crossings, `length` apart along the yarn:
+/// from height `from` to `to`, level at both crossings (`z' = 0`), with the second derivatives
+/// `z''` there (mm⁻¹) that the neighbouring stretches share, so that the whole path is C².
+///
+/// Why the curvature must be continuous: the interpolating spline through the pinned points is
+/// C², so where the design path's curvature jumps (a half cosine next to a flat float) the
+/// spline cannot follow, rings, and cut up to 7 µm into the crossing yarn. With `z''`
+/// continuous it follows to well below a micrometre.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Stretch {
+    from: f64,
+    to: f64,
+    from_z2: f64,
+    to_z2: f64,
+    length: f64,
+}
+
+impl Stretch {
+    /// True when the yarn passes from over to under (or back) in this stretch.
+    fn changes_sides(&self) -> bool {
+        (self.from > 0.0) != (self.to > 0.0)
+    }
+
+    /// `z''` of the half cosine `m + a cos(π s)` from `from` to `to`, at the start and the end.
+    fn half_cosine_z2(&self) -> (f64, f64) {
+        let c = 0.5 * (self.from - self.to) * PI * PI / (self.length * self.length);
+        (-c, c)
+    }
+
+    /// True when the shape is exactly the half cosine (both ends have its curvature), as
+    /// between two side changes of equal length: the plain weave's path.
+    fn is_half_cosine(&self) -> bool {
+        let (a, b) = self.half_cosine_z2();
+        let close = |x: f64, y: f64| (x - y).abs() <= 1e-12 * (1.0 + y.abs());
+        close(self.from_z2, a) && close(self.to_z2, b)
+    }
+
+    /// Height a fraction `s ∈ [0, 1]` of the way along: the half cosine when the end
+    /// curvatures are its own, otherwise the quintic Hermite with the given values, zero slopes
+    /// and end second derivatives (a float between two floats is flat; a side change between two
+    /// floats is the "smootherstep" `10s³ − 15s⁴ + 6s⁵`).
+    fn height(&self, s: f64) -> f64 {
+        if self.is_half_cosine() {
+            return 0.5 * (self.from + self.to) + 0.5 * (self.from - self.to) * (PI * s).cos();
+        }
+        let (s2, s3) = (s * s, s * s * s);
+        let t = 1.0 - s;
+        let rise = s3 * (10.0 - 15.0 * s + 6.0 * s2);
+        let l2 = self.length * self.length;
+        self.from
+            + (self.to - self.from) * rise
+            + 0.5 * l2 * (self.from_z2 * s2 * t * t * t + self.to_z2 * s3 * t * t)
+    }
+
+    /// The end second derivatives in units of the unit shape that goes from +1 to −1 over
+    /// `s ∈ [0, 1]` (the half cosine: `(−π², π²)`); invariant when every radius is scaled by one
+    /// factor, which is what lets [`check`] compute one fitting scale.
+    fn unit_end_z2(&self) -> (f64, f64) {
+        let half = 0.5 * (self.from - self.to);
+        let l2 = self.length * self.length;
+        (self.from_z2 * l2 / half, self.to_z2 * l2 / half)
+    }
+}
+
+/// The design stretches of one yarn from the heights at its crossings (in order) and their
+/// positions along it; a periodic yarn has one more, from the last crossing to the first of the
+/// next repeat (`width` further on).
+///
+/// `z''` at a crossing: 0 where either neighbouring stretch stays on one side (a float, or the
+/// flat lead-out of an open yarn), since a float is flat; between two side changes, the half
+/// cosine's value of the longer stretch (the gentler bend), so that a uniform plain weave keeps
+/// its half cosine exactly.
+fn stretches(heights: &[f64], centres: &[f64], width: f64, periodic: bool) -> Vec<Stretch> {
+    let n = heights.len();
+    let count = if periodic { n } else { n.saturating_sub(1) };
+    let mut out: Vec<Stretch> = (0..count)
+        .map(|k| {
+            let next = (k + 1) % n;
+            let wrap = if next == 0 { width } else { 0.0 };
+            Stretch {
+                from: heights[k],
+                to: heights[next],
+                from_z2: 0.0,
+                to_z2: 0.0,
+                length: centres[next] + wrap - centres[k],
+            }
+        })
+        .collect();
+    // Crossing k lies between stretch k − 1 (ending there) and stretch k (starting there).
+    for k in 0..n {
+        let before = if k > 0 {
+            Some(k - 1)
+        } else if periodic {
+            Some(count - 1)
+        } else {
+            None
+        };
+        let after = (k < count).then_some(k);
+        let (Some(b), Some(a)) = (before, after) else {
+            continue;
+        };
+        if b == a || !(out[b].changes_sides() && out[a].changes_sides()) {
+            continue;
+        }
+        let (end_of_before, start_of_after) =
+            (out[b].half_cosine_z2().1, out[a].half_cosine_z2().0);
+        let z2 = if end_of_before.abs() <= start_of_after.abs() {
+            end_of_before
+        } else {
+            start_of_after
+        };
+        out[b].to_z2 = z2;
+        out[a].from_z2 = z2;
+    }
+    out
 }
 
 /// Control points along one yarn, given the heights at its crossings (in order) and the cells
 /// of the yarns it crosses; `along` places a (position along the yarn, height) in space.
 ///
-/// Between two crossings the yarn follows [`design_height`], pinned at
-/// [`SHAPE_POINTS_PER_STRETCH`] points, one of them the cell boundary. Pinning only the
-/// crossings and the boundary (as at first) let the interpolating spline overshoot where a
-/// float meets a side change: it bent harder than the half cosine at the crossing and cut up
-/// to 23 µm into the crossing yarn (2 × 2 basket, 2/2 twill, satin 5). With the shape pinned
-/// the spline stays within a fraction of a micrometre of the design path. A periodic yarn
-/// continues across the cloth's edges to the wrapped crossing; an open one stays flat from its
-/// first and last crossings to the edges.
+/// Between two crossings the yarn follows its [`Stretch`], pinned at
+/// [`SHAPE_POINTS_PER_STRETCH`] points, one of them the cell boundary. (Pinning only the
+/// crossings and the boundary, as at first, let the interpolating spline overshoot where a float
+/// meets a side change by up to 23 µm; pinning a half cosine still left 7 µm, from the jump in
+/// its curvature at such a crossing; the C² stretches leave none.) A periodic yarn continues
+/// across the cloth's edges to the wrapped crossing; an open one stays flat from its first and
+/// last crossings to the edges.
 fn path_points(
     heights: &[f64],
     boundaries: &[f64],
@@ -354,11 +502,13 @@ fn path_points(
 ) -> Vec<DVec3> {
     let n = heights.len();
     let width = boundaries[n];
+    let shapes = stretches(heights, centres, width, periodic);
     let mut points = Vec::with_capacity((SHAPE_POINTS_PER_STRETCH + 1) * (n + 1));
-    // The stretch from crossing at `(c0, h0)` to `(c1, h1)`, restricted to `[lo, hi]` along
-    // the yarn: shape points at even fractions of each half (crossing → boundary → crossing),
-    // so that the boundary `b` is always one of them.
-    let stretch = |c0: f64, h0: f64, b: f64, c1: f64, h1: f64, lo: f64, hi: f64| {
+    // Stretch `shape` starting at crossing position `c0`, restricted to `[lo, hi]` along the
+    // yarn: shape points at even fractions of each half (crossing → boundary → crossing), so
+    // that the boundary `b` is always one of them.
+    let stretch = |shape: &Stretch, c0: f64, b: f64, lo: f64, hi: f64| {
+        let c1 = c0 + shape.length;
         let half = SHAPE_POINTS_PER_STRETCH / 2;
         let mut xs: Vec<f64> = (1..=half)
             .map(|k| c0 + (b - c0) * k as f64 / (half + 1) as f64)
@@ -367,17 +517,15 @@ fn path_points(
             .collect();
         xs.retain(|&x| x >= lo - 1e-12 && x <= hi + 1e-12);
         xs.into_iter()
-            .map(|x| along(x, design_height(h0, h1, (x - c0) / (c1 - c0))))
+            .map(|x| along(x, shape.height((x - c0) / shape.length)))
             .collect::<Vec<_>>()
     };
     if periodic {
         // From the last crossing, wrapped to before the cloth, to the first.
         points.extend(stretch(
+            &shapes[n - 1],
             centres[n - 1] - width,
-            heights[n - 1],
             0.0,
-            centres[0],
-            heights[0],
             0.0,
             width,
         ));
@@ -388,11 +536,9 @@ fn path_points(
         points.push(along(centres[k], heights[k]));
         if k + 1 < n {
             points.extend(stretch(
+                &shapes[k],
                 centres[k],
-                heights[k],
                 boundaries[k + 1],
-                centres[k + 1],
-                heights[k + 1],
                 f64::NEG_INFINITY,
                 f64::INFINITY,
             ));
@@ -400,15 +546,7 @@ fn path_points(
     }
     if periodic {
         // From the last crossing to the first, wrapped to after the cloth.
-        points.extend(stretch(
-            centres[n - 1],
-            heights[n - 1],
-            width,
-            centres[0] + width,
-            heights[0],
-            0.0,
-            width,
-        ));
+        points.extend(stretch(&shapes[n - 1], centres[n - 1], width, 0.0, width));
     } else {
         points.push(along(boundaries[n], heights[n - 1]));
     }
@@ -432,16 +570,7 @@ pub fn yarn_paths(
     let (warp_bounds, weft_bounds) = (warp.boundaries_mm(), weft.boundaries_mm());
     let mut yarns = Vec::with_capacity(warp.len() + weft.len());
     for (j, &y) in warp_centres.iter().enumerate() {
-        let heights: Vec<f64> = (0..weft.len())
-            .map(|i| {
-                crossing_heights(
-                    interlacing.warp_over(i, j),
-                    warp.radius_mm[j],
-                    weft.radius_mm[i],
-                )
-                .0
-            })
-            .collect();
+        let heights = warp_heights(interlacing, warp, weft, j);
         yarns.push(YarnPath {
             set: YarnSet::Warp,
             index: j,
@@ -458,16 +587,7 @@ pub fn yarn_paths(
         });
     }
     for (i, &x) in weft_centres.iter().enumerate() {
-        let heights: Vec<f64> = (0..warp.len())
-            .map(|j| {
-                crossing_heights(
-                    interlacing.warp_over(i, j),
-                    warp.radius_mm[j],
-                    weft.radius_mm[i],
-                )
-                .1
-            })
-            .collect();
+        let heights = weft_heights(interlacing, warp, weft, i);
         yarns.push(YarnPath {
             set: YarnSet::Weft,
             index: i,
@@ -487,10 +607,96 @@ pub fn yarn_paths(
 }
 
 /// How far apart two crossings must be, in units of the sum of the radii there, for a yarn that
-/// changes sides between them not to cut into the yarns it crosses. A yarn bending from `+h` to
-/// `−h` over a distance `d` follows about `h cos(π s/d)`; at a crossing its curvature `h π²/d²`
-/// must not exceed `1/(r_warp + r_weft)` = `1/(2h)`, which gives `d ≥ π/√2 · (r_warp + r_weft)`.
-pub const CLEARANCE_PER_RADII: f64 = std::f64::consts::PI / std::f64::consts::SQRT_2;
+/// changes sides between them along a half cosine not to cut into the yarns it crosses. A yarn
+/// bending from `+h` to `−h` over a distance `d` as `h cos(π s/d)` has curvature `h π²/d²` at a
+/// crossing, which must not exceed `1/(r_warp + r_weft)` = `1/(2h)`: `d ≥ π/√2 · (r_warp +
+/// r_weft)`. Other stretch shapes have their own bound, [`side_change_clearance`].
+pub const CLEARANCE_PER_RADII: f64 = PI / std::f64::consts::SQRT_2;
+
+/// The smallest `d / (r_warp + r_weft)` at which a side change shaped like `stretch` clears both
+/// yarns it crosses: the half cosine's [`CLEARANCE_PER_RADII`], otherwise found by bisection on
+/// the unit shape (`h = 1`, the crossed yarns' axes at `(0, −1)` and `(d, 1)`, every point of
+/// the path at least `2h` from both). A side change between two floats (the smootherstep)
+/// needs 1.841, one between a float and a side change 2.291 (both measured by the unit test).
+fn side_change_clearance(stretch: &Stretch) -> f64 {
+    if stretch.is_half_cosine() {
+        return CLEARANCE_PER_RADII;
+    }
+    let (z2_start, z2_end) = stretch.unit_end_z2();
+    let unit = Stretch {
+        from: 1.0,
+        to: -1.0,
+        from_z2: z2_start / 4.0,
+        to_z2: z2_end / 4.0,
+        length: 2.0,
+    };
+    // `unit` has length 2 and half-height 1, so `unit_end_z2` is unchanged; its shape
+    // stretched to a length `2λ` is `(2λ s, g(s))`.
+    clearance_of_unit_shape(|s| unit.height(s))
+}
+
+/// Largest `|g''|` of a side change's unit shape (from +1 to −1 over `s ∈ [0, 1]`), by second
+/// differences on a fine grid (the half cosine: π²).
+fn unit_max_z2(stretch: &Stretch) -> f64 {
+    const SAMPLES: usize = 2048;
+    let (z2_start, z2_end) = stretch.unit_end_z2();
+    let unit = Stretch {
+        from: 1.0,
+        to: -1.0,
+        from_z2: z2_start / 4.0,
+        to_z2: z2_end / 4.0,
+        length: 2.0,
+    };
+    let step = 1.0 / SAMPLES as f64;
+    let interior = (1..SAMPLES).map(|k| {
+        let s = k as f64 * step;
+        ((unit.height(s + step) - 2.0 * unit.height(s) + unit.height(s - step)) / (step * step))
+            .abs()
+    });
+    interior
+        .chain([z2_start.abs(), z2_end.abs()])
+        .fold(0.0, f64::max)
+}
+
+/// Largest `|d²/ds²|` of the smootherstep `10s³ − 15s⁴ + 6s⁵` (at `s = ½ ∓ √3/6`): `10/√3`.
+const SMOOTHERSTEP_MAX_Z2: f64 = 5.773_502_691_896_258;
+
+/// Largest radius × curvature a design path may reach: a tube folds onto itself on the inside of
+/// a bend at 1; 5 % is kept for the interpolating spline, which follows the design curvature to
+/// about a percent, and for the tube mesh's facets.
+pub const FOLD_LIMIT: f64 = 0.95;
+
+/// Bisection for the smallest `λ = d/(2h)` at which the path `(2λ s, g(s))`, `s ∈ [0, 1]`
+/// (`h = 1`, from `g(0) = 1` to `g(1) = −1`), stays at least 2 from `(0, −1)` and `(2λ, 1)`.
+fn clearance_of_unit_shape(g: impl Fn(f64) -> f64) -> f64 {
+    const SAMPLES: usize = 8192;
+    let profile: Vec<(f64, f64)> = (0..=SAMPLES)
+        .map(|k| {
+            let s = k as f64 / SAMPLES as f64;
+            (s, g(s))
+        })
+        .collect();
+    let clears = |lambda: f64| {
+        let d = 2.0 * lambda;
+        profile.iter().all(|&(s, z)| {
+            let x = d * s;
+            x.hypot(z + 1.0) >= 2.0 - 1e-12 && (d - x).hypot(1.0 - z) >= 2.0 - 1e-12
+        })
+    };
+    let (mut lo, mut hi) = (0.0, 4.0);
+    while !clears(hi) && hi < 1e3 {
+        hi *= 2.0;
+    }
+    for _ in 0..48 {
+        let mid = 0.5 * (lo + hi);
+        if clears(mid) {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    hi
+}
 
 /// One kind of geometric defect found by [`check`], with how often it occurs and the worst case.
 #[derive(Clone, Debug, PartialEq)]
@@ -507,8 +713,12 @@ pub struct Defect {
 pub struct CheckReport {
     /// Neighbouring threads of one set closer than the sum of their radii.
     pub overlaps: Option<Defect>,
-    /// Side changes between crossings closer than [`CLEARANCE_PER_RADII`] × (sum of radii).
+    /// Side changes between crossings closer than their shape's clearance × (sum of radii), see
+    /// [`CLEARANCE_PER_RADII`].
     pub tight_crossings: Option<Defect>,
+    /// Stretches whose design path bends tighter than [`FOLD_LIMIT`] / radius (the tube would
+    /// fold on the inside of the bend); the ratio is the radius scale that fixes it.
+    pub folds: Option<Defect>,
     /// Warp ends that lie over (or under) every pick, then weft picks likewise: not held.
     pub unbound_ends: Vec<usize>,
     pub unbound_picks: Vec<usize>,
@@ -527,10 +737,18 @@ impl CheckReport {
                 d.count, d.worst_where, d.worst_ratio
             ));
         }
+        if let Some(d) = &self.folds {
+            out.push(format!(
+                "{} stretch(es) between crossings bend tighter than {FOLD_LIMIT} / radius (the tube folds on the inside of the bend); worst: {}, radius × curvature {:.3}",
+                d.count,
+                d.worst_where,
+                FOLD_LIMIT / (d.worst_ratio * d.worst_ratio)
+            ));
+        }
         if let Some(d) = &self.tight_crossings {
             out.push(format!(
-                "{} side change(s) between crossings are too close for round yarns to pass without cutting into the yarns they cross (need spacing ≥ {:.3} × sum of radii); worst: {}, ratio {:.3} of that",
-                d.count, CLEARANCE_PER_RADII, d.worst_where, d.worst_ratio
+                "{} side change(s) between crossings are too close for round yarns to pass without cutting into the yarns they cross; worst: {}, ratio {:.3} of that",
+                d.count, d.worst_where, d.worst_ratio
             ));
         }
         for (set, list) in [
@@ -626,6 +844,7 @@ pub fn check(
 ) -> CheckReport {
     let mut overlaps = DefectTally::new();
     let mut tight = DefectTally::new();
+    let mut folds = DefectTally::new();
     for (set, threads, wraps) in [
         ("warp ends", warp, periodic_weft),
         ("weft picks", weft, periodic_warp),
@@ -643,41 +862,74 @@ pub fn check(
             overlaps.see(gap / radii, || format!("{set} {k} and {next}"));
         }
     }
-    // A warp end changes sides between picks i and i+1 when the matrix differs there.
-    let sum = |i: usize, j: usize| warp.radius_mm[j] + weft.radius_mm[i];
+    // Every side change, with the shape its yarn will be given (`yarn_paths` builds the same
+    // stretches), needs its own clearance; shapes repeat, so each is computed once.
     let (ends, picks) = (warp.len(), weft.len());
-    let pick_pairs = if periodic_warp && picks > 1 {
-        picks
-    } else {
-        picks.saturating_sub(1)
+    let mut unit_shapes: HashMap<(u64, u64), (f64, f64)> = HashMap::new();
+    // (clearance, largest |z''| of the unit shape) of a side change.
+    let mut unit_shape = |s: &Stretch| {
+        let (a, b) = s.unit_end_z2();
+        *unit_shapes
+            .entry((a.to_bits(), b.to_bits()))
+            .or_insert_with(|| (side_change_clearance(s), unit_max_z2(s)))
     };
+    // Scale of the radii at which a yarn of radius `r` bends at FOLD_LIMIT / r on stretch `s`:
+    // `r` and the heights both scale, so `r |z''|` goes with the scale squared.
+    let mut see_fold = |s: &Stretch, r: f64, unit_max: f64, describe: &dyn Fn() -> String| {
+        let max_z2 = if s.changes_sides() {
+            0.5 * (s.from - s.to).abs() * unit_max / (s.length * s.length)
+        } else {
+            (s.to - s.from).abs() * SMOOTHERSTEP_MAX_Z2 / (s.length * s.length)
+        };
+        let bend = r * max_z2;
+        if bend > 0.0 {
+            folds.see((FOLD_LIMIT / bend).sqrt(), describe);
+        }
+    };
+    let (weft_centres, warp_centres) = (weft.centres_mm(), warp.centres_mm());
+    let (weft_width, warp_width) = (
+        weft.spacing_mm.iter().sum::<f64>(),
+        warp.spacing_mm.iter().sum::<f64>(),
+    );
+    let sum = |i: usize, j: usize| warp.radius_mm[j] + weft.radius_mm[i];
     for j in 0..ends {
-        for i in 0..pick_pairs {
+        let heights = warp_heights(interlacing, warp, weft, j);
+        let shapes = stretches(&heights, &weft_centres, weft_width, periodic_warp);
+        for (i, s) in shapes.iter().enumerate() {
             let next = (i + 1) % picks;
-            if interlacing.warp_over(i, j) != interlacing.warp_over(next, j) {
-                let d = (weft.spacing_mm[i] + weft.spacing_mm[next]) / 2.0;
-                let need = CLEARANCE_PER_RADII * sum(i, j).max(sum(next, j));
-                tight.see(d / need, || {
-                    format!("warp end {j} between picks {i} and {next}")
-                });
+            let describe = || format!("warp end {j} between picks {i} and {next}");
+            if !s.changes_sides() {
+                see_fold(s, warp.radius_mm[j], 0.0, &describe);
+                continue;
             }
+            let (factor, unit_max) = unit_shape(s);
+            see_fold(s, warp.radius_mm[j], unit_max, &describe);
+            let need = factor * sum(i, j).max(sum(next, j));
+            tight.see(s.length / need, || {
+                format!(
+                    "warp end {j} between picks {i} and {next} (needs {factor:.3} × sum of radii)"
+                )
+            });
         }
     }
-    let end_pairs = if periodic_weft && ends > 1 {
-        ends
-    } else {
-        ends.saturating_sub(1)
-    };
     for i in 0..picks {
-        for j in 0..end_pairs {
+        let heights = weft_heights(interlacing, warp, weft, i);
+        let shapes = stretches(&heights, &warp_centres, warp_width, periodic_weft);
+        for (j, s) in shapes.iter().enumerate() {
             let next = (j + 1) % ends;
-            if interlacing.warp_over(i, j) != interlacing.warp_over(i, next) {
-                let d = (warp.spacing_mm[j] + warp.spacing_mm[next]) / 2.0;
-                let need = CLEARANCE_PER_RADII * sum(i, j).max(sum(i, next));
-                tight.see(d / need, || {
-                    format!("weft pick {i} between ends {j} and {next}")
-                });
+            let describe = || format!("weft pick {i} between ends {j} and {next}");
+            if !s.changes_sides() {
+                see_fold(s, weft.radius_mm[i], 0.0, &describe);
+                continue;
             }
+            let (factor, unit_max) = unit_shape(s);
+            see_fold(s, weft.radius_mm[i], unit_max, &describe);
+            let need = factor * sum(i, j).max(sum(i, next));
+            tight.see(s.length / need, || {
+                format!(
+                    "weft pick {i} between ends {j} and {next} (needs {factor:.3} × sum of radii)"
+                )
+            });
         }
     }
     let unbound_ends = (0..ends)
@@ -686,10 +938,15 @@ pub fn check(
     let unbound_picks = (0..picks)
         .filter(|&i| (1..ends).all(|j| interlacing.warp_over(i, j) == interlacing.warp_over(i, 0)))
         .collect();
-    let fitting_scale = overlaps.min_ratio().min(tight.min_ratio()).min(1.0);
+    let fitting_scale = overlaps
+        .min_ratio()
+        .min(tight.min_ratio())
+        .min(folds.min_ratio())
+        .min(1.0);
     CheckReport {
         overlaps: overlaps.defect(),
         tight_crossings: tight.defect(),
+        folds: folds.defect(),
         unbound_ends,
         unbound_picks,
         fitting_scale,
@@ -847,6 +1104,78 @@ mod tests {
         let limit = CLEARANCE_PER_RADII * sum_of_radii;
         assert!(closest(1.001 * limit) >= sum_of_radii - 1e-12);
         assert!(closest(0.99 * limit) < sum_of_radii - 1e-6);
+    }
+
+    #[test]
+    fn bisection_recovers_the_half_cosine_clearance_and_finds_the_quintic_ones() {
+        let cosine = clearance_of_unit_shape(|s| (PI * s).cos());
+        assert!((cosine - CLEARANCE_PER_RADII).abs() < 1e-5, "{cosine}");
+        let between_floats = Stretch {
+            from: 0.2,
+            to: -0.2,
+            from_z2: 0.0,
+            to_z2: 0.0,
+            length: 1.0,
+        };
+        let lambda = side_change_clearance(&between_floats);
+        assert!((lambda - 1.8407).abs() < 1e-3, "smootherstep: {lambda}");
+        // Float before, side change after: z'' 0 at the start, the half cosine's at the end.
+        let mut float_then_change = between_floats;
+        float_then_change.to_z2 = float_then_change.half_cosine_z2().1;
+        let lambda = side_change_clearance(&float_then_change);
+        assert!((lambda - 2.2910).abs() < 1e-3, "{lambda}");
+        // The same shape at another scale needs the same clearance (the fitting scale relies
+        // on it).
+        let scaled = Stretch {
+            from: 0.06,
+            to: -0.06,
+            from_z2: 0.0,
+            to_z2: 0.3 * float_then_change.to_z2,
+            length: 1.0,
+        };
+        assert!((side_change_clearance(&scaled) - lambda).abs() < 1e-9);
+    }
+
+    #[test]
+    fn design_path_is_level_at_crossings_with_continuous_curvature() {
+        // 2/2 twill heights with one float (+ +) next to side changes, and a plain stretch
+        // (+ − +) in an open yarn.
+        let heights = [0.2, 0.2, -0.2, 0.2, -0.2, -0.2];
+        let centres: Vec<f64> = (0..6).map(|k| k as f64 + 0.5).collect();
+        for periodic in [false, true] {
+            let shapes = stretches(&heights, &centres, 6.0, periodic);
+            assert_eq!(shapes.len(), if periodic { 6 } else { 5 });
+            for (k, s) in shapes.iter().enumerate() {
+                let z = |t: f64| s.height(t);
+                assert!((z(0.0) - s.from).abs() < 1e-15 && (z(1.0) - s.to).abs() < 1e-15);
+                let e = 1e-4;
+                // Slopes 0 and second derivatives as declared, at both ends (per s², so × L²).
+                for (t, z2) in [(0.0, s.from_z2), (1.0, s.to_z2)] {
+                    let (a, b) = if t == 0.0 { (t, t + e) } else { (t - e, t) };
+                    assert!(((z(b) - z(a)) / e).abs() < 1e-3, "stretch {k}: slope");
+                    let c = if t == 0.0 { t + e } else { t - e };
+                    let second = (z(c + e) - 2.0 * z(c) + z(c - e)) / (e * e);
+                    let want = z2 * s.length * s.length;
+                    assert!(
+                        (second - want).abs() < 1e-2 * (1.0 + want.abs()),
+                        "stretch {k}"
+                    );
+                }
+                // Neighbours agree on the crossing's z''.
+                if let Some(next) = shapes.get(k + 1) {
+                    assert_eq!(s.to_z2, next.from_z2);
+                }
+            }
+            // The float's ends are level (z'' = 0); crossings 2 and 3, each between two side
+            // changes, have the half cosine's curvature (bending towards the mid-plane), so the
+            // stretch between them is the half cosine exactly.
+            assert_eq!(shapes[0].to_z2, 0.0);
+            assert!(shapes[2].from_z2 > 0.0 && shapes[3].from_z2 < 0.0);
+            assert!(shapes[2].is_half_cosine());
+            assert!(!shapes[1].is_half_cosine() && !shapes[0].changes_sides());
+        }
+        let plain = stretches(&[0.2, -0.2], &[0.5, 1.5], 2.0, true);
+        assert!(plain.iter().all(Stretch::is_half_cosine));
     }
 
     #[test]

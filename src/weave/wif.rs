@@ -731,8 +731,7 @@ pub fn to_fabric(draft: &Draft, name: String, optics: &ColourOptics) -> (Fabric,
             String::new()
         };
         warnings.push(format!(
-            "radii scaled by {s:.3} (to {range}) so that round yarns neither overlap nor cut into the yarns they cross (a side change needs spacing ≥ {:.3} × sum of radii){thicker}",
-            pattern::CLEARANCE_PER_RADII
+            "radii scaled by {s:.3} (to {range}) so that round yarns neither overlap nor cut into the yarns they cross at side changes{thicker}"
         ));
         warp.scale_radii(s);
         weft.scale_radii(s);
