@@ -1,5 +1,5 @@
 //! `weavelight export`: a fabric's yarn tubes as a PLY or OBJ mesh for Blender and other
-//! renderers.
+//! renderers, or the whole scene (media, sun, camera) as a Mitsuba 3 scene directory.
 
 use super::GlobalArgs;
 use anyhow::Context;
@@ -8,16 +8,20 @@ use serde::Serialize;
 use std::path::{Path, PathBuf};
 use weavelight::geometry::export::{self, MeshFormat};
 use weavelight::geometry::{FabricGeometry, GeometryOptions};
+use weavelight::light::sun::{CivilDate, LocalTime, Sun};
+use weavelight::render::camera::{Camera, View};
+use weavelight::render::mitsuba;
 
 #[derive(Args, Debug)]
 pub struct ExportArgs {
     /// Weave to export: a weave file, or `builtin:patch` for the built-in 20 × 20 plain weave.
     #[arg(value_name = "FILE")]
     pub file: String,
-    /// Mesh format (default: from the extension of --out).
+    /// Format (default: from the extension of --out; `mitsuba` must be named).
     #[arg(long, value_enum)]
     pub format: Option<FormatArg>,
-    /// Output mesh file; written atomically (a temporary file renamed over it when complete).
+    /// Output mesh file, or directory for `mitsuba`; written atomically (a temporary file or
+    /// directory renamed over it when complete).
     #[arg(long, value_name = "PATH")]
     pub out: PathBuf,
     /// Write ASCII PLY instead of binary little-endian (PLY only).
@@ -35,6 +39,30 @@ pub struct ExportArgs {
     /// Print one JSON object (what was written, interpenetrations) instead of text.
     #[arg(long)]
     pub json: bool,
+    /// Mitsuba: local date, YYYY-MM-DD [default: 2026-06-21].
+    #[arg(long, value_name = "YYYY-MM-DD")]
+    pub date: Option<CivilDate>,
+    /// Mitsuba: local wall-clock time of the sun, HH:MM or HH:MM:SS.
+    #[arg(long, value_name = "HH:MM[:SS]", default_value = "12:00")]
+    pub time: LocalTime,
+    #[command(flatten)]
+    pub place: super::PlaceArgs,
+    /// Mitsuba: viewpoint, `top` (straight down) or `oblique` (45° from the south), framed as
+    /// `render` frames it.
+    #[arg(long, value_enum, default_value = "oblique")]
+    pub view: super::render::ViewArg,
+    /// Mitsuba: parallel projection instead of the 30° pinhole.
+    #[arg(long)]
+    pub orthographic: bool,
+    /// Mitsuba: image width in pixels.
+    #[arg(long, default_value_t = 512, value_name = "PX")]
+    pub width: usize,
+    /// Mitsuba: image height in pixels.
+    #[arg(long, default_value_t = 512, value_name = "PX")]
+    pub height: usize,
+    /// Mitsuba: samples per pixel of the exported sampler.
+    #[arg(long, default_value_t = 64, value_name = "N")]
+    pub spp: usize,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -43,6 +71,8 @@ pub enum FormatArg {
     Ply,
     /// Wavefront OBJ: v/vt/vn, one object per yarn.
     Obj,
+    /// Mitsuba 3 scene directory: scene.xml (media, sun, camera, volpath) and meshes/*.ply.
+    Mitsuba,
 }
 
 #[derive(Serialize)]
@@ -76,6 +106,13 @@ pub fn run(args: ExportArgs, global: &GlobalArgs) -> anyhow::Result<()> {
         FormatArg::Ply if args.ascii => MeshFormat::PlyAscii,
         FormatArg::Ply => MeshFormat::PlyBinary,
         FormatArg::Obj => MeshFormat::Obj,
+        FormatArg::Mitsuba => {
+            anyhow::ensure!(
+                !args.ascii,
+                "--ascii applies to PLY only (Mitsuba meshes are binary PLY)"
+            );
+            return run_mitsuba(args, global);
+        }
     };
     let fabric = super::load_fabric(&args.file, global.quiet)?;
     let options = GeometryOptions {
@@ -132,4 +169,82 @@ fn extension_format(path: &Path) -> Option<FormatArg> {
         "obj" => Some(FormatArg::Obj),
         _ => None,
     }
+}
+
+#[derive(Serialize)]
+struct MitsubaReport<'a> {
+    file: &'a str,
+    out: &'a Path,
+    format: &'static str,
+    #[serde(flatten)]
+    summary: mitsuba::MitsubaSummary,
+    sun: Sun,
+    interpenetrations: Vec<weavelight::geometry::interpenetration::Interpenetration>,
+    warnings: Vec<String>,
+}
+
+/// `--format mitsuba`: the scene directory.
+fn run_mitsuba(args: ExportArgs, global: &GlobalArgs) -> anyhow::Result<()> {
+    let fabric = super::load_fabric(&args.file, global.quiet)?;
+    let options = GeometryOptions {
+        sides: args.sides,
+        chord_tolerance_mm: args.chord_tolerance_mm,
+        max_segment_mm: args.max_segment_mm,
+        ..GeometryOptions::default()
+    };
+    let geometry = FabricGeometry::build(&fabric, &options)
+        .with_context(|| format!("building the yarn geometry of {}", args.file))?;
+    let interpenetrations = geometry.interpenetrations();
+    let warnings = super::geometry_warnings(&geometry, &interpenetrations);
+    let params = args.place.sun_params(args.date, args.time);
+    let sun = Sun::compute(&params).context("cannot place the sun")?;
+    let (lo, hi) = geometry.bounds();
+    let camera = Camera::framing(
+        View::from(args.view),
+        (lo.as_dvec3(), hi.as_dvec3()),
+        args.orthographic,
+        args.width,
+        args.height,
+    )?;
+    let comment = format!(
+        "weavelight {} Mitsuba 3 export of {} ({}), {} {} at {:.4} N {:.4} E (UTC{:+})",
+        env!("CARGO_PKG_VERSION"),
+        args.file,
+        fabric.name,
+        params.date,
+        params.time,
+        params.latitude_deg,
+        params.longitude_deg,
+        params.utc_offset_h
+    );
+    let summary = mitsuba::write_scene(
+        &args.out, &fabric, &geometry, &sun, &camera, args.spp, &comment,
+    )?;
+    if args.json {
+        let report = MitsubaReport {
+            file: &args.file,
+            out: &args.out,
+            format: "mitsuba",
+            summary,
+            sun,
+            interpenetrations,
+            warnings,
+        };
+        println!("{}", serde_json::to_string(&report)?);
+        return Ok(());
+    }
+    for w in &warnings {
+        eprintln!("warning: {w}");
+    }
+    if !global.quiet {
+        println!(
+            "wrote {}: {} yarns ({} PLY files), {} vertices, {} triangles",
+            summary.scene.display(),
+            summary.yarns,
+            summary.meshes.len(),
+            summary.vertices,
+            summary.triangles
+        );
+    }
+    Ok(())
 }

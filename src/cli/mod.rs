@@ -137,3 +137,28 @@ pub struct PlaceArgs {
     )]
     pub utc_offset: f64,
 }
+
+impl PlaceArgs {
+    /// The sun's parameters at local `time` on `date` (default: 21 June of
+    /// [`DEFAULT_YEAR`](weavelight::light::sun::DEFAULT_YEAR), the paper's midsummer) here:
+    /// what `render` and `export --format mitsuba` light their scenes with.
+    pub fn sun_params(
+        &self,
+        date: Option<weavelight::light::sun::CivilDate>,
+        time: weavelight::light::sun::LocalTime,
+    ) -> weavelight::light::sun::SunParams {
+        use weavelight::light::sun::{CivilDate, DEFAULT_YEAR, SunParams};
+        SunParams {
+            date: date.unwrap_or(CivilDate {
+                year: DEFAULT_YEAR,
+                month: 6,
+                day: 21,
+            }),
+            time,
+            utc_offset_h: self.utc_offset,
+            latitude_deg: self.lat,
+            longitude_deg: self.lon,
+            ..SunParams::default()
+        }
+    }
+}

@@ -23,7 +23,7 @@ use weavelight::geometry::{FabricGeometry, GeometryOptions};
 use weavelight::light::SurfaceRadiance;
 use weavelight::light::interreflection::InterreflectionParams;
 use weavelight::light::radiance::BakedLighting;
-use weavelight::light::sun::{CivilDate, DEFAULT_YEAR, LocalTime, SunParams};
+use weavelight::light::sun::{CivilDate, LocalTime, SunParams};
 use weavelight::rays::{RayBackend, select};
 use weavelight::render::camera::{Camera, View};
 use weavelight::render::direct::DirectSunLight;
@@ -196,7 +196,7 @@ fn input_kind(path: &Path) -> anyhow::Result<InputKind> {
     }
 }
 
-const NOON: LocalTime = LocalTime {
+pub(crate) const NOON: LocalTime = LocalTime {
     hour: 12,
     minute: 0,
     second: 0.0,
@@ -208,24 +208,9 @@ fn weave_suns(args: &RenderArgs) -> anyhow::Result<Vec<SunPosition>> {
         .times
         .clone()
         .unwrap_or_else(|| vec![args.time.unwrap_or(NOON)]);
-    let date = args.date.unwrap_or(CivilDate {
-        year: DEFAULT_YEAR,
-        month: 6,
-        day: 21,
-    });
     let suns: Vec<(String, SunParams)> = times
         .iter()
-        .map(|&time| {
-            let params = SunParams {
-                date,
-                time,
-                utc_offset_h: args.place.utc_offset,
-                latitude_deg: args.place.lat,
-                longitude_deg: args.place.lon,
-                ..SunParams::default()
-            };
-            (time.to_string(), params)
-        })
+        .map(|&time| (time.to_string(), args.place.sun_params(args.date, time)))
         .collect();
     bake::sun_positions(&suns).context("cannot render")
 }

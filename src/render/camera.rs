@@ -228,6 +228,10 @@ impl Camera {
     pub fn forward(&self) -> DVec3 {
         self.forward
     }
+    /// Unit image-plane axis pointing up in the image.
+    pub fn up(&self) -> DVec3 {
+        self.up
+    }
     pub fn projection(&self) -> Projection {
         self.projection
     }

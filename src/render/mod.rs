@@ -4,3 +4,4 @@ pub mod camera;
 pub mod direct;
 pub mod image;
 pub mod integrator;
+pub mod mitsuba;

@@ -1,0 +1,276 @@
+//! The scene as a Mitsuba 3 scene directory, for cross-rendering in a peer renderer:
+//! `DIR/scene.xml` (`version="3.0.0"`) and one binary PLY per yarn under `DIR/meshes/`.
+//!
+//! It lives with the renderer, not with the meshes ([`crate::geometry::export`]), because what
+//! it describes is the scene the renderer sees: the yarns' media, the sun and the camera.
+//!
+//! What the exported scene holds, in Mitsuba's terms (scene unit: 1 unit = 1 mm):
+//! - each yarn a `ply` shape with an interior `homogeneous` medium: `sigma_t` = τ (1/mm),
+//!   `albedo` the material's RGB single-scattering albedo, `isotropic` phase (`hg` with `g`
+//!   when the material has `hg_g ≠ 0`); its boundary a `null` BSDF (index-matched, the paper's
+//!   default) or a smooth `dielectric` with `int_ior` when the material has `ior`;
+//! - the sun a `directional` emitter travelling along `−Sun::direction()` with
+//!   `irradiance` = `Sun::rgb` (linear sRGB, W/m² at normal incidence);
+//! - the camera a `perspective` (vertical field of view, `fov_axis="y"`) or `orthographic`
+//!   sensor with the renderer's [`Camera`]'s eye, target and up, an `hdrfilm` of its size and
+//!   a box reconstruction filter; the `volpath` integrator.
+//!
+//! What it does not hold: the paper's `L1`, Phong surface reflection. Mitsuba 3 has no Phong
+//! BSDF (its `roughplastic`/`plastic` are microfacet/Fresnel models, not `K_d`, `K_s`, `c`), and
+//! a `null` boundary cannot carry one, so the exported scene is the yarns' volume transport
+//! only (what our `L2` + `L3` + shadowing approximate), plus refraction where `ior` is set. The
+//! sky is not exported either.
+
+use crate::geometry::FabricGeometry;
+use crate::geometry::export::{self, NamedMesh};
+use crate::light::sun::Sun;
+use crate::render::camera::{Camera, Projection};
+use crate::weave::Fabric;
+use glam::DVec3;
+use serde::Serialize;
+use std::fmt::Write as _;
+use std::io;
+use std::path::{Path, PathBuf};
+use thiserror::Error;
+
+#[derive(Debug, Error)]
+pub enum MitsubaError {
+    #[error("writing {path}: {source}")]
+    Io { path: PathBuf, source: io::Error },
+    #[error(
+        "the sun is below the horizon (apparent elevation {0:.2}°): nothing to light the scene"
+    )]
+    SunBelowHorizon(f64),
+    #[error("{0} must be at least 1")]
+    Samples(&'static str),
+}
+
+/// What [`write_scene`] wrote.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct MitsubaSummary {
+    pub scene: PathBuf,
+    pub meshes: Vec<PathBuf>,
+    pub yarns: usize,
+    pub vertices: usize,
+    pub triangles: usize,
+}
+
+/// Writes the scene directory `dir` for `fabric` (built as `geometry`) under `sun`, seen by
+/// `camera`, with `spp` samples per pixel. Atomic: everything is written into a temporary
+/// sibling directory which then replaces `dir` (an existing `dir` is moved aside first and
+/// removed after).
+pub fn write_scene(
+    dir: &Path,
+    fabric: &Fabric,
+    geometry: &FabricGeometry,
+    sun: &Sun,
+    camera: &Camera,
+    spp: usize,
+    comment: &str,
+) -> Result<MitsubaSummary, MitsubaError> {
+    if !sun.above_horizon {
+        return Err(MitsubaError::SunBelowHorizon(sun.apparent_elevation_deg));
+    }
+    if spp == 0 {
+        return Err(MitsubaError::Samples("samples per pixel"));
+    }
+    let io_err = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source| MitsubaError::Io { path, source }
+    };
+    let name = dir
+        .file_name()
+        .map_or_else(|| "scene".to_owned(), |n| n.to_string_lossy().into_owned());
+    let parent = dir
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let tmp = parent.join(format!(".{name}.tmp-{}", std::process::id()));
+    if tmp.exists() {
+        std::fs::remove_dir_all(&tmp).map_err(io_err(&tmp))?;
+    }
+    std::fs::create_dir_all(tmp.join("meshes")).map_err(io_err(&tmp))?;
+    let result = (|| {
+        let meshes = export::yarn_meshes(geometry);
+        let mut files = Vec::with_capacity(meshes.len());
+        for m in &meshes {
+            let relative = PathBuf::from("meshes").join(format!("{}.ply", m.name));
+            let path = tmp.join(&relative);
+            crate::io::write_atomically(&path, |out| {
+                export::write_ply(out, std::slice::from_ref(m), true, comment)
+            })
+            .map_err(io_err(&path))?;
+            files.push(relative);
+        }
+        let xml = scene_xml(fabric, geometry, &meshes, &files, sun, camera, spp, comment);
+        let scene = tmp.join("scene.xml");
+        crate::io::write_atomically(&scene, |out| io::Write::write_all(out, xml.as_bytes()))
+            .map_err(io_err(&scene))?;
+        Ok((meshes, files))
+    })();
+    let (meshes, files) = match result {
+        Ok(r) => r,
+        Err(e) => {
+            let _ = std::fs::remove_dir_all(&tmp);
+            return Err(e);
+        }
+    };
+    let old = parent.join(format!(".{name}.old-{}", std::process::id()));
+    let had_old = dir.exists();
+    if had_old {
+        std::fs::rename(dir, &old).map_err(io_err(dir))?;
+    }
+    std::fs::rename(&tmp, dir).map_err(io_err(dir))?;
+    if had_old {
+        std::fs::remove_dir_all(&old).map_err(io_err(&old))?;
+    }
+    Ok(MitsubaSummary {
+        scene: dir.join("scene.xml"),
+        meshes: files.iter().map(|f| dir.join(f)).collect(),
+        yarns: meshes.len(),
+        vertices: meshes.iter().map(|m| m.mesh.positions.len()).sum(),
+        triangles: meshes.iter().map(|m| m.mesh.triangles.len()).sum(),
+    })
+}
+
+/// `x, y, z` with enough digits to round-trip an f64.
+fn vec3(v: DVec3) -> String {
+    format!("{:?}, {:?}, {:?}", v.x, v.y, v.z)
+}
+
+fn rgb(c: [f64; 3]) -> String {
+    format!("{:?}, {:?}, {:?}", c[0], c[1], c[2])
+}
+
+/// Characters XML does not allow in attribute values or comments, replaced.
+fn escape(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+        .replace("--", "- -")
+}
+
+#[allow(clippy::too_many_arguments)]
+fn scene_xml(
+    fabric: &Fabric,
+    geometry: &FabricGeometry,
+    meshes: &[NamedMesh],
+    files: &[PathBuf],
+    sun: &Sun,
+    camera: &Camera,
+    spp: usize,
+    comment: &str,
+) -> String {
+    let mut x = String::new();
+    let w = &mut x;
+    let _ = writeln!(w, "<?xml version=\"1.0\" encoding=\"utf-8\"?>");
+    let _ = writeln!(
+        w,
+        "<!-- {}\n     Scene unit: 1 unit = 1 mm (sigma_t in 1/mm).\n     Included: every yarn as a PLY tube with an interior homogeneous medium (sigma_t = tau,\n     albedo, isotropic or Henyey-Greenstein phase), an index-matched (null) or dielectric\n     boundary; the sun as a directional emitter (irradiance = linear-sRGB colour, W/m2);\n     the camera; the volpath integrator.\n     Not included: the paper's L1 Phong surface reflection (Mitsuba 3 has no Phong BSDF and a\n     null boundary carries none) and the sky. -->",
+        escape(comment)
+    );
+    let _ = writeln!(w, "<scene version=\"3.0.0\">");
+    let _ = writeln!(
+        w,
+        "  <integrator type=\"volpath\">\n    <integer name=\"max_depth\" value=\"-1\"/>\n  </integrator>"
+    );
+    // Sensor.
+    let target = camera.eye() + camera.forward();
+    let (kind, fov, scale) = match camera.projection() {
+        Projection::Perspective { vertical_fov_deg } => {
+            ("perspective", Some(vertical_fov_deg), None)
+        }
+        Projection::Orthographic { height_mm } => {
+            // Mitsuba's orthographic sensor sees x ∈ [−1, 1] (and y over the aspect) in camera
+            // space: scale by half the image width in mm.
+            let aspect = camera.width() as f64 / camera.height() as f64;
+            ("orthographic", None, Some(0.5 * height_mm * aspect))
+        }
+    };
+    let _ = writeln!(w, "  <sensor type=\"{kind}\">");
+    if let Some(fov) = fov {
+        let _ = writeln!(
+            w,
+            "    <float name=\"fov\" value=\"{fov:?}\"/>\n    <string name=\"fov_axis\" value=\"y\"/>"
+        );
+    }
+    let _ = writeln!(w, "    <transform name=\"to_world\">");
+    if let Some(s) = scale {
+        let _ = writeln!(w, "      <scale x=\"{s:?}\" y=\"{s:?}\" z=\"1\"/>");
+    }
+    let _ = writeln!(
+        w,
+        "      <lookat origin=\"{}\" target=\"{}\" up=\"{}\"/>\n    </transform>",
+        vec3(camera.eye()),
+        vec3(target),
+        vec3(camera.up())
+    );
+    let _ = writeln!(
+        w,
+        "    <sampler type=\"independent\">\n      <integer name=\"sample_count\" value=\"{spp}\"/>\n    </sampler>"
+    );
+    let _ = writeln!(
+        w,
+        "    <film type=\"hdrfilm\">\n      <integer name=\"width\" value=\"{}\"/>\n      <integer name=\"height\" value=\"{}\"/>\n      <string name=\"pixel_format\" value=\"rgb\"/>\n      <rfilter type=\"box\"/>\n    </film>\n  </sensor>",
+        camera.width(),
+        camera.height()
+    );
+    // Sun.
+    let _ = writeln!(
+        w,
+        "  <!-- sun: azimuth {:.3} deg, apparent elevation {:.3} deg -->\n  <emitter type=\"directional\">\n    <vector name=\"direction\" value=\"{}\"/>\n    <rgb name=\"irradiance\" value=\"{}\"/>\n  </emitter>",
+        sun.azimuth_deg,
+        sun.apparent_elevation_deg,
+        vec3(-sun.direction()),
+        rgb(sun.rgb)
+    );
+    // One medium per material.
+    for (k, m) in fabric.materials.iter().enumerate() {
+        let _ = writeln!(
+            w,
+            "  <medium type=\"homogeneous\" id=\"medium_{k}\">\n    <!-- material {} -->\n    <float name=\"sigma_t\" value=\"{:?}\"/>\n    <rgb name=\"albedo\" value=\"{}\"/>\n    <float name=\"scale\" value=\"1\"/>",
+            escape(&m.name),
+            m.tau_per_mm,
+            rgb(m.albedo)
+        );
+        if m.hg_g == 0.0 {
+            let _ = writeln!(w, "    <phase type=\"isotropic\"/>");
+        } else {
+            let _ = writeln!(
+                w,
+                "    <phase type=\"hg\">\n      <float name=\"g\" value=\"{:?}\"/>\n    </phase>",
+                m.hg_g
+            );
+        }
+        let _ = writeln!(w, "  </medium>");
+    }
+    // One shape per yarn.
+    for (k, (mesh, file)) in meshes.iter().zip(files).enumerate() {
+        let material = geometry.yarns()[k].material();
+        let ior = fabric.materials[material].ior;
+        let _ = writeln!(
+            w,
+            "  <shape type=\"ply\" id=\"{}\">\n    <string name=\"filename\" value=\"{}\"/>",
+            mesh.name,
+            file.to_string_lossy().replace('\\', "/")
+        );
+        match ior {
+            None => {
+                let _ = writeln!(w, "    <bsdf type=\"null\"/>");
+            }
+            Some(n) => {
+                let _ = writeln!(
+                    w,
+                    "    <bsdf type=\"dielectric\">\n      <float name=\"int_ior\" value=\"{n:?}\"/>\n      <float name=\"ext_ior\" value=\"1.0\"/>\n    </bsdf>"
+                );
+            }
+        }
+        let _ = writeln!(
+            w,
+            "    <ref name=\"interior\" id=\"medium_{material}\"/>\n  </shape>"
+        );
+    }
+    let _ = writeln!(w, "</scene>");
+    x
+}
