@@ -363,7 +363,9 @@ fn weft_heights(
 }
 
 /// Points per stretch between neighbouring crossings (besides the crossings themselves) at
-/// which the path is pinned to its design shape; see [`path_points`].
+/// which the path is pinned to its design shape; see [`path_points`]. Odd, so that the cell
+/// boundary is one of them. Measured on WIF drafts scaled to the clearance limit: 5 points leave
+/// the spline 1.3 µm into the crossing yarn, 9 points 0.024 µm (docs/weave-files.md).
 const SHAPE_POINTS_PER_STRETCH: usize = 9;
 
 /// A yarn's design path between two neighbouring crossings, `length` apart along the yarn:
@@ -610,7 +612,8 @@ pub fn yarn_paths(
 /// changes sides between them along a half cosine not to cut into the yarns it crosses. A yarn
 /// bending from `+h` to `−h` over a distance `d` as `h cos(π s/d)` has curvature `h π²/d²` at a
 /// crossing, which must not exceed `1/(r_warp + r_weft)` = `1/(2h)`: `d ≥ π/√2 · (r_warp +
-/// r_weft)`. Other stretch shapes have their own bound, [`side_change_clearance`].
+/// r_weft)`. Other stretch shapes have their own bound (`side_change_clearance`, used by
+/// [`check`]).
 pub const CLEARANCE_PER_RADII: f64 = PI / std::f64::consts::SQRT_2;
 
 /// The smallest `d / (r_warp + r_weft)` at which a side change shaped like `stretch` clears both
