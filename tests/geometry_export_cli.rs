@@ -306,7 +306,7 @@ fn bad_input_is_refused_clearly() {
         ),
         (
             &["export", "builtin:patch", "--out", "x.stl"],
-            "pass --format ply or --format obj",
+            "pass --format ply, obj or mitsuba",
         ),
         (
             &["export", "builtin:patch", "--out", "x.obj", "--ascii"],

@@ -364,4 +364,12 @@ fn refractive_forward_scattering_silk_and_a_night_sun() {
     let stderr = String::from_utf8_lossy(&night.stderr);
     assert!(stderr.contains("below the horizon"), "{stderr}");
     assert!(!dir.path().join("night").exists());
+
+    let file = dir.path().join("a-file");
+    std::fs::write(&file, "keep me").unwrap();
+    let onto_file = export(&weave("paper.toml"), &file, &[]);
+    assert!(!onto_file.status.success());
+    let stderr = String::from_utf8_lossy(&onto_file.stderr);
+    assert!(stderr.contains("is not a directory"), "{stderr}");
+    assert_eq!(std::fs::read_to_string(&file).unwrap(), "keep me");
 }

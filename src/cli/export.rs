@@ -94,7 +94,7 @@ pub fn run(args: ExportArgs, global: &GlobalArgs) -> anyhow::Result<()> {
     let format = match (args.format, extension_format(&args.out)) {
         (Some(f), _) | (None, Some(f)) => f,
         (None, None) => anyhow::bail!(
-            "cannot tell the format from {}: pass --format ply or --format obj",
+            "cannot tell the format from {}: pass --format ply, obj or mitsuba",
             args.out.display()
         ),
     };

@@ -43,6 +43,8 @@ pub enum MitsubaError {
     SunBelowHorizon(f64),
     #[error("{0} must be at least 1")]
     Samples(&'static str),
+    #[error("{0} exists and is not a directory: the Mitsuba export writes a directory")]
+    NotADirectory(PathBuf),
 }
 
 /// What [`write_scene`] wrote.
@@ -73,6 +75,9 @@ pub fn write_scene(
     }
     if spp == 0 {
         return Err(MitsubaError::Samples("samples per pixel"));
+    }
+    if dir.exists() && !dir.is_dir() {
+        return Err(MitsubaError::NotADirectory(dir.to_path_buf()));
     }
     let io_err = |path: &Path| {
         let path = path.to_path_buf();
