@@ -350,6 +350,70 @@ fn closest_on_splines(a: &CubicSpline, b: &CubicSpline, s0: f64, t0: f64) -> (f6
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::weave::Fabric;
+    use crate::weave::pattern::{Pattern, ThreadSet, yarn_paths};
+
+    /// Every segment pair of every yarn pair, no grid, no chunk boxes: what [`find`] must equal.
+    fn find_brute_force(geometry: &FabricGeometry, tolerance_mm: f64) -> Vec<Interpenetration> {
+        let yarns = geometry.yarns();
+        let max_radius = yarns.iter().map(|y| y.radius()).fold(0.0, f64::max);
+        let reach = 2.0 * max_radius + 2.0 * geometry.options().chord_tolerance_mm;
+        let whole = |k: usize| Chunk {
+            yarn: k as u32,
+            first: 0,
+            count: (yarns[k].surface().samples().len() - 1) as u32,
+            lo: DVec3::splat(f64::NEG_INFINITY),
+            hi: DVec3::splat(f64::INFINITY),
+        };
+        let mut contacts = Vec::new();
+        for a in 0..yarns.len() {
+            for b in a + 1..yarns.len() {
+                chunk_contacts(
+                    geometry,
+                    &whole(a),
+                    &whole(b),
+                    reach,
+                    tolerance_mm,
+                    &mut contacts,
+                );
+            }
+        }
+        group_into_regions(contacts, |a, b| yarns[a].radius() + yarns[b].radius())
+    }
+
+    #[test]
+    fn chunked_grid_search_finds_what_brute_force_finds() {
+        // A 2/1 twill with radii too large for its pitch: overlaps at side changes, and the
+        // crossings touching everywhere (found at tolerance 0).
+        let tile = Pattern::Twill { over: 2, under: 1 }
+            .repeat_tile()
+            .unwrap()
+            .tiled(6, 6);
+        let warp = ThreadSet::uniform(6, 0.9, 0.22, 0);
+        let weft = ThreadSet::uniform(6, 0.8, 0.18, 0);
+        let fabric = Fabric {
+            name: "tight twill".into(),
+            materials: Vec::new(),
+            yarns: yarn_paths(&tile, &warp, &weft, true, true),
+            repeat: None,
+        };
+        let geometry =
+            FabricGeometry::build(&fabric, &super::super::GeometryOptions::default()).unwrap();
+        for tolerance in [0.0, 1e-3] {
+            let key = |v: Vec<Interpenetration>| {
+                let mut k: Vec<_> = v
+                    .iter()
+                    .map(|p| (p.yarn_a, p.yarn_b, p.depth_mm.to_bits()))
+                    .collect();
+                k.sort();
+                k
+            };
+            let fast = key(find(&geometry, tolerance));
+            let slow = key(find_brute_force(&geometry, tolerance));
+            assert!(!slow.is_empty(), "the case has overlaps");
+            assert_eq!(fast, slow, "tolerance {tolerance}");
+        }
+    }
 
     #[test]
     fn segment_distance_cases() {
