@@ -17,7 +17,7 @@
 //! Thickness larger than spacing — common, since drafting programs give the yarn's free
 //! diameter while in cloth it flattens — cannot be flattened here (yarn tubes are round), so
 //! [`to_fabric`] scales every radius by one factor, the largest that leaves neighbours side by
-//! side and crossings clear ([`pattern::check`]), and says so in a warning.
+//! side, crossings clear and bends unfolded ([`pattern::check`]), and says so in a warning.
 
 use super::pattern::{self, Interlacing, ThreadSet};
 use super::{Fabric, Material};
