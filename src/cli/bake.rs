@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 use weavelight::bake::{self, BakeParams, Stage, store};
 use weavelight::light::interreflection::InterreflectionParams;
-use weavelight::light::sun::{CivilDate, DEFAULT_YEAR, LocalTime, SunParams};
+use weavelight::light::sun::{CivilDate, LocalTime, SunParams};
 
 /// Defaults: the paper's two times (12:00 and 17:00) on 21 June 2026 in Moscow (UTC+3).
 #[derive(Args, Debug)]
@@ -83,11 +83,6 @@ pub fn sun_params(
     date: Option<CivilDate>,
     place: &super::PlaceArgs,
 ) -> anyhow::Result<Vec<SunParams>> {
-    let date = date.unwrap_or(CivilDate {
-        year: DEFAULT_YEAR,
-        month: 6,
-        day: 21,
-    });
     anyhow::ensure!(!times.is_empty(), "--times needs at least one time");
     times
         .iter()
@@ -96,14 +91,7 @@ pub fn sun_params(
                 .trim()
                 .parse()
                 .with_context(|| format!("--times {label}"))?;
-            Ok(SunParams {
-                date,
-                time,
-                utc_offset_h: place.utc_offset,
-                latitude_deg: place.lat,
-                longitude_deg: place.lon,
-                ..SunParams::default()
-            })
+            Ok(place.sun_params(date, time))
         })
         .collect()
 }

@@ -95,9 +95,9 @@ pub fn geometry_warnings(
         .collect();
     if !deepest.is_empty() {
         warnings.push(
-            "yarns that pass through each other: where a float meets a side change the spline \
-             bends harder at the crossing than the clearance rule allows for, by a few µm at \
-             weaves at the clearance limit (docs/weave-files.md, known residual overlaps)"
+            "yarns that pass through each other: their crossings are closer than the clearance \
+             their radii need (docs/weave-files.md, \"Clearance\"), or control points given \
+             explicitly put them there"
                 .to_owned(),
         );
     }
@@ -137,4 +137,29 @@ pub struct PlaceArgs {
         allow_negative_numbers = true
     )]
     pub utc_offset: f64,
+}
+
+impl PlaceArgs {
+    /// The sun's parameters at local `time` on `date` (default: 21 June of
+    /// [`DEFAULT_YEAR`](weavelight::light::sun::DEFAULT_YEAR), the paper's midsummer) here:
+    /// what `render` and `export --format mitsuba` light their scenes with.
+    pub fn sun_params(
+        &self,
+        date: Option<weavelight::light::sun::CivilDate>,
+        time: weavelight::light::sun::LocalTime,
+    ) -> weavelight::light::sun::SunParams {
+        use weavelight::light::sun::{CivilDate, DEFAULT_YEAR, SunParams};
+        SunParams {
+            date: date.unwrap_or(CivilDate {
+                year: DEFAULT_YEAR,
+                month: 6,
+                day: 21,
+            }),
+            time,
+            utc_offset_h: self.utc_offset,
+            latitude_deg: self.lat,
+            longitude_deg: self.lon,
+            ..SunParams::default()
+        }
+    }
 }

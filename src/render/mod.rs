@@ -4,4 +4,5 @@ pub mod camera;
 pub mod direct;
 pub mod image;
 pub mod integrator;
+pub mod mitsuba;
 pub mod reference;

@@ -17,7 +17,7 @@
 //! Thickness larger than spacing — common, since drafting programs give the yarn's free
 //! diameter while in cloth it flattens — cannot be flattened here (yarn tubes are round), so
 //! [`to_fabric`] scales every radius by one factor, the largest that leaves neighbours side by
-//! side and crossings clear ([`pattern::check`]), and says so in a warning.
+//! side, crossings clear and bends unfolded ([`pattern::check`]), and says so in a warning.
 
 use super::pattern::{self, Interlacing, ThreadSet};
 use super::{Fabric, Material};
@@ -731,8 +731,7 @@ pub fn to_fabric(draft: &Draft, name: String, optics: &ColourOptics) -> (Fabric,
             String::new()
         };
         warnings.push(format!(
-            "radii scaled by {s:.3} (to {range}) so that round yarns neither overlap nor cut into the yarns they cross (a side change needs spacing ≥ {:.3} × sum of radii){thicker}",
-            pattern::CLEARANCE_PER_RADII
+            "radii scaled by {s:.3} (to {range}) so that round yarns neither overlap nor cut into the yarns they cross at side changes{thicker}"
         ));
         warp.scale_radii(s);
         weft.scale_radii(s);
