@@ -27,6 +27,7 @@ fn a_bake_round_trips_and_a_changed_weave_is_refused() {
             seed: 3,
         },
         backend: "obvhs-segments".into(),
+        incident_cells: None,
     };
     let baked = bake::bake(&weave, &suns, &params, None, &|_| {}).unwrap();
     let out = dir.path().join("paper.bake");

@@ -9,7 +9,7 @@ pub mod store;
 
 use crate::geometry::{FabricGeometry, GeometryError, GeometryOptions};
 use crate::light::interreflection::{self, InterreflectionParams, LitYarn};
-use crate::light::radiance::{BakedLighting, Phong, YarnLighting};
+use crate::light::radiance::{BakedLighting, Phong, RadianceGrid, YarnLighting};
 use crate::light::shadow::{ShadowError, ShadowMask};
 use crate::light::subsurface::SubsurfaceKernel;
 use crate::light::sun::{Sun, SunError, SunParams};
@@ -33,9 +33,15 @@ pub struct BakeParams {
     pub uv_spacing_mm: f64,
     /// Photons per incident direction of each material's F.
     pub photons_per_direction: u64,
+    /// L3's estimator; `rays_per_cell = 0` turns L3 off (its grids are zero).
     pub interreflection: InterreflectionParams,
     /// Ray backend name (see `rays::select`).
     pub backend: String,
+    /// Incident-direction cells `[θ_l, φ_l]` of each material's F; `None`: F's default
+    /// (16 × 16, the paper's). Left out of the file when `None`, so older bakes keep their
+    /// fingerprint.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub incident_cells: Option<[usize; 2]>,
 }
 
 impl Default for BakeParams {
@@ -45,6 +51,7 @@ impl Default for BakeParams {
             photons_per_direction: DEFAULT_BAKE_PHOTONS,
             interreflection: InterreflectionParams::default(),
             backend: default_backend().to_owned(),
+            incident_cells: None,
         }
     }
 }
@@ -184,11 +191,13 @@ pub fn bake(
             reason: "must be at least 2",
         });
     }
-    if params.interreflection.rays_per_cell == 0 {
+    if let Some(cells) = params.incident_cells
+        && cells.contains(&0)
+    {
         return Err(BakeError::Param {
-            name: "rays_per_cell",
-            value: "0".into(),
-            reason: "must be at least 1",
+            name: "incident_cells",
+            value: format!("{cells:?}"),
+            reason: "needs at least one cell in θ_l and in φ_l",
         });
     }
     let bytes = std::fs::read(weave_path).map_err(|error| BakeError::Read {
@@ -227,7 +236,7 @@ pub fn bake(
     let mut reports = Vec::new();
     for &(material, radius_bits) in &keys {
         let m = &fabric.materials[material];
-        let bssrdf = BssrdfParams {
+        let mut bssrdf = BssrdfParams {
             photons_per_direction: params.photons_per_direction,
             ..BssrdfParams::for_material(m, f64::from_bits(radius_bits)).map_err(|source| {
                 BakeError::Medium {
@@ -236,6 +245,10 @@ pub fn bake(
                 }
             })?
         };
+        if let Some([theta_l, phi_l]) = params.incident_cells {
+            bssrdf.grid.theta_l = theta_l;
+            bssrdf.grid.phi_l = phi_l;
+        }
         let (f, cached) =
             cached_bssrdf(&bssrdf, cache_dir).map_err(|source| BakeError::Bssrdf {
                 name: m.name.clone(),
@@ -286,14 +299,20 @@ pub fn bake(
                 l2: &l2[y],
             })
             .collect();
-        let l3 = interreflection::one_bounce(
-            &geometry,
-            backend.as_ref(),
-            &lit,
-            to_sun,
-            irradiance,
-            &params.interreflection,
-        );
+        let l3 = if params.interreflection.rays_per_cell == 0 {
+            l2.iter()
+                .map(|g| RadianceGrid::zeros(g.nu(), g.nv()))
+                .collect()
+        } else {
+            interreflection::one_bounce(
+                &geometry,
+                backend.as_ref(),
+                &lit,
+                to_sun,
+                irradiance,
+                &params.interreflection,
+            )
+        };
         let yarns = masks
             .into_iter()
             .zip(l2)

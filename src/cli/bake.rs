@@ -42,7 +42,7 @@ pub struct BakeArgs {
     /// Photons per incident direction of each material's BSSRDF F.
     #[arg(long, default_value_t = bake::DEFAULT_BAKE_PHOTONS)]
     pub photons: u64,
-    /// Hemisphere rays per L2-grid cell for L3.
+    /// Hemisphere rays per L2-grid cell for L3 (0: no L3).
     #[arg(long, default_value_t = InterreflectionParams::default().rays_per_cell)]
     pub l3_rays: u32,
     /// Seed of L3's random streams (the bake is identical for any --threads).
@@ -96,6 +96,7 @@ pub fn run(args: BakeArgs, global: &GlobalArgs) -> anyhow::Result<()> {
             .backend
             .clone()
             .unwrap_or_else(|| bake::default_backend().to_owned()),
+        incident_cells: None,
     };
 
     let bar = if global.quiet || args.json {

@@ -86,7 +86,7 @@ pub struct RenderArgs {
     /// Bake: photons per incident direction of each material's BSSRDF F (WEAVE input).
     #[arg(long, value_name = "N", default_value_t = bake::DEFAULT_BAKE_PHOTONS)]
     pub photons: u64,
-    /// Bake: hemisphere rays per L2-grid cell for L3 (WEAVE input).
+    /// Bake: hemisphere rays per L2-grid cell for L3, 0 for none (WEAVE input).
     #[arg(long, value_name = "N", default_value_t = InterreflectionParams::default().rays_per_cell)]
     pub l3_rays: u32,
     /// Bake: seed of L3's random streams (WEAVE input).
@@ -336,6 +336,7 @@ pub fn run(args: RenderArgs, global: &GlobalArgs) -> anyhow::Result<()> {
                         .backend
                         .clone()
                         .unwrap_or_else(|| bake::default_backend().to_owned()),
+                    incident_cells: None,
                 };
                 let bar = if hidden {
                     ProgressBar::hidden()

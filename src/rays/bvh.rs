@@ -176,6 +176,7 @@ impl Boundable for TriangleBox {
 /// N-gon triangle tubes in an obvhs CwBvh (`obvhs-mesh`).
 pub struct ObvhsMesh {
     soup: YarnTriangles,
+    sides: usize,
     bvh: CwBvh,
     /// Scene box, for starting attenuation traversals ahead of every surface.
     scene: (DVec3, DVec3),
@@ -201,7 +202,12 @@ impl ObvhsMesh {
                     hi.max(Vec3::from(b.0.max).as_dvec3()),
                 )
             });
-        Ok(Self { soup, bvh, scene })
+        Ok(Self {
+            soup,
+            sides,
+            bvh,
+            scene,
+        })
     }
 
     fn triangle(&self, primitive_index: usize) -> usize {
@@ -230,7 +236,7 @@ impl ObvhsMesh {
 
 impl RayBackend for ObvhsMesh {
     fn name(&self) -> &'static str {
-        "obvhs-mesh"
+        super::select::mesh_backend_name("obvhs-mesh", self.sides)
     }
 
     fn closest_hit(&self, ray: &Ray) -> Option<Hit> {

@@ -102,6 +102,39 @@ pub const KNOWN: &[BackendInfo] = &[
     },
 ];
 
+/// The mesh backends with other polygons than the hexagon, `embree-mesh-N` and `obvhs-mesh-N`
+/// for N = 8, 12, 24: what `weavelight chart` compares against the round curves. Kept out of
+/// [`KNOWN`] so that `check` and the benchmarks keep their set; [`info`] and [`backends`]
+/// know them.
+pub const MESH_VARIANTS: &[BackendInfo] = &[
+    mesh_variant("embree-mesh-8", 8, Precision::F32),
+    mesh_variant("embree-mesh-12", 12, Precision::F32),
+    mesh_variant("embree-mesh-24", 24, Precision::F32),
+    mesh_variant("obvhs-mesh-8", 8, Precision::F64),
+    mesh_variant("obvhs-mesh-12", 12, Precision::F64),
+    mesh_variant("obvhs-mesh-24", 24, Precision::F64),
+];
+
+const fn mesh_variant(name: &'static str, sides: usize, precision: Precision) -> BackendInfo {
+    BackendInfo {
+        name,
+        shape: TubeShape::Polygon(sides),
+        precision,
+        brute_force: false,
+    }
+}
+
+/// The name of the `family` (`"embree-mesh"` or `"obvhs-mesh"`) backend with `sides`-gon
+/// tubes: the family's own name for the hexagon, `family-N` for a [`MESH_VARIANTS`] entry,
+/// and the family name for any other count (which [`backends`] never builds).
+pub fn mesh_backend_name(family: &'static str, sides: usize) -> &'static str {
+    KNOWN
+        .iter()
+        .chain(MESH_VARIANTS)
+        .find(|b| b.shape == TubeShape::Polygon(sides) && b.name.starts_with(family))
+        .map_or(family, |b| b.name)
+}
+
 #[derive(Debug, Error)]
 pub enum SelectError {
     #[error("unknown ray backend {name:?} (known: {known})")]
@@ -118,10 +151,16 @@ pub enum SelectError {
 pub fn info(name: &str) -> Result<&'static BackendInfo, SelectError> {
     KNOWN
         .iter()
+        .chain(MESH_VARIANTS)
         .find(|b| b.name == name)
         .ok_or_else(|| SelectError::Unknown {
             name: name.to_owned(),
-            known: KNOWN.iter().map(|b| b.name).collect::<Vec<_>>().join(", "),
+            known: KNOWN
+                .iter()
+                .chain(MESH_VARIANTS)
+                .map(|b| b.name)
+                .collect::<Vec<_>>()
+                .join(", "),
         })
 }
 
@@ -155,10 +194,14 @@ fn build(tubes: &[YarnTube], name: &str) -> Result<Box<dyn RayBackend>, SelectEr
         "analytic-capsules" => Box::new(AnalyticCapsules::new(tubes).map_err(wrap)?),
         "analytic-mesh" => Box::new(AnalyticMesh::new(tubes, MESH_SIDES).map_err(wrap)?),
         "obvhs-segments" => Box::new(ObvhsSegments::new(tubes).map_err(wrap)?),
-        "obvhs-mesh" => Box::new(ObvhsMesh::new(tubes, MESH_SIDES).map_err(wrap)?),
+        obvhs if obvhs.starts_with("obvhs-mesh") => {
+            Box::new(ObvhsMesh::new(tubes, polygon_sides(info)).map_err(wrap)?)
+        }
         embree if embree.starts_with("embree-") => {
             let shape = match embree {
-                "embree-mesh" => EmbreeShape::Mesh { sides: MESH_SIDES },
+                mesh if mesh.starts_with("embree-mesh") => EmbreeShape::Mesh {
+                    sides: polygon_sides(info),
+                },
                 other => EmbreeShape::from_backend_name(other)
                     .unwrap_or_else(|| unreachable!("{other} is listed in KNOWN")),
             };
@@ -171,4 +214,14 @@ fn build(tubes: &[YarnTube], name: &str) -> Result<Box<dyn RayBackend>, SelectEr
         }
         other => unreachable!("backend {other} is listed in KNOWN but has no constructor"),
     })
+}
+
+fn polygon_sides(info: &BackendInfo) -> usize {
+    match info.shape {
+        TubeShape::Polygon(sides) => sides,
+        other => unreachable!(
+            "{} is listed as a mesh backend with shape {other:?}",
+            info.name
+        ),
+    }
 }

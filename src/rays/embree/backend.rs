@@ -119,7 +119,9 @@ impl TubeShape {
         match self {
             TubeShape::Curve => "embree-curve",
             TubeShape::Linear => "embree-linear",
-            TubeShape::Mesh { .. } => "embree-mesh",
+            TubeShape::Mesh { sides } => {
+                crate::rays::select::mesh_backend_name("embree-mesh", sides)
+            }
             TubeShape::Segments => "embree-segments",
         }
     }
