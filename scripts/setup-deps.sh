@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # Installs the Debian packages weavelight builds against, when they are missing:
-# Embree 3.13 (the ray-query library) and libclang (bindgen reads Embree's header with it).
+# Embree 3.13 (the ray-query library), libclang (bindgen reads Embree's header with it) and
+# the DejaVu fonts (the text of `weavelight chart`'s PNG and SVG charts).
 set -euo pipefail
 
-packages=(libembree-dev libclang-dev)
+packages=(libembree-dev libclang-dev fonts-dejavu-core)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -13,6 +13,7 @@
 #![deny(unsafe_code)]
 
 pub mod bake;
+pub mod chart;
 pub mod geometry;
 pub mod light;
 pub mod optics;

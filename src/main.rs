@@ -35,6 +35,8 @@ enum Command {
     BakeBssrdf(cli::bake_bssrdf::BakeBssrdfArgs),
     /// Render the fabric in sunlight: linear EXR with L1, L2, L3 layers and a PNG preview.
     Render(cli::render::RenderArgs),
+    /// Error against time of every approximation of the baked method, against the reference.
+    Chart(cli::chart::ChartArgs),
 }
 
 fn main() -> ExitCode {
@@ -48,6 +50,7 @@ fn main() -> ExitCode {
         Command::Bake(args) => cli::bake::run(args, &cli.global),
         Command::BakeBssrdf(args) => cli::bake_bssrdf::run(args, &cli.global),
         Command::Render(args) => cli::render::run(args, &cli.global),
+        Command::Chart(args) => cli::chart::run(args, &cli.global),
     });
     match result {
         Ok(()) => ExitCode::SUCCESS,

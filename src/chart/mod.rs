@@ -1,0 +1,713 @@
+//! `weavelight chart`: every approximation of the baked method as a point of error against
+//! time, measured against the volumetric reference it approximates (issue 6).
+//!
+//! A run ([`run`]) renders one scene ([`scene::ChartScene`]): the reference once at high spp
+//! (cached on disk, [`reference`]), then each point of each sweep ([`sweep`]) as a baked render
+//! whose wall time, memory and error against the reference ([`measure`]) it records; the
+//! reference's own convergence (low-spp references against the high-spp one) is one more
+//! curve, and F's error against photons ([`bssrdf`]) its own chart. Results go to
+//! `chart.csv` and `bssrdf.csv` and to log–log charts ([`plot`]) as PNG and SVG.
+//!
+//! Points with the same bake (the default appears in several sweeps) are measured once.
+
+pub mod bssrdf;
+pub mod measure;
+pub mod plot;
+pub mod reference;
+pub mod scene;
+pub mod sweep;
+
+use crate::bake::{BakeError, BakeParams};
+use crate::light::sun::SunParams;
+use crate::render::camera::View;
+use measure::{Accuracy, PeakRss, Truth};
+use plot::{Panel, PlotPoint, Series};
+use scene::{ChartScene, ModelBytes};
+use serde::Serialize;
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use sweep::{Plan, Sweep};
+use thiserror::Error;
+
+#[derive(Debug, Error)]
+pub enum ChartError {
+    #[error("{path}: {error}")]
+    Read {
+        path: PathBuf,
+        error: std::io::Error,
+    },
+    #[error("writing {path}: {error}")]
+    Write {
+        path: PathBuf,
+        error: std::io::Error,
+    },
+    #[error("{name}: {reason}")]
+    Setting { name: &'static str, reason: String },
+    #[error(transparent)]
+    Bake(#[from] BakeError),
+    #[error(transparent)]
+    Weave(#[from] crate::weave::WeaveError),
+    #[error(transparent)]
+    Geometry(#[from] crate::geometry::GeometryError),
+    #[error(transparent)]
+    Backend(#[from] crate::rays::select::SelectError),
+    #[error(transparent)]
+    Camera(#[from] crate::render::camera::CameraError),
+    #[error(transparent)]
+    Image(#[from] crate::render::image::ImageError),
+    #[error("F: {0}")]
+    Bssrdf(#[from] crate::optics::grid::GridError),
+    #[error("chart: {0}")]
+    Plot(String),
+    #[error("CSV: {0}")]
+    Csv(String),
+}
+
+/// What to chart.
+#[derive(Clone, Debug)]
+pub struct ChartOptions {
+    pub weave: PathBuf,
+    pub sun: SunParams,
+    pub view: View,
+    pub plan: Plan,
+    /// Seed of the baked images' sub-pixel pattern, L3, the reference and F's sweep.
+    pub seed: u64,
+    /// Directory for the CSV files, the charts and the cached reference.
+    pub out: PathBuf,
+}
+
+/// One measured point.
+#[derive(Clone, Debug, Serialize)]
+pub struct PointResult {
+    pub sweep: Sweep,
+    pub series: String,
+    pub label: String,
+    pub value: f64,
+    /// The bake (baked points only).
+    pub params: Option<BakeParams>,
+    pub spp: usize,
+    /// F was baked for this point rather than read from the cache.
+    pub f_recomputed: bool,
+    pub is_default: bool,
+    /// Bake + render (baked points) or render (reference points), s.
+    pub wall_s: f64,
+    pub bake_s: f64,
+    pub render_s: f64,
+    pub model_bytes: ModelBytes,
+    /// Peak resident memory of the whole process while the point ran (the reference image
+    /// and the chart's own data included), bytes.
+    pub peak_rss_bytes: Option<u64>,
+    pub accuracy: Accuracy,
+    /// The knee of its curve (see [`knee`]).
+    pub is_knee: bool,
+    /// Time the reference needs for the same relative RMSE (from its convergence curve), s.
+    pub reference_s_same_error: Option<f64>,
+}
+
+/// The high-spp reference of a run.
+#[derive(Clone, Debug, Serialize)]
+pub struct ReferenceSummary {
+    pub spp: usize,
+    pub seconds: f64,
+    pub cache: reference::CacheState,
+    pub cache_file: PathBuf,
+    pub fabric_pixels: usize,
+    /// Relative RMSE a perfect image would show against it (its noise).
+    pub rel_rmse_floor: f64,
+    pub mean_colour_floor: f64,
+    pub mean_rgb: [f64; 3],
+}
+
+/// The reference's convergence fitted as `rel_rmse = a · t^b`.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct ConvergenceFit {
+    pub a: f64,
+    pub b: f64,
+}
+
+impl ConvergenceFit {
+    /// Time for the reference to reach relative RMSE `e`, s.
+    pub fn time_for(&self, e: f64) -> f64 {
+        (e / self.a).powf(1.0 / self.b)
+    }
+}
+
+/// Everything a run measured and wrote.
+#[derive(Clone, Debug, Serialize)]
+pub struct ChartReport {
+    pub out: PathBuf,
+    pub width: usize,
+    pub height: usize,
+    pub threads: usize,
+    pub reference: ReferenceSummary,
+    pub points: Vec<PointResult>,
+    pub reference_fit: Option<ConvergenceFit>,
+    pub bssrdf: Option<bssrdf::BssrdfReport>,
+    pub files: Vec<PathBuf>,
+}
+
+/// Runs the chart; `on_point` is called after each point (baked, reference or F) with its
+/// label.
+pub fn run(options: &ChartOptions, on_point: &dyn Fn(&str)) -> Result<ChartReport, ChartError> {
+    let plan = &options.plan;
+    std::fs::create_dir_all(&options.out).map_err(|error| ChartError::Write {
+        path: options.out.clone(),
+        error,
+    })?;
+    let scene = ChartScene::new(
+        &options.weave,
+        options.sun,
+        options.view,
+        (plan.width, plan.height),
+        plan.baked_spp,
+        options.seed,
+    )?;
+
+    let (truth_image, cache) =
+        reference::cached_reference(&scene, plan.reference_spp, options.seed, &options.out)?;
+    let truth = Truth::new(&truth_image.image, &truth_image.variance);
+    let perfect = truth.compare(&truth_image.image);
+    on_point("reference");
+    let summary = ReferenceSummary {
+        spp: truth_image.spp,
+        seconds: truth_image.seconds,
+        cache,
+        cache_file: reference::cache_path(&scene, plan.reference_spp, options.seed, &options.out),
+        fabric_pixels: truth.fabric_pixels(),
+        rel_rmse_floor: perfect.rel_rmse_floor,
+        mean_colour_floor: perfect.mean_colour_floor,
+        mean_rgb: perfect.mean_rgb,
+    };
+
+    // F for the points that read it from the cache, baked before any is timed.
+    let f_cache = options.out.join("f-cache");
+    if let Some(p) = plan.points.iter().find(|p| !p.recompute_f) {
+        let warm = BakeParams {
+            uv_spacing_mm: 0.5,
+            interreflection: crate::light::interreflection::InterreflectionParams {
+                rays_per_cell: 0,
+                ..p.params.interreflection
+            },
+            ..p.params.clone()
+        };
+        crate::bake::bake(
+            &scene.weave,
+            std::slice::from_ref(&scene.sun),
+            &warm,
+            Some(&f_cache),
+            &|_| {},
+        )?;
+    }
+
+    let mut points = Vec::new();
+    let mut measured: HashMap<String, PointResult> = HashMap::new();
+    for spec in &plan.points {
+        let key = format!(
+            "{}|{}",
+            serde_json::to_string(&spec.params).expect("params serialise"),
+            spec.recompute_f
+        );
+        let result = match measured.get(&key) {
+            Some(done) => done.clone(),
+            None => {
+                PeakRss::reset();
+                let cache = (!spec.recompute_f).then_some(f_cache.as_path());
+                let run = scene::render_baked(&scene, &spec.params, cache)?;
+                let peak = PeakRss::read();
+                let result = PointResult {
+                    sweep: spec.sweep,
+                    series: spec.series.clone(),
+                    label: spec.label.clone(),
+                    value: spec.value,
+                    params: Some(spec.params.clone()),
+                    spp: plan.baked_spp,
+                    f_recomputed: !run.f_cached,
+                    is_default: spec.is_default,
+                    wall_s: run.bake_s + run.render_s,
+                    bake_s: run.bake_s,
+                    render_s: run.render_s,
+                    model_bytes: run.bytes,
+                    peak_rss_bytes: peak,
+                    accuracy: truth.compare(&run.image),
+                    is_knee: false,
+                    reference_s_same_error: None,
+                };
+                measured.insert(key, result.clone());
+                result
+            }
+        };
+        points.push(PointResult {
+            sweep: spec.sweep,
+            series: spec.series.clone(),
+            label: spec.label.clone(),
+            value: spec.value,
+            is_default: spec.is_default,
+            ..result
+        });
+        on_point(&spec.label);
+    }
+
+    let reference_geometry = reference_geometry_bytes(&scene)?;
+    for (i, &spp) in plan.convergence_spp.iter().enumerate() {
+        PeakRss::reset();
+        let low = reference::render_reference(&scene, spp, options.seed + 1 + i as u64)?;
+        let peak = PeakRss::read();
+        points.push(PointResult {
+            sweep: Sweep::Reference,
+            series: "reference (volumetric path tracing)".into(),
+            label: format!("reference {spp} spp"),
+            value: spp as f64,
+            params: None,
+            spp,
+            f_recomputed: false,
+            is_default: false,
+            wall_s: low.seconds,
+            bake_s: 0.0,
+            render_s: low.seconds,
+            model_bytes: ModelBytes {
+                geometry: reference_geometry,
+                ..ModelBytes::default()
+            },
+            peak_rss_bytes: peak,
+            accuracy: truth.compare(&low.image),
+            is_knee: false,
+            reference_s_same_error: None,
+        });
+        on_point(&format!("reference {spp} spp"));
+    }
+
+    mark_knees(&mut points);
+    let fit = fit_convergence(&points);
+    if let Some(fit) = fit {
+        for p in points.iter_mut().filter(|p| p.sweep.is_baked()) {
+            p.reference_s_same_error = Some(fit.time_for(p.accuracy.rel_rmse));
+        }
+    }
+
+    let bssrdf = if plan.bssrdf.photons.is_empty() {
+        None
+    } else {
+        Some(bssrdf::sweep(
+            &options.weave,
+            &plan.bssrdf,
+            options.seed,
+            &|| on_point("F"),
+        )?)
+    };
+
+    let mut files = Vec::new();
+    let csv_path = options.out.join("chart.csv");
+    write_points_csv(&csv_path, &points)?;
+    files.push(csv_path);
+    let (png, svg) =
+        plot::write_chart(&options.out.join("chart"), &image_panels(&points, &summary))?;
+    files.extend([png, svg]);
+    if let Some(report) = &bssrdf {
+        let path = options.out.join("bssrdf.csv");
+        write_bssrdf_csv(&path, report)?;
+        files.push(path);
+        let (png, svg) = plot::write_chart(&options.out.join("bssrdf"), &bssrdf_panels(report))?;
+        files.extend([png, svg]);
+    }
+    Ok(ChartReport {
+        out: options.out.clone(),
+        width: plan.width,
+        height: plan.height,
+        threads: rayon::current_num_threads(),
+        reference: summary,
+        points,
+        reference_fit: fit,
+        bssrdf,
+        files,
+    })
+}
+
+/// Bytes of the round tubes the reference traces (its whole model: it has no tables).
+fn reference_geometry_bytes(scene: &ChartScene) -> Result<usize, ChartError> {
+    let fabric = crate::weave::load(&scene.weave)?;
+    let geometry = crate::geometry::FabricGeometry::build(
+        &fabric,
+        &crate::geometry::GeometryOptions::default(),
+    )?;
+    Ok(measure::geometry_bytes(
+        geometry.tubes(),
+        crate::rays::select::TubeShape::SmoothCurve,
+    ))
+}
+
+/// Index of the knee of a decreasing curve `(x, y)` sorted by `x`, on log–log axes: the point
+/// farthest below the chord from the first point to the last (after scaling both axes to
+/// [0, 1]) — where the curve stops falling steeply and starts to flatten. `None` with fewer
+/// than three points or no point below the chord.
+pub fn knee(points: &[(f64, f64)]) -> Option<usize> {
+    if points.len() < 3 {
+        return None;
+    }
+    let logs: Vec<(f64, f64)> = points.iter().map(|&(x, y)| (x.ln(), y.ln())).collect();
+    if logs.iter().any(|(x, y)| !x.is_finite() || !y.is_finite()) {
+        return None;
+    }
+    let (x0, y0) = logs[0];
+    let (x1, y1) = logs[logs.len() - 1];
+    let (sx, sy) = ((x1 - x0).abs().max(1e-12), (y1 - y0).abs().max(1e-12));
+    logs.iter()
+        .enumerate()
+        .map(|(i, &(x, y))| {
+            let (u, v) = ((x - x0) / sx, (y - y0) / sy);
+            // The chord runs from (0, 0) to (±1, ±1); distance below it in scaled units.
+            let chord_v = u * (y1 - y0) / sy / ((x1 - x0) / sx);
+            (i, chord_v - v)
+        })
+        .filter(|&(_, below)| below > 1e-9)
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .map(|(i, _)| i)
+}
+
+/// Marks the knee of every connected curve (ordered sweeps) by wall time and relative RMSE.
+fn mark_knees(points: &mut [PointResult]) {
+    let mut series: Vec<String> = points.iter().map(|p| p.series.clone()).collect();
+    series.sort();
+    series.dedup();
+    for name in series {
+        let mut idx: Vec<usize> = (0..points.len())
+            .filter(|&i| points[i].series == name && is_ordered(points[i].sweep))
+            .collect();
+        idx.sort_by(|&a, &b| points[a].wall_s.total_cmp(&points[b].wall_s));
+        idx.dedup_by(|a, b| points[*a].label == points[*b].label);
+        let curve: Vec<(f64, f64)> = idx
+            .iter()
+            .map(|&i| (points[i].wall_s, points[i].accuracy.rel_rmse))
+            .collect();
+        if let Some(k) = knee(&curve) {
+            let label = points[idx[k]].label.clone();
+            for p in points
+                .iter_mut()
+                .filter(|p| p.series == name && p.label == label)
+            {
+                p.is_knee = true;
+            }
+        }
+    }
+}
+
+/// Sweeps whose points lie along one parameter (a curve), not a set of alternatives.
+fn is_ordered(sweep: Sweep) -> bool {
+    !matches!(sweep, Sweep::Backend)
+}
+
+/// Least-squares fit of `ln e = ln a + b ln t` over the reference-convergence points.
+fn fit_convergence(points: &[PointResult]) -> Option<ConvergenceFit> {
+    let xy: Vec<(f64, f64)> = points
+        .iter()
+        .filter(|p| p.sweep == Sweep::Reference)
+        .map(|p| (p.wall_s.ln(), p.accuracy.rel_rmse.ln()))
+        .filter(|(x, y)| x.is_finite() && y.is_finite())
+        .collect();
+    if xy.len() < 2 {
+        return None;
+    }
+    let n = xy.len() as f64;
+    let (mx, my) = (
+        xy.iter().map(|p| p.0).sum::<f64>() / n,
+        xy.iter().map(|p| p.1).sum::<f64>() / n,
+    );
+    let sxx: f64 = xy.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    let sxy: f64 = xy.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    if sxx <= 0.0 {
+        return None;
+    }
+    let b = sxy / sxx;
+    // Only a falling error can be extrapolated to a time.
+    (b < 0.0).then(|| ConvergenceFit {
+        a: (my - b * mx).exp(),
+        b,
+    })
+}
+
+/// One curve per series, in the order of first appearance.
+fn series_of(points: &[PointResult], y: impl Fn(&PointResult) -> (f64, bool)) -> Vec<Series> {
+    let mut out: Vec<Series> = Vec::new();
+    for p in points {
+        let (value, resolved) = y(p);
+        let point = PlotPoint {
+            x: p.wall_s,
+            y: value,
+            resolved,
+            is_default: p.is_default,
+            is_knee: p.is_knee,
+        };
+        match out.iter_mut().find(|s| s.name == p.series) {
+            Some(s) if !s.points.contains(&point) => s.points.push(point),
+            Some(_) => {}
+            None => out.push(Series {
+                name: p.series.clone(),
+                points: vec![point],
+                connect: is_ordered(p.sweep) && p.series != "round (embree-curve)",
+            }),
+        }
+    }
+    out
+}
+
+fn image_panels(points: &[PointResult], reference: &ReferenceSummary) -> Vec<Panel> {
+    vec![
+        Panel {
+            title: "relative RMSE against the reference".into(),
+            x_label: "wall time, s (bake + render)".into(),
+            y_label: "relative RMSE over the fabric".into(),
+            series: series_of(points, |p| {
+                (p.accuracy.rel_rmse, p.accuracy.rel_rmse_resolved())
+            }),
+            floor: Some(reference.rel_rmse_floor),
+        },
+        Panel {
+            title: "error of the fabric's mean colour".into(),
+            x_label: "wall time, s (bake + render)".into(),
+            y_label: "|mean − reference mean| / |reference mean|".into(),
+            series: series_of(points, |p| {
+                (
+                    p.accuracy.mean_colour_error,
+                    p.accuracy.mean_colour_resolved(),
+                )
+            }),
+            floor: Some(reference.mean_colour_floor),
+        },
+    ]
+}
+
+fn bssrdf_panels(report: &bssrdf::BssrdfReport) -> Vec<Panel> {
+    let curve: Vec<(f64, f64)> = report.points.iter().map(|p| (p.bake_s, p.rel_l2)).collect();
+    let knee_at = knee(&curve);
+    let series = |x: &dyn Fn(&bssrdf::BssrdfPoint) -> f64| {
+        let points = |y: &dyn Fn(&bssrdf::BssrdfPoint) -> f64, floor: bool| {
+            report
+                .points
+                .iter()
+                .enumerate()
+                .map(|(i, p)| PlotPoint {
+                    x: x(p),
+                    y: y(p),
+                    resolved: !floor || p.rel_l2 * p.rel_l2 > 2.0 * p.rel_l2_floor * p.rel_l2_floor,
+                    is_default: p.is_bake_default || p.is_bssrdf_default,
+                    is_knee: knee_at == Some(i),
+                })
+                .collect()
+        };
+        vec![
+            Series {
+                name: "relative L2 (energy-weighted)".into(),
+                points: points(&|p| p.rel_l2, true),
+                connect: true,
+            },
+            Series {
+                name: "relative L1 (energy in wrong bins)".into(),
+                points: points(&|p| p.rel_l1, false),
+                connect: true,
+            },
+        ]
+    };
+    let floor = report
+        .points
+        .iter()
+        .map(|p| p.rel_l2_floor)
+        .reduce(f64::max);
+    let title = format!(
+        "F of {} against {} photons per direction",
+        report.material, report.reference_photons
+    );
+    vec![
+        Panel {
+            title: title.clone(),
+            x_label: "photons per incident direction".into(),
+            y_label: "relative error of F".into(),
+            series: series(&|p| p.photons as f64),
+            floor,
+        },
+        Panel {
+            title,
+            x_label: "wall time of the whole F, s".into(),
+            y_label: "relative error of F".into(),
+            series: series(&|p| p.bake_s),
+            floor,
+        },
+    ]
+}
+
+/// One row of `chart.csv`.
+#[derive(Serialize)]
+struct CsvRow<'a> {
+    sweep: Sweep,
+    series: &'a str,
+    label: &'a str,
+    value: f64,
+    backend: &'a str,
+    photons_per_direction: Option<u64>,
+    incident_cells: Option<String>,
+    uv_spacing_mm: Option<f64>,
+    l3_rays_per_cell: Option<u32>,
+    spp: usize,
+    f_recomputed: bool,
+    is_default: bool,
+    is_knee: bool,
+    wall_s: f64,
+    bake_s: f64,
+    render_s: f64,
+    model_bytes_f: usize,
+    model_bytes_bake_tables: usize,
+    model_bytes_geometry_primitives: usize,
+    model_bytes_total: usize,
+    process_peak_rss_bytes: Option<u64>,
+    fabric_pixels: usize,
+    rel_rmse: f64,
+    rel_rmse_noise_floor: f64,
+    rel_rmse_excess: f64,
+    rel_rmse_resolved: bool,
+    mean_colour_error: f64,
+    mean_colour_noise_floor: f64,
+    mean_colour_resolved: bool,
+    mean_r: f64,
+    mean_g: f64,
+    mean_b: f64,
+    reference_s_same_error: Option<f64>,
+}
+
+fn csv_error(e: impl std::fmt::Display) -> ChartError {
+    ChartError::Csv(e.to_string())
+}
+
+fn write_points_csv(path: &Path, points: &[PointResult]) -> Result<(), ChartError> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    for p in points {
+        let a = &p.accuracy;
+        let params = p.params.as_ref();
+        w.serialize(CsvRow {
+            sweep: p.sweep,
+            series: &p.series,
+            label: &p.label,
+            value: p.value,
+            backend: params.map_or("reference", |b| b.backend.as_str()),
+            photons_per_direction: params.map(|b| b.photons_per_direction),
+            incident_cells: params.map(|b| {
+                b.incident_cells
+                    .map_or_else(|| "default".into(), |[t, f]| format!("{t}x{f}"))
+            }),
+            uv_spacing_mm: params.map(|b| b.uv_spacing_mm),
+            l3_rays_per_cell: params.map(|b| b.interreflection.rays_per_cell),
+            spp: p.spp,
+            f_recomputed: p.f_recomputed,
+            is_default: p.is_default,
+            is_knee: p.is_knee,
+            wall_s: p.wall_s,
+            bake_s: p.bake_s,
+            render_s: p.render_s,
+            model_bytes_f: p.model_bytes.f,
+            model_bytes_bake_tables: p.model_bytes.bake,
+            model_bytes_geometry_primitives: p.model_bytes.geometry,
+            model_bytes_total: p.model_bytes.total(),
+            process_peak_rss_bytes: p.peak_rss_bytes,
+            fabric_pixels: a.fabric_pixels,
+            rel_rmse: a.rel_rmse,
+            rel_rmse_noise_floor: a.rel_rmse_floor,
+            rel_rmse_excess: a.rel_rmse_excess(),
+            rel_rmse_resolved: a.rel_rmse_resolved(),
+            mean_colour_error: a.mean_colour_error,
+            mean_colour_noise_floor: a.mean_colour_floor,
+            mean_colour_resolved: a.mean_colour_resolved(),
+            mean_r: a.mean_rgb[0],
+            mean_g: a.mean_rgb[1],
+            mean_b: a.mean_rgb[2],
+            reference_s_same_error: p.reference_s_same_error,
+        })
+        .map_err(csv_error)?;
+    }
+    let bytes = w.into_inner().map_err(csv_error)?;
+    crate::io::write_bytes_atomically(path, &bytes).map_err(|error| ChartError::Write {
+        path: path.to_owned(),
+        error,
+    })
+}
+
+fn write_bssrdf_csv(path: &Path, report: &bssrdf::BssrdfReport) -> Result<(), ChartError> {
+    #[derive(Serialize)]
+    struct Row<'a> {
+        material: &'a str,
+        photons_per_direction: u64,
+        reference_photons_per_direction: u64,
+        cells_compared: usize,
+        bake_s_whole_f: f64,
+        rel_l2: f64,
+        rel_l2_noise_floor: f64,
+        rel_l1: f64,
+        is_bake_default: bool,
+        is_bssrdf_default: bool,
+    }
+    let mut w = csv::Writer::from_writer(Vec::new());
+    for p in &report.points {
+        w.serialize(Row {
+            material: &report.material,
+            photons_per_direction: p.photons,
+            reference_photons_per_direction: report.reference_photons,
+            cells_compared: report.cells.len(),
+            bake_s_whole_f: p.bake_s,
+            rel_l2: p.rel_l2,
+            rel_l2_noise_floor: p.rel_l2_floor,
+            rel_l1: p.rel_l1,
+            is_bake_default: p.is_bake_default,
+            is_bssrdf_default: p.is_bssrdf_default,
+        })
+        .map_err(csv_error)?;
+    }
+    let bytes = w.into_inner().map_err(csv_error)?;
+    crate::io::write_bytes_atomically(path, &bytes).map_err(|error| ChartError::Write {
+        path: path.to_owned(),
+        error,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_knee_is_where_a_steep_fall_turns_flat() {
+        // Falls a decade per decade, then flat: the knee is the corner.
+        let curve = [(1.0, 1.0), (10.0, 0.1), (100.0, 0.09), (1000.0, 0.085)];
+        assert_eq!(knee(&curve), Some(1));
+        // A straight power law has no knee.
+        let straight = [(1.0, 1.0), (10.0, 0.1), (100.0, 0.01)];
+        assert_eq!(knee(&straight), None);
+        assert_eq!(knee(&curve[..2]), None);
+    }
+
+    #[test]
+    fn the_convergence_fit_recovers_a_power_law() {
+        let point = |t: f64| PointResult {
+            sweep: Sweep::Reference,
+            series: "reference".into(),
+            label: format!("{t}"),
+            value: t,
+            params: None,
+            spp: 1,
+            f_recomputed: false,
+            is_default: false,
+            wall_s: t,
+            bake_s: 0.0,
+            render_s: t,
+            model_bytes: ModelBytes::default(),
+            peak_rss_bytes: None,
+            accuracy: Accuracy {
+                fabric_pixels: 1,
+                rel_rmse: 0.3 * t.powf(-0.5),
+                rel_rmse_floor: 0.0,
+                mean_colour_error: 0.0,
+                mean_colour_floor: 0.0,
+                mean_rgb: [0.0; 3],
+            },
+            is_knee: false,
+            reference_s_same_error: None,
+        };
+        let fit = fit_convergence(&[point(1.0), point(4.0), point(16.0)]).unwrap();
+        assert!((fit.b + 0.5).abs() < 1e-12 && (fit.a - 0.3).abs() < 1e-12);
+        assert!((fit.time_for(0.03) - 100.0).abs() < 1e-9);
+    }
+}

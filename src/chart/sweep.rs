@@ -1,0 +1,400 @@
+//! What a chart varies: each sweep is one approximation of the baked method, a curve of
+//! points that differ from the default bake in that one parameter only.
+//!
+//! F is baked afresh for every point of the `photons` and `incident-grid` sweeps (its cost is
+//! what they vary) and read from the cache for every other point (a cache warmed before the
+//! first point, so no point pays for it).
+
+use crate::bake::BakeParams;
+use crate::light::interreflection::InterreflectionParams;
+use crate::rays::select;
+use serde::Serialize;
+use std::fmt;
+use std::str::FromStr;
+
+/// One named sweep.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Sweep {
+    /// Photons per incident direction of F.
+    Photons,
+    /// F's incident-direction cells, θ_l × φ_l.
+    IncidentGrid,
+    /// Cell size of the shadow-mask `(u, v)` grid.
+    UvGrid,
+    /// N-gon triangle tubes (N = 6, 8, 12, 24) against the round curves.
+    TubeSides,
+    /// Embree against obvhs on the same round solid.
+    Backend,
+    /// L3 off, and its rays per cell.
+    L3,
+    /// The reference's own convergence: low-spp references against the high-spp one.
+    Reference,
+    /// F's own error against an F of 100× the photons (its own chart).
+    Bssrdf,
+}
+
+impl Sweep {
+    pub const ALL: [Sweep; 8] = [
+        Sweep::Photons,
+        Sweep::IncidentGrid,
+        Sweep::UvGrid,
+        Sweep::TubeSides,
+        Sweep::Backend,
+        Sweep::L3,
+        Sweep::Reference,
+        Sweep::Bssrdf,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Sweep::Photons => "photons",
+            Sweep::IncidentGrid => "incident-grid",
+            Sweep::UvGrid => "uv-grid",
+            Sweep::TubeSides => "tube-sides",
+            Sweep::Backend => "backend",
+            Sweep::L3 => "l3",
+            Sweep::Reference => "reference",
+            Sweep::Bssrdf => "bssrdf",
+        }
+    }
+
+    /// Whether the sweep's points are baked renders (not the reference's or F's own).
+    pub fn is_baked(self) -> bool {
+        !matches!(self, Sweep::Reference | Sweep::Bssrdf)
+    }
+}
+
+impl fmt::Display for Sweep {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Sweep {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Sweep::ALL
+            .into_iter()
+            .find(|w| w.name() == s)
+            .ok_or_else(|| {
+                let names: Vec<&str> = Sweep::ALL.iter().map(|w| w.name()).collect();
+                format!("unknown sweep {s:?} (known: {})", names.join(", "))
+            })
+    }
+}
+
+/// One baked point to measure.
+#[derive(Clone, Debug, Serialize)]
+pub struct PointSpec {
+    pub sweep: Sweep,
+    /// The curve it belongs to on the chart.
+    pub series: String,
+    /// What makes it this point, e.g. `4096 photons`.
+    pub label: String,
+    /// The swept parameter's value.
+    pub value: f64,
+    pub params: BakeParams,
+    /// F baked for this point (not read from the cache).
+    pub recompute_f: bool,
+    /// The point is the chart's default bake.
+    pub is_default: bool,
+}
+
+/// F's error sweep: photon counts, the reference count and the incident cells compared.
+#[derive(Clone, Debug, Serialize)]
+pub struct BssrdfPlan {
+    pub photons: Vec<u64>,
+    /// Photons per direction of the reference F (100× the default).
+    pub reference_photons: u64,
+    /// Incident cells (θ_l index × φ_l cells + φ_l index) the error is measured on.
+    pub cells: Vec<usize>,
+}
+
+/// Everything one chart run measures.
+#[derive(Clone, Debug, Serialize)]
+pub struct Plan {
+    /// The default bake every baked point varies.
+    pub base: BakeParams,
+    pub points: Vec<PointSpec>,
+    pub width: usize,
+    pub height: usize,
+    /// Samples per pixel of the baked images.
+    pub baked_spp: usize,
+    /// Samples per pixel of the reference the errors are measured against.
+    pub reference_spp: usize,
+    /// Samples per pixel of the reference-convergence points.
+    pub convergence_spp: Vec<usize>,
+    pub bssrdf: BssrdfPlan,
+}
+
+/// The values each sweep takes.
+struct Grid {
+    photons: Vec<u64>,
+    incident: Vec<usize>,
+    uv_mm: Vec<f64>,
+    sides: Vec<usize>,
+    mesh_families: Vec<&'static str>,
+    backends: Vec<&'static str>,
+    l3_rays: Vec<u32>,
+}
+
+impl Plan {
+    /// The full chart: the product's defaults (`BakeParams::default()`, F's 16 × 16 incident
+    /// cells) at 160 × 120 pixels, 64 spp baked, a 1024-spp reference.
+    pub fn full(sweeps: &[Sweep]) -> Self {
+        let base = BakeParams::default();
+        let grid = Grid {
+            photons: vec![256, 1024, 4096, 16384, 65536],
+            incident: vec![4, 8, 16, 32],
+            uv_mm: vec![0.08, 0.04, 0.02, 0.01],
+            sides: vec![6, 8, 12, 24],
+            mesh_families: vec!["embree-mesh", "obvhs-mesh"],
+            backends: vec!["embree-curve", "embree-segments", "obvhs-segments"],
+            l3_rays: vec![0, 8, 32, 128],
+        };
+        let bssrdf = BssrdfPlan {
+            photons: vec![256, 1024, 4096, 16384, 65536],
+            reference_photons: 100 * crate::optics::grid::DEFAULT_PHOTONS_PER_DIRECTION,
+            // Normal to near-grazing incidence, all around the axis.
+            cells: vec![
+                0,
+                3 * 16 + 5,
+                6 * 16 + 10,
+                9 * 16 + 2,
+                12 * 16 + 13,
+                15 * 16 + 7,
+            ],
+        };
+        let sizes = Sizes {
+            image: (160, 120),
+            baked_spp: 64,
+            reference_spp: 1024,
+            convergence_spp: vec![4, 16, 64, 256],
+        };
+        Self::build(base, 16, sweeps, &grid, sizes, bssrdf)
+    }
+
+    /// The CI-sized chart: a coarse default (8 × 8 incident cells, 256 photons, 0.08 mm cells,
+    /// 2 L3 rays per cell), 32 × 24 pixels, two or three points per sweep.
+    pub fn quick(sweeps: &[Sweep]) -> Self {
+        let base = BakeParams {
+            uv_spacing_mm: 0.08,
+            photons_per_direction: 256,
+            interreflection: InterreflectionParams {
+                rays_per_cell: 2,
+                ..InterreflectionParams::default()
+            },
+            incident_cells: Some([8, 8]),
+            ..BakeParams::default()
+        };
+        let grid = Grid {
+            photons: vec![64, 256, 1024],
+            incident: vec![4, 8],
+            uv_mm: vec![0.16, 0.08],
+            sides: vec![6, 24],
+            mesh_families: vec!["embree-mesh"],
+            backends: vec!["embree-curve", "obvhs-segments"],
+            l3_rays: vec![0, 2],
+        };
+        let bssrdf = BssrdfPlan {
+            photons: vec![64, 256, 1024],
+            reference_photons: 100 * 1024,
+            cells: vec![0, 9 * 16 + 2],
+        };
+        let sizes = Sizes {
+            image: (32, 24),
+            baked_spp: 16,
+            reference_spp: 32,
+            convergence_spp: vec![4, 8],
+        };
+        Self::build(base, 8, sweeps, &grid, sizes, bssrdf)
+    }
+
+    fn build(
+        base: BakeParams,
+        base_incident: usize,
+        sweeps: &[Sweep],
+        grid: &Grid,
+        sizes: Sizes,
+        mut bssrdf: BssrdfPlan,
+    ) -> Self {
+        let available = |name: &str| select::info(name).is_ok();
+        let mut points = Vec::new();
+        let mut push = |sweep, series: &str, label: String, value, params: BakeParams| {
+            let recompute_f = matches!(sweep, Sweep::Photons | Sweep::IncidentGrid);
+            let is_default = same_bake(&params, &base, base_incident);
+            points.push(PointSpec {
+                sweep,
+                series: series.to_owned(),
+                label,
+                value,
+                params,
+                recompute_f,
+                is_default,
+            });
+        };
+        for &sweep in sweeps {
+            match sweep {
+                Sweep::Photons => {
+                    for &n in &grid.photons {
+                        let params = BakeParams {
+                            photons_per_direction: n,
+                            ..base.clone()
+                        };
+                        push(
+                            sweep,
+                            "photons per direction",
+                            format!("{n} photons"),
+                            n as f64,
+                            params,
+                        );
+                    }
+                }
+                Sweep::IncidentGrid => {
+                    for &n in &grid.incident {
+                        let params = BakeParams {
+                            incident_cells: Some([n, n]),
+                            ..base.clone()
+                        };
+                        push(
+                            sweep,
+                            "incident grid",
+                            format!("{n}×{n} incident"),
+                            n as f64,
+                            params,
+                        );
+                    }
+                }
+                Sweep::UvGrid => {
+                    for &mm in &grid.uv_mm {
+                        let params = BakeParams {
+                            uv_spacing_mm: mm,
+                            ..base.clone()
+                        };
+                        push(
+                            sweep,
+                            "(u,v) grid",
+                            format!("{} µm cells", mm * 1000.0),
+                            mm,
+                            params,
+                        );
+                    }
+                }
+                Sweep::TubeSides => {
+                    for &family in &grid.mesh_families {
+                        for &sides in &grid.sides {
+                            let name = select::mesh_backend_name(family, sides);
+                            if !available(name) {
+                                continue;
+                            }
+                            let params = BakeParams {
+                                backend: name.to_owned(),
+                                ..base.clone()
+                            };
+                            let series = format!("{family}, N sides");
+                            push(
+                                sweep,
+                                &series,
+                                format!("{family} {sides} sides"),
+                                sides as f64,
+                                params,
+                            );
+                        }
+                    }
+                    if available("embree-curve") {
+                        let params = BakeParams {
+                            backend: "embree-curve".into(),
+                            ..base.clone()
+                        };
+                        push(
+                            sweep,
+                            "round (embree-curve)",
+                            "round curves".into(),
+                            f64::INFINITY,
+                            params,
+                        );
+                    }
+                }
+                Sweep::Backend => {
+                    for (i, &name) in grid.backends.iter().enumerate() {
+                        if !available(name) {
+                            continue;
+                        }
+                        let params = BakeParams {
+                            backend: name.to_owned(),
+                            ..base.clone()
+                        };
+                        push(sweep, "ray backend", name.to_owned(), i as f64, params);
+                    }
+                }
+                Sweep::L3 => {
+                    for &rays in &grid.l3_rays {
+                        let params = BakeParams {
+                            interreflection: InterreflectionParams {
+                                rays_per_cell: rays,
+                                ..base.interreflection
+                            },
+                            ..base.clone()
+                        };
+                        let label = if rays == 0 {
+                            "L3 off".to_owned()
+                        } else {
+                            format!("L3 {rays} rays")
+                        };
+                        push(sweep, "L3 rays per cell", label, f64::from(rays), params);
+                    }
+                }
+                Sweep::Reference | Sweep::Bssrdf => {}
+            }
+        }
+        if !sweeps.contains(&Sweep::Bssrdf) {
+            bssrdf.photons.clear();
+        }
+        let Sizes {
+            image: (width, height),
+            baked_spp,
+            reference_spp,
+            mut convergence_spp,
+        } = sizes;
+        if !sweeps.contains(&Sweep::Reference) {
+            convergence_spp.clear();
+        }
+        Self {
+            base,
+            points,
+            width,
+            height,
+            baked_spp,
+            reference_spp,
+            convergence_spp,
+            bssrdf,
+        }
+    }
+
+    /// Overrides the image size (both plans' sizes are defaults of the CLI).
+    pub fn with_image(mut self, width: usize, height: usize) -> Self {
+        (self.width, self.height) = (width, height);
+        self
+    }
+}
+
+/// Image and sample counts of a plan.
+struct Sizes {
+    image: (usize, usize),
+    baked_spp: usize,
+    reference_spp: usize,
+    convergence_spp: Vec<usize>,
+}
+
+/// Whether two bakes are the same once `None` incident cells are read as `default_incident`.
+fn same_bake(a: &BakeParams, b: &BakeParams, default_incident: usize) -> bool {
+    let cells = |p: &BakeParams| p.incident_cells.unwrap_or([default_incident; 2]);
+    BakeParams {
+        incident_cells: None,
+        ..a.clone()
+    } == BakeParams {
+        incident_cells: None,
+        ..b.clone()
+    } && cells(a) == cells(b)
+}
