@@ -57,6 +57,8 @@ pub enum ChartError {
     Image(#[from] crate::render::image::ImageError),
     #[error("F: {0}")]
     Bssrdf(#[from] crate::optics::grid::GridError),
+    #[error("reference: {0}")]
+    Reference(#[from] crate::render::reference::ReferenceError),
     #[error("chart: {0}")]
     Plot(String),
     #[error("CSV: {0}")]

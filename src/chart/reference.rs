@@ -10,12 +10,12 @@
 
 use super::ChartError;
 use super::scene::ChartScene;
+use crate::geometry::{FabricGeometry, GeometryOptions};
+use crate::rays::select;
 use crate::render::image::{LinearImage, read_exr, write_exr};
+use crate::render::reference::{self, ReferenceScene, ReferenceSettings};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-
-/// What renders the reference, in the fingerprint: a cache written by another is stale.
-pub const RENDERER: &str = "stand-in: baked method, batch means of 4 seeds";
 
 /// A reference image and its noise.
 #[derive(Clone, Debug)]
@@ -40,70 +40,59 @@ pub enum CacheState {
     ReplacedStale,
 }
 
-/// Renders the reference of `scene` with `spp` samples per pixel on random streams `seed`.
+/// Renders the reference of `scene` with `spp` samples per pixel on random streams `seed`:
+/// [`render::reference`](crate::render::reference) with its defaults (one air hop, as the
+/// bake models) on the default backend and geometry, the camera framed as for the baked
+/// images.
 pub fn render_reference(
     scene: &ChartScene,
     spp: usize,
     seed: u64,
 ) -> Result<ReferenceImage, ChartError> {
-    if spp < 4 {
+    if spp < 2 {
         return Err(ChartError::Setting {
             name: "reference samples per pixel",
-            reason: format!("{spp}: the batch-means variance needs at least 4"),
+            reason: format!("{spp}: a standard error needs at least 2"),
         });
     }
     let t = Instant::now();
-    // Stand-in until the volumetric reference is merged: the default bake, rendered in four
-    // batches on independent seeds; the batch means give the variance of the pixel mean.
-    let params = crate::bake::BakeParams::default();
-    let batches = 4;
-    let mut sum: Option<Vec<[f64; 3]>> = None;
-    let mut sum2 = vec![[0.0f64; 3]; scene.width * scene.height];
-    let mut first = None;
-    for b in 0..batches {
-        let mut batch_scene = scene.clone();
-        batch_scene.baked_spp = spp / batches;
-        batch_scene.seed = seed.wrapping_add(b as u64 * 0x9E37_79B9);
-        let run = super::scene::render_baked(&batch_scene, &params, None)?;
-        let s = sum.get_or_insert_with(|| vec![[0.0; 3]; run.image.rgb().len()]);
-        for ((s, s2), p) in s.iter_mut().zip(&mut sum2).zip(run.image.rgb()) {
-            for c in 0..3 {
-                s[c] += f64::from(p[c]);
-                s2[c] += f64::from(p[c]).powi(2);
-            }
-        }
-        first.get_or_insert(run.image);
-    }
-    let sum = sum.expect("at least one batch");
-    let n = batches as f64;
-    let mean: Vec<[f32; 3]> = sum.iter().map(|s| s.map(|x| (x / n) as f32)).collect();
-    let variance = sum
-        .iter()
-        .zip(&sum2)
-        .map(|(s, s2)| {
-            std::array::from_fn(|c| ((s2[c] - s[c] * s[c] / n) / (n - 1.0) / n).max(0.0) as f32)
-        })
-        .collect();
-    let mut image = LinearImage::from_rgb(scene.width, scene.height, mean)?;
-    let ids = first
-        .as_ref()
-        .and_then(|f| f.channel("yarn_id.Y"))
-        .map(<[f32]>::to_vec)
-        .unwrap_or_else(|| vec![-1.0; scene.width * scene.height]);
-    image.add_channel("yarn_id.Y", ids)?;
+    let fabric = crate::weave::load(&scene.weave)?;
+    let geometry = FabricGeometry::build(&fabric, &GeometryOptions::default())?;
+    let backend = select::backends(geometry.tubes(), &[crate::bake::default_backend()])?.remove(0);
+    let camera = scene.camera(&geometry)?;
+    let settings = ReferenceSettings {
+        samples_per_pixel: spp,
+        seed,
+        ..ReferenceSettings::default()
+    };
+    let reference = reference::render_reference(
+        &ReferenceScene {
+            fabric: &fabric,
+            geometry: &geometry,
+            backend: backend.as_ref(),
+            camera: &camera,
+            sun: &scene.sun.sun,
+        },
+        &settings,
+        &|| {},
+    )?;
     Ok(ReferenceImage {
-        image,
-        variance,
+        image: reference.image,
+        variance: reference.variance,
         spp,
+        // Geometry and backend included: what a reference image costs from the weave file.
         seconds: t.elapsed().as_secs_f64(),
     })
 }
 
 /// The fingerprint a cache file for these settings must carry.
 fn fingerprint(scene: &ChartScene, spp: usize, seed: u64) -> String {
+    // What renders it: a cache written by another renderer or version is stale.
     format!(
-        "{};spp:{spp};seed:{seed};renderer:{RENDERER}",
-        scene.fingerprint()
+        "{};spp:{spp};seed:{seed};renderer:render::reference max_bounces {} weavelight {}",
+        scene.fingerprint(),
+        reference::DEFAULT_MAX_BOUNCES,
+        env!("CARGO_PKG_VERSION")
     )
 }
 
@@ -153,7 +142,9 @@ pub fn cached_reference(
         .iter()
         .map(|v| v.map(f32::sqrt))
         .collect();
-    stored.add_rgb_layer("stderr", &stderr)?;
+    if stored.channel("stderr.R").is_none() {
+        stored.add_rgb_layer("stderr", &stderr)?;
+    }
     stored.set_metadata(FINGERPRINT_KEY, &want)?;
     stored.set_metadata(SECONDS_KEY, &reference.seconds.to_string())?;
     std::fs::create_dir_all(dir).map_err(|error| ChartError::Read {

@@ -176,7 +176,8 @@ impl Plan {
     }
 
     /// The CI-sized chart: a coarse default (8 × 8 incident cells, 256 photons, 0.08 mm cells,
-    /// 2 L3 rays per cell), 32 × 24 pixels, two or three points per sweep.
+    /// 2 L3 rays per cell), 32 × 24 pixels, 16 spp baked, a 256-spp reference, two or three
+    /// points per sweep.
     pub fn quick(sweeps: &[Sweep]) -> Self {
         let base = BakeParams {
             uv_spacing_mm: 0.08,
@@ -205,8 +206,8 @@ impl Plan {
         let sizes = Sizes {
             image: (32, 24),
             baked_spp: 16,
-            reference_spp: 32,
-            convergence_spp: vec![4, 8],
+            reference_spp: 256,
+            convergence_spp: vec![4, 16, 64],
         };
         Self::build(base, 8, sweeps, &grid, sizes, bssrdf)
     }

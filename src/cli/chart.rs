@@ -50,7 +50,7 @@ pub struct ChartArgs {
     #[arg(long, value_name = "PX")]
     pub height: Option<usize>,
     /// Samples per pixel of the reference the errors are measured against [default: 1024, or
-    /// 32 with --quick].
+    /// 256 with --quick].
     #[arg(long, value_name = "N")]
     pub reference_spp: Option<usize>,
     /// Print one JSON object (every point, the reference, the files) instead of a table.
