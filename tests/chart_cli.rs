@@ -162,7 +162,7 @@ fn the_reference_is_reused_and_a_stale_one_is_refused() {
             w.to_str().unwrap(),
             "--quick",
             "--sweeps",
-            "l3",
+            "reference",
             "--width",
             "12",
             "--height",

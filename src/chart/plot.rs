@@ -219,8 +219,6 @@ fn draw_panel<DB: DrawingBackend>(
         .y_desc(&panel.y_label)
         .label_style(("sans-serif", 14))
         .axis_desc_style(("sans-serif", 16))
-        .x_labels(6)
-        .y_labels(8)
         .x_label_formatter(&|v| short(*v))
         .y_label_formatter(&|v| short(*v))
         .light_line_style(TRANSPARENT)
