@@ -181,9 +181,16 @@ pub fn run(options: &ChartOptions, on_point: &dyn Fn(&str)) -> Result<ChartRepor
         mean_rgb: perfect.mean_rgb,
     };
 
-    // F for the points that read it from the cache, baked before any is timed.
+    // F for the points that read it from the cache, baked before any is timed: one cheap
+    // bake (coarse cells, no L3) per distinct F among them.
     let f_cache = options.out.join("f-cache");
-    if let Some(p) = plan.points.iter().find(|p| !p.recompute_f) {
+    let mut warmed: Vec<(u64, Option<[usize; 2]>)> = Vec::new();
+    for p in plan.points.iter().filter(|p| !p.recompute_f) {
+        let f = (p.params.photons_per_direction, p.params.incident_cells);
+        if warmed.contains(&f) {
+            continue;
+        }
+        warmed.push(f);
         let warm = BakeParams {
             uv_spacing_mm: 0.5,
             interreflection: crate::light::interreflection::InterreflectionParams {
@@ -212,10 +219,11 @@ pub fn run(options: &ChartOptions, on_point: &dyn Fn(&str)) -> Result<ChartRepor
         let result = match measured.get(&key) {
             Some(done) => done.clone(),
             None => {
-                PeakRss::reset();
+                let reset = PeakRss::reset();
                 let cache = (!spec.recompute_f).then_some(f_cache.as_path());
                 let run = scene::render_baked(&scene, &spec.params, cache)?;
-                let peak = PeakRss::read();
+                // Without a reset the peak would be the whole run's, not the point's.
+                let peak = reset.then(PeakRss::read).flatten();
                 let result = PointResult {
                     sweep: spec.sweep,
                     series: spec.series.clone(),
@@ -251,9 +259,9 @@ pub fn run(options: &ChartOptions, on_point: &dyn Fn(&str)) -> Result<ChartRepor
 
     let reference_geometry = reference_geometry_bytes(&scene)?;
     for (i, &spp) in plan.convergence_spp.iter().enumerate() {
-        PeakRss::reset();
+        let reset = PeakRss::reset();
         let low = reference::render_reference(&scene, spp, options.seed + 1 + i as u64)?;
-        let peak = PeakRss::read();
+        let peak = reset.then(PeakRss::read).flatten();
         points.push(PointResult {
             sweep: Sweep::Reference,
             series: "reference (volumetric path tracing)".into(),
