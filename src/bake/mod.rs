@@ -14,7 +14,7 @@ pub mod store;
 
 use crate::geometry::{FabricGeometry, GeometryError, GeometryOptions};
 use crate::light::interreflection::{self, InterreflectionParams, LitYarn};
-use crate::light::radiance::{BakedLighting, Phong, YarnLighting};
+use crate::light::radiance::{BakedLighting, Phong, RadianceGrid, YarnLighting};
 use crate::light::shadow::{ShadowError, ShadowMask};
 use crate::light::subsurface::SubsurfaceKernel;
 use crate::light::sun::{LocalTime, Sun, SunError, SunParams};
@@ -41,6 +41,7 @@ pub struct BakeParams {
     pub uv_spacing_mm: f64,
     /// Photons per incident direction of each material's F.
     pub photons_per_direction: u64,
+    /// L3's estimator; `rays_per_cell = 0` turns L3 off (its grids are zero).
     pub interreflection: InterreflectionParams,
     /// Ray backend name (see `rays::select`).
     pub backend: String,
@@ -54,6 +55,11 @@ pub struct BakeParams {
     /// `None`: [`repeat::default_reach_mm`] of the fabric's thickness and the lowest sun.
     #[serde(default)]
     pub repeat_reach_mm: Option<f64>,
+    /// Incident-direction cells `[θ_l, φ_l]` of each material's F; `None`: F's default
+    /// (16 × 16, the paper's). Left out of the file when `None`, so older bakes keep their
+    /// fingerprint.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub incident_cells: Option<[usize; 2]>,
 }
 
 impl Default for BakeParams {
@@ -65,6 +71,7 @@ impl Default for BakeParams {
             backend: default_backend().to_owned(),
             share_repeat: true,
             repeat_reach_mm: None,
+            incident_cells: None,
         }
     }
 }
@@ -308,13 +315,17 @@ pub fn bake_weaves(
         let mut of_yarn = Vec::with_capacity(p.geometry.yarns().len());
         for y in p.geometry.yarns() {
             let m = &p.fabric.materials[y.material()];
-            let bssrdf = BssrdfParams {
+            let mut bssrdf = BssrdfParams {
                 photons_per_direction: params.photons_per_direction,
                 ..BssrdfParams::for_material(m, y.radius()).map_err(|source| BakeError::Medium {
                     name: m.name.clone(),
                     source,
                 })?
             };
+            if let Some([theta_l, phi_l]) = params.incident_cells {
+                bssrdf.grid.theta_l = theta_l;
+                bssrdf.grid.phi_l = phi_l;
+            }
             let key = serde_json::to_string(&bssrdf).expect("params serialise");
             let user = format!("{}:{}", stem(p.path), m.name);
             let i = match keys.iter().position(|(k, _)| *k == key) {
@@ -390,11 +401,13 @@ fn check_params(
             reason: "must be at least 2",
         });
     }
-    if params.interreflection.rays_per_cell == 0 {
+    if let Some(cells) = params.incident_cells
+        && cells.contains(&0)
+    {
         return Err(BakeError::Param {
-            name: "rays_per_cell",
-            value: "0".into(),
-            reason: "must be at least 1",
+            name: "incident_cells",
+            value: format!("{cells:?}"),
+            reason: "needs at least one cell in θ_l and in φ_l",
         });
     }
     if let Some(reach) = params.repeat_reach_mm
@@ -559,15 +572,22 @@ fn light_weave(
                 l2: &l2[table(y)],
             })
             .collect();
-        let l3 = interreflection::one_bounce_of(
-            geometry,
-            p.backend.as_ref(),
-            &lit,
-            &baked_yarns,
-            to_sun,
-            irradiance,
-            &params.interreflection,
-        );
+        // No L3 rays asked: the chart's "L3 off" point (a bake without inter-reflection).
+        let l3 = if params.interreflection.rays_per_cell == 0 {
+            l2.iter()
+                .map(|g| RadianceGrid::zeros(g.nu(), g.nv()))
+                .collect()
+        } else {
+            interreflection::one_bounce_of(
+                geometry,
+                p.backend.as_ref(),
+                &lit,
+                &baked_yarns,
+                to_sun,
+                irradiance,
+                &params.interreflection,
+            )
+        };
         secs.l3_s += seconds(t);
 
         let yarns = (0..yarn_count)

@@ -46,7 +46,7 @@ pub struct BakeArgs {
     /// Photons per incident direction of each material's BSSRDF F.
     #[arg(long, default_value_t = bake::DEFAULT_BAKE_PHOTONS)]
     pub photons: u64,
-    /// Stratified hemisphere rays per L2-grid cell for L3.
+    /// Stratified hemisphere rays per L2-grid cell for L3 (0: no L3).
     #[arg(long, default_value_t = InterreflectionParams::default().rays_per_cell)]
     pub l3_rays: u32,
     /// Seed of L3's random streams (the bake is identical for any --threads).
@@ -143,6 +143,7 @@ pub fn run(args: BakeArgs, global: &GlobalArgs) -> anyhow::Result<()> {
             .unwrap_or_else(|| bake::default_backend().to_owned()),
         share_repeat: !args.repeat.no_share_repeat,
         repeat_reach_mm: args.repeat.repeat_reach,
+        incident_cells: None,
     };
     let outs = outputs(&args.weaves, &args.out)?;
 

@@ -97,7 +97,7 @@ pub struct RenderArgs {
     /// Bake: photons per incident direction of each material's BSSRDF F (WEAVE input).
     #[arg(long, value_name = "N", default_value_t = bake::DEFAULT_BAKE_PHOTONS)]
     pub photons: u64,
-    /// Bake: stratified hemisphere rays per L2-grid cell for L3 (WEAVE input).
+    /// Bake: stratified hemisphere rays per L2-grid cell for L3, 0 for none (WEAVE input).
     #[arg(long, value_name = "N", default_value_t = InterreflectionParams::default().rays_per_cell)]
     pub l3_rays: u32,
     /// Bake: seed of L3's random streams (WEAVE input).
@@ -354,6 +354,7 @@ pub fn run(args: RenderArgs, global: &GlobalArgs) -> anyhow::Result<()> {
                         .unwrap_or_else(|| bake::default_backend().to_owned()),
                     share_repeat: !args.repeat.no_share_repeat,
                     repeat_reach_mm: args.repeat.repeat_reach,
+                    incident_cells: None,
                 };
                 let bar = if hidden {
                     ProgressBar::hidden()

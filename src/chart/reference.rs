@@ -1,0 +1,186 @@
+//! The truth a chart measures against: the volumetric reference render of the chart's scene,
+//! with the variance of each pixel's mean, cached on disk so that a re-run reuses it.
+//!
+//! The cache file is an EXR beside the chart (`reference-….exr`: RGB, `stderr.R/G/B` — the
+//! standard error of each pixel's mean — and `yarn_id.Y`), named by the settings that select
+//! it and carrying in its metadata a fingerprint of everything that determines it (the weave
+//! file's bytes, the sun, view, size, samples, seed, renderer). A file whose fingerprint
+//! differs — the weave file was edited, or an older renderer wrote it — is refused: it is
+//! rendered again and replaced.
+
+use super::ChartError;
+use super::scene::ChartScene;
+use crate::geometry::{FabricGeometry, GeometryOptions};
+use crate::rays::select;
+use crate::render::image::{LinearImage, read_exr, write_exr};
+use crate::render::reference::{self, ReferenceScene, ReferenceSettings};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// A reference image and its noise.
+#[derive(Clone, Debug)]
+pub struct ReferenceImage {
+    pub image: LinearImage,
+    /// Variance of each pixel's mean (the square of its standard error), per channel.
+    pub variance: Vec<[f32; 3]>,
+    pub spp: usize,
+    /// Wall time of the render, s (of the original render, for a cached one).
+    pub seconds: f64,
+}
+
+/// Whether [`cached_reference`] rendered the image or found it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CacheState {
+    /// Read from the cache file.
+    Reused,
+    /// Rendered: there was no cache file.
+    Rendered,
+    /// Rendered: the cache file's fingerprint differed (stale), and it was replaced.
+    ReplacedStale,
+}
+
+/// Renders the reference of `scene` with `spp` samples per pixel on random streams `seed`:
+/// [`render::reference`](crate::render::reference) with its defaults (one air hop, as the
+/// bake models) on the default backend and geometry, the camera framed as for the baked
+/// images.
+pub fn render_reference(
+    scene: &ChartScene,
+    spp: usize,
+    seed: u64,
+) -> Result<ReferenceImage, ChartError> {
+    if spp < 2 {
+        return Err(ChartError::Setting {
+            name: "reference samples per pixel",
+            reason: format!("{spp}: a standard error needs at least 2"),
+        });
+    }
+    let t = Instant::now();
+    let fabric = crate::weave::load(&scene.weave)?;
+    let geometry = FabricGeometry::build(&fabric, &GeometryOptions::default())?;
+    let backend = select::backends(geometry.tubes(), &[crate::bake::default_backend()])?.remove(0);
+    let camera = scene.camera(&geometry)?;
+    let settings = ReferenceSettings {
+        samples_per_pixel: spp,
+        seed,
+        ..ReferenceSettings::default()
+    };
+    let reference = reference::render_reference(
+        &ReferenceScene {
+            fabric: &fabric,
+            geometry: &geometry,
+            backend: backend.as_ref(),
+            camera: &camera,
+            sun: &scene.sun.sun,
+        },
+        &settings,
+        &|| {},
+    )?;
+    Ok(ReferenceImage {
+        image: reference.image,
+        variance: reference.variance,
+        spp,
+        // Geometry and backend included: what a reference image costs from the weave file.
+        seconds: t.elapsed().as_secs_f64(),
+    })
+}
+
+/// The fingerprint a cache file for these settings must carry.
+fn fingerprint(scene: &ChartScene, spp: usize, seed: u64) -> String {
+    // What renders it: a cache written by another renderer or version is stale.
+    format!(
+        "{};spp:{spp};seed:{seed};renderer:render::reference max_bounces {} weavelight {}",
+        scene.fingerprint(),
+        reference::DEFAULT_MAX_BOUNCES,
+        env!("CARGO_PKG_VERSION")
+    )
+}
+
+/// Where the reference for these settings is cached under `dir`.
+pub fn cache_path(scene: &ChartScene, spp: usize, seed: u64, dir: &Path) -> PathBuf {
+    let stem = scene
+        .weave
+        .file_stem()
+        .map_or_else(|| "weave".into(), |s| s.to_string_lossy().into_owned());
+    let t = scene.sun.params.time;
+    dir.join(format!(
+        "reference-{stem}-{:02}{:02}-{}-{}x{}-{spp}spp-seed{seed}.exr",
+        t.hour,
+        t.minute,
+        scene.view.name(),
+        scene.width,
+        scene.height
+    ))
+}
+
+const FINGERPRINT_KEY: &str = "weavelight/chart_reference_fingerprint";
+const SECONDS_KEY: &str = "weavelight/reference_seconds";
+
+/// The reference of `scene` from its cache file under `dir` if that file's fingerprint is
+/// current, else rendered and written there.
+pub fn cached_reference(
+    scene: &ChartScene,
+    spp: usize,
+    seed: u64,
+    dir: &Path,
+) -> Result<(ReferenceImage, CacheState), ChartError> {
+    let path = cache_path(scene, spp, seed, dir);
+    let want = fingerprint(scene, spp, seed);
+    let state = if path.exists() {
+        let stored = read_exr(&path)?;
+        if stored.metadata(FINGERPRINT_KEY) == Some(want.as_str()) {
+            return Ok((from_cache(stored, spp)?, CacheState::Reused));
+        }
+        CacheState::ReplacedStale
+    } else {
+        CacheState::Rendered
+    };
+    let reference = render_reference(scene, spp, seed)?;
+    let mut stored = reference.image.clone();
+    let stderr: Vec<[f32; 3]> = reference
+        .variance
+        .iter()
+        .map(|v| v.map(f32::sqrt))
+        .collect();
+    if stored.channel("stderr.R").is_none() {
+        stored.add_rgb_layer("stderr", &stderr)?;
+    }
+    stored.set_metadata(FINGERPRINT_KEY, &want)?;
+    stored.set_metadata(SECONDS_KEY, &reference.seconds.to_string())?;
+    std::fs::create_dir_all(dir).map_err(|error| ChartError::Read {
+        path: dir.to_owned(),
+        error,
+    })?;
+    write_exr(&path, &stored)?;
+    Ok((reference, state))
+}
+
+fn from_cache(stored: LinearImage, spp: usize) -> Result<ReferenceImage, ChartError> {
+    let layer = |c: &str| {
+        stored
+            .channel(&format!("stderr.{c}"))
+            .map(<[f32]>::to_vec)
+            .ok_or_else(|| ChartError::Setting {
+                name: "cached reference",
+                reason: format!("no stderr.{c} layer"),
+            })
+    };
+    let (r, g, b) = (layer("R")?, layer("G")?, layer("B")?);
+    let variance = (0..r.len())
+        .map(|i| [r[i] * r[i], g[i] * g[i], b[i] * b[i]])
+        .collect();
+    let seconds = stored
+        .metadata(SECONDS_KEY)
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(f64::NAN);
+    let mut image = LinearImage::from_rgb(stored.width(), stored.height(), stored.rgb().to_vec())?;
+    if let Some(ids) = stored.channel("yarn_id.Y") {
+        image.add_channel("yarn_id.Y", ids.to_vec())?;
+    }
+    Ok(ReferenceImage {
+        image,
+        variance,
+        spp,
+        seconds,
+    })
+}
