@@ -52,7 +52,44 @@ fn a_bake_round_trips_and_a_changed_weave_is_refused() {
             }
         }
         assert_eq!(ya.phong, yb.phong);
+        // L2's exit-direction lobes come back within their i8 step (b_k / 254 of c_0).
+        let basis = ya.l2.basis();
+        assert_eq!(yb.l2.basis(), basis);
+        let (k, bounds) = (basis.len(), basis.ratio_bounds().unwrap());
+        assert!(k > 1, "L2 is stored with exit-direction lobes");
+        for (ca, cb) in ya
+            .l2
+            .coefficients()
+            .chunks_exact(k)
+            .zip(yb.l2.coefficients().chunks_exact(k))
+        {
+            for j in 1..k {
+                for c in 0..3 {
+                    let step = bounds[j] as f32 / 254.0 * ca[0][c] * 1.001 + 1e-6;
+                    assert!((ca[j][c] - cb[j][c]).abs() <= step, "lobe {j}");
+                }
+            }
+        }
     }
+    // A file of the previous format (Lambertian L2 only) is refused, not misread.
+    let raw = std::fs::read(&out).unwrap();
+    let (from, to) = (
+        format!("\"format_version\":\"{}\"", store::FORMAT_VERSION),
+        "\"format_version\":\"1\"".to_owned(),
+    );
+    let header_len = u64::from_le_bytes(raw[..8].try_into().unwrap()) as usize;
+    let header = std::str::from_utf8(&raw[8..8 + header_len]).unwrap();
+    assert!(header.contains(&from), "{header}");
+    let old = [
+        &raw[..8],
+        header.replace(&from, &to).as_bytes(),
+        &raw[8 + header_len..],
+    ]
+    .concat();
+    let old_path = dir.path().join("old.bake");
+    std::fs::write(&old_path, old).unwrap();
+    let err = store::load(&old_path).unwrap_err().to_string();
+    assert!(err.contains("format version 1"), "{err}");
     // Some light arrives everywhere the sun reaches: the bake is not empty.
     assert!(
         a.yarns

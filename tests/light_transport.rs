@@ -4,10 +4,11 @@
 use glam::DVec3;
 use std::f64::consts::{PI, TAU};
 use weavelight::geometry::{FabricGeometry, GeometryOptions};
+use weavelight::light::exit_basis::ExitBasis;
 use weavelight::light::interreflection::{self, InterreflectionParams, LitYarn};
 use weavelight::light::radiance::{BakedLighting, Phong, RadianceGrid, YarnLighting};
 use weavelight::light::shadow::ShadowMask;
-use weavelight::light::subsurface::{SubsurfaceKernel, exit_anisotropy};
+use weavelight::light::subsurface::{DEFAULT_EXIT_BASIS, SubsurfaceKernel, exit_anisotropy};
 use weavelight::light::{SurfacePoint, SurfaceRadiance};
 use weavelight::optics::{BssrdfGrid, BssrdfParams};
 use weavelight::rays::{RayBackend, select};
@@ -140,6 +141,92 @@ fn a_white_non_absorbing_yarn_never_returns_more_light_than_reaches_it() {
     // The Lambertian-exit storage is measured, not assumed.
     let a = exit_anisotropy(&f);
     assert!(a.is_finite() && a >= 0.0, "anisotropy {a}");
+}
+
+/// The exit-direction representation only redistributes L2 over exit directions: integrated
+/// over the exit hemisphere (`cos θ dω`) it gives the Lambertian value stored before, for the
+/// default Zernike basis and for F's own exit bins alike.
+#[test]
+fn l2_over_the_exit_hemisphere_equals_the_lambertian_value() {
+    let m = material(4.0, [0.95, 0.4, 0.3], [0.0; 3]);
+    let f = bake_f(&m);
+    let g = scene(vec![m], &[(0.0, 0.0, 0)], 4.0);
+    let backend = select::backends(g.tubes(), &["analytic"])
+        .unwrap()
+        .remove(0);
+    let sun = DVec3::new(0.5, -0.3, 0.8).normalize();
+    let y = &g.yarns()[0];
+    let mask = ShadowMask::compute(&g, backend.as_ref(), 0, sun, 4.0).unwrap();
+    let kernel = |basis| SubsurfaceKernel::with_basis(&f, y.length(), basis).unwrap();
+    let lambertian = kernel(ExitBasis::LAMBERTIAN);
+    let power = lambertian.sun_power(y, &mask, sun, E);
+    let before = lambertian.gather(&power);
+    // Exit directions of equal projected solid angle (sin²θ and φ stratified): each π / N.
+    let (nt, np) = (32, 64);
+    let dirs: Vec<DVec3> = (0..nt * np)
+        .map(|k| {
+            let s = ((k / np) as f64 + 0.5) / nt as f64;
+            let phi = TAU * ((k % np) as f64 + 0.5) / np as f64;
+            DVec3::new(s.sqrt() * phi.cos(), s.sqrt() * phi.sin(), (1.0 - s).sqrt())
+        })
+        .collect();
+    for basis in [DEFAULT_EXIT_BASIS, ExitBasis::Bins { theta: 4, phi: 8 }] {
+        let after = kernel(basis).gather(&power);
+        assert_eq!(after.basis(), basis);
+        let nk = basis.len();
+        let mut weights = vec![0.0; nk];
+        // Σ over cells and channels of |∫ L cos θ dω / π − L_lambertian|, of the expansion
+        // itself and of the radiance the renderer evaluates (clamped at zero), and Σ L_lamb.
+        let (mut expansion, mut rendered, mut total) = (0.0f64, 0.0f64, 0.0f64);
+        for iv in 0..after.nv() {
+            for iu in 0..after.nu() {
+                let cell = iv * after.nu() + iu;
+                let (u, t) = (
+                    (iu as f64 + 0.5) / 16.0,
+                    (iv as f64 + 0.5) / after.nv() as f64,
+                );
+                let lamb = before.get(iu, iv);
+                // The stored hemispherical mean is the Lambertian value, to f32 rounding.
+                let mean = after.get(iu, iv);
+                let coefficients = &after.coefficients()[cell * nk..][..nk];
+                let (mut raw, mut clamped) = ([0.0f64; 3], [0.0f64; 3]);
+                for &d in &dirs {
+                    basis.evaluate(d.to_array(), &mut weights);
+                    let r = after.towards(u, t, d);
+                    for c in 0..3 {
+                        raw[c] += coefficients
+                            .iter()
+                            .zip(&weights)
+                            .map(|(k, w)| f64::from(k[c]) * w)
+                            .sum::<f64>();
+                        clamped[c] += f64::from(r[c]);
+                    }
+                }
+                for c in 0..3 {
+                    let l = f64::from(lamb[c]);
+                    assert!(
+                        (f64::from(mean[c]) - l).abs() <= 1e-5 * l + 1e-12,
+                        "{basis:?}"
+                    );
+                    expansion += (raw[c] / dirs.len() as f64 - l).abs();
+                    rendered += (clamped[c] / dirs.len() as f64 - l).abs();
+                    total += l;
+                }
+            }
+        }
+        let (expansion, rendered) = (expansion / total, rendered / total);
+        eprintln!("{basis:?}: expansion {expansion:.2e}, rendered {rendered:.2e} of Σ L");
+        // The expansion integrates to the Lambertian value up to the quadrature's error (a
+        // smooth Zernike sum converges fast; F's bins have edges inside the strata).
+        let quadrature = if basis == DEFAULT_EXIT_BASIS {
+            1e-9
+        } else {
+            3e-2
+        };
+        assert!(expansion < quadrature, "{basis:?}: {expansion}");
+        // Clamping a truncated basis at zero adds a little light where it dips below zero.
+        assert!(rendered < quadrature + 0.02, "{basis:?}: {rendered}");
+    }
 }
 
 #[test]

@@ -2,15 +2,20 @@
 //!
 //! Tensors, per sun position `i` and yarn `j`: `t{i}.y{j}.S` (u8 `[nv, nu]`, S × 255 rounded:
 //! ≤ 0.002 error, where f32 would be four times the size for nothing the eye can see),
-//! `t{i}.y{j}.L2`, `t{i}.y{j}.L3` (f16 `[nv, nu, 3]`, W/(m² sr)); `t{i}.to_sun`,
+//! `t{i}.y{j}.L2`, `t{i}.y{j}.L3` (f16 `[nv, nu, 3]`, W/(m² sr): the Lambertian-equivalent
+//! radiance `M / π`, as format 1 held), `t{i}.y{j}.L2_lobes` (i8 `[nv, nu, k − 1, 3]`: L2's
+//! other exit-direction coefficients on the Zernike basis named by the metadata's
+//! `l2_exit_basis`, as ratios to the first, see [`split_l2`]); `t{i}.to_sun`,
 //! `t{i}.irradiance` (f64 `[3]`); per yarn `yarn_length_mm` (f64 `[yarns]`) and `phong`
 //! (f64 `[yarns, 5]`: K_d RGB, K_s, c).
 //!
 //! Metadata: `format` = `weavelight.bake`, `format_version`, `fingerprint` (see
 //! [`super::fingerprint`]), `weave`, `params` (JSON of [`BakeParams`]), `times` (JSON list of
-//! each sun position: label, parameters, sun), `checksum` (CRC-32 of all tensors).
+//! each sun position: label, parameters, sun), `l2_exit_basis` (e.g. `zernike2`), `checksum`
+//! (CRC-32 of all tensors).
 
 use super::BakeParams;
+use crate::light::exit_basis::ExitBasis;
 use crate::light::radiance::{BakedLighting, Phong, RadianceGrid, YarnLighting};
 use crate::light::shadow::ShadowMask;
 use glam::DVec3;
@@ -21,7 +26,8 @@ use std::path::{Path, PathBuf};
 use thiserror::Error;
 
 pub const FORMAT: &str = "weavelight.bake";
-pub const FORMAT_VERSION: u32 = 1;
+/// 2: L2's exit-direction lobes (`L2_lobes`, `l2_exit_basis`); 1 held a Lambertian L2 only.
+pub const FORMAT_VERSION: u32 = 2;
 
 /// A bake in memory.
 #[derive(Clone, Debug)]
@@ -53,6 +59,8 @@ pub enum BakeStoreError {
     },
     #[error("{path}: not a weavelight bake ({reason})")]
     Foreign { path: PathBuf, reason: String },
+    #[error("{path}: cannot store this bake: {reason}")]
+    Unsupported { path: PathBuf, reason: String },
     #[error(
         "{path}: checksum mismatch (stored {stored}, computed {computed}): the file is corrupted"
     )]
@@ -119,8 +127,8 @@ fn tensors(bake: &Bake) -> Vec<Tensor> {
         vec![first.len(), 5],
         f64s(&phong),
     ));
-    let rgb16 = |g: &RadianceGrid| -> Vec<u8> {
-        g.values()
+    let rgb16 = |values: &[[f32; 3]]| -> Vec<u8> {
+        values
             .iter()
             .flatten()
             .flat_map(|&x| f16::from_f32(x).to_le_bytes())
@@ -153,18 +161,89 @@ fn tensors(bake: &Bake) -> Vec<Tensor> {
                 vec![y.shadow.nv(), y.shadow.nu()],
                 s,
             ));
-            for (name, g) in [("L2", &y.l2), ("L3", &y.l3)] {
+            let (mean, lobes) = split_l2(&y.l2);
+            out.push((
+                format!("t{i}.y{j}.L2"),
+                Dtype::F16,
+                vec![y.l2.nv(), y.l2.nu(), 3],
+                rgb16(&mean),
+            ));
+            if let Some(lobes) = lobes {
                 out.push((
-                    format!("t{i}.y{j}.{name}"),
-                    Dtype::F16,
-                    vec![g.nv(), g.nu(), 3],
-                    rgb16(g),
+                    format!("t{i}.y{j}.L2_lobes"),
+                    Dtype::I8,
+                    vec![y.l2.nv(), y.l2.nu(), y.l2.basis().len() - 1, 3],
+                    lobes,
                 ));
             }
+            out.push((
+                format!("t{i}.y{j}.L3"),
+                Dtype::F16,
+                vec![y.l3.nv(), y.l3.nu(), 3],
+                rgb16(y.l3.values()),
+            ));
         }
     }
     out.sort_by(|a, b| a.0.cmp(&b.0));
     out
+}
+
+/// Steps of a stored lobe ratio: `c_k / (b_k c_0)` ∈ [−1, 1] as an i8.
+const LOBE_STEPS: f32 = 127.0;
+
+/// L2 as the file holds it: the Lambertian-equivalent `c_0` per cell and channel (f16), and
+/// for a directional basis the other coefficients as ratios `c_k / (b_k c_0)` in i8 (bounded
+/// by [`ExitBasis::ratio_bounds`]; error ≤ `b_k / 254` of `c_0`, below F's noise — see
+/// `docs/bench-bake.md`). Four bytes of f16 per lobe and channel would put the paper's scene
+/// over the 10 MB target.
+pub fn split_l2(l2: &RadianceGrid) -> (Vec<[f32; 3]>, Option<Vec<u8>>) {
+    let k = l2.basis().len();
+    let c = l2.coefficients();
+    let mean: Vec<[f32; 3]> = c.chunks_exact(k).map(|cell| cell[0]).collect();
+    let Some(bounds) = l2.basis().ratio_bounds().filter(|_| k > 1) else {
+        return (mean, None);
+    };
+    let mut lobes = Vec::with_capacity(mean.len() * (k - 1) * 3);
+    for cell in c.chunks_exact(k) {
+        // Ratios to the value the reader will see, so the f16 rounding does not add up.
+        let c0 = cell[0].map(|x| f16::from_f32(x).to_f32());
+        for (ck, b) in cell[1..].iter().zip(&bounds[1..]) {
+            for ch in 0..3 {
+                let r = if c0[ch] > 0.0 {
+                    ck[ch] / (*b as f32 * c0[ch])
+                } else {
+                    0.0
+                };
+                lobes.push((r.clamp(-1.0, 1.0) * LOBE_STEPS).round() as i8 as u8);
+            }
+        }
+    }
+    (mean, Some(lobes))
+}
+
+/// The inverse of [`split_l2`]: coefficients `basis.len()` per cell.
+pub fn join_l2(basis: ExitBasis, mean: &[[f32; 3]], lobes: Option<&[u8]>) -> Vec<[f32; 3]> {
+    let k = basis.len();
+    let bounds = basis.ratio_bounds().unwrap_or_else(|| vec![1.0; k]);
+    let mut out = Vec::with_capacity(mean.len() * k);
+    for (cell, c0) in mean.iter().enumerate() {
+        out.push(*c0);
+        for (j, b) in bounds.iter().enumerate().skip(1) {
+            out.push(std::array::from_fn(|ch| {
+                let q = lobes.map_or(0, |l| l[(cell * (k - 1) + j - 1) * 3 + ch] as i8);
+                f32::from(q) / LOBE_STEPS * *b as f32 * c0[ch]
+            }));
+        }
+    }
+    out
+}
+
+/// The exit basis of the bake's L2 grids (one for the whole file).
+fn l2_basis(bake: &Bake) -> ExitBasis {
+    bake.times
+        .first()
+        .and_then(|t| t.lighting.yarns.first())
+        .map_or(ExitBasis::LAMBERTIAN, |y| y.l2.basis())
 }
 
 fn checksum(tensors: &[Tensor]) -> String {
@@ -173,6 +252,21 @@ fn checksum(tensors: &[Tensor]) -> String {
 
 /// Writes `bake` to `path` atomically; returns the file's size in bytes.
 pub fn save(path: &Path, bake: &Bake) -> Result<usize, BakeStoreError> {
+    let basis = l2_basis(bake);
+    let uniform = bake
+        .times
+        .iter()
+        .flat_map(|t| &t.lighting.yarns)
+        .all(|y| y.l2.basis() == basis);
+    if basis.ratio_bounds().is_none() || !uniform {
+        return Err(BakeStoreError::Unsupported {
+            path: path.to_owned(),
+            reason: format!(
+                "L2 must be on one Zernike exit basis for every yarn (first yarn: {})",
+                basis.name()
+            ),
+        });
+    }
     let ts = tensors(bake);
     let times: Vec<serde_json::Value> = bake
         .times
@@ -189,6 +283,7 @@ pub fn save(path: &Path, bake: &Bake) -> Result<usize, BakeStoreError> {
             serde_json::to_string(&bake.params).expect("params serialise"),
         ),
         ("times", serde_json::Value::Array(times).to_string()),
+        ("l2_exit_basis", l2_basis(bake).name()),
         ("checksum", checksum(&ts)),
     ]
     .into_iter()
@@ -262,6 +357,10 @@ pub fn load(path: &Path) -> Result<Bake, BakeStoreError> {
         serde_json::from_str(&get("params")?).map_err(|e| foreign(format!("params: {e}")))?;
     let times_meta: Vec<serde_json::Value> =
         serde_json::from_str(&get("times")?).map_err(|e| foreign(format!("times: {e}")))?;
+    let basis_name = get("l2_exit_basis")?;
+    let l2_basis = ExitBasis::from_name(&basis_name)
+        .filter(|b| b.ratio_bounds().is_some())
+        .ok_or_else(|| foreign(format!("unknown l2_exit_basis {basis_name}")))?;
     let lengths = f64_of(find("yarn_length_mm", Dtype::F64)?.1);
     let phong = f64_of(find("phong", Dtype::F64)?.1);
     if phong.len() != 5 * lengths.len() {
@@ -288,19 +387,36 @@ pub fn load(path: &Path) -> Result<Bake, BakeStoreError> {
                 s.iter().map(|&b| f32::from(b) / 255.0).collect(),
             )
             .map_err(|e| bad(&e))?;
-            let grid = |name: &str| -> Result<RadianceGrid, BakeStoreError> {
+            let grid = |name: &str, basis: ExitBasis| -> Result<RadianceGrid, BakeStoreError> {
                 let (shape, b) = find(&format!("t{i}.y{j}.{name}"), Dtype::F16)?;
+                if shape.len() != 3 || shape[2] != 3 {
+                    return Err(bad(&format!(
+                        "{name} has shape {shape:?}, expected [nv, nu, 3]"
+                    )));
+                }
                 let vals: Vec<f32> = b
                     .chunks_exact(2)
                     .map(|c| f16::from_le_bytes([c[0], c[1]]).to_f32())
                     .collect();
-                let rgb = vals.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
-                RadianceGrid::new(
-                    shape.get(1).copied().unwrap_or(0),
-                    shape.first().copied().unwrap_or(0),
-                    rgb,
-                )
-                .map_err(|e| bad(&e))
+                let mean: Vec<[f32; 3]> =
+                    vals.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+                let lobes = if basis.len() > 1 {
+                    let (lshape, l) = find(&format!("t{i}.y{j}.{name}_lobes"), Dtype::I8)?;
+                    if lshape != [shape[0], shape[1], basis.len() - 1, 3] {
+                        return Err(bad(&format!(
+                            "{name}_lobes has shape {lshape:?}, expected [{}, {}, {}, 3]",
+                            shape[0],
+                            shape[1],
+                            basis.len() - 1
+                        )));
+                    }
+                    Some(l)
+                } else {
+                    None
+                };
+                let coefficients = join_l2(basis, &mean, lobes);
+                RadianceGrid::with_basis(shape[1], shape[0], basis, coefficients)
+                    .map_err(|e| bad(&e))
             };
             let p = &phong[5 * j..5 * j + 5];
             yarns.push(YarnLighting {
@@ -311,8 +427,8 @@ pub fn load(path: &Path) -> Result<Bake, BakeStoreError> {
                     exponent: p[4],
                 },
                 shadow,
-                l2: grid("L2")?,
-                l3: grid("L3")?,
+                l2: grid("L2", l2_basis)?,
+                l3: grid("L3", ExitBasis::LAMBERTIAN)?,
             });
         }
         times.push(BakedTime {

@@ -1,5 +1,6 @@
 //! Light: the sun, attenuation through yarns, shadow masks, radiance L1, L2, L3.
 
+pub mod exit_basis;
 pub mod interreflection;
 pub mod radiance;
 pub mod shadow;

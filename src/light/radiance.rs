@@ -4,6 +4,7 @@
 //! Units: the sun's direct normal irradiance `E` in W/m² per linear-sRGB channel, radiance in
 //! W/(m² sr).
 
+use super::exit_basis::ExitBasis;
 use super::shadow::{ShadowMask, bilinear};
 use super::{RadianceComponents, SurfacePoint, SurfaceRadiance};
 use crate::weave::Material;
@@ -53,36 +54,79 @@ impl Phong {
 
 #[derive(Debug, Error, PartialEq)]
 pub enum RadianceError {
-    #[error("radiance grid of {nu} × {nv} points given {len} values")]
-    Size { nu: usize, nv: usize, len: usize },
+    #[error("radiance grid of {nu} × {nv} points and {per_cell} coefficients given {len} values")]
+    Size {
+        nu: usize,
+        nv: usize,
+        per_cell: usize,
+        len: usize,
+    },
 }
 
 /// RGB radiance on a cell-centred `nu × nv` grid over one yarn's `(u, v)`: `u` periodic, the
-/// rows spread evenly over the yarn's length.
+/// rows spread evenly over the yarn's length; per cell the coefficients of an
+/// [`ExitBasis`] in the exit direction (one, the Lambertian value, unless built
+/// [`with_basis`](Self::with_basis)).
 #[derive(Clone, Debug, PartialEq)]
 pub struct RadianceGrid {
     nu: usize,
     nv: usize,
+    /// Lambertian-equivalent radiance `M / π` per cell (the hemispherical mean under
+    /// `cos θ dω`): what light leaving towards a neighbour sees on average.
     rgb: Vec<[f32; 3]>,
+    basis: ExitBasis,
+    /// `basis.len()` coefficients per cell, index `(iv · nu + iu) · len + k`.
+    coefficients: Vec<[f32; 3]>,
 }
 
 impl RadianceGrid {
+    /// A Lambertian grid: `rgb` is each cell's radiance in every exit direction.
     pub fn new(nu: usize, nv: usize, rgb: Vec<[f32; 3]>) -> Result<Self, RadianceError> {
-        if nu == 0 || nv == 0 || rgb.len() != nu * nv {
+        Self::with_basis(nu, nv, ExitBasis::LAMBERTIAN, rgb)
+    }
+
+    /// A grid whose radiance depends on the exit direction: `coefficients[cell · len + k]`
+    /// on `basis`.
+    pub fn with_basis(
+        nu: usize,
+        nv: usize,
+        basis: ExitBasis,
+        coefficients: Vec<[f32; 3]>,
+    ) -> Result<Self, RadianceError> {
+        let per_cell = basis.len();
+        if nu == 0 || nv == 0 || coefficients.len() != nu * nv * per_cell {
             return Err(RadianceError::Size {
                 nu,
                 nv,
-                len: rgb.len(),
+                per_cell,
+                len: coefficients.len(),
             });
         }
-        Ok(Self { nu, nv, rgb })
-    }
-    pub fn zeros(nu: usize, nv: usize) -> Self {
-        Self {
+        let integrals = basis.hemispherical_integrals();
+        let rgb = coefficients
+            .chunks_exact(per_cell)
+            .map(|c| {
+                std::array::from_fn(|ch| {
+                    let m: f64 = c
+                        .iter()
+                        .zip(&integrals)
+                        .map(|(c, i)| f64::from(c[ch]) * i)
+                        .sum();
+                    (m / PI) as f32
+                })
+            })
+            .collect();
+        Ok(Self {
             nu,
             nv,
-            rgb: vec![[0.0; 3]; nu * nv],
-        }
+            rgb,
+            basis,
+            coefficients,
+        })
+    }
+
+    pub fn zeros(nu: usize, nv: usize) -> Self {
+        Self::new(nu, nv, vec![[0.0; 3]; nu * nv]).expect("sizes match")
     }
     pub fn nu(&self) -> usize {
         self.nu
@@ -90,16 +134,41 @@ impl RadianceGrid {
     pub fn nv(&self) -> usize {
         self.nv
     }
-    /// Values in grid order, index `iv · nu + iu`.
+    pub fn basis(&self) -> ExitBasis {
+        self.basis
+    }
+    /// Lambertian-equivalent values `M / π` in grid order, index `iv · nu + iu`.
     pub fn values(&self) -> &[[f32; 3]] {
         &self.rgb
+    }
+    /// The exit-direction coefficients, `basis().len()` per cell in grid order.
+    pub fn coefficients(&self) -> &[[f32; 3]] {
+        &self.coefficients
     }
     pub fn get(&self, iu: usize, iv: usize) -> [f32; 3] {
         self.rgb[iv * self.nu + iu]
     }
-    /// Bilinear value at `u` and `t = v / length`.
+    /// Bilinear Lambertian-equivalent value at `u` and `t = v / length`.
     pub fn at(&self, u: f64, t: f64) -> [f32; 3] {
         bilinear(self.nu, self.nv, u, t, |iu, iv| self.get(iu, iv))
+    }
+    /// Bilinear radiance at `u`, `t = v / length` towards unit `omega` in the point's local
+    /// frame (`z` outward). A truncated basis can dip below zero where the radiance is near
+    /// zero; radiance is clamped at 0 there.
+    pub fn towards(&self, u: f64, t: f64, omega: DVec3) -> [f32; 3] {
+        let k = self.basis.len();
+        if k == 1 && self.basis == ExitBasis::LAMBERTIAN {
+            return self.at(u, t);
+        }
+        // The basis functions once per query, not once per interpolated cell.
+        let mut weights = vec![0.0f64; k];
+        self.basis.evaluate(omega.to_array(), &mut weights);
+        let w: Vec<f32> = weights.iter().map(|&w| w as f32).collect();
+        let l = bilinear(self.nu, self.nv, u, t, |iu, iv| {
+            let c = &self.coefficients[(iv * self.nu + iu) * k..][..k];
+            std::array::from_fn(|ch| c.iter().zip(&w).map(|(c, w)| c[ch] * w).sum())
+        });
+        l.map(|x| x.max(0.0))
     }
 }
 
@@ -146,7 +215,7 @@ impl SurfaceRadiance for BakedLighting {
         let t = point.v / y.length_mm;
         RadianceComponents {
             l1: self.l1(point, to_viewer),
-            l2: Vec3::from_array(y.l2.at(point.u, t)),
+            l2: Vec3::from_array(y.l2.towards(point.u, t, point.frame.to_local(to_viewer))),
             l3: Vec3::from_array(y.l3.at(point.u, t)),
         }
     }

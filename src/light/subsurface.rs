@@ -3,11 +3,16 @@
 //!
 //! # What is stored, and why
 //!
-//! - **Exit direction**: F's exit-direction cells are integrated out, `R = ∫ F cos θ_v dω_v`,
-//!   and L2 is stored as the Lambertian-equivalent radiance `M / π` of the exitance `M`. Light
-//!   leaving a multiply scattering medium is close to Lambertian; [`exit_anisotropy`] measures
-//!   how close for a baked F (see `docs/bench-bake.md`), so the error of this choice is a
-//!   number, not an assumption.
+//! - **Exit direction**: the yarn of the paper's scene is optically thin (τ r = 1), so much
+//!   of the light leaving it is unscattered or singly scattered and far from Lambertian
+//!   ([`exit_anisotropy`] measures how far). L2 is stored per cell as the coefficients of an
+//!   [`ExitBasis`] in the exit direction, projected exactly from F's exit bins:
+//!   [`DEFAULT_EXIT_BASIS`], Zernike functions on the projected disk, whose first
+//!   coefficient is the Lambertian-equivalent radiance `M / π` and whose others carry no
+//!   energy, so the exit dependence changes where light goes, not how much. The renderer
+//!   evaluates them from the view direction in the cell's frame; L3, which gathers what
+//!   leaves towards other yarns from all directions, uses the hemispherical mean.
+//!   `docs/bench-bake.md` measures every basis against F's full exit bins.
 //! - **Resolution**: F is piecewise constant on its `(Δu, Δv)` bins, so nothing is gained by
 //!   gathering on a finer grid than those bins. L2 lives on a grid of F's `du` cells around and
 //!   rows of F's Δv bin height along the yarn; the kernel between two such cells is the exact
@@ -17,6 +22,7 @@
 //! - **Support**: only |Δv| ≤ V (F's support, which holds all but `dv_energy_tail` of the
 //!   exiting light) is gathered.
 
+use super::exit_basis::{ExitBasis, ExitBasisError};
 use super::radiance::RadianceGrid;
 use super::shadow::ShadowMask;
 use crate::geometry::YarnGeometry;
@@ -29,7 +35,13 @@ use std::f64::consts::{FRAC_PI_2, PI, TAU};
 /// the incident cell indexing F's `(θ_l, φ_l)` or [`SubsurfaceKernel::diffuse_cell`].
 pub type CellPower = Vec<(u16, [f32; 3])>;
 
-/// The L2 grid's shape on one yarn and the exitance kernel between its cells.
+/// The exit-direction representation L2 is baked with: Zernike functions up to order 2 on
+/// the projected disk (6 coefficients per cell and channel). Measured in `docs/bench-bake.md`
+/// ("Accuracy of what is stored") against F's full 4 × 8 exit bins: the smallest order whose
+/// error is below F's own Monte Carlo noise.
+pub const DEFAULT_EXIT_BASIS: ExitBasis = ExitBasis::Zernike { order: 2 };
+
+/// The L2 grid's shape on one yarn and the kernel between its cells.
 #[derive(Clone, Debug)]
 pub struct SubsurfaceKernel {
     theta_l: usize,
@@ -40,24 +52,49 @@ pub struct SubsurfaceKernel {
     nv: usize,
     /// Rows of reach either side: the kernel is zero beyond.
     reach: usize,
-    /// `K[cell][ku][jv + reach]`, 1/mm²: the exitance at a cell per unit power entering a cell
-    /// `ku` around and `jv` rows behind it.
+    basis: ExitBasis,
+    /// `K[cell][ku][jv + reach][k]`, 1/(mm² sr): coefficient `k` of the radiance leaving a
+    /// cell per unit power entering a cell `ku` around and `jv` rows behind it.
     k: Vec<[f32; 3]>,
 }
 
 impl SubsurfaceKernel {
-    /// The kernel of `f` on a yarn of arc length `length_mm`.
+    /// The kernel of `f` on a yarn of arc length `length_mm`, exit directions on
+    /// [`DEFAULT_EXIT_BASIS`].
     pub fn new(f: &BssrdfGrid, length_mm: f64) -> Self {
+        Self::with_basis(f, length_mm, DEFAULT_EXIT_BASIS)
+            .expect("Zernike bases project from any exit bins")
+    }
+
+    /// The kernel of `f` on a yarn of arc length `length_mm`, exit directions on `basis`
+    /// (refused if `basis` is bins that do not divide F's exit bins).
+    pub fn with_basis(
+        f: &BssrdfGrid,
+        length_mm: f64,
+        basis: ExitBasis,
+    ) -> Result<Self, ExitBasisError> {
         let d = f.dims();
         let (theta_l, phi_l, du_bins, dv_bins) = (d[0], d[1], d[4], d[5]);
         let axes = f.axes();
+        let projection = basis.projection(&axes.theta_v, &axes.phi_v)?;
+        let nk = basis.len();
         let bin_v = 2.0 * f.dv_max_mm / dv_bins as f64;
         let nu = du_bins;
         let nv = ((length_mm / bin_v).round() as usize).max(1);
         let cell_v = length_mm / nv as f64;
         let reach = ((f.dv_max_mm + 0.5 * cell_v) / cell_v).ceil() as usize;
-        let exitance = exitance(f);
         let cells = theta_l * phi_l;
+        // Lambertian incidence: F's incident cells weighted by their share of cos θ dω.
+        let weights: Vec<f64> = (0..cells)
+            .map(|c| {
+                let (it, ip) = (c / phi_l, c % phi_l);
+                projected_solid_angle(
+                    [axes.theta_l[it], axes.theta_l[it + 1]],
+                    [axes.phi_l[ip], axes.phi_l[ip + 1]],
+                ) / PI
+            })
+            .collect();
+        let radiance = exit_coefficients(f, &projection, &weights);
         // Fractions of each cell offset that fall in each of F's bins, per axis.
         let u_overlap: Vec<Vec<(usize, f64)>> = (0..nu)
             .map(|ku| {
@@ -72,51 +109,40 @@ impl SubsurfaceKernel {
             })
             .collect();
         let span = 2 * reach + 1;
-        let mut k = vec![[0.0f32; 3]; (cells + 1) * nu * span];
-        // Lambertian incidence: F's incident cells weighted by their share of cos θ dω.
-        let weights: Vec<f64> = (0..cells)
-            .map(|c| {
-                let (it, ip) = (c / phi_l, c % phi_l);
-                projected_solid_angle(
-                    [axes.theta_l[it], axes.theta_l[it + 1]],
-                    [axes.phi_l[ip], axes.phi_l[ip + 1]],
-                ) / PI
-            })
-            .collect();
+        let mut k = vec![[0.0f32; 3]; (cells + 1) * nu * span * nk];
         for cell in 0..=cells {
             for (ku, uo) in u_overlap.iter().enumerate() {
                 for (jv, vo) in v_overlap.iter().enumerate() {
-                    let mut sum = [0.0f64; 3];
-                    for &(bu, fu) in uo {
-                        for &(bv, fv) in vo {
-                            for (ch, s) in sum.iter_mut().enumerate() {
-                                let r = if cell < cells {
-                                    exitance[((cell * du_bins + bu) * dv_bins + bv) * 3 + ch]
-                                } else {
-                                    (0..cells)
-                                        .map(|c| {
-                                            weights[c]
-                                                * exitance
-                                                    [((c * du_bins + bu) * dv_bins + bv) * 3 + ch]
-                                        })
-                                        .sum()
-                                };
-                                *s += r * fu * fv;
+                    for kk in 0..nk {
+                        let mut sum = [0.0f64; 3];
+                        for &(bu, fu) in uo {
+                            for &(bv, fv) in vo {
+                                let r = &radiance
+                                    [(((cell * du_bins + bu) * dv_bins + bv) * nk + kk) * 3..][..3];
+                                for (s, r) in sum.iter_mut().zip(r) {
+                                    *s += r * fu * fv;
+                                }
                             }
                         }
+                        k[((cell * nu + ku) * span + jv) * nk + kk] = sum.map(|x| x as f32);
                     }
-                    k[(cell * nu + ku) * span + jv] = sum.map(|x| x as f32);
                 }
             }
         }
-        Self {
+        Ok(Self {
             theta_l,
             phi_l,
             nu,
             nv,
             reach,
+            basis,
             k,
-        }
+        })
+    }
+
+    /// The exit-direction basis of the radiance [`gather`](Self::gather) returns.
+    pub fn basis(&self) -> ExitBasis {
+        self.basis
     }
 
     /// Cells around and rows along of the L2 grid.
@@ -145,34 +171,38 @@ impl SubsurfaceKernel {
         iv * self.nu + iu
     }
 
-    /// Outgoing Lambertian-equivalent radiance `M / π` of every cell, from the power entering
+    /// Outgoing radiance of every cell, on the kernel's exit basis, from the power entering
     /// each cell (`incident[iv · nu + iu]`). Rows run in parallel; each sums in a fixed order.
     pub fn gather(&self, incident: &[CellPower]) -> RadianceGrid {
         assert_eq!(incident.len(), self.nu * self.nv, "one power list per cell");
         let span = 2 * self.reach + 1;
-        let rgb: Vec<[f32; 3]> = (0..self.nu * self.nv)
+        let nk = self.basis.len();
+        let coefficients: Vec<[f32; 3]> = (0..self.nu * self.nv)
             .into_par_iter()
-            .map(|p| {
+            .flat_map_iter(|p| {
                 let (iu_p, iv_p) = (p % self.nu, p / self.nu);
                 let lo = iv_p.saturating_sub(self.reach);
                 let hi = (iv_p + self.reach).min(self.nv - 1);
-                let mut m = [0.0f64; 3];
+                let mut m = vec![[0.0f64; 3]; nk];
                 for iv_q in lo..=hi {
                     let jv = iv_p + self.reach - iv_q;
                     for iu_q in 0..self.nu {
                         let ku = (iu_p + self.nu - iu_q) % self.nu;
                         for (cell, power) in &incident[iv_q * self.nu + iu_q] {
-                            let k = self.k[(*cell as usize * self.nu + ku) * span + jv];
-                            for c in 0..3 {
-                                m[c] += f64::from(power[c]) * f64::from(k[c]);
+                            let at = ((*cell as usize * self.nu + ku) * span + jv) * nk;
+                            for (m, k) in m.iter_mut().zip(&self.k[at..at + nk]) {
+                                for c in 0..3 {
+                                    m[c] += f64::from(power[c]) * f64::from(k[c]);
+                                }
                             }
                         }
                     }
                 }
-                m.map(|x| (x / PI) as f32)
+                m.into_iter().map(|x| x.map(|x| x as f32))
             })
             .collect();
-        RadianceGrid::new(self.nu, self.nv, rgb).expect("one value per cell")
+        RadianceGrid::with_basis(self.nu, self.nv, self.basis, coefficients)
+            .expect("one coefficient set per cell")
     }
 
     /// The sun's power entering each L2 cell of `yarn`: `E · S · cos θ_l · ΔA` of every fine
@@ -213,30 +243,36 @@ pub fn add(list: &mut CellPower, cell: u16, power: [f64; 3]) {
     }
 }
 
-/// `R[θ_l, φ_l][Δu][Δv][c] = Σ_exit cells F · projected solid angle`, 1/mm².
-fn exitance(f: &BssrdfGrid) -> Vec<f64> {
+/// `C[cell][Δu][Δv][k][c] = Σ_exit bins W[k][bin] · F`, 1/(mm² sr): F's exit bins projected
+/// on the basis whose projection is `projection`, for each incident cell and, as cell
+/// `θ_l · φ_l`, for Lambertian incidence (incident cells weighted by `weights`).
+fn exit_coefficients(f: &BssrdfGrid, projection: &[Vec<f64>], weights: &[f64]) -> Vec<f64> {
     let d = f.dims();
-    let axes = f.axes();
-    let mut r = vec![0.0; d[0] * d[1] * d[4] * d[5] * 3];
-    for it in 0..d[0] {
-        for ip in 0..d[1] {
-            let cell = it * d[1] + ip;
-            for a in 0..d[2] {
-                for b in 0..d[3] {
-                    let proj = projected_solid_angle(
-                        [axes.theta_v[a], axes.theta_v[a + 1]],
-                        [axes.phi_v[b], axes.phi_v[b + 1]],
-                    );
-                    for bu in 0..d[4] {
-                        for bv in 0..d[5] {
-                            for c in 0..3 {
-                                let v = f.f[f.index([it, ip, a, b, bu, bv, c])];
-                                r[((cell * d[4] + bu) * d[5] + bv) * 3 + c] += f64::from(v) * proj;
-                            }
-                        }
-                    }
+    let (cells, exit_bins, nk) = (d[0] * d[1], d[2] * d[3], projection.len());
+    // F is `[cell][exit bin][Δu][Δv][c]`: one contiguous block per (cell, exit bin).
+    let block = d[4] * d[5] * 3;
+    let per_cell = block * nk;
+    let mut r = vec![0.0; (cells + 1) * per_cell];
+    for (cell, out) in r.chunks_exact_mut(per_cell).take(cells).enumerate() {
+        for ab in 0..exit_bins {
+            let values = &f.f[(cell * exit_bins + ab) * block..][..block];
+            for (i, &v) in values.iter().enumerate() {
+                // Much of F's support is empty at a given exit direction.
+                if v == 0.0 {
+                    continue;
+                }
+                let (position, c) = (i / 3, i % 3);
+                let at = position * nk * 3 + c;
+                for (k, w) in projection.iter().enumerate() {
+                    out[at + 3 * k] += w[ab] * f64::from(v);
                 }
             }
+        }
+    }
+    let (head, diffuse) = r.split_at_mut(cells * per_cell);
+    for (cell, w) in weights.iter().enumerate() {
+        for (d, x) in diffuse.iter_mut().zip(&head[cell * per_cell..][..per_cell]) {
+            *d += w * x;
         }
     }
     r

@@ -37,7 +37,7 @@ impl Phase {
     }
 
     /// New unit direction after scattering a photon travelling along unit `dir`.
-    #[inline]
+    #[inline(always)]
     pub fn sample(&self, dir: DVec3, rng: &mut impl Rng) -> DVec3 {
         match *self {
             // Marsaglia (1972): a point uniform in the unit disk maps to a point uniform on the
@@ -55,26 +55,30 @@ impl Phase {
             Phase::HenyeyGreenstein(_) => {
                 let cos_t = self.sample_cos(rng.random());
                 let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
-                let (cos_p, sin_p) = unit_circle(rng);
+                // A uniform point (x, y) of the unit disk has a uniform angle φ, with
+                // cos φ = (x² − y²)/s and sin φ = 2xy/s: no trigonometry, and sin θ / s
+                // folds both divisions into one.
+                let (x, y, s) = disk_point(rng);
+                let k = sin_t / s;
                 let (a, b) = dir.any_orthonormal_pair();
                 // (a, b, dir) is orthonormal, so this is unit to rounding; no normalisation,
                 // whose square root and division cost a fifth of an event.
-                a * (sin_t * cos_p) + b * (sin_t * sin_p) + dir * cos_t
+                a * (k * (x * x - y * y)) + b * (k * 2.0 * x * y) + dir * cos_t
             }
         }
     }
 }
 
-/// (cos φ, sin φ) of a uniform azimuth φ, by rejection from the unit disk: the angle of a
-/// uniform point in the disk is uniform, and its double-angle formulas need no trigonometry.
-#[inline]
-fn unit_circle(rng: &mut impl Rng) -> (f64, f64) {
+/// A uniform point `(x, y)` of the unit disk (by rejection from the square) and `s = x² + y²`,
+/// away from the centre so that its angle is defined.
+#[inline(always)]
+pub(crate) fn disk_point(rng: &mut impl Rng) -> (f64, f64, f64) {
     loop {
         let x = 2.0 * rng.random::<f64>() - 1.0;
         let y = 2.0 * rng.random::<f64>() - 1.0;
         let s = x * x + y * y;
         if s < 1.0 && s > 1e-300 {
-            return ((x * x - y * y) / s, 2.0 * x * y / s);
+            return (x, y, s);
         }
     }
 }

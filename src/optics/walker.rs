@@ -84,6 +84,14 @@ impl Launch {
     pub fn sample(&self, rng: &mut impl Rng) -> DVec3 {
         match *self {
             Launch::Direction(d) => d,
+            Launch::CosineCell { sin_sq_theta, phi }
+                if sin_sq_theta == [0.0, 1.0] && phi == [0.0, TAU] =>
+            {
+                // The whole hemisphere (Malley): a uniform point of the unit disk lifted onto
+                // the hemisphere is cosine-distributed, without trigonometry.
+                let (x, y, s) = crate::optics::phase::disk_point(rng);
+                DVec3::new(x, y, (1.0 - s).max(0.0).sqrt())
+            }
             Launch::CosineCell {
                 sin_sq_theta: [s0, s1],
                 phi,
@@ -140,14 +148,21 @@ pub struct Walker {
     shape: Shape,
     medium: Medium,
     phase: Phase,
+    /// `α / (1 − α)` per channel, `None` within 10⁻⁶ of α = 1 (where the difference
+    /// `1 − α^k` loses precision and [`weighted_events`] is used).
+    event_ratio: [Option<f64>; 3],
 }
 
 impl Walker {
     pub fn new(shape: Shape, medium: Medium) -> Self {
+        let event_ratio = medium
+            .albedo()
+            .map(|a| (a < 1.0 - 1e-6).then(|| a / (1.0 - a)));
         Self {
             shape,
             medium,
             phase: Phase::from_g(medium.g()),
+            event_ratio,
         }
     }
 
@@ -184,8 +199,18 @@ impl Walker {
         let tau = self.medium.tau_per_mm();
         let mean_free_path = 1.0 / tau;
         let albedo = self.medium.albedo();
+        // Weights fall as α^k, so the most albedo's channel is the last to reach the cutoff:
+        // one comparison per event instead of three.
+        let brightest = (0..3)
+            .max_by(|&a, &b| albedo[a].total_cmp(&albedo[b]))
+            .expect("three channels");
+        let entered = weight;
         let mut pos = self.shape.entry_point();
         let mut events = 0u32;
+        // Only the weights and the weighted path length change per event; what was absorbed and
+        // how many events each channel saw follow from the event count in closed form below
+        // (fewer live values in the loop, so fewer register spills).
+        let mut exited = true;
         loop {
             let free_path = if tau > 0.0 {
                 -(1.0 - rng.random::<f64>()).ln() * mean_free_path
@@ -197,14 +222,12 @@ impl Walker {
             if free_path.is_finite() && self.shape.contains(next) {
                 for c in 0..3 {
                     fate.path_mm[c] += weight[c] * free_path;
-                    fate.absorbed[c] += weight[c] * (1.0 - albedo[c]);
                     weight[c] *= albedo[c];
-                    fate.scattering_events[c] += weight[c];
                 }
                 pos = next;
                 events += 1;
-                if weight.iter().all(|&w| w < WEIGHT_CUTOFF) {
-                    add_scaled(&mut fate.absorbed, &weight, 1.0);
+                if weight[brightest] < WEIGHT_CUTOFF {
+                    exited = false;
                     break;
                 }
                 dir = self.phase.sample(dir, rng);
@@ -234,6 +257,19 @@ impl Walker {
                 events,
             });
             break;
+        }
+        for c in 0..3 {
+            // A photon stopped at the cutoff has all its remaining weight counted as absorbed.
+            fate.absorbed[c] = if exited {
+                entered[c] - weight[c]
+            } else {
+                entered[c]
+            };
+            fate.scattering_events[c] = match self.event_ratio[c] {
+                // Σ_{j=1..k} α^j = α/(1 − α) · (1 − α^k), and α^k is the weight's own ratio.
+                Some(ratio) if entered[c] > 0.0 => ratio * (entered[c] - weight[c]),
+                _ => entered[c] * weighted_events(albedo[c], events),
+            };
         }
         fate.simulated_events = events;
         fate
@@ -287,6 +323,20 @@ impl Walker {
             total.merge(t);
         }
         total.summary()
+    }
+}
+
+/// `Σ_{j=1..k} α^j`: the expected number of scattering events of an analog photon that the
+/// weighted one stands for after `k` events, `α (1 − α^k) / (1 − α)`, written with `expm1` and
+/// `ln_1p` so it stays accurate for α near 1.
+#[inline]
+fn weighted_events(albedo: f64, k: u32) -> f64 {
+    if k == 0 || albedo == 0.0 {
+        0.0
+    } else if albedo >= 1.0 {
+        f64::from(k)
+    } else {
+        albedo * -(f64::from(k) * (albedo - 1.0).ln_1p()).exp_m1() / (1.0 - albedo)
     }
 }
 
@@ -418,6 +468,26 @@ mod tests {
             for (c, w) in out.iter().enumerate() {
                 let total = fate.specular + w + fate.absorbed[c];
                 assert!((total - 1.0).abs() < 1e-12, "channel {c}: {total}");
+            }
+        }
+    }
+
+    #[test]
+    fn weighted_events_is_the_geometric_sum() {
+        for albedo in [0.0, 0.3, 0.9, 0.999_999, 1.0 - 1e-12, 1.0] {
+            for k in [0, 1, 2, 7, 300] {
+                let mut w = 1.0;
+                let sum: f64 = (0..k)
+                    .map(|_| {
+                        w *= albedo;
+                        w
+                    })
+                    .sum();
+                let got = weighted_events(albedo, k);
+                assert!(
+                    (got - sum).abs() <= 1e-12 * sum.max(1.0),
+                    "α {albedo}, k {k}: {got} vs {sum}"
+                );
             }
         }
     }
