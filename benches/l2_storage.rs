@@ -16,14 +16,15 @@ use rayon::prelude::*;
 use std::f64::consts::{FRAC_PI_2, TAU};
 use std::path::Path;
 use std::time::Instant;
-use weavelight::bake::{self, DEFAULT_BAKE_PHOTONS};
+use weavelight::bake::store::LobeChannels;
+use weavelight::bake::{self, DEFAULT_BAKE_PHOTONS, store};
 use weavelight::geometry::{FabricGeometry, GeometryOptions};
 use weavelight::light::exit_basis::ExitBasis;
 use weavelight::light::radiance::RadianceGrid;
 use weavelight::light::shadow::ShadowMask;
 use weavelight::light::subsurface::SubsurfaceKernel;
 use weavelight::light::sun::{LocalTime, SunParams};
-use weavelight::optics::{BssrdfGrid, BssrdfParams, store};
+use weavelight::optics::{BssrdfGrid, BssrdfParams};
 use weavelight::rays::select::{self, TubeShape};
 use weavelight::render::camera::{Camera, View};
 use weavelight::render::integrator::surface_point;
@@ -52,9 +53,9 @@ fn f_for(params: &BssrdfParams) -> BssrdfGrid {
         crc32fast::hash(key.as_bytes())
     );
     let path = Path::new(&path);
-    store::load_expecting(path, params).unwrap_or_else(|_| {
+    weavelight::optics::store::load_expecting(path, params).unwrap_or_else(|_| {
         let (f, _) = BssrdfGrid::bake(params, || {}).expect("valid params");
-        let _ = store::save(path, &f);
+        let _ = weavelight::optics::store::save(path, &f);
         f
     })
 }
@@ -62,7 +63,7 @@ fn f_for(params: &BssrdfParams) -> BssrdfGrid {
 /// Exit directions for the hemisphere measure: stratified so that each carries the same
 /// projected solid angle (sin²θ and φ uniform), `cos θ dω = π / N` each.
 fn hemisphere_directions() -> Vec<DVec3> {
-    let (nt, np) = (16, 32);
+    let (nt, np) = (8, 16);
     (0..nt * np)
         .map(|k| {
             let s = ((k / np) as f64 + 0.5) / nt as f64;
@@ -258,39 +259,69 @@ fn main() {
     println!("### Every exit representation against F's full 4 × 8 exit bins (whole scene)\n");
     println!(
         "{cells} L2 cells per sun position. Hemisphere: relative L1 error over all cells × \
-         512 exit directions (equal projected solid angle) × RGB. Images: relative L1 error \
+         128 exit directions (equal projected solid angle) × RGB. Images: relative L1 error \
          of the L2 layer, {IMAGE} × {IMAGE}, one ray per pixel, top and oblique views.\n"
     );
     println!(
-        "| L2 exit representation | coefficients per cell | L2 bytes, 2 suns (f16) | \
+        "| L2 exit representation | coefficients per cell | L2 bytes, 2 suns | \
          hemisphere 12:00 | hemisphere 17:00 | image top 12:00 | image oblique 12:00 | \
          image top 17:00 | image oblique 17:00 |"
     );
     println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|");
-    let rows: Vec<(String, usize, usize)> = BASES
+    // Rows: (name, coefficients, bytes per cell and sun, index into grids[sun]). The
+    // directional Zernike bases also as the bake file stores them (f16 c₀, i8 lobe ratios).
+    let mut rows: Vec<(String, usize, usize, usize)> = BASES
         .iter()
         .enumerate()
-        .map(|(k, b)| (b.name(), k, b.len()))
-        .chain(std::iter::once((
-            "F's Monte Carlo noise: bins4x8 from F on another seed".to_owned(),
-            noise,
-            REFERENCE.len(),
-        )))
+        .map(|(k, b)| (format!("{}, f16", b.name()), b.len(), b.len() * 6, k))
         .collect();
-    for (name, k, len) in rows {
+    let mut stored_at: Vec<(ExitBasis, LobeChannels, usize)> = Vec::new();
+    for (k, b) in BASES.iter().enumerate() {
+        if b.ratio_bounds().is_none() || b.len() == 1 {
+            continue;
+        }
+        for channels in [LobeChannels::PerChannel, LobeChannels::Shared] {
+            for per_sun in grids.iter_mut() {
+                let stored: Vec<RadianceGrid> = per_sun[k]
+                    .iter()
+                    .map(|g| {
+                        let (mean, lobes) = store::split_l2(g, channels);
+                        let c = store::join_l2(*b, &mean, lobes.as_deref(), channels);
+                        RadianceGrid::with_basis(g.nu(), g.nv(), *b, c).unwrap()
+                    })
+                    .collect();
+                per_sun.push(stored);
+            }
+            let index = grids[0].len() - 1;
+            stored_at.push((*b, channels, index));
+            let (what, lobe_bytes) = match channels {
+                LobeChannels::PerChannel => ("per channel", 3),
+                LobeChannels::Shared => ("shared by RGB", 1),
+            };
+            rows.push((
+                format!("{}, as stored: f16 c₀ + i8 lobes {what}", b.name()),
+                b.len(),
+                6 + lobe_bytes * (b.len() - 1),
+                index,
+            ));
+        }
+    }
+    rows.push((
+        "F's Monte Carlo noise: bins4x8 from F on another seed".to_owned(),
+        REFERENCE.len(),
+        REFERENCE.len() * 6,
+        noise,
+    ));
+    for (name, len, bytes, k) in rows {
         let mut cols = Vec::new();
-        for si in 0..suns.len() {
+        for per_sun in &grids {
             let mut e = L1::default();
-            for yi in 0..n_yarns {
-                e.merge(hemisphere_error(
-                    &grids[si][k][yi],
-                    &grids[si][reference][yi],
-                    &dirs,
-                ));
+            for (g, r) in per_sun[k].iter().zip(&per_sun[reference]) {
+                e.merge(hemisphere_error(g, r, &dirs));
             }
             cols.push(format!("{:.4}", e.relative()));
         }
-        for si in 0..suns.len() {
+        for per_sun in &grids {
             for hv in &hits {
                 let mut e = L1::default();
                 for (p, to_viewer) in hv {
@@ -298,8 +329,8 @@ fn main() {
                     let t = p.v / yarns[y].length();
                     let local = p.frame.to_local(*to_viewer);
                     e.add(
-                        grids[si][k][y].towards(p.u, t, local),
-                        grids[si][reference][y].towards(p.u, t, local),
+                        per_sun[k][y].towards(p.u, t, local),
+                        per_sun[reference][y].towards(p.u, t, local),
                     );
                 }
                 cols.push(format!("{:.4}", e.relative()));
@@ -307,7 +338,7 @@ fn main() {
         }
         println!(
             "| {name} | {len} | {} | {} |",
-            cells * len * 3 * 2 * suns.len(),
+            cells * bytes * suns.len(),
             cols.join(" | ")
         );
     }
@@ -401,7 +432,11 @@ fn main() {
         e
     };
     let ours_name = weavelight::light::subsurface::DEFAULT_EXIT_BASIS;
-    let ours_k = BASES.iter().position(|b| *b == ours_name).unwrap();
+    let ours_k = stored_at
+        .iter()
+        .find(|(b, c, _)| *b == ours_name && *c == store::LOBE_CHANNELS)
+        .map(|&(_, _, k)| k)
+        .expect("the default basis is directional");
     let (grids, subset) = (&grids, &subset);
     type Stored<'a> = Box<dyn Fn(usize, usize) -> RadianceGrid + 'a>;
     let candidates: Vec<(String, usize, Stored<'_>)> = vec![
@@ -414,8 +449,12 @@ fn main() {
             Box::new(|si: usize, n: usize| paper_l2[n][si].clone()),
         ),
         (
-            format!("ours: scene's sun only, {}", ours_name.name()),
-            ours_name.len() * 3 * 2,
+            format!("ours: scene's suns only, {} as stored", ours_name.name()),
+            6 + (ours_name.len() - 1)
+                * match store::LOBE_CHANNELS {
+                    LobeChannels::Shared => 1,
+                    LobeChannels::PerChannel => 3,
+                },
             Box::new(move |si: usize, n: usize| grids[si][ours_k][subset[n]].clone()),
         ),
         (
@@ -426,12 +465,12 @@ fn main() {
     ];
     for (name, bytes_per_cell_per_sun, get) in &candidates {
         let mut cols = Vec::new();
-        for si in 0..suns.len() {
+        for (si, per_sun) in grids.iter().enumerate() {
             let mut e = L1::default();
             for (n, &yi) in subset.iter().enumerate() {
                 e.merge(hemisphere_error(
                     &get(si, n),
-                    &grids[si][reference][yi],
+                    &per_sun[reference][yi],
                     &dirs,
                 ));
             }

@@ -52,22 +52,29 @@ fn a_bake_round_trips_and_a_changed_weave_is_refused() {
             }
         }
         assert_eq!(ya.phong, yb.phong);
-        // L2's exit-direction lobes come back within their i8 step (b_k / 254 of c_0).
+        // L2's exit-direction lobes come back as the file's encoding makes them, and that is
+        // within its i8 step (b_k / 254 of c_0, on the channels' sum when they share ratios).
         let basis = ya.l2.basis();
         assert_eq!(yb.l2.basis(), basis);
         let (k, bounds) = (basis.len(), basis.ratio_bounds().unwrap());
         assert!(k > 1, "L2 is stored with exit-direction lobes");
+        let (mean, lobes) = store::split_l2(&ya.l2, store::LOBE_CHANNELS);
+        let expected = store::join_l2(basis, &mean, lobes.as_deref(), store::LOBE_CHANNELS);
+        for (e, b) in expected.iter().zip(yb.l2.coefficients()) {
+            for c in 0..3 {
+                assert!((e[c] - b[c]).abs() <= 1e-3 * e[c].abs() + 1e-6, "lobes");
+            }
+        }
         for (ca, cb) in ya
             .l2
             .coefficients()
             .chunks_exact(k)
             .zip(yb.l2.coefficients().chunks_exact(k))
         {
+            let sum = |c: [f32; 3]| c.iter().sum::<f32>();
             for j in 1..k {
-                for c in 0..3 {
-                    let step = bounds[j] as f32 / 254.0 * ca[0][c] * 1.001 + 1e-6;
-                    assert!((ca[j][c] - cb[j][c]).abs() <= step, "lobe {j}");
-                }
+                let step = bounds[j] as f32 / 254.0 * sum(ca[0]) * 1.002 + 1e-5;
+                assert!((sum(ca[j]) - sum(cb[j])).abs() <= step, "lobe {j}");
             }
         }
     }

@@ -3,9 +3,10 @@
 //! Tensors, per sun position `i` and yarn `j`: `t{i}.y{j}.S` (u8 `[nv, nu]`, S × 255 rounded:
 //! ≤ 0.002 error, where f32 would be four times the size for nothing the eye can see),
 //! `t{i}.y{j}.L2`, `t{i}.y{j}.L3` (f16 `[nv, nu, 3]`, W/(m² sr): the Lambertian-equivalent
-//! radiance `M / π`, as format 1 held), `t{i}.y{j}.L2_lobes` (i8 `[nv, nu, k − 1, 3]`: L2's
-//! other exit-direction coefficients on the Zernike basis named by the metadata's
-//! `l2_exit_basis`, as ratios to the first, see [`split_l2`]); `t{i}.to_sun`,
+//! radiance `M / π`, as format 1 held), `t{i}.y{j}.L2_lobes` (i8 `[nv, nu, k − 1]`, or
+//! `[nv, nu, k − 1, 3]` per channel: L2's other exit-direction coefficients on the Zernike
+//! basis named by the metadata's `l2_exit_basis`, as ratios to the first, see
+//! [`split_l2`]); `t{i}.to_sun`,
 //! `t{i}.irradiance` (f64 `[3]`); per yarn `yarn_length_mm` (f64 `[yarns]`) and `phong`
 //! (f64 `[yarns, 5]`: K_d RGB, K_s, c).
 //!
@@ -161,7 +162,7 @@ fn tensors(bake: &Bake) -> Vec<Tensor> {
                 vec![y.shadow.nv(), y.shadow.nu()],
                 s,
             ));
-            let (mean, lobes) = split_l2(&y.l2);
+            let (mean, lobes) = split_l2(&y.l2, LOBE_CHANNELS);
             out.push((
                 format!("t{i}.y{j}.L2"),
                 Dtype::F16,
@@ -169,12 +170,11 @@ fn tensors(bake: &Bake) -> Vec<Tensor> {
                 rgb16(&mean),
             ));
             if let Some(lobes) = lobes {
-                out.push((
-                    format!("t{i}.y{j}.L2_lobes"),
-                    Dtype::I8,
-                    vec![y.l2.nv(), y.l2.nu(), y.l2.basis().len() - 1, 3],
-                    lobes,
-                ));
+                let mut shape = vec![y.l2.nv(), y.l2.nu(), y.l2.basis().len() - 1];
+                if LOBE_CHANNELS == LobeChannels::PerChannel {
+                    shape.push(3);
+                }
+                out.push((format!("t{i}.y{j}.L2_lobes"), Dtype::I8, shape, lobes));
             }
             out.push((
                 format!("t{i}.y{j}.L3"),
@@ -191,30 +191,58 @@ fn tensors(bake: &Bake) -> Vec<Tensor> {
 /// Steps of a stored lobe ratio: `c_k / (b_k c_0)` ∈ [−1, 1] as an i8.
 const LOBE_STEPS: f32 = 127.0;
 
+/// How L2's exit lobes are stored: one ratio per channel, or one for all three channels
+/// (the exit shape of the channel-summed L2; a third of the bytes).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LobeChannels {
+    PerChannel,
+    Shared,
+}
+
+/// What the bake writes: per-channel lobe ratios keep the paper's scene, two suns, at
+/// 10.2 MB with Zernike order 1; shared ones at 9.1 MB, and within F's noise of them (see
+/// `docs/bench-bake.md`).
+pub const LOBE_CHANNELS: LobeChannels = LobeChannels::Shared;
+
 /// L2 as the file holds it: the Lambertian-equivalent `c_0` per cell and channel (f16), and
-/// for a directional basis the other coefficients as ratios `c_k / (b_k c_0)` in i8 (bounded
-/// by [`ExitBasis::ratio_bounds`]; error ≤ `b_k / 254` of `c_0`, below F's noise — see
-/// `docs/bench-bake.md`). Four bytes of f16 per lobe and channel would put the paper's scene
-/// over the 10 MB target.
-pub fn split_l2(l2: &RadianceGrid) -> (Vec<[f32; 3]>, Option<Vec<u8>>) {
+/// for a directional basis the other coefficients as ratios `c_k / (b_k c_0)` in i8, per
+/// channel or shared by the channels (`[cell][k − 1][3]` or `[cell][k − 1]`). The ratios are
+/// bounded by [`ExitBasis::ratio_bounds`], so the error is ≤ `b_k / 254` of `c_0`. Two bytes
+/// of f16 per lobe and channel would put the paper's scene over the 10 MB target.
+pub fn split_l2(l2: &RadianceGrid, channels: LobeChannels) -> (Vec<[f32; 3]>, Option<Vec<u8>>) {
     let k = l2.basis().len();
     let c = l2.coefficients();
     let mean: Vec<[f32; 3]> = c.chunks_exact(k).map(|cell| cell[0]).collect();
     let Some(bounds) = l2.basis().ratio_bounds().filter(|_| k > 1) else {
         return (mean, None);
     };
+    let quantise = |r: f32| (r.clamp(-1.0, 1.0) * LOBE_STEPS).round() as i8 as u8;
     let mut lobes = Vec::with_capacity(mean.len() * (k - 1) * 3);
     for cell in c.chunks_exact(k) {
         // Ratios to the value the reader will see, so the f16 rounding does not add up.
         let c0 = cell[0].map(|x| f16::from_f32(x).to_f32());
+        let c0_sum: f32 = c0.iter().sum();
         for (ck, b) in cell[1..].iter().zip(&bounds[1..]) {
-            for ch in 0..3 {
-                let r = if c0[ch] > 0.0 {
-                    ck[ch] / (*b as f32 * c0[ch])
-                } else {
-                    0.0
-                };
-                lobes.push((r.clamp(-1.0, 1.0) * LOBE_STEPS).round() as i8 as u8);
+            let b = *b as f32;
+            match channels {
+                LobeChannels::PerChannel => {
+                    for ch in 0..3 {
+                        let r = if c0[ch] > 0.0 {
+                            ck[ch] / (b * c0[ch])
+                        } else {
+                            0.0
+                        };
+                        lobes.push(quantise(r));
+                    }
+                }
+                LobeChannels::Shared => {
+                    let r = if c0_sum > 0.0 {
+                        ck.iter().sum::<f32>() / (b * c0_sum)
+                    } else {
+                        0.0
+                    };
+                    lobes.push(quantise(r));
+                }
             }
         }
     }
@@ -222,15 +250,25 @@ pub fn split_l2(l2: &RadianceGrid) -> (Vec<[f32; 3]>, Option<Vec<u8>>) {
 }
 
 /// The inverse of [`split_l2`]: coefficients `basis.len()` per cell.
-pub fn join_l2(basis: ExitBasis, mean: &[[f32; 3]], lobes: Option<&[u8]>) -> Vec<[f32; 3]> {
+pub fn join_l2(
+    basis: ExitBasis,
+    mean: &[[f32; 3]],
+    lobes: Option<&[u8]>,
+    channels: LobeChannels,
+) -> Vec<[f32; 3]> {
     let k = basis.len();
     let bounds = basis.ratio_bounds().unwrap_or_else(|| vec![1.0; k]);
     let mut out = Vec::with_capacity(mean.len() * k);
     for (cell, c0) in mean.iter().enumerate() {
         out.push(*c0);
         for (j, b) in bounds.iter().enumerate().skip(1) {
+            let lobe = cell * (k - 1) + j - 1;
             out.push(std::array::from_fn(|ch| {
-                let q = lobes.map_or(0, |l| l[(cell * (k - 1) + j - 1) * 3 + ch] as i8);
+                let at = match channels {
+                    LobeChannels::PerChannel => lobe * 3 + ch,
+                    LobeChannels::Shared => lobe,
+                };
+                let q = lobes.map_or(0, |l| l[at] as i8);
                 f32::from(q) / LOBE_STEPS * *b as f32 * c0[ch]
             }));
         }
@@ -400,21 +438,25 @@ pub fn load(path: &Path) -> Result<Bake, BakeStoreError> {
                     .collect();
                 let mean: Vec<[f32; 3]> =
                     vals.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
-                let lobes = if basis.len() > 1 {
+                let (lobes, channels) = if basis.len() > 1 {
                     let (lshape, l) = find(&format!("t{i}.y{j}.{name}_lobes"), Dtype::I8)?;
-                    if lshape != [shape[0], shape[1], basis.len() - 1, 3] {
+                    let cells = [shape[0], shape[1], basis.len() - 1];
+                    // The lobes' last axis tells per-channel ratios from shared ones.
+                    let channels = if lshape == [cells[0], cells[1], cells[2], 3] {
+                        LobeChannels::PerChannel
+                    } else if lshape == cells {
+                        LobeChannels::Shared
+                    } else {
                         return Err(bad(&format!(
-                            "{name}_lobes has shape {lshape:?}, expected [{}, {}, {}, 3]",
-                            shape[0],
-                            shape[1],
-                            basis.len() - 1
+                            "{name}_lobes has shape {lshape:?}, expected {cells:?} or \
+                             {cells:?} × 3"
                         )));
-                    }
-                    Some(l)
+                    };
+                    (Some(l), channels)
                 } else {
-                    None
+                    (None, LobeChannels::Shared)
                 };
-                let coefficients = join_l2(basis, &mean, lobes);
+                let coefficients = join_l2(basis, &mean, lobes, channels);
                 RadianceGrid::with_basis(shape[1], shape[0], basis, coefficients)
                     .map_err(|e| bad(&e))
             };

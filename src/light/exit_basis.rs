@@ -24,7 +24,7 @@
 //! Real Zernike functions, in the order `n = 0, 1, 2, …` and within an order `m = −n, −n + 2,
 //! …, n`: `Z_n^m = R_n^|m|(ρ) cos(mφ)` for `m ≥ 0`, `R_n^|m|(ρ) sin(|m|φ)` for `m < 0`, with
 //! `ρ = sin θ`, `φ` the azimuth from the frame's `x` (along the yarn) towards `y`. Their norm
-//! is `∫ Z_n^m² dx dy = π / (n + 1)`.
+//! is `∫ Z_n^m² dx dy = π / (n + 1)` for `m = 0` and `π / (2(n + 1))` otherwise.
 
 use serde::{Deserialize, Serialize};
 use std::f64::consts::{PI, TAU};
@@ -116,7 +116,7 @@ impl ExitBasis {
                 }
                 Ok(zernike_terms(order)
                     .map(|(n, m)| {
-                        let norm = PI / (n as f64 + 1.0);
+                        let norm = zernike_norm(n, m);
                         bins.clone()
                             .map(|(a, b)| {
                                 zernike_bin_integral(
@@ -195,14 +195,15 @@ impl ExitBasis {
     }
 
     /// For Zernike bases, the bound `b_k` with `|c_k| ≤ b_k c_0` for every non-negative
-    /// radiance: `c_k = (n + 1)/π ∫ L Z_k dx dy`, `|Z_k| ≤ 1` on the disk and
-    /// `∫ L dx dy = π c_0`, so `b_k = n + 1` (`b_0 = 1`). Lets a file store `c_k / c_0` in a
-    /// fixed range. `None` for bins, which have no distinguished first coefficient.
+    /// radiance: `c_k = ∫ L Z_k dx dy / ‖Z_k‖²`, `|Z_k| ≤ 1` on the disk and
+    /// `∫ L dx dy = π c_0`, so `b_k = π / ‖Z_k‖²` (`n + 1` for `m = 0`, `2(n + 1)` else;
+    /// `b_0 = 1`). Lets a file store `c_k / c_0` in a fixed range. `None` for bins, which
+    /// have no distinguished first coefficient.
     pub fn ratio_bounds(&self) -> Option<Vec<f64>> {
         match *self {
             ExitBasis::Zernike { order } => Some(
                 zernike_terms(order)
-                    .map(|(n, _)| f64::from(n) + 1.0)
+                    .map(|(n, m)| PI / zernike_norm(n, m))
                     .collect(),
             ),
             ExitBasis::Bins { .. } => None,
@@ -229,6 +230,13 @@ impl ExitBasis {
             }
         }
     }
+}
+
+/// `∫ Z_n^m² dx dy` over the unit disk: `∫ R_n^m² ρ dρ = 1 / (2(n + 1))` times
+/// `∫ cos²(mφ) dφ` = 2π for `m = 0`, π otherwise.
+fn zernike_norm(n: u32, m: i32) -> f64 {
+    let angular = if m == 0 { TAU } else { PI };
+    angular / (2.0 * (f64::from(n) + 1.0))
 }
 
 /// `(n, m)` of the real Zernike functions up to radial order `order`, in storage order.
@@ -300,14 +308,14 @@ mod tests {
     }
 
     #[test]
-    fn zernike_functions_are_orthogonal_with_norm_pi_over_n_plus_1() {
+    fn zernike_functions_are_orthogonal_with_their_norms() {
         let terms: Vec<_> = zernike_terms(3).collect();
         assert_eq!(terms.len(), ExitBasis::Zernike { order: 3 }.len());
         for &(n1, m1) in &terms {
             for &(n2, m2) in &terms {
                 let ip = disk_integral(|r, p| zernike(n1, m1, r, p) * zernike(n2, m2, r, p));
                 let expected = if (n1, m1) == (n2, m2) {
-                    PI / (n1 as f64 + 1.0)
+                    zernike_norm(n1, m1)
                 } else {
                     0.0
                 };

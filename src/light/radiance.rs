@@ -160,13 +160,25 @@ impl RadianceGrid {
         if k == 1 && self.basis == ExitBasis::LAMBERTIAN {
             return self.at(u, t);
         }
-        // The basis functions once per query, not once per interpolated cell.
-        let mut weights = vec![0.0f64; k];
-        self.basis.evaluate(omega.to_array(), &mut weights);
-        let w: Vec<f32> = weights.iter().map(|&w| w as f32).collect();
+        // The basis functions once per query, not once per interpolated cell; on the stack
+        // for every basis a bake uses.
+        let (mut stack, mut heap) = ([0.0f64; 64], Vec::new());
+        let weights = if k <= stack.len() {
+            &mut stack[..k]
+        } else {
+            heap.resize(k, 0.0);
+            &mut heap[..]
+        };
+        self.basis.evaluate(omega.to_array(), weights);
+        let w = &*weights;
         let l = bilinear(self.nu, self.nv, u, t, |iu, iv| {
             let c = &self.coefficients[(iv * self.nu + iu) * k..][..k];
-            std::array::from_fn(|ch| c.iter().zip(&w).map(|(c, w)| c[ch] * w).sum())
+            std::array::from_fn(|ch| {
+                c.iter()
+                    .zip(w)
+                    .map(|(c, &w)| f64::from(c[ch]) * w)
+                    .sum::<f64>() as f32
+            })
         });
         l.map(|x| x.max(0.0))
     }

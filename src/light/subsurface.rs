@@ -183,7 +183,9 @@ impl SubsurfaceKernel {
                 let (iu_p, iv_p) = (p % self.nu, p / self.nu);
                 let lo = iv_p.saturating_sub(self.reach);
                 let hi = (iv_p + self.reach).min(self.nv - 1);
-                let mut m = vec![[0.0f64; 3]; nk];
+                // f32 sums of a few hundred positive terms in a fixed order: relative error
+                // ~10⁻⁵, far below the file's f16, and vectorisable.
+                let mut m = vec![[0.0f32; 3]; nk];
                 for iv_q in lo..=hi {
                     let jv = iv_p + self.reach - iv_q;
                     for iu_q in 0..self.nu {
@@ -192,13 +194,13 @@ impl SubsurfaceKernel {
                             let at = ((*cell as usize * self.nu + ku) * span + jv) * nk;
                             for (m, k) in m.iter_mut().zip(&self.k[at..at + nk]) {
                                 for c in 0..3 {
-                                    m[c] += f64::from(power[c]) * f64::from(k[c]);
+                                    m[c] += power[c] * k[c];
                                 }
                             }
                         }
                     }
                 }
-                m.into_iter().map(|x| x.map(|x| x as f32))
+                m.into_iter()
             })
             .collect();
         RadianceGrid::with_basis(self.nu, self.nv, self.basis, coefficients)
