@@ -432,37 +432,41 @@ fn main() {
         e
     };
     let ours_name = weavelight::light::subsurface::DEFAULT_EXIT_BASIS;
-    let ours_k = stored_at
-        .iter()
-        .find(|(b, c, _)| *b == ours_name && *c == store::LOBE_CHANNELS)
-        .map(|&(_, _, k)| k)
-        .expect("the default basis is directional");
+
     let (grids, subset) = (&grids, &subset);
     type Stored<'a> = Box<dyn Fn(usize, usize) -> RadianceGrid + 'a>;
-    let candidates: Vec<(String, usize, Stored<'_>)> = vec![
-        (
+    let mut candidates: Vec<(String, usize, Stored<'_>)> = vec![(
+        format!(
+            "paper: {} light dirs × bins4x8, bilinear in light direction",
+            PAPER_THETA * PAPER_PHI
+        ),
+        PAPER_THETA * PAPER_PHI * 32 * 3 * 2,
+        Box::new(|si: usize, n: usize| paper_l2[n][si].clone()),
+    )];
+    for &(basis, channels, k) in &stored_at {
+        let (what, lobe_bytes) = match channels {
+            LobeChannels::PerChannel => ("per channel", 3),
+            LobeChannels::Shared => ("shared by RGB", 1),
+        };
+        let default = if basis == ours_name && channels == store::LOBE_CHANNELS {
+            " (the bake's default)"
+        } else {
+            ""
+        };
+        candidates.push((
             format!(
-                "paper: {} light dirs × bins4x8, bilinear in light direction",
-                PAPER_THETA * PAPER_PHI
+                "ours: scene's suns only, {} as stored, lobes {what}{default}",
+                basis.name()
             ),
-            PAPER_THETA * PAPER_PHI * 32 * 3 * 2,
-            Box::new(|si: usize, n: usize| paper_l2[n][si].clone()),
-        ),
-        (
-            format!("ours: scene's suns only, {} as stored", ours_name.name()),
-            6 + (ours_name.len() - 1)
-                * match store::LOBE_CHANNELS {
-                    LobeChannels::Shared => 1,
-                    LobeChannels::PerChannel => 3,
-                },
-            Box::new(move |si: usize, n: usize| grids[si][ours_k][subset[n]].clone()),
-        ),
-        (
-            "ours: scene's sun only, zernike0 (Lambertian, before)".to_owned(),
-            3 * 2,
-            Box::new(move |si: usize, n: usize| grids[si][0][subset[n]].clone()),
-        ),
-    ];
+            6 + lobe_bytes * (basis.len() - 1),
+            Box::new(move |si: usize, n: usize| grids[si][k][subset[n]].clone()),
+        ));
+    }
+    candidates.push((
+        "ours: scene's suns only, zernike0 (Lambertian, before)".to_owned(),
+        3 * 2,
+        Box::new(move |si: usize, n: usize| grids[si][0][subset[n]].clone()),
+    ));
     for (name, bytes_per_cell_per_sun, get) in &candidates {
         let mut cols = Vec::new();
         for (si, per_sun) in grids.iter().enumerate() {

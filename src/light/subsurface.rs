@@ -35,11 +35,12 @@ use std::f64::consts::{FRAC_PI_2, PI, TAU};
 /// the incident cell indexing F's `(θ_l, φ_l)` or [`SubsurfaceKernel::diffuse_cell`].
 pub type CellPower = Vec<(u16, [f32; 3])>;
 
-/// The exit-direction representation L2 is baked with: Zernike functions up to order 2 on
-/// the projected disk (6 coefficients per cell and channel). Measured in `docs/bench-bake.md`
-/// ("Accuracy of what is stored") against F's full 4 × 8 exit bins: the smallest order whose
-/// error is below F's own Monte Carlo noise.
-pub const DEFAULT_EXIT_BASIS: ExitBasis = ExitBasis::Zernike { order: 2 };
+/// The exit-direction representation L2 is baked with: Zernike functions up to order 1 on
+/// the projected disk (3 coefficients per cell: the Lambertian value and a tilt along and
+/// around the yarn). Measured in `docs/bench-bake.md` ("Accuracy of what is stored") against
+/// F's full 4 × 8 exit bins: it halves the error of the L2 images of the Lambertian storage;
+/// higher orders overshoot at grazing exit and do worse in the images until order 4.
+pub const DEFAULT_EXIT_BASIS: ExitBasis = ExitBasis::Zernike { order: 1 };
 
 /// The L2 grid's shape on one yarn and the kernel between its cells.
 #[derive(Clone, Debug)]

@@ -43,15 +43,11 @@ impl Phase {
             // Marsaglia (1972): a point uniform in the unit disk maps to a point uniform on the
             // sphere with one square root and no trigonometry; the direction does not depend on
             // `dir`, so no basis is built either.
-            Phase::Isotropic => loop {
-                let x = 2.0 * rng.random::<f64>() - 1.0;
-                let y = 2.0 * rng.random::<f64>() - 1.0;
-                let s = x * x + y * y;
-                if s < 1.0 {
-                    let k = 2.0 * (1.0 - s).sqrt();
-                    return DVec3::new(x * k, y * k, 1.0 - 2.0 * s);
-                }
-            },
+            Phase::Isotropic => {
+                let (x, y, s) = disk_point(rng);
+                let k = 2.0 * (1.0 - s).sqrt();
+                DVec3::new(x * k, y * k, 1.0 - 2.0 * s)
+            }
             Phase::HenyeyGreenstein(_) => {
                 let cos_t = self.sample_cos(rng.random());
                 let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
@@ -70,12 +66,16 @@ impl Phase {
 }
 
 /// A uniform point `(x, y)` of the unit disk (by rejection from the square) and `s = x² + y²`,
-/// away from the centre so that its angle is defined.
+/// away from the centre so that its angle is defined. Both coordinates come from one 64-bit
+/// draw, 32 bits each: a direction resolved to 2⁻³¹ needs no more, and it halves the random
+/// numbers of the most frequent draw of the walk.
 #[inline(always)]
 pub(crate) fn disk_point(rng: &mut impl Rng) -> (f64, f64, f64) {
+    const SCALE: f64 = 1.0 / (1u64 << 31) as f64;
     loop {
-        let x = 2.0 * rng.random::<f64>() - 1.0;
-        let y = 2.0 * rng.random::<f64>() - 1.0;
+        let bits = rng.next_u64();
+        let x = (bits >> 32) as f64 * SCALE - 1.0;
+        let y = (bits & 0xffff_ffff) as f64 * SCALE - 1.0;
         let s = x * x + y * y;
         if s < 1.0 && s > 1e-300 {
             return (x, y, s);
