@@ -224,8 +224,8 @@ fn l2_over_the_exit_hemisphere_equals_the_lambertian_value() {
             3e-2
         };
         assert!(expansion < quadrature, "{basis:?}: {expansion}");
-        // Clamping a truncated basis at zero adds a little light where it dips below zero.
-        assert!(rendered < quadrature + 0.02, "{basis:?}: {rendered}");
+        // Order 1 is kept non-negative, so what the renderer evaluates is the expansion.
+        assert!(rendered < quadrature + 1e-6, "{basis:?}: {rendered}");
     }
 }
 

@@ -102,6 +102,23 @@ impl RadianceGrid {
                 len: coefficients.len(),
             });
         }
+        let mut coefficients = coefficients;
+        if basis == (ExitBasis::Zernike { order: 1 }) {
+            // c₀ + c_y y + c_x x is non-negative on the disk iff |(c_x, c_y)| ≤ c₀. A steeper
+            // tilt (a lobe too peaked for a plane) is shortened to that: the radiance then never
+            // needs clamping at zero, and keeps exactly the energy c₀ carries.
+            for cell in coefficients.chunks_exact_mut(3) {
+                for ch in 0..3 {
+                    let (c0, cy, cx) = (cell[0][ch], cell[1][ch], cell[2][ch]);
+                    let tilt = cx.hypot(cy);
+                    if tilt > c0.max(0.0) {
+                        let scale = if tilt > 0.0 { c0.max(0.0) / tilt } else { 0.0 };
+                        cell[1][ch] = cy * scale;
+                        cell[2][ch] = cx * scale;
+                    }
+                }
+            }
+        }
         let integrals = basis.hemispherical_integrals();
         let rgb = coefficients
             .chunks_exact(per_cell)
@@ -153,8 +170,9 @@ impl RadianceGrid {
         bilinear(self.nu, self.nv, u, t, |iu, iv| self.get(iu, iv))
     }
     /// Bilinear radiance at `u`, `t = v / length` towards unit `omega` in the point's local
-    /// frame (`z` outward). A truncated basis can dip below zero where the radiance is near
-    /// zero; radiance is clamped at 0 there.
+    /// frame (`z` outward). A truncated basis of order ≥ 2 can dip below zero where the
+    /// radiance is near zero; radiance is clamped at 0 there (order 1 is kept non-negative
+    /// by [`with_basis`](Self::with_basis)).
     pub fn towards(&self, u: f64, t: f64, omega: DVec3) -> [f32; 3] {
         let k = self.basis.len();
         if k == 1 && self.basis == ExitBasis::LAMBERTIAN {
