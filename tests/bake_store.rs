@@ -3,6 +3,7 @@
 use std::path::Path;
 use weavelight::bake::{self, BakeParams, store};
 use weavelight::light::interreflection::InterreflectionParams;
+use weavelight::light::radiance::RadianceGrid;
 use weavelight::light::sun::{LocalTime, SunParams};
 
 #[test]
@@ -59,8 +60,9 @@ fn a_bake_round_trips_and_a_changed_weave_is_refused() {
         let (k, bounds) = (basis.len(), basis.ratio_bounds().unwrap());
         assert!(k > 1, "L2 is stored with exit-direction lobes");
         let (mean, lobes) = store::split_l2(&ya.l2, store::LOBE_CHANNELS);
-        let expected = store::join_l2(basis, &mean, lobes.as_deref(), store::LOBE_CHANNELS);
-        for (e, b) in expected.iter().zip(yb.l2.coefficients()) {
+        let joined = store::join_l2(basis, &mean, lobes.as_deref(), store::LOBE_CHANNELS);
+        let expected = RadianceGrid::with_basis(ya.l2.nu(), ya.l2.nv(), basis, joined).unwrap();
+        for (e, b) in expected.coefficients().iter().zip(yb.l2.coefficients()) {
             for c in 0..3 {
                 assert!((e[c] - b[c]).abs() <= 1e-3 * e[c].abs() + 1e-6, "lobes");
             }
@@ -73,7 +75,9 @@ fn a_bake_round_trips_and_a_changed_weave_is_refused() {
         {
             let sum = |c: [f32; 3]| c.iter().sum::<f32>();
             for j in 1..k {
-                let step = bounds[j] as f32 / 254.0 * sum(ca[0]) * 1.002 + 1e-5;
+                // One step of rounding, and as much again where the reader shortens a tilt
+                // that rounding pushed past c₀.
+                let step = 2.0 * bounds[j] as f32 / 254.0 * sum(ca[0]) * 1.002 + 1e-5;
                 assert!((sum(ca[j]) - sum(cb[j])).abs() <= step, "lobe {j}");
             }
         }
