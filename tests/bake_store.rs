@@ -3,6 +3,7 @@
 use std::path::Path;
 use weavelight::bake::{self, BakeParams, store};
 use weavelight::light::interreflection::InterreflectionParams;
+use weavelight::light::radiance::RadianceGrid;
 use weavelight::light::sun::{LocalTime, SunParams};
 
 #[test]
@@ -50,7 +51,54 @@ fn a_bake_round_trips_and_a_changed_weave_is_refused() {
             }
         }
         assert_eq!(ya.phong, yb.phong);
+        // L2's exit-direction lobes come back as the file's encoding makes them, and that is
+        // within its i8 step (b_k / 254 of c_0, on the channels' sum when they share ratios).
+        let basis = ya.l2.basis();
+        assert_eq!(yb.l2.basis(), basis);
+        let (k, bounds) = (basis.len(), basis.ratio_bounds().unwrap());
+        assert!(k > 1, "L2 is stored with exit-direction lobes");
+        let (mean, lobes) = store::split_l2(&ya.l2, store::LOBE_CHANNELS);
+        let joined = store::join_l2(basis, &mean, lobes.as_deref(), store::LOBE_CHANNELS);
+        let expected = RadianceGrid::with_basis(ya.l2.nu(), ya.l2.nv(), basis, joined).unwrap();
+        for (e, b) in expected.coefficients().iter().zip(yb.l2.coefficients()) {
+            for c in 0..3 {
+                assert!((e[c] - b[c]).abs() <= 1e-3 * e[c].abs() + 1e-6, "lobes");
+            }
+        }
+        for (ca, cb) in ya
+            .l2
+            .coefficients()
+            .chunks_exact(k)
+            .zip(yb.l2.coefficients().chunks_exact(k))
+        {
+            let sum = |c: [f32; 3]| c.iter().sum::<f32>();
+            for j in 1..k {
+                // One step of rounding, and as much again where the reader shortens a tilt
+                // that rounding pushed past c₀.
+                let step = 2.0 * bounds[j] as f32 / 254.0 * sum(ca[0]) * 1.002 + 1e-5;
+                assert!((sum(ca[j]) - sum(cb[j])).abs() <= step, "lobe {j}");
+            }
+        }
     }
+    // A file of the previous format (Lambertian L2 only) is refused, not misread.
+    let raw = std::fs::read(&out).unwrap();
+    let (from, to) = (
+        format!("\"format_version\":\"{}\"", store::FORMAT_VERSION),
+        "\"format_version\":\"1\"".to_owned(),
+    );
+    let header_len = u64::from_le_bytes(raw[..8].try_into().unwrap()) as usize;
+    let header = std::str::from_utf8(&raw[8..8 + header_len]).unwrap();
+    assert!(header.contains(&from), "{header}");
+    let old = [
+        &raw[..8],
+        header.replace(&from, &to).as_bytes(),
+        &raw[8 + header_len..],
+    ]
+    .concat();
+    let old_path = dir.path().join("old.bake");
+    std::fs::write(&old_path, old).unwrap();
+    let err = store::load(&old_path).unwrap_err().to_string();
+    assert!(err.contains("format version 1"), "{err}");
     // Some light arrives everywhere the sun reaches: the bake is not empty.
     assert!(
         a.yarns
