@@ -551,7 +551,12 @@ fn light_weave(
             .zip(&masks)
             .map(|(&y, mask)| {
                 let k = kernel_of[y];
-                k.gather(&k.sun_power(&geometry.yarns()[y], mask, to_sun, irradiance))
+                store::as_stored(&k.gather(&k.sun_power(
+                    &geometry.yarns()[y],
+                    mask,
+                    to_sun,
+                    irradiance,
+                )))
             })
             .collect();
         secs.l2_s += seconds(t);

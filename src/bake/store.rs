@@ -271,6 +271,16 @@ pub fn split_l2(l2: &RadianceGrid, channels: LobeChannels) -> (Vec<[f32; 3]>, Op
     (mean, Some(lobes))
 }
 
+/// `l2` reduced to what the file holds ([`split_l2`] then [`join_l2`] with
+/// [`LOBE_CHANNELS`]; `c_0` stays f32). The bake applies it before anything uses L2, so that a
+/// render from the bake in memory and one from its file differ only by the file's f16 `c_0`.
+pub fn as_stored(l2: &RadianceGrid) -> RadianceGrid {
+    let (mean, lobes) = split_l2(l2, LOBE_CHANNELS);
+    let coefficients = join_l2(l2.basis(), &mean, lobes.as_deref(), LOBE_CHANNELS);
+    RadianceGrid::with_basis(l2.nu(), l2.nv(), l2.basis(), coefficients)
+        .expect("the same grid shape and basis")
+}
+
 /// The inverse of [`split_l2`]: coefficients `basis.len()` per cell.
 pub fn join_l2(
     basis: ExitBasis,
