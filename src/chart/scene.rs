@@ -53,7 +53,7 @@ impl ChartScene {
                 reason: format!("{width} × {height} at {baked_spp} spp: all must be at least 1"),
             });
         }
-        let sun = bake::sun_positions(&[(sun.time.to_string(), sun)])?.remove(0);
+        let sun = bake::sun_positions(&[sun])?.remove(0);
         Ok(Self {
             weave: weave.to_owned(),
             weave_crc32: crc32fast::hash(&bytes),
@@ -129,15 +129,16 @@ pub fn render_baked(
     f_cache: Option<&Path>,
 ) -> Result<BakedRun, ChartError> {
     let t = Instant::now();
-    let baked = bake::bake(
-        &scene.weave,
+    let mut run = bake::bake_weaves(
+        &[scene.weave.as_path()],
         std::slice::from_ref(&scene.sun),
         params,
         f_cache,
         &|_| {},
     )?;
     let bake_s = t.elapsed().as_secs_f64();
-    let f_cached = baked.bssrdf.iter().all(|(_, cached, _)| *cached);
+    let f_cached = run.bssrdf.iter().all(|f| f.cached);
+    let baked = run.weaves.remove(0);
 
     // As `weavelight render` does with a bake: the bake's grid, the bake's backend.
     let t = Instant::now();

@@ -50,7 +50,7 @@ struct ImageReport {
     mean_rgb: [f64; 3],
     /// Standard error of `mean_rgb` (null with one sample per pixel).
     mean_stderr: [f64; 3],
-    /// Walks ended because the backend reported no exit from inside a yarn.
+    /// Walks stopped by the reference's safety limits.
     lost_paths: u64,
     render_s: f64,
     write_s: f64,
@@ -68,6 +68,13 @@ pub fn run(args: &RenderArgs, global: &GlobalArgs) -> anyhow::Result<()> {
         "--direct-only is a baked-method shortcut; --method reference computes every term"
     );
     let hidden = global.quiet || args.json;
+    if args.spp < 2 && !global.quiet {
+        eprintln!(
+            "warning: --spp {}: one path per pixel gives no standard error (null in --json); \
+             the reference needs many, e.g. --spp 64",
+            args.spp
+        );
+    }
     let suns = weave_suns(args)?;
     let fabric = weave::load(&args.input)?;
     let weave_name = args
@@ -188,7 +195,7 @@ pub fn run(args: &RenderArgs, global: &GlobalArgs) -> anyhow::Result<()> {
                 );
                 if rendered.lost_paths > 0 {
                     eprintln!(
-                        "warning: {} walks lost an exit the backend did not report",
+                        "warning: {} walks stopped by the safety limits (see render::reference)",
                         rendered.lost_paths
                     );
                 }

@@ -28,7 +28,21 @@
 //! models (L3 is one bounce of L1 + L2 between yarns), so the reference converges to the limit
 //! of the baked method as its grids, photon counts and tube sides are refined. Larger values
 //! measure what the bake's one-bounce truncation leaves out. The surface and medium branches
-//! are both followed at every event, so the cost grows as 2^`max_bounces`.
+//! are both followed at every event, the surface bounce by Russian roulette on its weight; with
+//! the yarns' small `K_d` and absorbing media the cost hardly grows with `max_bounces`
+//! (`docs/bench-reference.md`).
+//!
+//! Where the reference is the truth and the bake an approximation of it (each is an error the
+//! chart measures, not a choice to copy):
+//! - the sun's beam crossing a yarn unscattered goes on as the sun's beam (it is already in
+//!   the shadow of whatever lies behind); the bake's F also counts it as light leaving the
+//!   yarn, and L2 spreads it as diffuse exitance;
+//! - light leaves the medium in the directions the walk gives it; the bake stores L2 as
+//!   Lambertian;
+//! - at a secondary yarn the whole Phong lobe (glossy included) reflects and the walk may
+//!   come back to the yarn it left (a curved yarn, a neighbour's reflection); the bake's L3
+//!   passes on only the diffuse lobe and skips a yarn's view of itself;
+//! - yarns are the backend's solid with their real curvature; F assumes a straight cylinder.
 //!
 //! # Colour
 //!
@@ -52,8 +66,11 @@
 //! The walk asks the same [`RayBackend`] that found the camera hit for the boundary (the first
 //! surface along the ray from an interior point: an exit of the current yarn) and for the next
 //! yarn, so a photon meets the very solid the camera saw and cannot slip through a gap between
-//! two solids. A walk whose exit the backend fails to report (a rare miss at a joint) is ended
-//! and counted in [`ReferenceImage::lost_paths`].
+//! two solids. A walk that finds no surface at all ahead of it has left (its exit lay within
+//! rounding of the collision point: Embree hides surfaces closer than its self-intersection
+//! epsilon). A walk stopped by the safety limits (a million events, 64 boundary crossings: a
+//! backend returning one surface again and again) is counted in
+//! [`ReferenceImage::lost_paths`].
 //!
 //! # Determinism
 //!
@@ -92,8 +109,11 @@ const SURFACE_OFFSET_MM: f64 = 1e-3;
 /// Walk throughput below which Russian roulette plays (largest channel).
 const ROULETTE_BELOW: f64 = 0.02;
 
+/// Least probability of following a surface bounce (see `surface_bounce`).
+const BOUNCE_SURVIVAL_MIN: f64 = 0.05;
+
 /// A walk longer than this many events is ended and counted as lost: only an albedo of 1 in a
-/// yarn whose exits the backend does not report could get there.
+/// huge optically thick yarn could get there.
 const MAX_EVENTS: u32 = 1_000_000;
 
 /// Boundaries crossed in one walk beyond which it is ended as lost (a backend returning the
@@ -144,7 +164,7 @@ pub struct ReferenceImage {
     pub mean_rgb: [f64; 3],
     /// Standard error of [`mean_rgb`](Self::mean_rgb), from the pixels' variances.
     pub mean_stderr: [f64; 3],
-    /// Walks ended because the backend reported no exit from inside a yarn.
+    /// Walks stopped by the safety limits (see the module docs); 0 in every scene tested.
     pub lost_paths: u64,
     /// Wall time of the render, s.
     pub wall_s: f64,
@@ -240,8 +260,8 @@ fn finish(
             if spp < 2 {
                 return [f32::NAN; 3];
             }
-            // The background is constant: it adds nothing to the variance of a total
-            // whose samples are `total` or `background`, beyond what the sums below hold.
+            // `sum_sq` holds every sample's total (the background's for a miss): this is the
+            // unbiased sample variance, divided by n for the variance of the mean.
             let mean = mean_of(p);
             let var = ((p.sum_sq / n - mean * mean) * n / (n - 1.0)).max(DVec3::ZERO) / n;
             var.as_vec3().to_array()
@@ -251,7 +271,7 @@ fn finish(
         .iter()
         .map(|p| mean_of(p).as_vec3().to_array())
         .collect();
-    let mut image = LinearImage::from_rgb(width, height, rgb.clone())?;
+    let mut image = LinearImage::from_rgb(width, height, rgb)?;
     for (k, name) in ["L1", "L2", "L3"].into_iter().enumerate() {
         let layer: Vec<[f32; 3]> = pixels
             .iter()
@@ -273,15 +293,13 @@ fn finish(
     let stderr: Vec<[f32; 3]> = variance.iter().map(|v| v.map(f32::sqrt)).collect();
     image.add_rgb_layer("stderr", &stderr)?;
 
+    // Pixels are independent: the variance of the image mean is the sum of the pixels'
+    // variances over the pixel count squared.
     let count = pixels.len() as f64;
-    let mut mean_rgb = [0.0; 3];
-    let mut var_sum = [0.0; 3];
-    for (m, v) in rgb.iter().zip(&variance) {
-        for c in 0..3 {
-            mean_rgb[c] += f64::from(m[c]) / count;
-            var_sum[c] += f64::from(v[c]);
-        }
-    }
+    let mean_rgb = (pixels.iter().map(mean_of).sum::<DVec3>() / count).to_array();
+    let var_sum = variance.iter().fold([0.0; 3], |acc, v| {
+        std::array::from_fn(|c| acc[c] + f64::from(v[c]))
+    });
     let mean_stderr = var_sum.map(|v| v.sqrt() / count);
     let lost_paths: u64 = pixels.iter().map(|p| p.lost).sum();
     let fmt3 = |a: [f64; 3]| format!("{} {} {}", a[0], a[1], a[2]);
@@ -439,7 +457,7 @@ impl<'a> Tracer<'a> {
         })
     }
 
-    /// The yarn hit by `ray`, if it enters one the geometry knows.
+    /// The nearest surface along `ray` of a yarn the geometry knows: an entry or an exit.
     fn next_surface(&self, ray: &Ray) -> Option<Hit> {
         self.backend
             .closest_hit(ray)
@@ -458,21 +476,21 @@ impl<'a> Tracer<'a> {
             hops: 0,
             other_medium: false,
         };
-        self.surface_event(&hit, ray.dir().as_dvec3(), leg, rng, &mut sample);
+        self.surface_event(&hit, &point, ray.dir().as_dvec3(), leg, rng, &mut sample);
         sample
     }
 
-    /// A path arriving along `dir` at the surface `hit`: the surface term, the surface bounce
-    /// and the walk inside.
+    /// A path arriving along `dir` at the surface `hit` (at `point` on the exact round tube):
+    /// the surface term, the surface bounce and the walk inside.
     fn surface_event(
         &self,
         hit: &Hit,
+        point: &SurfacePoint,
         dir: DVec3,
         leg: Leg,
         rng: &mut Pcg64Mcg,
         out: &mut PathSample,
     ) {
-        let point = surface_point(self.geometry, self.shape, hit);
         let optics = self.yarns[hit.yarn as usize];
         let n = point.frame.z;
         let to_viewer = -dir;
@@ -484,7 +502,7 @@ impl<'a> Tracer<'a> {
                 out.layers[slot] += leg.throughput * self.sun_rgb * f * g;
             }
             if leg.hops < self.max_bounces {
-                self.surface_bounce(&point, to_viewer, optics.phong, leg, rng, out);
+                self.surface_bounce(point, to_viewer, optics.phong, leg, rng, out);
             }
         }
         self.walk(hit.yarn, hit.point.as_dvec3(), dir, leg, rng, out);
@@ -521,10 +539,16 @@ impl<'a> Tracer<'a> {
             .frame
             .to_world(DVec3::new(sin_t * cp, sin_t * sp, cos_t));
         // BRDF · cos / (cos / π).
-        let weight = DVec3::from_array(phong.reflect(point.frame.z, omega, to_viewer)) * PI / cos_t;
-        if weight == DVec3::ZERO {
+        let mut weight =
+            DVec3::from_array(phong.reflect(point.frame.z, omega, to_viewer)) * PI / cos_t;
+        // The bounce carries a small weight (K_d ≈ 0.1) but costs a whole walk at the next
+        // yarn: follow it with probability ∝ its weight (at least BOUNCE_SURVIVAL_MIN), and
+        // divide by that probability so the estimate stays unbiased.
+        let survive = weight.max_element().clamp(BOUNCE_SURVIVAL_MIN, 1.0);
+        if weight == DVec3::ZERO || rng.random::<f64>() >= survive {
             return;
         }
+        weight /= survive;
         let origin = point.position + point.frame.z * SURFACE_OFFSET_MM;
         let Ok(ray) = Ray::infinite(origin.as_vec3(), omega.as_vec3()) else {
             return;
@@ -535,7 +559,8 @@ impl<'a> Tracer<'a> {
                 hops: leg.hops + 1,
                 ..leg
             };
-            self.surface_event(&next, ray.dir().as_dvec3(), leg, rng, out);
+            let point = surface_point(self.geometry, self.shape, &next);
+            self.surface_event(&next, &point, ray.dir().as_dvec3(), leg, rng, out);
         }
     }
 
@@ -577,13 +602,11 @@ impl<'a> Tracer<'a> {
             } else {
                 f64::INFINITY
             };
+            // No surface ahead at all: the exit lay within rounding of the start (a grazing
+            // start within the offset, or a collision a few ulps inside the surface, which
+            // Embree's self-intersection epsilon hides): the photon is outside.
             let Some(b) = boundary else {
-                if on_surface {
-                    // A grazing start: the exit lay within the offset; the ray is outside.
-                    break pos;
-                }
-                out.lost += 1;
-                return;
+                break pos;
             };
             if free_path < f64::from(b.t) {
                 pos += dir * free_path;
@@ -663,7 +686,8 @@ impl<'a> Tracer<'a> {
                 hops: leg.hops + 1,
                 ..leg
             };
-            self.surface_event(&next, dir, leg, rng, out);
+            let point = surface_point(self.geometry, self.shape, &next);
+            self.surface_event(&next, &point, dir, leg, rng, out);
         } else if next.yarn != yarn {
             // Left this yarn inside another (overlapping tubes): walk on in that one.
             let leg = Leg {
