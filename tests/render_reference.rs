@@ -433,17 +433,18 @@ fn standard_error_falls_as_one_over_root_spp_and_is_honest() {
             "channel {c}: means differ by {gap}, SE {se}"
         );
     }
-    // Six seeds at 4 spp: the spread of their means against the SE each one claims.
-    let runs: Vec<ReferenceImage> = (10..16)
+    // Twelve seeds at 4 spp: the spread of their means against the SE each one claims.
+    let runs: Vec<ReferenceImage> = (10..22)
         .map(|seed| s.reference(&camera, &sun, settings(4, seed, 1)))
         .collect();
     let m: Vec<f64> = runs.iter().map(|r| r.mean_rgb[0]).collect();
     let mean = m.iter().sum::<f64>() / m.len() as f64;
     let spread = (m.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (m.len() - 1) as f64).sqrt();
     let claimed = runs.iter().map(|r| r.mean_stderr[0]).sum::<f64>() / runs.len() as f64;
-    // With 5 degrees of freedom the sample spread lies within [0.35, 1.65] × σ at > 99 %.
+    // With 11 degrees of freedom the sample spread lies within [0.43, 1.71] × σ at 99.9 %
+    // (χ²₁₁ quantiles 2.0 and 32.3).
     assert!(
-        (0.35..1.65).contains(&(spread / claimed)),
+        (0.43..1.71).contains(&(spread / claimed)),
         "spread {spread} vs claimed SE {claimed}"
     );
 }
