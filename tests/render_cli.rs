@@ -182,14 +182,23 @@ fn paper_at_noon_and_five_writes_exr_with_layers_and_metadata() {
             .parse()
             .unwrap();
         assert!((0.0..360.0).contains(&azimuth));
-        // The weave's colours: lit red warp is red, lit green weft green.
+        // The weave's colours: the red warp is red, the green weft green, over the pixels of
+        // each yarn. (Not pixel by pixel: L2 now depends on the view direction, and where it
+        // leaves a yarn mostly away from the camera, the sun-coloured Phong highlight —
+        // reddish at 17:00 — can outweigh the yarn's own colour in a pixel.)
         let ids = image.channel("yarn_id.Y").unwrap();
+        let mut per_yarn = vec![[0.0f64; 2]; weave.yarns.len()];
         for (p, &id) in image.rgb().iter().zip(ids) {
-            if id >= 0.0 && p[0] + p[1] > 0.0 {
-                let material = &weave.materials[weave.yarns[id as usize].material];
-                match material.name.as_str() {
-                    "red" => assert!(p[0] > p[1], "red yarn {id}: {p:?}"),
-                    "green" => assert!(p[1] > p[0], "green yarn {id}: {p:?}"),
+            if id >= 0.0 {
+                per_yarn[id as usize][0] += f64::from(p[0]);
+                per_yarn[id as usize][1] += f64::from(p[1]);
+            }
+        }
+        for (id, [r, g]) in per_yarn.into_iter().enumerate() {
+            if r + g > 0.0 {
+                match weave.materials[weave.yarns[id].material].name.as_str() {
+                    "red" => assert!(r > g, "red yarn {id}: {r} red, {g} green"),
+                    "green" => assert!(g > r, "green yarn {id}: {r} red, {g} green"),
                     other => panic!("material {other}"),
                 }
             }

@@ -276,7 +276,9 @@ pub fn bake(
             .par_iter()
             .zip(&kernels)
             .zip(&masks)
-            .map(|((y, k), mask)| k.gather(&k.sun_power(y, mask, to_sun, irradiance)))
+            .map(|((y, k), mask)| {
+                store::as_stored(&k.gather(&k.sun_power(y, mask, to_sun, irradiance)))
+            })
             .collect();
         let lit: Vec<LitYarn<'_>> = (0..geometry.yarns().len())
             .map(|y| LitYarn {

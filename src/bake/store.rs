@@ -246,7 +246,35 @@ pub fn split_l2(l2: &RadianceGrid, channels: LobeChannels) -> (Vec<[f32; 3]>, Op
             }
         }
     }
+    if basis_is_tilt(l2.basis()) {
+        // Keep each stored tilt inside the plane's non-negativity bound (see
+        // `RadianceGrid::with_basis`) after rounding, so that the reader never has to shorten
+        // it, and a grid read back stores the same bytes again.
+        let groups = match channels {
+            LobeChannels::PerChannel => 3,
+            LobeChannels::Shared => 1,
+        };
+        let limit = (LOBE_STEPS as f64 / bounds[1]).powi(2) * (1.0 - 1e-4);
+        for cell in lobes.chunks_exact_mut(2 * groups) {
+            for g in 0..groups {
+                let (mut y, mut x) = (cell[g] as i8, cell[groups + g] as i8);
+                while f64::from(y).powi(2) + f64::from(x).powi(2) > limit {
+                    if y.unsigned_abs() >= x.unsigned_abs() {
+                        y -= y.signum();
+                    } else {
+                        x -= x.signum();
+                    }
+                }
+                (cell[g], cell[groups + g]) = (y as u8, x as u8);
+            }
+        }
+    }
     (mean, Some(lobes))
+}
+
+/// Zernike order 1: a tilt, whose stored ratios must stay non-negative as a plane.
+fn basis_is_tilt(basis: ExitBasis) -> bool {
+    basis == (ExitBasis::Zernike { order: 1 })
 }
 
 /// The inverse of [`split_l2`]: coefficients `basis.len()` per cell.
@@ -274,6 +302,24 @@ pub fn join_l2(
         }
     }
     out
+}
+
+/// `l2` exactly as [`load`] will read it back from a file: the first coefficient rounded to
+/// f16, the lobes through their i8 ratios ([`LOBE_CHANNELS`]). A bake keeps this form in
+/// memory too, so rendering a weave (baked in memory) and its bake file give the same image.
+pub fn as_stored(l2: &RadianceGrid) -> RadianceGrid {
+    let basis = l2.basis();
+    if basis.ratio_bounds().is_none() {
+        return l2.clone();
+    }
+    let (mean, lobes) = split_l2(l2, LOBE_CHANNELS);
+    let mean: Vec<[f32; 3]> = mean
+        .iter()
+        .map(|c| c.map(|x| f16::from_f32(x).to_f32()))
+        .collect();
+    let coefficients = join_l2(basis, &mean, lobes.as_deref(), LOBE_CHANNELS);
+    RadianceGrid::with_basis(l2.nu(), l2.nv(), basis, coefficients)
+        .expect("the same cells and basis")
 }
 
 /// The exit basis of the bake's L2 grids (one for the whole file).
