@@ -108,13 +108,15 @@ impl RadianceGrid {
             // tilt (a lobe too peaked for a plane) is shortened to that: the radiance then never
             // needs clamping at zero, and keeps exactly the energy c₀ carries.
             for cell in coefficients.chunks_exact_mut(3) {
-                for ch in 0..3 {
-                    let (c0, cy, cx) = (cell[0][ch], cell[1][ch], cell[2][ch]);
-                    let tilt = cx.hypot(cy);
+                let [c0, cy, cx] = cell else {
+                    unreachable!("chunks of three")
+                };
+                for ((c0, cy), cx) in c0.iter().zip(cy.iter_mut()).zip(cx.iter_mut()) {
+                    let tilt = cx.hypot(*cy);
                     if tilt > c0.max(0.0) {
                         let scale = if tilt > 0.0 { c0.max(0.0) / tilt } else { 0.0 };
-                        cell[1][ch] = cy * scale;
-                        cell[2][ch] = cx * scale;
+                        *cy *= scale;
+                        *cx *= scale;
                     }
                 }
             }
