@@ -9,7 +9,8 @@
 //!    bilinearly to the actual sun — computed on two yarns (one of each material), against
 //!    ours, both measured from the full-bin L2 at the actual sun.
 //!
-//! `cargo bench --bench l2_storage` (about a minute on two idle cores).
+//! `cargo bench --bench l2_storage` (about 15 minutes on the shared 2-core machine; most of it
+//! the paper's 512 shadow masks and 32-bin gathers).
 
 use glam::DVec3;
 use rayon::prelude::*;
