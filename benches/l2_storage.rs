@@ -168,13 +168,10 @@ fn main() {
     let tau = fabric.materials[0].tau_per_mm;
     let suns = bake::sun_positions(&["12:00", "17:00"].map(|label| {
         let time: LocalTime = label.parse().unwrap();
-        (
-            label.to_owned(),
-            SunParams {
-                time,
-                ..SunParams::default()
-            },
-        )
+        SunParams {
+            time,
+            ..SunParams::default()
+        }
     }))
     .expect("suns above the horizon");
     let yarns = geometry.yarns();
