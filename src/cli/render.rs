@@ -161,18 +161,19 @@ struct Report {
     total_s: f64,
 }
 
+/// One written image in `--json` (the reference's report adds its own fields to it).
 #[derive(Serialize)]
-struct ImageReport {
-    exr: PathBuf,
-    png: PathBuf,
-    date: String,
-    time: String,
-    view: &'static str,
-    sun_elevation_deg: f64,
-    sun_azimuth_deg: f64,
-    exposure_stops: f32,
-    render_s: f64,
-    write_s: f64,
+pub(super) struct ImageReport {
+    pub(super) exr: PathBuf,
+    pub(super) png: PathBuf,
+    pub(super) date: String,
+    pub(super) time: String,
+    pub(super) view: &'static str,
+    pub(super) sun_elevation_deg: f64,
+    pub(super) sun_azimuth_deg: f64,
+    pub(super) exposure_stops: f32,
+    pub(super) render_s: f64,
+    pub(super) write_s: f64,
 }
 
 /// The preview's exposure in stops by the rule in the module docs; 0 for an empty image.

@@ -38,22 +38,15 @@ struct Report {
 
 #[derive(Serialize)]
 struct ImageReport {
-    exr: PathBuf,
-    png: PathBuf,
-    date: String,
-    time: String,
-    view: &'static str,
-    sun_elevation_deg: f64,
-    sun_azimuth_deg: f64,
-    exposure_stops: f32,
-    /// Mean RGB over the image, W/(m² sr).
+    /// What the baked renderer reports of an image …
+    #[serde(flatten)]
+    image: super::render::ImageReport,
+    /// … and the reference's mean RGB over the image, W/(m² sr),
     mean_rgb: [f64; 3],
-    /// Standard error of `mean_rgb` (null with one sample per pixel).
+    /// its standard error (null with one sample per pixel),
     mean_stderr: [f64; 3],
-    /// Walks stopped by the reference's safety limits.
+    /// and the walks stopped by its safety limits.
     lost_paths: u64,
-    render_s: f64,
-    write_s: f64,
 }
 
 fn seconds(since: Instant) -> f64 {
@@ -201,19 +194,21 @@ pub fn run(args: &RenderArgs, global: &GlobalArgs) -> anyhow::Result<()> {
                 }
             }
             images.push(ImageReport {
-                exr,
-                png,
-                date: s.params.date.to_string(),
-                time: time.to_string(),
-                view: view.name(),
-                sun_elevation_deg: elevation,
-                sun_azimuth_deg: azimuth,
-                exposure_stops,
+                image: super::render::ImageReport {
+                    exr,
+                    png,
+                    date: s.params.date.to_string(),
+                    time: time.to_string(),
+                    view: view.name(),
+                    sun_elevation_deg: elevation,
+                    sun_azimuth_deg: azimuth,
+                    exposure_stops,
+                    render_s: rendered.wall_s,
+                    write_s,
+                },
                 mean_rgb: rendered.mean_rgb,
                 mean_stderr: rendered.mean_stderr,
                 lost_paths: rendered.lost_paths,
-                render_s: rendered.wall_s,
-                write_s,
             });
         }
     }
