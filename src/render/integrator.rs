@@ -171,10 +171,22 @@ pub fn render(
     image.add_rgb_layer("L1", &layer(0))?;
     image.add_rgb_layer("L2", &layer(1))?;
     image.add_rgb_layer("L3", &layer(2))?;
+    let surfaces: Vec<_> = pixels.iter().map(|p| p.surface).collect();
+    add_surface_layers(&mut image, &surfaces)?;
+    Ok(image)
+}
+
+/// Adds the layers of what each pixel's first sample hit, `(yarn, depth mm, normal)` or
+/// `None` for the background: `yarn_id.Y` (−1 for none), `depth.Z` (∞) and `normal.XYZ` (0).
+/// Shared by the baked and the reference renderer, so their EXRs have the same layout.
+pub fn add_surface_layers(
+    image: &mut LinearImage,
+    surfaces: &[Option<(u32, f32, Vec3)>],
+) -> Result<(), ImageError> {
     let of_surface = |f: &dyn Fn(&(u32, f32, Vec3)) -> f32, empty: f32| -> Vec<f32> {
-        pixels
+        surfaces
             .iter()
-            .map(|p| p.surface.as_ref().map_or(empty, f))
+            .map(|s| s.as_ref().map_or(empty, f))
             .collect()
     };
     image.add_channel("yarn_id.Y", of_surface(&|s| s.0 as f32, -1.0))?;
@@ -182,7 +194,7 @@ pub fn render(
     for (c, name) in ["normal.X", "normal.Y", "normal.Z"].into_iter().enumerate() {
         image.add_channel(name, of_surface(&|s| s.2[c], 0.0))?;
     }
-    Ok(image)
+    Ok(())
 }
 
 /// One finished pixel: the mean of each component over its samples, and the first sample's

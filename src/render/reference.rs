@@ -279,17 +279,8 @@ fn finish(
             .collect();
         image.add_rgb_layer(name, &layer)?;
     }
-    let of_surface = |f: &dyn Fn(&(u32, f32, Vec3)) -> f32, empty: f32| -> Vec<f32> {
-        pixels
-            .iter()
-            .map(|p| p.surface.as_ref().map_or(empty, f))
-            .collect()
-    };
-    image.add_channel("yarn_id.Y", of_surface(&|s| s.0 as f32, -1.0))?;
-    image.add_channel("depth.Z", of_surface(&|s| s.1, f32::INFINITY))?;
-    for (c, name) in ["normal.X", "normal.Y", "normal.Z"].into_iter().enumerate() {
-        image.add_channel(name, of_surface(&|s| s.2[c], 0.0))?;
-    }
+    let surfaces: Vec<_> = pixels.iter().map(|p| p.surface).collect();
+    super::integrator::add_surface_layers(&mut image, &surfaces)?;
     let stderr: Vec<[f32; 3]> = variance.iter().map(|v| v.map(f32::sqrt)).collect();
     image.add_rgb_layer("stderr", &stderr)?;
 
