@@ -430,20 +430,12 @@ fn prepare<'p>(path: &'p Path, params: &BakeParams) -> Result<Prepared<'p>, Bake
         error,
     })?;
     let fabric = crate::weave::load(path)?;
-    let mut taus: Vec<f64> = fabric.materials.iter().map(|m| m.tau_per_mm).collect();
-    taus.dedup();
-    if taus.len() > 1 {
-        let list = fabric
-            .materials
-            .iter()
-            .map(|m| format!("{} {}/mm", m.name, m.tau_per_mm))
-            .collect::<Vec<_>>()
-            .join(", ");
-        return Err(BakeError::MixedTau {
+    let tau = fabric
+        .common_tau_per_mm()
+        .map_err(|list| BakeError::MixedTau {
             path: path.to_owned(),
             list,
-        });
-    }
+        })?;
     let options = GeometryOptions {
         uv_spacing_mm: params.uv_spacing_mm,
         ..GeometryOptions::default()
@@ -457,7 +449,7 @@ fn prepare<'p>(path: &'p Path, params: &BakeParams) -> Result<Prepared<'p>, Bake
     Ok(Prepared {
         path,
         bytes,
-        tau: taus[0],
+        tau,
         fabric,
         geometry,
         backend,

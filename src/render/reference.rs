@@ -392,18 +392,9 @@ impl<'a> Tracer<'a> {
                 fabric: fabric.yarns.len(),
             });
         }
-        let mut taus: Vec<f64> = fabric.materials.iter().map(|m| m.tau_per_mm).collect();
-        taus.sort_by(f64::total_cmp);
-        taus.dedup();
-        if taus.len() > 1 {
-            let list = fabric
-                .materials
-                .iter()
-                .map(|m| format!("{} {}/mm", m.name, m.tau_per_mm))
-                .collect::<Vec<_>>()
-                .join(", ");
-            return Err(ReferenceError::MixedTau(list));
-        }
+        let tau = fabric
+            .common_tau_per_mm()
+            .map_err(ReferenceError::MixedTau)?;
         let yarns = geometry
             .yarns()
             .iter()
@@ -441,7 +432,7 @@ impl<'a> Tracer<'a> {
             shape: select::info(scene.backend.name())
                 .map_or(TubeShape::MitredCylinders, |i| i.shape),
             yarns,
-            tau: taus.first().copied().unwrap_or(0.0),
+            tau,
             to_sun: scene.sun.direction(),
             sun_rgb: DVec3::from_array(scene.sun.rgb),
             max_bounces,

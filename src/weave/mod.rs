@@ -77,6 +77,22 @@ impl Fabric {
 }
 
 impl Fabric {
+    /// The extinction τ (1/mm) every material shares. Shadow rays report one length inside
+    /// yarns, not one per yarn, so `exp(−τL)` needs a single τ: when the materials differ the
+    /// error lists each one's (`"red 5/mm, green 4/mm"`). A fabric without materials has τ 0.
+    pub fn common_tau_per_mm(&self) -> Result<f64, String> {
+        let first = self.materials.first().map_or(0.0, |m| m.tau_per_mm);
+        if self.materials.iter().all(|m| m.tau_per_mm == first) {
+            return Ok(first);
+        }
+        Err(self
+            .materials
+            .iter()
+            .map(|m| format!("{} {}/mm", m.name, m.tau_per_mm))
+            .collect::<Vec<_>>()
+            .join(", "))
+    }
+
     /// Axis-aligned bounds of the yarns: control points ± radius, mm. `None` without yarns.
     pub fn bounds_mm(&self) -> Option<[DVec3; 2]> {
         self.yarns
