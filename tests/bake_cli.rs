@@ -2,8 +2,10 @@
 //! changing nothing, and a render from a bake file carrying the metadata of a render from the
 //! weave. Coarse bakes (0.08 mm cells, 256 photons, 4 L3 rays per cell) keep each test short.
 
+mod common;
+
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
 use weavelight::bake::store;
 use weavelight::render::image::read_exr;
 
@@ -12,11 +14,7 @@ const BASKET: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/weaves/basket-2.toml"
 const COARSE: [&str; 6] = ["--uv-spacing", "0.08", "--photons", "256", "--l3-rays", "4"];
 
 fn weavelight(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_weavelight"))
-        .args(args)
-        .args(COARSE)
-        .output()
-        .expect("the weavelight binary runs")
+    common::run(args.iter().chain(&COARSE))
 }
 
 fn succeeded(run: &Output) -> serde_json::Value {

@@ -10,7 +10,11 @@ use weavelight::light::sun::{LocalTime, SunParams};
 fn a_bake_round_trips_and_a_changed_weave_is_refused() {
     let dir = tempfile::tempdir().unwrap();
     let weave = dir.path().join("paper.toml");
-    std::fs::copy("weaves/paper.toml", &weave).unwrap();
+    std::fs::copy(
+        concat!(env!("CARGO_MANIFEST_DIR"), "/weaves/paper.toml"),
+        &weave,
+    )
+    .unwrap();
     let time: LocalTime = "17:00".parse().unwrap();
     let suns = bake::sun_positions(&[SunParams {
         time,

@@ -3,16 +3,15 @@
 //! photons and the image error does not grow with them; the reference is cached, reused, and
 //! refused when the weave file changes.
 
+mod common;
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
 const PAPER: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/weaves/paper.toml");
 
 fn weavelight(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_weavelight"))
-        .args(args)
-        .output()
-        .expect("weavelight runs")
+    common::run(args)
 }
 
 fn chart_json(args: &[&str]) -> serde_json::Value {

@@ -1,12 +1,9 @@
 //! `weavelight check` run as the real binary.
 
-use std::process::Command;
+mod common;
 
 fn weavelight(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_weavelight"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
+    common::run(args)
 }
 
 #[test]
@@ -58,6 +55,31 @@ fn check_json_is_one_object_with_the_issue_s_fields() {
     for b in v["backends"].as_array().expect("backends") {
         assert!(b["rays_per_s"].as_f64().unwrap() > 0.0, "{b}");
     }
+    // Which Embree and which of its kernels answered, as the test run configured them.
+    let embree = &v["embree"];
+    assert!(embree["version"].as_str().unwrap().starts_with("Embree "));
+    assert!(["sse", "avx/avx2", "avx512"].contains(&embree["isa"].as_str().unwrap()));
+    let config = std::env::var("WEAVELIGHT_EMBREE_CONFIG").unwrap_or_default();
+    assert_eq!(embree["config"], config.as_str());
+}
+
+#[test]
+fn an_embree_configuration_forces_its_kernels() {
+    // SSE4.2 is on every x86-64 CPU these run on; the 4-wide kernels then answer.
+    let home = tempfile::tempdir().unwrap();
+    let out = common::weavelight(&home)
+        .args(["check", "--json", "--rays", "2000", "--quiet"])
+        .env("WEAVELIGHT_EMBREE_CONFIG", "isa=sse4.2")
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["embree"]["isa"], "sse", "{}", v["embree"]);
+    assert_eq!(v["embree"]["config"], "isa=sse4.2");
 }
 
 #[test]

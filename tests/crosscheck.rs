@@ -23,8 +23,9 @@ fn pair<'a>(report: &'a Report, a: &str, b: &str) -> &'a PairStats {
 }
 
 #[test]
-fn obvhs_segments_match_the_analytic_reference_on_100k_rays() {
-    let report = check(&["analytic", "obvhs-segments"], 100_000, 7);
+fn obvhs_segments_match_the_analytic_reference_on_20k_rays() {
+    // 20 000 rays resolve the 0.9999 agreement asserted (2 disagreements at the most).
+    let report = check(&["analytic", "obvhs-segments"], 20_000, 7);
     let p = pair(&report, "analytic", "obvhs-segments");
     eprintln!("{p:#?}");
     assert!(
@@ -42,7 +43,7 @@ fn obvhs_segments_match_the_analytic_reference_on_100k_rays() {
     let hits = a.iter().filter(|x| x.hit.is_some()).count();
     let lengths = a.iter().filter(|x| x.length > 0.0).count();
     assert!(
-        hits > 30_000 && lengths > 30_000,
+        hits > 6_000 && lengths > 6_000,
         "{hits} hits, {lengths} lengths"
     );
 }

@@ -1,5 +1,6 @@
-//! Issue 2's done criterion: every backend, Embree's included, cross-checked on 100 000 random
-//! rays over the built-in 40-yarn woven patch. Each backend is judged against an exact
+//! Every backend, Embree's included, cross-checked on random rays over the built-in 40-yarn
+//! woven patch: 20 000 rays in the default suite (enough to resolve the 0.9999 agreement it
+//! asserts), 1 000 000 in the opt-in `--ignored` run. Each backend is judged against an exact
 //! reference of its own solid (or, for `embree-curve`, whose Catmull-Rom tube has none, against
 //! the nearest exact solid with a tolerance for their stated separation); pairs of different
 //! solids are reported, not judged.
@@ -18,13 +19,24 @@ fn pair<'a>(report: &'a Report, a: &str, b: &str) -> &'a PairStats {
 }
 
 #[test]
-fn every_backend_matches_its_own_solid_on_100k_rays() {
+fn every_backend_matches_its_own_solid_on_20k_rays() {
+    every_backend_matches_its_own_solid(20_000);
+}
+
+/// The same claim at a resolution of 10⁻⁶: `cargo test --release --test crosscheck_all -- --ignored`.
+#[test]
+#[ignore = "a million rays: run with --ignored"]
+fn every_backend_matches_its_own_solid_on_1m_rays() {
+    every_backend_matches_its_own_solid(1_000_000);
+}
+
+fn every_backend_matches_its_own_solid(rays: usize) {
     let tubes = plain_weave(&PatchSpec::default());
     assert!(tubes.len() >= 40);
     let names = select::default_names();
     let backends = select::backends(&tubes, &names).expect("valid patch");
     let refs: Vec<&dyn RayBackend> = backends.iter().map(|b| b.as_ref()).collect();
-    let report = crosscheck::cross_check(&tubes, &refs, 100_000, 1, |_| {});
+    let report = crosscheck::cross_check(&tubes, &refs, rays, 1, |_| {});
     for p in &report.pairs {
         eprintln!(
             "{:<18} {:<18} agree {:.6} (excl. {}) max|Δt| {:.2e} max|ΔL| {:.2e} mean|ΔL| {:.2e} {:?}",
@@ -85,6 +97,6 @@ fn every_backend_matches_its_own_solid_on_100k_rays() {
     assert!(p.max_abs_dl_mm > 1e-2, "round ends vs flat caps: {p:?}");
     // The rays are a real test: most hit, and lengths are not all zero.
     let a = &report.backends[0].answers;
-    assert!(a.iter().filter(|x| x.hit.is_some()).count() > 30_000);
-    assert!(a.iter().filter(|x| x.length > 0.0).count() > 30_000);
+    assert!(a.iter().filter(|x| x.hit.is_some()).count() > rays * 3 / 10);
+    assert!(a.iter().filter(|x| x.length > 0.0).count() > rays * 3 / 10);
 }

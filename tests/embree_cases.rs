@@ -1,6 +1,8 @@
 //! The cases that break naive ray/tube code, on the real Embree (3.13 or 4, whichever build.rs
-//! found): each test asserts what Embree measurably does, and that the backend's attenuation
-//! length still comes out right (or the failure is detected and recovered from).
+//! found). Each test asserts what the backend promises — the attenuation length and the
+//! de-duplicated crossings — and prints what Embree's own intersectors reported on the way
+//! (repeats, misses): those depend on the kernels Embree picks for the CPU (AVX-512, AVX2,
+//! SSE4.2; `WEAVELIGHT_EMBREE_CONFIG=isa=…` forces one), so they are recorded, not asserted.
 //!
 //! References are exact and in f64: the chord `2 sqrt(r² − d²)` of a straight cylinder for
 //! the curve and linear backends, and the chord of the convex N-gon prism for the mesh.
@@ -89,6 +91,12 @@ fn ray(o: Vec3, d: Vec3) -> Ray {
     Ray::infinite(o, d).unwrap()
 }
 
+/// What Embree picked on this machine, for the printed observations.
+fn embree_isa() -> String {
+    let d = Device::new().unwrap();
+    format!("{} {} (config {:?})", d.version(), d.isa(), d.config())
+}
+
 /// Raw crossings of a one-yarn curve scene *without* our end discs or de-duplication.
 fn raw_crossings(basis: CurveBasis, tube: &YarnTube, r: &Ray) -> Vec<(f32, bool)> {
     let device = Device::new().unwrap();
@@ -143,10 +151,13 @@ fn perpendicular_rays_on_a_straight_yarn() {
             CurveBasis::Linear,
         ] {
             let raw = raw_crossings(basis, &straight_yarn(), &r);
-            // Measured on Embree 3.13.5 and 4.4: the entry and the exit, each exactly once (the
-            // repeats reported for sun rays over flat B-spline yarns come from grazing, below).
-            assert!(raw.len() >= 2, "{basis:?} {raw:?}");
-            assert!(raw.len() <= 8, "{basis:?}: {} repeats", raw.len());
+            // Seen on Embree 3.13.5 and 4.4 (AVX-512): the entry and the exit, each once; the
+            // repeats reported for sun rays over flat B-spline yarns come from grazing, below.
+            eprintln!(
+                "perpendicular {basis:?} at ({x}, {y}), {}: {} raw crossings",
+                embree_isa(),
+                raw.len()
+            );
         }
         for shape in SHAPES {
             let b = backend(shape);
@@ -181,17 +192,15 @@ fn grazing_rays() {
     // Distance r (1 − 1e-6) from the axis: the exact chord is 2 r sqrt(2e-6) ≈ 5.7e-4 mm.
     let probe = ray(Vec3::new(-3.0, R * (1.0 - 1e-6), 5.0), Vec3::NEG_Z);
     let raw = raw_crossings(CurveBasis::CatmullRom, &straight_yarn(), &probe);
-    let (first, last) = (raw[0].0, raw[raw.len() - 1].0);
+    let spread = raw.last().zip(raw.first()).map_or(0.0, |(l, f)| l.0 - f.0);
+    // Seen under AVX-512: one entry and one exit reported ~100–300 times each, scattered over
+    // more than the chord itself; under AVX2 (AMD EPYC), 2 crossings in all. The backend's
+    // de-duplication must give the chord either way, which is what is asserted below.
     eprintln!(
-        "grazing Catmull-Rom: {} raw crossings spread over {:e} mm",
-        raw.len(),
-        last - first
+        "grazing Catmull-Rom, {}: {} raw crossings spread over {spread:e} mm",
+        embree_isa(),
+        raw.len()
     );
-    // Measured: one entry and one exit reported ~100–300 times each, scattered over more
-    // than the chord itself; every entry still comes before every exit.
-    assert!(raw.len() > 10);
-    let first_exit = raw.iter().position(|c| !c.1).unwrap();
-    assert!(raw[..first_exit].iter().all(|c| c.1) && raw[first_exit..].iter().all(|c| !c.1));
     for shape in SHAPES {
         let b = backend(shape);
         let r_eff = match shape {
@@ -247,28 +256,32 @@ fn rays_along_the_axis() {
             b.name()
         );
     }
-    // Measured: round linear curves miss their end spheres (and so the whole yarn) for rays
-    // within 1e-4 rad of the axis; from 1e-3 rad on, both crossings are found. A known Embree
-    // limitation of `embree-linear`, which cannot be detected from the crossings (there are
-    // none): use `embree-curve` where rays along straight yarns matter.
+    // Seen under AVX-512, AVX2 and SSE4.2: round linear curves report no crossing at all (end
+    // spheres included) for rays within 1e-4 rad of the axis; from 1e-3 rad on, both
+    // crossings. The backend finds such rays by their direction along a segment and answers
+    // that yarn from its exact solid, the union of capsules, so the length holds either way.
     let b = backend(TubeShape::Linear);
-    for tilt in [0.0f32, 1e-6, 1e-4] {
+    for tilt in [0.0f32, 1e-6, 1e-4, 1e-3] {
         let r = ray(o, Vec3::new(1.0, tilt, 0.0));
-        assert!(b.crossings(&r).is_empty(), "tilt {tilt}");
+        let tilt = f64::from(tilt);
+        let rho_end = |x: f64| {
+            let y = 0.05 + tilt * (x + 10.0);
+            (y * y + 0.03f64 * 0.03).sqrt()
+        };
+        // Through the spheres closing both ends.
+        let cap = |x: f64| (f64::from(R).powi(2) - rho_end(x).powi(2)).sqrt();
+        let exact = (length + cap(-5.0) + cap(5.0)) * (1.0 + tilt * tilt).sqrt();
+        let found = b.crossings(&r).len();
+        let len = f64::from(b.attenuation_length(&r, None));
+        eprintln!(
+            "embree-linear along the axis, tilt {tilt}, {}: {found} crossings, L {len} (exact {exact})",
+            embree_isa()
+        );
+        assert!(
+            (len - exact).abs() < 2e-3,
+            "embree-linear, tilt {tilt}: {len} vs {exact}"
+        );
     }
-    let r = ray(o, Vec3::new(1.0, 1e-3, 0.0));
-    let rho_end = |x: f64| {
-        let y = 0.05 + 1e-3 * (x + 10.0);
-        (y * y + 0.03f64 * 0.03).sqrt()
-    };
-    // Through the spheres closing both ends.
-    let cap = |x: f64| (f64::from(R).powi(2) - rho_end(x).powi(2)).sqrt();
-    let exact = (length + cap(-5.0) + cap(5.0)) * (1.0 + 1e-6f64).sqrt();
-    let len = f64::from(b.attenuation_length(&r, None));
-    assert!(
-        (len - exact).abs() < 2e-3,
-        "embree-linear tilted: {len} vs {exact}"
-    );
 }
 
 #[test]
@@ -278,10 +291,10 @@ fn open_tube_ends() {
     let d = Vec3::new(1.0, 0.0, 0.1);
     let r = ray(o, d);
     let raw = raw_crossings(CurveBasis::CatmullRom, &straight_yarn(), &r);
-    eprintln!("open end Catmull-Rom raw: {raw:?}");
-    // Measured: the cubic curve is open, so no entry. Embree 3.13.5 reports the exit
-    // (3.6 mm further on, in the third segment); Embree 4.4 reports nothing at all.
-    assert!(raw.len() <= 1 && raw.iter().all(|c| !c.1), "{raw:?}");
+    // Seen under AVX-512: the cubic curve is open, so no entry. Embree 3.13.5 reports the exit
+    // (3.6 mm further on, in the third segment); Embree 4.4 reports nothing at all. The
+    // backend's disc caps close the tube, so the length is right either way.
+    eprintln!("open end Catmull-Rom raw, {}: {raw:?}", embree_isa());
     // Exact: from the end plane x = -HALF to the exit through the side.
     let dn = d.as_dvec3().normalize();
     let t_end = 1.0 / dn.x;

@@ -265,11 +265,11 @@ fn rays_aimed_at_joints_are_recovered() {
     }
     let stats = b.pairing_stats();
     eprintln!("joint rays, embree-linear: worst relative error {worst:e}, {stats:?}");
-    // Measured on 3.13.5: on ~5 % of these rays Embree misses a crossing of the aimed-at yarn
-    // (a few show as two entries or exits in a row, most as a missed entry that would pass
-    // for "the ray starts inside": 3 mm errors before the containment check). Each such yarn
-    // is recomputed exactly from its own solid, the union of capsules.
-    assert!(stats.exact_fallback > 0, "{stats:?}");
+    // Seen on 3.13.5 under AVX-512: on ~5 % of these rays Embree misses a crossing of the
+    // aimed-at yarn (a few show as two entries or exits in a row, most as a missed entry that
+    // would pass for "the ray starts inside": 3 mm errors before the containment check). Each
+    // such yarn is recomputed exactly from its own solid, the union of capsules; how many
+    // depends on Embree's kernels (printed above), the result must not.
     assert_eq!(stats.recast + stats.unresolved, 0, "{stats:?}");
     assert!(worst < 1e-3, "worst {worst}");
     // Flat-ended shapes against the flat-ended mitred tube, summed on the CPU in f64: exactly
@@ -317,7 +317,7 @@ fn rays_aimed_at_joints_are_recovered() {
 }
 
 /// Four of the 100 000 rays of `weavelight check` (seed 1) on which Embree 3.13.5's round linear
-/// curves were measured to miss crossings without a trace in the crossings: three start inside
+/// curves (AVX-512 kernels) were measured to miss crossings without a trace in the crossings: three start inside
 /// a yarn and get no exit from it, one from outside gets only the exit as its nearest hit.
 #[test]
 fn linear_misses_measured_on_the_cross_check_rays_are_answered_exactly() {
@@ -357,5 +357,7 @@ fn linear_misses_measured_on_the_cross_check_rays_are_answered_exactly() {
         );
         assert!(b.occluded(r));
     }
-    assert!(b.pairing_stats().exact_suspects > 0);
+    // Seen under AVX-512: these rays make their yarns suspects, answered exactly. Whether
+    // Embree misses them depends on its kernels; the answers above must not.
+    eprintln!("cross-check misses: {:?}", b.pairing_stats());
 }

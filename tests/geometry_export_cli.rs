@@ -1,15 +1,13 @@
 //! `weavelight export` run as the real binary; the files it writes are parsed back here with
 //! an independent reader and checked: counts, normals, uv, per-yarn grouping, watertight tubes.
 
+mod common;
+
 use std::collections::HashMap;
 use std::path::Path;
-use std::process::Command;
 
 fn weavelight(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_weavelight"))
-        .args(args)
-        .output()
-        .expect("runs the binary")
+    common::run(args)
 }
 
 /// A mesh read back from a file: positions, normals, uv, yarn per vertex, triangles.

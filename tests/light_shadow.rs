@@ -119,7 +119,11 @@ fn a_yarn_under_another_is_shadowed_by_the_chord_through_it() {
 
 #[test]
 fn a_sun_half_a_degree_above_the_horizon_gives_finite_masks() {
-    let fabric = weavelight::weave::load(std::path::Path::new("weaves/paper.toml")).unwrap();
+    let fabric = weavelight::weave::load(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/weaves/paper.toml"
+    )))
+    .unwrap();
     let options = GeometryOptions {
         uv_spacing_mm: 0.05,
         ..GeometryOptions::default()

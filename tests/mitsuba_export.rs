@@ -2,10 +2,11 @@
 //! the structure Mitsuba 3 expects, its values are the weave's, the sun's and the camera's, and
 //! every PLY it references exists, parses, matches the tube mesh and is watertight.
 
+mod common;
+
 use glam::DVec3;
 use std::collections::HashMap;
 use std::path::Path;
-use std::process::Command;
 use weavelight::geometry::{FabricGeometry, GeometryOptions};
 use weavelight::light::sun::{CivilDate, DEFAULT_YEAR, LocalTime, MOSCOW, Sun, SunParams};
 use weavelight::render::camera::{Camera, View};
@@ -15,12 +16,13 @@ fn weave(name: &str) -> String {
 }
 
 fn export(weave: &str, out: &Path, extra: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_weavelight"))
-        .args(["--quiet", "export", weave, "--format", "mitsuba", "--out"])
-        .arg(out)
-        .args(extra)
-        .output()
-        .expect("run weavelight")
+    let mut args: Vec<&std::ffi::OsStr> =
+        ["--quiet", "export", weave, "--format", "mitsuba", "--out"]
+            .map(std::ffi::OsStr::new)
+            .to_vec();
+    args.push(out.as_os_str());
+    args.extend(extra.iter().map(std::ffi::OsStr::new));
+    common::run(args)
 }
 
 fn floats(s: &str) -> Vec<f64> {

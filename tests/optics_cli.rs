@@ -1,13 +1,11 @@
 //! The real binary: `walk … --json` and `bake-bssrdf`, and their refusals.
 
-use std::process::Command;
+mod common;
+
 use weavelight::optics::store;
 
 fn weavelight(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_weavelight"))
-        .args(args)
-        .output()
-        .unwrap()
+    common::run(args)
 }
 
 fn json(out: &std::process::Output) -> serde_json::Value {

@@ -1,8 +1,10 @@
 //! `weavelight render` run as a user runs it, on the paper's weave, at small sizes; the EXRs
 //! are read back from disk.
 
+mod common;
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 use weavelight::light::sun::{LocalTime, Sun, SunParams};
 use weavelight::render::image::{LinearImage, read_exr};
 
@@ -27,10 +29,7 @@ const LAYERS: [&str; 14] = [
 ];
 
 fn weavelight(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_weavelight"))
-        .args(args)
-        .output()
-        .expect("the weavelight binary runs")
+    common::run(args)
 }
 
 /// A coarse bake, so each test takes seconds: 0.08 mm cells, 256 photons, 4 L3 rays per cell.

@@ -63,7 +63,11 @@ fn paper_with(
     albedo: Option<[f64; 3]>,
     surface: Option<([f64; 3], f64)>,
 ) -> Fabric {
-    let mut fabric = weave::load(std::path::Path::new("weaves/paper.toml")).unwrap();
+    let mut fabric = weave::load(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/weaves/paper.toml"
+    )))
+    .unwrap();
     for m in &mut fabric.materials {
         if let Some(t) = tau {
             m.tau_per_mm = t;
@@ -418,7 +422,13 @@ fn power_leaving(s: &Scene, sun: &Sun, directions: usize) -> ([f64; 3], [f64; 3]
 /// independent seeds scatter by it.
 #[test]
 fn standard_error_falls_as_one_over_root_spp_and_is_honest() {
-    let s = scene(weave::load(std::path::Path::new("weaves/paper.toml")).unwrap());
+    let s = scene(
+        weave::load(std::path::Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/weaves/paper.toml"
+        )))
+        .unwrap(),
+    );
     let sun = noon();
     let camera = s.camera(View::Top, 32);
     let low = s.reference(&camera, &sun, settings(4, 1, 1));
@@ -452,7 +462,13 @@ fn standard_error_falls_as_one_over_root_spp_and_is_honest() {
 /// Same seed, 1 or 2 threads: the same image, bit for bit, every layer.
 #[test]
 fn one_or_two_threads_give_identical_images() {
-    let s = scene(weave::load(std::path::Path::new("weaves/paper.toml")).unwrap());
+    let s = scene(
+        weave::load(std::path::Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/weaves/paper.toml"
+        )))
+        .unwrap(),
+    );
     let sun = noon();
     let camera = s.camera(View::Oblique, 24);
     let render = |threads: usize| {
@@ -553,7 +569,13 @@ fn grazing_rays_and_a_low_sun_stay_finite_and_non_negative() {
         -(0.5f64.to_radians().cos()),
         0.5f64.to_radians().sin(),
     ));
-    let s = scene(weave::load(std::path::Path::new("weaves/paper.toml")).unwrap());
+    let s = scene(
+        weave::load(std::path::Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/weaves/paper.toml"
+        )))
+        .unwrap(),
+    );
     let r = s.reference(&s.camera(View::Oblique, 24), &low, settings(4, 1, 1));
     check(&r);
     assert!(r.mean_rgb[0] > 0.0);
@@ -643,7 +665,7 @@ fn refractive_and_mixed_tau_materials_are_refused() {
 /// (`docs/bench-reference.md`).
 #[test]
 fn baked_method_is_near_the_reference_on_the_paper_scene() {
-    let path = std::path::Path::new("weaves/paper.toml");
+    let path = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/weaves/paper.toml"));
     let s = scene(weave::load(path).unwrap());
     let suns = bake::sun_positions(&[SunParams::default()]).unwrap();
     let cache = tempfile::tempdir().unwrap();

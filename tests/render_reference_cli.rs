@@ -1,16 +1,15 @@
 //! `weavelight render --method reference` run as a user runs it, at small sizes; the EXRs are
 //! read back from disk.
 
-use std::process::{Command, Output};
+mod common;
+
+use std::process::Output;
 use weavelight::render::image::read_exr;
 
 const PAPER: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/weaves/paper.toml");
 
 fn weavelight(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_weavelight"))
-        .args(args)
-        .output()
-        .expect("the weavelight binary runs")
+    common::run(args)
 }
 
 /// The EXR has the baked renderer's layers plus `stderr.*`; the JSON report and the metadata

@@ -1,13 +1,11 @@
 //! `weavelight sun` run as a user runs it.
 
-use std::process::{Command, Output};
+mod common;
+
+use std::process::Output;
 
 fn weavelight(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_weavelight"))
-        .arg("sun")
-        .args(args)
-        .output()
-        .expect("the weavelight binary runs")
+    common::run(["sun"].iter().chain(args))
 }
 
 fn json(args: &[&str]) -> serde_json::Value {

@@ -55,7 +55,12 @@ pub struct BakeArgs {
     #[command(flatten)]
     pub repeat: RepeatArgs,
     /// Directory caching each material's F between runs.
-    #[arg(long, value_name = "DIR", default_value = ".weavelight-cache")]
+    #[arg(
+        long,
+        value_name = "DIR",
+        env = "WEAVELIGHT_CACHE_DIR",
+        default_value = ".weavelight-cache"
+    )]
     pub cache_dir: PathBuf,
     /// Print one JSON object instead of a summary.
     #[arg(long)]

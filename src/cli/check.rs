@@ -6,6 +6,7 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use weavelight::geometry::{self, YarnTube, patch::PatchSpec};
 use weavelight::rays::crosscheck::{self, Report, Verdict};
+use weavelight::rays::embree::Device;
 use weavelight::rays::{RayBackend, select};
 
 #[derive(Args, Debug)]
@@ -57,12 +58,25 @@ pub fn run(args: CheckArgs, global: &GlobalArgs) -> anyhow::Result<()> {
     });
     progress.finish_and_clear();
 
+    // Which kernels Embree picked (they decide how often its intersectors repeat or miss a
+    // hit, which the backends must absorb), so a run on another CPU can be compared.
+    let embree = Device::new().context("creating an Embree device")?;
     if args.json {
-        println!(
-            "{}",
-            serde_json::to_string(&report).context("writing JSON")?
-        );
+        let mut json = serde_json::to_value(&report).context("writing JSON")?;
+        json["embree"] = serde_json::json!({
+            "version": embree.version(),
+            "isa": embree.isa().to_string(),
+            "config": embree.config(),
+        });
+        println!("{json}");
     } else {
+        println!(
+            "{}, {} kernels (configuration {:?}, from {})",
+            embree.version(),
+            embree.isa(),
+            embree.config(),
+            weavelight::rays::embree::device::CONFIG_ENV
+        );
         print_table(&scene, &report);
     }
     let failed: Vec<String> = report

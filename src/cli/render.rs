@@ -107,7 +107,12 @@ pub struct RenderArgs {
     #[command(flatten)]
     pub repeat: super::bake::RepeatArgs,
     /// Bake: directory caching each material's F between runs (WEAVE input).
-    #[arg(long, value_name = "DIR", default_value = ".weavelight-cache")]
+    #[arg(
+        long,
+        value_name = "DIR",
+        env = "WEAVELIGHT_CACHE_DIR",
+        default_value = ".weavelight-cache"
+    )]
     pub cache_dir: PathBuf,
     /// Output directory (created if missing).
     #[arg(long, value_name = "DIR", default_value = "out")]

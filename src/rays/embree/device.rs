@@ -1,7 +1,7 @@
 //! The Embree device: creation, errors as `Result`s, and the start-up property check.
 
 use super::sys;
-use std::ffi::{CStr, c_char, c_void};
+use std::ffi::{CStr, CString, c_char, c_void};
 use std::ptr::NonNull;
 use std::sync::{Arc, Mutex};
 use thiserror::Error;
@@ -35,6 +35,8 @@ struct ErrorSlot(Mutex<Option<(sys::RTCError, String)>>);
 struct DeviceInner {
     handle: NonNull<sys::RTCDeviceTy>,
     version: String,
+    isa: Isa,
+    config: String,
     // Dropped after `handle` is released (see `Drop`), since Embree holds a pointer to it.
     errors: Box<ErrorSlot>,
 }
@@ -73,21 +75,59 @@ unsafe extern "C" fn record_error(user: *mut c_void, code: sys::RTCError, messag
     }
 }
 
+/// The environment variable whose value [`Device::new`] passes to Embree as its device
+/// configuration, e.g. `isa=sse4.2` or `isa=avx2` to force an instruction set (Embree's
+/// `rtcNewDevice` documentation lists the options).
+pub const CONFIG_ENV: &str = "WEAVELIGHT_EMBREE_CONFIG";
+
+/// The widest SIMD kernels the device runs, as Embree reports them through its native packet
+/// properties (Embree picks its kernels from the CPU, or from an `isa=` configuration).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Isa {
+    /// 4-wide kernels: SSE2 or SSE4.2.
+    Sse,
+    /// 8-wide kernels: AVX or AVX2.
+    Avx,
+    /// 16-wide kernels: AVX-512.
+    Avx512,
+}
+
+impl std::fmt::Display for Isa {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Isa::Sse => "sse",
+            Isa::Avx => "avx/avx2",
+            Isa::Avx512 => "avx512",
+        })
+    }
+}
+
 impl Device {
-    /// Creates the device and checks its properties: curve and triangle back-face culling
-    /// off (or exits are never reported), filter functions, ray masks and the geometry types
-    /// weavelight uploads.
+    /// Creates the device with the configuration in [`CONFIG_ENV`] (Embree's defaults when it
+    /// is unset) and checks its properties; see [`Device::with_config`].
     pub fn new() -> Result<Self, EmbreeError> {
+        Self::with_config(&std::env::var(CONFIG_ENV).unwrap_or_default())
+    }
+
+    /// Creates the device with an Embree configuration string (empty: the defaults) and checks
+    /// its properties: curve and triangle back-face culling off (or exits are never reported),
+    /// filter functions, ray masks and the geometry types weavelight uploads.
+    pub fn with_config(config: &str) -> Result<Self, EmbreeError> {
+        let config_c = CString::new(config).map_err(|_| EmbreeError::Api {
+            code: "RTC_ERROR_INVALID_ARGUMENT".into(),
+            during: "rtcNewDevice",
+            message: "the device configuration contains a NUL byte".into(),
+        })?;
         let errors = Box::new(ErrorSlot::default());
-        // SAFETY: a null config string asks for the defaults.
-        let raw = unsafe { sys::rtcNewDevice(std::ptr::null()) };
+        // SAFETY: a NUL-terminated configuration string that outlives the call.
+        let raw = unsafe { sys::rtcNewDevice(config_c.as_ptr()) };
         let Some(handle) = NonNull::new(raw) else {
             // SAFETY: rtcGetDeviceError accepts null and returns the thread's creation error.
             let code = unsafe { sys::rtcGetDeviceError(std::ptr::null_mut()) };
             return Err(EmbreeError::Api {
                 code: format!("{code:?}"),
                 during: "rtcNewDevice",
-                message: "could not create the device".into(),
+                message: format!("could not create the device (configuration {config:?})"),
             });
         };
         let slot_ptr = &*errors as *const ErrorSlot as *mut c_void;
@@ -96,6 +136,8 @@ impl Device {
         let mut inner = DeviceInner {
             handle,
             version: String::new(),
+            isa: Isa::Sse,
+            config: config.to_owned(),
             errors,
         };
         let property = |p: sys::RTCDeviceProperty| {
@@ -105,6 +147,13 @@ impl Device {
         let v = property(sys::RTCDeviceProperty::VERSION);
         inner.version = format!("Embree {}.{}.{}", v / 10000, v / 100 % 100, v % 100);
         use sys::RTCDeviceProperty as P;
+        inner.isa = if property(P::NATIVE_RAY16_SUPPORTED) != 0 {
+            Isa::Avx512
+        } else if property(P::NATIVE_RAY8_SUPPORTED) != 0 {
+            Isa::Avx
+        } else {
+            Isa::Sse
+        };
         let requirements: [(P, bool, &'static str); 7] = [
             (
                 P::BACKFACE_CULLING_CURVES_ENABLED,
@@ -160,6 +209,16 @@ impl Device {
         &self.0.version
     }
 
+    /// The widest kernels Embree chose for this CPU and configuration.
+    pub fn isa(&self) -> Isa {
+        self.0.isa
+    }
+
+    /// The configuration string the device was created with (empty: Embree's defaults).
+    pub fn config(&self) -> &str {
+        &self.0.config
+    }
+
     pub(crate) fn raw(&self) -> sys::RTCDevice {
         self.0.handle.as_ptr()
     }
@@ -187,7 +246,11 @@ impl Device {
 
 impl std::fmt::Debug for Device {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_tuple("Device").field(&self.0.version).finish()
+        f.debug_struct("Device")
+            .field("version", &self.0.version)
+            .field("isa", &self.0.isa)
+            .field("config", &self.0.config)
+            .finish()
     }
 }
 

@@ -1,0 +1,32 @@
+//! What the CLI tests share: the real `weavelight` binary, run in a fresh temporary directory
+//! with an F cache of its own, so that no test depends on the folder `cargo test` runs in or on
+//! a cache an earlier run left behind (and none writes into the source tree).
+
+// Each test binary compiles this module and uses a part of it.
+#![allow(dead_code)]
+
+use std::ffi::OsStr;
+use std::process::{Command, Output};
+
+/// A `weavelight` command that runs in `home` and keeps its F cache (`--cache-dir`, through
+/// `WEAVELIGHT_CACHE_DIR`) under it. The caller keeps `home` alive while the command runs.
+pub fn weavelight(home: &tempfile::TempDir) -> Command {
+    let mut command = Command::new(env!("CARGO_BIN_EXE_weavelight"));
+    command
+        .current_dir(home.path())
+        .env("WEAVELIGHT_CACHE_DIR", home.path().join("cache"));
+    command
+}
+
+/// Runs `weavelight ARGS` in a fresh temporary directory and returns what it printed.
+pub fn run<I, S>(args: I) -> Output
+where
+    I: IntoIterator<Item = S>,
+    S: AsRef<OsStr>,
+{
+    let home = tempfile::tempdir().expect("a temporary directory");
+    weavelight(&home)
+        .args(args)
+        .output()
+        .expect("the weavelight binary runs")
+}
