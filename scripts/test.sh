@@ -5,8 +5,10 @@
 #     then again with Embree forced to AVX2 and to SSE4.2 (WEAVELIGHT_EMBREE_CONFIG=isa=…), so a
 #     CPU without AVX-512 (or without AVX2) cannot surprise it;
 #  3. builds the crate again against Embree 4 in the same target directory (only this crate is
-#     rebuilt: the FFI is all that differs) and runs every test there, default and AVX2;
-#  4. checks that the `embree4-sys` feature builds and that the benchmarks compile.
+#     rebuilt: the FFI is all that differs), runs every test there, and the ray-query tests
+#     again with AVX2;
+#  4. checks that the `embree4-sys` feature builds (the benchmarks are compiled by
+#     `cargo clippy --all-targets` in .ci/run).
 # Each step prints its wall time. The larger runs (a million cross-check rays and the like)
 # are `#[ignore]`d here: `cargo test --release -- --ignored` runs them.
 #
@@ -38,12 +40,16 @@ step "tests, Embree 3.13, default kernels" cargo test --quiet
 if ! $quick; then
     step "tests, Embree 3.13, isa=avx2" env WEAVELIGHT_EMBREE_CONFIG=isa=avx2 cargo test --quiet
     step "tests, Embree 3.13, isa=sse4.2" env WEAVELIGHT_EMBREE_CONFIG=isa=sse4.2 cargo test --quiet
-    step "benchmarks compile" cargo test --benches --no-run --quiet
 
     export EMBREE_DIR=/opt/embree4
     step "build (Embree 4)" cargo test --no-run --quiet
     step "tests, Embree 4, default kernels" cargo test --quiet
-    step "tests, Embree 4, isa=avx2" env WEAVELIGHT_EMBREE_CONFIG=isa=avx2 cargo test --quiet
+    ray_tests=()
+    for t in tests/embree_*.rs tests/crosscheck*.rs tests/reference_cases.rs tests/cli_check.rs; do
+        ray_tests+=(--test "$(basename "$t" .rs)")
+    done
+    step "ray-query tests, Embree 4, isa=avx2" \
+        env WEAVELIGHT_EMBREE_CONFIG=isa=avx2 cargo test --quiet --lib "${ray_tests[@]}"
     step "build with the embree4-sys feature" cargo build --quiet --features embree4-sys
 fi
 echo "== all tests passed in $((SECONDS - started)) s" >&2
