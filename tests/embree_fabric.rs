@@ -6,8 +6,9 @@
 use glam::Vec3;
 use weavelight::geometry::YarnTube;
 use weavelight::geometry::patch::{PatchSpec, plain_weave};
-use weavelight::rays::analytic::{AnalyticCapsules, SegmentCylinder};
+use weavelight::rays::analytic::AnalyticCapsules;
 use weavelight::rays::embree::{EmbreeBackend, EmbreeError, TubeShape};
+use weavelight::rays::solid::SegmentCylinder;
 use weavelight::rays::{Ray, RayBackend};
 
 const ALL_SHAPES: [TubeShape; 4] = TubeShape::ALL;

@@ -9,11 +9,12 @@
 //! Every backend numbers yarns as their index in the `&[YarnTube]` it was built from.
 
 pub mod analytic;
-pub mod bvh;
 pub mod crosscheck;
 #[allow(unsafe_code)]
 pub mod embree;
+pub mod obvhs;
 pub mod select;
+pub mod solid;
 
 use glam::Vec3;
 use thiserror::Error;

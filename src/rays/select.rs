@@ -2,9 +2,10 @@
 //! one traces, so the CLI, the cross-check and the benchmark work on `&dyn RayBackend` only.
 
 use super::RayBackend;
-use super::analytic::{Analytic, AnalyticCapsules, AnalyticMesh, TubeError};
-use super::bvh::{ObvhsMesh, ObvhsSegments};
+use super::analytic::{Analytic, AnalyticCapsules, AnalyticMesh};
 use super::embree::{EmbreeBackend, TubeShape as EmbreeShape};
+use super::obvhs::{ObvhsMesh, ObvhsSegments};
+use super::solid::TubeError;
 use crate::geometry::YarnTube;
 use thiserror::Error;
 

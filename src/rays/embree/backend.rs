@@ -73,7 +73,7 @@
 use super::device::{Device, EmbreeError};
 use super::scene::{Crossing, CurveBasis, Scene, SceneBuilder};
 use crate::geometry::{YarnTube, tube};
-use crate::rays::analytic::{CapsuleChain, SegmentCylinder, TubeError};
+use crate::rays::solid::{CapsuleChain, SegmentCylinder, TubeError};
 use crate::rays::{Hit, Ray, RayBackend};
 use glam::Vec3;
 use std::cell::RefCell;

@@ -9,7 +9,7 @@ use super::device::{Device, EmbreeError, ensure_ftz_daz};
 use super::segments;
 use super::sys;
 use crate::rays::Ray;
-use crate::rays::analytic::SegmentCylinder;
+use crate::rays::solid::SegmentCylinder;
 use glam::Vec3;
 use std::ptr::NonNull;
 

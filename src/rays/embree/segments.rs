@@ -6,7 +6,7 @@
 //! f64 chords. One implementation serves `analytic`, `obvhs-segments` and `embree-segments`;
 //! this module only adapts it to the `f32` rays and boxes of Embree's callbacks.
 
-use crate::rays::analytic::SegmentCylinder;
+use crate::rays::solid::SegmentCylinder;
 use glam::Vec3;
 
 /// A surface point of a piece: distance and outward normal.

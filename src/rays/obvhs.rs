@@ -12,7 +12,7 @@
 //! primitive test clips to `[t_min, t_max]` itself; we build with a preset without spatial
 //! splits, so no primitive is visited twice and sums over hits are exact.
 
-use super::analytic::{Crossing, SegmentCylinder, TubeError, YarnTriangles, hit_on_piece, ray_f64};
+use super::solid::{Crossing, SegmentCylinder, TubeError, YarnTriangles, hit_on_piece, ray_f64};
 use super::{Hit, Ray, RayBackend};
 use crate::geometry::YarnTube;
 use glam::{DVec3, Vec3, Vec3A};

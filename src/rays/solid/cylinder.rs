@@ -1,0 +1,302 @@
+//! One axis segment of a yarn as an exact solid ([`SegmentCylinder`]): a round cylinder cut by
+//! the mitre planes at its joints or flat caps at the yarn's ends. The pieces of a yarn tile
+//! its tube with no gaps or overlaps, so the length of a ray inside the tube is the plain sum
+//! of the pieces' [`Chord`]s: no entry/exit pairing is needed. `analytic`, `obvhs-segments` and
+//! `embree-segments` trace these pieces; `CapsuleChain` reuses flat-cut ones.
+
+use super::interval::infinite_cylinder_interval;
+use super::validate::{TubeError, checked_axis};
+use crate::geometry::YarnTube;
+use crate::rays::{Hit, Ray};
+use glam::DVec3;
+
+/// What bounds one end of a [`Chord`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Boundary {
+    /// The round wall of the cylinder: a surface.
+    Wall,
+    /// The flat cap closing the yarn at its first sample: a surface.
+    StartCap,
+    /// The flat cap closing the yarn at its last sample: a surface.
+    EndCap,
+    /// A mitre plane shared with the neighbouring segment: inside the tube, not a surface.
+    Joint,
+    /// The ray's own `t_min` or `t_max`.
+    RayLimit,
+}
+
+impl Boundary {
+    /// True for the tube's real surfaces (wall and end caps).
+    pub fn is_surface(self) -> bool {
+        matches!(self, Self::Wall | Self::StartCap | Self::EndCap)
+    }
+}
+
+/// The part `[t_in, t_out]` of a ray's interval that lies inside one [`SegmentCylinder`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Chord {
+    /// Where the ray enters the piece.
+    pub t_in: f64,
+    /// Where the ray leaves the piece.
+    pub t_out: f64,
+    /// What bounds the chord at `t_in`.
+    pub enter: Boundary,
+    /// What bounds the chord at `t_out`.
+    pub exit: Boundary,
+}
+
+impl Chord {
+    /// `t_out − t_in`, in units of the ray's `|dir|`.
+    pub fn length(&self) -> f64 {
+        self.t_out - self.t_in
+    }
+
+    /// The nearest real surface on this chord (the entry, or else the exit), if any.
+    pub fn first_surface(&self) -> Option<(f64, Boundary)> {
+        if self.enter.is_surface() {
+            Some((self.t_in, self.enter))
+        } else if self.exit.is_surface() {
+            Some((self.t_out, self.exit))
+        } else {
+            None
+        }
+    }
+}
+
+/// One segment of a yarn's axis polyline as a solid: the infinite cylinder of radius `r` around
+/// the segment's line, cut by a plane at each end. At a joint between two segments the plane is
+/// the bisector of their directions (normal `normalize(u_prev + u_next)`), shared bit for bit
+/// by both neighbours, so the two pieces meet exactly; at a yarn's ends it is perpendicular to
+/// the segment (a flat cap).
+///
+/// Kept in `f64`: the chord is a difference of two roots of a quadratic, which loses half its
+/// digits for grazing rays in `f32`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SegmentCylinder {
+    start: DVec3,
+    end: DVec3,
+    /// Unit direction from `start` to `end`.
+    axis: DVec3,
+    radius: f64,
+    /// The piece keeps `start_normal · (x − start) ≥ 0`.
+    start_normal: DVec3,
+    /// The piece keeps `end_normal · (x − end) ≤ 0`.
+    end_normal: DVec3,
+    start_is_cap: bool,
+    end_is_cap: bool,
+}
+
+impl SegmentCylinder {
+    /// Cuts a tube into its segment pieces, in order along the axis.
+    ///
+    /// Refuses tubes on which the pieces would not tile the tube: the two planes of a segment
+    /// must not meet inside its cylinder, which holds when `r (tan α₀ + tan α₁) < length`
+    /// (`α` the half bend angle at each end) — for a smooth axis, when the radius is below the
+    /// radius of curvature, the same condition Embree's round curves need.
+    pub fn pieces(tube: &YarnTube, yarn: usize) -> Result<Vec<Self>, TubeError> {
+        let radius = tube.radius;
+        let points = checked_axis(tube, yarn)?;
+        let n = points.len();
+        let dirs: Vec<DVec3> = points
+            .windows(2)
+            .map(|w| (w[1] - w[0]).normalize())
+            .collect();
+        // Plane normals at every sample: caps at the ends, bisectors between.
+        let mut planes = Vec::with_capacity(n);
+        planes.push(dirs[0]);
+        for w in dirs.windows(2) {
+            let m = w[0] + w[1];
+            if m.length_squared() < 1e-12 {
+                return Err(TubeError::JointTooSharp {
+                    yarn,
+                    segment: planes.len() - 1,
+                    radius,
+                });
+            }
+            planes.push(m.normalize());
+        }
+        planes.push(dirs[n - 2]);
+        let r = f64::from(radius);
+        let mut pieces = Vec::with_capacity(n - 1);
+        for (segment, &axis) in dirs.iter().enumerate() {
+            let (start, end) = (points[segment], points[segment + 1]);
+            let (n0, n1) = (planes[segment], planes[segment + 1]);
+            let tan_half = |m: DVec3| {
+                let c = m.dot(axis).clamp(-1.0, 1.0);
+                (1.0 - c * c).max(0.0).sqrt() / c
+            };
+            let overhang = r * (tan_half(n0) + tan_half(n1));
+            if overhang.is_nan() || overhang >= (end - start).length() {
+                return Err(TubeError::JointTooSharp {
+                    yarn,
+                    segment,
+                    radius,
+                });
+            }
+            pieces.push(Self {
+                start,
+                end,
+                axis,
+                radius: r,
+                start_normal: n0,
+                end_normal: n1,
+                start_is_cap: segment == 0,
+                end_is_cap: segment == n - 2,
+            });
+        }
+        Ok(pieces)
+    }
+
+    /// The cylinder of `radius` around `start → end` cut flat at both ends (both ends caps):
+    /// the middle of a capsule.
+    pub(super) fn flat(start: DVec3, end: DVec3, radius: f64) -> Self {
+        let axis = (end - start).normalize();
+        Self {
+            start,
+            end,
+            axis,
+            radius,
+            start_normal: axis,
+            end_normal: axis,
+            start_is_cap: true,
+            end_is_cap: true,
+        }
+    }
+
+    /// The part of `origin + t dir, t ∈ [t_min, t_max]` inside this piece, if any. `dir` need
+    /// not be unit length (`t` is then in units of `|dir|`).
+    #[inline]
+    pub fn chord(&self, origin: DVec3, dir: DVec3, t_min: f64, t_max: f64) -> Option<Chord> {
+        // Infinite cylinder: |(w + t d)⊥|² = r², ⊥ = component across the axis.
+        let (mut lo, mut hi) =
+            infinite_cylinder_interval(self.start, self.axis, self.radius, origin, dir)?;
+        let (mut enter, mut exit) = (Boundary::Wall, Boundary::Wall);
+        let start_kind = if self.start_is_cap {
+            Boundary::StartCap
+        } else {
+            Boundary::Joint
+        };
+        let end_kind = if self.end_is_cap {
+            Boundary::EndCap
+        } else {
+            Boundary::Joint
+        };
+        // Half-space s·(x − p) ≥ 0 in t: f0 + t f1 ≥ 0. A ray lying exactly in a joint's
+        // plane belongs to the piece after the joint only (else both neighbours would count
+        // it); a ray in a cap's plane grazes the cap and is kept, like a tangent ray.
+        for (f0, f1, kind, exclusive) in [
+            (
+                self.start_normal.dot(origin - self.start),
+                self.start_normal.dot(dir),
+                start_kind,
+                false,
+            ),
+            (
+                -self.end_normal.dot(origin - self.end),
+                -self.end_normal.dot(dir),
+                end_kind,
+                !self.end_is_cap,
+            ),
+        ] {
+            if f1 > 0.0 {
+                let t = -f0 / f1;
+                if t > lo {
+                    (lo, enter) = (t, kind);
+                }
+            } else if f1 < 0.0 {
+                let t = -f0 / f1;
+                if t < hi {
+                    (hi, exit) = (t, kind);
+                }
+            } else if f0 < 0.0 || (f0 == 0.0 && exclusive) {
+                return None;
+            }
+        }
+        if t_min > lo {
+            (lo, enter) = (t_min, Boundary::RayLimit);
+        }
+        if t_max < hi {
+            (hi, exit) = (t_max, Boundary::RayLimit);
+        }
+        (lo <= hi).then_some(Chord {
+            t_in: lo,
+            t_out: hi,
+            enter,
+            exit,
+        })
+    }
+
+    /// Unit outward normal of the surface `boundary` at `point` (on that surface).
+    pub fn outward_normal(&self, point: DVec3, boundary: Boundary) -> DVec3 {
+        match boundary {
+            Boundary::StartCap => -self.start_normal,
+            Boundary::EndCap => self.end_normal,
+            _ => {
+                let w = point - self.start;
+                (w - w.dot(self.axis) * self.axis).normalize_or_zero()
+            }
+        }
+    }
+
+    /// Axis-aligned box holding the piece. The piece is the convex hull of its two end
+    /// ellipses, each of semi-axes `r` and `r / cos α` (`α` the plane's tilt), so the segment's
+    /// box grown by the larger `r / cos α` holds it.
+    pub fn bounds(&self) -> (DVec3, DVec3) {
+        let grow = |m: DVec3| self.radius / m.dot(self.axis).abs();
+        let g = grow(self.start_normal).max(grow(self.end_normal));
+        (
+            self.start.min(self.end) - DVec3::splat(g),
+            self.start.max(self.end) + DVec3::splat(g),
+        )
+    }
+}
+
+/// The [`Hit`] of `ray` at distance `t` on surface `boundary` of `piece`.
+pub(crate) fn hit_on_piece(
+    piece: &SegmentCylinder,
+    ray: &Ray,
+    t: f64,
+    boundary: Boundary,
+    yarn: u32,
+    primitive: u32,
+) -> Hit {
+    let (o, d) = (ray.origin().as_dvec3(), ray.dir().as_dvec3());
+    let point = o + t * d;
+    Hit {
+        yarn,
+        primitive,
+        t: t as f32,
+        point: point.as_vec3(),
+        normal: piece.outward_normal(point, boundary).as_vec3(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn piece_bounds_hold_the_rims_of_both_mitre_ellipses() {
+        // The BVH backends cull with these boxes: a box too small would lose chords unseen.
+        let tubes = crate::geometry::patch::plain_weave(&Default::default());
+        for (y, tube) in tubes.iter().enumerate().step_by(7) {
+            for p in SegmentCylinder::pieces(tube, y).unwrap() {
+                let (lo, hi) = p.bounds();
+                let e1 = p.axis.any_orthonormal_vector();
+                let e2 = p.axis.cross(e1);
+                for (centre, normal) in [(p.start, p.start_normal), (p.end, p.end_normal)] {
+                    for k in 0..64 {
+                        let phi = std::f64::consts::TAU * f64::from(k) / 64.0;
+                        let e = phi.cos() * e1 + phi.sin() * e2;
+                        let s = -p.radius * normal.dot(e) / normal.dot(p.axis);
+                        let x = centre + p.radius * e + s * p.axis;
+                        assert!(
+                            x.cmpge(lo).all() && x.cmple(hi).all(),
+                            "{x} outside {lo}..{hi}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+}

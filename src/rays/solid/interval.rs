@@ -1,0 +1,63 @@
+//! The intervals of a line inside the convex quadrics the solids are made of (infinite
+//! cylinder, ball), from roots computed without cancellation: a grazing chord is a difference
+//! of two nearly equal roots, and must keep its digits.
+
+use glam::DVec3;
+
+/// The interval of `t` in which `origin + t dir` lies inside the infinite cylinder of `radius`
+/// around the line through `point` along unit `axis`; `(−∞, ∞)` for a line parallel to the
+/// axis inside it. `dir` need not be unit length.
+#[inline]
+pub(super) fn infinite_cylinder_interval(
+    point: DVec3,
+    axis: DVec3,
+    radius: f64,
+    origin: DVec3,
+    dir: DVec3,
+) -> Option<(f64, f64)> {
+    // |(w + t d)⊥|² = r², ⊥ = component across the axis.
+    let w = origin - point;
+    let w_perp = w - w.dot(axis) * axis;
+    let d_perp = dir - dir.dot(axis) * axis;
+    let a = d_perp.length_squared();
+    let c = w_perp.length_squared() - radius * radius;
+    // Parallel to within 1e-9 rad: the wall is never crossed (the error is the tilt times
+    // the segment's length, far below f32 resolution).
+    if a <= 1e-18 * dir.length_squared() {
+        return (c <= 0.0).then_some((f64::NEG_INFINITY, f64::INFINITY));
+    }
+    quadratic_roots(a, w_perp.dot(d_perp), c)
+}
+
+/// The interval of `t` in which `origin + t dir` lies inside the ball (`centre`, `radius`).
+#[inline]
+pub(super) fn ball_interval(
+    centre: DVec3,
+    radius: f64,
+    origin: DVec3,
+    dir: DVec3,
+) -> Option<(f64, f64)> {
+    let w = origin - centre;
+    quadratic_roots(
+        dir.length_squared(),
+        w.dot(dir),
+        w.length_squared() - radius * radius,
+    )
+}
+
+/// The real roots `t₀ ≤ t₁` of `a t² + 2 half_b t + c` (`a > 0`), computed stably: never by
+/// subtracting nearly equal numbers, which would lose half the digits of a grazing chord.
+#[inline]
+fn quadratic_roots(a: f64, half_b: f64, c: f64) -> Option<(f64, f64)> {
+    let disc = half_b * half_b - a * c;
+    if disc < 0.0 {
+        return None;
+    }
+    let q = if half_b >= 0.0 {
+        -(half_b + disc.sqrt())
+    } else {
+        -half_b + disc.sqrt()
+    };
+    let (t0, t1) = if q == 0.0 { (0.0, 0.0) } else { (q / a, c / q) };
+    Some((t0.min(t1), t0.max(t1)))
+}

@@ -1,0 +1,59 @@
+//! The checks a yarn tube passes before any solid is cut from it, and [`TubeError`], the one
+//! error every backend's constructor returns for a tube it cannot trace.
+
+use crate::geometry::YarnTube;
+use glam::DVec3;
+use thiserror::Error;
+
+/// Why a set of tubes cannot be cut into [`SegmentCylinder`](super::SegmentCylinder)s (or
+/// the other solids, which follow the same rules).
+#[derive(Debug, Error, PartialEq)]
+pub enum TubeError {
+    /// The radius is zero, negative or not finite.
+    #[error("yarn {yarn}: radius {radius} mm is not a positive finite number")]
+    Radius { yarn: usize, radius: f32 },
+    /// A triangle tube was asked for with fewer than 3 sides.
+    #[error("a triangle tube needs at least 3 sides, got {0}")]
+    Sides(usize),
+    /// The axis has fewer than 2 samples.
+    #[error("yarn {yarn}: an axis needs at least 2 samples, got {samples}")]
+    TooFewSamples { yarn: usize, samples: usize },
+    /// An axis sample is not finite.
+    #[error("yarn {yarn}: axis sample {sample} is not finite")]
+    NonFinite { yarn: usize, sample: usize },
+    /// Two consecutive axis samples are equal (a segment of no direction).
+    #[error("yarn {yarn}: axis samples {sample} and {} coincide", sample + 1)]
+    RepeatedSample { yarn: usize, sample: usize },
+    /// The mitre planes of a segment meet inside its cylinder: the pieces would not tile the
+    /// tube.
+    #[error(
+        "yarn {yarn}: the axis bends too sharply around segment {segment} for radius {radius} mm \
+         (the mitre planes at its two ends meet inside the tube; sample the axis more densely \
+         or use a smaller radius)"
+    )]
+    JointTooSharp {
+        yarn: usize,
+        segment: usize,
+        radius: f32,
+    },
+}
+
+/// The axis samples of `tube` in `f64`, once its radius and samples are checked: a positive
+/// finite radius, at least two finite samples, no two consecutive ones equal.
+pub(super) fn checked_axis(tube: &YarnTube, yarn: usize) -> Result<Vec<DVec3>, TubeError> {
+    let radius = tube.radius;
+    if !(radius.is_finite() && radius > 0.0) {
+        return Err(TubeError::Radius { yarn, radius });
+    }
+    let n = tube.axis.len();
+    if n < 2 {
+        return Err(TubeError::TooFewSamples { yarn, samples: n });
+    }
+    if let Some(sample) = tube.axis.iter().position(|p| !p.is_finite()) {
+        return Err(TubeError::NonFinite { yarn, sample });
+    }
+    if let Some(sample) = tube.axis.windows(2).position(|w| w[0] == w[1]) {
+        return Err(TubeError::RepeatedSample { yarn, sample });
+    }
+    Ok(tube.axis.iter().map(|p| p.as_dvec3()).collect())
+}
