@@ -73,6 +73,7 @@ pub struct ObvhsSegments {
 }
 
 impl ObvhsSegments {
+    /// The BVH over the [`SegmentCylinder`] pieces of every tube.
     pub fn new(tubes: &[YarnTube]) -> Result<Self, TubeError> {
         let mut pieces = Vec::new();
         for (y, tube) in tubes.iter().enumerate() {
@@ -183,6 +184,7 @@ pub struct ObvhsMesh {
 }
 
 impl ObvhsMesh {
+    /// The BVH over the triangles of the `sides`-gon tubes of `tubes`.
     pub fn new(tubes: &[YarnTube], sides: usize) -> Result<Self, TubeError> {
         let soup = YarnTriangles::new(tubes, sides)?;
         let boxes: Vec<TriangleBox> = soup
@@ -208,6 +210,18 @@ impl ObvhsMesh {
             bvh,
             scene,
         })
+    }
+
+    /// The name of the backend with `sides`-gon tubes: `obvhs-mesh` for the paper's hexagon,
+    /// `obvhs-mesh-N` for the variants N = 8, 12, 24 that `weavelight chart` compares, and
+    /// `obvhs-mesh` for any other count (which `select` never builds).
+    pub const fn backend_name(sides: usize) -> &'static str {
+        match sides {
+            8 => "obvhs-mesh-8",
+            12 => "obvhs-mesh-12",
+            24 => "obvhs-mesh-24",
+            _ => "obvhs-mesh",
+        }
     }
 
     fn triangle(&self, primitive_index: usize) -> usize {
@@ -236,7 +250,7 @@ impl ObvhsMesh {
 
 impl RayBackend for ObvhsMesh {
     fn name(&self) -> &'static str {
-        super::select::mesh_backend_name("obvhs-mesh", self.sides)
+        Self::backend_name(self.sides)
     }
 
     fn closest_hit(&self, ray: &Ray) -> Option<Hit> {

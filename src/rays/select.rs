@@ -226,3 +226,30 @@ fn polygon_sides(info: &BackendInfo) -> usize {
         ),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The names listed here are the names the backends give themselves: the mesh backends
+    /// name their polygon variants without asking this module.
+    #[test]
+    fn listed_mesh_names_are_the_backends_own() {
+        for info in KNOWN.iter().chain(MESH_VARIANTS) {
+            let TubeShape::Polygon(sides) = info.shape else {
+                continue;
+            };
+            let (family, own) = match info.name {
+                name if name.starts_with("obvhs-mesh") => {
+                    ("obvhs-mesh", ObvhsMesh::backend_name(sides))
+                }
+                name if name.starts_with("embree-mesh") => {
+                    ("embree-mesh", EmbreeShape::Mesh { sides }.backend_name())
+                }
+                _ => continue,
+            };
+            assert_eq!(own, info.name, "{sides} sides");
+            assert_eq!(mesh_backend_name(family, sides), info.name);
+        }
+    }
+}

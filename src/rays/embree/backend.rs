@@ -119,9 +119,12 @@ impl TubeShape {
         match self {
             TubeShape::Curve => "embree-curve",
             TubeShape::Linear => "embree-linear",
-            TubeShape::Mesh { sides } => {
-                crate::rays::select::mesh_backend_name("embree-mesh", sides)
-            }
+            TubeShape::Mesh { sides } => match sides {
+                8 => "embree-mesh-8",
+                12 => "embree-mesh-12",
+                24 => "embree-mesh-24",
+                _ => "embree-mesh",
+            },
             TubeShape::Segments => "embree-segments",
         }
     }
