@@ -1,12 +1,17 @@
-//! Ray queries against the yarn tubes, behind one trait so that every later stage (shadow
-//! masks, attenuation through yarns, camera rays) is written once and runs on any backend:
+//! Ray queries against the yarn tubes, behind one trait ([`RayBackend`]) so that every later
+//! stage (shadow masks, attenuation through yarns, camera rays) is written once and runs on
+//! any backend. One module per family of backends, each backend naming itself:
 //!
-//! - `embree`: Debian's Embree (3.13) or Embree 4 through our own FFI, with the tubes as round
-//!   curves, round linear segments or triangle meshes;
-//! - `obvhs`: a pure-Rust BVH, the fallback and the cross-check of every Embree query;
-//! - `analytic`: the exact reference, in double precision, without acceleration structure.
+//! - [`embree`]: Debian's Embree (3.13) or Embree 4 through our own FFI, with the tubes as
+//!   round curves, round linear curves, triangle meshes or exact cylinder pieces;
+//! - [`obvhs`]: a pure-Rust BVH, the fallback and the cross-check of every Embree query;
+//! - [`analytic`]: the exact backends, in double precision, without acceleration structure;
+//! - [`solid`]: the exact `f64` solids (mitred cylinders, capsules, triangle tubes) that all
+//!   three families intersect.
 //!
-//! Every backend numbers yarns as their index in the `&[YarnTube]` it was built from.
+//! [`select`] builds any of them by name (it imports the backends, never the reverse);
+//! [`crosscheck`] compares them. Every backend numbers yarns as their index in the
+//! `&[YarnTube]` it was built from.
 
 pub mod analytic;
 pub mod crosscheck;
@@ -28,12 +33,16 @@ pub struct Ray {
     t_max: f32,
 }
 
+/// Why [`Ray::new`] refused a ray.
 #[derive(Debug, Error, PartialEq)]
 pub enum RayError {
+    /// The origin is not finite.
     #[error("ray origin {0} is not finite")]
     Origin(Vec3),
+    /// The direction is zero or not finite.
     #[error("ray direction {0} is zero or not finite")]
     Direction(Vec3),
+    /// `t_min < 0`, `t_max < t_min` or either is NaN.
     #[error("ray interval [{0}, {1}] is empty or NaN")]
     Interval(f32, f32),
 }
@@ -65,6 +74,7 @@ impl Ray {
         Self::new(origin, dir, 0.0, f32::INFINITY)
     }
 
+    /// Where the ray starts (at `t = 0`), mm.
     pub fn origin(&self) -> Vec3 {
         self.origin
     }
@@ -72,12 +82,15 @@ impl Ray {
     pub fn dir(&self) -> Vec3 {
         self.dir
     }
+    /// Start of the covered interval, mm.
     pub fn t_min(&self) -> f32 {
         self.t_min
     }
+    /// End of the covered interval, mm (may be infinite).
     pub fn t_max(&self) -> f32 {
         self.t_max
     }
+    /// The point at distance `t` along the ray.
     pub fn at(&self, t: f32) -> Vec3 {
         self.origin + t * self.dir
     }

@@ -1,5 +1,10 @@
 //! Backends by name: the one place that knows every [`RayBackend`] and the shape of tube each
 //! one traces, so the CLI, the cross-check and the benchmark work on `&dyn RayBackend` only.
+//!
+//! The backends live in [`analytic`](super::analytic), [`obvhs`](super::obvhs) and
+//! [`embree`](super::embree), and each answers its own [`RayBackend::name`]; this module
+//! imports them and lists their names in [`KNOWN`] and [`MESH_VARIANTS`] (a test checks the
+//! two agree), so no backend depends on the selector.
 
 use super::RayBackend;
 use super::analytic::{Analytic, AnalyticCapsules, AnalyticMesh};
@@ -31,21 +36,26 @@ pub enum TubeShape {
 /// How a backend computes: exactly in `f64` (from the `f32` ray), or in `f32`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Precision {
+    /// Exact: the solid is intersected in `f64`.
     F64,
+    /// Embree's single precision.
     F32,
 }
 
 /// What is known about a backend before building it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct BackendInfo {
+    /// The name the backend gives itself ([`RayBackend::name`]), also its CLI name.
     pub name: &'static str,
+    /// The solid it intersects.
     pub shape: TubeShape,
+    /// How it computes.
     pub precision: Precision,
     /// Brute force over every primitive: only for small scenes or few rays.
     pub brute_force: bool,
 }
 
-/// Every backend this build can make, references first.
+/// Every backend this build can make, the analytic (exact, brute-force) backends first.
 pub const KNOWN: &[BackendInfo] = &[
     BackendInfo {
         name: "analytic",
@@ -138,11 +148,20 @@ pub fn mesh_backend_name(family: &'static str, sides: usize) -> &'static str {
 
 #[derive(Debug, Error)]
 pub enum SelectError {
+    /// No backend has this name.
     #[error("unknown ray backend {name:?} (known: {known})")]
-    Unknown { name: String, known: String },
+    Unknown {
+        /// The name asked for.
+        name: String,
+        /// Every known name, comma-separated.
+        known: String,
+    },
+    /// The backend refused the tubes (or Embree failed).
     #[error("building ray backend {name}: {source}")]
     Build {
+        /// The backend's name.
         name: &'static str,
+        /// What went wrong.
         #[source]
         source: Box<dyn std::error::Error + Send + Sync>,
     },
@@ -173,7 +192,7 @@ pub fn backends(
     names.iter().map(|name| build(tubes, name)).collect()
 }
 
-/// The exact references of the round solids (`analytic`, `analytic-capsules`) and every fast
+/// The analytic backends of the round solids (`analytic`, `analytic-capsules`) and every fast
 /// (non-brute-force) backend: the default set of `weavelight check`. (`analytic-mesh` is left
 /// out: brute force over every triangle, too slow for 100 000 rays.)
 pub fn default_names() -> Vec<&'static str> {
