@@ -2,17 +2,17 @@
 //! — brute force over every primitive of every yarn whose box a ray meets. They are what the
 //! fast backends are cross-checked against, one per solid of [`solid`](super::solid):
 //!
-//! - [`Analytic`] (`analytic`, [`mitred`]): the mitred cylinder pieces;
-//! - [`AnalyticCapsules`] (`analytic-capsules`, [`capsules`]): the union of capsules, the
+//! - [`Analytic`] (`analytic`, `mitred.rs`): the mitred cylinder pieces;
+//! - [`AnalyticCapsules`] (`analytic-capsules`, `capsules.rs`): the union of capsules, the
 //!   solid of Embree's round linear curves;
-//! - [`AnalyticMesh`] (`analytic-mesh`, [`mesh`]): the N-gon triangle tubes, the solid of the
+//! - [`AnalyticMesh`] (`analytic-mesh`, `mesh.rs`): the N-gon triangle tubes, the solid of the
 //!   mesh backends.
 //!
 //! All are slow by design; use them on small scenes or a few thousand rays.
 
-pub mod capsules;
-pub mod mesh;
-pub mod mitred;
+mod capsules;
+mod mesh;
+mod mitred;
 
 pub use capsules::AnalyticCapsules;
 pub use mesh::AnalyticMesh;

@@ -2,14 +2,15 @@
 //! backends by brute force, obvhs inside its BVH, Embree as user geometry or to recompute a
 //! yarn whose crossings it lost.
 //!
-//! - [`cylinder`]: [`SegmentCylinder`], one axis segment cut by mitre planes or flat caps,
+//! - `cylinder.rs`: [`SegmentCylinder`], one axis segment cut by mitre planes or flat caps,
 //!   and its [`Chord`] through a ray; the mitred tube is the tiling of these pieces;
-//! - [`capsule`]: [`CapsuleChain`], the union of capsules (Embree's round linear curves);
-//! - [`triangles`]: [`YarnTriangles`], the N-gon triangle tubes, and their [`Crossing`]s;
-//! - [`validate`]: the checks every tube passes first, failing with a [`TubeError`].
+//! - `capsule.rs`: [`CapsuleChain`], the union of capsules (Embree's round linear curves);
+//! - `triangles.rs`: [`YarnTriangles`], the N-gon triangle tubes, and their [`Crossing`]s;
+//! - `validate.rs`: the checks every tube passes first, failing with a [`TubeError`].
 //!
 //! They stand for the paper's tube around the yarn's axis (`docs/METHOD.md`, "What the paper
-//! builds", item 2); which backend traces which of them is listed in `rays::select`.
+//! builds", item 2); which backend traces which of them is listed in
+//! [`select`](super::select).
 
 mod capsule;
 mod cylinder;
