@@ -4,11 +4,11 @@
 //! two backends intersect ([`Tolerance::between`]).
 //!
 //! Two backends on the *same solid* must agree to their arithmetic: every fast backend has an
-//! exact f64 reference of its own solid (`analytic` for the mitred cylinders of
+//! exact f64 backend of its own solid (`analytic` for the mitred cylinders of
 //! `obvhs-segments` and `embree-segments`, `analytic-capsules` for `embree-linear`'s capsule
 //! union, `obvhs-mesh` ↔ `embree-mesh` and `analytic-mesh` for the hexagon tubes). Pairs of
 //! *different solids* are reported, not judged — except `embree-curve`, whose Catmull-Rom tube
-//! has no exact reference: it is judged against the mitred tube with bounds derived from the
+//! has no exact backend: it is judged against the mitred tube with bounds derived from the
 //! two surfaces' measured separation δ ([`SceneScale::max_curve_offset_mm`]).
 //!
 //! The rays are a fixed function of `(seed, index)`, so results do not depend on the number of
@@ -279,7 +279,7 @@ const EPS32: f64 = f32::EPSILON as f64 / 2.0;
 
 /// How closely two backends must agree, and why. `None` bounds are not checked; a pair with
 /// no bound at all intersects two different solids and its difference is reported, not judged
-/// (each of the two is judged against an exact reference of its own solid instead).
+/// (each of the two is judged against an exact backend of its own solid instead).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Tolerance {
     pub min_hit_agreement: Option<f64>,
@@ -296,7 +296,7 @@ pub struct Tolerance {
 
 impl Tolerance {
     /// The tolerance for backends `a` and `b` on a scene of scale `s`, on rays whose mean
-    /// length inside yarns is `mean_length_mm` (by the exact reference).
+    /// length inside yarns is `mean_length_mm` (by the exact backend).
     pub fn between(
         a: Option<&BackendInfo>,
         b: Option<&BackendInfo>,
@@ -347,7 +347,7 @@ impl Tolerance {
                 basis: format!("same {n}-gon triangle tubes"),
             },
             (SmoothCurve, MitredCylinders) | (MitredCylinders, SmoothCurve) => {
-                // No exact reference of the Catmull-Rom tube exists, so it is judged against
+                // No exact backend of the Catmull-Rom tube exists, so it is judged against
                 // the nearest exact solid, the mitred tube, whose surface is everywhere within
                 // δ = the curve's largest offset from the polyline (+ f32 rounding of positions;
                 // the grazing-ray error of f32 roots moves t, not the surface).

@@ -30,7 +30,7 @@
 //!      a joint, see `tests/embree_fabric.rs`). For `embree-curve` and `embree-linear` that
 //!      yarn's length is then recomputed exactly on the CPU in f64: for `embree-linear` from
 //!      its own solid, the union of capsules ([`CapsuleChain`], the `analytic-capsules`
-//!      reference), so the answer is exact; for `embree-curve` from the mitred cylinder pieces
+//!      backend), so the answer is exact; for `embree-curve` from the mitred cylinder pieces
 //!      ([`SegmentCylinder`], the `embree-segments` method), the nearest exact solid, within the
 //!      Catmull-Rom curve's offset from the polyline. `embree-mesh`
 //!      (never seen failing: robust mode) re-casts the ray with its origin moved sideways by
@@ -42,7 +42,7 @@
 //!
 //! `embree-segments` answers attenuation differently: the tube is tiled by cylinder pieces cut
 //! by the bisector planes at the joints ([`SegmentCylinder`], the same exact pieces as the
-//! `analytic` reference and `obvhs-segments`), the intersect callback adds each
+//! `analytic` backend and `obvhs-segments`), the intersect callback adds each
 //! piece's exact f64 chord and reports no hit, and the answer is the sum — no pairing,
 //! no de-duplication, nothing a joint can break. (Embree never calls filter functions for user
 //! geometry, so the callback does the work itself.) Its `occluded_many` uses single rays: our

@@ -4,7 +4,7 @@
 //!   start-up check of the properties the queries rely on, and FTZ/DAZ on querying threads;
 //! - [`scene`]: geometry upload (round curves, round linear curves, oriented discs, triangles,
 //!   user geometry) and the queries (nearest hit, occlusion, every crossing, summed chords);
-//! - [`segments`]: the exact clipped-cylinder pieces of a tube (the `analytic` reference's
+//! - [`segments`]: the exact clipped-cylinder pieces of a tube (the `analytic` backend's
 //!   [`SegmentCylinder`](crate::rays::solid::SegmentCylinder)) as user geometry;
 //! - [`backend`]: the [`RayBackend`](crate::rays::RayBackend)s `embree-curve`, `embree-linear`
 //!   `embree-mesh` and `embree-segments` built on them.

@@ -1,6 +1,6 @@
 //! Exact straight pieces of a tube as Embree user geometry (`embree-segments`).
 //!
-//! The pieces are the `analytic` reference's own [`SegmentCylinder`]s — cylinders cut by the
+//! The pieces are the `analytic` backend's own [`SegmentCylinder`]s — cylinders cut by the
 //! bisector planes at the joints and by flat caps at the yarn's ends, which tile the tube with
 //! neither gaps nor overlaps, so the length inside a yarn is the plain sum of the pieces' exact
 //! f64 chords. One implementation serves `analytic`, `obvhs-segments` and `embree-segments`;
