@@ -126,10 +126,7 @@ fn per_yarn_error(a: &LinearImage, b: &LinearImage, yarns: usize) -> Vec<f64> {
 type Membership<'a> = Box<dyn Fn(usize) -> bool + 'a>;
 
 fn render_all(geometry: &FabricGeometry, bake: &store::Bake, side: usize) -> Vec<LinearImage> {
-    let backend = select::backends(geometry.tubes(), &[bake.params.backend.as_str()])
-        .unwrap()
-        .pop()
-        .unwrap();
+    let backend = select::backend(geometry.tubes(), &bake.params.backend).unwrap();
     let (lo, hi) = geometry.bounds();
     let mut out = Vec::new();
     for t in &bake.times {

@@ -161,9 +161,7 @@ fn main() {
     let fabric = weavelight::weave::load(weave).expect("the paper's weave");
     let geometry = FabricGeometry::build(&fabric, &GeometryOptions::default()).expect("geometry");
     let backend_name = bake::default_backend();
-    let backend = select::backends(geometry.tubes(), &[backend_name])
-        .expect("backend")
-        .remove(0);
+    let backend = select::backend(geometry.tubes(), backend_name).expect("backend");
     let shape = select::info(backend_name).map_or(TubeShape::MitredCylinders, |i| i.shape);
     let tau = fabric.materials[0].tau_per_mm;
     let suns = bake::sun_positions(&["12:00", "17:00"].map(|label| {

@@ -109,9 +109,7 @@ fn main() {
     let mut figures = Vec::new();
     for name in &names {
         let start = Instant::now();
-        let backend = select::backends(&tubes, &[name])
-            .expect("valid patch")
-            .remove(0);
+        let backend = select::backend(&tubes, name).expect("valid patch");
         let build_ms = start.elapsed().as_secs_f64() * 1e3;
         for (order, rays) in [("sorted", &sorted), ("random", &random)] {
             for threads in [1, all_threads] {

@@ -70,9 +70,7 @@ fn main() {
     let fabric = weavelight::weave::load(&paper).expect("weaves/paper.toml loads");
     let geometry = FabricGeometry::build(&fabric, &GeometryOptions::default()).unwrap();
     let backend_name = bake::default_backend();
-    let backend = select::backends(geometry.tubes(), &[backend_name])
-        .unwrap()
-        .remove(0);
+    let backend = select::backend(geometry.tubes(), backend_name).unwrap();
     println!(
         "paper scene, {side} × {side}, backend {backend_name}, threads {}",
         rayon::current_num_threads()

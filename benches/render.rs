@@ -40,10 +40,7 @@ fn main() {
     .filter(|n| select::info(n).is_ok())
     .collect();
     for name in names {
-        let backend = select::backends(geometry.tubes(), &[name])
-            .unwrap()
-            .pop()
-            .unwrap();
+        let backend = select::backend(geometry.tubes(), name).unwrap();
         for hour in [12, 17] {
             let params = SunParams {
                 time: LocalTime::new(hour, 0, 0.0).unwrap(),

@@ -22,6 +22,8 @@ use crate::optics::grid::{BssrdfGrid, BssrdfParams, GridError};
 use crate::optics::{self, MediumError};
 use crate::rays::RayBackend;
 use crate::rays::select::{self, SelectError};
+use crate::scene::{Scene, SceneError};
+use crate::timing::seconds_since;
 use crate::weave::{Fabric, WeaveError};
 use rayon::prelude::*;
 use repeat::RepeatClasses;
@@ -85,11 +87,15 @@ pub fn default_backend() -> &'static str {
 }
 
 /// One sun position of a bake: its label ([`time_label`] of the local time), what fixed it,
-/// and the sun.
-#[derive(Clone, Debug, Serialize)]
+/// and the sun. Its JSON is the bake file's record of the sun (`store`) and the renderers'
+/// image metadata is read from it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SunPosition {
+    /// [`time_label`] of `params.time`.
     pub label: String,
+    /// When and where the sun was computed.
     pub params: SunParams,
+    /// The sun then and there.
     pub sun: Sun,
 }
 
@@ -303,7 +309,7 @@ pub fn bake_weaves(
         .par_iter()
         .map(|path| prepare(path, params))
         .collect::<Result<_, _>>()?;
-    total.prepare_s = seconds(t);
+    total.prepare_s = seconds_since(t);
 
     // One F per distinct (medium, radius) over all weaves, keyed by its full parameters.
     let t = Instant::now();
@@ -358,7 +364,7 @@ pub fn bake_weaves(
         });
         fs.push(f);
     }
-    total.bssrdf_s = seconds(t);
+    total.bssrdf_s = seconds_since(t);
 
     let mut baked = Vec::with_capacity(prepared.len());
     for (p, f_of_yarn) in prepared.iter().zip(&f_of_yarn) {
@@ -440,12 +446,18 @@ fn prepare<'p>(path: &'p Path, params: &BakeParams) -> Result<Prepared<'p>, Bake
         uv_spacing_mm: params.uv_spacing_mm,
         ..GeometryOptions::default()
     };
-    let geometry =
-        FabricGeometry::build(&fabric, &options).map_err(|source| BakeError::Geometry {
+    let Scene {
+        fabric,
+        geometry,
+        backend,
+        ..
+    } = Scene::build(fabric, options, &params.backend).map_err(|e| match e {
+        SceneError::Geometry(source) => BakeError::Geometry {
             path: path.to_owned(),
             source,
-        })?;
-    let backend = select::backends(geometry.tubes(), &[params.backend.as_str()])?.remove(0);
+        },
+        SceneError::Backend(e) => BakeError::Backend(e),
+    })?;
     Ok(Prepared {
         path,
         bytes,
@@ -453,7 +465,7 @@ fn prepare<'p>(path: &'p Path, params: &BakeParams) -> Result<Prepared<'p>, Bake
         fabric,
         geometry,
         backend,
-        prepare_s: seconds(t),
+        prepare_s: seconds_since(t),
     })
 }
 
@@ -491,7 +503,7 @@ fn light_weave(
     let baked_yarns: Vec<usize> = (0..yarn_count)
         .filter(|&y| classes.is_representative(y))
         .collect();
-    secs.repeat_s = seconds(t);
+    secs.repeat_s = seconds_since(t);
 
     // One kernel per distinct (F, yarn length): yarns of one material and length share it.
     let t = Instant::now();
@@ -518,7 +530,7 @@ fn light_weave(
             &kernels[i]
         })
         .collect();
-    secs.kernels_s = seconds(t);
+    secs.kernels_s = seconds_since(t);
     let phongs: Vec<Phong> = geometry
         .yarns()
         .iter()
@@ -535,7 +547,7 @@ fn light_weave(
             .iter()
             .map(|&y| ShadowMask::compute(geometry, p.backend.as_ref(), y, to_sun, p.tau))
             .collect::<Result<_, _>>()?;
-        secs.shadow_s += seconds(t);
+        secs.shadow_s += seconds_since(t);
 
         let t = Instant::now();
         let l2: Vec<_> = baked_yarns
@@ -551,7 +563,7 @@ fn light_weave(
                 )))
             })
             .collect();
-        secs.l2_s += seconds(t);
+        secs.l2_s += seconds_since(t);
 
         // Tables of yarn `y`: its representative's, at position `slot[rep]` of `baked_yarns`.
         let mut slot = vec![usize::MAX; yarn_count];
@@ -585,7 +597,7 @@ fn light_weave(
                 &params.interreflection,
             )
         };
-        secs.l3_s += seconds(t);
+        secs.l3_s += seconds_since(t);
 
         let yarns = (0..yarn_count)
             .map(|y| YarnLighting {
@@ -598,7 +610,7 @@ fn light_weave(
             .collect();
         times.push(store::BakedTime {
             label: s.label.clone(),
-            sun: serde_json::to_value(s).expect("sun serialises"),
+            sun: s.clone(),
             lighting: BakedLighting {
                 to_sun,
                 irradiance,
@@ -619,10 +631,6 @@ fn light_weave(
         repeat_reach_mm: reach,
         seconds: secs,
     })
-}
-
-fn seconds(since: Instant) -> f64 {
-    since.elapsed().as_secs_f64()
 }
 
 /// The file name of `path` without its extension (`weaves/paper.toml` → `paper`).

@@ -52,9 +52,8 @@ pub struct Bake {
 pub struct BakedTime {
     /// The local time as given (`12:00`).
     pub label: String,
-    /// The sun position's parameters and the sun (the JSON of [`super::SunPosition`]), for
-    /// the renderer's metadata.
-    pub sun: serde_json::Value,
+    /// The sun position's parameters and the sun, for the renderer's metadata.
+    pub sun: super::SunPosition,
     pub lighting: BakedLighting,
 }
 
@@ -570,7 +569,8 @@ pub fn load(path: &Path) -> Result<Bake, BakeStoreError> {
         }
         times.push(BakedTime {
             label: tm["label"].as_str().unwrap_or_default().to_owned(),
-            sun: tm["sun"].clone(),
+            sun: serde_json::from_value(tm["sun"].clone())
+                .map_err(|e| foreign(format!("times: sun of {}: {e}", tm["label"])))?,
             lighting: BakedLighting {
                 to_sun,
                 irradiance,

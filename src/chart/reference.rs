@@ -58,7 +58,7 @@ pub fn render_reference(
     let t = Instant::now();
     let fabric = crate::weave::load(&scene.weave)?;
     let geometry = FabricGeometry::build(&fabric, &GeometryOptions::default())?;
-    let backend = select::backends(geometry.tubes(), &[crate::bake::default_backend()])?.remove(0);
+    let backend = select::backend(geometry.tubes(), crate::bake::default_backend())?;
     let camera = scene.camera(&geometry)?;
     let settings = ReferenceSettings {
         samples_per_pixel: spp,

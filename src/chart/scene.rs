@@ -148,7 +148,7 @@ pub fn render_baked(
         ..GeometryOptions::default()
     };
     let geometry = FabricGeometry::build(&fabric, &options)?;
-    let backend = select::backends(geometry.tubes(), &[params.backend.as_str()])?.remove(0);
+    let backend = select::backend(geometry.tubes(), &params.backend)?;
     let camera = scene.camera(&geometry)?;
     let settings = RenderSettings {
         samples_per_pixel: scene.baked_spp,

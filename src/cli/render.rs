@@ -432,7 +432,7 @@ pub fn run(args: RenderArgs, global: &GlobalArgs) -> anyhow::Result<()> {
                         .trim()
                         .parse()
                         .with_context(|| format!("baked time {:?}", t.label))?,
-                    sun_position: t.sun.clone(),
+                    sun_position: serde_json::to_value(&t.sun).context("sun position")?,
                     light: FrameLight::Baked(&t.lighting),
                 })
             })

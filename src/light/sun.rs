@@ -30,7 +30,7 @@ pub mod atmosphere;
 pub mod spectrum;
 
 use glam::DVec3;
-use serde::{Serialize, Serializer};
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use solar_positioning::{Location, RefractionCorrection, SolarPositions, time::JulianDate};
 use std::fmt;
 use std::str::FromStr;
@@ -154,6 +154,15 @@ impl Serialize for CivilDate {
     }
 }
 
+/// Reads the `YYYY-MM-DD` text [`Serialize`] writes (a bake file's sun positions).
+impl<'de> Deserialize<'de> for CivilDate {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        String::deserialize(d)?
+            .parse()
+            .map_err(serde::de::Error::custom)
+    }
+}
+
 /// A wall-clock time of day, `00:00:00` to `23:59:59.999…`.
 #[derive(Debug, Clone, Copy, PartialEq, PartialOrd)]
 pub struct LocalTime {
@@ -238,8 +247,17 @@ impl Serialize for LocalTime {
     }
 }
 
+/// Reads the `HH:MM:SS[.sss]` text [`Serialize`] writes (a bake file's sun positions).
+impl<'de> Deserialize<'de> for LocalTime {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        String::deserialize(d)?
+            .parse()
+            .map_err(serde::de::Error::custom)
+    }
+}
+
 /// Everything that fixes the sun: when, where, and the air it shines through.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SunParams {
     /// Local civil date.
     pub date: CivilDate,
@@ -398,7 +416,7 @@ impl SunParams {
 }
 
 /// The sun for one place and instant. Serialises to the JSON object of `weavelight sun`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Sun {
     /// Topocentric elevation without refraction, degrees.
     pub elevation_deg: f64,

@@ -169,7 +169,7 @@ pub fn backends(
     tubes: &[YarnTube],
     names: &[&str],
 ) -> Result<Vec<Box<dyn RayBackend>>, SelectError> {
-    names.iter().map(|name| build(tubes, name)).collect()
+    names.iter().map(|name| backend(tubes, name)).collect()
 }
 
 /// The exact references of the round solids (`analytic`, `analytic-capsules`) and every fast
@@ -183,7 +183,9 @@ pub fn default_names() -> Vec<&'static str> {
         .collect()
 }
 
-fn build(tubes: &[YarnTube], name: &str) -> Result<Box<dyn RayBackend>, SelectError> {
+/// Builds the backend called `name` over `tubes`: the one constructor by name, which the bake,
+/// the renderers and the CLI use to turn a `--backend` into a tracer.
+pub fn backend(tubes: &[YarnTube], name: &str) -> Result<Box<dyn RayBackend>, SelectError> {
     let info = info(name)?;
     let wrap = |source: TubeError| SelectError::Build {
         name: info.name,
