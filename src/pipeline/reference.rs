@@ -1,0 +1,64 @@
+//! The reference render: the volumetric path tracer of [`render::reference`] on a
+//! [`Scene`], under the same suns, views and metadata as the baked render, plus its own
+//! (`weavelight/method`, the image mean and its standard error).
+
+use super::{ImageMetadata, PipelineError, PlaceText, Provenance, Shot};
+use crate::bake::SunPosition;
+use crate::render::reference::{self, ReferenceImage, ReferenceScene, ReferenceSettings};
+use crate::scene::Scene;
+
+/// What the `weavelight/light` attribute says of a reference image.
+const LIGHT: &str = "L1 + L2 + L3 (volumetric reference)";
+
+/// A reference image (its metadata set on it) and what its metadata says.
+pub struct Rendered {
+    /// The image, its error estimate and statistics.
+    pub reference: ReferenceImage,
+    /// What the image's metadata says (besides the reference's own attributes).
+    pub metadata: ImageMetadata,
+}
+
+/// Path-traces `scene` under `sun` for `shot`; `on_row` is called once per finished row.
+pub fn render(
+    scene: &Scene,
+    sun: &SunPosition,
+    shot: &Shot,
+    settings: &ReferenceSettings,
+    provenance: &Provenance,
+    on_row: &(dyn Fn() + Sync),
+) -> Result<Rendered, PipelineError> {
+    let camera = shot.camera(scene)?;
+    let reference_scene = ReferenceScene {
+        fabric: &scene.fabric,
+        geometry: &scene.geometry,
+        backend: scene.backend.as_ref(),
+        camera: &camera,
+        sun: &sun.sun,
+    };
+    let mut reference =
+        reference::render_reference(&reference_scene, settings, on_row).map_err(|source| {
+            PipelineError::Reference {
+                input: provenance.input.clone(),
+                source,
+            }
+        })?;
+    let metadata = ImageMetadata {
+        weave: scene.fabric.name.clone(),
+        provenance: provenance.clone(),
+        sun: sun.clone(),
+        time: sun.params.time,
+        view: shot.view,
+        light: LIGHT,
+        backend: scene.backend.name(),
+        samples_per_pixel: settings.samples_per_pixel,
+        seed: settings.seed,
+        geometry: scene.options.clone(),
+        bake: None,
+        place_text: PlaceText::Display,
+    };
+    metadata.write_to(&mut reference.image)?;
+    Ok(Rendered {
+        reference,
+        metadata,
+    })
+}
