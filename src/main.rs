@@ -34,7 +34,7 @@ enum Command {
     /// Bake the yarn's BSSRDF grid function F to a safetensors file.
     BakeBssrdf(cli::bake_bssrdf::BakeBssrdfArgs),
     /// Render the fabric in sunlight: linear EXR with L1, L2, L3 layers and a PNG preview.
-    Render(cli::render::RenderArgs),
+    Render(cli::render_common::RenderArgs),
     /// Error against time of every approximation of the baked method, against the reference.
     Chart(cli::chart::ChartArgs),
 }

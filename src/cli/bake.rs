@@ -9,9 +9,10 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::json;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-use weavelight::bake::{self, BakeParams, Stage, store};
+use weavelight::bake::{self, BakeParams, BakeRun, Stage, SunPosition, store};
 use weavelight::light::interreflection::InterreflectionParams;
 use weavelight::light::sun::{CivilDate, LocalTime, SunParams};
+use weavelight::timing::seconds_since;
 
 /// Defaults: the paper's two times (12:00 and 17:00) on 21 June 2026 in Moscow (UTC+3).
 #[derive(Args, Debug)]
@@ -133,23 +134,39 @@ fn outputs(weaves: &[PathBuf], out: &Path) -> anyhow::Result<Vec<PathBuf>> {
     Ok(paths)
 }
 
+/// The bake's parameters from the flags `bake` and `render` share: grid spacing, photons,
+/// L3's rays per cell and seed (`l3`), backend (default: [`bake::default_backend`]) and the
+/// repeat's sharing.
+pub fn bake_params(
+    uv_spacing_mm: f64,
+    photons_per_direction: u64,
+    (rays_per_cell, seed): (u32, u64),
+    backend: Option<&str>,
+    repeat: &RepeatArgs,
+) -> BakeParams {
+    BakeParams {
+        uv_spacing_mm,
+        photons_per_direction,
+        interreflection: InterreflectionParams {
+            rays_per_cell,
+            seed,
+        },
+        backend: backend.map_or_else(|| bake::default_backend().to_owned(), str::to_owned),
+        share_repeat: !repeat.no_share_repeat,
+        repeat_reach_mm: repeat.repeat_reach,
+        incident_cells: None,
+    }
+}
+
 pub fn run(args: BakeArgs, global: &GlobalArgs) -> anyhow::Result<()> {
     let suns = bake::sun_positions(&sun_params(&args.times, args.date, &args.place)?)?;
-    let params = BakeParams {
-        uv_spacing_mm: args.uv_spacing,
-        photons_per_direction: args.photons,
-        interreflection: InterreflectionParams {
-            rays_per_cell: args.l3_rays,
-            seed: args.seed,
-        },
-        backend: args
-            .backend
-            .clone()
-            .unwrap_or_else(|| bake::default_backend().to_owned()),
-        share_repeat: !args.repeat.no_share_repeat,
-        repeat_reach_mm: args.repeat.repeat_reach,
-        incident_cells: None,
-    };
+    let params = bake_params(
+        args.uv_spacing,
+        args.photons,
+        (args.l3_rays, args.seed),
+        args.backend.as_deref(),
+        &args.repeat,
+    );
     let outs = outputs(&args.weaves, &args.out)?;
 
     let jobs = (args.weaves.len() * suns.len()) as u64;
@@ -181,84 +198,128 @@ pub fn run(args: BakeArgs, global: &GlobalArgs) -> anyhow::Result<()> {
         .zip(&outs)
         .map(|(b, out)| store::save(out, &b.bake))
         .collect::<Result<Vec<_>, _>>()?;
-    let write_s = t.elapsed().as_secs_f64();
-    let seconds = start.elapsed().as_secs_f64();
+    let written = Written {
+        outs: &outs,
+        bytes: &bytes,
+        write_s: seconds_since(t),
+        seconds: seconds_since(start),
+        jobs,
+    };
     bar.finish_and_clear();
-    let per_minute = jobs as f64 / seconds * 60.0;
     if args.json {
-        let weaves: Vec<_> = run
-            .weaves
-            .iter()
-            .zip(&outs)
-            .zip(&bytes)
-            .map(|((b, out), bytes)| {
-                json!({
-                    "weave": b.bake.weave,
-                    "out": out,
-                    "fingerprint": b.bake.fingerprint,
-                    "yarns": b.bake.repeat.len(),
-                    "baked_yarns": b.baked_yarns,
-                    "repeat_reach_mm": b.repeat_reach_mm,
-                    "bytes": bytes,
-                    "stage_seconds": b.seconds,
-                })
-            })
-            .collect();
-        let first = &run.weaves[0];
-        let report = json!({
-            "weave": args.weaves[0],
-            "out": args.out,
-            "fingerprint": first.bake.fingerprint,
-            "backend": params.backend,
-            "times": suns.iter().map(|s| json!({
-                "label": s.label,
-                "elevation_deg": s.sun.apparent_elevation_deg,
-                "azimuth_deg": s.sun.azimuth_deg,
-            })).collect::<Vec<_>>(),
-            "yarns": first.bake.repeat.len(),
-            "baked_yarns": first.baked_yarns,
-            "repeat_reach_mm": first.repeat_reach_mm,
-            "bssrdf": run.bssrdf,
-            "bytes": bytes.iter().sum::<usize>(),
-            "weaves": weaves,
-            "stage_seconds": run.seconds,
-            "write_s": write_s,
-            "seconds": seconds,
-            "fabric_sun_positions_per_minute": per_minute,
-            "threads": rayon::current_num_threads(),
-            "params": params,
-        });
-        println!("{report}");
+        println!("{}", json_report(&args, &suns, &params, &run, &written));
     } else if !global.quiet {
-        for f in &run.bssrdf {
-            let source = if f.cached { "from the cache" } else { "baked" };
-            println!(
-                "F of {}: {source}, exit anisotropy {:.3}",
-                f.materials.join(", "),
-                f.exit_anisotropy
-            );
-        }
-        for s in &suns {
-            println!(
-                "{}: sun at elevation {:.2}°, azimuth {:.2}°",
-                s.label, s.sun.apparent_elevation_deg, s.sun.azimuth_deg
-            );
-        }
-        for ((b, out), bytes) in run.weaves.iter().zip(&outs).zip(&bytes) {
-            println!(
-                "wrote {} ({:.2} MB, {} of {} yarns baked)",
-                out.display(),
-                *bytes as f64 / 1e6,
-                b.baked_yarns,
-                b.bake.repeat.len()
-            );
-        }
-        let s = &run.seconds;
-        println!(
-            "{seconds:.2} s (geometry {:.2}, F {:.2}, kernels {:.2}, shadows {:.2}, L2 {:.2}, \
-             L3 {:.2}, write {write_s:.2}): {per_minute:.1} fabric × sun positions per minute",
-            s.prepare_s, s.bssrdf_s, s.kernels_s, s.shadow_s, s.l2_s, s.l3_s
-        );
+        print_summary(&suns, &run, &written);
     }
     Ok(())
+}
+
+/// What a bake run wrote and how long it took.
+struct Written<'a> {
+    outs: &'a [PathBuf],
+    bytes: &'a [usize],
+    write_s: f64,
+    /// The whole run, writing included.
+    seconds: f64,
+    /// Fabric × sun positions baked.
+    jobs: u64,
+}
+
+impl Written<'_> {
+    fn per_minute(&self) -> f64 {
+        self.jobs as f64 / self.seconds * 60.0
+    }
+}
+
+/// The `--json` report of a bake run.
+fn json_report(
+    args: &BakeArgs,
+    suns: &[SunPosition],
+    params: &BakeParams,
+    run: &BakeRun,
+    written: &Written<'_>,
+) -> serde_json::Value {
+    let weaves: Vec<_> = run
+        .weaves
+        .iter()
+        .zip(written.outs)
+        .zip(written.bytes)
+        .map(|((b, out), bytes)| {
+            json!({
+                "weave": b.bake.weave,
+                "out": out,
+                "fingerprint": b.bake.fingerprint,
+                "yarns": b.bake.repeat.len(),
+                "baked_yarns": b.baked_yarns,
+                "repeat_reach_mm": b.repeat_reach_mm,
+                "bytes": bytes,
+                "stage_seconds": b.seconds,
+            })
+        })
+        .collect();
+    let first = &run.weaves[0];
+    json!({
+        "weave": args.weaves[0],
+        "out": args.out,
+        "fingerprint": first.bake.fingerprint,
+        "backend": params.backend,
+        "times": suns.iter().map(|s| json!({
+            "label": s.label,
+            "elevation_deg": s.sun.apparent_elevation_deg,
+            "azimuth_deg": s.sun.azimuth_deg,
+        })).collect::<Vec<_>>(),
+        "yarns": first.bake.repeat.len(),
+        "baked_yarns": first.baked_yarns,
+        "repeat_reach_mm": first.repeat_reach_mm,
+        "bssrdf": run.bssrdf,
+        "bytes": written.bytes.iter().sum::<usize>(),
+        "weaves": weaves,
+        "stage_seconds": run.seconds,
+        "write_s": written.write_s,
+        "seconds": written.seconds,
+        "fabric_sun_positions_per_minute": written.per_minute(),
+        "threads": rayon::current_num_threads(),
+        "params": params,
+    })
+}
+
+/// The text summary of a bake run: each F, each sun, each file, and the stages' times.
+fn print_summary(suns: &[SunPosition], run: &BakeRun, written: &Written<'_>) {
+    for f in &run.bssrdf {
+        let source = if f.cached { "from the cache" } else { "baked" };
+        println!(
+            "F of {}: {source}, exit anisotropy {:.3}",
+            f.materials.join(", "),
+            f.exit_anisotropy
+        );
+    }
+    for s in suns {
+        println!(
+            "{}: sun at elevation {:.2}°, azimuth {:.2}°",
+            s.label, s.sun.apparent_elevation_deg, s.sun.azimuth_deg
+        );
+    }
+    for ((b, out), bytes) in run.weaves.iter().zip(written.outs).zip(written.bytes) {
+        println!(
+            "wrote {} ({:.2} MB, {} of {} yarns baked)",
+            out.display(),
+            *bytes as f64 / 1e6,
+            b.baked_yarns,
+            b.bake.repeat.len()
+        );
+    }
+    let s = &run.seconds;
+    println!(
+        "{:.2} s (geometry {:.2}, F {:.2}, kernels {:.2}, shadows {:.2}, L2 {:.2}, \
+         L3 {:.2}, write {:.2}): {:.1} fabric × sun positions per minute",
+        written.seconds,
+        s.prepare_s,
+        s.bssrdf_s,
+        s.kernels_s,
+        s.shadow_s,
+        s.l2_s,
+        s.l3_s,
+        written.write_s,
+        written.per_minute()
+    );
 }

@@ -42,7 +42,7 @@ pub struct ChartArgs {
     pub place: super::PlaceArgs,
     /// Viewpoint: `top` or `oblique`.
     #[arg(long, value_enum, default_value = "oblique")]
-    pub view: super::render::ViewArg,
+    pub view: super::render_common::ViewArg,
     /// Image width in pixels [default: 160, or 32 with --quick].
     #[arg(long, value_name = "PX")]
     pub width: Option<usize>,

@@ -50,7 +50,7 @@ pub struct ExportArgs {
     /// Mitsuba: viewpoint, `top` (straight down) or `oblique` (45° from the south), framed as
     /// `render` frames it.
     #[arg(long, value_enum, default_value = "oblique")]
-    pub view: super::render::ViewArg,
+    pub view: super::render_common::ViewArg,
     /// Mitsuba: parallel projection instead of the 30° pinhole.
     #[arg(long)]
     pub orthographic: bool,

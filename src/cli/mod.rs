@@ -6,6 +6,7 @@ pub mod chart;
 pub mod check;
 pub mod export;
 pub mod render;
+pub mod render_common;
 pub mod render_reference;
 pub mod sun;
 pub mod walk;

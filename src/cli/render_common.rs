@@ -1,0 +1,287 @@
+//! What `render`'s two methods (`super::render` baked, `super::render_reference`) share: the
+//! flags, the scene set-up, the row progress bar, the output files of one image and its line
+//! in the `--json` report. Neither method imports the other; both import this.
+//!
+//! Preview exposure (unless `--exposure` is given): the gain that maps the 99th percentile of
+//! the brightest channel over the pixels that see a yarn to 1, so that all but the brightest
+//! highlights are unclipped; in whole EXR terms, `exposure = −log2(p99)` stops.
+
+use anyhow::Context;
+use clap::{Args, ValueEnum};
+use indicatif::{ProgressBar, ProgressStyle};
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use weavelight::bake::{self, BakeParams, SunPosition};
+use weavelight::geometry::GeometryOptions;
+use weavelight::light::interreflection::InterreflectionParams;
+use weavelight::light::sun::{CivilDate, LocalTime, SunParams};
+use weavelight::pipeline::{ImageMetadata, Shot};
+use weavelight::render::camera::View;
+use weavelight::render::image::{LinearImage, write_exr, write_png_preview};
+use weavelight::scene::{Scene, SceneError};
+use weavelight::weave::Fabric;
+
+/// Defaults: Moscow (55.7558 N, 37.6173 E, UTC+3) on 21 June 2026 at 12:00, oblique view,
+/// 1024 × 1024, one sample per pixel.
+#[derive(Args, Debug)]
+pub struct RenderArgs {
+    /// Weave file (`.toml` or `.wif`), baked in memory first, or a bake file
+    /// (`.safetensors`/`.bake`, from `weavelight bake`) whose weave file is unchanged.
+    #[arg(value_name = "WEAVE|BAKE")]
+    pub input: PathBuf,
+    /// Local date, YYYY-MM-DD [default: 2026-06-21].
+    #[arg(long, value_name = "YYYY-MM-DD")]
+    pub date: Option<CivilDate>,
+    /// Local wall-clock time, HH:MM or HH:MM:SS [default: 12:00 for a WEAVE, every baked
+    /// time for a BAKE] (ignored when --times is given).
+    #[arg(long, value_name = "HH:MM[:SS]")]
+    pub time: Option<LocalTime>,
+    /// Several local times, comma-separated, e.g. 12:00,17:00: one image per time and view.
+    #[arg(long, value_delimiter = ',', value_name = "HH:MM,…")]
+    pub times: Option<Vec<LocalTime>>,
+    #[command(flatten)]
+    pub place: super::PlaceArgs,
+    /// Viewpoints, comma-separated: `top` (straight down) and/or `oblique` (45° from the south).
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "oblique")]
+    pub view: Vec<ViewArg>,
+    /// Parallel projection instead of the 30° pinhole.
+    #[arg(long)]
+    pub orthographic: bool,
+    /// Image width in pixels.
+    #[arg(long, default_value_t = 1024, value_name = "PX")]
+    pub width: usize,
+    /// Image height in pixels.
+    #[arg(long, default_value_t = 1024, value_name = "PX")]
+    pub height: usize,
+    /// Samples per pixel: 1 traces pixel centres; more are stratified with a fixed seed (with
+    /// --method reference: camera paths per pixel, at least 2 for a standard error).
+    #[arg(long, default_value_t = 1, value_name = "N")]
+    pub spp: usize,
+    /// Seed of the sub-pixel sample pattern.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Ray backend for camera and shadow rays [default: embree-curve when built in, else
+    /// obvhs-segments].
+    #[arg(long, value_name = "NAME")]
+    pub backend: Option<String>,
+    /// PNG preview exposure in stops [default: automatic: the 99th percentile of the
+    /// brightest channel over pixels that see a yarn maps to 1]. The EXR is never scaled.
+    #[arg(long, value_name = "STOPS", allow_negative_numbers = true)]
+    pub exposure: Option<f32>,
+    /// Shade L1 only (direct sun, shadowed; L2 = L3 = 0) without baking: quick, for a WEAVE.
+    #[arg(long)]
+    pub direct_only: bool,
+    /// How light is computed: `baked` (the paper's method: L1 + L2 + L3 from the bake's
+    /// tables) or `reference` (volumetric path tracing of the same scene with no tables, the
+    /// truth the bake approximates, with a standard-error layer; WEAVE input only).
+    #[arg(long, value_enum, default_value = "baked")]
+    pub method: Method,
+    /// Reference: air hops a path may make between yarns (1 is what the bake's L3 models).
+    #[arg(long, value_name = "N", default_value_t = weavelight::render::reference::DEFAULT_MAX_BOUNCES)]
+    pub max_bounces: u32,
+    /// Bake: shadow-mask and L2/L3 grid cell size, mm (WEAVE input).
+    #[arg(long, value_name = "MM", default_value_t = BakeParams::default().uv_spacing_mm)]
+    pub uv_spacing: f64,
+    /// Bake: photons per incident direction of each material's BSSRDF F (WEAVE input).
+    #[arg(long, value_name = "N", default_value_t = bake::DEFAULT_BAKE_PHOTONS)]
+    pub photons: u64,
+    /// Bake: stratified hemisphere rays per L2-grid cell for L3, 0 for none (WEAVE input).
+    #[arg(long, value_name = "N", default_value_t = InterreflectionParams::default().rays_per_cell)]
+    pub l3_rays: u32,
+    /// Bake: seed of L3's random streams (WEAVE input).
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub l3_seed: u64,
+    /// Bake (WEAVE input): sharing tables along the weave's repeat.
+    #[command(flatten)]
+    pub repeat: super::bake::RepeatArgs,
+    /// Bake: directory caching each material's F between runs (WEAVE input).
+    #[arg(
+        long,
+        value_name = "DIR",
+        env = "WEAVELIGHT_CACHE_DIR",
+        default_value = ".weavelight-cache"
+    )]
+    pub cache_dir: PathBuf,
+    /// Output directory (created if missing).
+    #[arg(long, value_name = "DIR", default_value = "out")]
+    pub out: PathBuf,
+    /// Print one JSON object (files written, suns, timings) instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Method {
+    /// Bake the lighting tables (or read a bake), then look them up per camera hit.
+    Baked,
+    /// Brute-force volumetric path tracing, no tables (`render::reference`).
+    Reference,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum ViewArg {
+    /// Straight down, north up.
+    Top,
+    /// From the south, 45° above the fabric.
+    Oblique,
+}
+
+impl From<ViewArg> for View {
+    fn from(v: ViewArg) -> Self {
+        match v {
+            ViewArg::Top => View::Top,
+            ViewArg::Oblique => View::Oblique,
+        }
+    }
+}
+
+/// The local time a WEAVE is rendered at by default.
+const NOON: LocalTime = LocalTime {
+    hour: 12,
+    minute: 0,
+    second: 0.0,
+};
+
+impl RenderArgs {
+    /// The sun positions a WEAVE is rendered under, refused below the horizon before any work.
+    pub fn weave_suns(&self) -> anyhow::Result<Vec<SunPosition>> {
+        let times = self
+            .times
+            .clone()
+            .unwrap_or_else(|| vec![self.time.unwrap_or(NOON)]);
+        let suns: Vec<SunParams> = times
+            .iter()
+            .map(|&time| self.place.sun_params(self.date, time))
+            .collect();
+        bake::sun_positions(&suns).context("cannot render")
+    }
+
+    /// The ray backend asked for, else `fallback`, else the build's default.
+    pub fn backend_name(&self, fallback: Option<&str>) -> String {
+        self.backend
+            .clone()
+            .or_else(|| fallback.map(str::to_owned))
+            .unwrap_or_else(|| bake::default_backend().to_owned())
+    }
+
+    /// Every shot asked for, in the order of `--view`.
+    pub fn shots(&self) -> Vec<Shot> {
+        self.view
+            .iter()
+            .map(|&view| Shot {
+                view: view.into(),
+                orthographic: self.orthographic,
+                width: self.width,
+                height: self.height,
+            })
+            .collect()
+    }
+
+    /// The file name (without extension) of `weave_path`'s images.
+    pub fn weave_name(weave_path: &Path) -> String {
+        weave_path
+            .file_stem()
+            .map_or_else(|| "fabric".to_owned(), |s| s.to_string_lossy().into_owned())
+    }
+}
+
+/// Builds the scene of `fabric` (from `weave_path`), with the CLI's messages: a geometry error
+/// names the weave file.
+pub fn build_scene(
+    fabric: Fabric,
+    options: GeometryOptions,
+    backend: &str,
+    weave_path: &Path,
+) -> anyhow::Result<Scene> {
+    Scene::build(fabric, options, backend).map_err(|e| match e {
+        SceneError::Geometry(e) => anyhow::Error::new(e)
+            .context(format!("building the geometry of {}", weave_path.display())),
+        SceneError::Backend(e) => e.into(),
+    })
+}
+
+/// A progress bar over an image's rows (hidden when `hidden`), labelled `message`.
+pub fn row_progress(hidden: bool, height: usize, template: &str, message: String) -> ProgressBar {
+    let bar = if hidden {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(height as u64)
+            .with_style(ProgressStyle::with_template(template).expect("valid template"))
+    };
+    bar.set_message(message);
+    bar
+}
+
+/// One written image in `--json` (the reference's report adds its own fields to it).
+#[derive(Serialize)]
+pub struct ImageReport {
+    pub exr: PathBuf,
+    pub png: PathBuf,
+    pub date: String,
+    pub time: String,
+    pub view: &'static str,
+    pub sun_elevation_deg: f64,
+    pub sun_azimuth_deg: f64,
+    pub exposure_stops: f32,
+    pub render_s: f64,
+    pub write_s: f64,
+}
+
+/// Writes `image` as `out/<stem>.exr` and its preview `out/<stem>.png` (at `exposure` stops,
+/// else [`auto_exposure_stops`]); the report of the image, with `render_s` and the write
+/// time since `start` (the start of writing).
+pub fn write_image(
+    image: &LinearImage,
+    metadata: &ImageMetadata,
+    (out, stem): (&Path, &str),
+    exposure: Option<f32>,
+    render_s: f64,
+    start: std::time::Instant,
+) -> anyhow::Result<ImageReport> {
+    let exr = out.join(format!("{stem}.exr"));
+    let png = out.join(format!("{stem}.png"));
+    write_exr(&exr, image)?;
+    let exposure_stops = exposure.unwrap_or_else(|| auto_exposure_stops(image));
+    write_png_preview(&png, image, exposure_stops)?;
+    Ok(ImageReport {
+        exr,
+        png,
+        date: metadata.sun.params.date.to_string(),
+        time: metadata.time.to_string(),
+        view: metadata.view.name(),
+        sun_elevation_deg: metadata.sun.sun.apparent_elevation_deg,
+        sun_azimuth_deg: metadata.sun.sun.azimuth_deg,
+        exposure_stops,
+        render_s,
+        write_s: weavelight::timing::seconds_since(start),
+    })
+}
+
+/// The stem of an image's files: `<weave>-HHMM-<view>` and `suffix`.
+pub fn image_stem(weave_name: &str, metadata: &ImageMetadata, suffix: &str) -> String {
+    format!(
+        "{weave_name}-{:02}{:02}-{}{suffix}",
+        metadata.time.hour,
+        metadata.time.minute,
+        metadata.view.name()
+    )
+}
+
+/// The preview's exposure in stops by the rule in the module docs; 0 for an empty image.
+pub fn auto_exposure_stops(image: &LinearImage) -> f32 {
+    let ids = image.channel("yarn_id.Y");
+    let mut brightest: Vec<f32> = image
+        .rgb()
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| ids.is_none_or(|ids| ids[*i] >= 0.0))
+        .map(|(_, p)| p[0].max(p[1]).max(p[2]))
+        .filter(|v| v.is_finite() && *v > 0.0)
+        .collect();
+    if brightest.is_empty() {
+        return 0.0;
+    }
+    let k = ((brightest.len() - 1) as f64 * 0.99).round() as usize;
+    let (_, p99, _) = brightest.select_nth_unstable_by(k, f32::total_cmp);
+    -p99.log2()
+}
