@@ -11,6 +11,7 @@ use std::time::Instant;
 use weavelight::optics::grid::DEFAULT_PHOTONS_PER_DIRECTION;
 use weavelight::optics::store::{self, StoreError};
 use weavelight::optics::{BssrdfGrid, BssrdfParams, GridSpec, Medium};
+use weavelight::timing::seconds_since;
 
 #[derive(Args, Debug)]
 pub struct BakeBssrdfArgs {
@@ -105,30 +106,8 @@ impl BakeBssrdfArgs {
 
 pub fn run(args: BakeBssrdfArgs, global: &GlobalArgs) -> anyhow::Result<()> {
     let params = args.params()?;
-    let note = |msg: String| {
-        if !global.quiet && !args.json {
-            eprintln!("{msg}");
-        }
-    };
-    if args.output.exists() && !args.force {
-        match store::load_expecting(&args.output, &params) {
-            Ok(_) => {
-                if args.json {
-                    println!("{}", json!({ "output": args.output, "reused": true }));
-                } else {
-                    note(format!(
-                        "{}: already F for these parameters (--force to bake anew)",
-                        args.output.display()
-                    ));
-                }
-                return Ok(());
-            }
-            // Never reuse a file made otherwise or damaged: say why and bake over it.
-            Err(e @ (StoreError::ParamsMismatch { .. } | StoreError::Checksum { .. })) => {
-                note(format!("{e}; baking anew"))
-            }
-            Err(e) => note(format!("not reusing it: {e}; baking anew")),
-        }
+    if args.output.exists() && !args.force && reuse(&args, &params, global.quiet) {
+        return Ok(());
     }
     let g = params.grid;
     let bar = if global.quiet {
@@ -141,31 +120,13 @@ pub fn run(args: BakeBssrdfArgs, global: &GlobalArgs) -> anyhow::Result<()> {
     };
     let start = Instant::now();
     let (grid, stats) = BssrdfGrid::bake(&params, || bar.inc(1))?;
-    let bake_seconds = start.elapsed().as_secs_f64();
+    let bake_seconds = seconds_since(start);
     bar.finish_and_clear();
     store::save(&args.output, &grid)?;
     let bytes = std::fs::metadata(&args.output)
         .map(|m| m.len())
         .unwrap_or(0);
-
-    // Energy: F's integral plus what left beyond the support or unscattered, was reflected at
-    // entry or absorbed, must be 1 for every incident cell and channel.
-    let mut worst = 0.0f64;
-    for it in 0..g.theta_l {
-        for ip in 0..g.phi_l {
-            let cell = it * g.phi_l + ip;
-            let integral = grid.exit_integral(it, ip);
-            for (c, f) in integral.iter().enumerate() {
-                let k = cell * 3 + c;
-                let total = f
-                    + grid.outside_support[k]
-                    + grid.unscattered[k]
-                    + grid.absorbed[k]
-                    + grid.specular[cell];
-                worst = worst.max((total - 1.0).abs());
-            }
-        }
-    }
+    let worst = worst_energy_error(&grid, g);
     let events_per_second = stats.simulated_events as f64 / bake_seconds;
     if args.json {
         println!(
@@ -195,4 +156,57 @@ pub fn run(args: BakeBssrdfArgs, global: &GlobalArgs) -> anyhow::Result<()> {
         );
     }
     Ok(())
+}
+
+/// Whether the existing output already holds F for `params` (said so, and nothing to do); a
+/// file made otherwise or damaged is never reused: why is said, and it is baked over.
+fn reuse(args: &BakeBssrdfArgs, params: &BssrdfParams, quiet: bool) -> bool {
+    let note = |msg: String| {
+        if !quiet && !args.json {
+            eprintln!("{msg}");
+        }
+    };
+    match store::load_expecting(&args.output, params) {
+        Ok(_) => {
+            if args.json {
+                println!("{}", json!({ "output": args.output, "reused": true }));
+            } else {
+                note(format!(
+                    "{}: already F for these parameters (--force to bake anew)",
+                    args.output.display()
+                ));
+            }
+            true
+        }
+        Err(e @ (StoreError::ParamsMismatch { .. } | StoreError::Checksum { .. })) => {
+            note(format!("{e}; baking anew"));
+            false
+        }
+        Err(e) => {
+            note(format!("not reusing it: {e}; baking anew"));
+            false
+        }
+    }
+}
+
+/// The worst energy balance over the incident cells of `g` and the channels: F's integral plus what left
+/// beyond the support or unscattered, was reflected at entry or absorbed, must be 1.
+fn worst_energy_error(grid: &BssrdfGrid, g: GridSpec) -> f64 {
+    let mut worst = 0.0f64;
+    for it in 0..g.theta_l {
+        for ip in 0..g.phi_l {
+            let cell = it * g.phi_l + ip;
+            let integral = grid.exit_integral(it, ip);
+            for (c, f) in integral.iter().enumerate() {
+                let k = cell * 3 + c;
+                let total = f
+                    + grid.outside_support[k]
+                    + grid.unscattered[k]
+                    + grid.absorbed[k]
+                    + grid.specular[cell];
+                worst = worst.max((total - 1.0).abs());
+            }
+        }
+    }
+    worst
 }

@@ -11,8 +11,8 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 use weavelight::chart::sweep::{Plan, Sweep};
-use weavelight::chart::{self, ChartOptions};
-use weavelight::light::sun::{CivilDate, DEFAULT_YEAR, LocalTime, SunParams};
+use weavelight::chart::{self, ChartOptions, ChartReport};
+use weavelight::light::sun::{CivilDate, LocalTime};
 
 #[derive(Args, Debug)]
 pub struct ChartArgs {
@@ -58,7 +58,9 @@ pub struct ChartArgs {
     pub json: bool,
 }
 
-pub fn run(args: ChartArgs, global: &GlobalArgs) -> anyhow::Result<()> {
+/// The plan of `args`: the quick or full plan of the sweeps asked for, with the image size and
+/// reference samples the flags override.
+fn plan(args: &ChartArgs) -> Plan {
     let sweeps = args.sweeps.clone().unwrap_or_else(|| Sweep::ALL.to_vec());
     let mut plan = if args.quick {
         Plan::quick(&sweeps)
@@ -73,18 +75,12 @@ pub fn run(args: ChartArgs, global: &GlobalArgs) -> anyhow::Result<()> {
     if let Some(spp) = args.reference_spp {
         plan.reference_spp = spp;
     }
-    let sun = SunParams {
-        date: args.date.unwrap_or(CivilDate {
-            year: DEFAULT_YEAR,
-            month: 6,
-            day: 21,
-        }),
-        time: args.time,
-        utc_offset_h: args.place.utc_offset,
-        latitude_deg: args.place.lat,
-        longitude_deg: args.place.lon,
-        ..SunParams::default()
-    };
+    plan
+}
+
+pub fn run(args: ChartArgs, global: &GlobalArgs) -> anyhow::Result<()> {
+    let plan = plan(&args);
+    let sun = args.place.sun_params(args.date, args.time);
     let total = 1 + plan.points.len() + plan.convergence_spp.len() + plan.bssrdf.photons.len();
     let bar = if global.quiet || args.json {
         ProgressBar::hidden()
@@ -115,11 +111,14 @@ pub fn run(args: ChartArgs, global: &GlobalArgs) -> anyhow::Result<()> {
             "{}",
             serde_json::to_string(&report).context("writing JSON")?
         );
-        return Ok(());
+    } else if !global.quiet {
+        print_table(&report);
     }
-    if global.quiet {
-        return Ok(());
-    }
+    Ok(())
+}
+
+/// The text report: the reference, one row per point, F's sweep and the files written.
+fn print_table(report: &ChartReport) {
     let r = &report.reference;
     println!(
         "reference: {} spp, {:.1} s ({:?}), noise floor: RMSE {:.4}, mean colour {:.4}",
@@ -163,5 +162,4 @@ pub fn run(args: ChartArgs, global: &GlobalArgs) -> anyhow::Result<()> {
     for f in &report.files {
         println!("{}", f.display());
     }
-    Ok(())
 }

@@ -7,10 +7,12 @@ use clap::{Args, ValueEnum};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use weavelight::geometry::export::{self, MeshFormat};
+use weavelight::geometry::interpenetration::Interpenetration;
 use weavelight::geometry::{FabricGeometry, GeometryOptions};
 use weavelight::light::sun::{CivilDate, LocalTime, Sun};
 use weavelight::render::camera::{Camera, View};
 use weavelight::render::mitsuba;
+use weavelight::weave::Fabric;
 
 #[derive(Args, Debug)]
 pub struct ExportArgs {
@@ -84,12 +86,32 @@ struct Report<'a> {
     vertices: usize,
     triangles: usize,
     bytes: u64,
-    interpenetrations: Vec<weavelight::geometry::interpenetration::Interpenetration>,
+    interpenetrations: Vec<Interpenetration>,
     warnings: Vec<String>,
 }
 
-/// Loads the fabric named on the command line. For now only the built-in patch; the weave
-/// loader (`weave::load`) is wired in here at merge time.
+/// The fabric named on the command line, its tubes as the flags ask, where they pass through
+/// each other, and the warnings about them.
+fn build(
+    args: &ExportArgs,
+    global: &GlobalArgs,
+) -> anyhow::Result<(Fabric, FabricGeometry, Vec<Interpenetration>, Vec<String>)> {
+    let fabric = super::load_fabric(&args.file, global.quiet)?;
+    let options = GeometryOptions {
+        sides: args.sides,
+        chord_tolerance_mm: args.chord_tolerance_mm,
+        max_segment_mm: args.max_segment_mm,
+        ..GeometryOptions::default()
+    };
+    let geometry = FabricGeometry::build(&fabric, &options)
+        .with_context(|| format!("building the yarn geometry of {}", args.file))?;
+    let interpenetrations = geometry.interpenetrations();
+    let warnings = super::geometry_warnings(&geometry, &interpenetrations);
+    Ok((fabric, geometry, interpenetrations, warnings))
+}
+
+/// Writes the fabric's tubes as the mesh file `--out`, or hands `--format mitsuba` to
+/// [`run_mitsuba`].
 pub fn run(args: ExportArgs, global: &GlobalArgs) -> anyhow::Result<()> {
     let format = match (args.format, extension_format(&args.out)) {
         (Some(f), _) | (None, Some(f)) => f,
@@ -114,17 +136,7 @@ pub fn run(args: ExportArgs, global: &GlobalArgs) -> anyhow::Result<()> {
             return run_mitsuba(args, global);
         }
     };
-    let fabric = super::load_fabric(&args.file, global.quiet)?;
-    let options = GeometryOptions {
-        sides: args.sides,
-        chord_tolerance_mm: args.chord_tolerance_mm,
-        max_segment_mm: args.max_segment_mm,
-        ..GeometryOptions::default()
-    };
-    let geometry = FabricGeometry::build(&fabric, &options)
-        .with_context(|| format!("building the yarn geometry of {}", args.file))?;
-    let interpenetrations = geometry.interpenetrations();
-    let warnings = super::geometry_warnings(&geometry, &interpenetrations);
+    let (fabric, geometry, interpenetrations, warnings) = build(&args, global)?;
     let comment = format!(
         "weavelight {} export of {} ({}), lengths in mm, v = arc length in mm",
         env!("CARGO_PKG_VERSION"),
@@ -179,23 +191,13 @@ struct MitsubaReport<'a> {
     #[serde(flatten)]
     summary: mitsuba::MitsubaSummary,
     sun: Sun,
-    interpenetrations: Vec<weavelight::geometry::interpenetration::Interpenetration>,
+    interpenetrations: Vec<Interpenetration>,
     warnings: Vec<String>,
 }
 
 /// `--format mitsuba`: the scene directory.
 fn run_mitsuba(args: ExportArgs, global: &GlobalArgs) -> anyhow::Result<()> {
-    let fabric = super::load_fabric(&args.file, global.quiet)?;
-    let options = GeometryOptions {
-        sides: args.sides,
-        chord_tolerance_mm: args.chord_tolerance_mm,
-        max_segment_mm: args.max_segment_mm,
-        ..GeometryOptions::default()
-    };
-    let geometry = FabricGeometry::build(&fabric, &options)
-        .with_context(|| format!("building the yarn geometry of {}", args.file))?;
-    let interpenetrations = geometry.interpenetrations();
-    let warnings = super::geometry_warnings(&geometry, &interpenetrations);
+    let (fabric, geometry, interpenetrations, warnings) = build(&args, global)?;
     let params = args.place.sun_params(args.date, args.time);
     let sun = Sun::compute(&params).context("cannot place the sun")?;
     let (lo, hi) = geometry.bounds();

@@ -152,7 +152,13 @@ pub fn run(args: SunArgs, _global: &GlobalArgs) -> anyhow::Result<()> {
         println!("{}", serde_json::to_string_pretty(&report)?);
         return Ok(());
     }
-    let p = &params;
+    print_text(&report);
+    Ok(())
+}
+
+/// The text report: where the sun stands, how strong and what colour (and the sky's light).
+fn print_text(report: &Report) {
+    let (p, sun) = (&report.params, &report.sun);
     println!(
         "sun at {}° {}, {}° {} on {} {} UTC{:+} (ΔT {:.1} s)",
         p.latitude_deg.abs(),
@@ -176,7 +182,7 @@ pub fn run(args: SunArgs, _global: &GlobalArgs) -> anyhow::Result<()> {
     println!("  zenith              {:9.4}° apparent", sun.zenith_deg);
     if !sun.above_horizon {
         println!("  the sun is below the horizon: no direct light");
-        return Ok(());
+        return;
     }
     let [x, y, z] = report.direction;
     println!("  direction           ({x:.4}, {y:.4}, {z:.4})  x east, y north, z up");
@@ -202,5 +208,4 @@ pub fn run(args: SunArgs, _global: &GlobalArgs) -> anyhow::Result<()> {
         );
         println!("                      irradiance (linear sRGB, W/m²)  ({r:.1}, {g:.1}, {b:.1})");
     }
-    Ok(())
 }

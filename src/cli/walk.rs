@@ -6,8 +6,9 @@ use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::{Value, json};
 use std::time::Instant;
-use weavelight::optics::walker::Estimate;
+use weavelight::optics::walker::{Estimate, WalkSummary};
 use weavelight::optics::{Launch, Medium, Shape, Walker};
+use weavelight::timing::seconds_since;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum Body {
@@ -93,7 +94,8 @@ fn parse_pair(s: &str) -> Result<[f64; 2], String> {
     parse_floats::<2>(s)
 }
 
-pub fn run(args: WalkArgs, global: &GlobalArgs) -> anyhow::Result<()> {
+/// The body, medium and launch of `args`, checked.
+fn setup(args: &WalkArgs) -> anyhow::Result<(Shape, Medium, Launch)> {
     let shape = match args.body {
         Body::Slab => {
             if args.radius.is_some() {
@@ -108,7 +110,6 @@ pub fn run(args: WalkArgs, global: &GlobalArgs) -> anyhow::Result<()> {
             Shape::cylinder(args.radius.unwrap_or(0.2))?
         }
     };
-    let grey = args.albedo_rgb.is_none();
     let albedo = args.albedo_rgb.unwrap_or([args.albedo.unwrap_or(0.9); 3]);
     let medium = Medium::new(args.tau, albedo, args.g, args.n).context("medium")?;
     let launch = if args.lambertian {
@@ -117,6 +118,11 @@ pub fn run(args: WalkArgs, global: &GlobalArgs) -> anyhow::Result<()> {
         let [theta, phi] = args.incident.unwrap_or([0.0, 0.0]);
         Launch::from_degrees(theta, phi).context("--incident")?
     };
+    Ok((shape, medium, launch))
+}
+
+pub fn run(args: WalkArgs, global: &GlobalArgs) -> anyhow::Result<()> {
+    let (shape, medium, launch) = setup(&args)?;
     anyhow::ensure!(
         args.photons >= 2,
         "--photons must be at least 2 (for a standard error)"
@@ -133,12 +139,22 @@ pub fn run(args: WalkArgs, global: &GlobalArgs) -> anyhow::Result<()> {
     let start = Instant::now();
     let walker = Walker::new(shape, medium);
     let s = walker.run_with_progress(launch, args.photons, args.seed, |n| bar.inc(n));
-    let seconds = start.elapsed().as_secs_f64();
+    let seconds = seconds_since(start);
     bar.finish_and_clear();
 
-    // A grey medium reports numbers; an RGB one, [r, g, b] arrays.
+    let grey = args.albedo_rgb.is_none();
+    if args.json {
+        println!("{}", json_report(&s, args.seed, seconds, grey));
+    } else {
+        print_table(&s, args.seed, seconds, grey);
+    }
+    Ok(())
+}
+
+/// The `--json` object of a walk; a grey medium reports numbers, an RGB one `[r, g, b]`.
+fn json_report(s: &WalkSummary, seed: u64, seconds: f64, grey: bool) -> Value {
     let value = |x: [f64; 3]| if grey { json!(x[0]) } else { json!(x) };
-    let out: Value = json!({
+    json!({
         "reflectance": value(s.reflectance.mean),
         "reflectance_se": value(s.reflectance.se),
         "transmittance": value(s.transmittance.mean),
@@ -150,14 +166,14 @@ pub fn run(args: WalkArgs, global: &GlobalArgs) -> anyhow::Result<()> {
         "mean_scattering_events": value(s.scattering_events.mean),
         "mean_scattering_events_se": value(s.scattering_events.se),
         "photons": s.photons,
-        "seed": args.seed,
+        "seed": seed,
         "simulated_scattering_events": s.simulated_events,
         "seconds": seconds,
-    });
-    if args.json {
-        println!("{out}");
-        return Ok(());
-    }
+    })
+}
+
+/// The text table of a walk: one row per estimate, one column per channel (one when grey).
+fn print_table(s: &WalkSummary, seed: u64, seconds: f64, grey: bool) {
     let rows: [(&str, &Estimate); 5] = [
         ("reflectance", &s.reflectance),
         ("transmittance", &s.transmittance),
@@ -165,7 +181,7 @@ pub fn run(args: WalkArgs, global: &GlobalArgs) -> anyhow::Result<()> {
         ("mean path length, mm", &s.path_length_mm),
         ("mean scattering events", &s.scattering_events),
     ];
-    println!("{} photons, seed {}, {seconds:.2} s", s.photons, args.seed);
+    println!("{} photons, seed {seed}, {seconds:.2} s", s.photons);
     for (name, e) in rows {
         let channels = if grey { 1 } else { 3 };
         let cells: Vec<String> = (0..channels)
@@ -173,5 +189,4 @@ pub fn run(args: WalkArgs, global: &GlobalArgs) -> anyhow::Result<()> {
             .collect();
         println!("{name:>24}  {}", cells.join("   "));
     }
-    Ok(())
 }
