@@ -3,6 +3,7 @@
 use std::collections::HashMap;
 use weavelight::optics::store::{self, StoreError};
 use weavelight::optics::{BssrdfGrid, BssrdfParams, GridSpec, Medium};
+use weavelight::tensor_file::TensorFileError;
 
 fn params() -> BssrdfParams {
     BssrdfParams {
@@ -45,7 +46,7 @@ fn truncated_file_is_refused() {
         std::fs::write(&path, &bytes[..keep]).unwrap();
         let err = store::load(&path).unwrap_err();
         assert!(
-            matches!(err, StoreError::Container { .. }),
+            matches!(err, StoreError::File(TensorFileError::Container { .. })),
             "{keep} bytes: {err}"
         );
         assert!(err.to_string().contains("f.safetensors"));
@@ -62,7 +63,10 @@ fn corrupted_byte_is_refused() {
     data[last] ^= 0x10;
     std::fs::write(&path, &data).unwrap();
     let err = store::load(&path).unwrap_err();
-    assert!(matches!(err, StoreError::Checksum { .. }), "{err}");
+    assert!(
+        matches!(err, StoreError::File(TensorFileError::Checksum { .. })),
+        "{err}"
+    );
     // … and one in the header fails to parse or to describe a grid.
     let mut header = bytes.clone();
     header[20] ^= 0x01;
@@ -86,18 +90,18 @@ fn foreign_files_are_refused() {
     .unwrap();
     assert!(matches!(
         store::load(&path).unwrap_err(),
-        StoreError::Foreign { .. }
+        StoreError::File(TensorFileError::Foreign { .. })
     ));
     // Not safetensors at all.
     std::fs::write(&path, b"P6\n2 2\n255\n............").unwrap();
     assert!(matches!(
         store::load(&path).unwrap_err(),
-        StoreError::Container { .. }
+        StoreError::File(TensorFileError::Container { .. })
     ));
     // Missing.
     assert!(matches!(
         store::load(&dir.path().join("none")).unwrap_err(),
-        StoreError::Io { .. }
+        StoreError::File(TensorFileError::Io { .. })
     ));
 }
 

@@ -11,6 +11,7 @@ use std::time::Instant;
 use weavelight::optics::grid::DEFAULT_PHOTONS_PER_DIRECTION;
 use weavelight::optics::store::{self, StoreError};
 use weavelight::optics::{BssrdfGrid, BssrdfParams, GridSpec, Medium};
+use weavelight::tensor_file::TensorFileError;
 
 #[derive(Args, Debug)]
 pub struct BakeBssrdfArgs {
@@ -124,9 +125,10 @@ pub fn run(args: BakeBssrdfArgs, global: &GlobalArgs) -> anyhow::Result<()> {
                 return Ok(());
             }
             // Never reuse a file made otherwise or damaged: say why and bake over it.
-            Err(e @ (StoreError::ParamsMismatch { .. } | StoreError::Checksum { .. })) => {
-                note(format!("{e}; baking anew"))
-            }
+            Err(
+                e @ (StoreError::ParamsMismatch { .. }
+                | StoreError::File(TensorFileError::Checksum { .. })),
+            ) => note(format!("{e}; baking anew")),
             Err(e) => note(format!("not reusing it: {e}; baking anew")),
         }
     }

@@ -1,4 +1,4 @@
-//! F on disk: a safetensors file (readable with `safetensors.numpy.load_file`) whose
+//! F on disk: a tensor file ([`crate::tensor_file`], readable with `safetensors.numpy.load_file`) whose
 //! `__metadata__` says what it is, how it was made and how to check it.
 //!
 //! Tensors: `F` and `F_se` (f32, `[θ_l, φ_l, θ_v, φ_v, Δu, Δv, channel]`, 1/(mm² sr)); the bin
@@ -14,148 +14,74 @@
 //! name order. Loading checks all of these; a file for other parameters is refused, not reused.
 
 use super::grid::{Axes, BssrdfGrid, BssrdfParams};
-use safetensors::tensor::{Dtype, SafeTensors, TensorView};
-use std::collections::HashMap;
+use crate::tensor_file::{self, Dtype, Format, Tensor, TensorFile, TensorFileError};
 use std::path::{Path, PathBuf};
 use thiserror::Error;
 
 pub const FORMAT: &str = "weavelight.bssrdf";
 /// 2: F without the unscattered beam, which has its own tensor `unscattered`.
 pub const FORMAT_VERSION: u32 = 2;
+const FILE_FORMAT: Format = Format {
+    name: FORMAT,
+    version: FORMAT_VERSION,
+};
 const AXES: &str = "theta_l,phi_l,theta_v,phi_v,du,dv,channel";
+/// F, F_se, the six bin edges and the six per-cell tallies.
+const TENSOR_COUNT: usize = 14;
 
 /// Why a file of F could not be written or read.
 #[derive(Debug, Error)]
 pub enum StoreError {
-    #[error("{path}: {source}")]
-    Io {
-        path: PathBuf,
-        source: std::io::Error,
-    },
-    #[error("{path}: not a safetensors file or damaged ({reason})")]
-    Container { path: PathBuf, reason: String },
-    #[error("{path}: not a weavelight BSSRDF file ({reason})")]
-    Foreign { path: PathBuf, reason: String },
-    #[error("{path}: format version {found}, this build reads version {FORMAT_VERSION}")]
-    Version { path: PathBuf, found: String },
-    #[error(
-        "{path}: checksum mismatch (stored {stored}, computed {computed}): the file is corrupted"
-    )]
-    Checksum {
-        path: PathBuf,
-        stored: String,
-        computed: String,
-    },
+    /// The file as a tensor file: unreadable, foreign, another version, damaged, or without
+    /// a field or tensor of the right dtype and shape.
+    #[error(transparent)]
+    File(#[from] TensorFileError),
+    /// Tensors and parameters that are each well-formed but do not make one grid.
     #[error("{path}: inconsistent contents: {reason}")]
     Inconsistent { path: PathBuf, reason: String },
     #[error("{path}: made with other parameters than asked for: {differences}")]
     ParamsMismatch { path: PathBuf, differences: String },
 }
 
-fn f32_bytes(v: &[f32]) -> Vec<u8> {
-    v.iter().flat_map(|x| x.to_le_bytes()).collect()
+/// The bin edges' tensors, which the grid's parameters determine.
+fn edges(axes: &Axes) -> [(&'static str, &Vec<f64>); 6] {
+    [
+        ("du_edges", &axes.du),
+        ("dv_edges_mm", &axes.dv),
+        ("phi_l_edges_rad", &axes.phi_l),
+        ("phi_v_edges_rad", &axes.phi_v),
+        ("theta_l_edges_rad", &axes.theta_l),
+        ("theta_v_edges_rad", &axes.theta_v),
+    ]
 }
 
-fn f64_bytes(v: &[f64]) -> Vec<u8> {
-    v.iter().flat_map(|x| x.to_le_bytes()).collect()
-}
-
-/// The tensors of `grid`: (name, dtype, shape, little-endian bytes), in name order.
-fn tensors(grid: &BssrdfGrid) -> Vec<(&'static str, Dtype, Vec<usize>, Vec<u8>)> {
-    let d = grid.dims();
-    let axes = grid.axes();
+/// The tensors of `grid`.
+fn tensors(grid: &BssrdfGrid) -> Vec<Tensor> {
+    let d = grid.dims().to_vec();
     let cells = vec![d[0], d[1], 3];
     let mut t = vec![
-        ("F", Dtype::F32, d.to_vec(), f32_bytes(&grid.f)),
-        ("F_se", Dtype::F32, d.to_vec(), f32_bytes(&grid.f_se)),
-        (
-            "absorbed",
-            Dtype::F64,
-            cells.clone(),
-            f64_bytes(&grid.absorbed),
-        ),
-        (
-            "du_edges",
-            Dtype::F64,
-            vec![axes.du.len()],
-            f64_bytes(&axes.du),
-        ),
-        (
-            "dv_edges_mm",
-            Dtype::F64,
-            vec![axes.dv.len()],
-            f64_bytes(&axes.dv),
-        ),
-        (
-            "outside_support",
-            Dtype::F64,
-            cells.clone(),
-            f64_bytes(&grid.outside_support),
-        ),
-        (
-            "phi_l_edges_rad",
-            Dtype::F64,
-            vec![axes.phi_l.len()],
-            f64_bytes(&axes.phi_l),
-        ),
-        (
-            "phi_v_edges_rad",
-            Dtype::F64,
-            vec![axes.phi_v.len()],
-            f64_bytes(&axes.phi_v),
-        ),
-        (
-            "reflected",
-            Dtype::F64,
-            cells.clone(),
-            f64_bytes(&grid.reflected),
-        ),
-        (
-            "specular",
-            Dtype::F64,
-            vec![d[0], d[1]],
-            f64_bytes(&grid.specular),
-        ),
-        (
-            "theta_l_edges_rad",
-            Dtype::F64,
-            vec![axes.theta_l.len()],
-            f64_bytes(&axes.theta_l),
-        ),
-        (
-            "theta_v_edges_rad",
-            Dtype::F64,
-            vec![axes.theta_v.len()],
-            f64_bytes(&axes.theta_v),
-        ),
-        (
-            "transmitted",
-            Dtype::F64,
-            cells.clone(),
-            f64_bytes(&grid.transmitted),
-        ),
-        (
-            "unscattered",
-            Dtype::F64,
-            cells,
-            f64_bytes(&grid.unscattered),
-        ),
+        Tensor::f32s("F", d.clone(), &grid.f),
+        Tensor::f32s("F_se", d.clone(), &grid.f_se),
+        Tensor::f64s("absorbed", cells.clone(), &grid.absorbed),
+        Tensor::f64s("outside_support", cells.clone(), &grid.outside_support),
+        Tensor::f64s("reflected", cells.clone(), &grid.reflected),
+        Tensor::f64s("transmitted", cells.clone(), &grid.transmitted),
+        Tensor::f64s("unscattered", cells, &grid.unscattered),
+        Tensor::f64s("specular", vec![d[0], d[1]], &grid.specular),
     ];
-    t.sort_by_key(|x| x.0);
+    for (name, values) in edges(&grid.axes()) {
+        t.push(Tensor::f64s(name, vec![values.len()], values));
+    }
     t
 }
 
 /// Writes `grid` to `path` atomically.
 pub fn save(path: &Path, grid: &BssrdfGrid) -> Result<(), StoreError> {
-    let tensors = tensors(grid);
-    let sum = crate::tensor_file::checksum(tensors.iter().map(|t| (t.0, t.3.as_slice())));
     let units = serde_json::json!({
         "F": "1/(mm^2 sr)", "theta": "rad", "phi": "rad", "du": "fraction of circumference",
         "dv": "mm", "radius_mm": "mm", "tau_per_mm": "1/mm", "fractions": "of incident power",
     });
-    let metadata: HashMap<String, String> = [
-        ("format", FORMAT.to_owned()),
-        ("format_version", FORMAT_VERSION.to_string()),
+    let metadata = [
         (
             "params",
             serde_json::to_string(&grid.params).expect("params serialise"),
@@ -163,90 +89,37 @@ pub fn save(path: &Path, grid: &BssrdfGrid) -> Result<(), StoreError> {
         ("dv_max_mm", grid.dv_max_mm.to_string()),
         ("axes", AXES.to_owned()),
         ("units", units.to_string()),
-        ("checksum", sum),
-    ]
-    .into_iter()
-    .map(|(k, v)| (k.to_owned(), v))
-    .collect();
-    let bytes =
-        crate::tensor_file::serialize(&tensors, metadata).map_err(|e| StoreError::Container {
-            path: path.to_owned(),
-            reason: e.to_string(),
-        })?;
-    crate::io::write_bytes_atomically(path, &bytes).map_err(|source| StoreError::Io {
-        path: path.to_owned(),
-        source,
-    })
+    ];
+    tensor_file::write(path, FILE_FORMAT, &metadata, tensors(grid))?;
+    Ok(())
 }
 
 /// Reads and checks a file written by [`save`].
 pub fn load(path: &Path) -> Result<BssrdfGrid, StoreError> {
-    let bytes = std::fs::read(path).map_err(|source| StoreError::Io {
-        path: path.to_owned(),
-        source,
-    })?;
-    let p = || path.to_owned();
-    let st = SafeTensors::deserialize(&bytes).map_err(|e| StoreError::Container {
-        path: p(),
-        reason: e.to_string(),
-    })?;
-    let (_, header) = SafeTensors::read_metadata(&bytes).map_err(|e| StoreError::Container {
-        path: p(),
-        reason: e.to_string(),
-    })?;
-    let meta = header.metadata().clone().unwrap_or_default();
-    let field = |key: &str| {
-        meta.get(key).ok_or_else(|| StoreError::Foreign {
-            path: p(),
-            reason: format!("no `{key}` in its metadata"),
-        })
-    };
-    if field("format")? != FORMAT {
-        return Err(StoreError::Foreign {
-            path: p(),
-            reason: format!("format is `{}`", meta["format"]),
-        });
+    let file = TensorFile::open(path, FILE_FORMAT)?;
+    let grid = read_header(&file)?;
+    if file.tensor_count() != TENSOR_COUNT {
+        return Err(inconsistent(
+            &file,
+            format!("{} tensors, expected {TENSOR_COUNT}", file.tensor_count()),
+        ));
     }
-    let version = field("format_version")?;
-    if version != &FORMAT_VERSION.to_string() {
-        return Err(StoreError::Version {
-            path: p(),
-            found: version.clone(),
-        });
-    }
-    let mut names: Vec<String> = st.names().into_iter().map(str::to_owned).collect();
-    names.sort();
-    let views: Vec<(String, TensorView)> = names
-        .iter()
-        .map(|n| {
-            Ok((
-                n.clone(),
-                st.tensor(n).map_err(|e| StoreError::Container {
-                    path: p(),
-                    reason: e.to_string(),
-                })?,
-            ))
-        })
-        .collect::<Result<_, StoreError>>()?;
-    let computed = crate::tensor_file::checksum(views.iter().map(|(n, v)| (n.as_str(), v.data())));
-    let stored = field("checksum")?;
-    if stored != &computed {
-        return Err(StoreError::Checksum {
-            path: p(),
-            stored: stored.clone(),
-            computed,
-        });
-    }
-    let inconsistent = |reason: String| StoreError::Inconsistent { path: p(), reason };
-    let params: BssrdfParams =
-        serde_json::from_str(field("params")?).map_err(|e| inconsistent(format!("params: {e}")))?;
+    check_edges(&file, &grid.axes())?;
+    read_tensors(&file, grid)
+}
+
+/// The grid the metadata describes (its parameters, checked, and the half-width of its Δv
+/// range), its values still empty.
+fn read_header(file: &TensorFile) -> Result<BssrdfGrid, StoreError> {
+    let params: BssrdfParams = file.json_field("params")?;
     params
         .validate()
-        .map_err(|e| inconsistent(format!("params: {e}")))?;
-    let dv_max_mm: f64 = field("dv_max_mm")?
+        .map_err(|e| inconsistent(file, format!("params: {e}")))?;
+    let dv_max_mm: f64 = file
+        .field("dv_max_mm")?
         .parse()
-        .map_err(|e| inconsistent(format!("dv_max_mm: {e}")))?;
-    let mut grid = BssrdfGrid {
+        .map_err(|e| file.field_error("dv_max_mm", e))?;
+    Ok(BssrdfGrid {
         params,
         dv_max_mm,
         f: Vec::new(),
@@ -257,68 +130,50 @@ pub fn load(path: &Path) -> Result<BssrdfGrid, StoreError> {
         outside_support: Vec::new(),
         unscattered: Vec::new(),
         specular: Vec::new(),
+    })
+}
+
+/// The stored bin edges are those the parameters describe.
+fn check_edges(file: &TensorFile, axes: &Axes) -> Result<(), StoreError> {
+    for (name, want) in edges(axes) {
+        if &file.tensor_shaped(name, Dtype::F64, &[want.len()])?.f64s() != want {
+            return Err(inconsistent(
+                file,
+                format!("`{name}` differs from the grid its params describe"),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// `grid` filled with F and the per-cell tallies, each of the shape its parameters give.
+fn read_tensors(file: &TensorFile, grid: BssrdfGrid) -> Result<BssrdfGrid, StoreError> {
+    let d = grid.dims();
+    let (cells, incident) = ([d[0], d[1], 3], [d[0], d[1]]);
+    let f32s = |name: &str| -> Result<Vec<f32>, TensorFileError> {
+        Ok(file.tensor_shaped(name, Dtype::F32, &d)?.f32s())
     };
-    // The expected tensors of a grid with these parameters: names, dtypes and shapes must match.
-    let expected = tensors(&BssrdfGrid {
-        f: vec![0.0; grid.dims().iter().product()],
-        f_se: vec![0.0; grid.dims().iter().product()],
-        ..grid.clone()
-    });
-    if expected.len() != views.len() {
-        return Err(inconsistent(format!(
-            "{} tensors, expected {}",
-            views.len(),
-            expected.len()
-        )));
+    let f64s = |name: &str, shape: &[usize]| -> Result<Vec<f64>, TensorFileError> {
+        Ok(file.tensor_shaped(name, Dtype::F64, shape)?.f64s())
+    };
+    Ok(BssrdfGrid {
+        f: f32s("F")?,
+        f_se: f32s("F_se")?,
+        reflected: f64s("reflected", &cells)?,
+        transmitted: f64s("transmitted", &cells)?,
+        absorbed: f64s("absorbed", &cells)?,
+        outside_support: f64s("outside_support", &cells)?,
+        unscattered: f64s("unscattered", &cells)?,
+        specular: f64s("specular", &incident)?,
+        ..grid
+    })
+}
+
+fn inconsistent(file: &TensorFile, reason: String) -> StoreError {
+    StoreError::Inconsistent {
+        path: file.path().to_owned(),
+        reason,
     }
-    let axes = Axes::new(&params.grid, dv_max_mm);
-    for ((name, dtype, shape, _), (found, view)) in expected.iter().zip(&views) {
-        if *name != found || view.dtype() != *dtype || view.shape() != shape.as_slice() {
-            return Err(inconsistent(format!(
-                "tensor `{found}` {:?} {:?}, expected `{name}` {dtype:?} {shape:?}",
-                view.dtype(),
-                view.shape()
-            )));
-        }
-        let data = view.data();
-        let f32s = || {
-            data.chunks_exact(4)
-                .map(|b| f32::from_le_bytes(b.try_into().unwrap()))
-                .collect::<Vec<_>>()
-        };
-        let f64s = || {
-            data.chunks_exact(8)
-                .map(|b| f64::from_le_bytes(b.try_into().unwrap()))
-                .collect::<Vec<_>>()
-        };
-        let edges = |want: &Vec<f64>| {
-            if &f64s() == want {
-                Ok(())
-            } else {
-                Err(inconsistent(format!(
-                    "`{name}` differs from the grid its params describe"
-                )))
-            }
-        };
-        match *name {
-            "F" => grid.f = f32s(),
-            "F_se" => grid.f_se = f32s(),
-            "absorbed" => grid.absorbed = f64s(),
-            "outside_support" => grid.outside_support = f64s(),
-            "reflected" => grid.reflected = f64s(),
-            "transmitted" => grid.transmitted = f64s(),
-            "unscattered" => grid.unscattered = f64s(),
-            "specular" => grid.specular = f64s(),
-            "du_edges" => edges(&axes.du)?,
-            "dv_edges_mm" => edges(&axes.dv)?,
-            "phi_l_edges_rad" => edges(&axes.phi_l)?,
-            "phi_v_edges_rad" => edges(&axes.phi_v)?,
-            "theta_l_edges_rad" => edges(&axes.theta_l)?,
-            "theta_v_edges_rad" => edges(&axes.theta_v)?,
-            _ => unreachable!("names were checked against the expected list"),
-        }
-    }
-    Ok(grid)
 }
 
 /// Reads the file at `path` and checks it was made with exactly `params`.
@@ -359,4 +214,31 @@ fn describe_differences(found: &BssrdfParams, asked: &BssrdfParams) -> String {
     let mut out = Vec::new();
     walk("", &a, &b, &mut out);
     out.join(", ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::optics::{GridSpec, Medium};
+
+    #[test]
+    fn tensor_count_is_that_of_the_tensors_written() {
+        let params = BssrdfParams {
+            medium: Medium::new(4.0, [0.9, 0.5, 0.2], 0.0, Some(1.4)).unwrap(),
+            radius_mm: 0.2,
+            grid: GridSpec {
+                theta_l: 1,
+                phi_l: 1,
+                theta_v: 1,
+                phi_v: 1,
+                du: 2,
+                dv: 2,
+                dv_energy_tail: 1e-3,
+            },
+            photons_per_direction: 10,
+            seed: 1,
+        };
+        let (grid, _) = BssrdfGrid::bake(&params, || {}).unwrap();
+        assert_eq!(tensors(&grid).len(), TENSOR_COUNT);
+    }
 }
