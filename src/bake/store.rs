@@ -1,4 +1,4 @@
-//! The bake file: safetensors, like F's (`optics::store`).
+//! The bake file: a tensor file ([`crate::tensor_file`]), like F's (`optics::store`).
 //!
 //! Tensors, per sun position `i` and yarn `j`: `t{i}.y{j}.S` (u8 `[nv, nu]`, S × 255 rounded:
 //! ≤ 0.002 error, where f32 would be four times the size for nothing the eye can see),
@@ -24,16 +24,19 @@ use super::repeat::RepeatClasses;
 use crate::light::exit_basis::ExitBasis;
 use crate::light::radiance::{BakedLighting, Phong, RadianceGrid, YarnLighting};
 use crate::light::shadow::ShadowMask;
+use crate::tensor_file::{self, Dtype, Format, Tensor, TensorFile, TensorFileError};
 use glam::DVec3;
 use half::f16;
-use safetensors::tensor::{Dtype, SafeTensors};
-use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use thiserror::Error;
 
 pub const FORMAT: &str = "weavelight.bake";
 /// 2: L2's exit-direction lobes (`L2_lobes`, `l2_exit_basis`); 1 held a Lambertian L2 only.
 pub const FORMAT_VERSION: u32 = 2;
+const FILE_FORMAT: Format = Format {
+    name: FORMAT,
+    version: FORMAT_VERSION,
+};
 
 /// A bake in memory.
 #[derive(Clone, Debug)]
@@ -58,24 +61,24 @@ pub struct BakedTime {
     pub lighting: BakedLighting,
 }
 
+/// Why a bake file could not be written or read.
 #[derive(Debug, Error)]
 pub enum BakeStoreError {
-    #[error("{path}: {source}")]
-    Io {
-        path: PathBuf,
-        source: std::io::Error,
-    },
-    #[error("{path}: not a weavelight bake ({reason})")]
-    Foreign { path: PathBuf, reason: String },
+    /// The file as a tensor file: unreadable, foreign, another version, damaged, or without
+    /// a field or tensor the bake needs.
+    #[error(transparent)]
+    File(#[from] TensorFileError),
+    /// A bake this format cannot hold.
     #[error("{path}: cannot store this bake: {reason}")]
     Unsupported { path: PathBuf, reason: String },
-    #[error(
-        "{path}: checksum mismatch (stored {stored}, computed {computed}): the file is corrupted"
-    )]
-    Checksum {
+    /// Tensors that are each well-formed but do not make a bake together.
+    #[error("{path}: inconsistent bake: {reason}")]
+    Inconsistent { path: PathBuf, reason: String },
+    /// The weave file to check the bake against could not be read.
+    #[error("{path}: {source}")]
+    Weave {
         path: PathBuf,
-        stored: String,
-        computed: String,
+        source: std::io::Error,
     },
     #[error(
         "{path}: stale bake: made from {made_from} with fingerprint {stored}, but {weave} now gives {current}; bake it again"
@@ -97,117 +100,115 @@ impl Bake {
 
     /// Bytes the lighting occupies in the file's tensors.
     pub fn tensor_bytes(&self) -> usize {
-        tensors(self).iter().map(|t| t.3.len()).sum()
+        tensors(self).iter().map(|t| t.bytes.len()).sum()
     }
 }
 
-type Tensor = (String, Dtype, Vec<usize>, Vec<u8>);
-
-fn f64s(v: &[f64]) -> Vec<u8> {
-    v.iter().flat_map(|x| x.to_le_bytes()).collect()
+/// The file's tensors of `bake` (in any order: the writer sorts them).
+fn tensors(bake: &Bake) -> Vec<Tensor> {
+    let mut out = Vec::from(surface_tensors(&bake.times[0].lighting.yarns));
+    out.extend(repeat_tensor(&bake.repeat));
+    for (i, t) in bake.times.iter().enumerate() {
+        out.extend(time_tensors(i, &t.lighting, &bake.repeat));
+    }
+    out
 }
 
-fn tensors(bake: &Bake) -> Vec<Tensor> {
-    let mut out: Vec<Tensor> = Vec::new();
-    let first = &bake.times[0].lighting.yarns;
-    let lengths: Vec<f64> = first.iter().map(|y| y.length_mm).collect();
-    out.push((
-        "yarn_length_mm".into(),
-        Dtype::F64,
-        vec![lengths.len()],
-        f64s(&lengths),
-    ));
-    let phong: Vec<f64> = first
+/// What each yarn has under every sun alike: `yarn_length_mm` and `phong`.
+fn surface_tensors(yarns: &[YarnLighting]) -> [Tensor; 2] {
+    let lengths: Vec<f64> = yarns.iter().map(|y| y.length_mm).collect();
+    let phong: Vec<f64> = yarns
         .iter()
         .flat_map(|y| {
-            [
-                y.phong.kd[0],
-                y.phong.kd[1],
-                y.phong.kd[2],
-                y.phong.ks,
-                y.phong.exponent,
-            ]
+            let p = &y.phong;
+            [p.kd[0], p.kd[1], p.kd[2], p.ks, p.exponent]
         })
         .collect();
-    out.push((
-        "phong".into(),
-        Dtype::F64,
-        vec![first.len(), 5],
-        f64s(&phong),
-    ));
-    let table = bake.repeat.table();
-    if (0..table.len()).any(|j| !bake.repeat.is_representative(j)) {
-        out.push((
-            "yarn_representative".into(),
-            Dtype::U32,
-            vec![table.len()],
-            table
+    [
+        Tensor::f64s("yarn_length_mm", vec![yarns.len()], &lengths),
+        Tensor::f64s("phong", vec![yarns.len(), 5], &phong),
+    ]
+}
+
+/// `yarn_representative`, written only when some yarn uses another's tables.
+fn repeat_tensor(repeat: &RepeatClasses) -> Option<Tensor> {
+    let table = repeat.table();
+    (0..table.len())
+        .any(|j| !repeat.is_representative(j))
+        .then(|| {
+            let bytes = table
                 .iter()
                 .flat_map(|&r| (r as u32).to_le_bytes())
-                .collect(),
-        ));
-    }
-    let rgb16 = |values: &[[f32; 3]]| -> Vec<u8> {
-        values
-            .iter()
-            .flatten()
-            .flat_map(|&x| f16::from_f32(x).to_le_bytes())
-            .collect()
-    };
-    for (i, t) in bake.times.iter().enumerate() {
-        let l = &t.lighting;
-        out.push((
-            format!("t{i}.to_sun"),
-            Dtype::F64,
-            vec![3],
-            f64s(&l.to_sun.to_array()),
-        ));
-        out.push((
-            format!("t{i}.irradiance"),
-            Dtype::F64,
-            vec![3],
-            f64s(&l.irradiance),
-        ));
-        for (j, y) in l.yarns.iter().enumerate() {
-            if !bake.repeat.is_representative(j) {
-                continue;
-            }
-            let s: Vec<u8> = y
-                .shadow
-                .values()
-                .iter()
-                .map(|&s| (s.clamp(0.0, 1.0) * 255.0).round() as u8)
                 .collect();
-            out.push((
-                format!("t{i}.y{j}.S"),
-                Dtype::U8,
-                vec![y.shadow.nv(), y.shadow.nu()],
-                s,
-            ));
-            let (mean, lobes) = split_l2(&y.l2, LOBE_CHANNELS);
-            out.push((
-                format!("t{i}.y{j}.L2"),
-                Dtype::F16,
-                vec![y.l2.nv(), y.l2.nu(), 3],
-                rgb16(&mean),
-            ));
-            if let Some(lobes) = lobes {
-                let mut shape = vec![y.l2.nv(), y.l2.nu(), y.l2.basis().len() - 1];
-                if LOBE_CHANNELS == LobeChannels::PerChannel {
-                    shape.push(3);
-                }
-                out.push((format!("t{i}.y{j}.L2_lobes"), Dtype::I8, shape, lobes));
-            }
-            out.push((
-                format!("t{i}.y{j}.L3"),
-                Dtype::F16,
-                vec![y.l3.nv(), y.l3.nu(), 3],
-                rgb16(y.l3.values()),
-            ));
+            Tensor::new("yarn_representative", Dtype::U32, vec![table.len()], bytes)
+        })
+}
+
+/// Sun position `i`: the sun's direction and irradiance, and each representative's tables.
+fn time_tensors(i: usize, lighting: &BakedLighting, repeat: &RepeatClasses) -> Vec<Tensor> {
+    let mut out = vec![
+        Tensor::f64s(format!("t{i}.to_sun"), vec![3], &lighting.to_sun.to_array()),
+        Tensor::f64s(format!("t{i}.irradiance"), vec![3], &lighting.irradiance),
+    ];
+    for (j, yarn) in lighting.yarns.iter().enumerate() {
+        if repeat.is_representative(j) {
+            out.extend(yarn_tensors(&format!("t{i}.y{j}"), yarn));
         }
     }
-    out.sort_by(|a, b| a.0.cmp(&b.0));
     out
+}
+
+/// One yarn's tables under one sun: `{prefix}.S`, `.L2` (and `.L2_lobes`), `.L3`.
+fn yarn_tensors(prefix: &str, yarn: &YarnLighting) -> Vec<Tensor> {
+    let (shadow, l2, l3) = (&yarn.shadow, &yarn.l2, &yarn.l3);
+    let s = shadow
+        .values()
+        .iter()
+        .map(|&s| (s.clamp(0.0, 1.0) * 255.0).round() as u8)
+        .collect();
+    let (mean, lobes) = split_l2(l2, LOBE_CHANNELS);
+    let mut out = vec![
+        Tensor::new(
+            format!("{prefix}.S"),
+            Dtype::U8,
+            vec![shadow.nv(), shadow.nu()],
+            s,
+        ),
+        Tensor::new(
+            format!("{prefix}.L2"),
+            Dtype::F16,
+            vec![l2.nv(), l2.nu(), 3],
+            rgb16(&mean),
+        ),
+        Tensor::new(
+            format!("{prefix}.L3"),
+            Dtype::F16,
+            vec![l3.nv(), l3.nu(), 3],
+            rgb16(l3.values()),
+        ),
+    ];
+    if let Some(lobes) = lobes {
+        let mut shape = vec![l2.nv(), l2.nu(), l2.basis().len() - 1];
+        if LOBE_CHANNELS == LobeChannels::PerChannel {
+            shape.push(3);
+        }
+        out.push(Tensor::new(
+            format!("{prefix}.L2_lobes"),
+            Dtype::I8,
+            shape,
+            lobes,
+        ));
+    }
+    out
+}
+
+/// RGB values as f16 bytes.
+fn rgb16(values: &[[f32; 3]]) -> Vec<u8> {
+    values
+        .iter()
+        .flatten()
+        .flat_map(|&x| f16::from_f32(x).to_le_bytes())
+        .collect()
 }
 
 /// Steps of a stored lobe ratio: `c_k / (b_k c_0)` ∈ [−1, 1] as an i8.
@@ -352,10 +353,6 @@ fn l2_basis(bake: &Bake) -> ExitBasis {
         .map_or(ExitBasis::LAMBERTIAN, |y| y.l2.basis())
 }
 
-fn checksum(tensors: &[Tensor]) -> String {
-    crate::tensor_file::checksum(tensors.iter().map(|t| (t.0.as_str(), t.3.as_slice())))
-}
-
 /// Writes `bake` to `path` atomically; returns the file's size in bytes.
 pub fn save(path: &Path, bake: &Bake) -> Result<usize, BakeStoreError> {
     let basis = l2_basis(bake);
@@ -373,15 +370,22 @@ pub fn save(path: &Path, bake: &Bake) -> Result<usize, BakeStoreError> {
             ),
         });
     }
-    let ts = tensors(bake);
+    Ok(tensor_file::write(
+        path,
+        FILE_FORMAT,
+        &metadata(bake),
+        tensors(bake),
+    )?)
+}
+
+/// The bake's own metadata fields (the writer adds the format's).
+fn metadata(bake: &Bake) -> [(&'static str, String); 5] {
     let times: Vec<serde_json::Value> = bake
         .times
         .iter()
         .map(|t| serde_json::json!({ "label": t.label, "sun": t.sun }))
         .collect();
-    let metadata: HashMap<String, String> = [
-        ("format", FORMAT.to_owned()),
-        ("format_version", FORMAT_VERSION.to_string()),
+    [
         ("fingerprint", bake.fingerprint.clone()),
         ("weave", bake.weave.clone()),
         (
@@ -390,208 +394,213 @@ pub fn save(path: &Path, bake: &Bake) -> Result<usize, BakeStoreError> {
         ),
         ("times", serde_json::Value::Array(times).to_string()),
         ("l2_exit_basis", l2_basis(bake).name()),
-        ("checksum", checksum(&ts)),
     ]
-    .into_iter()
-    .map(|(k, v)| (k.to_owned(), v))
-    .collect();
-    let bytes =
-        crate::tensor_file::serialize(&ts, metadata).map_err(|e| BakeStoreError::Foreign {
-            path: path.to_owned(),
-            reason: e.to_string(),
-        })?;
-    crate::io::write_bytes_atomically(path, &bytes).map_err(|source| BakeStoreError::Io {
-        path: path.to_owned(),
-        source,
-    })?;
-    Ok(bytes.len())
 }
 
 /// Reads and checks a bake file.
 pub fn load(path: &Path) -> Result<Bake, BakeStoreError> {
-    let bytes = std::fs::read(path).map_err(|source| BakeStoreError::Io {
-        path: path.to_owned(),
-        source,
-    })?;
-    let foreign = |reason: String| BakeStoreError::Foreign {
-        path: path.to_owned(),
-        reason,
-    };
-    let (_, header) = SafeTensors::read_metadata(&bytes).map_err(|e| foreign(e.to_string()))?;
-    let st = SafeTensors::deserialize(&bytes).map_err(|e| foreign(e.to_string()))?;
-    let meta = header.metadata().clone().unwrap_or_default();
-    let get = |k: &str| {
-        meta.get(k)
-            .cloned()
-            .ok_or_else(|| foreign(format!("no {k} in metadata")))
-    };
-    if get("format")? != FORMAT {
-        return Err(foreign("format is not weavelight.bake".into()));
-    }
-    let version = get("format_version")?;
-    if version != FORMAT_VERSION.to_string() {
-        return Err(foreign(format!(
-            "format version {version}, this build reads {FORMAT_VERSION}"
-        )));
-    }
-    let mut ts: Vec<Tensor> = st
-        .tensors()
-        .into_iter()
-        .map(|(n, v)| (n, v.dtype(), v.shape().to_vec(), v.data().to_vec()))
-        .collect();
-    ts.sort_by(|a, b| a.0.cmp(&b.0));
-    let (stored, computed) = (get("checksum")?, checksum(&ts));
-    if stored != computed {
-        return Err(BakeStoreError::Checksum {
-            path: path.to_owned(),
-            stored,
-            computed,
-        });
-    }
-    let find = |name: &str, dtype: Dtype| -> Result<(&[usize], &[u8]), BakeStoreError> {
-        ts.iter()
-            .find(|t| t.0 == name && t.1 == dtype)
-            .map(|t| (t.2.as_slice(), t.3.as_slice()))
-            .ok_or_else(|| foreign(format!("no {dtype:?} tensor {name}")))
-    };
-    let f64_of = |b: &[u8]| -> Vec<f64> {
-        b.chunks_exact(8)
-            .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
-            .collect()
-    };
-    let params: BakeParams =
-        serde_json::from_str(&get("params")?).map_err(|e| foreign(format!("params: {e}")))?;
-    let times_meta: Vec<serde_json::Value> =
-        serde_json::from_str(&get("times")?).map_err(|e| foreign(format!("times: {e}")))?;
-    let basis_name = get("l2_exit_basis")?;
-    let l2_basis = ExitBasis::from_name(&basis_name)
-        .filter(|b| b.ratio_bounds().is_some())
-        .ok_or_else(|| foreign(format!("unknown l2_exit_basis {basis_name}")))?;
-    let lengths = f64_of(find("yarn_length_mm", Dtype::F64)?.1);
-    let phong = f64_of(find("phong", Dtype::F64)?.1);
-    if phong.len() != 5 * lengths.len() {
-        return Err(foreign(
-            "phong and yarn_length_mm disagree on the yarn count".into(),
-        ));
-    }
-    let repeat = match ts.iter().find(|t| t.0 == "yarn_representative") {
-        None => RepeatClasses::unshared(lengths.len()),
-        Some((_, Dtype::U32, shape, b)) if shape[..] == [lengths.len()] => {
-            let table = b
-                .chunks_exact(4)
-                .map(|c| u32::from_le_bytes(c.try_into().expect("4 bytes")) as usize)
-                .collect();
-            RepeatClasses::from_table(table).ok_or_else(|| {
-                foreign("yarn_representative names a yarn that is not baked".into())
-            })?
-        }
-        Some(_) => {
-            return Err(foreign("yarn_representative is not u32 [yarns]".into()));
-        }
-    };
-    let mut times = Vec::new();
-    for (i, tm) in times_meta.iter().enumerate() {
-        let v3 = |name: &str| -> Result<[f64; 3], BakeStoreError> {
-            let v = f64_of(find(&format!("t{i}.{name}"), Dtype::F64)?.1);
-            v.try_into()
-                .map_err(|_| foreign(format!("t{i}.{name} is not 3 values")))
-        };
-        let to_sun = DVec3::from_array(v3("to_sun")?);
-        let irradiance = v3("irradiance")?;
-        let mut yarns: Vec<YarnLighting> = Vec::new();
-        for (j, &length_mm) in lengths.iter().enumerate() {
-            let p = &phong[5 * j..5 * j + 5];
-            let phong = Phong {
-                kd: [p[0], p[1], p[2]],
-                ks: p[3],
-                exponent: p[4],
-            };
-            let rep = repeat.representative(j);
-            if rep != j {
-                // The tables are the representative's, the surface this yarn's own.
-                let shared = YarnLighting {
-                    length_mm,
-                    phong,
-                    ..yarns[rep].clone()
-                };
-                yarns.push(shared);
-                continue;
-            }
-            let (shape, s) = find(&format!("t{i}.y{j}.S"), Dtype::U8)?;
-            let bad = |e: &dyn std::fmt::Display| foreign(format!("t{i}.y{j}: {e}"));
-            let shadow = ShadowMask::from_values(
-                shape.get(1).copied().unwrap_or(0),
-                shape.first().copied().unwrap_or(0),
-                s.iter().map(|&b| f32::from(b) / 255.0).collect(),
-            )
-            .map_err(|e| bad(&e))?;
-            let grid = |name: &str, basis: ExitBasis| -> Result<RadianceGrid, BakeStoreError> {
-                let (shape, b) = find(&format!("t{i}.y{j}.{name}"), Dtype::F16)?;
-                if shape.len() != 3 || shape[2] != 3 {
-                    return Err(bad(&format!(
-                        "{name} has shape {shape:?}, expected [nv, nu, 3]"
-                    )));
-                }
-                let vals: Vec<f32> = b
-                    .chunks_exact(2)
-                    .map(|c| f16::from_le_bytes([c[0], c[1]]).to_f32())
-                    .collect();
-                let mean: Vec<[f32; 3]> =
-                    vals.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
-                let (lobes, channels) = if basis.len() > 1 {
-                    let (lshape, l) = find(&format!("t{i}.y{j}.{name}_lobes"), Dtype::I8)?;
-                    let cells = [shape[0], shape[1], basis.len() - 1];
-                    // The lobes' last axis tells per-channel ratios from shared ones.
-                    let channels = if lshape == [cells[0], cells[1], cells[2], 3] {
-                        LobeChannels::PerChannel
-                    } else if lshape == cells {
-                        LobeChannels::Shared
-                    } else {
-                        return Err(bad(&format!(
-                            "{name}_lobes has shape {lshape:?}, expected {cells:?} or \
-                             {cells:?} × 3"
-                        )));
-                    };
-                    (Some(l), channels)
-                } else {
-                    (None, LobeChannels::Shared)
-                };
-                let coefficients = join_l2(basis, &mean, lobes, channels);
-                RadianceGrid::with_basis(shape[1], shape[0], basis, coefficients)
-                    .map_err(|e| bad(&e))
-            };
-            yarns.push(YarnLighting {
-                length_mm,
-                phong,
-                shadow,
-                l2: grid("L2", l2_basis)?,
-                l3: grid("L3", ExitBasis::LAMBERTIAN)?,
-            });
-        }
-        times.push(BakedTime {
-            label: tm["label"].as_str().unwrap_or_default().to_owned(),
-            sun: tm["sun"].clone(),
-            lighting: BakedLighting {
-                to_sun,
-                irradiance,
-                yarns,
-            },
-        });
-    }
+    let file = TensorFile::open(path, FILE_FORMAT)?;
+    let header = read_header(&file)?;
+    let surfaces = read_surfaces(&file)?;
+    let repeat = read_repeat(&file, surfaces.len())?;
+    let times = header
+        .times
+        .iter()
+        .enumerate()
+        .map(|(i, entry)| read_time(&file, i, entry, &surfaces, &repeat, header.l2_basis))
+        .collect::<Result<_, _>>()?;
     Ok(Bake {
-        fingerprint: get("fingerprint")?,
-        weave: get("weave")?,
-        params,
+        fingerprint: header.fingerprint,
+        weave: header.weave,
+        params: header.params,
         repeat,
         times,
     })
+}
+
+/// The bake's metadata, beyond the format's own fields.
+struct Header {
+    fingerprint: String,
+    weave: String,
+    params: BakeParams,
+    /// Per sun position, `{label, sun}` as [`save`] wrote it.
+    times: Vec<serde_json::Value>,
+    l2_basis: ExitBasis,
+}
+
+fn read_header(file: &TensorFile) -> Result<Header, TensorFileError> {
+    let basis_name = file.field("l2_exit_basis")?;
+    let l2_basis = ExitBasis::from_name(basis_name)
+        .filter(|b| b.ratio_bounds().is_some())
+        .ok_or_else(|| file.field_error("l2_exit_basis", format!("unknown basis {basis_name}")))?;
+    Ok(Header {
+        fingerprint: file.field("fingerprint")?.to_owned(),
+        weave: file.field("weave")?.to_owned(),
+        params: file.json_field("params")?,
+        times: file.json_field("times")?,
+        l2_basis,
+    })
+}
+
+/// What a yarn has under every sun alike.
+struct YarnSurface {
+    length_mm: f64,
+    phong: Phong,
+}
+
+/// `yarn_length_mm` and `phong`, one per yarn.
+fn read_surfaces(file: &TensorFile) -> Result<Vec<YarnSurface>, TensorFileError> {
+    let lengths = file.tensor("yarn_length_mm", Dtype::F64)?;
+    let &[yarns] = lengths.shape() else {
+        return Err(lengths.shape_error("[yarns]"));
+    };
+    let phong = file.tensor_shaped("phong", Dtype::F64, &[yarns, 5])?.f64s();
+    let surfaces = lengths
+        .f64s()
+        .into_iter()
+        .zip(phong.chunks_exact(5))
+        .map(|(length_mm, p)| YarnSurface {
+            length_mm,
+            phong: Phong {
+                kd: [p[0], p[1], p[2]],
+                ks: p[3],
+                exponent: p[4],
+            },
+        })
+        .collect();
+    Ok(surfaces)
+}
+
+/// Which yarn's tables each yarn uses: `yarn_representative`, or each its own without it.
+fn read_repeat(file: &TensorFile, yarns: usize) -> Result<RepeatClasses, BakeStoreError> {
+    let Some(table) = file.optional_tensor("yarn_representative", Dtype::U32)? else {
+        return Ok(RepeatClasses::unshared(yarns));
+    };
+    let table = table.expect_shape(&[yarns])?.u32s();
+    RepeatClasses::from_table(table.into_iter().map(|r| r as usize).collect())
+        .ok_or_else(|| inconsistent(file, "yarn_representative names a yarn that is not baked"))
+}
+
+/// Sun position `i`: its `times` entry and tensors `t{i}.*`.
+fn read_time(
+    file: &TensorFile,
+    i: usize,
+    entry: &serde_json::Value,
+    surfaces: &[YarnSurface],
+    repeat: &RepeatClasses,
+    l2_basis: ExitBasis,
+) -> Result<BakedTime, BakeStoreError> {
+    let v3 = |name: &str| -> Result<[f64; 3], TensorFileError> {
+        let t = file.tensor_shaped(&format!("t{i}.{name}"), Dtype::F64, &[3])?;
+        Ok(t.f64s().try_into().expect("shape [3]"))
+    };
+    let (to_sun, irradiance) = (DVec3::from_array(v3("to_sun")?), v3("irradiance")?);
+    let mut yarns: Vec<YarnLighting> = Vec::with_capacity(surfaces.len());
+    for (j, surface) in surfaces.iter().enumerate() {
+        let rep = repeat.representative(j);
+        let yarn = if rep == j {
+            read_yarn(file, &format!("t{i}.y{j}"), surface, l2_basis)?
+        } else {
+            // The tables are the representative's, the surface this yarn's own.
+            YarnLighting {
+                length_mm: surface.length_mm,
+                phong: surface.phong,
+                ..yarns[rep].clone()
+            }
+        };
+        yarns.push(yarn);
+    }
+    let sun = serde_json::from_value(entry["sun"].clone())
+        .map_err(|e| file.field_error("times", format!("sun {i}: {e}")))?;
+    Ok(BakedTime {
+        label: entry["label"].as_str().unwrap_or_default().to_owned(),
+        sun,
+        lighting: BakedLighting {
+            to_sun,
+            irradiance,
+            yarns,
+        },
+    })
+}
+
+/// One yarn's tables under one sun (`{prefix}.S`, `.L2`, `.L3`) on its surface.
+fn read_yarn(
+    file: &TensorFile,
+    prefix: &str,
+    surface: &YarnSurface,
+    l2_basis: ExitBasis,
+) -> Result<YarnLighting, BakeStoreError> {
+    let s = file.tensor(&format!("{prefix}.S"), Dtype::U8)?;
+    let &[nv, nu] = s.shape() else {
+        return Err(s.shape_error("[nv, nu]").into());
+    };
+    let values = s.bytes().iter().map(|&b| f32::from(b) / 255.0).collect();
+    let shadow = ShadowMask::from_values(nu, nv, values)
+        .map_err(|e| inconsistent(file, format!("{prefix}.S: {e}")))?;
+    Ok(YarnLighting {
+        length_mm: surface.length_mm,
+        phong: surface.phong,
+        shadow,
+        l2: read_grid(file, &format!("{prefix}.L2"), l2_basis)?,
+        l3: read_grid(file, &format!("{prefix}.L3"), ExitBasis::LAMBERTIAN)?,
+    })
+}
+
+/// A radiance grid: `name` (f16 `[nv, nu, 3]`, the first coefficient) and, on a basis of
+/// more than one function, the other coefficients' ratios `{name}_lobes`.
+fn read_grid(
+    file: &TensorFile,
+    name: &str,
+    basis: ExitBasis,
+) -> Result<RadianceGrid, BakeStoreError> {
+    let t = file.tensor(name, Dtype::F16)?;
+    let &[nv, nu, 3] = t.shape() else {
+        return Err(t.shape_error("[nv, nu, 3]").into());
+    };
+    let values = t.f16s_as_f32();
+    let mean: Vec<[f32; 3]> = values.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+    let (lobes, channels) = if basis.len() > 1 {
+        let (lobes, channels) =
+            read_lobes(file, &format!("{name}_lobes"), [nv, nu, basis.len() - 1])?;
+        (Some(lobes), channels)
+    } else {
+        (None, LobeChannels::Shared)
+    };
+    let coefficients = join_l2(basis, &mean, lobes, channels);
+    RadianceGrid::with_basis(nu, nv, basis, coefficients)
+        .map_err(|e| inconsistent(file, format!("{name}: {e}")))
+}
+
+/// The lobe ratios `name` over `cells`; their last axis tells per-channel ratios from
+/// shared ones.
+fn read_lobes<'a>(
+    file: &'a TensorFile,
+    name: &str,
+    cells: [usize; 3],
+) -> Result<(&'a [u8], LobeChannels), TensorFileError> {
+    let t = file.tensor(name, Dtype::I8)?;
+    let channels = if t.shape() == [cells[0], cells[1], cells[2], 3] {
+        LobeChannels::PerChannel
+    } else if t.shape() == cells {
+        LobeChannels::Shared
+    } else {
+        return Err(t.shape_error(format!("{cells:?} or {cells:?} × 3")));
+    };
+    Ok((t.bytes(), channels))
+}
+
+fn inconsistent(file: &TensorFile, reason: impl Into<String>) -> BakeStoreError {
+    BakeStoreError::Inconsistent {
+        path: file.path().to_owned(),
+        reason: reason.into(),
+    }
 }
 
 /// Reads the bake at `path` and checks it still matches the weave file at `weave`: the same
 /// weave bytes, parameters and suns give the same fingerprint; anything else is refused.
 pub fn load_for_weave(path: &Path, weave: &Path) -> Result<Bake, BakeStoreError> {
     let bake = load(path)?;
-    let bytes = std::fs::read(weave).map_err(|source| BakeStoreError::Io {
+    let bytes = std::fs::read(weave).map_err(|source| BakeStoreError::Weave {
         path: weave.to_owned(),
         source,
     })?;

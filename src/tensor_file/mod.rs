@@ -181,26 +181,11 @@ pub enum TensorFileError {
 }
 
 /// `crc32:xxxxxxxx` of the tensors' names and bytes, in the order given (name order).
-pub fn checksum<'a>(named: impl Iterator<Item = (&'a str, &'a [u8])>) -> String {
+fn checksum<'a>(named: impl Iterator<Item = (&'a str, &'a [u8])>) -> String {
     let mut h = crc32fast::Hasher::new();
     for (name, bytes) in named {
         h.update(name.as_bytes());
         h.update(bytes);
     }
     format!("crc32:{:08x}", h.finalize())
-}
-
-/// The safetensors file of `tensors` (name, dtype, shape, little-endian bytes) with `metadata`.
-pub fn serialize<N: AsRef<str>>(
-    tensors: &[(N, Dtype, Vec<usize>, Vec<u8>)],
-    metadata: std::collections::HashMap<String, String>,
-) -> Result<Vec<u8>, safetensors::SafeTensorError> {
-    let views = tensors
-        .iter()
-        .map(|(name, dtype, shape, bytes)| {
-            safetensors::tensor::TensorView::new(*dtype, shape.clone(), bytes)
-                .map(|view| (name.as_ref(), view))
-        })
-        .collect::<Result<Vec<_>, _>>()?;
-    safetensors::serialize(views, Some(metadata))
 }
