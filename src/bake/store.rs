@@ -30,6 +30,7 @@ use half::f16;
 use std::path::{Path, PathBuf};
 use thiserror::Error;
 
+/// The metadata's `format` of a bake file.
 pub const FORMAT: &str = "weavelight.bake";
 /// 2: L2's exit-direction lobes (`L2_lobes`, `l2_exit_basis`); 1 held a Lambertian L2 only.
 pub const FORMAT_VERSION: u32 = 2;

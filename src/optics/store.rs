@@ -18,6 +18,7 @@ use crate::tensor_file::{self, Dtype, Format, Tensor, TensorFile, TensorFileErro
 use std::path::{Path, PathBuf};
 use thiserror::Error;
 
+/// The metadata's `format` of a F file.
 pub const FORMAT: &str = "weavelight.bssrdf";
 /// 2: F without the unscattered beam, which has its own tensor `unscattered`.
 pub const FORMAT_VERSION: u32 = 2;
