@@ -11,6 +11,7 @@ use std::time::Instant;
 use weavelight::optics::grid::DEFAULT_PHOTONS_PER_DIRECTION;
 use weavelight::optics::store::{self, StoreError};
 use weavelight::optics::{BssrdfGrid, BssrdfParams, GridSpec, Medium};
+use weavelight::tensor_file::TensorFileError;
 use weavelight::timing::seconds_since;
 
 #[derive(Args, Debug)]
@@ -178,7 +179,10 @@ fn reuse(args: &BakeBssrdfArgs, params: &BssrdfParams, quiet: bool) -> bool {
             }
             true
         }
-        Err(e @ (StoreError::ParamsMismatch { .. } | StoreError::Checksum { .. })) => {
+        Err(
+            e @ (StoreError::ParamsMismatch { .. }
+            | StoreError::File(TensorFileError::Checksum { .. })),
+        ) => {
             note(format!("{e}; baking anew"));
             false
         }
