@@ -318,48 +318,100 @@ impl ThreadSet {
     }
 }
 
-/// Heights of the yarn axes at a crossing: `(warp, weft)`, touching.
-fn crossing_heights(warp_over: bool, r_warp: f64, r_weft: f64) -> (f64, f64) {
-    let h = (r_warp + r_weft) / 2.0;
-    if warp_over { (h, -h) } else { (-h, h) }
+/// One yarn set seen along its own yarns: the threads, the threads they cross, and whether
+/// they wrap. The warp and the weft are mirror images of each other (swap the matrix's
+/// indices and which yarn is over), so every per-set computation is written once over this.
+#[derive(Clone, Copy)]
+struct YarnsAlong<'a> {
+    set: YarnSet,
+    /// The threads of this set.
+    yarns: &'a ThreadSet,
+    /// The threads of the other set, which this set's yarns cross in order.
+    crossed: &'a ThreadSet,
+    /// Whether this set's yarns span whole repeats along their length ([`yarn_paths`]).
+    periodic: bool,
+    /// Whether the cloth wraps across this set: its last thread neighbours its first (the
+    /// other set's yarns are periodic).
+    neighbours_wrap: bool,
 }
 
-/// Heights of warp end `j`'s axis at its crossings with every pick, in order.
-fn warp_heights(
-    interlacing: &Interlacing,
-    warp: &ThreadSet,
-    weft: &ThreadSet,
-    j: usize,
-) -> Vec<f64> {
-    (0..weft.len())
-        .map(|i| {
-            crossing_heights(
-                interlacing.warp_over(i, j),
-                warp.radius_mm[j],
-                weft.radius_mm[i],
-            )
-            .0
-        })
-        .collect()
-}
+impl<'a> YarnsAlong<'a> {
+    /// The warp, then the weft.
+    fn both(
+        warp: &'a ThreadSet,
+        weft: &'a ThreadSet,
+        periodic_warp: bool,
+        periodic_weft: bool,
+    ) -> [Self; 2] {
+        [
+            Self {
+                set: YarnSet::Warp,
+                yarns: warp,
+                crossed: weft,
+                periodic: periodic_warp,
+                neighbours_wrap: periodic_weft,
+            },
+            Self {
+                set: YarnSet::Weft,
+                yarns: weft,
+                crossed: warp,
+                periodic: periodic_weft,
+                neighbours_wrap: periodic_warp,
+            },
+        ]
+    }
 
-/// Heights of weft pick `i`'s axis at its crossings with every end, in order.
-fn weft_heights(
-    interlacing: &Interlacing,
-    warp: &ThreadSet,
-    weft: &ThreadSet,
-    i: usize,
-) -> Vec<f64> {
-    (0..warp.len())
-        .map(|j| {
-            crossing_heights(
-                interlacing.warp_over(i, j),
-                warp.radius_mm[j],
-                weft.radius_mm[i],
-            )
-            .1
-        })
-        .collect()
+    /// True when yarn `k` of this set lies over the `c`-th yarn it crosses.
+    fn over(&self, interlacing: &Interlacing, k: usize, c: usize) -> bool {
+        match self.set {
+            YarnSet::Warp => interlacing.warp_over(c, k),
+            YarnSet::Weft => !interlacing.warp_over(k, c),
+        }
+    }
+
+    /// Heights of yarn `k`'s axis at its crossings with every yarn of the other set, in
+    /// order: `±h`, `h` half the sum of the two radii, so that the crossing yarns touch.
+    fn heights(&self, interlacing: &Interlacing, k: usize) -> Vec<f64> {
+        (0..self.crossed.len())
+            .map(|c| {
+                let h = (self.yarns.radius_mm[k] + self.crossed.radius_mm[c]) / 2.0;
+                if self.over(interlacing, k, c) { h } else { -h }
+            })
+            .collect()
+    }
+
+    /// Yarn `k` as the reports name it (`warp end 3`).
+    fn yarn_name(&self, k: usize) -> String {
+        match self.set {
+            YarnSet::Warp => format!("warp end {k}"),
+            YarnSet::Weft => format!("weft pick {k}"),
+        }
+    }
+
+    /// The other set's threads as the reports name them, plural (`picks`).
+    fn crossed_plural(&self) -> &'static str {
+        match self.set {
+            YarnSet::Warp => "picks",
+            YarnSet::Weft => "ends",
+        }
+    }
+
+    /// This set's threads, plural (`warp ends`).
+    fn plural(&self) -> &'static str {
+        match self.set {
+            YarnSet::Warp => "warp ends",
+            YarnSet::Weft => "weft picks",
+        }
+    }
+
+    /// The point at `along` the yarn and height `z` of this set's yarn whose axis lies at
+    /// `across` (warp ends run along x at `y = across`, weft picks along y at `x = across`).
+    fn point(&self, across: f64, along: f64, z: f64) -> DVec3 {
+        match self.set {
+            YarnSet::Warp => DVec3::new(along, across, z),
+            YarnSet::Weft => DVec3::new(across, along, z),
+        }
+    }
 }
 
 /// Points per stretch between neighbouring crossings (besides the crossings themselves) at
@@ -568,42 +620,26 @@ pub fn yarn_paths(
 ) -> Vec<YarnPath> {
     assert_eq!(interlacing.ends(), warp.len(), "one warp thread per end");
     assert_eq!(interlacing.picks(), weft.len(), "one weft thread per pick");
-    let (warp_centres, weft_centres) = (warp.centres_mm(), weft.centres_mm());
-    let (warp_bounds, weft_bounds) = (warp.boundaries_mm(), weft.boundaries_mm());
     let mut yarns = Vec::with_capacity(warp.len() + weft.len());
-    for (j, &y) in warp_centres.iter().enumerate() {
-        let heights = warp_heights(interlacing, warp, weft, j);
-        yarns.push(YarnPath {
-            set: YarnSet::Warp,
-            index: j,
-            radius_mm: warp.radius_mm[j],
-            material: warp.material[j],
-            control_points: path_points(
-                &heights,
-                &weft_bounds,
-                &weft_centres,
-                periodic_warp,
-                |x, z| DVec3::new(x, y, z),
-            ),
-            periodic: periodic_warp,
-        });
-    }
-    for (i, &x) in weft_centres.iter().enumerate() {
-        let heights = weft_heights(interlacing, warp, weft, i);
-        yarns.push(YarnPath {
-            set: YarnSet::Weft,
-            index: i,
-            radius_mm: weft.radius_mm[i],
-            material: weft.material[i],
-            control_points: path_points(
-                &heights,
-                &warp_bounds,
-                &warp_centres,
-                periodic_weft,
-                |y, z| DVec3::new(x, y, z),
-            ),
-            periodic: periodic_weft,
-        });
+    for set in YarnsAlong::both(warp, weft, periodic_warp, periodic_weft) {
+        let (bounds, centres) = (set.crossed.boundaries_mm(), set.crossed.centres_mm());
+        for (k, across) in set.yarns.centres_mm().into_iter().enumerate() {
+            let heights = set.heights(interlacing, k);
+            yarns.push(YarnPath {
+                set: set.set,
+                index: k,
+                radius_mm: set.yarns.radius_mm[k],
+                material: set.yarns.material[k],
+                control_points: path_points(
+                    &heights,
+                    &bounds,
+                    &centres,
+                    set.periodic,
+                    |along, z| set.point(across, along, z),
+                ),
+                periodic: set.periodic,
+            });
+        }
     }
     yarns
 }
@@ -845,102 +881,17 @@ pub fn check(
     periodic_warp: bool,
     periodic_weft: bool,
 ) -> CheckReport {
+    let sets = YarnsAlong::both(warp, weft, periodic_warp, periodic_weft);
     let mut overlaps = DefectTally::new();
-    let mut tight = DefectTally::new();
-    let mut folds = DefectTally::new();
-    for (set, threads, wraps) in [
-        ("warp ends", warp, periodic_weft),
-        ("weft picks", weft, periodic_warp),
-    ] {
-        let n = threads.len();
-        let pairs = if wraps && n > 1 {
-            n
-        } else {
-            n.saturating_sub(1)
-        };
-        for k in 0..pairs {
-            let next = (k + 1) % n;
-            let gap = (threads.spacing_mm[k] + threads.spacing_mm[next]) / 2.0;
-            let radii = threads.radius_mm[k] + threads.radius_mm[next];
-            overlaps.see(gap / radii, || format!("{set} {k} and {next}"));
-        }
+    for set in &sets {
+        see_overlaps(set, &mut overlaps);
     }
-    // Every side change, with the shape its yarn will be given (`yarn_paths` builds the same
-    // stretches), needs its own clearance; shapes repeat, so each is computed once.
-    let (ends, picks) = (warp.len(), weft.len());
-    let mut unit_shapes: HashMap<(u64, u64), (f64, f64)> = HashMap::new();
-    // (clearance, largest |z''| of the unit shape) of a side change.
-    let mut unit_shape = |s: &Stretch| {
-        let (a, b) = s.unit_end_z2();
-        *unit_shapes
-            .entry((a.to_bits(), b.to_bits()))
-            .or_insert_with(|| (side_change_clearance(s), unit_max_z2(s)))
-    };
-    // Scale of the radii at which a yarn of radius `r` bends at FOLD_LIMIT / r on stretch `s`:
-    // `r` and the heights both scale, so `r |z''|` goes with the scale squared.
-    let mut see_fold = |s: &Stretch, r: f64, unit_max: f64, describe: &dyn Fn() -> String| {
-        let max_z2 = if s.changes_sides() {
-            0.5 * (s.from - s.to).abs() * unit_max / (s.length * s.length)
-        } else {
-            (s.to - s.from).abs() * SMOOTHERSTEP_MAX_Z2 / (s.length * s.length)
-        };
-        let bend = r * max_z2;
-        if bend > 0.0 {
-            folds.see((FOLD_LIMIT / bend).sqrt(), describe);
-        }
-    };
-    let (weft_centres, warp_centres) = (weft.centres_mm(), warp.centres_mm());
-    let (weft_width, warp_width) = (
-        weft.spacing_mm.iter().sum::<f64>(),
-        warp.spacing_mm.iter().sum::<f64>(),
-    );
-    let sum = |i: usize, j: usize| warp.radius_mm[j] + weft.radius_mm[i];
-    for j in 0..ends {
-        let heights = warp_heights(interlacing, warp, weft, j);
-        let shapes = stretches(&heights, &weft_centres, weft_width, periodic_warp);
-        for (i, s) in shapes.iter().enumerate() {
-            let next = (i + 1) % picks;
-            let describe = || format!("warp end {j} between picks {i} and {next}");
-            if !s.changes_sides() {
-                see_fold(s, warp.radius_mm[j], 0.0, &describe);
-                continue;
-            }
-            let (factor, unit_max) = unit_shape(s);
-            see_fold(s, warp.radius_mm[j], unit_max, &describe);
-            let need = factor * sum(i, j).max(sum(next, j));
-            tight.see(s.length / need, || {
-                format!(
-                    "warp end {j} between picks {i} and {next} (needs {factor:.3} × sum of radii)"
-                )
-            });
-        }
+    let mut stretches = StretchTallies::new();
+    for set in &sets {
+        stretches.see_set(interlacing, set);
     }
-    for i in 0..picks {
-        let heights = weft_heights(interlacing, warp, weft, i);
-        let shapes = stretches(&heights, &warp_centres, warp_width, periodic_weft);
-        for (j, s) in shapes.iter().enumerate() {
-            let next = (j + 1) % ends;
-            let describe = || format!("weft pick {i} between ends {j} and {next}");
-            if !s.changes_sides() {
-                see_fold(s, weft.radius_mm[i], 0.0, &describe);
-                continue;
-            }
-            let (factor, unit_max) = unit_shape(s);
-            see_fold(s, weft.radius_mm[i], unit_max, &describe);
-            let need = factor * sum(i, j).max(sum(i, next));
-            tight.see(s.length / need, || {
-                format!(
-                    "weft pick {i} between ends {j} and {next} (needs {factor:.3} × sum of radii)"
-                )
-            });
-        }
-    }
-    let unbound_ends = (0..ends)
-        .filter(|&j| (1..picks).all(|i| interlacing.warp_over(i, j) == interlacing.warp_over(0, j)))
-        .collect();
-    let unbound_picks = (0..picks)
-        .filter(|&i| (1..ends).all(|j| interlacing.warp_over(i, j) == interlacing.warp_over(i, 0)))
-        .collect();
+    let [unbound_ends, unbound_picks] = sets.map(|set| unbound(interlacing, &set));
+    let StretchTallies { tight, folds, .. } = stretches;
     let fitting_scale = overlaps
         .min_ratio()
         .min(tight.min_ratio())
@@ -953,6 +904,111 @@ pub fn check(
         unbound_ends,
         unbound_picks,
         fitting_scale,
+    }
+}
+
+/// Tallies every pair of neighbouring threads of `set` (across the wrap too, where the cloth
+/// wraps) by spacing over the sum of their radii.
+fn see_overlaps(set: &YarnsAlong<'_>, overlaps: &mut DefectTally) {
+    let threads = set.yarns;
+    let n = threads.len();
+    let pairs = if set.neighbours_wrap && n > 1 {
+        n
+    } else {
+        n.saturating_sub(1)
+    };
+    for k in 0..pairs {
+        let next = (k + 1) % n;
+        let gap = (threads.spacing_mm[k] + threads.spacing_mm[next]) / 2.0;
+        let radii = threads.radius_mm[k] + threads.radius_mm[next];
+        overlaps.see(gap / radii, || format!("{} {k} and {next}", set.plural()));
+    }
+}
+
+/// The yarns of `set` that lie on one side of every yarn they cross: not held.
+fn unbound(interlacing: &Interlacing, set: &YarnsAlong<'_>) -> Vec<usize> {
+    (0..set.yarns.len())
+        .filter(|&k| {
+            (1..set.crossed.len())
+                .all(|c| set.over(interlacing, k, c) == set.over(interlacing, k, 0))
+        })
+        .collect()
+}
+
+/// The tight side changes and the folds along the yarns, over both sets.
+struct StretchTallies {
+    tight: DefectTally,
+    folds: DefectTally,
+    /// (clearance, largest |z''| of the unit shape) of a side change, by its unit shape's end
+    /// curvatures: shapes repeat, so each is computed once.
+    unit_shapes: HashMap<(u64, u64), (f64, f64)>,
+}
+
+impl StretchTallies {
+    fn new() -> Self {
+        Self {
+            tight: DefectTally::new(),
+            folds: DefectTally::new(),
+            unit_shapes: HashMap::new(),
+        }
+    }
+
+    /// Every stretch of every yarn of `set`, with the shape its yarn will be given
+    /// (`yarn_paths` builds the same stretches): each side change needs its own clearance,
+    /// and no stretch may fold its tube.
+    fn see_set(&mut self, interlacing: &Interlacing, set: &YarnsAlong<'_>) {
+        let (yarns, crossed) = (set.yarns, set.crossed);
+        let centres = crossed.centres_mm();
+        let width = crossed.spacing_mm.iter().sum::<f64>();
+        let sum = |k: usize, c: usize| yarns.radius_mm[k] + crossed.radius_mm[c];
+        for k in 0..yarns.len() {
+            let heights = set.heights(interlacing, k);
+            let shapes = stretches(&heights, &centres, width, set.periodic);
+            let radius = yarns.radius_mm[k];
+            for (c, s) in shapes.iter().enumerate() {
+                let next = (c + 1) % crossed.len();
+                let describe = || {
+                    format!(
+                        "{} between {} {c} and {next}",
+                        set.yarn_name(k),
+                        set.crossed_plural()
+                    )
+                };
+                if !s.changes_sides() {
+                    self.see_fold(s, radius, 0.0, &describe);
+                    continue;
+                }
+                let (factor, unit_max) = self.unit_shape(s);
+                self.see_fold(s, radius, unit_max, &describe);
+                let need = factor * sum(k, c).max(sum(k, next));
+                self.tight.see(s.length / need, || {
+                    format!("{} (needs {factor:.3} × sum of radii)", describe())
+                });
+            }
+        }
+    }
+
+    /// (clearance, largest |z''| of the unit shape) of the side change `s`.
+    fn unit_shape(&mut self, s: &Stretch) -> (f64, f64) {
+        let (a, b) = s.unit_end_z2();
+        *self
+            .unit_shapes
+            .entry((a.to_bits(), b.to_bits()))
+            .or_insert_with(|| (side_change_clearance(s), unit_max_z2(s)))
+    }
+
+    /// Tallies the scale of the radii at which a yarn of radius `r` bends at FOLD_LIMIT / r on
+    /// stretch `s`: `r` and the heights both scale, so `r |z''|` goes with the scale squared.
+    fn see_fold(&mut self, s: &Stretch, r: f64, unit_max: f64, describe: &dyn Fn() -> String) {
+        let max_z2 = if s.changes_sides() {
+            0.5 * (s.from - s.to).abs() * unit_max / (s.length * s.length)
+        } else {
+            (s.to - s.from).abs() * SMOOTHERSTEP_MAX_Z2 / (s.length * s.length)
+        };
+        let bend = r * max_z2;
+        if bend > 0.0 {
+            self.folds.see((FOLD_LIMIT / bend).sqrt(), describe);
+        }
     }
 }
 
