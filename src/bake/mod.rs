@@ -305,63 +305,13 @@ pub fn bake_weaves(
         .collect::<Result<_, _>>()?;
     total.prepare_s = seconds(t);
 
-    // One F per distinct (medium, radius) over all weaves, keyed by its full parameters.
     let t = Instant::now();
-    let mut keys: Vec<(String, BssrdfParams)> = Vec::new();
-    let mut users: Vec<Vec<String>> = Vec::new();
-    // F index of every yarn of every weave.
-    let mut f_of_yarn: Vec<Vec<usize>> = Vec::with_capacity(prepared.len());
-    for p in &prepared {
-        let mut of_yarn = Vec::with_capacity(p.geometry.yarns().len());
-        for y in p.geometry.yarns() {
-            let m = &p.fabric.materials[y.material()];
-            let mut bssrdf = BssrdfParams {
-                photons_per_direction: params.photons_per_direction,
-                ..BssrdfParams::for_material(m, y.radius()).map_err(|source| BakeError::Medium {
-                    name: m.name.clone(),
-                    source,
-                })?
-            };
-            if let Some([theta_l, phi_l]) = params.incident_cells {
-                bssrdf.grid.theta_l = theta_l;
-                bssrdf.grid.phi_l = phi_l;
-            }
-            let key = serde_json::to_string(&bssrdf).expect("params serialise");
-            let user = format!("{}:{}", stem(p.path), m.name);
-            let i = match keys.iter().position(|(k, _)| *k == key) {
-                Some(i) => i,
-                None => {
-                    keys.push((key, bssrdf));
-                    users.push(Vec::new());
-                    keys.len() - 1
-                }
-            };
-            if !users[i].contains(&user) {
-                users[i].push(user);
-            }
-            of_yarn.push(i);
-        }
-        f_of_yarn.push(of_yarn);
-    }
-    let mut fs: Vec<BssrdfGrid> = Vec::with_capacity(keys.len());
-    let mut reports = Vec::with_capacity(keys.len());
-    for ((_, bssrdf), materials) in keys.iter().zip(users) {
-        let (f, cached) = cached_bssrdf(bssrdf, cache_dir).map_err(|source| BakeError::Bssrdf {
-            name: materials.join(", "),
-            source,
-        })?;
-        progress(Stage::Bssrdf { cached });
-        reports.push(BssrdfReport {
-            materials,
-            cached,
-            exit_anisotropy: crate::light::subsurface::exit_anisotropy(&f),
-        });
-        fs.push(f);
-    }
+    let distinct = DistinctBssrdfs::of(&prepared, params)?;
+    let (fs, reports) = distinct.load_or_bake(cache_dir, progress)?;
     total.bssrdf_s = seconds(t);
 
     let mut baked = Vec::with_capacity(prepared.len());
-    for (p, f_of_yarn) in prepared.iter().zip(&f_of_yarn) {
+    for (p, f_of_yarn) in prepared.iter().zip(&distinct.of_yarn) {
         let weave = light_weave(p, &fs, f_of_yarn, suns, params, progress)?;
         total.add(&StageSeconds {
             prepare_s: 0.0,
@@ -381,6 +331,88 @@ pub fn bake_weaves(
         bssrdf: reports,
         seconds: total,
     })
+}
+
+/// The distinct F of a bake run: one per distinct (medium, radius) over all weaves, keyed by
+/// its full parameters (the same material parameters give the same F).
+struct DistinctBssrdfs {
+    /// Each F's parameters and the materials that use it (`weave-file-stem:material`).
+    params: Vec<(BssrdfParams, Vec<String>)>,
+    /// Index into `params` of every yarn of every weave.
+    of_yarn: Vec<Vec<usize>>,
+}
+
+impl DistinctBssrdfs {
+    /// The F every yarn of every weave of `prepared` needs under `params`.
+    fn of(prepared: &[Prepared<'_>], params: &BakeParams) -> Result<Self, BakeError> {
+        let mut keys: Vec<String> = Vec::new();
+        let mut distinct: Vec<(BssrdfParams, Vec<String>)> = Vec::new();
+        let mut of_yarn = Vec::with_capacity(prepared.len());
+        for p in prepared {
+            let mut of_weave = Vec::with_capacity(p.geometry.yarns().len());
+            for y in p.geometry.yarns() {
+                let m = &p.fabric.materials[y.material()];
+                let mut bssrdf = BssrdfParams {
+                    photons_per_direction: params.photons_per_direction,
+                    ..BssrdfParams::for_material(m, y.radius()).map_err(|source| {
+                        BakeError::Medium {
+                            name: m.name.clone(),
+                            source,
+                        }
+                    })?
+                };
+                if let Some([theta_l, phi_l]) = params.incident_cells {
+                    bssrdf.grid.theta_l = theta_l;
+                    bssrdf.grid.phi_l = phi_l;
+                }
+                let key = serde_json::to_string(&bssrdf).expect("params serialise");
+                let user = format!("{}:{}", stem(p.path), m.name);
+                let i = match keys.iter().position(|k| *k == key) {
+                    Some(i) => i,
+                    None => {
+                        keys.push(key);
+                        distinct.push((bssrdf, Vec::new()));
+                        keys.len() - 1
+                    }
+                };
+                let users = &mut distinct[i].1;
+                if !users.contains(&user) {
+                    users.push(user);
+                }
+                of_weave.push(i);
+            }
+            of_yarn.push(of_weave);
+        }
+        Ok(Self {
+            params: distinct,
+            of_yarn,
+        })
+    }
+
+    /// Every distinct F, read from `cache_dir` or baked, in order, with its report.
+    fn load_or_bake(
+        &self,
+        cache_dir: Option<&Path>,
+        progress: &(dyn Fn(Stage) + Sync),
+    ) -> Result<(Vec<BssrdfGrid>, Vec<BssrdfReport>), BakeError> {
+        let mut fs: Vec<BssrdfGrid> = Vec::with_capacity(self.params.len());
+        let mut reports = Vec::with_capacity(self.params.len());
+        for (bssrdf, materials) in &self.params {
+            let (f, cached) =
+                cached_bssrdf(bssrdf, cache_dir).map_err(|source| BakeError::Bssrdf {
+                    name: materials.join(", "),
+                    source,
+                })?;
+            progress(Stage::Bssrdf { cached });
+            reports.push(BssrdfReport {
+                materials: materials.clone(),
+                cached,
+                exit_anisotropy: crate::light::subsurface::exit_anisotropy(&f),
+            });
+            fs.push(f);
+        }
+        Ok((fs, reports))
+    }
 }
 
 fn check_params(
@@ -457,7 +489,8 @@ fn prepare<'p>(path: &'p Path, params: &BakeParams) -> Result<Prepared<'p>, Bake
     })
 }
 
-/// The lighting of one prepared weave under every sun position.
+/// The lighting of one prepared weave under every sun position: its repeat classes, its L2
+/// kernels, then one [`WeaveLighting::light_sun`] per sun.
 fn light_weave(
     p: &Prepared<'_>,
     fs: &[BssrdfGrid],
@@ -466,83 +499,172 @@ fn light_weave(
     params: &BakeParams,
     progress: &(dyn Fn(Stage) + Sync),
 ) -> Result<Baked, BakeError> {
-    let geometry = &p.geometry;
-    let yarn_count = geometry.yarns().len();
     let mut secs = StageSeconds {
         prepare_s: p.prepare_s,
         ..StageSeconds::default()
     };
 
     let t = Instant::now();
-    let reach = params.share_repeat.then(|| {
-        params.repeat_reach_mm.unwrap_or_else(|| {
-            let (lo, hi) = geometry.bounds();
-            let lowest = suns
-                .iter()
-                .map(|s| s.sun.apparent_elevation_deg)
-                .fold(f64::INFINITY, f64::min);
-            repeat::default_reach_mm(f64::from(hi.z - lo.z), lowest)
-        })
-    });
+    let reach = params
+        .share_repeat
+        .then(|| repeat_reach_mm(params, &p.geometry, suns));
     let classes = match reach {
         Some(reach) => RepeatClasses::detect(&p.fabric, reach),
-        None => RepeatClasses::unshared(yarn_count),
+        None => RepeatClasses::unshared(p.geometry.yarns().len()),
     };
-    let baked_yarns: Vec<usize> = (0..yarn_count)
-        .filter(|&y| classes.is_representative(y))
-        .collect();
     secs.repeat_s = seconds(t);
 
-    // One kernel per distinct (F, yarn length): yarns of one material and length share it.
     let t = Instant::now();
-    let mut kernel_keys: Vec<(usize, u64)> = geometry
-        .yarns()
-        .iter()
-        .zip(f_of_yarn)
-        .map(|(y, &f)| (f, y.length().to_bits()))
-        .collect();
-    kernel_keys.sort_unstable();
-    kernel_keys.dedup();
-    let kernels: Vec<SubsurfaceKernel> = kernel_keys
-        .par_iter()
-        .map(|&(f, length)| SubsurfaceKernel::new(&fs[f], f64::from_bits(length)))
-        .collect();
-    let kernel_of: Vec<&SubsurfaceKernel> = geometry
-        .yarns()
-        .iter()
-        .zip(f_of_yarn)
-        .map(|(y, &f)| {
-            let i = kernel_keys
-                .binary_search(&(f, y.length().to_bits()))
-                .expect("every key has a kernel");
-            &kernels[i]
-        })
-        .collect();
+    let kernels = YarnKernels::new(&p.geometry, fs, f_of_yarn);
     secs.kernels_s = seconds(t);
-    let phongs: Vec<Phong> = geometry
-        .yarns()
-        .iter()
-        .map(|y| Phong::from_material(&p.fabric.materials[y.material()]))
-        .collect();
 
+    let lighting = WeaveLighting::new(p, &classes, &kernels, params);
     let mut times = Vec::with_capacity(suns.len());
     for s in suns {
+        times.push(lighting.light_sun(s, &mut secs)?);
+        progress(Stage::SunPosition);
+    }
+    let baked_yarns = lighting.baked_yarns.len();
+    Ok(Baked {
+        bake: store::Bake {
+            fingerprint: fingerprint(&p.bytes, params, suns),
+            weave: p.path.display().to_string(),
+            params: params.clone(),
+            repeat: classes,
+            times,
+        },
+        baked_yarns,
+        repeat_reach_mm: reach,
+        seconds: secs,
+    })
+}
+
+/// How far the repeat classes look around each yarn, mm: [`BakeParams::repeat_reach_mm`], or
+/// [`repeat::default_reach_mm`] of the fabric's thickness and the lowest of `suns`.
+fn repeat_reach_mm(params: &BakeParams, geometry: &FabricGeometry, suns: &[SunPosition]) -> f64 {
+    params.repeat_reach_mm.unwrap_or_else(|| {
+        let (lo, hi) = geometry.bounds();
+        let lowest = suns
+            .iter()
+            .map(|s| s.sun.apparent_elevation_deg)
+            .fold(f64::INFINITY, f64::min);
+        repeat::default_reach_mm(f64::from(hi.z - lo.z), lowest)
+    })
+}
+
+/// The L2 kernels of one weave: one per distinct (F, yarn length), since yarns of one
+/// material and length share it, and which one each yarn uses.
+struct YarnKernels {
+    kernels: Vec<SubsurfaceKernel>,
+    /// Index into `kernels`, per yarn of the geometry.
+    of_yarn: Vec<usize>,
+}
+
+impl YarnKernels {
+    /// The kernels of `geometry`'s yarns, yarn `y` using F `fs[f_of_yarn[y]]`.
+    fn new(geometry: &FabricGeometry, fs: &[BssrdfGrid], f_of_yarn: &[usize]) -> Self {
+        let mut keys: Vec<(usize, u64)> = geometry
+            .yarns()
+            .iter()
+            .zip(f_of_yarn)
+            .map(|(y, &f)| (f, y.length().to_bits()))
+            .collect();
+        keys.sort_unstable();
+        keys.dedup();
+        let kernels = keys
+            .par_iter()
+            .map(|&(f, length)| SubsurfaceKernel::new(&fs[f], f64::from_bits(length)))
+            .collect();
+        let of_yarn = geometry
+            .yarns()
+            .iter()
+            .zip(f_of_yarn)
+            .map(|(y, &f)| {
+                keys.binary_search(&(f, y.length().to_bits()))
+                    .expect("every key has a kernel")
+            })
+            .collect();
+        Self { kernels, of_yarn }
+    }
+
+    /// The kernel of yarn `y`.
+    fn of(&self, y: usize) -> &SubsurfaceKernel {
+        &self.kernels[self.of_yarn[y]]
+    }
+}
+
+/// What lighting one weave under one sun needs that does not depend on the sun.
+struct WeaveLighting<'a> {
+    p: &'a Prepared<'a>,
+    kernels: &'a YarnKernels,
+    params: &'a BakeParams,
+    /// The yarns whose tables are computed: the representatives of their classes.
+    baked_yarns: Vec<usize>,
+    /// Where yarn `y`'s tables are among `baked_yarns`' (its representative's position).
+    table_of: Vec<usize>,
+    phongs: Vec<Phong>,
+}
+
+impl<'a> WeaveLighting<'a> {
+    fn new(
+        p: &'a Prepared<'a>,
+        classes: &RepeatClasses,
+        kernels: &'a YarnKernels,
+        params: &'a BakeParams,
+    ) -> Self {
+        let yarn_count = p.geometry.yarns().len();
+        let baked_yarns: Vec<usize> = (0..yarn_count)
+            .filter(|&y| classes.is_representative(y))
+            .collect();
+        let mut slot = vec![usize::MAX; yarn_count];
+        for (i, &y) in baked_yarns.iter().enumerate() {
+            slot[y] = i;
+        }
+        let table_of = (0..yarn_count)
+            .map(|y| slot[classes.representative(y)])
+            .collect();
+        let phongs = p
+            .geometry
+            .yarns()
+            .iter()
+            .map(|y| Phong::from_material(&p.fabric.materials[y.material()]))
+            .collect();
+        Self {
+            p,
+            kernels,
+            params,
+            baked_yarns,
+            table_of,
+            phongs,
+        }
+    }
+
+    /// Every yarn's S, L2 and L3 under the sun position `s` (the representatives computed,
+    /// the others sharing their tables); each stage's time added to `secs`.
+    fn light_sun(
+        &self,
+        s: &SunPosition,
+        secs: &mut StageSeconds,
+    ) -> Result<store::BakedTime, BakeError> {
+        let (geometry, backend) = (&self.p.geometry, self.p.backend.as_ref());
         let to_sun = s.sun.direction();
         let irradiance = s.sun.rgb;
 
         let t = Instant::now();
-        let masks: Vec<ShadowMask> = baked_yarns
+        let masks: Vec<ShadowMask> = self
+            .baked_yarns
             .iter()
-            .map(|&y| ShadowMask::compute(geometry, p.backend.as_ref(), y, to_sun, p.tau))
+            .map(|&y| ShadowMask::compute(geometry, backend, y, to_sun, self.p.tau))
             .collect::<Result<_, _>>()?;
         secs.shadow_s += seconds(t);
 
         let t = Instant::now();
-        let l2: Vec<_> = baked_yarns
+        let l2: Vec<_> = self
+            .baked_yarns
             .par_iter()
             .zip(&masks)
             .map(|(&y, mask)| {
-                let k = kernel_of[y];
+                let k = self.kernels.of(y);
                 store::as_stored(&k.gather(&k.sun_power(
                     &geometry.yarns()[y],
                     mask,
@@ -553,50 +675,23 @@ fn light_weave(
             .collect();
         secs.l2_s += seconds(t);
 
-        // Tables of yarn `y`: its representative's, at position `slot[rep]` of `baked_yarns`.
-        let mut slot = vec![usize::MAX; yarn_count];
-        for (i, &y) in baked_yarns.iter().enumerate() {
-            slot[y] = i;
-        }
-        let table = |y: usize| slot[classes.representative(y)];
-
         let t = Instant::now();
-        let lit: Vec<LitYarn<'_>> = (0..yarn_count)
-            .map(|y| LitYarn {
-                phong: phongs[y],
-                shadow: &masks[table(y)],
-                kernel: kernel_of[y],
-                l2: &l2[table(y)],
-            })
-            .collect();
-        // No L3 rays asked: the chart's "L3 off" point (a bake without inter-reflection).
-        let l3 = if params.interreflection.rays_per_cell == 0 {
-            l2.iter()
-                .map(|g| RadianceGrid::zeros(g.nu(), g.nv()))
-                .collect()
-        } else {
-            interreflection::one_bounce_of(
-                geometry,
-                p.backend.as_ref(),
-                &lit,
-                &baked_yarns,
-                to_sun,
-                irradiance,
-                &params.interreflection,
-            )
-        };
+        let l3 = self.interreflection(&masks, &l2, to_sun, irradiance);
         secs.l3_s += seconds(t);
 
-        let yarns = (0..yarn_count)
-            .map(|y| YarnLighting {
-                length_mm: geometry.yarns()[y].length(),
-                phong: phongs[y],
-                shadow: masks[table(y)].clone(),
-                l2: l2[table(y)].clone(),
-                l3: l3[table(y)].clone(),
+        let yarns = (0..geometry.yarns().len())
+            .map(|y| {
+                let table = self.table_of[y];
+                YarnLighting {
+                    length_mm: geometry.yarns()[y].length(),
+                    phong: self.phongs[y],
+                    shadow: masks[table].clone(),
+                    l2: l2[table].clone(),
+                    l3: l3[table].clone(),
+                }
             })
             .collect();
-        times.push(store::BakedTime {
+        Ok(store::BakedTime {
             label: s.label.clone(),
             sun: serde_json::to_value(s).expect("sun serialises"),
             lighting: BakedLighting {
@@ -604,21 +699,43 @@ fn light_weave(
                 irradiance,
                 yarns,
             },
-        });
-        progress(Stage::SunPosition);
+        })
     }
-    Ok(Baked {
-        bake: store::Bake {
-            fingerprint: fingerprint(&p.bytes, params, suns),
-            weave: p.path.display().to_string(),
-            params: params.clone(),
-            repeat: classes,
-            times,
-        },
-        baked_yarns: baked_yarns.len(),
-        repeat_reach_mm: reach,
-        seconds: secs,
-    })
+
+    /// L3 of the baked yarns, one per entry of `masks` and `l2` (theirs): one bounce of
+    /// every yarn's L1 + L2, zero when the bake asks for no L3 rays.
+    fn interreflection(
+        &self,
+        masks: &[ShadowMask],
+        l2: &[RadianceGrid],
+        to_sun: glam::DVec3,
+        irradiance: [f64; 3],
+    ) -> Vec<RadianceGrid> {
+        // No L3 rays asked: the chart's "L3 off" point (a bake without inter-reflection).
+        if self.params.interreflection.rays_per_cell == 0 {
+            return l2
+                .iter()
+                .map(|g| RadianceGrid::zeros(g.nu(), g.nv()))
+                .collect();
+        }
+        let lit: Vec<LitYarn<'_>> = (0..self.p.geometry.yarns().len())
+            .map(|y| LitYarn {
+                phong: self.phongs[y],
+                shadow: &masks[self.table_of[y]],
+                kernel: self.kernels.of(y),
+                l2: &l2[self.table_of[y]],
+            })
+            .collect();
+        interreflection::one_bounce_of(
+            &self.p.geometry,
+            self.p.backend.as_ref(),
+            &lit,
+            &self.baked_yarns,
+            to_sun,
+            irradiance,
+            &self.params.interreflection,
+        )
+    }
 }
 
 fn seconds(since: Instant) -> f64 {
