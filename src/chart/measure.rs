@@ -1,18 +1,18 @@
-//! What a chart point measures: the image's error against the reference, with the noise
-//! floor the reference's own standard error puts under it; the bytes of the model; the
+//! What a chart point measures: the image's error against the truth image, with the noise
+//! floor the truth's own standard error puts under it; the bytes of the model; the
 //! process's peak resident memory.
 //!
 //! # Errors (over the fabric's pixels)
 //!
-//! The fabric's pixels are those whose reference `yarn_id.Y` is ≥ 0 (the pixel's first sample
+//! The fabric's pixels are those whose truth `yarn_id.Y` is ≥ 0 (the pixel's first sample
 //! sees a yarn); the black background would only dilute the errors. With `I` the image, `R`
-//! the reference and `σ²` the variance of the reference's pixel mean, summed over the fabric's
+//! the truth and `σ²` the variance of the truth's pixel mean, summed over the fabric's
 //! pixels and the three channels:
 //!
-//! - relative RMSE `e = √(Σ (I − R)² / Σ R²)`. The reference's noise adds `Σ σ²` to the
+//! - relative RMSE `e = √(Σ (I − R)² / Σ R²)`. The truth's noise adds `Σ σ²` to the
 //!   numerator in expectation, so `e_floor = √(Σ σ² / Σ R²)` is the error of a perfect image,
 //!   and `√(e² − e_floor²)` (`excess`) the image's own error. An error is *resolved* when its
-//!   excess exceeds the floor (`e² > 2 e_floor²`); below that the reference cannot tell it
+//!   excess exceeds the floor (`e² > 2 e_floor²`); below that the truth cannot tell it
 //!   from noise.
 //! - mean-colour error `m = |Ī − R̄| / |R̄|` (RGB vectors of the means over the fabric's
 //!   pixels): the colour a viewer sees from afar. Its floor is the standard error of `R̄`
@@ -22,7 +22,7 @@ use crate::geometry::YarnTube;
 use crate::render::image::LinearImage;
 use serde::Serialize;
 
-/// The reference an image is compared with: its pixels, the variance of each pixel's mean,
+/// The truth an image is compared with (the reference renderer's image, [`super::truth`]): its pixels, the variance of each pixel's mean,
 /// and which pixels are fabric.
 pub struct Truth<'a> {
     image: &'a LinearImage,
@@ -36,7 +36,7 @@ impl<'a> Truth<'a> {
         assert_eq!(
             variance.len(),
             image.rgb().len(),
-            "one variance per reference pixel"
+            "one variance per truth pixel"
         );
         let fabric = match image.channel("yarn_id.Y") {
             Some(ids) => ids.iter().map(|&id| id >= 0.0).collect(),
@@ -59,12 +59,12 @@ impl<'a> Truth<'a> {
         self.fabric.iter().filter(|&&f| f).count()
     }
 
-    /// The errors of `image` (same size as the reference) against this reference.
+    /// The errors of `image` (same size as the truth) against it.
     pub fn compare(&self, image: &LinearImage) -> Accuracy {
         assert_eq!(
             (image.width(), image.height()),
             (self.image.width(), self.image.height()),
-            "image and reference differ in size"
+            "image and truth differ in size"
         );
         let (mut diff2, mut ref2, mut var) = (0.0f64, 0.0f64, 0.0f64);
         let (mut sum_i, mut sum_r, mut sum_var) = ([0.0f64; 3], [0.0f64; 3], [0.0f64; 3]);
@@ -102,29 +102,29 @@ impl<'a> Truth<'a> {
     }
 }
 
-/// An image's errors against the reference (module docs for the definitions).
+/// An image's errors against the truth (module docs for the definitions).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Accuracy {
     pub fabric_pixels: usize,
     pub rel_rmse: f64,
-    /// The relative RMSE a perfect image would show: the reference's own noise.
+    /// The relative RMSE a perfect image would show: the truth's own noise.
     pub rel_rmse_floor: f64,
     pub mean_colour_error: f64,
-    /// Standard error of the reference's mean colour, relative to it.
+    /// Standard error of the truth's mean colour, relative to it.
     pub mean_colour_floor: f64,
     /// The image's mean colour over the fabric's pixels, linear RGB, W/(m² sr).
     pub mean_rgb: [f64; 3],
 }
 
 impl Accuracy {
-    /// The image's own relative RMSE, the reference's noise taken out (0 when within it).
+    /// The image's own relative RMSE, the truth's noise taken out (0 when within it).
     pub fn rel_rmse_excess(&self) -> f64 {
         (self.rel_rmse.powi(2) - self.rel_rmse_floor.powi(2))
             .max(0.0)
             .sqrt()
     }
 
-    /// True when the RMSE stands out of the reference's noise (its excess exceeds the floor).
+    /// True when the RMSE stands out of the truth's noise (its excess exceeds the floor).
     pub fn rel_rmse_resolved(&self) -> bool {
         self.rel_rmse.powi(2) > 2.0 * self.rel_rmse_floor.powi(2)
     }
@@ -188,12 +188,12 @@ mod tests {
 
     #[test]
     fn errors_count_fabric_pixels_only_and_match_hand_values() {
-        let reference = image(
+        let truth_image = image(
             vec![[1.0, 2.0, 2.0], [0.0; 3], [3.0, 0.0, 4.0]],
             vec![0.0, -1.0, 1.0],
         );
         let variance = vec![[0.01; 3], [9.0; 3], [0.01; 3]];
-        let truth = Truth::new(&reference, &variance);
+        let truth = Truth::new(&truth_image, &variance);
         assert_eq!(truth.fabric_pixels(), 2);
         // The background pixel differs hugely and must not count.
         let test = image(
@@ -213,10 +213,10 @@ mod tests {
     }
 
     #[test]
-    fn the_reference_against_itself_has_no_error_and_is_unresolved() {
-        let reference = image(vec![[1.0, 1.0, 1.0], [2.0, 1.0, 0.5]], vec![0.0, 0.0]);
+    fn the_truth_against_itself_has_no_error_and_is_unresolved() {
+        let truth_image = image(vec![[1.0, 1.0, 1.0], [2.0, 1.0, 0.5]], vec![0.0, 0.0]);
         let variance = vec![[0.1; 3]; 2];
-        let a = Truth::new(&reference, &variance).compare(&reference);
+        let a = Truth::new(&truth_image, &variance).compare(&truth_image);
         assert_eq!((a.rel_rmse, a.mean_colour_error), (0.0, 0.0));
         assert!(!a.rel_rmse_resolved() && !a.mean_colour_resolved());
         assert_eq!(a.rel_rmse_excess(), 0.0);

@@ -1,21 +1,22 @@
 //! `weavelight chart`: every approximation of the baked method as a point of error against
-//! time, measured against the volumetric reference it approximates (issue 6).
+//! time, measured against the truth it approximates: the reference renderer's (volumetric path
+//! tracing) image at high spp.
 //!
-//! A run ([`run`]) renders one scene ([`scene::ChartScene`]): the reference once at high spp
-//! (cached on disk, [`reference`]), then each point of each sweep ([`sweep`]) as a baked render
-//! whose wall time, memory and error against the reference ([`measure`]) it records; the
-//! reference's own convergence (low-spp references against the high-spp one) is one more
-//! curve, and F's error against photons ([`bssrdf`]) its own chart. Results go to
-//! `chart.csv` and `bssrdf.csv` and to log–log charts ([`plot`]) as PNG and SVG.
+//! A run ([`run`]) renders one scene ([`scene::ChartScene`]): the truth once (cached on disk,
+//! [`truth`]), then each point of each sweep ([`sweep`]) as a baked render whose wall time,
+//! memory and error against the truth ([`measure`]) it records; the reference renderer's own
+//! convergence (low-spp renders against the truth) is one more curve, and F's error against
+//! photons ([`bssrdf`]) its own chart. Results go to `chart.csv` and `bssrdf.csv` and to
+//! log–log charts ([`plot`]) as PNG and SVG.
 //!
 //! Points with the same bake (the default appears in several sweeps) are measured once.
 
 pub mod bssrdf;
 pub mod measure;
 pub mod plot;
-pub mod reference;
 pub mod scene;
 pub mod sweep;
+pub mod truth;
 
 use crate::bake::{BakeError, BakeParams};
 use crate::light::sun::SunParams;
@@ -26,7 +27,7 @@ use scene::{ChartScene, ModelBytes};
 use serde::Serialize;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
-use sweep::{Plan, Sweep};
+use sweep::{Plan, PointSpec, Sweep};
 use thiserror::Error;
 
 #[derive(Debug, Error)]
@@ -72,9 +73,9 @@ pub struct ChartOptions {
     pub sun: SunParams,
     pub view: View,
     pub plan: Plan,
-    /// Seed of the baked images' sub-pixel pattern, L3, the reference and F's sweep.
+    /// Seed of the baked images' sub-pixel pattern, L3, the truth image and F's sweep.
     pub seed: u64,
-    /// Directory for the CSV files, the charts and the cached reference.
+    /// Directory for the CSV files, the charts and the cached truth image.
     pub out: PathBuf,
 }
 
@@ -96,22 +97,23 @@ pub struct PointResult {
     pub bake_s: f64,
     pub render_s: f64,
     pub model_bytes: ModelBytes,
-    /// Peak resident memory of the whole process while the point ran (the reference image
-    /// and the chart's own data included), bytes.
+    /// Peak resident memory of the whole process while the point ran (the truth image and the
+    /// chart's own data included), bytes.
     pub peak_rss_bytes: Option<u64>,
     pub accuracy: Accuracy,
     /// The knee of its curve (see [`knee`]).
     pub is_knee: bool,
-    /// Time the reference needs for the same relative RMSE (from its convergence curve), s.
+    /// Time the reference renderer needs for the same relative RMSE (from its convergence
+    /// curve), s.
     pub reference_s_same_error: Option<f64>,
 }
 
-/// The high-spp reference of a run.
+/// The truth image of a run: the reference renderer's at high spp.
 #[derive(Clone, Debug, Serialize)]
-pub struct ReferenceSummary {
+pub struct TruthSummary {
     pub spp: usize,
     pub seconds: f64,
-    pub cache: reference::CacheState,
+    pub cache: truth::CacheState,
     pub cache_file: PathBuf,
     pub fabric_pixels: usize,
     /// Relative RMSE a perfect image would show against it (its noise).
@@ -120,7 +122,7 @@ pub struct ReferenceSummary {
     pub mean_rgb: [f64; 3],
 }
 
-/// The reference's convergence fitted as `rel_rmse = a · t^b`.
+/// The reference renderer's convergence fitted as `rel_rmse = a · t^b`.
 #[derive(Clone, Copy, Debug, Serialize)]
 pub struct ConvergenceFit {
     pub a: f64,
@@ -128,7 +130,7 @@ pub struct ConvergenceFit {
 }
 
 impl ConvergenceFit {
-    /// Time for the reference to reach relative RMSE `e`, s.
+    /// Time for the reference renderer to reach relative RMSE `e`, s.
     pub fn time_for(&self, e: f64) -> f64 {
         (e / self.a).powf(1.0 / self.b)
     }
@@ -141,7 +143,8 @@ pub struct ChartReport {
     pub width: usize,
     pub height: usize,
     pub threads: usize,
-    pub reference: ReferenceSummary,
+    /// The truth image (the JSON key `reference` is what scripts read).
+    pub reference: TruthSummary,
     pub points: Vec<PointResult>,
     pub reference_fit: Option<ConvergenceFit>,
     pub bssrdf: Option<bssrdf::BssrdfReport>,
@@ -166,24 +169,81 @@ pub fn run(options: &ChartOptions, on_point: &dyn Fn(&str)) -> Result<ChartRepor
     )?;
 
     let (truth_image, cache) =
-        reference::cached_reference(&scene, plan.reference_spp, options.seed, &options.out)?;
+        truth::cached_truth(&scene, plan.reference_spp, options.seed, &options.out)?;
     let truth = Truth::new(&truth_image.image, &truth_image.variance);
-    let perfect = truth.compare(&truth_image.image);
+    let summary = TruthSummary::new(&truth_image, &truth, cache, options, &scene);
     on_point("reference");
-    let summary = ReferenceSummary {
-        spp: truth_image.spp,
-        seconds: truth_image.seconds,
-        cache,
-        cache_file: reference::cache_path(&scene, plan.reference_spp, options.seed, &options.out),
-        fabric_pixels: truth.fabric_pixels(),
-        rel_rmse_floor: perfect.rel_rmse_floor,
-        mean_colour_floor: perfect.mean_colour_floor,
-        mean_rgb: perfect.mean_rgb,
-    };
 
-    // F for the points that read it from the cache, baked before any is timed: one cheap
-    // bake (coarse cells, no L3) per distinct F among them.
     let f_cache = options.out.join("f-cache");
+    warm_f_cache(&scene, plan, &f_cache)?;
+    let mut points = baked_points(&scene, plan, &truth, &f_cache, on_point)?;
+    points.extend(convergence_points(
+        &scene,
+        plan,
+        options.seed,
+        &truth,
+        on_point,
+    )?);
+    mark_knees(&mut points);
+    let fit = fit_convergence(&points);
+    if let Some(fit) = fit {
+        for p in points.iter_mut().filter(|p| p.sweep.is_baked()) {
+            p.reference_s_same_error = Some(fit.time_for(p.accuracy.rel_rmse));
+        }
+    }
+
+    let bssrdf = if plan.bssrdf.photons.is_empty() {
+        None
+    } else {
+        Some(bssrdf::sweep(
+            &options.weave,
+            &plan.bssrdf,
+            options.seed,
+            &|| on_point("F"),
+        )?)
+    };
+    let files = write_outputs(&options.out, &points, &summary, bssrdf.as_ref())?;
+    Ok(ChartReport {
+        out: options.out.clone(),
+        width: plan.width,
+        height: plan.height,
+        threads: rayon::current_num_threads(),
+        reference: summary,
+        points,
+        reference_fit: fit,
+        bssrdf,
+        files,
+    })
+}
+
+impl TruthSummary {
+    /// The summary of `image`, the truth of `scene` (`truth` made from it), found in the
+    /// cache as `cache` says.
+    fn new(
+        image: &truth::VolumetricImage,
+        truth: &Truth<'_>,
+        cache: truth::CacheState,
+        options: &ChartOptions,
+        scene: &ChartScene,
+    ) -> Self {
+        let perfect = truth.compare(&image.image);
+        let plan = &options.plan;
+        Self {
+            spp: image.spp,
+            seconds: image.seconds,
+            cache,
+            cache_file: truth::cache_path(scene, plan.reference_spp, options.seed, &options.out),
+            fabric_pixels: truth.fabric_pixels(),
+            rel_rmse_floor: perfect.rel_rmse_floor,
+            mean_colour_floor: perfect.mean_colour_floor,
+            mean_rgb: perfect.mean_rgb,
+        }
+    }
+}
+
+/// Bakes F for the points that read it from the cache before any is timed: one cheap bake
+/// (coarse cells, no L3) per distinct F among them, into `f_cache`.
+fn warm_f_cache(scene: &ChartScene, plan: &Plan, f_cache: &Path) -> Result<(), ChartError> {
     let mut warmed: Vec<(u64, Option<[usize; 2]>)> = Vec::new();
     for p in plan.points.iter().filter(|p| !p.recompute_f) {
         let f = (p.params.photons_per_direction, p.params.incident_cells);
@@ -203,11 +263,22 @@ pub fn run(options: &ChartOptions, on_point: &dyn Fn(&str)) -> Result<ChartRepor
             &scene.weave,
             std::slice::from_ref(&scene.sun),
             &warm,
-            Some(&f_cache),
+            Some(f_cache),
             &|_| {},
         )?;
     }
+    Ok(())
+}
 
+/// Every baked point of `plan`, measured against `truth`, in the plan's order; points with
+/// the same bake (the default appears in several sweeps) are rendered once.
+fn baked_points(
+    scene: &ChartScene,
+    plan: &Plan,
+    truth: &Truth<'_>,
+    f_cache: &Path,
+    on_point: &dyn Fn(&str),
+) -> Result<Vec<PointResult>, ChartError> {
     let mut points = Vec::new();
     let mut measured: HashMap<String, PointResult> = HashMap::new();
     for spec in &plan.points {
@@ -219,29 +290,7 @@ pub fn run(options: &ChartOptions, on_point: &dyn Fn(&str)) -> Result<ChartRepor
         let result = match measured.get(&key) {
             Some(done) => done.clone(),
             None => {
-                let reset = PeakRss::reset();
-                let cache = (!spec.recompute_f).then_some(f_cache.as_path());
-                let run = scene::render_baked(&scene, &spec.params, cache)?;
-                // Without a reset the peak would be the whole run's, not the point's.
-                let peak = reset.then(PeakRss::read).flatten();
-                let result = PointResult {
-                    sweep: spec.sweep,
-                    series: spec.series.clone(),
-                    label: spec.label.clone(),
-                    value: spec.value,
-                    params: Some(spec.params.clone()),
-                    spp: plan.baked_spp,
-                    f_recomputed: !run.f_cached,
-                    is_default: spec.is_default,
-                    wall_s: run.bake_s + run.render_s,
-                    bake_s: run.bake_s,
-                    render_s: run.render_s,
-                    model_bytes: run.bytes,
-                    peak_rss_bytes: peak,
-                    accuracy: truth.compare(&run.image),
-                    is_knee: false,
-                    reference_s_same_error: None,
-                };
+                let result = measure_baked(scene, plan, spec, truth, f_cache)?;
                 measured.insert(key, result.clone());
                 result
             }
@@ -256,11 +305,56 @@ pub fn run(options: &ChartOptions, on_point: &dyn Fn(&str)) -> Result<ChartRepor
         });
         on_point(&spec.label);
     }
+    Ok(points)
+}
 
-    let reference_geometry = reference_geometry_bytes(&scene)?;
+/// Bakes and renders the point `spec` and measures it against `truth`.
+fn measure_baked(
+    scene: &ChartScene,
+    plan: &Plan,
+    spec: &PointSpec,
+    truth: &Truth<'_>,
+    f_cache: &Path,
+) -> Result<PointResult, ChartError> {
+    let reset = PeakRss::reset();
+    let cache = (!spec.recompute_f).then_some(f_cache);
+    let run = scene::render_baked(scene, &spec.params, cache)?;
+    // Without a reset the peak would be the whole run's, not the point's.
+    let peak = reset.then(PeakRss::read).flatten();
+    Ok(PointResult {
+        sweep: spec.sweep,
+        series: spec.series.clone(),
+        label: spec.label.clone(),
+        value: spec.value,
+        params: Some(spec.params.clone()),
+        spp: plan.baked_spp,
+        f_recomputed: !run.f_cached,
+        is_default: spec.is_default,
+        wall_s: run.bake_s + run.render_s,
+        bake_s: run.bake_s,
+        render_s: run.render_s,
+        model_bytes: run.bytes,
+        peak_rss_bytes: peak,
+        accuracy: truth.compare(&run.image),
+        is_knee: false,
+        reference_s_same_error: None,
+    })
+}
+
+/// The reference renderer's convergence: one point per `plan.convergence_spp`, each on its
+/// own seed after `seed`, measured against `truth`.
+fn convergence_points(
+    scene: &ChartScene,
+    plan: &Plan,
+    seed: u64,
+    truth: &Truth<'_>,
+    on_point: &dyn Fn(&str),
+) -> Result<Vec<PointResult>, ChartError> {
+    let mut points = Vec::new();
+    let reference_geometry = reference_geometry_bytes(scene)?;
     for (i, &spp) in plan.convergence_spp.iter().enumerate() {
         let reset = PeakRss::reset();
-        let low = reference::render_reference(&scene, spp, options.seed + 1 + i as u64)?;
+        let low = truth::render_volumetric(scene, spp, seed + 1 + i as u64)?;
         let peak = reset.then(PeakRss::read).flatten();
         points.push(PointResult {
             sweep: Sweep::Reference,
@@ -285,51 +379,31 @@ pub fn run(options: &ChartOptions, on_point: &dyn Fn(&str)) -> Result<ChartRepor
         });
         on_point(&format!("reference {spp} spp"));
     }
+    Ok(points)
+}
 
-    mark_knees(&mut points);
-    let fit = fit_convergence(&points);
-    if let Some(fit) = fit {
-        for p in points.iter_mut().filter(|p| p.sweep.is_baked()) {
-            p.reference_s_same_error = Some(fit.time_for(p.accuracy.rel_rmse));
-        }
-    }
-
-    let bssrdf = if plan.bssrdf.photons.is_empty() {
-        None
-    } else {
-        Some(bssrdf::sweep(
-            &options.weave,
-            &plan.bssrdf,
-            options.seed,
-            &|| on_point("F"),
-        )?)
-    };
-
+/// Writes `chart.csv` and the image chart, and `bssrdf.csv` and F's chart when F was swept,
+/// under `out`; returns the files written.
+fn write_outputs(
+    out: &Path,
+    points: &[PointResult],
+    summary: &TruthSummary,
+    bssrdf: Option<&bssrdf::BssrdfReport>,
+) -> Result<Vec<PathBuf>, ChartError> {
     let mut files = Vec::new();
-    let csv_path = options.out.join("chart.csv");
-    write_points_csv(&csv_path, &points)?;
+    let csv_path = out.join("chart.csv");
+    write_points_csv(&csv_path, points)?;
     files.push(csv_path);
-    let (png, svg) =
-        plot::write_chart(&options.out.join("chart"), &image_panels(&points, &summary))?;
+    let (png, svg) = plot::write_chart(&out.join("chart"), &image_panels(points, summary))?;
     files.extend([png, svg]);
-    if let Some(report) = &bssrdf {
-        let path = options.out.join("bssrdf.csv");
+    if let Some(report) = bssrdf {
+        let path = out.join("bssrdf.csv");
         write_bssrdf_csv(&path, report)?;
         files.push(path);
-        let (png, svg) = plot::write_chart(&options.out.join("bssrdf"), &bssrdf_panels(report))?;
+        let (png, svg) = plot::write_chart(&out.join("bssrdf"), &bssrdf_panels(report))?;
         files.extend([png, svg]);
     }
-    Ok(ChartReport {
-        out: options.out.clone(),
-        width: plan.width,
-        height: plan.height,
-        threads: rayon::current_num_threads(),
-        reference: summary,
-        points,
-        reference_fit: fit,
-        bssrdf,
-        files,
-    })
+    Ok(files)
 }
 
 /// Bytes of the round tubes the reference traces (its whole model: it has no tables).
@@ -459,7 +533,7 @@ fn series_of(points: &[PointResult], y: impl Fn(&PointResult) -> (f64, bool)) ->
     out
 }
 
-fn image_panels(points: &[PointResult], reference: &ReferenceSummary) -> Vec<Panel> {
+fn image_panels(points: &[PointResult], truth: &TruthSummary) -> Vec<Panel> {
     vec![
         Panel {
             title: "relative RMSE against the reference".into(),
@@ -468,7 +542,7 @@ fn image_panels(points: &[PointResult], reference: &ReferenceSummary) -> Vec<Pan
             series: series_of(points, |p| {
                 (p.accuracy.rel_rmse, p.accuracy.rel_rmse_resolved())
             }),
-            floor: Some(reference.rel_rmse_floor),
+            floor: Some(truth.rel_rmse_floor),
         },
         Panel {
             title: "error of the fabric's mean colour".into(),
@@ -480,7 +554,7 @@ fn image_panels(points: &[PointResult], reference: &ReferenceSummary) -> Vec<Pan
                     p.accuracy.mean_colour_resolved(),
                 )
             }),
-            floor: Some(reference.mean_colour_floor),
+            floor: Some(truth.mean_colour_floor),
         },
     ]
 }

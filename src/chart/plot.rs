@@ -1,9 +1,9 @@
 //! Log–log charts of error against time (or photons), side by side panels, as SVG and PNG
 //! from one drawing routine (plotters).
 //!
-//! Marks: a filled dot is a resolved point, a hollow one an error within the reference's
+//! Marks: a filled dot is a resolved point, a hollow one an error within the truth's
 //! noise (not measurable); a larger ring marks the default, a square the knee of its curve.
-//! The dashed grey line is the reference's noise floor.
+//! The dashed grey line is the truth image's noise floor.
 //!
 //! Text needs a TrueType font (plotters' `ab_glyph` backend draws it without a system font
 //! library): DejaVu Sans from the usual system places (Debian's `fonts-dejavu-core`), or the
@@ -44,7 +44,7 @@ pub struct Panel {
     pub x_label: String,
     pub y_label: String,
     pub series: Vec<Series>,
-    /// Noise floor of the reference, drawn as a dashed line.
+    /// Noise floor of the truth image, drawn as a dashed line.
     pub floor: Option<f64>,
 }
 

@@ -26,7 +26,7 @@ pub struct ChartScene {
     pub width: usize,
     pub height: usize,
     /// Samples per pixel of every baked image, stratified with `seed`: enough that the yarns'
-    /// edges are antialiased like the reference's, so that edge aliasing is not counted as the
+    /// edges are antialiased like the truth image's, so that edge aliasing is not counted as the
     /// method's error.
     pub baked_spp: usize,
     pub seed: u64,

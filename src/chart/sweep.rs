@@ -28,7 +28,7 @@ pub enum Sweep {
     Backend,
     /// L3 off, and its rays per cell.
     L3,
-    /// The reference's own convergence: low-spp references against the high-spp one.
+    /// The reference renderer's own convergence: low-spp renders against the truth.
     Reference,
     /// F's own error against an F of 100× the photons (its own chart).
     Bssrdf,
@@ -59,7 +59,7 @@ impl Sweep {
         }
     }
 
-    /// Whether the sweep's points are baked renders (not the reference's or F's own).
+    /// Whether the sweep's points are baked renders (not the reference renderer's or F's own).
     pub fn is_baked(self) -> bool {
         !matches!(self, Sweep::Reference | Sweep::Bssrdf)
     }
@@ -121,9 +121,10 @@ pub struct Plan {
     pub height: usize,
     /// Samples per pixel of the baked images.
     pub baked_spp: usize,
-    /// Samples per pixel of the reference the errors are measured against.
+    /// Samples per pixel of the truth image (the reference renderer's) the errors are
+    /// measured against.
     pub reference_spp: usize,
-    /// Samples per pixel of the reference-convergence points.
+    /// Samples per pixel of the reference renderer's convergence points.
     pub convergence_spp: Vec<usize>,
     pub bssrdf: BssrdfPlan,
 }
@@ -141,7 +142,7 @@ struct Grid {
 
 impl Plan {
     /// The full chart: the product's defaults (`BakeParams::default()`, F's 16 × 16 incident
-    /// cells) at 160 × 120 pixels, 64 spp baked, a 1024-spp reference.
+    /// cells) at 160 × 120 pixels, 64 spp baked, a 1024-spp truth image.
     pub fn full(sweeps: &[Sweep]) -> Self {
         let base = BakeParams::default();
         let grid = Grid {
@@ -176,7 +177,7 @@ impl Plan {
     }
 
     /// The CI-sized chart: a coarse default (8 × 8 incident cells, 256 photons, 0.08 mm cells,
-    /// 2 L3 rays per cell), 32 × 24 pixels, 16 spp baked, a 256-spp reference, two or three
+    /// 2 L3 rays per cell), 32 × 24 pixels, 16 spp baked, a 256-spp truth image, two or three
     /// points per sweep.
     pub fn quick(sweeps: &[Sweep]) -> Self {
         let base = BakeParams {
@@ -212,6 +213,8 @@ impl Plan {
         Self::build(base, 8, sweeps, &grid, sizes, bssrdf)
     }
 
+    /// The plan of `sweeps` over `base` (whose `None` incident cells mean `base_incident`):
+    /// each sweep's points from `grid`, in the order of `sweeps`, then the sizes.
     fn build(
         base: BakeParams,
         base_incident: usize,
@@ -220,133 +223,18 @@ impl Plan {
         sizes: Sizes,
         mut bssrdf: BssrdfPlan,
     ) -> Self {
-        let available = |name: &str| select::info(name).is_ok();
         let mut points = Vec::new();
-        let mut push = |sweep, series: &str, label: String, value, params: BakeParams| {
-            let recompute_f = matches!(sweep, Sweep::Photons | Sweep::IncidentGrid);
-            let is_default = same_bake(&params, &base, base_incident);
-            points.push(PointSpec {
-                sweep,
-                series: series.to_owned(),
-                label,
-                value,
-                params,
-                recompute_f,
-                is_default,
-            });
-        };
         for &sweep in sweeps {
-            match sweep {
-                Sweep::Photons => {
-                    for &n in &grid.photons {
-                        let params = BakeParams {
-                            photons_per_direction: n,
-                            ..base.clone()
-                        };
-                        push(
-                            sweep,
-                            "photons per direction",
-                            format!("{n} photons"),
-                            n as f64,
-                            params,
-                        );
-                    }
-                }
-                Sweep::IncidentGrid => {
-                    for &n in &grid.incident {
-                        let params = BakeParams {
-                            incident_cells: Some([n, n]),
-                            ..base.clone()
-                        };
-                        push(
-                            sweep,
-                            "incident grid",
-                            format!("{n}×{n} incident"),
-                            n as f64,
-                            params,
-                        );
-                    }
-                }
-                Sweep::UvGrid => {
-                    for &mm in &grid.uv_mm {
-                        let params = BakeParams {
-                            uv_spacing_mm: mm,
-                            ..base.clone()
-                        };
-                        push(
-                            sweep,
-                            "(u,v) grid",
-                            format!("{} µm cells", mm * 1000.0),
-                            mm,
-                            params,
-                        );
-                    }
-                }
-                Sweep::TubeSides => {
-                    for &family in &grid.mesh_families {
-                        for &sides in &grid.sides {
-                            let name = select::mesh_backend_name(family, sides);
-                            if !available(name) {
-                                continue;
-                            }
-                            let params = BakeParams {
-                                backend: name.to_owned(),
-                                ..base.clone()
-                            };
-                            let series = format!("{family}, N sides");
-                            push(
-                                sweep,
-                                &series,
-                                format!("{family} {sides} sides"),
-                                sides as f64,
-                                params,
-                            );
-                        }
-                    }
-                    if available("embree-curve") {
-                        let params = BakeParams {
-                            backend: "embree-curve".into(),
-                            ..base.clone()
-                        };
-                        push(
-                            sweep,
-                            "round (embree-curve)",
-                            "round curves".into(),
-                            f64::INFINITY,
-                            params,
-                        );
-                    }
-                }
-                Sweep::Backend => {
-                    for (i, &name) in grid.backends.iter().enumerate() {
-                        if !available(name) {
-                            continue;
-                        }
-                        let params = BakeParams {
-                            backend: name.to_owned(),
-                            ..base.clone()
-                        };
-                        push(sweep, "ray backend", name.to_owned(), i as f64, params);
-                    }
-                }
-                Sweep::L3 => {
-                    for &rays in &grid.l3_rays {
-                        let params = BakeParams {
-                            interreflection: InterreflectionParams {
-                                rays_per_cell: rays,
-                                ..base.interreflection
-                            },
-                            ..base.clone()
-                        };
-                        let label = if rays == 0 {
-                            "L3 off".to_owned()
-                        } else {
-                            format!("L3 {rays} rays")
-                        };
-                        push(sweep, "L3 rays per cell", label, f64::from(rays), params);
-                    }
-                }
-                Sweep::Reference | Sweep::Bssrdf => {}
+            for v in grid.variants(sweep, &base) {
+                points.push(PointSpec {
+                    sweep,
+                    is_default: same_bake(&v.params, &base, base_incident),
+                    series: v.series,
+                    label: v.label,
+                    value: v.value,
+                    params: v.params,
+                    recompute_f: matches!(sweep, Sweep::Photons | Sweep::IncidentGrid),
+                });
             }
         }
         if !sweeps.contains(&Sweep::Bssrdf) {
@@ -378,6 +266,172 @@ impl Plan {
         (self.width, self.height) = (width, height);
         self
     }
+}
+
+/// One bake of a sweep, before the plan marks it: its curve, label, swept value and bake.
+struct Variant {
+    series: String,
+    label: String,
+    value: f64,
+    params: BakeParams,
+}
+
+impl Variant {
+    fn new(series: &str, label: String, value: f64, params: BakeParams) -> Self {
+        Self {
+            series: series.to_owned(),
+            label,
+            value,
+            params,
+        }
+    }
+}
+
+impl Grid {
+    /// The bakes `sweep` measures, each `base` with the swept parameter changed, in order;
+    /// backends this build lacks are left out. None for the sweeps that are not baked.
+    fn variants(&self, sweep: Sweep, base: &BakeParams) -> Vec<Variant> {
+        match sweep {
+            Sweep::Photons => self.photons_variants(base),
+            Sweep::IncidentGrid => self.incident_variants(base),
+            Sweep::UvGrid => self.uv_variants(base),
+            Sweep::TubeSides => self.tube_sides_variants(base),
+            Sweep::Backend => self.backend_variants(base),
+            Sweep::L3 => self.l3_variants(base),
+            Sweep::Reference | Sweep::Bssrdf => Vec::new(),
+        }
+    }
+
+    fn photons_variants(&self, base: &BakeParams) -> Vec<Variant> {
+        self.photons
+            .iter()
+            .map(|&n| {
+                let params = BakeParams {
+                    photons_per_direction: n,
+                    ..base.clone()
+                };
+                Variant::new(
+                    "photons per direction",
+                    format!("{n} photons"),
+                    n as f64,
+                    params,
+                )
+            })
+            .collect()
+    }
+
+    fn incident_variants(&self, base: &BakeParams) -> Vec<Variant> {
+        self.incident
+            .iter()
+            .map(|&n| {
+                let params = BakeParams {
+                    incident_cells: Some([n, n]),
+                    ..base.clone()
+                };
+                Variant::new(
+                    "incident grid",
+                    format!("{n}×{n} incident"),
+                    n as f64,
+                    params,
+                )
+            })
+            .collect()
+    }
+
+    fn uv_variants(&self, base: &BakeParams) -> Vec<Variant> {
+        self.uv_mm
+            .iter()
+            .map(|&mm| {
+                let params = BakeParams {
+                    uv_spacing_mm: mm,
+                    ..base.clone()
+                };
+                Variant::new(
+                    "(u,v) grid",
+                    format!("{} µm cells", mm * 1000.0),
+                    mm,
+                    params,
+                )
+            })
+            .collect()
+    }
+
+    /// Every mesh family at every side count, then the round curves they approximate.
+    fn tube_sides_variants(&self, base: &BakeParams) -> Vec<Variant> {
+        let mut out = Vec::new();
+        for &family in &self.mesh_families {
+            for &sides in &self.sides {
+                let name = select::mesh_backend_name(family, sides);
+                if !available(name) {
+                    continue;
+                }
+                let params = BakeParams {
+                    backend: name.to_owned(),
+                    ..base.clone()
+                };
+                out.push(Variant::new(
+                    &format!("{family}, N sides"),
+                    format!("{family} {sides} sides"),
+                    sides as f64,
+                    params,
+                ));
+            }
+        }
+        if available("embree-curve") {
+            let params = BakeParams {
+                backend: "embree-curve".into(),
+                ..base.clone()
+            };
+            out.push(Variant::new(
+                "round (embree-curve)",
+                "round curves".into(),
+                f64::INFINITY,
+                params,
+            ));
+        }
+        out
+    }
+
+    fn backend_variants(&self, base: &BakeParams) -> Vec<Variant> {
+        self.backends
+            .iter()
+            .enumerate()
+            .filter(|(_, name)| available(name))
+            .map(|(i, &name)| {
+                let params = BakeParams {
+                    backend: name.to_owned(),
+                    ..base.clone()
+                };
+                Variant::new("ray backend", name.to_owned(), i as f64, params)
+            })
+            .collect()
+    }
+
+    fn l3_variants(&self, base: &BakeParams) -> Vec<Variant> {
+        self.l3_rays
+            .iter()
+            .map(|&rays| {
+                let params = BakeParams {
+                    interreflection: InterreflectionParams {
+                        rays_per_cell: rays,
+                        ..base.interreflection
+                    },
+                    ..base.clone()
+                };
+                let label = if rays == 0 {
+                    "L3 off".to_owned()
+                } else {
+                    format!("L3 {rays} rays")
+                };
+                Variant::new("L3 rays per cell", label, f64::from(rays), params)
+            })
+            .collect()
+    }
+}
+
+/// Whether this build has the ray backend `name`.
+fn available(name: &str) -> bool {
+    select::info(name).is_ok()
 }
 
 /// Image and sample counts of a plan.

@@ -1,5 +1,5 @@
-//! The truth a chart measures against: the volumetric reference render of the chart's scene,
-//! with the variance of each pixel's mean, cached on disk so that a re-run reuses it.
+//! The truth a chart measures against: the reference renderer's image of the chart's scene at
+//! high spp, with the variance of each pixel's mean, cached on disk so that a re-run reuses it.
 //!
 //! The cache file is an EXR beside the chart (`reference-….exr`: RGB, `stderr.R/G/B` — the
 //! standard error of each pixel's mean — and `yarn_id.Y`), named by the settings that select
@@ -17,9 +17,10 @@ use crate::render::reference::{self, ReferenceScene, ReferenceSettings};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-/// A reference image and its noise.
+/// An image of the chart's scene by the reference renderer, with its noise: the truth at high
+/// spp, a point of the reference's convergence curve at low spp.
 #[derive(Clone, Debug)]
-pub struct ReferenceImage {
+pub struct VolumetricImage {
     pub image: LinearImage,
     /// Variance of each pixel's mean (the square of its standard error), per channel.
     pub variance: Vec<[f32; 3]>,
@@ -28,7 +29,7 @@ pub struct ReferenceImage {
     pub seconds: f64,
 }
 
-/// Whether [`cached_reference`] rendered the image or found it.
+/// Whether [`cached_truth`] rendered the image or found it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum CacheState {
@@ -40,15 +41,16 @@ pub enum CacheState {
     ReplacedStale,
 }
 
-/// Renders the reference of `scene` with `spp` samples per pixel on random streams `seed`:
+/// Renders `scene` with the reference renderer at `spp` samples per pixel on random streams
+/// `seed`:
 /// [`render::reference`](crate::render::reference) with its defaults (one air hop, as the
 /// bake models) on the default backend and geometry, the camera framed as for the baked
 /// images.
-pub fn render_reference(
+pub fn render_volumetric(
     scene: &ChartScene,
     spp: usize,
     seed: u64,
-) -> Result<ReferenceImage, ChartError> {
+) -> Result<VolumetricImage, ChartError> {
     if spp < 2 {
         return Err(ChartError::Setting {
             name: "reference samples per pixel",
@@ -65,7 +67,7 @@ pub fn render_reference(
         seed,
         ..ReferenceSettings::default()
     };
-    let reference = reference::render_reference(
+    let rendered = reference::render_reference(
         &ReferenceScene {
             fabric: &fabric,
             geometry: &geometry,
@@ -76,11 +78,11 @@ pub fn render_reference(
         &settings,
         &|| {},
     )?;
-    Ok(ReferenceImage {
-        image: reference.image,
-        variance: reference.variance,
+    Ok(VolumetricImage {
+        image: rendered.image,
+        variance: rendered.variance,
         spp,
-        // Geometry and backend included: what a reference image costs from the weave file.
+        // Geometry and backend included: what such an image costs from the weave file.
         seconds: t.elapsed().as_secs_f64(),
     })
 }
@@ -96,7 +98,7 @@ fn fingerprint(scene: &ChartScene, spp: usize, seed: u64) -> String {
     )
 }
 
-/// Where the reference for these settings is cached under `dir`.
+/// Where the truth image for these settings is cached under `dir`.
 pub fn cache_path(scene: &ChartScene, spp: usize, seed: u64, dir: &Path) -> PathBuf {
     let stem = scene
         .weave
@@ -113,17 +115,19 @@ pub fn cache_path(scene: &ChartScene, spp: usize, seed: u64, dir: &Path) -> Path
     ))
 }
 
+// The cache file's metadata keys (and its name, `reference-…`) are those of the files already
+// on disk: renaming them would turn every cache stale.
 const FINGERPRINT_KEY: &str = "weavelight/chart_reference_fingerprint";
 const SECONDS_KEY: &str = "weavelight/reference_seconds";
 
-/// The reference of `scene` from its cache file under `dir` if that file's fingerprint is
+/// The truth image of `scene` from its cache file under `dir` if that file's fingerprint is
 /// current, else rendered and written there.
-pub fn cached_reference(
+pub fn cached_truth(
     scene: &ChartScene,
     spp: usize,
     seed: u64,
     dir: &Path,
-) -> Result<(ReferenceImage, CacheState), ChartError> {
+) -> Result<(VolumetricImage, CacheState), ChartError> {
     let path = cache_path(scene, spp, seed, dir);
     let want = fingerprint(scene, spp, seed);
     let state = if path.exists() {
@@ -135,27 +139,24 @@ pub fn cached_reference(
     } else {
         CacheState::Rendered
     };
-    let reference = render_reference(scene, spp, seed)?;
-    let mut stored = reference.image.clone();
-    let stderr: Vec<[f32; 3]> = reference
-        .variance
-        .iter()
-        .map(|v| v.map(f32::sqrt))
-        .collect();
+    let truth = render_volumetric(scene, spp, seed)?;
+    let mut stored = truth.image.clone();
+    let stderr: Vec<[f32; 3]> = truth.variance.iter().map(|v| v.map(f32::sqrt)).collect();
     if stored.channel("stderr.R").is_none() {
         stored.add_rgb_layer("stderr", &stderr)?;
     }
     stored.set_metadata(FINGERPRINT_KEY, &want)?;
-    stored.set_metadata(SECONDS_KEY, &reference.seconds.to_string())?;
+    stored.set_metadata(SECONDS_KEY, &truth.seconds.to_string())?;
     std::fs::create_dir_all(dir).map_err(|error| ChartError::Read {
         path: dir.to_owned(),
         error,
     })?;
     write_exr(&path, &stored)?;
-    Ok((reference, state))
+    Ok((truth, state))
 }
 
-fn from_cache(stored: LinearImage, spp: usize) -> Result<ReferenceImage, ChartError> {
+/// The truth image read back from its cache file (the variance from its `stderr` layer).
+fn from_cache(stored: LinearImage, spp: usize) -> Result<VolumetricImage, ChartError> {
     let layer = |c: &str| {
         stored
             .channel(&format!("stderr.{c}"))
@@ -177,7 +178,7 @@ fn from_cache(stored: LinearImage, spp: usize) -> Result<ReferenceImage, ChartEr
     if let Some(ids) = stored.channel("yarn_id.Y") {
         image.add_channel("yarn_id.Y", ids.to_vec())?;
     }
-    Ok(ReferenceImage {
+    Ok(VolumetricImage {
         image,
         variance,
         spp,
