@@ -23,7 +23,8 @@ use crate::weave::{Fabric, Material};
 use glam::{DVec3, Vec3};
 use thiserror::Error;
 
-/// Why direct lighting could not be set up.
+/// Why a scene cannot be lit by the sun: refused alike by the direct light and the reference
+/// renderer ([`sunlit_yarn_materials`]).
 #[derive(Debug, Error, PartialEq)]
 pub enum DirectError {
     #[error("the sun is below the horizon: there is no direct light")]
@@ -38,9 +39,62 @@ pub enum DirectError {
     },
 }
 
+/// The checks of a scene both renderers make before lighting it: the sun is above the
+/// horizon, `geometry` has one yarn per yarn of `fabric`, and every yarn names one of the
+/// fabric's materials. Returns each geometry yarn's material, in order.
+pub fn sunlit_yarn_materials<'f>(
+    fabric: &'f Fabric,
+    geometry: &FabricGeometry,
+    sun: &Sun,
+) -> Result<Vec<&'f Material>, DirectError> {
+    if !sun.above_horizon {
+        return Err(DirectError::SunDown);
+    }
+    if geometry.yarns().len() != fabric.yarns.len() {
+        return Err(DirectError::YarnCount {
+            geometry: geometry.yarns().len(),
+            fabric: fabric.yarns.len(),
+        });
+    }
+    geometry
+        .yarns()
+        .iter()
+        .enumerate()
+        .map(|(yarn, y)| {
+            fabric
+                .materials
+                .get(y.material())
+                .ok_or(DirectError::Material {
+                    yarn,
+                    material: y.material(),
+                    count: fabric.materials.len(),
+                })
+        })
+        .collect()
+}
+
 /// Shadow rays start this far out along the normal, mm: well above f32 rounding at the scale
 /// of a fabric sample (1e-5 mm at 20 mm), well below a yarn's radius.
 const SHADOW_OFFSET_MM: f64 = 1e-3;
+
+/// `G = exp(−τ L)` of the ray towards the sun (`to_sun`) from `position` on yarn `yarn`'s
+/// surface, normal `normal`: `L` the length inside the other yarns, by `backend`. Shared by
+/// both renderers, so that their L1 is the same.
+pub fn sun_transmittance(
+    backend: &dyn RayBackend,
+    position: DVec3,
+    normal: DVec3,
+    yarn: u32,
+    to_sun: DVec3,
+    tau: f64,
+) -> f64 {
+    let origin = position + normal * SHADOW_OFFSET_MM;
+    let Ok(ray) = Ray::infinite(origin.as_vec3(), to_sun.as_vec3()) else {
+        return 0.0;
+    };
+    let length = backend.attenuation_length(&ray, Some(yarn));
+    (-tau * f64::from(length)).exp()
+}
 
 /// Direct sun on every yarn, shadowed through the others (see the module docs).
 pub struct DirectSunLight<'a> {
@@ -68,32 +122,10 @@ impl<'a> DirectSunLight<'a> {
         backend: &'a dyn RayBackend,
         sun: &Sun,
     ) -> Result<Self, DirectError> {
-        if !sun.above_horizon {
-            return Err(DirectError::SunDown);
-        }
-        if geometry.yarns().len() != fabric.yarns.len() {
-            return Err(DirectError::YarnCount {
-                geometry: geometry.yarns().len(),
-                fabric: fabric.yarns.len(),
-            });
-        }
-        let surfaces = geometry
-            .yarns()
-            .iter()
-            .enumerate()
-            .map(|(yarn, y)| {
-                let material: &Material =
-                    fabric
-                        .materials
-                        .get(y.material())
-                        .ok_or(DirectError::Material {
-                            yarn,
-                            material: y.material(),
-                            count: fabric.materials.len(),
-                        })?;
-                Ok::<_, DirectError>(Phong::from_material(material))
-            })
-            .collect::<Result<Vec<_>, _>>()?;
+        let surfaces = sunlit_yarn_materials(fabric, geometry, sun)?
+            .into_iter()
+            .map(Phong::from_material)
+            .collect();
         let shadow_tau = fabric
             .materials
             .iter()
@@ -110,12 +142,14 @@ impl<'a> DirectSunLight<'a> {
 
     /// `G = exp(−τ L)` of the ray from `point` towards the sun, through yarns other than its own.
     pub fn transmittance(&self, point: &SurfacePoint) -> f64 {
-        let origin = point.position + point.frame.z * SHADOW_OFFSET_MM;
-        let Ok(ray) = Ray::infinite(origin.as_vec3(), self.to_sun.as_vec3()) else {
-            return 0.0;
-        };
-        let length = self.backend.attenuation_length(&ray, Some(point.yarn));
-        (-self.shadow_tau * f64::from(length)).exp()
+        sun_transmittance(
+            self.backend,
+            point.position,
+            point.frame.z,
+            point.yarn,
+            self.to_sun,
+            self.shadow_tau,
+        )
     }
 }
 

@@ -79,6 +79,7 @@
 //! the number of threads.
 
 use super::camera::{Camera, pixel_samples};
+use super::direct::{DirectError, sun_transmittance, sunlit_yarn_materials};
 use super::image::{ImageError, LinearImage};
 use super::integrator::{BACKGROUND, surface_point};
 use crate::geometry::FabricGeometry;
@@ -172,18 +173,12 @@ pub struct ReferenceImage {
 
 #[derive(Debug, Error)]
 pub enum ReferenceError {
-    #[error("the sun is below the horizon: there is no direct light")]
-    SunDown,
+    /// The sun is down, or the geometry and the fabric disagree: the same checks, and
+    /// messages, as the baked renderer's direct light.
+    #[error(transparent)]
+    Scene(#[from] DirectError),
     #[error("samples per pixel must be at least 1")]
     Samples,
-    #[error("geometry has {geometry} yarns but the fabric {fabric}")]
-    YarnCount { geometry: usize, fabric: usize },
-    #[error("yarn {yarn} names material {material}, but the fabric has {count}")]
-    Material {
-        yarn: usize,
-        material: usize,
-        count: usize,
-    },
     #[error("material {name}: {reason}")]
     Medium { name: String, reason: String },
     #[error(
@@ -383,31 +378,13 @@ struct Tracer<'a> {
 impl<'a> Tracer<'a> {
     fn new(scene: &ReferenceScene<'a>, max_bounces: u32) -> Result<Self, ReferenceError> {
         let (fabric, geometry) = (scene.fabric, scene.geometry);
-        if !scene.sun.above_horizon {
-            return Err(ReferenceError::SunDown);
-        }
-        if geometry.yarns().len() != fabric.yarns.len() {
-            return Err(ReferenceError::YarnCount {
-                geometry: geometry.yarns().len(),
-                fabric: fabric.yarns.len(),
-            });
-        }
+        let materials = sunlit_yarn_materials(fabric, geometry, scene.sun)?;
         let tau = fabric
             .common_tau_per_mm()
             .map_err(ReferenceError::MixedTau)?;
-        let yarns = geometry
-            .yarns()
-            .iter()
-            .enumerate()
-            .map(|(yarn, y)| {
-                let m = fabric
-                    .materials
-                    .get(y.material())
-                    .ok_or(ReferenceError::Material {
-                        yarn,
-                        material: y.material(),
-                        count: fabric.materials.len(),
-                    })?;
+        let yarns = materials
+            .into_iter()
+            .map(|m| {
                 let medium =
                     crate::optics::Medium::try_from(m).map_err(|e| ReferenceError::Medium {
                         name: m.name.clone(),
@@ -492,12 +469,7 @@ impl<'a> Tracer<'a> {
 
     /// `exp(−τ L)` of the sun ray from a surface point through the other yarns (the bake's S).
     fn surface_transmittance(&self, position: DVec3, n: DVec3, yarn: u32) -> f64 {
-        let origin = position + n * SURFACE_OFFSET_MM;
-        let Ok(ray) = Ray::infinite(origin.as_vec3(), self.to_sun.as_vec3()) else {
-            return 0.0;
-        };
-        let length = self.backend.attenuation_length(&ray, Some(yarn));
-        (-self.tau * f64::from(length)).exp()
+        sun_transmittance(self.backend, position, n, yarn, self.to_sun, self.tau)
     }
 
     /// One cosine-weighted direction off the surface, weighted by Phong's BRDF × π, to the
