@@ -497,45 +497,112 @@ fn threads(
     has_colour_table: bool,
     warnings: &mut Vec<String>,
 ) -> Result<Threads, WifError> {
-    let upper = set.to_ascii_uppercase();
-    let main = ini.require(set, "it gives the number of threads")?;
-    let count = main
-        .parsed("threads", parse_count)?
-        .filter(|&n| n > 0)
-        .ok_or_else(|| {
-            main.error(
-                "Threads",
-                None,
-                "missing or zero: how many threads the set has".into(),
-            )
-        })?;
-    let units = main.parsed("units", parse_units)?;
-    let length = |key: &str, section: &Section, value: f64, line: Option<usize>| {
-        units.map(|u| value * u).ok_or_else(|| {
+    let sections = ThreadSections::read(ini, set)?;
+    let upper = &sections.upper;
+    let spacing_mm = match sections.per_thread("spacing", warnings)? {
+        Some(s) => s,
+        None => {
+            warnings.push(format!(
+                "[{upper}] gives no spacing: assumed {DEFAULT_SPACING_MM:.3} mm (25 threads per inch)"
+            ));
+            vec![DEFAULT_SPACING_MM; sections.count]
+        }
+    };
+    let thickness_mm = match sections.per_thread("thickness", warnings)? {
+        Some(t) => t,
+        None => {
+            warnings.push(format!(
+                "[{upper}] gives no thickness: yarns taken as thick as their spacing"
+            ));
+            spacing_mm.clone()
+        }
+    };
+    let colour = sections.colours(colours, has_colour_table)?;
+    Ok(Threads {
+        spacing_mm,
+        thickness_mm,
+        colour,
+    })
+}
+
+/// The sections of one thread set (`[WARP]` and its `[WARP SPACING]`, `[WARP THICKNESS]`,
+/// `[WARP COLORS]`), with what every value of them needs: the thread count and the unit.
+struct ThreadSections<'i, 'a> {
+    ini: &'i Ini<'a>,
+    /// Lower-case, as the sections are keyed (`warp`).
+    set: &'i str,
+    /// As messages name it (`WARP`).
+    upper: String,
+    main: &'i Section<'a>,
+    count: usize,
+    /// mm per unit of the set's lengths, where `[SET] Units` gives one.
+    units: Option<f64>,
+}
+
+impl<'i, 'a> ThreadSections<'i, 'a> {
+    /// The set's main section, its (non-zero) thread count and its unit.
+    fn read(ini: &'i Ini<'a>, set: &'i str) -> Result<Self, WifError> {
+        let main = ini.require(set, "it gives the number of threads")?;
+        let count = main
+            .parsed("threads", parse_count)?
+            .filter(|&n| n > 0)
+            .ok_or_else(|| {
+                main.error(
+                    "Threads",
+                    None,
+                    "missing or zero: how many threads the set has".into(),
+                )
+            })?;
+        let units = main.parsed("units", parse_units)?;
+        Ok(Self {
+            ini,
+            set,
+            upper: set.to_ascii_uppercase(),
+            main,
+            count,
+            units,
+        })
+    }
+
+    /// `value` (entry `key` of `section`, at `line`) in mm.
+    fn length(
+        &self,
+        key: &str,
+        section: &Section,
+        value: f64,
+        line: Option<usize>,
+    ) -> Result<f64, WifError> {
+        let upper = &self.upper;
+        self.units.map(|u| value * u).ok_or_else(|| {
             section.error(
                 key,
                 line,
                 format!("a length needs [{upper}] Units (Decipoints, Inches or Centimeters)"),
             )
         })
-    };
+    }
 
-    // Spacing and thickness: the set's value, overridden per thread.
-    let per_thread = |what: &str,
-                      warnings: &mut Vec<String>|
-     -> Result<Option<Vec<f64>>, WifError> {
+    /// A length per thread (`what`: `spacing` or `thickness`), mm: the set's value, overridden
+    /// per thread; `None` when neither is given. Threads left without one take the mean of
+    /// those given, with a warning.
+    fn per_thread(
+        &self,
+        what: &str,
+        warnings: &mut Vec<String>,
+    ) -> Result<Option<Vec<f64>>, WifError> {
+        let (main, count, upper) = (self.main, self.count, &self.upper);
         let default = match main.parsed(what, parse_positive)? {
-            Some(v) => Some(length(what, main, v, main.get(what).map(|(_, l)| l))?),
+            Some(v) => Some(self.length(what, main, v, main.get(what).map(|(_, l)| l))?),
             None => None,
         };
-        let overrides = match ini.section(&format!("{set} {what}"))? {
+        let overrides = match self.ini.section(&format!("{} {what}", self.set))? {
             Some(s) => {
                 let raw = s.numbered(count, "thread", parse_positive)?;
                 let mut out = BTreeMap::new();
                 for (k, v) in raw {
                     out.insert(
                         k,
-                        length(&k.to_string(), s, v, s.get(&k.to_string()).map(|(_, l)| l))?,
+                        self.length(&k.to_string(), s, v, s.get(&k.to_string()).map(|(_, l)| l))?,
                     );
                 }
                 out
@@ -570,68 +637,66 @@ fn threads(
             ));
         }
         Ok(Some(values))
-    };
-    let spacing_mm = match per_thread("spacing", warnings)? {
-        Some(s) => s,
-        None => {
-            warnings.push(format!(
-                "[{upper}] gives no spacing: assumed {DEFAULT_SPACING_MM:.3} mm (25 threads per inch)"
-            ));
-            vec![DEFAULT_SPACING_MM; count]
-        }
-    };
-    let thickness_mm = match per_thread("thickness", warnings)? {
-        Some(t) => t,
-        None => {
-            warnings.push(format!(
-                "[{upper}] gives no thickness: yarns taken as thick as their spacing"
-            ));
-            spacing_mm.clone()
-        }
-    };
-
-    // Colours: a default index and per-thread indices, all in the colour table.
-    let check_colour = |section: &Section, key: &str, index: usize, line: Option<usize>| {
-        if !has_colour_table {
-            Err(section.error(
-                key,
-                line,
-                format!("colour {index} is used but the draft has no [COLOR TABLE]"),
-            ))
-        } else if !colours.contains_key(&index) {
-            let (lo, hi) = (
-                colours.keys().next().copied().unwrap_or(0),
-                colours.keys().last().copied().unwrap_or(0),
-            );
-            Err(section.error(
-                key,
-                line,
-                format!("colour {index} is not in the [COLOR TABLE] (entries {lo}..={hi})"),
-            ))
-        } else {
-            Ok(index)
-        }
-    };
-    let default_colour = match main.get("color") {
-        Some((v, line)) if !v.is_empty() => {
-            let index = parse_count(v).map_err(|m| main.error("Color", Some(line), m))?;
-            Some(check_colour(main, "Color", index, Some(line))?)
-        }
-        _ => None,
-    };
-    let mut colour = vec![default_colour; count];
-    if let Some(s) = ini.section(&format!("{set} colors"))? {
-        for (k, index) in s.numbered(count, "thread", parse_count)? {
-            let key = k.to_string();
-            let line = s.get(&key).map(|(_, l)| l);
-            colour[k - 1] = Some(check_colour(s, &key, index, line)?);
-        }
     }
-    Ok(Threads {
-        spacing_mm,
-        thickness_mm,
-        colour,
-    })
+
+    /// The colour-table index of every thread: the set's default, overridden per thread; each
+    /// one checked against the table.
+    fn colours(
+        &self,
+        colours: &BTreeMap<usize, [f64; 3]>,
+        has_colour_table: bool,
+    ) -> Result<Vec<Option<usize>>, WifError> {
+        let main = self.main;
+        let check = |section: &Section, key: &str, index: usize, line: Option<usize>| {
+            colour_in_table(colours, has_colour_table, section, key, index, line)
+        };
+        let default_colour = match main.get("color") {
+            Some((v, line)) if !v.is_empty() => {
+                let index = parse_count(v).map_err(|m| main.error("Color", Some(line), m))?;
+                Some(check(main, "Color", index, Some(line))?)
+            }
+            _ => None,
+        };
+        let mut colour = vec![default_colour; self.count];
+        if let Some(s) = self.ini.section(&format!("{} colors", self.set))? {
+            for (k, index) in s.numbered(self.count, "thread", parse_count)? {
+                let key = k.to_string();
+                let line = s.get(&key).map(|(_, l)| l);
+                colour[k - 1] = Some(check(s, &key, index, line)?);
+            }
+        }
+        Ok(colour)
+    }
+}
+
+/// `index` (entry `key` of `section`, at `line`) when the draft's colour table has it.
+fn colour_in_table(
+    colours: &BTreeMap<usize, [f64; 3]>,
+    has_colour_table: bool,
+    section: &Section,
+    key: &str,
+    index: usize,
+    line: Option<usize>,
+) -> Result<usize, WifError> {
+    if !has_colour_table {
+        Err(section.error(
+            key,
+            line,
+            format!("colour {index} is used but the draft has no [COLOR TABLE]"),
+        ))
+    } else if !colours.contains_key(&index) {
+        let (lo, hi) = (
+            colours.keys().next().copied().unwrap_or(0),
+            colours.keys().last().copied().unwrap_or(0),
+        );
+        Err(section.error(
+            key,
+            line,
+            format!("colour {index} is not in the [COLOR TABLE] (entries {lo}..={hi})"),
+        ))
+    } else {
+        Ok(index)
+    }
 }
 
 /// sRGB-encoded component → linear.
