@@ -283,7 +283,17 @@ impl Validator<'_> {
                 ));
             }
         };
-        // Parameters that do not belong to the kind are most likely a mistake: refuse them.
+        self.refuse_foreign_parameters(p)?;
+        // Errors the builder finds (a satin without a regular move) belong to the pattern.
+        pattern
+            .repeat_tile()
+            .map_err(|e| self.invalid(spec.span(), "pattern", e.to_string()))?;
+        Ok(pattern)
+    }
+
+    /// Refuses parameters that do not belong to the pattern's kind (`n` for a twill): most
+    /// likely a mistake.
+    fn refuse_foreign_parameters(&self, p: &PatternSpec) -> Result<(), WeaveError> {
         let allowed: &[&str] = match p.kind.get_ref().as_str() {
             "twill" => &["over", "under"],
             "satin" => &["n", "step", "face"],
@@ -309,11 +319,7 @@ impl Validator<'_> {
                 format!("not a parameter of a {} pattern", p.kind.get_ref()),
             ));
         }
-        // Errors the builder finds (a satin without a regular move) belong to the pattern.
-        pattern
-            .repeat_tile()
-            .map_err(|e| self.invalid(spec.span(), "pattern", e.to_string()))?;
-        Ok(pattern)
+        Ok(())
     }
 
     fn thread_set(

@@ -323,6 +323,47 @@ pub fn parse(text: &str) -> Result<Draft, WifError> {
         .map_or(Ok(None), |s| s.parsed("rising shed", parse_bool))?
         .unwrap_or(true);
 
+    let (colours, has_colour_table) = colour_table(&ini)?;
+
+    let warp = threads(&ini, "warp", &colours, has_colour_table, &mut warnings)?;
+    let weft = threads(&ini, "weft", &colours, has_colour_table, &mut warnings)?;
+    let (ends, picks) = (warp.spacing_mm.len(), weft.spacing_mm.len());
+
+    let shaft_limit = shafts.map(|n| (n, "Shafts"));
+    let threading = match ini.section("threading")? {
+        Some(s) => {
+            let t = s.numbered(ends, "warp thread", parse_list)?;
+            within(s, &t, "shaft", shaft_limit)?;
+            t
+        }
+        None => BTreeMap::new(),
+    };
+    let lifts = lift_plan(&ini, picks, shaft_limit, treadles.map(|n| (n, "Treadles")))?;
+    if threading.is_empty() {
+        warnings.push(
+            "no [THREADING]: no warp end is on a shaft, so the weft lies over every end".into(),
+        );
+    }
+
+    let interlacing = interlacing(ends, picks, &threading, &lifts, rising_shed);
+    let title = ini
+        .section("text")?
+        .and_then(|s| s.get("title"))
+        .map(|(t, _)| t.to_owned());
+    Ok(Draft {
+        title,
+        interlacing,
+        rising_shed,
+        warp,
+        weft,
+        colours,
+        warnings,
+    })
+}
+
+/// The draft's colour table, each colour scaled from the palette's range to [0, 1], and
+/// whether the draft has a table at all.
+fn colour_table(ini: &Ini) -> Result<(BTreeMap<usize, [f64; 3]>, bool), WifError> {
     let palette = ini.section("color palette")?;
     let range = match palette.and_then(|p| p.get("range").map(|r| (p, r))) {
         Some((p, (v, line))) => {
@@ -367,28 +408,18 @@ pub fn parse(text: &str) -> Result<Draft, WifError> {
         })?,
         None => BTreeMap::new(),
     };
-    let has_colour_table = ini.section("color table")?.is_some();
+    Ok((colours, ini.section("color table")?.is_some()))
+}
 
-    let warp = threads(&ini, "warp", &colours, has_colour_table, &mut warnings)?;
-    let weft = threads(&ini, "weft", &colours, has_colour_table, &mut warnings)?;
-    let (ends, picks) = (warp.spacing_mm.len(), weft.spacing_mm.len());
-
-    let shaft_limit = shafts.map(|n| (n, "Shafts"));
-    let threading = match ini.section("threading")? {
-        Some(s) => {
-            let t = s.numbered(ends, "warp thread", parse_list)?;
-            within(s, &t, "shaft", shaft_limit)?;
-            t
-        }
-        None => BTreeMap::new(),
-    };
-    let lifts = lift_plan(&ini, picks, shaft_limit, treadles.map(|n| (n, "Treadles")))?;
-    if threading.is_empty() {
-        warnings.push(
-            "no [THREADING]: no warp end is on a shaft, so the weft lies over every end".into(),
-        );
-    }
-
+/// The over/under matrix of `ends × picks`: warp end `j` is lifted on pick `i` when one of
+/// its shafts (`threading`) is raised there (`lifts`); a lifted end is over with a rising shed.
+fn interlacing(
+    ends: usize,
+    picks: usize,
+    threading: &BTreeMap<usize, Vec<usize>>,
+    lifts: &BTreeMap<usize, BTreeSet<usize>>,
+    rising_shed: bool,
+) -> Interlacing {
     // Dense tables for the ends × picks loop: each end's shafts, each pick's raised shafts.
     let shafts_of: Vec<&[usize]> = (1..=ends)
         .map(|j| threading.get(&j).map_or(&[][..], Vec::as_slice))
@@ -410,22 +441,9 @@ pub fn parse(text: &str) -> Result<Draft, WifError> {
             up
         })
         .collect();
-    let interlacing = Interlacing::from_fn(ends, picks, |i, j| {
+    Interlacing::from_fn(ends, picks, |i, j| {
         let lifted = shafts_of[j].iter().any(|&s| raised[i][s]);
         lifted == rising_shed
-    });
-    let title = ini
-        .section("text")?
-        .and_then(|s| s.get("title"))
-        .map(|(t, _)| t.to_owned());
-    Ok(Draft {
-        title,
-        interlacing,
-        rising_shed,
-        warp,
-        weft,
-        colours,
-        warnings,
     })
 }
 
