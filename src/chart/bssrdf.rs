@@ -94,7 +94,7 @@ pub fn sweep(
             .collect()
     };
     let (a, b) = (half(1_000_003)?, half(2_000_003)?);
-    let reference_s = t.elapsed().as_secs_f64();
+    let reference_s = crate::timing::seconds_since(t);
     let weights = bin_weights(&base, dv_max);
 
     let mut points = Vec::new();
@@ -105,7 +105,7 @@ pub fn sweep(
         };
         let t = Instant::now();
         let (f, _) = BssrdfGrid::bake(&params, || {})?;
-        let bake_s = t.elapsed().as_secs_f64();
+        let bake_s = crate::timing::seconds_since(t);
         debug_assert_eq!(f.dv_max_mm, dv_max, "one pilot, one Δv range");
         let per_cell = weights.len();
         let (mut d2, mut r2, mut var, mut d1, mut r1) = (0.0, 0.0, 0.0, 0.0, 0.0);

@@ -136,7 +136,7 @@ pub fn render_baked(
         f_cache,
         &|_| {},
     )?;
-    let bake_s = t.elapsed().as_secs_f64();
+    let bake_s = crate::timing::seconds_since(t);
     let f_cached = run.bssrdf.iter().all(|f| f.cached);
     let baked = run.weaves.remove(0);
 
@@ -162,7 +162,7 @@ pub fn render_baked(
         &settings,
         &|| {},
     )?;
-    let render_s = t.elapsed().as_secs_f64();
+    let render_s = crate::timing::seconds_since(t);
 
     let shape = select::info(&params.backend)?.shape;
     let bytes = ModelBytes {

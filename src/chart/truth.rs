@@ -83,7 +83,7 @@ pub fn render_volumetric(
         variance: rendered.variance,
         spp,
         // Geometry and backend included: what such an image costs from the weave file.
-        seconds: t.elapsed().as_secs_f64(),
+        seconds: crate::timing::seconds_since(t),
     })
 }
 

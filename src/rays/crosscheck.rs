@@ -153,7 +153,7 @@ pub fn run_backend(backend: &dyn RayBackend, rays: &[TestRay]) -> BackendRun {
     let timed = |f: &(dyn Fn(&TestRay) -> Answer + Sync)| {
         let start = Instant::now();
         let v: Vec<Answer> = rays.par_iter().map(f).collect();
-        (v, start.elapsed().as_secs_f64())
+        (v, crate::timing::seconds_since(start))
     };
     let blank = Answer {
         hit: None,

@@ -305,7 +305,7 @@ fn finish(
         mean_rgb,
         mean_stderr,
         lost_paths,
-        wall_s: start.elapsed().as_secs_f64(),
+        wall_s: crate::timing::seconds_since(start),
     })
 }
 
