@@ -4,7 +4,7 @@
 //!
 //! `cargo bench --bench embree_rays` (Embree 3.13) or
 //! `EMBREE_DIR=/opt/embree4 CARGO_TARGET_DIR=target/embree4 cargo bench --bench embree_rays`.
-//! Prints a markdown table of Mrays/s; the figures go to docs/bench-embree.md.
+//! Prints a markdown table of Mrays/s; the figures go to docs/bench/embree.md.
 
 use glam::Vec3;
 use std::hint::black_box;

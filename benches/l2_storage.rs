@@ -1,6 +1,6 @@
 //! What L2's stored exit-direction representation costs in accuracy and bytes, for the paper's
 //! scene (`weaves/paper.toml`, 21 June, Moscow, 12:00 and 17:00), printed as markdown tables
-//! for `docs/bench-bake.md`:
+//! for `docs/bench/bake.md`:
 //!
 //! 1. every [`ExitBasis`] against F's full 4 × 8 exit bins, per L2 cell (all exit directions,
 //!    `cos θ dω`-weighted) and in L2 images at the two views; next to it F's own Monte Carlo

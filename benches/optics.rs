@@ -1,4 +1,4 @@
-//! Benchmarks of the photon walk, printed as markdown tables for `docs/bench-optics.md`.
+//! Benchmarks of the photon walk, printed as markdown tables for `docs/bench/optics.md`.
 //!
 //! - `cargo bench --bench optics`: scattering events (and photons) per second on 1 and 2
 //!   threads, for three media.

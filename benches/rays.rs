@@ -4,7 +4,7 @@
 //! ("random"), on one thread and on all threads. All figures come from one run, so the ratios
 //! between them are trustworthy even on a noisy shared machine (absolute rates vary ±30 %).
 //!
-//! `cargo bench --bench rays` prints markdown tables (copied into `docs/bench-rays.md`).
+//! `cargo bench --bench rays` prints markdown tables (copied into `docs/bench/rays.md`).
 //! `WEAVELIGHT_BENCH_REPEATS` (default 5): passes per figure, the best is kept.
 
 use glam::Vec3;

@@ -659,10 +659,8 @@ fn refractive_and_mixed_tau_materials_are_refused() {
 /// The baked method against the reference on the paper's scene at low resolution: relative
 /// RMSE and mean-colour error are printed (the chart states them); the assertion is a loose
 /// sanity bound — mean colour within 50 % per channel — that a normalisation error (a lost π
-/// or 4π, a factor 2) or a missing term would break. The gap measured with the bake's
-/// defaults, +20 % (red) to +31 % (blue), is the bake's own: F counts the sunlight crossing
-/// the yarn unscattered as if it came out diffusely, and stores exits as Lambertian
-/// (`docs/bench-reference.md`).
+/// or 4π, a factor 2) or a missing term would break. The gap that remains is the baked
+/// model's own bias, charted in `docs/bench/chart.md`.
 #[test]
 fn baked_method_is_near_the_reference_on_the_paper_scene() {
     let path = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/weaves/paper.toml"));

@@ -50,7 +50,7 @@ pub struct BakeParams {
     /// Bake one yarn per class of yarns equal up to a translation of the weave's repeat and
     /// share its tables ([`repeat`]). On by default: on the paper's scene it bakes 16 of 40
     /// yarns, and the image error it causes equals the Monte Carlo noise of L3
-    /// (`docs/bench-bake.md`). Absent from older files, which shared nothing.
+    /// (`docs/bench/bake.md`). Absent from older files, which shared nothing.
     #[serde(default)]
     pub share_repeat: bool,
     /// How far a yarn's neighbourhood reaches for [`share_repeat`](Self::share_repeat), mm;

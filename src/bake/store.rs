@@ -224,7 +224,7 @@ pub enum LobeChannels {
 
 /// What the bake writes: per-channel lobe ratios keep the paper's scene, two suns, at
 /// 10.2 MB with Zernike order 1; shared ones at 9.1 MB, and within F's noise of them (see
-/// `docs/bench-bake.md`).
+/// `docs/bench/bake.md`).
 pub const LOBE_CHANNELS: LobeChannels = LobeChannels::Shared;
 
 /// L2 as the file holds it: the Lambertian-equivalent `c_0` per cell and channel (f16), and

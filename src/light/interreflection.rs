@@ -9,7 +9,7 @@
 //! cosine-weighted sampling maps onto the hemisphere is cut into `rays_per_cell` equal strata
 //! (azimuth × `sin²θ`), one jittered ray in each. The estimate keeps its expectation and loses
 //! much of its variance, since what a cell sees (sky, its own yarn, a neighbour) changes in
-//! large patches over the hemisphere (`docs/bench-bake.md` measures how much).
+//! large patches over the hemisphere (`docs/bench/bake.md` measures how much).
 
 use super::radiance::{Phong, RadianceGrid};
 use super::shadow::ShadowMask;
@@ -35,7 +35,7 @@ pub struct InterreflectionParams {
 impl Default for InterreflectionParams {
     /// 20 stratified rays per cell (5 azimuth × 4 polar strata): the cells are about F's bin
     /// size, and L3 is a smooth, small term. Measured on the paper's scene, 20 stratified rays
-    /// leave less noise than the 32 unstratified rays this default replaces (`docs/bench-bake.md`).
+    /// leave less noise than the 32 unstratified rays this default replaces (`docs/bench/bake.md`).
     fn default() -> Self {
         Self {
             rays_per_cell: 20,

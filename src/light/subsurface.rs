@@ -12,7 +12,7 @@
 //!   energy, so the exit dependence changes where light goes, not how much. The renderer
 //!   evaluates them from the view direction in the cell's frame; L3, which gathers what
 //!   leaves towards other yarns from all directions, uses the hemispherical mean.
-//!   `docs/bench-bake.md` measures every basis against F's full exit bins.
+//!   `docs/bench/bake.md` measures every basis against F's full exit bins.
 //! - **Resolution**: F is piecewise constant on its `(Δu, Δv)` bins, so nothing is gained by
 //!   gathering on a finer grid than those bins. L2 lives on a grid of F's `du` cells around and
 //!   rows of F's Δv bin height along the yarn; the kernel between two such cells is the exact
@@ -37,7 +37,7 @@ pub type CellPower = Vec<(u16, [f32; 3])>;
 
 /// The exit-direction representation L2 is baked with: Zernike functions up to order 1 on
 /// the projected disk (3 coefficients per cell: the Lambertian value and a tilt along and
-/// around the yarn). Measured in `docs/bench-bake.md` ("Accuracy of what is stored") against
+/// around the yarn). Measured in `docs/bench/bake.md` ("Accuracy of what is stored") against
 /// F's full 4 × 8 exit bins: it halves the error of the L2 images of the Lambertian storage;
 /// higher orders overshoot at grazing exit and do worse in the images until order 4.
 pub const DEFAULT_EXIT_BASIS: ExitBasis = ExitBasis::Zernike { order: 1 };

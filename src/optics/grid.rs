@@ -19,7 +19,7 @@
 //!   beam going on in its own direction (a delta in the exit direction, which bins would smear
 //!   into a diffuse glow), and the renderer already carries it as the `exp(−τL)` of the shadow
 //!   rays of whatever lies behind. It is tallied per incident cell as `unscattered`. Counting it
-//!   in F made the bake 17–62 % brighter than the volumetric reference (docs/bench-reference.md).
+//!   in F made the bake 17–62 % brighter than the volumetric reference (`CHANGELOG.md`).
 //! - c: RGB channel.
 //!
 //! # Normalisation (METHOD.md)
@@ -99,7 +99,7 @@ pub enum GridError {
 }
 
 /// Photons per incident cell of the default bake: the knee of the error chart in
-/// `docs/bench-optics.md` — below it the bake's time is mostly fixed cost, above it time grows
+/// `docs/bench/optics.md` — below it the bake's time is mostly fixed cost, above it time grows
 /// with the photons while the error falls only as their square root.
 pub const DEFAULT_PHOTONS_PER_DIRECTION: u64 = 1 << 14;
 

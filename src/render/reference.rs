@@ -30,7 +30,7 @@
 //! measure what the bake's one-bounce truncation leaves out. The surface and medium branches
 //! are both followed at every event, the surface bounce by Russian roulette on its weight; with
 //! the yarns' small `K_d` and absorbing media the cost hardly grows with `max_bounces`
-//! (`docs/bench-reference.md`).
+//! (`docs/bench/reference.md`).
 //!
 //! Where the reference is the truth and the bake an approximation of it (each is an error the
 //! chart measures, not a choice to copy):

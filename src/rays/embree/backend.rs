@@ -11,7 +11,7 @@
 //! - `attenuation_length`: one `rtcIntersect1` whose per-geometry filter records every
 //!   candidate and rejects it, so Embree visits every crossing in `[t_min, t_max]` in a single
 //!   traversal (measured faster than re-casting `rtcIntersect1` from each hit, see
-//!   `docs/bench-embree.md`). Then:
+//!   `docs/bench/embree.md`). Then:
 //!   1. **De-duplication** (in the filter): a crossing of the same yarn, in the same sense, within
 //!      `merge_distance` (1e-4 r) of a recorded one is merged into it. This removes the double
 //!      report at a segment joint (two primitive ids) and exact repeats.

@@ -565,7 +565,7 @@ impl Scene {
     }
 
     /// The alternative to [`crossings`](Self::crossings) (kept to measure it against, see
-    /// `docs/bench-embree.md`): one `rtcIntersect1` per crossing, each starting just past the
+    /// `docs/bench/embree.md`): one `rtcIntersect1` per crossing, each starting just past the
     /// last. Slower, and it would loop on repeats at one distance without stepping past them.
     pub fn crossings_by_recasting(&self, ray: &Ray, out: &mut Vec<Crossing>) {
         let mut t_min = ray.t_min();
