@@ -55,14 +55,8 @@ pub struct BakeArgs {
     pub seed: u64,
     #[command(flatten)]
     pub repeat: RepeatArgs,
-    /// Directory caching each material's F between runs.
-    #[arg(
-        long,
-        value_name = "DIR",
-        env = "WEAVELIGHT_CACHE_DIR",
-        default_value = ".weavelight-cache"
-    )]
-    pub cache_dir: PathBuf,
+    #[command(flatten)]
+    pub cache: CacheArgs,
     /// Print one JSON object instead of a summary.
     #[arg(long)]
     pub json: bool,
@@ -81,6 +75,19 @@ pub struct RepeatArgs {
     /// fabric's thickness over tan(lowest sun elevation), plus two thicknesses].
     #[arg(long, value_name = "MM", conflicts_with = "no_share_repeat")]
     pub repeat_reach: Option<f64>,
+}
+
+/// Where `bake` and `render` (of a WEAVE) keep each material's F between runs.
+#[derive(Args, Debug, Clone)]
+pub struct CacheArgs {
+    /// Directory caching each material's F between runs (for `render`: of a WEAVE input).
+    #[arg(
+        long,
+        value_name = "DIR",
+        env = "WEAVELIGHT_CACHE_DIR",
+        default_value = ".weavelight-cache"
+    )]
+    pub cache_dir: PathBuf,
 }
 
 /// The sun parameters of each `--times` entry on `date` at `place`.
@@ -188,8 +195,14 @@ pub fn run(args: BakeArgs, global: &GlobalArgs) -> anyhow::Result<()> {
         Stage::SunPosition => bar.inc(1),
     };
     let weaves: Vec<&Path> = args.weaves.iter().map(PathBuf::as_path).collect();
-    let run = bake::bake_weaves(&weaves, &suns, &params, Some(&args.cache_dir), &progress)
-        .context("baking")?;
+    let run = bake::bake_weaves(
+        &weaves,
+        &suns,
+        &params,
+        Some(&args.cache.cache_dir),
+        &progress,
+    )
+    .context("baking")?;
     bar.set_message("writing");
     let t = Instant::now();
     let bytes = run

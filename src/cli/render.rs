@@ -139,7 +139,7 @@ fn bake_weave(args: &RenderArgs, hidden: bool) -> anyhow::Result<Light> {
         &args.input,
         &suns,
         &params,
-        Some(&args.cache_dir),
+        Some(&args.cache.cache_dir),
         &progress,
     )
     .with_context(|| format!("baking {}", args.input.display()))?;

@@ -94,14 +94,8 @@ pub struct RenderArgs {
     /// Bake (WEAVE input): sharing tables along the weave's repeat.
     #[command(flatten)]
     pub repeat: super::bake::RepeatArgs,
-    /// Bake: directory caching each material's F between runs (WEAVE input).
-    #[arg(
-        long,
-        value_name = "DIR",
-        env = "WEAVELIGHT_CACHE_DIR",
-        default_value = ".weavelight-cache"
-    )]
-    pub cache_dir: PathBuf,
+    #[command(flatten)]
+    pub cache: super::bake::CacheArgs,
     /// Output directory (created if missing).
     #[arg(long, value_name = "DIR", default_value = "out")]
     pub out: PathBuf,
