@@ -110,44 +110,85 @@ pub fn time_label(time: LocalTime) -> String {
     }
 }
 
+/// Why a bake failed, from reading the weave to baking its lighting.
 #[derive(Debug, Error)]
 pub enum BakeError {
+    /// A file could not be read.
     #[error("{path}: {error}")]
     Read {
+        /// The file.
         path: PathBuf,
+        /// What reading it reported.
         error: std::io::Error,
     },
+    /// The weave file could not be parsed.
     #[error(transparent)]
     Weave(#[from] WeaveError),
+    /// The weave's geometry could not be built.
     #[error("{path}: {source}")]
     Geometry {
+        /// The weave file the geometry was built from.
         path: PathBuf,
+        /// What geometry reported.
         source: GeometryError,
     },
+    /// No ray backend could be set up.
     #[error(transparent)]
     Backend(#[from] SelectError),
     // Errors are shown in the message, not chained as sources, so the CLI prints them once.
+    /// A sun position could not be placed in the sky.
     #[error("sun position {label}: {error}")]
-    Sun { label: String, error: SunError },
+    Sun {
+        /// The sun position's label as given.
+        label: String,
+        /// What the sun model reported.
+        error: SunError,
+    },
+    /// A material's scattering medium is invalid.
     #[error("material {name}: {source}")]
-    Medium { name: String, source: MediumError },
+    Medium {
+        /// The material's name.
+        name: String,
+        /// What the medium reported.
+        source: MediumError,
+    },
+    /// A material's BSSRDF F could not be baked.
     #[error("material {name}: F: {source}")]
-    Bssrdf { name: String, source: GridError },
+    Bssrdf {
+        /// The material's name.
+        name: String,
+        /// What the F grid reported.
+        source: GridError,
+    },
+    /// A shadow mask could not be built.
     #[error(transparent)]
     Shadow(#[from] ShadowError),
+    /// The yarns' materials have different extinction τ, which the one-path-length ray backends
+    /// cannot shadow.
     #[error(
         "{path}: materials differ in extinction τ ({list}): the ray backends report one path \
          length through all yarns, so shadows need one τ"
     )]
-    MixedTau { path: PathBuf, list: String },
+    MixedTau {
+        /// The weave file.
+        path: PathBuf,
+        /// The materials and their τ, for the message.
+        list: String,
+    },
+    /// A bake parameter is out of range.
     #[error("bake parameter {name} = {value}: {reason}")]
     Param {
+        /// The parameter's name.
         name: &'static str,
+        /// Its value as given.
         value: String,
+        /// Why it is refused.
         reason: &'static str,
     },
+    /// The bake was given no sun position.
     #[error("no sun positions to bake")]
     NoSuns,
+    /// The bake was given no weave.
     #[error("no weaves to bake")]
     NoWeaves,
 }
@@ -198,6 +239,7 @@ pub struct BssrdfReport {
 
 /// What a bake of one weave made.
 pub struct Baked {
+    /// The bake itself, as written to its file.
     pub bake: store::Bake,
     /// Yarns actually baked (repeat classes; all yarns without `share_repeat`).
     pub baked_yarns: usize,
@@ -209,7 +251,9 @@ pub struct Baked {
 
 /// What [`bake_weaves`] made: one [`Baked`] per weave, in the order given.
 pub struct BakeRun {
+    /// One bake per weave, in the order given.
     pub weaves: Vec<Baked>,
+    /// The F of each distinct material, with whether it was read from the cache.
     pub bssrdf: Vec<BssrdfReport>,
     /// Every stage's wall time over the whole run.
     pub seconds: StageSeconds,
@@ -218,8 +262,11 @@ pub struct BakeRun {
 /// Stages [`bake_weaves`] reports, for progress bars.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Stage {
-    /// F of one material is ready (`cached`: read from the cache directory).
-    Bssrdf { cached: bool },
+    /// F of one material is ready.
+    Bssrdf {
+        /// F was read from the cache directory rather than baked.
+        cached: bool,
+    },
     /// One sun position of one weave is done.
     SunPosition,
 }

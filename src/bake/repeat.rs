@@ -101,6 +101,7 @@ impl RepeatClasses {
         self.representative.len()
     }
 
+    /// No yarns (and so no classes).
     pub fn is_empty(&self) -> bool {
         self.representative.is_empty()
     }

@@ -42,12 +42,16 @@ const FILE_FORMAT: Format = Format {
 /// A bake in memory.
 #[derive(Clone, Debug)]
 pub struct Bake {
+    /// CRC-32s of the weave file and of the parameters and sun positions ([`super::fingerprint`]),
+    /// checked on load so that a stale bake is refused.
     pub fingerprint: String,
     /// The weave file as given to the bake.
     pub weave: String,
+    /// The parameters the bake was made with.
     pub params: BakeParams,
     /// Which yarn's tables each yarn uses (in memory every yarn has its own copy).
     pub repeat: RepeatClasses,
+    /// The lighting under each sun position, in the order baked.
     pub times: Vec<BakedTime>,
 }
 
@@ -58,6 +62,7 @@ pub struct BakedTime {
     pub label: String,
     /// The sun position's parameters and the sun, for the renderer's metadata.
     pub sun: super::SunPosition,
+    /// The shadow masks, L2 and L3 tables of every yarn under this sun.
     pub lighting: BakedLighting,
 }
 
@@ -70,24 +75,42 @@ pub enum BakeStoreError {
     File(#[from] TensorFileError),
     /// A bake this format cannot hold.
     #[error("{path}: cannot store this bake: {reason}")]
-    Unsupported { path: PathBuf, reason: String },
+    Unsupported {
+        /// The bake file.
+        path: PathBuf,
+        /// What the format cannot hold.
+        reason: String,
+    },
     /// Tensors that are each well-formed but do not make a bake together.
     #[error("{path}: inconsistent bake: {reason}")]
-    Inconsistent { path: PathBuf, reason: String },
+    Inconsistent {
+        /// The bake file.
+        path: PathBuf,
+        /// What does not fit together.
+        reason: String,
+    },
     /// The weave file to check the bake against could not be read.
     #[error("{path}: {source}")]
     Weave {
+        /// The weave file.
         path: PathBuf,
+        /// What reading it reported.
         source: std::io::Error,
     },
+    /// The weave file has changed since the bake was made (fingerprints differ).
     #[error(
         "{path}: stale bake: made from {made_from} with fingerprint {stored}, but {weave} now gives {current}; bake it again"
     )]
     Stale {
+        /// The bake file.
         path: PathBuf,
+        /// The weave file named in the bake.
         made_from: String,
+        /// The weave file the bake was checked against.
         weave: PathBuf,
+        /// The fingerprint stored in the bake.
         stored: String,
+        /// The fingerprint the weave file gives now.
         current: String,
     },
 }
@@ -218,7 +241,9 @@ const LOBE_STEPS: f32 = 127.0;
 /// (the exit shape of the channel-summed L2; a third of the bytes).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum LobeChannels {
+    /// One lobe ratio table per RGB channel.
     PerChannel,
+    /// One lobe ratio table shared by the three channels.
     Shared,
 }
 
