@@ -27,12 +27,15 @@ use std::time::Instant;
 /// One photon count of the sweep.
 #[derive(Clone, Debug, Serialize)]
 pub struct BssrdfPoint {
+    /// Photons per incident direction of this F.
     pub photons: u64,
     /// Wall time of baking the whole F (every incident cell and the Δv pilot), s.
     pub bake_s: f64,
+    /// Relative L2 error against the reference F, measure-weighted (module docs).
     pub rel_l2: f64,
     /// The L2 error a perfect F would show against the noisy reference.
     pub rel_l2_floor: f64,
+    /// Relative L1 error against the reference F: the fraction of exiting energy in wrong bins.
     pub rel_l1: f64,
     /// This is `bake::DEFAULT_BAKE_PHOTONS`, the default of `bake` and `render`.
     pub is_bake_default: bool,
@@ -43,12 +46,17 @@ pub struct BssrdfPoint {
 /// The whole sweep.
 #[derive(Clone, Debug, Serialize)]
 pub struct BssrdfReport {
+    /// The material F was baked for (the first yarn's).
     pub material: String,
+    /// Yarn radius F was baked for, mm.
     pub radius_mm: f64,
+    /// Photons per direction of the reference F.
     pub reference_photons: u64,
+    /// The incident cells compared (θ_l index × φ_l cells + φ_l index).
     pub cells: Vec<usize>,
     /// Wall time of the reference cells, s.
     pub reference_s: f64,
+    /// One point per photon count, in the plan's order.
     pub points: Vec<BssrdfPoint>,
 }
 

@@ -105,10 +105,13 @@ impl<'a> Truth<'a> {
 /// An image's errors against the truth (module docs for the definitions).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Accuracy {
+    /// Pixels whose truth sees a yarn; the errors are taken over these.
     pub fabric_pixels: usize,
+    /// Relative RMSE against the truth (module docs).
     pub rel_rmse: f64,
     /// The relative RMSE a perfect image would show: the truth's own noise.
     pub rel_rmse_floor: f64,
+    /// Mean-colour error `|Ī − R̄| / |R̄|` against the truth.
     pub mean_colour_error: f64,
     /// Standard error of the truth's mean colour, relative to it.
     pub mean_colour_floor: f64,

@@ -30,38 +30,61 @@ use std::path::{Path, PathBuf};
 use sweep::{Plan, PointSpec, Sweep};
 use thiserror::Error;
 
+/// Why a chart run failed.
 #[derive(Debug, Error)]
 pub enum ChartError {
+    /// A file could not be read.
     #[error("{path}: {error}")]
     Read {
+        /// The file.
         path: PathBuf,
+        /// What reading it reported.
         error: std::io::Error,
     },
+    /// A file could not be written.
     #[error("writing {path}: {error}")]
     Write {
+        /// The file.
         path: PathBuf,
+        /// What writing it reported.
         error: std::io::Error,
     },
+    /// A chart setting is invalid.
     #[error("{name}: {reason}")]
-    Setting { name: &'static str, reason: String },
+    Setting {
+        /// The setting's name.
+        name: &'static str,
+        /// Why it is refused.
+        reason: String,
+    },
+    /// A bake failed.
     #[error(transparent)]
     Bake(#[from] BakeError),
+    /// The weave file could not be read.
     #[error(transparent)]
     Weave(#[from] crate::weave::WeaveError),
+    /// The geometry could not be built.
     #[error(transparent)]
     Geometry(#[from] crate::geometry::GeometryError),
+    /// No ray backend could be set up.
     #[error(transparent)]
     Backend(#[from] crate::rays::select::SelectError),
+    /// The camera could not be placed.
     #[error(transparent)]
     Camera(#[from] crate::render::camera::CameraError),
+    /// An image could not be made or written.
     #[error(transparent)]
     Image(#[from] crate::render::image::ImageError),
+    /// F could not be baked for the F sweep.
     #[error("F: {0}")]
     Bssrdf(#[from] crate::optics::grid::GridError),
+    /// The reference (truth) render failed.
     #[error("reference: {0}")]
     Reference(#[from] crate::render::reference::ReferenceError),
+    /// A chart could not be drawn.
     #[error("chart: {0}")]
     Plot(String),
+    /// A CSV file could not be written.
     #[error("CSV: {0}")]
     Csv(String),
 }
@@ -69,9 +92,13 @@ pub enum ChartError {
 /// What to chart.
 #[derive(Clone, Debug)]
 pub struct ChartOptions {
+    /// The weave file every point renders.
     pub weave: PathBuf,
+    /// The sun position every point renders under.
     pub sun: SunParams,
+    /// Where the camera looks from.
     pub view: View,
+    /// The points to measure and the images' sizes and samples.
     pub plan: Plan,
     /// Seed of the baked images' sub-pixel pattern, L3, the truth image and F's sweep.
     pub seed: u64,
@@ -82,24 +109,34 @@ pub struct ChartOptions {
 /// One measured point.
 #[derive(Clone, Debug, Serialize)]
 pub struct PointResult {
+    /// The parameter this point sweeps.
     pub sweep: Sweep,
+    /// The curve it belongs to on the chart.
     pub series: String,
+    /// What makes it this point, e.g. `4096 photons`.
     pub label: String,
+    /// The swept parameter's value.
     pub value: f64,
     /// The bake (baked points only).
     pub params: Option<BakeParams>,
+    /// Samples per pixel of the image.
     pub spp: usize,
     /// F was baked for this point rather than read from the cache.
     pub f_recomputed: bool,
+    /// The point is the chart's default bake.
     pub is_default: bool,
     /// Bake + render (baked points) or render (reference points), s.
     pub wall_s: f64,
+    /// Wall time of the bake, s (0 for reference points).
     pub bake_s: f64,
+    /// Wall time of the render, s.
     pub render_s: f64,
+    /// Bytes of the model the point rendered from.
     pub model_bytes: ModelBytes,
     /// Peak resident memory of the whole process while the point ran (the truth image and the
     /// chart's own data included), bytes.
     pub peak_rss_bytes: Option<u64>,
+    /// The image's errors against the truth.
     pub accuracy: Accuracy,
     /// The knee of its curve (see [`knee`]).
     pub is_knee: bool,
@@ -111,21 +148,30 @@ pub struct PointResult {
 /// The truth image of a run: the reference renderer's at high spp.
 #[derive(Clone, Debug, Serialize)]
 pub struct TruthSummary {
+    /// Samples per pixel.
     pub spp: usize,
+    /// Wall time of the render, s (of the original render, for a cached one).
     pub seconds: f64,
+    /// Whether it was read from the cache or rendered.
     pub cache: truth::CacheState,
+    /// The cache file it was read from or written to.
     pub cache_file: PathBuf,
+    /// Pixels whose truth sees a yarn; the errors are taken over these.
     pub fabric_pixels: usize,
     /// Relative RMSE a perfect image would show against it (its noise).
     pub rel_rmse_floor: f64,
+    /// Standard error of its mean colour, relative to it: the mean-colour error's floor.
     pub mean_colour_floor: f64,
+    /// Its mean colour over the fabric's pixels, linear RGB, W/(m² sr).
     pub mean_rgb: [f64; 3],
 }
 
 /// The reference renderer's convergence fitted as `rel_rmse = a · t^b`.
 #[derive(Clone, Copy, Debug, Serialize)]
 pub struct ConvergenceFit {
+    /// Scale: the relative RMSE at 1 s.
     pub a: f64,
+    /// Exponent of time (about −0.5 for a Monte Carlo renderer).
     pub b: f64,
 }
 
@@ -139,15 +185,23 @@ impl ConvergenceFit {
 /// Everything a run measured and wrote.
 #[derive(Clone, Debug, Serialize)]
 pub struct ChartReport {
+    /// Directory the CSV files, charts and cached truth image were written to.
     pub out: PathBuf,
+    /// Width of every image, pixels.
     pub width: usize,
+    /// Height of every image, pixels.
     pub height: usize,
+    /// Worker threads the run used.
     pub threads: usize,
     /// The truth image (the JSON key `reference` is what scripts read).
     pub reference: TruthSummary,
+    /// Every point measured, in the plan's order.
     pub points: Vec<PointResult>,
+    /// The reference renderer's convergence fit (`None` with fewer than two convergence points).
     pub reference_fit: Option<ConvergenceFit>,
+    /// F's error sweep (`None` when the plan has none).
     pub bssrdf: Option<bssrdf::BssrdfReport>,
+    /// Every file written.
     pub files: Vec<PathBuf>,
 }
 

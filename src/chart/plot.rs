@@ -18,7 +18,9 @@ use std::sync::OnceLock;
 /// One point of a curve.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PlotPoint {
+    /// x value (drawn on a log scale, so > 0).
     pub x: f64,
+    /// y value (drawn on a log scale, so > 0).
     pub y: f64,
     /// Above the noise floor (drawn filled).
     pub resolved: bool,
@@ -31,7 +33,9 @@ pub struct PlotPoint {
 /// A named curve.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Series {
+    /// Legend name.
     pub name: String,
+    /// The curve's points, in drawing order.
     pub points: Vec<PlotPoint>,
     /// Join the points by a line (a parameter sweep), or leave them apart (alternatives).
     pub connect: bool,
@@ -40,9 +44,13 @@ pub struct Series {
 /// One log–log panel.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Panel {
+    /// Title above the panel.
     pub title: String,
+    /// Label of the x axis.
     pub x_label: String,
+    /// Label of the y axis.
     pub y_label: String,
+    /// The curves drawn.
     pub series: Vec<Series>,
     /// Noise floor of the truth image, drawn as a dashed line.
     pub floor: Option<f64>,

@@ -18,17 +18,23 @@ use std::time::Instant;
 /// What every image of a chart shares.
 #[derive(Clone, Debug)]
 pub struct ChartScene {
+    /// The weave file every image renders.
     pub weave: PathBuf,
     /// The weave file's bytes when the scene was set up (its CRC-32 goes into fingerprints).
     weave_crc32: u32,
+    /// The sun position every image renders under.
     pub sun: SunPosition,
+    /// Where the camera looks from.
     pub view: View,
+    /// Image width, pixels.
     pub width: usize,
+    /// Image height, pixels.
     pub height: usize,
     /// Samples per pixel of every baked image, stratified with `seed`: enough that the yarns'
     /// edges are antialiased like the truth image's, so that edge aliasing is not counted as the
     /// method's error.
     pub baked_spp: usize,
+    /// Seed of the sub-pixel sample pattern and of the random streams.
     pub seed: u64,
 }
 
@@ -104,6 +110,7 @@ pub struct ModelBytes {
 }
 
 impl ModelBytes {
+    /// Bytes of the whole model (F, bake and geometry).
     pub fn total(&self) -> usize {
         self.f + self.bake + self.geometry
     }
@@ -111,6 +118,7 @@ impl ModelBytes {
 
 /// One baked render, timed.
 pub struct BakedRun {
+    /// The rendered image, linear RGB.
     pub image: LinearImage,
     /// Wall time of `bake::bake` (F read from the cache or baked, shadow masks, L2, L3).
     pub bake_s: f64,
@@ -118,6 +126,7 @@ pub struct BakedRun {
     pub render_s: f64,
     /// Whether F came from the cache directory.
     pub f_cached: bool,
+    /// Bytes of the model the image rendered from.
     pub bytes: ModelBytes,
 }
 

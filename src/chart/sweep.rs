@@ -35,6 +35,7 @@ pub enum Sweep {
 }
 
 impl Sweep {
+    /// Every sweep, in the order the chart runs them.
     pub const ALL: [Sweep; 8] = [
         Sweep::Photons,
         Sweep::IncidentGrid,
@@ -46,6 +47,7 @@ impl Sweep {
         Sweep::Bssrdf,
     ];
 
+    /// The sweep's name, as the command line and CSV files spell it.
     pub fn name(self) -> &'static str {
         match self {
             Sweep::Photons => "photons",
@@ -87,6 +89,7 @@ impl FromStr for Sweep {
 /// One baked point to measure.
 #[derive(Clone, Debug, Serialize)]
 pub struct PointSpec {
+    /// The parameter this point sweeps.
     pub sweep: Sweep,
     /// The curve it belongs to on the chart.
     pub series: String,
@@ -94,6 +97,7 @@ pub struct PointSpec {
     pub label: String,
     /// The swept parameter's value.
     pub value: f64,
+    /// The bake parameters of this point.
     pub params: BakeParams,
     /// F baked for this point (not read from the cache).
     pub recompute_f: bool,
@@ -104,6 +108,7 @@ pub struct PointSpec {
 /// F's error sweep: photon counts, the reference count and the incident cells compared.
 #[derive(Clone, Debug, Serialize)]
 pub struct BssrdfPlan {
+    /// Photons per direction of each F compared with the reference.
     pub photons: Vec<u64>,
     /// Photons per direction of the reference F (100× the default).
     pub reference_photons: u64,
@@ -116,8 +121,11 @@ pub struct BssrdfPlan {
 pub struct Plan {
     /// The default bake every baked point varies.
     pub base: BakeParams,
+    /// The baked points to measure.
     pub points: Vec<PointSpec>,
+    /// Width of every image, pixels.
     pub width: usize,
+    /// Height of every image, pixels.
     pub height: usize,
     /// Samples per pixel of the baked images.
     pub baked_spp: usize,
@@ -126,6 +134,7 @@ pub struct Plan {
     pub reference_spp: usize,
     /// Samples per pixel of the reference renderer's convergence points.
     pub convergence_spp: Vec<usize>,
+    /// F's error sweep.
     pub bssrdf: BssrdfPlan,
 }
 

@@ -21,9 +21,11 @@ use std::time::Instant;
 /// spp, a point of the reference's convergence curve at low spp.
 #[derive(Clone, Debug)]
 pub struct VolumetricImage {
+    /// The rendered image (the mean of each pixel's samples).
     pub image: LinearImage,
     /// Variance of each pixel's mean (the square of its standard error), per channel.
     pub variance: Vec<[f32; 3]>,
+    /// Samples per pixel.
     pub spp: usize,
     /// Wall time of the render, s (of the original render, for a cached one).
     pub seconds: f64,
