@@ -17,15 +17,26 @@ use thiserror::Error;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum MeshFormat {
+    /// Binary little-endian PLY.
     PlyBinary,
+    /// ASCII PLY (larger; for reading by eye or by tools without binary PLY).
     PlyAscii,
+    /// Wavefront OBJ.
     Obj,
 }
 
+/// Why a mesh export failed.
 #[derive(Debug, Error)]
 pub enum ExportError {
+    /// The file could not be written.
     #[error("writing {path}: {source}")]
-    Io { path: PathBuf, source: io::Error },
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// What writing it reported.
+        source: io::Error,
+    },
+    /// The mesh has more vertices (the count held) than a 32-bit index addresses.
     #[error("the mesh has {0} vertices, more than a 32-bit index can address")]
     TooLarge(usize),
 }
@@ -33,15 +44,21 @@ pub enum ExportError {
 /// What was written.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct ExportSummary {
+    /// Yarns written (one mesh each).
     pub yarns: usize,
+    /// Vertices written, over all yarns.
     pub vertices: usize,
+    /// Triangles written, over all yarns.
     pub triangles: usize,
+    /// Size of the file written, bytes.
     pub bytes: u64,
 }
 
 /// One named mesh of the file (a yarn).
 pub struct NamedMesh {
+    /// The mesh's name in the file, `warp_<i>` or `weft_<i>`.
     pub name: String,
+    /// The yarn's tube as triangles.
     pub mesh: TubeMesh,
 }
 

@@ -12,8 +12,11 @@ use glam::{DQuat, DVec3, Vec3};
 /// `binormal = tangent × normal` across it. `u = 0` of a yarn's `(u,v)` lies along `normal`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct AxisFrame {
+    /// Unit tangent of the axis, along increasing arc length.
     pub tangent: DVec3,
+    /// Unit normal, perpendicular to `tangent`; `u = 0` lies along it.
     pub normal: DVec3,
+    /// `tangent × normal`, unit length.
     pub binormal: DVec3,
 }
 

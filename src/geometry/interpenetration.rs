@@ -30,6 +30,7 @@ use serde::Serialize;
 pub struct Interpenetration {
     /// Yarn indices (into `Fabric::yarns`), `yarn_a < yarn_b`.
     pub yarn_a: usize,
+    /// See `yarn_a`.
     pub yarn_b: usize,
     /// Midpoint between the two axes at the deepest point, mm.
     pub position_mm: [f64; 3],
@@ -37,6 +38,7 @@ pub struct Interpenetration {
     pub depth_mm: f64,
     /// Arc length along each yarn of the deepest point, mm.
     pub v_a_mm: f64,
+    /// See `v_a_mm`.
     pub v_b_mm: f64,
 }
 

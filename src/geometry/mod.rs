@@ -33,6 +33,7 @@ use uv::{UvGrid, YarnSurface};
 pub struct YarnTube {
     /// Axis samples in mm, in order along the yarn; consecutive samples are distinct.
     pub axis: Vec<Vec3>,
+    /// Tube radius, mm.
     pub radius: f32,
 }
 
@@ -141,41 +142,65 @@ impl GeometryOptions {
     }
 }
 
+/// Why a fabric's geometry could not be built.
 #[derive(Debug, Error, PartialEq)]
 pub enum GeometryError {
+    /// A geometry option is out of range.
     #[error("geometry option {name} = {value}: {reason}")]
     Option {
+        /// The option's name.
         name: &'static str,
+        /// Its value as given.
         value: String,
+        /// Why it is refused.
         reason: &'static str,
     },
+    /// The fabric has no yarns.
     #[error("fabric has no yarns")]
     NoYarns,
+    /// A yarn's radius is not a positive number.
     #[error("yarn {yarn} ({set:?} {index}): radius_mm must be a positive number, got {radius}")]
     Radius {
+        /// Index of the yarn in `Fabric::yarns`.
         yarn: usize,
+        /// Its set (warp or weft).
         set: YarnSet,
+        /// Its index within the set.
         index: usize,
+        /// The radius given, mm.
         radius: f64,
     },
+    /// A yarn's control points do not make a spline.
     #[error("yarn {yarn} ({set:?} {index}): {source}")]
     Spline {
+        /// Index of the yarn in `Fabric::yarns`.
         yarn: usize,
+        /// Its set (warp or weft).
         set: YarnSet,
+        /// Its index within the set.
         index: usize,
+        /// What the spline reported.
         source: SplineError,
     },
+    /// Sampling a yarn's axis at `max_segment_mm` would need more samples than the limit.
     #[error(
         "yarn {yarn} ({set:?} {index}): {length_mm} mm of axis at max_segment_mm = \
          {max_segment_mm} needs about {samples} samples, more than the limit of {limit}"
     )]
     TooManySamples {
+        /// Index of the yarn in `Fabric::yarns`.
         yarn: usize,
+        /// Its set (warp or weft).
         set: YarnSet,
+        /// Its index within the set.
         index: usize,
+        /// Arc length of the axis, mm.
         length_mm: f64,
+        /// Samples it would need.
         samples: usize,
+        /// The longest segment allowed, mm.
         max_segment_mm: f64,
+        /// The most samples a yarn may have.
         limit: usize,
     },
 }
@@ -266,6 +291,7 @@ impl YarnGeometry {
         })
     }
 
+    /// The yarn's set (warp or weft).
     pub fn set(&self) -> YarnSet {
         self.set
     }
@@ -277,9 +303,12 @@ impl YarnGeometry {
     pub fn material(&self) -> usize {
         self.material
     }
+    /// Whether the path continues past each end as a translated copy of itself (spans whole pattern
+    /// repeats), so the spline takes its end tangents from that continuation.
     pub fn periodic(&self) -> bool {
         self.periodic
     }
+    /// Tube radius, mm.
     pub fn radius(&self) -> f64 {
         self.surface.radius()
     }
@@ -291,6 +320,7 @@ impl YarnGeometry {
     pub fn surface(&self) -> &YarnSurface {
         &self.surface
     }
+    /// The yarn's axis spline.
     pub fn spline(&self) -> &CubicSpline {
         self.surface.spline()
     }
@@ -354,6 +384,7 @@ impl FabricGeometry {
         })
     }
 
+    /// Every yarn's geometry, in the fabric's order.
     pub fn yarns(&self) -> &[YarnGeometry] {
         &self.yarns
     }
@@ -361,6 +392,7 @@ impl FabricGeometry {
     pub fn tubes(&self) -> &[YarnTube] {
         &self.tubes
     }
+    /// The options the geometry was built with.
     pub fn options(&self) -> &GeometryOptions {
         &self.options
     }

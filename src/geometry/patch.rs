@@ -9,10 +9,13 @@ use glam::{DVec3, Vec3};
 /// Parameters of the built-in plain-weave patch.
 #[derive(Clone, Copy, Debug)]
 pub struct PatchSpec {
+    /// Warp ends in the patch.
     pub warp: usize,
+    /// Weft picks in the patch.
     pub weft: usize,
     /// Distance between neighbouring parallel yarns, mm.
     pub pitch: f32,
+    /// Yarn radius, mm.
     pub radius: f32,
     /// Axis samples per pitch.
     pub samples_per_pitch: usize,

@@ -29,18 +29,29 @@ pub enum EndCondition {
     PeriodicContinuation,
 }
 
+/// Why control points do not make a spline.
 #[derive(Debug, Error, PartialEq)]
 pub enum SplineError {
+    /// A control point is NaN or infinite.
     #[error("control point {index} is not finite: {point}")]
-    NonFinite { index: usize, point: DVec3 },
+    NonFinite {
+        /// Its index among the control points.
+        index: usize,
+        /// Its value, mm.
+        point: DVec3,
+    },
+    /// Fewer than two control points remain after merging near-duplicates.
     #[error(
         "needs at least 2 distinct control points, got {distinct} after merging points closer \
          than {merge_distance_mm} mm"
     )]
     TooFewPoints {
+        /// Distinct points left after merging.
         distinct: usize,
+        /// The merge distance used, mm.
         merge_distance_mm: f64,
     },
+    /// The merge distance (held) is negative or not finite, mm.
     #[error("merge distance must be finite and non-negative, got {0}")]
     MergeDistance(f64),
 }
@@ -81,6 +92,7 @@ pub struct CubicSpline {
 /// Position and first two derivatives of the spline at a parameter.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SplinePoint {
+    /// S(t), mm.
     pub position: DVec3,
     /// dS/dt.
     pub d1: DVec3,
@@ -133,6 +145,7 @@ impl CubicSpline {
         Ok(spline)
     }
 
+    /// How the spline continues past its ends (natural or periodic continuation).
     pub fn end_condition(&self) -> EndCondition {
         self.end
     }
@@ -140,9 +153,11 @@ impl CubicSpline {
     pub fn points(&self) -> &[DVec3] {
         &self.points
     }
+    /// Parameter at each merged control point, increasing from 0 (one more than the segments).
     pub fn knots(&self) -> &[f64] {
         &self.knots
     }
+    /// Cubic segments: one fewer than the knots.
     pub fn segment_count(&self) -> usize {
         self.knots.len() - 1
     }
@@ -202,6 +217,7 @@ impl CubicSpline {
         }
     }
 
+    /// S(t), mm (the position of [`Self::eval`]).
     pub fn position(&self, t: f64) -> DVec3 {
         self.eval(t).position
     }

@@ -30,6 +30,7 @@ use std::collections::HashMap;
 /// A yarn's tube as triangles.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct TubeMesh {
+    /// Vertex positions, mm.
     pub positions: Vec<Vec3>,
     /// Phong (smooth) vertex normals, unit length, outward.
     pub normals: Vec<Vec3>,

@@ -14,10 +14,13 @@ use glam::DVec3;
 /// An axis sample: spline parameter, arc length, position and rotation-minimising frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct AxisSample {
+    /// Spline parameter of the sample.
     pub t: f64,
     /// Arc length from the yarn's start, mm (`v` of the ring through this sample).
     pub v: f64,
+    /// Position on the axis, mm.
     pub position: DVec3,
+    /// Rotation-minimising frame at the sample.
     pub frame: AxisFrame,
 }
 
@@ -25,8 +28,11 @@ pub struct AxisSample {
 /// `y = z × x`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SurfaceFrame {
+    /// Unit vector along the yarn (the axis tangent).
     pub x: DVec3,
+    /// `z × x`, unit, around the yarn.
     pub y: DVec3,
+    /// Outward unit normal.
     pub z: DVec3,
 }
 
@@ -51,7 +57,9 @@ impl SurfaceFrame {
 /// Where a point lies in a yarn's `(u,v)`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct UvPoint {
+    /// Around the yarn, `[0, 1)`; 0 along the frame's normal.
     pub u: f64,
+    /// Arc length along the yarn, mm.
     pub v: f64,
     /// Spline parameter of the nearest axis point.
     pub t: f64,
@@ -103,12 +111,15 @@ impl YarnSurface {
         }
     }
 
+    /// The axis spline.
     pub fn spline(&self) -> &CubicSpline {
         &self.spline
     }
+    /// Tube radius, mm.
     pub fn radius(&self) -> f64 {
         self.radius
     }
+    /// Axis samples, in order along the yarn.
     pub fn samples(&self) -> &[AxisSample] {
         &self.samples
     }
@@ -272,11 +283,18 @@ struct GridRow {
 /// its cell.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct GridPoint {
+    /// Index around the yarn.
     pub iu: usize,
+    /// Index along the yarn.
     pub iv: usize,
+    /// `u` of the cell centre, `[0, 1)`.
     pub u: f64,
+    /// `v` of the cell centre, mm.
     pub v: f64,
+    /// Position of the cell centre on the surface, mm.
     pub position: DVec3,
+    /// Whether the path continues past each end as a translated copy of itself (spans whole pattern
+    /// repeats), so the spline takes its end tangents from that continuation.
     pub frame: SurfaceFrame,
     /// Area of the cell, mm²: `r Δφ Δv (1 − r κ·n̂)` (exact for the pipe surface at the cell
     /// centre, so cells on the inside of a bend are smaller).
@@ -315,18 +333,23 @@ impl UvGrid {
         }
     }
 
+    /// Cells around the yarn.
     pub fn nu(&self) -> usize {
         self.nu
     }
+    /// Cells along the yarn.
     pub fn nv(&self) -> usize {
         self.nv
     }
+    /// Cells in all, `nu · nv`.
     pub fn len(&self) -> usize {
         self.nu * self.nv
     }
+    /// The grid has no cells.
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
+    /// Index of cell `(iu, iv)` in grid order, `iv · nu + iu`.
     pub fn index(&self, iu: usize, iv: usize) -> usize {
         iv * self.nu + iu
     }
@@ -344,6 +367,7 @@ impl UvGrid {
         (iu, iv)
     }
 
+    /// The centre of cell `(iu, iv)`, with its frame and area.
     pub fn point(&self, iu: usize, iv: usize) -> GridPoint {
         let row = &self.rows[iv];
         let u = (iu as f64 + 0.5) / self.nu as f64;
