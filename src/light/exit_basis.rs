@@ -36,21 +36,36 @@ use thiserror::Error;
 pub enum ExitBasis {
     /// Real Zernike functions on the projected disk up to radial order `order`
     /// (`(order + 1)(order + 2) / 2` coefficients); order 0 is Lambertian.
-    Zernike { order: u8 },
+    Zernike {
+        /// Highest radial order, at most [`MAX_ORDER`].
+        order: u8,
+    },
     /// Piecewise constant on `theta × phi` equal cells of (θ_v, φ_v), each a union of F's
     /// exit bins: F's own resolution when the counts are F's.
-    Bins { theta: u8, phi: u8 },
+    Bins {
+        /// Cells in θ_v; must divide F's θ_v bins.
+        theta: u8,
+        /// Cells in φ_v; must divide F's φ_v bins.
+        phi: u8,
+    },
 }
 
+/// Why an exit basis does not fit F or is not supported.
 #[derive(Debug, Error, PartialEq)]
 pub enum ExitBasisError {
+    /// The exit cells do not divide F's exit bins evenly.
     #[error("exit bins {theta} × {phi} do not divide F's {f_theta} × {f_phi} exit bins evenly")]
     Bins {
+        /// Cells in θ_v asked for.
         theta: usize,
+        /// Cells in φ_v asked for.
         phi: usize,
+        /// F's θ_v bins.
         f_theta: usize,
+        /// F's φ_v bins.
         f_phi: usize,
     },
+    /// The Zernike order (held) is above [`MAX_ORDER`].
     #[error("Zernike order {0} is above the supported {MAX_ORDER}")]
     Order(u8),
 }

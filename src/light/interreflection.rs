@@ -29,6 +29,7 @@ use std::f64::consts::{PI, TAU};
 pub struct InterreflectionParams {
     /// Hemisphere rays per L2-grid cell, one per stratum.
     pub rays_per_cell: u32,
+    /// Seed of the hemisphere rays' random streams.
     pub seed: u64,
 }
 
@@ -46,9 +47,13 @@ impl Default for InterreflectionParams {
 
 /// What L3 needs to know of one yarn: its sunlight and its surface.
 pub struct LitYarn<'a> {
+    /// The yarn's surface reflection.
     pub phong: Phong,
+    /// Its sunlight visibility `S` on its grid.
     pub shadow: &'a ShadowMask,
+    /// Its subsurface kernel, turning incident light into L2-like exit.
     pub kernel: &'a SubsurfaceKernel,
+    /// Its L2, the light L3's rays find when they hit it.
     pub l2: &'a RadianceGrid,
 }
 

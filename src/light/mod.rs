@@ -39,6 +39,7 @@ pub struct RadianceComponents {
 }
 
 impl RadianceComponents {
+    /// L1 + L2 + L3.
     pub fn total(&self) -> Vec3 {
         self.l1 + self.l2 + self.l3
     }

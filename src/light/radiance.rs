@@ -17,12 +17,16 @@ use thiserror::Error;
 /// reflects more than it receives (the paper writes the same lobes without the constants).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Phong {
+    /// Diffuse albedo per RGB channel.
     pub kd: [f64; 3],
+    /// Specular weight.
     pub ks: f64,
+    /// Phong exponent of the specular lobe.
     pub exponent: f64,
 }
 
 impl Phong {
+    /// The lobes of a weave file's material.
     pub fn from_material(m: &Material) -> Self {
         Self {
             kd: m.kd,
@@ -52,13 +56,19 @@ impl Phong {
     }
 }
 
+/// Why a radiance grid could not be made.
 #[derive(Debug, Error, PartialEq)]
 pub enum RadianceError {
+    /// The values given do not match the grid's size.
     #[error("radiance grid of {nu} × {nv} points and {per_cell} coefficients given {len} values")]
     Size {
+        /// Cells around the yarn.
         nu: usize,
+        /// Cells along the yarn.
         nv: usize,
+        /// Coefficients per cell (of the exit basis).
         per_cell: usize,
+        /// Values given.
         len: usize,
     },
 }
@@ -144,15 +154,19 @@ impl RadianceGrid {
         })
     }
 
+    /// A grid of `nu × nv` cells, all zero, in the Lambertian basis.
     pub fn zeros(nu: usize, nv: usize) -> Self {
         Self::new(nu, nv, vec![[0.0; 3]; nu * nv]).expect("sizes match")
     }
+    /// Cells around the yarn.
     pub fn nu(&self) -> usize {
         self.nu
     }
+    /// Cells along the yarn.
     pub fn nv(&self) -> usize {
         self.nv
     }
+    /// The exit basis its coefficients are in.
     pub fn basis(&self) -> ExitBasis {
         self.basis
     }
@@ -164,6 +178,7 @@ impl RadianceGrid {
     pub fn coefficients(&self) -> &[[f32; 3]] {
         &self.coefficients
     }
+    /// Lambertian-equivalent RGB of cell `(iu, iv)`.
     pub fn get(&self, iu: usize, iv: usize) -> [f32; 3] {
         self.rgb[iv * self.nu + iu]
     }
@@ -207,10 +222,15 @@ impl RadianceGrid {
 /// Everything one yarn needs at render time for one sun position.
 #[derive(Clone, Debug, PartialEq)]
 pub struct YarnLighting {
+    /// Arc length of the yarn's axis, mm (maps `v` to `t = v / length`).
     pub length_mm: f64,
+    /// Its surface reflection (L1).
     pub phong: Phong,
+    /// Its sunlight visibility `S`.
     pub shadow: ShadowMask,
+    /// Its subsurface light, L2.
     pub l2: RadianceGrid,
+    /// Its interreflected light, L3.
     pub l3: RadianceGrid,
 }
 

@@ -13,16 +13,33 @@ use glam::DVec3;
 use rayon::prelude::*;
 use thiserror::Error;
 
+/// Why a shadow mask could not be made.
 #[derive(Debug, Error, PartialEq)]
 pub enum ShadowError {
+    /// The sun direction (held) is zero or not finite.
     #[error("sun direction {0} is not a finite non-zero vector")]
     Direction(DVec3),
+    /// The extinction τ (held, 1/mm) is negative or not finite.
     #[error("extinction τ must be a finite number ≥ 0 per mm, got {0}")]
     Tau(f64),
+    /// A yarn index is out of range.
     #[error("yarn {yarn} does not exist (the fabric has {count} yarns)")]
-    Yarn { yarn: usize, count: usize },
+    Yarn {
+        /// The index given.
+        yarn: usize,
+        /// Yarns in the fabric.
+        count: usize,
+    },
+    /// The values given do not match the grid's size.
     #[error("shadow mask of {nu} × {nv} points given {len} values")]
-    Size { nu: usize, nv: usize, len: usize },
+    Size {
+        /// Cells around the yarn.
+        nu: usize,
+        /// Cells along the yarn.
+        nv: usize,
+        /// Values given.
+        len: usize,
+    },
 }
 
 /// `S` at every grid point of one yarn, laid out as [`UvGrid::index`](crate::geometry::uv::UvGrid::index).
@@ -99,9 +116,11 @@ impl ShadowMask {
         Ok(Self { nu, nv, values })
     }
 
+    /// Cells around the yarn.
     pub fn nu(&self) -> usize {
         self.nu
     }
+    /// Cells along the yarn.
     pub fn nv(&self) -> usize {
         self.nv
     }
@@ -109,6 +128,7 @@ impl ShadowMask {
     pub fn values(&self) -> &[f32] {
         &self.values
     }
+    /// `S` of cell `(iu, iv)`, in [0, 1].
     pub fn get(&self, iu: usize, iv: usize) -> f32 {
         self.values[iv * self.nu + iu]
     }

@@ -22,11 +22,13 @@ use thiserror::Error;
 /// Why a sky could not be made.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum SkyError {
+    /// The sun is below the horizon by the angle held, degrees: there is no daylight sky.
     #[error(
         "the sun is {0:.2}° below the horizon: Preetham's daylight sky needs the sun up (there \
          is no sky-only render at night)"
     )]
     SunBelowHorizon(f64),
+    /// The turbidity (held) is outside 2–10, where Preetham's fits hold.
     #[error("turbidity {0} is outside 2–10, where Preetham's fits hold")]
     Turbidity(f64),
 }

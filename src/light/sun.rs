@@ -39,29 +39,53 @@ use thiserror::Error;
 /// Why a sun could not be computed, or cannot light a scene.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum SunError {
+    /// A date is not `YYYY-MM-DD`.
     #[error("date {input:?} is not a valid YYYY-MM-DD date: {reason}")]
-    Date { input: String, reason: String },
+    Date {
+        /// The date as given.
+        input: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// A time is not `HH:MM[:SS]`.
     #[error("time {input:?} is not a valid HH:MM[:SS] time: {reason}")]
-    Time { input: String, reason: String },
+    Time {
+        /// The time as given.
+        input: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// A parameter is out of range.
     #[error("{name} = {value} is out of range: {reason}")]
     OutOfRange {
+        /// The parameter's name.
         name: &'static str,
+        /// Its value.
         value: f64,
+        /// Why it is refused.
         reason: &'static str,
     },
+    /// The solar position algorithm refused its input (its message).
     #[error("solar position: {0}")]
     Position(String),
+    /// The sun is below the horizon at this place and time, so it cannot light the scene.
     #[error(
         "the sun is {depth_deg:.2}° below the horizon at {latitude_deg}°, {longitude_deg}° on \
          {date} {time} UTC{utc_offset_h:+}: it cannot light the scene (choose a time between \
          sunrise and sunset; polar night has none)"
     )]
     BelowHorizon {
+        /// Depth of the sun below the horizon, degrees.
         depth_deg: f64,
+        /// Latitude, degrees north.
         latitude_deg: f64,
+        /// Longitude, degrees east.
         longitude_deg: f64,
+        /// The local date.
         date: CivilDate,
+        /// The local time.
         time: LocalTime,
+        /// The local time's offset from UTC, hours.
         utc_offset_h: f64,
     },
 }
@@ -69,8 +93,11 @@ pub enum SunError {
 /// A date of the (proleptic) Gregorian calendar.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 pub struct CivilDate {
+    /// Year (Gregorian, astronomical numbering).
     pub year: i32,
+    /// Month, 1–12.
     pub month: u32,
+    /// Day of the month, from 1.
     pub day: u32,
 }
 
@@ -166,8 +193,11 @@ impl<'de> Deserialize<'de> for CivilDate {
 /// A wall-clock time of day, `00:00:00` to `23:59:59.999…`.
 #[derive(Debug, Clone, Copy, PartialEq, PartialOrd)]
 pub struct LocalTime {
+    /// Hour, 0–23.
     pub hour: u32,
+    /// Minute, 0–59.
     pub minute: u32,
+    /// Second, `[0, 60)`.
     pub second: f64,
 }
 
