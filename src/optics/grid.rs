@@ -44,11 +44,17 @@ use thiserror::Error;
 /// Grid sizes of F and the tail that sets its Δv range.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct GridSpec {
+    /// Incident polar cells θ_l over `[0, π/2)`.
     pub theta_l: usize,
+    /// Incident azimuth cells φ_l over `[0, 2π)`.
     pub phi_l: usize,
+    /// Exit polar cells θ_v over `[0, π/2)`.
     pub theta_v: usize,
+    /// Exit azimuth cells φ_v over `[0, 2π)`.
     pub phi_v: usize,
+    /// Cells of Δu around the circumference.
     pub du: usize,
+    /// Cells of Δv along the axis, over `[−V, V]`.
     pub dv: usize,
     /// Fraction of the exiting energy allowed to fall beyond ±V along the axis.
     pub dv_energy_tail: f64,
@@ -72,28 +78,41 @@ impl Default for GridSpec {
 /// Everything that determines a baked F: a file made with other parameters is another F.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct BssrdfParams {
+    /// The yarn's scattering medium.
     pub medium: Medium,
+    /// Yarn (cylinder) radius, mm.
     pub radius_mm: f64,
+    /// F's grid sizes.
     pub grid: GridSpec,
+    /// Photons launched per incident cell.
     pub photons_per_direction: u64,
+    /// Seed of the photons' random streams.
     pub seed: u64,
 }
 
 /// Why F could not be baked.
 #[derive(Debug, Error, PartialEq)]
 pub enum GridError {
+    /// The yarn radius (held, mm) is not a finite number > 0.
     #[error("yarn radius must be a finite number > 0 mm, got {0}")]
     Radius(f64),
+    /// A grid axis has fewer cells than it needs.
     #[error("grid size {axis} must be at least {min}, got {got}")]
     Size {
+        /// The axis's name.
         axis: &'static str,
+        /// The fewest cells it needs.
         min: usize,
+        /// The cells given.
         got: usize,
     },
+    /// The grid would have more bins (the count held) than fit in memory.
     #[error("grid of {0} bins is too large")]
     TooLarge(u128),
+    /// The Δv energy tail (held) is outside (0, 1).
     #[error("Δv energy tail must lie in (0, 1), got {0}")]
     Tail(f64),
+    /// Fewer than 2 photons per direction (the count held): no standard error.
     #[error("photons per direction must be at least 2 (for a standard error), got {0}")]
     Photons(u64),
 }
@@ -170,11 +189,17 @@ impl BssrdfParams {
 /// Bin edges of F's axes (radians, fractions of the circumference, mm).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Axes {
+    /// θ_l edges, radians.
     pub theta_l: Vec<f64>,
+    /// φ_l edges, radians.
     pub phi_l: Vec<f64>,
+    /// θ_v edges, radians.
     pub theta_v: Vec<f64>,
+    /// φ_v edges, radians.
     pub phi_v: Vec<f64>,
+    /// Δu edges, fractions of the circumference.
     pub du: Vec<f64>,
+    /// Δv edges, mm.
     pub dv: Vec<f64>,
 }
 
@@ -185,6 +210,7 @@ fn edges(lo: f64, hi: f64, n: usize) -> Vec<f64> {
 }
 
 impl Axes {
+    /// The bin edges of `grid`, with Δv over `[−dv_max_mm, dv_max_mm]`.
     pub fn new(grid: &GridSpec, dv_max_mm: f64) -> Self {
         Self {
             theta_l: edges(0.0, FRAC_PI_2, grid.theta_l),
@@ -205,6 +231,7 @@ pub fn projected_solid_angle(theta: [f64; 2], phi: [f64; 2]) -> f64 {
 /// F and what else each incident cell's photons did.
 #[derive(Clone, Debug, PartialEq)]
 pub struct BssrdfGrid {
+    /// The parameters F was baked with.
     pub params: BssrdfParams,
     /// Half-width V of the Δv range, mm.
     pub dv_max_mm: f64,
@@ -216,6 +243,7 @@ pub struct BssrdfGrid {
     pub reflected: Vec<f64>,
     /// … and by the far half (|Δu| > ¼) of the circumference, both in or beyond the support.
     pub transmitted: Vec<f64>,
+    /// Light absorbed inside the yarn, per incident cell.
     pub absorbed: Vec<f64>,
     /// Light leaving beyond ±V after scattering (part of reflected + transmitted, not in F).
     pub outside_support: Vec<f64>,
@@ -254,6 +282,7 @@ impl BssrdfGrid {
         dims(&self.params.grid)
     }
 
+    /// F's bin edges.
     pub fn axes(&self) -> Axes {
         Axes::new(&self.params.grid, self.dv_max_mm)
     }

@@ -18,12 +18,21 @@ pub struct Medium {
 /// Why a medium was refused.
 #[derive(Debug, Error, PartialEq)]
 pub enum MediumError {
+    /// The extinction τ (held, 1/mm) is negative or not finite.
     #[error("extinction τ must be a finite number ≥ 0 per mm, got {0}")]
     Tau(f64),
+    /// A channel's single-scattering albedo is outside [0, 1].
     #[error("albedo of the {channel} channel must lie in [0, 1], got {value}")]
-    Albedo { channel: &'static str, value: f64 },
+    Albedo {
+        /// The channel (`r`, `g` or `b`).
+        channel: &'static str,
+        /// The albedo given.
+        value: f64,
+    },
+    /// The Henyey–Greenstein asymmetry g (held) is not strictly between −1 and 1.
     #[error("Henyey–Greenstein g must lie strictly between −1 and 1, got {0}")]
     Asymmetry(f64),
+    /// The refractive index (held) is not a finite number > 0.
     #[error("refractive index n must be a finite number > 0, got {0}")]
     Ior(f64),
 }

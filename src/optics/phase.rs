@@ -7,6 +7,7 @@ use rand::Rng;
 /// How a photon's direction changes at a scattering event.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Phase {
+    /// Every direction equally likely (g = 0).
     Isotropic,
     /// Henyey–Greenstein with asymmetry g, −1 < g < 1, g ≠ 0.
     HenyeyGreenstein(f64),

@@ -23,15 +23,25 @@ use thiserror::Error;
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Shape {
-    Slab { thickness_mm: f64 },
-    Cylinder { radius_mm: f64 },
+    /// An infinite slab filling −thickness ≤ z ≤ 0.
+    Slab {
+        /// Thickness, mm.
+        thickness_mm: f64,
+    },
+    /// An infinite circular cylinder, light entering its side (the yarn).
+    Cylinder {
+        /// Radius, mm.
+        radius_mm: f64,
+    },
 }
 
 /// Why a shape was refused.
 #[derive(Debug, Error, PartialEq)]
 pub enum ShapeError {
+    /// The slab thickness (held, mm) is not a finite number > 0.
     #[error("slab thickness must be a finite number > 0 mm, got {0}")]
     Thickness(f64),
+    /// The cylinder radius (held, mm) is not a finite number > 0.
     #[error("cylinder radius must be a finite number > 0 mm, got {0}")]
     Radius(f64),
 }
@@ -40,13 +50,16 @@ pub enum ShapeError {
 /// A cylinder has only one face, so everything leaving it counts as reflected.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Side {
+    /// The entry side: light leaving here is reflected.
     Front,
+    /// The far side of a slab: light leaving here is transmitted.
     Back,
 }
 
 /// A point on the surface, seen from the entry point.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SurfacePoint {
+    /// Which face the point lies on.
     pub side: Side,
     /// Position relative to the entry point: (Δx, Δy) mm for a slab, (Δu, Δv) for a cylinder.
     pub delta: [f64; 2],
@@ -70,6 +83,7 @@ impl SurfacePoint {
 }
 
 impl Shape {
+    /// A slab `thickness_mm` thick; refused unless finite and > 0.
     pub fn slab(thickness_mm: f64) -> Result<Self, ShapeError> {
         if thickness_mm.is_finite() && thickness_mm > 0.0 {
             Ok(Shape::Slab { thickness_mm })
@@ -78,6 +92,7 @@ impl Shape {
         }
     }
 
+    /// A cylinder of radius `radius_mm`; refused unless finite and > 0.
     pub fn cylinder(radius_mm: f64) -> Result<Self, ShapeError> {
         if radius_mm.is_finite() && radius_mm > 0.0 {
             Ok(Shape::Cylinder { radius_mm })

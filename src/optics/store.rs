@@ -39,9 +39,20 @@ pub enum StoreError {
     File(#[from] TensorFileError),
     /// Tensors and parameters that are each well-formed but do not make one grid.
     #[error("{path}: inconsistent contents: {reason}")]
-    Inconsistent { path: PathBuf, reason: String },
+    Inconsistent {
+        /// The F file.
+        path: PathBuf,
+        /// What does not fit together.
+        reason: String,
+    },
+    /// The file holds an F made with other parameters than those asked for.
     #[error("{path}: made with other parameters than asked for: {differences}")]
-    ParamsMismatch { path: PathBuf, differences: String },
+    ParamsMismatch {
+        /// The file.
+        path: PathBuf,
+        /// The parameters that differ, for the message.
+        differences: String,
+    },
 }
 
 /// The bin edges' tensors, which the grid's parameters determine.

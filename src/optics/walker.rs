@@ -40,7 +40,9 @@ pub enum Launch {
     /// φ ∈ `phi` (radians). Built by [`Launch::cosine_cell`]; the whole hemisphere is
     /// [`Launch::lambertian`].
     CosineCell {
+        /// Range of sin²θ of the cell, θ from the normal.
         sin_sq_theta: [f64; 2],
+        /// Range of φ of the cell, radians.
         phi: [f64; 2],
     },
 }
@@ -48,8 +50,10 @@ pub enum Launch {
 /// Why a launch was refused.
 #[derive(Debug, Error, PartialEq)]
 pub enum LaunchError {
+    /// The incident polar angle (held, degrees) is outside [0°, 90°).
     #[error("incident polar angle must lie in [0°, 90°) from the normal, got {0}°")]
     Theta(f64),
+    /// The incident azimuth (held, degrees) is not finite.
     #[error("incident azimuth must be a finite angle, got {0}°")]
     Phi(f64),
 }
@@ -117,6 +121,7 @@ pub fn direction(theta: f64, phi: f64) -> DVec3 {
 /// A photon leaving the medium.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Exit {
+    /// Which face the photon leaves by.
     pub side: Side,
     /// Exit point relative to the entry point (see [`Shape`]'s module docs for the units).
     pub delta: [f64; 2],
@@ -134,9 +139,12 @@ pub struct Exit {
 pub struct PhotonFate {
     /// Fraction reflected specularly at the entry point (refractive boundary only).
     pub specular: f64,
+    /// Fraction absorbed inside the medium, per RGB channel.
     pub absorbed: [f64; 3],
     /// Path length inside the medium, mm.
     pub path_mm: [f64; 3],
+    /// Scattering events weighted by the photon's surviving weight, per RGB channel (Σ α^j over its
+    /// events).
     pub scattering_events: [f64; 3],
     /// Scattering events of the simulated path (cost, not physics).
     pub simulated_events: u32,
@@ -154,6 +162,7 @@ pub struct Walker {
 }
 
 impl Walker {
+    /// A walker of photons through `medium` filling `shape`.
     pub fn new(shape: Shape, medium: Medium) -> Self {
         let event_ratio = medium
             .albedo()
@@ -166,10 +175,12 @@ impl Walker {
         }
     }
 
+    /// The shape the photons walk in.
     pub fn shape(&self) -> Shape {
         self.shape
     }
 
+    /// The medium the photons walk in.
     pub fn medium(&self) -> Medium {
         self.medium
     }
@@ -427,20 +438,26 @@ impl Tally {
 /// A Monte Carlo mean and its standard error, per RGB channel.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct Estimate {
+    /// Mean, per channel.
     pub mean: [f64; 3],
+    /// Standard error of the mean, per channel.
     pub se: [f64; 3],
 }
 
 /// Totals of a walk, per incident photon.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct WalkSummary {
+    /// Photons launched.
     pub photons: u64,
     /// Light leaving by the entry side (for a cylinder: all light leaving), specular included.
     pub reflectance: Estimate,
     /// Light leaving by the far side of a slab, the unscattered beam included.
     pub transmittance: Estimate,
+    /// Light absorbed inside the medium.
     pub absorbed: Estimate,
+    /// Path length inside the medium, mm.
     pub path_length_mm: Estimate,
+    /// Scattering events per photon.
     pub scattering_events: Estimate,
     /// Scattering events simulated in all (the cost of the walk).
     pub simulated_events: u64,
