@@ -39,8 +39,11 @@ pub enum RayKind {
 /// One random test ray and the yarn its attenuation query skips.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TestRay {
+    /// The ray.
     pub ray: Ray,
+    /// The yarn the attenuation query skips (a shadow ray's own yarn).
     pub skip_yarn: Option<u32>,
+    /// Where the ray starts.
     pub kind: RayKind,
 }
 
@@ -130,7 +133,9 @@ fn random_ray(tubes: &[YarnTube], lo: Vec3, hi: Vec3, rng: &mut Pcg64) -> TestRa
 pub struct Answer {
     /// Distance and yarn of the closest hit.
     pub hit: Option<(f32, u32)>,
+    /// Whether any yarn surface lies on the ray.
     pub occluded: bool,
+    /// Length of the ray inside yarns, mm (the attenuation query).
     pub length: f32,
 }
 
@@ -138,13 +143,18 @@ pub struct Answer {
 /// rayon pool).
 #[derive(Clone, Debug, Serialize)]
 pub struct BackendRun {
+    /// The backend's name.
     pub name: &'static str,
+    /// Its answers, one per ray in order (not serialised).
     #[serde(skip)]
     pub answers: Vec<Answer>,
     /// Closest-hit, occlusion and attenuation queries per second, all three counted as one.
     pub rays_per_s: f64,
+    /// Closest-hit queries per second.
     pub closest_rays_per_s: f64,
+    /// Occlusion queries per second.
     pub occluded_rays_per_s: f64,
+    /// Attenuation queries per second.
     pub attenuation_rays_per_s: f64,
 }
 
@@ -214,6 +224,7 @@ pub struct SceneScale {
 }
 
 impl SceneScale {
+    /// The scale of the scene made of `tubes`.
     pub fn of(tubes: &[YarnTube]) -> Self {
         let (lo, hi) = geometry::bounds(tubes);
         let far = lo.abs().max(hi.abs()).max_element() + 1.5 * (hi - lo).length();
@@ -282,8 +293,11 @@ const EPS32: f64 = f32::EPSILON as f64 / 2.0;
 /// (each of the two is judged against an exact backend of its own solid instead).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Tolerance {
+    /// Lowest fraction of rays on which both report a closest hit or neither does.
     pub min_hit_agreement: Option<f64>,
+    /// Bound on |t_a − t_b| over rays both hit, mm.
     pub max_abs_dt_mm: Option<f64>,
+    /// Bound on |L_a − L_b| over all rays, mm.
     pub max_abs_dl_mm: Option<f64>,
     /// Bound on the mean |ΔL| over all rays, mm.
     pub max_mean_abs_dl_mm: Option<f64>,
@@ -291,6 +305,7 @@ pub struct Tolerance {
     /// left out of the hit agreement and Δt): the ray starts on one solid's surface, which may
     /// lie this far inside the other's.
     pub own_yarn_hits_below_mm: Option<f64>,
+    /// Why the bounds are what they are (e.g. `same … arithmetic`), for the report.
     pub basis: String,
 }
 
@@ -421,7 +436,9 @@ impl Tolerance {
 /// How two backends' answers compare.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct PairStats {
+    /// Name of the first backend.
     pub a: &'static str,
+    /// Name of the second backend.
     pub b: &'static str,
     /// Fraction of the compared rays on which both or neither report a closest hit.
     pub hit_agreement: f64,
@@ -432,13 +449,17 @@ pub struct PairStats {
     pub occlusion_agreement: f64,
     /// Over rays both hit: |t_a − t_b|.
     pub max_abs_dt_mm: f64,
+    /// Over rays both hit: mean |t_a − t_b|.
     pub mean_abs_dt_mm: f64,
     /// Over all rays: |L_a − L_b|.
     pub max_abs_dl_mm: f64,
+    /// Over all rays: mean |L_a − L_b|.
     pub mean_abs_dl_mm: f64,
     /// Index (in the seed's ray sequence) of the ray with the largest |ΔL|, to look it up.
     pub worst_dl_ray: usize,
+    /// The bounds the pair was judged against.
     pub tolerance: Tolerance,
+    /// Every bound holds.
     pub within_tolerance: bool,
     /// `ok`, `outside_tolerance`, or `reported` (different solids: nothing judged).
     pub verdict: Verdict,
@@ -450,16 +471,22 @@ pub struct PairStats {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Verdict {
+    /// Every bound holds.
     Ok,
+    /// Some bound does not hold.
     OutsideTolerance,
+    /// The two intersect different solids: the differences are reported, not judged.
     Reported,
 }
 
 /// A count per [`RayKind`].
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
 pub struct KindCounts {
+    /// Rays from outside the scene.
     pub outside: usize,
+    /// Shadow rays from yarn surfaces.
     pub surface: usize,
+    /// Rays from inside tubes.
     pub inside: usize,
 }
 
@@ -551,10 +578,15 @@ impl PairStats {
 /// The whole cross-check of a scene.
 #[derive(Clone, Debug, Serialize)]
 pub struct Report {
+    /// Rays asked of each backend.
     pub rays: usize,
+    /// Seed of the rays.
     pub seed: u64,
+    /// The scene's scale the tolerances are set from.
     pub scale: SceneScale,
+    /// Each backend's answers and speed.
     pub backends: Vec<BackendRun>,
+    /// Every pair of backends compared.
     pub pairs: Vec<PairStats>,
 }
 

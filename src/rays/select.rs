@@ -146,6 +146,7 @@ pub fn mesh_backend_name(family: &'static str, sides: usize) -> &'static str {
         .map_or(family, |b| b.name)
 }
 
+/// Why a ray backend could not be chosen or built.
 #[derive(Debug, Error)]
 pub enum SelectError {
     /// No backend has this name.

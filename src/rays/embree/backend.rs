@@ -95,7 +95,10 @@ pub enum TubeShape {
     /// Round linear curves between the axis samples (cone segments joined by spheres).
     Linear,
     /// Triangle tubes with an N-gon cross-section inscribed in the yarn's circle.
-    Mesh { sides: usize },
+    Mesh {
+        /// Sides of the cross-section, at least 3.
+        sides: usize,
+    },
     /// User geometry: exact cylinder pieces between the bisector planes at the joints.
     Segments,
 }
@@ -115,6 +118,7 @@ impl TubeShape {
         Self::ALL.into_iter().find(|s| s.backend_name() == name)
     }
 
+    /// The backend's name in [`crate::rays::select`] (e.g. `embree-curve`).
     pub fn backend_name(self) -> &'static str {
         match self {
             TubeShape::Curve => "embree-curve",
@@ -200,6 +204,7 @@ impl EmbreeBackend {
         Self::with_device(&Device::new()?, tubes, shape)
     }
 
+    /// Uploads `tubes` as `shape` to an existing `device` (devices can be shared between scenes).
     pub fn with_device(
         device: &Device,
         tubes: &[YarnTube],
@@ -320,6 +325,7 @@ impl EmbreeBackend {
         &self.scene
     }
 
+    /// The tube shape the scene was built with.
     pub fn shape(&self) -> TubeShape {
         self.shape
     }

@@ -6,26 +6,45 @@ use std::ptr::NonNull;
 use std::sync::{Arc, Mutex};
 use thiserror::Error;
 
+/// Why Embree could not build or serve a scene.
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum EmbreeError {
     /// Embree reported an error through its callback (or returned a null handle).
     #[error("Embree error {code} during {during}: {message}")]
     Api {
+        /// Embree's error code.
         code: String,
+        /// What weavelight was doing at the time.
         during: &'static str,
+        /// Embree's message.
         message: String,
     },
     /// The library was built without something the queries depend on.
     #[error(
         "this Embree ({version}) cannot serve weavelight's queries: {what}; use an Embree built with default options"
     )]
-    Unsupported { version: String, what: &'static str },
+    Unsupported {
+        /// Embree's version.
+        version: String,
+        /// The feature missing.
+        what: &'static str,
+    },
     /// Geometry refused before upload (Embree does not check it and would read out of bounds).
     #[error("geometry {id}: {reason}")]
-    BadGeometry { id: u32, reason: String },
+    BadGeometry {
+        /// The geometry's id.
+        id: u32,
+        /// Why it was refused.
+        reason: String,
+    },
     /// The tubes cannot be represented as asked.
     #[error("yarn {yarn}: {reason}")]
-    BadTube { yarn: usize, reason: String },
+    BadTube {
+        /// The yarn's index.
+        yarn: usize,
+        /// Why it cannot be represented.
+        reason: String,
+    },
 }
 
 /// What the error callback last saw; Embree may call it from any thread.

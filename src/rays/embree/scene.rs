@@ -34,6 +34,7 @@ pub struct Crossing {
     pub t: f32,
     /// Geometry id, in the order geometries were added (0, 1, …).
     pub geometry: u32,
+    /// Primitive index within the geometry (segment or triangle).
     pub primitive: u32,
     /// Geometric normal as Embree reports it (not normalised; outward on tubes).
     pub normal: Vec3,
@@ -504,6 +505,7 @@ unsafe extern "C" fn collect_crossings(args: *const sys::RTCFilterFunctionNArgum
 }
 
 impl Scene {
+    /// The device the scene was built on.
     pub fn device(&self) -> &Device {
         &self.device
     }

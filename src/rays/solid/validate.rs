@@ -11,19 +11,39 @@ use thiserror::Error;
 pub enum TubeError {
     /// The radius is zero, negative or not finite.
     #[error("yarn {yarn}: radius {radius} mm is not a positive finite number")]
-    Radius { yarn: usize, radius: f32 },
+    Radius {
+        /// The yarn's index.
+        yarn: usize,
+        /// The radius given, mm.
+        radius: f32,
+    },
     /// A triangle tube was asked for with fewer than 3 sides.
     #[error("a triangle tube needs at least 3 sides, got {0}")]
     Sides(usize),
     /// The axis has fewer than 2 samples.
     #[error("yarn {yarn}: an axis needs at least 2 samples, got {samples}")]
-    TooFewSamples { yarn: usize, samples: usize },
+    TooFewSamples {
+        /// The yarn's index.
+        yarn: usize,
+        /// Samples it has.
+        samples: usize,
+    },
     /// An axis sample is not finite.
     #[error("yarn {yarn}: axis sample {sample} is not finite")]
-    NonFinite { yarn: usize, sample: usize },
+    NonFinite {
+        /// The yarn's index.
+        yarn: usize,
+        /// The sample's index.
+        sample: usize,
+    },
     /// Two consecutive axis samples are equal (a segment of no direction).
     #[error("yarn {yarn}: axis samples {sample} and {} coincide", sample + 1)]
-    RepeatedSample { yarn: usize, sample: usize },
+    RepeatedSample {
+        /// The yarn's index.
+        yarn: usize,
+        /// The first of the two samples.
+        sample: usize,
+    },
     /// The mitre planes of a segment meet inside its cylinder: the pieces would not tile the
     /// tube.
     #[error(
@@ -32,8 +52,11 @@ pub enum TubeError {
          or use a smaller radius)"
     )]
     JointTooSharp {
+        /// The yarn's index.
         yarn: usize,
+        /// The segment's index.
         segment: usize,
+        /// The tube radius, mm.
         radius: f32,
     },
 }
