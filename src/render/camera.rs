@@ -19,26 +19,53 @@ use thiserror::Error;
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Projection {
     /// A pinhole with this vertical field of view, degrees (0, 180).
-    Perspective { vertical_fov_deg: f64 },
+    Perspective {
+        /// Vertical field of view, degrees.
+        vertical_fov_deg: f64,
+    },
     /// Parallel rays; the image spans this height in mm.
-    Orthographic { height_mm: f64 },
+    Orthographic {
+        /// Height the image spans, mm.
+        height_mm: f64,
+    },
 }
 
 /// Why a camera could not be set up.
 #[derive(Debug, Error, PartialEq)]
 pub enum CameraError {
+    /// The image size is 0 or above [`super::image::MAX_SIDE`].
     #[error("image size {width} × {height}: both sides must be 1 to {max}", max = super::image::MAX_SIDE)]
-    Size { width: usize, height: usize },
+    Size {
+        /// Width given, pixels.
+        width: usize,
+        /// Height given, pixels.
+        height: usize,
+    },
+    /// Eye and target are equal or not finite.
     #[error("camera eye {eye} and target {target} must be finite and distinct")]
-    Placement { eye: DVec3, target: DVec3 },
+    Placement {
+        /// The eye, mm.
+        eye: DVec3,
+        /// The point looked at, mm.
+        target: DVec3,
+    },
+    /// The up vector (held) is zero, not finite or parallel to the view direction.
     #[error("camera up vector {0} is zero, not finite or parallel to the view direction")]
     Up(DVec3),
+    /// The field of view (held, degrees) is not strictly between 0° and 180°.
     #[error("field of view {0}° must lie strictly between 0° and 180°")]
     FieldOfView(f64),
+    /// The orthographic height (held, mm) is not a positive number.
     #[error("orthographic height {0} mm must be a positive number")]
     OrthographicHeight(f64),
+    /// The scene bounds are empty or not finite.
     #[error("scene bounds {lo} – {hi} are empty or not finite")]
-    Bounds { lo: DVec3, hi: DVec3 },
+    Bounds {
+        /// Lower corner, mm.
+        lo: DVec3,
+        /// Upper corner, mm.
+        hi: DVec3,
+    },
 }
 
 /// The paper shows the fabric from two viewpoints.
@@ -216,15 +243,19 @@ impl Camera {
         )
     }
 
+    /// Image width, pixels.
     pub fn width(&self) -> usize {
         self.width
     }
+    /// Image height, pixels.
     pub fn height(&self) -> usize {
         self.height
     }
+    /// Position of the eye (the pinhole; for orthographic, the centre of the image plane), mm.
     pub fn eye(&self) -> DVec3 {
         self.eye
     }
+    /// Unit view direction.
     pub fn forward(&self) -> DVec3 {
         self.forward
     }
@@ -232,6 +263,7 @@ impl Camera {
     pub fn up(&self) -> DVec3 {
         self.up
     }
+    /// How rays leave the eye.
     pub fn projection(&self) -> Projection {
         self.projection
     }

@@ -27,14 +27,25 @@ use thiserror::Error;
 /// renderer ([`sunlit_yarn_materials`]).
 #[derive(Debug, Error, PartialEq)]
 pub enum DirectError {
+    /// The sun is below the horizon: there is no direct light.
     #[error("the sun is below the horizon: there is no direct light")]
     SunDown,
+    /// The geometry and the fabric have different numbers of yarns.
     #[error("geometry has {geometry} yarns but the fabric {fabric}")]
-    YarnCount { geometry: usize, fabric: usize },
+    YarnCount {
+        /// Yarns in the geometry.
+        geometry: usize,
+        /// Yarns in the fabric.
+        fabric: usize,
+    },
+    /// A yarn names a material the fabric does not have.
     #[error("yarn {yarn} names material {material}, but the fabric has {count}")]
     Material {
+        /// The yarn's index.
         yarn: usize,
+        /// The material index it names.
         material: usize,
+        /// Materials in the fabric.
         count: usize,
     },
 }

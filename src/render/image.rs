@@ -20,20 +20,43 @@ use thiserror::Error;
 /// Why an image could not be built, written or read.
 #[derive(Debug, Error)]
 pub enum ImageError {
+    /// The image size is 0 or above [`MAX_SIDE`].
     #[error("image size {width} × {height} is empty or too large")]
-    Size { width: usize, height: usize },
+    Size {
+        /// Width given, pixels.
+        width: usize,
+        /// Height given, pixels.
+        height: usize,
+    },
+    /// A layer's length differs from the image's pixel count.
     #[error("layer {name:?} has {got} values, the image needs {want}")]
     LayerSize {
+        /// The layer's name.
         name: String,
+        /// Values it has.
         got: usize,
+        /// Pixels of the image.
         want: usize,
     },
+    /// A layer or metadata name (held) EXR cannot store, or one used twice.
     #[error("name {0:?} is not usable in EXR: printable ASCII, 1–255 bytes, no clash")]
     Name(String),
+    /// A file could not be read or written.
     #[error("{path}: {source}")]
-    Io { path: PathBuf, source: io::Error },
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// What the I/O reported.
+        source: io::Error,
+    },
+    /// A file is not an EXR this crate can read.
     #[error("{path}: not a readable EXR: {reason}")]
-    Exr { path: PathBuf, reason: String },
+    Exr {
+        /// The file.
+        path: PathBuf,
+        /// What the EXR reader reported.
+        reason: String,
+    },
 }
 
 /// A linear-light image: an RGB beauty pass, optional named single-channel layers, and
@@ -84,10 +107,12 @@ impl LinearImage {
         Ok(image)
     }
 
+    /// Width, pixels.
     pub fn width(&self) -> usize {
         self.width
     }
 
+    /// Height, pixels.
     pub fn height(&self) -> usize {
         self.height
     }
@@ -97,6 +122,7 @@ impl LinearImage {
         &self.rgb
     }
 
+    /// The beauty pass, mutable (linear RGB, row-major from the top).
     pub fn rgb_mut(&mut self) -> &mut [[f32; 3]] {
         &mut self.rgb
     }

@@ -33,16 +33,26 @@ use std::io;
 use std::path::{Path, PathBuf};
 use thiserror::Error;
 
+/// Why a Mitsuba scene could not be written.
 #[derive(Debug, Error)]
 pub enum MitsubaError {
+    /// A file could not be written.
     #[error("writing {path}: {source}")]
-    Io { path: PathBuf, source: io::Error },
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// What writing it reported.
+        source: io::Error,
+    },
+    /// The sun is below the horizon (apparent elevation held, degrees).
     #[error(
         "the sun is below the horizon (apparent elevation {0:.2}°): nothing to light the scene"
     )]
     SunBelowHorizon(f64),
+    /// A sample count (named) is 0.
     #[error("{0} must be at least 1")]
     Samples(&'static str),
+    /// The output path (held) exists and is not a directory.
     #[error("{0} exists and is not a directory: the Mitsuba export writes a directory")]
     NotADirectory(PathBuf),
 }
@@ -50,10 +60,15 @@ pub enum MitsubaError {
 /// What [`write_scene`] wrote.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct MitsubaSummary {
+    /// The scene XML file.
     pub scene: PathBuf,
+    /// One mesh file per yarn.
     pub meshes: Vec<PathBuf>,
+    /// Yarns written.
     pub yarns: usize,
+    /// Vertices written, over all meshes.
     pub vertices: usize,
+    /// Triangles written, over all meshes.
     pub triangles: usize,
 }
 

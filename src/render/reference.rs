@@ -124,12 +124,15 @@ const MAX_CROSSINGS: u32 = 64;
 /// The scene as the baked renderer sees it.
 #[derive(Clone, Copy)]
 pub struct ReferenceScene<'a> {
+    /// The fabric, for the yarns' materials.
     pub fabric: &'a Fabric,
     /// Built from `fabric`.
     pub geometry: &'a FabricGeometry,
     /// Built on `geometry.tubes()`: camera rays, the walk's boundaries and the sun rays.
     pub backend: &'a dyn RayBackend,
+    /// The camera the image is seen through.
     pub camera: &'a Camera,
+    /// The sun lighting the scene.
     pub sun: &'a Sun,
 }
 
@@ -138,6 +141,7 @@ pub struct ReferenceScene<'a> {
 pub struct ReferenceSettings {
     /// Camera paths per pixel (at least 1; at least 2 for a standard error).
     pub samples_per_pixel: usize,
+    /// Seed of the camera paths' random streams.
     pub seed: u64,
     /// Air hops between surface events (see the module docs); 1 matches the bake.
     pub max_bounces: u32,
@@ -160,6 +164,7 @@ pub struct ReferenceImage {
     pub image: LinearImage,
     /// Variance of each pixel's mean (per channel), (W/(m² sr))²; NaN with one sample.
     pub variance: Vec<[f32; 3]>,
+    /// Camera paths per pixel.
     pub samples_per_pixel: usize,
     /// Mean RGB over all pixels (background included).
     pub mean_rgb: [f64; 3],
@@ -171,27 +176,44 @@ pub struct ReferenceImage {
     pub wall_s: f64,
 }
 
+/// Why the reference image could not be rendered.
 #[derive(Debug, Error)]
 pub enum ReferenceError {
     /// The sun is down, or the geometry and the fabric disagree: the same checks, and
     /// messages, as the baked renderer's direct light.
     #[error(transparent)]
     Scene(#[from] DirectError),
+    /// Samples per pixel is 0.
     #[error("samples per pixel must be at least 1")]
     Samples,
+    /// A material cannot be used as a scattering medium.
     #[error("material {name}: {reason}")]
-    Medium { name: String, reason: String },
+    Medium {
+        /// The material's name.
+        name: String,
+        /// Why it is refused.
+        reason: String,
+    },
+    /// A material has a refractive boundary, which the reference cannot trace.
     #[error(
         "material {name} has a refractive boundary (ior {ior}): the reference traces index-matched \
          yarns only — a directional sun cannot be reached from inside through a refracting \
          surface by next-event estimation"
     )]
-    Refractive { name: String, ior: f64 },
+    Refractive {
+        /// The material's name.
+        name: String,
+        /// Its refractive index.
+        ior: f64,
+    },
+    /// The materials differ in extinction τ (listed, for the message): one path length cannot
+    /// attenuate the sun.
     #[error(
         "materials differ in extinction τ ({0}): the ray backends report one path length \
          through all yarns, so the sun's transmittance needs one τ"
     )]
     MixedTau(String),
+    /// The image could not be made.
     #[error(transparent)]
     Image(#[from] ImageError),
 }
