@@ -16,6 +16,7 @@ use thiserror::Error;
 /// Optical and surface properties of a yarn's material (lengths in mm).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Material {
+    /// The material's name in the weave file.
     pub name: String,
     /// Extinction coefficient τ = σ_t of the yarn's medium, 1/mm.
     pub tau_per_mm: f64,
@@ -46,9 +47,11 @@ pub enum YarnSet {
 /// One yarn: a path through control points with a radius and a material.
 #[derive(Clone, Debug, PartialEq)]
 pub struct YarnPath {
+    /// Warp or weft.
     pub set: YarnSet,
     /// Index within its set (warp end or weft pick number, from 0).
     pub index: usize,
+    /// Yarn radius, mm.
     pub radius_mm: f64,
     /// Index into [`Fabric::materials`].
     pub material: usize,
@@ -63,14 +66,18 @@ pub struct YarnPath {
 /// A whole fabric sample: materials and yarns, ready for `geometry`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Fabric {
+    /// The fabric's name (the weave file's, or its stem).
     pub name: String,
+    /// Materials, indexed by [`YarnPath::material`].
     pub materials: Vec<Material>,
+    /// Every yarn, warp and weft.
     pub yarns: Vec<YarnPath>,
     /// Ends × picks of one repeat of the weave, where it has one.
     pub repeat: Option<(usize, usize)>,
 }
 
 impl Fabric {
+    /// Yarns of `set`.
     pub fn count(&self, set: YarnSet) -> usize {
         self.yarns.iter().filter(|y| y.set == set).count()
     }
@@ -107,41 +114,64 @@ impl Fabric {
 /// also the line and the field.
 #[derive(Debug, Error)]
 pub enum WeaveError {
+    /// A weave file could not be read.
     #[error("{}: cannot read", path.display())]
     Io {
+        /// The file.
         path: PathBuf,
+        /// What reading it reported.
         #[source]
         source: std::io::Error,
     },
     /// TOML syntax or type error.
     #[error("{}:{line}:{column}: {field}: {message}", path.display())]
     Toml {
+        /// The file.
         path: PathBuf,
+        /// 1-based line of the error.
         line: usize,
+        /// 1-based column of the error.
         column: usize,
+        /// The key the error is in (dotted path).
         field: String,
+        /// What is wrong.
         message: String,
     },
     /// A value out of range or inconsistent with the rest of the file.
     #[error("{}:{line}: {field}: {message}", path.display())]
     Invalid {
+        /// The file.
         path: PathBuf,
+        /// 1-based line of the value.
         line: usize,
+        /// The key of the value (dotted path).
         field: String,
+        /// What is wrong.
         message: String,
     },
     /// A defect in a WIF draft.
     #[error("{}{}: {error}", path.display(), error.line.map(|l| format!(":{l}")).unwrap_or_default())]
-    Wif { path: PathBuf, error: wif::WifError },
+    Wif {
+        /// The file.
+        path: PathBuf,
+        /// The defect, with its line.
+        error: wif::WifError,
+    },
+    /// The file's extension is neither `.toml` nor `.wif`.
     #[error("{}: unknown weave file type (expected .toml or .wif)", path.display())]
-    UnknownFormat { path: PathBuf },
+    UnknownFormat {
+        /// The file.
+        path: PathBuf,
+    },
 }
 
 /// A loaded fabric and the weave-level warnings about it (defaults chosen, yarns scaled,
 /// crossings too tight, floats that never interlace, …).
 #[derive(Clone, Debug)]
 pub struct Loaded {
+    /// The fabric.
     pub fabric: Fabric,
+    /// Weave-level warnings, one message each, for the user.
     pub warnings: Vec<String>,
 }
 

@@ -27,30 +27,53 @@ use thiserror::Error;
 /// Why a pattern cannot be built.
 #[derive(Debug, Error, PartialEq)]
 pub enum PatternError {
+    /// A size is below its minimum.
     #[error("{what} must be at least {min}, got {got}")]
     TooSmall {
+        /// What the size is of.
         what: &'static str,
+        /// Its minimum.
         min: usize,
+        /// The size given.
         got: usize,
     },
+    /// A satin of `n` ends has no regular move.
     #[error("satin {n} has no regular move (a step m with 1 < m < n − 1 and gcd(m, n) = 1)")]
-    NoSatinMove { n: usize },
+    NoSatinMove {
+        /// Ends of the satin.
+        n: usize,
+    },
+    /// The satin move given is not regular for `n` ends.
     #[error(
         "satin move {step} is not valid for satin {n}: need 1 < move < {n} − 1 and gcd(move, {n}) = 1"
     )]
-    BadSatinMove { n: usize, step: usize },
+    BadSatinMove {
+        /// Ends of the satin.
+        n: usize,
+        /// The move given.
+        step: usize,
+    },
+    /// A matrix row's length differs from row 0's.
     #[error("row {row} has {got} columns, expected {expected} like row 0")]
     RaggedRows {
+        /// The row's index.
         row: usize,
+        /// Columns it has.
         got: usize,
+        /// Columns of row 0.
         expected: usize,
     },
+    /// A matrix cell is neither `1` nor `0`.
     #[error("row {row}, column {column}: '{found}' is neither 1 (warp over) nor 0 (weft over)")]
     BadCell {
+        /// The cell's row.
         row: usize,
+        /// The cell's column.
         column: usize,
+        /// The character found.
         found: char,
     },
+    /// The matrix has no rows.
     #[error("the matrix is empty")]
     Empty,
 }
@@ -122,10 +145,12 @@ impl Interlacing {
         })
     }
 
+    /// Warp ends (columns) of the matrix.
     pub fn ends(&self) -> usize {
         self.ends
     }
 
+    /// Weft picks (rows) of the matrix.
     pub fn picks(&self) -> usize {
         self.picks
     }
@@ -194,16 +219,27 @@ pub enum Pattern {
     Plain,
     /// Each warp end over `over` picks then under `under`, the start moving one pick per end:
     /// a diagonal twill line. `Twill { over: 2, under: 2 }` is the 2/2 twill.
-    Twill { over: usize, under: usize },
+    Twill {
+        /// Picks each end floats over.
+        over: usize,
+        /// Picks each end passes under.
+        under: usize,
+    },
     /// An `n`-end satin: every end interlaces once per `n` picks, end `j` at pick
     /// `(j · step) mod n`. `step: None` takes the smallest regular move.
     Satin {
+        /// Ends (and picks) of one repeat.
         n: usize,
+        /// The move between ends; `None` takes the smallest regular move.
         step: Option<usize>,
+        /// Which face the floats show on.
         face: SatinFace,
     },
     /// Plain weave with `n` ends and `n` picks working together: repeat `2n × 2n`.
-    Basket { n: usize },
+    Basket {
+        /// Ends (and picks) working together.
+        n: usize,
+    },
     /// Any over/under matrix, taken as one repeat.
     Matrix(Interlacing),
 }
@@ -264,7 +300,9 @@ fn gcd(a: usize, b: usize) -> usize {
 /// cell's centre.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ThreadSet {
+    /// Width of each thread's cell across the cloth, mm.
     pub spacing_mm: Vec<f64>,
+    /// Each thread's radius, mm.
     pub radius_mm: Vec<f64>,
     /// Index into the fabric's materials, per thread.
     pub material: Vec<usize>,
@@ -280,10 +318,12 @@ impl ThreadSet {
         }
     }
 
+    /// Threads in the set.
     pub fn len(&self) -> usize {
         self.spacing_mm.len()
     }
 
+    /// The set has no threads.
     pub fn is_empty(&self) -> bool {
         self.spacing_mm.is_empty()
     }
@@ -740,6 +780,7 @@ fn clearance_of_unit_shape(g: impl Fn(f64) -> f64) -> f64 {
 /// One kind of geometric defect found by [`check`], with how often it occurs and the worst case.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Defect {
+    /// Places it occurs.
     pub count: usize,
     /// The smallest ratio available/needed seen (below 1 is a defect).
     pub worst_ratio: f64,
@@ -760,6 +801,7 @@ pub struct CheckReport {
     pub folds: Option<Defect>,
     /// Warp ends that lie over (or under) every pick, then weft picks likewise: not held.
     pub unbound_ends: Vec<usize>,
+    /// Weft picks that lie over (or under) every end.
     pub unbound_picks: Vec<usize>,
     /// The largest factor ≤ 1 by which all radii can be multiplied to remove every overlap and
     /// tight crossing.

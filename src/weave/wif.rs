@@ -32,12 +32,14 @@ pub struct WifError {
     pub line: Option<usize>,
     /// `[SECTION]` or `[SECTION] key`.
     pub place: String,
+    /// What is wrong.
     pub message: String,
 }
 
 /// One thread set of a draft, per thread.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Threads {
+    /// Width of each thread's cell across the cloth, mm.
     pub spacing_mm: Vec<f64>,
     /// The yarn's diameter as the draft gives it (the spacing where it gives none).
     pub thickness_mm: Vec<f64>,
@@ -48,11 +50,15 @@ pub struct Threads {
 /// A WIF draft, decoded.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Draft {
+    /// The draft's title, where it gives one.
     pub title: Option<String>,
     /// The drawdown: `warp_over(pick, end)`.
     pub interlacing: Interlacing,
+    /// The draft's `RISING SHED` flag: whether a raised shaft lifts the warp over the weft.
     pub rising_shed: bool,
+    /// The warp ends.
     pub warp: Threads,
+    /// The weft picks.
     pub weft: Threads,
     /// Colour table, index → RGB in [0, 1] (the palette range mapped to [0, 1]).
     pub colours: BTreeMap<usize, [f64; 3]>,
@@ -63,12 +69,17 @@ pub struct Draft {
 /// Material parameters WIF does not carry, applied to every colour of a draft.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ColourOptics {
+    /// Extinction τ of every colour's medium, 1/mm.
     pub tau_per_mm: f64,
     /// Phong K_d as a fraction of the colour (linear RGB).
     pub kd_fraction: f64,
+    /// Phong glossy coefficient.
     pub ks: f64,
+    /// Phong exponent.
     pub phong_exponent: f64,
+    /// Henyey–Greenstein asymmetry g.
     pub hg_g: f64,
+    /// Refractive index; `None` is the index-matched boundary.
     pub ior: Option<f64>,
 }
 
