@@ -13,6 +13,7 @@
 
 // All `unsafe` lives in `rays::embree`, the one wrapper around Embree's C API.
 #![deny(unsafe_code)]
+#![warn(missing_docs)]
 
 pub mod bake;
 pub mod chart;
