@@ -1,8 +1,9 @@
-//! The grid function F: the yarn's BSSRDF tabulated by a photon walk in the straight cylinder.
+//! The grid function F: the yarn's BSSRDF tabulated by a photon walk in the straight cylinder
+//! (`docs/METHOD.md`, items 4 and "Normalisation of `F`").
 //!
 //! # Layout
 //!
-//! `F[θ_l][φ_l][θ_v][φ_v][Δu][Δv][c]`, row-major, `f32`, with
+//! `F[θ_l][φ_l][θ_v][φ_v][Δu][Δv][c]`, row-major, `f32`, 1/(mm² sr), with
 //!
 //! - θ_l, φ_l: the incident direction ω_l (toward the light) in the entry point's frame, as
 //!   cells: θ_l ∈ [0, 90°] in `theta_l` equal steps, φ_l ∈ [0°, 360°) from the axis x toward y
@@ -11,26 +12,21 @@
 //! - θ_v, φ_v: the exit direction in the exit point's frame, cells as for ω_l.
 //! - Δu ∈ [−½, ½): the exit point's angle about the axis from the entry point, as a fraction of
 //!   the circumference (increasing along x × z, the geometry module's u), `du` equal steps.
-//! - Δv ∈ [−V, V] mm along the axis, `dv` equal steps. V is chosen from the medium: the |Δv|
-//!   within which all but `dv_energy_tail` (default 10⁻³) of the light leaving under
-//!   Lambertian incidence exits, found by a pilot walk. What leaves beyond V is tallied per
-//!   incident cell as `outside_support`.
-//! - Light that crosses the yarn without scattering is not in F either: it is the incident
-//!   beam going on in its own direction (a delta in the exit direction, which bins would smear
-//!   into a diffuse glow), and the renderer already carries it as the `exp(−τL)` of the shadow
-//!   rays of whatever lies behind. It is tallied per incident cell as `unscattered`. Counting it
-//!   in F made the bake 17–62 % brighter than the volumetric reference (`CHANGELOG.md`).
+//! - Δv ∈ [−V, V] mm along the axis, `dv` equal steps. V is the |Δv| within which all but
+//!   `dv_energy_tail` (default 10⁻³) of the light leaving under Lambertian incidence exits,
+//!   found by a pilot walk; what leaves beyond V is tallied per incident cell as
+//!   `outside_support`.
 //! - c: RGB channel.
 //!
-//! # Normalisation (METHOD.md)
+//! Light that crosses the yarn without scattering is not in F: it is the incident beam going
+//! on (a delta in direction that bins would smear into a diffuse glow), which the renderer
+//! already carries as the `exp(−τL)` of the shadow rays behind it. It is tallied per incident
+//! cell as `unscattered`; counting it in F made the bake 17–62 % brighter than the volumetric
+//! reference (`CHANGELOG.md`).
 //!
-//! F = (photon weight in the bin) / (photons launched × bin area × projected solid angle of the
-//! exit cell), with bin area 2πr ΔU ΔV mm² and projected solid angle ∫cos θ_v dω = ½ Δφ
-//! (sin²θ₁ − sin²θ₀) — the exact bin integral of |cos θ_v| dω. So Σ F · area · projected solid
-//! angle over the exit bins of one incident cell is the fraction of its light that leaves
-//! within the support after at least one scattering event, and that plus `outside_support`,
-//! `unscattered`, `specular` and `absorbed` is 1.
-//! Units: 1/(mm² sr).
+//! Bins are normalised by their exact measure: area 2πr ΔU ΔV mm² times the projected solid
+//! angle ½ Δφ (sin²θ₁ − sin²θ₀) of the exit cell. Per incident cell, the binned energy plus
+//! `outside_support`, `unscattered`, `specular` and `absorbed` is 1 (a test, not an assumption).
 
 use super::medium::Medium;
 use super::shape::Shape;

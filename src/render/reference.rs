@@ -1,82 +1,49 @@
 //! The volumetric reference: brute-force path tracing of the scene the baked renderer draws,
-//! with no tables — the truth that L1 + L2 + L3 from a bake approximate.
+//! with no tables — the truth that L1 + L2 + L3 from a bake approximate, and what the chart
+//! measures the bake against.
 //!
-//! # The model it solves
+//! It solves the bake's model (`docs/METHOD.md`: homogeneous medium behind an index-matched
+//! boundary, Phong surface term, directional sun, here a black background and no sky). A
+//! camera sample traces to the first yarn surface, adds the surface term (exactly the bake's
+//! L1, [`Phong`] in the round tube's `(u, v)` frame), then enters the medium with its whole
+//! weight and random-walks it with a next-event estimate towards the sun at every scattering
+//! vertex (`attenuation_length` with no yarn skipped). Where the walk leaves its yarn, and by
+//! one cosine-weighted Phong bounce per surface event, it follows the ray through the air to
+//! the next yarn: these **air hops** are limited by `max_bounces`, whose default, 1, is what the
+//! bake models (L3 is one bounce), so the reference converges to the baked method's limit as
+//! its grids and photon counts are refined; larger values measure the one-bounce truncation.
+//! The surface bounce is followed by Russian roulette on its weight; the cost hardly grows with
+//! `max_bounces` (`docs/bench/reference.md`).
 //!
-//! The same as the bake's (`light::*`, `bake`): every yarn is a tube of homogeneous medium
-//! (extinction τ, RGB single-scattering albedo, Henyey–Greenstein phase function) behind an
-//! index-matched boundary, with the paper's Phong surface term added on top; a directional sun
-//! of irradiance `E` per channel; a black background (no sky).
-//!
-//! A camera sample traces its ray to the first yarn surface and there:
-//! 1. adds the **surface term**, `E · exp(−τ L) · Phong(n, l, v)`, `L` the length of the sun
-//!    ray inside *other* yarns: exactly the bake's L1 (the energy-normalised
-//!    [`Phong`] of `light::radiance`, from the exact round tube's `(u, v)` frame);
-//! 2. **enters the medium** with its whole weight (the bake's F, too, lets all the sun's light
-//!    in on top of the Phong reflection) and random-walks: free paths drawn with τ, weight ×
-//!    albedo per channel at every event, direction from the phase function, and at every
-//!    scattering vertex a **next-event estimate** towards the sun, `E · p(cos) · exp(−τ L)`
-//!    with `L` the path length inside yarns from the vertex on (the rest of its own yarn and
-//!    every other yarn on the way: `attenuation_length` with no yarn skipped, counting from
-//!    inside);
-//! 3. where the walk leaves its yarn, follows the ray through the air to the next yarn (or the
-//!    black background), and there repeats 1–2 — the inter-reflection that L3 approximates;
-//! 4. bounces off the surface too: one cosine-weighted direction per surface event, weighted by
-//!    the full Phong BRDF, to the next yarn.
-//!
-//! Steps 3 and 4 are **air hops**. `max_bounces` limits them; the default, 1, is what the bake
-//! models (L3 is one bounce of L1 + L2 between yarns), so the reference converges to the limit
-//! of the baked method as its grids, photon counts and tube sides are refined. Larger values
-//! measure what the bake's one-bounce truncation leaves out. The surface and medium branches
-//! are both followed at every event, the surface bounce by Russian roulette on its weight; with
-//! the yarns' small `K_d` and absorbing media the cost hardly grows with `max_bounces`
-//! (`docs/bench/reference.md`).
-//!
-//! Where the reference is the truth and the bake an approximation of it (each is an error the
-//! chart measures, not a choice to copy):
-//! - the sun's beam crossing a yarn unscattered goes on as the sun's beam (it is already in
-//!   the shadow of whatever lies behind); the bake's F also counts it as light leaving the
-//!   yarn, and L2 spreads it as diffuse exitance;
-//! - light leaves the medium in the directions the walk gives it; the bake stores L2 as
-//!   Lambertian;
-//! - at a secondary yarn the whole Phong lobe (glossy included) reflects and the walk may
-//!   come back to the yarn it left (a curved yarn, a neighbour's reflection); the bake's L3
-//!   passes on only the diffuse lobe and skips a yarn's view of itself;
+//! Where the reference and the bake differ (errors the chart measures, not choices to copy):
+//! - the sun's beam crossing a yarn unscattered goes on as the beam; the bake's F counts it as
+//!   light leaving the yarn and L2 spreads it as diffuse exitance;
+//! - light leaves the medium in the walk's directions; the bake stores L2 as Lambertian;
+//! - at a secondary yarn the whole Phong lobe reflects and the walk may return to the yarn it
+//!   left; the bake's L3 passes on only the diffuse lobe and skips a yarn's view of itself;
 //! - yarns are the backend's solid with their real curvature; F assumes a straight cylinder.
 //!
-//! # Colour
+//! **Colour.** All materials share one τ (the ray backends report one length inside yarns; the
+//! bake refuses mixed τ too), so one path carries an RGB throughput, multiplied by the albedo
+//! per channel; Russian roulette on the largest channel ends long walks without bias.
 //!
-//! All materials share one τ (the ray backends report one length inside yarns, and the bake
-//! refuses mixed τ for the same reason), so a path's geometry does not depend on the channel:
-//! one path carries an RGB throughput, multiplied by the albedo per channel at each event.
-//! Spectral MIS is not needed because nothing chromatic changes the sampling. Russian roulette
-//! on the largest channel's throughput ends long walks without bias.
-//!
-//! # Layers
-//!
-//! As the baked renderer's ([`integrator`](super::integrator)), split by path type:
+//! **Layers**, as the baked renderer's ([`integrator`](super::integrator)), split by path type:
 //! `L1` = the surface term at the first hit; `L2` = paths that entered the first-hit yarn and
 //! reached the sun from inside it without crossing air again; `L3` = every path with an air hop
-//! (to another yarn, or back to the same one) or passing from one yarn's medium into another
-//! where tubes overlap. `yarn_id`, `depth` and `normal` come from the first sample. On top:
-//! `stderr.R/G/B`, the standard error of each pixel's mean from the variance of its samples.
+//! or passing from one yarn's medium into another where tubes overlap. `yarn_id`, `depth` and
+//! `normal` come from the first sample; `stderr.R/G/B` is the standard error of each pixel's
+//! mean.
 //!
-//! # Geometry of the walk
-//!
-//! The walk asks the same [`RayBackend`] that found the camera hit for the boundary (the first
-//! surface along the ray from an interior point: an exit of the current yarn) and for the next
-//! yarn, so a photon meets the very solid the camera saw and cannot slip through a gap between
-//! two solids. A walk that finds no surface at all ahead of it has left (its exit lay within
-//! rounding of the collision point: Embree hides surfaces closer than its self-intersection
-//! epsilon). A walk stopped by the safety limits (a million events, 64 boundary crossings: a
-//! backend returning one surface again and again) is counted in
+//! **Geometry of the walk.** The walk asks the same [`RayBackend`] that found the camera hit for
+//! its boundary and for the next yarn, so a photon meets the very solid the camera saw and
+//! cannot slip through a gap between two solids. A walk that finds no surface ahead has left
+//! (its exit lay within Embree's self-intersection epsilon). A walk stopped by the safety
+//! limits (a million events, 64 boundary crossings) is counted in
 //! [`ReferenceImage::lost_paths`].
 //!
-//! # Determinism
-//!
-//! Every pixel draws from its own random stream (seed, pixel index) and its sub-pixel offsets
-//! from [`pixel_samples`]; sums run in a fixed order, so the image is the same bytes whatever
-//! the number of threads.
+//! **Determinism.** Every pixel draws from its own random stream (seed, pixel index) and its
+//! sub-pixel offsets from [`pixel_samples`]; sums run in a fixed order, so the image is the
+//! same bytes whatever the number of threads.
 
 use super::camera::{Camera, pixel_samples};
 use super::direct::{DirectError, sun_transmittance, sunlit_yarn_materials};

@@ -1,72 +1,52 @@
 //! The Embree [`RayBackend`]s: yarn tubes as round Catmull-Rom curves (`embree-curve`), round
 //! linear curves (`embree-linear`), N-gon triangle tubes (`embree-mesh`) or exact clipped
-//! cylinder pieces as user geometry (`embree-segments`).
+//! cylinder pieces as user geometry (`embree-segments`). Every yarn is its own geometry, so
+//! Embree's geometry id is the yarn index.
 //!
-//! Every yarn is its own geometry, so Embree's geometry id is the yarn index.
+//! # Queries
 //!
-//! # How each query is answered
+//! `closest_hit` is one `rtcIntersect1` (the filter accepts the first candidate); `occluded` is
+//! `rtcOccluded1`, and `occluded_many` uses 16-ray packets. `attenuation_length` is one
+//! `rtcIntersect1` whose filter records and rejects every candidate, so one traversal visits
+//! every crossing in `[t_min, t_max]` (faster than re-casting from each hit,
+//! `docs/bench/embree.md`). The crossings are then:
+//! 1. **de-duplicated** in the filter: a crossing of the same yarn, in the same sense, within
+//!    `merge_distance` (1e-4 r) of a recorded one is merged (double reports at joints);
+//! 2. **paired by normal**, per yarn, sorted by `t`: `Ng · dir < 0` is an entry (the nearer hit
+//!    is not always the entry on a bent yarn). A run of entries (or exits) closer than
+//!    `collapse_distance` (1e-2 r) is one crossing — measured: a grazing curve hit is reported
+//!    100–300 times over ~1e-3 mm. A yarn whose first crossing is an exit holds the origin, one
+//!    still entered at the end holds the end; both claims are checked against the axis polyline;
+//! 3. **recovered** when inconsistent (two entries or exits in a row, a start or end inside a
+//!    yarn not holding it, an infinite ray ending inside: Embree missed a crossing, measured at
+//!    joints, `tests/embree_fabric.rs`). `embree-linear` then recomputes that yarn exactly from
+//!    its own solid ([`CapsuleChain`]); `embree-curve` from the mitred cylinder pieces
+//!    ([`SegmentCylinder`]), within the curve's offset from the polyline; `embree-mesh` (robust
+//!    mode, never seen failing) re-casts with the origin nudged sideways by 1e-5 r, then 10 and
+//!    100 times that. Counted in [`PairingStats`].
 //!
-//! - `closest_hit`: one `rtcIntersect1`; the filter accepts the first candidate (no collection).
-//! - `occluded`: `rtcOccluded1` (no filter on occlusion); `occluded_many` uses 16-ray packets.
-//! - `attenuation_length`: one `rtcIntersect1` whose per-geometry filter records every
-//!   candidate and rejects it, so Embree visits every crossing in `[t_min, t_max]` in a single
-//!   traversal (measured faster than re-casting `rtcIntersect1` from each hit, see
-//!   `docs/bench/embree.md`). Then:
-//!   1. **De-duplication** (in the filter): a crossing of the same yarn, in the same sense, within
-//!      `merge_distance` (1e-4 r) of a recorded one is merged into it. This removes the double
-//!      report at a segment joint (two primitive ids) and exact repeats.
-//!   2. **Entry/exit pairing by normal**, per yarn: crossings sorted by `t`; `Ng · dir < 0` is an
-//!      entry (Embree's curve normals point out of the tube on both hits, and the nearer hit
-//!      is not always the entry on a bent yarn). A run of entries (or exits) closer together
-//!      than `collapse_distance` (1e-2 r) is one crossing reported at scattered distances —
-//!      measured: a curve hit at grazing incidence is reported 100–300 times spread over
-//!      ~1e-3 mm — and the ray is inside from the last entry to the first exit of the runs.
-//!      A yarn whose first crossing is an exit holds the ray's origin (counts from `t_min`);
-//!      one still entered at the end holds the ray's end (counts to `t_max`, if finite) — both
-//!      claims checked against the axis polyline, since a missed entry (exit) looks the same.
-//!   3. **Detection and recovery**: two entries or two exits in a row, a ray starting or ending
-//!      inside a yarn that does not contain its start or end point, or an infinite ray ending
-//!      inside a yarn, mean Embree missed a crossing (measured: for hits lying on or next to
-//!      a joint, see `tests/embree_fabric.rs`). For `embree-curve` and `embree-linear` that
-//!      yarn's length is then recomputed exactly on the CPU in f64: for `embree-linear` from
-//!      its own solid, the union of capsules ([`CapsuleChain`], the `analytic-capsules`
-//!      backend), so the answer is exact; for `embree-curve` from the mitred cylinder pieces
-//!      ([`SegmentCylinder`], the `embree-segments` method), the nearest exact solid, within the
-//!      Catmull-Rom curve's offset from the polyline. `embree-mesh`
-//!      (never seen failing: robust mode) re-casts the ray with its origin moved sideways by
-//!      `nudge` (1e-5 r), then 10 and 100 times that. Counted in [`PairingStats`].
+//! Known limitation, measured on rays aimed exactly at joint points: Embree's Catmull-Rom curve
+//! sometimes misses *both* crossings of a yarn (2.7 % of such rays), which no pairing can
+//! detect; `embree-linear` and `embree-segments` get those rays right.
 //!
-//! Known limitation, measured on rays aimed exactly at joint points: Embree's Catmull-Rom
-//! curve sometimes misses *both* crossings of a yarn (2.7 % of such rays), which no pairing
-//! can detect; `embree-linear` and `embree-segments` get those rays right.
-//!
-//! `embree-segments` answers attenuation differently: the tube is tiled by cylinder pieces cut
-//! by the bisector planes at the joints ([`SegmentCylinder`], the same exact pieces as the
-//! `analytic` backend and `obvhs-segments`), the intersect callback adds each
-//! piece's exact f64 chord and reports no hit, and the answer is the sum — no pairing,
-//! no de-duplication, nothing a joint can break. (Embree never calls filter functions for user
-//! geometry, so the callback does the work itself.) Its `occluded_many` uses single rays: our
-//! callbacks handle one ray at a time.
+//! `embree-segments` tiles the tube by the cylinder pieces cut by the bisector planes at the
+//! joints ([`SegmentCylinder`], as `analytic` and `obvhs-segments`): its intersect callback adds
+//! each piece's exact f64 chord and reports no hit, so there is no pairing for a joint to break
+//! (Embree calls no filter functions for user geometry). Its `occluded_many` uses single rays.
 //!
 //! # Tube ends
 //!
-//! - `embree-curve`: Embree's round cubic curves are open at their ends, so each yarn end is
-//!   closed by an oriented disc (a flat cap, as an exact cylinder would have). Catmull-Rom
-//!   curves pass through their control points, so the axis samples are the control points,
-//!   plus one extrapolated point at each end (`2 a₀ − a₁`): the end tangent is then the end
-//!   segment's direction, a straight yarn stays straight, and the cap plane is the plane
-//!   where the curve's swept surface ends.
-//! - `embree-linear`: Embree closes the ends with spheres (round caps reaching `radius` past
-//!   the last sample). Measured (Embree 3.13.5): rays within ~1e-4 rad of an end segment's
-//!   direction miss its end sphere, so a ray along a straight yarn sees nothing of it, and
-//!   nothing in the crossings shows it. Measured too (100 000 cross-check rays, 3.13.5): a ray
-//!   starting inside a yarn sometimes gets no crossing of it at all (3 rays), and a ray from
-//!   outside sometimes only the exit (1 ray). Such rays are found from the geometry instead:
-//!   a yarn one of whose end segments the ray runs along (within [`PARALLEL_END_RAD`], passing
-//!   within the radius of its end sample) or whose tube may hold the ray's start (within
-//!   1.01 r of the axis) is a *suspect*, answered from its exact solid ([`CapsuleChain`]) in
-//!   all three queries; a nearest hit that is an exit from a yarn not holding the start is a
-//!   missed entry, replaced by the exact one. Counted in [`PairingStats::exact_suspects`].
+//! - `embree-curve`: round cubic curves are open, so each end is closed by an oriented disc. The
+//!   axis samples are the control points plus one extrapolated point per end (`2 a₀ − a₁`), so
+//!   the end tangent is the end segment's and a straight yarn stays straight.
+//! - `embree-linear`: Embree's end spheres. Measured (Embree 3.13.5): rays within ~1e-4 rad of
+//!   an end segment's direction miss its end sphere; of 100 000 cross-check rays, 3 starting
+//!   inside a yarn got no crossing of it and 1 from outside only the exit. So a yarn whose end
+//!   segment the ray runs along (within [`PARALLEL_END_RAD`] and the radius) or whose tube may
+//!   hold the start (within 1.01 r of the axis) is a *suspect*, answered from its exact solid
+//!   ([`CapsuleChain`]) in all three queries; a nearest hit that is an exit from a yarn not
+//!   holding the start is replaced by the exact entry. Counted in
+//!   [`PairingStats::exact_suspects`].
 //! - `embree-mesh`: the flat N-gon caps of [`tube::mesh`].
 //! - `embree-segments`: flat caps perpendicular to the end segments.
 
