@@ -2,8 +2,8 @@
 //! yarns) and shadow masks assume tubes never overlap, so a weave whose crossings are too low
 //! for its radii must be reported, with which yarns and where.
 //!
-//! Method: the sampled axis of every yarn is cut into chunks of up to [`CHUNK_SEGMENTS`]
-//! consecutive segments (at most [`CHUNK_LENGTH_MM`] long), each under a box grown by half the
+//! Method: the sampled axis of every yarn is cut into chunks of up to `CHUNK_SEGMENTS`
+//! consecutive segments (at most `CHUNK_LENGTH_MM` long), each under a box grown by half the
 //! largest overlap distance. The chunks go into a uniform grid (a sorted array of (cell, chunk)
 //! entries, cells about a chunk's size); chunk pairs of different yarns whose boxes overlap are
 //! compared once, in the cell holding the low corner of their boxes' overlap, cells in

@@ -1,4 +1,4 @@
-//! Yarn geometry: from a [`Fabric`](crate::weave::Fabric)'s control points to the tubes every
+//! Yarn geometry: from a [`Fabric`]'s control points to the tubes every
 //! ray backend and every lighting stage works on.
 //!
 //! A yarn is a smooth tube of constant radius around its axis. The axis is kept as a densely

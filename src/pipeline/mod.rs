@@ -1,6 +1,6 @@
-//! The render pipeline as library calls: a [`Scene`](crate::scene::Scene) and its light in,
+//! The render pipeline as library calls: a [`Scene`] and its light in,
 //! images with typed metadata out. [`baked`] renders the paper's method (a bake's tables, or
-//! the direct sun alone); [`reference`] path-traces the same scene without tables. Both frame
+//! the direct sun alone); [`reference`](mod@reference) path-traces the same scene without tables. Both frame
 //! the camera the same way ([`Shot`]) and describe each image with one [`ImageMetadata`],
 //! which becomes the EXR's `weavelight/*` attributes. Writing files and printing is the
 //! caller's (the CLI's `render`); the physics is in `docs/METHOD.md`.

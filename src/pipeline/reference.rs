@@ -1,4 +1,4 @@
-//! The reference render: the volumetric path tracer of [`render::reference`] on a
+//! The reference render: the volumetric path tracer of [`render::reference`](crate::render::reference) on a
 //! [`Scene`], under the same suns, views and metadata as the baked render, plus its own
 //! (`weavelight/method`, the image mean and its standard error).
 

@@ -2,7 +2,7 @@
 //! safetensors files whose `__metadata__` names the `format`, its `format_version` and a
 //! `checksum` (`crc32:` + the CRC-32 of every tensor's name and bytes, in name order).
 //!
-//! [`write`] writes such a file atomically from named [`Tensor`]s; [`TensorFile::open`] reads
+//! [`write()`] writes such a file atomically from named [`Tensor`]s; [`TensorFile::open`] reads
 //! one back, refusing another format, another version or a damaged file, and hands out the
 //! tensors by name with their dtype and shape checked. Everything either side can go wrong
 //! with is a [`TensorFileError`]; what the tensors mean stays with each store.
@@ -168,7 +168,7 @@ pub enum TensorFileError {
         /// The shape (or shapes) the format allows.
         expected: String,
     },
-    /// A tensor given to [`write`] whose bytes do not fill its shape, or whose name repeats.
+    /// A tensor given to [`write()`] whose bytes do not fill its shape, or whose name repeats.
     #[error("{path}: cannot write tensor `{name}`: {reason}")]
     InvalidTensor {
         /// The file.

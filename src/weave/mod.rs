@@ -2,7 +2,7 @@
 //! through. This is the first stage of the pipeline; `geometry` turns a [`Fabric`] into tubes.
 //!
 //! Sources: hand-written weave files in `weaves/` (explicit points or a weave pattern) and WIF
-//! drafts. [`load`] picks the reader by file extension: `.toml` ([`file`]) or `.wif` ([`wif`]).
+//! drafts. [`load`] picks the reader by file extension: `.toml` ([`file`](mod@file)) or `.wif` ([`wif`]).
 
 pub mod file;
 pub mod pattern;

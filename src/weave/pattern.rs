@@ -11,7 +11,7 @@
 //! - At the crossing of end `j` and pick `i` the upper yarn's axis is at `+h` and the lower's at
 //!   `−h`, `h = (r_warp_j + r_weft_i)/2`: the two round yarns touch and do not overlap.
 //! - Each yarn has a control point at every crossing and, between crossings, points pinned to a
-//!   C² design path ([`Stretch`]): level at the crossings, flat along a float, crossing the
+//!   C² design path (`Stretch`): level at the crossings, flat along a float, crossing the
 //!   mid-plane between two crossings where it changes sides.
 //!   The first and last points lie on the edges of the cloth, so a yarn's points span the cloth's
 //!   whole width `W` and, when the pattern tiles the cloth, `last − first = W` along the yarn

@@ -530,7 +530,7 @@ impl Scene {
     }
 
     /// Appends to `out` every distinct crossing in `[t_min, t_max]`, in traversal order (not
-    /// sorted); repeats within `merge_distance` are dropped (see [`Collector`]).
+    /// sorted); repeats within `merge_distance` are dropped (see `Collector`).
     pub fn crossings(&self, ray: &Ray, merge_distance: f32, out: &mut Vec<Crossing>) {
         ensure_ftz_daz();
         let mut collector = Collector {
