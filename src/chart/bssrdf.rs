@@ -1,4 +1,4 @@
-//! F's own error against photons and time (issue 4): F of the scene's first yarn, baked whole
+//! F's own error against photons and time: F of the scene's first yarn, baked whole
 //! with N photons per incident direction, against a reference F of 100× the default photons on
 //! a few incident cells.
 //!
