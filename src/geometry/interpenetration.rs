@@ -2,8 +2,8 @@
 //! yarns) and shadow masks assume tubes never overlap, so a weave whose crossings are too low
 //! for its radii must be reported, with which yarns and where.
 //!
-//! Method: the sampled axis of every yarn is cut into chunks of up to [`CHUNK_SEGMENTS`]
-//! consecutive segments (at most [`CHUNK_LENGTH_MM`] long), each under a box grown by half the
+//! Method: the sampled axis of every yarn is cut into chunks of up to `CHUNK_SEGMENTS`
+//! consecutive segments (at most `CHUNK_LENGTH_MM` long), each under a box grown by half the
 //! largest overlap distance. The chunks go into a uniform grid (a sorted array of (cell, chunk)
 //! entries, cells about a chunk's size); chunk pairs of different yarns whose boxes overlap are
 //! compared once, in the cell holding the low corner of their boxes' overlap, cells in
@@ -30,6 +30,7 @@ use serde::Serialize;
 pub struct Interpenetration {
     /// Yarn indices (into `Fabric::yarns`), `yarn_a < yarn_b`.
     pub yarn_a: usize,
+    /// See `yarn_a`.
     pub yarn_b: usize,
     /// Midpoint between the two axes at the deepest point, mm.
     pub position_mm: [f64; 3],
@@ -37,6 +38,7 @@ pub struct Interpenetration {
     pub depth_mm: f64,
     /// Arc length along each yarn of the deepest point, mm.
     pub v_a_mm: f64,
+    /// See `v_a_mm`.
     pub v_b_mm: f64,
 }
 
