@@ -239,3 +239,94 @@ fn malformed_files_are_refused_naming_line_and_field() {
     let message = refuse("name = \"empty\"\n");
     assert!(message.contains("nothing to weave"), "{message}");
 }
+
+/// Every count and size a weave file can ask for has an upper bound, checked before anything
+/// is allocated: each of these took gigabytes or panicked before.
+#[test]
+fn counts_beyond_the_limits_are_refused_before_allocating() {
+    use weavelight::weave::limits;
+    let twill = std::fs::read_to_string(shipped("twill-2-2.toml")).unwrap();
+    let paper = std::fs::read_to_string(shipped("paper.toml")).unwrap();
+    for (bad, field, value, limit) in [
+        (
+            twill.replacen("count = 24", "count = 2000000000", 1),
+            "warp.count",
+            "2000000000",
+            limits::MAX_THREADS_PER_SET,
+        ),
+        (
+            twill.replace("over = 2", "over = 1000001"),
+            "pattern.over",
+            "1000001",
+            limits::MAX_REPEAT,
+        ),
+        (
+            twill.replace("under = 2", "under = 99999999"),
+            "pattern.under",
+            "99999999",
+            limits::MAX_REPEAT,
+        ),
+        (
+            paper.replace("kind = \"plain\"", "kind = \"satin\"\nn = 123456"),
+            "pattern.n",
+            "123456",
+            limits::MAX_REPEAT,
+        ),
+        (
+            paper.replace("kind = \"plain\"", "kind = \"basket\"\nn = 5000"),
+            "pattern.n",
+            "5000",
+            limits::MAX_REPEAT,
+        ),
+    ] {
+        let message = refuse(&bad);
+        assert!(
+            message.contains(&format!(
+                "{field}: {value} is more than weavelight reads (at most {limit})"
+            )),
+            "{message}"
+        );
+    }
+}
+
+#[test]
+fn a_yarn_with_too_many_points_is_refused() {
+    let points: Vec<String> = (0..=weavelight::weave::limits::MAX_POINTS_PER_YARN)
+        .map(|k| format!("[{k}, 0, 0]"))
+        .collect();
+    let source = format!(
+        "name = \"long\"\n[materials.m]\ntau_per_mm = 6.0\nalbedo = [0.5, 0.5, 0.5]\n\
+         kd = [0.1, 0.1, 0.1]\nks = 0.0\nphong_exponent = 1.0\n\
+         [[yarn]]\nset = \"warp\"\nradius_mm = 0.2\nmaterial = \"m\"\npoints_mm = [{}]\n",
+        points.join(", ")
+    );
+    let message = refuse(&source);
+    assert!(
+        message.contains("yarn[0].points_mm: 100001 points are more than weavelight reads"),
+        "{message}"
+    );
+}
+
+/// A device, a pipe or a directory named as a weave file (or as the WIF a weave file points
+/// to) is refused, not read until memory runs out.
+#[test]
+fn special_files_are_refused_not_read() {
+    let dir = tempfile::tempdir().unwrap();
+    let toml = dir.path().join("zero.toml");
+    std::fs::write(&toml, "name = \"z\"\nwif = \"/dev/zero\"\n").unwrap();
+    for (path, what) in [
+        (Path::new("/dev/zero.wif").to_owned(), "cannot read"),
+        (dir.path().join("a-dir.toml"), "not a regular file"),
+        (toml.clone(), "/dev/zero: not a regular file"),
+    ] {
+        if what == "not a regular file" {
+            std::fs::create_dir(&path).unwrap();
+        }
+        let message = weave::load(&path).unwrap_err().to_string();
+        assert!(message.contains(what), "{}: {message}", path.display());
+    }
+    let message = weave::read_wif(Path::new("/dev/zero"))
+        .unwrap_err()
+        .to_string();
+    assert_eq!(message, "/dev/zero: not a regular file");
+}

@@ -348,3 +348,75 @@ fn bad_drafts_are_refused_naming_their_defect() {
         );
     }
 }
+
+/// Loads `text` as a WIF draft from a file; the error message without the file's name.
+fn load_wif_text(text: &str) -> Result<Fabric, String> {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("draft.wif");
+    std::fs::write(&path, text).unwrap();
+    weave::load(&path).map_err(|e| {
+        let message = e.to_string();
+        let prefix = format!("{}:", path.display());
+        assert!(message.starts_with(&prefix), "{message}");
+        message[prefix.len()..].to_owned()
+    })
+}
+
+fn refuse_wif(text: &str) -> String {
+    load_wif_text(text).expect_err("refused")
+}
+
+/// A 4-pick plain-weave draft on 2 shafts with `warp` as its `[WARP]` section and `threading`
+/// as its `[THREADING]`.
+fn draft(warp: &str, threading: &str) -> String {
+    format!(
+        "[WIF]\nVersion=1.1\n[CONTENTS]\n[WEAVING]\nRising Shed=yes\n\
+         [WARP]\n{warp}\n[WEFT]\nThreads=4\nSpacing=0.1\nUnits=Inches\n\
+         [THREADING]\n{threading}\n[LIFTPLAN]\n1=1\n2=2\n3=1\n4=2\n"
+    )
+}
+
+/// Inputs that panicked or took gigabytes: each is refused with the field, value and limit.
+#[test]
+fn counts_and_lengths_beyond_the_limits_are_refused() {
+    use weavelight::weave::limits::{MAX_SHAFTS, MAX_THREADS_PER_SET};
+    let good = draft("Threads=4\nSpacing=0.1\nUnits=Inches", "1=1\n2=2\n3=1\n4=2");
+    load_wif_text(&good).expect("the base draft is valid");
+
+    // A shaft number that overflowed `highest_shaft + 1` (no Shafts= to check it against).
+    let message = refuse_wif(&draft(
+        "Threads=4\nSpacing=0.1\nUnits=Inches",
+        "1=18446744073709551615\n2=2\n3=1\n4=2",
+    ));
+    assert!(
+        message.contains(&format!(
+            "shaft 18446744073709551615 is more than weavelight reads (at most {MAX_SHAFTS} shafts)"
+        )),
+        "{message}"
+    );
+    // A thread count that allocated 8 GB.
+    let message = refuse_wif(&draft(
+        "Threads=1000000000\nSpacing=0.1\nUnits=Inches",
+        "1=1",
+    ));
+    assert!(
+        message.contains(&format!(
+            "1000000000 is more than weavelight reads (at most {MAX_THREADS_PER_SET})"
+        )),
+        "{message}"
+    );
+    let message = refuse_wif(&good.replace("Rising Shed=yes", "Rising Shed=yes\nShafts=99999999"));
+    assert!(
+        message.contains("99999999 is more than weavelight reads"),
+        "{message}"
+    );
+    // A spacing that made the geometry NaN (a clamp panic).
+    let message = refuse_wif(&draft(
+        "Threads=4\nSpacing=1e300\nUnits=Inches",
+        "1=1\n2=2\n3=1\n4=2",
+    ));
+    assert!(
+        message.contains("mm is more than any thread's spacing or thickness (at most 100 mm)"),
+        "{message}"
+    );
+}

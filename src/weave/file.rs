@@ -14,7 +14,7 @@
 
 use super::pattern::{self, Interlacing, Pattern, SatinFace, ThreadSet};
 use super::wif::{self, ColourOptics};
-use super::{Fabric, Loaded, Material, WeaveError, YarnPath, YarnSet};
+use super::{Fabric, Loaded, Material, WeaveError, YarnPath, YarnSet, limits};
 use glam::DVec3;
 use serde::Deserialize;
 use std::collections::BTreeMap;
@@ -159,12 +159,26 @@ impl Validator<'_> {
         }
     }
 
-    fn count(&self, v: &Spanned<i64>, field: &str, min: i64) -> Result<usize, WeaveError> {
+    /// A whole number in `min..=max`; `max` is one of [`limits`]' bounds, checked before
+    /// anything is allocated for the count.
+    fn count(
+        &self,
+        v: &Spanned<i64>,
+        field: &str,
+        min: i64,
+        max: usize,
+    ) -> Result<usize, WeaveError> {
         let n = *v.get_ref();
-        if n >= min {
-            Ok(n as usize)
-        } else {
+        if n < min {
             Err(self.invalid(v.span(), field, format!("must be at least {min}, got {n}")))
+        } else if n as u64 > max as u64 {
+            Err(self.invalid(
+                v.span(),
+                field,
+                format!("{n} is more than weavelight reads (at most {max})"),
+            ))
+        } else {
+            Ok(n as usize)
         }
     }
 
@@ -225,7 +239,7 @@ impl Validator<'_> {
     fn pattern(&self, spec: &Spanned<PatternSpec>) -> Result<Pattern, WeaveError> {
         let p = spec.get_ref();
         let need = |v: &Option<Spanned<i64>>, key: &str, min: i64| match v {
-            Some(v) => self.count(v, &format!("pattern.{key}"), min),
+            Some(v) => self.count(v, &format!("pattern.{key}"), min, limits::MAX_REPEAT),
             None => Err(self.invalid(
                 spec.span(),
                 &format!("pattern.{key}"),
@@ -241,7 +255,7 @@ impl Validator<'_> {
             "satin" => Pattern::Satin {
                 n: need(&p.n, "n", 5)?,
                 step: match &p.step {
-                    Some(s) => Some(self.count(s, "pattern.step", 2)?),
+                    Some(s) => Some(self.count(s, "pattern.step", 2, limits::MAX_REPEAT)?),
                     None => None,
                 },
                 face: match &p.face {
@@ -330,7 +344,12 @@ impl Validator<'_> {
     ) -> Result<(usize, f64, f64, usize), WeaveError> {
         let s = spec.get_ref();
         Ok((
-            self.count(&s.count, &format!("{set}.count"), 1)?,
+            self.count(
+                &s.count,
+                &format!("{set}.count"),
+                1,
+                limits::MAX_THREADS_PER_SET,
+            )?,
             self.positive(&s.pitch_mm, &format!("{set}.pitch_mm"))?,
             self.positive(&s.radius_mm, &format!("{set}.radius_mm"))?,
             self.material_ref(&s.material, &format!("{set}.material"), materials)?,
@@ -364,6 +383,13 @@ impl Validator<'_> {
             .map(|&p| DVec3::from(p))
             .collect();
         let bad = |message: String| self.invalid(y.points_mm.span(), &f("points_mm"), message);
+        if points.len() > limits::MAX_POINTS_PER_YARN {
+            return Err(bad(format!(
+                "{} points are more than weavelight reads for one yarn (at most {})",
+                points.len(),
+                limits::MAX_POINTS_PER_YARN
+            )));
+        }
         if points.len() < 2 {
             return Err(bad(format!(
                 "a yarn needs at least 2 points, got {}",

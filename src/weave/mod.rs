@@ -5,6 +5,7 @@
 //! drafts. [`load`] picks the reader by file extension: `.toml` ([`file`](mod@file)) or `.wif` ([`wif`]).
 
 pub mod file;
+pub mod limits;
 pub mod pattern;
 pub mod wif;
 
@@ -157,6 +158,15 @@ pub enum WeaveError {
         /// The defect, with its line.
         error: wif::WifError,
     },
+    /// The file is not a regular file (a directory, a device, a pipe) or is larger than any
+    /// weave file or draft ([`limits::MAX_FILE_BYTES`]).
+    #[error("{}: {reason}", path.display())]
+    Unreadable {
+        /// The file.
+        path: PathBuf,
+        /// Why it is not read.
+        reason: String,
+    },
     /// The file's extension is neither `.toml` nor `.wif`.
     #[error("{}: unknown weave file type (expected .toml or .wif)", path.display())]
     UnknownFormat {
@@ -187,9 +197,10 @@ pub fn load_with_warnings(path: &Path) -> Result<Loaded, WeaveError> {
         .map(|e| e.to_string_lossy().to_ascii_lowercase());
     match extension.as_deref() {
         Some("toml") => {
-            let source = std::fs::read_to_string(path).map_err(|source| WeaveError::Io {
+            let bytes = read_bounded(path)?;
+            let source = String::from_utf8(bytes).map_err(|e| WeaveError::Unreadable {
                 path: path.to_owned(),
-                source,
+                reason: format!("not UTF-8 text (byte {})", e.utf8_error().valid_up_to()),
             })?;
             file::parse(path, &source)
         }
@@ -211,12 +222,67 @@ pub fn load_with_warnings(path: &Path) -> Result<Loaded, WeaveError> {
 /// Reads and decodes a WIF draft. Bytes that are not UTF-8 (older drafts are often Latin-1) are
 /// replaced: only ASCII keys and numbers are read.
 pub fn read_wif(path: &Path) -> Result<wif::Draft, WeaveError> {
-    let bytes = std::fs::read(path).map_err(|source| WeaveError::Io {
-        path: path.to_owned(),
-        source,
-    })?;
+    let bytes = read_bounded(path)?;
     wif::parse(&String::from_utf8_lossy(&bytes)).map_err(|error| WeaveError::Wif {
         path: path.to_owned(),
         error,
     })
+}
+
+/// The bytes a fabric is made from: the weave file's, then those of the WIF draft a `.toml`
+/// weave file names (`wif = …`). A bake's fingerprint covers them, so a bake is stale when the
+/// draft changes as much as when the weave file does. For a file that names no other, its own
+/// bytes.
+pub fn source_bytes(path: &Path) -> Result<Vec<u8>, WeaveError> {
+    let mut bytes = read_bounded(path)?;
+    let is_toml = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("toml"));
+    if is_toml {
+        // A file that does not parse names nothing here; loading it reports why.
+        let draft = std::str::from_utf8(&bytes)
+            .ok()
+            .and_then(|text| text.parse::<toml::Table>().ok())
+            .and_then(|table| table.get("wif")?.as_str().map(str::to_owned));
+        if let Some(draft) = draft {
+            let full = path.parent().unwrap_or_else(|| Path::new("")).join(draft);
+            bytes.extend(read_bounded(&full)?);
+        }
+    }
+    Ok(bytes)
+}
+
+/// The bytes of a regular file of at most [`limits::MAX_FILE_BYTES`]: a device such as
+/// `/dev/zero`, a pipe or a huge file is refused before it is read, not read until memory ends.
+fn read_bounded(path: &Path) -> Result<Vec<u8>, WeaveError> {
+    use std::io::Read;
+    let io = |source| WeaveError::Io {
+        path: path.to_owned(),
+        source,
+    };
+    let unreadable = |reason: String| WeaveError::Unreadable {
+        path: path.to_owned(),
+        reason,
+    };
+    let file = std::fs::File::open(path).map_err(io)?;
+    let meta = file.metadata().map_err(io)?;
+    if !meta.is_file() {
+        return Err(unreadable("not a regular file".into()));
+    }
+    let limit = limits::MAX_FILE_BYTES;
+    let too_large = |bytes: u64| {
+        unreadable(format!(
+            "{bytes} bytes: larger than any weave file or draft (the limit is {limit} bytes)"
+        ))
+    };
+    if meta.len() > limit {
+        return Err(too_large(meta.len()));
+    }
+    // The file may grow between the check and the read: never read past the limit.
+    let mut bytes = Vec::with_capacity(meta.len() as usize);
+    file.take(limit + 1).read_to_end(&mut bytes).map_err(io)?;
+    if bytes.len() as u64 > limit {
+        return Err(too_large(bytes.len() as u64));
+    }
+    Ok(bytes)
 }

@@ -19,6 +19,7 @@
 //! [`to_fabric`] scales every radius by one factor, the largest that leaves neighbours side by
 //! side, crossings clear and bends unfolded ([`pattern::check`]), and says so in a warning.
 
+use super::limits::{MAX_SHAFTS, MAX_THREAD_LENGTH_MM, MAX_THREADS_PER_SET};
 use super::pattern::{self, Interlacing, ThreadSet};
 use super::{Fabric, Material};
 use std::collections::{BTreeMap, BTreeSet, HashMap};
@@ -257,6 +258,19 @@ fn parse_count(v: &str) -> Result<usize, String> {
         .map_err(|_| format!("expected a whole number, got {v:?}"))
 }
 
+/// A whole number of at most `max` (one of [`limits`](super::limits)' bounds), refused before
+/// anything is allocated for it.
+fn parse_count_at_most(max: usize) -> impl Fn(&str) -> Result<usize, String> {
+    move |v| {
+        let n = parse_count(v)?;
+        if n > max {
+            Err(format!("{n} is more than weavelight reads (at most {max})"))
+        } else {
+            Ok(n)
+        }
+    }
+}
+
 fn parse_positive(v: &str) -> Result<f64, String> {
     match v.parse::<f64>() {
         Ok(x) if x.is_finite() && x > 0.0 => Ok(x),
@@ -303,17 +317,19 @@ fn within(
     what: &str,
     limit: Option<(usize, &str)>,
 ) -> Result<(), WifError> {
-    let Some((limit, limit_key)) = limit else {
-        return Ok(());
-    };
+    // Without the loom's own count, weavelight's bound: a shaft number sizes the drawdown's
+    // tables, so an absurd one must not reach them.
+    let bound = limit.map_or(MAX_SHAFTS, |(n, _)| n);
     for (k, list) in lists {
-        if let Some(&bad) = list.iter().find(|&&x| x > limit) {
+        if let Some(&bad) = list.iter().find(|&&x| x > bound) {
             let line = section.get(&k.to_string()).map(|(_, l)| l);
-            return Err(section.error(
-                &k.to_string(),
-                line,
-                format!("{what} {bad} does not exist: the loom has {limit_key}={limit}"),
-            ));
+            let message = match limit {
+                Some((n, key)) => format!("{what} {bad} does not exist: the loom has {key}={n}"),
+                None => format!(
+                    "{what} {bad} is more than weavelight reads (at most {MAX_SHAFTS} {what}s)"
+                ),
+            };
+            return Err(section.error(&k.to_string(), line, message));
         }
     }
     Ok(())
@@ -327,7 +343,8 @@ pub fn parse(text: &str) -> Result<Draft, WifError> {
     let mut warnings = Vec::new();
 
     let weaving = ini.section("weaving")?;
-    let get_count = |key| weaving.map_or(Ok(None), |s| s.parsed(key, parse_count));
+    let get_count =
+        |key| weaving.map_or(Ok(None), |s| s.parsed(key, parse_count_at_most(MAX_SHAFTS)));
     let shafts = get_count("shafts")?;
     let treadles = get_count("treadles")?;
     let rising_shed = weaving
@@ -499,7 +516,7 @@ fn lift_plan(
             });
         }
     };
-    let treadle_count = treadles.map_or(usize::MAX, |(n, _)| n);
+    let treadle_count = treadles.map_or(MAX_SHAFTS, |(n, _)| n);
     let ties = tieup.numbered(treadle_count, "treadle", parse_list)?;
     within(tieup, &ties, "shaft", shafts)?;
     let steps = treadling.numbered(picks, "weft pick", parse_list)?;
@@ -573,7 +590,7 @@ impl<'i, 'a> ThreadSections<'i, 'a> {
     fn read(ini: &'i Ini<'a>, set: &'i str) -> Result<Self, WifError> {
         let main = ini.require(set, "it gives the number of threads")?;
         let count = main
-            .parsed("threads", parse_count)?
+            .parsed("threads", parse_count_at_most(MAX_THREADS_PER_SET))?
             .filter(|&n| n > 0)
             .ok_or_else(|| {
                 main.error(
@@ -602,13 +619,23 @@ impl<'i, 'a> ThreadSections<'i, 'a> {
         line: Option<usize>,
     ) -> Result<f64, WifError> {
         let upper = &self.upper;
-        self.units.map(|u| value * u).ok_or_else(|| {
+        let mm = self.units.map(|u| value * u).ok_or_else(|| {
             section.error(
                 key,
                 line,
                 format!("a length needs [{upper}] Units (Decipoints, Inches or Centimeters)"),
             )
-        })
+        })?;
+        if mm > MAX_THREAD_LENGTH_MM {
+            return Err(section.error(
+                key,
+                line,
+                format!(
+                    "{mm:.3e} mm is more than any thread's spacing or thickness (at most {MAX_THREAD_LENGTH_MM} mm)"
+                ),
+            ));
+        }
+        Ok(mm)
     }
 
     /// A length per thread (`what`: `spacing` or `thickness`), mm: the set's value, overridden

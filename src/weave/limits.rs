@@ -1,0 +1,24 @@
+//! Upper bounds on what a weave file or a WIF draft may ask for. Each is checked before
+//! anything is allocated for it, so that a few bytes of input cannot exhaust memory or time;
+//! an input over a bound is refused with the field, its value and the bound. Real cloth stays
+//! far below them: the largest drafts weavers share have 641 × 641 threads on at most a few
+//! dozen shafts (a jacquard's liftplan, one "shaft" per end, a few thousand).
+
+/// Largest file read as a weave file or a WIF draft, bytes (the 641 × 641 drafts are 60 kB).
+pub const MAX_FILE_BYTES: u64 = 16 << 20;
+
+/// Most threads in one set (warp or weft): `count` of a weave file's set, `Threads` of a WIF.
+pub const MAX_THREADS_PER_SET: usize = 10_000;
+
+/// Most shafts or treadles of a WIF's loom (and the highest shaft or treadle number).
+pub const MAX_SHAFTS: usize = 4_096;
+
+/// Largest weave repeat a pattern may ask for: a twill's `over` and `under`, a satin's `n` and
+/// `step`, a basket's `n` (the pattern's tables grow with its square).
+pub const MAX_REPEAT: usize = 1_000;
+
+/// Most control points of one explicit yarn.
+pub const MAX_POINTS_PER_YARN: usize = 100_000;
+
+/// Longest thread spacing or thickness a WIF may give, mm (the coarsest rug yarns are ~10 mm).
+pub const MAX_THREAD_LENGTH_MM: f64 = 100.0;
