@@ -103,6 +103,20 @@ fn a_bake_round_trips_and_a_changed_weave_is_refused() {
     std::fs::write(&old_path, old).unwrap();
     let err = store::load(&old_path).unwrap_err().to_string();
     assert!(err.contains("format version 1"), "{err}");
+    // A header with no sun position is refused (it used to render nothing and exit 0).
+    let times_key = "\"times\":\"[";
+    let at = header.find(times_key).expect("times in the header") + times_key.len();
+    let end = at + header[at..].find("]\"").expect("end of times");
+    let emptied = format!("{}{}", &header[..at], &header[end..]);
+    let emptied = format!("{emptied:<width$}", width = header_len); // same length: same offsets
+    let empty = [&raw[..8], emptied.as_bytes(), &raw[8 + header_len..]].concat();
+    let empty_path = dir.path().join("empty.bake");
+    std::fs::write(&empty_path, empty).unwrap();
+    let err = store::load(&empty_path).unwrap_err().to_string();
+    assert!(
+        err.contains("times") && err.contains("no sun position"),
+        "{err}"
+    );
     // Some light arrives everywhere the sun reaches: the bake is not empty.
     assert!(
         a.yarns
@@ -128,4 +142,45 @@ fn a_bake_round_trips_and_a_changed_weave_is_refused() {
     std::fs::write(&out, raw).unwrap();
     assert!(store::load(&out).is_err());
     assert!(store::load(Path::new("no/such.bake")).is_err());
+}
+
+/// A bake of a weave file that names a WIF draft is stale when the draft changes (the
+/// fingerprint used to cover the weave file's own bytes only).
+#[test]
+fn a_bake_is_stale_when_the_draft_its_weave_names_changes() {
+    let dir = tempfile::tempdir().unwrap();
+    let shipped = concat!(env!("CARGO_MANIFEST_DIR"), "/weaves/");
+    for name in ["wif-sample.toml", "wif-sample.wif"] {
+        std::fs::copy(format!("{shipped}{name}"), dir.path().join(name)).unwrap();
+    }
+    let weave = dir.path().join("wif-sample.toml");
+    let suns = bake::sun_positions(&[SunParams::default()]).unwrap();
+    let params = BakeParams {
+        uv_spacing_mm: 0.1,
+        photons_per_direction: 64,
+        interreflection: InterreflectionParams {
+            rays_per_cell: 0,
+            seed: 1,
+        },
+        backend: "obvhs-segments".into(),
+        ..BakeParams::default()
+    };
+    let baked = bake::bake(&weave, &suns, &params, None, &|_| {}).unwrap();
+    let out = dir.path().join("sample.bake");
+    store::save(&out, &baked.bake).unwrap();
+    store::load_for_weave(&out, &weave).expect("fresh");
+
+    // Another colour in the draft, the weave file untouched.
+    let draft = dir.path().join("wif-sample.wif");
+    let text = String::from_utf8_lossy(&std::fs::read(&draft).unwrap()).into_owned();
+    let (line, _) = text
+        .lines()
+        .enumerate()
+        .find(|(_, l)| l.trim_start().starts_with("1="))
+        .expect("a numbered entry");
+    let mut lines: Vec<String> = text.lines().map(str::to_owned).collect();
+    lines[line].push_str(",1");
+    std::fs::write(&draft, lines.join("\n")).unwrap();
+    let err = store::load_for_weave(&out, &weave).unwrap_err();
+    assert!(matches!(err, store::BakeStoreError::Stale { .. }), "{err}");
 }

@@ -113,15 +113,7 @@ pub fn time_label(time: LocalTime) -> String {
 /// Why a bake failed, from reading the weave to baking its lighting.
 #[derive(Debug, Error)]
 pub enum BakeError {
-    /// A file could not be read.
-    #[error("{path}: {error}")]
-    Read {
-        /// The file.
-        path: PathBuf,
-        /// What reading it reported.
-        error: std::io::Error,
-    },
-    /// The weave file could not be parsed.
+    /// The weave file (or the draft it names) could not be read or parsed.
     #[error(transparent)]
     Weave(#[from] WeaveError),
     /// The weave's geometry could not be built.
@@ -271,8 +263,9 @@ pub enum Stage {
     SunPosition,
 }
 
-/// `fingerprint` of a weave file's bytes and the bake's parameters and suns: any change to
-/// either makes another fingerprint, so a stale bake is refused.
+/// `fingerprint` of a weave's source bytes ([`crate::weave::source_bytes`]: the weave file and
+/// the draft it names) and the bake's parameters and suns: any change to either makes another
+/// fingerprint, so a stale bake is refused.
 pub fn fingerprint(weave_bytes: &[u8], params: &BakeParams, suns: &[SunPosition]) -> String {
     let mut w = crc32fast::Hasher::new();
     w.update(weave_bytes);
@@ -510,10 +503,7 @@ fn check_params(
 /// Reads one weave file, builds its geometry and ray backend.
 fn prepare<'p>(path: &'p Path, params: &BakeParams) -> Result<Prepared<'p>, BakeError> {
     let t = Instant::now();
-    let bytes = std::fs::read(path).map_err(|error| BakeError::Read {
-        path: path.to_owned(),
-        error,
-    })?;
+    let bytes = crate::weave::source_bytes(path)?;
     let fabric = crate::weave::load(path)?;
     let tau = fabric
         .common_tau_per_mm()

@@ -94,8 +94,8 @@ pub enum BakeStoreError {
     Weave {
         /// The weave file.
         path: PathBuf,
-        /// What reading it reported.
-        source: std::io::Error,
+        /// What reading it (or the draft it names) reported.
+        source: Box<crate::weave::WeaveError>,
     },
     /// The weave file has changed since the bake was made (fingerprints differ).
     #[error(
@@ -458,11 +458,16 @@ fn read_header(file: &TensorFile) -> Result<Header, TensorFileError> {
     let l2_basis = ExitBasis::from_name(basis_name)
         .filter(|b| b.ratio_bounds().is_some())
         .ok_or_else(|| file.field_error("l2_exit_basis", format!("unknown basis {basis_name}")))?;
+    let times: Vec<serde_json::Value> = file.json_field("times")?;
+    // A bake is of at least one sun position: an empty list would render nothing and exit 0.
+    if times.is_empty() {
+        return Err(file.field_error("times", "no sun position"));
+    }
     Ok(Header {
         fingerprint: file.field("fingerprint")?.to_owned(),
         weave: file.field("weave")?.to_owned(),
         params: file.json_field("params")?,
-        times: file.json_field("times")?,
+        times,
         l2_basis,
     })
 }
@@ -625,9 +630,9 @@ fn inconsistent(file: &TensorFile, reason: impl Into<String>) -> BakeStoreError 
 /// weave bytes, parameters and suns give the same fingerprint; anything else is refused.
 pub fn load_for_weave(path: &Path, weave: &Path) -> Result<Bake, BakeStoreError> {
     let bake = load(path)?;
-    let bytes = std::fs::read(weave).map_err(|source| BakeStoreError::Weave {
+    let bytes = crate::weave::source_bytes(weave).map_err(|source| BakeStoreError::Weave {
         path: weave.to_owned(),
-        source,
+        source: Box::new(source),
     })?;
     let weave_part = |fp: &str| fp.split(';').next().unwrap_or_default().to_owned();
     let current = format!("weave-crc32:{:08x}", crc32fast::hash(&bytes));
