@@ -71,6 +71,37 @@ fn exr_round_trips_every_channel_and_attribute_exactly() {
     );
 }
 
+/// The exr crate keeps attributes in a hash map whose order changes from one map to the next;
+/// the writer sorts them, so one image gives one file, byte for byte.
+#[test]
+fn the_same_image_gives_the_same_bytes() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut image = test_image();
+    for k in 0..12 {
+        image
+            .set_metadata(&format!("weavelight/key{k}"), &format!("value {k}"))
+            .unwrap();
+    }
+    let files: Vec<Vec<u8>> = (0..4)
+        .map(|i| {
+            let path = dir.path().join(format!("frame{i}.exr"));
+            write_exr(&path, &image).unwrap();
+            let back = read_exr(&path).unwrap();
+            assert_eq!(back.metadata("weavelight/key7"), Some("value 7"));
+            assert_eq!(back.rgb(), image.rgb());
+            std::fs::read(&path).unwrap()
+        })
+        .collect();
+    assert!(files.windows(2).all(|w| w[0] == w[1]));
+    // Sorted by name in the header: "channels" before "compression" before "weavelight/…".
+    let text = String::from_utf8_lossy(&files[0]);
+    let (c, w) = (
+        text.find("channels").unwrap(),
+        text.find("weavelight/key0").unwrap(),
+    );
+    assert!(c < w && text.find("compression").unwrap() < w);
+}
+
 #[test]
 fn png_preview_applies_exposure_and_the_srgb_curve() {
     let dir = tempfile::tempdir().unwrap();

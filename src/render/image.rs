@@ -194,6 +194,60 @@ impl LinearImage {
     }
 }
 
+/// Puts the attributes of a single-part EXR's header in name order, in place. Each attribute is
+/// `name\0 type\0 size:i32le value`, the list ends with a zero byte, and the chunk offsets
+/// that follow are absolute: reordering the same attributes keeps the header's length, so the
+/// offsets stay valid.
+fn sort_header_attributes(file: &mut [u8]) -> io::Result<()> {
+    let bad =
+        |what: &str| io::Error::new(io::ErrorKind::InvalidData, format!("EXR header: {what}"));
+    const MULTIPART: u32 = 1 << 12;
+    let version = file.get(4..8).ok_or_else(|| bad("truncated"))?;
+    if u32::from_le_bytes(version.try_into().expect("4 bytes")) & MULTIPART != 0 {
+        return Ok(()); // one header per part: not written here
+    }
+    let start = 8;
+    let mut at = start;
+    let mut attributes: Vec<(usize, usize)> = Vec::new();
+    let nul = |from: usize| -> io::Result<usize> {
+        let rest = file.get(from..).ok_or_else(|| bad("truncated"))?;
+        let n = rest
+            .iter()
+            .position(|&b| b == 0)
+            .ok_or_else(|| bad("unterminated"))?;
+        Ok(from + n)
+    };
+    while *file.get(at).ok_or_else(|| bad("truncated"))? != 0 {
+        let type_start = nul(at)? + 1;
+        let size_at = nul(type_start)? + 1;
+        let size = file
+            .get(size_at..size_at + 4)
+            .ok_or_else(|| bad("truncated"))?;
+        let size = i32::from_le_bytes(size.try_into().expect("4 bytes"));
+        let end = size_at + 4 + usize::try_from(size).map_err(|_| bad("negative size"))?;
+        if end > file.len() {
+            return Err(bad("attribute past the end"));
+        }
+        attributes.push((at, end));
+        at = end;
+    }
+    let name = |&(a, _): &(usize, usize)| -> &[u8] {
+        let n = file[a..]
+            .iter()
+            .position(|&b| b == 0)
+            .expect("checked above");
+        &file[a..a + n]
+    };
+    let mut sorted = attributes.clone();
+    sorted.sort_by(|a, b| name(a).cmp(name(b)));
+    let header: Vec<u8> = sorted
+        .iter()
+        .flat_map(|&(a, b)| file[a..b].iter().copied())
+        .collect();
+    file[start..at].copy_from_slice(&header);
+    Ok(())
+}
+
 fn text(s: &str) -> x::Text {
     // EXR strings are length-prefixed bytes; store UTF-8 as is (exr's own constructor
     // accepts Latin-1 only).
@@ -232,13 +286,22 @@ pub fn write_exr(path: &Path, image: &LinearImage) -> Result<(), ImageError> {
         blue: x::Vec2(0.15, 0.06),
         white: x::Vec2(0.3127, 0.3290),
     });
-    crate::io::write_atomically(path, |out| {
-        exr_image.write().to_buffered(out).map_err(io::Error::other)
-    })
-    .map_err(|source| ImageError::Io {
-        path: path.to_owned(),
-        source,
-    })
+    // In memory first: the exr crate writes attributes in its hash map's order, which changes
+    // from run to run; sorted here, the same image gives the same bytes.
+    let mut bytes = io::Cursor::new(Vec::new());
+    exr_image
+        .write()
+        .to_buffered(&mut bytes)
+        .map_err(io::Error::other)
+        .and_then(|()| {
+            let mut bytes = bytes.into_inner();
+            sort_header_attributes(&mut bytes)?;
+            crate::io::write_bytes_atomically(path, &bytes)
+        })
+        .map_err(|source| ImageError::Io {
+            path: path.to_owned(),
+            source,
+        })
 }
 
 /// Reads an EXR written by [`write_exr`] (or any single-part float/half EXR with R, G, B).
