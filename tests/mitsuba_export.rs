@@ -375,3 +375,52 @@ fn refractive_forward_scattering_silk_and_a_night_sun() {
     assert!(stderr.contains("is not a directory"), "{stderr}");
     assert_eq!(std::fs::read_to_string(&file).unwrap(), "keep me");
 }
+
+/// An export into a folder that holds other files writes beside them: it used to replace the
+/// folder whole (a user's notes went with it), and `--out .` failed.
+#[test]
+fn export_into_a_used_folder_keeps_what_was_there() {
+    let dir = tempfile::tempdir().unwrap();
+    let notes = dir.path().join("notes.txt");
+    std::fs::write(&notes, "keep me").unwrap();
+    for _ in 0..2 {
+        let run = export(&weave("paper.toml"), dir.path(), &[]);
+        assert!(
+            run.status.success(),
+            "{}",
+            String::from_utf8_lossy(&run.stderr)
+        );
+    }
+    assert_eq!(std::fs::read_to_string(&notes).unwrap(), "keep me");
+    assert!(dir.path().join("scene.xml").is_file());
+    let names: Vec<String> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(
+        names
+            .iter()
+            .all(|n| !n.contains(".tmp-") && !n.contains(".old-")),
+        "{names:?}"
+    );
+    // `--out .`, run from inside the folder.
+    let home = tempfile::tempdir().unwrap();
+    let run = common::weavelight(&home)
+        .args([
+            "--quiet",
+            "export",
+            &weave("paper.toml"),
+            "--format",
+            "mitsuba",
+            "--out",
+            ".",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    assert!(home.path().join("scene.xml").is_file());
+}

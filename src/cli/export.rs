@@ -22,8 +22,9 @@ pub struct ExportArgs {
     /// Format (default: from the extension of --out; `mitsuba` must be named).
     #[arg(long, value_enum)]
     pub format: Option<FormatArg>,
-    /// Output mesh file, or directory for `mitsuba`; written atomically (a temporary file or
-    /// directory renamed over it when complete).
+    /// Output mesh file, or directory for `mitsuba` (its `scene.xml` and `meshes/` are written
+    /// there, beside whatever else it holds). Every file is written atomically: a temporary
+    /// renamed over it when complete.
     #[arg(long, value_name = "PATH")]
     pub out: PathBuf,
     /// Write ASCII PLY instead of binary little-endian (PLY only).

@@ -73,9 +73,10 @@ pub struct MitsubaSummary {
 }
 
 /// Writes the scene directory `dir` for `fabric` (built as `geometry`) under `sun`, seen by
-/// `camera`, with `spp` samples per pixel. Atomic: everything is written into a temporary
-/// sibling directory which then replaces `dir` (an existing `dir` is moved aside first and
-/// removed after).
+/// `camera`, with `spp` samples per pixel: `dir/meshes/<yarn>.ply`, then `dir/scene.xml`.
+/// Each file is written atomically and the scene last, so a `scene.xml` only ever names
+/// complete meshes; nothing else in `dir` is touched (a user's notes or renders beside the
+/// scene stay, and `dir` may be the current directory).
 pub fn write_scene(
     dir: &Path,
     fabric: &Fabric,
@@ -98,52 +99,22 @@ pub fn write_scene(
         let path = path.to_path_buf();
         move |source| MitsubaError::Io { path, source }
     };
-    let name = dir
-        .file_name()
-        .map_or_else(|| "scene".to_owned(), |n| n.to_string_lossy().into_owned());
-    let parent = dir
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let tmp = parent.join(format!(".{name}.tmp-{}", std::process::id()));
-    if tmp.exists() {
-        std::fs::remove_dir_all(&tmp).map_err(io_err(&tmp))?;
+    std::fs::create_dir_all(dir.join("meshes")).map_err(io_err(dir))?;
+    let meshes = export::yarn_meshes(geometry);
+    let mut files = Vec::with_capacity(meshes.len());
+    for m in &meshes {
+        let relative = PathBuf::from("meshes").join(format!("{}.ply", m.name));
+        let path = dir.join(&relative);
+        crate::io::write_atomically(&path, |out| {
+            export::write_ply(out, std::slice::from_ref(m), true, comment)
+        })
+        .map_err(io_err(&path))?;
+        files.push(relative);
     }
-    std::fs::create_dir_all(tmp.join("meshes")).map_err(io_err(&tmp))?;
-    let result = (|| {
-        let meshes = export::yarn_meshes(geometry);
-        let mut files = Vec::with_capacity(meshes.len());
-        for m in &meshes {
-            let relative = PathBuf::from("meshes").join(format!("{}.ply", m.name));
-            let path = tmp.join(&relative);
-            crate::io::write_atomically(&path, |out| {
-                export::write_ply(out, std::slice::from_ref(m), true, comment)
-            })
-            .map_err(io_err(&path))?;
-            files.push(relative);
-        }
-        let xml = scene_xml(fabric, geometry, &meshes, &files, sun, camera, spp, comment);
-        let scene = tmp.join("scene.xml");
-        crate::io::write_atomically(&scene, |out| io::Write::write_all(out, xml.as_bytes()))
-            .map_err(io_err(&scene))?;
-        Ok((meshes, files))
-    })();
-    let (meshes, files) = match result {
-        Ok(r) => r,
-        Err(e) => {
-            let _ = std::fs::remove_dir_all(&tmp);
-            return Err(e);
-        }
-    };
-    let old = parent.join(format!(".{name}.old-{}", std::process::id()));
-    let had_old = dir.exists();
-    if had_old {
-        std::fs::rename(dir, &old).map_err(io_err(dir))?;
-    }
-    std::fs::rename(&tmp, dir).map_err(io_err(dir))?;
-    if had_old {
-        std::fs::remove_dir_all(&old).map_err(io_err(&old))?;
-    }
+    let xml = scene_xml(fabric, geometry, &meshes, &files, sun, camera, spp, comment);
+    let scene = dir.join("scene.xml");
+    crate::io::write_atomically(&scene, |out| io::Write::write_all(out, xml.as_bytes()))
+        .map_err(io_err(&scene))?;
     Ok(MitsubaSummary {
         scene: dir.join("scene.xml"),
         meshes: files.iter().map(|f| dir.join(f)).collect(),
