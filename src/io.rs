@@ -1,6 +1,8 @@
 //! Output files that are never half-written: everything goes to a temporary file beside the
 //! target and is renamed over it only once complete, so an interrupted run leaves either the
-//! old file or the new one, never a truncated one.
+//! old file or the new one, never a truncated one. A run killed before its rename leaves its
+//! hidden temporary behind; the next write to the same file removes it (the temporary names
+//! the process that made it, and that process is gone).
 
 use std::fs;
 use std::io::{self, BufWriter, Write};
@@ -13,6 +15,7 @@ where
     F: FnOnce(&mut BufWriter<fs::File>) -> io::Result<()>,
 {
     let tmp = temporary_sibling(path);
+    remove_dead_temporaries(path);
     let result = (|| {
         let file = fs::File::create(&tmp)?;
         let mut out = BufWriter::new(file);
@@ -47,6 +50,41 @@ pub fn temporary_sibling(path: &Path) -> PathBuf {
     }
 }
 
+/// Removes the temporaries of `path` (`.name.tmp-<pid>`) whose process no longer runs: what a
+/// killed run left. Best effort: a temporary that cannot be removed is left as it was.
+fn remove_dead_temporaries(path: &Path) {
+    let (Some(name), dir) = (path.file_name(), path.parent()) else {
+        return;
+    };
+    let dir = match dir {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    let prefix = format!(".{}.tmp-", name.to_string_lossy());
+    let Ok(entries) = fs::read_dir(dir) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let file_name = entry.file_name();
+        let Some(pid) = file_name
+            .to_str()
+            .and_then(|n| n.strip_prefix(&prefix))
+            .and_then(|pid| pid.parse::<u32>().ok())
+        else {
+            continue;
+        };
+        if pid != std::process::id() && !process_is_running(pid) {
+            let _ = fs::remove_file(entry.path());
+        }
+    }
+}
+
+/// Whether process `pid` runs on this machine (Linux: it has a `/proc` entry). Where `/proc`
+/// is missing, every process counts as running, so nothing is removed.
+fn process_is_running(pid: u32) -> bool {
+    !Path::new("/proc/self").exists() || Path::new(&format!("/proc/{pid}")).exists()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -63,6 +101,23 @@ mod tests {
         assert!(err.is_err());
         assert_eq!(fs::read(&path).unwrap(), b"old");
         assert_eq!(fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+
+    #[test]
+    fn a_dead_run_s_temporary_is_removed_and_a_live_one_kept() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("out.bin");
+        // No process has pid u32::MAX - 1 (Linux's pid_max is at most 2^22).
+        let dead = dir.path().join(format!(".out.bin.tmp-{}", u32::MAX - 1));
+        let live = dir.path().join(".out.bin.tmp-1"); // init: always running
+        let other = dir.path().join(".other.bin.tmp-4294967294");
+        for p in [&dead, &live, &other] {
+            fs::write(p, b"partial").unwrap();
+        }
+        write_bytes_atomically(&path, b"new").unwrap();
+        assert_eq!(fs::read(&path).unwrap(), b"new");
+        assert!(!dead.exists());
+        assert!(live.exists() && other.exists());
     }
 
     #[test]

@@ -4,7 +4,8 @@
 
 mod cli;
 
-use clap::{Parser, Subcommand};
+use clap::parser::ValueSource;
+use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 use std::process::ExitCode;
 
 /// Renders woven cloth from the physics of its yarns.
@@ -40,7 +41,23 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    // Past `ulimit -f`, the kernel kills the writer with SIGXFSZ unless it is caught; caught,
+    // the write fails with EFBIG and the run ends with a message (and no half-written file).
+    let _ = signal_hook::flag::register(
+        signal_hook::consts::SIGXFSZ,
+        std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false)),
+    );
+    let matches = Cli::command().get_matches();
+    let mut cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
+    if let (Command::Render(args), Some(("render", render))) =
+        (&mut cli.command, matches.subcommand())
+    {
+        args.given = cli::render_common::BAKE_TIME_FLAGS
+            .iter()
+            .filter(|id| render.value_source(id) == Some(ValueSource::CommandLine))
+            .map(|&id| id.to_owned())
+            .collect();
+    }
     let result = cli::init(&cli.global).and_then(|()| match cli.command {
         Command::Check(args) => cli::check::run(args, &cli.global),
         Command::Sun(args) => cli::sun::run(args, &cli.global),
@@ -55,8 +72,25 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
-            eprintln!("error: {err:#}");
+            eprintln!("error: {err:#}{}", hint(&err));
             ExitCode::FAILURE
         }
+    }
+}
+
+/// What a full disk or a file size limit means for the run, where the error is one of them.
+fn hint(err: &anyhow::Error) -> &'static str {
+    const EFBIG: i32 = 27;
+    const ENOSPC: i32 = 28;
+    let os_error = err
+        .chain()
+        .filter_map(|e| e.downcast_ref::<std::io::Error>())
+        .find_map(std::io::Error::raw_os_error);
+    match os_error {
+        Some(EFBIG) => {
+            " (the file size limit, `ulimit -f`, was reached; nothing was left half-written)"
+        }
+        Some(ENOSPC) => " (the disk is full; nothing was left half-written)",
+        _ => "",
     }
 }

@@ -119,7 +119,9 @@ fn a_render_from_a_bake_file_carries_the_metadata_of_a_render_from_the_weave() {
             "--out",
             out.to_str().unwrap(),
         ];
-        let report = succeeded(&weavelight(&[&base[..], extra].concat()));
+        // The bake's parameters go with the weave; a bake file has its own (and refuses them).
+        let coarse: &[&str] = if input == PAPER { &COARSE } else { &[] };
+        let report = succeeded(&common::run([&base[..], extra, coarse].concat()));
         read_exr(Path::new(report["images"][0]["exr"].as_str().unwrap())).unwrap()
     };
     let from_weave = render(PAPER, "weave", &["--time", "17:00"]);

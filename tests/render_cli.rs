@@ -385,4 +385,146 @@ fn render_from_a_bake_file_equals_render_from_the_weave() {
     assert!(!missing.status.success());
     let err = String::from_utf8_lossy(&missing.stderr);
     assert!(err.contains("not in the bake"), "{err}");
+
+    // A place or date for a bake, whose suns are fixed, is refused naming the flag (it used to
+    // render the baked Moscow sun without a word).
+    for (flag, value) in [
+        ("--lat", "-33.9"),
+        ("--date", "2026-12-21"),
+        ("--photons", "64"),
+    ] {
+        let refused = weavelight(&[
+            "render",
+            bake_file.to_str().unwrap(),
+            flag,
+            value,
+            "--out",
+            dir.path().to_str().unwrap(),
+        ]);
+        assert!(!refused.status.success(), "{flag}");
+        let err = String::from_utf8_lossy(&refused.stderr);
+        assert!(err.contains(&format!("{flag} does not apply to")), "{err}");
+    }
+}
+
+/// `render` shows the warnings `weave info` gives about a draft (radii scaled so round yarns
+/// fit), for both methods; `--quiet` silences them.
+#[test]
+fn render_shows_the_weave_s_warnings() {
+    let dir = tempfile::tempdir().unwrap();
+    let wif = concat!(env!("CARGO_MANIFEST_DIR"), "/weaves/wif-sample.wif");
+    let out = dir.path().to_str().unwrap();
+    for extra in [
+        &["--direct-only"][..],
+        &["--method", "reference", "--spp", "2"],
+    ] {
+        let run = weavelight(
+            &[
+                &[
+                    "render", wif, "--width", "16", "--height", "16", "--out", out,
+                ][..],
+                extra,
+            ]
+            .concat(),
+        );
+        assert!(
+            run.status.success(),
+            "{}",
+            String::from_utf8_lossy(&run.stderr)
+        );
+        let err = String::from_utf8_lossy(&run.stderr);
+        assert!(
+            err.contains("warning:") && err.contains("radii scaled by"),
+            "{extra:?}: {err}"
+        );
+    }
+    let quiet = weavelight(&[
+        "--quiet",
+        "render",
+        wif,
+        "--direct-only",
+        "--width",
+        "16",
+        "--height",
+        "16",
+        "--out",
+        out,
+    ]);
+    assert!(quiet.status.success());
+    assert!(!String::from_utf8_lossy(&quiet.stderr).contains("radii scaled"));
+}
+
+/// Under a file size limit the run ends with a message and leaves no partial file (it used to
+/// die of SIGXFSZ without a word).
+#[test]
+fn a_file_size_limit_ends_the_run_with_a_message() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let script = format!(
+        "ulimit -f 1; exec {} --quiet render {} --direct-only --width 256 --height 256 --out {}",
+        env!("CARGO_BIN_EXE_weavelight"),
+        PAPER,
+        out.display()
+    );
+    let run = std::process::Command::new("sh")
+        .args(["-c", &script])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    assert!(!run.status.success());
+    assert_eq!(
+        run.status.code(),
+        Some(1),
+        "ends by itself, not by a signal"
+    );
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(err.contains("file size limit"), "{err}");
+    let left: Vec<_> = std::fs::read_dir(&out)
+        .map(|d| d.flatten().map(|e| e.file_name()).collect())
+        .unwrap_or_default();
+    assert!(
+        left.iter().all(|n| !n.to_string_lossy().contains(".tmp-")),
+        "{left:?}"
+    );
+}
+
+/// One run never writes one file twice: a time or view named twice is refused, and two times
+/// within one minute get names of their own.
+#[test]
+fn outputs_of_one_run_never_overwrite_each_other() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().to_str().unwrap();
+    let small = [
+        "--direct-only",
+        "--width",
+        "16",
+        "--height",
+        "16",
+        "--out",
+        out,
+    ];
+    for (flag, list, named) in [
+        ("--times", "12:00,12:00", "--times lists 12:00:00 twice"),
+        ("--view", "top,top", "--view lists top twice"),
+    ] {
+        let run = weavelight(&[&["render", PAPER, flag, list][..], &small].concat());
+        assert!(!run.status.success(), "{flag} {list}");
+        let err = String::from_utf8_lossy(&run.stderr);
+        assert!(err.contains(named), "{err}");
+    }
+    let run = weavelight(
+        &[
+            &["--quiet", "render", PAPER, "--times", "12:00:10,12:00:40"][..],
+            &small,
+        ]
+        .concat(),
+    );
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    for name in ["paper-120010-oblique.exr", "paper-120040-oblique.exr"] {
+        assert!(dir.path().join(name).is_file(), "{name}");
+    }
 }

@@ -22,7 +22,6 @@ use weavelight::pipeline::baked::{self, Lighting};
 use weavelight::render::integrator::RenderSettings;
 use weavelight::scene::Scene;
 use weavelight::timing::seconds_since;
-use weavelight::weave;
 
 #[derive(Serialize)]
 struct Report {
@@ -87,6 +86,18 @@ fn load_bake(args: &RenderArgs) -> anyhow::Result<Light> {
         "--direct-only renders a WEAVE without baking; {} is a bake",
         args.input.display()
     );
+    if let Some(flag) = args
+        .given
+        .iter()
+        .find(|id| render_common::BAKE_TIME_FLAGS.contains(&id.as_str()))
+    {
+        bail!(
+            "--{} does not apply to {}: a bake's sun positions and tables were fixed when it \
+             was baked (bake again with --{0}, or render the weave file)",
+            flag.replace('_', "-"),
+            args.input.display()
+        );
+    }
     let t = Instant::now();
     let stored = store::load(&args.input)?;
     let weave_path = PathBuf::from(&stored.weave);
@@ -156,6 +167,7 @@ fn bake_weave(args: &RenderArgs, hidden: bool) -> anyhow::Result<Light> {
 pub fn run(args: RenderArgs, global: &GlobalArgs) -> anyhow::Result<()> {
     let start = Instant::now();
     anyhow::ensure!(args.spp >= 1, "--spp must be at least 1");
+    args.check_distinct_outputs()?;
     let kind = input_kind(&args.input)?;
     if args.method == Method::Reference {
         anyhow::ensure!(
@@ -172,7 +184,8 @@ pub fn run(args: RenderArgs, global: &GlobalArgs) -> anyhow::Result<()> {
         InputKind::Weave => bake_weave(&args, hidden)?,
     };
     let t = Instant::now();
-    let fabric = weave::load(&light.weave_path)?;
+    // The weave-level warnings (yarns scaled to fit, defaults assumed) as `weave info` gives them.
+    let fabric = super::load_fabric(&light.weave_path.to_string_lossy(), global.quiet)?;
     let load_s = light.load_s + seconds_since(t);
     // The render's geometry and backend are the bake's: the grid the tables were made on.
     let lighting = &light.lighting;

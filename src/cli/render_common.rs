@@ -102,7 +102,25 @@ pub struct RenderArgs {
     /// Print one JSON object (files written, suns, timings) instead of text.
     #[arg(long)]
     pub json: bool,
+    /// Which of [`BAKE_TIME_FLAGS`] were given on the command line (clap ids), to refuse them
+    /// for a BAKE input (`main` fills it in: clap's derive cannot tell a default from a flag).
+    #[arg(skip)]
+    pub given: Vec<String>,
 }
+
+/// Flags that make the sun positions or the tables of a bake: a BAKE input has them fixed.
+pub const BAKE_TIME_FLAGS: [&str; 10] = [
+    "date",
+    "lat",
+    "lon",
+    "utc_offset",
+    "uv_spacing",
+    "photons",
+    "l3_rays",
+    "l3_seed",
+    "no_share_repeat",
+    "repeat_reach",
+];
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum Method {
@@ -137,6 +155,27 @@ const NOON: LocalTime = LocalTime {
 };
 
 impl RenderArgs {
+    /// Refuses a `--times` or `--view` list that names one image twice: the second would
+    /// overwrite the first's files.
+    pub fn check_distinct_outputs(&self) -> anyhow::Result<()> {
+        if let Some(times) = &self.times {
+            for (k, t) in times.iter().enumerate() {
+                if times[..k].iter().any(|u| image_time(u) == image_time(t)) {
+                    anyhow::bail!("--times lists {t} twice: its images would overwrite each other");
+                }
+            }
+        }
+        for (k, v) in self.view.iter().enumerate() {
+            if self.view[..k].contains(v) {
+                anyhow::bail!(
+                    "--view lists {} twice: its images would overwrite each other",
+                    Into::<View>::into(*v).name()
+                );
+            }
+        }
+        Ok(())
+    }
+
     /// The sun positions a WEAVE is rendered under, refused below the horizon before any work.
     pub fn weave_suns(&self) -> anyhow::Result<Vec<SunPosition>> {
         let times = self
@@ -251,14 +290,24 @@ pub fn write_image(
     })
 }
 
-/// The stem of an image's files: `<weave>-HHMM-<view>` and `suffix`.
+/// The stem of an image's files: `<weave>-HHMM-<view>` and `suffix` (`HHMMSS` for a time with
+/// seconds, so that two times in one minute do not share a name).
 pub fn image_stem(weave_name: &str, metadata: &ImageMetadata, suffix: &str) -> String {
     format!(
-        "{weave_name}-{:02}{:02}-{}{suffix}",
-        metadata.time.hour,
-        metadata.time.minute,
+        "{weave_name}-{}-{}{suffix}",
+        image_time(&metadata.time),
         metadata.view.name()
     )
+}
+
+/// `HHMM`, or `HHMMSS` when the time has (whole) seconds.
+fn image_time(t: &LocalTime) -> String {
+    let second = t.second.floor() as u32;
+    if second == 0 {
+        format!("{:02}{:02}", t.hour, t.minute)
+    } else {
+        format!("{:02}{:02}{second:02}", t.hour, t.minute)
+    }
 }
 
 /// The preview's exposure in stops by the rule in the module docs; 0 for an empty image.

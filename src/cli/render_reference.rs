@@ -15,7 +15,6 @@ use weavelight::pipeline::{self, Provenance};
 use weavelight::render::reference::ReferenceSettings;
 use weavelight::scene::Scene;
 use weavelight::timing::seconds_since;
-use weavelight::weave;
 
 #[derive(Serialize)]
 struct Report {
@@ -63,7 +62,7 @@ pub fn run(args: &RenderArgs, global: &GlobalArgs) -> anyhow::Result<()> {
         );
     }
     let suns = args.weave_suns()?;
-    let fabric = weave::load(&args.input)?;
+    let fabric = super::load_fabric(&args.input.to_string_lossy(), global.quiet)?;
     let scene = render_common::build_scene(
         fabric,
         GeometryOptions::default(),
