@@ -330,3 +330,36 @@ fn special_files_are_refused_not_read() {
         .to_string();
     assert_eq!(message, "/dev/zero: not a regular file");
 }
+
+/// A pitch, radius or coordinate so large that the geometry's arithmetic overflows (a panic in
+/// the `(u,v)` grid before) is refused with the field and the limit.
+#[test]
+fn lengths_beyond_the_limits_are_refused() {
+    let paper = std::fs::read_to_string(shipped("paper.toml")).unwrap();
+    for (bad, field) in [
+        (
+            paper.replacen("pitch_mm = 1.0", "pitch_mm = 1e300", 1),
+            "warp.pitch_mm",
+        ),
+        (
+            paper.replacen("radius_mm = 0.2", "radius_mm = 1e300", 1),
+            "warp.radius_mm",
+        ),
+    ] {
+        let message = refuse(&bad);
+        assert!(
+            message.contains(&format!(
+                "{field}: 1.000e300 mm is more than any thread's pitch or radius (at most 100 mm)"
+            )),
+            "{message}"
+        );
+    }
+    let far = "name = \"far\"\n[materials.m]\ntau_per_mm = 6.0\nalbedo = [0.5, 0.5, 0.5]\n\
+         kd = [0.1, 0.1, 0.1]\nks = 0.0\nphong_exponent = 1.0\n[[yarn]]\nset = \"warp\"\n\
+         radius_mm = 0.2\nmaterial = \"m\"\npoints_mm = [[0, 0, 0], [1e200, 0, 0]]\n";
+    let message = refuse(far);
+    assert!(
+        message.contains("yarn[0].points_mm: point 1 lies more than"),
+        "{message}"
+    );
+}

@@ -122,6 +122,23 @@ impl Validator<'_> {
         }
     }
 
+    /// A positive length of at most [`limits::MAX_THREAD_LENGTH_MM`] (a pitch or a radius): a
+    /// larger one overflows the geometry's arithmetic before it could mean anything.
+    fn thread_length(&self, v: &Spanned<f64>, field: &str) -> Result<f64, WeaveError> {
+        let x = self.positive(v, field)?;
+        if x > limits::MAX_THREAD_LENGTH_MM {
+            return Err(self.invalid(
+                v.span(),
+                field,
+                format!(
+                    "{x:.3e} mm is more than any thread's pitch or radius (at most {} mm)",
+                    limits::MAX_THREAD_LENGTH_MM
+                ),
+            ));
+        }
+        Ok(x)
+    }
+
     fn in_range(
         &self,
         v: &Spanned<f64>,
@@ -350,8 +367,8 @@ impl Validator<'_> {
                 1,
                 limits::MAX_THREADS_PER_SET,
             )?,
-            self.positive(&s.pitch_mm, &format!("{set}.pitch_mm"))?,
-            self.positive(&s.radius_mm, &format!("{set}.radius_mm"))?,
+            self.thread_length(&s.pitch_mm, &format!("{set}.pitch_mm"))?,
+            self.thread_length(&s.radius_mm, &format!("{set}.radius_mm"))?,
             self.material_ref(&s.material, &format!("{set}.material"), materials)?,
         ))
     }
@@ -399,6 +416,15 @@ impl Validator<'_> {
         if let Some(p) = points.iter().position(|p| !p.is_finite()) {
             return Err(bad(format!("point {p} is not finite")));
         }
+        if let Some(p) = points
+            .iter()
+            .position(|p| p.abs().max_element() > limits::MAX_COORDINATE_MM)
+        {
+            return Err(bad(format!(
+                "point {p} lies more than {} mm from the origin along an axis",
+                limits::MAX_COORDINATE_MM
+            )));
+        }
         if let Some(p) = points.windows(2).position(|w| w[0] == w[1]) {
             return Err(bad(format!("points {p} and {} coincide", p + 1)));
         }
@@ -408,7 +434,7 @@ impl Validator<'_> {
         Ok(YarnPath {
             set,
             index,
-            radius_mm: self.positive(&y.radius_mm, &f("radius_mm"))?,
+            radius_mm: self.thread_length(&y.radius_mm, &f("radius_mm"))?,
             material: self.material_ref(&y.material, &f("material"), materials)?,
             control_points: points,
             periodic: y.periodic,

@@ -20,5 +20,9 @@ pub const MAX_REPEAT: usize = 1_000;
 /// Most control points of one explicit yarn.
 pub const MAX_POINTS_PER_YARN: usize = 100_000;
 
-/// Longest thread spacing or thickness a WIF may give, mm (the coarsest rug yarns are ~10 mm).
+/// Longest thread spacing or thickness a WIF may give, and largest pitch or radius of a weave
+/// file, mm (the coarsest rug yarns are ~10 mm).
 pub const MAX_THREAD_LENGTH_MM: f64 = 100.0;
+
+/// Largest coordinate of an explicit yarn's control point, mm (100 m of cloth).
+pub const MAX_COORDINATE_MM: f64 = 1e5;
