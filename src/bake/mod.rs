@@ -267,8 +267,6 @@ pub enum Stage {
 /// the draft it names) and the bake's parameters and suns: any change to either makes another
 /// fingerprint, so a stale bake is refused.
 pub fn fingerprint(weave_bytes: &[u8], params: &BakeParams, suns: &[SunPosition]) -> String {
-    let mut w = crc32fast::Hasher::new();
-    w.update(weave_bytes);
     let mut p = crc32fast::Hasher::new();
     p.update(
         serde_json::to_string(params)
@@ -284,10 +282,16 @@ pub fn fingerprint(weave_bytes: &[u8], params: &BakeParams, suns: &[SunPosition]
         );
     }
     format!(
-        "weave-crc32:{:08x};params-crc32:{:08x}",
-        w.finalize(),
+        "{};params-crc32:{:08x}",
+        weave_fingerprint(weave_bytes),
         p.finalize()
     )
+}
+
+/// The weave part of a [`fingerprint`] (before its `;`): what `store::check_weave` compares
+/// with the weave file as it is now.
+pub fn weave_fingerprint(weave_bytes: &[u8]) -> String {
+    format!("weave-crc32:{:08x}", crc32fast::hash(weave_bytes))
 }
 
 /// The sun for each of `suns`, labelled by [`time_label`], refused below the horizon.

@@ -626,17 +626,24 @@ fn inconsistent(file: &TensorFile, reason: impl Into<String>) -> BakeStoreError 
     }
 }
 
-/// Reads the bake at `path` and checks it still matches the weave file at `weave`: the same
-/// weave bytes, parameters and suns give the same fingerprint; anything else is refused.
+/// Reads the bake at `path` and checks it still matches the weave file at `weave`
+/// ([`check_weave`]).
 pub fn load_for_weave(path: &Path, weave: &Path) -> Result<Bake, BakeStoreError> {
     let bake = load(path)?;
+    check_weave(&bake, path, weave)?;
+    Ok(bake)
+}
+
+/// Checks that `bake` (read from `path`) still matches the weave file at `weave`: the same
+/// weave bytes give the same weave part of the fingerprint ([`super::weave_fingerprint`]);
+/// anything else is refused as stale.
+pub fn check_weave(bake: &Bake, path: &Path, weave: &Path) -> Result<(), BakeStoreError> {
     let bytes = crate::weave::source_bytes(weave).map_err(|source| BakeStoreError::Weave {
         path: weave.to_owned(),
         source: Box::new(source),
     })?;
-    let weave_part = |fp: &str| fp.split(';').next().unwrap_or_default().to_owned();
-    let current = format!("weave-crc32:{:08x}", crc32fast::hash(&bytes));
-    if weave_part(&bake.fingerprint) != current {
+    let current = super::weave_fingerprint(&bytes);
+    if bake.fingerprint.split(';').next() != Some(current.as_str()) {
         return Err(BakeStoreError::Stale {
             path: path.to_owned(),
             made_from: bake.weave.clone(),
@@ -645,5 +652,5 @@ pub fn load_for_weave(path: &Path, weave: &Path) -> Result<Bake, BakeStoreError>
             current,
         });
     }
-    Ok(bake)
+    Ok(())
 }

@@ -99,9 +99,9 @@ fn load_bake(args: &RenderArgs) -> anyhow::Result<Light> {
         );
     }
     let t = Instant::now();
-    let stored = store::load(&args.input)?;
-    let weave_path = PathBuf::from(&stored.weave);
-    let bake = store::load_for_weave(&args.input, &weave_path)
+    let bake = store::load(&args.input)?;
+    let weave_path = PathBuf::from(&bake.weave);
+    store::check_weave(&bake, &args.input, &weave_path)
         .with_context(|| format!("refusing {}", args.input.display()))?;
     let load_s = seconds_since(t);
     Ok(Light {
