@@ -80,17 +80,17 @@ fn main() -> ExitCode {
 
 /// What a full disk or a file size limit means for the run, where the error is one of them.
 fn hint(err: &anyhow::Error) -> &'static str {
-    const EFBIG: i32 = 27;
-    const ENOSPC: i32 = 28;
-    let os_error = err
+    use std::io::ErrorKind;
+    let kind = err
         .chain()
         .filter_map(|e| e.downcast_ref::<std::io::Error>())
-        .find_map(std::io::Error::raw_os_error);
-    match os_error {
-        Some(EFBIG) => {
+        .map(std::io::Error::kind)
+        .find(|k| matches!(k, ErrorKind::FileTooLarge | ErrorKind::StorageFull));
+    match kind {
+        Some(ErrorKind::FileTooLarge) => {
             " (the file size limit, `ulimit -f`, was reached; nothing was left half-written)"
         }
-        Some(ENOSPC) => " (the disk is full; nothing was left half-written)",
-        _ => "",
+        Some(_) => " (the disk is full; nothing was left half-written)",
+        None => "",
     }
 }
