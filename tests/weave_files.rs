@@ -289,18 +289,21 @@ fn counts_beyond_the_limits_are_refused_before_allocating() {
     }
 }
 
+/// A weave file of one explicit warp yarn through `points` (TOML array items, mm).
+fn one_explicit_yarn(points: &str) -> String {
+    format!(
+        "name = \"one yarn\"\n[materials.m]\ntau_per_mm = 6.0\nalbedo = [0.5, 0.5, 0.5]\n\
+         kd = [0.1, 0.1, 0.1]\nks = 0.0\nphong_exponent = 1.0\n\
+         [[yarn]]\nset = \"warp\"\nradius_mm = 0.2\nmaterial = \"m\"\npoints_mm = [{points}]\n"
+    )
+}
+
 #[test]
 fn a_yarn_with_too_many_points_is_refused() {
     let points: Vec<String> = (0..=weavelight::weave::limits::MAX_POINTS_PER_YARN)
         .map(|k| format!("[{k}, 0, 0]"))
         .collect();
-    let source = format!(
-        "name = \"long\"\n[materials.m]\ntau_per_mm = 6.0\nalbedo = [0.5, 0.5, 0.5]\n\
-         kd = [0.1, 0.1, 0.1]\nks = 0.0\nphong_exponent = 1.0\n\
-         [[yarn]]\nset = \"warp\"\nradius_mm = 0.2\nmaterial = \"m\"\npoints_mm = [{}]\n",
-        points.join(", ")
-    );
-    let message = refuse(&source);
+    let message = refuse(&one_explicit_yarn(&points.join(", ")));
     assert!(
         message.contains("yarn[0].points_mm: 100001 points are more than weavelight reads"),
         "{message}"
@@ -354,10 +357,7 @@ fn lengths_beyond_the_limits_are_refused() {
             "{message}"
         );
     }
-    let far = "name = \"far\"\n[materials.m]\ntau_per_mm = 6.0\nalbedo = [0.5, 0.5, 0.5]\n\
-         kd = [0.1, 0.1, 0.1]\nks = 0.0\nphong_exponent = 1.0\n[[yarn]]\nset = \"warp\"\n\
-         radius_mm = 0.2\nmaterial = \"m\"\npoints_mm = [[0, 0, 0], [1e200, 0, 0]]\n";
-    let message = refuse(far);
+    let message = refuse(&one_explicit_yarn("[0, 0, 0], [1e200, 0, 0]"));
     assert!(
         message.contains("yarn[0].points_mm: point 1 lies more than"),
         "{message}"
