@@ -25,21 +25,13 @@ use weavelight::timing::seconds_since;
 
 #[derive(Serialize)]
 struct Report {
-    input: PathBuf,
-    weave: String,
-    backend: &'static str,
+    #[serde(flatten)]
+    run: render_common::RunReport,
     light: &'static str,
-    width: usize,
-    height: usize,
-    samples_per_pixel: usize,
-    threads: usize,
     load_s: f64,
     bake_s: f64,
     bake_params: Option<BakeParams>,
-    geometry_s: f64,
-    backend_build_s: f64,
     images: Vec<ImageReport>,
-    total_s: f64,
 }
 
 /// What the command renders from, by the file's extension.
@@ -198,31 +190,18 @@ pub fn run(args: RenderArgs, global: &GlobalArgs) -> anyhow::Result<()> {
     )?;
     let images = render_frames(&args, &scene, &light, hidden)?;
     if args.json {
-        let report = Report {
-            input: args.input.clone(),
-            weave: scene.fabric.name.clone(),
-            backend: scene.backend.name(),
+        render_common::print_json(&Report {
+            run: render_common::RunReport::new(&args, &scene, start),
             light: if lighting.bake().is_some() {
                 "baked"
             } else {
                 "direct-sun"
             },
-            width: args.width,
-            height: args.height,
-            samples_per_pixel: args.spp,
-            threads: rayon::current_num_threads(),
             load_s,
             bake_s: light.bake_s,
             bake_params: lighting.bake().map(|b| b.params.clone()),
-            geometry_s: scene.build_seconds.geometry_s,
-            backend_build_s: scene.build_seconds.backend_s,
             images,
-            total_s: seconds_since(start),
-        };
-        println!(
-            "{}",
-            serde_json::to_string(&report).context("writing JSON")?
-        );
+        })?;
     }
     Ok(())
 }

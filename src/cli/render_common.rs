@@ -260,6 +260,46 @@ pub struct ImageReport {
     pub write_s: f64,
 }
 
+/// What both methods' `--json` reports say of the run, whatever the method: input, scene,
+/// image size, threads and the scene's build times (`total_s` from `start`).
+#[derive(Serialize)]
+pub struct RunReport {
+    input: PathBuf,
+    weave: String,
+    backend: &'static str,
+    width: usize,
+    height: usize,
+    samples_per_pixel: usize,
+    threads: usize,
+    geometry_s: f64,
+    backend_build_s: f64,
+    total_s: f64,
+}
+
+impl RunReport {
+    /// The run of `args` on `scene`, started at `start`.
+    pub fn new(args: &RenderArgs, scene: &Scene, start: std::time::Instant) -> Self {
+        Self {
+            input: args.input.clone(),
+            weave: scene.fabric.name.clone(),
+            backend: scene.backend.name(),
+            width: args.width,
+            height: args.height,
+            samples_per_pixel: args.spp,
+            threads: rayon::current_num_threads(),
+            geometry_s: scene.build_seconds.geometry_s,
+            backend_build_s: scene.build_seconds.backend_s,
+            total_s: weavelight::timing::seconds_since(start),
+        }
+    }
+}
+
+/// Prints `report` as the one JSON object on stdout.
+pub fn print_json(report: &impl Serialize) -> anyhow::Result<()> {
+    println!("{}", serde_json::to_string(report).context("writing JSON")?);
+    Ok(())
+}
+
 /// Writes `image` as `out/<stem>.exr` and its preview `out/<stem>.png` (at `exposure` stops,
 /// else [`auto_exposure_stops`]); the report of the image, with `render_s` and the write
 /// time since `start` (the start of writing).

@@ -7,31 +7,21 @@ use super::GlobalArgs;
 use super::render_common::{self, RenderArgs};
 use anyhow::Context;
 use serde::Serialize;
-use std::path::PathBuf;
 use std::time::Instant;
 use weavelight::bake::SunPosition;
 use weavelight::geometry::GeometryOptions;
 use weavelight::pipeline::{self, Provenance};
 use weavelight::render::reference::ReferenceSettings;
 use weavelight::scene::Scene;
-use weavelight::timing::seconds_since;
 
 #[derive(Serialize)]
 struct Report {
-    input: PathBuf,
-    weave: String,
+    #[serde(flatten)]
+    run: render_common::RunReport,
     method: &'static str,
-    backend: &'static str,
-    width: usize,
-    height: usize,
-    samples_per_pixel: usize,
     max_bounces: u32,
     seed: u64,
-    threads: usize,
-    geometry_s: f64,
-    backend_build_s: f64,
     images: Vec<ImageReport>,
-    total_s: f64,
 }
 
 #[derive(Serialize)]
@@ -71,26 +61,13 @@ pub fn run(args: &RenderArgs, global: &GlobalArgs) -> anyhow::Result<()> {
     )?;
     let images = render_suns(args, &scene, &suns, global.quiet || args.json)?;
     if args.json {
-        let report = Report {
-            input: args.input.clone(),
-            weave: scene.fabric.name.clone(),
+        render_common::print_json(&Report {
+            run: render_common::RunReport::new(args, &scene, start),
             method: "reference",
-            backend: scene.backend.name(),
-            width: args.width,
-            height: args.height,
-            samples_per_pixel: args.spp,
             max_bounces: args.max_bounces,
             seed: args.seed,
-            threads: rayon::current_num_threads(),
-            geometry_s: scene.build_seconds.geometry_s,
-            backend_build_s: scene.build_seconds.backend_s,
             images,
-            total_s: seconds_since(start),
-        };
-        println!(
-            "{}",
-            serde_json::to_string(&report).context("writing JSON")?
-        );
+        })?;
     }
     Ok(())
 }
