@@ -1,5 +1,7 @@
 //! The bake file: round trip, and a stale bake refused.
 
+mod common;
+
 use std::path::Path;
 use weavelight::bake::{self, BakeParams, store};
 use weavelight::light::interreflection::InterreflectionParams;
@@ -103,15 +105,15 @@ fn a_bake_round_trips_and_a_changed_weave_is_refused() {
     std::fs::write(&old_path, old).unwrap();
     let err = store::load(&old_path).unwrap_err().to_string();
     assert!(err.contains("format version 1"), "{err}");
-    // A header with no sun position is refused (it used to render nothing and exit 0).
-    let times_key = "\"times\":\"[";
-    let at = header.find(times_key).expect("times in the header") + times_key.len();
-    let end = at + header[at..].find("]\"").expect("end of times");
-    let emptied = format!("{}{}", &header[..at], &header[end..]);
-    let emptied = format!("{emptied:<width$}", width = header_len); // same length: same offsets
-    let empty = [&raw[..8], emptied.as_bytes(), &raw[8 + header_len..]].concat();
+    // A bake of no sun position is not written, and a file whose header has none (checksum
+    // and all) is refused: it used to render nothing and exit 0.
+    let mut empty = baked.bake.clone();
+    empty.times.clear();
     let empty_path = dir.path().join("empty.bake");
-    std::fs::write(&empty_path, empty).unwrap();
+    let err = store::save(&empty_path, &empty).unwrap_err().to_string();
+    assert!(err.contains("no sun position"), "{err}");
+    let format = (store::FORMAT, store::FORMAT_VERSION);
+    common::rewrite_with_field(&out, &empty_path, format, "times", "[]");
     let err = store::load(&empty_path).unwrap_err().to_string();
     assert!(
         err.contains("times") && err.contains("no sun position"),
@@ -183,4 +185,68 @@ fn a_bake_is_stale_when_the_draft_its_weave_names_changes() {
     std::fs::write(&draft, lines.join("\n")).unwrap();
     let err = store::load_for_weave(&out, &weave).unwrap_err();
     assert!(matches!(err, store::BakeStoreError::Stale { .. }), "{err}");
+}
+
+/// A small bake of the shipped twill, saved to `dir/twill.bake`.
+fn small_bake(dir: &Path) -> (std::path::PathBuf, store::Bake) {
+    let weave = Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/weaves/twill-2-2.toml"
+    ));
+    let suns = bake::sun_positions(&[SunParams::default()]).unwrap();
+    let params = BakeParams {
+        uv_spacing_mm: 0.1,
+        photons_per_direction: 64,
+        interreflection: InterreflectionParams {
+            rays_per_cell: 0,
+            seed: 1,
+        },
+        backend: "obvhs-segments".into(),
+        ..BakeParams::default()
+    };
+    let baked = bake::bake(weave, &suns, &params, None, &|_| {}).unwrap();
+    let out = dir.join("twill.bake");
+    store::save(&out, &baked.bake).unwrap();
+    (out, baked.bake)
+}
+
+/// An edit to the header (here the shadow grid's spacing, same length) is caught by the
+/// checksum, which covers the header as well as the tensors.
+#[test]
+fn an_edited_bake_header_is_refused_by_its_checksum() {
+    let dir = tempfile::tempdir().unwrap();
+    let (out, _) = small_bake(dir.path());
+    let mut raw = std::fs::read(&out).unwrap();
+    let from = b"\\\"uv_spacing_mm\\\":0.1";
+    let at = raw
+        .windows(from.len())
+        .position(|w| w == from)
+        .expect("uv spacing in the header");
+    raw[at + from.len() - 1] = b'2';
+    std::fs::write(&out, raw).unwrap();
+    let err = store::load(&out).unwrap_err().to_string();
+    assert!(err.contains("checksum mismatch"), "{err}");
+}
+
+/// A well-formed file whose fingerprint is not what its own parameters, suns, solid and format
+/// give (as from a build where the backend named another solid) is refused, naming the part.
+#[test]
+fn a_bake_whose_fingerprint_does_not_match_its_header_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let (out, mut bake) = small_bake(dir.path());
+    assert!(
+        bake.fingerprint
+            .contains(";solid:MitredCylinders/F64;format:3"),
+        "{}",
+        bake.fingerprint
+    );
+    bake.fingerprint = bake
+        .fingerprint
+        .replace("solid:MitredCylinders/F64", "solid:Polygon(6)/F32");
+    store::save(&out, &bake).unwrap();
+    let err = store::load(&out).unwrap_err().to_string();
+    assert!(
+        err.contains("fingerprint: stored `solid:Polygon(6)/F32`, its header gives `solid:MitredCylinders/F64`"),
+        "{err}"
+    );
 }

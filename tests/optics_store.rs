@@ -1,5 +1,7 @@
 //! F's file: round trip, and every kind of bad file refused with the right error.
 
+mod common;
+
 use std::collections::HashMap;
 use weavelight::optics::store::{self, StoreError};
 use weavelight::optics::{BssrdfGrid, BssrdfParams, GridSpec, Medium};
@@ -127,5 +129,22 @@ fn other_parameters_are_not_reused() {
             .unwrap_err()
             .to_string()
             .contains("albedo")
+    );
+}
+
+/// A header whose grid is far larger than its tensors (a few KB of file saying `phi_l` is two
+/// million) is refused by the grid's limits before anything of that size is allocated.
+#[test]
+fn a_header_with_an_absurd_grid_size_is_refused_by_its_limit() {
+    let (dir, path, grid) = saved();
+    let mut params = serde_json::to_value(grid.params).unwrap();
+    params["grid"]["phi_l"] = 2_000_000.into();
+    let forged = dir.path().join("forged.safetensors");
+    let format = (store::FORMAT, store::FORMAT_VERSION);
+    common::rewrite_with_field(&path, &forged, format, "params", &params.to_string());
+    let err = store::load(&forged).unwrap_err().to_string();
+    assert!(
+        err.contains("phi_l is 2000000, above the limit of 1024"),
+        "{err}"
     );
 }

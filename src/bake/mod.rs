@@ -264,8 +264,9 @@ pub enum Stage {
 }
 
 /// `fingerprint` of a weave's source bytes ([`crate::weave::source_bytes`]: the weave file and
-/// the draft it names) and the bake's parameters and suns: any change to either makes another
-/// fingerprint, so a stale bake is refused.
+/// the draft it names), the bake's parameters and suns, the solid and precision of the ray
+/// backend those parameters name, and the bake file's format version: any change to one of
+/// them makes another fingerprint, so a stale bake is refused.
 pub fn fingerprint(weave_bytes: &[u8], params: &BakeParams, suns: &[SunPosition]) -> String {
     let mut p = crc32fast::Hasher::new();
     p.update(
@@ -281,10 +282,15 @@ pub fn fingerprint(weave_bytes: &[u8], params: &BakeParams, suns: &[SunPosition]
                 .as_bytes(),
         );
     }
+    // A backend's name alone could come to mean another solid; its declared solid cannot.
+    let solid = crate::rays::select::info(&params.backend)
+        .map(|b| format!("{:?}/{:?}", b.shape, b.precision))
+        .unwrap_or_else(|_| "unknown".to_owned());
     format!(
-        "{};params-crc32:{:08x}",
+        "{};params-crc32:{:08x};solid:{solid};format:{}",
         weave_fingerprint(weave_bytes),
-        p.finalize()
+        p.finalize(),
+        store::FORMAT_VERSION,
     )
 }
 

@@ -32,8 +32,9 @@ use thiserror::Error;
 
 /// The metadata's `format` of a bake file.
 pub const FORMAT: &str = "weavelight.bake";
+/// 3: the checksum covers the header, the fingerprint the backend, the solid and this version;
 /// 2: L2's exit-direction lobes (`L2_lobes`, `l2_exit_basis`); 1 held a Lambertian L2 only.
-pub const FORMAT_VERSION: u32 = 2;
+pub const FORMAT_VERSION: u32 = 3;
 const FILE_FORMAT: Format = Format {
     name: FORMAT,
     version: FORMAT_VERSION,
@@ -42,8 +43,9 @@ const FILE_FORMAT: Format = Format {
 /// A bake in memory.
 #[derive(Clone, Debug)]
 pub struct Bake {
-    /// CRC-32s of the weave file and of the parameters and sun positions ([`super::fingerprint`]),
-    /// checked on load so that a stale bake is refused.
+    /// The weave's, parameters', suns', solid's and format's fingerprint ([`super::fingerprint`]):
+    /// on load its parts past the weave's are checked against the header, and
+    /// [`check_weave`] checks the weave's against the weave file.
     pub fingerprint: String,
     /// The weave file as given to the bake.
     pub weave: String,
@@ -380,6 +382,12 @@ fn l2_basis(bake: &Bake) -> ExitBasis {
 
 /// Writes `bake` to `path` atomically; returns the file's size in bytes.
 pub fn save(path: &Path, bake: &Bake) -> Result<usize, BakeStoreError> {
+    if bake.times.is_empty() {
+        return Err(BakeStoreError::Unsupported {
+            path: path.to_owned(),
+            reason: "a bake of no sun position".into(),
+        });
+    }
     let basis = l2_basis(bake);
     let uniform = bake
         .times
@@ -434,13 +442,43 @@ pub fn load(path: &Path) -> Result<Bake, BakeStoreError> {
         .enumerate()
         .map(|(i, entry)| read_time(&file, i, entry, &surfaces, &repeat, header.l2_basis))
         .collect::<Result<_, _>>()?;
-    Ok(Bake {
+    let bake = Bake {
         fingerprint: header.fingerprint,
         weave: header.weave,
         params: header.params,
         repeat,
         times,
-    })
+    };
+    check_fingerprint(&file, &bake)?;
+    Ok(bake)
+}
+
+/// The stored fingerprint's parts past the weave's are those this build computes from the
+/// file's own parameters and suns, with the solid its backend names today: a bake whose
+/// backend now names another solid, or whose header no longer gives its fingerprint, is
+/// refused with the part that differs.
+fn check_fingerprint(file: &TensorFile, bake: &Bake) -> Result<(), BakeStoreError> {
+    let suns: Vec<super::SunPosition> = bake.times.iter().map(|t| t.sun.clone()).collect();
+    let computed = super::fingerprint(&[], &bake.params, &suns);
+    let stored_parts = bake.fingerprint.split(';').skip(1);
+    for (stored, computed) in stored_parts.zip(computed.split(';').skip(1)) {
+        if stored != computed {
+            return Err(inconsistent(
+                file,
+                format!("fingerprint: stored `{stored}`, its header gives `{computed}`"),
+            ));
+        }
+    }
+    if bake.fingerprint.split(';').count() != computed.split(';').count() {
+        return Err(inconsistent(
+            file,
+            format!(
+                "fingerprint `{}` has not the parts of `{computed}`",
+                bake.fingerprint
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// The bake's metadata, beyond the format's own fields.

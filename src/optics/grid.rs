@@ -71,6 +71,14 @@ impl Default for GridSpec {
     }
 }
 
+/// The most cells on any one axis of F: 64× the paper's 16, and a bound a file's header
+/// cannot exceed, so that no allocation follows from a forged size.
+pub const MAX_AXIS_CELLS: usize = 1024;
+
+/// The most bins of F (all axes and the 3 channels): 10× the default grid's 6.3 M; F and its
+/// standard error then take at most 512 MiB.
+pub const MAX_GRID_BINS: u64 = 1 << 26;
+
 /// Everything that determines a baked F: a file made with other parameters is another F.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct BssrdfParams {
@@ -102,8 +110,18 @@ pub enum GridError {
         /// The cells given.
         got: usize,
     },
-    /// The grid would have more bins (the count held) than fit in memory.
-    #[error("grid of {0} bins is too large")]
+    /// A grid axis has more cells than any F needs.
+    #[error("grid size {axis} is {got}, above the limit of {max}")]
+    AxisTooLarge {
+        /// The axis's name.
+        axis: &'static str,
+        /// The most cells it may have.
+        max: usize,
+        /// The cells given.
+        got: usize,
+    },
+    /// The grid would have more bins (the count held) than [`MAX_GRID_BINS`].
+    #[error("grid of {0} bins is too large (the limit is {MAX_GRID_BINS})")]
     TooLarge(u128),
     /// The Δv energy tail (held) is outside (0, 1).
     #[error("Δv energy tail must lie in (0, 1), got {0}")]
@@ -164,12 +182,16 @@ impl BssrdfParams {
             if got < min {
                 return Err(GridError::Size { axis, min, got });
             }
+            if got > MAX_AXIS_CELLS {
+                let max = MAX_AXIS_CELLS;
+                return Err(GridError::AxisTooLarge { axis, max, got });
+            }
         }
         let bins = [g.theta_l, g.phi_l, g.theta_v, g.phi_v, g.du, g.dv, 3]
             .iter()
             .map(|&n| n as u128)
             .product::<u128>();
-        if bins > 1 << 31 {
+        if bins > MAX_GRID_BINS as u128 {
             return Err(GridError::TooLarge(bins));
         }
         if !(g.dv_energy_tail > 0.0 && g.dv_energy_tail < 1.0) {

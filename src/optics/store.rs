@@ -10,8 +10,8 @@
 //!
 //! Metadata: `format` = `weavelight.bssrdf`, `format_version`, `params` (JSON of
 //! [`BssrdfParams`]: medium, radius, grid sizes, photons per direction, seed), `dv_max_mm`,
-//! `axes`, `units`, and `checksum` = `crc32:` + the CRC-32 of every tensor's name and bytes in
-//! name order. Loading checks all of these; a file for other parameters is refused, not reused.
+//! `axes`, `units`, and the `checksum` of [`crate::tensor_file`] over every other field and
+//! every tensor. Loading checks all of these; a file for other parameters is refused, not reused.
 
 use super::grid::{Axes, BssrdfGrid, BssrdfParams};
 use crate::tensor_file::{self, Dtype, Format, Tensor, TensorFile, TensorFileError};
@@ -20,8 +20,9 @@ use thiserror::Error;
 
 /// The metadata's `format` of a F file.
 pub const FORMAT: &str = "weavelight.bssrdf";
-/// 2: F without the unscattered beam, which has its own tensor `unscattered`.
-pub const FORMAT_VERSION: u32 = 2;
+/// 3: the checksum covers the header too; 2: F without the unscattered beam, which has its own
+/// tensor `unscattered`.
+pub const FORMAT_VERSION: u32 = 3;
 const FILE_FORMAT: Format = Format {
     name: FORMAT,
     version: FORMAT_VERSION,

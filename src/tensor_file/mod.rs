@@ -1,6 +1,8 @@
 //! weavelight's tensor files (the BSSRDF `F` of `optics::store`, the bake of `bake::store`):
 //! safetensors files whose `__metadata__` names the `format`, its `format_version` and a
-//! `checksum` (`crc32:` + the CRC-32 of every tensor's name and bytes, in name order).
+//! `checksum` that covers the whole file but itself: every other metadata field and every
+//! tensor's name, dtype, shape and bytes (see [`checksum`]), so an edited header is refused
+//! as surely as a damaged tensor.
 //!
 //! [`write()`] writes such a file atomically from named [`Tensor`]s; [`TensorFile::open`] reads
 //! one back, refusing another format, another version or a damaged file, and hands out the
@@ -180,12 +182,35 @@ pub enum TensorFileError {
     },
 }
 
-/// `crc32:xxxxxxxx` of the tensors' names and bytes, in the order given (name order).
-fn checksum<'a>(named: impl Iterator<Item = (&'a str, &'a [u8])>) -> String {
+/// `crc32:xxxxxxxx` of what a file holds but the checksum itself: each metadata field but
+/// `checksum` (in key order), then each tensor (in name order) with its dtype, shape and
+/// bytes. Every string and list is length-prefixed, so no two different files feed the CRC the
+/// same byte stream.
+fn checksum<'a>(
+    metadata: impl Iterator<Item = (&'a str, &'a str)>,
+    tensors: impl Iterator<Item = (&'a str, Dtype, &'a [usize], &'a [u8])>,
+) -> String {
     let mut h = crc32fast::Hasher::new();
-    for (name, bytes) in named {
-        h.update(name.as_bytes());
+    let mut chunk = |bytes: &[u8]| {
+        h.update(&(bytes.len() as u64).to_le_bytes());
         h.update(bytes);
+    };
+    for (key, value) in metadata.filter(|(key, _)| *key != CHECKSUM_FIELD) {
+        chunk(key.as_bytes());
+        chunk(value.as_bytes());
+    }
+    for (name, dtype, shape, bytes) in tensors {
+        chunk(name.as_bytes());
+        chunk(format!("{dtype:?}").as_bytes());
+        let dims: Vec<u8> = shape
+            .iter()
+            .flat_map(|&d| (d as u64).to_le_bytes())
+            .collect();
+        chunk(&dims);
+        chunk(bytes);
     }
     format!("crc32:{:08x}", h.finalize())
 }
+
+/// The metadata field holding the [`checksum`].
+const CHECKSUM_FIELD: &str = "checksum";

@@ -1,8 +1,8 @@
 //! Reading a tensor file: [`TensorFile::open`] checks the container, the format, its version
-//! and the checksum before anything is decoded, so a store only ever sees tensors that are
+//! and the checksum (of the header and the data) before anything is decoded, so a store only ever sees tensors that are
 //! exactly the ones written; it then asks for each tensor by name, dtype and shape.
 
-use super::{Dtype, Format, TensorFileError, checksum};
+use super::{CHECKSUM_FIELD, Dtype, Format, TensorFileError, checksum};
 use half::f16;
 use safetensors::SafeTensors;
 use safetensors::tensor::TensorInfo;
@@ -77,13 +77,24 @@ impl TensorFile {
     }
 
     fn check_checksum(&self) -> Result<(), TensorFileError> {
-        // BTreeMap: name order, as the writer summed them.
+        // BTreeMaps: key and name order, as the writer summed them.
+        let metadata: BTreeMap<&str, &str> = self
+            .metadata
+            .iter()
+            .map(|(k, v)| (k.as_str(), v.as_str()))
+            .collect();
         let computed = checksum(
-            self.tensors
-                .iter()
-                .map(|(name, info)| (name.as_str(), self.data(info))),
+            metadata.into_iter(),
+            self.tensors.iter().map(|(name, info)| {
+                (
+                    name.as_str(),
+                    info.dtype,
+                    info.shape.as_slice(),
+                    self.data(info),
+                )
+            }),
         );
-        let stored = self.field("checksum")?;
+        let stored = self.field(CHECKSUM_FIELD)?;
         if stored != computed {
             return Err(TensorFileError::Checksum {
                 path: self.path.clone(),

@@ -230,3 +230,23 @@ fn tensors_that_do_not_fill_their_shape_or_repeat_a_name_are_not_written() {
     );
     assert!(!path.exists());
 }
+
+#[test]
+fn an_edited_header_is_a_checksum_error() {
+    // A metadata field, then a tensor's shape (same byte count, so the container still parses).
+    let dir = tempfile::tempdir().unwrap();
+    let path = written(dir.path());
+    header_replaced(&path, "\"alpha\":\"1\"", "\"alpha\":\"2\"");
+    let err = TensorFile::open(&path, FORMAT).unwrap_err();
+    assert!(matches!(err, TensorFileError::Checksum { .. }), "{err}");
+
+    let path = written(dir.path());
+    header_replaced(&path, "\"shape\":[2,2]", "\"shape\":[4,1]");
+    let err = TensorFile::open(&path, FORMAT).unwrap_err();
+    assert!(matches!(err, TensorFileError::Checksum { .. }), "{err}");
+
+    let path = written(dir.path());
+    header_replaced(&path, "\"dtype\":\"U32\"", "\"dtype\":\"I32\"");
+    let err = TensorFile::open(&path, FORMAT).unwrap_err();
+    assert!(matches!(err, TensorFileError::Checksum { .. }), "{err}");
+}

@@ -3,7 +3,7 @@
 //! 8 bytes), except that the metadata's keys are in sorted order, so the same tensors and
 //! metadata always give the same bytes (the crate's `HashMap` gives them in any order).
 
-use super::{Format, Tensor, TensorFileError, checksum};
+use super::{CHECKSUM_FIELD, Format, Tensor, TensorFileError, checksum};
 use safetensors::tensor::{TensorInfo, TensorView};
 use serde::ser::{Serialize, SerializeMap, Serializer};
 use std::collections::BTreeMap;
@@ -76,7 +76,7 @@ fn header_bytes(
     let mut fields: BTreeMap<&str, String> =
         metadata.iter().map(|(k, v)| (*k, v.clone())).collect();
     debug_assert!(
-        ["format", "format_version", "checksum"]
+        ["format", "format_version", CHECKSUM_FIELD]
             .iter()
             .all(|k| !fields.contains_key(k)),
         "the writer's own fields"
@@ -84,11 +84,17 @@ fn header_bytes(
     fields.insert("format", format.name.to_owned());
     fields.insert("format_version", format.version.to_string());
     let sum = checksum(
-        by_name
-            .iter()
-            .map(|t| (t.name.as_str(), t.bytes.as_slice())),
+        fields.iter().map(|(k, v)| (*k, v.as_str())),
+        by_name.iter().map(|t| {
+            (
+                t.name.as_str(),
+                t.dtype,
+                t.shape.as_slice(),
+                t.bytes.as_slice(),
+            )
+        }),
     );
-    fields.insert("checksum", sum);
+    fields.insert(CHECKSUM_FIELD, sum);
     let mut offset = 0;
     let tensors = layout
         .iter()

@@ -6,6 +6,7 @@
 #![allow(dead_code)]
 
 use std::ffi::OsStr;
+use std::path::Path;
 use std::process::{Command, Output};
 
 /// A `weavelight` command that runs in `home` and keeps its F cache (`--cache-dir`, through
@@ -29,4 +30,51 @@ where
         .args(args)
         .output()
         .expect("the weavelight binary runs")
+}
+
+/// Writes `to`: the tensor file `from` with its metadata `key` set to `value`, checksum and all
+/// made anew by the real writer (what a file that is well-formed but says `value` looks like).
+pub fn rewrite_with_field(
+    from: &Path,
+    to: &Path,
+    (name, version): (&'static str, u32),
+    key: &str,
+    value: &str,
+) {
+    use weavelight::tensor_file::{Format, Tensor, write};
+    let raw = std::fs::read(from).unwrap();
+    let file = safetensors::SafeTensors::deserialize(&raw).unwrap();
+    let (_, header) = safetensors::SafeTensors::read_metadata(&raw).unwrap();
+    let own = ["format", "format_version", "checksum"];
+    let metadata: Vec<(&str, String)> = header
+        .metadata()
+        .as_ref()
+        .unwrap()
+        .iter()
+        .filter(|(k, _)| !own.contains(&k.as_str()))
+        .map(|(k, v)| {
+            (
+                k.as_str(),
+                if k == key {
+                    value.to_owned()
+                } else {
+                    v.clone()
+                },
+            )
+        })
+        .collect();
+    let tensors = file
+        .tensors()
+        .into_iter()
+        .map(|(name, view)| {
+            Tensor::new(
+                name,
+                view.dtype(),
+                view.shape().to_vec(),
+                view.data().to_vec(),
+            )
+        })
+        .collect();
+    let format = Format { name, version };
+    write(to, format, &metadata, tensors).unwrap();
 }
