@@ -5,7 +5,7 @@
 //! the process that made it, and that process is gone).
 
 use std::fs;
-use std::io::{self, BufWriter, Write};
+use std::io::{self, BufWriter, Read, Write};
 use std::path::{Path, PathBuf};
 
 /// Writes `path` atomically: `write` fills a buffered temporary file in the same directory,
@@ -83,6 +83,36 @@ fn remove_dead_temporaries(path: &Path) {
 /// is missing, every process counts as running, so nothing is removed.
 fn process_is_running(pid: u32) -> bool {
     !Path::new("/proc/self").exists() || Path::new(&format!("/proc/{pid}")).exists()
+}
+
+/// The bytes of a regular file of at most `limit` bytes: a device such as `/dev/zero`, a pipe
+/// or a huge file is refused before it is read, not read until memory ends. `what` names the
+/// kind of file in the error ("weave file or draft", "bake file").
+pub fn read_bounded(path: &Path, limit: u64, what: &str) -> io::Result<Vec<u8>> {
+    let file = fs::File::open(path)?;
+    let meta = file.metadata()?;
+    if !meta.is_file() {
+        return Err(io::Error::new(
+            io::ErrorKind::InvalidInput,
+            "not a regular file",
+        ));
+    }
+    let too_large = |bytes: u64| {
+        io::Error::new(
+            io::ErrorKind::FileTooLarge,
+            format!("{bytes} bytes: larger than any {what} (the limit is {limit} bytes)"),
+        )
+    };
+    if meta.len() > limit {
+        return Err(too_large(meta.len()));
+    }
+    // The file may grow between the check and the read: never read past the limit.
+    let mut bytes = Vec::with_capacity(meta.len() as usize);
+    file.take(limit + 1).read_to_end(&mut bytes)?;
+    if bytes.len() as u64 > limit {
+        return Err(too_large(bytes.len() as u64));
+    }
+    Ok(bytes)
 }
 
 #[cfg(test)]

@@ -32,7 +32,7 @@ pub mod shape;
 pub mod store;
 pub mod walker;
 
-pub use grid::{BakeStats, BssrdfGrid, BssrdfParams, GridSpec};
+pub use grid::{BakeStats, BssrdfGrid, BssrdfParams, GridSpec, MAX_AXIS_CELLS, MAX_GRID_BINS};
 pub use medium::{Medium, MediumError};
 pub use shape::{Shape, ShapeError, Side};
 pub use walker::{Launch, WalkSummary, Walker};

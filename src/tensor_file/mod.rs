@@ -15,7 +15,7 @@ mod write;
 #[cfg(test)]
 mod tests;
 
-pub use read::{StoredTensor, TensorFile};
+pub use read::{MAX_FILE_BYTES, StoredTensor, TensorFile};
 pub use safetensors::Dtype;
 pub use write::write;
 

@@ -11,6 +11,10 @@ use std::collections::{BTreeMap, HashMap};
 use std::fmt::Display;
 use std::path::{Path, PathBuf};
 
+/// The largest tensor file read: 16 GiB, above any F ([`crate::optics::MAX_GRID_BINS`] keeps it
+/// under 1 GiB) or bake of a full-size fabric, and a bound on what a file can make us allocate.
+pub const MAX_FILE_BYTES: u64 = 16 << 30;
+
 /// An open tensor file whose format, version and checksum have been checked.
 #[derive(Debug)]
 pub struct TensorFile {
@@ -25,10 +29,13 @@ pub struct TensorFile {
 impl TensorFile {
     /// Reads `path` and checks it is a file of `format` in its version, undamaged.
     pub fn open(path: &Path, format: Format) -> Result<Self, TensorFileError> {
-        let bytes = std::fs::read(path).map_err(|source| TensorFileError::Io {
-            path: path.to_owned(),
-            source,
-        })?;
+        let bytes =
+            crate::io::read_bounded(path, MAX_FILE_BYTES, format.name).map_err(|source| {
+                TensorFileError::Io {
+                    path: path.to_owned(),
+                    source,
+                }
+            })?;
         let (header_len, header) =
             SafeTensors::read_metadata(&bytes).map_err(|e| TensorFileError::Container {
                 path: path.to_owned(),

@@ -250,3 +250,12 @@ fn an_edited_header_is_a_checksum_error() {
     let err = TensorFile::open(&path, FORMAT).unwrap_err();
     assert!(matches!(err, TensorFileError::Checksum { .. }), "{err}");
 }
+
+#[test]
+fn a_device_is_refused_before_it_is_read() {
+    let err = TensorFile::open(Path::new("/dev/zero"), FORMAT).unwrap_err();
+    assert!(
+        err.to_string().contains("/dev/zero: not a regular file"),
+        "{err}"
+    );
+}

@@ -252,37 +252,20 @@ pub fn source_bytes(path: &Path) -> Result<Vec<u8>, WeaveError> {
     Ok(bytes)
 }
 
-/// The bytes of a regular file of at most [`limits::MAX_FILE_BYTES`]: a device such as
-/// `/dev/zero`, a pipe or a huge file is refused before it is read, not read until memory ends.
+/// The bytes of a regular file of at most [`limits::MAX_FILE_BYTES`] ([`crate::io::read_bounded`]).
 fn read_bounded(path: &Path) -> Result<Vec<u8>, WeaveError> {
-    use std::io::Read;
-    let io = |source| WeaveError::Io {
-        path: path.to_owned(),
-        source,
-    };
-    let unreadable = |reason: String| WeaveError::Unreadable {
-        path: path.to_owned(),
-        reason,
-    };
-    let file = std::fs::File::open(path).map_err(io)?;
-    let meta = file.metadata().map_err(io)?;
-    if !meta.is_file() {
-        return Err(unreadable("not a regular file".into()));
-    }
-    let limit = limits::MAX_FILE_BYTES;
-    let too_large = |bytes: u64| {
-        unreadable(format!(
-            "{bytes} bytes: larger than any weave file or draft (the limit is {limit} bytes)"
-        ))
-    };
-    if meta.len() > limit {
-        return Err(too_large(meta.len()));
-    }
-    // The file may grow between the check and the read: never read past the limit.
-    let mut bytes = Vec::with_capacity(meta.len() as usize);
-    file.take(limit + 1).read_to_end(&mut bytes).map_err(io)?;
-    if bytes.len() as u64 > limit {
-        return Err(too_large(bytes.len() as u64));
-    }
-    Ok(bytes)
+    crate::io::read_bounded(path, limits::MAX_FILE_BYTES, "weave file or draft").map_err(
+        |e| match e.kind() {
+            std::io::ErrorKind::InvalidInput | std::io::ErrorKind::FileTooLarge => {
+                WeaveError::Unreadable {
+                    path: path.to_owned(),
+                    reason: e.to_string(),
+                }
+            }
+            _ => WeaveError::Io {
+                path: path.to_owned(),
+                source: e,
+            },
+        },
+    )
 }
