@@ -488,6 +488,58 @@ fn a_file_size_limit_ends_the_run_with_a_message() {
     );
 }
 
+/// A killed run's hidden temporary (any output's, made on this host by a process that is gone)
+/// is removed by the next run that writes into the same directory; another host's is kept.
+#[test]
+fn a_dead_run_s_temporaries_are_cleaned_by_the_next_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    std::fs::create_dir(&out).unwrap();
+    let host: String = std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .unwrap()
+        .trim()
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    let dead = out.join(format!(".earlier.exr.tmp-{host}-4294967294"));
+    let elsewhere = out.join(".earlier.exr.tmp-another-host-4294967294");
+    for p in [&dead, &elsewhere] {
+        std::fs::write(p, b"half an image").unwrap();
+    }
+    let run = common::run(
+        [
+            "--quiet",
+            "render",
+            PAPER,
+            "--direct-only",
+            "--width",
+            "32",
+            "--height",
+            "32",
+            "--out",
+        ]
+        .map(std::ffi::OsStr::new)
+        .into_iter()
+        .chain([out.as_os_str()]),
+    );
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    assert!(!dead.exists(), "the dead run's temporary is gone");
+    assert!(
+        elsewhere.exists(),
+        "another host's temporary is not ours to judge"
+    );
+}
+
 /// One run never writes one file twice: a time or view named twice is refused, and two times
 /// within one minute get names of their own.
 #[test]
