@@ -17,6 +17,7 @@
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
+use weavelight::bake::cache::BssrdfCache;
 use weavelight::bake::{self, BakeParams, Baked, SunPosition, store};
 use weavelight::geometry::{FabricGeometry, GeometryOptions};
 use weavelight::light::interreflection::InterreflectionParams;
@@ -56,8 +57,8 @@ fn suns() -> Vec<SunPosition> {
     bake::sun_positions(&params).unwrap()
 }
 
-fn cache() -> PathBuf {
-    crate_path(".weavelight-cache")
+fn cache() -> BssrdfCache {
+    BssrdfCache::new(crate_path(".weavelight-cache"), u64::MAX)
 }
 
 /// Bakes `weave` with `params`; returns the bake, wall and CPU seconds.

@@ -3,7 +3,7 @@
 # 21 June 2026), from above and from 45° oblique, as linear EXR with L1/L2/L3, yarn id, depth
 # and normal layers, plus sRGB PNG previews, in out/. Extra arguments go to `weavelight render`
 # (e.g. `scripts/run.sh --width 512 --height 512`). The weave is baked in memory first (F cached
-# in .weavelight-cache/), so the images carry the full L1 + L2 + L3.
+# in ~/.cache/weavelight/, see the README), so the images carry the full L1 + L2 + L3.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 

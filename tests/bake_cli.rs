@@ -150,3 +150,39 @@ fn a_render_from_a_bake_file_carries_the_metadata_of_a_render_from_the_weave() {
         assert_eq!(a, b, "{key}");
     }
 }
+
+/// With no `--cache-dir`, F is cached under `$XDG_CACHE_HOME/weavelight`, not in the folder
+/// the user stands in; a second run reads it from there; `--cache-max-mb 0` turns it off.
+#[test]
+fn f_is_cached_where_caches_belong() {
+    let home = tempfile::tempdir().unwrap();
+    let xdg = home.path().join("xdg");
+    let bake = |extra: &[&str]| {
+        let run = common::weavelight(&home)
+            .env_remove("WEAVELIGHT_CACHE_DIR")
+            .env("XDG_CACHE_HOME", &xdg)
+            .args(["--quiet", "bake", BASKET, "--out", "b.bake", "--json"])
+            .args(COARSE)
+            .args(extra)
+            .output()
+            .unwrap();
+        succeeded(&run)
+    };
+    let cached = |json: &serde_json::Value| json["bssrdf"][0]["cached"].as_bool().unwrap();
+    let first = bake(&[]);
+    assert!(!cached(&first));
+    assert_eq!(first["cache_dir"], xdg.join("weavelight").to_str().unwrap());
+    let files: Vec<_> = std::fs::read_dir(xdg.join("weavelight"))
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(
+        files.len() == 1 && files[0].starts_with("bssrdf-"),
+        "{files:?}"
+    );
+    assert!(!home.path().join(".weavelight-cache").exists());
+    assert!(cached(&bake(&[])));
+    let off = bake(&["--cache-max-mb", "0"]);
+    assert!(!cached(&off) && off["cache_dir"].is_null());
+}

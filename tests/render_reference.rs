@@ -671,7 +671,7 @@ fn baked_method_is_near_the_reference_on_the_paper_scene() {
         path,
         &suns,
         &BakeParams::default(),
-        Some(cache.path()),
+        Some(&bake::cache::BssrdfCache::new(cache.path(), u64::MAX)),
         &|_| {},
     )
     .unwrap();

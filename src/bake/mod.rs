@@ -9,6 +9,7 @@
 //! [`store`] writes and reads the file, refusing one whose weave file or parameters have
 //! changed since (the [`fingerprint`]).
 
+pub mod cache;
 pub mod repeat;
 pub mod store;
 
@@ -18,13 +19,14 @@ use crate::light::radiance::{BakedLighting, Phong, RadianceGrid, YarnLighting};
 use crate::light::shadow::{ShadowError, ShadowMask};
 use crate::light::subsurface::SubsurfaceKernel;
 use crate::light::sun::{LocalTime, Sun, SunError, SunParams};
+use crate::optics::MediumError;
 use crate::optics::grid::{BssrdfGrid, BssrdfParams, GridError};
-use crate::optics::{self, MediumError};
 use crate::rays::RayBackend;
 use crate::rays::select::{self, SelectError};
 use crate::scene::{Scene, SceneError};
 use crate::timing::seconds_since;
 use crate::weave::{Fabric, WeaveError};
+use cache::BssrdfCache;
 use rayon::prelude::*;
 use repeat::RepeatClasses;
 use serde::{Deserialize, Serialize};
@@ -321,10 +323,10 @@ pub fn bake(
     weave_path: &Path,
     suns: &[SunPosition],
     params: &BakeParams,
-    cache_dir: Option<&Path>,
+    cache: Option<&BssrdfCache>,
     progress: &(dyn Fn(Stage) + Sync),
 ) -> Result<Baked, BakeError> {
-    let mut run = bake_weaves(&[weave_path], suns, params, cache_dir, progress)?;
+    let mut run = bake_weaves(&[weave_path], suns, params, cache, progress)?;
     Ok(run.weaves.remove(0))
 }
 
@@ -340,15 +342,15 @@ struct Prepared<'p> {
 }
 
 /// Bakes every weave file of `weaves` under `suns`. F of each distinct medium and radius is
-/// read from `cache_dir` when a file for exactly its parameters is there, else baked (once,
-/// for every weave that uses it) and written there. Weaves are read and built in parallel;
+/// read from `cache` when it holds F for exactly its parameters, else baked (once, for every
+/// weave that uses it) and kept there. Weaves are read and built in parallel;
 /// each stage of the lighting runs on all threads. The result of a weave does not depend on
 /// which other weaves share the run, nor on the thread count.
 pub fn bake_weaves(
     weaves: &[&Path],
     suns: &[SunPosition],
     params: &BakeParams,
-    cache_dir: Option<&Path>,
+    cache: Option<&BssrdfCache>,
     progress: &(dyn Fn(Stage) + Sync),
 ) -> Result<BakeRun, BakeError> {
     check_params(weaves, suns, params)?;
@@ -363,7 +365,7 @@ pub fn bake_weaves(
 
     let t = Instant::now();
     let distinct = DistinctBssrdfs::of(&prepared, params)?;
-    let (fs, reports) = distinct.load_or_bake(cache_dir, progress)?;
+    let (fs, reports) = distinct.load_or_bake(cache, progress)?;
     total.bssrdf_s = seconds_since(t);
 
     let mut baked = Vec::with_capacity(prepared.len());
@@ -445,20 +447,19 @@ impl DistinctBssrdfs {
         })
     }
 
-    /// Every distinct F, read from `cache_dir` or baked, in order, with its report.
+    /// Every distinct F, read from `cache` or baked, in order, with its report.
     fn load_or_bake(
         &self,
-        cache_dir: Option<&Path>,
+        cache: Option<&BssrdfCache>,
         progress: &(dyn Fn(Stage) + Sync),
     ) -> Result<(Vec<BssrdfGrid>, Vec<BssrdfReport>), BakeError> {
         let mut fs: Vec<BssrdfGrid> = Vec::with_capacity(self.params.len());
         let mut reports = Vec::with_capacity(self.params.len());
         for (bssrdf, materials) in &self.params {
-            let (f, cached) =
-                cached_bssrdf(bssrdf, cache_dir).map_err(|source| BakeError::Bssrdf {
-                    name: materials.join(", "),
-                    source,
-                })?;
+            let (f, cached) = cached_bssrdf(bssrdf, cache).map_err(|source| BakeError::Bssrdf {
+                name: materials.join(", "),
+                source,
+            })?;
             progress(Stage::Bssrdf { cached });
             reports.push(BssrdfReport {
                 materials: materials.clone(),
@@ -803,29 +804,17 @@ pub fn stem(path: &Path) -> String {
         .map_or_else(|| "weave".to_owned(), |s| s.to_string_lossy().into_owned())
 }
 
-/// F for `params` from `cache_dir` if a file for exactly these parameters is there; else
-/// baked (and written there, best effort: a read-only cache only costs the next run time).
+/// F for `params` from `cache` if it holds it (and whether it did); else baked and kept there.
 fn cached_bssrdf(
     params: &BssrdfParams,
-    cache_dir: Option<&Path>,
+    cache: Option<&BssrdfCache>,
 ) -> Result<(BssrdfGrid, bool), GridError> {
-    let path = cache_dir.map(|dir| {
-        let key = serde_json::to_string(params).expect("params serialise");
-        dir.join(format!(
-            "bssrdf-{:08x}.safetensors",
-            crc32fast::hash(key.as_bytes())
-        ))
-    });
-    if let Some(p) = &path
-        && let Ok(f) = optics::store::load_expecting(p, params)
-    {
+    if let Some(f) = cache.and_then(|c| c.load(params)) {
         return Ok((f, true));
     }
     let (f, _) = BssrdfGrid::bake(params, || {})?;
-    if let Some(p) = &path {
-        let _ = std::fs::create_dir_all(cache_dir.expect("path implies dir"))
-            .map_err(|_| ())
-            .and_then(|()| optics::store::save(p, &f).map_err(|_| ()));
+    if let Some(c) = cache {
+        c.store(params, &f);
     }
     Ok((f, false))
 }

@@ -18,6 +18,7 @@ pub mod scene;
 pub mod sweep;
 pub mod truth;
 
+use crate::bake::cache::BssrdfCache;
 use crate::bake::{BakeError, BakeParams};
 use crate::light::sun::SunParams;
 use crate::render::camera::View;
@@ -228,7 +229,8 @@ pub fn run(options: &ChartOptions, on_point: &dyn Fn(&str)) -> Result<ChartRepor
     let summary = TruthSummary::new(&truth_image, &truth, cache, options, &scene);
     on_point("reference");
 
-    let f_cache = options.out.join("f-cache");
+    // The chart's own F files, beside its CSVs: every point's F, never evicted mid-chart.
+    let f_cache = BssrdfCache::new(options.out.join("f-cache"), u64::MAX);
     warm_f_cache(&scene, plan, &f_cache)?;
     let mut points = baked_points(&scene, plan, &truth, &f_cache, on_point)?;
     points.extend(convergence_points(
@@ -297,7 +299,7 @@ impl TruthSummary {
 
 /// Bakes F for the points that read it from the cache before any is timed: one cheap bake
 /// (coarse cells, no L3) per distinct F among them, into `f_cache`.
-fn warm_f_cache(scene: &ChartScene, plan: &Plan, f_cache: &Path) -> Result<(), ChartError> {
+fn warm_f_cache(scene: &ChartScene, plan: &Plan, f_cache: &BssrdfCache) -> Result<(), ChartError> {
     let mut warmed: Vec<(u64, Option<[usize; 2]>)> = Vec::new();
     for p in plan.points.iter().filter(|p| !p.recompute_f) {
         let f = (p.params.photons_per_direction, p.params.incident_cells);
@@ -330,7 +332,7 @@ fn baked_points(
     scene: &ChartScene,
     plan: &Plan,
     truth: &Truth<'_>,
-    f_cache: &Path,
+    f_cache: &BssrdfCache,
     on_point: &dyn Fn(&str),
 ) -> Result<Vec<PointResult>, ChartError> {
     let mut points = Vec::new();
@@ -368,7 +370,7 @@ fn measure_baked(
     plan: &Plan,
     spec: &PointSpec,
     truth: &Truth<'_>,
-    f_cache: &Path,
+    f_cache: &BssrdfCache,
 ) -> Result<PointResult, ChartError> {
     let reset = PeakRss::reset();
     let cache = (!spec.recompute_f).then_some(f_cache);

@@ -135,7 +135,7 @@ pub struct BakedRun {
 pub fn render_baked(
     scene: &ChartScene,
     params: &BakeParams,
-    f_cache: Option<&Path>,
+    f_cache: Option<&crate::bake::cache::BssrdfCache>,
 ) -> Result<BakedRun, ChartError> {
     let t = Instant::now();
     let mut run = bake::bake_weaves(

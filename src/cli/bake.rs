@@ -9,6 +9,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::json;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
+use weavelight::bake::cache::BssrdfCache;
 use weavelight::bake::{self, BakeParams, BakeRun, Stage, SunPosition, store};
 use weavelight::light::interreflection::InterreflectionParams;
 use weavelight::light::sun::{CivilDate, LocalTime, SunParams};
@@ -80,14 +81,34 @@ pub struct RepeatArgs {
 /// Where `bake` and `render` (of a WEAVE) keep each material's F between runs.
 #[derive(Args, Debug, Clone)]
 pub struct CacheArgs {
-    /// Directory caching each material's F between runs (for `render`: of a WEAVE input).
+    /// Directory caching each material's F between runs (for `render`: of a WEAVE input)
+    /// [default: $XDG_CACHE_HOME/weavelight, else ~/.cache/weavelight].
+    #[arg(long, value_name = "DIR", env = "WEAVELIGHT_CACHE_DIR")]
+    pub cache_dir: Option<PathBuf>,
+    /// Most the cache's F files may take, MB; the least recently used are removed beyond it
+    /// (0: no cache, F is baked every run).
     #[arg(
         long,
-        value_name = "DIR",
-        env = "WEAVELIGHT_CACHE_DIR",
-        default_value = ".weavelight-cache"
+        value_name = "MB",
+        env = "WEAVELIGHT_CACHE_MAX_MB",
+        default_value_t = bake::cache::DEFAULT_MAX_BYTES >> 20
     )]
-    pub cache_dir: PathBuf,
+    pub cache_max_mb: u64,
+}
+
+impl CacheArgs {
+    /// The cache these flags name; `None` when it is off or no directory is known (no
+    /// `--cache-dir`, no `XDG_CACHE_HOME` and no `HOME`).
+    pub fn cache(&self) -> Option<BssrdfCache> {
+        if self.cache_max_mb == 0 {
+            return None;
+        }
+        let dir = self.cache_dir.clone().or_else(BssrdfCache::default_dir)?;
+        Some(BssrdfCache::new(
+            dir,
+            self.cache_max_mb.saturating_mul(1 << 20),
+        ))
+    }
 }
 
 /// The sun parameters of each `--times` entry on `date` at `place`.
@@ -199,7 +220,7 @@ pub fn run(args: BakeArgs, global: &GlobalArgs) -> anyhow::Result<()> {
         &weaves,
         &suns,
         &params,
-        Some(&args.cache.cache_dir),
+        args.cache.cache().as_ref(),
         &progress,
     )
     .context("baking")?;
@@ -285,6 +306,7 @@ fn json_report(
         "baked_yarns": first.baked_yarns,
         "repeat_reach_mm": first.repeat_reach_mm,
         "bssrdf": run.bssrdf,
+        "cache_dir": args.cache.cache().map(|c| c.dir().to_owned()),
         "bytes": written.bytes.iter().sum::<usize>(),
         "weaves": weaves,
         "stage_seconds": run.seconds,

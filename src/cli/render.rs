@@ -142,7 +142,7 @@ fn bake_weave(args: &RenderArgs, hidden: bool) -> anyhow::Result<Light> {
         &args.input,
         &suns,
         &params,
-        Some(&args.cache.cache_dir),
+        args.cache.cache().as_ref(),
         &progress,
     )
     .with_context(|| format!("baking {}", args.input.display()))?;
