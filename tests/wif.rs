@@ -420,3 +420,31 @@ fn counts_and_lengths_beyond_the_limits_are_refused() {
         "{message}"
     );
 }
+
+/// A 60 × 60 plain weave whose every thread has its own spacing has thousands of distinct side
+/// changes, each with its own clearance: `weave info` must stay far inside the 5 s the fuzz
+/// suite allows any input (each clearance was a 50-pass bisection; it took seconds).
+#[test]
+fn a_draft_of_varied_spacing_costs_time_in_proportion_to_its_size() {
+    let draft =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/wif/hard/varied-spacing-60.wif");
+    let start = std::time::Instant::now();
+    let run = std::process::Command::new(env!("CARGO_BIN_EXE_weavelight"))
+        .args(["weave", "info", "--json"])
+        .arg(&draft)
+        .output()
+        .unwrap();
+    let seconds = start.elapsed().as_secs_f64();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let info: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+    assert_eq!(info["yarns"], 120, "{info}");
+    assert!(
+        info["warnings"].to_string().contains("radii scaled"),
+        "{info}"
+    );
+    assert!(seconds < 5.0, "weave info took {seconds:.1} s");
+}

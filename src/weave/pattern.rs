@@ -693,7 +693,7 @@ pub fn yarn_paths(
 pub const CLEARANCE_PER_RADII: f64 = PI / std::f64::consts::SQRT_2;
 
 /// The smallest `d / (r_warp + r_weft)` at which a side change shaped like `stretch` clears both
-/// yarns it crosses: the half cosine's [`CLEARANCE_PER_RADII`], otherwise found by bisection on
+/// yarns it crosses: the half cosine's [`CLEARANCE_PER_RADII`], otherwise found on
 /// the unit shape (`h = 1`, the crossed yarns' axes at `(0, −1)` and `(d, 1)`, every point of
 /// the path at least `2h` from both). A side change between two floats (the smootherstep)
 /// needs 1.841, one between a float and a side change 2.291 (both measured by the unit test).
@@ -745,36 +745,32 @@ const SMOOTHERSTEP_MAX_Z2: f64 = 5.773_502_691_896_258;
 /// about a percent, and for the tube mesh's facets.
 pub const FOLD_LIMIT: f64 = 0.95;
 
-/// Bisection for the smallest `λ = d/(2h)` at which the path `(2λ s, g(s))`, `s ∈ [0, 1]`
-/// (`h = 1`, from `g(0) = 1` to `g(1) = −1`), stays at least 2 from `(0, −1)` and `(2λ, 1)`.
+/// The smallest `λ = d/(2h)` at which the path `(2λ s, g(s))`, `s ∈ [0, 1]` (`h = 1`, from
+/// `g(0) = 1` to `g(1) = −1`), stays at least 2 from `(0, −1)` and `(2λ, 1)`, on a fine grid of
+/// `s`. Each sample needs, in closed form, `(2λ s)² ≥ 4 − (z + 1)²` from the first axis and
+/// `(2λ (1 − s))² ≥ 4 − (1 − z)²` from the second; the answer is the largest of these bounds.
+/// One pass over the samples: a draft with thousands of distinct side changes (varied spacing)
+/// costs milliseconds, where a bisection over the same samples cost 50 passes each.
 fn clearance_of_unit_shape(g: impl Fn(f64) -> f64) -> f64 {
     const SAMPLES: usize = 8192;
-    let profile: Vec<(f64, f64)> = (0..=SAMPLES)
+    let needed = |along: f64, dz: f64| {
+        // As close as 2 − 1e-12 counts as touching (rounding in the profile).
+        let gap = 4.0 - 4e-12 - dz * dz;
+        if gap <= 0.0 {
+            0.0
+        } else if along <= 0.0 {
+            f64::INFINITY
+        } else {
+            gap.sqrt() / (2.0 * along)
+        }
+    };
+    (0..=SAMPLES)
         .map(|k| {
             let s = k as f64 / SAMPLES as f64;
-            (s, g(s))
+            let z = g(s);
+            needed(s, z + 1.0).max(needed(1.0 - s, 1.0 - z))
         })
-        .collect();
-    let clears = |lambda: f64| {
-        let d = 2.0 * lambda;
-        profile.iter().all(|&(s, z)| {
-            let x = d * s;
-            x.hypot(z + 1.0) >= 2.0 - 1e-12 && (d - x).hypot(1.0 - z) >= 2.0 - 1e-12
-        })
-    };
-    let (mut lo, mut hi) = (0.0, 4.0);
-    while !clears(hi) && hi < 1e3 {
-        hi *= 2.0;
-    }
-    for _ in 0..48 {
-        let mid = 0.5 * (lo + hi);
-        if clears(mid) {
-            hi = mid;
-        } else {
-            lo = mid;
-        }
-    }
-    hi
+        .fold(0.0, f64::max)
 }
 
 /// One kind of geometric defect found by [`check`], with how often it occurs and the worst case.
@@ -1207,8 +1203,59 @@ mod tests {
         assert!(closest(0.99 * limit) < sum_of_radii - 1e-6);
     }
 
+    /// The closed form gives what a bisection on the same samples gives (the method it
+    /// replaced, 50 passes over the profile per shape), on shapes from gentle to sharp.
     #[test]
-    fn bisection_recovers_the_half_cosine_clearance_and_finds_the_quintic_ones() {
+    fn the_clearance_in_closed_form_equals_the_bisection_s() {
+        fn bisection(g: impl Fn(f64) -> f64) -> f64 {
+            let profile: Vec<(f64, f64)> = (0..=8192)
+                .map(|k| (k as f64 / 8192.0, g(k as f64 / 8192.0)))
+                .collect();
+            let clears = |lambda: f64| {
+                let d = 2.0 * lambda;
+                profile.iter().all(|&(s, z)| {
+                    let x = d * s;
+                    x.hypot(z + 1.0) >= 2.0 - 1e-12 && (d - x).hypot(1.0 - z) >= 2.0 - 1e-12
+                })
+            };
+            let (mut lo, mut hi) = (0.0, 4.0);
+            while !clears(hi) {
+                hi *= 2.0;
+            }
+            for _ in 0..48 {
+                let mid = 0.5 * (lo + hi);
+                if clears(mid) { hi = mid } else { lo = mid }
+            }
+            hi
+        }
+        for (a, b) in [
+            (0.0, 0.0),
+            (0.0, 9.87),
+            (-9.87, 9.87),
+            (-3.0, 20.0),
+            (-40.0, 0.5),
+        ] {
+            let unit = Stretch {
+                from: 1.0,
+                to: -1.0,
+                from_z2: a / 4.0,
+                to_z2: b / 4.0,
+                length: 2.0,
+            };
+            let (closed, bisected) = (
+                clearance_of_unit_shape(|s| unit.height(s)),
+                bisection(|s| unit.height(s)),
+            );
+            // Equal within the bisection's 1e-12 on the distance, amplified by the root.
+            assert!(
+                (closed - bisected).abs() < 1e-8,
+                "({a}, {b}): {closed} vs {bisected}"
+            );
+        }
+    }
+
+    #[test]
+    fn the_clearance_recovers_the_half_cosine_s_and_finds_the_quintic_ones() {
         let cosine = clearance_of_unit_shape(|s| (PI * s).cos());
         assert!((cosine - CLEARANCE_PER_RADII).abs() < 1e-5, "{cosine}");
         let between_floats = Stretch {
