@@ -17,3 +17,10 @@ if ((${#missing[@]})); then
   DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq "${missing[@]}" >/dev/null
 fi
 command -v cargo >/dev/null || { echo "setup: cargo not found; install Rust (rustup) first" >&2; exit 1; }
+
+# The second EXR reader the tests check our files with (OpenEXR's own Python bindings).
+if ! python3 -c 'import OpenEXR' 2>/dev/null; then
+  echo "setup: installing the OpenEXR Python bindings (pip)" >&2
+  python3 -m pip install --quiet OpenEXR numpy 2>/dev/null ||
+    python3 -m pip install --quiet --break-system-packages OpenEXR numpy
+fi

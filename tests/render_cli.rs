@@ -580,3 +580,74 @@ fn outputs_of_one_run_never_overwrite_each_other() {
         assert!(dir.path().join(name).is_file(), "{name}");
     }
 }
+
+/// The EXR as OpenEXR's own library reads it (`scripts/exr-header.py`, the second reader):
+/// the standard attributes say the scene's local date and time, UTC offset (OpenEXR's sign),
+/// place and camera; the custom ones hold JSON, not Rust `Debug` text; no channel is marked
+/// perceptually quantised.
+#[test]
+fn the_exr_carries_openexr_standard_attributes_a_second_reader_understands() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let run = common::run(
+        [
+            "--quiet",
+            "render",
+            PAPER,
+            "--direct-only",
+            "--width",
+            "48",
+            "--height",
+            "32",
+            "--time",
+            "17:00",
+            "--out",
+        ]
+        .map(std::ffi::OsStr::new)
+        .into_iter()
+        .chain([out.as_os_str()]),
+    );
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/exr-header.py");
+    let read = std::process::Command::new("python3")
+        .arg(script)
+        .arg(out.join("paper-1700-oblique.exr"))
+        .output()
+        .expect("python3 runs (scripts/setup-deps.sh installs the OpenEXR bindings)");
+    assert!(
+        read.status.success(),
+        "{}",
+        String::from_utf8_lossy(&read.stderr)
+    );
+    let h: serde_json::Value = serde_json::from_slice(&read.stdout).unwrap();
+    assert_eq!(h["capDate"], "2026:06:21 17:00:00");
+    assert_eq!(h["utcOffset"], -10800.0, "UTC = local + utcOffset");
+    assert!((h["latitude"].as_f64().unwrap() - 55.7558).abs() < 1e-4);
+    assert!((h["longitude"].as_f64().unwrap() - 37.6173).abs() < 1e-4);
+    for key in ["worldToCamera", "worldToNDC"] {
+        let rows = h[key].as_array().unwrap_or_else(|| panic!("{key}: {h}"));
+        assert!(rows.len() == 4 && rows.iter().all(|r| r.as_array().unwrap().len() == 4));
+    }
+    // The rotation part of worldToCamera is orthonormal (rows of Imath's matrix).
+    let m: Vec<Vec<f64>> = serde_json::from_value(h["worldToCamera"].clone()).unwrap();
+    for i in 0..3 {
+        for j in 0..3 {
+            let dot: f64 = (0..3).map(|k| m[i][k] * m[j][k]).sum();
+            assert!((dot - f64::from(i == j)).abs() < 1e-5, "{m:?}");
+        }
+    }
+    assert!(h["comments"].as_str().unwrap().starts_with("weavelight "));
+    let geometry: serde_json::Value =
+        serde_json::from_str(h["weavelight/geometry"].as_str().unwrap()).expect("JSON");
+    assert!(geometry["sides"].is_u64(), "{geometry}");
+    let channels = h["channels"].as_array().unwrap();
+    assert!(channels.iter().any(|c| c["name"] == "depth.Z"));
+    assert!(
+        channels.iter().all(|c| c["pLinear"] == false),
+        "{channels:?}"
+    );
+}

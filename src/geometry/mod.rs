@@ -62,7 +62,7 @@ pub fn bounds(tubes: &[YarnTube]) -> (Vec3, Vec3) {
 }
 
 /// How finely [`FabricGeometry::build`] samples, meshes and grids the yarns.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct GeometryOptions {
     /// Largest distance between the spline axis and its sampled polyline, mm.
     pub chord_tolerance_mm: f64,

@@ -203,6 +203,7 @@ pub fn render(
         geometry: scene.options.clone(),
         bake: lighting.bake().map(BakeStamp::of),
         place_text: PlaceText::Json,
+        camera: camera.clone(),
     };
     metadata.write_to(&mut image)?;
     Ok(Rendered {

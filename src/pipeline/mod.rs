@@ -15,7 +15,7 @@ use crate::light::sun::LocalTime;
 use crate::light::sun::SunError;
 use crate::render::camera::{Camera, CameraError, View};
 use crate::render::direct::DirectError;
-use crate::render::image::{ImageError, LinearImage};
+use crate::render::image::{ImageError, LinearImage, StandardAttributes};
 use crate::render::reference::ReferenceError;
 use crate::scene::Scene;
 use std::path::PathBuf;
@@ -115,6 +115,8 @@ pub struct ImageMetadata {
     pub bake: Option<BakeStamp>,
     /// How the place's numbers are written.
     pub place_text: PlaceText,
+    /// The camera the image was seen through (for OpenEXR's `worldToCamera`, `worldToNDC`).
+    pub camera: Camera,
 }
 
 /// What the EXR attribute `weavelight/units` says of the pixel values.
@@ -160,7 +162,10 @@ impl ImageMetadata {
                 self.samples_per_pixel.to_string(),
             ),
             ("weavelight/seed", self.seed.to_string()),
-            ("weavelight/geometry", format!("{:?}", self.geometry)),
+            (
+                "weavelight/geometry",
+                serde_json::to_string(&self.geometry).expect("options serialise"),
+            ),
             ("weavelight/units", UNITS.to_owned()),
         ];
         if let Some(bake) = &self.bake {
@@ -170,11 +175,48 @@ impl ImageMetadata {
         attributes
     }
 
-    /// Sets [`exr_attributes`](Self::exr_attributes) on `image`.
+    /// OpenEXR's standard attributes of the image: the scene's local date and time, its UTC
+    /// offset, place and height, the camera's matrices and a one-line description.
+    pub fn standard_attributes(&self) -> StandardAttributes {
+        let p = &self.sun.params;
+        let matrix = |m: [[f64; 4]; 4]| m.map(|row| row.map(|x| x as f32));
+        StandardAttributes {
+            capture_date: Some(format!(
+                "{:04}:{:02}:{:02} {:02}:{:02}:{:02}",
+                p.date.year,
+                p.date.month,
+                p.date.day,
+                self.time.hour,
+                self.time.minute,
+                self.time.second.floor() as u32
+            )),
+            // OpenEXR's sign: UTC = local time + utcOffset.
+            utc_offset_s: Some((-p.utc_offset_h * 3600.0) as f32),
+            latitude_deg: Some(p.latitude_deg as f32),
+            longitude_deg: Some(p.longitude_deg as f32),
+            altitude_m: Some(p.height_m as f32),
+            world_to_camera: Some(matrix(self.camera.world_to_camera())),
+            world_to_ndc: Some(matrix(self.camera.world_to_ndc())),
+            owner: None,
+            comments: Some(format!(
+                "weavelight {}: {} of {}, {} view, {} {}; world in mm",
+                env!("CARGO_PKG_VERSION"),
+                self.light,
+                self.weave,
+                self.view.name(),
+                p.date,
+                self.time,
+            )),
+        }
+    }
+
+    /// Sets [`exr_attributes`](Self::exr_attributes) and the
+    /// [`standard_attributes`](Self::standard_attributes) on `image`.
     pub fn write_to(&self, image: &mut LinearImage) -> Result<(), ImageError> {
         for (key, value) in &self.exr_attributes() {
             image.set_metadata(key, value)?;
         }
+        image.standard = self.standard_attributes();
         Ok(())
     }
 }

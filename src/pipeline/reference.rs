@@ -55,6 +55,7 @@ pub fn render(
         geometry: scene.options.clone(),
         bake: None,
         place_text: PlaceText::Display,
+        camera: camera.clone(),
     };
     metadata.write_to(&mut reference.image)?;
     Ok(Rendered {

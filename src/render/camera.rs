@@ -268,6 +268,43 @@ impl Camera {
         self.projection
     }
 
+    /// OpenEXR's `worldToCamera` for this camera: a point (mm) times the matrix, in Imath's
+    /// row-vector convention (translation in the last row), gives camera space, which is
+    /// left-handed with x right, y up and z forward, as OpenEXR defines it (and as the camera's
+    /// own axes are).
+    pub fn world_to_camera(&self) -> [[f64; 4]; 4] {
+        let (r, u, f, e) = (self.right, self.up, self.forward, self.eye);
+        [
+            [r.x, u.x, f.x, 0.0],
+            [r.y, u.y, f.y, 0.0],
+            [r.z, u.z, f.z, 0.0],
+            [-r.dot(e), -u.dot(e), -f.dot(e), 1.0],
+        ]
+    }
+
+    /// OpenEXR's `worldToNDC`: [`world_to_camera`](Self::world_to_camera) followed by the
+    /// projection, so that after the division by `w` the image spans `[−1, 1]` in x (left to
+    /// right) and in y (bottom to top); `z` is the distance along the view direction.
+    pub fn world_to_ndc(&self) -> [[f64; 4]; 4] {
+        let aspect = self.width as f64 / self.height as f64;
+        let (half_height, w_from_z) = match self.projection {
+            Projection::Perspective { vertical_fov_deg } => {
+                ((vertical_fov_deg.to_radians() / 2.0).tan(), 1.0)
+            }
+            Projection::Orthographic { height_mm } => (height_mm / 2.0, 0.0),
+        };
+        let projection = [
+            [1.0 / (half_height * aspect), 0.0, 0.0, 0.0],
+            [0.0, 1.0 / half_height, 0.0, 0.0],
+            [0.0, 0.0, 1.0, w_from_z],
+            [0.0, 0.0, 0.0, 1.0 - w_from_z],
+        ];
+        let a = self.world_to_camera();
+        std::array::from_fn(|i| {
+            std::array::from_fn(|j| (0..4).map(|k| a[i][k] * projection[k][j]).sum())
+        })
+    }
+
     /// The ray through image point `(px + offset[0], py + offset[1])`; `offset = [0.5, 0.5]`
     /// is the pixel's centre. Built in `f64` and rounded once.
     pub fn ray(&self, px: usize, py: usize, offset: [f64; 2]) -> Ray {
@@ -426,5 +463,38 @@ mod tests {
         rows.sort();
         assert_eq!(cols, (0..n).collect::<Vec<_>>());
         assert_eq!(rows, (0..n).collect::<Vec<_>>());
+    }
+
+    /// A point on a pixel's ray lands, through `worldToNDC`, on that pixel's NDC position, for
+    /// both projections; `worldToCamera` puts it straight ahead at its distance.
+    #[test]
+    fn world_to_ndc_maps_a_pixel_s_ray_to_its_position() {
+        let row = |p: DVec3, m: &[[f64; 4]; 4]| -> [f64; 4] {
+            std::array::from_fn(|j| p.x * m[0][j] + p.y * m[1][j] + p.z * m[2][j] + m[3][j])
+        };
+        for projection in [
+            Projection::Perspective {
+                vertical_fov_deg: 30.0,
+            },
+            Projection::Orthographic { height_mm: 3.0 },
+        ] {
+            let eye = DVec3::new(1.0, -4.0, 3.0);
+            let camera = Camera::look_at(eye, DVec3::ZERO, DVec3::Z, projection, 40, 20).unwrap();
+            let (px, py) = (31, 4);
+            let ray = camera.ray(px, py, [0.5, 0.5]);
+            let point = ray.origin().as_dvec3() + 2.5 * ray.dir().as_dvec3().normalize();
+            let [x, y, _, w] = row(point, &camera.world_to_ndc());
+            let ndc = (x / w, y / w);
+            let want = (
+                (px as f64 + 0.5) / 40.0 * 2.0 - 1.0,
+                1.0 - (py as f64 + 0.5) / 20.0 * 2.0,
+            );
+            assert!(
+                (ndc.0 - want.0).abs() < 1e-5 && (ndc.1 - want.1).abs() < 1e-5,
+                "{ndc:?} vs {want:?}"
+            );
+            let centre = row(eye + 2.0 * camera.forward(), &camera.world_to_camera());
+            assert!((centre[0].abs() + centre[1].abs()) < 1e-9 && (centre[2] - 2.0).abs() < 1e-9);
+        }
     }
 }

@@ -69,6 +69,32 @@ pub struct LinearImage {
     /// Extra channels by full EXR name (`"L2.R"`, `"shadow.Y"`), in insertion order.
     channels: Vec<(String, Vec<f32>)>,
     metadata: Vec<(String, String)>,
+    /// OpenEXR's standard attributes, which other tools read by name.
+    pub standard: StandardAttributes,
+}
+
+/// The OpenEXR standard attributes an image carries (each written only when set): what
+/// Nuke, Blender, OpenImageIO and `exrheader` show as the date, place and camera.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct StandardAttributes {
+    /// `capDate`: local date and time of the scene, `YYYY:MM:DD hh:mm:ss`.
+    pub capture_date: Option<String>,
+    /// `utcOffset`: UTC minus local time, seconds (OpenEXR's sign: −10800 for UTC+3).
+    pub utc_offset_s: Option<f32>,
+    /// `latitude`, degrees north.
+    pub latitude_deg: Option<f32>,
+    /// `longitude`, degrees east.
+    pub longitude_deg: Option<f32>,
+    /// `altitude`, metres above sea level.
+    pub altitude_m: Option<f32>,
+    /// `worldToCamera`, Imath row-vector order (see `Camera::world_to_camera`), world in mm.
+    pub world_to_camera: Option<[[f32; 4]; 4]>,
+    /// `worldToNDC`, Imath row-vector order (see `Camera::world_to_ndc`).
+    pub world_to_ndc: Option<[[f32; 4]; 4]>,
+    /// `owner`.
+    pub owner: Option<String>,
+    /// `comments`.
+    pub comments: Option<String>,
 }
 
 /// Largest side accepted (EXR allows more; this guards against absurd allocations).
@@ -90,6 +116,7 @@ impl LinearImage {
             rgb: vec![[0.0; 3]; width * height],
             channels: Vec::new(),
             metadata: Vec::new(),
+            standard: StandardAttributes::default(),
         })
     }
 
@@ -264,7 +291,12 @@ pub fn write_exr(path: &Path, image: &LinearImage) -> Result<(), ImageError> {
     let extra = image.channels.iter().cloned();
     let channels: x::SmallVec<[_; 4]> = beauty
         .chain(extra)
-        .map(|(name, values)| x::AnyChannel::new(text(&name), x::FlatSamples::F32(values)))
+        .map(|(name, values)| {
+            let mut channel = x::AnyChannel::new(text(&name), x::FlatSamples::F32(values));
+            // Linear light, depths and ids: nothing here is perceptually quantised (`pLinear`).
+            channel.quantize_linearly = false;
+            channel
+        })
         .collect();
     let mut attributes = x::LayerAttributes::default();
     for (key, value) in &image.metadata {
@@ -272,6 +304,20 @@ pub fn write_exr(path: &Path, image: &LinearImage) -> Result<(), ImageError> {
             .other
             .insert(text(key), x::AttributeValue::Text(text(value)));
     }
+    let st = &image.standard;
+    attributes.capture_date = st.capture_date.as_deref().map(text);
+    attributes.utc_offset = st.utc_offset_s;
+    attributes.latitude = st.latitude_deg;
+    attributes.longitude = st.longitude_deg;
+    attributes.altitude = st.altitude_m;
+    attributes.world_to_camera = st
+        .world_to_camera
+        .map(|m| *m.as_flattened().first_chunk().expect("16"));
+    attributes.world_to_normalized_device = st
+        .world_to_ndc
+        .map(|m| *m.as_flattened().first_chunk().expect("16"));
+    attributes.owner = st.owner.as_deref().map(text);
+    attributes.comments = st.comments.as_deref().map(text);
     let layer = x::Layer::new(
         size,
         attributes,
@@ -360,6 +406,25 @@ pub fn read_exr(path: &Path) -> Result<LinearImage, ImageError> {
         .collect();
     metadata.sort();
     image.metadata = metadata;
+    let a = &layer.attributes;
+    let string = |t: &Option<x::Text>| {
+        t.as_ref()
+            .map(|t| String::from_utf8_lossy(t.bytes()).into_owned())
+    };
+    let matrix = |m: &Option<exr::meta::attribute::Matrix4x4>| {
+        m.map(|m| std::array::from_fn(|i| std::array::from_fn(|j| m[4 * i + j])))
+    };
+    image.standard = StandardAttributes {
+        capture_date: string(&a.capture_date),
+        utc_offset_s: a.utc_offset,
+        latitude_deg: a.latitude,
+        longitude_deg: a.longitude,
+        altitude_m: a.altitude,
+        world_to_camera: matrix(&a.world_to_camera),
+        world_to_ndc: matrix(&a.world_to_normalized_device),
+        owner: string(&a.owner),
+        comments: string(&a.comments),
+    };
     Ok(image)
 }
 
