@@ -162,3 +162,20 @@ fn every_flag_has_help() {
         assert!(described, "{flag} has no help: {line}");
     }
 }
+
+/// `--tz` gives the zone's offset for the date, daylight saving included: Denver is UTC−6 in
+/// June and UTC−7 in January; an unknown zone, or --tz with --utc-offset, is refused.
+#[test]
+fn a_time_zone_gives_the_offset_of_the_date() {
+    let place = ["--time", "12:00", "--lat", "39.74", "--lon", "-104.99"];
+    for (date, offset) in [("2026-06-21", "-6"), ("2026-01-15", "-7")] {
+        let zoned = json(&[&["--date", date, "--tz", "America/Denver"], &place[..]].concat());
+        let fixed = json(&[&["--date", date, "--utc-offset", offset], &place[..]].concat());
+        assert_eq!(zoned, fixed, "{date}");
+    }
+    let unknown = weavelight(&["--tz", "Mars/Olympus"]);
+    assert!(!unknown.status.success());
+    assert!(String::from_utf8_lossy(&unknown.stderr).contains("Mars/Olympus"));
+    let both = weavelight(&["--tz", "Europe/Moscow", "--utc-offset", "3"]);
+    assert!(!both.status.success());
+}

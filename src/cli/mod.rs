@@ -123,7 +123,7 @@ pub fn geometry_warnings(
 
 /// Where on Earth the sun is computed for: the flags `sun`, `bake` and `render` share
 /// (defaults: Moscow, UTC+3, the paper's setting).
-#[derive(Args, Debug, Clone, Copy)]
+#[derive(Args, Debug, Clone)]
 pub struct PlaceArgs {
     /// Latitude in degrees, north positive, −90 to 90.
     #[arg(long, value_name = "DEG", default_value_t = weavelight::light::sun::MOSCOW.0, allow_negative_numbers = true)]
@@ -131,7 +131,8 @@ pub struct PlaceArgs {
     /// Longitude in degrees, east positive, −180 to 180.
     #[arg(long, value_name = "DEG", default_value_t = weavelight::light::sun::MOSCOW.1, allow_negative_numbers = true)]
     pub lon: f64,
-    /// Local time minus UTC in hours, −14 to 14.
+    /// Local time minus UTC in hours, −14 to 14 (a fixed offset; see --tz for a zone with
+    /// daylight saving).
     #[arg(
         long,
         value_name = "H",
@@ -139,9 +140,65 @@ pub struct PlaceArgs {
         allow_negative_numbers = true
     )]
     pub utc_offset: f64,
+    /// IANA time zone (e.g. Europe/Moscow, America/Denver): the UTC offset of each local date
+    /// and time is the zone's, daylight saving included (replaces --utc-offset).
+    #[arg(long, value_name = "ZONE", value_parser = parse_time_zone, conflicts_with = "utc_offset")]
+    pub tz: Option<TimeZoneArg>,
+}
+
+/// An IANA time zone named on the command line, from jiff's bundled time zone database (the
+/// same answer on every machine, whatever its `/usr/share/zoneinfo`).
+#[derive(Clone, Debug)]
+pub struct TimeZoneArg {
+    /// The zone.
+    pub zone: jiff::tz::TimeZone,
+}
+
+fn parse_time_zone(name: &str) -> Result<TimeZoneArg, String> {
+    jiff::tz::db()
+        .get(name)
+        .map(|zone| TimeZoneArg { zone })
+        .map_err(|e| format!("{e} (an IANA zone such as Europe/Moscow or America/Denver)"))
+}
+
+impl TimeZoneArg {
+    /// The zone's offset from UTC, hours, at local `time` on `date`. A time that occurs twice
+    /// (clocks going back) takes the first; one that is skipped (clocks going forward) takes
+    /// the offset before the gap, as `jiff`'s compatible disambiguation (and RFC 5545) does.
+    pub fn offset_h(
+        &self,
+        date: weavelight::light::sun::CivilDate,
+        time: weavelight::light::sun::LocalTime,
+    ) -> f64 {
+        let civil = jiff::civil::date(date.year as i16, date.month as i8, date.day as i8).at(
+            time.hour as i8,
+            time.minute as i8,
+            time.second.floor() as i8,
+            0,
+        );
+        let offset = self
+            .zone
+            .to_ambiguous_zoned(civil)
+            .compatible()
+            .map(|z| z.offset())
+            .unwrap_or_else(|_| self.zone.to_offset(jiff::Timestamp::UNIX_EPOCH));
+        f64::from(offset.seconds()) / 3600.0
+    }
 }
 
 impl PlaceArgs {
+    /// Local time minus UTC, hours, at local `time` on `date`: the zone's (--tz) or the fixed
+    /// --utc-offset.
+    pub fn utc_offset_h(
+        &self,
+        date: weavelight::light::sun::CivilDate,
+        time: weavelight::light::sun::LocalTime,
+    ) -> f64 {
+        self.tz
+            .as_ref()
+            .map_or(self.utc_offset, |tz| tz.offset_h(date, time))
+    }
+
     /// The sun's parameters at local `time` on `date` (default: 21 June of
     /// [`DEFAULT_YEAR`](weavelight::light::sun::DEFAULT_YEAR), the paper's midsummer) here:
     /// what `render` and `export --format mitsuba` light their scenes with.
@@ -151,14 +208,15 @@ impl PlaceArgs {
         time: weavelight::light::sun::LocalTime,
     ) -> weavelight::light::sun::SunParams {
         use weavelight::light::sun::{CivilDate, DEFAULT_YEAR, SunParams};
+        let date = date.unwrap_or(CivilDate {
+            year: DEFAULT_YEAR,
+            month: 6,
+            day: 21,
+        });
         SunParams {
-            date: date.unwrap_or(CivilDate {
-                year: DEFAULT_YEAR,
-                month: 6,
-                day: 21,
-            }),
+            date,
             time,
-            utc_offset_h: self.utc_offset,
+            utc_offset_h: self.utc_offset_h(date, time),
             latitude_deg: self.lat,
             longitude_deg: self.lon,
             ..SunParams::default()

@@ -109,11 +109,12 @@ pub struct RenderArgs {
 }
 
 /// Flags that make the sun positions or the tables of a bake: a BAKE input has them fixed.
-pub const BAKE_TIME_FLAGS: [&str; 10] = [
+pub const BAKE_TIME_FLAGS: [&str; 11] = [
     "date",
     "lat",
     "lon",
     "utc_offset",
+    "tz",
     "uv_spacing",
     "photons",
     "l3_rays",

@@ -55,14 +55,15 @@ pub struct SunArgs {
 
 impl SunArgs {
     fn params(&self) -> SunParams {
+        let date = self.date.unwrap_or(CivilDate {
+            year: DEFAULT_YEAR,
+            month: 6,
+            day: 21,
+        });
         SunParams {
-            date: self.date.unwrap_or(CivilDate {
-                year: DEFAULT_YEAR,
-                month: 6,
-                day: 21,
-            }),
+            date,
             time: self.time,
-            utc_offset_h: self.place.utc_offset,
+            utc_offset_h: self.place.utc_offset_h(date, self.time),
             latitude_deg: self.place.lat,
             longitude_deg: self.place.lon,
             height_m: self.height,
