@@ -651,3 +651,67 @@ fn the_exr_carries_openexr_standard_attributes_a_second_reader_understands() {
         "{channels:?}"
     );
 }
+
+/// `--camera` places the eye by hand (inline or from a TOML file): the image is named
+/// `…-camera`, its `worldToCamera` puts the eye at the origin, and a camera given with `--view`
+/// or a malformed one is refused.
+#[test]
+fn a_hand_placed_camera_renders_from_where_it_is_told() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("cam.toml");
+    std::fs::write(
+        &file,
+        "eye = [5.0, -12.0, 8.0]\ntarget = [5.0, 5.0, 0.0]\nfov_deg = 25\n",
+    )
+    .unwrap();
+    for (k, camera) in ["5,-12,8:5,5,0:25", file.to_str().unwrap()]
+        .into_iter()
+        .enumerate()
+    {
+        let out = dir.path().join(format!("out{k}"));
+        let run = common::run(
+            [
+                "--quiet",
+                "render",
+                PAPER,
+                "--direct-only",
+                "--width",
+                "48",
+                "--height",
+                "32",
+                "--camera",
+                camera,
+                "--out",
+            ]
+            .map(std::ffi::OsStr::new)
+            .into_iter()
+            .chain([out.as_os_str()]),
+        );
+        assert!(
+            run.status.success(),
+            "{}",
+            String::from_utf8_lossy(&run.stderr)
+        );
+        let image = read_exr(&out.join("paper-1200-camera.exr")).unwrap();
+        assert_eq!(image.metadata("weavelight/view"), Some("camera"));
+        let m = image.standard.world_to_camera.unwrap();
+        // The eye (5, −12, 8) maps to the camera's origin.
+        let eye = [5.0f32, -12.0, 8.0];
+        for j in 0..3 {
+            let x: f32 = (0..3).map(|i| eye[i] * m[i][j]).sum::<f32>() + m[3][j];
+            assert!(x.abs() < 1e-4, "{m:?}");
+        }
+    }
+    for bad in [
+        vec!["--camera", "5,-12:5,5,0"],
+        vec!["--camera", "5,-12,8:5,5,0", "--view", "top"],
+        vec!["--ortho-width", "10"],
+    ] {
+        let run = common::run(
+            ["render", PAPER, "--direct-only"]
+                .into_iter()
+                .chain(bad.clone()),
+        );
+        assert!(!run.status.success(), "{bad:?}");
+    }
+}

@@ -10,7 +10,7 @@ use weavelight::geometry::export::{self, MeshFormat};
 use weavelight::geometry::interpenetration::Interpenetration;
 use weavelight::geometry::{FabricGeometry, GeometryOptions};
 use weavelight::light::sun::{CivilDate, LocalTime, Sun};
-use weavelight::render::camera::{Camera, View};
+use weavelight::render::camera::{View, Viewpoint};
 use weavelight::render::mitsuba;
 use weavelight::weave::Fabric;
 
@@ -54,9 +54,16 @@ pub struct ExportArgs {
     /// `render` frames it.
     #[arg(long, value_enum, default_value = "oblique")]
     pub view: super::render_common::ViewArg,
+    /// Mitsuba: a camera placed by hand instead of --view, as `render --camera` takes it
+    /// (`EYE:TARGET[:FOV]` in mm and degrees, or a TOML camera file).
+    #[arg(long, value_name = "EYE:TARGET[:FOV]|FILE", value_parser = super::render_common::parse_camera, conflicts_with = "view")]
+    pub camera: Option<weavelight::render::camera::LookAt>,
     /// Mitsuba: parallel projection instead of the 30° pinhole.
     #[arg(long)]
     pub orthographic: bool,
+    /// Mitsuba: width the orthographic image spans, mm (as `render --ortho-width`).
+    #[arg(long, value_name = "MM", requires = "orthographic", value_parser = super::render_common::parse_positive_mm)]
+    pub ortho_width: Option<f64>,
     /// Mitsuba: image width in pixels.
     #[arg(long, default_value_t = 512, value_name = "PX")]
     pub width: usize,
@@ -202,10 +209,14 @@ fn run_mitsuba(args: ExportArgs, global: &GlobalArgs) -> anyhow::Result<()> {
     let params = args.place.sun_params(args.date, args.time);
     let sun = Sun::compute(&params).context("cannot place the sun")?;
     let (lo, hi) = geometry.bounds();
-    let camera = Camera::framing(
-        View::from(args.view),
+    let viewpoint = match args.camera {
+        Some(look_at) => Viewpoint::LookAt(look_at),
+        None => Viewpoint::Preset(View::from(args.view)),
+    };
+    let camera = viewpoint.camera(
         (lo.as_dvec3(), hi.as_dvec3()),
         args.orthographic,
+        args.ortho_width,
         args.width,
         args.height,
     )?;

@@ -16,7 +16,7 @@ use weavelight::geometry::GeometryOptions;
 use weavelight::light::interreflection::InterreflectionParams;
 use weavelight::light::sun::{CivilDate, LocalTime, SunParams};
 use weavelight::pipeline::{ImageMetadata, Shot};
-use weavelight::render::camera::View;
+use weavelight::render::camera::{LookAt, View, Viewpoint};
 use weavelight::render::image::{LinearImage, write_exr, write_png_preview};
 use weavelight::scene::{Scene, SceneError};
 use weavelight::weave::Fabric;
@@ -44,9 +44,19 @@ pub struct RenderArgs {
     /// Viewpoints, comma-separated: `top` (straight down) and/or `oblique` (45° from the south).
     #[arg(long, value_enum, value_delimiter = ',', default_value = "oblique")]
     pub view: Vec<ViewArg>,
+    /// A camera placed by hand instead of --view: eye and target in mm, and the vertical
+    /// field of view in degrees [default: 30], e.g. `0,-12,8:0,0,0:25`; or a TOML camera file
+    /// (`eye = [x, y, z]`, `target = [x, y, z]`, optional `fov_deg`). Images are named
+    /// `…-camera`.
+    #[arg(long, value_name = "EYE:TARGET[:FOV]|FILE", value_parser = parse_camera, conflicts_with = "view")]
+    pub camera: Option<LookAt>,
     /// Parallel projection instead of the 30° pinhole.
     #[arg(long)]
     pub orthographic: bool,
+    /// Width the orthographic image spans, mm [default: the view's framing; for --camera, what
+    /// its pinhole would show at the target].
+    #[arg(long, value_name = "MM", requires = "orthographic", value_parser = parse_positive_mm)]
+    pub ortho_width: Option<f64>,
     /// Image width in pixels.
     #[arg(long, default_value_t = 1024, value_name = "PX")]
     pub width: usize,
@@ -198,13 +208,22 @@ impl RenderArgs {
             .unwrap_or_else(|| bake::default_backend().to_owned())
     }
 
-    /// Every shot asked for, in the order of `--view`.
+    /// Every shot asked for: the hand-placed camera, else each of `--view` in order.
     pub fn shots(&self) -> Vec<Shot> {
-        self.view
-            .iter()
-            .map(|&view| Shot {
-                view: view.into(),
+        let views: Vec<Viewpoint> = match self.camera {
+            Some(look_at) => vec![Viewpoint::LookAt(look_at)],
+            None => self
+                .view
+                .iter()
+                .map(|&v| Viewpoint::Preset(v.into()))
+                .collect(),
+        };
+        views
+            .into_iter()
+            .map(|view| Shot {
+                view,
                 orthographic: self.orthographic,
+                ortho_width_mm: self.ortho_width,
                 width: self.width,
                 height: self.height,
             })
@@ -368,4 +387,42 @@ pub fn auto_exposure_stops(image: &LinearImage) -> f32 {
     let k = ((brightest.len() - 1) as f64 * 0.99).round() as usize;
     let (_, p99, _) = brightest.select_nth_unstable_by(k, f32::total_cmp);
     -p99.log2()
+}
+
+/// `--camera`: `EYE:TARGET[:FOV]`, or the path of a TOML camera file.
+pub fn parse_camera(value: &str) -> Result<LookAt, String> {
+    let path = Path::new(value);
+    if !path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("toml"))
+    {
+        return value.parse();
+    }
+    #[derive(serde::Deserialize)]
+    #[serde(deny_unknown_fields)]
+    struct CameraFile {
+        eye: [f64; 3],
+        target: [f64; 3],
+        fov_deg: Option<f64>,
+    }
+    let bytes = weavelight::io::read_bounded(path, 64 << 10, "camera file")
+        .map_err(|e| format!("{value}: {e}"))?;
+    let text = String::from_utf8(bytes).map_err(|e| format!("{value}: {e}"))?;
+    let file: CameraFile = toml::from_str(&text).map_err(|e| format!("{value}: {e}"))?;
+    let [e, t] = [file.eye, file.target].map(|p| p.map(|x| x.to_string()).join(","));
+    let fov = file
+        .fov_deg
+        .unwrap_or(weavelight::render::camera::DEFAULT_FOV_DEG);
+    format!("{e}:{t}:{fov}")
+        .parse()
+        .map_err(|e| format!("{value}: {e}"))
+}
+
+/// A length in mm that is a finite number > 0.
+pub fn parse_positive_mm(value: &str) -> Result<f64, String> {
+    match value.parse::<f64>() {
+        Ok(x) if x.is_finite() && x > 0.0 => Ok(x),
+        Ok(x) => Err(format!("{x} mm: must be a finite length > 0")),
+        Err(e) => Err(e.to_string()),
+    }
 }

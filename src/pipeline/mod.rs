@@ -13,7 +13,7 @@ use crate::bake::store::Bake;
 use crate::geometry::GeometryOptions;
 use crate::light::sun::LocalTime;
 use crate::light::sun::SunError;
-use crate::render::camera::{Camera, CameraError, View};
+use crate::render::camera::{Camera, CameraError, Viewpoint};
 use crate::render::direct::DirectError;
 use crate::render::image::{ImageError, LinearImage, StandardAttributes};
 use crate::render::reference::ReferenceError;
@@ -22,12 +22,14 @@ use std::path::PathBuf;
 use thiserror::Error;
 
 /// One image's viewpoint and size.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Shot {
     /// Where the camera looks from.
-    pub view: View,
+    pub view: Viewpoint,
     /// Parallel projection instead of the pinhole.
     pub orthographic: bool,
+    /// Width the orthographic image spans, mm (default: the viewpoint's own framing).
+    pub ortho_width_mm: Option<f64>,
     /// Image width, pixels.
     pub width: usize,
     /// Image height, pixels.
@@ -35,12 +37,12 @@ pub struct Shot {
 }
 
 impl Shot {
-    /// The camera of this shot, framed on `scene`'s bounds.
+    /// The camera of this shot (a preset framed on `scene`'s bounds, or placed by hand).
     pub fn camera(&self, scene: &Scene) -> Result<Camera, CameraError> {
-        Camera::framing(
-            self.view,
+        self.view.camera(
             scene.bounds(),
             self.orthographic,
+            self.ortho_width_mm,
             self.width,
             self.height,
         )
@@ -100,7 +102,7 @@ pub struct ImageMetadata {
     /// The local time the image is labelled with.
     pub time: LocalTime,
     /// The viewpoint.
-    pub view: View,
+    pub view: Viewpoint,
     /// What light is computed, in words (`L1 + L2 + L3 (bake)`, …).
     pub light: &'static str,
     /// The ray backend's name.

@@ -99,6 +99,134 @@ impl View {
     }
 }
 
+/// A camera placed by hand (`--camera EYE:TARGET[:FOV]`): eye and target in mm, the vertical
+/// field of view of its pinhole in degrees. Up in the image is +z (north, +y, when looking
+/// straight down or up).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LookAt {
+    /// Where the eye is, mm.
+    pub eye: DVec3,
+    /// The point it looks at, mm (the image's centre).
+    pub target: DVec3,
+    /// Vertical field of view, degrees.
+    pub fov_deg: f64,
+}
+
+impl std::str::FromStr for LookAt {
+    type Err = String;
+
+    /// `EX,EY,EZ:TX,TY,TZ[:FOV]`, mm and degrees (default [`DEFAULT_FOV_DEG`]).
+    fn from_str(spec: &str) -> Result<Self, String> {
+        let point = |text: &str, what: &str| -> Result<DVec3, String> {
+            let v: Vec<f64> = text
+                .split(',')
+                .map(|x| x.trim().parse::<f64>())
+                .collect::<Result<_, _>>()
+                .map_err(|e| format!("{what} `{text}`: {e}"))?;
+            match v[..] {
+                [x, y, z] if v.iter().all(|c| c.is_finite()) => Ok(DVec3::new(x, y, z)),
+                _ => Err(format!(
+                    "{what} `{text}` must be three finite numbers x,y,z (mm)"
+                )),
+            }
+        };
+        let parts: Vec<&str> = spec.split(':').collect();
+        let (eye, target, fov) = match parts[..] {
+            [e, t] => (e, t, None),
+            [e, t, f] => (e, t, Some(f)),
+            _ => {
+                return Err(format!(
+                    "`{spec}`: expected EYE_X,EYE_Y,EYE_Z:TARGET_X,TARGET_Y,TARGET_Z[:FOV_DEG]"
+                ));
+            }
+        };
+        let fov_deg = match fov {
+            None => DEFAULT_FOV_DEG,
+            Some(f) => f
+                .trim()
+                .parse()
+                .map_err(|e| format!("field of view `{f}`: {e}"))?,
+        };
+        Ok(Self {
+            eye: point(eye, "eye")?,
+            target: point(target, "target")?,
+            fov_deg,
+        })
+    }
+}
+
+/// Where an image is seen from: one of the paper's [`View`]s, framed on the scene, or a camera
+/// placed by hand.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Viewpoint {
+    /// A preset framed on the scene's bounds ([`Camera::framing`]).
+    Preset(View),
+    /// A camera placed by hand.
+    LookAt(LookAt),
+}
+
+impl Viewpoint {
+    /// Short stable name, used in file names: the preset's, or `camera`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Viewpoint::Preset(view) => view.name(),
+            Viewpoint::LookAt(_) => "camera",
+        }
+    }
+
+    /// The camera for an image of `width × height` of a scene within `bounds`: perspective, or
+    /// parallel with `orthographic`. An orthographic image spans `ortho_width_mm` across when
+    /// given; otherwise a preset covers the bounds and a hand-placed camera spans what its
+    /// pinhole would show at the target.
+    pub fn camera(
+        &self,
+        bounds: (DVec3, DVec3),
+        orthographic: bool,
+        ortho_width_mm: Option<f64>,
+        width: usize,
+        height: usize,
+    ) -> Result<Camera, CameraError> {
+        let aspect = width as f64 / height.max(1) as f64;
+        let ortho_height = ortho_width_mm.map(|w| w / aspect);
+        match *self {
+            Viewpoint::Preset(view) => {
+                let mut camera = Camera::framing(view, bounds, orthographic, width, height)?;
+                if let (true, Some(height_mm)) = (orthographic, ortho_height) {
+                    camera = Camera::look_at(
+                        camera.eye,
+                        camera.eye + camera.forward,
+                        camera.up,
+                        Projection::Orthographic { height_mm },
+                        width,
+                        height,
+                    )?;
+                }
+                Ok(camera)
+            }
+            Viewpoint::LookAt(LookAt {
+                eye,
+                target,
+                fov_deg,
+            }) => {
+                let view = target - eye;
+                let vertical = view.normalize_or_zero().z.abs() > 1.0 - 1e-9;
+                let up = if vertical { DVec3::Y } else { DVec3::Z };
+                let projection = if orthographic {
+                    let at_target = 2.0 * view.length() * (fov_deg.to_radians() / 2.0).tan();
+                    Projection::Orthographic {
+                        height_mm: ortho_height.unwrap_or(at_target),
+                    }
+                } else {
+                    Projection::Perspective {
+                        vertical_fov_deg: fov_deg,
+                    }
+                };
+                Camera::look_at(eye, target, up, projection, width, height)
+            }
+        }
+    }
+}
+
 /// Vertical field of view of the default pinhole, degrees: a moderate telephoto, so that
 /// perspective foreshortening across the sample stays small, as in a photograph of cloth.
 pub const DEFAULT_FOV_DEG: f64 = 30.0;
@@ -496,5 +624,47 @@ mod tests {
             let centre = row(eye + 2.0 * camera.forward(), &camera.world_to_camera());
             assert!((centre[0].abs() + centre[1].abs()) < 1e-9 && (centre[2] - 2.0).abs() < 1e-9);
         }
+    }
+
+    #[test]
+    fn a_hand_placed_camera_parses_and_looks_where_it_is_told() {
+        let spec: LookAt = "0,-10,5:0,0,0:20".parse().unwrap();
+        assert_eq!(spec.eye, DVec3::new(0.0, -10.0, 5.0));
+        assert_eq!(spec.fov_deg, 20.0);
+        let default_fov: LookAt = "1,2,3:0,0,0".parse().unwrap();
+        assert_eq!(default_fov.fov_deg, DEFAULT_FOV_DEG);
+        for bad in [
+            "1,2:0,0,0",
+            "1,2,3",
+            "1,2,3:0,0,nan",
+            "a,b,c:0,0,0",
+            "1,2,3:0,0,0:x:y",
+        ] {
+            assert!(bad.parse::<LookAt>().is_err(), "{bad}");
+        }
+        let bounds = (DVec3::splat(-1.0), DVec3::splat(1.0));
+        let camera = Viewpoint::LookAt(spec)
+            .camera(bounds, false, None, 64, 32)
+            .unwrap();
+        let centre = camera.ray(31, 15, [1.0, 1.0]);
+        let to_target = (spec.target - spec.eye).normalize();
+        assert!((centre.dir().as_dvec3().normalize() - to_target).length() < 1e-6);
+        // Straight down: north up in the image; orthographic: the given width.
+        let down: LookAt = "0,0,10:0,0,0".parse().unwrap();
+        let ortho = Viewpoint::LookAt(down)
+            .camera(bounds, true, Some(8.0), 64, 32)
+            .unwrap();
+        assert_eq!(ortho.up(), DVec3::Y);
+        assert_eq!(
+            ortho.projection(),
+            Projection::Orthographic { height_mm: 4.0 }
+        );
+        // The same eye and target twice is refused, as for any camera.
+        let nowhere: LookAt = "1,1,1:1,1,1".parse().unwrap();
+        assert!(
+            Viewpoint::LookAt(nowhere)
+                .camera(bounds, false, None, 8, 8)
+                .is_err()
+        );
     }
 }
