@@ -715,3 +715,102 @@ fn a_hand_placed_camera_renders_from_where_it_is_told() {
         assert!(!run.status.success(), "{bad:?}");
     }
 }
+
+/// A day in one command: `--from`, `--to`, `--every` give numbered frames (in time order, the
+/// time in each one's metadata) and a contact sheet; a bake of those times serves the same
+/// frames; sunrise and sunset are words.
+#[test]
+fn a_day_renders_as_numbered_frames_and_a_contact_sheet() {
+    let dir = tempfile::tempdir().unwrap();
+    let day = ["--from", "08:00", "--to", "16:00", "--every", "240"];
+    let small = ["--width", "40", "--height", "30"];
+    let out = dir.path().join("day");
+    let run = common::run(
+        ["--quiet", "render", PAPER, "--direct-only"]
+            .iter()
+            .chain(&day)
+            .chain(&small)
+            .map(std::ffi::OsStr::new)
+            .chain([std::ffi::OsStr::new("--out"), out.as_os_str()]),
+    );
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    for (k, time) in ["08:00:00", "12:00:00", "16:00:00"].into_iter().enumerate() {
+        let frame = read_exr(&out.join(format!("paper-oblique-{:04}.exr", k + 1))).unwrap();
+        assert_eq!(frame.metadata("weavelight/time"), Some(time));
+    }
+    assert!(!out.join("paper-oblique-0004.exr").exists());
+    let sheet = image::open(out.join("paper-oblique-day.png")).unwrap();
+    assert_eq!((sheet.width(), sheet.height()), (3 * 40, 30));
+
+    // One bake serves the day: the same frames from a bake of those times.
+    let bake = dir.path().join("day.bake");
+    let coarse = ["--uv-spacing", "0.1", "--photons", "64", "--l3-rays", "0"];
+    let baked = common::run(
+        ["--quiet", "bake", PAPER, "--times", "08:00,12:00,16:00"]
+            .iter()
+            .chain(&coarse)
+            .map(std::ffi::OsStr::new)
+            .chain([std::ffi::OsStr::new("--out"), bake.as_os_str()]),
+    );
+    assert!(
+        baked.status.success(),
+        "{}",
+        String::from_utf8_lossy(&baked.stderr)
+    );
+    let from_bake = dir.path().join("from-bake");
+    let run = common::run(
+        ["--quiet", "render"]
+            .iter()
+            .map(std::ffi::OsStr::new)
+            .chain([bake.as_os_str()])
+            .chain(day.iter().chain(&small).map(std::ffi::OsStr::new))
+            .chain([std::ffi::OsStr::new("--out"), from_bake.as_os_str()]),
+    );
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    assert!(from_bake.join("paper-oblique-0003.exr").exists());
+    assert!(from_bake.join("paper-oblique-day.png").exists());
+
+    // Sunrise to sunset at midsummer in Moscow, every 3 hours: the first frame is at dawn.
+    let words = dir.path().join("words");
+    let run = common::run(
+        [
+            "--quiet",
+            "render",
+            PAPER,
+            "--direct-only",
+            "--from",
+            "sunrise",
+            "--to",
+            "sunset",
+            "--every",
+            "180",
+        ]
+        .iter()
+        .chain(&small)
+        .map(std::ffi::OsStr::new)
+        .chain([std::ffi::OsStr::new("--out"), words.as_os_str()]),
+    );
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let first = read_exr(&words.join("paper-oblique-0001.exr")).unwrap();
+    let elevation: f64 = first
+        .metadata("weavelight/sun_elevation_deg")
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(
+        (0.0..2.0).contains(&elevation),
+        "sunrise frame at {elevation}°"
+    );
+}

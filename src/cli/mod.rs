@@ -4,6 +4,7 @@ pub mod bake;
 pub mod bake_bssrdf;
 pub mod chart;
 pub mod check;
+pub mod day;
 pub mod export;
 pub mod render;
 pub mod render_common;

@@ -9,16 +9,18 @@
 //! (`super::render_reference`). The rendering is [`weavelight::pipeline::baked`]; flags are
 //! in `super::render_common`.
 
-use super::GlobalArgs;
 use super::render_common::{self, ImageReport, Method, RenderArgs};
+use super::{GlobalArgs, day};
 use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use weavelight::bake::{self, BakeParams, store};
+use weavelight::light::sun::SunParams;
 use weavelight::pipeline::Provenance;
 use weavelight::pipeline::baked::{self, Lighting};
+use weavelight::render::image::LinearImage;
 use weavelight::render::integrator::RenderSettings;
 use weavelight::scene::Scene;
 use weavelight::timing::seconds_since;
@@ -96,8 +98,15 @@ fn load_bake(args: &RenderArgs) -> anyhow::Result<Light> {
     store::check_weave(&bake, &args.input, &weave_path)
         .with_context(|| format!("refusing {}", args.input.display()))?;
     let load_s = seconds_since(t);
+    // A day's sequence from a bake: its times at the bake's own date and place.
+    let first = bake.times.first().map(|t| t.sun.params);
+    let day = match first {
+        Some(params) => args.day.times(|time| SunParams { time, ..params })?,
+        None => None,
+    };
+    let wanted = day.or_else(|| wanted_times(args));
     Ok(Light {
-        lighting: Lighting::baked(bake, wanted_times(args).as_deref())?,
+        lighting: Lighting::baked(bake, wanted.as_deref())?,
         weave_path,
         load_s,
         bake_s: 0.0,
@@ -226,8 +235,11 @@ fn render_frames(
     };
     let weave_name = RenderArgs::weave_name(&light.weave_path);
     let mut images = Vec::new();
-    for frame in &frames {
-        for shot in args.shots() {
+    let shots = args.shots();
+    // Per shot, the day's thumbnails for its contact sheet (a day's sequence only).
+    let mut thumbs: Vec<Vec<LinearImage>> = vec![Vec::new(); shots.len()];
+    for (index, frame) in frames.iter().enumerate() {
+        for (s, shot) in shots.iter().enumerate() {
             let progress = render_common::row_progress(
                 hidden,
                 args.height,
@@ -238,14 +250,19 @@ fn render_frames(
                 scene,
                 &light.lighting,
                 frame,
-                &shot,
+                shot,
                 &settings,
                 &provenance,
                 &|| progress.inc(1),
             )?;
             progress.finish_and_clear();
             let t = Instant::now();
-            let stem = render_common::image_stem(&weave_name, &rendered.metadata, "");
+            let stem = if args.day.is_set() {
+                thumbs[s].push(day::thumbnail(&rendered.image)?);
+                day::frame_stem(&weave_name, shot.view.name(), index)
+            } else {
+                render_common::image_stem(&weave_name, &rendered.metadata, "")
+            };
             let image = render_common::write_image(
                 &rendered.image,
                 &rendered.metadata,
@@ -265,6 +282,26 @@ fn render_frames(
                 );
             }
             images.push(image);
+        }
+    }
+    if args.day.is_set() {
+        // One exposure for the sheet: the brightest frame's (the least stops).
+        let stops = images
+            .iter()
+            .map(|i| i.exposure_stops)
+            .fold(f32::INFINITY, f32::min);
+        for (shot, thumbs) in shots.iter().zip(&thumbs) {
+            let sheet = args
+                .out
+                .join(format!("{weave_name}-{}-day.png", shot.view.name()));
+            day::write_contact_sheet(&sheet, thumbs, stops)?;
+            if !hidden {
+                println!(
+                    "{}  contact sheet of {} frames",
+                    sheet.display(),
+                    thumbs.len()
+                );
+            }
         }
     }
     Ok(images)

@@ -40,6 +40,8 @@ pub struct RenderArgs {
     #[arg(long, value_delimiter = ',', value_name = "HH:MM,…")]
     pub times: Option<Vec<LocalTime>>,
     #[command(flatten)]
+    pub day: super::day::DayArgs,
+    #[command(flatten)]
     pub place: super::PlaceArgs,
     /// Viewpoints, comma-separated: `top` (straight down) and/or `oblique` (45° from the south).
     #[arg(long, value_enum, value_delimiter = ',', default_value = "oblique")]
@@ -189,9 +191,11 @@ impl RenderArgs {
 
     /// The sun positions a WEAVE is rendered under, refused below the horizon before any work.
     pub fn weave_suns(&self) -> anyhow::Result<Vec<SunPosition>> {
-        let times = self
-            .times
-            .clone()
+        let day = self
+            .day
+            .times(|time| self.place.sun_params(self.date, time))?;
+        let times = day
+            .or_else(|| self.times.clone())
             .unwrap_or_else(|| vec![self.time.unwrap_or(NOON)]);
         let suns: Vec<SunParams> = times
             .iter()

@@ -90,6 +90,23 @@ pub enum SunError {
     },
 }
 
+/// The first and the last whole minute of the day at which the sun stands above the horizon
+/// and can light the scene ([`Sun::lighting`]), with `params_at` giving the sun's parameters
+/// at each local time (so a time zone's offset may change within the day); `None` on a day
+/// with no such minute (polar night). The minutes are scanned one by one: 1440 positions,
+/// a few milliseconds, and no assumption that the day has one sunrise and one sunset.
+pub fn daylight(params_at: impl Fn(LocalTime) -> SunParams) -> Option<(LocalTime, LocalTime)> {
+    let lit: Vec<LocalTime> = (0..24 * 60)
+        .map(|m| LocalTime {
+            hour: m / 60,
+            minute: m % 60,
+            second: 0.0,
+        })
+        .filter(|&t| Sun::lighting(&params_at(t)).is_ok())
+        .collect();
+    Some((*lit.first()?, *lit.last()?))
+}
+
 /// A date of the (proleptic) Gregorian calendar.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 pub struct CivilDate {
