@@ -30,7 +30,7 @@ fn geometry(c: &mut Criterion) {
         let mut buf = Vec::with_capacity(16 << 20);
         b.iter(|| {
             buf.clear();
-            write_ply(&mut buf, &meshes, true, "bench").unwrap();
+            write_ply(&mut buf, &meshes, true, "bench", None).unwrap();
             buf.len()
         })
     });

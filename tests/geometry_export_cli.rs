@@ -17,6 +17,8 @@ struct Parsed {
     normals: Vec<[f32; 3]>,
     uv: Vec<[f32; 2]>,
     yarn: Vec<u32>,
+    /// sRGB colour per vertex (PLY), or the material named per object (OBJ's `usemtl`).
+    colour: Vec<[u8; 3]>,
     triangles: Vec<[u32; 3]>,
 }
 
@@ -92,7 +94,12 @@ fn parse_ply(bytes: &[u8]) -> Parsed {
         }
     }
     let names: Vec<&str> = vertex_props.iter().map(|(_, n)| n.as_str()).collect();
-    assert_eq!(names, ["x", "y", "z", "nx", "ny", "nz", "s", "t", "yarn"]);
+    assert_eq!(
+        names,
+        [
+            "x", "y", "z", "nx", "ny", "nz", "s", "t", "yarn", "red", "green", "blue"
+        ]
+    );
     let mut m = Parsed::default();
     let body = &bytes[header_end..];
     if format == "format binary_little_endian 1.0" {
@@ -110,6 +117,8 @@ fn parse_ply(bytes: &[u8]) -> Parsed {
             m.yarn
                 .push(u32::from_le_bytes(body[at..at + 4].try_into().unwrap()));
             at += 4;
+            m.colour.push(body[at..at + 3].try_into().unwrap());
+            at += 3;
         }
         for _ in 0..nf {
             assert_eq!(body[at], 3);
@@ -132,6 +141,8 @@ fn parse_ply(bytes: &[u8]) -> Parsed {
             m.normals.push([f[3], f[4], f[5]]);
             m.uv.push([f[6], f[7]]);
             m.yarn.push(w[8].parse().unwrap());
+            m.colour
+                .push(std::array::from_fn(|c| w[9 + c].parse().unwrap()));
         }
         for _ in 0..nf {
             let w: Vec<u32> = lines
@@ -148,9 +159,11 @@ fn parse_ply(bytes: &[u8]) -> Parsed {
     m
 }
 
-fn parse_obj(text: &str) -> (Parsed, Vec<String>) {
+/// The OBJ's mesh, its objects' names, its `mtllib` and each object's `usemtl`.
+fn parse_obj(text: &str) -> (Parsed, Vec<String>, Option<String>, Vec<String>) {
     let mut m = Parsed::default();
     let mut objects = Vec::new();
+    let (mut mtllib, mut usemtl) = (None, Vec::new());
     let floats = |w: &[&str]| -> Vec<f32> { w.iter().map(|x| x.parse().unwrap()).collect() };
     for line in text.lines() {
         let w: Vec<&str> = line.split_whitespace().collect();
@@ -180,11 +193,13 @@ fn parse_obj(text: &str) -> (Parsed, Vec<String>) {
                     .collect();
                 m.triangles.push([idx[0], idx[1], idx[2]]);
             }
+            Some("mtllib") => mtllib = Some(w[1].to_owned()),
+            Some("usemtl") => usemtl.push(w[1].to_owned()),
             Some("#") | None => {}
             Some(other) => panic!("unexpected OBJ statement {other}"),
         }
     }
-    (m, objects)
+    (m, objects, mtllib, usemtl)
 }
 
 fn json_report(out: &std::process::Output) -> serde_json::Value {
@@ -233,6 +248,15 @@ fn exports_binary_and_ascii_ply_that_read_back_watertight() {
             std::fs::metadata(&path).unwrap().len()
         );
         m.check(40);
+        // Each yarn in one colour, its material's: the patch's two.
+        let mut colours: Vec<[u8; 3]> = m.colour.clone();
+        colours.sort();
+        colours.dedup();
+        assert_eq!(colours.len(), 2, "{colours:?}");
+        for (k, c) in m.colour.iter().enumerate() {
+            let first = m.yarn.iter().position(|&y| y == m.yarn[k]).unwrap();
+            assert_eq!(*c, m.colour[first]);
+        }
         match &parsed_binary {
             None => parsed_binary = Some(m),
             // ASCII floats are written shortest-round-trip: the two files hold the same mesh.
@@ -261,9 +285,19 @@ fn exports_obj_with_one_object_per_yarn() {
         path.to_str().unwrap(),
         "--json",
     ]));
-    let (m, objects) = parse_obj(&std::fs::read_to_string(&path).unwrap());
+    let (m, objects, mtllib, usemtl) = parse_obj(&std::fs::read_to_string(&path).unwrap());
     assert_eq!((m.positions.len(), m.triangles.len()), counts(&report));
     assert_eq!(objects.len(), 40);
+    // Its materials in the .mtl beside it, one `usemtl` per yarn naming one of them.
+    assert_eq!(mtllib.as_deref(), Some("patch.mtl"));
+    let mtl = std::fs::read_to_string(dir.path().join("patch.mtl")).unwrap();
+    assert_eq!(usemtl.len(), 40);
+    for name in &usemtl {
+        assert!(
+            mtl.contains(&format!("newmtl {name}\nKd ")),
+            "{name}: {mtl}"
+        );
+    }
     assert_eq!(objects[0], "warp_0");
     assert_eq!(objects[39], "weft_19");
     m.check(40);
@@ -304,7 +338,7 @@ fn bad_input_is_refused_clearly() {
         ),
         (
             &["export", "builtin:patch", "--out", "x.stl"],
-            "pass --format ply, obj or mitsuba",
+            "pass --format ply, obj, gltf or mitsuba",
         ),
         (
             &["export", "builtin:patch", "--out", "x.obj", "--ascii"],
@@ -339,5 +373,67 @@ fn bad_input_is_refused_clearly() {
     assert!(
         !out.status.success() && stderr.contains("/nonexistent-dir/x.ply"),
         "{stderr}"
+    );
+}
+
+/// The `.glb` as a real glTF reader (the `gltf` crate, which validates the document) loads it:
+/// one mesh and node per yarn with normals and uv, a material per yarn material whose base
+/// colour is its albedo, and metres with +y up (the patch is about 20 mm across and thin).
+#[test]
+fn exports_gltf_that_a_gltf_reader_loads_with_materials_in_metres() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("patch.glb");
+    let report = json_report(&weavelight(&[
+        "export",
+        "builtin:patch",
+        "--out",
+        path.to_str().unwrap(),
+        "--json",
+    ]));
+    assert_eq!(report["format"], "glb");
+    let bytes = std::fs::read(&path).unwrap();
+    let glb = gltf::Gltf::from_slice(&bytes).expect("a valid glTF binary");
+    let blob = glb.blob.as_deref().expect("a BIN chunk");
+    assert_eq!(glb.meshes().count(), 40);
+    assert_eq!(glb.nodes().count(), 40);
+    assert_eq!(glb.nodes().next().unwrap().name(), Some("warp_0"));
+    let materials: Vec<_> = glb.materials().collect();
+    assert_eq!(materials.len(), 2);
+    let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
+    let (mut vertices, mut triangles) = (0, 0);
+    for mesh in glb.meshes() {
+        for primitive in mesh.primitives() {
+            let reader = primitive.reader(|_| Some(blob));
+            let positions: Vec<[f32; 3]> = reader.read_positions().unwrap().collect();
+            for p in &positions {
+                for c in 0..3 {
+                    lo[c] = lo[c].min(p[c]);
+                    hi[c] = hi[c].max(p[c]);
+                }
+            }
+            let normals = reader.read_normals().unwrap().count();
+            let uv = reader.read_tex_coords(0).unwrap().into_f32().count();
+            assert!(normals == positions.len() && uv == positions.len());
+            vertices += positions.len();
+            triangles += reader.read_indices().unwrap().into_u32().count() / 3;
+            assert!(primitive.material().index().is_some());
+        }
+    }
+    assert_eq!((vertices, triangles), counts(&report));
+    let extent: Vec<f32> = (0..3).map(|c| hi[c] - lo[c]).collect();
+    // Metres: the 20 mm patch is 0.02 m across in x and in glTF's z; thin along +y (up).
+    assert!(
+        (0.015..0.03).contains(&extent[0]) && (0.015..0.03).contains(&extent[2]),
+        "{extent:?}"
+    );
+    assert!(extent[1] < 0.002, "{extent:?}");
+    // Base colours are the albedos: the patch's red and green yarns.
+    let colours: Vec<[f32; 4]> = materials
+        .iter()
+        .map(|m| m.pbr_metallic_roughness().base_color_factor())
+        .collect();
+    assert!(
+        colours.iter().any(|c| c[0] > c[1]) && colours.iter().any(|c| c[1] > c[0]),
+        "{colours:?}"
     );
 }

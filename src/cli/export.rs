@@ -77,10 +77,12 @@ pub struct ExportArgs {
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum FormatArg {
-    /// Stanford PLY: positions, normals, uv (`s t`) and yarn number per vertex.
+    /// Stanford PLY: positions, normals, uv (`s t`), yarn number and colour per vertex (mm).
     Ply,
-    /// Wavefront OBJ: v/vt/vn, one object per yarn.
+    /// Wavefront OBJ: v/vt/vn, one object per yarn, materials in a .mtl beside it (mm).
     Obj,
+    /// Binary glTF 2.0 (.glb): one mesh per yarn, its colour as a material; metres, +y up.
+    Gltf,
     /// Mitsuba 3 scene directory: scene.xml (media, sun, camera, volpath) and meshes/*.ply.
     Mitsuba,
 }
@@ -124,18 +126,19 @@ pub fn run(args: ExportArgs, global: &GlobalArgs) -> anyhow::Result<()> {
     let format = match (args.format, extension_format(&args.out)) {
         (Some(f), _) | (None, Some(f)) => f,
         (None, None) => anyhow::bail!(
-            "cannot tell the format from {}: pass --format ply, obj or mitsuba",
+            "cannot tell the format from {}: pass --format ply, obj, gltf or mitsuba",
             args.out.display()
         ),
     };
     anyhow::ensure!(
-        !(args.ascii && format == FormatArg::Obj),
-        "--ascii applies to PLY only (OBJ is always text)"
+        !(args.ascii && matches!(format, FormatArg::Obj | FormatArg::Gltf)),
+        "--ascii applies to PLY only (OBJ is always text, glTF binary)"
     );
     let mesh_format = match format {
         FormatArg::Ply if args.ascii => MeshFormat::PlyAscii,
         FormatArg::Ply => MeshFormat::PlyBinary,
         FormatArg::Obj => MeshFormat::Obj,
+        FormatArg::Gltf => MeshFormat::Glb,
         FormatArg::Mitsuba => {
             anyhow::ensure!(
                 !args.ascii,
@@ -145,13 +148,23 @@ pub fn run(args: ExportArgs, global: &GlobalArgs) -> anyhow::Result<()> {
         }
     };
     let (fabric, geometry, interpenetrations, warnings) = build(&args, global)?;
+    let units = match mesh_format {
+        MeshFormat::Glb => "lengths in m (+y up), v = arc length in mm",
+        _ => "lengths in mm, v = arc length in mm",
+    };
     let comment = format!(
-        "weavelight {} export of {} ({}), lengths in mm, v = arc length in mm",
+        "weavelight {} export of {} ({}), {units}",
         env!("CARGO_PKG_VERSION"),
         args.file,
         fabric.name
     );
-    let summary = export::export(&geometry, &args.out, mesh_format, &comment)?;
+    let summary = export::export(
+        &geometry,
+        &fabric.materials,
+        &args.out,
+        mesh_format,
+        &comment,
+    )?;
     if args.json {
         let report = Report {
             file: &args.file,
@@ -187,6 +200,7 @@ fn extension_format(path: &Path) -> Option<FormatArg> {
     match path.extension()?.to_str()?.to_ascii_lowercase().as_str() {
         "ply" => Some(FormatArg::Ply),
         "obj" => Some(FormatArg::Obj),
+        "glb" => Some(FormatArg::Gltf),
         _ => None,
     }
 }

@@ -16,6 +16,7 @@
 
 pub mod export;
 pub mod frame;
+pub mod gltf;
 pub mod interpenetration;
 pub mod patch;
 pub mod spline;

@@ -106,7 +106,7 @@ pub fn write_scene(
         let relative = PathBuf::from("meshes").join(format!("{}.ply", m.name));
         let path = dir.join(&relative);
         crate::io::write_atomically(&path, |out| {
-            export::write_ply(out, std::slice::from_ref(m), true, comment)
+            export::write_ply(out, std::slice::from_ref(m), true, comment, None)
         })
         .map_err(io_err(&path))?;
         files.push(relative);
