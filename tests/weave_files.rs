@@ -363,3 +363,67 @@ fn lengths_beyond_the_limits_are_refused() {
         "{message}"
     );
 }
+
+/// `[wif_optics]` per palette colour and per thread range: the warp (colour 1) and weft
+/// (colour 2) of the sample draft get their own τ, and warp threads 1–2 their own index; an
+/// unknown colour or a bad range is refused naming the field.
+#[test]
+fn wif_optics_per_colour_and_thread_range() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::copy(shipped("wif-sample.wif"), dir.path().join("d.wif")).unwrap();
+    let write = |extra: &str| {
+        let path = dir.path().join("f.toml");
+        let source = format!("wif = \"d.wif\"\n[wif_optics]\ntau_per_mm = 4.0\n{extra}");
+        std::fs::write(&path, source).unwrap();
+        path
+    };
+    let path = write(
+        "[wif_optics.colour.2]\ntau_per_mm = 9.0\n\
+         [[wif_optics.threads]]\nset = \"warp\"\nfrom = 1\nto = 2\noptics = { ior = 1.5 }\n",
+    );
+    let fabric = weave::load(&path).unwrap();
+    let of = |set: YarnSet, k: usize| {
+        let yarn = fabric.yarns.iter().filter(|y| y.set == set).nth(k).unwrap();
+        &fabric.materials[yarn.material]
+    };
+    // Warp 1–2: the range's index over the base τ; warp 3–4: the base; weft: colour 2's τ.
+    assert_eq!(
+        (of(YarnSet::Warp, 0).tau_per_mm, of(YarnSet::Warp, 0).ior),
+        (4.0, Some(1.5))
+    );
+    assert_eq!(
+        (of(YarnSet::Warp, 3).tau_per_mm, of(YarnSet::Warp, 3).ior),
+        (4.0, None)
+    );
+    assert_eq!(
+        (of(YarnSet::Weft, 0).tau_per_mm, of(YarnSet::Weft, 0).ior),
+        (9.0, None)
+    );
+    assert_eq!(fabric.materials.len(), 3);
+
+    for (extra, field) in [
+        (
+            "[wif_optics.colour.7]\ntau_per_mm = 2.0\n",
+            "wif_optics.colour.7",
+        ),
+        (
+            "[wif_optics.colour.x]\ntau_per_mm = 2.0\n",
+            "wif_optics.colour.x",
+        ),
+        (
+            "[[wif_optics.threads]]\nset = \"warp\"\nfrom = 3\nto = 1\noptics = {}\n",
+            "wif_optics.threads[0].from",
+        ),
+        (
+            "[[wif_optics.threads]]\nset = \"wrap\"\nfrom = 1\nto = 1\noptics = {}\n",
+            "wif_optics.threads[0].set",
+        ),
+        (
+            "[wif_optics.colour.1]\nks = 2.0\n",
+            "wif_optics.colour.1.ks",
+        ),
+    ] {
+        let err = weave::load(&write(extra)).unwrap_err().to_string();
+        assert!(err.contains(field), "{field}: {err}");
+    }
+}

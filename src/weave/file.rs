@@ -91,6 +91,21 @@ struct OpticsSpec {
     phong_exponent: Option<Spanned<f64>>,
     hg_g: Option<Spanned<f64>>,
     ior: Option<Spanned<f64>>,
+    /// `[wif_optics.colour.K]`: what differs for the draft's palette colour K.
+    #[serde(default)]
+    colour: BTreeMap<String, Spanned<OpticsSpec>>,
+    /// `[[wif_optics.threads]]`: what differs for a range of warp or weft threads.
+    #[serde(default)]
+    threads: Vec<Spanned<ThreadOpticsSpec>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ThreadOpticsSpec {
+    set: Spanned<String>,
+    from: Spanned<i64>,
+    to: Spanned<i64>,
+    optics: Spanned<OpticsSpec>,
 }
 
 /// Checks values against the source, turning spans into lines.
@@ -100,6 +115,60 @@ struct Validator<'a> {
 }
 
 impl Validator<'_> {
+    /// `defaults` with the values `o` sets, each checked and named `prefix.key`; a nested
+    /// table (`colour`, `threads`) is only allowed at the top.
+    fn optics(
+        &self,
+        mut optics: ColourOptics,
+        o: &OpticsSpec,
+        prefix: &str,
+    ) -> Result<ColourOptics, WeaveError> {
+        if prefix != "wif_optics"
+            && let Some(span) = o
+                .colour
+                .values()
+                .next()
+                .map(Spanned::span)
+                .or_else(|| o.threads.first().map(Spanned::span))
+        {
+            return Err(self.invalid(
+                span,
+                prefix,
+                "colour and thread tables go in [wif_optics] itself".into(),
+            ));
+        }
+        let set =
+            |dst: &mut f64, src: &Option<Spanned<f64>>, key: &str, range: Range<f64>, closed| {
+                if let Some(s) = src {
+                    *dst = self.in_range(s, &format!("{prefix}.{key}"), range, closed)?;
+                }
+                Ok::<_, WeaveError>(())
+            };
+        if let Some(tau) = &o.tau_per_mm {
+            optics.tau_per_mm = self.positive(tau, &format!("{prefix}.tau_per_mm"))?;
+        }
+        set(
+            &mut optics.kd_fraction,
+            &o.kd_fraction,
+            "kd_fraction",
+            0.0..1.0,
+            true,
+        )?;
+        set(&mut optics.ks, &o.ks, "ks", 0.0..1.0, true)?;
+        set(
+            &mut optics.phong_exponent,
+            &o.phong_exponent,
+            "phong_exponent",
+            0.0..1e6,
+            true,
+        )?;
+        set(&mut optics.hg_g, &o.hg_g, "hg_g", -1.0..1.0, false)?;
+        if let Some(n) = &o.ior {
+            optics.ior = Some(self.in_range(n, &format!("{prefix}.ior"), 1.0..4.0, true)?);
+        }
+        Ok(optics)
+    }
+
     fn line(&self, span: Range<usize>) -> usize {
         line_column(self.source, span.start).0
     }
@@ -671,46 +740,91 @@ fn wif_fabric(
             "a wif fabric takes its weave, threads and colours from the draft; set optics in [wif_optics]".into(),
         ));
     }
-    let mut optics = ColourOptics::default();
-    if let Some(o) = spec.wif_optics.as_ref().map(Spanned::get_ref) {
-        let set =
-            |dst: &mut f64, src: &Option<Spanned<f64>>, key: &str, range: Range<f64>, closed| {
-                if let Some(s) = src {
-                    *dst = v.in_range(s, &format!("wif_optics.{key}"), range, closed)?;
-                }
-                Ok::<_, WeaveError>(())
-            };
-        if let Some(tau) = &o.tau_per_mm {
-            optics.tau_per_mm = v.positive(tau, "wif_optics.tau_per_mm")?;
-        }
-        set(
-            &mut optics.kd_fraction,
-            &o.kd_fraction,
-            "kd_fraction",
-            0.0..1.0,
-            true,
-        )?;
-        set(&mut optics.ks, &o.ks, "ks", 0.0..1.0, true)?;
-        set(
-            &mut optics.phong_exponent,
-            &o.phong_exponent,
-            "phong_exponent",
-            0.0..1e6,
-            true,
-        )?;
-        set(&mut optics.hg_g, &o.hg_g, "hg_g", -1.0..1.0, false)?;
-        if let Some(n) = &o.ior {
-            optics.ior = Some(v.in_range(n, "wif_optics.ior", 1.0..4.0, true)?);
-        }
-    }
+    let optics = match spec.wif_optics.as_ref() {
+        Some(o) => wif_optics(v, o)?,
+        None => wif::WifOptics::default(),
+    };
     let full = v
         .path
         .parent()
         .unwrap_or_else(|| Path::new(""))
         .join(draft_path.get_ref());
     let draft = super::read_wif(&full)?;
+    if let Some((colour, _)) = optics
+        .per_colour
+        .iter()
+        .find(|(k, _)| !draft.colours.contains_key(k))
+    {
+        let span = spec
+            .wif_optics
+            .as_ref()
+            .expect("colours come from it")
+            .span();
+        return Err(v.invalid(
+            span,
+            &format!("wif_optics.colour.{colour}"),
+            format!("the draft's colour table has no colour {colour}"),
+        ));
+    }
     let (fabric, warnings) = wif::to_fabric(&draft, name, &optics);
     Ok(Loaded { fabric, warnings })
+}
+
+/// `[wif_optics]`: the optics of every colour, what differs per palette colour, and what
+/// differs per range of threads (which wins over its colour's).
+fn wif_optics(v: &Validator<'_>, o: &Spanned<OpticsSpec>) -> Result<wif::WifOptics, WeaveError> {
+    let base = v.optics(ColourOptics::default(), o.get_ref(), "wif_optics")?;
+    let mut per_colour = BTreeMap::new();
+    for (key, c) in &o.get_ref().colour {
+        let field = format!("wif_optics.colour.{key}");
+        let k: usize = key.parse().ok().filter(|&k| k >= 1).ok_or_else(|| {
+            v.invalid(
+                c.span(),
+                &field,
+                "a colour is its number in the draft's colour table, from 1".into(),
+            )
+        })?;
+        per_colour.insert(k, v.optics(base.clone(), c.get_ref(), &field)?);
+    }
+    let mut ranges = Vec::new();
+    for (i, r) in o.get_ref().threads.iter().enumerate() {
+        let t = r.get_ref();
+        let field = format!("wif_optics.threads[{i}]");
+        let set = match t.set.get_ref().as_str() {
+            "warp" => YarnSet::Warp,
+            "weft" => YarnSet::Weft,
+            other => {
+                return Err(v.invalid(
+                    t.set.span(),
+                    &format!("{field}.set"),
+                    format!("`{other}`: warp or weft"),
+                ));
+            }
+        };
+        let (from, to) = (*t.from.get_ref(), *t.to.get_ref());
+        if from < 1 || to < from || to as u64 > limits::MAX_THREADS_PER_SET as u64 {
+            return Err(v.invalid(
+                r.span(),
+                &format!("{field}.from"),
+                format!(
+                    "threads {from} to {to}: a range from 1 up, at most {}",
+                    limits::MAX_THREADS_PER_SET
+                ),
+            ));
+        }
+        let optics = v.optics(base.clone(), t.optics.get_ref(), &format!("{field}.optics"))?;
+        ranges.push(wif::ThreadOptics {
+            set,
+            first: from as usize,
+            last: to as usize,
+            optics,
+        });
+    }
+    Ok(wif::WifOptics {
+        base,
+        per_colour,
+        ranges,
+    })
 }
 
 #[cfg(test)]

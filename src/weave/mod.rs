@@ -210,7 +210,7 @@ pub fn load_with_warnings(path: &Path) -> Result<Loaded, WeaveError> {
                 path.file_stem()
                     .map_or_else(|| "draft".to_owned(), |s| s.to_string_lossy().into_owned())
             });
-            let (fabric, warnings) = wif::to_fabric(&draft, name, &wif::ColourOptics::default());
+            let (fabric, warnings) = wif::to_fabric(&draft, name, &wif::WifOptics::default());
             Ok(Loaded { fabric, warnings })
         }
         _ => Err(WeaveError::UnknownFormat {

@@ -21,7 +21,7 @@
 
 use super::limits::{MAX_SHAFTS, MAX_THREAD_LENGTH_MM, MAX_THREADS_PER_SET};
 use super::pattern::{self, Interlacing, ThreadSet};
-use super::{Fabric, Material};
+use super::{Fabric, Material, YarnSet};
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 use thiserror::Error;
 
@@ -67,7 +67,59 @@ pub struct Draft {
     pub warnings: Vec<String>,
 }
 
-/// Material parameters WIF does not carry, applied to every colour of a draft.
+/// The optics of a draft's threads (what WIF does not carry): one set for every colour, what
+/// differs for some palette colours, and what differs for ranges of threads (a range wins over
+/// its threads' colour; of two ranges, the later one).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct WifOptics {
+    /// Every colour's optics, unless overridden.
+    pub base: ColourOptics,
+    /// Optics by palette colour number (the draft's `[COLOR TABLE]` key).
+    pub per_colour: BTreeMap<usize, ColourOptics>,
+    /// Optics by thread range.
+    pub ranges: Vec<ThreadOptics>,
+}
+
+/// The optics of warp or weft threads `first..=last` (numbered from 1, as in the draft).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ThreadOptics {
+    /// Which set.
+    pub set: YarnSet,
+    /// First thread, from 1.
+    pub first: usize,
+    /// Last thread, included.
+    pub last: usize,
+    /// Their optics.
+    pub optics: ColourOptics,
+}
+
+impl WifOptics {
+    /// The optics of thread `index` (from 0) of `set`, of palette colour `colour`, and which
+    /// override it comes from (`None`: the colour's or the base), to tell materials apart.
+    fn of(
+        &self,
+        set: YarnSet,
+        index: usize,
+        colour: Option<usize>,
+    ) -> (&ColourOptics, Option<usize>) {
+        let n = index + 1;
+        if let Some((i, r)) = self
+            .ranges
+            .iter()
+            .enumerate()
+            .rev()
+            .find(|(_, r)| r.set == set && (r.first..=r.last).contains(&n))
+        {
+            return (&r.optics, Some(i));
+        }
+        let optics = colour
+            .and_then(|k| self.per_colour.get(&k))
+            .unwrap_or(&self.base);
+        (optics, None)
+    }
+}
+
+/// Material parameters WIF does not carry, for one colour or range of a draft.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ColourOptics {
     /// Extinction τ of every colour's medium, 1/mm.
@@ -792,16 +844,19 @@ fn material(name: String, linear_rgb: [f64; 3], optics: &ColourOptics) -> Materi
 /// The draft is taken as one tile of the cloth, so every yarn is periodic. Radii are half the
 /// thickness, scaled down together when needed so that no two yarns overlap (see the module
 /// documentation).
-pub fn to_fabric(draft: &Draft, name: String, optics: &ColourOptics) -> (Fabric, Vec<String>) {
+pub fn to_fabric(draft: &Draft, name: String, optics: &WifOptics) -> (Fabric, Vec<String>) {
     let mut warnings = draft.warnings.clone();
     let mut materials = Vec::new();
-    let mut material_of: BTreeMap<Option<usize>, usize> = BTreeMap::new();
-    let mut thread_set = |threads: &Threads| {
+    // One material per colour and per thread range that sets its own optics.
+    let mut material_of: BTreeMap<(Option<usize>, Option<usize>), usize> = BTreeMap::new();
+    let mut thread_set = |threads: &Threads, set: YarnSet| {
         let material = threads
             .colour
             .iter()
-            .map(|c| {
-                *material_of.entry(*c).or_insert_with(|| {
+            .enumerate()
+            .map(|(index, c)| {
+                let (thread_optics, range) = optics.of(set, index, *c);
+                *material_of.entry((*c, range)).or_insert_with(|| {
                     let (name, linear) = match c {
                         Some(k) => {
                             let rgb = draft.colours[k];
@@ -813,7 +868,11 @@ pub fn to_fabric(draft: &Draft, name: String, optics: &ColourOptics) -> (Fabric,
                         }
                         None => ("undyed".to_owned(), UNDYED_LINEAR_RGB),
                     };
-                    materials.push(material(name, linear, optics));
+                    let name = match range {
+                        Some(i) => format!("{name}, threads of range {i}"),
+                        None => name,
+                    };
+                    materials.push(material(name, linear, thread_optics));
                     materials.len() - 1
                 })
             })
@@ -824,8 +883,8 @@ pub fn to_fabric(draft: &Draft, name: String, optics: &ColourOptics) -> (Fabric,
             material,
         }
     };
-    let mut warp = thread_set(&draft.warp);
-    let mut weft = thread_set(&draft.weft);
+    let mut warp = thread_set(&draft.warp, YarnSet::Warp);
+    let mut weft = thread_set(&draft.weft, YarnSet::Weft);
     let mut report = pattern::check(&draft.interlacing, &warp, &weft, true, true);
     if report.fitting_scale < 1.0 - 1e-9 {
         let s = report.fitting_scale;
@@ -949,7 +1008,7 @@ mod tests {
         assert_eq!(draft.warp.spacing_mm, [36.0 * decipoint; 2]);
         assert_eq!(draft.warp.thickness_mm, [18.0 * decipoint, 9.0 * decipoint]);
         assert_eq!(draft.weft.spacing_mm, [2.54; 2]);
-        let (fabric, _) = to_fabric(&draft, "t".into(), &ColourOptics::default());
+        let (fabric, _) = to_fabric(&draft, "t".into(), &WifOptics::default());
         let names: Vec<&str> = fabric.materials.iter().map(|m| m.name.as_str()).collect();
         assert_eq!(names, ["colour 1 #ff0080", "colour 2 #000000", "undyed"]);
         let bad = text.replace("Range=0,65535", "Range=0,255");
