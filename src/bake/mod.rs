@@ -9,6 +9,8 @@
 //! [`store`] writes and reads the file, refusing one whose weave file or parameters have
 //! changed since (the [`fingerprint`]).
 
+pub mod catalogue;
+pub mod plan;
 pub mod repeat;
 pub mod store;
 
@@ -594,7 +596,11 @@ fn light_weave(
 
 /// How far the repeat classes look around each yarn, mm: [`BakeParams::repeat_reach_mm`], or
 /// [`repeat::default_reach_mm`] of the fabric's thickness and the lowest of `suns`.
-fn repeat_reach_mm(params: &BakeParams, geometry: &FabricGeometry, suns: &[SunPosition]) -> f64 {
+pub fn repeat_reach_mm(
+    params: &BakeParams,
+    geometry: &FabricGeometry,
+    suns: &[SunPosition],
+) -> f64 {
     params.repeat_reach_mm.unwrap_or_else(|| {
         let (lo, hi) = geometry.bounds();
         let lowest = suns

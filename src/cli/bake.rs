@@ -18,10 +18,11 @@ use weavelight::timing::seconds_since;
 #[derive(Args, Debug)]
 pub struct BakeArgs {
     /// Weave files (`.toml` or `.wif`); several are baked in one run.
-    #[arg(required = true, num_args = 1.., value_name = "WEAVE")]
+    #[arg(required_unless_present_any = ["plan", "merge", "catalogue"], num_args = 1.., value_name = "WEAVE")]
     pub weaves: Vec<PathBuf>,
     /// Output: the bake file (safetensors) for one weave; for several, a directory (created if
-    /// missing) receiving `<weave file stem>.bake` per weave.
+    /// missing) receiving `<weave file stem>.bake` per weave. With --plan CATALOGUE, the plan
+    /// file; with --unit, --merge or --catalogue, the output directory.
     #[arg(long, short, value_name = "FILE_OR_DIR")]
     pub out: PathBuf,
     /// Local date, YYYY-MM-DD [default: 2026-06-21].
@@ -57,6 +58,8 @@ pub struct BakeArgs {
     pub repeat: RepeatArgs,
     #[command(flatten)]
     pub cache: CacheArgs,
+    #[command(flatten)]
+    pub batch: super::bake_plan::CatalogueArgs,
     /// Print one JSON object instead of a summary.
     #[arg(long)]
     pub json: bool,
@@ -166,6 +169,10 @@ pub fn bake_params(
 }
 
 pub fn run(args: BakeArgs, global: &GlobalArgs) -> anyhow::Result<()> {
+    if args.batch.active() {
+        let cache = &args.cache.cache_dir;
+        return super::bake_plan::run(&args.batch, &args.out, cache, args.json, global);
+    }
     let suns = bake::sun_positions(&sun_params(&args.times, args.date, &args.place)?)?;
     let params = bake_params(
         args.uv_spacing,

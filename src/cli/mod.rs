@@ -2,6 +2,7 @@
 
 pub mod bake;
 pub mod bake_bssrdf;
+pub mod bake_plan;
 pub mod chart;
 pub mod check;
 pub mod export;

@@ -1,0 +1,1089 @@
+//! A catalogue's bake split into work units for a batch system (a Slurm array job, a
+//! Kubernetes Indexed Job): the plan ([`make`], a JSON file), one unit per task
+//! ([`run_unit`]), and the merge of the units into the catalogue's bake files ([`merge`]),
+//! byte for byte what [`super::catalogue`]'s single-machine bake writes.
+//!
+//! A unit is one fabric at one place on one date under a run of that day's sun positions (all
+//! of them unless [`PlanOptions::suns_per_unit`] cuts the day into several units). Everything
+//! that could make a unit's tables depend on which suns share its run is fixed by the plan:
+//! - the repeat classes' reach ([`super::repeat`]) depends on the lowest sun of the bake, so
+//!   the plan computes it from the whole file's suns and every unit bakes with it;
+//! - L3's random streams are seeded per (seed, yarn, cell), not by run order, and F is a
+//!   function of its parameters alone (cached or baked, the same numbers);
+//! - a unit's file is an ordinary bake file of its suns; the merge reads the units back (S, L2
+//!   and L3 come back exactly as they were stored), renumbers their sun positions in the
+//!   file's order and writes the file with the whole file's fingerprint and parameters, which
+//!   the tensor file writer lays out in name order.
+//!
+//! Units write atomically (`io::write_atomically`), so a killed task leaves no half-written
+//! unit; a unit whose file is there with the plan's fingerprint is done, and running it again
+//! does nothing. A unit whose weave file changed since the plan is refused. F goes through the
+//! shared cache directory (`--cache-dir`), each file created by an atomic rename, so tasks
+//! sharing a material on many nodes never read a half-written F.
+
+use super::catalogue::{Catalogue, CatalogueBake, CatalogueError};
+use super::store::{self, BakeStoreError};
+use super::{BakeError, BakeParams, SunPosition, repeat::RepeatClasses};
+use crate::geometry::{FabricGeometry, GeometryOptions};
+use crate::light::sun::SunParams;
+use crate::optics::grid::BssrdfParams;
+use crate::timing::seconds_since;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+use thiserror::Error;
+
+/// The plan file's `format`.
+pub const FORMAT: &str = "weavelight.bake-plan";
+/// The plan file's `format_version`.
+pub const FORMAT_VERSION: u32 = 1;
+/// Largest plan file read, bytes.
+pub const MAX_PLAN_BYTES: u64 = 1 << 30;
+/// Most units in one plan.
+pub const MAX_UNITS: usize = 1_000_000;
+
+/// Core-seconds of one sun position's shadow mask and L2 per baked grid cell, measured with a
+/// release build on the machine of `docs/bench/slurm.md` (embree-curve; see there): the
+/// plan's estimate of a unit's time, which sizes the batch system's request.
+pub const CORE_S_PER_CELL: f64 = 6.0e-6;
+/// Core-seconds of one L3 ray per baked grid cell and sun position (as above).
+pub const CORE_S_PER_CELL_RAY: f64 = 1.0e-6;
+/// Core-seconds a task spends before it bakes (start, weave, geometry, backend, F from the
+/// cache), as above.
+pub const CORE_S_PER_TASK: f64 = 1.0;
+/// Memory of a task besides its tables, MB.
+pub const BASE_MB: f64 = 120.0;
+/// In-memory bytes per grid cell (of every yarn) and sun position: S, L2's exit lobes, L3.
+pub const BYTES_PER_CELL_SUN: f64 = 100.0;
+
+/// How [`make`] cuts the catalogue and sizes the tasks.
+#[derive(Clone, Debug)]
+pub struct PlanOptions {
+    /// Most sun positions per unit (`None`: a whole bake file per unit).
+    pub suns_per_unit: Option<usize>,
+    /// The longest unit should take about this long on one task, minutes: the CPUs per task
+    /// are chosen for it, up to `max_cpus_per_task`.
+    pub task_minutes: f64,
+    /// Most CPUs a task asks for.
+    pub max_cpus_per_task: usize,
+}
+
+impl Default for PlanOptions {
+    fn default() -> Self {
+        Self {
+            suns_per_unit: None,
+            task_minutes: 30.0,
+            max_cpus_per_task: 4,
+        }
+    }
+}
+
+/// The plan of a catalogue's bake (its JSON is the plan file).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Plan {
+    /// [`FORMAT`].
+    pub format: String,
+    /// [`FORMAT_VERSION`].
+    pub format_version: u32,
+    /// The catalogue it was made from (absolute).
+    pub catalogue: PathBuf,
+    /// CRC-32 of the catalogue's bytes then.
+    pub catalogue_crc32: String,
+    /// The bake parameters of every bake file.
+    pub params: BakeParams,
+    /// The catalogue's fabrics.
+    pub fabrics: Vec<PlanFabric>,
+    /// Each place and date's sun positions.
+    pub sun_sets: Vec<SunSet>,
+    /// The bake files the merge writes.
+    pub bakes: Vec<PlanBake>,
+    /// The work units, one per task; a unit's index is its position.
+    pub units: Vec<PlanUnit>,
+    /// The distinct F (one per yarn medium and radius) and who needs them.
+    pub f_groups: Vec<FGroup>,
+    /// What each task of the array should ask the batch system for.
+    pub task: TaskRequest,
+    /// Totals over the plan.
+    pub totals: Totals,
+}
+
+/// A fabric of the plan.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct PlanFabric {
+    /// Its name (the directory of its bake files).
+    pub name: String,
+    /// The weave file, absolute.
+    pub weave: PathBuf,
+    /// [`super::weave_fingerprint`] of the weave file (and the draft it names) when planned.
+    pub weave_fingerprint: String,
+    /// Yarns of the fabric.
+    pub yarns: usize,
+    /// `(u,v)` grid cells over all yarns.
+    pub cells: u64,
+    /// Indices into [`Plan::f_groups`] of the F its yarns use.
+    pub f_groups: Vec<usize>,
+}
+
+/// The sun positions of one place on one date.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct SunSet {
+    /// The place's name.
+    pub place: String,
+    /// The date, `YYYY-MM-DD`.
+    pub date: String,
+    /// Each sun position's label (`HH:MM`), in order.
+    pub labels: Vec<String>,
+    /// Each sun position's parameters, in order.
+    pub suns: Vec<SunParams>,
+}
+
+/// One bake file: a fabric under a sun set.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct PlanBake {
+    /// Index into [`Plan::fabrics`].
+    pub fabric: usize,
+    /// Index into [`Plan::sun_sets`].
+    pub sun_set: usize,
+    /// The file, relative to the output directory.
+    pub file: PathBuf,
+    /// The repeat classes' reach every unit of this file bakes with, mm (from the file's
+    /// lowest sun; `None`: no sharing).
+    pub repeat_reach_mm: Option<f64>,
+    /// Yarns baked (repeat representatives).
+    pub baked_yarns: usize,
+    /// The merged file's fingerprint ([`super::fingerprint`] of the weave, the plan's
+    /// parameters and all the set's suns).
+    pub fingerprint: String,
+    /// Its units, in sun order.
+    pub units: Vec<usize>,
+}
+
+/// One work unit: a run of one bake file's sun positions.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct PlanUnit {
+    /// Index into [`Plan::bakes`].
+    pub bake: usize,
+    /// The first of its sun positions in the bake's sun set.
+    pub first_sun: usize,
+    /// How many sun positions it bakes.
+    pub suns: usize,
+    /// The fingerprint of the unit's own bake file (its suns, the plan's reach).
+    pub fingerprint: String,
+    /// Expected cost relative to the plan's mean unit.
+    pub relative_cost: f64,
+    /// Expected core-seconds ([`CORE_S_PER_CELL`] and the others).
+    pub core_seconds: f64,
+    /// Expected peak memory, MB.
+    pub memory_mb: f64,
+}
+
+/// One distinct F: its cache file and the materials that use it.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct FGroup {
+    /// Its file name in the cache directory.
+    pub cache_file: String,
+    /// `fabric:material` of every user.
+    pub materials: Vec<String>,
+    /// Units that need it.
+    pub units: usize,
+}
+
+/// The resources of every task of the array.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct TaskRequest {
+    /// Units, hence array tasks.
+    pub units: usize,
+    /// Slurm's `--array` of them, `0-(N-1)`.
+    pub array: String,
+    /// CPUs per task.
+    pub cpus_per_task: usize,
+    /// Memory per task, MB (the largest unit's estimate, with a margin).
+    pub mem_mb: u64,
+    /// Time limit per task, minutes (the longest unit's estimate on its CPUs, with a margin).
+    pub time_min: u64,
+}
+
+/// Totals of a plan.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Totals {
+    /// Bake files.
+    pub bakes: usize,
+    /// Fabric × sun positions.
+    pub fabric_suns: usize,
+    /// Expected core-seconds of all units.
+    pub core_seconds: f64,
+    /// Seconds the plan took to make.
+    pub plan_seconds: f64,
+}
+
+/// Why a plan, a unit or a merge failed.
+#[derive(Debug, Error)]
+pub enum PlanError {
+    /// The catalogue is unreadable or invalid.
+    #[error(transparent)]
+    Catalogue(#[from] CatalogueError),
+    /// A file could not be read or written.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// What the system reported.
+        source: std::io::Error,
+    },
+    /// A file that is not a plan of this version.
+    #[error("{}: not a weavelight bake plan: {message}", path.display())]
+    NotAPlan {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        message: String,
+    },
+    /// Baking failed.
+    #[error("{context}: {source}")]
+    Bake {
+        /// What was being baked.
+        context: String,
+        /// What the bake reported.
+        source: BakeError,
+    },
+    /// A bake file could not be written or read.
+    #[error(transparent)]
+    Store(#[from] BakeStoreError),
+    /// An input changed since the plan was made.
+    #[error(
+        "{}: changed since the plan {} was made (fingerprint {planned}, now {now}): make the plan again",
+        path.display(), plan.display()
+    )]
+    Changed {
+        /// The changed input.
+        path: PathBuf,
+        /// The plan.
+        plan: PathBuf,
+        /// Its fingerprint in the plan.
+        planned: String,
+        /// Its fingerprint now.
+        now: String,
+    },
+    /// A unit index the plan does not have.
+    #[error("unit {index}: the plan {} has {count} units (0 to {})", plan.display(), count.saturating_sub(1))]
+    NoUnit {
+        /// The index asked for.
+        index: usize,
+        /// Units in the plan.
+        count: usize,
+        /// The plan.
+        plan: PathBuf,
+    },
+    /// A plan too big for one batch.
+    #[error("the plan would have {units} units, more than the limit of {limit}: use fewer sun positions per file or split the catalogue")]
+    TooManyUnits {
+        /// Units it would have.
+        units: usize,
+        /// [`MAX_UNITS`].
+        limit: usize,
+    },
+    /// A unit's baked file does not match the plan (another weavelight version made the plan).
+    #[error("unit {index}: baked fingerprint {baked} differs from the plan's {planned}: the plan was made by another weavelight version; make it again")]
+    Mismatch {
+        /// The unit.
+        index: usize,
+        /// Fingerprint of what was baked.
+        baked: String,
+        /// Fingerprint the plan expects.
+        planned: String,
+    },
+}
+
+fn io_error(path: &Path) -> impl FnOnce(std::io::Error) -> PlanError + '_ {
+    move |source| PlanError::Io {
+        path: path.to_owned(),
+        source,
+    }
+}
+
+/// What the plan knows of one fabric before it cuts it into units.
+struct Surveyed {
+    bytes_fingerprint: String,
+    bytes: Vec<u8>,
+    fabric: crate::weave::Fabric,
+    geometry: FabricGeometry,
+    cells: u64,
+    /// Cache file name of the F of each yarn.
+    f_of_yarn: Vec<String>,
+    /// `fabric:material` per yarn.
+    material_of_yarn: Vec<String>,
+}
+
+fn survey(name: &str, weave: &Path, params: &BakeParams) -> Result<Surveyed, PlanError> {
+    let bake_error = |source| PlanError::Bake {
+        context: format!("fabric {name}"),
+        source,
+    };
+    let bytes = crate::weave::source_bytes(weave).map_err(|e| bake_error(e.into()))?;
+    let fabric = crate::weave::load(weave).map_err(|e| bake_error(e.into()))?;
+    let options = GeometryOptions {
+        uv_spacing_mm: params.uv_spacing_mm,
+        ..GeometryOptions::default()
+    };
+    let geometry = FabricGeometry::build(&fabric, &options).map_err(|source| {
+        bake_error(BakeError::Geometry {
+            path: weave.to_owned(),
+            source,
+        })
+    })?;
+    let cells = geometry
+        .yarns()
+        .iter()
+        .map(|y| (y.grid().nu() * y.grid().nv()) as u64)
+        .sum();
+    let mut f_of_yarn = Vec::with_capacity(geometry.yarns().len());
+    let mut material_of_yarn = Vec::with_capacity(geometry.yarns().len());
+    for y in geometry.yarns() {
+        let m = &fabric.materials[y.material()];
+        let mut bssrdf = BssrdfParams {
+            photons_per_direction: params.photons_per_direction,
+            ..BssrdfParams::for_material(m, y.radius()).map_err(|source| {
+                bake_error(BakeError::Medium {
+                    name: m.name.clone(),
+                    source,
+                })
+            })?
+        };
+        if let Some([theta_l, phi_l]) = params.incident_cells {
+            bssrdf.grid.theta_l = theta_l;
+            bssrdf.grid.phi_l = phi_l;
+        }
+        // The name `bake`'s F cache gives the file (see `cached_bssrdf`).
+        let key = serde_json::to_string(&bssrdf).expect("params serialise");
+        f_of_yarn.push(format!(
+            "bssrdf-{:08x}.safetensors",
+            crc32fast::hash(key.as_bytes())
+        ));
+        material_of_yarn.push(format!("{name}:{}", m.name));
+    }
+    Ok(Surveyed {
+        bytes_fingerprint: super::weave_fingerprint(&bytes),
+        bytes,
+        fabric,
+        geometry,
+        cells,
+        f_of_yarn,
+        material_of_yarn,
+    })
+}
+
+/// Makes the plan of `catalogue`: reads every weave file (in parallel), fixes each bake
+/// file's repeat reach from its suns, cuts the files into units and estimates their cost.
+pub fn make(catalogue: &Catalogue, options: &PlanOptions) -> Result<Plan, PlanError> {
+    let start = Instant::now();
+    let params = &catalogue.params;
+    let bakes = catalogue.bakes()?;
+    let surveyed: Vec<Surveyed> = catalogue
+        .fabrics
+        .par_iter()
+        .map(|f| survey(&f.name, &f.weave, params))
+        .collect::<Result<_, _>>()?;
+
+    // Sun sets: one per place and date that has suns, in the order the bakes meet them.
+    let mut sun_sets: Vec<SunSet> = Vec::new();
+    let mut set_of_bake = Vec::with_capacity(bakes.len());
+    for b in &bakes {
+        let place = &catalogue.places[b.place].name;
+        let date = b.date.to_string();
+        let i = match sun_sets
+            .iter()
+            .position(|s| s.place == *place && s.date == date)
+        {
+            Some(i) => i,
+            None => {
+                sun_sets.push(SunSet {
+                    place: place.clone(),
+                    date,
+                    labels: b.suns.iter().map(|s| s.label.clone()).collect(),
+                    suns: b.suns.iter().map(|s| s.params).collect(),
+                });
+                sun_sets.len() - 1
+            }
+        };
+        set_of_bake.push(i);
+    }
+
+    let per_unit = options.suns_per_unit.unwrap_or(usize::MAX).max(1);
+    let unit_count: usize = bakes.iter().map(|b| b.suns.len().div_ceil(per_unit)).sum();
+    if unit_count > MAX_UNITS {
+        return Err(PlanError::TooManyUnits {
+            units: unit_count,
+            limit: MAX_UNITS,
+        });
+    }
+
+    // Each bake's reach, classes, fingerprints and units (in parallel over bakes).
+    let planned: Vec<(PlanBake, Vec<PlanUnit>)> = bakes
+        .par_iter()
+        .zip(&set_of_bake)
+        .map(|(b, &set)| plan_bake(b, set, &surveyed[b.fabric], params, per_unit))
+        .collect();
+
+    let mut plan_bakes = Vec::with_capacity(planned.len());
+    let mut units: Vec<PlanUnit> = Vec::with_capacity(unit_count);
+    for (i, (mut b, us)) in planned.into_iter().enumerate() {
+        b.units = (units.len()..units.len() + us.len()).collect();
+        units.extend(us.into_iter().map(|u| PlanUnit { bake: i, ..u }));
+        plan_bakes.push(b);
+    }
+    let total_core_s: f64 = units.iter().map(|u| u.core_seconds).sum();
+    let mean = total_core_s / units.len().max(1) as f64;
+    for u in &mut units {
+        u.relative_cost = u.core_seconds / mean;
+    }
+
+    // F groups: every distinct cache file, its materials and how many units need it.
+    let mut f_groups: Vec<FGroup> = Vec::new();
+    let mut fabrics = Vec::with_capacity(surveyed.len());
+    for (f, s) in catalogue.fabrics.iter().zip(&surveyed) {
+        let mut groups = Vec::new();
+        for (file, material) in s.f_of_yarn.iter().zip(&s.material_of_yarn) {
+            let g = match f_groups.iter().position(|g| g.cache_file == *file) {
+                Some(g) => g,
+                None => {
+                    f_groups.push(FGroup {
+                        cache_file: file.clone(),
+                        materials: Vec::new(),
+                        units: 0,
+                    });
+                    f_groups.len() - 1
+                }
+            };
+            if !f_groups[g].materials.contains(material) {
+                f_groups[g].materials.push(material.clone());
+            }
+            if !groups.contains(&g) {
+                groups.push(g);
+            }
+        }
+        fabrics.push(PlanFabric {
+            name: f.name.clone(),
+            weave: f.weave.clone(),
+            weave_fingerprint: s.bytes_fingerprint.clone(),
+            yarns: s.geometry.yarns().len(),
+            cells: s.cells,
+            f_groups: groups,
+        });
+    }
+    for b in &plan_bakes {
+        for &g in &fabrics[b.fabric].f_groups {
+            f_groups[g].units += b.units.len();
+        }
+    }
+
+    let task = task_request(&units, options);
+    let fabric_suns = units.iter().map(|u| u.suns).sum();
+    Ok(Plan {
+        format: FORMAT.into(),
+        format_version: FORMAT_VERSION,
+        catalogue: catalogue.path.clone(),
+        catalogue_crc32: format!("{:08x}", catalogue.crc32),
+        params: params.clone(),
+        fabrics,
+        sun_sets,
+        bakes: plan_bakes,
+        units,
+        f_groups,
+        task,
+        totals: Totals {
+            bakes: bakes.len(),
+            fabric_suns,
+            core_seconds: total_core_s,
+            plan_seconds: seconds_since(start),
+        },
+    })
+}
+
+/// One bake file's reach, repeat classes, fingerprint and units.
+fn plan_bake(
+    b: &CatalogueBake,
+    sun_set: usize,
+    s: &Surveyed,
+    params: &BakeParams,
+    per_unit: usize,
+) -> (PlanBake, Vec<PlanUnit>) {
+    let reach = params
+        .share_repeat
+        .then(|| super::repeat_reach_mm(params, &s.geometry, &b.suns));
+    let classes = match reach {
+        Some(r) => RepeatClasses::detect(&s.fabric, r),
+        None => RepeatClasses::unshared(s.geometry.yarns().len()),
+    };
+    let yarns = s.geometry.yarns();
+    let baked: Vec<usize> = (0..yarns.len())
+        .filter(|&y| classes.is_representative(y))
+        .collect();
+    let baked_cells: u64 = baked
+        .iter()
+        .map(|&y| (yarns[y].grid().nu() * yarns[y].grid().nv()) as u64)
+        .sum();
+    let unit_params = unit_params(params, reach);
+    let rays = f64::from(params.interreflection.rays_per_cell);
+    let units = b
+        .suns
+        .chunks(per_unit)
+        .enumerate()
+        .map(|(k, suns)| {
+            let n = suns.len() as f64;
+            let core_seconds = CORE_S_PER_TASK
+                + n * baked_cells as f64 * (CORE_S_PER_CELL + rays * CORE_S_PER_CELL_RAY);
+            PlanUnit {
+                bake: usize::MAX,
+                first_sun: k * per_unit,
+                suns: suns.len(),
+                fingerprint: super::fingerprint(&s.bytes, &unit_params, suns),
+                relative_cost: 0.0,
+                core_seconds,
+                memory_mb: BASE_MB + n * s.cells as f64 * BYTES_PER_CELL_SUN / 1e6,
+            }
+        })
+        .collect();
+    (
+        PlanBake {
+            fabric: b.fabric,
+            sun_set,
+            file: b.file.clone(),
+            repeat_reach_mm: reach,
+            baked_yarns: baked.len(),
+            fingerprint: super::fingerprint(&s.bytes, params, &b.suns),
+            units: Vec::new(),
+        },
+        units,
+    )
+}
+
+/// The parameters a unit bakes with: the plan's, with the bake file's reach fixed.
+fn unit_params(params: &BakeParams, reach: Option<f64>) -> BakeParams {
+    BakeParams {
+        repeat_reach_mm: reach,
+        ..params.clone()
+    }
+}
+
+/// CPUs, memory and time for every task: enough CPUs for the longest unit to take about
+/// `task_minutes`, memory and time of the largest unit with margins.
+fn task_request(units: &[PlanUnit], options: &PlanOptions) -> TaskRequest {
+    let longest = units.iter().map(|u| u.core_seconds).fold(0.0, f64::max);
+    let largest = units.iter().map(|u| u.memory_mb).fold(0.0, f64::max);
+    let cpus = ((longest / (options.task_minutes.max(0.1) * 60.0)).ceil() as usize)
+        .clamp(1, options.max_cpus_per_task.max(1));
+    // Threads share the work but not perfectly; the estimate is rough: ×3 and 5 minutes.
+    let time_min = (longest / cpus as f64 * 3.0 / 60.0).ceil() as u64 + 5;
+    let mem_mb = ((largest * 1.5 / 100.0).ceil() as u64 * 100).max(256);
+    TaskRequest {
+        units: units.len(),
+        array: format!("0-{}", units.len().saturating_sub(1)),
+        cpus_per_task: cpus,
+        mem_mb,
+        time_min,
+    }
+}
+
+/// Writes the plan as pretty JSON, atomically.
+pub fn save(path: &Path, plan: &Plan) -> Result<(), PlanError> {
+    let text = serde_json::to_string_pretty(plan).expect("plan serialises");
+    crate::io::write_bytes_atomically(path, format!("{text}\n").as_bytes()).map_err(io_error(path))
+}
+
+/// Reads a plan file and checks its format.
+pub fn load(path: &Path) -> Result<Plan, PlanError> {
+    let not_a_plan = |message: String| PlanError::NotAPlan {
+        path: path.to_owned(),
+        message,
+    };
+    let meta = std::fs::metadata(path).map_err(io_error(path))?;
+    if !meta.is_file() || meta.len() > MAX_PLAN_BYTES {
+        return Err(not_a_plan(format!(
+            "not a regular file of at most {MAX_PLAN_BYTES} bytes"
+        )));
+    }
+    let bytes = std::fs::read(path).map_err(io_error(path))?;
+    let value: serde_json::Value = serde_json::from_slice(&bytes).map_err(|e| {
+        not_a_plan(format!(
+            "{e}{}",
+            if bytes.first() == Some(&b'[') || bytes.starts_with(b"#") {
+                " (a catalogue? `--plan CATALOGUE --out PLAN.json` makes the plan)"
+            } else {
+                ""
+            }
+        ))
+    })?;
+    match (value.get("format"), value.get("format_version")) {
+        (Some(f), Some(v)) if f == FORMAT && v == FORMAT_VERSION => {}
+        (Some(f), v) if f == FORMAT => {
+            return Err(not_a_plan(format!(
+                "format version {}, this weavelight reads {FORMAT_VERSION}: make the plan again",
+                v.map_or("none".into(), ToString::to_string)
+            )));
+        }
+        _ => return Err(not_a_plan(format!("no \"format\": \"{FORMAT}\""))),
+    }
+    let plan: Plan = serde_json::from_value(value).map_err(|e| not_a_plan(e.to_string()))?;
+    check_consistent(&plan).map_err(not_a_plan)?;
+    Ok(plan)
+}
+
+/// Cross-references of a plan in range (a hand-edited or damaged plan is refused, not a panic).
+fn check_consistent(plan: &Plan) -> Result<(), String> {
+    for (i, b) in plan.bakes.iter().enumerate() {
+        let set = plan
+            .sun_sets
+            .get(b.sun_set)
+            .ok_or(format!("bake {i}: no sun set {}", b.sun_set))?;
+        if b.fabric >= plan.fabrics.len() {
+            return Err(format!("bake {i}: no fabric {}", b.fabric));
+        }
+        if set.labels.len() != set.suns.len() {
+            return Err(format!("sun set {}: labels and suns differ in count", b.sun_set));
+        }
+        if b.file.is_absolute()
+            || b
+                .file
+                .components()
+                .any(|c| !matches!(c, std::path::Component::Normal(_)))
+        {
+            return Err(format!("bake {i}: file {} leaves the output directory", b.file.display()));
+        }
+        for &u in &b.units {
+            let unit = plan.units.get(u).ok_or(format!("bake {i}: no unit {u}"))?;
+            if unit.bake != i || unit.first_sun.checked_add(unit.suns).is_none_or(|e| e > set.suns.len()) {
+                return Err(format!("unit {u}: not a run of bake {i}'s suns"));
+            }
+        }
+    }
+    for (u, unit) in plan.units.iter().enumerate() {
+        if !plan.bakes.get(unit.bake).is_some_and(|b| b.units.contains(&u)) {
+            return Err(format!("unit {u}: its bake {} does not list it", unit.bake));
+        }
+    }
+    Ok(())
+}
+
+/// The file of unit `index` under the output directory: `units/unit-NNNNNN.bake`.
+pub fn unit_file(out_dir: &Path, index: usize) -> PathBuf {
+    out_dir.join("units").join(format!("unit-{index:06}.bake"))
+}
+
+/// The error note a failed unit leaves beside its file (`.error`), for the merge to report.
+pub fn unit_error_file(out_dir: &Path, index: usize) -> PathBuf {
+    unit_file(out_dir, index).with_extension("error")
+}
+
+/// What one unit is, in words: `fabric × place date, suns a–b`.
+pub fn describe_unit(plan: &Plan, index: usize) -> String {
+    let u = &plan.units[index];
+    let b = &plan.bakes[u.bake];
+    let set = &plan.sun_sets[b.sun_set];
+    format!(
+        "{} × {} {}, {}–{} ({} sun positions)",
+        plan.fabrics[b.fabric].name,
+        set.place,
+        set.date,
+        set.labels[u.first_sun],
+        set.labels[u.first_sun + u.suns - 1],
+        u.suns
+    )
+}
+
+/// The sun positions of unit `index` (recomputed from the plan's parameters).
+fn unit_suns(plan: &Plan, b: &PlanBake, first: usize, count: usize) -> Result<Vec<SunPosition>, PlanError> {
+    super::sun_positions(&plan.sun_sets[b.sun_set].suns[first..first + count]).map_err(|source| {
+        PlanError::Bake {
+            context: format!("{}", b.file.display()),
+            source,
+        }
+    })
+}
+
+/// Checks that the weave file of `fabric` is what the plan saw; returns its bytes.
+fn check_weave_unchanged(plan: &Plan, plan_path: &Path, fabric: usize) -> Result<Vec<u8>, PlanError> {
+    let f = &plan.fabrics[fabric];
+    let bytes = crate::weave::source_bytes(&f.weave).map_err(|e| PlanError::Bake {
+        context: format!("fabric {}", f.name),
+        source: e.into(),
+    })?;
+    let now = super::weave_fingerprint(&bytes);
+    if now != f.weave_fingerprint {
+        return Err(PlanError::Changed {
+            path: f.weave.clone(),
+            plan: plan_path.to_owned(),
+            planned: f.weave_fingerprint.clone(),
+            now,
+        });
+    }
+    Ok(bytes)
+}
+
+/// A unit's file is done when it reads back whole with the plan's fingerprint.
+fn unit_done(path: &Path, fingerprint: &str) -> Result<(), String> {
+    match store::load(path) {
+        Ok(b) if b.fingerprint == fingerprint => Ok(()),
+        Ok(b) => Err(format!(
+            "made for another plan (fingerprint {}, the plan's {fingerprint})",
+            b.fingerprint
+        )),
+        Err(e) => Err(e.to_string()),
+    }
+}
+
+/// What [`run_unit`] did.
+#[derive(Clone, Debug, Serialize)]
+pub struct UnitOutcome {
+    /// The unit's index.
+    pub unit: usize,
+    /// [`describe_unit`].
+    pub what: String,
+    /// Its file.
+    pub out: PathBuf,
+    /// `baked`, or `done` when a valid file was there already (nothing was baked).
+    pub status: &'static str,
+    /// Fabric × sun positions baked (0 when done already).
+    pub fabric_suns: usize,
+    /// Each F: read from the cache or baked.
+    pub bssrdf: Vec<super::BssrdfReport>,
+    /// The bake's stages, seconds.
+    pub stage_seconds: super::StageSeconds,
+    /// Bytes written.
+    pub bytes: usize,
+    /// The whole unit, seconds.
+    pub seconds: f64,
+}
+
+/// Bakes unit `index` of `plan` (read from `plan_path`) into [`unit_file`] under `out_dir`,
+/// atomically; does nothing if that file is there with the plan's fingerprint. Refuses a unit
+/// whose weave file changed since the plan. On failure leaves the error in
+/// [`unit_error_file`] for the merge to report.
+pub fn run_unit(
+    plan: &Plan,
+    plan_path: &Path,
+    index: usize,
+    out_dir: &Path,
+    cache_dir: Option<&Path>,
+    progress: &(dyn Fn(super::Stage) + Sync),
+) -> Result<UnitOutcome, PlanError> {
+    let start = Instant::now();
+    let unit = plan.units.get(index).ok_or_else(|| PlanError::NoUnit {
+        index,
+        count: plan.units.len(),
+        plan: plan_path.to_owned(),
+    })?;
+    let out = unit_file(out_dir, index);
+    let error_file = unit_error_file(out_dir, index);
+    let dir = out.parent().expect("units/ is a parent");
+    std::fs::create_dir_all(dir).map_err(io_error(dir))?;
+    let result = (|| {
+        let b = &plan.bakes[unit.bake];
+        let _ = check_weave_unchanged(plan, plan_path, b.fabric)?;
+        if out.exists() && unit_done(&out, &unit.fingerprint).is_ok() {
+            return Ok(UnitOutcome {
+                unit: index,
+                what: describe_unit(plan, index),
+                out: out.clone(),
+                status: "done",
+                fabric_suns: 0,
+                bssrdf: Vec::new(),
+                stage_seconds: super::StageSeconds::default(),
+                bytes: 0,
+                seconds: seconds_since(start),
+            });
+        }
+        let suns = unit_suns(plan, b, unit.first_sun, unit.suns)?;
+        let params = unit_params(&plan.params, b.repeat_reach_mm);
+        let weave = plan.fabrics[b.fabric].weave.as_path();
+        let run = super::bake_weaves(&[weave], &suns, &params, cache_dir, progress).map_err(
+            |source| PlanError::Bake {
+                context: format!("unit {index} ({})", describe_unit(plan, index)),
+                source,
+            },
+        )?;
+        let baked = &run.weaves[0];
+        if baked.bake.fingerprint != unit.fingerprint {
+            return Err(PlanError::Mismatch {
+                index,
+                baked: baked.bake.fingerprint.clone(),
+                planned: unit.fingerprint.clone(),
+            });
+        }
+        let bytes = store::save(&out, &baked.bake)?;
+        Ok(UnitOutcome {
+            unit: index,
+            what: describe_unit(plan, index),
+            out: out.clone(),
+            status: "baked",
+            fabric_suns: unit.suns,
+            bssrdf: run.bssrdf.clone(),
+            stage_seconds: run.seconds,
+            bytes,
+            seconds: seconds_since(start),
+        })
+    })();
+    match &result {
+        Ok(_) => {
+            if error_file.exists() {
+                std::fs::remove_file(&error_file).map_err(io_error(&error_file))?;
+            }
+        }
+        Err(e) => {
+            // Best effort: the task's own exit status and log say it too.
+            let _ = crate::io::write_bytes_atomically(&error_file, format!("{e}\n").as_bytes());
+        }
+    }
+    result
+}
+
+/// One unit the merge could not use.
+#[derive(Clone, Debug, Serialize)]
+pub struct BadUnit {
+    /// Its index.
+    pub unit: usize,
+    /// [`describe_unit`].
+    pub what: String,
+    /// `missing` (never run, still running, or killed before it wrote) or `failed`.
+    pub status: &'static str,
+    /// Why: the error the task left, or what is wrong with its file.
+    pub reason: String,
+}
+
+/// What [`merge`] did.
+#[derive(Clone, Debug, Serialize)]
+pub struct MergeReport {
+    /// Bake files written.
+    pub written: Vec<PathBuf>,
+    /// Bake files not written because a unit of theirs is missing or failed.
+    pub incomplete: Vec<PathBuf>,
+    /// The units to run again, in order.
+    pub bad_units: Vec<BadUnit>,
+    /// Their indices as Slurm's `--array` list (`3,7-9`); empty when all are there.
+    pub resubmit_array: String,
+    /// Bytes written.
+    pub bytes: usize,
+    /// Seconds the merge took.
+    pub seconds: f64,
+}
+
+/// Merges the units of `plan` under `out_dir` into the plan's bake files (each written
+/// atomically, in parallel over files). A file whose every unit is there and valid is written;
+/// the others are listed as incomplete, with the units to run again.
+pub fn merge(plan: &Plan, plan_path: &Path, out_dir: &Path) -> Result<MergeReport, PlanError> {
+    let start = Instant::now();
+    // Every unit's state first, so that the report names all of them at once.
+    let states: Vec<Result<(), BadUnit>> = (0..plan.units.len())
+        .into_par_iter()
+        .map(|i| unit_state(plan, out_dir, i))
+        .collect();
+    let bad_units: Vec<BadUnit> = states.iter().filter_map(|s| s.clone().err()).collect();
+    for f in 0..plan.fabrics.len() {
+        if plan.bakes.iter().any(|b| b.fabric == f) {
+            check_weave_unchanged(plan, plan_path, f)?;
+        }
+    }
+    let results: Vec<Result<Option<(PathBuf, usize)>, PlanError>> = plan
+        .bakes
+        .par_iter()
+        .map(|b| {
+            if b.units.iter().any(|&u| states[u].is_err()) {
+                return Ok(None);
+            }
+            let path = out_dir.join(&b.file);
+            let bytes = merge_bake(plan, b, out_dir, &path)?;
+            Ok(Some((path, bytes)))
+        })
+        .collect();
+    let mut written = Vec::new();
+    let mut incomplete = Vec::new();
+    let mut bytes = 0;
+    for (b, r) in plan.bakes.iter().zip(results) {
+        match r? {
+            Some((path, n)) => {
+                written.push(path);
+                bytes += n;
+            }
+            None => incomplete.push(out_dir.join(&b.file)),
+        }
+    }
+    let indices: Vec<usize> = bad_units.iter().map(|b| b.unit).collect();
+    Ok(MergeReport {
+        written,
+        incomplete,
+        bad_units,
+        resubmit_array: array_list(&indices),
+        bytes,
+        seconds: seconds_since(start),
+    })
+}
+
+/// Whether unit `i`'s file is there and valid.
+fn unit_state(plan: &Plan, out_dir: &Path, i: usize) -> Result<(), BadUnit> {
+    let path = unit_file(out_dir, i);
+    let bad = |status, reason| BadUnit {
+        unit: i,
+        what: describe_unit(plan, i),
+        status,
+        reason,
+    };
+    if !path.exists() {
+        let error = unit_error_file(out_dir, i);
+        return Err(match std::fs::read_to_string(&error) {
+            Ok(text) => bad("failed", text.trim().to_owned()),
+            Err(_) => bad(
+                "missing",
+                format!("{} is not there (not run, still running, or killed)", path.display()),
+            ),
+        });
+    }
+    unit_done(&path, &plan.units[i].fingerprint)
+        .map_err(|reason| bad("failed", format!("{}: {reason}", path.display())))
+}
+
+/// Writes bake file `b` from its units; returns its size.
+fn merge_bake(plan: &Plan, b: &PlanBake, out_dir: &Path, path: &Path) -> Result<usize, PlanError> {
+    let set = &plan.sun_sets[b.sun_set];
+    let suns = unit_suns(plan, b, 0, set.suns.len())?;
+    let mut times = Vec::with_capacity(suns.len());
+    let mut repeat: Option<RepeatClasses> = None;
+    for &u in &b.units {
+        let unit = store::load(&unit_file(out_dir, u))?;
+        match &repeat {
+            None => repeat = Some(unit.repeat.clone()),
+            Some(r) if *r != unit.repeat => {
+                return Err(BakeStoreError::Inconsistent {
+                    path: unit_file(out_dir, u),
+                    reason: "its repeat classes differ from the other units' of the same file"
+                        .into(),
+                }
+                .into());
+            }
+            Some(_) => {}
+        }
+        times.extend(unit.times);
+    }
+    for (t, s) in times.iter_mut().zip(&suns) {
+        t.label = s.label.clone();
+        t.sun = s.clone();
+    }
+    let bake = store::Bake {
+        fingerprint: b.fingerprint.clone(),
+        weave: plan.fabrics[b.fabric].weave.display().to_string(),
+        params: plan.params.clone(),
+        repeat: repeat.expect("a bake has at least one unit"),
+        times,
+    };
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir).map_err(io_error(dir))?;
+    }
+    Ok(store::save(path, &bake)?)
+}
+
+/// Indices as a Slurm `--array` list: runs of consecutive indices as `a-b`, joined by commas.
+pub fn array_list(indices: &[usize]) -> String {
+    let mut parts: Vec<String> = Vec::new();
+    let mut i = 0;
+    while i < indices.len() {
+        let mut j = i;
+        while j + 1 < indices.len() && indices[j + 1] == indices[j] + 1 {
+            j += 1;
+        }
+        parts.push(if i == j {
+            indices[i].to_string()
+        } else {
+            format!("{}-{}", indices[i], indices[j])
+        });
+        i = j + 1;
+    }
+    parts.join(",")
+}
+
+/// What [`bake_catalogue`] did.
+pub struct CatalogueRun {
+    /// Bake files written, with their sizes.
+    pub written: Vec<(PathBuf, usize)>,
+    /// Fabric × sun positions baked.
+    pub fabric_suns: usize,
+    /// Each F of each run.
+    pub bssrdf: Vec<super::BssrdfReport>,
+    /// Stages over all runs.
+    pub seconds: f64,
+}
+
+/// Fabrics baked together in one run of [`bake_catalogue`] (sharing F, keeping every core
+/// busy) while the memory of their tables stays bounded.
+const FABRICS_PER_RUN: usize = 8;
+
+/// The single-machine bake of a whole catalogue: for each place and date, its fabrics in runs
+/// of [`super::bake_weaves`] (a few at a time, sharing F), each to `out_dir/FABRIC/PLACE-DATE.bake`
+/// — the same files `weavelight bake WEAVE --date --times --lat --lon --utc-offset` writes,
+/// and the ones [`merge`] writes from a plan's units.
+pub fn bake_catalogue(
+    catalogue: &Catalogue,
+    out_dir: &Path,
+    cache_dir: Option<&Path>,
+    progress: &(dyn Fn(super::Stage) + Sync),
+) -> Result<CatalogueRun, PlanError> {
+    let start = Instant::now();
+    let bakes = catalogue.bakes()?;
+    let mut written = Vec::with_capacity(bakes.len());
+    let mut bssrdf = Vec::new();
+    let mut fabric_suns = 0;
+    // Group the bakes by place and date (same suns), keeping the catalogue's order inside.
+    let mut groups: Vec<Vec<&CatalogueBake>> = Vec::new();
+    for b in &bakes {
+        match groups
+            .iter_mut()
+            .find(|g| g[0].place == b.place && g[0].date == b.date)
+        {
+            Some(g) => g.push(b),
+            None => groups.push(vec![b]),
+        }
+    }
+    for group in &groups {
+        for chunk in group.chunks(FABRICS_PER_RUN) {
+            let weaves: Vec<&Path> = chunk
+                .iter()
+                .map(|b| catalogue.fabrics[b.fabric].weave.as_path())
+                .collect();
+            let suns = &chunk[0].suns;
+            let run = super::bake_weaves(&weaves, suns, &catalogue.params, cache_dir, progress)
+                .map_err(|source| PlanError::Bake {
+                    context: format!(
+                        "{} {}",
+                        catalogue.places[chunk[0].place].name, chunk[0].date
+                    ),
+                    source,
+                })?;
+            for (b, baked) in chunk.iter().zip(&run.weaves) {
+                let path = out_dir.join(&b.file);
+                if let Some(dir) = path.parent() {
+                    std::fs::create_dir_all(dir).map_err(io_error(dir))?;
+                }
+                let n = store::save(&path, &baked.bake)?;
+                written.push((path, n));
+                fabric_suns += suns.len();
+            }
+            bssrdf.extend(run.bssrdf);
+        }
+    }
+    Ok(CatalogueRun {
+        written,
+        fabric_suns,
+        bssrdf,
+        seconds: seconds_since(start),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn array_lists_join_runs() {
+        assert_eq!(array_list(&[]), "");
+        assert_eq!(array_list(&[3]), "3");
+        assert_eq!(array_list(&[0, 1, 2, 5, 7, 8]), "0-2,5,7-8");
+    }
+}
