@@ -2,7 +2,11 @@
 //! target and is renamed over it only once complete, so an interrupted run leaves either the
 //! old file or the new one, never a truncated one. A run killed before its rename leaves its
 //! hidden temporary behind; the next write to the same file removes it (the temporary names
-//! the process that made it, and that process is gone).
+//! the process and the host that made it, and that process is gone).
+//!
+//! The host is in the name because a directory shared over the network (the F cache of a
+//! batch of tasks on many nodes) sees processes of other machines: two of them may have the
+//! same process id, and whether one runs can only be told on its own host.
 
 use std::fs;
 use std::io::{self, BufWriter, Write};
@@ -36,22 +40,47 @@ pub fn write_bytes_atomically(path: &Path, bytes: &[u8]) -> io::Result<()> {
     write_atomically(path, |out| out.write_all(bytes))
 }
 
-/// `dir/.name.tmp-<pid>`: hidden, in the same directory (so the rename cannot cross file
-/// systems), and distinct per process so two runs never write into each other's file.
+/// `dir/.name.tmp-<pid>.<host>`: hidden, in the same directory (so the rename cannot cross
+/// file systems), and distinct per process and host so two runs never write into each other's
+/// file, even in a directory that several machines share.
 pub fn temporary_sibling(path: &Path) -> PathBuf {
     let name = path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_else(|| "output".to_owned());
-    let tmp_name = format!(".{name}.tmp-{}", std::process::id());
+    let tmp_name = format!(".{name}.tmp-{}.{}", std::process::id(), host_name());
     match path.parent() {
         Some(dir) if !dir.as_os_str().is_empty() => dir.join(tmp_name),
         _ => PathBuf::from(tmp_name),
     }
 }
 
-/// Removes the temporaries of `path` (`.name.tmp-<pid>`) whose process no longer runs: what a
-/// killed run left. Best effort: a temporary that cannot be removed is left as it was.
+/// This machine's name as temporaries carry it: the kernel's host name with anything but
+/// `[A-Za-z0-9-]` replaced by `_` (`localhost` where it cannot be read).
+fn host_name() -> &'static str {
+    static NAME: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    NAME.get_or_init(|| {
+        let name = fs::read_to_string("/proc/sys/kernel/hostname")
+            .ok()
+            .map(|n| n.trim().to_owned())
+            .filter(|n| !n.is_empty())
+            .unwrap_or_else(|| "localhost".to_owned());
+        name.chars()
+            .map(|c| {
+                if c.is_ascii_alphanumeric() || c == '-' {
+                    c
+                } else {
+                    '_'
+                }
+            })
+            .collect()
+    })
+}
+
+/// Removes the temporaries of `path` (`.name.tmp-<pid>.<host>`, or `.name.tmp-<pid>` as older
+/// versions wrote them) that this host's dead processes left: what a killed run left. Another
+/// host's temporaries are left alone (its process may be running there). Best effort: a
+/// temporary that cannot be removed is left as it was.
 fn remove_dead_temporaries(path: &Path) {
     let (Some(name), dir) = (path.file_name(), path.parent()) else {
         return;
@@ -66,13 +95,19 @@ fn remove_dead_temporaries(path: &Path) {
     };
     for entry in entries.flatten() {
         let file_name = entry.file_name();
-        let Some(pid) = file_name
+        let Some((pid, host)) = file_name
             .to_str()
             .and_then(|n| n.strip_prefix(&prefix))
-            .and_then(|pid| pid.parse::<u32>().ok())
+            .map(|rest| rest.split_once('.').unwrap_or((rest, host_name())))
         else {
             continue;
         };
+        let Ok(pid) = pid.parse::<u32>() else {
+            continue;
+        };
+        if host != host_name() {
+            continue;
+        }
         if pid != std::process::id() && !process_is_running(pid) {
             let _ = fs::remove_file(entry.path());
         }
@@ -111,13 +146,20 @@ mod tests {
         let dead = dir.path().join(format!(".out.bin.tmp-{}", u32::MAX - 1));
         let live = dir.path().join(".out.bin.tmp-1"); // init: always running
         let other = dir.path().join(".other.bin.tmp-4294967294");
-        for p in [&dead, &live, &other] {
+        let mine = dir
+            .path()
+            .join(format!(".out.bin.tmp-{}.{}", u32::MAX - 1, host_name()));
+        let elsewhere = dir
+            .path()
+            .join(format!(".out.bin.tmp-{}.other-host", u32::MAX - 1));
+        for p in [&dead, &live, &other, &mine, &elsewhere] {
             fs::write(p, b"partial").unwrap();
         }
         write_bytes_atomically(&path, b"new").unwrap();
         assert_eq!(fs::read(&path).unwrap(), b"new");
-        assert!(!dead.exists());
-        assert!(live.exists() && other.exists());
+        assert!(!dead.exists() && !mine.exists());
+        // Another host's temporary: its process may run there.
+        assert!(live.exists() && other.exists() && elsewhere.exists());
     }
 
     #[test]

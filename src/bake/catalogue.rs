@@ -226,8 +226,8 @@ impl Catalogue {
             ))));
         }
         let bytes = std::fs::read(path).map_err(io)?;
-        let source = String::from_utf8(bytes)
-            .map_err(|_| io(std::io::Error::other("not UTF-8 text")))?;
+        let source =
+            String::from_utf8(bytes).map_err(|_| io(std::io::Error::other("not UTF-8 text")))?;
         Self::parse(path, &source)
     }
 
@@ -328,14 +328,14 @@ impl Catalogue {
         let mut suns = Vec::with_capacity(self.places.len() * self.dates.len());
         for place in &self.places {
             for &date in &self.dates {
-                let s = self.suns_of(place, date).map_err(|message| {
-                    CatalogueError::Invalid {
+                let s = self
+                    .suns_of(place, date)
+                    .map_err(|message| CatalogueError::Invalid {
                         path: self.path.clone(),
                         line: 1,
                         field: "suns".into(),
                         message,
-                    }
-                })?;
+                    })?;
                 suns.push(s);
             }
         }
@@ -395,9 +395,8 @@ impl Validator<'_> {
             return Ok(params);
         };
         if let Some(name) = &b.backend {
-            crate::rays::select::info(name.get_ref()).map_err(|e| {
-                self.invalid(name.span(), "bake.backend", e.to_string())
-            })?;
+            crate::rays::select::info(name.get_ref())
+                .map_err(|e| self.invalid(name.span(), "bake.backend", e.to_string()))?;
             params.backend = name.get_ref().clone();
         }
         if let Some(s) = &b.uv_spacing_mm {
@@ -412,8 +411,7 @@ impl Validator<'_> {
             params.uv_spacing_mm = x;
         }
         if let Some(p) = &b.photons {
-            params.photons_per_direction =
-                self.count(p, "bake.photons", 2, 1 << 24)? as u64;
+            params.photons_per_direction = self.count(p, "bake.photons", 2, 1 << 24)? as u64;
         }
         let mut l3 = InterreflectionParams::default();
         if let Some(r) = &b.l3_rays {
@@ -447,7 +445,13 @@ impl Validator<'_> {
         Ok(params)
     }
 
-    fn count(&self, v: &Spanned<i64>, field: &str, lo: i64, hi: i64) -> Result<i64, CatalogueError> {
+    fn count(
+        &self,
+        v: &Spanned<i64>,
+        field: &str,
+        lo: i64,
+        hi: i64,
+    ) -> Result<i64, CatalogueError> {
         let x = *v.get_ref();
         if (lo..=hi).contains(&x) {
             Ok(x)
@@ -477,13 +481,18 @@ impl Validator<'_> {
         let dates = match &s.dates {
             None => vec![default_date],
             Some(list) => {
-                self.bounded(list.get_ref().len(), list.span(), "suns.dates", 1, limits::MAX_DATES)?;
+                self.bounded(
+                    list.get_ref().len(),
+                    list.span(),
+                    "suns.dates",
+                    1,
+                    limits::MAX_DATES,
+                )?;
                 let mut dates: Vec<CivilDate> = Vec::with_capacity(list.get_ref().len());
                 for d in list.get_ref() {
-                    let date: CivilDate = d
-                        .get_ref()
-                        .parse()
-                        .map_err(|e: SunError| self.invalid(d.span(), "suns.dates", e.to_string()))?;
+                    let date: CivilDate = d.get_ref().parse().map_err(|e: SunError| {
+                        self.invalid(d.span(), "suns.dates", e.to_string())
+                    })?;
                     if dates.contains(&date) {
                         return Err(self.invalid(
                             d.span(),
@@ -606,8 +615,7 @@ impl Validator<'_> {
         let ok = !n.is_empty()
             && n.chars().count() <= limits::MAX_NAME_CHARS
             && !n.starts_with('.')
-            && n
-                .chars()
+            && n.chars()
                 .all(|c| c.is_ascii_alphanumeric() || "_.-".contains(c));
         if ok {
             Ok(n.clone())
@@ -675,7 +683,13 @@ impl Validator<'_> {
                 "no fabric: add [[fabric]] entries with weave = \"FILE\"".into(),
             ));
         }
-        self.bounded(specs.len(), specs[0].span(), "fabric", 1, limits::MAX_FABRICS)?;
+        self.bounded(
+            specs.len(),
+            specs[0].span(),
+            "fabric",
+            1,
+            limits::MAX_FABRICS,
+        )?;
         let mut out: Vec<Fabric> = Vec::with_capacity(specs.len());
         for s in specs {
             let f = s.get_ref();
@@ -771,7 +785,11 @@ mod tests {
              [[fabric]]\nweave = \"a.toml\"\n",
         )
         .unwrap();
-        let labels: Vec<String> = c.times.iter().map(|&t| super::super::time_label(t)).collect();
+        let labels: Vec<String> = c
+            .times
+            .iter()
+            .map(|&t| super::super::time_label(t))
+            .collect();
         assert_eq!(labels, ["09:00", "09:30", "10:00", "11:00", "12:00"]);
     }
 
@@ -780,7 +798,10 @@ mod tests {
         let e = parse("[[fabric]]\nweave = \"a.toml\"\n[bake]\nphotons = 1\n")
             .unwrap_err()
             .to_string();
-        assert_eq!(e, "/cat/catalogue.toml:4: bake.photons: must be between 2 and 16777216, got 1");
+        assert_eq!(
+            e,
+            "/cat/catalogue.toml:4: bake.photons: must be between 2 and 16777216, got 1"
+        );
         let e = parse("[[fabric]]\nweave = \"a.toml\"\n[[place]]\nname = \"x\"\nlat = \"n\"\n")
             .unwrap_err()
             .to_string();
@@ -810,7 +831,11 @@ mod tests {
                  [[fabric]]\nweave = \"a.toml\"\n"
             )
         };
-        let e = parse(&text("error")).unwrap().bakes().unwrap_err().to_string();
+        let e = parse(&text("error"))
+            .unwrap()
+            .bakes()
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("place moscow, 2026-06-21, 02:00"), "{e}");
         let bakes = parse(&text("skip")).unwrap().bakes().unwrap();
         assert_eq!(bakes.len(), 1);

@@ -276,7 +276,9 @@ pub enum PlanError {
         plan: PathBuf,
     },
     /// A plan too big for one batch.
-    #[error("the plan would have {units} units, more than the limit of {limit}: use fewer sun positions per file or split the catalogue")]
+    #[error(
+        "the plan would have {units} units, more than the limit of {limit}: use fewer sun positions per file or split the catalogue"
+    )]
     TooManyUnits {
         /// Units it would have.
         units: usize,
@@ -284,7 +286,9 @@ pub enum PlanError {
         limit: usize,
     },
     /// A unit's baked file does not match the plan (another weavelight version made the plan).
-    #[error("unit {index}: baked fingerprint {baked} differs from the plan's {planned}: the plan was made by another weavelight version; make it again")]
+    #[error(
+        "unit {index}: baked fingerprint {baked} differs from the plan's {planned}: the plan was made by another weavelight version; make it again"
+    )]
     Mismatch {
         /// The unit.
         index: usize,
@@ -607,7 +611,7 @@ pub fn load(path: &Path) -> Result<Plan, PlanError> {
     let value: serde_json::Value = serde_json::from_slice(&bytes).map_err(|e| {
         not_a_plan(format!(
             "{e}{}",
-            if bytes.first() == Some(&b'[') || bytes.starts_with(b"#") {
+            if matches!(bytes.trim_ascii_start().first(), Some(b'[' | b'#')) {
                 " (a catalogue? `--plan CATALOGUE --out PLAN.json` makes the plan)"
             } else {
                 ""
@@ -640,25 +644,39 @@ fn check_consistent(plan: &Plan) -> Result<(), String> {
             return Err(format!("bake {i}: no fabric {}", b.fabric));
         }
         if set.labels.len() != set.suns.len() {
-            return Err(format!("sun set {}: labels and suns differ in count", b.sun_set));
+            return Err(format!(
+                "sun set {}: labels and suns differ in count",
+                b.sun_set
+            ));
         }
         if b.file.is_absolute()
-            || b
-                .file
+            || b.file
                 .components()
                 .any(|c| !matches!(c, std::path::Component::Normal(_)))
         {
-            return Err(format!("bake {i}: file {} leaves the output directory", b.file.display()));
+            return Err(format!(
+                "bake {i}: file {} leaves the output directory",
+                b.file.display()
+            ));
         }
         for &u in &b.units {
             let unit = plan.units.get(u).ok_or(format!("bake {i}: no unit {u}"))?;
-            if unit.bake != i || unit.first_sun.checked_add(unit.suns).is_none_or(|e| e > set.suns.len()) {
+            if unit.bake != i
+                || unit
+                    .first_sun
+                    .checked_add(unit.suns)
+                    .is_none_or(|e| e > set.suns.len())
+            {
                 return Err(format!("unit {u}: not a run of bake {i}'s suns"));
             }
         }
     }
     for (u, unit) in plan.units.iter().enumerate() {
-        if !plan.bakes.get(unit.bake).is_some_and(|b| b.units.contains(&u)) {
+        if !plan
+            .bakes
+            .get(unit.bake)
+            .is_some_and(|b| b.units.contains(&u))
+        {
             return Err(format!("unit {u}: its bake {} does not list it", unit.bake));
         }
     }
@@ -692,7 +710,12 @@ pub fn describe_unit(plan: &Plan, index: usize) -> String {
 }
 
 /// The sun positions of unit `index` (recomputed from the plan's parameters).
-fn unit_suns(plan: &Plan, b: &PlanBake, first: usize, count: usize) -> Result<Vec<SunPosition>, PlanError> {
+fn unit_suns(
+    plan: &Plan,
+    b: &PlanBake,
+    first: usize,
+    count: usize,
+) -> Result<Vec<SunPosition>, PlanError> {
     super::sun_positions(&plan.sun_sets[b.sun_set].suns[first..first + count]).map_err(|source| {
         PlanError::Bake {
             context: format!("{}", b.file.display()),
@@ -702,7 +725,11 @@ fn unit_suns(plan: &Plan, b: &PlanBake, first: usize, count: usize) -> Result<Ve
 }
 
 /// Checks that the weave file of `fabric` is what the plan saw; returns its bytes.
-fn check_weave_unchanged(plan: &Plan, plan_path: &Path, fabric: usize) -> Result<Vec<u8>, PlanError> {
+fn check_weave_unchanged(
+    plan: &Plan,
+    plan_path: &Path,
+    fabric: usize,
+) -> Result<Vec<u8>, PlanError> {
     let f = &plan.fabrics[fabric];
     let bytes = crate::weave::source_bytes(&f.weave).map_err(|e| PlanError::Bake {
         context: format!("fabric {}", f.name),
@@ -933,7 +960,10 @@ fn unit_state(plan: &Plan, out_dir: &Path, i: usize) -> Result<(), BadUnit> {
             Ok(text) => bad("failed", text.trim().to_owned()),
             Err(_) => bad(
                 "missing",
-                format!("{} is not there (not run, still running, or killed)", path.display()),
+                format!(
+                    "{} is not there (not run, still running, or killed)",
+                    path.display()
+                ),
             ),
         });
     }

@@ -122,7 +122,10 @@ pub fn run(
         let plan = plan::load(plan_path)?;
         let report = plan::merge(&plan, plan_path, out)?;
         if json {
-            println!("{}", serde_json::to_string(&report).expect("report serialises"));
+            println!(
+                "{}",
+                serde_json::to_string(&report).expect("report serialises")
+            );
         } else if !quiet {
             for p in &report.written {
                 println!("wrote {}", p.display());
@@ -236,7 +239,11 @@ fn print_plan(p: &Plan, out: &Path) {
         p.f_groups.len()
     );
     let max = p.units.iter().map(|u| u.relative_cost).fold(0.0, f64::max);
-    let min = p.units.iter().map(|u| u.relative_cost).fold(f64::MAX, f64::min);
+    let min = p
+        .units
+        .iter()
+        .map(|u| u.relative_cost)
+        .fold(f64::MAX, f64::min);
     println!(
         "cost per unit {min:.2}–{max:.2} × the mean; about {:.0} core-seconds in all",
         p.totals.core_seconds
