@@ -8,8 +8,9 @@
 #   cluster_stop          # stops the daemons cluster_start started, by their PIDs
 #
 # Debian 12's slurm-wlm (22.05). The node is this host (`hostname -s`) at 127.0.0.1 with
-# `nproc` CPUs and 90 % of `free -m`'s memory; ports from SLURM_TEST_PORT (default 16817 and
-# the next one), so a real cluster's daemons on the default ports are not disturbed.
+# `nproc` CPUs (SLURM_TEST_CPUS overrides: more than the cores oversubscribes them) and 90 % of
+# `free -m`'s memory; ports from SLURM_TEST_PORT (default 16817 and the next one), so a real
+# cluster's daemons on the default ports are not disturbed.
 
 cluster_dir=""
 cluster_pids=()
@@ -42,7 +43,7 @@ cluster_start() {
     cluster_install
     local host mem cpus port=${SLURM_TEST_PORT:-16817}
     host=$(hostname -s)
-    cpus=$(nproc)
+    cpus=${SLURM_TEST_CPUS:-$(nproc)}
     mem=$(( $(free -m | awk '/^Mem:/ {print $2}') * 9 / 10 ))
     mkdir -p "$cluster_dir"/{munge,state,spool,log}
     chmod 700 "$cluster_dir/munge"
