@@ -43,19 +43,26 @@ pub const MAX_PLAN_BYTES: u64 = 1 << 30;
 /// Most units in one plan.
 pub const MAX_UNITS: usize = 1_000_000;
 
-/// Core-seconds of one sun position's shadow mask and L2 per baked grid cell, measured with a
-/// release build on the machine of `docs/bench/slurm.md` (embree-curve; see there): the
-/// plan's estimate of a unit's time, which sizes the batch system's request.
-pub const CORE_S_PER_CELL: f64 = 6.0e-6;
-/// Core-seconds of one L3 ray per baked grid cell and sun position (as above).
-pub const CORE_S_PER_CELL_RAY: f64 = 1.0e-6;
-/// Core-seconds a task spends before it bakes (start, weave, geometry, backend, F from the
-/// cache), as above.
-pub const CORE_S_PER_TASK: f64 = 1.0;
-/// Memory of a task besides its tables, MB.
-pub const BASE_MB: f64 = 120.0;
-/// In-memory bytes per grid cell (of every yarn) and sun position: S, L2's exit lobes, L3.
-pub const BYTES_PER_CELL_SUN: f64 = 100.0;
+// The plan's cost model, fitted to release-build units of the four shipped weaves `paper`,
+// `twill-2-2`, `basket-2`, `satin-5` (default parameters, embree-curve, 2 sun positions each;
+// `docs/bench/slurm.md`): CPU seconds and peak RSS as `/usr/bin/time` measured them. It sizes
+// the batch system's request, so it errs on the large side.
+
+/// CPU seconds of one sun position's shadow mask and L2 per baked grid cell.
+pub const CORE_S_PER_CELL: f64 = 1.4e-6;
+/// CPU seconds of one L3 ray per baked grid cell and sun position.
+pub const CORE_S_PER_CELL_RAY: f64 = 0.1e-6;
+/// CPU seconds a task spends besides its suns: start, weave, geometry, backend, kernels.
+pub const CORE_S_PER_TASK: f64 = 0.5;
+/// CPU seconds of baking one F at 4096 photons per direction (the first task to need it; the
+/// others read it from the cache), scaled linearly with the photons.
+pub const CORE_S_PER_F_4096: f64 = 1.0;
+/// Memory of a task besides its F and tables, MB.
+pub const BASE_MB: f64 = 80.0;
+/// Memory of one F and its L2 kernels, MB.
+pub const MB_PER_F: f64 = 30.0;
+/// In-memory bytes per grid cell (of every yarn) and sun position.
+pub const BYTES_PER_CELL_SUN: f64 = 12.0;
 
 /// How [`make`] cuts the catalogue and sizes the tasks.
 #[derive(Clone, Debug)]
@@ -172,7 +179,7 @@ pub struct PlanUnit {
     pub fingerprint: String,
     /// Expected cost relative to the plan's mean unit.
     pub relative_cost: f64,
-    /// Expected core-seconds ([`CORE_S_PER_CELL`] and the others).
+    /// Expected CPU seconds, F baked included ([`CORE_S_PER_CELL`] and the others).
     pub core_seconds: f64,
     /// Expected peak memory, MB.
     pub memory_mb: f64,
@@ -529,6 +536,11 @@ fn plan_bake(
         .sum();
     let unit_params = unit_params(params, reach);
     let rays = f64::from(params.interreflection.rays_per_cell);
+    let mut distinct_f = s.f_of_yarn.clone();
+    distinct_f.sort();
+    distinct_f.dedup();
+    let fs = distinct_f.len() as f64;
+    let f_core_s = fs * CORE_S_PER_F_4096 * params.photons_per_direction as f64 / 4096.0;
     let units = b
         .suns
         .chunks(per_unit)
@@ -536,6 +548,7 @@ fn plan_bake(
         .map(|(k, suns)| {
             let n = suns.len() as f64;
             let core_seconds = CORE_S_PER_TASK
+                + f_core_s
                 + n * baked_cells as f64 * (CORE_S_PER_CELL + rays * CORE_S_PER_CELL_RAY);
             PlanUnit {
                 bake: usize::MAX,
@@ -544,7 +557,7 @@ fn plan_bake(
                 fingerprint: super::fingerprint(&s.bytes, &unit_params, suns),
                 relative_cost: 0.0,
                 core_seconds,
-                memory_mb: BASE_MB + n * s.cells as f64 * BYTES_PER_CELL_SUN / 1e6,
+                memory_mb: BASE_MB + fs * MB_PER_F + n * s.cells as f64 * BYTES_PER_CELL_SUN / 1e6,
             }
         })
         .collect();
