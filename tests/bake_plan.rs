@@ -302,3 +302,67 @@ fn bad_input_is_a_clear_error() {
         "{stderr}"
     );
 }
+
+#[test]
+fn concurrent_units_share_one_f_cache_without_races() {
+    let home = setup();
+    // One weave under two names: two units needing the same F, run at once on an empty cache.
+    std::fs::write(
+        home.path().join("twice.toml"),
+        "[bake]\nbackend = \"obvhs-segments\"\nphotons = 64\nl3_rays = 1\nuv_spacing_mm = 0.1\n\
+         [suns]\ntimes = [\"12:00\"]\n\
+         [[fabric]]\nweave = \"weaves/basket-2.toml\"\nname = \"a\"\n\
+         [[fabric]]\nweave = \"weaves/basket-2.toml\"\nname = \"b\"\n",
+    )
+    .unwrap();
+    ok(run(
+        &home,
+        &["bake", "--plan", "twice.toml", "--out", "plan.json"],
+        "c",
+    ));
+    let tasks: Vec<_> = ["0", "1"]
+        .into_iter()
+        .map(|u| {
+            common::weavelight(&home)
+                .args([
+                    "bake",
+                    "--plan",
+                    "plan.json",
+                    "--unit",
+                    u,
+                    "--out",
+                    "d",
+                    "--threads",
+                    "1",
+                ])
+                .env("WEAVELIGHT_CACHE_DIR", home.path().join("shared"))
+                .stdout(std::process::Stdio::null())
+                .stderr(std::process::Stdio::piped())
+                .spawn()
+                .unwrap()
+        })
+        .collect();
+    for t in tasks {
+        let out = t.wait_with_output().unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    let cache: Vec<String> = std::fs::read_dir(home.path().join("shared"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    // One F, complete, no temporary left behind.
+    assert_eq!(cache.len(), 1, "{cache:?}");
+    assert!(cache[0].starts_with("bssrdf-") && cache[0].ends_with(".safetensors"));
+    ok(run(
+        &home,
+        &["bake", "--merge", "plan.json", "--out", "d"],
+        "c",
+    ));
+    let a = std::fs::read(home.path().join("d/a/moscow-2026-06-21.bake")).unwrap();
+    let b = std::fs::read(home.path().join("d/b/moscow-2026-06-21.bake")).unwrap();
+    assert!(a == b, "the same weave and suns gave two different files");
+}
