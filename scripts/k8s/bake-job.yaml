@@ -32,10 +32,8 @@ spec:
             - -c
             - >-
               exec weavelight bake --plan /data/plan.json --unit "$JOB_COMPLETION_INDEX"
-              --out /data/out --threads "$WEAVELIGHT_THREADS" --quiet
+              --out /data/out --cache-dir /data/out/f-cache --threads "$WEAVELIGHT_THREADS" --json
           env:
-            - name: WEAVELIGHT_CACHE_DIR
-              value: /data/out/f-cache
             - name: WEAVELIGHT_THREADS
               valueFrom:
                 resourceFieldRef:

@@ -59,8 +59,7 @@ cat >"$out/slurm/array.sbatch" <<JOB
 #SBATCH --time=$minutes
 #SBATCH --output=$out/slurm/logs/unit-%a.out
 set -euo pipefail
-export WEAVELIGHT_CACHE_DIR=$(q "$cache")
-exec $(q "$bin") bake --plan $(q "$plan") --unit "\$SLURM_ARRAY_TASK_ID" --out $(q "$out") --threads "\${SLURM_CPUS_PER_TASK:-1}" --json
+exec $(q "$bin") bake --plan $(q "$plan") --unit "\$SLURM_ARRAY_TASK_ID" --out $(q "$out") --cache-dir $(q "$cache") --threads "\${SLURM_CPUS_PER_TASK:-1}" --json
 JOB
 cat >"$out/slurm/merge.sbatch" <<JOB
 #!/bin/bash

@@ -64,10 +64,12 @@ pub struct CatalogueArgs {
     pub suns_per_unit: Option<usize>,
     /// Planning: minutes the longest unit should take; sets the CPUs per task (up to
     /// --max-cpus-per-task).
-    #[arg(long, value_name = "MIN", default_value_t = PlanOptions::default().task_minutes)]
+    #[arg(long, value_name = "MIN", default_value_t = PlanOptions::default().task_minutes,
+          requires = "plan")]
     pub task_minutes: f64,
     /// Planning: most CPUs per task.
-    #[arg(long, value_name = "N", default_value_t = PlanOptions::default().max_cpus_per_task)]
+    #[arg(long, value_name = "N", default_value_t = PlanOptions::default().max_cpus_per_task,
+          requires = "plan")]
     pub max_cpus_per_task: usize,
 }
 
