@@ -672,8 +672,14 @@ fn check_consistent(plan: &Plan) -> Result<(), String> {
                 b.file.display()
             ));
         }
+        if b.units.is_empty() {
+            return Err(format!("bake {i}: no units"));
+        }
         for &u in &b.units {
             let unit = plan.units.get(u).ok_or(format!("bake {i}: no unit {u}"))?;
+            if unit.suns == 0 {
+                return Err(format!("unit {u}: no sun positions"));
+            }
             if unit.bake != i
                 || unit
                     .first_sun
@@ -682,6 +688,20 @@ fn check_consistent(plan: &Plan) -> Result<(), String> {
             {
                 return Err(format!("unit {u}: not a run of bake {i}'s suns"));
             }
+        }
+        let mut next = 0;
+        for &u in &b.units {
+            if plan.units[u].first_sun != next {
+                return Err(format!(
+                    "bake {i}: its units do not cover its suns in order"
+                ));
+            }
+            next += plan.units[u].suns;
+        }
+        if next != set.suns.len() {
+            return Err(format!(
+                "bake {i}: its units do not cover its suns in order"
+            ));
         }
     }
     for (u, unit) in plan.units.iter().enumerate() {
