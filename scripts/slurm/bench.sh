@@ -73,4 +73,15 @@ srun_s=$(echo "($(now) - $t) / 5" | bc -l)
 printf 'A finished unit run again (process start, plan read, unit file checked): %.3f s. ' "$noop"
 printf 'An empty Slurm step on this node (`srun true`): %.3f s.\n' "$srun_s"
 echo
+# One fabric × a whole day of 48 sun positions as one unit: the unit of the extrapolation.
+printf '[suns]\ndates = ["2026-06-21"]\nranges = [{ from = "05:00", to = "20:40", every = "00:20" }]\n[[fabric]]\nweave = "weaves/paper.toml"\n' >day.toml
+"$W" bake --plan day.toml --out day.json --json >day-plan.json
+/usr/bin/time -f '%e %U %S %M' -o day-unit.time "$W" bake --plan day.json --unit 0 --out day --cache-dir "$tmp/cache-1" --json >day-unit.json
+/usr/bin/time -f '%e %U %S %M' -o day-merge.time "$W" bake --merge day.json --out day --json >day-merge.json
+read -r e u s m <day-unit.time
+read -r me mu ms mm <day-merge.time
+printf 'One unit of paper × 48 sun positions (05:00–20:40 every 20 min, F from the cache), 2 threads: %.1f s wall, %.1f CPU s, %.0f MB peak; unit file %s bytes; its merge %.2f s wall, %.2f CPU s, %.0f MB peak. Plan of it: %s s.\n' \
+    "$e" "$(echo "$u + $s" | bc)" "$(echo "$m / 1024" | bc -l)" "$(stat -c %s day/units/unit-000000.bake)" "$me" "$(echo "$mu + $ms" | bc)" "$(echo "$mm / 1024" | bc -l)" "$(json_num seconds <day-plan.json)"
+echo "F files: $(ls "$tmp/cache-1" | wc -l) in the cache, $(stat -c %s "$tmp/cache-1"/bssrdf-*.safetensors | head -n 1) bytes each."
+echo
 echo "Load while measuring (uptime): $(uptime | sed 's/.*load average/load average/')"
