@@ -7,12 +7,17 @@
 # single-machine bake (`bake --catalogue`) byte for byte. Exits non-zero on any failure; stops
 # the daemons it started and removes its files (KEEP=1 keeps them).
 #
-#   scripts/slurm/test.sh        # WEAVELIGHT=path/to/binary to test a given build
+#   scripts/slurm/test.sh        # WEAVELIGHT=path/to/binary to test a given build (one that
+#                                # does not run is replaced by a fresh debug build)
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 repo=$PWD
 started=$SECONDS
 
+if [[ -n ${WEAVELIGHT:-} ]] && ! "$WEAVELIGHT" --version >/dev/null 2>&1; then
+    echo "slurm test: $WEAVELIGHT does not run here; building weavelight" >&2
+    WEAVELIGHT=""
+fi
 if [[ -z ${WEAVELIGHT:-} ]]; then
     cargo build --quiet --bin weavelight
     WEAVELIGHT=${CARGO_TARGET_DIR:-$repo/target}/debug/weavelight
