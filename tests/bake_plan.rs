@@ -245,7 +245,11 @@ fn a_weave_changed_since_the_plan_is_refused_by_name() {
 #[test]
 fn bad_input_is_a_clear_error() {
     let home = setup();
-    let cases: [(&[&str], &str); 4] = [
+    let cases: [(&[&str], &str); 5] = [
+        (
+            &["bake", "--merge", "plan.json", "--unit", "1", "--out", "d"],
+            "cannot be used with",
+        ),
         (
             &["bake", "--plan", "plan.json", "--unit", "0", "--out", "d"],
             "plan.json: No such file",

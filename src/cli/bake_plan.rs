@@ -47,7 +47,7 @@ pub struct CatalogueArgs {
     /// The unit of --plan to bake into --out DIR (`DIR/units/unit-NNNNNN.bake`, written
     /// atomically; a finished unit is not baked again): `$SLURM_ARRAY_TASK_ID` or
     /// `$JOB_COMPLETION_INDEX` as they are.
-    #[arg(long, value_name = "I", requires = "plan")]
+    #[arg(long, value_name = "I", requires = "plan", conflicts_with_all = ["merge", "catalogue"])]
     pub unit: Option<usize>,
     /// Merge the plan's units under --out DIR into its bake files (`DIR/FABRIC/PLACE-DATE.bake`),
     /// naming any unit missing or failed (exit status 3 then).
@@ -60,16 +60,16 @@ pub struct CatalogueArgs {
     pub catalogue: Option<PathBuf>,
     /// Planning: most sun positions per unit [default: all of a file's, one unit per fabric ×
     /// place × date].
-    #[arg(long, value_name = "N", requires = "plan", conflicts_with = "unit")]
+    #[arg(long, value_name = "N", requires = "plan", conflicts_with_all = ["unit", "merge", "catalogue"])]
     pub suns_per_unit: Option<usize>,
     /// Planning: minutes the longest unit should take; sets the CPUs per task (up to
     /// --max-cpus-per-task).
     #[arg(long, value_name = "MIN", default_value_t = PlanOptions::default().task_minutes,
-          requires = "plan")]
+          requires = "plan", conflicts_with_all = ["unit", "merge", "catalogue"])]
     pub task_minutes: f64,
     /// Planning: most CPUs per task.
     #[arg(long, value_name = "N", default_value_t = PlanOptions::default().max_cpus_per_task,
-          requires = "plan")]
+          requires = "plan", conflicts_with_all = ["unit", "merge", "catalogue"])]
     pub max_cpus_per_task: usize,
 }
 
