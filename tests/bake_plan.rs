@@ -169,10 +169,32 @@ fn plan_units_and_merge_equal_the_single_machine_bake_byte_for_byte() {
         &["bake", "--merge", "plan.json", "--out", "dist"],
         "c",
     ));
-
+    let merged: Vec<Vec<u8>> = FILES
+        .iter()
+        .map(|f| std::fs::read(h.join("dist").join(f)).unwrap())
+        .collect();
+    // The same merge spread over tasks, one per bake file (the files removed first).
     for f in FILES {
+        std::fs::remove_file(h.join("dist").join(f)).unwrap();
+    }
+    for i in 0..4 {
+        let i = i.to_string();
+        let args = [
+            "bake",
+            "--merge",
+            "plan.json",
+            "--merge-file",
+            &i,
+            "--out",
+            "dist",
+        ];
+        ok(run(&home, &args, "c"));
+    }
+
+    for (f, merged) in FILES.iter().zip(merged) {
         let single = std::fs::read(h.join("single").join(f)).unwrap();
-        let merged = std::fs::read(h.join("dist").join(f)).unwrap();
+        let by_file = std::fs::read(h.join("dist").join(f)).unwrap();
+        assert!(single == by_file, "{f}: the merge by file differs");
         assert!(
             single == merged,
             "{f}: merged and single-machine bakes differ"

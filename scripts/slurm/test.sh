@@ -3,8 +3,9 @@
 # cluster.sh; installs slurm-wlm and munge when missing; root), a catalogue of 3 fabrics × 4
 # sun positions planned into 6 units, submitted as an array job with its dependent merge
 # (scripts/slurm/submit.sh), one array index cancelled on purpose. The merge must name that
-# unit; it is resubmitted from the merge's report, and every merged bake file must equal the
-# single-machine bake (`bake --catalogue`) byte for byte. Exits non-zero on any failure; stops
+# unit; it is resubmitted from the merge's report (merged this time by an array of one task per
+# file), and every merged bake file must equal the single-machine bake (`bake --catalogue`)
+# byte for byte. Exits non-zero on any failure; stops
 # the daemons it started and removes its files (KEEP=1 keeps them).
 #
 #   scripts/slurm/test.sh        # WEAVELIGHT=path/to/binary to test a given build (one that
@@ -117,7 +118,8 @@ grep -q "unit $victim (satin-5 × moscow 2026-06-21, 14:00–16:00 (2 sun positi
     || fail "the merge did not name unit $victim: $(cat merge-errors.txt)"
 
 t=$SECONDS
-"$repo/scripts/slurm/submit.sh" plan.json dist --array "$resubmit" --wait >/dev/null \
+# The merge this time as an array of tasks, one per bake file.
+"$repo/scripts/slurm/submit.sh" plan.json dist --array "$resubmit" --merge-array --wait >/dev/null \
     || fail "the resubmitted unit or its merge failed: $(cat dist/slurm/logs/*.out)"
 echo "slurm test: resubmission and merge $((SECONDS - t)) s" >&2
 

@@ -209,6 +209,13 @@ pub struct TaskRequest {
     pub mem_mb: u64,
     /// Time limit per task, minutes (the longest unit's estimate on its CPUs, with a margin).
     pub time_min: u64,
+    /// Bake files, hence tasks of a merge spread over an array (`--merge-file`).
+    pub bake_files: usize,
+    /// Slurm's `--array` of them, `0-(B-1)`.
+    pub merge_array: String,
+    /// Memory to merge one bake file, MB (the largest file held whole, with a margin); a merge
+    /// of all files at once holds one per thread.
+    pub merge_mem_mb: u64,
 }
 
 /// Totals of a plan.
@@ -278,6 +285,16 @@ pub enum PlanError {
         /// The index asked for.
         index: usize,
         /// Units in the plan.
+        count: usize,
+        /// The plan.
+        plan: PathBuf,
+    },
+    /// A bake file index the plan does not have.
+    #[error("bake file {index}: the plan {} has {count} bake files (0 to {})", plan.display(), count.saturating_sub(1))]
+    NoFile {
+        /// The index asked for.
+        index: usize,
+        /// Bake files in the plan.
         count: usize,
         /// The plan.
         plan: PathBuf,
@@ -488,7 +505,7 @@ pub fn make(catalogue: &Catalogue, options: &PlanOptions) -> Result<Plan, PlanEr
         }
     }
 
-    let task = task_request(&units, options);
+    let task = task_request(&units, &plan_bakes, &fabrics, options);
     let fabric_suns = units.iter().map(|u| u.suns).sum();
     Ok(Plan {
         format: FORMAT.into(),
@@ -585,7 +602,20 @@ fn unit_params(params: &BakeParams, reach: Option<f64>) -> BakeParams {
 
 /// CPUs, memory and time for every task: enough CPUs for the longest unit to take about
 /// `task_minutes`, memory and time of the largest unit with margins.
-fn task_request(units: &[PlanUnit], options: &PlanOptions) -> TaskRequest {
+fn task_request(
+    units: &[PlanUnit],
+    bakes: &[PlanBake],
+    fabrics: &[PlanFabric],
+    options: &PlanOptions,
+) -> TaskRequest {
+    let bake_files = bakes.len();
+    let largest_file = bakes
+        .iter()
+        .map(|b| {
+            let suns: usize = b.units.iter().map(|&u| units[u].suns).sum();
+            BASE_MB + suns as f64 * fabrics[b.fabric].cells as f64 * BYTES_PER_CELL_SUN / 1e6
+        })
+        .fold(0.0, f64::max);
     let longest = units.iter().map(|u| u.core_seconds).fold(0.0, f64::max);
     let largest = units.iter().map(|u| u.memory_mb).fold(0.0, f64::max);
     let cpus = ((longest / (options.task_minutes.max(0.1) * 60.0)).ceil() as usize)
@@ -599,6 +629,9 @@ fn task_request(units: &[PlanUnit], options: &PlanOptions) -> TaskRequest {
         cpus_per_task: cpus,
         mem_mb,
         time_min,
+        bake_files,
+        merge_array: format!("0-{}", bake_files.saturating_sub(1)),
+        merge_mem_mb: ((largest_file * 1.5 / 100.0).ceil() as u64 * 100).max(256),
     }
 }
 
@@ -928,25 +961,49 @@ pub struct MergeReport {
 }
 
 /// Merges the units of `plan` under `out_dir` into the plan's bake files (each written
-/// atomically, in parallel over files). A file whose every unit is there and valid is written;
-/// the others are listed as incomplete, with the units to run again.
-pub fn merge(plan: &Plan, plan_path: &Path, out_dir: &Path) -> Result<MergeReport, PlanError> {
+/// atomically, in parallel over files), or with `only = Some(i)` into bake file `i` alone (a
+/// merge spread over an array of tasks, one per file). A file whose every unit is there and
+/// valid is written; the others are listed as incomplete, with the units to run again.
+pub fn merge(
+    plan: &Plan,
+    plan_path: &Path,
+    out_dir: &Path,
+    only: Option<usize>,
+) -> Result<MergeReport, PlanError> {
+    if let Some(i) = only
+        && i >= plan.bakes.len()
+    {
+        return Err(PlanError::NoFile {
+            index: i,
+            count: plan.bakes.len(),
+            plan: plan_path.to_owned(),
+        });
+    }
+    let chosen = |b: usize| only.is_none_or(|i| i == b);
     let start = Instant::now();
     // Every unit's state first, so that the report names all of them at once.
     let states: Vec<Result<(), BadUnit>> = (0..plan.units.len())
         .into_par_iter()
-        .map(|i| unit_state(plan, out_dir, i))
+        .map(|i| {
+            if chosen(plan.units[i].bake) {
+                unit_state(plan, out_dir, i)
+            } else {
+                Ok(())
+            }
+        })
         .collect();
     let bad_units: Vec<BadUnit> = states.iter().filter_map(|s| s.clone().err()).collect();
     for f in 0..plan.fabrics.len() {
-        if plan.bakes.iter().any(|b| b.fabric == f) {
+        if (0..plan.bakes.len()).any(|b| chosen(b) && plan.bakes[b].fabric == f) {
             check_weave_unchanged(plan, plan_path, f)?;
         }
     }
     let results: Vec<Result<Option<(PathBuf, usize)>, PlanError>> = plan
         .bakes
         .par_iter()
-        .map(|b| {
+        .enumerate()
+        .filter(|(i, _)| chosen(*i))
+        .map(|(_, b)| {
             if b.units.iter().any(|&u| states[u].is_err()) {
                 return Ok(None);
             }
@@ -958,7 +1015,8 @@ pub fn merge(plan: &Plan, plan_path: &Path, out_dir: &Path) -> Result<MergeRepor
     let mut written = Vec::new();
     let mut incomplete = Vec::new();
     let mut bytes = 0;
-    for (b, r) in plan.bakes.iter().zip(results) {
+    let chosen_bakes = plan.bakes.iter().enumerate().filter(|(i, _)| chosen(*i));
+    for ((_, b), r) in chosen_bakes.zip(results) {
         match r? {
             Some((path, n)) => {
                 written.push(path);

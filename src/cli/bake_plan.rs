@@ -54,6 +54,10 @@ pub struct CatalogueArgs {
     #[arg(long, value_name = "PLAN.json", conflicts_with_all = PER_RUN_FLAGS,
           conflicts_with = "catalogue")]
     pub merge: Option<PathBuf>,
+    /// With --merge: merge only bake file I of the plan (its `bakes[I]`), so that the merge can
+    /// run as an array of tasks, one per file (`$SLURM_ARRAY_TASK_ID`).
+    #[arg(long, value_name = "I", requires = "merge", conflicts_with_all = ["plan", "catalogue"])]
+    pub merge_file: Option<usize>,
     /// Bake a whole catalogue on this machine into --out DIR (`DIR/FABRIC/PLACE-DATE.bake`):
     /// the files a plan's merge writes, byte for byte.
     #[arg(long, value_name = "CATALOGUE", conflicts_with_all = PER_RUN_FLAGS)]
@@ -122,7 +126,7 @@ pub fn run(
     }
     if let Some(plan_path) = &args.merge {
         let plan = plan::load(plan_path)?;
-        let report = plan::merge(&plan, plan_path, out)?;
+        let report = plan::merge(&plan, plan_path, out, args.merge_file)?;
         if json {
             println!(
                 "{}",
@@ -135,7 +139,7 @@ pub fn run(
             println!(
                 "{} of {} bake files written in {:.2} s",
                 report.written.len(),
-                plan.bakes.len(),
+                report.written.len() + report.incomplete.len(),
                 report.seconds
             );
         }
