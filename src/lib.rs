@@ -26,6 +26,7 @@ pub mod render;
 pub mod scene;
 pub mod weave;
 
+pub mod fuzzing;
 pub mod io;
 pub mod tensor_file;
 pub mod timing;

@@ -1,0 +1,136 @@
+//! The bodies of the fuzz targets: what one fuzzer execution does with its input bytes.
+//!
+//! Each target hands the bytes to the crate's real entry points for one kind of user input,
+//! the same calls the command line makes, and ignores the `Err` they return: a refused input is
+//! the right answer. A panic, an abort (an allocation that fails), a hang or a huge allocation
+//! is the bug a fuzzer is after. The coverage-guided driver is the `weavelight-fuzz` binary
+//! (AFL++ through the `afl` crate, feature `fuzz`, run by `scripts/fuzz.sh`); the bodies live
+//! here, in the library, so that `tests/fuzz_regressions.rs` replays the inputs it found
+//! through exactly the code it fuzzed, in every `cargo test`.
+//!
+//! The readers that take a path (the bake and BSSRDF files, a weave file that names a WIF)
+//! are given one: the bytes are written into a scratch directory of the caller's first.
+
+use crate::geometry::{FabricGeometry, GeometryOptions};
+use crate::weave::{self, Fabric};
+use std::path::Path;
+
+/// One fuzz target: the kind of input it feeds to which reader.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Target {
+    /// A weave file (TOML), parsed and validated: `weave::file::parse`.
+    WeaveToml,
+    /// A WIF draft, parsed and turned into a fabric: `weave::wif::parse`, `weave::wif::to_fabric`.
+    Wif,
+    /// A bake file: `bake::store::load`.
+    Bake,
+    /// A BSSRDF (F) file: `optics::store::load`.
+    Bssrdf,
+    /// A weave file or a WIF draft (by content: `[WIF]` anywhere makes it a draft), loaded, then
+    /// its geometry built with the default options (spline axes, tubes, `(u, v)` grids) and
+    /// its interpenetrations found, as `weave info` does. No rays are traced.
+    Geometry,
+}
+
+impl Target {
+    /// Every target, in the order `scripts/fuzz.sh` runs them.
+    pub const ALL: [Target; 5] = [
+        Target::WeaveToml,
+        Target::Wif,
+        Target::Bake,
+        Target::Bssrdf,
+        Target::Geometry,
+    ];
+
+    /// The target's name on the command line and in the corpus directories.
+    pub fn name(self) -> &'static str {
+        match self {
+            Target::WeaveToml => "weave-toml",
+            Target::Wif => "wif",
+            Target::Bake => "bake",
+            Target::Bssrdf => "bssrdf",
+            Target::Geometry => "geometry",
+        }
+    }
+
+    /// The target called `name`, if there is one.
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|t| t.name() == name)
+    }
+
+    /// Runs one execution on `data`. `scratch` is a directory made by [`prepare_scratch`] that
+    /// this target may write its input file into (one per concurrent caller: the file name is
+    /// fixed).
+    pub fn run(self, data: &[u8], scratch: &Path) {
+        match self {
+            Target::WeaveToml => {
+                let _ = weave_toml(data, scratch);
+            }
+            Target::Wif => {
+                let _ = wif(data);
+            }
+            Target::Bake => {
+                if let Some(path) = write_input(scratch, "input.bake", data) {
+                    let _ = crate::bake::store::load(&path);
+                }
+            }
+            Target::Bssrdf => {
+                if let Some(path) = write_input(scratch, "input.safetensors", data) {
+                    let _ = crate::optics::store::load(&path);
+                }
+            }
+            Target::Geometry => geometry(data, scratch),
+        }
+    }
+}
+
+/// The draft the shipped `weaves/wif-sample.toml` names, so that a weave file's `wif = …` has
+/// a real draft to reach in the scratch directory.
+const SAMPLE_WIF: &[u8] = include_bytes!("../weaves/wif-sample.wif");
+
+/// Makes `scratch` ready for [`Target::run`]: creates it and writes the sample WIF draft into it
+/// (as `wif-sample.wif`).
+pub fn prepare_scratch(scratch: &Path) -> std::io::Result<()> {
+    std::fs::create_dir_all(scratch)?;
+    std::fs::write(scratch.join("wif-sample.wif"), SAMPLE_WIF)
+}
+
+/// Weave files are UTF-8 text: other bytes are refused before parsing, as `weave::load` does.
+fn weave_toml(data: &[u8], scratch: &Path) -> Option<weave::Loaded> {
+    let source = std::str::from_utf8(data).ok()?;
+    weave::file::parse(&scratch.join("input.toml"), source).ok()
+}
+
+/// A WIF is read as `weave::read_wif` reads one: bytes that are not UTF-8 replaced.
+fn wif(data: &[u8]) -> Option<(Fabric, Vec<String>)> {
+    let draft = weave::wif::parse(&String::from_utf8_lossy(data)).ok()?;
+    Some(weave::wif::to_fabric(
+        &draft,
+        "fuzz".to_owned(),
+        &weave::wif::ColourOptics::default(),
+    ))
+}
+
+fn geometry(data: &[u8], scratch: &Path) {
+    let is_wif = data
+        .windows(5)
+        .any(|w| w.eq_ignore_ascii_case(b"[WIF]"));
+    let fabric = if is_wif {
+        wif(data).map(|(fabric, _)| fabric)
+    } else {
+        weave_toml(data, scratch).map(|loaded| loaded.fabric)
+    };
+    let Some(fabric) = fabric else { return };
+    if let Ok(geometry) = FabricGeometry::build(&fabric, &GeometryOptions::default()) {
+        let _ = geometry.interpenetrations();
+        let _ = geometry.bounds();
+    }
+}
+
+/// Writes `data` to `scratch/name`; `None` (nothing to fuzz) if the scratch file cannot be
+/// written, which is the harness's fault, not the input's.
+fn write_input(scratch: &Path, name: &str, data: &[u8]) -> Option<std::path::PathBuf> {
+    let path = scratch.join(name);
+    std::fs::write(&path, data).ok()?;
+    Some(path)
+}
