@@ -20,7 +20,9 @@ use std::path::Path;
 pub enum Target {
     /// A weave file (TOML), parsed and validated: `weave::file::parse`.
     WeaveToml,
-    /// A WIF draft, parsed and turned into a fabric: `weave::wif::parse`, `weave::wif::to_fabric`.
+    /// A WIF draft, read as `weave::read_wif` reads one: `weave::wif::parse`. Turning the draft
+    /// into a fabric (`weave::wif::to_fabric`, whose clearance check costs ~0.1 s a draft) is
+    /// the [`Target::Geometry`] target's, so that the parser is fuzzed at full speed.
     Wif,
     /// A bake file: `bake::store::load`.
     Bake,
@@ -67,7 +69,7 @@ impl Target {
                 let _ = weave_toml(data, scratch);
             }
             Target::Wif => {
-                let _ = wif(data);
+                let _ = weave::wif::parse(&String::from_utf8_lossy(data));
             }
             Target::Bake => {
                 if let Some(path) = write_input(scratch, "input.bake", data) {
@@ -101,8 +103,9 @@ fn weave_toml(data: &[u8], scratch: &Path) -> Option<weave::Loaded> {
     weave::file::parse(&scratch.join("input.toml"), source).ok()
 }
 
-/// A WIF is read as `weave::read_wif` reads one: bytes that are not UTF-8 replaced.
-fn wif(data: &[u8]) -> Option<(Fabric, Vec<String>)> {
+/// A WIF is read as `weave::read_wif` reads one (bytes that are not UTF-8 replaced) and made a
+/// fabric as `weave::load` makes one.
+fn wif_fabric(data: &[u8]) -> Option<(Fabric, Vec<String>)> {
     let draft = weave::wif::parse(&String::from_utf8_lossy(data)).ok()?;
     Some(weave::wif::to_fabric(
         &draft,
@@ -116,7 +119,7 @@ fn geometry(data: &[u8], scratch: &Path) {
         .windows(5)
         .any(|w| w.eq_ignore_ascii_case(b"[WIF]"));
     let fabric = if is_wif {
-        wif(data).map(|(fabric, _)| fabric)
+        wif_fabric(data).map(|(fabric, _)| fabric)
     } else {
         weave_toml(data, scratch).map(|loaded| loaded.fabric)
     };

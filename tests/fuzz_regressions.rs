@@ -1,0 +1,87 @@
+//! Inputs the fuzz suite (`scripts/fuzz.sh`, docs/FUZZING.md) found, replayed through the same
+//! target bodies the fuzzer ran (`weavelight::fuzzing`): each must be refused or accepted
+//! without a panic, within the suite's 5 s an execution. The inputs are files under
+//! `tests/data/fuzz/TARGET/`, one per finding, named for what it found; docs/FUZZING.md lists
+//! them. The shipped weave files and drafts go through every target too, so the targets
+//! themselves stay working (a target that refuses everything fuzzes nothing).
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+use weavelight::fuzzing::{self, Target};
+
+/// The fuzz suite's limit on one execution (afl-fuzz `-t 5000`).
+const LIMIT: Duration = Duration::from_secs(5);
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// Runs `target` on `file`'s bytes and checks it took under [`LIMIT`].
+fn replay(target: Target, file: &Path) {
+    let scratch = tempfile::tempdir().unwrap();
+    fuzzing::prepare_scratch(scratch.path()).unwrap();
+    let data = std::fs::read(file).unwrap();
+    let t = Instant::now();
+    target.run(&data, scratch.path());
+    let took = t.elapsed();
+    assert!(
+        took < LIMIT,
+        "{} on {}: {took:?}, over the fuzz suite's {LIMIT:?}",
+        target.name(),
+        file.display()
+    );
+}
+
+/// The files of `tests/data/fuzz/TARGET/`, sorted (none when the folder is absent).
+fn findings(target: Target) -> Vec<PathBuf> {
+    let dir = repo().join("tests/data/fuzz").join(target.name());
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map(|d| d.map(|e| e.unwrap().path()).collect())
+        .unwrap_or_default();
+    files.sort();
+    files
+}
+
+#[test]
+fn every_finding_replays_without_a_panic_or_a_hang() {
+    for target in Target::ALL {
+        for file in findings(target) {
+            replay(target, &file);
+        }
+    }
+}
+
+#[test]
+fn target_names_round_trip() {
+    for target in Target::ALL {
+        assert_eq!(Target::from_name(target.name()), Some(target));
+    }
+    assert_eq!(Target::from_name("nothing"), None);
+}
+
+#[test]
+fn the_shipped_weaves_go_through_their_targets() {
+    let weaves = repo().join("weaves");
+    for entry in std::fs::read_dir(&weaves).unwrap() {
+        let path = entry.unwrap().path();
+        match path.extension().and_then(|e| e.to_str()) {
+            Some("toml") => replay(Target::WeaveToml, &path),
+            Some("wif") => replay(Target::Wif, &path),
+            _ => continue,
+        }
+    }
+    // One of each for the geometry target (the slowest: tubes and grids of a whole fabric).
+    replay(Target::Geometry, &weaves.join("explicit-plain.toml"));
+    replay(Target::Geometry, &weaves.join("wif-sample.wif"));
+}
+
+/// The seed-making part of the targets: a weave file that names the sample draft finds it in
+/// the scratch directory, so `wif = …` is fuzzed past the file's opening.
+#[test]
+fn the_scratch_directory_holds_the_sample_draft() {
+    let scratch = tempfile::tempdir().unwrap();
+    fuzzing::prepare_scratch(scratch.path()).unwrap();
+    let source = std::fs::read_to_string(repo().join("weaves/wif-sample.toml")).unwrap();
+    let loaded = weavelight::weave::file::parse(&scratch.path().join("input.toml"), &source);
+    assert!(loaded.is_ok(), "{:?}", loaded.err());
+}
