@@ -115,9 +115,7 @@ fn wif_fabric(data: &[u8]) -> Option<(Fabric, Vec<String>)> {
 }
 
 fn geometry(data: &[u8], scratch: &Path) {
-    let is_wif = data
-        .windows(5)
-        .any(|w| w.eq_ignore_ascii_case(b"[WIF]"));
+    let is_wif = data.windows(5).any(|w| w.eq_ignore_ascii_case(b"[WIF]"));
     let fabric = if is_wif {
         wif_fabric(data).map(|(fabric, _)| fabric)
     } else {
