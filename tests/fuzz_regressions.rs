@@ -85,3 +85,17 @@ fn the_scratch_directory_holds_the_sample_draft() {
     let loaded = weavelight::weave::file::parse(&scratch.path().join("input.toml"), &source);
     assert!(loaded.is_ok(), "{:?}", loaded.err());
 }
+
+/// Found by the `wif` target's stability (67 %: the same input took different paths): a
+/// section's entries were checked in hash-map order, so a draft with several bad entries in
+/// one section named a different one from run to run. The first in the file is named.
+#[test]
+fn a_wif_with_several_bad_entries_names_the_first_every_time() {
+    let file = repo().join("tests/data/fuzz/wif/several-bad-entries-in-one-section.wif");
+    let text = std::fs::read_to_string(&file).unwrap();
+    // Line 20, `7=1`, is the first of five bad [THREADING] entries (7, 8, 9, x, 0).
+    for _ in 0..32 {
+        let error = weavelight::weave::wif::parse(&text).unwrap_err();
+        assert_eq!(error.line, Some(20), "{error}");
+    }
+}

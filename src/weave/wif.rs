@@ -220,7 +220,10 @@ impl<'a> Section<'a> {
         parse: impl Fn(&str) -> Result<T, String>,
     ) -> Result<BTreeMap<usize, T>, WifError> {
         let mut out = BTreeMap::new();
-        for (key, &(value, line)) in &self.entries {
+        // In the file's order: the first bad entry is the one named, on every run.
+        let mut entries: Vec<_> = self.entries.iter().collect();
+        entries.sort_unstable_by_key(|(_, (_, line))| *line);
+        for (key, &(value, line)) in entries {
             let k: usize = key
                 .parse()
                 .map_err(|_| self.error(key, Some(line), format!("expected a {what} number")))?;
