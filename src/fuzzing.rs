@@ -30,7 +30,9 @@ pub enum Target {
     Bssrdf,
     /// A weave file or a WIF draft (by content: `[WIF]` anywhere makes it a draft), loaded, then
     /// its geometry built with the default options (spline axes, tubes, `(u, v)` grids) and
-    /// its interpenetrations found, as `weave info` does. No rays are traced.
+    /// its interpenetrations found, as `weave info` does, for fabrics up to
+    /// [`GEOMETRY_MAX_YARN_MM`] of yarn and [`GEOMETRY_MAX_POINTS`] control points. No rays are
+    /// traced.
     Geometry,
 }
 
@@ -122,10 +124,39 @@ fn geometry(data: &[u8], scratch: &Path) {
         weave_toml(data, scratch).map(|loaded| loaded.fabric)
     };
     let Some(fabric) = fabric else { return };
+    if too_large_to_build(&fabric) {
+        return;
+    }
     if let Ok(geometry) = FabricGeometry::build(&fabric, &GeometryOptions::default()) {
         let _ = geometry.interpenetrations();
         let _ = geometry.bounds();
     }
+}
+
+/// Most yarn, mm, summed over the control polygons, that the geometry target builds.
+///
+/// The weave limits (`weave::limits`) admit real cloth up to 10 000 threads a set, whose
+/// geometry costs time in proportion to its size (a 641 × 641 draft's interpenetration search
+/// alone takes ~12 s, docs/BENCHMARKS.md): a fuzzer that raised a `count` would report that
+/// as a hang. The target builds fabrics up to 4.5× the paper's scene (0.87 m of yarn; ~0.2 s in
+/// the fuzz build), so that one over 5 s is a small input that takes long, the bug it is after.
+pub const GEOMETRY_MAX_YARN_MM: f64 = 4000.0;
+
+/// Most control points, over all yarns, that the geometry target builds (for the same reason:
+/// the paper's scene has 40 yarns of 201 points, 8 040 in all).
+pub const GEOMETRY_MAX_POINTS: usize = 20_000;
+
+/// True when `fabric` is larger than the geometry target builds. A length that is not a number
+/// is built: such points are the parser's bug to find.
+fn too_large_to_build(fabric: &Fabric) -> bool {
+    let points: usize = fabric.yarns.iter().map(|y| y.control_points.len()).sum();
+    let length_mm: f64 = fabric
+        .yarns
+        .iter()
+        .flat_map(|y| y.control_points.windows(2))
+        .map(|w| w[0].distance(w[1]))
+        .sum();
+    points > GEOMETRY_MAX_POINTS || length_mm > GEOMETRY_MAX_YARN_MM
 }
 
 /// Writes `data` to `scratch/name`; `None` (nothing to fuzz) if the scratch file cannot be

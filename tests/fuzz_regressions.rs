@@ -99,3 +99,63 @@ fn a_wif_with_several_bad_entries_names_the_first_every_time() {
         assert_eq!(error.line, Some(20), "{error}");
     }
 }
+
+/// The geometry target builds the shipped weaves (the paper's scene is well inside its size
+/// budget) and skips a fabric past it at once, which would otherwise take minutes (and be
+/// reported as a hang) while being valid cloth.
+#[test]
+fn the_geometry_target_builds_small_fabrics_and_skips_huge_ones() {
+    let paper = weavelight::weave::load(&repo().join("weaves/paper.toml")).unwrap();
+    let points: usize = paper.yarns.iter().map(|y| y.control_points.len()).sum();
+    let length_mm: f64 = paper
+        .yarns
+        .iter()
+        .flat_map(|y| y.control_points.windows(2))
+        .map(|w| w[0].distance(w[1]))
+        .sum();
+    println!(
+        "paper: {} yarns, {points} points, {length_mm:.0} mm",
+        paper.yarns.len()
+    );
+    assert!(points * 2 <= fuzzing::GEOMETRY_MAX_POINTS);
+    assert!(length_mm * 4.0 <= fuzzing::GEOMETRY_MAX_YARN_MM);
+
+    let source = std::fs::read_to_string(repo().join("weaves/paper.toml")).unwrap();
+    let huge = source.replace("count = 20", "count = 5000");
+    let scratch = tempfile::tempdir().unwrap();
+    fuzzing::prepare_scratch(scratch.path()).unwrap();
+    let t = Instant::now();
+    Target::Geometry.run(huge.as_bytes(), scratch.path());
+    assert!(t.elapsed() < LIMIT, "{:?}", t.elapsed());
+}
+
+/// Found by timing the `weave-toml` target on a seed with larger counts: each set's `count`
+/// was bounded (10 000) but not their product, so a 900-byte weave file asked for 10⁸
+/// crossings (count = 1000 each way already took 9 s and 0.5 GB, 3000 took 43 s and 4.2 GB;
+/// 10 000 runs out of memory). The same for a WIF's `Threads`. Both are refused before
+/// anything is allocated, naming the field, the value and the limit.
+#[test]
+fn a_fabric_of_more_crossings_than_the_limit_is_refused_at_once() {
+    let max = weavelight::weave::limits::MAX_CROSSINGS;
+    let toml = repo().join("tests/data/fuzz/weave-toml/ten-thousand-by-ten-thousand.toml");
+    let t = Instant::now();
+    let error = weavelight::weave::load(&toml).unwrap_err().to_string();
+    assert!(t.elapsed() < Duration::from_secs(1), "{:?}", t.elapsed());
+    assert!(error.contains("weft.count"), "{error}");
+    assert!(error.contains("100000000 crossings"), "{error}");
+    assert!(error.contains(&format!("at most {max}")), "{error}");
+
+    let wif = repo().join("tests/data/fuzz/wif/ten-thousand-by-ten-thousand.wif");
+    let t = Instant::now();
+    let error = weavelight::weave::load(&wif).unwrap_err().to_string();
+    assert!(t.elapsed() < Duration::from_secs(1), "{:?}", t.elapsed());
+    assert!(error.contains("[WEFT] Threads"), "{error}");
+    assert!(error.contains("100000000 crossings"), "{error}");
+    assert!(error.contains(&format!("at most {max}")), "{error}");
+
+    // 1024 × 1024 is still woven: the limit is a product, not a smaller count.
+    let source = std::fs::read_to_string(repo().join("weaves/paper.toml")).unwrap();
+    let at_limit = source.replace("count = 20", "count = 1024");
+    let loaded = weavelight::weave::file::parse(Path::new("at-limit.toml"), &at_limit);
+    assert!(loaded.is_ok(), "{:?}", loaded.err());
+}

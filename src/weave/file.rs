@@ -617,6 +617,18 @@ fn pattern_fabric(
     let tile = v.pattern(pattern)?.repeat_tile().expect("validated above");
     let (ends, pitch_w, radius_w, material_w) = v.thread_set(warp_spec, "warp", materials)?;
     let (picks, pitch_f, radius_f, material_f) = v.thread_set(weft_spec, "weft", materials)?;
+    // Each count is bounded; their product is what the yarn paths are made of.
+    if ends * picks > limits::MAX_CROSSINGS {
+        return Err(v.invalid(
+            weft_spec.get_ref().count.span(),
+            "weft.count",
+            format!(
+                "{ends} ends × {picks} picks = {} crossings: more than weavelight weaves (at most {})",
+                ends * picks,
+                limits::MAX_CROSSINGS
+            ),
+        ));
+    }
     let warp = ThreadSet::uniform(ends, pitch_w, radius_w, material_w);
     let weft = ThreadSet::uniform(picks, pitch_f, radius_f, material_f);
     let repeat = tile.repeat();

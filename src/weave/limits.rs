@@ -10,6 +10,12 @@ pub const MAX_FILE_BYTES: u64 = 16 << 20;
 /// Most threads in one set (warp or weft): `count` of a weave file's set, `Threads` of a WIF.
 pub const MAX_THREADS_PER_SET: usize = 10_000;
 
+/// Most crossings (ends × picks) of one fabric: a pattern's `warp.count × weft.count`, a WIF's
+/// warp `Threads` × weft `Threads`. Each set's bound alone admits 10⁸ crossings, whose yarn
+/// paths need tens of GB; 1024 × 1024 is 2.5× the largest real drafts (641 × 641) and loads
+/// in about a second in ~0.5 GB.
+pub const MAX_CROSSINGS: usize = 1 << 20;
+
 /// Most shafts or treadles of a WIF's loom (and the highest shaft or treadle number).
 pub const MAX_SHAFTS: usize = 4_096;
 

@@ -19,7 +19,7 @@
 //! [`to_fabric`] scales every radius by one factor, the largest that leaves neighbours side by
 //! side, crossings clear and bends unfolded ([`pattern::check`]), and says so in a warning.
 
-use super::limits::{MAX_SHAFTS, MAX_THREAD_LENGTH_MM, MAX_THREADS_PER_SET};
+use super::limits::{MAX_CROSSINGS, MAX_SHAFTS, MAX_THREAD_LENGTH_MM, MAX_THREADS_PER_SET};
 use super::pattern::{self, Interlacing, ThreadSet};
 use super::{Fabric, Material};
 use std::collections::{BTreeMap, BTreeSet, HashMap};
@@ -359,6 +359,20 @@ pub fn parse(text: &str) -> Result<Draft, WifError> {
     let warp = threads(&ini, "warp", &colours, has_colour_table, &mut warnings)?;
     let weft = threads(&ini, "weft", &colours, has_colour_table, &mut warnings)?;
     let (ends, picks) = (warp.spacing_mm.len(), weft.spacing_mm.len());
+    // Each set's count is bounded; their product is what the drawdown and yarn paths are made of.
+    if ends * picks > MAX_CROSSINGS {
+        let weft_section = ini.section("weft")?;
+        return Err(WifError {
+            line: weft_section
+                .and_then(|s| s.get("threads"))
+                .map(|(_, line)| line),
+            place: "[WEFT] Threads".into(),
+            message: format!(
+                "{ends} ends × {picks} picks = {} crossings: more than weavelight weaves (at most {MAX_CROSSINGS})",
+                ends * picks
+            ),
+        });
+    }
 
     let shaft_limit = shafts.map(|n| (n, "Shafts"));
     let threading = match ini.section("threading")? {
