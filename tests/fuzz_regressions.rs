@@ -159,3 +159,32 @@ fn a_fabric_of_more_crossings_than_the_limit_is_refused_at_once() {
     let loaded = weavelight::weave::file::parse(Path::new("at-limit.toml"), &at_limit);
     assert!(loaded.is_ok(), "{:?}", loaded.err());
 }
+
+/// Found by the `geometry` target (a hang: 12 s where the limit is 5): a 16 × 16 basket whose
+/// warp is thicker than its pitch (radius 1.2 mm, pitch 0.9 mm), so neighbouring warp yarns lie
+/// in each other along their whole length. The interpenetration search refined every close
+/// pair of axis segments on the splines, (overlap / segment length)² refinements per segment;
+/// it now refines each segment's closest partner only. The overlaps are still all reported.
+#[test]
+fn thick_yarns_lying_in_each_other_are_checked_in_time() {
+    let file = repo().join("tests/data/fuzz/geometry/thick-warp-against-its-neighbours.toml");
+    let fabric = weavelight::weave::load(&file).unwrap();
+    let geometry = weavelight::geometry::FabricGeometry::build(
+        &fabric,
+        &weavelight::geometry::GeometryOptions::default(),
+    )
+    .unwrap();
+    let t = Instant::now();
+    let found = geometry.interpenetrations();
+    let took = t.elapsed();
+    println!("{} interpenetrations in {took:?}", found.len());
+    // 2.2 s before the fix in the test build, 0.45 s after.
+    assert!(took < Duration::from_millis(1500), "{took:?}");
+    // Every pair of neighbouring warp yarns (15), and warp against weft.
+    let warp_pairs = found
+        .iter()
+        .filter(|p| p.yarn_a < 16 && p.yarn_b < 16 && p.yarn_b == p.yarn_a + 1)
+        .map(|p| (p.yarn_a, p.yarn_b))
+        .collect::<std::collections::BTreeSet<_>>();
+    assert_eq!(warp_pairs.len(), 15, "{warp_pairs:?}");
+}

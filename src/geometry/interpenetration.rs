@@ -201,17 +201,25 @@ fn chunk_contacts(
     };
     let (sa, sb) = (ya.surface().samples(), yb.surface().samples());
     let (na, nb) = (near(a, b, sa), near(b, a, sb));
+    // Per segment of `a`, only its closest segment of `b` is refined on the splines: the
+    // deepest contact near a point of `a` is there, and regions are grouped along `a`. Refining
+    // every close pair cost (overlap / segment length)² spline refinements where thick yarns
+    // lie against each other along their whole length (a 16 × 16 weave took 12 s).
     for &i in &na {
-        for &j in &nb {
-            let (d, fa, fb) = segment_distance(
-                sa[i].position,
-                sa[i + 1].position,
-                sb[j].position,
-                sb[j + 1].position,
-            );
-            if d >= limit + 2.0 * max_chord_error {
-                continue;
-            }
+        let closest = nb
+            .iter()
+            .map(|&j| {
+                let (d, fa, fb) = segment_distance(
+                    sa[i].position,
+                    sa[i + 1].position,
+                    sb[j].position,
+                    sb[j + 1].position,
+                );
+                (j, d, fa, fb)
+            })
+            .filter(|&(_, d, _, _)| d < limit + 2.0 * max_chord_error)
+            .min_by(|x, y| x.1.total_cmp(&y.1));
+        if let Some((j, _, fa, fb)) = closest {
             let ta = sa[i].t + fa * (sa[i + 1].t - sa[i].t);
             let tb = sb[j].t + fb * (sb[j + 1].t - sb[j].t);
             let (spline_a, spline_b) = (ya.surface().spline(), yb.surface().spline());
@@ -402,18 +410,24 @@ mod tests {
         let geometry =
             FabricGeometry::build(&fabric, &super::super::GeometryOptions::default()).unwrap();
         for tolerance in [0.0, 1e-3] {
+            // The same pairs; the depths equal to rounding: each segment's closest partner is
+            // refined, and which one that is depends on where the chunks end.
             let key = |v: Vec<Interpenetration>| {
-                let mut k: Vec<_> = v
-                    .iter()
-                    .map(|p| (p.yarn_a, p.yarn_b, p.depth_mm.to_bits()))
-                    .collect();
-                k.sort();
+                let mut k: Vec<_> = v.iter().map(|p| (p.yarn_a, p.yarn_b, p.depth_mm)).collect();
+                k.sort_by(|a, b| (a.0, a.1, a.2).partial_cmp(&(b.0, b.1, b.2)).unwrap());
                 k
             };
             let fast = key(find(&geometry, tolerance));
             let slow = key(find_brute_force(&geometry, tolerance));
             assert!(!slow.is_empty(), "the case has overlaps");
-            assert_eq!(fast, slow, "tolerance {tolerance}");
+            assert_eq!(fast.len(), slow.len(), "tolerance {tolerance}");
+            for (f, s) in fast.iter().zip(&slow) {
+                assert_eq!((f.0, f.1), (s.0, s.1), "tolerance {tolerance}");
+                assert!(
+                    (f.2 - s.2).abs() < 1e-12,
+                    "tolerance {tolerance}: {f:?} {s:?}"
+                );
+            }
         }
     }
 
