@@ -121,12 +121,13 @@ fn the_geometry_target_builds_small_fabrics_and_skips_huge_ones() {
     assert!(length_mm * 4.0 <= fuzzing::GEOMETRY_MAX_YARN_MM);
 
     let source = std::fs::read_to_string(repo().join("weaves/paper.toml")).unwrap();
-    let huge = source.replace("count = 20", "count = 5000");
+    // 1000 ends × 20 picks: 40 m of yarn, well within the weave limits, 10× the budget.
+    let huge = source.replacen("count = 20", "count = 1000", 1);
     let scratch = tempfile::tempdir().unwrap();
     fuzzing::prepare_scratch(scratch.path()).unwrap();
     let t = Instant::now();
     Target::Geometry.run(huge.as_bytes(), scratch.path());
-    assert!(t.elapsed() < LIMIT, "{:?}", t.elapsed());
+    assert!(t.elapsed() < Duration::from_secs(1), "{:?}", t.elapsed());
 }
 
 /// Found by timing the `weave-toml` target on a seed with larger counts: each set's `count`
