@@ -19,7 +19,7 @@
 //! [`to_fabric`] scales every radius by one factor, the largest that leaves neighbours side by
 //! side, crossings clear and bends unfolded ([`pattern::check`]), and says so in a warning.
 
-use super::limits::{MAX_SHAFTS, MAX_THREAD_LENGTH_MM, MAX_THREADS_PER_SET};
+use super::limits::{MAX_CROSSINGS, MAX_SHAFTS, MAX_THREAD_LENGTH_MM, MAX_THREADS_PER_SET};
 use super::pattern::{self, Interlacing, ThreadSet};
 use super::{Fabric, Material, YarnSet};
 use std::collections::{BTreeMap, BTreeSet, HashMap};
@@ -272,7 +272,10 @@ impl<'a> Section<'a> {
         parse: impl Fn(&str) -> Result<T, String>,
     ) -> Result<BTreeMap<usize, T>, WifError> {
         let mut out = BTreeMap::new();
-        for (key, &(value, line)) in &self.entries {
+        // In the file's order: the first bad entry is the one named, on every run.
+        let mut entries: Vec<_> = self.entries.iter().collect();
+        entries.sort_unstable_by_key(|(_, (_, line))| *line);
+        for (key, &(value, line)) in entries {
             let k: usize = key
                 .parse()
                 .map_err(|_| self.error(key, Some(line), format!("expected a {what} number")))?;
@@ -408,6 +411,20 @@ pub fn parse(text: &str) -> Result<Draft, WifError> {
     let warp = threads(&ini, "warp", &colours, has_colour_table, &mut warnings)?;
     let weft = threads(&ini, "weft", &colours, has_colour_table, &mut warnings)?;
     let (ends, picks) = (warp.spacing_mm.len(), weft.spacing_mm.len());
+    // Each set's count is bounded; their product is what the drawdown and yarn paths are made of.
+    if ends * picks > MAX_CROSSINGS {
+        let weft_section = ini.section("weft")?;
+        return Err(WifError {
+            line: weft_section
+                .and_then(|s| s.get("threads"))
+                .map(|(_, line)| line),
+            place: "[WEFT] Threads".into(),
+            message: format!(
+                "{ends} ends × {picks} picks = {} crossings: more than weavelight weaves (at most {MAX_CROSSINGS})",
+                ends * picks
+            ),
+        });
+    }
 
     let shaft_limit = shafts.map(|n| (n, "Shafts"));
     let threading = match ini.section("threading")? {
