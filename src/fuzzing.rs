@@ -112,7 +112,7 @@ fn wif_fabric(data: &[u8]) -> Option<(Fabric, Vec<String>)> {
     Some(weave::wif::to_fabric(
         &draft,
         "fuzz".to_owned(),
-        &weave::wif::ColourOptics::default(),
+        &weave::wif::WifOptics::default(),
     ))
 }
 

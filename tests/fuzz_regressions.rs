@@ -190,17 +190,18 @@ fn thick_yarns_lying_in_each_other_are_checked_in_time() {
     assert_eq!(warp_pairs.len(), 15, "{warp_pairs:?}");
 }
 
-/// Open, found by the `geometry` target (a hang): the 16 × 16 basket with a warp radius of
-/// 8.2 mm on a 0.9 mm pitch (each warp yarn lies inside its 18 nearest neighbours; nothing
-/// bounds a radius against the pitch) builds and checks in 93 s and 2.3 GB in the test build
-/// (`weave info`), most of it in the interpenetration search's spline refinements, which grow
-/// with the overlap. Kept out of `tests/data/fuzz/geometry/` until it is fixed (a limit on
-/// radius against pitch, or a search whose cost does not grow with the overlap).
+/// Found by the `geometry` target (a hang): the 16 × 16 basket with a warp radius of 8.2 mm on
+/// a 0.9 mm pitch (each warp yarn lies inside its 18 nearest neighbours) took 93 s and 2.3 GB
+/// in `weave info`, most of it in the interpenetration search's refinements, which grow with
+/// the overlap. A pattern's radius is now bounded by its pitch (`limits::MAX_RADIUS_PER_PITCH`):
+/// the file is refused at once, naming the field.
 #[test]
-#[ignore = "open: geometry of yarns far thicker than their pitch takes over 5 s (docs/FUZZING.md)"]
-fn a_yarn_far_thicker_than_its_pitch_is_built_in_time() {
-    replay(
-        Target::Geometry,
-        &repo().join("tests/data/fuzz/open/yarn-nine-times-thicker-than-its-pitch.toml"),
+fn a_yarn_far_thicker_than_its_pitch_is_refused_at_once() {
+    let path = repo().join("tests/data/fuzz/geometry/yarn-nine-times-thicker-than-its-pitch.toml");
+    replay(Target::Geometry, &path);
+    let err = weavelight::weave::load(&path).unwrap_err().to_string();
+    assert!(
+        err.contains("warp.radius_mm: 8.2 mm is more than 1.5 × the pitch (0.9 mm)"),
+        "{err}"
     );
 }

@@ -429,17 +429,26 @@ impl Validator<'_> {
         materials: &[Material],
     ) -> Result<(usize, f64, f64, usize), WeaveError> {
         let s = spec.get_ref();
-        Ok((
-            self.count(
-                &s.count,
-                &format!("{set}.count"),
-                1,
-                limits::MAX_THREADS_PER_SET,
-            )?,
-            self.thread_length(&s.pitch_mm, &format!("{set}.pitch_mm"))?,
-            self.thread_length(&s.radius_mm, &format!("{set}.radius_mm"))?,
-            self.material_ref(&s.material, &format!("{set}.material"), materials)?,
-        ))
+        let count = self.count(
+            &s.count,
+            &format!("{set}.count"),
+            1,
+            limits::MAX_THREADS_PER_SET,
+        )?;
+        let pitch = self.thread_length(&s.pitch_mm, &format!("{set}.pitch_mm"))?;
+        let radius = self.thread_length(&s.radius_mm, &format!("{set}.radius_mm"))?;
+        let max = limits::MAX_RADIUS_PER_PITCH;
+        if radius > max * pitch {
+            return Err(self.invalid(
+                s.radius_mm.span(),
+                &format!("{set}.radius_mm"),
+                format!(
+                    "{radius} mm is more than {max} × the pitch ({pitch} mm): the yarn would lie inside its neighbours"
+                ),
+            ));
+        }
+        let material = self.material_ref(&s.material, &format!("{set}.material"), materials)?;
+        Ok((count, pitch, radius, material))
     }
 
     fn explicit_yarn(

@@ -30,5 +30,11 @@ pub const MAX_POINTS_PER_YARN: usize = 100_000;
 /// file, mm (the coarsest rug yarns are ~10 mm).
 pub const MAX_THREAD_LENGTH_MM: f64 = 100.0;
 
+/// Largest radius of a pattern's yarns as a multiple of their set's pitch: at 1 a yarn already
+/// reaches its neighbours' axes (dense drafts have 0.5–0.6); at 1.5 it lies inside the next
+/// two on each side, and beyond that the interpenetration search grows with the overlap, not
+/// the cloth (9× the pitch took 93 s).
+pub const MAX_RADIUS_PER_PITCH: f64 = 1.5;
+
 /// Largest coordinate of an explicit yarn's control point, mm (100 m of cloth).
 pub const MAX_COORDINATE_MM: f64 = 1e5;
