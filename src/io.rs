@@ -48,7 +48,11 @@ pub fn temporary_sibling(path: &Path) -> PathBuf {
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_else(|| "output".to_owned());
-    let tmp_name = format!(".{name}{TEMPORARY_MARK}{}-{}", host(), std::process::id());
+    let tmp_name = format!(
+        ".{name}{TEMPORARY_MARK}{}-{}",
+        host_name(),
+        std::process::id()
+    );
     parent_dir(path).join(tmp_name)
 }
 
@@ -63,9 +67,9 @@ fn parent_dir(path: &Path) -> &Path {
     }
 }
 
-/// This machine's host name, as the kernel has it (`localhost` where it cannot be read), with
-/// nothing in it that a file name cannot hold.
-fn host() -> &'static str {
+/// This machine's host name as temporaries carry it: the kernel's, with anything but
+/// `[A-Za-z0-9_-]` replaced by `_` (`localhost` where it cannot be read).
+pub fn host_name() -> &'static str {
     static HOST: OnceLock<String> = OnceLock::new();
     HOST.get_or_init(|| {
         let name = fs::read_to_string("/proc/sys/kernel/hostname").unwrap_or_default();
@@ -123,7 +127,7 @@ fn dead_temporary_pid(name: &str) -> Option<u32> {
     let rest = name.strip_prefix('.')?;
     let (_, made_by) = rest.rsplit_once(TEMPORARY_MARK)?;
     let (made_on, pid) = made_by.rsplit_once('-')?;
-    (made_on == host()).then(|| pid.parse().ok())?
+    (made_on == host_name()).then(|| pid.parse().ok())?
 }
 
 /// Whether process `pid` runs on this machine (Linux: it has a `/proc` entry). Where `/proc`
@@ -190,9 +194,9 @@ mod tests {
         };
         // No process has pid u32::MAX - 1 (Linux's pid_max is at most 2^22); init always runs.
         let dead = u32::MAX - 1;
-        let dead_same = tmp("out.bin", host(), dead);
-        let dead_other_output = tmp("other.bin", host(), dead);
-        let live = tmp("out.bin", host(), 1);
+        let dead_same = tmp("out.bin", host_name(), dead);
+        let dead_other_output = tmp("other.bin", host_name(), dead);
+        let live = tmp("out.bin", host_name(), 1);
         let other_host = tmp("out.bin", "another-host", dead);
         let user_file = dir.path().join(".notes.tmp-x");
         fs::write(&user_file, b"mine").unwrap();
@@ -210,7 +214,7 @@ mod tests {
         assert_eq!(tmp.parent(), Some(Path::new("dir")));
         assert_eq!(
             name,
-            format!(".out.exr.tmp-{}-{}", host(), std::process::id())
+            format!(".out.exr.tmp-{}-{}", host_name(), std::process::id())
         );
         assert_eq!(dead_temporary_pid(name), Some(std::process::id()));
         assert_eq!(dead_temporary_pid("out.exr.tmp-h-1"), None, "not hidden");

@@ -157,16 +157,7 @@ fn a_bake_is_stale_when_the_draft_its_weave_names_changes() {
     }
     let weave = dir.path().join("wif-sample.toml");
     let suns = bake::sun_positions(&[SunParams::default()]).unwrap();
-    let params = BakeParams {
-        uv_spacing_mm: 0.1,
-        photons_per_direction: 64,
-        interreflection: InterreflectionParams {
-            rays_per_cell: 0,
-            seed: 1,
-        },
-        backend: "obvhs-segments".into(),
-        ..BakeParams::default()
-    };
+    let params = coarse();
     let baked = bake::bake(&weave, &suns, &params, None, &|_| {}).unwrap();
     let out = dir.path().join("sample.bake");
     store::save(&out, &baked.bake).unwrap();
@@ -194,16 +185,7 @@ fn small_bake(dir: &Path) -> (std::path::PathBuf, store::Bake) {
         "/weaves/twill-2-2.toml"
     ));
     let suns = bake::sun_positions(&[SunParams::default()]).unwrap();
-    let params = BakeParams {
-        uv_spacing_mm: 0.1,
-        photons_per_direction: 64,
-        interreflection: InterreflectionParams {
-            rays_per_cell: 0,
-            seed: 1,
-        },
-        backend: "obvhs-segments".into(),
-        ..BakeParams::default()
-    };
+    let params = coarse();
     let baked = bake::bake(weave, &suns, &params, None, &|_| {}).unwrap();
     let out = dir.join("twill.bake");
     store::save(&out, &baked.bake).unwrap();
@@ -249,4 +231,18 @@ fn a_bake_whose_fingerprint_does_not_match_its_header_is_refused() {
         err.contains("fingerprint: stored `solid:Polygon(6)/F32`, its header gives `solid:MitredCylinders/F64`"),
         "{err}"
     );
+}
+
+/// Coarse cells, few photons, no L3, the exact obvhs backend: a bake in a second.
+fn coarse() -> BakeParams {
+    BakeParams {
+        uv_spacing_mm: 0.1,
+        photons_per_direction: 64,
+        interreflection: InterreflectionParams {
+            rays_per_cell: 0,
+            seed: 1,
+        },
+        backend: "obvhs-segments".into(),
+        ..BakeParams::default()
+    }
 }

@@ -488,6 +488,25 @@ fn a_file_size_limit_ends_the_run_with_a_message() {
     );
 }
 
+/// Runs `weavelight --quiet render ARGS --out OUT` (the input among `args`) and checks it
+/// succeeded.
+fn render_into<S: AsRef<std::ffi::OsStr>>(args: &[S], out: &Path) {
+    let run = common::run(
+        [
+            std::ffi::OsStr::new("--quiet"),
+            std::ffi::OsStr::new("render"),
+        ]
+        .into_iter()
+        .chain(args.iter().map(AsRef::as_ref))
+        .chain([std::ffi::OsStr::new("--out"), out.as_os_str()]),
+    );
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+}
+
 /// A killed run's hidden temporary (any output's, made on this host by a process that is gone)
 /// is removed by the next run that writes into the same directory; another host's is kept.
 #[test]
@@ -495,43 +514,15 @@ fn a_dead_run_s_temporaries_are_cleaned_by_the_next_run() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out");
     std::fs::create_dir(&out).unwrap();
-    let host: String = std::fs::read_to_string("/proc/sys/kernel/hostname")
-        .unwrap()
-        .trim()
-        .chars()
-        .map(|c| {
-            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
-                c
-            } else {
-                '_'
-            }
-        })
-        .collect();
+    let host = weavelight::io::host_name();
     let dead = out.join(format!(".earlier.exr.tmp-{host}-4294967294"));
     let elsewhere = out.join(".earlier.exr.tmp-another-host-4294967294");
     for p in [&dead, &elsewhere] {
         std::fs::write(p, b"half an image").unwrap();
     }
-    let run = common::run(
-        [
-            "--quiet",
-            "render",
-            PAPER,
-            "--direct-only",
-            "--width",
-            "32",
-            "--height",
-            "32",
-            "--out",
-        ]
-        .map(std::ffi::OsStr::new)
-        .into_iter()
-        .chain([out.as_os_str()]),
-    );
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
+    render_into(
+        &[PAPER, "--direct-only", "--width", "32", "--height", "32"],
+        &out,
     );
     assert!(!dead.exists(), "the dead run's temporary is gone");
     assert!(
@@ -589,29 +580,8 @@ fn outputs_of_one_run_never_overwrite_each_other() {
 fn the_exr_carries_openexr_standard_attributes_a_second_reader_understands() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out");
-    let run = common::run(
-        [
-            "--quiet",
-            "render",
-            PAPER,
-            "--direct-only",
-            "--width",
-            "48",
-            "--height",
-            "32",
-            "--time",
-            "17:00",
-            "--out",
-        ]
-        .map(std::ffi::OsStr::new)
-        .into_iter()
-        .chain([out.as_os_str()]),
-    );
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
+    let small = ["--direct-only", "--width", "48", "--height", "32"];
+    render_into(&[&[PAPER, "--time", "17:00"][..], &small].concat(), &out);
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/exr-header.py");
     let read = std::process::Command::new("python3")
         .arg(script)
@@ -669,29 +639,8 @@ fn a_hand_placed_camera_renders_from_where_it_is_told() {
         .enumerate()
     {
         let out = dir.path().join(format!("out{k}"));
-        let run = common::run(
-            [
-                "--quiet",
-                "render",
-                PAPER,
-                "--direct-only",
-                "--width",
-                "48",
-                "--height",
-                "32",
-                "--camera",
-                camera,
-                "--out",
-            ]
-            .map(std::ffi::OsStr::new)
-            .into_iter()
-            .chain([out.as_os_str()]),
-        );
-        assert!(
-            run.status.success(),
-            "{}",
-            String::from_utf8_lossy(&run.stderr)
-        );
+        let small = ["--direct-only", "--width", "48", "--height", "32"];
+        render_into(&[&[PAPER, "--camera", camera][..], &small].concat(), &out);
         let image = read_exr(&out.join("paper-1200-camera.exr")).unwrap();
         assert_eq!(image.metadata("weavelight/view"), Some("camera"));
         let m = image.standard.world_to_camera.unwrap();
@@ -725,18 +674,9 @@ fn a_day_renders_as_numbered_frames_and_a_contact_sheet() {
     let day = ["--from", "08:00", "--to", "16:00", "--every", "240"];
     let small = ["--width", "40", "--height", "30"];
     let out = dir.path().join("day");
-    let run = common::run(
-        ["--quiet", "render", PAPER, "--direct-only"]
-            .iter()
-            .chain(&day)
-            .chain(&small)
-            .map(std::ffi::OsStr::new)
-            .chain([std::ffi::OsStr::new("--out"), out.as_os_str()]),
-    );
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
+    render_into(
+        &[&[PAPER, "--direct-only"][..], &day, &small].concat(),
+        &out,
     );
     for (k, time) in ["08:00:00", "12:00:00", "16:00:00"].into_iter().enumerate() {
         let frame = read_exr(&out.join(format!("paper-oblique-{:04}.exr", k + 1))).unwrap();
@@ -762,46 +702,17 @@ fn a_day_renders_as_numbered_frames_and_a_contact_sheet() {
         String::from_utf8_lossy(&baked.stderr)
     );
     let from_bake = dir.path().join("from-bake");
-    let run = common::run(
-        ["--quiet", "render"]
-            .iter()
-            .map(std::ffi::OsStr::new)
-            .chain([bake.as_os_str()])
-            .chain(day.iter().chain(&small).map(std::ffi::OsStr::new))
-            .chain([std::ffi::OsStr::new("--out"), from_bake.as_os_str()]),
-    );
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
+    let bake_arg = bake.to_str().unwrap();
+    render_into(&[&[bake_arg][..], &day, &small].concat(), &from_bake);
     assert!(from_bake.join("paper-oblique-0003.exr").exists());
     assert!(from_bake.join("paper-oblique-day.png").exists());
 
     // Sunrise to sunset at midsummer in Moscow, every 3 hours: the first frame is at dawn.
     let words = dir.path().join("words");
-    let run = common::run(
-        [
-            "--quiet",
-            "render",
-            PAPER,
-            "--direct-only",
-            "--from",
-            "sunrise",
-            "--to",
-            "sunset",
-            "--every",
-            "180",
-        ]
-        .iter()
-        .chain(&small)
-        .map(std::ffi::OsStr::new)
-        .chain([std::ffi::OsStr::new("--out"), words.as_os_str()]),
-    );
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
+    let sun_words = ["--from", "sunrise", "--to", "sunset", "--every", "180"];
+    render_into(
+        &[&[PAPER, "--direct-only"][..], &sun_words, &small].concat(),
+        &words,
     );
     let first = read_exr(&words.join("paper-oblique-0001.exr")).unwrap();
     let elevation: f64 = first

@@ -118,25 +118,10 @@ fn is_f_file(name: &str) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::optics::{GridSpec, Medium};
     use std::time::Duration;
 
     fn params(seed: u64) -> BssrdfParams {
-        BssrdfParams {
-            medium: Medium::new(4.0, [0.9, 0.5, 0.2], 0.0, Some(1.4)).unwrap(),
-            radius_mm: 0.2,
-            grid: GridSpec {
-                theta_l: 1,
-                phi_l: 1,
-                theta_v: 1,
-                phi_v: 1,
-                du: 2,
-                dv: 2,
-                dv_energy_tail: 1e-3,
-            },
-            photons_per_direction: 10,
-            seed,
-        }
+        BssrdfParams::smallest(seed)
     }
 
     /// Sets the modification time of `params`' file `age_s` seconds into the past.

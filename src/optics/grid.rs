@@ -204,6 +204,29 @@ impl BssrdfParams {
     }
 }
 
+#[cfg(test)]
+impl BssrdfParams {
+    /// The smallest valid F (one incident and one exit direction, 2 × 2 positions, 10 photons):
+    /// for tests of what holds or stores F, not of F itself.
+    pub(crate) fn smallest(seed: u64) -> Self {
+        Self {
+            medium: crate::optics::Medium::new(4.0, [0.9, 0.5, 0.2], 0.0, Some(1.4)).unwrap(),
+            radius_mm: 0.2,
+            grid: GridSpec {
+                theta_l: 1,
+                phi_l: 1,
+                theta_v: 1,
+                phi_v: 1,
+                du: 2,
+                dv: 2,
+                dv_energy_tail: 1e-3,
+            },
+            photons_per_direction: 10,
+            seed,
+        }
+    }
+}
+
 /// Bin edges of F's axes (radians, fractions of the circumference, mm).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Axes {

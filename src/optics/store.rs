@@ -232,25 +232,10 @@ fn describe_differences(found: &BssrdfParams, asked: &BssrdfParams) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::optics::{GridSpec, Medium};
 
     #[test]
     fn tensor_count_is_that_of_the_tensors_written() {
-        let params = BssrdfParams {
-            medium: Medium::new(4.0, [0.9, 0.5, 0.2], 0.0, Some(1.4)).unwrap(),
-            radius_mm: 0.2,
-            grid: GridSpec {
-                theta_l: 1,
-                phi_l: 1,
-                theta_v: 1,
-                phi_v: 1,
-                du: 2,
-                dv: 2,
-                dv_energy_tail: 1e-3,
-            },
-            photons_per_direction: 10,
-            seed: 1,
-        };
+        let params = BssrdfParams::smallest(1);
         let (grid, _) = BssrdfGrid::bake(&params, || {}).unwrap();
         assert_eq!(tensors(&grid).len(), TENSOR_COUNT);
     }
