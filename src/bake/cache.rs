@@ -54,11 +54,7 @@ impl BssrdfCache {
 
     /// The file that holds F for `params`.
     fn path_for(&self, params: &BssrdfParams) -> PathBuf {
-        let key = serde_json::to_string(params).expect("params serialise");
-        self.dir.join(format!(
-            "bssrdf-{:08x}.safetensors",
-            crc32fast::hash(key.as_bytes())
-        ))
+        self.dir.join(file_name(params))
     }
 
     /// F for exactly `params`, if the cache holds it; a hit counts as a use for eviction.
@@ -106,6 +102,13 @@ impl BssrdfCache {
             }
         }
     }
+}
+
+/// The name of the cache's file of F for `params`: `bssrdf-<crc32 of their JSON>.safetensors`
+/// (also what a catalogue plan reports for each F).
+pub fn file_name(params: &BssrdfParams) -> String {
+    let key = serde_json::to_string(params).expect("params serialise");
+    format!("bssrdf-{:08x}.safetensors", crc32fast::hash(key.as_bytes()))
 }
 
 /// Whether `name` is an F file of a cache (what [`BssrdfCache::evict`] may remove).

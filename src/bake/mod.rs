@@ -412,19 +412,7 @@ impl DistinctBssrdfs {
             let mut of_weave = Vec::with_capacity(p.geometry.yarns().len());
             for y in p.geometry.yarns() {
                 let m = &p.fabric.materials[y.material()];
-                let mut bssrdf = BssrdfParams {
-                    photons_per_direction: params.photons_per_direction,
-                    ..BssrdfParams::for_material(m, y.radius()).map_err(|source| {
-                        BakeError::Medium {
-                            name: m.name.clone(),
-                            source,
-                        }
-                    })?
-                };
-                if let Some([theta_l, phi_l]) = params.incident_cells {
-                    bssrdf.grid.theta_l = theta_l;
-                    bssrdf.grid.phi_l = phi_l;
-                }
+                let bssrdf = bssrdf_params(m, y.radius(), params)?;
                 let key = serde_json::to_string(&bssrdf).expect("params serialise");
                 let user = format!("{}:{}", stem(p.path), m.name);
                 let i = match keys.iter().position(|k| *k == key) {
@@ -472,6 +460,27 @@ impl DistinctBssrdfs {
         }
         Ok((fs, reports))
     }
+}
+
+/// The parameters of the F a yarn of material `m` and radius `radius_mm` is baked with: the
+/// material's medium at the bake's photon count and incident grid.
+pub fn bssrdf_params(
+    m: &crate::weave::Material,
+    radius_mm: f64,
+    params: &BakeParams,
+) -> Result<BssrdfParams, BakeError> {
+    let mut bssrdf = BssrdfParams {
+        photons_per_direction: params.photons_per_direction,
+        ..BssrdfParams::for_material(m, radius_mm).map_err(|source| BakeError::Medium {
+            name: m.name.clone(),
+            source,
+        })?
+    };
+    if let Some([theta_l, phi_l]) = params.incident_cells {
+        bssrdf.grid.theta_l = theta_l;
+        bssrdf.grid.phi_l = phi_l;
+    }
+    Ok(bssrdf)
 }
 
 fn check_params(

@@ -26,7 +26,6 @@ use super::store::{self, BakeStoreError};
 use super::{BakeError, BakeParams, SunPosition, repeat::RepeatClasses};
 use crate::geometry::{FabricGeometry, GeometryOptions};
 use crate::light::sun::SunParams;
-use crate::optics::grid::BssrdfParams;
 use crate::timing::seconds_since;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -369,25 +368,8 @@ fn survey(name: &str, weave: &Path, params: &BakeParams) -> Result<Surveyed, Pla
     let mut material_of_yarn = Vec::with_capacity(geometry.yarns().len());
     for y in geometry.yarns() {
         let m = &fabric.materials[y.material()];
-        let mut bssrdf = BssrdfParams {
-            photons_per_direction: params.photons_per_direction,
-            ..BssrdfParams::for_material(m, y.radius()).map_err(|source| {
-                bake_error(BakeError::Medium {
-                    name: m.name.clone(),
-                    source,
-                })
-            })?
-        };
-        if let Some([theta_l, phi_l]) = params.incident_cells {
-            bssrdf.grid.theta_l = theta_l;
-            bssrdf.grid.phi_l = phi_l;
-        }
-        // The name `bake`'s F cache gives the file (see `cached_bssrdf`).
-        let key = serde_json::to_string(&bssrdf).expect("params serialise");
-        f_of_yarn.push(format!(
-            "bssrdf-{:08x}.safetensors",
-            crc32fast::hash(key.as_bytes())
-        ));
+        let bssrdf = super::bssrdf_params(m, y.radius(), params).map_err(bake_error)?;
+        f_of_yarn.push(super::cache::file_name(&bssrdf));
         material_of_yarn.push(format!("{name}:{}", m.name));
     }
     Ok(Surveyed {
