@@ -218,14 +218,8 @@ impl Catalogue {
             path: path.to_owned(),
             source,
         };
-        let meta = std::fs::metadata(path).map_err(io)?;
-        if !meta.is_file() || meta.len() > limits::MAX_FILE_BYTES {
-            return Err(io(std::io::Error::other(format!(
-                "not a regular file of at most {} bytes",
-                limits::MAX_FILE_BYTES
-            ))));
-        }
-        let bytes = std::fs::read(path).map_err(io)?;
+        let bytes =
+            crate::io::read_bounded(path, limits::MAX_FILE_BYTES, "catalogue").map_err(io)?;
         let source =
             String::from_utf8(bytes).map_err(|_| io(std::io::Error::other("not UTF-8 text")))?;
         Self::parse(path, &source)

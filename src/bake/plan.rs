@@ -629,13 +629,13 @@ pub fn load(path: &Path) -> Result<Plan, PlanError> {
         path: path.to_owned(),
         message,
     };
-    let meta = std::fs::metadata(path).map_err(io_error(path))?;
-    if !meta.is_file() || meta.len() > MAX_PLAN_BYTES {
-        return Err(not_a_plan(format!(
-            "not a regular file of at most {MAX_PLAN_BYTES} bytes"
-        )));
-    }
-    let bytes = std::fs::read(path).map_err(io_error(path))?;
+    let bytes =
+        crate::io::read_bounded(path, MAX_PLAN_BYTES, "plan").map_err(|e| match e.kind() {
+            std::io::ErrorKind::InvalidInput | std::io::ErrorKind::FileTooLarge => {
+                not_a_plan(e.to_string())
+            }
+            _ => io_error(path)(e),
+        })?;
     let value: serde_json::Value = serde_json::from_slice(&bytes).map_err(|e| {
         not_a_plan(format!(
             "{e}{}",
