@@ -8,10 +8,10 @@
 //! here, in the library, so that `tests/fuzz_regressions.rs` replays the inputs it found
 //! through exactly the code it fuzzed, in every `cargo test`.
 //!
-//! The readers that take a path (the bake and BSSRDF files, a weave file that names a WIF)
-//! are given one: the bytes are written into a scratch directory of the caller's first.
+//! A weave file that names a WIF is given a scratch directory of the caller's that holds one.
 
 use crate::geometry::{FabricGeometry, GeometryOptions};
+use crate::tensor_file::TensorFileError;
 use crate::weave::{self, Fabric};
 use std::path::Path;
 
@@ -20,13 +20,15 @@ use std::path::Path;
 pub enum Target {
     /// A weave file (TOML), parsed and validated: `weave::file::parse`.
     WeaveToml,
-    /// A WIF draft, read as `weave::read_wif` reads one: `weave::wif::parse`. Turning the draft
-    /// into a fabric (`weave::wif::to_fabric`, whose clearance check costs ~0.1 s a draft) is
-    /// the [`Target::Geometry`] target's, so that the parser is fuzzed at full speed.
+    /// A WIF draft, read as `weave::read_wif` reads one: `weave::wif::parse`. Its drawdown
+    /// (`Draft::interlacing`, one cell per crossing) and the fabric made from it
+    /// (`weave::wif::to_fabric`, whose clearance check costs ~0.1 s a draft) are the
+    /// [`Target::Geometry`] target's, so that the parser is fuzzed at full speed.
     Wif,
-    /// A bake file: `bake::store::load`.
+    /// A bake file: `bake::store::from_bytes` (what `bake::store::load` does once the file is
+    /// read), and again with the checksum repaired when only the checksum was wrong.
     Bake,
-    /// A BSSRDF (F) file: `optics::store::load`.
+    /// A BSSRDF (F) file: `optics::store::from_bytes`, the same way.
     Bssrdf,
     /// A weave file or a WIF draft (by content: `[WIF]` anywhere makes it a draft), loaded, then
     /// its geometry built with the default options (spline axes, tubes, `(u, v)` grids) and
@@ -73,16 +75,20 @@ impl Target {
             Target::Wif => {
                 let _ = weave::wif::parse(&String::from_utf8_lossy(data));
             }
-            Target::Bake => {
-                if let Some(path) = write_input(scratch, "input.bake", data) {
-                    let _ = crate::bake::store::load(&path);
-                }
-            }
-            Target::Bssrdf => {
-                if let Some(path) = write_input(scratch, "input.safetensors", data) {
-                    let _ = crate::optics::store::load(&path);
-                }
-            }
+            Target::Bake => tensor_file(data, |bytes| {
+                use crate::bake::store::{BakeStoreError, from_bytes};
+                matches!(
+                    from_bytes(Path::new("input.bake"), bytes),
+                    Err(BakeStoreError::File(TensorFileError::Checksum { .. }))
+                )
+            }),
+            Target::Bssrdf => tensor_file(data, |bytes| {
+                use crate::optics::store::{StoreError, from_bytes};
+                matches!(
+                    from_bytes(Path::new("input.safetensors"), bytes),
+                    Err(StoreError::File(TensorFileError::Checksum { .. }))
+                )
+            }),
             Target::Geometry => geometry(data, scratch),
         }
     }
@@ -109,6 +115,15 @@ fn weave_toml(data: &[u8], scratch: &Path) -> Option<weave::Loaded> {
 /// fabric as `weave::load` makes one.
 fn wif_fabric(data: &[u8]) -> Option<(Fabric, Vec<String>)> {
     let draft = weave::wif::parse(&String::from_utf8_lossy(data)).ok()?;
+    // The yarn the fabric will have, mm (each end spans the picks' spacings, and each pick the
+    // ends'), known before the drawdown and the clearance check are paid for: a draft over
+    // the target's budget is skipped as `too_large_to_build` would skip its fabric.
+    let (warp, weft) = (&draft.warp.spacing_mm, &draft.weft.spacing_mm);
+    let yarn_mm =
+        warp.len() as f64 * weft.iter().sum::<f64>() + weft.len() as f64 * warp.iter().sum::<f64>();
+    if yarn_mm > GEOMETRY_MAX_YARN_MM {
+        return None;
+    }
     Some(weave::wif::to_fabric(
         &draft,
         "fuzz".to_owned(),
@@ -159,10 +174,18 @@ fn too_large_to_build(fabric: &Fabric) -> bool {
     points > GEOMETRY_MAX_POINTS || length_mm > GEOMETRY_MAX_YARN_MM
 }
 
-/// Writes `data` to `scratch/name`; `None` (nothing to fuzz) if the scratch file cannot be
-/// written, which is the harness's fault, not the input's.
-fn write_input(scratch: &Path, name: &str, data: &[u8]) -> Option<std::path::PathBuf> {
-    let path = scratch.join(name);
-    std::fs::write(&path, data).ok()?;
-    Some(path)
+/// A tensor-file reader on `data` as it is, then, if all it found wrong was the checksum, on
+/// `data` with its checksum repaired (`tensor_file::with_checksum_repaired`): a mutated
+/// header field or tensor byte is refused by the checksum before anything reads it, so without
+/// the second run the fuzzer would never reach the checks of the format's fields and shapes.
+/// `read` returns whether its error was a checksum mismatch.
+///
+/// The bytes are decoded in memory (`store::from_bytes`), as `store::load` decodes a file once
+/// it is read: the read itself is `io::read_bounded`'s, which the other targets reach.
+fn tensor_file(data: &[u8], read: impl Fn(Vec<u8>) -> bool) {
+    if read(data.to_vec()) {
+        if let Some(repaired) = crate::tensor_file::with_checksum_repaired(data) {
+            read(repaired);
+        }
+    }
 }

@@ -136,12 +136,13 @@ fn good_drafts_import_with_the_reference_drawdown_and_heights() {
         let raw = sections(&path);
         let expected = reference_drawdown(&raw);
         let draft = weave::read_wif(&path).unwrap_or_else(|e| panic!("{name}: {e}"));
-        let (ends, picks) = (draft.interlacing.ends(), draft.interlacing.picks());
+        let interlacing = draft.interlacing();
+        let (ends, picks) = (interlacing.ends(), interlacing.picks());
         assert_eq!((picks, ends), (expected.len(), expected[0].len()), "{name}");
         for (i, row) in expected.iter().enumerate() {
             for (j, &over) in row.iter().enumerate() {
                 assert_eq!(
-                    draft.interlacing.warp_over(i, j),
+                    interlacing.warp_over(i, j),
                     over,
                     "{name}: pick {i}, end {j}"
                 );

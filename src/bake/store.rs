@@ -432,7 +432,16 @@ fn metadata(bake: &Bake) -> [(&'static str, String); 5] {
 
 /// Reads and checks a bake file.
 pub fn load(path: &Path) -> Result<Bake, BakeStoreError> {
-    let file = TensorFile::open(path, FILE_FORMAT)?;
+    decode(TensorFile::open(path, FILE_FORMAT)?)
+}
+
+/// Checks and decodes `bytes` as a bake file read from `path` (named in errors only): what
+/// [`load`] does once the file is read.
+pub fn from_bytes(path: &Path, bytes: Vec<u8>) -> Result<Bake, BakeStoreError> {
+    decode(TensorFile::from_bytes(path, bytes, FILE_FORMAT)?)
+}
+
+fn decode(file: TensorFile) -> Result<Bake, BakeStoreError> {
     let header = read_header(&file)?;
     let surfaces = read_surfaces(&file)?;
     let repeat = read_repeat(&file, surfaces.len())?;

@@ -7,10 +7,10 @@
 //! a found input is replayed (and timed) that way; without files and outside `afl-fuzz` the
 //! loop reads one input from standard input.
 //!
-//! The bake and BSSRDF readers take a path: the input is written to a scratch directory of
-//! this fuzzer's, `$WEAVELIGHT_FUZZ_SCRATCH` (default: `/dev/shm`, else the temporary
-//! directory), in a folder named after the target and the fork server's process id, so
-//! concurrent fuzzers never share a file and a campaign reuses one.
+//! A weave file may name a WIF: each fuzzer has a scratch directory that holds one,
+//! `$WEAVELIGHT_FUZZ_SCRATCH` (default: `/dev/shm`, else the temporary directory), in a folder
+//! named after the target and the fork server's process id, so concurrent fuzzers never share
+//! a folder and a campaign reuses one.
 
 use std::path::PathBuf;
 use std::process::ExitCode;

@@ -109,7 +109,16 @@ pub fn save(path: &Path, grid: &BssrdfGrid) -> Result<(), StoreError> {
 
 /// Reads and checks a file written by [`save`].
 pub fn load(path: &Path) -> Result<BssrdfGrid, StoreError> {
-    let file = TensorFile::open(path, FILE_FORMAT)?;
+    decode(TensorFile::open(path, FILE_FORMAT)?)
+}
+
+/// Checks and decodes `bytes` as an F file read from `path` (named in errors only): what
+/// [`load`] does once the file is read.
+pub fn from_bytes(path: &Path, bytes: Vec<u8>) -> Result<BssrdfGrid, StoreError> {
+    decode(TensorFile::from_bytes(path, bytes, FILE_FORMAT)?)
+}
+
+fn decode(file: TensorFile) -> Result<BssrdfGrid, StoreError> {
     let grid = read_header(&file)?;
     if file.tensor_count() != TENSOR_COUNT {
         return Err(inconsistent(

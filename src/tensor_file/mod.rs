@@ -15,6 +15,7 @@ mod write;
 #[cfg(test)]
 mod tests;
 
+pub(crate) use read::with_checksum_repaired;
 pub use read::{MAX_FILE_BYTES, StoredTensor, TensorFile};
 pub use safetensors::Dtype;
 pub use write::write;

@@ -36,6 +36,24 @@ impl TensorFile {
                     source,
                 }
             })?;
+        Self::from_bytes(path, bytes, format)
+    }
+
+    /// Checks that `bytes`, read from `path` (named in errors only), are a file of `format` in
+    /// its version, undamaged: what [`TensorFile::open`] does once the file is read.
+    pub fn from_bytes(
+        path: &Path,
+        bytes: Vec<u8>,
+        format: Format,
+    ) -> Result<Self, TensorFileError> {
+        let file = Self::container(path, bytes)?;
+        file.check_format(format)?;
+        file.check_checksum()?;
+        Ok(file)
+    }
+
+    /// The safetensors container of `bytes`, nothing checked past its own structure.
+    fn container(path: &Path, bytes: Vec<u8>) -> Result<Self, TensorFileError> {
         let (header_len, header) =
             SafeTensors::read_metadata(&bytes).map_err(|e| TensorFileError::Container {
                 path: path.to_owned(),
@@ -47,16 +65,13 @@ impl TensorFile {
             .into_iter()
             .map(|(name, info)| (name, info.clone()))
             .collect();
-        let file = Self {
+        Ok(Self {
             path: path.to_owned(),
             bytes,
             data_start: 8 + header_len,
             metadata,
             tensors,
-        };
-        file.check_format(format)?;
-        file.check_checksum()?;
-        Ok(file)
+        })
     }
 
     fn check_format(&self, format: Format) -> Result<(), TensorFileError> {
@@ -84,23 +99,7 @@ impl TensorFile {
     }
 
     fn check_checksum(&self) -> Result<(), TensorFileError> {
-        // BTreeMaps: key and name order, as the writer summed them.
-        let metadata: BTreeMap<&str, &str> = self
-            .metadata
-            .iter()
-            .map(|(k, v)| (k.as_str(), v.as_str()))
-            .collect();
-        let computed = checksum(
-            metadata.into_iter(),
-            self.tensors.iter().map(|(name, info)| {
-                (
-                    name.as_str(),
-                    info.dtype,
-                    info.shape.as_slice(),
-                    self.data(info),
-                )
-            }),
-        );
+        let computed = self.computed_checksum();
         let stored = self.field(CHECKSUM_FIELD)?;
         if stored != computed {
             return Err(TensorFileError::Checksum {
@@ -110,6 +109,27 @@ impl TensorFile {
             });
         }
         Ok(())
+    }
+
+    /// The [`checksum`] of what the file holds, as the writer would store it.
+    fn computed_checksum(&self) -> String {
+        // BTreeMaps: key and name order, as the writer summed them.
+        let metadata: BTreeMap<&str, &str> = self
+            .metadata
+            .iter()
+            .map(|(k, v)| (k.as_str(), v.as_str()))
+            .collect();
+        checksum(
+            metadata.into_iter(),
+            self.tensors.iter().map(|(name, info)| {
+                (
+                    name.as_str(),
+                    info.dtype,
+                    info.shape.as_slice(),
+                    self.data(info),
+                )
+            }),
+        )
     }
 
     fn data(&self, info: &TensorInfo) -> &[u8] {
@@ -262,4 +282,29 @@ impl<'a> StoredTensor<'a> {
             .map(|c| decode(c.try_into().expect("chunks of N bytes")))
             .collect()
     }
+}
+
+/// `bytes` with the checksum they should carry written into their metadata, or `None` when
+/// they are no safetensors container (or its header is no JSON object).
+///
+/// Only the fuzz targets need this: a mutated header or tensor byte is otherwise refused by
+/// the checksum before the reader behind it sees it, so the fuzzer could not reach the checks
+/// of the formats' fields and shapes (`crate::fuzzing`).
+pub(crate) fn with_checksum_repaired(bytes: &[u8]) -> Option<Vec<u8>> {
+    let file = TensorFile::container(Path::new(""), bytes.to_vec()).ok()?;
+    let computed = file.computed_checksum();
+    let header = bytes.get(8..file.data_start)?;
+    let mut json: serde_json::Value = serde_json::from_slice(header).ok()?;
+    let metadata = json
+        .as_object_mut()?
+        .entry("__metadata__")
+        .or_insert_with(|| serde_json::Value::Object(Default::default()))
+        .as_object_mut()?;
+    metadata.insert(CHECKSUM_FIELD.to_owned(), computed.into());
+    let header = serde_json::to_vec(&json).ok()?;
+    let mut repaired = Vec::with_capacity(8 + header.len() + bytes.len() - file.data_start);
+    repaired.extend_from_slice(&(header.len() as u64).to_le_bytes());
+    repaired.extend_from_slice(&header);
+    repaired.extend_from_slice(&bytes[file.data_start..]);
+    Some(repaired)
 }

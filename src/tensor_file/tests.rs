@@ -259,3 +259,32 @@ fn a_device_is_refused_before_it_is_read() {
         "{err}"
     );
 }
+
+#[test]
+fn a_repaired_checksum_lets_an_edited_file_reach_the_reader() {
+    // What the fuzz targets rely on: an edit that only the checksum caught opens once repaired,
+    // with the edit in place, and bytes that are no container are not "repaired".
+    let dir = tempfile::tempdir().unwrap();
+    let path = written(dir.path());
+    header_replaced(&path, "\"alpha\":\"1\"", "\"alpha\":\"2\"");
+    edited(&path, |bytes| *bytes.last_mut().unwrap() ^= 0xff);
+    let bytes = std::fs::read(&path).unwrap();
+    assert!(matches!(
+        TensorFile::from_bytes(&path, bytes.clone(), FORMAT),
+        Err(TensorFileError::Checksum { .. })
+    ));
+    let repaired = with_checksum_repaired(&bytes).expect("a container");
+    let data = |b: &[u8]| b[8 + u64::from_le_bytes(b[..8].try_into().unwrap()) as usize..].to_vec();
+    assert_eq!(
+        data(&repaired),
+        data(&bytes),
+        "the tensors' bytes, edit and all"
+    );
+    let file = TensorFile::from_bytes(&path, repaired, FORMAT).unwrap();
+    assert_eq!(file.field("alpha").unwrap(), "2");
+
+    let valid = std::fs::read(written(dir.path())).unwrap();
+    let again = with_checksum_repaired(&valid).unwrap();
+    assert!(TensorFile::from_bytes(&path, again, FORMAT).is_ok());
+    assert_eq!(with_checksum_repaired(b"not a tensor file"), None);
+}

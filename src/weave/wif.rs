@@ -49,12 +49,19 @@ pub struct Threads {
 }
 
 /// A WIF draft, decoded.
+///
+/// It keeps the threading and the lifts as the file gives them, and makes the drawdown
+/// ([`Draft::interlacing`]) when asked: parsing costs time in proportion to the file's text,
+/// the drawdown in proportion to the crossings (up to `limits::MAX_CROSSINGS`, a million), and
+/// what only reads a draft's threads and colours never pays for the second.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Draft {
     /// The draft's title, where it gives one.
     pub title: Option<String>,
-    /// The drawdown: `warp_over(pick, end)`.
-    pub interlacing: Interlacing,
+    /// Each warp end's shafts (1-based end → shafts).
+    threading: BTreeMap<usize, Vec<usize>>,
+    /// The shafts raised on each pick (1-based pick → shafts).
+    lifts: BTreeMap<usize, BTreeSet<usize>>,
     /// The draft's `RISING SHED` flag: whether a raised shaft lifts the warp over the weft.
     pub rising_shed: bool,
     /// The warp ends.
@@ -442,14 +449,14 @@ pub fn parse(text: &str) -> Result<Draft, WifError> {
         );
     }
 
-    let interlacing = interlacing(ends, picks, &threading, &lifts, rising_shed);
     let title = ini
         .section("text")?
         .and_then(|s| s.get("title"))
         .map(|(t, _)| t.to_owned());
     Ok(Draft {
         title,
-        interlacing,
+        threading,
+        lifts,
         rising_shed,
         warp,
         weft,
@@ -506,6 +513,19 @@ fn colour_table(ini: &Ini) -> Result<(BTreeMap<usize, [f64; 3]>, bool), WifError
         None => BTreeMap::new(),
     };
     Ok((colours, ini.section("color table")?.is_some()))
+}
+
+impl Draft {
+    /// The drawdown: `warp_over(pick, end)`, from the threading and the lifts.
+    pub fn interlacing(&self) -> Interlacing {
+        interlacing(
+            self.warp.spacing_mm.len(),
+            self.weft.spacing_mm.len(),
+            &self.threading,
+            &self.lifts,
+            self.rising_shed,
+        )
+    }
 }
 
 /// The over/under matrix of `ends × picks`: warp end `j` is lifted on pick `i` when one of
@@ -902,7 +922,8 @@ pub fn to_fabric(draft: &Draft, name: String, optics: &WifOptics) -> (Fabric, Ve
     };
     let mut warp = thread_set(&draft.warp, YarnSet::Warp);
     let mut weft = thread_set(&draft.weft, YarnSet::Weft);
-    let mut report = pattern::check(&draft.interlacing, &warp, &weft, true, true);
+    let interlacing = draft.interlacing();
+    let mut report = pattern::check(&interlacing, &warp, &weft, true, true);
     if report.fitting_scale < 1.0 - 1e-9 {
         let s = report.fitting_scale;
         let thicker = draft
@@ -933,15 +954,15 @@ pub fn to_fabric(draft: &Draft, name: String, optics: &WifOptics) -> (Fabric, Ve
         warp.scale_radii(s);
         weft.scale_radii(s);
         // What is left to report after the fit (floats that never interlace).
-        report = pattern::check(&draft.interlacing, &warp, &weft, true, true);
+        report = pattern::check(&interlacing, &warp, &weft, true, true);
     }
     warnings.extend(report.warnings());
-    let yarns = pattern::yarn_paths(&draft.interlacing, &warp, &weft, true, true);
+    let yarns = pattern::yarn_paths(&interlacing, &warp, &weft, true, true);
     let fabric = Fabric {
         name,
         materials,
         yarns,
-        repeat: Some(draft.interlacing.repeat()),
+        repeat: Some(interlacing.repeat()),
     };
     (fabric, warnings)
 }
@@ -971,7 +992,7 @@ mod tests {
         let draft = parse(TWILL).unwrap();
         // Pick i raises shafts {i, i+1} (1-based), end j is on shaft j.
         assert_eq!(
-            draft.interlacing.to_rows(),
+            draft.interlacing().to_rows(),
             ["1100", "0110", "0011", "1001"]
         );
         assert_eq!(draft.warp.spacing_mm, [1.0; 4]);
@@ -988,7 +1009,7 @@ mod tests {
     #[test]
     fn sinking_shed_inverts_the_drawdown() {
         let sinking = TWILL.replace("RISING SHED=yes", "rising shed=false");
-        let rows = parse(&sinking).unwrap().interlacing.to_rows();
+        let rows = parse(&sinking).unwrap().interlacing().to_rows();
         assert_eq!(rows, ["0011", "1001", "1100", "0110"]);
     }
 
@@ -1017,7 +1038,7 @@ mod tests {
             [WEFT]\nThreads=2\nSpacing=0.1\nUnits=Inches\n\
             [THREADING]\n1=1\n2=2\n[LIFTPLAN]\n1=1\n2=2\n";
         let draft = parse(text).unwrap();
-        assert_eq!(draft.interlacing.to_rows(), ["10", "01"]);
+        assert_eq!(draft.interlacing().to_rows(), ["10", "01"]);
         assert_eq!(draft.colours[&1], [1.0, 0.0, 32768.0 / 65535.0]);
         assert_eq!(draft.warp.colour, [Some(1), Some(2)]);
         assert_eq!(draft.weft.colour, [None, None]);
