@@ -38,6 +38,9 @@ enum Command {
     Render(cli::render_common::RenderArgs),
     /// Error against time of every approximation of the baked method, against the reference.
     Chart(cli::chart::ChartArgs),
+    /// An image's error against a truth image: per-pixel relative RMSE and mean error per
+    /// channel, over the fabric, the truth's noise removed.
+    Compare(cli::compare::CompareArgs),
 }
 
 fn main() -> ExitCode {
@@ -68,6 +71,7 @@ fn main() -> ExitCode {
         Command::BakeBssrdf(args) => cli::bake_bssrdf::run(args, &cli.global),
         Command::Render(args) => cli::render::run(args, &cli.global),
         Command::Chart(args) => cli::chart::run(args, &cli.global),
+        Command::Compare(args) => cli::compare::run(args, &cli.global),
     });
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -85,18 +85,17 @@ fn quick_chart_of_the_paper_scene_measures_every_sweep() {
             points.len()
         );
         for r in points {
-            for column in [
-                "wall_s",
-                "rel_rmse",
-                "mean_colour_error",
-                "rel_rmse_noise_floor",
-            ] {
+            for column in ["wall_s", "pixel_rmse_raw", "pixel_rmse_floor"] {
                 let v = number(r, column);
                 assert!(
                     v.is_finite() && v > 0.0,
                     "{sweep} {}: {column} = {v}",
                     r["label"]
                 );
+            }
+            for column in ["mean_error_r", "mean_error_g", "mean_error_b", "pixel_rmse"] {
+                let v = number(r, column);
+                assert!(v.is_finite(), "{sweep} {}: {column} = {v}", r["label"]);
             }
             assert!(number(r, "model_bytes_total") > 0.0);
         }
@@ -122,14 +121,14 @@ fn quick_chart_of_the_paper_scene_measures_every_sweep() {
     let photons: Vec<_> = rows.iter().filter(|r| r["sweep"] == "photons").collect();
     for pair in photons.windows(2) {
         let (fewer, more) = (pair[0], pair[1]);
-        let slack = 0.25 * number(fewer, "rel_rmse_noise_floor");
+        let slack = 0.25 * number(fewer, "pixel_rmse_floor");
         assert!(
-            number(more, "rel_rmse") <= number(fewer, "rel_rmse") + slack,
+            number(more, "pixel_rmse_raw") <= number(fewer, "pixel_rmse_raw") + slack,
             "{}: {} > {}: {} + {slack}",
             more["label"],
-            more["rel_rmse"],
+            more["pixel_rmse_raw"],
             fewer["label"],
-            fewer["rel_rmse"]
+            fewer["pixel_rmse_raw"]
         );
     }
 

@@ -656,11 +656,12 @@ fn refractive_and_mixed_tau_materials_are_refused() {
     );
 }
 
-/// The baked method against the reference on the paper's scene at low resolution: relative
-/// RMSE and mean-colour error are printed (the chart states them); the assertion is a loose
-/// sanity bound — mean colour within 50 % per channel — that a normalisation error (a lost π
-/// or 4π, a factor 2) or a missing term would break. The gap that remains is the baked
-/// model's own bias, charted in `docs/bench/chart.md`.
+/// The baked method against the truth (the reference at full transport) on the paper's scene
+/// at low resolution, by the metric of every accuracy figure (`chart::measure`): per-pixel
+/// relative RMSE and the mean error per channel are printed (the chart states them at its
+/// size); the assertion is a loose sanity bound — mean within 50 % per channel — that a
+/// normalisation error (a lost π or 4π, a factor 2) or a missing term would break. The gap that
+/// remains is the baked model's own bias, charted in `docs/bench/chart.md`.
 #[test]
 fn baked_method_is_near_the_reference_on_the_paper_scene() {
     let path = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/weaves/paper.toml"));
@@ -689,7 +690,11 @@ fn baked_method_is_near_the_reference_on_the_paper_scene() {
         &|| {},
     )
     .unwrap();
-    let r = s.reference(&camera, &suns[0].sun, settings(16, 1, 1));
+    let r = s.reference(
+        &camera,
+        &suns[0].sun,
+        settings(16, 1, weavelight::render::reference::DEFAULT_MAX_BOUNCES),
+    );
     let mean = |img: &[[f32; 3]]| -> [f64; 3] {
         let mut m = [0.0; 3];
         for p in img {
@@ -699,16 +704,7 @@ fn baked_method_is_near_the_reference_on_the_paper_scene() {
         }
         m
     };
-    let (num, den) = b
-        .rgb()
-        .iter()
-        .zip(r.image.rgb())
-        .fold((0.0, 0.0), |(n, d), (x, y)| {
-            let dn: f64 = (0..3).map(|c| f64::from(x[c] - y[c]).powi(2)).sum();
-            let dd: f64 = (0..3).map(|c| f64::from(y[c]).powi(2)).sum();
-            (n + dn, d + dd)
-        });
-    let rel_rmse = (num / den).sqrt();
+    let accuracy = weavelight::chart::measure::Truth::new(&r.image, &r.variance).compare(&b);
     let mb = mean(b.rgb());
     for layer_name in ["L1", "L2", "L3"] {
         let lb = {
@@ -723,14 +719,13 @@ fn baked_method_is_near_the_reference_on_the_paper_scene() {
         );
     }
     println!(
-        "baked mean {mb:?}, reference mean {:?} ± {:?}, relative RMSE {rel_rmse:.3}",
+        "baked mean {mb:?}, truth mean {:?} ± {:?}; {accuracy:?}",
         r.mean_rgb, r.mean_stderr
     );
-    for (c, (baked, truth)) in mb.iter().zip(r.mean_rgb).enumerate() {
-        let err = (baked - truth).abs() / truth;
+    for (c, err) in accuracy.mean_error_rgb.iter().enumerate() {
         assert!(
-            err < 0.5,
-            "channel {c}: mean colour off by {:.1} %",
+            err.abs() < 0.5,
+            "channel {c}: mean off by {:.1} %",
             100.0 * err
         );
     }

@@ -44,7 +44,10 @@ fn reference_writes_the_baked_layout_with_standard_errors() {
         serde_json::from_slice(&run.stdout).expect("stdout is exactly one JSON object");
     assert_eq!(report["method"], "reference");
     assert_eq!(report["samples_per_pixel"], 4);
-    assert_eq!(report["max_bounces"], 1);
+    assert_eq!(
+        report["max_bounces"],
+        weavelight::render::reference::DEFAULT_MAX_BOUNCES
+    );
     let image_report = &report["images"][0];
     let exr = image_report["exr"].as_str().unwrap();
     assert!(exr.ends_with("paper-1200-top-reference.exr"), "{exr}");

@@ -1,29 +1,37 @@
 //! What a chart point measures: the image's error against the truth image, with the noise
-//! floor the truth's own standard error puts under it; the bytes of the model; the
+//! the truth's own standard error puts under it removed; the bytes of the model; the
 //! process's peak resident memory.
 //!
 //! # Errors (over the fabric's pixels)
 //!
-//! The fabric's pixels are those whose truth `yarn_id.Y` is ≥ 0 (the pixel's first sample
-//! sees a yarn); the black background would only dilute the errors. With `I` the image, `R`
-//! the truth and `σ²` the variance of the truth's pixel mean, summed over the fabric's
-//! pixels and the three channels:
+//! The fabric's pixels are the union of those where either image shows something: the
+//! truth's `yarn_id.Y` is ≥ 0 or its colour is not black, or the image's colour is not black.
+//! A silhouette drawn too wide or too narrow is error, counted on both sides; the black
+//! background where both agree would only dilute it. With `I` the image, `R` the truth,
+//! `σ²` the variance of the truth's pixel mean and `⟨·⟩` the mean over the fabric's pixels
+//! (and, pooled, over the three channels as well):
 //!
-//! - relative RMSE `e = √(Σ (I − R)² / Σ R²)`. The truth's noise adds `Σ σ²` to the
-//!   numerator in expectation, so `e_floor = √(Σ σ² / Σ R²)` is the error of a perfect image,
-//!   and `√(e² − e_floor²)` (`excess`) the image's own error. An error is *resolved* when its
-//!   excess exceeds the floor (`e² > 2 e_floor²`); below that the truth cannot tell it
-//!   from noise.
-//! - mean-colour error `m = |Ī − R̄| / |R̄|` (RGB vectors of the means over the fabric's
-//!   pixels): the colour a viewer sees from afar. Its floor is the standard error of `R̄`
-//!   (independent pixels), `|σ_R̄| / |R̄|`; resolved when `m > 2 m_floor`.
+//! - **per-pixel relative RMSE** `e = √(⟨(I − R)²⟩ − ⟨σ²⟩) / ⟨R⟩`: the typical error of one
+//!   pixel relative to the fabric's mean brightness, the truth's noise taken out (its
+//!   expected contribution to `⟨(I − R)²⟩` is `⟨σ²⟩`; `e` is 0 where the difference is
+//!   within it). Pooled over the channels ([`Accuracy::pixel_rmse`]) and per channel
+//!   ([`Accuracy::pixel_rmse_rgb`]). The truth's noise on this scale is
+//!   `e_floor = √⟨σ²⟩ / ⟨R⟩`; the error is *resolved* when the raw `⟨(I − R)²⟩` exceeds
+//!   twice `⟨σ²⟩`, below which the truth cannot tell it from noise.
+//! - **mean error per channel** `m_c = (Ī_c − R̄_c) / R̄_c` (signed: + is too bright), the
+//!   colour a viewer sees from afar; its floor is the standard error of `R̄_c` (independent
+//!   pixels), and it is resolved when `|m_c|` exceeds twice that.
+//!
+//! The definitions are the ones of docs/METHOD.md's accuracy section and of the README's
+//! figures; the `compare` command applies them to any two EXR files.
 
 use crate::geometry::YarnTube;
 use crate::render::image::LinearImage;
 use serde::Serialize;
 
-/// The truth an image is compared with (the reference renderer's image, [`super::truth`]): its pixels, the variance of each pixel's mean,
-/// and which pixels are fabric.
+/// The truth an image is compared with (the reference renderer's image at full transport,
+/// [`super::truth`]): its pixels, the variance of each pixel's mean, and which pixels show
+/// fabric in it.
 pub struct Truth<'a> {
     image: &'a LinearImage,
     variance: &'a [[f32; 3]],
@@ -38,14 +46,14 @@ impl<'a> Truth<'a> {
             image.rgb().len(),
             "one variance per truth pixel"
         );
+        let lit = image.rgb().iter().map(|p| p.iter().any(|&c| c != 0.0));
         let fabric = match image.channel("yarn_id.Y") {
-            Some(ids) => ids.iter().map(|&id| id >= 0.0).collect(),
-            // Without ids, the background is what is exactly black.
-            None => image
-                .rgb()
+            Some(ids) => ids
                 .iter()
-                .map(|p| p.iter().any(|&c| c != 0.0))
+                .zip(lit)
+                .map(|(&id, lit)| id >= 0.0 || lit)
                 .collect(),
+            None => lit.collect(),
         };
         Self {
             image,
@@ -54,7 +62,7 @@ impl<'a> Truth<'a> {
         }
     }
 
-    /// Pixels counted as fabric.
+    /// Pixels that show fabric in the truth (those of a compared image are added to them).
     pub fn fabric_pixels(&self) -> usize {
         self.fabric.iter().filter(|&&f| f).count()
     }
@@ -66,38 +74,64 @@ impl<'a> Truth<'a> {
             (self.image.width(), self.image.height()),
             "image and truth differ in size"
         );
-        let (mut diff2, mut ref2, mut var) = (0.0f64, 0.0f64, 0.0f64);
-        let (mut sum_i, mut sum_r, mut sum_var) = ([0.0f64; 3], [0.0f64; 3], [0.0f64; 3]);
-        let mut n = 0usize;
+        let mut sums = Sums::default();
         let pixels = image.rgb().iter().zip(self.image.rgb()).zip(self.variance);
-        for ((i, r), v) in pixels
-            .zip(&self.fabric)
-            .filter_map(|(p, &f)| f.then_some(p))
-        {
-            n += 1;
-            for c in 0..3 {
-                let (i, r, v) = (f64::from(i[c]), f64::from(r[c]), f64::from(v[c]));
-                diff2 += (i - r).powi(2);
-                ref2 += r * r;
-                var += v;
-                sum_i[c] += i;
-                sum_r[c] += r;
-                sum_var[c] += v;
+        for (((i, r), v), &truth_fabric) in pixels.zip(&self.fabric) {
+            if truth_fabric || i.iter().any(|&c| c != 0.0) {
+                sums.add(i, r, v);
             }
         }
-        let nf = n.max(1) as f64;
-        let mean_i = sum_i.map(|s| s / nf);
-        let mean_r = sum_r.map(|s| s / nf);
-        let se_mean = sum_var.map(|s| s.sqrt() / nf);
-        let norm = |v: [f64; 3]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
-        let mean_ref = norm(mean_r);
+        sums.accuracy()
+    }
+}
+
+/// Per-channel sums over the fabric's pixels.
+#[derive(Default)]
+struct Sums {
+    n: usize,
+    image: [f64; 3],
+    truth: [f64; 3],
+    diff2: [f64; 3],
+    variance: [f64; 3],
+}
+
+impl Sums {
+    fn add(&mut self, i: &[f32; 3], r: &[f32; 3], v: &[f32; 3]) {
+        self.n += 1;
+        for c in 0..3 {
+            let (i, r, v) = (f64::from(i[c]), f64::from(r[c]), f64::from(v[c]));
+            self.image[c] += i;
+            self.truth[c] += r;
+            self.diff2[c] += (i - r).powi(2);
+            self.variance[c] += v;
+        }
+    }
+
+    fn accuracy(&self) -> Accuracy {
+        let n = self.n.max(1) as f64;
+        let mean = |s: [f64; 3]| s.map(|x| x / n);
+        let (image, truth, diff2, variance) = (
+            mean(self.image),
+            mean(self.truth),
+            mean(self.diff2),
+            mean(self.variance),
+        );
+        let pooled = |x: [f64; 3]| x.iter().sum::<f64>() / 3.0;
+        // √(⟨d²⟩ − ⟨σ²⟩) / ⟨R⟩, and the raw and floor terms on the same scale.
+        let rmse =
+            |d2: f64, v: f64, r: f64| ((d2 - v).max(0.0).sqrt() / r, d2.sqrt() / r, v.sqrt() / r);
+        let (pixel_rmse, pixel_rmse_raw, pixel_rmse_floor) =
+            rmse(pooled(diff2), pooled(variance), pooled(truth));
         Accuracy {
-            fabric_pixels: n,
-            rel_rmse: (diff2 / ref2).sqrt(),
-            rel_rmse_floor: (var / ref2).sqrt(),
-            mean_colour_error: norm(std::array::from_fn(|c| mean_i[c] - mean_r[c])) / mean_ref,
-            mean_colour_floor: norm(se_mean) / mean_ref,
-            mean_rgb: mean_i,
+            fabric_pixels: self.n,
+            pixel_rmse,
+            pixel_rmse_raw,
+            pixel_rmse_floor,
+            pixel_rmse_rgb: std::array::from_fn(|c| rmse(diff2[c], variance[c], truth[c]).0),
+            mean_error_rgb: std::array::from_fn(|c| (image[c] - truth[c]) / truth[c]),
+            // The truth mean's standard error: √(Σσ²)/n, relative to it.
+            mean_error_floor_rgb: std::array::from_fn(|c| (self.variance[c].sqrt() / n) / truth[c]),
+            mean_rgb: image,
         }
     }
 }
@@ -105,36 +139,49 @@ impl<'a> Truth<'a> {
 /// An image's errors against the truth (module docs for the definitions).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Accuracy {
-    /// Pixels whose truth sees a yarn; the errors are taken over these.
+    /// Pixels where the image or the truth shows fabric; the errors are taken over these.
     pub fabric_pixels: usize,
-    /// Relative RMSE against the truth (module docs).
-    pub rel_rmse: f64,
-    /// The relative RMSE a perfect image would show: the truth's own noise.
-    pub rel_rmse_floor: f64,
-    /// Mean-colour error `|Ī − R̄| / |R̄|` against the truth.
-    pub mean_colour_error: f64,
-    /// Standard error of the truth's mean colour, relative to it.
-    pub mean_colour_floor: f64,
+    /// Per-pixel relative RMSE, the three channels pooled, the truth's noise removed.
+    pub pixel_rmse: f64,
+    /// The same before the truth's noise is removed, `√⟨(I − R)²⟩ / ⟨R⟩`.
+    pub pixel_rmse_raw: f64,
+    /// The truth's noise on the same scale, `√⟨σ²⟩ / ⟨R⟩`: the raw error of a perfect image.
+    pub pixel_rmse_floor: f64,
+    /// Per-pixel relative RMSE of each channel (R, G, B), the truth's noise removed.
+    pub pixel_rmse_rgb: [f64; 3],
+    /// `(Ī − R̄) / R̄` per channel, signed: + is too bright.
+    pub mean_error_rgb: [f64; 3],
+    /// Standard error of the truth's mean per channel, relative to it.
+    pub mean_error_floor_rgb: [f64; 3],
     /// The image's mean colour over the fabric's pixels, linear RGB, W/(m² sr).
     pub mean_rgb: [f64; 3],
 }
 
 impl Accuracy {
-    /// The image's own relative RMSE, the truth's noise taken out (0 when within it).
-    pub fn rel_rmse_excess(&self) -> f64 {
-        (self.rel_rmse.powi(2) - self.rel_rmse_floor.powi(2))
-            .max(0.0)
-            .sqrt()
+    /// True when the per-pixel error stands out of the truth's noise.
+    pub fn pixel_rmse_resolved(&self) -> bool {
+        self.pixel_rmse_raw.powi(2) > 2.0 * self.pixel_rmse_floor.powi(2)
     }
 
-    /// True when the RMSE stands out of the truth's noise (its excess exceeds the floor).
-    pub fn rel_rmse_resolved(&self) -> bool {
-        self.rel_rmse.powi(2) > 2.0 * self.rel_rmse_floor.powi(2)
+    /// The largest of the channels' mean errors, in magnitude.
+    pub fn mean_error_max(&self) -> f64 {
+        self.mean_error_rgb.iter().fold(0.0, |m, e| m.max(e.abs()))
     }
 
-    /// True when the mean-colour error exceeds twice its standard error.
-    pub fn mean_colour_resolved(&self) -> bool {
-        self.mean_colour_error > 2.0 * self.mean_colour_floor
+    /// The largest of the channels' mean-error floors.
+    pub fn mean_error_floor_max(&self) -> f64 {
+        self.mean_error_floor_rgb
+            .iter()
+            .copied()
+            .fold(0.0, f64::max)
+    }
+
+    /// True when some channel's mean error exceeds twice its standard error.
+    pub fn mean_error_resolved(&self) -> bool {
+        self.mean_error_rgb
+            .iter()
+            .zip(&self.mean_error_floor_rgb)
+            .any(|(e, f)| e.abs() > 2.0 * f)
     }
 }
 
@@ -190,29 +237,56 @@ mod tests {
     }
 
     #[test]
-    fn errors_count_fabric_pixels_only_and_match_hand_values() {
+    fn errors_match_hand_values_over_the_union_of_both_images_fabric() {
+        // Pixel 0 and 2 are fabric in the truth; pixel 1 is background in it but the image
+        // draws fabric there (a silhouette too wide); pixel 3 is background in both.
         let truth_image = image(
-            vec![[1.0, 2.0, 2.0], [0.0; 3], [3.0, 0.0, 4.0]],
-            vec![0.0, -1.0, 1.0],
+            vec![[1.0, 2.0, 2.0], [0.0; 3], [3.0, 0.0, 4.0], [0.0; 3]],
+            vec![0.0, -1.0, 1.0, -1.0],
         );
-        let variance = vec![[0.01; 3], [9.0; 3], [0.01; 3]];
+        let variance = vec![[0.01; 3], [9.0; 3], [0.01; 3], [5.0; 3]];
         let truth = Truth::new(&truth_image, &variance);
         assert_eq!(truth.fabric_pixels(), 2);
-        // The background pixel differs hugely and must not count.
         let test = image(
-            vec![[1.0, 2.0, 3.0], [50.0; 3], [3.0, 0.0, 4.0]],
-            vec![0.0; 3],
+            vec![[1.0, 2.0, 3.0], [0.5, 0.0, 0.0], [3.0, 0.0, 4.0], [0.0; 3]],
+            vec![0.0; 4],
         );
         let a = truth.compare(&test);
-        // Σ R² = 9 + 25 = 34, Σ (I − R)² = 1, Σ σ² = 0.06.
-        assert!((a.rel_rmse - (1.0f64 / 34.0).sqrt()).abs() < 1e-12);
-        assert!((a.rel_rmse_floor - (0.06f64 / 34.0).sqrt()).abs() < 1e-9);
-        // Means: I (2, 1, 3.5), R (2, 1, 3): |Δ| = 0.5, |R̄| = √14.
-        assert!((a.mean_colour_error - 0.5 / 14f64.sqrt()).abs() < 1e-12);
-        // σ of the mean per channel: √0.02 / 2.
-        let se = (3.0 * 0.02f64).sqrt() / 2.0;
-        assert!((a.mean_colour_floor - se / 14f64.sqrt()).abs() < 1e-9);
-        assert!(a.rel_rmse_resolved() && a.mean_colour_resolved());
+        assert_eq!(a.fabric_pixels, 3);
+        // Over pixels 0–2: Σd² per channel (0.25, 0, 1), Σσ² (9.02, 9.02, 9.02),
+        // ΣR (4, 2, 6), ΣI (4.5, 2, 7); n = 3.
+        let (d2, v, r) = ([0.25, 0.0, 1.0], 9.02, [4.0, 2.0, 6.0]);
+        let pooled = |x: [f64; 3]| x.iter().sum::<f64>() / 9.0;
+        let raw = pooled(d2).sqrt() / pooled(r);
+        let floor = (v / 3.0f64).sqrt() / pooled(r);
+        assert!((a.pixel_rmse_raw - raw).abs() < 1e-12);
+        assert!((a.pixel_rmse_floor - floor).abs() < 1e-6);
+        // The noise here dwarfs the difference: nothing is left once it is removed.
+        assert_eq!(a.pixel_rmse, 0.0);
+        assert!(!a.pixel_rmse_resolved());
+        let expected_mean = [0.5 / 4.0, 0.0, 1.0 / 6.0];
+        for c in 0..3 {
+            assert!((a.mean_error_rgb[c] - expected_mean[c]).abs() < 1e-12);
+            let se = (9.02f64.sqrt() / 3.0) / (r[c] / 3.0);
+            assert!((a.mean_error_floor_rgb[c] - se).abs() < 1e-6);
+        }
+        assert!((a.mean_error_max() - 1.0 / 6.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_truths_noise_is_removed_from_the_per_pixel_error() {
+        // Two pixels, differences of 0.3 in every channel, truth variance 0.05 each.
+        let truth_image = image(vec![[1.0; 3], [1.0; 3]], vec![0.0, 0.0]);
+        let variance = vec![[0.05; 3]; 2];
+        let truth = Truth::new(&truth_image, &variance);
+        let a = truth.compare(&image(vec![[1.3; 3], [0.7; 3]], vec![0.0; 2]));
+        let expected = (0.09f64 - 0.05).sqrt();
+        assert!((a.pixel_rmse - expected).abs() < 1e-6, "{a:?}");
+        for c in 0..3 {
+            assert!((a.pixel_rmse_rgb[c] - expected).abs() < 1e-6);
+            assert!(a.mean_error_rgb[c].abs() < 1e-6);
+        }
+        assert!(a.pixel_rmse_resolved() == (0.09 > 2.0 * 0.05));
     }
 
     #[test]
@@ -220,9 +294,8 @@ mod tests {
         let truth_image = image(vec![[1.0, 1.0, 1.0], [2.0, 1.0, 0.5]], vec![0.0, 0.0]);
         let variance = vec![[0.1; 3]; 2];
         let a = Truth::new(&truth_image, &variance).compare(&truth_image);
-        assert_eq!((a.rel_rmse, a.mean_colour_error), (0.0, 0.0));
-        assert!(!a.rel_rmse_resolved() && !a.mean_colour_resolved());
-        assert_eq!(a.rel_rmse_excess(), 0.0);
+        assert_eq!((a.pixel_rmse, a.mean_error_max()), (0.0, 0.0));
+        assert!(!a.pixel_rmse_resolved() && !a.mean_error_resolved());
     }
 
     #[test]

@@ -157,27 +157,30 @@ pub struct TruthSummary {
     pub cache: truth::CacheState,
     /// The cache file it was read from or written to.
     pub cache_file: PathBuf,
-    /// Pixels whose truth sees a yarn; the errors are taken over these.
+    /// Air hops its paths take at most (enough that more change its mean by < 0.1 %).
+    pub max_bounces: u32,
+    /// Pixels that show fabric in it.
     pub fabric_pixels: usize,
-    /// Relative RMSE a perfect image would show against it (its noise).
-    pub rel_rmse_floor: f64,
-    /// Standard error of its mean colour, relative to it: the mean-colour error's floor.
-    pub mean_colour_floor: f64,
+    /// Its noise on the per-pixel relative RMSE's scale: the raw error of a perfect image.
+    pub pixel_rmse_floor: f64,
+    /// Standard error of its mean per channel, relative to it: the mean errors' floors.
+    pub mean_error_floor_rgb: [f64; 3],
     /// Its mean colour over the fabric's pixels, linear RGB, W/(m² sr).
     pub mean_rgb: [f64; 3],
 }
 
-/// The reference renderer's convergence fitted as `rel_rmse = a · t^b`.
+/// The reference renderer's convergence fitted as `pixel_rmse = a · t^b` (its own noise,
+/// the truth's removed).
 #[derive(Clone, Copy, Debug, Serialize)]
 pub struct ConvergenceFit {
-    /// Scale: the relative RMSE at 1 s.
+    /// Scale: the per-pixel relative RMSE at 1 s.
     pub a: f64,
     /// Exponent of time (about −0.5 for a Monte Carlo renderer).
     pub b: f64,
 }
 
 impl ConvergenceFit {
-    /// Time for the reference renderer to reach relative RMSE `e`, s.
+    /// Time for the reference renderer to reach per-pixel relative RMSE `e`, s.
     pub fn time_for(&self, e: f64) -> f64 {
         (e / self.a).powf(1.0 / self.b)
     }
@@ -244,7 +247,7 @@ pub fn run(options: &ChartOptions, on_point: &dyn Fn(&str)) -> Result<ChartRepor
     let fit = fit_convergence(&points);
     if let Some(fit) = fit {
         for p in points.iter_mut().filter(|p| p.sweep.is_baked()) {
-            p.reference_s_same_error = Some(fit.time_for(p.accuracy.rel_rmse));
+            p.reference_s_same_error = Some(fit.time_for(p.accuracy.pixel_rmse));
         }
     }
 
@@ -289,9 +292,10 @@ impl TruthSummary {
             seconds: image.seconds,
             cache,
             cache_file: truth::cache_path(scene, plan.reference_spp, options.seed, &options.out),
+            max_bounces: truth::TRUTH_MAX_BOUNCES,
             fabric_pixels: truth.fabric_pixels(),
-            rel_rmse_floor: perfect.rel_rmse_floor,
-            mean_colour_floor: perfect.mean_colour_floor,
+            pixel_rmse_floor: perfect.pixel_rmse_floor,
+            mean_error_floor_rgb: perfect.mean_error_floor_rgb,
             mean_rgb: perfect.mean_rgb,
         }
     }
@@ -516,7 +520,7 @@ fn mark_knees(points: &mut [PointResult]) {
         idx.dedup_by(|a, b| points[*a].label == points[*b].label);
         let curve: Vec<(f64, f64)> = idx
             .iter()
-            .map(|&i| (points[i].wall_s, points[i].accuracy.rel_rmse))
+            .map(|&i| (points[i].wall_s, points[i].accuracy.pixel_rmse_raw))
             .collect();
         if let Some(k) = knee(&curve) {
             let label = points[idx[k]].label.clone();
@@ -540,7 +544,7 @@ fn fit_convergence(points: &[PointResult]) -> Option<ConvergenceFit> {
     let xy: Vec<(f64, f64)> = points
         .iter()
         .filter(|p| p.sweep == Sweep::Reference)
-        .map(|p| (p.wall_s.ln(), p.accuracy.rel_rmse.ln()))
+        .map(|p| (p.wall_s.ln(), p.accuracy.pixel_rmse.ln()))
         .filter(|(x, y)| x.is_finite() && y.is_finite())
         .collect();
     if xy.len() < 2 {
@@ -592,25 +596,31 @@ fn series_of(points: &[PointResult], y: impl Fn(&PointResult) -> (f64, bool)) ->
 fn image_panels(points: &[PointResult], truth: &TruthSummary) -> Vec<Panel> {
     vec![
         Panel {
-            title: "relative RMSE against the reference".into(),
+            title: "per-pixel error against full transport".into(),
             x_label: "wall time, s (bake + render)".into(),
-            y_label: "relative RMSE over the fabric".into(),
+            y_label: "per-pixel relative RMSE (raw; dashed: truth's noise)".into(),
             series: series_of(points, |p| {
-                (p.accuracy.rel_rmse, p.accuracy.rel_rmse_resolved())
+                (p.accuracy.pixel_rmse_raw, p.accuracy.pixel_rmse_resolved())
             }),
-            floor: Some(truth.rel_rmse_floor),
+            floor: Some(truth.pixel_rmse_floor),
         },
         Panel {
-            title: "error of the fabric's mean colour".into(),
+            title: "error of the fabric's mean, worst channel".into(),
             x_label: "wall time, s (bake + render)".into(),
-            y_label: "|mean − reference mean| / |reference mean|".into(),
+            y_label: "max over R, G, B of |mean − truth mean| / truth mean".into(),
             series: series_of(points, |p| {
                 (
-                    p.accuracy.mean_colour_error,
-                    p.accuracy.mean_colour_resolved(),
+                    p.accuracy.mean_error_max(),
+                    p.accuracy.mean_error_resolved(),
                 )
             }),
-            floor: Some(truth.mean_colour_floor),
+            floor: Some(
+                truth
+                    .mean_error_floor_rgb
+                    .iter()
+                    .copied()
+                    .fold(0.0, f64::max),
+            ),
         },
     ]
 }
@@ -698,13 +708,18 @@ struct CsvRow<'a> {
     model_bytes_total: usize,
     process_peak_rss_bytes: Option<u64>,
     fabric_pixels: usize,
-    rel_rmse: f64,
-    rel_rmse_noise_floor: f64,
-    rel_rmse_excess: f64,
-    rel_rmse_resolved: bool,
-    mean_colour_error: f64,
-    mean_colour_noise_floor: f64,
-    mean_colour_resolved: bool,
+    pixel_rmse: f64,
+    pixel_rmse_raw: f64,
+    pixel_rmse_floor: f64,
+    pixel_rmse_resolved: bool,
+    pixel_rmse_r: f64,
+    pixel_rmse_g: f64,
+    pixel_rmse_b: f64,
+    mean_error_r: f64,
+    mean_error_g: f64,
+    mean_error_b: f64,
+    mean_error_floor_max: f64,
+    mean_error_resolved: bool,
     mean_r: f64,
     mean_g: f64,
     mean_b: f64,
@@ -746,13 +761,18 @@ fn write_points_csv(path: &Path, points: &[PointResult]) -> Result<(), ChartErro
             model_bytes_total: p.model_bytes.total(),
             process_peak_rss_bytes: p.peak_rss_bytes,
             fabric_pixels: a.fabric_pixels,
-            rel_rmse: a.rel_rmse,
-            rel_rmse_noise_floor: a.rel_rmse_floor,
-            rel_rmse_excess: a.rel_rmse_excess(),
-            rel_rmse_resolved: a.rel_rmse_resolved(),
-            mean_colour_error: a.mean_colour_error,
-            mean_colour_noise_floor: a.mean_colour_floor,
-            mean_colour_resolved: a.mean_colour_resolved(),
+            pixel_rmse: a.pixel_rmse,
+            pixel_rmse_raw: a.pixel_rmse_raw,
+            pixel_rmse_floor: a.pixel_rmse_floor,
+            pixel_rmse_resolved: a.pixel_rmse_resolved(),
+            pixel_rmse_r: a.pixel_rmse_rgb[0],
+            pixel_rmse_g: a.pixel_rmse_rgb[1],
+            pixel_rmse_b: a.pixel_rmse_rgb[2],
+            mean_error_r: a.mean_error_rgb[0],
+            mean_error_g: a.mean_error_rgb[1],
+            mean_error_b: a.mean_error_rgb[2],
+            mean_error_floor_max: a.mean_error_floor_max(),
+            mean_error_resolved: a.mean_error_resolved(),
             mean_r: a.mean_rgb[0],
             mean_g: a.mean_rgb[1],
             mean_b: a.mean_rgb[2],
@@ -837,10 +857,12 @@ mod tests {
             peak_rss_bytes: None,
             accuracy: Accuracy {
                 fabric_pixels: 1,
-                rel_rmse: 0.3 * t.powf(-0.5),
-                rel_rmse_floor: 0.0,
-                mean_colour_error: 0.0,
-                mean_colour_floor: 0.0,
+                pixel_rmse: 0.3 * t.powf(-0.5),
+                pixel_rmse_raw: 0.3 * t.powf(-0.5),
+                pixel_rmse_floor: 0.0,
+                pixel_rmse_rgb: [0.0; 3],
+                mean_error_rgb: [0.0; 3],
+                mean_error_floor_rgb: [0.0; 3],
                 mean_rgb: [0.0; 3],
             },
             is_knee: false,

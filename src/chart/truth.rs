@@ -1,5 +1,5 @@
 //! The truth a chart measures against: the reference renderer's image of the chart's scene at
-//! high spp, with the variance of each pixel's mean, cached on disk so that a re-run reuses it.
+//! full transport and high spp, with the variance of each pixel's mean, cached on disk so that a re-run reuses it.
 //!
 //! The cache file is an EXR beside the chart (`reference-….exr`: RGB, `stderr.R/G/B` — the
 //! standard error of each pixel's mean — and `yarn_id.Y`), named by the settings that select
@@ -43,11 +43,15 @@ pub enum CacheState {
     ReplacedStale,
 }
 
+/// Air hops of the truth's paths: the reference's default, full transport (more change its
+/// mean by < 0.1 %), never the one bounce the bake models: a truth that shares the model's
+/// simplification would hide its error.
+pub const TRUTH_MAX_BOUNCES: u32 = reference::DEFAULT_MAX_BOUNCES;
+
 /// Renders `scene` with the reference renderer at `spp` samples per pixel on random streams
-/// `seed`:
-/// [`render::reference`](crate::render::reference) with its defaults (one air hop, as the
-/// bake models) on the default backend and geometry, the camera framed as for the baked
-/// images.
+/// `seed`: [`render::reference`](crate::render::reference) at full transport
+/// ([`TRUTH_MAX_BOUNCES`]) on the default backend and geometry, the camera framed as for the
+/// baked images.
 pub fn render_volumetric(
     scene: &ChartScene,
     spp: usize,
@@ -67,7 +71,7 @@ pub fn render_volumetric(
     let settings = ReferenceSettings {
         samples_per_pixel: spp,
         seed,
-        ..ReferenceSettings::default()
+        max_bounces: TRUTH_MAX_BOUNCES,
     };
     let rendered = reference::render_reference(
         &ReferenceScene {
@@ -95,7 +99,7 @@ fn fingerprint(scene: &ChartScene, spp: usize, seed: u64) -> String {
     format!(
         "{};spp:{spp};seed:{seed};renderer:render::reference max_bounces {} weavelight {}",
         scene.fingerprint(),
-        reference::DEFAULT_MAX_BOUNCES,
+        TRUTH_MAX_BOUNCES,
         env!("CARGO_PKG_VERSION")
     )
 }

@@ -121,25 +121,33 @@ pub fn run(args: ChartArgs, global: &GlobalArgs) -> anyhow::Result<()> {
 fn print_table(report: &ChartReport) {
     let r = &report.reference;
     println!(
-        "reference: {} spp, {:.1} s ({:?}), noise floor: RMSE {:.4}, mean colour {:.4}",
-        r.spp, r.seconds, r.cache, r.rel_rmse_floor, r.mean_colour_floor
+        "reference: {} spp, {} bounces, {:.1} s ({:?}), noise: per-pixel RMSE {:.4}, mean {:.4}",
+        r.spp,
+        r.max_bounces,
+        r.seconds,
+        r.cache,
+        r.pixel_rmse_floor,
+        r.mean_error_floor_rgb.iter().copied().fold(0.0, f64::max)
     );
     println!(
-        "{:<14} {:<28} {:>9} {:>10} {:>9} {:>9} {:>11}",
-        "sweep", "point", "wall s", "MB", "rel RMSE", "mean err", "ref s same"
+        "{:<14} {:<28} {:>9} {:>10} {:>9} {:>22} {:>11}",
+        "sweep", "point", "wall s", "MB", "px RMSE", "mean err R/G/B %", "ref s same"
     );
     for p in &report.points {
         let mark = |resolved: bool| if resolved { ' ' } else { '~' };
         println!(
-            "{:<14} {:<28} {:>9.2} {:>10.1} {:>8.4}{} {:>8.4}{} {:>11}{}{}",
+            "{:<14} {:<28} {:>9.2} {:>10.1} {:>8.4}{} {:>21}{} {:>11}{}{}",
             p.sweep.name(),
             p.label,
             p.wall_s,
             p.model_bytes.total() as f64 / 1e6,
-            p.accuracy.rel_rmse,
-            mark(p.accuracy.rel_rmse_resolved()),
-            p.accuracy.mean_colour_error,
-            mark(p.accuracy.mean_colour_resolved()),
+            p.accuracy.pixel_rmse,
+            mark(p.accuracy.pixel_rmse_resolved()),
+            p.accuracy
+                .mean_error_rgb
+                .map(|e| format!("{:+.1}", 100.0 * e))
+                .join("/"),
+            mark(p.accuracy.mean_error_resolved()),
             p.reference_s_same_error
                 .map_or_else(|| "—".to_owned(), |s| format!("{s:.1}")),
             if p.is_default { "  default" } else { "" },

@@ -5,6 +5,7 @@ pub mod bake_bssrdf;
 pub mod bake_plan;
 pub mod chart;
 pub mod check;
+pub mod compare;
 pub mod day;
 pub mod export;
 pub mod render;

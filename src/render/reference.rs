@@ -9,11 +9,14 @@
 //! weight and random-walks it with a next-event estimate towards the sun at every scattering
 //! vertex (`attenuation_length` with no yarn skipped). Where the walk leaves its yarn, and by
 //! one cosine-weighted Phong bounce per surface event, it follows the ray through the air to
-//! the next yarn: these **air hops** are limited by `max_bounces`, whose default, 1, is what the
-//! bake models (L3 is one bounce), so the reference converges to the baked method's limit as
-//! its grids and photon counts are refined; larger values measure the one-bounce truncation.
-//! The surface bounce is followed by Russian roulette on its weight; the cost hardly grows with
-//! `max_bounces` (`docs/bench/reference.md`).
+//! the next yarn: these **air hops** are limited by `max_bounces`. Its default,
+//! [`DEFAULT_MAX_BOUNCES`], is full transport: enough hops that more change the image's mean
+//! by less than 0.1 %, so the default image is the truth every accuracy figure is taken
+//! against. `max_bounces = 1` is what the bake models (L3 is one bounce): the reference then
+//! converges to the baked method's limit as its grids and photon counts are refined, and the
+//! gap between the two measures the one-bounce truncation. The surface bounce is followed by
+//! Russian roulette on its weight; the cost hardly grows with `max_bounces`
+//! (`docs/bench/reference.md`).
 //!
 //! Where the reference and the bake differ (errors the chart measures, not choices to copy):
 //! - the sun's beam crossing a yarn unscattered goes on as the beam; the bake's F counts it as
@@ -66,8 +69,10 @@ use std::f64::consts::{PI, TAU};
 use std::time::Instant;
 use thiserror::Error;
 
-/// Air hops by default: one, as the bake's L3.
-pub const DEFAULT_MAX_BOUNCES: u32 = 1;
+/// Air hops by default: full transport. On the paper's scene, 16 hops against 64 change the
+/// image mean by less than 0.1 % in every channel (`docs/bench/reference.md`); light that
+/// needs more hops than that is the part a fabric's albedo leaves after 16 inter-reflections.
+pub const DEFAULT_MAX_BOUNCES: u32 = 16;
 
 /// Rays leaving a surface start this far along their direction (or the normal), mm: well
 /// above f32 rounding at the scale of a fabric sample (1e-5 mm at 20 mm), well below a yarn's
@@ -110,7 +115,8 @@ pub struct ReferenceSettings {
     pub samples_per_pixel: usize,
     /// Seed of the camera paths' random streams.
     pub seed: u64,
-    /// Air hops between surface events (see the module docs); 1 matches the bake.
+    /// Air hops between surface events (see the module docs); 1 matches the bake, the
+    /// default is full transport.
     pub max_bounces: u32,
 }
 
