@@ -343,14 +343,15 @@ fn baked_points(
     let mut measured: HashMap<String, PointResult> = HashMap::new();
     for spec in &plan.points {
         let key = format!(
-            "{}|{}",
+            "{}|{}|{}",
             serde_json::to_string(&spec.params).expect("params serialise"),
-            spec.recompute_f
+            spec.recompute_f,
+            spec.spp
         );
         let result = match measured.get(&key) {
             Some(done) => done.clone(),
             None => {
-                let result = measure_baked(scene, plan, spec, truth, f_cache)?;
+                let result = measure_baked(scene, spec, truth, f_cache)?;
                 measured.insert(key, result.clone());
                 result
             }
@@ -371,14 +372,13 @@ fn baked_points(
 /// Bakes and renders the point `spec` and measures it against `truth`.
 fn measure_baked(
     scene: &ChartScene,
-    plan: &Plan,
     spec: &PointSpec,
     truth: &Truth<'_>,
     f_cache: &BssrdfCache,
 ) -> Result<PointResult, ChartError> {
     let reset = PeakRss::reset();
     let cache = (!spec.recompute_f).then_some(f_cache);
-    let run = scene::render_baked(scene, &spec.params, cache)?;
+    let run = scene::render_baked(scene, &spec.params, spec.spp, cache)?;
     // Without a reset the peak would be the whole run's, not the point's.
     let peak = reset.then(PeakRss::read).flatten();
     Ok(PointResult {
@@ -387,7 +387,7 @@ fn measure_baked(
         label: spec.label.clone(),
         value: spec.value,
         params: Some(spec.params.clone()),
-        spp: plan.baked_spp,
+        spp: spec.spp,
         f_recomputed: !run.f_cached,
         is_default: spec.is_default,
         wall_s: run.bake_s + run.render_s,

@@ -130,11 +130,12 @@ pub struct BakedRun {
     pub bytes: ModelBytes,
 }
 
-/// Bakes and renders `scene` with `params`; F is read from (and written to) `f_cache` when
-/// given, else baked afresh.
+/// Bakes and renders `scene` with `params` at `spp` samples per pixel; F is read from (and
+/// written to) `f_cache` when given, else baked afresh.
 pub fn render_baked(
     scene: &ChartScene,
     params: &BakeParams,
+    spp: usize,
     f_cache: Option<&crate::bake::cache::BssrdfCache>,
 ) -> Result<BakedRun, ChartError> {
     let t = Instant::now();
@@ -160,7 +161,7 @@ pub fn render_baked(
     let backend = select::backend(geometry.tubes(), &params.backend)?;
     let camera = scene.camera(&geometry)?;
     let settings = RenderSettings {
-        samples_per_pixel: scene.baked_spp,
+        samples_per_pixel: spp,
         seed: scene.seed,
     };
     let image = integrator::render(

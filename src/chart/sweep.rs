@@ -28,6 +28,8 @@ pub enum Sweep {
     Backend,
     /// L3 off, and its rays per cell.
     L3,
+    /// Camera samples per pixel of the baked render (stratified, box filter), one bake.
+    PixelSamples,
     /// The reference renderer's own convergence: low-spp renders against the truth.
     Reference,
     /// F's own error against an F of 100× the photons (its own chart).
@@ -36,13 +38,14 @@ pub enum Sweep {
 
 impl Sweep {
     /// Every sweep, in the order the chart runs them.
-    pub const ALL: [Sweep; 8] = [
+    pub const ALL: [Sweep; 9] = [
         Sweep::Photons,
         Sweep::IncidentGrid,
         Sweep::UvGrid,
         Sweep::TubeSides,
         Sweep::Backend,
         Sweep::L3,
+        Sweep::PixelSamples,
         Sweep::Reference,
         Sweep::Bssrdf,
     ];
@@ -56,6 +59,7 @@ impl Sweep {
             Sweep::TubeSides => "tube-sides",
             Sweep::Backend => "backend",
             Sweep::L3 => "l3",
+            Sweep::PixelSamples => "pixel-samples",
             Sweep::Reference => "reference",
             Sweep::Bssrdf => "bssrdf",
         }
@@ -103,6 +107,9 @@ pub struct PointSpec {
     pub recompute_f: bool,
     /// The point is the chart's default bake.
     pub is_default: bool,
+    /// Camera samples per pixel of its render (the plan's `baked_spp` for every sweep but
+    /// [`Sweep::PixelSamples`]).
+    pub spp: usize,
 }
 
 /// F's error sweep: photon counts, the reference count and the incident cells compared.
@@ -147,6 +154,7 @@ struct Grid {
     mesh_families: Vec<&'static str>,
     backends: Vec<&'static str>,
     l3_rays: Vec<u32>,
+    pixel_samples: Vec<usize>,
 }
 
 impl Plan {
@@ -162,6 +170,7 @@ impl Plan {
             mesh_families: vec!["embree-mesh", "obvhs-mesh"],
             backends: vec!["embree-curve", "embree-segments", "obvhs-segments"],
             l3_rays: vec![0, 8, 32, 128],
+            pixel_samples: vec![1, 4, 16, 64, 256],
         };
         let bssrdf = BssrdfPlan {
             photons: vec![256, 1024, 4096, 16384, 65536],
@@ -207,6 +216,7 @@ impl Plan {
             mesh_families: vec!["embree-mesh"],
             backends: vec!["embree-curve", "obvhs-segments"],
             l3_rays: vec![0, 2],
+            pixel_samples: vec![1, 4, 16],
         };
         let bssrdf = BssrdfPlan {
             photons: vec![64, 256, 1024],
@@ -235,14 +245,17 @@ impl Plan {
         let mut points = Vec::new();
         for &sweep in sweeps {
             for v in grid.variants(sweep, &base) {
+                let spp = v.spp.unwrap_or(sizes.baked_spp);
                 points.push(PointSpec {
                     sweep,
-                    is_default: same_bake(&v.params, &base, base_incident),
+                    is_default: same_bake(&v.params, &base, base_incident)
+                        && spp == sizes.baked_spp,
                     series: v.series,
                     label: v.label,
                     value: v.value,
                     params: v.params,
                     recompute_f: matches!(sweep, Sweep::Photons | Sweep::IncidentGrid),
+                    spp,
                 });
             }
         }
@@ -283,6 +296,8 @@ struct Variant {
     label: String,
     value: f64,
     params: BakeParams,
+    /// Its render's samples per pixel, where the sweep varies them.
+    spp: Option<usize>,
 }
 
 impl Variant {
@@ -292,6 +307,7 @@ impl Variant {
             label,
             value,
             params,
+            spp: None,
         }
     }
 }
@@ -307,6 +323,19 @@ impl Grid {
             Sweep::TubeSides => self.tube_sides_variants(base),
             Sweep::Backend => self.backend_variants(base),
             Sweep::L3 => self.l3_variants(base),
+            Sweep::PixelSamples => self
+                .pixel_samples
+                .iter()
+                .map(|&n| Variant {
+                    spp: Some(n),
+                    ..Variant::new(
+                        "samples per pixel",
+                        format!("{n} spp"),
+                        n as f64,
+                        base.clone(),
+                    )
+                })
+                .collect(),
             Sweep::Reference | Sweep::Bssrdf => Vec::new(),
         }
     }

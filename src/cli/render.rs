@@ -167,7 +167,7 @@ fn bake_weave(args: &RenderArgs, hidden: bool) -> anyhow::Result<Light> {
 
 pub fn run(args: RenderArgs, global: &GlobalArgs) -> anyhow::Result<()> {
     let start = Instant::now();
-    anyhow::ensure!(args.spp >= 1, "--spp must be at least 1");
+    anyhow::ensure!(args.samples_per_pixel() >= 1, "--spp must be at least 1");
     args.check_distinct_outputs()?;
     let kind = input_kind(&args.input)?;
     if args.method == Method::Reference {
@@ -226,7 +226,7 @@ fn render_frames(
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
     let settings = RenderSettings {
-        samples_per_pixel: args.spp,
+        samples_per_pixel: args.samples_per_pixel(),
         seed: args.seed,
     };
     let provenance = Provenance {

@@ -65,10 +65,12 @@ pub struct RenderArgs {
     /// Image height in pixels.
     #[arg(long, default_value_t = 1024, value_name = "PX")]
     pub height: usize,
-    /// Samples per pixel: 1 traces pixel centres; more are stratified with a fixed seed (with
-    /// --method reference: camera paths per pixel, at least 2 for a standard error).
-    #[arg(long, default_value_t = 1, value_name = "N")]
-    pub spp: usize,
+    /// Samples per pixel, stratified over the pixel (box filter) with a fixed seed; 1 traces
+    /// pixel centres [default: 16, where the chart's error stops falling at 1024 × 1024 sizes;
+    /// with --method reference: camera paths per pixel, default 16, at least 2 for a standard
+    /// error].
+    #[arg(long, value_name = "N")]
+    pub spp: Option<usize>,
     /// Seed of the sub-pixel sample pattern.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -168,6 +170,14 @@ const NOON: LocalTime = LocalTime {
 };
 
 impl RenderArgs {
+    /// Samples per pixel: `--spp`, else the method's default.
+    pub fn samples_per_pixel(&self) -> usize {
+        self.spp.unwrap_or(match self.method {
+            Method::Baked => weavelight::render::integrator::DEFAULT_SAMPLES_PER_PIXEL,
+            Method::Reference => weavelight::render::reference::DEFAULT_SAMPLES_PER_PIXEL,
+        })
+    }
+
     /// Refuses a `--times` or `--view` list that names one image twice: the second would
     /// overwrite the first's files.
     pub fn check_distinct_outputs(&self) -> anyhow::Result<()> {
@@ -309,7 +319,7 @@ impl RunReport {
             backend: scene.backend.name(),
             width: args.width,
             height: args.height,
-            samples_per_pixel: args.spp,
+            samples_per_pixel: args.samples_per_pixel(),
             threads: rayon::current_num_threads(),
             geometry_s: scene.build_seconds.geometry_s,
             backend_build_s: scene.build_seconds.backend_s,

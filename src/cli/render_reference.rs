@@ -44,11 +44,11 @@ pub fn run(args: &RenderArgs, global: &GlobalArgs) -> anyhow::Result<()> {
         !args.direct_only,
         "--direct-only is a baked-method shortcut; --method reference computes every term"
     );
-    if args.spp < 2 && !global.quiet {
+    if args.samples_per_pixel() < 2 && !global.quiet {
         eprintln!(
             "warning: --spp {}: one path per pixel gives no standard error (null in --json); \
              the reference needs many, e.g. --spp 64",
-            args.spp
+            args.samples_per_pixel()
         );
     }
     let suns = args.weave_suns()?;
@@ -82,7 +82,7 @@ fn render_suns(
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
     let settings = ReferenceSettings {
-        samples_per_pixel: args.spp,
+        samples_per_pixel: args.samples_per_pixel(),
         seed: args.seed,
         max_bounces: args.max_bounces,
     };

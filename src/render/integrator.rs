@@ -37,6 +37,12 @@ use rayon::prelude::*;
 /// Radiance of rays that meet no yarn, linear sRGB, W/(m² sr).
 pub const BACKGROUND: [f32; 3] = [0.0; 3];
 
+/// Samples per pixel by default: stratified over the pixel, so that a pixel is the mean of
+/// what it covers (a box filter) and not a point sample of its centre. 16 is the knee of the
+/// chart's `pixel-samples` sweep (`docs/bench/chart.md`): fewer leave most of the per-pixel
+/// error in the yarns' silhouettes; more cost time for little.
+pub const DEFAULT_SAMPLES_PER_PIXEL: usize = 16;
+
 /// How to sample the image.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct RenderSettings {

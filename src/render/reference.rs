@@ -69,6 +69,9 @@ use std::f64::consts::{PI, TAU};
 use std::time::Instant;
 use thiserror::Error;
 
+/// Camera paths per pixel by default.
+pub const DEFAULT_SAMPLES_PER_PIXEL: usize = 16;
+
 /// Air hops by default: full transport. On the paper's scene, 16 hops against 64 change the
 /// image mean by less than 0.1 % in every channel (`docs/bench/reference.md`); light that
 /// needs more hops than that is the part a fabric's albedo leaves after 16 inter-reflections.
@@ -123,7 +126,7 @@ pub struct ReferenceSettings {
 impl Default for ReferenceSettings {
     fn default() -> Self {
         Self {
-            samples_per_pixel: 16,
+            samples_per_pixel: DEFAULT_SAMPLES_PER_PIXEL,
             seed: 1,
             max_bounces: DEFAULT_MAX_BOUNCES,
         }
