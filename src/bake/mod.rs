@@ -11,6 +11,7 @@
 
 pub mod cache;
 pub mod catalogue;
+pub mod part;
 pub mod plan;
 pub mod repeat;
 pub mod store;
@@ -32,6 +33,7 @@ use cache::BssrdfCache;
 use rayon::prelude::*;
 use repeat::RepeatClasses;
 use serde::{Deserialize, Serialize};
+use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use thiserror::Error;
@@ -355,6 +357,48 @@ pub fn bake_weaves(
     cache: Option<&BssrdfCache>,
     progress: &(dyn Fn(Stage) + Sync),
 ) -> Result<BakeRun, BakeError> {
+    bake_run(weaves, suns, params, cache, progress, None)
+}
+
+/// Bakes the weave file at `weave` under `suns` for the baked yarns `l3_yarns` (a range of
+/// positions in the bake's list of baked yarns, [`Baked::baked_yarns`] of them): a plan's
+/// unit of a huge fabric split by yarn ranges ([`plan`]). Its S, L2 and L3 of those yarns
+/// are those [`bake`] computes for them, bit for bit: S and L2 of a yarn depend on that yarn
+/// alone, and L3's random streams are keyed by (seed, yarn, cell), not by what else is
+/// computed ([`interreflection::one_bounce_of`]).
+///
+/// L3 of a yarn gathers the L1 + L2 of every yarn its rays hit, so the run computes S and L2
+/// of *all* baked yarns and L3 of the range only; the yarns outside it keep zero L3 in the
+/// result (the caller keeps the range's tables, [`part::BakePart::of_range`]). Recomputing S
+/// and L2 in every unit rather than handing them between tasks keeps the units independent
+/// (one array job, no dependency between tasks, no exchange files): measured on
+/// `weaves/paper.toml` (`weavelight bake weaves/paper.toml --threads 1 --json`, default
+/// parameters, 2 suns, 16 of 40 yarns baked) the stages took S 1.49 s, L2 1.26 s and L3
+/// 4.36 s of 7.1 s, so S + L2 are ~39 % of a sun's work and L3 ~61 %, as the plan's cost
+/// model has it ([`plan::CORE_S_PER_CELL`] against [`plan::CORE_S_PER_CELL_RAY`] × 20 rays).
+/// A range of `1/k` of the yarns thus costs ~0.39 + 0.61/k of the whole fabric's sun: the
+/// split bounds a task's time (to no less than S + L2 of the fabric), at the price of
+/// recomputing S + L2 `k` times.
+pub fn bake_yarn_range(
+    weave: &Path,
+    suns: &[SunPosition],
+    params: &BakeParams,
+    cache: Option<&BssrdfCache>,
+    progress: &(dyn Fn(Stage) + Sync),
+    l3_yarns: Range<usize>,
+) -> Result<BakeRun, BakeError> {
+    bake_run(&[weave], suns, params, cache, progress, Some(l3_yarns))
+}
+
+/// [`bake_weaves`], with L3 of only the baked yarns `l3_yarns` when given.
+fn bake_run(
+    weaves: &[&Path],
+    suns: &[SunPosition],
+    params: &BakeParams,
+    cache: Option<&BssrdfCache>,
+    progress: &(dyn Fn(Stage) + Sync),
+    l3_yarns: Option<Range<usize>>,
+) -> Result<BakeRun, BakeError> {
     check_params(weaves, suns, params)?;
     let mut total = StageSeconds::default();
 
@@ -372,7 +416,7 @@ pub fn bake_weaves(
 
     let mut baked = Vec::with_capacity(prepared.len());
     for (p, f_of_yarn) in prepared.iter().zip(&distinct.of_yarn) {
-        let weave = light_weave(p, &fs, f_of_yarn, suns, params, progress)?;
+        let weave = light_weave(p, &fs, f_of_yarn, suns, params, l3_yarns.clone(), progress)?;
         total.add(&StageSeconds {
             prepare_s: 0.0,
             bssrdf_s: 0.0,
@@ -561,13 +605,15 @@ fn prepare<'p>(path: &'p Path, params: &BakeParams) -> Result<Prepared<'p>, Bake
 }
 
 /// The lighting of one prepared weave under every sun position: its repeat classes, its L2
-/// kernels, then one [`WeaveLighting::light_sun`] per sun.
+/// kernels, then one [`WeaveLighting::light_sun`] per sun (L3 of the baked yarns `l3_yarns`
+/// only, when given).
 fn light_weave(
     p: &Prepared<'_>,
     fs: &[BssrdfGrid],
     f_of_yarn: &[usize],
     suns: &[SunPosition],
     params: &BakeParams,
+    l3_yarns: Option<Range<usize>>,
     progress: &(dyn Fn(Stage) + Sync),
 ) -> Result<Baked, BakeError> {
     let mut secs = StageSeconds {
@@ -589,7 +635,7 @@ fn light_weave(
     let kernels = YarnKernels::new(&p.geometry, fs, f_of_yarn);
     secs.kernels_s = seconds_since(t);
 
-    let lighting = WeaveLighting::new(p, &classes, &kernels, params);
+    let lighting = WeaveLighting::new(p, &classes, &kernels, params, l3_yarns)?;
     let mut times = Vec::with_capacity(suns.len());
     for s in suns {
         times.push(lighting.light_sun(s, &mut secs)?);
@@ -678,6 +724,9 @@ struct WeaveLighting<'a> {
     /// Where yarn `y`'s tables are among `baked_yarns`' (its representative's position).
     table_of: Vec<usize>,
     phongs: Vec<Phong>,
+    /// The positions in `baked_yarns` whose L3 is computed (all of them but in a yarn-range
+    /// unit of a plan); the others' L3 is left zero.
+    l3_yarns: Range<usize>,
 }
 
 impl<'a> WeaveLighting<'a> {
@@ -686,7 +735,8 @@ impl<'a> WeaveLighting<'a> {
         classes: &RepeatClasses,
         kernels: &'a YarnKernels,
         params: &'a BakeParams,
-    ) -> Self {
+        l3_yarns: Option<Range<usize>>,
+    ) -> Result<Self, BakeError> {
         let yarn_count = p.geometry.yarns().len();
         let baked_yarns: Vec<usize> = (0..yarn_count)
             .filter(|&y| classes.is_representative(y))
@@ -704,14 +754,28 @@ impl<'a> WeaveLighting<'a> {
             .iter()
             .map(|y| Phong::from_material(&p.fabric.materials[y.material()]))
             .collect();
-        Self {
+        let l3_yarns = l3_yarns.unwrap_or(0..baked_yarns.len());
+        if l3_yarns.is_empty() || l3_yarns.end > baked_yarns.len() {
+            return Err(BakeError::Param {
+                name: "yarn range",
+                value: format!(
+                    "{}..{} of {} baked yarns",
+                    l3_yarns.start,
+                    l3_yarns.end,
+                    baked_yarns.len()
+                ),
+                reason: "must be a non-empty range of the baked yarns",
+            });
+        }
+        Ok(Self {
             p,
             kernels,
             params,
             baked_yarns,
             table_of,
             phongs,
-        }
+            l3_yarns,
+        })
     }
 
     /// Every yarn's S, L2 and L3 under the sun position `s` (the representatives computed,
@@ -778,7 +842,7 @@ impl<'a> WeaveLighting<'a> {
     }
 
     /// L3 of the baked yarns, one per entry of `masks` and `l2` (theirs): one bounce of
-    /// every yarn's L1 + L2, zero when the bake asks for no L3 rays.
+    /// every yarn's L1 + L2, zero when the bake asks for no L3 rays and outside `l3_yarns`.
     fn interreflection(
         &self,
         masks: &[ShadowMask],
@@ -801,15 +865,22 @@ impl<'a> WeaveLighting<'a> {
                 l2: &l2[self.table_of[y]],
             })
             .collect();
-        interreflection::one_bounce_of(
+        let mut of_range = interreflection::one_bounce_of(
             &self.p.geometry,
             self.p.backend.as_ref(),
             &lit,
-            &self.baked_yarns,
+            &self.baked_yarns[self.l3_yarns.clone()],
             to_sun,
             irradiance,
             &self.params.interreflection,
         )
+        .into_iter();
+        (0..l2.len())
+            .map(|i| match self.l3_yarns.contains(&i) {
+                true => of_range.next().expect("one grid per yarn of the range"),
+                false => RadianceGrid::zeros(l2[i].nu(), l2[i].nv()),
+            })
+            .collect()
     }
 }
 

@@ -4,12 +4,20 @@
 //! byte for byte what [`super::catalogue`]'s single-machine bake writes.
 //!
 //! A unit is one fabric at one place on one date under a run of that day's sun positions (all
-//! of them unless [`PlanOptions::suns_per_unit`] cuts the day into several units). Everything
-//! that could make a unit's tables depend on which suns share its run is fixed by the plan:
+//! of them unless [`PlanOptions::suns_per_unit`] cuts the day into several units), for all its
+//! baked yarns or — for a fabric too big for one task ([`yarn_ranges`]) — a range of them
+//! (`first_yarn`, `yarns` among the bake's baked yarns, the repeat representatives in yarn
+//! order): the ranges of one run of suns tile the baked yarns. A yarn-range unit computes S and
+//! L2 of every baked yarn, since its L3 gathers light from all of them, and L3 of its range only
+//! ([`super::bake_yarn_range`] gives the measured cost of that), and writes the range's tables
+//! as a bake part ([`super::part`]) that the merge joins with the run's other parts. Everything
+//! that could make a unit's tables depend on which suns or yarns share its run is fixed by the
+//! plan:
 //! - the repeat classes' reach ([`super::repeat`]) depends on the lowest sun of the bake, so
 //!   the plan computes it from the whole file's suns and every unit bakes with it;
-//! - L3's random streams are seeded per (seed, yarn, cell), not by run order, and F is a
-//!   function of its parameters alone (cached or baked, the same numbers);
+//! - L3's random streams are seeded per (seed, yarn, cell), not by run order or by the other
+//!   yarns computed, S and L2 of a yarn depend on that yarn alone, and F is a function of its
+//!   parameters alone (cached or baked, the same numbers);
 //! - a unit's file is an ordinary bake file of its suns; the merge reads the units back (S, L2
 //!   and L3 come back exactly as they were stored), renumbers their sun positions in the
 //!   file's order and writes the file with the whole file's fingerprint and parameters, which
@@ -22,6 +30,7 @@
 //! sharing a material on many nodes never read a half-written F.
 
 use super::catalogue::{Catalogue, CatalogueBake, CatalogueError};
+use super::part::{self, BakePart};
 use super::store::{self, BakeStoreError};
 use super::{BakeError, BakeParams, SunPosition, repeat::RepeatClasses};
 use crate::geometry::{FabricGeometry, GeometryOptions};
@@ -29,14 +38,15 @@ use crate::light::sun::SunParams;
 use crate::timing::seconds_since;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use thiserror::Error;
 
 /// The plan file's `format`.
 pub const FORMAT: &str = "weavelight.bake-plan";
-/// The plan file's `format_version`.
-pub const FORMAT_VERSION: u32 = 1;
+/// The plan file's `format_version`: 2 added the units' yarn ranges (`first_yarn`, `yarns`).
+pub const FORMAT_VERSION: u32 = 2;
 /// Largest plan file read, bytes.
 pub const MAX_PLAN_BYTES: u64 = 1 << 30;
 /// Most units in one plan.
@@ -73,6 +83,16 @@ pub struct PlanOptions {
     pub task_minutes: f64,
     /// Most CPUs a task asks for.
     pub max_cpus_per_task: usize,
+    /// Most baked yarns per unit (`None`: all of a bake's, unless one sun position of the
+    /// fabric costs more than a task's target, see [`yarn_ranges`]).
+    pub max_unit_yarns: Option<usize>,
+}
+
+impl PlanOptions {
+    /// The CPU seconds one task should take at most: `task_minutes` on `max_cpus_per_task`.
+    pub fn task_core_seconds(&self) -> f64 {
+        self.task_minutes.max(0.1) * 60.0 * self.max_cpus_per_task.max(1) as f64
+    }
 }
 
 impl Default for PlanOptions {
@@ -81,6 +101,7 @@ impl Default for PlanOptions {
             suns_per_unit: None,
             task_minutes: 30.0,
             max_cpus_per_task: 4,
+            max_unit_yarns: None,
         }
     }
 }
@@ -165,7 +186,7 @@ pub struct PlanBake {
     pub units: Vec<usize>,
 }
 
-/// One work unit: a run of one bake file's sun positions.
+/// One work unit: a run of one bake file's sun positions, for a range of its baked yarns.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct PlanUnit {
     /// Index into [`Plan::bakes`].
@@ -174,14 +195,30 @@ pub struct PlanUnit {
     pub first_sun: usize,
     /// How many sun positions it bakes.
     pub suns: usize,
-    /// The fingerprint of the unit's own bake file (its suns, the plan's reach).
+    /// The first of its yarns among the bake's baked yarns (the repeat representatives in yarn
+    /// order; 0 for a unit of all of them).
+    pub first_yarn: usize,
+    /// How many baked yarns it bakes ([`PlanBake::baked_yarns`] for a unit of all of them,
+    /// which writes a bake file; fewer: a bake part, [`super::part`]).
+    pub yarns: usize,
+    /// The fingerprint of the unit's own file (its suns, the plan's reach; for a yarn range,
+    /// [`part::range_fingerprint`] of it).
     pub fingerprint: String,
     /// Expected cost relative to the plan's mean unit.
     pub relative_cost: f64,
-    /// Expected CPU seconds, F baked included ([`CORE_S_PER_CELL`] and the others).
+    /// Expected CPU seconds, F baked included ([`CORE_S_PER_CELL`] for S and L2 of every baked
+    /// yarn, [`CORE_S_PER_CELL_RAY`] for L3 of its range, and the others).
     pub core_seconds: f64,
-    /// Expected peak memory, MB.
+    /// Expected peak memory, MB (a yarn range holds every yarn's tables while it bakes, as the
+    /// whole fabric's unit does).
     pub memory_mb: f64,
+}
+
+impl PlanUnit {
+    /// Its baked yarns, as positions among the bake's.
+    pub fn yarn_range(&self) -> Range<usize> {
+        self.first_yarn..self.first_yarn + self.yarns
+    }
 }
 
 /// One distinct F: its cache file and the materials that use it.
@@ -308,6 +345,19 @@ pub enum PlanError {
         /// [`MAX_UNITS`].
         limit: usize,
     },
+    /// A unit's bake has another number of baked yarns than the plan's (another weavelight
+    /// version made the plan).
+    #[error(
+        "unit {index}: baked {baked} yarns where the plan has {planned}: the plan was made by another weavelight version; make it again"
+    )]
+    BakedYarns {
+        /// The unit.
+        index: usize,
+        /// Yarns the bake baked.
+        baked: usize,
+        /// Yarns the plan has.
+        planned: usize,
+    },
     /// A unit's baked file does not match the plan (another weavelight version made the plan).
     #[error(
         "unit {index}: baked fingerprint {baked} differs from the plan's {planned}: the plan was made by another weavelight version; make it again"
@@ -432,8 +482,15 @@ pub fn make(catalogue: &Catalogue, options: &PlanOptions) -> Result<Plan, PlanEr
     let planned: Vec<(PlanBake, Vec<PlanUnit>)> = bakes
         .par_iter()
         .zip(&set_of_bake)
-        .map(|(b, &set)| plan_bake(b, set, &surveyed[b.fabric], params, per_unit))
+        .map(|(b, &set)| plan_bake(b, set, &surveyed[b.fabric], params, per_unit, options))
         .collect();
+    let unit_count: usize = planned.iter().map(|(_, us)| us.len()).sum();
+    if unit_count > MAX_UNITS {
+        return Err(PlanError::TooManyUnits {
+            units: unit_count,
+            limit: MAX_UNITS,
+        });
+    }
 
     let mut plan_bakes = Vec::with_capacity(planned.len());
     let mut units: Vec<PlanUnit> = Vec::with_capacity(unit_count);
@@ -487,8 +544,13 @@ pub fn make(catalogue: &Catalogue, options: &PlanOptions) -> Result<Plan, PlanEr
         }
     }
 
-    let task = task_request(&units, &plan_bakes, &fabrics, options);
-    let fabric_suns = units.iter().map(|u| u.suns).sum();
+    let task = task_request(&units, &plan_bakes, &fabrics, &sun_sets, options);
+    // A run of suns split by yarns counts once.
+    let fabric_suns = units
+        .iter()
+        .filter(|u| u.first_yarn == 0)
+        .map(|u| u.suns)
+        .sum();
     Ok(Plan {
         format: FORMAT.into(),
         format_version: FORMAT_VERSION,
@@ -517,6 +579,7 @@ fn plan_bake(
     s: &Surveyed,
     params: &BakeParams,
     per_unit: usize,
+    options: &PlanOptions,
 ) -> (PlanBake, Vec<PlanUnit>) {
     let reach = params
         .share_repeat
@@ -529,10 +592,11 @@ fn plan_bake(
     let baked: Vec<usize> = (0..yarns.len())
         .filter(|&y| classes.is_representative(y))
         .collect();
-    let baked_cells: u64 = baked
+    let cells_of_baked: Vec<u64> = baked
         .iter()
         .map(|&y| (yarns[y].grid().nu() * yarns[y].grid().nv()) as u64)
-        .sum();
+        .collect();
+    let baked_cells: u64 = cells_of_baked.iter().sum();
     let unit_params = unit_params(params, reach);
     let rays = f64::from(params.interreflection.rays_per_cell);
     let mut distinct_f = s.f_of_yarn.clone();
@@ -540,26 +604,40 @@ fn plan_bake(
     distinct_f.dedup();
     let fs = distinct_f.len() as f64;
     let f_core_s = fs * CORE_S_PER_F_4096 * params.photons_per_direction as f64 / 4096.0;
-    let units = b
-        .suns
-        .chunks(per_unit)
-        .enumerate()
-        .map(|(k, suns)| {
-            let n = suns.len() as f64;
+    let ranges = yarn_ranges(
+        &cells_of_baked,
+        rays,
+        CORE_S_PER_TASK + f_core_s,
+        options.max_unit_yarns,
+        options.task_core_seconds(),
+    );
+    let mut units = Vec::new();
+    for (k, suns) in b.suns.chunks(per_unit).enumerate() {
+        let n = suns.len() as f64;
+        let fingerprint = super::fingerprint(&s.bytes, &unit_params, suns);
+        for range in &ranges {
+            let range_cells: u64 = cells_of_baked[range.clone()].iter().sum();
             let core_seconds = CORE_S_PER_TASK
                 + f_core_s
-                + n * baked_cells as f64 * (CORE_S_PER_CELL + rays * CORE_S_PER_CELL_RAY);
-            PlanUnit {
+                + n * (baked_cells as f64 * CORE_S_PER_CELL
+                    + range_cells as f64 * rays * CORE_S_PER_CELL_RAY);
+            units.push(PlanUnit {
                 bake: usize::MAX,
                 first_sun: k * per_unit,
                 suns: suns.len(),
-                fingerprint: super::fingerprint(&s.bytes, &unit_params, suns),
+                first_yarn: range.start,
+                yarns: range.len(),
+                fingerprint: if range.len() == baked.len() {
+                    fingerprint.clone()
+                } else {
+                    part::range_fingerprint(&fingerprint, range)
+                },
                 relative_cost: 0.0,
                 core_seconds,
                 memory_mb: BASE_MB + fs * MB_PER_F + n * s.cells as f64 * BYTES_PER_CELL_SUN / 1e6,
-            }
-        })
-        .collect();
+            });
+        }
+    }
     (
         PlanBake {
             fabric: b.fabric,
@@ -572,6 +650,53 @@ fn plan_bake(
         },
         units,
     )
+}
+
+/// The ranges of a bake's baked yarns (grid cells `cells_of_baked` each, L3 at `rays` per
+/// cell) that each unit of one run of its suns bakes: ranges of at most `max_unit_yarns`
+/// yarns when given; else one range of all, unless one sun position of the whole fabric costs
+/// more than `task_core_s` (the target of one task; `fixed_core_s` of it go to the task's
+/// start and F). Then each range gets what the target leaves for L3 after the fixed part and
+/// S + L2 of every baked yarn (which every range computes, [`super::bake_yarn_range`]) — but
+/// never less L3 than that S + L2, since past it another range would add more recomputed
+/// S + L2 than it takes off the others' L3. Ranges are consecutive and as equal in yarns as
+/// their count allows, the longer first.
+pub fn yarn_ranges(
+    cells_of_baked: &[u64],
+    rays: f64,
+    fixed_core_s: f64,
+    max_unit_yarns: Option<usize>,
+    task_core_s: f64,
+) -> Vec<Range<usize>> {
+    let n = cells_of_baked.len();
+    let count = match max_unit_yarns {
+        Some(most) => n.div_ceil(most.max(1)),
+        None => {
+            let cells = cells_of_baked.iter().sum::<u64>() as f64;
+            let shared = cells * CORE_S_PER_CELL;
+            let l3 = cells * rays * CORE_S_PER_CELL_RAY;
+            if fixed_core_s + shared + l3 <= task_core_s {
+                1
+            } else {
+                let room = (task_core_s - fixed_core_s - shared).max(shared);
+                if room > 0.0 {
+                    (l3 / room).ceil() as usize
+                } else {
+                    1
+                }
+            }
+        }
+    }
+    .clamp(1, n.max(1));
+    let (base, longer) = (n / count, n % count);
+    let mut start = 0;
+    (0..count)
+        .map(|k| {
+            let len = base + usize::from(k < longer);
+            start += len;
+            start - len..start
+        })
+        .collect()
 }
 
 /// The parameters a unit bakes with: the plan's, with the bake file's reach fixed.
@@ -588,13 +713,14 @@ fn task_request(
     units: &[PlanUnit],
     bakes: &[PlanBake],
     fabrics: &[PlanFabric],
+    sun_sets: &[SunSet],
     options: &PlanOptions,
 ) -> TaskRequest {
     let bake_files = bakes.len();
     let largest_file = bakes
         .iter()
         .map(|b| {
-            let suns: usize = b.units.iter().map(|&u| units[u].suns).sum();
+            let suns = sun_sets[b.sun_set].suns.len();
             BASE_MB + suns as f64 * fabrics[b.fabric].cells as f64 * BYTES_PER_CELL_SUN / 1e6
         })
         .fold(0.0, f64::max);
@@ -690,10 +816,16 @@ fn check_consistent(plan: &Plan) -> Result<(), String> {
         if b.units.is_empty() {
             return Err(format!("bake {i}: no units"));
         }
+        if b.baked_yarns == 0 {
+            return Err(format!("bake {i}: no baked yarns"));
+        }
         for &u in &b.units {
             let unit = plan.units.get(u).ok_or(format!("bake {i}: no unit {u}"))?;
             if unit.suns == 0 {
                 return Err(format!("unit {u}: no sun positions"));
+            }
+            if unit.yarns == 0 {
+                return Err(format!("unit {u}: no yarns"));
             }
             if unit.bake != i
                 || unit
@@ -703,19 +835,43 @@ fn check_consistent(plan: &Plan) -> Result<(), String> {
             {
                 return Err(format!("unit {u}: not a run of bake {i}'s suns"));
             }
-        }
-        let mut next = 0;
-        for &u in &b.units {
-            if plan.units[u].first_sun != next {
+            if unit
+                .first_yarn
+                .checked_add(unit.yarns)
+                .is_none_or(|e| e > b.baked_yarns)
+            {
                 return Err(format!(
-                    "bake {i}: its units do not cover its suns in order"
+                    "unit {u}: not a range of bake {i}'s {} baked yarns",
+                    b.baked_yarns
                 ));
             }
-            next += plan.units[u].suns;
         }
-        if next != set.suns.len() {
+        // The units, in order, are runs of suns that follow each other; the units of one run
+        // are yarn ranges of its suns that follow each other from the first baked yarn to the
+        // last.
+        let mut next_sun = 0;
+        let mut open_run: Option<(usize, usize)> = None;
+        let mut next_yarn = 0;
+        for &u in &b.units {
+            let unit = &plan.units[u];
+            let run = open_run.unwrap_or((next_sun, unit.suns));
+            if (unit.first_sun, unit.suns) != run || unit.first_yarn != next_yarn {
+                return Err(format!(
+                    "bake {i}: its units do not cover its suns and baked yarns in order"
+                ));
+            }
+            if open_run.is_none() {
+                open_run = Some(run);
+                next_sun += unit.suns;
+            }
+            next_yarn += unit.yarns;
+            if next_yarn == b.baked_yarns {
+                (open_run, next_yarn) = (None, 0);
+            }
+        }
+        if next_sun != set.suns.len() || open_run.is_some() {
             return Err(format!(
-                "bake {i}: its units do not cover its suns in order"
+                "bake {i}: its units do not cover its suns and baked yarns in order"
             ));
         }
     }
@@ -736,6 +892,27 @@ pub fn unit_file(out_dir: &Path, index: usize) -> PathBuf {
     out_dir.join("units").join(format!("unit-{index:06}.bake"))
 }
 
+/// The file of unit `index` of a yarn range under the output directory (a bake part,
+/// [`super::part`]): `units/unit-NNNNNN.part`.
+pub fn unit_part_file(out_dir: &Path, index: usize) -> PathBuf {
+    unit_file(out_dir, index).with_extension("part")
+}
+
+/// Whether unit `index` bakes a range of its bake's baked yarns rather than all of them.
+pub fn is_yarn_range(plan: &Plan, index: usize) -> bool {
+    let u = &plan.units[index];
+    u.yarns != plan.bakes[u.bake].baked_yarns
+}
+
+/// The file unit `index` writes: [`unit_part_file`] for a yarn range, else [`unit_file`].
+pub fn unit_output(plan: &Plan, out_dir: &Path, index: usize) -> PathBuf {
+    if is_yarn_range(plan, index) {
+        unit_part_file(out_dir, index)
+    } else {
+        unit_file(out_dir, index)
+    }
+}
+
 /// The error note a failed unit leaves beside its file (`.error`), for the merge to report.
 pub fn unit_error_file(out_dir: &Path, index: usize) -> PathBuf {
     unit_file(out_dir, index).with_extension("error")
@@ -746,8 +923,18 @@ pub fn describe_unit(plan: &Plan, index: usize) -> String {
     let u = &plan.units[index];
     let b = &plan.bakes[u.bake];
     let set = &plan.sun_sets[b.sun_set];
+    let yarns = if is_yarn_range(plan, index) {
+        format!(
+            ", baked yarns {}–{} of {}",
+            u.first_yarn,
+            u.first_yarn + u.yarns - 1,
+            b.baked_yarns
+        )
+    } else {
+        String::new()
+    };
     format!(
-        "{} × {} {}, {}–{} ({} sun positions)",
+        "{} × {} {}, {}–{} ({} sun positions){yarns}",
         plan.fabrics[b.fabric].name,
         set.place,
         set.date,
@@ -795,13 +982,20 @@ fn check_weave_unchanged(
     Ok(bytes)
 }
 
-/// A unit's file is done when it reads back whole with the plan's fingerprint.
-fn unit_done(path: &Path, fingerprint: &str) -> Result<(), String> {
-    match store::load(path) {
-        Ok(b) if b.fingerprint == fingerprint => Ok(()),
-        Ok(b) => Err(format!(
-            "made for another plan (fingerprint {}, the plan's {fingerprint})",
-            b.fingerprint
+/// Unit `index`'s file is done when it reads back whole (its checksum and format checked)
+/// with the plan's fingerprint.
+fn unit_done(plan: &Plan, out_dir: &Path, index: usize) -> Result<(), String> {
+    let path = unit_output(plan, out_dir, index);
+    let fingerprint = &plan.units[index].fingerprint;
+    let stored = if is_yarn_range(plan, index) {
+        part::load(&path).map(|p| p.fingerprint)
+    } else {
+        store::load(&path).map(|b| b.fingerprint)
+    };
+    match stored {
+        Ok(f) if f == *fingerprint => Ok(()),
+        Ok(f) => Err(format!(
+            "made for another plan (fingerprint {f}, the plan's {fingerprint})"
         )),
         Err(e) => Err(e.to_string()),
     }
@@ -830,8 +1024,9 @@ pub struct UnitOutcome {
     pub seconds: f64,
 }
 
-/// Bakes unit `index` of `plan` (read from `plan_path`) into [`unit_file`] under `out_dir`,
-/// atomically; does nothing if that file is there with the plan's fingerprint. Refuses a unit
+/// Bakes unit `index` of `plan` (read from `plan_path`) into [`unit_output`] under `out_dir`
+/// (a bake file, or for a yarn range a bake part), atomically; does nothing if that file is
+/// there with the plan's fingerprint. Refuses a unit
 /// whose weave file changed since the plan. On failure leaves the error in
 /// [`unit_error_file`] for the merge to report.
 pub fn run_unit(
@@ -848,14 +1043,14 @@ pub fn run_unit(
         count: plan.units.len(),
         plan: plan_path.to_owned(),
     })?;
-    let out = unit_file(out_dir, index);
+    let out = unit_output(plan, out_dir, index);
     let error_file = unit_error_file(out_dir, index);
     let dir = out.parent().expect("units/ is a parent");
     std::fs::create_dir_all(dir).map_err(io_error(dir))?;
     let result = (|| {
         let b = &plan.bakes[unit.bake];
         let _ = check_weave_unchanged(plan, plan_path, b.fabric)?;
-        if out.exists() && unit_done(&out, &unit.fingerprint).is_ok() {
+        if out.exists() && unit_done(plan, out_dir, index).is_ok() {
             return Ok(UnitOutcome {
                 unit: index,
                 what: describe_unit(plan, index),
@@ -871,22 +1066,42 @@ pub fn run_unit(
         let suns = unit_suns(plan, b, unit.first_sun, unit.suns)?;
         let params = unit_params(&plan.params, b.repeat_reach_mm);
         let weave = plan.fabrics[b.fabric].weave.as_path();
-        let run =
-            super::bake_weaves(&[weave], &suns, &params, cache, progress).map_err(|source| {
-                PlanError::Bake {
-                    context: format!("unit {index} ({})", describe_unit(plan, index)),
-                    source,
-                }
-            })?;
+        let range = is_yarn_range(plan, index).then(|| unit.yarn_range());
+        let run = match &range {
+            Some(r) => super::bake_yarn_range(weave, &suns, &params, cache, progress, r.clone()),
+            None => super::bake_weaves(&[weave], &suns, &params, cache, progress),
+        }
+        .map_err(|source| PlanError::Bake {
+            context: format!("unit {index} ({})", describe_unit(plan, index)),
+            source,
+        })?;
         let baked = &run.weaves[0];
-        if baked.bake.fingerprint != unit.fingerprint {
+        if baked.baked_yarns != b.baked_yarns {
+            return Err(PlanError::BakedYarns {
+                index,
+                baked: baked.baked_yarns,
+                planned: b.baked_yarns,
+            });
+        }
+        let fingerprint = match &range {
+            Some(r) => part::range_fingerprint(&baked.bake.fingerprint, r),
+            None => baked.bake.fingerprint.clone(),
+        };
+        if fingerprint != unit.fingerprint {
             return Err(PlanError::Mismatch {
                 index,
-                baked: baked.bake.fingerprint.clone(),
+                baked: fingerprint,
                 planned: unit.fingerprint.clone(),
             });
         }
-        let bytes = store::save(&out, &baked.bake)?;
+        let bytes = match range {
+            Some(r) => {
+                let part = BakePart::of_range(&baked.bake, fingerprint, r)
+                    .expect("the bake checked the range against its baked yarns");
+                part::save(&out, &part)?
+            }
+            None => store::save(&out, &baked.bake)?,
+        };
         Ok(UnitOutcome {
             unit: index,
             what: describe_unit(plan, index),
@@ -1021,7 +1236,7 @@ pub fn merge(
 
 /// Whether unit `i`'s file is there and valid.
 fn unit_state(plan: &Plan, out_dir: &Path, i: usize) -> Result<(), BadUnit> {
-    let path = unit_file(out_dir, i);
+    let path = unit_output(plan, out_dir, i);
     let bad = |status, reason| BadUnit {
         unit: i,
         what: describe_unit(plan, i),
@@ -1041,35 +1256,68 @@ fn unit_state(plan: &Plan, out_dir: &Path, i: usize) -> Result<(), BadUnit> {
             ),
         });
     }
-    unit_done(&path, &plan.units[i].fingerprint)
+    unit_done(plan, out_dir, i)
         .map_err(|reason| bad("failed", format!("{}: {reason}", path.display())))
 }
 
-/// Writes bake file `b` from its units; returns its size.
+/// Writes bake file `b` from its units; returns its size. A run of suns is one unit's bake
+/// file, or the bake parts of its yarn ranges joined ([`part::join`]).
 fn merge_bake(plan: &Plan, b: &PlanBake, out_dir: &Path, path: &Path) -> Result<usize, PlanError> {
     let set = &plan.sun_sets[b.sun_set];
     let suns = unit_suns(plan, b, 0, set.suns.len())?;
     let mut times = Vec::with_capacity(suns.len());
     let mut repeat: Option<RepeatClasses> = None;
-    for &u in &b.units {
-        let unit = store::load(&unit_file(out_dir, u))?;
+    let mut rest = b.units.as_slice();
+    while let Some(&first) = rest.first() {
+        let run_start = plan.units[first].first_sun;
+        let run_len = rest
+            .iter()
+            .take_while(|&&u| plan.units[u].first_sun == run_start)
+            .count();
+        let (run, after) = rest.split_at(run_len);
+        rest = after;
+        let (unit_path, run_repeat, lighting) = if is_yarn_range(plan, first) {
+            let mut parts = run
+                .iter()
+                .map(|&u| {
+                    let p = unit_part_file(out_dir, u);
+                    part::load(&p).map(|part| (p, part))
+                })
+                .collect::<Result<Vec<_>, _>>()?;
+            let (r, lighting) = part::join(&parts)?;
+            (parts.swap_remove(0).0, r, lighting)
+        } else {
+            let p = unit_file(out_dir, first);
+            let unit = store::load(&p)?;
+            let lighting = unit.times.into_iter().map(|t| t.lighting).collect();
+            (p, unit.repeat, lighting)
+        };
+        let inconsistent = |reason: &str| BakeStoreError::Inconsistent {
+            path: unit_path.clone(),
+            reason: reason.into(),
+        };
         match &repeat {
-            None => repeat = Some(unit.repeat.clone()),
-            Some(r) if *r != unit.repeat => {
-                return Err(BakeStoreError::Inconsistent {
-                    path: unit_file(out_dir, u),
-                    reason: "its repeat classes differ from the other units' of the same file"
-                        .into(),
-                }
+            None => repeat = Some(run_repeat),
+            Some(r) if *r != run_repeat => {
+                return Err(inconsistent(
+                    "its repeat classes differ from the other units' of the same file",
+                )
                 .into());
             }
             Some(_) => {}
         }
-        times.extend(unit.times);
-    }
-    for (t, s) in times.iter_mut().zip(&suns) {
-        t.label = s.label.clone();
-        t.sun = s.clone();
+        if lighting.len() != plan.units[first].suns {
+            return Err(
+                inconsistent("it holds another number of sun positions than its unit").into(),
+            );
+        }
+        for (s, lighting) in suns[run_start..].iter().zip(lighting) {
+            times.push(store::BakedTime {
+                label: s.label.clone(),
+                sun: s.clone(),
+                lighting,
+            });
+        }
     }
     let bake = store::Bake {
         fingerprint: b.fingerprint.clone(),

@@ -141,8 +141,20 @@ fn tensors(bake: &Bake) -> Vec<Tensor> {
 
 /// What each yarn has under every sun alike: `yarn_length_mm` and `phong`.
 fn surface_tensors(yarns: &[YarnLighting]) -> [Tensor; 2] {
-    let lengths: Vec<f64> = yarns.iter().map(|y| y.length_mm).collect();
-    let phong: Vec<f64> = yarns
+    let surfaces: Vec<YarnSurface> = yarns
+        .iter()
+        .map(|y| YarnSurface {
+            length_mm: y.length_mm,
+            phong: y.phong,
+        })
+        .collect();
+    surfaces_tensors(&surfaces)
+}
+
+/// `yarn_length_mm` and `phong` of `surfaces`, one per yarn.
+pub(super) fn surfaces_tensors(surfaces: &[YarnSurface]) -> [Tensor; 2] {
+    let lengths: Vec<f64> = surfaces.iter().map(|y| y.length_mm).collect();
+    let phong: Vec<f64> = surfaces
         .iter()
         .flat_map(|y| {
             let p = &y.phong;
@@ -150,13 +162,13 @@ fn surface_tensors(yarns: &[YarnLighting]) -> [Tensor; 2] {
         })
         .collect();
     [
-        Tensor::f64s("yarn_length_mm", vec![yarns.len()], &lengths),
-        Tensor::f64s("phong", vec![yarns.len(), 5], &phong),
+        Tensor::f64s("yarn_length_mm", vec![surfaces.len()], &lengths),
+        Tensor::f64s("phong", vec![surfaces.len(), 5], &phong),
     ]
 }
 
 /// `yarn_representative`, written only when some yarn uses another's tables.
-fn repeat_tensor(repeat: &RepeatClasses) -> Option<Tensor> {
+pub(super) fn repeat_tensor(repeat: &RepeatClasses) -> Option<Tensor> {
     let table = repeat.table();
     (0..table.len())
         .any(|j| !repeat.is_representative(j))
@@ -184,7 +196,7 @@ fn time_tensors(i: usize, lighting: &BakedLighting, repeat: &RepeatClasses) -> V
 }
 
 /// One yarn's tables under one sun: `{prefix}.S`, `.L2` (and `.L2_lobes`), `.L3`.
-fn yarn_tensors(prefix: &str, yarn: &YarnLighting) -> Vec<Tensor> {
+pub(super) fn yarn_tensors(prefix: &str, yarn: &YarnLighting) -> Vec<Tensor> {
     let (shadow, l2, l3) = (&yarn.shadow, &yarn.l2, &yarn.l3);
     let s = shadow
         .values()
@@ -373,7 +385,7 @@ pub fn as_stored(l2: &RadianceGrid) -> RadianceGrid {
 }
 
 /// The exit basis of the bake's L2 grids (one for the whole file).
-fn l2_basis(bake: &Bake) -> ExitBasis {
+pub(super) fn l2_basis(bake: &Bake) -> ExitBasis {
     bake.times
         .first()
         .and_then(|t| t.lighting.yarns.first())
@@ -511,13 +523,14 @@ fn read_header(file: &TensorFile) -> Result<Header, TensorFileError> {
 }
 
 /// What a yarn has under every sun alike.
-struct YarnSurface {
-    length_mm: f64,
-    phong: Phong,
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) struct YarnSurface {
+    pub(super) length_mm: f64,
+    pub(super) phong: Phong,
 }
 
 /// `yarn_length_mm` and `phong`, one per yarn.
-fn read_surfaces(file: &TensorFile) -> Result<Vec<YarnSurface>, TensorFileError> {
+pub(super) fn read_surfaces(file: &TensorFile) -> Result<Vec<YarnSurface>, TensorFileError> {
     let lengths = file.tensor("yarn_length_mm", Dtype::F64)?;
     let &[yarns] = lengths.shape() else {
         return Err(lengths.shape_error("[yarns]"));
@@ -540,7 +553,10 @@ fn read_surfaces(file: &TensorFile) -> Result<Vec<YarnSurface>, TensorFileError>
 }
 
 /// Which yarn's tables each yarn uses: `yarn_representative`, or each its own without it.
-fn read_repeat(file: &TensorFile, yarns: usize) -> Result<RepeatClasses, BakeStoreError> {
+pub(super) fn read_repeat(
+    file: &TensorFile,
+    yarns: usize,
+) -> Result<RepeatClasses, BakeStoreError> {
     let Some(table) = file.optional_tensor("yarn_representative", Dtype::U32)? else {
         return Ok(RepeatClasses::unshared(yarns));
     };
@@ -592,7 +608,7 @@ fn read_time(
 }
 
 /// One yarn's tables under one sun (`{prefix}.S`, `.L2`, `.L3`) on its surface.
-fn read_yarn(
+pub(super) fn read_yarn(
     file: &TensorFile,
     prefix: &str,
     surface: &YarnSurface,
@@ -657,7 +673,7 @@ fn read_lobes<'a>(
     Ok((t.bytes(), channels))
 }
 
-fn inconsistent(file: &TensorFile, reason: impl Into<String>) -> BakeStoreError {
+pub(super) fn inconsistent(file: &TensorFile, reason: impl Into<String>) -> BakeStoreError {
     BakeStoreError::Inconsistent {
         path: file.path().to_owned(),
         reason: reason.into(),

@@ -45,8 +45,8 @@ pub struct CatalogueArgs {
     #[arg(long, value_name = "CATALOGUE|PLAN.json", conflicts_with_all = PER_RUN_FLAGS,
           conflicts_with_all = ["merge", "catalogue"])]
     pub plan: Option<PathBuf>,
-    /// The unit of --plan to bake into --out DIR (`DIR/units/unit-NNNNNN.bake`, written
-    /// atomically; a finished unit is not baked again): `$SLURM_ARRAY_TASK_ID` or
+    /// The unit of --plan to bake into --out DIR (`DIR/units/unit-NNNNNN.bake`, or `.part` for
+    /// a unit of a yarn range; written atomically; a finished unit is not baked again): `$SLURM_ARRAY_TASK_ID` or
     /// `$JOB_COMPLETION_INDEX` as they are.
     #[arg(long, value_name = "I", requires = "plan", conflicts_with_all = ["merge", "catalogue"])]
     pub unit: Option<usize>,
@@ -76,6 +76,12 @@ pub struct CatalogueArgs {
     #[arg(long, value_name = "N", default_value_t = PlanOptions::default().max_cpus_per_task,
           requires = "plan", conflicts_with_all = ["unit", "merge", "catalogue"])]
     pub max_cpus_per_task: usize,
+    /// Planning: most baked yarns (repeat representatives) per unit, splitting each run of
+    /// sun positions into yarn ranges whose parts the merge joins [default: all of a file's,
+    /// unless one sun position of the fabric would take longer than --task-minutes on
+    /// --max-cpus-per-task]. See docs/SLURM.md.
+    #[arg(long, value_name = "N", requires = "plan", conflicts_with_all = ["unit", "merge", "catalogue"])]
+    pub max_unit_yarns: Option<usize>,
 }
 
 impl CatalogueArgs {
@@ -188,6 +194,10 @@ fn make_plan(
         "--task-minutes must be positive"
     );
     anyhow::ensure!(
+        args.max_unit_yarns != Some(0),
+        "--max-unit-yarns must be at least 1"
+    );
+    anyhow::ensure!(
         args.max_cpus_per_task >= 1,
         "--max-cpus-per-task must be at least 1"
     );
@@ -204,6 +214,7 @@ fn make_plan(
         suns_per_unit: args.suns_per_unit,
         task_minutes: args.task_minutes,
         max_cpus_per_task: args.max_cpus_per_task,
+        max_unit_yarns: args.max_unit_yarns,
     };
     let p = plan::make(&c, &options)?;
     if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {

@@ -1,0 +1,321 @@
+//! A bake part: the tables of a range of a bake's baked yarns under a run of its sun
+//! positions, as a plan's yarn-range unit writes them ([`super::plan`]) and the merge joins
+//! them into the bake file ([`join`]).
+//!
+//! A tensor file ([`crate::tensor_file`]) of format `weavelight.bake-part`, its tensors named
+//! and stored as in the bake file ([`super::store`]), so that the merged file is the
+//! single-machine bake byte for byte: `yarn_length_mm` and `phong` of every yarn and
+//! `yarn_representative` (the merged file needs them whole), `t{i}.to_sun` and
+//! `t{i}.irradiance` per sun position, and `t{i}.y{j}.S`, `.L2`, `.L2_lobes`, `.L3` of the
+//! range's yarns `j` only. Metadata: `fingerprint` (the unit's: its bake's with the range, so
+//! the part of another range, plan or weave is told apart), `first_yarn` and `yarns` (the
+//! range among the baked yarns, the repeat representatives in yarn order), `suns`,
+//! `l2_exit_basis`; the tensor file's checksum covers them all, so a damaged part is refused.
+
+use super::repeat::RepeatClasses;
+use super::store::{self, BakeStoreError, YarnSurface};
+use crate::light::exit_basis::ExitBasis;
+use crate::light::radiance::{BakedLighting, YarnLighting};
+use crate::tensor_file::{self, Format, Tensor, TensorFile};
+use glam::DVec3;
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+
+/// The metadata's `format` of a bake part.
+pub const FORMAT: &str = "weavelight.bake-part";
+/// The bake part's format version.
+pub const FORMAT_VERSION: u32 = 1;
+const FILE_FORMAT: Format = Format {
+    name: FORMAT,
+    version: FORMAT_VERSION,
+};
+
+/// A bake part in memory.
+#[derive(Clone, Debug)]
+pub struct BakePart {
+    /// The unit's fingerprint ([`range_fingerprint`] of its bake's).
+    pub fingerprint: String,
+    /// The range's first position among the bake's baked yarns.
+    pub first_yarn: usize,
+    /// Baked yarns in the range.
+    pub yarns: usize,
+    /// Which yarn's tables each yarn uses (the baked yarns are its representatives).
+    pub repeat: RepeatClasses,
+    /// Every yarn's length and surface.
+    surfaces: Vec<YarnSurface>,
+    /// The part under each of its sun positions, in order.
+    pub times: Vec<PartTime>,
+}
+
+/// A bake part under one sun position.
+#[derive(Clone, Debug)]
+pub struct PartTime {
+    /// Unit direction towards the sun.
+    pub to_sun: DVec3,
+    /// The sun's irradiance per channel.
+    pub irradiance: [f64; 3],
+    /// The tables of the range's baked yarns, in order.
+    pub tables: Vec<YarnLighting>,
+}
+
+/// The fingerprint of a unit that bakes the baked yarns `range` of a bake whose own
+/// fingerprint is `bake`: the bake's with the range appended, so that it differs per range.
+pub fn range_fingerprint(bake: &str, range: &Range<usize>) -> String {
+    format!("{bake};baked-yarns:{}..{}", range.start, range.end)
+}
+
+/// The yarns `repeat` bakes (its representatives), in yarn order: what yarn ranges count.
+pub fn baked_yarns(repeat: &RepeatClasses) -> Vec<usize> {
+    (0..repeat.table().len())
+        .filter(|&y| repeat.is_representative(y))
+        .collect()
+}
+
+impl BakePart {
+    /// The part of `bake` (of every yarn, as [`super::bake_yarn_range`] made it) that holds
+    /// the baked yarns `range`, under `fingerprint`; `None` if the range is not within the
+    /// bake's baked yarns.
+    pub fn of_range(
+        bake: &store::Bake,
+        fingerprint: String,
+        range: Range<usize>,
+    ) -> Option<BakePart> {
+        let baked = baked_yarns(&bake.repeat);
+        let of_range = baked.get(range.clone()).filter(|r| !r.is_empty())?;
+        let surfaces = bake
+            .times
+            .first()?
+            .lighting
+            .yarns
+            .iter()
+            .map(|y| YarnSurface {
+                length_mm: y.length_mm,
+                phong: y.phong,
+            })
+            .collect();
+        let times = bake
+            .times
+            .iter()
+            .map(|t| PartTime {
+                to_sun: t.lighting.to_sun,
+                irradiance: t.lighting.irradiance,
+                tables: of_range
+                    .iter()
+                    .map(|&y| t.lighting.yarns[y].clone())
+                    .collect(),
+            })
+            .collect();
+        Some(BakePart {
+            fingerprint,
+            first_yarn: range.start,
+            yarns: range.len(),
+            repeat: bake.repeat.clone(),
+            surfaces,
+            times,
+        })
+    }
+
+    /// The geometry's yarns of the range (indices into every yarn).
+    fn range_yarns(&self) -> Vec<usize> {
+        baked_yarns(&self.repeat)
+            .into_iter()
+            .skip(self.first_yarn)
+            .take(self.yarns)
+            .collect()
+    }
+}
+
+/// Writes `part` to `path` atomically (a temporary file renamed); returns its size in bytes.
+pub fn save(path: &Path, part: &BakePart) -> Result<usize, BakeStoreError> {
+    let unsupported = |reason: &str| BakeStoreError::Unsupported {
+        path: path.to_owned(),
+        reason: reason.to_owned(),
+    };
+    let basis = part
+        .times
+        .first()
+        .and_then(|t| t.tables.first())
+        .map(|y| y.l2.basis())
+        .ok_or_else(|| unsupported("a bake part of no sun position or no yarn"))?;
+    let uniform = part
+        .times
+        .iter()
+        .flat_map(|t| &t.tables)
+        .all(|y| y.l2.basis() == basis);
+    if basis.ratio_bounds().is_none() || !uniform {
+        return Err(unsupported(
+            "L2 must be on one Zernike exit basis for every yarn",
+        ));
+    }
+    let yarns = part.range_yarns();
+    let mut tensors: Vec<Tensor> = Vec::from(store::surfaces_tensors(&part.surfaces));
+    tensors.extend(store::repeat_tensor(&part.repeat));
+    for (i, t) in part.times.iter().enumerate() {
+        tensors.push(Tensor::f64s(
+            format!("t{i}.to_sun"),
+            vec![3],
+            &t.to_sun.to_array(),
+        ));
+        tensors.push(Tensor::f64s(
+            format!("t{i}.irradiance"),
+            vec![3],
+            &t.irradiance,
+        ));
+        for (&j, yarn) in yarns.iter().zip(&t.tables) {
+            tensors.extend(store::yarn_tensors(&format!("t{i}.y{j}"), yarn));
+        }
+    }
+    let metadata = [
+        ("fingerprint", part.fingerprint.clone()),
+        ("first_yarn", part.first_yarn.to_string()),
+        ("yarns", part.yarns.to_string()),
+        ("suns", part.times.len().to_string()),
+        ("l2_exit_basis", basis.name()),
+    ];
+    Ok(tensor_file::write(path, FILE_FORMAT, &metadata, tensors)?)
+}
+
+/// Reads and checks a bake part: its format, checksum, and a range within its baked yarns.
+pub fn load(path: &Path) -> Result<BakePart, BakeStoreError> {
+    let file = TensorFile::open(path, FILE_FORMAT)?;
+    let count = |key: &str| -> Result<usize, BakeStoreError> {
+        let text = file.field(key)?;
+        text.parse()
+            .map_err(|e| file.field_error(key, format!("{text}: {e}")).into())
+    };
+    let (first_yarn, yarns, suns) = (count("first_yarn")?, count("yarns")?, count("suns")?);
+    let basis_name = file.field("l2_exit_basis")?;
+    let basis = ExitBasis::from_name(basis_name)
+        .filter(|b| b.ratio_bounds().is_some())
+        .ok_or_else(|| file.field_error("l2_exit_basis", format!("unknown basis {basis_name}")))?;
+    if suns == 0 {
+        return Err(file.field_error("suns", "no sun position").into());
+    }
+    let surfaces = store::read_surfaces(&file)?;
+    let repeat = store::read_repeat(&file, surfaces.len())?;
+    let mut part = BakePart {
+        fingerprint: file.field("fingerprint")?.to_owned(),
+        first_yarn,
+        yarns,
+        repeat,
+        surfaces,
+        times: Vec::new(),
+    };
+    let range = part.range_yarns();
+    if yarns == 0 || range.len() != yarns {
+        return Err(store::inconsistent(
+            &file,
+            format!(
+                "yarn range {first_yarn}..{} is not within its {} baked yarns",
+                first_yarn.saturating_add(yarns),
+                baked_yarns(&part.repeat).len()
+            ),
+        ));
+    }
+    for i in 0..suns {
+        let v3 = |name: &str| -> Result<[f64; 3], BakeStoreError> {
+            let t = file.tensor_shaped(
+                &format!("t{i}.{name}"),
+                crate::tensor_file::Dtype::F64,
+                &[3],
+            )?;
+            Ok(t.f64s().try_into().expect("shape [3]"))
+        };
+        let tables = range
+            .iter()
+            .map(|&j| store::read_yarn(&file, &format!("t{i}.y{j}"), &part.surfaces[j], basis))
+            .collect::<Result<_, _>>()?;
+        part.times.push(PartTime {
+            to_sun: DVec3::from_array(v3("to_sun")?),
+            irradiance: v3("irradiance")?,
+            tables,
+        });
+    }
+    Ok(part)
+}
+
+/// The lighting under each sun position of the parts `parts` (each read from its path) that
+/// together hold every baked yarn of one run of sun positions, in range order: every yarn's
+/// tables (a shared yarn's those of its representative, with its own surface), and the
+/// repeat classes. Refuses parts that do not tile the baked yarns or disagree on the weave
+/// (yarns, surfaces, repeat classes) or the suns.
+pub fn join(
+    parts: &[(PathBuf, BakePart)],
+) -> Result<(RepeatClasses, Vec<BakedLighting>), BakeStoreError> {
+    let inconsistent = |path: &Path, reason: String| BakeStoreError::Inconsistent {
+        path: path.to_owned(),
+        reason,
+    };
+    let (first_path, first) = parts
+        .first()
+        .ok_or_else(|| inconsistent(Path::new(""), "no parts to join".into()))?;
+    let baked = baked_yarns(&first.repeat);
+    let mut next = 0;
+    for (path, p) in parts {
+        if p.repeat != first.repeat || p.surfaces != first.surfaces {
+            return Err(inconsistent(
+                path,
+                format!(
+                    "its yarns or repeat classes differ from those of {}",
+                    first_path.display()
+                ),
+            ));
+        }
+        if p.times.len() != first.times.len()
+            || p.times.iter().zip(&first.times).any(|(a, b)| {
+                a.to_sun.to_array().map(f64::to_bits) != b.to_sun.to_array().map(f64::to_bits)
+                    || a.irradiance.map(f64::to_bits) != b.irradiance.map(f64::to_bits)
+            })
+        {
+            return Err(inconsistent(
+                path,
+                format!("its suns differ from those of {}", first_path.display()),
+            ));
+        }
+        if p.first_yarn != next {
+            return Err(inconsistent(
+                path,
+                format!(
+                    "holds baked yarns {}..{} where {next} comes next",
+                    p.first_yarn,
+                    p.first_yarn + p.yarns
+                ),
+            ));
+        }
+        next += p.yarns;
+    }
+    if next != baked.len() {
+        return Err(inconsistent(
+            &parts[parts.len() - 1].0,
+            format!("the parts end at baked yarn {next} of {}", baked.len()),
+        ));
+    }
+    let lighting = (0..first.times.len())
+        .map(|i| {
+            let mut tables = parts.iter().flat_map(|(_, p)| &p.times[i].tables);
+            let mut yarns: Vec<YarnLighting> = Vec::with_capacity(first.surfaces.len());
+            for (j, surface) in first.surfaces.iter().enumerate() {
+                let rep = first.repeat.representative(j);
+                let tables = if rep == j {
+                    tables
+                        .next()
+                        .expect("the parts tile the baked yarns")
+                        .clone()
+                } else {
+                    yarns[rep].clone()
+                };
+                yarns.push(YarnLighting {
+                    length_mm: surface.length_mm,
+                    phong: surface.phong,
+                    ..tables
+                });
+            }
+            BakedLighting {
+                to_sun: first.times[i].to_sun,
+                irradiance: first.times[i].irradiance,
+                yarns,
+            }
+        })
+        .collect();
+    Ok((first.repeat.clone(), lighting))
+}
