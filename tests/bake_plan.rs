@@ -392,3 +392,281 @@ fn concurrent_units_share_one_f_cache_without_races() {
     let b = std::fs::read(home.path().join("d/b/moscow-2026-06-21.bake")).unwrap();
     assert!(a == b, "the same weave and suns gave two different files");
 }
+
+/// One fabric, one date × 4 suns: with `--suns-per-unit 2 --max-unit-yarns 6`, 2 runs of suns
+/// × 3 ranges of its 16 baked yarns (6, 5, 5).
+const SPLIT_CATALOGUE: &str = r#"
+[bake]
+backend = "obvhs-segments"
+photons = 64
+l3_rays = 2
+seed = 7
+uv_spacing_mm = 0.08
+
+[suns]
+dates = ["2026-06-21"]
+times = ["12:00"]
+ranges = [{ from = "13:00", to = "15:00", every = "01:00" }]
+
+[[place]]
+name = "moscow"
+lat = 55.7558
+lon = 37.6173
+utc_offset = 3
+
+[[fabric]]
+weave = "weaves/twill-2-2.toml"
+"#;
+
+const SPLIT_FILE: &str = "twill-2-2/moscow-2026-06-21.bake";
+
+fn unit_args<'a>(unit: &'a str, out: &'a str, threads: &'a str) -> [&'a str; 9] {
+    [
+        "bake",
+        "--plan",
+        "plan.json",
+        "--unit",
+        unit,
+        "--out",
+        out,
+        "--threads",
+        threads,
+    ]
+}
+
+/// A split plan of [`SPLIT_CATALOGUE`] in a fresh home, with its parsed JSON.
+fn split_plan() -> (tempfile::TempDir, serde_json::Value) {
+    let home = setup();
+    std::fs::write(home.path().join("split.toml"), SPLIT_CATALOGUE).unwrap();
+    let args = [
+        "bake",
+        "--plan",
+        "split.toml",
+        "--out",
+        "plan.json",
+        "--suns-per-unit",
+        "2",
+        "--max-unit-yarns",
+        "6",
+    ];
+    ok(run(&home, &args, "c"));
+    let plan = std::fs::read_to_string(home.path().join("plan.json")).unwrap();
+    (home, serde_json::from_str(&plan).unwrap())
+}
+
+#[test]
+fn a_fabric_split_by_yarn_ranges_merges_to_the_single_machine_bake_byte_for_byte() {
+    let (home, plan) = split_plan();
+    let h = home.path();
+    ok(run(
+        &home,
+        &[
+            "bake",
+            "--catalogue",
+            "split.toml",
+            "--out",
+            "single",
+            "--threads",
+            "1",
+        ],
+        "cache-single",
+    ));
+
+    // 2 runs of suns, each cut into the same 3 ranges tiling the 16 baked yarns.
+    assert_eq!(plan["bakes"][0]["baked_yarns"], 16);
+    let units = plan["units"].as_array().unwrap();
+    let layout: Vec<(u64, u64, u64, u64)> = units
+        .iter()
+        .map(|u| {
+            let f = |k: &str| u[k].as_u64().unwrap();
+            (f("first_sun"), f("suns"), f("first_yarn"), f("yarns"))
+        })
+        .collect();
+    let ranges = [(0, 6), (6, 5), (11, 5)];
+    let expected: Vec<_> = [0, 2]
+        .into_iter()
+        .flat_map(|s| ranges.map(|(y, n)| (s, 2, y, n)))
+        .collect();
+    assert_eq!(layout, expected);
+    assert_eq!(plan["totals"]["fabric_suns"], 4);
+    // A range pays S and L2 of every yarn and L3 of its own: the 6-yarn range costs more.
+    let cost = |i: usize| units[i]["core_seconds"].as_f64().unwrap();
+    assert!(cost(0) > cost(1), "{} vs {}", cost(0), cost(1));
+
+    for unit in 0..5 {
+        let u = unit.to_string();
+        let threads = if unit % 2 == 0 { "2" } else { "1" };
+        ok(run(&home, &unit_args(&u, "dist", threads), "cache-units"));
+    }
+    assert!(h.join("dist/units/unit-000000.part").exists());
+    assert!(!h.join("dist/units/unit-000000.bake").exists());
+
+    // Unit 5 (the last range of the second run) not run yet: the merge names it.
+    let out = run(
+        &home,
+        &["bake", "--merge", "plan.json", "--out", "dist", "--json"],
+        "c",
+    );
+    assert_eq!(out.status.code(), Some(3));
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(report["resubmit_array"], "5");
+    assert_eq!(report["bad_units"][0]["status"], "missing");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains(
+            "unit 5 (twill-2-2 × moscow 2026-06-21, 14:00–15:00 (2 sun positions), \
+             baked yarns 11–15 of 16): missing"
+        ),
+        "{stderr}"
+    );
+    assert!(!h.join("dist").join(SPLIT_FILE).exists());
+    ok(run(&home, &unit_args("5", "dist", "2"), "cache-units"));
+
+    // A finished range is not baked again: its part is left as it was.
+    let part = h.join("dist/units/unit-000003.part");
+    let before = (
+        std::fs::read(&part).unwrap(),
+        std::fs::metadata(&part).unwrap().modified().unwrap(),
+    );
+    let again = ok(run(
+        &home,
+        &[
+            "bake",
+            "--plan",
+            "plan.json",
+            "--unit",
+            "3",
+            "--out",
+            "dist",
+            "--json",
+        ],
+        "cache-units",
+    ));
+    assert!(again.contains("\"status\":\"done\""), "{again}");
+    let after = (
+        std::fs::read(&part).unwrap(),
+        std::fs::metadata(&part).unwrap().modified().unwrap(),
+    );
+    assert!(before == after, "a finished unit was written again");
+
+    // The thread count does not change a part's bytes.
+    for threads in ["1", "2"] {
+        ok(run(&home, &unit_args("1", threads, threads), "cache-units"));
+    }
+    let one = std::fs::read(h.join("1/units/unit-000001.part")).unwrap();
+    let two = std::fs::read(h.join("2/units/unit-000001.part")).unwrap();
+    assert!(one == two, "--threads 1 and 2 wrote different parts");
+    assert!(one == std::fs::read(h.join("dist/units/unit-000001.part")).unwrap());
+
+    ok(run(
+        &home,
+        &["bake", "--merge", "plan.json", "--out", "dist"],
+        "c",
+    ));
+    let single = std::fs::read(h.join("single").join(SPLIT_FILE)).unwrap();
+    let merged = std::fs::read(h.join("dist").join(SPLIT_FILE)).unwrap();
+    assert!(
+        single == merged,
+        "the merged yarn ranges differ from the single-machine bake"
+    );
+    // The same plan without the yarn split merges to the same bytes too.
+    std::fs::write(h.join("plan.json"), "").unwrap();
+    ok(run(
+        &home,
+        &[
+            "bake",
+            "--plan",
+            "split.toml",
+            "--out",
+            "plan.json",
+            "--suns-per-unit",
+            "2",
+        ],
+        "c",
+    ));
+    for unit in ["0", "1"] {
+        ok(run(&home, &unit_args(unit, "whole", "2"), "cache-units"));
+    }
+    ok(run(
+        &home,
+        &["bake", "--merge", "plan.json", "--out", "whole"],
+        "c",
+    ));
+    assert!(single == std::fs::read(h.join("whole").join(SPLIT_FILE)).unwrap());
+}
+
+#[test]
+fn a_damaged_or_foreign_part_is_named_by_the_merge() {
+    let (home, _) = split_plan();
+    let h = home.path();
+    for unit in 0..6 {
+        ok(run(&home, &unit_args(&unit.to_string(), "d", "2"), "c"));
+    }
+    let part = |i: usize| h.join(format!("d/units/unit-00000{i}.part"));
+    // Unit 1 damaged (one byte of its tables flipped), unit 4 holding unit 3's range.
+    let mut bytes = std::fs::read(part(1)).unwrap();
+    let last = bytes.len() - 1;
+    bytes[last] ^= 0x40;
+    std::fs::write(part(1), bytes).unwrap();
+    std::fs::copy(part(3), part(4)).unwrap();
+    let out = run(
+        &home,
+        &["bake", "--merge", "plan.json", "--out", "d", "--json"],
+        "c",
+    );
+    assert_eq!(out.status.code(), Some(3));
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(report["resubmit_array"], "1,4", "{report}");
+    let bad = report["bad_units"].as_array().unwrap();
+    assert!(bad.iter().all(|b| b["status"] == "failed"), "{report}");
+    let reason = |i: usize| bad[i]["reason"].as_str().unwrap().to_owned();
+    assert!(reason(0).contains("checksum mismatch"), "{}", reason(0));
+    assert!(
+        reason(1).contains("made for another plan") && reason(1).contains("baked-yarns:6..11"),
+        "{}",
+        reason(1)
+    );
+    assert!(!h.join("d").join(SPLIT_FILE).exists());
+    // Running the damaged units again repairs them, and the merge writes the file.
+    for unit in ["1", "4"] {
+        let out = ok(run(&home, &unit_args(unit, "d", "2"), "c"));
+        assert!(out.contains("wrote"), "{out}");
+    }
+    ok(run(&home, &["bake", "--merge", "plan.json", "--out", "d"], "c"));
+    assert!(h.join("d").join(SPLIT_FILE).exists());
+}
+
+#[test]
+fn a_plan_whose_yarn_ranges_do_not_tile_the_baked_yarns_is_refused() {
+    let (home, plan) = split_plan();
+    // A gap (unit 1 starts a yarn late), an overlap (unit 1 a yarn longer), a range past the
+    // baked yarns, an empty range, a range of the second run with the first run's suns.
+    let in_order = "bake 0: its units do not cover its suns and baked yarns in order";
+    let edits: [(&str, usize, &str, i64, &str); 5] = [
+        ("a gap", 1, "first_yarn", 7, in_order),
+        ("an overlap", 1, "yarns", 6, in_order),
+        (
+            "past the end",
+            2,
+            "yarns",
+            6,
+            "unit 2: not a range of bake 0's 16 baked yarns",
+        ),
+        ("empty", 2, "yarns", 0, "unit 2: no yarns"),
+        ("another run", 4, "first_sun", 0, in_order),
+    ];
+    for (what, unit, field, value, reason) in edits {
+        let mut edited = plan.clone();
+        edited["units"][unit][field] = value.into();
+        std::fs::write(home.path().join("plan.json"), edited.to_string()).unwrap();
+        let out = run(&home, &unit_args("0", "d", "1"), "c");
+        assert!(!out.status.success(), "{what}");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            stderr.contains("not a weavelight bake plan")
+                && stderr.contains(reason)
+                && !stderr.contains("panicked"),
+            "{what}: {stderr}"
+        );
+    }
+}
