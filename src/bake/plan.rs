@@ -1432,6 +1432,72 @@ pub fn bake_catalogue(
 mod tests {
     use super::*;
 
+    /// Core seconds of one sun position of the baked yarns `range` out of `cells`.
+    fn range_cost(cells: &[u64], range: &Range<usize>, rays: f64) -> f64 {
+        let all: u64 = cells.iter().sum();
+        let own: u64 = cells[range.clone()].iter().sum();
+        all as f64 * CORE_S_PER_CELL + own as f64 * rays * CORE_S_PER_CELL_RAY
+    }
+
+    #[test]
+    fn yarn_ranges_of_at_most_max_unit_yarns_tile_the_baked_yarns() {
+        let cells = [100; 16];
+        assert_eq!(
+            yarn_ranges(&cells, 20.0, 1.0, Some(6), f64::MAX),
+            [0..6, 6..11, 11..16]
+        );
+        assert_eq!(yarn_ranges(&cells, 20.0, 1.0, Some(16), 0.0), [0..16]);
+        assert_eq!(yarn_ranges(&cells, 20.0, 1.0, Some(100), 0.0), [0..16]);
+        assert_eq!(yarn_ranges(&cells, 20.0, 1.0, Some(1), 0.0).len(), 16);
+        for most in 1..=17 {
+            let ranges = yarn_ranges(&cells, 20.0, 1.0, Some(most), 0.0);
+            assert!(ranges.iter().all(|r| !r.is_empty() && r.len() <= most));
+            assert_eq!(ranges[0].start, 0);
+            assert_eq!(ranges.last().unwrap().end, 16);
+            assert!(ranges.windows(2).all(|w| w[0].end == w[1].start));
+            let (min, max) = (
+                ranges.iter().map(Range::len).min().unwrap(),
+                ranges.iter().map(Range::len).max().unwrap(),
+            );
+            assert!(max - min <= 1, "{most}: {ranges:?}");
+        }
+    }
+
+    #[test]
+    fn a_fabric_is_split_only_when_one_sun_exceeds_the_task_target() {
+        let target = PlanOptions::default().task_core_seconds();
+        assert_eq!(target, 30.0 * 60.0 * 4.0);
+        // The shipped weaves: far below a task's target, one range.
+        assert_eq!(yarn_ranges(&[20_000; 16], 20.0, 1.5, None, target), [0..16]);
+        // 250 yarns of 10⁷ cells: one sun is ~8 500 core-s, S + L2 3 500 of them.
+        let huge = [10_000_000u64; 250];
+        let ranges = yarn_ranges(&huge, 20.0, 1.5, None, target);
+        assert!(ranges.len() > 1, "{ranges:?}");
+        assert!(
+            ranges
+                .iter()
+                .all(|r| 1.5 + range_cost(&huge, r, 20.0) <= target),
+            "{ranges:?}"
+        );
+        // One range fewer would not fit: the fewest that do.
+        let fewer = ranges.len() - 1;
+        let all: u64 = huge.iter().sum();
+        let l3 = all as f64 * 20.0 * CORE_S_PER_CELL_RAY;
+        let shared = all as f64 * CORE_S_PER_CELL;
+        assert!(1.5 + shared + l3 / fewer as f64 > target);
+    }
+
+    #[test]
+    fn past_the_shared_s_and_l2_more_ranges_do_not_help() {
+        // S + L2 of the whole fabric alone exceed the target: each range's L3 is kept about
+        // as large as the S + L2 it recomputes (L3 = 20 × 0.1 / 1.4 of it: 2 ranges).
+        let cells = [1_000_000_000u64; 8];
+        let ranges = yarn_ranges(&cells, 20.0, 1.5, None, 60.0);
+        assert_eq!(ranges, [0..4, 4..8]);
+        // No L3 rays: nothing to split.
+        assert_eq!(yarn_ranges(&cells, 0.0, 1.5, None, 60.0), [0..8]);
+    }
+
     #[test]
     fn array_lists_join_runs() {
         assert_eq!(array_list(&[]), "");
