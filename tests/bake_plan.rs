@@ -632,7 +632,11 @@ fn a_damaged_or_foreign_part_is_named_by_the_merge() {
         let out = ok(run(&home, &unit_args(unit, "d", "2"), "c"));
         assert!(out.contains("wrote"), "{out}");
     }
-    ok(run(&home, &["bake", "--merge", "plan.json", "--out", "d"], "c"));
+    ok(run(
+        &home,
+        &["bake", "--merge", "plan.json", "--out", "d"],
+        "c",
+    ));
     assert!(h.join("d").join(SPLIT_FILE).exists());
 }
 

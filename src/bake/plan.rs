@@ -1432,6 +1432,11 @@ pub fn bake_catalogue(
 mod tests {
     use super::*;
 
+    /// One range of all `n` baked yarns: an unsplit run.
+    fn all_of(n: usize) -> Vec<Range<usize>> {
+        std::iter::once(0..n).collect()
+    }
+
     /// Core seconds of one sun position of the baked yarns `range` out of `cells`.
     fn range_cost(cells: &[u64], range: &Range<usize>, rays: f64) -> f64 {
         let all: u64 = cells.iter().sum();
@@ -1446,8 +1451,8 @@ mod tests {
             yarn_ranges(&cells, 20.0, 1.0, Some(6), f64::MAX),
             [0..6, 6..11, 11..16]
         );
-        assert_eq!(yarn_ranges(&cells, 20.0, 1.0, Some(16), 0.0), [0..16]);
-        assert_eq!(yarn_ranges(&cells, 20.0, 1.0, Some(100), 0.0), [0..16]);
+        assert_eq!(yarn_ranges(&cells, 20.0, 1.0, Some(16), 0.0), all_of(16));
+        assert_eq!(yarn_ranges(&cells, 20.0, 1.0, Some(100), 0.0), all_of(16));
         assert_eq!(yarn_ranges(&cells, 20.0, 1.0, Some(1), 0.0).len(), 16);
         for most in 1..=17 {
             let ranges = yarn_ranges(&cells, 20.0, 1.0, Some(most), 0.0);
@@ -1468,7 +1473,10 @@ mod tests {
         let target = PlanOptions::default().task_core_seconds();
         assert_eq!(target, 30.0 * 60.0 * 4.0);
         // The shipped weaves: far below a task's target, one range.
-        assert_eq!(yarn_ranges(&[20_000; 16], 20.0, 1.5, None, target), [0..16]);
+        assert_eq!(
+            yarn_ranges(&[20_000; 16], 20.0, 1.5, None, target),
+            all_of(16)
+        );
         // 250 yarns of 10⁷ cells: one sun is ~8 500 core-s, S + L2 3 500 of them.
         let huge = [10_000_000u64; 250];
         let ranges = yarn_ranges(&huge, 20.0, 1.5, None, target);
@@ -1495,7 +1503,7 @@ mod tests {
         let ranges = yarn_ranges(&cells, 20.0, 1.5, None, 60.0);
         assert_eq!(ranges, [0..4, 4..8]);
         // No L3 rays: nothing to split.
-        assert_eq!(yarn_ranges(&cells, 0.0, 1.5, None, 60.0), [0..8]);
+        assert_eq!(yarn_ranges(&cells, 0.0, 1.5, None, 60.0), all_of(8));
     }
 
     #[test]
