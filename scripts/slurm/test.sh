@@ -5,7 +5,8 @@
 # (scripts/slurm/submit.sh), one array index cancelled on purpose. The merge must name that
 # unit; it is resubmitted from the merge's report (merged this time by an array of one task per
 # file), and every merged bake file must equal the single-machine bake (`bake --catalogue`)
-# byte for byte. Exits non-zero on any failure; stops
+# byte for byte; so must the merge of the same catalogue planned by yarn ranges
+# (`--max-unit-yarns 8`). Exits non-zero on any failure; stops
 # the daemons it started and removes its files (KEEP=1 keeps them).
 #
 #   scripts/slurm/test.sh        # WEAVELIGHT=path/to/binary to test a given build (one that
@@ -132,4 +133,19 @@ for f in single/*/*.bake; do
     n=$((n + 1))
 done
 ((n == 3)) || fail "expected 3 bake files, found $n"
+
+# The same catalogue with every fabric split by yarn ranges (at most 8 baked yarns a unit):
+# the array of range units and its merge write the same files again.
+"$W" bake --plan catalogue.toml --out plan-yarns.json --suns-per-unit 2 --max-unit-yarns 8 --json \
+    >plan-yarns-report.json
+units=$(sed -n 's/.*"units":\([0-9]*\).*/\1/p' plan-yarns-report.json)
+((units > 6)) || fail "expected the yarn split to make more than 6 units: $(cat plan-yarns-report.json)"
+t=$SECONDS
+"$repo/scripts/slurm/submit.sh" plan-yarns.json dist-yarns --wait >/dev/null \
+    || fail "the yarn-range units or their merge failed: $(cat dist-yarns/slurm/logs/*.out)"
+ls dist-yarns/units/*.part >/dev/null 2>&1 || fail "no yarn-range unit wrote a bake part"
+for f in single/*/*.bake; do
+    cmp "$f" "dist-yarns/${f#single/}" || fail "dist-yarns/${f#single/} (yarn ranges) differs from $f"
+done
+echo "slurm test: $units yarn-range units and their merge $((SECONDS - t)) s, the same bytes" >&2
 echo "slurm test: OK: $n merged bake files equal the single-machine bake byte for byte ($((SECONDS - started)) s)" >&2
