@@ -18,10 +18,11 @@
 //! - L3's random streams are seeded per (seed, yarn, cell), not by run order or by the other
 //!   yarns computed, S and L2 of a yarn depend on that yarn alone, and F is a function of its
 //!   parameters alone (cached or baked, the same numbers);
-//! - a unit's file is an ordinary bake file of its suns; the merge reads the units back (S, L2
-//!   and L3 come back exactly as they were stored), renumbers their sun positions in the
-//!   file's order and writes the file with the whole file's fingerprint and parameters, which
-//!   the tensor file writer lays out in name order.
+//! - a unit's file is an ordinary bake file of its suns, or a bake part of its yarn range
+//!   holding the tables as the bake file stores them; the merge reads the units back (S, L2
+//!   and L3 come back exactly as they were stored), joins a run's parts, renumbers the sun
+//!   positions in the file's order and writes the file with the whole file's fingerprint and
+//!   parameters, which the tensor file writer lays out in name order.
 //!
 //! Units write atomically (`io::write_atomically`), so a killed task leaves no half-written
 //! unit; a unit whose file is there with the plan's fingerprint is done, and running it again
