@@ -584,6 +584,14 @@ fn a_fabric_split_by_yarn_ranges_merges_to_the_single_machine_bake_byte_for_byte
         ],
         "c",
     ));
+    let whole: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(h.join("plan.json")).unwrap()).unwrap();
+    assert_eq!(whole["units"].as_array().unwrap().len(), 2);
+    assert_eq!(whole["units"][0]["yarns"], 16);
+    // A range keeps one sun of every yarn and its own tables: less than all yarns × 2 suns.
+    let memory = |u: &serde_json::Value| u["memory_mb"].as_f64().unwrap();
+    assert!(memory(&units[0]) < memory(&whole["units"][0]));
+    assert!(cost(0) < whole["units"][0]["core_seconds"].as_f64().unwrap());
     for unit in ["0", "1"] {
         ok(run(&home, &unit_args(unit, "whole", "2"), "cache-units"));
     }

@@ -357,7 +357,47 @@ pub fn bake_weaves(
     cache: Option<&BssrdfCache>,
     progress: &(dyn Fn(Stage) + Sync),
 ) -> Result<BakeRun, BakeError> {
-    bake_run(weaves, suns, params, cache, progress, None)
+    let (lit, bssrdf, seconds) = bake_run(weaves, suns, params, cache, progress, None)?;
+    let weaves = lit
+        .into_iter()
+        .map(|w| {
+            let Kept::Every(times) = w.kept else {
+                unreachable!("a bake of every yarn keeps every yarn's tables")
+            };
+            Baked {
+                bake: store::Bake {
+                    fingerprint: w.fingerprint,
+                    weave: w.weave,
+                    params: params.clone(),
+                    repeat: w.repeat,
+                    times,
+                },
+                baked_yarns: w.baked_yarns,
+                repeat_reach_mm: w.repeat_reach_mm,
+                seconds: w.seconds,
+            }
+        })
+        .collect();
+    Ok(BakeRun {
+        weaves,
+        bssrdf,
+        seconds,
+    })
+}
+
+/// What [`bake_yarn_range`] made.
+pub struct YarnRangeRun {
+    /// The range's tables under every sun position, with the fingerprint
+    /// [`part::range_fingerprint`] of the whole weave's bake of those suns.
+    pub part: part::BakePart,
+    /// Yarns the whole weave's bake bakes (the range is among them).
+    pub baked_yarns: usize,
+    /// The neighbourhood reach the repeat classes were found with, mm (`None`: not shared).
+    pub repeat_reach_mm: Option<f64>,
+    /// The F of each distinct material, with whether it was read from the cache.
+    pub bssrdf: Vec<BssrdfReport>,
+    /// Every stage's wall time.
+    pub seconds: StageSeconds,
 }
 
 /// Bakes the weave file at `weave` under `suns` for the baked yarns `l3_yarns` (a range of
@@ -368,8 +408,9 @@ pub fn bake_weaves(
 /// computed ([`interreflection::one_bounce_of`]).
 ///
 /// L3 of a yarn gathers the L1 + L2 of every yarn its rays hit, so the run computes S and L2
-/// of *all* baked yarns and L3 of the range only; the yarns outside it keep zero L3 in the
-/// result (the caller keeps the range's tables, [`part::BakePart::of_range`]). Recomputing S
+/// of *all* baked yarns under each sun and L3 of the range only, and keeps the range's tables
+/// alone from one sun to the next (its memory is one sun of every yarn plus the range's
+/// tables under all its suns). Recomputing S
 /// and L2 in every unit rather than handing them between tasks keeps the units independent
 /// (one array job, no dependency between tasks, no exchange files): measured on
 /// `weaves/paper.toml` (`weavelight bake weaves/paper.toml --threads 1 --json`, default
@@ -386,11 +427,54 @@ pub fn bake_yarn_range(
     cache: Option<&BssrdfCache>,
     progress: &(dyn Fn(Stage) + Sync),
     l3_yarns: Range<usize>,
-) -> Result<BakeRun, BakeError> {
-    bake_run(&[weave], suns, params, cache, progress, Some(l3_yarns))
+) -> Result<YarnRangeRun, BakeError> {
+    let range = l3_yarns.clone();
+    let (mut lit, bssrdf, seconds) =
+        bake_run(&[weave], suns, params, cache, progress, Some(l3_yarns))?;
+    let w = lit.remove(0);
+    let Kept::Range { surfaces, times } = w.kept else {
+        unreachable!("a bake of a yarn range keeps the range's tables")
+    };
+    Ok(YarnRangeRun {
+        part: part::BakePart::new(
+            part::range_fingerprint(&w.fingerprint, &range),
+            range,
+            w.repeat,
+            surfaces,
+            times,
+        ),
+        baked_yarns: w.baked_yarns,
+        repeat_reach_mm: w.repeat_reach_mm,
+        bssrdf,
+        seconds,
+    })
 }
 
-/// [`bake_weaves`], with L3 of only the baked yarns `l3_yarns` when given.
+/// The tables the lighting of one weave kept.
+enum Kept {
+    /// Every yarn's, under each sun position.
+    Every(Vec<store::BakedTime>),
+    /// A yarn range's (the run's L3 was of the range only), and every yarn's surface.
+    Range {
+        surfaces: Vec<store::YarnSurface>,
+        times: Vec<part::PartTime>,
+    },
+}
+
+/// One weave of a [`bake_run`]: its kept tables and what the bake file says of them.
+struct LitWeave {
+    kept: Kept,
+    fingerprint: String,
+    weave: String,
+    repeat: RepeatClasses,
+    baked_yarns: usize,
+    repeat_reach_mm: Option<f64>,
+    /// This weave's stages (`prepare_s` overlaps other weaves'; `bssrdf_s` is the run's).
+    seconds: StageSeconds,
+}
+
+/// [`bake_weaves`], with L3 of only the baked yarns `l3_yarns` when given; the run's F
+/// reports and stage times.
 fn bake_run(
     weaves: &[&Path],
     suns: &[SunPosition],
@@ -398,7 +482,7 @@ fn bake_run(
     cache: Option<&BssrdfCache>,
     progress: &(dyn Fn(Stage) + Sync),
     l3_yarns: Option<Range<usize>>,
-) -> Result<BakeRun, BakeError> {
+) -> Result<(Vec<LitWeave>, Vec<BssrdfReport>, StageSeconds), BakeError> {
     check_params(weaves, suns, params)?;
     let mut total = StageSeconds::default();
 
@@ -422,7 +506,7 @@ fn bake_run(
             bssrdf_s: 0.0,
             ..weave.seconds
         });
-        baked.push(Baked {
+        baked.push(LitWeave {
             seconds: StageSeconds {
                 bssrdf_s: total.bssrdf_s,
                 ..weave.seconds
@@ -430,11 +514,7 @@ fn bake_run(
             ..weave
         });
     }
-    Ok(BakeRun {
-        weaves: baked,
-        bssrdf: reports,
-        seconds: total,
-    })
+    Ok((baked, reports, total))
 }
 
 /// The distinct F of a bake run: one per distinct (medium, radius) over all weaves, keyed by
@@ -615,7 +695,7 @@ fn light_weave(
     params: &BakeParams,
     l3_yarns: Option<Range<usize>>,
     progress: &(dyn Fn(Stage) + Sync),
-) -> Result<Baked, BakeError> {
+) -> Result<LitWeave, BakeError> {
     let mut secs = StageSeconds {
         prepare_s: p.prepare_s,
         ..StageSeconds::default()
@@ -635,25 +715,61 @@ fn light_weave(
     let kernels = YarnKernels::new(&p.geometry, fs, f_of_yarn);
     secs.kernels_s = seconds_since(t);
 
-    let lighting = WeaveLighting::new(p, &classes, &kernels, params, l3_yarns)?;
-    let mut times = Vec::with_capacity(suns.len());
+    let range_yarns: Option<Vec<usize>> = l3_yarns
+        .clone()
+        .map(|r| lighting_range(&classes, r))
+        .transpose()?;
+    let lighting = WeaveLighting::new(p, &classes, &kernels, params, l3_yarns);
+    let mut kept = match range_yarns {
+        None => Kept::Every(Vec::with_capacity(suns.len())),
+        Some(_) => Kept::Range {
+            surfaces: Vec::new(),
+            times: Vec::with_capacity(suns.len()),
+        },
+    };
     for s in suns {
-        times.push(lighting.light_sun(s, &mut secs)?);
+        let time = lighting.light_sun(s, &mut secs)?;
+        match (&mut kept, &range_yarns) {
+            (Kept::Every(times), _) => times.push(time),
+            (Kept::Range { surfaces, times }, Some(yarns)) => {
+                if surfaces.is_empty() {
+                    *surfaces = part::surfaces_of(&time.lighting);
+                }
+                times.push(part::PartTime::of_yarns(&time.lighting, yarns));
+            }
+            (Kept::Range { .. }, None) => unreachable!("a range is kept only when asked for"),
+        }
         progress(Stage::SunPosition);
     }
-    let baked_yarns = lighting.baked_yarns.len();
-    Ok(Baked {
-        bake: store::Bake {
-            fingerprint: fingerprint(&p.bytes, params, suns),
-            weave: p.path.display().to_string(),
-            params: params.clone(),
-            repeat: classes,
-            times,
-        },
-        baked_yarns,
+    Ok(LitWeave {
+        kept,
+        fingerprint: fingerprint(&p.bytes, params, suns),
+        weave: p.path.display().to_string(),
+        repeat: classes,
+        baked_yarns: lighting.baked_yarns.len(),
         repeat_reach_mm: reach,
         seconds: secs,
     })
+}
+
+/// The yarns (geometry indices) of the baked yarns `range` of `classes`, refused when the
+/// range is empty or past the baked yarns.
+fn lighting_range(classes: &RepeatClasses, range: Range<usize>) -> Result<Vec<usize>, BakeError> {
+    let baked = part::baked_yarns(classes);
+    baked
+        .get(range.clone())
+        .filter(|r| !r.is_empty())
+        .map(<[usize]>::to_vec)
+        .ok_or_else(|| BakeError::Param {
+            name: "yarn range",
+            value: format!(
+                "{}..{} of {} baked yarns",
+                range.start,
+                range.end,
+                baked.len()
+            ),
+            reason: "must be a non-empty range of the baked yarns",
+        })
 }
 
 /// How far the repeat classes look around each yarn, mm: [`BakeParams::repeat_reach_mm`], or
@@ -736,7 +852,7 @@ impl<'a> WeaveLighting<'a> {
         kernels: &'a YarnKernels,
         params: &'a BakeParams,
         l3_yarns: Option<Range<usize>>,
-    ) -> Result<Self, BakeError> {
+    ) -> Self {
         let yarn_count = p.geometry.yarns().len();
         let baked_yarns: Vec<usize> = (0..yarn_count)
             .filter(|&y| classes.is_representative(y))
@@ -754,20 +870,11 @@ impl<'a> WeaveLighting<'a> {
             .iter()
             .map(|y| Phong::from_material(&p.fabric.materials[y.material()]))
             .collect();
-        let l3_yarns = l3_yarns.unwrap_or(0..baked_yarns.len());
-        if l3_yarns.is_empty() || l3_yarns.end > baked_yarns.len() {
-            return Err(BakeError::Param {
-                name: "yarn range",
-                value: format!(
-                    "{}..{} of {} baked yarns",
-                    l3_yarns.start,
-                    l3_yarns.end,
-                    baked_yarns.len()
-                ),
-                reason: "must be a non-empty range of the baked yarns",
-            });
-        }
-        Ok(Self {
+        // A range past the baked yarns is refused before (`lighting_range`).
+        let l3_yarns = l3_yarns
+            .filter(|r| r.end <= baked_yarns.len())
+            .unwrap_or(0..baked_yarns.len());
+        Self {
             p,
             kernels,
             params,
@@ -775,7 +882,7 @@ impl<'a> WeaveLighting<'a> {
             table_of,
             phongs,
             l3_yarns,
-        })
+        }
     }
 
     /// Every yarn's S, L2 and L3 under the sun position `s` (the representatives computed,

@@ -71,48 +71,47 @@ pub fn baked_yarns(repeat: &RepeatClasses) -> Vec<usize> {
         .collect()
 }
 
+/// Every yarn's length and surface in `lighting`, for [`BakePart::new`].
+pub(super) fn surfaces_of(lighting: &BakedLighting) -> Vec<YarnSurface> {
+    lighting
+        .yarns
+        .iter()
+        .map(|y| YarnSurface {
+            length_mm: y.length_mm,
+            phong: y.phong,
+        })
+        .collect()
+}
+
+impl PartTime {
+    /// The tables of the yarns `yarns` (geometry indices) in `lighting`.
+    pub(super) fn of_yarns(lighting: &BakedLighting, yarns: &[usize]) -> Self {
+        Self {
+            to_sun: lighting.to_sun,
+            irradiance: lighting.irradiance,
+            tables: yarns.iter().map(|&y| lighting.yarns[y].clone()).collect(),
+        }
+    }
+}
+
 impl BakePart {
-    /// The part of `bake` (of every yarn, as [`super::bake_yarn_range`] made it) that holds
-    /// the baked yarns `range`, under `fingerprint`; `None` if the range is not within the
-    /// bake's baked yarns.
-    pub fn of_range(
-        bake: &store::Bake,
+    /// The part of the baked yarns `range` (positions among `repeat`'s representatives) with
+    /// every yarn's `surfaces` and the range's tables under each sun, `times`.
+    pub(super) fn new(
         fingerprint: String,
         range: Range<usize>,
-    ) -> Option<BakePart> {
-        let baked = baked_yarns(&bake.repeat);
-        let of_range = baked.get(range.clone()).filter(|r| !r.is_empty())?;
-        let surfaces = bake
-            .times
-            .first()?
-            .lighting
-            .yarns
-            .iter()
-            .map(|y| YarnSurface {
-                length_mm: y.length_mm,
-                phong: y.phong,
-            })
-            .collect();
-        let times = bake
-            .times
-            .iter()
-            .map(|t| PartTime {
-                to_sun: t.lighting.to_sun,
-                irradiance: t.lighting.irradiance,
-                tables: of_range
-                    .iter()
-                    .map(|&y| t.lighting.yarns[y].clone())
-                    .collect(),
-            })
-            .collect();
-        Some(BakePart {
+        repeat: RepeatClasses,
+        surfaces: Vec<YarnSurface>,
+        times: Vec<PartTime>,
+    ) -> Self {
+        Self {
             fingerprint,
             first_yarn: range.start,
             yarns: range.len(),
-            repeat: bake.repeat.clone(),
+            repeat,
             surfaces,
             times,
-        })
+        }
     }
 
     /// The geometry's yarns of the range (indices into every yarn).

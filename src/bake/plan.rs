@@ -31,7 +31,7 @@
 //! sharing a material on many nodes never read a half-written F.
 
 use super::catalogue::{Catalogue, CatalogueBake, CatalogueError};
-use super::part::{self, BakePart};
+use super::part;
 use super::store::{self, BakeStoreError};
 use super::{BakeError, BakeParams, SunPosition, repeat::RepeatClasses};
 use crate::geometry::{FabricGeometry, GeometryOptions};
@@ -210,8 +210,8 @@ pub struct PlanUnit {
     /// Expected CPU seconds, F baked included ([`CORE_S_PER_CELL`] for S and L2 of every baked
     /// yarn, [`CORE_S_PER_CELL_RAY`] for L3 of its range, and the others).
     pub core_seconds: f64,
-    /// Expected peak memory, MB (a yarn range holds every yarn's tables while it bakes, as the
-    /// whole fabric's unit does).
+    /// Expected peak memory, MB (a yarn range holds one sun of every yarn's tables and its
+    /// range's under all its suns).
     pub memory_mb: f64,
 }
 
@@ -618,6 +618,13 @@ fn plan_bake(
         let fingerprint = super::fingerprint(&s.bytes, &unit_params, suns);
         for range in &ranges {
             let range_cells: u64 = cells_of_baked[range.clone()].iter().sum();
+            // A unit of every yarn holds every yarn's tables under all its suns; a range, one
+            // sun of every yarn and its own tables under all its suns.
+            let memory_cells = if range.len() == baked.len() {
+                n * s.cells as f64
+            } else {
+                s.cells as f64 + n * range_cells as f64
+            };
             let core_seconds = CORE_S_PER_TASK
                 + f_core_s
                 + n * (baked_cells as f64 * CORE_S_PER_CELL
@@ -635,7 +642,7 @@ fn plan_bake(
                 },
                 relative_cost: 0.0,
                 core_seconds,
-                memory_mb: BASE_MB + fs * MB_PER_F + n * s.cells as f64 * BYTES_PER_CELL_SUN / 1e6,
+                memory_mb: BASE_MB + fs * MB_PER_F + memory_cells as f64 * BYTES_PER_CELL_SUN / 1e6,
             });
         }
     }
@@ -1067,41 +1074,39 @@ pub fn run_unit(
         let suns = unit_suns(plan, b, unit.first_sun, unit.suns)?;
         let params = unit_params(&plan.params, b.repeat_reach_mm);
         let weave = plan.fabrics[b.fabric].weave.as_path();
-        let range = is_yarn_range(plan, index).then(|| unit.yarn_range());
-        let run = match &range {
-            Some(r) => super::bake_yarn_range(weave, &suns, &params, cache, progress, r.clone()),
-            None => super::bake_weaves(&[weave], &suns, &params, cache, progress),
-        }
-        .map_err(|source| PlanError::Bake {
+        let bake_error = |source| PlanError::Bake {
             context: format!("unit {index} ({})", describe_unit(plan, index)),
             source,
-        })?;
-        let baked = &run.weaves[0];
-        if baked.baked_yarns != b.baked_yarns {
-            return Err(PlanError::BakedYarns {
-                index,
-                baked: baked.baked_yarns,
-                planned: b.baked_yarns,
-            });
-        }
-        let fingerprint = match &range {
-            Some(r) => part::range_fingerprint(&baked.bake.fingerprint, r),
-            None => baked.bake.fingerprint.clone(),
         };
-        if fingerprint != unit.fingerprint {
-            return Err(PlanError::Mismatch {
-                index,
-                baked: fingerprint,
-                planned: unit.fingerprint.clone(),
-            });
-        }
-        let bytes = match range {
-            Some(r) => {
-                let part = BakePart::of_range(&baked.bake, fingerprint, r)
-                    .expect("the bake checked the range against its baked yarns");
-                part::save(&out, &part)?
+        let check = |baked_yarns: usize, fingerprint: &str| {
+            if baked_yarns != b.baked_yarns {
+                return Err(PlanError::BakedYarns {
+                    index,
+                    baked: baked_yarns,
+                    planned: b.baked_yarns,
+                });
             }
-            None => store::save(&out, &baked.bake)?,
+            if fingerprint != unit.fingerprint {
+                return Err(PlanError::Mismatch {
+                    index,
+                    baked: fingerprint.to_owned(),
+                    planned: unit.fingerprint.clone(),
+                });
+            }
+            Ok(())
+        };
+        let (bytes, bssrdf, stage_seconds) = if is_yarn_range(plan, index) {
+            let run =
+                super::bake_yarn_range(weave, &suns, &params, cache, progress, unit.yarn_range())
+                    .map_err(bake_error)?;
+            check(run.baked_yarns, &run.part.fingerprint)?;
+            (part::save(&out, &run.part)?, run.bssrdf, run.seconds)
+        } else {
+            let run = super::bake_weaves(&[weave], &suns, &params, cache, progress)
+                .map_err(bake_error)?;
+            let baked = &run.weaves[0];
+            check(baked.baked_yarns, &baked.bake.fingerprint)?;
+            (store::save(&out, &baked.bake)?, run.bssrdf, run.seconds)
         };
         Ok(UnitOutcome {
             unit: index,
@@ -1109,8 +1114,8 @@ pub fn run_unit(
             out: out.clone(),
             status: "baked",
             fabric_suns: unit.suns,
-            bssrdf: run.bssrdf.clone(),
-            stage_seconds: run.seconds,
+            bssrdf,
+            stage_seconds,
             bytes,
             seconds: seconds_since(start),
         })
