@@ -642,7 +642,7 @@ fn plan_bake(
                 },
                 relative_cost: 0.0,
                 core_seconds,
-                memory_mb: BASE_MB + fs * MB_PER_F + memory_cells as f64 * BYTES_PER_CELL_SUN / 1e6,
+                memory_mb: BASE_MB + fs * MB_PER_F + memory_cells * BYTES_PER_CELL_SUN / 1e6,
             });
         }
     }
