@@ -401,7 +401,7 @@ pub struct YarnRangeRun {
 }
 
 /// Bakes the weave file at `weave` under `suns` for the baked yarns `l3_yarns` (a range of
-/// positions in the bake's list of baked yarns, [`Baked::baked_yarns`] of them): a plan's
+/// positions in the bake's list of baked yarns, [`part::baked_yarns`]): a plan's
 /// unit of a huge fabric split by yarn ranges ([`plan`]). Its S, L2 and L3 of those yarns
 /// are those [`bake`] computes for them, bit for bit: S and L2 of a yarn depend on that yarn
 /// alone, and L3's random streams are keyed by (seed, yarn, cell), not by what else is
@@ -410,9 +410,9 @@ pub struct YarnRangeRun {
 /// L3 of a yarn gathers the L1 + L2 of every yarn its rays hit, so the run computes S and L2
 /// of *all* baked yarns under each sun and L3 of the range only, and keeps the range's tables
 /// alone from one sun to the next (its memory is one sun of every yarn plus the range's
-/// tables under all its suns). Recomputing S
-/// and L2 in every unit rather than handing them between tasks keeps the units independent
-/// (one array job, no dependency between tasks, no exchange files): measured on
+/// tables under all its suns). Recomputing S and L2 in every unit rather than handing them
+/// between tasks keeps the units independent (one array job, no dependency between tasks, no
+/// exchange files): measured on
 /// `weaves/paper.toml` (`weavelight bake weaves/paper.toml --threads 1 --json`, default
 /// parameters, 2 suns, 16 of 40 yarns baked) the stages took S 1.49 s, L2 1.26 s and L3
 /// 4.36 s of 7.1 s, so S + L2 are ~39 % of a sun's work and L3 ~61 %, as the plan's cost
@@ -432,7 +432,10 @@ pub fn bake_yarn_range(
     let (mut lit, bssrdf, seconds) =
         bake_run(&[weave], suns, params, cache, progress, Some(l3_yarns))?;
     let w = lit.remove(0);
-    let Kept::Range { surfaces, times } = w.kept else {
+    let Kept::Range {
+        surfaces, times, ..
+    } = w.kept
+    else {
         unreachable!("a bake of a yarn range keeps the range's tables")
     };
     Ok(YarnRangeRun {
@@ -456,6 +459,8 @@ enum Kept {
     Every(Vec<store::BakedTime>),
     /// A yarn range's (the run's L3 was of the range only), and every yarn's surface.
     Range {
+        /// The range's yarns, as geometry indices.
+        yarns: Vec<usize>,
         surfaces: Vec<store::YarnSurface>,
         times: Vec<part::PartTime>,
     },
@@ -715,29 +720,30 @@ fn light_weave(
     let kernels = YarnKernels::new(&p.geometry, fs, f_of_yarn);
     secs.kernels_s = seconds_since(t);
 
-    let range_yarns: Option<Vec<usize>> = l3_yarns
-        .clone()
-        .map(|r| lighting_range(&classes, r))
-        .transpose()?;
-    let lighting = WeaveLighting::new(p, &classes, &kernels, params, l3_yarns);
-    let mut kept = match range_yarns {
+    let mut kept = match &l3_yarns {
         None => Kept::Every(Vec::with_capacity(suns.len())),
-        Some(_) => Kept::Range {
+        Some(r) => Kept::Range {
+            yarns: lighting_range(&classes, r.clone())?,
             surfaces: Vec::new(),
             times: Vec::with_capacity(suns.len()),
         },
     };
+    let lighting = WeaveLighting::new(p, &classes, &kernels, params, l3_yarns);
     for s in suns {
         let time = lighting.light_sun(s, &mut secs)?;
-        match (&mut kept, &range_yarns) {
-            (Kept::Every(times), _) => times.push(time),
-            (Kept::Range { surfaces, times }, Some(yarns)) => {
+        match &mut kept {
+            Kept::Every(times) => times.push(time),
+            // Only the range's tables outlive the sun.
+            Kept::Range {
+                yarns,
+                surfaces,
+                times,
+            } => {
                 if surfaces.is_empty() {
                     *surfaces = part::surfaces_of(&time.lighting);
                 }
                 times.push(part::PartTime::of_yarns(&time.lighting, yarns));
             }
-            (Kept::Range { .. }, None) => unreachable!("a range is kept only when asked for"),
         }
         progress(Stage::SunPosition);
     }
