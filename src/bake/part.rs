@@ -318,3 +318,82 @@ pub fn join(
         .collect();
     Ok((first.repeat.clone(), lighting))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::light::radiance::{Phong, RadianceGrid};
+    use crate::light::shadow::ShadowMask;
+
+    /// Yarn `j`'s tables: a 1 × 1 grid whose shadow is `j / 10`, so that each can be told apart.
+    fn table(j: usize) -> YarnLighting {
+        YarnLighting {
+            length_mm: 1.0 + j as f64,
+            phong: Phong {
+                kd: [0.1; 3],
+                ks: 0.0,
+                exponent: 1.0,
+            },
+            shadow: ShadowMask::from_values(1, 1, vec![j as f32 / 10.0]).unwrap(),
+            l2: RadianceGrid::zeros(1, 1),
+            l3: RadianceGrid::zeros(1, 1),
+        }
+    }
+
+    /// The part of the yarns `range` of 4 unshared yarns under one sun towards `to_sun`.
+    fn part_of(range: Range<usize>, to_sun: DVec3) -> (PathBuf, BakePart) {
+        let surfaces = (0..4)
+            .map(|j| YarnSurface {
+                length_mm: table(j).length_mm,
+                phong: table(j).phong,
+            })
+            .collect();
+        let times = vec![PartTime {
+            to_sun,
+            irradiance: [1.0; 3],
+            tables: range.clone().map(table).collect(),
+        }];
+        let path = PathBuf::from(format!("part-{}-{}", range.start, range.end));
+        let part = BakePart::new(
+            "f".into(),
+            range,
+            RepeatClasses::unshared(4),
+            surfaces,
+            times,
+        );
+        (path, part)
+    }
+
+    #[test]
+    fn parts_that_tile_the_baked_yarns_join_in_yarn_order() {
+        let parts = [part_of(0..1, DVec3::Z), part_of(1..4, DVec3::Z)];
+        let (repeat, lighting) = join(&parts).unwrap();
+        assert_eq!(repeat, RepeatClasses::unshared(4));
+        assert_eq!(lighting.len(), 1);
+        assert_eq!(lighting[0].yarns, (0..4).map(table).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn parts_with_a_gap_an_overlap_a_missing_end_or_other_suns_are_refused() {
+        let z = DVec3::Z;
+        let cases = [
+            (
+                vec![part_of(0..1, z), part_of(2..4, z)],
+                "where 1 comes next",
+            ),
+            (
+                vec![part_of(0..2, z), part_of(1..4, z)],
+                "where 2 comes next",
+            ),
+            (vec![part_of(0..3, z)], "end at baked yarn 3 of 4"),
+            (
+                vec![part_of(0..2, z), part_of(2..4, DVec3::X)],
+                "its suns differ",
+            ),
+        ];
+        for (parts, expected) in cases {
+            let error = join(&parts).unwrap_err().to_string();
+            assert!(error.contains(expected), "{error}");
+        }
+    }
+}
