@@ -183,7 +183,7 @@ pub struct PlanBake {
     /// The merged file's fingerprint ([`super::fingerprint`] of the weave, the plan's
     /// parameters and all the set's suns).
     pub fingerprint: String,
-    /// Its units, in sun order.
+    /// Its units, in sun order (the yarn ranges of one run of suns in yarn order).
     pub units: Vec<usize>,
 }
 
@@ -338,7 +338,7 @@ pub enum PlanError {
     },
     /// A plan too big for one batch.
     #[error(
-        "the plan would have {units} units, more than the limit of {limit}: use fewer sun positions per file or split the catalogue"
+        "the plan would have {units} units, more than the limit of {limit}: use fewer sun positions per file, larger yarn ranges or split the catalogue"
     )]
     TooManyUnits {
         /// Units it would have.
@@ -471,6 +471,8 @@ pub fn make(catalogue: &Catalogue, options: &PlanOptions) -> Result<Plan, PlanEr
     }
 
     let per_unit = options.suns_per_unit.unwrap_or(usize::MAX).max(1);
+    // Before any bake is planned: the units of the sun runs alone (yarn ranges, which can only
+    // add units, are counted again after).
     let unit_count: usize = bakes.iter().map(|b| b.suns.len().div_ceil(per_unit)).sum();
     if unit_count > MAX_UNITS {
         return Err(PlanError::TooManyUnits {
