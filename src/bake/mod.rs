@@ -11,6 +11,7 @@
 
 pub mod cache;
 pub mod catalogue;
+pub mod part;
 pub mod plan;
 pub mod repeat;
 pub mod store;
@@ -32,6 +33,7 @@ use cache::BssrdfCache;
 use rayon::prelude::*;
 use repeat::RepeatClasses;
 use serde::{Deserialize, Serialize};
+use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use thiserror::Error;
@@ -355,6 +357,137 @@ pub fn bake_weaves(
     cache: Option<&BssrdfCache>,
     progress: &(dyn Fn(Stage) + Sync),
 ) -> Result<BakeRun, BakeError> {
+    let (lit, bssrdf, seconds) = bake_run(weaves, suns, params, cache, progress, None)?;
+    let weaves = lit
+        .into_iter()
+        .map(|w| {
+            let Kept::Every(times) = w.kept else {
+                unreachable!("a bake of every yarn keeps every yarn's tables")
+            };
+            Baked {
+                bake: store::Bake {
+                    fingerprint: w.fingerprint,
+                    weave: w.weave,
+                    params: params.clone(),
+                    repeat: w.repeat,
+                    times,
+                },
+                baked_yarns: w.baked_yarns,
+                repeat_reach_mm: w.repeat_reach_mm,
+                seconds: w.seconds,
+            }
+        })
+        .collect();
+    Ok(BakeRun {
+        weaves,
+        bssrdf,
+        seconds,
+    })
+}
+
+/// What [`bake_yarn_range`] made.
+pub struct YarnRangeRun {
+    /// The range's tables under every sun position, with the fingerprint
+    /// [`part::range_fingerprint`] of the whole weave's bake of those suns.
+    pub part: part::BakePart,
+    /// Yarns the whole weave's bake bakes (the range is among them).
+    pub baked_yarns: usize,
+    /// The neighbourhood reach the repeat classes were found with, mm (`None`: not shared).
+    pub repeat_reach_mm: Option<f64>,
+    /// The F of each distinct material, with whether it was read from the cache.
+    pub bssrdf: Vec<BssrdfReport>,
+    /// Every stage's wall time.
+    pub seconds: StageSeconds,
+}
+
+/// Bakes the weave file at `weave` under `suns` for the baked yarns `l3_yarns` (a range of
+/// positions in the bake's list of baked yarns, [`part::baked_yarns`]): a plan's
+/// unit of a huge fabric split by yarn ranges ([`plan`]). Its S, L2 and L3 of those yarns
+/// are those [`bake`] computes for them, bit for bit: S and L2 of a yarn depend on that yarn
+/// alone, and L3's random streams are keyed by (seed, yarn, cell), not by what else is
+/// computed ([`interreflection::one_bounce_of`]).
+///
+/// L3 of a yarn gathers the L1 + L2 of every yarn its rays hit, so the run computes S and L2
+/// of *all* baked yarns under each sun and L3 of the range only, and keeps the range's tables
+/// alone from one sun to the next (its memory is one sun of every yarn plus the range's
+/// tables under all its suns). Recomputing S and L2 in every unit rather than handing them
+/// between tasks keeps the units independent (one array job, no dependency between tasks, no
+/// exchange files): measured on
+/// `weaves/paper.toml` (`weavelight bake weaves/paper.toml --threads 1 --json`, default
+/// parameters, 2 suns, 16 of 40 yarns baked) the stages took S 1.49 s, L2 1.26 s and L3
+/// 4.36 s of 7.1 s, so S + L2 are ~39 % of a sun's work and L3 ~61 %, as the plan's cost
+/// model has it ([`plan::CORE_S_PER_CELL`] against [`plan::CORE_S_PER_CELL_RAY`] × 20 rays).
+/// A range of `1/k` of the yarns thus costs ~0.39 + 0.61/k of the whole fabric's sun: the
+/// split bounds a task's time (to no less than S + L2 of the fabric), at the price of
+/// recomputing S + L2 `k` times.
+pub fn bake_yarn_range(
+    weave: &Path,
+    suns: &[SunPosition],
+    params: &BakeParams,
+    cache: Option<&BssrdfCache>,
+    progress: &(dyn Fn(Stage) + Sync),
+    l3_yarns: Range<usize>,
+) -> Result<YarnRangeRun, BakeError> {
+    let range = l3_yarns.clone();
+    let (mut lit, bssrdf, seconds) =
+        bake_run(&[weave], suns, params, cache, progress, Some(l3_yarns))?;
+    let w = lit.remove(0);
+    let Kept::Range {
+        surfaces, times, ..
+    } = w.kept
+    else {
+        unreachable!("a bake of a yarn range keeps the range's tables")
+    };
+    Ok(YarnRangeRun {
+        part: part::BakePart::new(
+            part::range_fingerprint(&w.fingerprint, &range),
+            range,
+            w.repeat,
+            surfaces,
+            times,
+        ),
+        baked_yarns: w.baked_yarns,
+        repeat_reach_mm: w.repeat_reach_mm,
+        bssrdf,
+        seconds,
+    })
+}
+
+/// The tables the lighting of one weave kept.
+enum Kept {
+    /// Every yarn's, under each sun position.
+    Every(Vec<store::BakedTime>),
+    /// A yarn range's (the run's L3 was of the range only), and every yarn's surface.
+    Range {
+        /// The range's yarns, as geometry indices.
+        yarns: Vec<usize>,
+        surfaces: Vec<store::YarnSurface>,
+        times: Vec<part::PartTime>,
+    },
+}
+
+/// One weave of a [`bake_run`]: its kept tables and what the bake file says of them.
+struct LitWeave {
+    kept: Kept,
+    fingerprint: String,
+    weave: String,
+    repeat: RepeatClasses,
+    baked_yarns: usize,
+    repeat_reach_mm: Option<f64>,
+    /// This weave's stages (`prepare_s` overlaps other weaves'; `bssrdf_s` is the run's).
+    seconds: StageSeconds,
+}
+
+/// [`bake_weaves`], with L3 of only the baked yarns `l3_yarns` when given; the run's F
+/// reports and stage times.
+fn bake_run(
+    weaves: &[&Path],
+    suns: &[SunPosition],
+    params: &BakeParams,
+    cache: Option<&BssrdfCache>,
+    progress: &(dyn Fn(Stage) + Sync),
+    l3_yarns: Option<Range<usize>>,
+) -> Result<(Vec<LitWeave>, Vec<BssrdfReport>, StageSeconds), BakeError> {
     check_params(weaves, suns, params)?;
     let mut total = StageSeconds::default();
 
@@ -372,13 +505,13 @@ pub fn bake_weaves(
 
     let mut baked = Vec::with_capacity(prepared.len());
     for (p, f_of_yarn) in prepared.iter().zip(&distinct.of_yarn) {
-        let weave = light_weave(p, &fs, f_of_yarn, suns, params, progress)?;
+        let weave = light_weave(p, &fs, f_of_yarn, suns, params, l3_yarns.clone(), progress)?;
         total.add(&StageSeconds {
             prepare_s: 0.0,
             bssrdf_s: 0.0,
             ..weave.seconds
         });
-        baked.push(Baked {
+        baked.push(LitWeave {
             seconds: StageSeconds {
                 bssrdf_s: total.bssrdf_s,
                 ..weave.seconds
@@ -386,11 +519,7 @@ pub fn bake_weaves(
             ..weave
         });
     }
-    Ok(BakeRun {
-        weaves: baked,
-        bssrdf: reports,
-        seconds: total,
-    })
+    Ok((baked, reports, total))
 }
 
 /// The distinct F of a bake run: one per distinct (medium, radius) over all weaves, keyed by
@@ -561,15 +690,17 @@ fn prepare<'p>(path: &'p Path, params: &BakeParams) -> Result<Prepared<'p>, Bake
 }
 
 /// The lighting of one prepared weave under every sun position: its repeat classes, its L2
-/// kernels, then one [`WeaveLighting::light_sun`] per sun.
+/// kernels, then one [`WeaveLighting::light_sun`] per sun (L3 of the baked yarns `l3_yarns`
+/// only, when given).
 fn light_weave(
     p: &Prepared<'_>,
     fs: &[BssrdfGrid],
     f_of_yarn: &[usize],
     suns: &[SunPosition],
     params: &BakeParams,
+    l3_yarns: Option<Range<usize>>,
     progress: &(dyn Fn(Stage) + Sync),
-) -> Result<Baked, BakeError> {
+) -> Result<LitWeave, BakeError> {
     let mut secs = StageSeconds {
         prepare_s: p.prepare_s,
         ..StageSeconds::default()
@@ -589,25 +720,62 @@ fn light_weave(
     let kernels = YarnKernels::new(&p.geometry, fs, f_of_yarn);
     secs.kernels_s = seconds_since(t);
 
-    let lighting = WeaveLighting::new(p, &classes, &kernels, params);
-    let mut times = Vec::with_capacity(suns.len());
+    let mut kept = match &l3_yarns {
+        None => Kept::Every(Vec::with_capacity(suns.len())),
+        Some(r) => Kept::Range {
+            yarns: lighting_range(&classes, r.clone())?,
+            surfaces: Vec::new(),
+            times: Vec::with_capacity(suns.len()),
+        },
+    };
+    let lighting = WeaveLighting::new(p, &classes, &kernels, params, l3_yarns);
     for s in suns {
-        times.push(lighting.light_sun(s, &mut secs)?);
+        let time = lighting.light_sun(s, &mut secs)?;
+        match &mut kept {
+            Kept::Every(times) => times.push(time),
+            // Only the range's tables outlive the sun.
+            Kept::Range {
+                yarns,
+                surfaces,
+                times,
+            } => {
+                if surfaces.is_empty() {
+                    *surfaces = part::surfaces_of(&time.lighting);
+                }
+                times.push(part::PartTime::of_yarns(&time.lighting, yarns));
+            }
+        }
         progress(Stage::SunPosition);
     }
-    let baked_yarns = lighting.baked_yarns.len();
-    Ok(Baked {
-        bake: store::Bake {
-            fingerprint: fingerprint(&p.bytes, params, suns),
-            weave: p.path.display().to_string(),
-            params: params.clone(),
-            repeat: classes,
-            times,
-        },
-        baked_yarns,
+    Ok(LitWeave {
+        kept,
+        fingerprint: fingerprint(&p.bytes, params, suns),
+        weave: p.path.display().to_string(),
+        repeat: classes,
+        baked_yarns: lighting.baked_yarns.len(),
         repeat_reach_mm: reach,
         seconds: secs,
     })
+}
+
+/// The yarns (geometry indices) of the baked yarns `range` of `classes`, refused when the
+/// range is empty or past the baked yarns.
+fn lighting_range(classes: &RepeatClasses, range: Range<usize>) -> Result<Vec<usize>, BakeError> {
+    let baked = part::baked_yarns(classes);
+    baked
+        .get(range.clone())
+        .filter(|r| !r.is_empty())
+        .map(<[usize]>::to_vec)
+        .ok_or_else(|| BakeError::Param {
+            name: "yarn range",
+            value: format!(
+                "{}..{} of {} baked yarns",
+                range.start,
+                range.end,
+                baked.len()
+            ),
+            reason: "must be a non-empty range of the baked yarns",
+        })
 }
 
 /// How far the repeat classes look around each yarn, mm: [`BakeParams::repeat_reach_mm`], or
@@ -678,6 +846,9 @@ struct WeaveLighting<'a> {
     /// Where yarn `y`'s tables are among `baked_yarns`' (its representative's position).
     table_of: Vec<usize>,
     phongs: Vec<Phong>,
+    /// The positions in `baked_yarns` whose L3 is computed (all of them but in a yarn-range
+    /// unit of a plan); the others' L3 is left zero.
+    l3_yarns: Range<usize>,
 }
 
 impl<'a> WeaveLighting<'a> {
@@ -686,6 +857,7 @@ impl<'a> WeaveLighting<'a> {
         classes: &RepeatClasses,
         kernels: &'a YarnKernels,
         params: &'a BakeParams,
+        l3_yarns: Option<Range<usize>>,
     ) -> Self {
         let yarn_count = p.geometry.yarns().len();
         let baked_yarns: Vec<usize> = (0..yarn_count)
@@ -704,6 +876,10 @@ impl<'a> WeaveLighting<'a> {
             .iter()
             .map(|y| Phong::from_material(&p.fabric.materials[y.material()]))
             .collect();
+        // A range past the baked yarns is refused before (`lighting_range`).
+        let l3_yarns = l3_yarns
+            .filter(|r| r.end <= baked_yarns.len())
+            .unwrap_or(0..baked_yarns.len());
         Self {
             p,
             kernels,
@@ -711,6 +887,7 @@ impl<'a> WeaveLighting<'a> {
             baked_yarns,
             table_of,
             phongs,
+            l3_yarns,
         }
     }
 
@@ -778,7 +955,7 @@ impl<'a> WeaveLighting<'a> {
     }
 
     /// L3 of the baked yarns, one per entry of `masks` and `l2` (theirs): one bounce of
-    /// every yarn's L1 + L2, zero when the bake asks for no L3 rays.
+    /// every yarn's L1 + L2, zero when the bake asks for no L3 rays and outside `l3_yarns`.
     fn interreflection(
         &self,
         masks: &[ShadowMask],
@@ -801,15 +978,22 @@ impl<'a> WeaveLighting<'a> {
                 l2: &l2[self.table_of[y]],
             })
             .collect();
-        interreflection::one_bounce_of(
+        let mut of_range = interreflection::one_bounce_of(
             &self.p.geometry,
             self.p.backend.as_ref(),
             &lit,
-            &self.baked_yarns,
+            &self.baked_yarns[self.l3_yarns.clone()],
             to_sun,
             irradiance,
             &self.params.interreflection,
         )
+        .into_iter();
+        (0..l2.len())
+            .map(|i| match self.l3_yarns.contains(&i) {
+                true => of_range.next().expect("one grid per yarn of the range"),
+                false => RadianceGrid::zeros(l2[i].nu(), l2[i].nv()),
+            })
+            .collect()
     }
 }
 
