@@ -140,7 +140,7 @@ fn render_all(geometry: &FabricGeometry, bake: &store::Bake, side: usize) -> Vec
                     geometry,
                     backend.as_ref(),
                     &t.lighting,
-                    &RenderSettings::default(),
+                    &RenderSettings::pixel_centres(),
                     &|| {},
                 )
                 .unwrap(),

@@ -140,10 +140,7 @@ fn main() {
                     &geometry,
                     backend.as_ref(),
                     &baked.bake.times[0].lighting,
-                    &RenderSettings {
-                        samples_per_pixel: spp,
-                        seed: 1,
-                    },
+                    &RenderSettings::everywhere(spp, 1),
                     &|| {},
                 )
                 .unwrap();

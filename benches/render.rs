@@ -62,7 +62,7 @@ fn main() {
                         &geometry,
                         backend.as_ref(),
                         &light,
-                        &RenderSettings::default(),
+                        &RenderSettings::pixel_centres(),
                         &|| {},
                     )
                     .unwrap();

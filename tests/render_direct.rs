@@ -185,7 +185,7 @@ fn rendered_pixels_agree_with_the_radiance_of_their_hit() {
         &geometry,
         backend,
         &light,
-        &RenderSettings::default(),
+        &RenderSettings::pixel_centres(),
         &|| {},
     )
     .unwrap();
@@ -223,4 +223,96 @@ fn a_sun_below_the_horizon_is_refused() {
     let mut sun = zenith_sun();
     sun.above_horizon = false;
     assert!(DirectSunLight::new(&fabric, &geometry, backend[0].as_ref(), &sun).is_err());
+}
+
+/// A pixel integrates what it covers: its value is the mean of the radiance of its sub-pixel
+/// samples (the stratified offsets of `camera::pixel_samples`, traced one by one here), misses
+/// counting as the black background. With every pixel integrated that holds everywhere; by
+/// default (silhouettes) it holds where the 3 × 3 neighbourhood's centres see more than one
+/// yarn or the background, and the other pixels are their centre's sample.
+#[test]
+fn a_pixel_is_the_mean_of_its_sub_pixel_samples() {
+    use weavelight::rays::RayBackend;
+    use weavelight::render::camera::pixel_samples;
+    use weavelight::render::integrator::PixelIntegration;
+    let fabric = fabric(true);
+    let geometry = FabricGeometry::build(&fabric, &GeometryOptions::default()).unwrap();
+    let backend = select::backends(geometry.tubes(), &["obvhs-segments"]).unwrap();
+    let backend: &dyn RayBackend = backend[0].as_ref();
+    let light = DirectSunLight::new(&fabric, &geometry, backend, &zenith_sun()).unwrap();
+    let (w, h) = (23, 17);
+    let camera = Camera::look_at(
+        DVec3::new(0.3, -0.2, 10.0),
+        DVec3::new(0.3, -0.2, 0.0),
+        DVec3::Y,
+        Projection::Orthographic { height_mm: 1.7 },
+        w,
+        h,
+    )
+    .unwrap();
+    let shape = select::info(backend.name()).unwrap().shape;
+    // The radiance and yarn of one camera sample.
+    let sample = |px: usize, py: usize, offset: [f64; 2]| -> ([f64; 3], Option<u32>) {
+        let ray = camera.ray(px, py, offset);
+        match backend.closest_hit(&ray) {
+            Some(hit) => {
+                let point = integrator::surface_point(&geometry, shape, &hit);
+                let r = light.radiance(&point, -ray.dir().as_dvec3()).total();
+                ([r.x, r.y, r.z].map(f64::from), Some(hit.yarn))
+            }
+            None => ([0.0; 3], None),
+        }
+    };
+    let centre_id = |px: usize, py: usize| sample(px, py, [0.5, 0.5]).1;
+    let on_silhouette = |px: usize, py: usize| {
+        let here = centre_id(px, py);
+        (py.saturating_sub(1)..=(py + 1).min(h - 1))
+            .any(|y| (px.saturating_sub(1)..=(px + 1).min(w - 1)).any(|x| centre_id(x, y) != here))
+    };
+    let default = RenderSettings::default();
+    assert_eq!(
+        default.samples_per_pixel,
+        integrator::DEFAULT_SAMPLES_PER_PIXEL
+    );
+    assert_eq!(default.integration, PixelIntegration::Silhouettes);
+    for settings in [default, RenderSettings::everywhere(16, 7)] {
+        let image =
+            integrator::render(&camera, &geometry, backend, &light, &settings, &|| {}).unwrap();
+        let (mut integrated, mut partial) = (0, 0);
+        for py in 0..h {
+            for px in 0..w {
+                let want = if settings.integration == PixelIntegration::Everywhere
+                    || on_silhouette(px, py)
+                {
+                    integrated += 1;
+                    let offsets = pixel_samples(
+                        settings.samples_per_pixel,
+                        settings.seed,
+                        (py * w + px) as u64,
+                    );
+                    assert_eq!(offsets.len(), settings.samples_per_pixel);
+                    let samples: Vec<_> = offsets.iter().map(|&o| sample(px, py, o)).collect();
+                    let hits = samples.iter().filter(|s| s.1.is_some()).count();
+                    partial += usize::from(hits > 0 && hits < samples.len());
+                    std::array::from_fn(|c| {
+                        samples.iter().map(|s| s.0[c]).sum::<f64>() / samples.len() as f64
+                    })
+                } else {
+                    sample(px, py, [0.5, 0.5]).0
+                };
+                for (c, want) in want.iter().enumerate() {
+                    let got = f64::from(image.rgb()[py * w + px][c]);
+                    assert!(
+                        (got - want).abs() <= 1e-5 * want.max(1.0),
+                        "{:?}: pixel ({px}, {py}) channel {c}: {got} against {want}",
+                        settings.integration,
+                    );
+                }
+            }
+        }
+        assert!(partial > 0, "the frame holds silhouette pixels");
+        if settings.integration == PixelIntegration::Silhouettes {
+            assert!(integrated < w * h, "not every pixel is on a silhouette");
+        }
+    }
 }

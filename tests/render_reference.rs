@@ -181,10 +181,7 @@ fn opaque_black_medium_is_the_surface_term_alone() {
         &s.geometry,
         s.backend.as_ref(),
         &direct,
-        &RenderSettings {
-            samples_per_pixel: 2,
-            seed: 3,
-        },
+        &RenderSettings::everywhere(2, 3),
         &|| {},
     )
     .unwrap();
@@ -683,10 +680,7 @@ fn baked_method_is_near_the_reference_on_the_paper_scene() {
         &s.geometry,
         s.backend.as_ref(),
         lighting,
-        &RenderSettings {
-            samples_per_pixel: 4,
-            seed: 1,
-        },
+        &RenderSettings::everywhere(4, 1),
         &|| {},
     )
     .unwrap();

@@ -160,9 +160,11 @@ pub fn render_baked(
     let geometry = FabricGeometry::build(&fabric, &options)?;
     let backend = select::backend(geometry.tubes(), &params.backend)?;
     let camera = scene.camera(&geometry)?;
+    // The renderer's default integration: the error and time a user's render has.
     let settings = RenderSettings {
         samples_per_pixel: spp,
         seed: scene.seed,
+        ..RenderSettings::default()
     };
     let image = integrator::render(
         &camera,

@@ -159,7 +159,8 @@ struct Grid {
 
 impl Plan {
     /// The full chart: the product's defaults (`BakeParams::default()`, F's 16 × 16 incident
-    /// cells) at 160 × 120 pixels, 64 spp baked, a 1024-spp truth image.
+    /// cells, the renderer's default samples per pixel) at 160 × 120 pixels, a 1024-spp truth
+    /// image at full transport.
     pub fn full(sweeps: &[Sweep]) -> Self {
         let base = BakeParams::default();
         let grid = Grid {
@@ -187,7 +188,8 @@ impl Plan {
         };
         let sizes = Sizes {
             image: (160, 120),
-            baked_spp: 64,
+            // What a user's render takes: the error of the default, antialiasing included.
+            baked_spp: crate::render::integrator::DEFAULT_SAMPLES_PER_PIXEL,
             reference_spp: 1024,
             convergence_spp: vec![4, 16, 64, 256],
         };

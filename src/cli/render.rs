@@ -228,6 +228,7 @@ fn render_frames(
     let settings = RenderSettings {
         samples_per_pixel: args.samples_per_pixel(),
         seed: args.seed,
+        integration: args.antialias,
     };
     let provenance = Provenance {
         input: args.input.clone(),

@@ -71,6 +71,11 @@ pub struct RenderArgs {
     /// error].
     #[arg(long, value_name = "N")]
     pub spp: Option<usize>,
+    /// Which pixels the baked renderer integrates with --spp samples: those on a yarn's
+    /// silhouette (their neighbours' centres see another yarn or the background; the others
+    /// are sampled at their centre), or every pixel.
+    #[arg(long, value_enum, default_value = "silhouettes", value_name = "PIXELS")]
+    pub antialias: weavelight::render::integrator::PixelIntegration,
     /// Seed of the sub-pixel sample pattern.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,

@@ -13,8 +13,12 @@
 //! - `normal.X/Y/Z`: the shading normal (the round tube's outward normal), world frame; zero
 //!   where no yarn is.
 //!
-//! Ids, depth and normals cannot be averaged meaningfully, so they come from the pixel's first
-//! sample (its centre with one sample per pixel).
+//! Ids, depth and normals cannot be averaged meaningfully, so they come from the pixel's
+//! centre.
+//!
+//! **Pixels are integrated** ([`PixelIntegration`]): every pixel's centre is traced first; the
+//! pixels on a silhouette (by default) or every pixel then get `samples_per_pixel` stratified
+//! samples ([`pixel_samples`]) and are their mean, a box filter over the pixel's area.
 //!
 //! Background: rays that miss every yarn see [`BACKGROUND`], black — the fabric sample is
 //! shown alone, as if in front of a black velvet, so that no light is added that the method
@@ -37,26 +41,64 @@ use rayon::prelude::*;
 /// Radiance of rays that meet no yarn, linear sRGB, W/(m² sr).
 pub const BACKGROUND: [f32; 3] = [0.0; 3];
 
-/// Samples per pixel by default: stratified over the pixel, so that a pixel is the mean of
-/// what it covers (a box filter) and not a point sample of its centre. 16 is the knee of the
-/// chart's `pixel-samples` sweep (`docs/bench/chart.md`): fewer leave most of the per-pixel
+/// Samples per integrated pixel by default, stratified over the pixel so that its value is the
+/// mean of what it covers (a box filter), not a point sample of its centre. 16 is the knee of
+/// the chart's `pixel-samples` sweep (`docs/bench/chart.md`): fewer leave most of the per-pixel
 /// error in the yarns' silhouettes; more cost time for little.
 pub const DEFAULT_SAMPLES_PER_PIXEL: usize = 16;
+
+/// Which pixels are integrated over their area.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum PixelIntegration {
+    /// Pixels on a silhouette: those whose 3 × 3 neighbourhood's centre samples see more than
+    /// one yarn, or a yarn and the background. The others keep their centre sample. At
+    /// 1024 × 1024 on the paper's scene 10–13 % of the pixels are such, so a frame costs a few
+    /// times a point-sampled one instead of 17 × (`docs/bench/render.md`); inside a yarn the
+    /// radiance changes little across a pixel of that size.
+    #[default]
+    Silhouettes,
+    /// Every pixel.
+    Everywhere,
+}
 
 /// How to sample the image.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct RenderSettings {
-    /// Samples per pixel (at least 1; 1 traces the pixel centre only).
+    /// Samples per integrated pixel (at least 1; 1 traces every pixel's centre only).
     pub samples_per_pixel: usize,
     /// Seed of the sub-pixel pattern.
     pub seed: u64,
+    /// Which pixels get `samples_per_pixel` samples (the others their centre).
+    pub integration: PixelIntegration,
 }
 
 impl Default for RenderSettings {
     fn default() -> Self {
         Self {
-            samples_per_pixel: 1,
+            samples_per_pixel: DEFAULT_SAMPLES_PER_PIXEL,
             seed: 1,
+            integration: PixelIntegration::default(),
+        }
+    }
+}
+
+impl RenderSettings {
+    /// One sample at each pixel's centre: a point sample, what the benchmarks time per ray
+    /// and the tests that check one hit's radiance use.
+    pub fn pixel_centres() -> Self {
+        Self {
+            samples_per_pixel: 1,
+            ..Self::default()
+        }
+    }
+
+    /// `samples_per_pixel` stratified samples in every pixel, on sub-pixel pattern `seed`.
+    pub fn everywhere(samples_per_pixel: usize, seed: u64) -> Self {
+        Self {
+            samples_per_pixel,
+            seed,
+            integration: PixelIntegration::Everywhere,
         }
     }
 }
@@ -128,32 +170,57 @@ pub fn render(
         }
     };
 
+    // Pass 1: every pixel's centre, which also gives the id, depth and normal layers.
+    let centres: Vec<Sample> = (0..width * height)
+        .into_par_iter()
+        .map(|i| trace(i % width, i / width, [0.5, 0.5]))
+        .collect();
+    let id = |x: usize, y: usize| centres[y * width + x].surface.map(|s| s.0);
+    let integrated = |px: usize, py: usize| -> bool {
+        match settings.integration {
+            _ if spp == 1 => false,
+            PixelIntegration::Everywhere => true,
+            PixelIntegration::Silhouettes => {
+                let here = id(px, py);
+                let (x0, x1) = (px.saturating_sub(1), (px + 1).min(width - 1));
+                let (y0, y1) = (py.saturating_sub(1), (py + 1).min(height - 1));
+                (y0..=y1).any(|y| (x0..=x1).any(|x| id(x, y) != here))
+            }
+        }
+    };
+
+    // Pass 2: the integrated pixels' stratified samples.
     let rows: Vec<Vec<Pixel>> = (0..height)
         .into_par_iter()
         .map(|py| {
             let row = (0..width)
                 .map(|px| {
+                    let centre = &centres[py * width + px];
+                    if !integrated(px, py) {
+                        let r = centre.radiance;
+                        return Pixel {
+                            components: [r.l1, r.l2, r.l3],
+                            background: if centre.surface.is_none() { 1.0 } else { 0.0 },
+                            surface: centre.surface,
+                        };
+                    }
                     let index = (py * width + px) as u64;
                     let offsets = pixel_samples(spp, settings.seed, index);
                     let mut sum = [Vec3::ZERO; 3];
                     let mut misses = 0usize;
-                    let mut first = None;
-                    for (i, &offset) in offsets.iter().enumerate() {
+                    for &offset in &offsets {
                         let s = trace(px, py, offset);
                         let r = s.radiance;
                         sum[0] += r.l1;
                         sum[1] += r.l2;
                         sum[2] += r.l3;
                         misses += usize::from(s.surface.is_none());
-                        if i == 0 {
-                            first = s.surface;
-                        }
                     }
                     let scale = 1.0 / offsets.len() as f32;
                     Pixel {
                         components: sum.map(|c| c * scale),
                         background: misses as f32 * scale,
-                        surface: first,
+                        surface: centre.surface,
                     }
                 })
                 .collect();
