@@ -38,6 +38,23 @@ fn reference(dir: &Path, seed: &str) -> PathBuf {
     out.join("paper-1200-top-reference.exr")
 }
 
+/// `weavelight render` of the paper's scene with `args` into `out`; the EXR it wrote.
+fn render_exr(out: &Path, args: &[&str]) -> PathBuf {
+    let mut all = vec!["render", PAPER, "--quiet", "--out", out.to_str().unwrap()];
+    all.extend_from_slice(args);
+    let run = common::run(all);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    std::fs::read_dir(out)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.extension().is_some_and(|e| e == "exr"))
+        .expect("an EXR")
+}
+
 fn compare(image: &Path, truth: &Path, extra: &[&str]) -> std::process::Output {
     let mut args = vec!["compare", image.to_str().unwrap(), truth.to_str().unwrap()];
     args.extend_from_slice(extra);
@@ -102,30 +119,10 @@ fn a_truth_without_noise_or_of_another_size_is_refused() {
     let dir = tempfile::tempdir().unwrap();
     let a = reference(dir.path(), "1");
     // A baked render has no stderr layer: as a truth it is refused unless called noiseless.
-    let baked_dir = dir.path().join("baked");
-    let run = common::run([
-        "render",
-        PAPER,
-        "--width",
-        "24",
-        "--height",
-        "16",
-        "--view",
-        "top",
-        "--quiet",
-        "--out",
-        baked_dir.to_str().unwrap(),
-    ]);
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
+    let baked = render_exr(
+        &dir.path().join("baked"),
+        &["--width", "24", "--height", "16", "--view", "top"],
     );
-    let baked = std::fs::read_dir(&baked_dir)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .find(|p| p.extension().is_some_and(|e| e == "exr"))
-        .expect("an EXR");
     let refused = compare(&a, &baked, &[]);
     assert!(!refused.status.success());
     let err = String::from_utf8_lossy(&refused.stderr);
@@ -134,32 +131,19 @@ fn a_truth_without_noise_or_of_another_size_is_refused() {
     assert_eq!(noiseless["truth_noise_from_stderr"], false);
     assert_eq!(noiseless["pixel_rmse"], 0.0);
 
-    let small = dir.path().join("small");
-    let run = common::run([
-        "render",
-        PAPER,
-        "--method",
-        "reference",
-        "--spp",
-        "2",
-        "--width",
-        "8",
-        "--height",
-        "8",
-        "--quiet",
-        "--out",
-        small.to_str().unwrap(),
-    ]);
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
+    let small = render_exr(
+        &dir.path().join("small"),
+        &[
+            "--method",
+            "reference",
+            "--spp",
+            "2",
+            "--width",
+            "8",
+            "--height",
+            "8",
+        ],
     );
-    let small = std::fs::read_dir(&small)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .find(|p| p.extension().is_some_and(|e| e == "exr"))
-        .unwrap();
     let refused = compare(&small, &a, &[]);
     assert!(!refused.status.success());
     let err = String::from_utf8_lossy(&refused.stderr);
