@@ -98,10 +98,29 @@ fn check_layers(image: &LinearImage) -> usize {
         } else {
             assert_eq!(id, -1.0);
             assert!(depth[i].is_infinite());
-            assert_eq!(image.rgb()[i], [0.0; 3]);
+            // A pixel whose centre misses may still cover a yarn's edge (it is integrated
+            // over its area); one amid background all round is black.
+            if background_all_round(image, i) {
+                assert_eq!(image.rgb()[i], [0.0; 3]);
+            }
         }
     }
     lit
+}
+
+/// Whether pixel `i` and its 8 neighbours all see the background at their centres.
+fn background_all_round(image: &LinearImage, i: usize) -> bool {
+    image.channel("yarn_id.Y").unwrap()[i] < 0.0 && same_id_all_round(image, i)
+}
+
+/// Whether pixel `i`'s 8 neighbours see what it sees at their centres (it is not on a
+/// silhouette, so the renderer sampled its centre alone).
+fn same_id_all_round(image: &LinearImage, i: usize) -> bool {
+    let ids = image.channel("yarn_id.Y").unwrap();
+    let (w, h) = (image.width(), image.height());
+    let (x, y) = (i % w, i / w);
+    (y.saturating_sub(1)..=(y + 1).min(h - 1))
+        .all(|y| (x.saturating_sub(1)..=(x + 1).min(w - 1)).all(|x| ids[y * w + x] == ids[i]))
 }
 
 /// Mean of the beauty pass over the pixels that see a yarn.
@@ -184,11 +203,12 @@ fn paper_at_noon_and_five_writes_exr_with_layers_and_metadata() {
         // The weave's colours: the red warp is red, the green weft green, over the pixels of
         // each yarn. (Not pixel by pixel: L2 now depends on the view direction, and where it
         // leaves a yarn mostly away from the camera, the sun-coloured Phong highlight —
-        // reddish at 17:00 — can outweigh the yarn's own colour in a pixel.)
+        // reddish at 17:00 — can outweigh the yarn's own colour in a pixel. Silhouette pixels
+        // are left out: integrated over their area, they hold the yarn beside as well.)
         let ids = image.channel("yarn_id.Y").unwrap();
         let mut per_yarn = vec![[0.0f64; 2]; weave.yarns.len()];
-        for (p, &id) in image.rgb().iter().zip(ids) {
-            if id >= 0.0 {
+        for (i, (p, &id)) in image.rgb().iter().zip(ids).enumerate() {
+            if id >= 0.0 && same_id_all_round(&image, i) {
                 per_yarn[id as usize][0] += f64::from(p[0]);
                 per_yarn[id as usize][1] += f64::from(p[1]);
             }
