@@ -22,8 +22,9 @@
 //!   colour a viewer sees from afar; its floor is the standard error of `R̄_c` (independent
 //!   pixels), and it is resolved when `|m_c|` exceeds twice that.
 //!
-//! The definitions are the ones of docs/METHOD.md's accuracy section and of the README's
-//! figures; the `compare` command applies them to any two EXR files.
+//! These are the definitions of every accuracy figure in the README ("Speed versus accuracy")
+//! and `docs/bench/chart.md`; the `compare` command applies them to any two EXR files. The
+//! physics the truth solves is in `docs/METHOD.md`.
 
 use crate::geometry::YarnTube;
 use crate::render::image::LinearImage;
