@@ -161,21 +161,24 @@ pub fn cached_truth(
     Ok((truth, state))
 }
 
+/// The variance of each pixel's mean of a reference image, from its `stderr.R/G/B` layer
+/// (the standard error of each pixel's mean); `None` when it has no such layer.
+pub fn stderr_variance(image: &LinearImage) -> Option<Vec<[f32; 3]>> {
+    let layer = |c: &str| image.channel(&format!("stderr.{c}"));
+    let (r, g, b) = (layer("R")?, layer("G")?, layer("B")?);
+    Some(
+        (0..r.len())
+            .map(|i| [r[i] * r[i], g[i] * g[i], b[i] * b[i]])
+            .collect(),
+    )
+}
+
 /// The truth image read back from its cache file (the variance from its `stderr` layer).
 fn from_cache(stored: LinearImage, spp: usize) -> Result<VolumetricImage, ChartError> {
-    let layer = |c: &str| {
-        stored
-            .channel(&format!("stderr.{c}"))
-            .map(<[f32]>::to_vec)
-            .ok_or_else(|| ChartError::Setting {
-                name: "cached reference",
-                reason: format!("no stderr.{c} layer"),
-            })
-    };
-    let (r, g, b) = (layer("R")?, layer("G")?, layer("B")?);
-    let variance = (0..r.len())
-        .map(|i| [r[i] * r[i], g[i] * g[i], b[i] * b[i]])
-        .collect();
+    let variance = stderr_variance(&stored).ok_or_else(|| ChartError::Setting {
+        name: "cached reference",
+        reason: "no stderr.R/G/B layer".into(),
+    })?;
     let seconds = stored
         .metadata(SECONDS_KEY)
         .and_then(|s| s.parse().ok())

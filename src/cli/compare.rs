@@ -9,7 +9,8 @@ use clap::Args;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use weavelight::chart::measure::{Accuracy, Truth};
-use weavelight::render::image::{LinearImage, read_exr};
+use weavelight::chart::truth::stderr_variance;
+use weavelight::render::image::read_exr;
 
 #[derive(Args, Debug)]
 pub struct CompareArgs {
@@ -53,7 +54,7 @@ pub fn run(args: CompareArgs, global: &GlobalArgs) -> anyhow::Result<()> {
         truth_image.width(),
         truth_image.height()
     );
-    let stderr = variance_of(&truth_image);
+    let stderr = stderr_variance(&truth_image);
     let truth_noise_from_stderr = stderr.is_some();
     let variance = match stderr {
         Some(v) => v,
@@ -89,17 +90,6 @@ pub fn run(args: CompareArgs, global: &GlobalArgs) -> anyhow::Result<()> {
         print_text(&report);
     }
     Ok(())
-}
-
-/// The variance of each truth pixel's mean, from its `stderr` layer.
-fn variance_of(truth: &LinearImage) -> Option<Vec<[f32; 3]>> {
-    let layer = |c: &str| truth.channel(&format!("stderr.{c}"));
-    let (r, g, b) = (layer("R")?, layer("G")?, layer("B")?);
-    Some(
-        (0..r.len())
-            .map(|i| [r[i] * r[i], g[i] * g[i], b[i] * b[i]])
-            .collect(),
-    )
 }
 
 fn print_text(r: &CompareReport<'_>) {
