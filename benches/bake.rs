@@ -25,7 +25,7 @@ use weavelight::light::sun::{LocalTime, SunParams};
 use weavelight::rays::select;
 use weavelight::render::camera::{Camera, View};
 use weavelight::render::image::LinearImage;
-use weavelight::render::integrator::{self, RenderSettings};
+use weavelight::render::integrator::{self, RenderSettings, Translucency};
 
 fn crate_path(rel: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join(rel)
@@ -140,7 +140,12 @@ fn render_all(geometry: &FabricGeometry, bake: &store::Bake, side: usize) -> Vec
                     geometry,
                     backend.as_ref(),
                     &t.lighting,
-                    &RenderSettings::pixel_centres(),
+                    0.0,
+                    // Each yarn's own tables, compared per yarn: the first surface alone.
+                    &RenderSettings {
+                        translucency: Translucency::Opaque,
+                        ..RenderSettings::pixel_centres()
+                    },
                     &|| {},
                 )
                 .unwrap(),

@@ -140,6 +140,7 @@ fn main() {
                     &geometry,
                     backend.as_ref(),
                     &baked.bake.times[0].lighting,
+                    fabric.largest_tau_per_mm(),
                     &RenderSettings::everywhere(spp, 1),
                     &|| {},
                 )

@@ -62,6 +62,7 @@ fn main() {
                         &geometry,
                         backend.as_ref(),
                         &light,
+                        fabric.largest_tau_per_mm(),
                         &RenderSettings::pixel_centres(),
                         &|| {},
                     )

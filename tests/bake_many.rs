@@ -33,6 +33,7 @@ fn coarse(l3_rays: u32, seed: u64) -> BakeParams {
         interreflection: InterreflectionParams {
             rays_per_cell: l3_rays,
             seed,
+            ..InterreflectionParams::default()
         },
         ..BakeParams::default()
     }

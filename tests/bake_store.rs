@@ -29,6 +29,7 @@ fn a_bake_round_trips_and_a_changed_weave_is_refused() {
         interreflection: InterreflectionParams {
             rays_per_cell: 2,
             seed: 3,
+            ..InterreflectionParams::default()
         },
         backend: "obvhs-segments".into(),
         ..BakeParams::default()
@@ -241,6 +242,7 @@ fn coarse() -> BakeParams {
         interreflection: InterreflectionParams {
             rays_per_cell: 0,
             seed: 1,
+            ..InterreflectionParams::default()
         },
         backend: "obvhs-segments".into(),
         ..BakeParams::default()

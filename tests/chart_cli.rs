@@ -76,6 +76,7 @@ fn quick_chart_of_the_paper_scene_measures_every_sweep() {
         "tube-sides",
         "backend",
         "l3",
+        "l3-bounces",
         "reference",
     ] {
         let points: Vec<_> = rows.iter().filter(|r| r["sweep"] == sweep).collect();

@@ -375,6 +375,7 @@ fn l3_of(
     let params = InterreflectionParams {
         rays_per_cell: 16,
         seed: 7,
+        bounces: 1,
     };
     interreflection::one_bounce(g, backend, &yarns, sun, E, &params)
 }
@@ -433,4 +434,158 @@ fn red_next_to_green_bleeds_green_into_red_whatever_the_thread_count() {
     );
     // And L3 is a fraction of the direct light.
     assert!(bled[0] < own[0], "own {own:?}, bled {bled:?}");
+}
+
+/// L3 of `bounces` bounces on every yarn of `g` (each its own table).
+fn l3_bounces(
+    g: &FabricGeometry,
+    backend: &dyn RayBackend,
+    lit: &Lit,
+    phong: &[Phong],
+    sun: DVec3,
+    bounces: u32,
+) -> Vec<RadianceGrid> {
+    let yarns: Vec<LitYarn<'_>> = (0..g.yarns().len())
+        .map(|i| LitYarn {
+            phong: phong[g.yarns()[i].material()],
+            shadow: &lit.masks[i],
+            kernel: &lit.kernels[i],
+            l2: &lit.l2[i],
+        })
+        .collect();
+    let params = InterreflectionParams {
+        rays_per_cell: 16,
+        seed: 7,
+        bounces,
+    };
+    let all: Vec<usize> = (0..g.yarns().len()).collect();
+    interreflection::bounces_of(g, backend, &yarns, &all, &all, &all, sun, E, &params)
+}
+
+/// Multi-bounce L3 on two white, non-absorbing yarns side by side, 0.1 mm apart. A white yarn
+/// gives back at most what enters it, so each bounce can pass on at most the largest share of
+/// a point's diffuse exitance that reaches the other yarn: for the point facing it, the other
+/// cylinder subtends ±asin(r / (2r + gap)) in the cross-section, a view factor of
+/// `r / (2r + gap)` = 0.4 here (less for yarns of finite length). Exitance spread evenly over
+/// the yarn passes on the cylinder-to-cylinder view factor, `(√(X² − 1) + asin(1/X) − X) / π`
+/// with `X = 1 + gap / 2r` (Howell's catalogue, C-91; 0.136 here): the first bounce, which
+/// gathers the L2 of the whole lit yarn, is near that. So L3 never creates light, and the sum
+/// over bounces converges geometrically. It is also the same for any thread count, and a yarn
+/// range (targets fewer than the tables) gets the same L3 as the whole.
+#[test]
+fn multi_bounce_l3_conserves_energy_and_converges_between_white_yarns() {
+    let m = material(5.0, [1.0; 3], [0.0; 3]);
+    let phong = [Phong::from_material(&m)];
+    let f = bake_f(&m);
+    let gap = 0.1;
+    let g = scene(
+        vec![m],
+        &[(-(R + gap / 2.0), 0.0, 0), (R + gap / 2.0, 0.0, 0)],
+        4.0,
+    );
+    let backend = select::backends(g.tubes(), &["obvhs-segments"])
+        .unwrap()
+        .remove(0);
+    let sun = DVec3::new(0.1, 0.2, 1.0).normalize();
+    let lit = light(&g, backend.as_ref(), std::slice::from_ref(&f), 5.0, sun);
+    let power = |grids: &[RadianceGrid]| -> f64 {
+        (0..2)
+            .map(|y| exiting(&g, y, &grids[y]).iter().sum::<f64>())
+            .sum()
+    };
+    let x = 1.0 + gap / (2.0 * R);
+    let view_factor = ((x * x - 1.0).sqrt() + (1.0 / x).asin() - x) / PI;
+    assert!((view_factor - 0.136).abs() < 1e-3, "{view_factor}");
+    let facing = R / (2.0 * R + gap);
+    // What the first bounce gathers: the yarns' L2 (no L1: K_d = 0).
+    let mut previous = lit.l2.clone();
+    let mut last_total = 0.0;
+    let mut ratios = Vec::new();
+    for bounces in 1..=6 {
+        let total = power(&l3_bounces(
+            &g,
+            backend.as_ref(),
+            &lit,
+            &phong,
+            sun,
+            bounces,
+        ));
+        let this_bounce = total - last_total;
+        let ratio = this_bounce / power(&previous);
+        ratios.push(ratio);
+        let bound = if bounces == 1 { view_factor } else { facing };
+        assert!(
+            this_bounce > 0.0 && ratio <= bound * 1.05,
+            "bounce {bounces}: passed on {ratio} of the last, at most {bound}"
+        );
+        last_total = total;
+        // The light bounce `bounces` left, for the next ratio.
+        let grids = l3_bounces(&g, backend.as_ref(), &lit, &phong, sun, bounces);
+        let before = if bounces > 1 {
+            l3_bounces(&g, backend.as_ref(), &lit, &phong, sun, bounces - 1)
+        } else {
+            vec![RadianceGrid::zeros(1, 1), RadianceGrid::zeros(1, 1)]
+        };
+        previous = grids
+            .iter()
+            .zip(&before)
+            .map(|(a, b)| {
+                let rgb = a
+                    .values()
+                    .iter()
+                    .enumerate()
+                    .map(|(i, v)| {
+                        let w = b.values().get(i).copied().unwrap_or([0.0; 3]);
+                        std::array::from_fn(|c| v[c] - w[c])
+                    })
+                    .collect();
+                RadianceGrid::new(a.nu(), a.nv(), rgb).unwrap()
+            })
+            .collect();
+    }
+    // A white yarn passes on most of the diffuse light it takes in (the unscattered share
+    // and F's support tail are lost): every bounce is well above nothing, and the last adds
+    // less than 10⁻³ of the sum.
+    assert!(ratios.iter().all(|&r| r > 0.4 * view_factor), "{ratios:?}");
+    eprintln!("share of the last bounce's light passed on, bounces 1–6: {ratios:.3?}");
+    let sixth = power(&previous);
+    assert!(
+        sixth < 1e-3 * last_total,
+        "sixth bounce {sixth} of {last_total}"
+    );
+    // Any thread count, the same bytes; a range of one yarn, the whole's L3 of that yarn.
+    let run = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| l3_bounces(&g, backend.as_ref(), &lit, &phong, sun, 3))
+    };
+    let whole = run(1);
+    assert_eq!(whole, run(2), "multi-bounce L3 depends on the thread count");
+    let yarns: Vec<LitYarn<'_>> = (0..2)
+        .map(|i| LitYarn {
+            phong: phong[0],
+            shadow: &lit.masks[i],
+            kernel: &lit.kernels[i],
+            l2: &lit.l2[i],
+        })
+        .collect();
+    let params = InterreflectionParams {
+        rays_per_cell: 16,
+        seed: 7,
+        bounces: 3,
+    };
+    let range = interreflection::bounces_of(
+        &g,
+        backend.as_ref(),
+        &yarns,
+        &[0, 1],
+        &[0, 1],
+        &[1],
+        sun,
+        E,
+        &params,
+    );
+    assert_eq!(range[0], whole[1]);
 }

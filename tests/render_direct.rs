@@ -7,7 +7,7 @@ use weavelight::light::{SurfacePoint, SurfaceRadiance};
 use weavelight::rays::select;
 use weavelight::render::camera::{Camera, Projection};
 use weavelight::render::direct::DirectSunLight;
-use weavelight::render::integrator::{self, RenderSettings};
+use weavelight::render::integrator::{self, RenderSettings, Translucency};
 use weavelight::weave::{Fabric, Material, YarnPath, YarnSet};
 
 const RADIUS: f64 = 0.2;
@@ -185,7 +185,12 @@ fn rendered_pixels_agree_with_the_radiance_of_their_hit() {
         &geometry,
         backend,
         &light,
-        &RenderSettings::pixel_centres(),
+        TAU,
+        // The radiance of each pixel's hit alone: the yarn below does not show through.
+        &RenderSettings {
+            translucency: Translucency::Opaque,
+            ..RenderSettings::pixel_centres()
+        },
         &|| {},
     )
     .unwrap();
@@ -275,9 +280,14 @@ fn a_pixel_is_the_mean_of_its_sub_pixel_samples() {
         integrator::DEFAULT_SAMPLES_PER_PIXEL
     );
     assert_eq!(default.integration, PixelIntegration::Silhouettes);
-    for settings in [default, RenderSettings::everywhere(16, 7)] {
-        let image =
-            integrator::render(&camera, &geometry, backend, &light, &settings, &|| {}).unwrap();
+    // Each sample is its first hit's radiance here (what lies behind has a test of its own).
+    let opaque = |s: RenderSettings| RenderSettings {
+        translucency: Translucency::Opaque,
+        ..s
+    };
+    for settings in [opaque(default), opaque(RenderSettings::everywhere(16, 7))] {
+        let image = integrator::render(&camera, &geometry, backend, &light, TAU, &settings, &|| {})
+            .unwrap();
         let (mut integrated, mut partial) = (0, 0);
         for py in 0..h {
             for px in 0..w {
@@ -314,5 +324,84 @@ fn a_pixel_is_the_mean_of_its_sub_pixel_samples() {
         if settings.integration == PixelIntegration::Silhouettes {
             assert!(integrated < w * h, "not every pixel is on a silhouette");
         }
+    }
+}
+
+/// A surface radiance of one constant value per yarn, Lambertian: what a camera ray adds from
+/// each surface it sees is then known exactly.
+struct ConstantPerYarn([f32; 2]);
+
+impl SurfaceRadiance for ConstantPerYarn {
+    fn radiance(
+        &self,
+        point: &SurfacePoint,
+        _to_viewer: DVec3,
+    ) -> weavelight::light::RadianceComponents {
+        weavelight::light::RadianceComponents {
+            l2: glam::Vec3::splat(self.0[point.yarn as usize]),
+            ..Default::default()
+        }
+    }
+}
+
+/// Seen through the weft yarn above it, the warp yarn's radiance arrives times `exp(−τ L)`, `L`
+/// the chord through the weft: `2 √(r² − d²)` at a distance `d` from the weft's axis, looking
+/// straight down (the weft runs along y, the warp along x below it). With the weft black and
+/// the warp of radiance 1, a pixel is that transmittance; beside the weft it is 1, and opaque
+/// yarns show nothing of the warp where the weft covers it. Checked on the exact round tubes
+/// of both backends.
+#[test]
+fn a_yarn_behind_another_shows_through_it_by_the_chord_s_transmittance() {
+    let fabric = fabric(true);
+    let geometry = FabricGeometry::build(&fabric, &GeometryOptions::default()).unwrap();
+    let light = ConstantPerYarn([1.0, 0.0]);
+    // One pixel row across the weft along x, at y = 0 over the warp's axis.
+    let (w, h) = (41, 1);
+    let width_mm = 0.8;
+    let camera = Camera::look_at(
+        DVec3::new(0.0, 0.0, 10.0),
+        DVec3::ZERO,
+        DVec3::Y,
+        Projection::Orthographic {
+            height_mm: width_mm * h as f64 / w as f64,
+        },
+        w,
+        h,
+    )
+    .unwrap();
+    for name in ["embree-curve", "obvhs-segments"] {
+        let backend = select::backends(geometry.tubes(), &[name]).unwrap();
+        let backend = backend[0].as_ref();
+        let render = |translucency| {
+            let settings = RenderSettings {
+                translucency,
+                ..RenderSettings::pixel_centres()
+            };
+            integrator::render(&camera, &geometry, backend, &light, TAU, &settings, &|| {}).unwrap()
+        };
+        let see_through = render(Translucency::SeeThrough);
+        let opaque = render(Translucency::Opaque);
+        let mut inside = 0;
+        for px in 0..w {
+            let x = (px as f64 + 0.5) / w as f64 * width_mm - 0.5 * width_mm;
+            let chord = 2.0 * (RADIUS * RADIUS - x * x).max(0.0).sqrt();
+            let want = (-TAU * chord).exp();
+            let got = f64::from(see_through.rgb()[px][0]);
+            assert!(
+                (got - want).abs() < 2e-3 * want + 1e-6,
+                "{name}: x = {x:.3} mm: {got} against exp(-τ·{chord:.4}) = {want}"
+            );
+            // Through the weft it is L3's; the L2 layer is the first surface's, black there.
+            let l3 = see_through.channel("L3.R").unwrap()[px];
+            let covered = chord > 0.0;
+            if covered {
+                inside += 1;
+                assert_eq!(f64::from(l3), got, "{name}: x = {x:.3}");
+                assert_eq!(opaque.rgb()[px][0], 0.0, "{name}: x = {x:.3}");
+            } else {
+                assert_eq!(opaque.rgb()[px][0], 1.0, "{name}: x = {x:.3}");
+            }
+        }
+        assert!(inside > 15, "{name}: only {inside} pixels over the weft");
     }
 }

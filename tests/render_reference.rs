@@ -10,7 +10,7 @@ use weavelight::light::sun::{Sun, SunParams};
 use weavelight::rays::{Ray, RayBackend, select};
 use weavelight::render::camera::{Camera, Projection, View};
 use weavelight::render::direct::DirectSunLight;
-use weavelight::render::integrator::{self, RenderSettings};
+use weavelight::render::integrator::{self, RenderSettings, Translucency};
 use weavelight::render::reference::{
     ReferenceImage, ReferenceScene, ReferenceSettings, render_reference,
 };
@@ -181,7 +181,12 @@ fn opaque_black_medium_is_the_surface_term_alone() {
         &s.geometry,
         s.backend.as_ref(),
         &direct,
-        &RenderSettings::everywhere(2, 3),
+        s.fabric.largest_tau_per_mm(),
+        // The reference with no air hop sees nothing behind the first surface.
+        &RenderSettings {
+            translucency: Translucency::Opaque,
+            ..RenderSettings::everywhere(2, 3)
+        },
         &|| {},
     )
     .unwrap();
@@ -680,6 +685,7 @@ fn baked_method_is_near_the_reference_on_the_paper_scene() {
         &s.geometry,
         s.backend.as_ref(),
         lighting,
+        s.fabric.largest_tau_per_mm(),
         &RenderSettings::everywhere(4, 1),
         &|| {},
     )

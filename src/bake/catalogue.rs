@@ -12,6 +12,7 @@
 //! backend = "obvhs-segments"
 //! photons = 4096
 //! l3_rays = 20
+//! l3_bounces = 3
 //!
 //! [suns]
 //! dates = ["2026-06-21", "2026-12-21"]
@@ -104,6 +105,7 @@ struct BakeSpec {
     uv_spacing_mm: Option<Spanned<f64>>,
     photons: Option<Spanned<i64>>,
     l3_rays: Option<Spanned<i64>>,
+    l3_bounces: Option<Spanned<i64>>,
     seed: Option<Spanned<i64>>,
     share_repeat: Option<bool>,
     repeat_reach_mm: Option<Spanned<f64>>,
@@ -410,6 +412,9 @@ impl Validator<'_> {
         let mut l3 = InterreflectionParams::default();
         if let Some(r) = &b.l3_rays {
             l3.rays_per_cell = self.count(r, "bake.l3_rays", 0, 1 << 16)? as u32;
+        }
+        if let Some(n) = &b.l3_bounces {
+            l3.bounces = self.count(n, "bake.l3_bounces", 1, 64)? as u32;
         }
         if let Some(s) = &b.seed {
             l3.seed = self.count(s, "bake.seed", 0, i64::MAX)? as u64;

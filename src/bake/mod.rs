@@ -954,8 +954,10 @@ impl<'a> WeaveLighting<'a> {
         })
     }
 
-    /// L3 of the baked yarns, one per entry of `masks` and `l2` (theirs): one bounce of
-    /// every yarn's L1 + L2, zero when the bake asks for no L3 rays and outside `l3_yarns`.
+    /// L3 of the baked yarns, one per entry of `masks` and `l2` (theirs): the bake's bounces
+    /// of every yarn's L1 + L2, zero when the bake asks for no L3 rays and outside `l3_yarns`
+    /// (whose intermediate bounces are still computed on every yarn: the last bounce of a
+    /// range sees them all).
     fn interreflection(
         &self,
         masks: &[ShadowMask],
@@ -978,10 +980,12 @@ impl<'a> WeaveLighting<'a> {
                 l2: &l2[self.table_of[y]],
             })
             .collect();
-        let mut of_range = interreflection::one_bounce_of(
+        let mut of_range = interreflection::bounces_of(
             &self.p.geometry,
             self.p.backend.as_ref(),
             &lit,
+            &self.baked_yarns,
+            &self.table_of,
             &self.baked_yarns[self.l3_yarns.clone()],
             to_sun,
             irradiance,

@@ -602,6 +602,7 @@ fn plan_bake(
     let baked_cells: u64 = cells_of_baked.iter().sum();
     let unit_params = unit_params(params, reach);
     let rays = f64::from(params.interreflection.rays_per_cell);
+    let bounces = params.interreflection.bounces;
     let mut distinct_f = s.f_of_yarn.clone();
     distinct_f.sort();
     distinct_f.dedup();
@@ -613,6 +614,7 @@ fn plan_bake(
         CORE_S_PER_TASK + f_core_s,
         options.max_unit_yarns,
         options.task_core_seconds(),
+        params.interreflection.bounces,
     );
     let mut units = Vec::new();
     for (k, suns) in b.suns.chunks(per_unit).enumerate() {
@@ -629,7 +631,7 @@ fn plan_bake(
             };
             let core_seconds = CORE_S_PER_TASK
                 + f_core_s
-                + n * (baked_cells as f64 * CORE_S_PER_CELL
+                + n * (baked_cells as f64 * shared_core_s_per_cell(rays, bounces)
                     + range_cells as f64 * rays * CORE_S_PER_CELL_RAY);
             units.push(PlanUnit {
                 bake: usize::MAX,
@@ -662,6 +664,12 @@ fn plan_bake(
     )
 }
 
+/// CPU seconds per grid cell of every baked yarn that each unit computes whatever its range:
+/// S, L2 and the bounces of L3 before the last.
+fn shared_core_s_per_cell(rays: f64, bounces: u32) -> f64 {
+    CORE_S_PER_CELL + rays * f64::from(bounces.max(1) - 1) * CORE_S_PER_CELL_RAY
+}
+
 /// The ranges of a bake's baked yarns (grid cells `cells_of_baked` each, L3 at `rays` per
 /// cell) that each unit of one run of its suns bakes: ranges of at most `max_unit_yarns`
 /// yarns when given; else one range of all, unless one sun position of the whole fabric costs
@@ -670,20 +678,22 @@ fn plan_bake(
 /// S + L2 of every baked yarn (which every range computes, [`super::bake_yarn_range`]) — but
 /// never less L3 than that S + L2, since past it another range would add more recomputed
 /// S + L2 than it takes off the others' L3. Ranges are consecutive and as equal in yarns as
-/// their count allows, the longer first.
+/// their count allows, the longer first. With L3 of several `bounces`, every range computes
+/// all but the last bounce on every yarn too (`interreflection::bounces_of`).
 pub fn yarn_ranges(
     cells_of_baked: &[u64],
     rays: f64,
     fixed_core_s: f64,
     max_unit_yarns: Option<usize>,
     task_core_s: f64,
+    bounces: u32,
 ) -> Vec<Range<usize>> {
     let n = cells_of_baked.len();
     let count = match max_unit_yarns {
         Some(most) => n.div_ceil(most.max(1)),
         None => {
             let cells = cells_of_baked.iter().sum::<u64>() as f64;
-            let shared = cells * CORE_S_PER_CELL;
+            let shared = cells * shared_core_s_per_cell(rays, bounces);
             let l3 = cells * rays * CORE_S_PER_CELL_RAY;
             if fixed_core_s + shared + l3 <= task_core_s {
                 1
@@ -1456,14 +1466,17 @@ mod tests {
     fn yarn_ranges_of_at_most_max_unit_yarns_tile_the_baked_yarns() {
         let cells = [100; 16];
         assert_eq!(
-            yarn_ranges(&cells, 20.0, 1.0, Some(6), f64::MAX),
+            yarn_ranges(&cells, 20.0, 1.0, Some(6), f64::MAX, 1),
             [0..6, 6..11, 11..16]
         );
-        assert_eq!(yarn_ranges(&cells, 20.0, 1.0, Some(16), 0.0), all_of(16));
-        assert_eq!(yarn_ranges(&cells, 20.0, 1.0, Some(100), 0.0), all_of(16));
-        assert_eq!(yarn_ranges(&cells, 20.0, 1.0, Some(1), 0.0).len(), 16);
+        assert_eq!(yarn_ranges(&cells, 20.0, 1.0, Some(16), 0.0, 1), all_of(16));
+        assert_eq!(
+            yarn_ranges(&cells, 20.0, 1.0, Some(100), 0.0, 1),
+            all_of(16)
+        );
+        assert_eq!(yarn_ranges(&cells, 20.0, 1.0, Some(1), 0.0, 1).len(), 16);
         for most in 1..=17 {
-            let ranges = yarn_ranges(&cells, 20.0, 1.0, Some(most), 0.0);
+            let ranges = yarn_ranges(&cells, 20.0, 1.0, Some(most), 0.0, 1);
             assert!(ranges.iter().all(|r| !r.is_empty() && r.len() <= most));
             assert_eq!(ranges[0].start, 0);
             assert_eq!(ranges.last().unwrap().end, 16);
@@ -1482,12 +1495,12 @@ mod tests {
         assert_eq!(target, 30.0 * 60.0 * 4.0);
         // The shipped weaves: far below a task's target, one range.
         assert_eq!(
-            yarn_ranges(&[20_000; 16], 20.0, 1.5, None, target),
+            yarn_ranges(&[20_000; 16], 20.0, 1.5, None, target, 1),
             all_of(16)
         );
         // 250 yarns of 10⁷ cells: one sun is ~8 500 core-s, S + L2 3 500 of them.
         let huge = [10_000_000u64; 250];
-        let ranges = yarn_ranges(&huge, 20.0, 1.5, None, target);
+        let ranges = yarn_ranges(&huge, 20.0, 1.5, None, target, 1);
         assert!(ranges.len() > 1, "{ranges:?}");
         assert!(
             ranges
@@ -1508,10 +1521,10 @@ mod tests {
         // S + L2 of the whole fabric alone exceed the target: each range's L3 is kept about
         // as large as the S + L2 it recomputes (L3 = 20 × 0.1 / 1.4 of it: 2 ranges).
         let cells = [1_000_000_000u64; 8];
-        let ranges = yarn_ranges(&cells, 20.0, 1.5, None, 60.0);
+        let ranges = yarn_ranges(&cells, 20.0, 1.5, None, 60.0, 1);
         assert_eq!(ranges, [0..4, 4..8]);
         // No L3 rays: nothing to split.
-        assert_eq!(yarn_ranges(&cells, 0.0, 1.5, None, 60.0), all_of(8));
+        assert_eq!(yarn_ranges(&cells, 0.0, 1.5, None, 60.0, 1), all_of(8));
     }
 
     #[test]

@@ -171,6 +171,7 @@ pub fn render_baked(
         &geometry,
         backend.as_ref(),
         &baked.bake.times[0].lighting,
+        fabric.largest_tau_per_mm(),
         &settings,
         &|| {},
     )?;

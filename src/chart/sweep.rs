@@ -28,6 +28,8 @@ pub enum Sweep {
     Backend,
     /// L3 off, and its rays per cell.
     L3,
+    /// L3's bounces between yarns.
+    L3Bounces,
     /// Camera samples per pixel of the baked render (stratified, box filter), one bake.
     PixelSamples,
     /// The reference renderer's own convergence: low-spp renders against the truth.
@@ -38,13 +40,14 @@ pub enum Sweep {
 
 impl Sweep {
     /// Every sweep, in the order the chart runs them.
-    pub const ALL: [Sweep; 9] = [
+    pub const ALL: [Sweep; 10] = [
         Sweep::Photons,
         Sweep::IncidentGrid,
         Sweep::UvGrid,
         Sweep::TubeSides,
         Sweep::Backend,
         Sweep::L3,
+        Sweep::L3Bounces,
         Sweep::PixelSamples,
         Sweep::Reference,
         Sweep::Bssrdf,
@@ -59,6 +62,7 @@ impl Sweep {
             Sweep::TubeSides => "tube-sides",
             Sweep::Backend => "backend",
             Sweep::L3 => "l3",
+            Sweep::L3Bounces => "l3-bounces",
             Sweep::PixelSamples => "pixel-samples",
             Sweep::Reference => "reference",
             Sweep::Bssrdf => "bssrdf",
@@ -154,6 +158,7 @@ struct Grid {
     mesh_families: Vec<&'static str>,
     backends: Vec<&'static str>,
     l3_rays: Vec<u32>,
+    l3_bounces: Vec<u32>,
     pixel_samples: Vec<usize>,
 }
 
@@ -171,6 +176,7 @@ impl Plan {
             mesh_families: vec!["embree-mesh", "obvhs-mesh"],
             backends: vec!["embree-curve", "embree-segments", "obvhs-segments"],
             l3_rays: vec![0, 8, 32, 128],
+            l3_bounces: vec![1, 2, 3, 4],
             pixel_samples: vec![1, 4, 16, 64, 256],
         };
         let bssrdf = BssrdfPlan {
@@ -218,6 +224,7 @@ impl Plan {
             mesh_families: vec!["embree-mesh"],
             backends: vec!["embree-curve", "obvhs-segments"],
             l3_rays: vec![0, 2],
+            l3_bounces: vec![1, 3],
             pixel_samples: vec![1, 4, 16],
         };
         let bssrdf = BssrdfPlan {
@@ -325,6 +332,24 @@ impl Grid {
             Sweep::TubeSides => self.tube_sides_variants(base),
             Sweep::Backend => self.backend_variants(base),
             Sweep::L3 => self.l3_variants(base),
+            Sweep::L3Bounces => self
+                .l3_bounces
+                .iter()
+                .map(|&bounces| {
+                    let params = BakeParams {
+                        interreflection: InterreflectionParams {
+                            bounces,
+                            ..base.interreflection
+                        },
+                        ..base.clone()
+                    };
+                    let label = match bounces {
+                        1 => "1 bounce".to_owned(),
+                        n => format!("{n} bounces"),
+                    };
+                    Variant::new("L3 bounces", label, f64::from(bounces), params)
+                })
+                .collect(),
             Sweep::PixelSamples => self
                 .pixel_samples
                 .iter()

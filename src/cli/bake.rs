@@ -55,6 +55,11 @@ pub struct BakeArgs {
     /// Seed of L3's random streams (the bake is identical for any --threads).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Bounces of L3 between yarns (1: the paper's one bounce); each costs about as much as
+    /// the first.
+    #[arg(long, value_name = "N", default_value_t = InterreflectionParams::default().bounces,
+          value_parser = clap::value_parser!(u32).range(1..=64))]
+    pub l3_bounces: u32,
     #[command(flatten)]
     pub repeat: RepeatArgs,
     #[command(flatten)]
@@ -166,22 +171,18 @@ fn outputs(weaves: &[PathBuf], out: &Path) -> anyhow::Result<Vec<PathBuf>> {
 }
 
 /// The bake's parameters from the flags `bake` and `render` share: grid spacing, photons,
-/// L3's rays per cell and seed (`l3`), backend (default: [`bake::default_backend`]) and the
-/// repeat's sharing.
+/// L3's estimator, backend (default: [`bake::default_backend`]) and the repeat's sharing.
 pub fn bake_params(
     uv_spacing_mm: f64,
     photons_per_direction: u64,
-    (rays_per_cell, seed): (u32, u64),
+    interreflection: InterreflectionParams,
     backend: Option<&str>,
     repeat: &RepeatArgs,
 ) -> BakeParams {
     BakeParams {
         uv_spacing_mm,
         photons_per_direction,
-        interreflection: InterreflectionParams {
-            rays_per_cell,
-            seed,
-        },
+        interreflection,
         backend: backend.map_or_else(|| bake::default_backend().to_owned(), str::to_owned),
         share_repeat: !repeat.no_share_repeat,
         repeat_reach_mm: repeat.repeat_reach,
@@ -198,7 +199,11 @@ pub fn run(args: BakeArgs, global: &GlobalArgs) -> anyhow::Result<()> {
     let params = bake_params(
         args.uv_spacing,
         args.photons,
-        (args.l3_rays, args.seed),
+        InterreflectionParams {
+            rays_per_cell: args.l3_rays,
+            seed: args.seed,
+            bounces: args.l3_bounces,
+        },
         args.backend.as_deref(),
         &args.repeat,
     );

@@ -21,7 +21,7 @@ use weavelight::bake::{Stage, StageSeconds};
 
 /// Flags that conflict with the catalogue modes: the catalogue holds weaves, suns and
 /// parameters.
-const PER_RUN_FLAGS: [&str; 13] = [
+const PER_RUN_FLAGS: [&str; 14] = [
     "weaves",
     "date",
     "times",
@@ -32,6 +32,7 @@ const PER_RUN_FLAGS: [&str; 13] = [
     "uv_spacing",
     "photons",
     "l3_rays",
+    "l3_bounces",
     "seed",
     "no_share_repeat",
     "repeat_reach",

@@ -23,7 +23,7 @@ pub struct ChartArgs {
     #[arg(long)]
     pub quick: bool,
     /// Sweeps to run, comma-separated [default: all]: photons, incident-grid, uv-grid,
-    /// tube-sides, backend, l3, reference, bssrdf.
+    /// tube-sides, backend, l3, l3-bounces, pixel-samples, reference, bssrdf.
     #[arg(long, value_delimiter = ',', value_name = "LIST")]
     pub sweeps: Option<Vec<Sweep>>,
     /// Output directory: chart.csv, chart.png, chart.svg, bssrdf.*, the cached reference.

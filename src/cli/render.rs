@@ -17,6 +17,7 @@ use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use weavelight::bake::{self, BakeParams, store};
+use weavelight::light::interreflection::InterreflectionParams;
 use weavelight::light::sun::SunParams;
 use weavelight::pipeline::Provenance;
 use weavelight::pipeline::baked::{self, Lighting};
@@ -129,7 +130,11 @@ fn bake_weave(args: &RenderArgs, hidden: bool) -> anyhow::Result<Light> {
     let params = super::bake::bake_params(
         args.uv_spacing,
         args.photons,
-        (args.l3_rays, args.l3_seed),
+        InterreflectionParams {
+            rays_per_cell: args.l3_rays,
+            seed: args.l3_seed,
+            bounces: args.l3_bounces,
+        },
         args.backend.as_deref(),
         &args.repeat,
     );
@@ -229,6 +234,7 @@ fn render_frames(
         samples_per_pixel: args.samples_per_pixel(),
         seed: args.seed,
         integration: args.antialias,
+        translucency: args.translucency,
     };
     let provenance = Provenance {
         input: args.input.clone(),

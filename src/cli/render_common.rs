@@ -76,6 +76,11 @@ pub struct RenderArgs {
     /// are sampled at their centre), or every pixel.
     #[arg(long, value_enum, default_value = "silhouettes", value_name = "PIXELS")]
     pub antialias: weavelight::render::integrator::PixelIntegration,
+    /// What a camera ray does at the yarn it meets (baked and direct-sun light): go on through
+    /// it and add, times exp(−τL), what lies behind (the yarns are translucent), or stop
+    /// there (opaque tubes, the paper's renderer). The reference renderer always sees through.
+    #[arg(long, value_enum, default_value = "see-through", value_name = "YARNS")]
+    pub translucency: weavelight::render::integrator::Translucency,
     /// Seed of the sub-pixel sample pattern.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -110,6 +115,10 @@ pub struct RenderArgs {
     /// Bake: seed of L3's random streams (WEAVE input).
     #[arg(long, value_name = "N", default_value_t = 1)]
     pub l3_seed: u64,
+    /// Bake: bounces of L3 between yarns, 1 for the paper's one bounce (WEAVE input).
+    #[arg(long, value_name = "N", default_value_t = InterreflectionParams::default().bounces,
+          value_parser = clap::value_parser!(u32).range(1..=64))]
+    pub l3_bounces: u32,
     /// Bake (WEAVE input): sharing tables along the weave's repeat.
     #[command(flatten)]
     pub repeat: super::bake::RepeatArgs,
@@ -128,7 +137,7 @@ pub struct RenderArgs {
 }
 
 /// Flags that make the sun positions or the tables of a bake: a BAKE input has them fixed.
-pub const BAKE_TIME_FLAGS: [&str; 11] = [
+pub const BAKE_TIME_FLAGS: [&str; 12] = [
     "date",
     "lat",
     "lon",
@@ -138,6 +147,7 @@ pub const BAKE_TIME_FLAGS: [&str; 11] = [
     "photons",
     "l3_rays",
     "l3_seed",
+    "l3_bounces",
     "no_share_repeat",
     "repeat_reach",
 ];

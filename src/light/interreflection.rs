@@ -31,7 +31,20 @@ pub struct InterreflectionParams {
     pub rays_per_cell: u32,
     /// Seed of the hemisphere rays' random streams.
     pub seed: u64,
+    /// Bounces between yarns, at least 1 (bakes made before the field existed had 1).
+    #[serde(default = "bounces_before_the_field")]
+    pub bounces: u32,
 }
+
+/// What a bake that does not say how many bounces its L3 has was made with.
+fn bounces_before_the_field() -> u32 {
+    1
+}
+
+/// L3's bounces between yarns by default: with three, the bake's L3 leaves out what the
+/// reference's paths carry after their third air hop, −0.06 % or less of the image mean
+/// (`docs/bench/reference.md`); each bounce costs one gather of the first's cost.
+pub const DEFAULT_BOUNCES: u32 = 3;
 
 impl Default for InterreflectionParams {
     /// 20 stratified rays per cell (5 azimuth × 4 polar strata): the cells are about F's bin
@@ -41,6 +54,7 @@ impl Default for InterreflectionParams {
         Self {
             rays_per_cell: 20,
             seed: 1,
+            bounces: DEFAULT_BOUNCES,
         }
     }
 }
@@ -82,11 +96,102 @@ pub fn one_bounce_of(
     irradiance: [f64; 3],
     params: &InterreflectionParams,
 ) -> Vec<RadianceGrid> {
+    let sunlit = |h: usize, u: f64, v: f64| -> [f64; 3] {
+        let y = &yarns[h];
+        let g = &geometry.yarns()[h];
+        let length = g.length();
+        let n = g.surface().frame(u, v).z;
+        let s = f64::from(y.shadow.at(u, v, length));
+        let d = y.phong.diffuse(n, to_sun);
+        let l2 = y.l2.at(u, v / length);
+        std::array::from_fn(|c| irradiance[c] * s * d[c] + f64::from(l2[c]))
+    };
+    gather(geometry, backend, yarns, targets, params, 1, &sunlit)
+}
+
+/// L3 with `params.bounces` bounces between yarns, for the yarns `targets` (indices into the
+/// geometry), in that order: the first bounce is [`one_bounce_of`]; bounce `k + 1` gathers,
+/// the same way, the light bounce `k` left on every yarn (its grid read as Lambertian
+/// radiance), and L3 is their sum. Bounce `k + 1` needs bounce `k` on every yarn that any
+/// target sees, so the intermediate bounces are computed for every table: `table_of[y]` is
+/// yarn `y`'s position among `tables` (yarns sharing a repeat's tables share the bounce too),
+/// and `targets` must be some of `tables`.
+///
+/// Each bounce passes on a fabric's albedo-weighted share of the last (for the paper's scene a
+/// fifth to a third), so the sum converges geometrically; the reference at full transport
+/// needs four air hops to come within 0.1 % (`docs/bench/reference.md`).
+#[allow(clippy::too_many_arguments)]
+pub fn bounces_of(
+    geometry: &FabricGeometry,
+    backend: &dyn RayBackend,
+    yarns: &[LitYarn<'_>],
+    tables: &[usize],
+    table_of: &[usize],
+    targets: &[usize],
+    to_sun: DVec3,
+    irradiance: [f64; 3],
+    params: &InterreflectionParams,
+) -> Vec<RadianceGrid> {
+    let bounces = params.bounces.max(1);
+    if bounces == 1 {
+        return one_bounce_of(
+            geometry, backend, yarns, targets, to_sun, irradiance, params,
+        );
+    }
+    let mut last = one_bounce_of(geometry, backend, yarns, tables, to_sun, irradiance, params);
+    let of_table = |y: usize| {
+        tables
+            .iter()
+            .position(|&t| t == y)
+            .expect("every target is one of the tables")
+    };
+    // Lambertian grids (L3's): their values are all they hold.
+    let mut total: Vec<Vec<[f32; 3]>> = targets
+        .iter()
+        .map(|&y| last[of_table(y)].values().to_vec())
+        .collect();
+    for bounce in 2..=bounces {
+        let final_bounce = bounce == bounces;
+        let asked = if final_bounce { targets } else { tables };
+        let previous = &last;
+        let from_last = |h: usize, u: f64, v: f64| -> [f64; 3] {
+            let length = geometry.yarns()[h].length();
+            previous[table_of[h]].at(u, v / length).map(f64::from)
+        };
+        let next = gather(geometry, backend, yarns, asked, params, bounce, &from_last);
+        for (i, (sum, &y)) in total.iter_mut().zip(targets).enumerate() {
+            let grid = &next[if final_bounce { i } else { of_table(y) }];
+            for (s, v) in sum.iter_mut().zip(grid.values()) {
+                (0..3).for_each(|c| s[c] += v[c]);
+            }
+        }
+        last = next;
+    }
+    total
+        .into_iter()
+        .zip(&last)
+        .map(|(rgb, shape)| RadianceGrid::new(shape.nu(), shape.nv(), rgb).expect("same shape"))
+        .collect()
+}
+
+/// One bounce: every cell of each of `targets` gathers the radiance `outgoing(yarn, u, v)`
+/// (mm along the yarn for `v`) of the other yarns its hemisphere rays hit, and responds by its
+/// surface's `K_d/π` and its subsurface kernel. Bounce `bounce` draws its rays from streams of
+/// its own (the first bounce's are those of a one-bounce bake).
+fn gather(
+    geometry: &FabricGeometry,
+    backend: &dyn RayBackend,
+    yarns: &[LitYarn<'_>],
+    targets: &[usize],
+    params: &InterreflectionParams,
+    bounce: u32,
+    outgoing: &(dyn Fn(usize, f64, f64) -> [f64; 3] + Sync),
+) -> Vec<RadianceGrid> {
     let sides = match select::info(backend.name()).map(|i| i.shape) {
         Ok(TubeShape::Polygon(n)) => Some(n),
         _ => None,
     };
-    let outgoing = |hit: &crate::rays::Hit| -> [f64; 3] {
+    let at_hit = |hit: &crate::rays::Hit| -> [f64; 3] {
         let h = hit.yarn as usize;
         let tube = &geometry.tubes()[h];
         let hint = match sides {
@@ -94,16 +199,13 @@ pub fn one_bounce_of(
             None => hit.primitive as usize,
         };
         let uv = geometry.uv_of(h, hit.point, Some(hint));
-        let y = &yarns[h];
-        let g = &geometry.yarns()[h];
-        let length = g.length();
-        let n = g.surface().frame(uv.u, uv.v).z;
-        let s = f64::from(y.shadow.at(uv.u, uv.v, length));
-        let d = y.phong.diffuse(n, to_sun);
-        let l2 = y.l2.at(uv.u, uv.v / length);
-        std::array::from_fn(|c| irradiance[c] * s * d[c] + f64::from(l2[c]))
+        outgoing(h, uv.u, uv.v)
     };
-    let (strata_phi, strata_r) = strata(params.rays_per_cell);
+    // Bounce 1 keeps the streams a one-bounce bake always had; later ones are offset in the
+    // stream's high bits, which yarn and cell indices never reach.
+    let stream_base = u64::from(bounce - 1) << 56;
+    let rays_per_cell = rays_for_bounce(params.rays_per_cell, bounce);
+    let (strata_phi, strata_r) = strata(rays_per_cell);
     targets
         .iter()
         .map(|&yi| {
@@ -119,9 +221,10 @@ pub fn one_bounce_of(
                     let (u, v) = ((iu as f64 + 0.5) / nu as f64, (iv as f64 + 0.5) * dv);
                     let frame = g.surface().frame(u, v);
                     let origin = g.surface().point(u, v) + 1e-4 * frame.z;
-                    let mut rng = stream_rng(params.seed, ((yi as u64) << 32) | cell as u64);
+                    let stream = stream_base | ((yi as u64) << 32) | cell as u64;
+                    let mut rng = stream_rng(params.seed, stream);
                     let mut sum = [0.0f64; 3];
-                    for k in 0..params.rays_per_cell {
+                    for k in 0..rays_per_cell {
                         let (a, b) = (k % strata_phi, k / strata_phi);
                         let r1 = (f64::from(a) + rng.random::<f64>()) / f64::from(strata_phi);
                         let r2 = (f64::from(b) + rng.random::<f64>()) / f64::from(strata_r);
@@ -133,14 +236,14 @@ pub fn one_bounce_of(
                         };
                         match backend.closest_hit(&ray) {
                             Some(hit) if hit.yarn as usize != yi && hit.is_entry(&ray) => {
-                                let l = outgoing(&hit);
+                                let l = at_hit(&hit);
                                 (0..3).for_each(|c| sum[c] += l[c]);
                             }
                             _ => {}
                         }
                     }
                     // Cosine-weighted sampling: E = π/N Σ L.
-                    sum.map(|s| PI * s / f64::from(params.rays_per_cell.max(1)))
+                    sum.map(|s| PI * s / f64::from(rays_per_cell.max(1)))
                 })
                 .collect();
             let mut entering = vec![CellPower::new(); nu * nv];
@@ -162,6 +265,19 @@ pub fn one_bounce_of(
             RadianceGrid::new(nu, nv, rgb).expect("one value per cell")
         })
         .collect()
+}
+
+/// Hemisphere rays per cell of bounce `bounce` when the first has `rays`: a quarter of them
+/// (at least 4) after the first. A later bounce carries a fifth to a third of the light of the
+/// one before, over the same smooth fields, so its noise adds little to the image's; on the
+/// paper's scene three bounces at a quarter of the rays change the image by the same as at
+/// all of them, for a third of the cost (`docs/bench/bake.md`).
+fn rays_for_bounce(rays: u32, bounce: u32) -> u32 {
+    if bounce <= 1 {
+        rays
+    } else {
+        (rays / 4).max(4).min(rays)
+    }
 }
 
 /// Strata of `n` rays: `(azimuth, sin²θ)` counts whose product is `n`, as square as `n`'s

@@ -186,6 +186,7 @@ pub fn render(
         &scene.geometry,
         scene.backend.as_ref(),
         frame.radiance(),
+        scene.fabric.largest_tau_per_mm(),
         settings,
         on_row,
     )?;
@@ -200,6 +201,7 @@ pub fn render(
         backend: scene.backend.name(),
         samples_per_pixel: settings.samples_per_pixel,
         seed: settings.seed,
+        translucency: settings.translucency,
         geometry: scene.options.clone(),
         bake: lighting.bake().map(BakeStamp::of),
         place_text: PlaceText::Json,

@@ -16,6 +16,7 @@ use crate::light::sun::SunError;
 use crate::render::camera::{Camera, CameraError, Viewpoint};
 use crate::render::direct::DirectError;
 use crate::render::image::{ImageError, LinearImage, StandardAttributes};
+use crate::render::integrator::Translucency;
 use crate::render::reference::ReferenceError;
 use crate::scene::Scene;
 use std::path::PathBuf;
@@ -111,6 +112,8 @@ pub struct ImageMetadata {
     pub samples_per_pixel: usize,
     /// Seed of the sample pattern.
     pub seed: u64,
+    /// Whether camera rays saw through the yarns (the reference's always do).
+    pub translucency: Translucency,
     /// The options the geometry was built with.
     pub geometry: GeometryOptions,
     /// The bake the light came from, if any.
@@ -164,6 +167,14 @@ impl ImageMetadata {
                 self.samples_per_pixel.to_string(),
             ),
             ("weavelight/seed", self.seed.to_string()),
+            (
+                "weavelight/translucency",
+                serde_json::to_value(self.translucency)
+                    .expect("an enum serialises")
+                    .as_str()
+                    .expect("a unit variant is a string")
+                    .to_owned(),
+            ),
             (
                 "weavelight/geometry",
                 serde_json::to_string(&self.geometry).expect("options serialise"),

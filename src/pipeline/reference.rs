@@ -4,6 +4,7 @@
 
 use super::{ImageMetadata, PipelineError, PlaceText, Provenance, Shot};
 use crate::bake::SunPosition;
+use crate::render::integrator::Translucency;
 use crate::render::reference::{self, ReferenceImage, ReferenceScene, ReferenceSettings};
 use crate::scene::Scene;
 
@@ -52,6 +53,7 @@ pub fn render(
         backend: scene.backend.name(),
         samples_per_pixel: settings.samples_per_pixel,
         seed: settings.seed,
+        translucency: Translucency::SeeThrough,
         geometry: scene.options.clone(),
         bake: None,
         place_text: PlaceText::Display,

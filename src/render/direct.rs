@@ -137,11 +137,7 @@ impl<'a> DirectSunLight<'a> {
             .into_iter()
             .map(Phong::from_material)
             .collect();
-        let shadow_tau = fabric
-            .materials
-            .iter()
-            .map(|m| m.tau_per_mm)
-            .fold(0.0, f64::max);
+        let shadow_tau = fabric.largest_tau_per_mm();
         Ok(Self {
             backend,
             surfaces,

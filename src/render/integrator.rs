@@ -6,7 +6,8 @@
 //! - `R`, `G`, `B`: `L1 + L2 + L3`, linear sRGB, W/(m² sr), averaged over the pixel's samples
 //!   (plus [`BACKGROUND`] for the samples that missed);
 //! - `L1.*`, `L2.*`, `L3.*`: the three components, averaged the same way (with a black
-//!   background they sum to RGB);
+//!   background they sum to RGB); `L3` holds all light from other yarns: their
+//!   inter-reflection and, seen through the yarn in front, their own radiance;
 //! - `yarn_id.Y`: index of the yarn seen, `−1` where no yarn is;
 //! - `depth.Z`: distance from the eye along the ray to the hit, mm; `+∞` where no yarn is
 //!   (the OpenEXR convention for empty depth);
@@ -19,6 +20,15 @@
 //! **Pixels are integrated** ([`PixelIntegration`]): every pixel's centre is traced first; the
 //! pixels on a silhouette (by default) or every pixel then get `samples_per_pixel` stratified
 //! samples ([`pixel_samples`]) and are their mean, a box filter over the pixel's area.
+//!
+//! **Yarns are translucent** ([`Translucency::SeeThrough`], the default): a yarn of extinction τ
+//! lets `exp(−τ L)` of what lies behind it through unscattered, `L` the camera ray's chord
+//! through it — a quarter of the light at the paper's τ d = 2, seen where one yarn passes over
+//! another and at every silhouette, where chords are short. F holds only light that scattered,
+//! so the camera ray goes on: past the first surface through the yarn, to the next surface it
+//! reaches from the air, whose radiance (its L1 + L2 + L3 from the same tables) is added times
+//! the transmittance, and so on while more than [`MIN_SEE_THROUGH`] gets through. This is
+//! what the reference's paths do when they cross a yarn unscattered (`docs/METHOD.md`).
 //!
 //! Background: rays that miss every yarn see [`BACKGROUND`], black — the fabric sample is
 //! shown alone, as if in front of a black velvet, so that no light is added that the method
@@ -34,7 +44,7 @@ use crate::geometry::tube::segment_of_triangle;
 use crate::geometry::uv::SurfaceFrame;
 use crate::light::{RadianceComponents, SurfacePoint, SurfaceRadiance};
 use crate::rays::select::{self, TubeShape};
-use crate::rays::{Hit, RayBackend};
+use crate::rays::{Hit, Ray, RayBackend};
 use glam::Vec3;
 use rayon::prelude::*;
 
@@ -62,6 +72,22 @@ pub enum PixelIntegration {
     Everywhere,
 }
 
+/// What a camera ray does at the yarn it meets.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Translucency {
+    /// The yarns are the medium they were baked as: past the surface it meets, a camera ray
+    /// goes on through the yarn, and the radiance of the next surface it reaches from the air
+    /// is added times `exp(−τ L)`, `L` the length of yarn crossed (then that surface's own
+    /// behind, until less than [`MIN_SEE_THROUGH`] of the light gets through). This is the
+    /// light that crosses a yarn unscattered towards the eye; F leaves it out (it is no
+    /// scattering), so nothing else in the model holds it.
+    #[default]
+    SeeThrough,
+    /// The ray ends at the first surface, as in the paper's renderer: opaque tubes.
+    Opaque,
+}
+
 /// How to sample the image.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct RenderSettings {
@@ -71,6 +97,8 @@ pub struct RenderSettings {
     pub seed: u64,
     /// Which pixels get `samples_per_pixel` samples (the others their centre).
     pub integration: PixelIntegration,
+    /// Whether camera rays see through the yarns.
+    pub translucency: Translucency,
 }
 
 impl Default for RenderSettings {
@@ -79,6 +107,7 @@ impl Default for RenderSettings {
             samples_per_pixel: DEFAULT_SAMPLES_PER_PIXEL,
             seed: 1,
             integration: PixelIntegration::default(),
+            translucency: Translucency::default(),
         }
     }
 }
@@ -99,8 +128,76 @@ impl RenderSettings {
             samples_per_pixel,
             seed,
             integration: PixelIntegration::Everywhere,
+            ..Self::default()
         }
     }
+}
+
+/// Transmittance below which a camera ray is not followed further through the yarns: what lies
+/// behind would add less than this fraction of its radiance.
+pub const MIN_SEE_THROUGH: f64 = 1e-3;
+
+/// Most surfaces behind the first that a camera ray adds (a fabric is a few yarns thick; with
+/// τ d ≥ 1 the transmittance falls below [`MIN_SEE_THROUGH`] well before).
+const MAX_SURFACES_BEHIND: usize = 8;
+
+/// Most entries and exits a camera ray is followed through between two surfaces seen from the
+/// air (overlapping tubes nest; a ray that needs more is taken as lost in the fabric).
+const MAX_CROSSINGS: usize = 32;
+
+/// Rays go on from a surface point this far along their direction, mm (as the reference's).
+const CONTINUE_OFFSET_MM: f32 = 1e-3;
+
+/// Where a camera ray that met `hit` (an entry into a yarn, or an exit for a ray that came in
+/// by a tube's open end) next meets a yarn from the air, and the length of yarn it crosses on
+/// the way, mm. `None` when it leaves the fabric first (or a surface was missed).
+///
+/// Tubes may overlap, so the ray keeps the yarns it is inside; its length inside yarns counts
+/// where it is inside at least one of them, as `RayBackend::attenuation_length` counts it.
+fn surface_behind(
+    backend: &dyn RayBackend,
+    yarns: usize,
+    hit: &Hit,
+    dir: Vec3,
+    first_is_entry: bool,
+) -> (Option<Hit>, f32) {
+    let mut inside = [0u32; MAX_CROSSINGS];
+    let mut depth = 0usize;
+    if first_is_entry {
+        inside[0] = hit.yarn;
+        depth = 1;
+    }
+    let mut origin = hit.point;
+    let mut length = 0.0f32;
+    for _ in 0..MAX_CROSSINGS {
+        let Ok(ray) = Ray::new(origin, dir, CONTINUE_OFFSET_MM, f32::INFINITY) else {
+            break;
+        };
+        let Some(next) = backend
+            .closest_hit(&ray)
+            .filter(|h| (h.yarn as usize) < yarns)
+        else {
+            break;
+        };
+        if depth > 0 {
+            length += next.t;
+        }
+        if next.is_entry(&ray) {
+            if depth == 0 {
+                return (Some(next), length);
+            }
+            if depth == MAX_CROSSINGS {
+                break;
+            }
+            inside[depth] = next.yarn;
+            depth += 1;
+        } else if let Some(k) = inside[..depth].iter().position(|&y| y == next.yarn) {
+            inside.copy_within(k + 1..depth, k);
+            depth -= 1;
+        }
+        origin = next.point;
+    }
+    (None, length)
 }
 
 /// What one camera sample found.
@@ -140,12 +237,15 @@ pub fn surface_point(geometry: &FabricGeometry, shape: TubeShape, hit: &Hit) -> 
 }
 
 /// Renders `geometry` seen by `camera`, hits from `backend` (built on `geometry.tubes()`),
-/// light from `light`. `on_row` is called once per finished row (for progress bars).
+/// light from `light`; `tau_per_mm` is the yarns' extinction, for [`Translucency::SeeThrough`]
+/// (the τ the light's shadow masks were made with). `on_row` is called once per finished row
+/// (for progress bars).
 pub fn render(
     camera: &Camera,
     geometry: &FabricGeometry,
     backend: &dyn RayBackend,
     light: &dyn SurfaceRadiance,
+    tau_per_mm: f64,
     settings: &RenderSettings,
     on_row: &(dyn Fn() + Sync),
 ) -> Result<LinearImage, ImageError> {
@@ -164,8 +264,25 @@ pub fn render(
         }
         let point = surface_point(geometry, shape, &hit);
         let to_viewer = -ray.dir().as_dvec3();
+        let mut radiance = light.radiance(&point, to_viewer);
+        if settings.translucency == Translucency::SeeThrough {
+            // What lies behind, seen through the yarns in front: light from other yarns, so
+            // it is L3's (as in the reference, whose paths reach it by an air hop).
+            let (mut last, mut entry, mut transmittance) = (hit, hit.is_entry(&ray), 1.0f64);
+            for _ in 0..MAX_SURFACES_BEHIND {
+                let (behind, length) =
+                    surface_behind(backend, geometry.yarns().len(), &last, ray.dir(), entry);
+                transmittance *= (-tau_per_mm * f64::from(length)).exp();
+                let Some(next) = behind.filter(|_| transmittance >= MIN_SEE_THROUGH) else {
+                    break;
+                };
+                let seen = light.radiance(&surface_point(geometry, shape, &next), to_viewer);
+                radiance.l3 += seen.total() * transmittance as f32;
+                (last, entry) = (next, true);
+            }
+        }
         Sample {
-            radiance: light.radiance(&point, to_viewer),
+            radiance,
             surface: Some((hit.yarn, hit.t, point.frame.z.as_vec3())),
         }
     };

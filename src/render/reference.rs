@@ -19,9 +19,8 @@
 //! (`docs/bench/reference.md`).
 //!
 //! Where the reference and the bake differ (errors the chart measures, not choices to copy):
-//! - the sun's beam crossing a yarn unscattered goes on as the beam; the bake's F counts it as
-//!   light leaving the yarn and L2 spreads it as diffuse exitance;
-//! - light leaves the medium in the walk's directions; the bake stores L2 as Lambertian;
+//! - light leaves the medium in the walk's directions; the bake stores L2's exit dependence to
+//!   first order (`light::subsurface::DEFAULT_EXIT_BASIS`) and L3 as Lambertian;
 //! - at a secondary yarn the whole Phong lobe reflects and the walk may return to the yarn it
 //!   left; the bake's L3 passes on only the diffuse lobe and skips a yarn's view of itself;
 //! - yarns are the backend's solid with their real curvature; F assumes a straight cylinder.

@@ -101,6 +101,16 @@ impl Fabric {
             .join(", "))
     }
 
+    /// The largest extinction τ (1/mm) of the materials, 0 without materials: the one τ of a
+    /// fabric whose materials share it, and otherwise the choice that errs towards darker
+    /// shadows and more opaque yarns where one τ must stand for all.
+    pub fn largest_tau_per_mm(&self) -> f64 {
+        self.materials
+            .iter()
+            .map(|m| m.tau_per_mm)
+            .fold(0.0, f64::max)
+    }
+
     /// Axis-aligned bounds of the yarns: control points ± radius, mm. `None` without yarns.
     pub fn bounds_mm(&self) -> Option<[DVec3; 2]> {
         self.yarns
