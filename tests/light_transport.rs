@@ -167,8 +167,9 @@ fn a_white_non_absorbing_yarn_never_returns_more_light_than_reaches_it() {
 }
 
 /// The exit-direction representation only redistributes L2 over exit directions: integrated
-/// over the exit hemisphere (`cos θ dω`) it gives the Lambertian value stored before, for the
-/// default Zernike basis and for F's own exit bins alike.
+/// over the exit hemisphere (`cos θ dω`) it gives the Lambertian value stored before, for
+/// Zernike order 1, the default order and F's own exit bins alike; and the Lambertian-only
+/// gather L3 uses gives the same values.
 #[test]
 fn l2_over_the_exit_hemisphere_equals_the_lambertian_value() {
     let m = material(4.0, [0.95, 0.4, 0.3], [0.0; 3]);
@@ -193,9 +194,25 @@ fn l2_over_the_exit_hemisphere_equals_the_lambertian_value() {
             DVec3::new(s.sqrt() * phi.cos(), s.sqrt() * phi.sin(), (1.0 - s).sqrt())
         })
         .collect();
-    for basis in [DEFAULT_EXIT_BASIS, ExitBasis::Bins { theta: 4, phi: 8 }] {
+    let order_1 = ExitBasis::Zernike { order: 1 };
+    assert!(matches!(DEFAULT_EXIT_BASIS, ExitBasis::Zernike { .. }));
+    for basis in [
+        order_1,
+        DEFAULT_EXIT_BASIS,
+        ExitBasis::Bins { theta: 4, phi: 8 },
+    ] {
         let after = kernel(basis).gather(&power);
         assert_eq!(after.basis(), basis);
+        // What L3's gathers keep, the Lambertian value alone, is the full gather's.
+        let exitance = kernel(basis).gather_exitance(&power);
+        for (e, v) in exitance.values().iter().zip(after.values()) {
+            for c in 0..3 {
+                assert!(
+                    (e[c] - v[c]).abs() <= 1e-5 * v[c].abs() + 1e-12,
+                    "{basis:?}"
+                );
+            }
+        }
         let nk = basis.len();
         let mut weights = vec![0.0; nk];
         // Σ over cells and channels of |∫ L cos θ dω / π − L_lambertian|, of the expansion
@@ -239,16 +256,21 @@ fn l2_over_the_exit_hemisphere_equals_the_lambertian_value() {
         }
         let (expansion, rendered) = (expansion / total, rendered / total);
         eprintln!("{basis:?}: expansion {expansion:.2e}, rendered {rendered:.2e} of Σ L");
-        // The expansion integrates to the Lambertian value up to the quadrature's error (a
-        // smooth Zernike sum converges fast; F's bins have edges inside the strata).
-        let quadrature = if basis == DEFAULT_EXIT_BASIS {
-            1e-9
-        } else {
-            3e-2
+        // The expansion integrates to the Lambertian value up to the quadrature's error: none
+        // for order 1 (linear on the disk, which the strata's midpoints integrate exactly),
+        // the midpoint rule's for a quartic at order 4, more for F's bins, whose edges lie
+        // inside the strata.
+        let quadrature = match basis {
+            b if b == order_1 => 1e-9,
+            ExitBasis::Zernike { .. } => 2e-4,
+            _ => 3e-2,
         };
         assert!(expansion < quadrature, "{basis:?}: {expansion}");
-        // Order 1 is kept non-negative, so what the renderer evaluates is the expansion.
-        assert!(rendered < quadrature + 1e-6, "{basis:?}: {rendered}");
+        // Order 1 is kept non-negative, so what the renderer evaluates is the expansion;
+        // higher orders may dip below zero near grazing exit where the radiance is small, and
+        // the renderer's clamp adds that back (measured: 4 × 10⁻⁷ of Σ L at order 4).
+        let clamp = if basis == order_1 { 1e-6 } else { 1e-4 };
+        assert!(rendered < quadrature + clamp, "{basis:?}: {rendered}");
     }
 }
 

@@ -254,7 +254,7 @@ fn gather(
                     e.map(|x| x * du * dv),
                 );
             }
-            let subsurface = y.kernel.gather(&entering);
+            let subsurface = y.kernel.gather_exitance(&entering);
             let rgb = arriving
                 .iter()
                 .zip(subsurface.values())

@@ -35,12 +35,14 @@ use std::f64::consts::{FRAC_PI_2, PI, TAU};
 /// the incident cell indexing F's `(θ_l, φ_l)` or [`SubsurfaceKernel::diffuse_cell`].
 pub type CellPower = Vec<(u16, [f32; 3])>;
 
-/// The exit-direction representation L2 is baked with: Zernike functions up to order 1 on
-/// the projected disk (3 coefficients per cell: the Lambertian value and a tilt along and
-/// around the yarn). Measured in `docs/bench/bake.md` ("Accuracy of what is stored") against
-/// F's full 4 × 8 exit bins: it halves the error of the L2 images of the Lambertian storage;
-/// higher orders overshoot at grazing exit and do worse in the images until order 4.
-pub const DEFAULT_EXIT_BASIS: ExitBasis = ExitBasis::Zernike { order: 1 };
+/// The exit-direction representation L2 is baked with: Zernike functions up to order 4 on
+/// the projected disk (15 coefficients per cell, their ratios to the Lambertian value shared by
+/// the channels in the file). Measured in `docs/bench/bake.md` ("Accuracy of what is stored")
+/// against F's full 4 × 8 exit bins it is the closest of the orders (0.07 against 0.10–0.13 at
+/// order 1), and against the full-transport reference on 1024 × 1024 crops of the paper's
+/// scene it takes the per-pixel error from 0.131–0.139 (order 1) to 0.097–0.133
+/// (`docs/bench/bias.md`), for 1.1 MB more in a two-sun bake and about 0.6 s more per sun.
+pub const DEFAULT_EXIT_BASIS: ExitBasis = ExitBasis::Zernike { order: 4 };
 
 /// The L2 grid's shape on one yarn and the kernel between its cells.
 #[derive(Clone, Debug)]
@@ -57,6 +59,8 @@ pub struct SubsurfaceKernel {
     /// `K[cell][ku][jv + reach][k]`, 1/(mm² sr): coefficient `k` of the radiance leaving a
     /// cell per unit power entering a cell `ku` around and `jv` rows behind it.
     k: Vec<[f32; 3]>,
+    /// The same kernel's Lambertian-equivalent radiance, one value per entry of `k`'s lobes.
+    exitance: Vec<[f32; 3]>,
 }
 
 impl SubsurfaceKernel {
@@ -130,6 +134,22 @@ impl SubsurfaceKernel {
                 }
             }
         }
+        // The Lambertian-equivalent value M/π of each entry's lobe, Σ_k c_k ∫Z_k / π: all
+        // that L3's gathers keep (L3 is stored Lambertian).
+        let integrals = basis.hemispherical_integrals();
+        let exitance = k
+            .chunks_exact(nk)
+            .map(|c| {
+                std::array::from_fn(|ch| {
+                    let m: f64 = c
+                        .iter()
+                        .zip(&integrals)
+                        .map(|(c, i)| f64::from(c[ch]) * i)
+                        .sum();
+                    (m / PI) as f32
+                })
+            })
+            .collect();
         Ok(Self {
             theta_l,
             phi_l,
@@ -138,6 +158,7 @@ impl SubsurfaceKernel {
             reach,
             basis,
             k,
+            exitance,
         })
     }
 
@@ -175,10 +196,25 @@ impl SubsurfaceKernel {
     /// Outgoing radiance of every cell, on the kernel's exit basis, from the power entering
     /// each cell (`incident[iv · nu + iu]`). Rows run in parallel; each sums in a fixed order.
     pub fn gather(&self, incident: &[CellPower]) -> RadianceGrid {
+        let coefficients = self.convolve(incident, &self.k, self.basis.len());
+        RadianceGrid::with_basis(self.nu, self.nv, self.basis, coefficients)
+            .expect("one coefficient set per cell")
+    }
+
+    /// [`gather`](Self::gather)'s Lambertian-equivalent radiance alone, as a Lambertian grid:
+    /// the same values as its `values()`, for a basis-size fraction of the work (what L3,
+    /// stored Lambertian, needs).
+    pub fn gather_exitance(&self, incident: &[CellPower]) -> RadianceGrid {
+        let values = self.convolve(incident, &self.exitance, 1);
+        RadianceGrid::new(self.nu, self.nv, values).expect("one value per cell")
+    }
+
+    /// `nk` values per cell of `kernel` (laid out as `k`) summed over the power entering the
+    /// cells within reach.
+    fn convolve(&self, incident: &[CellPower], kernel: &[[f32; 3]], nk: usize) -> Vec<[f32; 3]> {
         assert_eq!(incident.len(), self.nu * self.nv, "one power list per cell");
         let span = 2 * self.reach + 1;
-        let nk = self.basis.len();
-        let coefficients: Vec<[f32; 3]> = (0..self.nu * self.nv)
+        (0..self.nu * self.nv)
             .into_par_iter()
             .flat_map_iter(|p| {
                 let (iu_p, iv_p) = (p % self.nu, p / self.nu);
@@ -193,7 +229,7 @@ impl SubsurfaceKernel {
                         let ku = (iu_p + self.nu - iu_q) % self.nu;
                         for (cell, power) in &incident[iv_q * self.nu + iu_q] {
                             let at = ((*cell as usize * self.nu + ku) * span + jv) * nk;
-                            for (m, k) in m.iter_mut().zip(&self.k[at..at + nk]) {
+                            for (m, k) in m.iter_mut().zip(&kernel[at..at + nk]) {
                                 for c in 0..3 {
                                     m[c] += power[c] * k[c];
                                 }
@@ -203,9 +239,7 @@ impl SubsurfaceKernel {
                 }
                 m.into_iter()
             })
-            .collect();
-        RadianceGrid::with_basis(self.nu, self.nv, self.basis, coefficients)
-            .expect("one coefficient set per cell")
+            .collect()
     }
 
     /// The sun's power entering each L2 cell of `yarn`: `E · S · cos θ_l · ΔA` of every fine
