@@ -379,6 +379,17 @@ fn l1_is_phong_times_the_mask_and_zero_facing_away() {
     }
 }
 
+fn lit_yarns<'a>(g: &FabricGeometry, lit: &'a Lit, phong: &[Phong]) -> Vec<LitYarn<'a>> {
+    (0..g.yarns().len())
+        .map(|i| LitYarn {
+            phong: phong[g.yarns()[i].material()],
+            shadow: &lit.masks[i],
+            kernel: &lit.kernels[i],
+            l2: &lit.l2[i],
+        })
+        .collect()
+}
+
 fn l3_of(
     g: &FabricGeometry,
     backend: &dyn RayBackend,
@@ -386,20 +397,12 @@ fn l3_of(
     phong: &[Phong],
     sun: DVec3,
 ) -> Vec<RadianceGrid> {
-    let yarns: Vec<LitYarn<'_>> = (0..g.yarns().len())
-        .map(|i| LitYarn {
-            phong: phong[g.yarns()[i].material()],
-            shadow: &lit.masks[i],
-            kernel: &lit.kernels[i],
-            l2: &lit.l2[i],
-        })
-        .collect();
     let params = InterreflectionParams {
         rays_per_cell: 16,
         seed: 7,
         bounces: 1,
     };
-    interreflection::one_bounce(g, backend, &yarns, sun, E, &params)
+    interreflection::one_bounce(g, backend, &lit_yarns(g, lit, phong), sun, E, &params)
 }
 
 #[test]
@@ -458,30 +461,23 @@ fn red_next_to_green_bleeds_green_into_red_whatever_the_thread_count() {
     assert!(bled[0] < own[0], "own {own:?}, bled {bled:?}");
 }
 
-/// L3 of `bounces` bounces on every yarn of `g` (each its own table).
+/// L3 of `bounces` bounces on the yarns `targets` of `g` (every yarn its own table).
 fn l3_bounces(
     g: &FabricGeometry,
     backend: &dyn RayBackend,
     lit: &Lit,
     phong: &[Phong],
     sun: DVec3,
-    bounces: u32,
+    (bounces, targets): (u32, &[usize]),
 ) -> Vec<RadianceGrid> {
-    let yarns: Vec<LitYarn<'_>> = (0..g.yarns().len())
-        .map(|i| LitYarn {
-            phong: phong[g.yarns()[i].material()],
-            shadow: &lit.masks[i],
-            kernel: &lit.kernels[i],
-            l2: &lit.l2[i],
-        })
-        .collect();
     let params = InterreflectionParams {
         rays_per_cell: 16,
         seed: 7,
         bounces,
     };
     let all: Vec<usize> = (0..g.yarns().len()).collect();
-    interreflection::bounces_of(g, backend, &yarns, &all, &all, &all, sun, E, &params)
+    let yarns = lit_yarns(g, lit, phong);
+    interreflection::bounces_of(g, backend, &yarns, &all, &all, targets, sun, E, &params)
 }
 
 /// Multi-bounce L3 on two white, non-absorbing yarns side by side, 0.1 mm apart. A white yarn
@@ -523,15 +519,10 @@ fn multi_bounce_l3_conserves_energy_and_converges_between_white_yarns() {
     let mut previous = lit.l2.clone();
     let mut last_total = 0.0;
     let mut ratios = Vec::new();
+    let both: &[usize] = &[0, 1];
     for bounces in 1..=6 {
-        let total = power(&l3_bounces(
-            &g,
-            backend.as_ref(),
-            &lit,
-            &phong,
-            sun,
-            bounces,
-        ));
+        let grids = l3_bounces(&g, backend.as_ref(), &lit, &phong, sun, (bounces, both));
+        let total = power(&grids);
         let this_bounce = total - last_total;
         let ratio = this_bounce / power(&previous);
         ratios.push(ratio);
@@ -542,9 +533,8 @@ fn multi_bounce_l3_conserves_energy_and_converges_between_white_yarns() {
         );
         last_total = total;
         // The light bounce `bounces` left, for the next ratio.
-        let grids = l3_bounces(&g, backend.as_ref(), &lit, &phong, sun, bounces);
         let before = if bounces > 1 {
-            l3_bounces(&g, backend.as_ref(), &lit, &phong, sun, bounces - 1)
+            l3_bounces(&g, backend.as_ref(), &lit, &phong, sun, (bounces - 1, both))
         } else {
             vec![RadianceGrid::zeros(1, 1), RadianceGrid::zeros(1, 1)]
         };
@@ -581,33 +571,10 @@ fn multi_bounce_l3_conserves_energy_and_converges_between_white_yarns() {
             .num_threads(threads)
             .build()
             .unwrap()
-            .install(|| l3_bounces(&g, backend.as_ref(), &lit, &phong, sun, 3))
+            .install(|| l3_bounces(&g, backend.as_ref(), &lit, &phong, sun, (3, both)))
     };
     let whole = run(1);
     assert_eq!(whole, run(2), "multi-bounce L3 depends on the thread count");
-    let yarns: Vec<LitYarn<'_>> = (0..2)
-        .map(|i| LitYarn {
-            phong: phong[0],
-            shadow: &lit.masks[i],
-            kernel: &lit.kernels[i],
-            l2: &lit.l2[i],
-        })
-        .collect();
-    let params = InterreflectionParams {
-        rays_per_cell: 16,
-        seed: 7,
-        bounces: 3,
-    };
-    let range = interreflection::bounces_of(
-        &g,
-        backend.as_ref(),
-        &yarns,
-        &[0, 1],
-        &[0, 1],
-        &[1],
-        sun,
-        E,
-        &params,
-    );
+    let range = l3_bounces(&g, backend.as_ref(), &lit, &phong, sun, (3, &[1]));
     assert_eq!(range[0], whole[1]);
 }

@@ -131,20 +131,7 @@ impl RadianceGrid {
                 }
             }
         }
-        let integrals = basis.hemispherical_integrals();
-        let rgb = coefficients
-            .chunks_exact(per_cell)
-            .map(|c| {
-                std::array::from_fn(|ch| {
-                    let m: f64 = c
-                        .iter()
-                        .zip(&integrals)
-                        .map(|(c, i)| f64::from(c[ch]) * i)
-                        .sum();
-                    (m / PI) as f32
-                })
-            })
-            .collect();
+        let rgb = lambertian_values(basis, &coefficients);
         Ok(Self {
             nu,
             nv,
@@ -217,6 +204,26 @@ impl RadianceGrid {
         });
         l.map(|x| x.max(0.0))
     }
+}
+
+/// The Lambertian-equivalent radiance `M / π = Σ_k c_k ∫Z_k cos θ dω / π` of each group of
+/// `basis.len()` coefficients: the hemispherical mean that light leaving towards a neighbour
+/// sees, whatever the lobes.
+pub fn lambertian_values(basis: ExitBasis, coefficients: &[[f32; 3]]) -> Vec<[f32; 3]> {
+    let integrals = basis.hemispherical_integrals();
+    coefficients
+        .chunks_exact(basis.len())
+        .map(|c| {
+            std::array::from_fn(|ch| {
+                let m: f64 = c
+                    .iter()
+                    .zip(&integrals)
+                    .map(|(c, i)| f64::from(c[ch]) * i)
+                    .sum();
+                (m / PI) as f32
+            })
+        })
+        .collect()
 }
 
 /// Everything one yarn needs at render time for one sun position.

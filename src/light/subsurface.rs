@@ -134,22 +134,9 @@ impl SubsurfaceKernel {
                 }
             }
         }
-        // The Lambertian-equivalent value M/π of each entry's lobe, Σ_k c_k ∫Z_k / π: all
-        // that L3's gathers keep (L3 is stored Lambertian).
-        let integrals = basis.hemispherical_integrals();
-        let exitance = k
-            .chunks_exact(nk)
-            .map(|c| {
-                std::array::from_fn(|ch| {
-                    let m: f64 = c
-                        .iter()
-                        .zip(&integrals)
-                        .map(|(c, i)| f64::from(c[ch]) * i)
-                        .sum();
-                    (m / PI) as f32
-                })
-            })
-            .collect();
+        // The Lambertian-equivalent value of each entry's lobe: all that L3's gathers keep
+        // (L3 is stored Lambertian).
+        let exitance = super::radiance::lambertian_values(basis, &k);
         Ok(Self {
             theta_l,
             phi_l,
