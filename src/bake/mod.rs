@@ -404,8 +404,9 @@ pub struct YarnRangeRun {
 /// positions in the bake's list of baked yarns, [`part::baked_yarns`]): a plan's
 /// unit of a huge fabric split by yarn ranges ([`plan`]). Its S, L2 and L3 of those yarns
 /// are those [`bake`] computes for them, bit for bit: S and L2 of a yarn depend on that yarn
-/// alone, and L3's random streams are keyed by (seed, yarn, cell), not by what else is
-/// computed ([`interreflection::one_bounce_of`]).
+/// alone, and L3's random streams are keyed by (seed, bounce, yarn, cell), not by what else is
+/// computed ([`interreflection::bounces_of`]; its bounces before the last are computed on
+/// every baked yarn).
 ///
 /// L3 of a yarn gathers the L1 + L2 of every yarn its rays hit, so the run computes S and L2
 /// of *all* baked yarns under each sun and L3 of the range only, and keeps the range's tables

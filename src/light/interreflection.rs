@@ -1,11 +1,13 @@
-//! L3, one bounce between yarns (METHOD.md, "L3 (our reconstruction)"): every cell of a yarn's
-//! L2 grid gathers the diffuse outgoing radiance (L1's diffuse lobe + L2) of the *other* yarns
-//! it sees, by cosine-weighted hemisphere sampling through the ray backend, and responds with
-//! its surface's `K_d/π` and — because the yarns are translucent and their `K_d` small — with
-//! the BSSRDF under diffuse incidence, gathered like L2.
+//! L3, light between yarns (METHOD.md, "L3 (our reconstruction)"): in one bounce every cell of
+//! a yarn's L2 grid gathers the diffuse outgoing radiance (L1's diffuse lobe + L2) of the
+//! *other* yarns it sees, by cosine-weighted hemisphere sampling through the ray backend, and
+//! responds with its surface's `K_d/π` and — because the yarns are translucent and their `K_d`
+//! small — with the BSSRDF under diffuse incidence, gathered like L2. [`bounces_of`] repeats
+//! the gather on what the last bounce left ([`InterreflectionParams::bounces`], three by
+//! default) and sums the bounces.
 //!
-//! Each cell draws its directions from its own random stream (seed, yarn, cell), so the result
-//! does not depend on the thread count. The directions are stratified: the unit square that
+//! Each cell draws its directions from its own random stream (seed, bounce, yarn, cell), so the
+//! result does not depend on the thread count. The directions are stratified: the unit square that
 //! cosine-weighted sampling maps onto the hemisphere is cut into `rays_per_cell` equal strata
 //! (azimuth × `sin²θ`), one jittered ray in each. The estimate keeps its expectation and loses
 //! much of its variance, since what a cell sees (sky, its own yarn, a neighbour) changes in
