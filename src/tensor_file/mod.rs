@@ -1,8 +1,8 @@
 //! weavelight's tensor files (the BSSRDF `F` of `optics::store`, the bake of `bake::store`):
 //! safetensors files whose `__metadata__` names the `format`, its `format_version` and a
 //! `checksum` that covers the whole file but itself: every other metadata field and every
-//! tensor's name, dtype, shape and bytes (see the private `checksum` module), so an edited header is refused
-//! as surely as a damaged tensor.
+//! tensor's name, dtype, shape and bytes (see the private `checksum` module), so an edited
+//! header is refused as surely as a damaged tensor.
 //!
 //! [`write()`] writes such a file atomically from named [`Tensor`]s; [`TensorFile::open`] reads
 //! one back, refusing another format, another version or a damaged file, and hands out the
