@@ -517,7 +517,7 @@ fn multi_bounce_l3_conserves_energy_and_converges_between_white_yarns() {
     let facing = R / (2.0 * R + gap);
     // What the first bounce gathers: the yarns' L2 (no L1: K_d = 0).
     let mut previous = lit.l2.clone();
-    let mut last_total = 0.0;
+    let (mut last_total, mut last_grids) = (0.0, None::<Vec<RadianceGrid>>);
     let mut ratios = Vec::new();
     let both: &[usize] = &[0, 1];
     for bounces in 1..=6 {
@@ -532,28 +532,24 @@ fn multi_bounce_l3_conserves_energy_and_converges_between_white_yarns() {
             "bounce {bounces}: passed on {ratio} of the last, at most {bound}"
         );
         last_total = total;
-        // The light bounce `bounces` left, for the next ratio.
-        let before = if bounces > 1 {
-            l3_bounces(&g, backend.as_ref(), &lit, &phong, sun, (bounces - 1, both))
-        } else {
-            vec![RadianceGrid::zeros(1, 1), RadianceGrid::zeros(1, 1)]
+        // The light bounce `bounces` left, for the next ratio: this sum less the last one.
+        previous = match &last_grids {
+            None => grids.clone(),
+            Some(before) => grids
+                .iter()
+                .zip(before)
+                .map(|(a, b): (&RadianceGrid, &RadianceGrid)| {
+                    let rgb = a
+                        .values()
+                        .iter()
+                        .zip(b.values())
+                        .map(|(v, w)| std::array::from_fn(|c| v[c] - w[c]))
+                        .collect();
+                    RadianceGrid::new(a.nu(), a.nv(), rgb).unwrap()
+                })
+                .collect(),
         };
-        previous = grids
-            .iter()
-            .zip(&before)
-            .map(|(a, b)| {
-                let rgb = a
-                    .values()
-                    .iter()
-                    .enumerate()
-                    .map(|(i, v)| {
-                        let w = b.values().get(i).copied().unwrap_or([0.0; 3]);
-                        std::array::from_fn(|c| v[c] - w[c])
-                    })
-                    .collect();
-                RadianceGrid::new(a.nu(), a.nv(), rgb).unwrap()
-            })
-            .collect();
+        last_grids = Some(grids);
     }
     // A white yarn passes on most of the diffuse light it takes in (the unscattered share
     // and F's support tail are lost): every bounce is well above nothing, and the last adds

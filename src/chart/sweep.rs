@@ -332,24 +332,7 @@ impl Grid {
             Sweep::TubeSides => self.tube_sides_variants(base),
             Sweep::Backend => self.backend_variants(base),
             Sweep::L3 => self.l3_variants(base),
-            Sweep::L3Bounces => self
-                .l3_bounces
-                .iter()
-                .map(|&bounces| {
-                    let params = BakeParams {
-                        interreflection: InterreflectionParams {
-                            bounces,
-                            ..base.interreflection
-                        },
-                        ..base.clone()
-                    };
-                    let label = match bounces {
-                        1 => "1 bounce".to_owned(),
-                        n => format!("{n} bounces"),
-                    };
-                    Variant::new("L3 bounces", label, f64::from(bounces), params)
-                })
-                .collect(),
+            Sweep::L3Bounces => self.l3_bounces_variants(base),
             Sweep::PixelSamples => self
                 .pixel_samples
                 .iter()
@@ -476,21 +459,48 @@ impl Grid {
         self.l3_rays
             .iter()
             .map(|&rays| {
-                let params = BakeParams {
-                    interreflection: InterreflectionParams {
-                        rays_per_cell: rays,
-                        ..base.interreflection
-                    },
-                    ..base.clone()
+                let l3 = InterreflectionParams {
+                    rays_per_cell: rays,
+                    ..base.interreflection
                 };
                 let label = if rays == 0 {
                     "L3 off".to_owned()
                 } else {
                     format!("L3 {rays} rays")
                 };
-                Variant::new("L3 rays per cell", label, f64::from(rays), params)
+                Variant::new(
+                    "L3 rays per cell",
+                    label,
+                    f64::from(rays),
+                    with_l3(base, l3),
+                )
             })
             .collect()
+    }
+
+    fn l3_bounces_variants(&self, base: &BakeParams) -> Vec<Variant> {
+        self.l3_bounces
+            .iter()
+            .map(|&bounces| {
+                let l3 = InterreflectionParams {
+                    bounces,
+                    ..base.interreflection
+                };
+                let label = match bounces {
+                    1 => "1 bounce".to_owned(),
+                    n => format!("{n} bounces"),
+                };
+                Variant::new("L3 bounces", label, f64::from(bounces), with_l3(base, l3))
+            })
+            .collect()
+    }
+}
+
+/// `base` with L3's estimator `l3`.
+fn with_l3(base: &BakeParams, l3: InterreflectionParams) -> BakeParams {
+    BakeParams {
+        interreflection: l3,
+        ..base.clone()
     }
 }
 

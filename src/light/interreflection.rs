@@ -116,8 +116,9 @@ pub fn one_bounce_of(
 /// the same way, the light bounce `k` left on every yarn (its grid read as Lambertian
 /// radiance), and L3 is their sum. Bounce `k + 1` needs bounce `k` on every yarn that any
 /// target sees, so the intermediate bounces are computed for every table: `table_of[y]` is
-/// yarn `y`'s position among `tables` (yarns sharing a repeat's tables share the bounce too),
-/// and `targets` must be some of `tables`.
+/// yarn `y`'s position among `tables` (yarns sharing a repeat's tables share the bounce too,
+/// and `tables[table_of[t]] == t` for each of `tables`), and `targets` must be some of
+/// `tables`.
 ///
 /// Each bounce passes on a fabric's albedo-weighted share of the last (for the paper's scene a
 /// fifth to a third), so the sum converges geometrically; the reference at full transport
@@ -141,34 +142,30 @@ pub fn bounces_of(
         );
     }
     let mut last = one_bounce_of(geometry, backend, yarns, tables, to_sun, irradiance, params);
-    let of_table = |y: usize| {
-        tables
-            .iter()
-            .position(|&t| t == y)
-            .expect("every target is one of the tables")
-    };
-    // Lambertian grids (L3's): their values are all they hold.
+    // L3's grids are Lambertian: their values are all they hold. A target `y` is a table's
+    // yarn, so its grid in a bounce over `tables` is `table_of[y]`.
     let mut total: Vec<Vec<[f32; 3]>> = targets
         .iter()
-        .map(|&y| last[of_table(y)].values().to_vec())
+        .map(|&y| last[table_of[y]].values().to_vec())
         .collect();
     for bounce in 2..=bounces {
         let final_bounce = bounce == bounces;
-        let asked = if final_bounce { targets } else { tables };
         let previous = &last;
         let from_last = |h: usize, u: f64, v: f64| -> [f64; 3] {
             let length = geometry.yarns()[h].length();
             previous[table_of[h]].at(u, v / length).map(f64::from)
         };
+        let asked = if final_bounce { targets } else { tables };
         let next = gather(geometry, backend, yarns, asked, params, bounce, &from_last);
         for (i, (sum, &y)) in total.iter_mut().zip(targets).enumerate() {
-            let grid = &next[if final_bounce { i } else { of_table(y) }];
+            let grid = &next[if final_bounce { i } else { table_of[y] }];
             for (s, v) in sum.iter_mut().zip(grid.values()) {
                 (0..3).for_each(|c| s[c] += v[c]);
             }
         }
         last = next;
     }
+    // After the last bounce `last` holds the targets' grids, in their order.
     total
         .into_iter()
         .zip(&last)

@@ -169,11 +169,7 @@ impl ImageMetadata {
             ("weavelight/seed", self.seed.to_string()),
             (
                 "weavelight/translucency",
-                serde_json::to_value(self.translucency)
-                    .expect("an enum serialises")
-                    .as_str()
-                    .expect("a unit variant is a string")
-                    .to_owned(),
+                self.translucency.name().to_owned(),
             ),
             (
                 "weavelight/geometry",

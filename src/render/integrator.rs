@@ -73,8 +73,7 @@ pub enum PixelIntegration {
 }
 
 /// What a camera ray does at the yarn it meets.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, clap::ValueEnum)]
-#[serde(rename_all = "kebab-case")]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, clap::ValueEnum)]
 pub enum Translucency {
     /// The yarns are the medium they were baked as: past the surface it meets, a camera ray
     /// goes on through the yarn, and the radiance of the next surface it reaches from the air
@@ -86,6 +85,16 @@ pub enum Translucency {
     SeeThrough,
     /// The ray ends at the first surface, as in the paper's renderer: opaque tubes.
     Opaque,
+}
+
+impl Translucency {
+    /// The name `--translucency` takes, also written in the EXR's metadata.
+    pub fn name(self) -> &'static str {
+        match self {
+            Translucency::SeeThrough => "see-through",
+            Translucency::Opaque => "opaque",
+        }
+    }
 }
 
 /// How to sample the image.
