@@ -164,25 +164,39 @@ const DEFAULT_SPACING_MM: f64 = 25.4 / 25.0;
 /// The albedo of threads the draft gives no colour: undyed, off-white.
 const UNDYED_LINEAR_RGB: [f64; 3] = [0.7, 0.68, 0.62];
 
-/// The sections, keyed by lower-case name.
+/// The sections, in the file's order, found by lower-case name. Sections and keys are kept as
+/// borrowed slices of the text, so a line costs a scan and a push, not an allocation and a hash:
+/// the drafts people share have thousands of lines.
 struct Ini<'a> {
-    sections: HashMap<String, Section<'a>>,
+    sections: Vec<Section<'a>>,
+    by_name: HashMap<String, usize>,
 }
 
 struct Section<'a> {
     /// As written, for messages.
     name: &'a str,
     line: usize,
-    /// Lower-case key → (value, line); a later duplicate replaces an earlier one.
-    entries: HashMap<String, (&'a str, usize)>,
+    /// The `key=value` lines, in the file's order; keys as written (trimmed). A later
+    /// duplicate of a key replaces an earlier one.
+    entries: Vec<Entry<'a>>,
     /// Lines that are not `key=value`: only an error if the section is one we read.
     stray_line: Option<usize>,
 }
 
+#[derive(Clone, Copy)]
+struct Entry<'a> {
+    key: &'a str,
+    value: &'a str,
+    line: usize,
+}
+
 impl<'a> Ini<'a> {
     fn parse(text: &'a str) -> Self {
-        let mut sections: HashMap<String, Section<'a>> = HashMap::new();
-        let mut current: Option<String> = None;
+        let mut ini = Ini {
+            sections: Vec::new(),
+            by_name: HashMap::new(),
+        };
+        let mut current: Option<usize> = None;
         for (n, raw) in text.lines().enumerate() {
             let line = n + 1;
             let trimmed = raw.trim().trim_start_matches('\u{feff}');
@@ -191,36 +205,39 @@ impl<'a> Ini<'a> {
             }
             if let Some(name) = trimmed.strip_prefix('[').and_then(|t| t.strip_suffix(']')) {
                 let name = name.trim();
-                let key = name.to_ascii_lowercase();
-                sections.entry(key.clone()).or_insert(Section {
-                    name,
-                    line,
-                    entries: HashMap::new(),
-                    stray_line: None,
-                });
-                current = Some(key);
+                let next = ini.sections.len();
+                let index = *ini.by_name.entry(name.to_ascii_lowercase()).or_insert(next);
+                if index == next {
+                    ini.sections.push(Section {
+                        name,
+                        line,
+                        entries: Vec::new(),
+                        stray_line: None,
+                    });
+                }
+                current = Some(index);
                 continue;
             }
-            let Some(section) = current.as_ref().and_then(|k| sections.get_mut(k)) else {
+            let Some(section) = current.map(|i| &mut ini.sections[i]) else {
                 continue; // text before the first section: not part of any
             };
             match trimmed.split_once('=') {
-                Some((key, value)) => {
-                    section
-                        .entries
-                        .insert(key.trim().to_ascii_lowercase(), (value.trim(), line));
-                }
+                Some((key, value)) => section.entries.push(Entry {
+                    key: key.trim(),
+                    value: value.trim(),
+                    line,
+                }),
                 None => {
                     section.stray_line.get_or_insert(line);
                 }
             }
         }
-        Self { sections }
+        ini
     }
 
     /// The section, if present; an error if it has lines that are not `key=value`.
     fn section(&self, name: &str) -> Result<Option<&Section<'a>>, WifError> {
-        match self.sections.get(name) {
+        match self.by_name.get(name).map(|&i| &self.sections[i]) {
             Some(s) => match s.stray_line {
                 Some(line) => Err(WifError {
                     line: Some(line),
@@ -243,8 +260,14 @@ impl<'a> Ini<'a> {
 }
 
 impl<'a> Section<'a> {
+    /// The value and line of `key` (any ASCII case), the last if it is given twice. For the
+    /// few named keys of a section; numbered entries are read by [`Self::numbered`].
     fn get(&self, key: &str) -> Option<(&'a str, usize)> {
-        self.entries.get(key).copied()
+        self.entries
+            .iter()
+            .rev()
+            .find(|e| e.key.eq_ignore_ascii_case(key))
+            .map(|e| (e.value, e.line))
     }
 
     fn error(&self, key: &str, line: Option<usize>, message: String) -> WifError {
@@ -278,14 +301,37 @@ impl<'a> Section<'a> {
         what: &str,
         parse: impl Fn(&str) -> Result<T, String>,
     ) -> Result<BTreeMap<usize, T>, WifError> {
+        Ok(self
+            .numbered_at(count, what, parse)?
+            .into_iter()
+            .map(|(k, (value, _))| (k, value))
+            .collect())
+    }
+
+    /// [`Self::numbered`], each value with the line it was read from.
+    fn numbered_at<T>(
+        &self,
+        count: usize,
+        what: &str,
+        parse: impl Fn(&str) -> Result<T, String>,
+    ) -> Result<BTreeMap<usize, (T, usize)>, WifError> {
+        // The last entry of each number (a later duplicate replaces an earlier one), checked in
+        // the file's order: the first bad entry is the one named, on every run.
+        let numbers: Vec<Option<usize>> = self.entries.iter().map(|e| e.key.parse().ok()).collect();
+        let mut last_of: BTreeMap<usize, usize> = BTreeMap::new();
+        for (i, k) in numbers.iter().enumerate() {
+            if let Some(k) = *k {
+                last_of.insert(k, i);
+            }
+        }
         let mut out = BTreeMap::new();
-        // In the file's order: the first bad entry is the one named, on every run.
-        let mut entries: Vec<_> = self.entries.iter().collect();
-        entries.sort_unstable_by_key(|(_, (_, line))| *line);
-        for (key, &(value, line)) in entries {
-            let k: usize = key
-                .parse()
-                .map_err(|_| self.error(key, Some(line), format!("expected a {what} number")))?;
+        for (i, (&Entry { key, value, line }, k)) in self.entries.iter().zip(&numbers).enumerate() {
+            let Some(k) = *k else {
+                return Err(self.error(key, Some(line), format!("expected a {what} number")));
+            };
+            if last_of[&k] != i {
+                continue;
+            }
             // Drafting programs write "none" entries past the last thread ("5=0" with
             // Threads=4): harmless, skipped. Anything else past the end is an inconsistency.
             let says_nothing = value.split(',').all(|v| matches!(v.trim(), "" | "0"));
@@ -300,7 +346,8 @@ impl<'a> Section<'a> {
                 ));
             }
             if !value.is_empty() {
-                out.insert(k, parse(value).map_err(|m| self.error(key, Some(line), m))?);
+                let parsed = parse(value).map_err(|m| self.error(key, Some(line), m))?;
+                out.insert(k, (parsed, line));
             }
         }
         Ok(out)
@@ -742,13 +789,10 @@ impl<'i, 'a> ThreadSections<'i, 'a> {
         };
         let overrides = match self.ini.section(&format!("{} {what}", self.set))? {
             Some(s) => {
-                let raw = s.numbered(count, "thread", parse_positive)?;
+                let raw = s.numbered_at(count, "thread", parse_positive)?;
                 let mut out = BTreeMap::new();
-                for (k, v) in raw {
-                    out.insert(
-                        k,
-                        self.length(&k.to_string(), s, v, s.get(&k.to_string()).map(|(_, l)| l))?,
-                    );
+                for (k, (v, line)) in raw {
+                    out.insert(k, self.length(&k.to_string(), s, v, Some(line))?);
                 }
                 out
             }
@@ -804,10 +848,8 @@ impl<'i, 'a> ThreadSections<'i, 'a> {
         };
         let mut colour = vec![default_colour; self.count];
         if let Some(s) = self.ini.section(&format!("{} colors", self.set))? {
-            for (k, index) in s.numbered(self.count, "thread", parse_count)? {
-                let key = k.to_string();
-                let line = s.get(&key).map(|(_, l)| l);
-                colour[k - 1] = Some(check(s, &key, index, line)?);
+            for (k, (index, line)) in s.numbered_at(self.count, "thread", parse_count)? {
+                colour[k - 1] = Some(check(s, &k.to_string(), index, Some(line))?);
             }
         }
         Ok(colour)
