@@ -143,6 +143,10 @@ fn geometry(data: &[u8], scratch: &Path) {
         return;
     }
     if let Ok(geometry) = FabricGeometry::build(&fabric, &GeometryOptions::default()) {
+        // Grids are built on first use: a bake builds every one it computes.
+        for yarn in geometry.yarns() {
+            let _ = yarn.grid();
+        }
         let _ = geometry.interpenetrations();
         let _ = geometry.bounds();
     }

@@ -413,7 +413,10 @@ fn survey(name: &str, weave: &Path, params: &BakeParams) -> Result<Surveyed, Pla
     let cells = geometry
         .yarns()
         .iter()
-        .map(|y| (y.grid().nu() * y.grid().nv()) as u64)
+        .map(|y| {
+            let (nu, nv) = y.grid_dimensions();
+            (nu * nv) as u64
+        })
         .sum();
     let mut f_of_yarn = Vec::with_capacity(geometry.yarns().len());
     let mut material_of_yarn = Vec::with_capacity(geometry.yarns().len());
@@ -597,7 +600,10 @@ fn plan_bake(
         .collect();
     let cells_of_baked: Vec<u64> = baked
         .iter()
-        .map(|&y| (yarns[y].grid().nu() * yarns[y].grid().nv()) as u64)
+        .map(|&y| {
+            let (nu, nv) = yarns[y].grid_dimensions();
+            (nu * nv) as u64
+        })
         .collect();
     let baked_cells: u64 = cells_of_baked.iter().sum();
     let unit_params = unit_params(params, reach);

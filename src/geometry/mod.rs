@@ -218,7 +218,10 @@ pub struct YarnGeometry {
     material: usize,
     periodic: bool,
     surface: YarnSurface,
-    grid: UvGrid,
+    /// Built on first use: only the yarns a bake computes need their grid (a fabric's repeat,
+    /// a range of yarns), and `weave info` or a render from a bake need none.
+    grid: std::sync::OnceLock<UvGrid>,
+    uv_spacing_mm: f64,
     /// Largest `r κ` along the sampled axis: at 1 the tube folds onto itself on the inside of a
     /// bend.
     max_bend: f64,
@@ -271,7 +274,6 @@ impl YarnGeometry {
             options.chord_tolerance_mm,
             options.max_segment_mm,
         );
-        let grid = surface.grid(options.uv_spacing_mm);
         let max_bend = surface
             .samples()
             .iter()
@@ -287,7 +289,8 @@ impl YarnGeometry {
             material: yarn.material,
             periodic: yarn.periodic,
             surface,
-            grid,
+            grid: std::sync::OnceLock::new(),
+            uv_spacing_mm: options.uv_spacing_mm,
             max_bend,
         })
     }
@@ -327,7 +330,12 @@ impl YarnGeometry {
     }
     /// The `(u,v)` grid at [`GeometryOptions::uv_spacing_mm`].
     pub fn grid(&self) -> &UvGrid {
-        &self.grid
+        self.grid
+            .get_or_init(|| self.surface.grid(self.uv_spacing_mm))
+    }
+    /// The grid's cells around and along, `(nu, nv)`, without building it.
+    pub fn grid_dimensions(&self) -> (usize, usize) {
+        UvGrid::dimensions(self.radius(), self.length(), self.uv_spacing_mm)
     }
     /// Largest radius × curvature along the axis (≥ 1: the tube folds on the inside of a bend).
     pub fn max_bend(&self) -> f64 {

@@ -302,16 +302,38 @@ pub struct GridPoint {
 }
 
 impl UvGrid {
+    /// Cells around and along a grid of `spacing_mm` on a tube of `radius` and `length`, mm:
+    /// known without building the grid.
+    pub fn dimensions(radius: f64, length: f64, spacing_mm: f64) -> (usize, usize) {
+        let nu = ((std::f64::consts::TAU * radius / spacing_mm).ceil() as usize).max(3);
+        let nv = ((length / spacing_mm).ceil() as usize).max(1);
+        (nu, nv)
+    }
+
     fn new(surface: &YarnSurface, spacing_mm: f64) -> Self {
         let radius = surface.radius;
         let length = surface.length();
-        let nu = ((std::f64::consts::TAU * radius / spacing_mm).ceil() as usize).max(3);
-        let nv = ((length / spacing_mm).ceil() as usize).max(1);
+        let (nu, nv) = Self::dimensions(radius, length, spacing_mm);
         let spline = surface.spline();
+        let samples = &surface.samples;
+        // Rows in order along the yarn: each row's parameter is found from the one before it
+        // (or from the axis sample it follows), a short Newton march instead of a search and
+        // a full inversion per row.
+        let mut k = 0;
+        let mut from = (samples[0].t, samples[0].v);
         let rows = (0..nv)
             .map(|iv| {
                 let v = (iv as f64 + 0.5) * length / nv as f64;
-                let t = surface.parameter_at_v(v);
+                while k + 2 < samples.len() && samples[k + 1].v <= v {
+                    k += 1;
+                    from = (samples[k].t, samples[k].v);
+                }
+                let t = if v <= from.1 {
+                    from.0
+                } else {
+                    spline.parameter_at_arc_length_after(v, from, samples[k + 1].t)
+                };
+                from = (t, v);
                 let s = spline.eval(t);
                 let speed2 = s.d1.length_squared();
                 let tangent = s.d1 / speed2.sqrt();
