@@ -12,7 +12,16 @@ fn geometry(c: &mut Criterion) {
     let options = GeometryOptions::default();
     let g = FabricGeometry::build(&fabric, &options).unwrap();
 
+    // With every yarn's (u,v) grid, as a bake of all 40 yarns needs them; and without, as
+    // `weave info`, a render from a bake or a bake of a repeat's yarns builds it (grids are
+    // built on first use).
     c.bench_function("build_patch_40_yarns", |b| {
+        b.iter(|| {
+            let g = FabricGeometry::build(black_box(&fabric), &options).unwrap();
+            g.yarns().iter().map(|y| y.grid().len()).sum::<usize>()
+        })
+    });
+    c.bench_function("build_patch_40_yarns_no_grids", |b| {
         b.iter(|| FabricGeometry::build(black_box(&fabric), &options).unwrap())
     });
     c.bench_function("mesh_patch_40_yarns", |b| {

@@ -255,34 +255,12 @@ impl CubicSpline {
     /// and a shorter quadrature.
     pub fn parameter_at_arc_length_within(&self, s: f64, lo: (f64, f64), hi: (f64, f64)) -> f64 {
         let i = self.segment_of(0.5 * (lo.0 + hi.0));
-        let arc_span = self.arc_length_between(i, lo.0, hi.0);
-        let guess = lo.0 + (hi.0 - lo.0) * ((s - lo.1) / arc_span).clamp(0.0, 1.0);
-        self.invert_arc_length(i, s, lo, hi.0, guess)
-    }
-
-    /// [`Self::parameter_at_arc_length`] for a caller that marches along the yarn: `from` is a
-    /// point `(t, arc length)` at or before `s` (the previous answer, say) and `t_end` the end
-    /// of its knot interval, which holds `s`. The first guess is a step of `Δs / |S'|` from
-    /// `from`, and every quadrature spans only the step, so a short step costs about two
-    /// Newton iterations of one 5-point rule each.
-    pub fn parameter_at_arc_length_after(&self, s: f64, from: (f64, f64), t_end: f64) -> f64 {
-        let i = self.segment_of(0.5 * (from.0 + t_end));
-        let speed = self.eval_in(i, from.0).d1.length();
-        let guess = if speed > 0.0 {
-            (from.0 + (s - from.1) / speed).clamp(from.0, t_end)
-        } else {
-            0.5 * (from.0 + t_end)
-        };
-        self.invert_arc_length(i, s, from, t_end, guess)
-    }
-
-    /// The `t` in `[from.0, t_end]` (knot interval `i`) whose arc length is `s`, where `from` is
-    /// `(t, arc length)`: Newton's method from `guess`, safeguarded by bisection.
-    fn invert_arc_length(&self, i: usize, s: f64, from: (f64, f64), t_end: f64, guess: f64) -> f64 {
-        let (t_start, s_start) = from;
-        let (mut lo, mut hi) = (t_start, t_end);
+        let (t_start, s_start) = lo;
+        let (mut lo, mut hi) = (lo.0, hi.0);
         let target = s - s_start;
-        let mut t = guess;
+        let span = hi - lo;
+        let arc_span = self.arc_length_between(i, lo, hi);
+        let mut t = lo + span * (target / arc_span).clamp(0.0, 1.0);
         for _ in 0..50 {
             let f = self.arc_length_between(i, t_start, t) - target;
             if f.abs() < 1e-13 * self.length().max(1.0) {

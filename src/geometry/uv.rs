@@ -315,25 +315,10 @@ impl UvGrid {
         let length = surface.length();
         let (nu, nv) = Self::dimensions(radius, length, spacing_mm);
         let spline = surface.spline();
-        let samples = &surface.samples;
-        // Rows in order along the yarn: each row's parameter is found from the one before it
-        // (or from the axis sample it follows), a short Newton march instead of a search and
-        // a full inversion per row.
-        let mut k = 0;
-        let mut from = (samples[0].t, samples[0].v);
         let rows = (0..nv)
             .map(|iv| {
                 let v = (iv as f64 + 0.5) * length / nv as f64;
-                while k + 2 < samples.len() && samples[k + 1].v <= v {
-                    k += 1;
-                    from = (samples[k].t, samples[k].v);
-                }
-                let t = if v <= from.1 {
-                    from.0
-                } else {
-                    spline.parameter_at_arc_length_after(v, from, samples[k + 1].t)
-                };
-                from = (t, v);
+                let t = surface.parameter_at_v(v);
                 let s = spline.eval(t);
                 let speed2 = s.d1.length_squared();
                 let tangent = s.d1 / speed2.sqrt();
@@ -503,6 +488,11 @@ mod tests {
             (std::f64::consts::TAU * 0.2 / spacing).ceil() as usize
         );
         assert_eq!(g.nv(), (s.length() / spacing).ceil() as usize);
+        // Known without building the grid (a bake's plan sizes every yarn's by it).
+        assert_eq!(
+            (g.nu(), g.nv()),
+            UvGrid::dimensions(s.radius(), s.length(), spacing)
+        );
         let (du, dv) = g.cell_size_mm();
         assert!(du <= spacing && dv <= spacing);
         // Total area of a pipe surface is 2πrL (the curvature term integrates to zero round

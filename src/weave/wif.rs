@@ -1049,6 +1049,29 @@ mod tests {
     }
 
     #[test]
+    fn a_later_duplicate_replaces_an_earlier_one_and_keys_ignore_case() {
+        // Threading end 2 given twice: the second (shaft 4) is the one woven; `SPACING` and
+        // `spacing` are one key, the later one read.
+        let twice = TWILL
+            .replace("[threading]\n1=1\n2=2\n", "[threading]\n1=1\n2=2\n2=4\n")
+            .replace("spacing=1\n", "spacing=3\nSPACING=1\n");
+        let draft = parse(&twice).unwrap();
+        assert_eq!(draft.threading[&2], [4]);
+        assert_eq!(draft.warp.spacing_mm, [1.0; 4]);
+        // A bad value that a later duplicate replaces is not read; a bad last one is, and its
+        // line is named.
+        let replaced = TWILL.replace("[threading]\n1=1\n", "[threading]\n1=x\n1=1\n");
+        assert!(parse(&replaced).is_ok());
+        let last_bad = TWILL.replace("[threading]\n1=1\n", "[threading]\n1=1\n1=x\n");
+        let err = parse(&last_bad).unwrap_err();
+        assert_eq!(
+            (err.place.as_str(), err.line),
+            ("[threading] 1", Some(19)),
+            "{err:?}"
+        );
+    }
+
+    #[test]
     fn sinking_shed_inverts_the_drawdown() {
         let sinking = TWILL.replace("RISING SHED=yes", "rising shed=false");
         let rows = parse(&sinking).unwrap().interlacing().to_rows();
