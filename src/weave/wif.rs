@@ -22,7 +22,7 @@
 use super::limits::{MAX_CROSSINGS, MAX_SHAFTS, MAX_THREAD_LENGTH_MM, MAX_THREADS_PER_SET};
 use super::pattern::{self, Interlacing, ThreadSet};
 use super::{Fabric, Material, YarnSet};
-use std::collections::{BTreeMap, BTreeSet, HashMap};
+use std::collections::{BTreeMap, BTreeSet};
 use thiserror::Error;
 
 /// A defect in a draft: where (line, section and key) and what.
@@ -165,11 +165,13 @@ const DEFAULT_SPACING_MM: f64 = 25.4 / 25.0;
 const UNDYED_LINEAR_RGB: [f64; 3] = [0.7, 0.68, 0.62];
 
 /// The sections, in the file's order, found by lower-case name. Sections and keys are kept as
-/// borrowed slices of the text, so a line costs a scan and a push, not an allocation and a hash:
-/// the drafts people share have thousands of lines.
+/// borrowed slices of the text, so a line costs a scan and a push, not an allocation and a
+/// hash: the drafts people share have thousands of lines. The names are in a B-tree, not a
+/// hash map, so that a draft takes the same path through the parser on every run (what the
+/// fuzzer's stability measures).
 struct Ini<'a> {
     sections: Vec<Section<'a>>,
-    by_name: HashMap<String, usize>,
+    by_name: BTreeMap<String, usize>,
 }
 
 struct Section<'a> {
@@ -194,7 +196,7 @@ impl<'a> Ini<'a> {
     fn parse(text: &'a str) -> Self {
         let mut ini = Ini {
             sections: Vec::new(),
-            by_name: HashMap::new(),
+            by_name: BTreeMap::new(),
         };
         let mut current: Option<usize> = None;
         for (n, raw) in text.lines().enumerate() {
