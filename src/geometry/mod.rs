@@ -7,7 +7,8 @@
 //!
 //! [`FabricGeometry::build`] is the entry point: per yarn a cubic spline through the control
 //! points ([`spline`]), its adaptive samples with rotation-minimising frames ([`frame`]), the
-//! exact round tube with its `(u,v)` parameterisation and grid ([`uv`]), and the f32
+//! exact round tube with its `(u,v)` parameterisation ([`uv`]; its grid is built on first use,
+//! by [`YarnGeometry::grid`], so only the yarns a bake computes pay for one), and the f32
 //! [`YarnTube`] for the ray backends. [`interpenetration`] reports yarns that pass through
 //! each other; [`export`] writes the tubes as PLY or OBJ.
 //!
@@ -361,7 +362,7 @@ pub struct FabricGeometry {
 }
 
 impl FabricGeometry {
-    /// Splines, samples, frames and grids of every yarn of `fabric`.
+    /// Splines, samples and frames of every yarn of `fabric` (grids follow on first use).
     pub fn build(fabric: &Fabric, options: &GeometryOptions) -> Result<Self, GeometryError> {
         options.validate()?;
         if fabric.yarns.is_empty() {
