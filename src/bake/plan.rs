@@ -410,14 +410,7 @@ fn survey(name: &str, weave: &Path, params: &BakeParams) -> Result<Surveyed, Pla
             source,
         })
     })?;
-    let cells = geometry
-        .yarns()
-        .iter()
-        .map(|y| {
-            let (nu, nv) = y.grid_dimensions();
-            (nu * nv) as u64
-        })
-        .sum();
+    let cells = geometry.yarns().iter().map(|y| y.grid_cells() as u64).sum();
     let mut f_of_yarn = Vec::with_capacity(geometry.yarns().len());
     let mut material_of_yarn = Vec::with_capacity(geometry.yarns().len());
     for y in geometry.yarns() {
@@ -600,10 +593,7 @@ fn plan_bake(
         .collect();
     let cells_of_baked: Vec<u64> = baked
         .iter()
-        .map(|&y| {
-            let (nu, nv) = yarns[y].grid_dimensions();
-            (nu * nv) as u64
-        })
+        .map(|&y| yarns[y].grid_cells() as u64)
         .collect();
     let baked_cells: u64 = cells_of_baked.iter().sum();
     let unit_params = unit_params(params, reach);

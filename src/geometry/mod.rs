@@ -334,9 +334,10 @@ impl YarnGeometry {
         self.grid
             .get_or_init(|| self.surface.grid(self.uv_spacing_mm))
     }
-    /// The grid's cells around and along, `(nu, nv)`, without building it.
-    pub fn grid_dimensions(&self) -> (usize, usize) {
-        UvGrid::dimensions(self.radius(), self.length(), self.uv_spacing_mm)
+    /// Cells in the grid (`nu · nv`), without building it.
+    pub fn grid_cells(&self) -> usize {
+        let (nu, nv) = UvGrid::dimensions(self.radius(), self.length(), self.uv_spacing_mm);
+        nu * nv
     }
     /// Largest radius × curvature along the axis (≥ 1: the tube folds on the inside of a bend).
     pub fn max_bend(&self) -> f64 {
