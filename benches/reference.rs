@@ -92,6 +92,7 @@ fn main() {
                 backend: backend.as_ref(),
                 camera: &camera,
                 sun: &sun,
+                sky: None,
             };
             let run = |spp: usize, seed: u64| {
                 let settings = ReferenceSettings {

@@ -111,16 +111,50 @@ fn repeat_shared_bake_is_within_monte_carlo_noise_of_the_unshared_one_in_the_int
         assert_eq!(r.yarns[y].shadow, s.yarns[y].shadow, "yarn {y}");
         assert_eq!(r.yarns[y].l2, s.yarns[y].l2, "yarn {y}");
     }
-    // A yarn sharing tables: its shadows and L2 are its own up to rounding (its neighbourhood
-    // within the shadow rays' reach is the representative's), and L3 differs by no more than
-    // Monte Carlo noise: at most 1.5× the difference another L3 seed makes.
+    // A yarn sharing tables: its shadows are its own up to rounding (its neighbourhood within
+    // the shadow rays' reach is the representative's), and L2 (the sun's, exact, plus the
+    // sky's, from rays), the sky it sees and L3 differ by no more than Monte Carlo noise: at
+    // most 1.5× the difference another seed of those rays makes.
     for &y in &sharing {
         let (a, b) = (r.yarns[y].shadow.values(), s.yarns[y].shadow.values());
         let mean_abs = a.iter().zip(b).map(|(p, q)| (p - q).abs()).sum::<f32>() / a.len() as f32;
         assert!(mean_abs < 1e-3, "yarn {y}: mean |ΔS| {mean_abs}");
     }
     let l2 = relative_rms(sharing.iter().map(|&y| (&r.yarns[y].l2, &s.yarns[y].l2)));
-    assert!(l2 < 1e-3, "L2 of the sharing yarns differs by {l2}");
+    let l2_floor = relative_rms(sharing.iter().map(|&y| (&r.yarns[y].l2, &n.yarns[y].l2)));
+    assert!(l2_floor > 0.0, "the sky's rays make L2's noise");
+    assert!(
+        l2 <= 1.5 * l2_floor,
+        "L2 of the sharing yarns differs by {l2}, another seed by {l2_floor}"
+    );
+    let sky_irradiance = |b: &BakedLighting, y: usize| -> Vec<[f32; 3]> {
+        b.yarns[y]
+            .sky
+            .as_ref()
+            .expect("the default bake has a sky")
+            .irradiance()
+            .to_vec()
+    };
+    let (mut d_shared, mut d_seed, mut sum) = (0.0f64, 0.0f64, 0.0f64);
+    for &y in &sharing {
+        let (a, b, c) = (
+            sky_irradiance(&r, y),
+            sky_irradiance(&s, y),
+            sky_irradiance(&n, y),
+        );
+        for ((p, q), o) in a.iter().zip(&b).zip(&c) {
+            for k in 0..3 {
+                d_shared += f64::from(p[k] - q[k]).powi(2);
+                d_seed += f64::from(p[k] - o[k]).powi(2);
+                sum += f64::from(p[k]).powi(2);
+            }
+        }
+    }
+    let (sky, sky_floor) = ((d_shared / sum).sqrt(), (d_seed / sum).sqrt());
+    assert!(
+        sky <= 1.5 * sky_floor,
+        "the sky of the sharing yarns differs by {sky}, another seed by {sky_floor}"
+    );
     let l3 = relative_rms(sharing.iter().map(|&y| (&r.yarns[y].l3, &s.yarns[y].l3)));
     let floor = relative_rms(sharing.iter().map(|&y| (&r.yarns[y].l3, &n.yarns[y].l3)));
     assert!(floor > 0.0);

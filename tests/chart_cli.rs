@@ -77,6 +77,7 @@ fn quick_chart_of_the_paper_scene_measures_every_sweep() {
         "backend",
         "l3",
         "l3-bounces",
+        "sky-rays",
         "reference",
     ] {
         let points: Vec<_> = rows.iter().filter(|r| r["sweep"] == sweep).collect();

@@ -8,7 +8,10 @@ use std::path::{Path, PathBuf};
 
 const PAPER: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/weaves/paper.toml");
 
-/// A 4-spp reference of the paper's scene (top view, 24 × 16) on streams `seed`, in `dir`.
+/// An 8-spp reference of the paper's scene (top view, 24 × 16) on streams `seed`, in `dir`,
+/// under the sun alone: at 8 spp the sky's bright circumsolar ring, reached only by paths that
+/// happen to escape towards it, gives a few pixels a large share of the noise, and a few
+/// outliers in 384 pixels make the √2 below a matter of luck.
 fn reference(dir: &Path, seed: &str) -> PathBuf {
     let out = dir.join(format!("seed{seed}"));
     let run = common::run([
@@ -26,6 +29,7 @@ fn reference(dir: &Path, seed: &str) -> PathBuf {
         "top",
         "--seed",
         seed,
+        "--no-sky",
         "--quiet",
         "--out",
         out.to_str().unwrap(),

@@ -323,6 +323,7 @@ fn lighting(
     BakedLighting {
         to_sun: sun,
         irradiance: E,
+        sky: None,
         yarns: (0..g.yarns().len())
             .map(|i| YarnLighting {
                 length_mm: g.yarns()[i].length(),
@@ -330,6 +331,7 @@ fn lighting(
                 shadow: lit.masks[i].clone(),
                 l2: lit.l2[i].clone(),
                 l3: l3[i].clone(),
+                sky: None,
             })
             .collect(),
     }
@@ -386,6 +388,7 @@ fn lit_yarns<'a>(g: &FabricGeometry, lit: &'a Lit, phong: &[Phong]) -> Vec<LitYa
             shadow: &lit.masks[i],
             kernel: &lit.kernels[i],
             l2: &lit.l2[i],
+            sky: None,
         })
         .collect()
 }
@@ -480,16 +483,16 @@ fn l3_bounces(
     interreflection::bounces_of(g, backend, &yarns, &all, &all, targets, sun, E, &params)
 }
 
-/// Multi-bounce L3 on two white, non-absorbing yarns side by side, 0.1 mm apart. A white yarn
-/// gives back at most what enters it, so each bounce can pass on at most the largest share of
-/// a point's diffuse exitance that reaches the other yarn: for the point facing it, the other
-/// cylinder subtends ±asin(r / (2r + gap)) in the cross-section, a view factor of
-/// `r / (2r + gap)` = 0.4 here (less for yarns of finite length). Exitance spread evenly over
-/// the yarn passes on the cylinder-to-cylinder view factor, `(√(X² − 1) + asin(1/X) − X) / π`
-/// with `X = 1 + gap / 2r` (Howell's catalogue, C-91; 0.136 here): the first bounce, which
-/// gathers the L2 of the whole lit yarn, is near that. So L3 never creates light, and the sum
-/// over bounces converges geometrically. It is also the same for any thread count, and a yarn
-/// range (targets fewer than the tables) gets the same L3 as the whole.
+/// Multi-bounce L3 on two white, non-absorbing yarns side by side, 0.1 mm apart. A white yarn gives
+/// back at most what enters it, so each bounce can pass on at most the largest share of a point's
+/// diffuse exitance that reaches the other yarn: for the point facing it, the other cylinder
+/// subtends ±asin(r / (2r + gap)) in the cross-section, a view factor of `r / (2r + gap)` = 0.4
+/// here (less for yarns of finite length). Exitance spread evenly over the yarn passes on the
+/// cylinder-to-cylinder view factor, `(√(X² − 1) + asin(1/X) − X) / π` with `X = 1 + gap / 2r`
+/// (Howell's catalogue, C-91; 0.136 here): the first bounce, which gathers the L2 of the whole lit
+/// yarn, is near that. So L3 never creates light, and the sum over bounces converges geometrically.
+/// It is also the same for any thread count, and a yarn range (targets fewer than the tables) gets
+/// the same L3 as the whole.
 #[test]
 fn multi_bounce_l3_conserves_energy_and_converges_between_white_yarns() {
     let m = material(5.0, [1.0; 3], [0.0; 3]);

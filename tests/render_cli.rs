@@ -425,6 +425,17 @@ fn render_from_a_bake_file_equals_render_from_the_weave() {
         let err = String::from_utf8_lossy(&refused.stderr);
         assert!(err.contains(&format!("{flag} does not apply to")), "{err}");
     }
+    // The bake's sky is fixed too.
+    let refused = weavelight(&[
+        "render",
+        bake_file.to_str().unwrap(),
+        "--no-sky",
+        "--out",
+        dir.path().to_str().unwrap(),
+    ]);
+    assert!(!refused.status.success());
+    let err = String::from_utf8_lossy(&refused.stderr);
+    assert!(err.contains("--no-sky does not apply to"), "{err}");
 }
 
 /// `render` shows the warnings `weave info` gives about a draft (radii scaled so round yarns
@@ -744,4 +755,67 @@ fn a_day_renders_as_numbered_frames_and_a_contact_sheet() {
         (0.0..2.0).contains(&elevation),
         "sunrise frame at {elevation}°"
     );
+}
+
+/// The sky is the second light by default; `--no-sky` renders the sun alone, `--sky-model`
+/// and `--ground-albedo` change the sky, and the EXR says which sky lit it (JSON).
+#[test]
+fn the_sky_lights_the_fabric_unless_no_sky_is_given() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |name: &str, extra: &[&str]| {
+        let report = render(
+            &dir.path().join(name),
+            &[&["--time", "12:00"][..], extra].concat(),
+        );
+        let image = read_exr(&written(&report)[0].0).unwrap();
+        let sky = image.metadata("weavelight/sky").unwrap().to_owned();
+        (mean_on_yarns(&image), sky)
+    };
+    let (sky, sky_attr) = run("sky", &[]);
+    let (sun_only, no_sky_attr) = run("sun", &["--no-sky"]);
+    let (preetham, preetham_attr) = run("preetham", &["--sky-model", "preetham"]);
+    let (bright_ground, ground_attr) = run("ground", &["--ground-albedo", "0.8"]);
+
+    assert_eq!(no_sky_attr, "null");
+    let attr = |s: &str| serde_json::from_str::<serde_json::Value>(s).expect("the sky is JSON");
+    assert!(sky_attr.to_lowercase().contains("hosek"), "{sky_attr}");
+    assert!(
+        preetham_attr.to_lowercase().contains("preetham"),
+        "{preetham_attr}"
+    );
+    assert_ne!(attr(&ground_attr), attr(&sky_attr));
+    for c in 0..3 {
+        // The sky adds light in every channel; it is blue, so most in blue.
+        assert!(sky[c] > sun_only[c], "channel {c}: {sky:?} vs {sun_only:?}");
+        // Preetham's sky is the brighter of the two; a brighter ground brightens the sky.
+        assert!(preetham[c] > sky[c], "channel {c}: {preetham:?} vs {sky:?}");
+        assert!(
+            bright_ground[c] > sky[c],
+            "channel {c}: {bright_ground:?} vs {sky:?}"
+        );
+    }
+    let gain = |c: usize| sky[c] / sun_only[c];
+    assert!(
+        gain(2) > gain(0),
+        "the sky's light is bluer than the sun's: {sky:?} vs {sun_only:?}"
+    );
+
+    // Impossible sky parameters are refused with the reason.
+    for (flag, value, reason) in [
+        ("--ground-albedo", "1.5", "albedo"),
+        ("--sky-rays", "0", "sky-rays"),
+        ("--sky-model", "cie", "sky-model"),
+    ] {
+        let refused = weavelight(&[
+            "render",
+            PAPER,
+            flag,
+            value,
+            "--out",
+            dir.path().to_str().unwrap(),
+        ]);
+        assert!(!refused.status.success(), "{flag} {value}");
+        let err = String::from_utf8_lossy(&refused.stderr);
+        assert!(err.contains(reason), "{flag} {value}: {err}");
+    }
 }

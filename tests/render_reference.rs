@@ -131,12 +131,24 @@ impl Scene {
     }
 
     fn reference(&self, camera: &Camera, sun: &Sun, settings: ReferenceSettings) -> ReferenceImage {
+        self.reference_under(camera, sun, None, settings)
+    }
+
+    /// The reference under the sun and, where given, the sky.
+    fn reference_under(
+        &self,
+        camera: &Camera,
+        sun: &Sun,
+        sky: Option<&weavelight::light::sky::Sky>,
+        settings: ReferenceSettings,
+    ) -> ReferenceImage {
         let scene = ReferenceScene {
             fabric: &self.fabric,
             geometry: &self.geometry,
             backend: self.backend.as_ref(),
             camera,
             sun,
+            sky,
         };
         render_reference(&scene, &settings, &|| {}).unwrap()
     }
@@ -242,14 +254,14 @@ fn transparent_medium_leaves_only_the_surface_term() {
     );
 }
 
-/// A white medium (albedo 1) behind a black surface (K_d = K_s = 0) on one isolated yarn
-/// absorbs nothing and adds nothing: all the sunlight that scatters in it leaves it. Of the
-/// beam entering (power `E · 2r · length` for a sun perpendicular to the yarn), the part
-/// crossing unscattered, `exp(−τ · 2√(r² − d²))` at distance `d` from the axis, goes on as
-/// the sun's own beam (no camera sees it); the rest must come out as the radiance the
-/// reference computes. That power is `∫ I(ω) dω` over the sphere of view directions, `I(ω)`
-/// the sum of radiance × pixel area of an orthographic image from ω covering the yarn,
-/// estimated from uniformly random ω with its standard error.
+/// A white medium (albedo 1) behind a black surface (K_d = K_s = 0) on one isolated yarn absorbs
+/// nothing and adds nothing: all the sunlight that scatters in it leaves it. Of the beam entering
+/// (power `E · 2r · length` for a sun perpendicular to the yarn), the part crossing unscattered,
+/// `exp(−τ · 2√(r² − d²))` at distance `d` from the axis, goes on as the sun's own beam (no camera
+/// sees it); the rest must come out as the radiance the reference computes. That power is `∫ I(ω)
+/// dω` over the sphere of view directions, `I(ω)` the sum of radiance × pixel area of an
+/// orthographic image from ω covering the yarn, estimated from uniformly random ω with its standard
+/// error.
 #[test]
 fn white_medium_conserves_energy() {
     let tau = 5.0;
@@ -281,12 +293,12 @@ fn white_medium_conserves_energy() {
     );
 }
 
-/// An absorbing, coloured medium: the power leaving the isolated yarn in all directions
-/// equals what the photon walker (`optics::walker`, the code the bake's F comes from, but no
-/// table) says leaves a straight cylinder — per unit length
-/// `E r ∫ cos ψ [R(ψ) − exp(−2τr cos ψ)] dψ` over the lit half, `R(ψ)` the walker's total
-/// reflectance for light arriving at `ψ` from the normal in the cross-section plane, less
-/// the unscattered beam — channel by channel, within the two standard errors combined.
+/// An absorbing, coloured medium: the power leaving the isolated yarn in all directions equals what
+/// the photon walker (`optics::walker`, the code the bake's F comes from, but no table) says leaves
+/// a straight cylinder — per unit length `E r ∫ cos ψ [R(ψ) − exp(−2τr cos ψ)] dψ` over the lit
+/// half, `R(ψ)` the walker's total reflectance for light arriving at `ψ` from the normal in the
+/// cross-section plane, less the unscattered beam — channel by channel, within the two standard
+/// errors combined.
 #[test]
 fn absorbing_medium_returns_what_the_photon_walker_says() {
     use weavelight::optics::{Launch, Medium, Shape, Walker};
@@ -332,13 +344,13 @@ fn absorbing_medium_returns_what_the_photon_walker_says() {
     }
 }
 
-/// The phase function is applied the right way round: in the single-scattering limit the
-/// radiance an optically thin yarn sends towards the eye is `α E τ ℓ p(cos θ)`, θ the angle
-/// between the sunlight's direction of travel and the direction to the eye. With the sun
-/// overhead, an eye below looks along the forward lobe and one above along the backward one:
-/// the ratio of the two images is `p(1)/p(−1) = ((1 + g)/(1 − g))³` (6.4 for g = 0.3; the wrong
-/// way round would give its inverse). τr = 0.01, so attenuation and multiple scattering
-/// shift it by about a percent; Monte Carlo noise is a few percent.
+/// The phase function is applied the right way round: in the single-scattering limit the radiance
+/// an optically thin yarn sends towards the eye is `α E τ ℓ p(cos θ)`, θ the angle between the
+/// sunlight's direction of travel and the direction to the eye. With the sun overhead, an eye below
+/// looks along the forward lobe and one above along the backward one: the ratio of the two images
+/// is `p(1)/p(−1) = ((1 + g)/(1 − g))³` (6.4 for g = 0.3; the wrong way round would give its
+/// inverse). τr = 0.01, so attenuation and multiple scattering shift it by about a percent; Monte
+/// Carlo noise is a few percent.
 #[test]
 fn forward_scattering_sends_light_on_not_back() {
     let g = 0.3;
@@ -613,6 +625,7 @@ fn refractive_and_mixed_tau_materials_are_refused() {
         backend: s.backend.as_ref(),
         camera: &camera,
         sun: &sun,
+        sky: None,
     };
     let err = render_reference(&scene, &settings(1, 1, 1), &|| {})
         .unwrap_err()
@@ -629,6 +642,7 @@ fn refractive_and_mixed_tau_materials_are_refused() {
     down.above_horizon = false;
     let scene = ReferenceScene {
         sun: &down,
+        sky: None,
         ..scene
     };
     let err = render_reference(&scene, &settings(1, 1, 1), &|| {})
@@ -648,6 +662,7 @@ fn refractive_and_mixed_tau_materials_are_refused() {
         backend: s.backend.as_ref(),
         camera: &camera,
         sun: &sun,
+        sky: None,
     };
     let err = render_reference(&scene, &settings(1, 1, 1), &|| {})
         .unwrap_err()
@@ -690,9 +705,16 @@ fn baked_method_is_near_the_reference_on_the_paper_scene() {
         &|| {},
     )
     .unwrap();
-    let r = s.reference(
+    // The default bake holds the sky's light, so the truth is lit by the same sky.
+    let sky = BakeParams::default()
+        .sky
+        .expect("the default bake has a sky")
+        .over(&suns[0])
+        .unwrap();
+    let r = s.reference_under(
         &camera,
         &suns[0].sun,
+        Some(&sky),
         settings(16, 1, weavelight::render::reference::DEFAULT_MAX_BOUNCES),
     );
     let mean = |img: &[[f32; 3]]| -> [f64; 3] {

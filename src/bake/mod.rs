@@ -18,8 +18,10 @@ pub mod store;
 
 use crate::geometry::{FabricGeometry, GeometryError, GeometryOptions};
 use crate::light::interreflection::{self, InterreflectionParams, LitYarn};
-use crate::light::radiance::{BakedLighting, Phong, RadianceGrid, YarnLighting};
+use crate::light::radiance::{self, BakedLighting, Phong, RadianceGrid, YarnLighting};
 use crate::light::shadow::{ShadowError, ShadowMask};
+use crate::light::sky::{Sky, SkyError, SkyParams};
+use crate::light::sky_exposure::{DEFAULT_SKY_RAYS, SkyExposure};
 use crate::light::subsurface::SubsurfaceKernel;
 use crate::light::sun::{LocalTime, Sun, SunError, SunParams};
 use crate::optics::MediumError;
@@ -68,6 +70,40 @@ pub struct BakeParams {
     /// fingerprint.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub incident_cells: Option<[usize; 2]>,
+    /// The sky as a second light (`None`: the sun alone, as bakes without the field were).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sky: Option<SkyLight>,
+}
+
+/// The sky as a bake's second light: its model, and how its light on each cell is sampled
+/// ([`SkyExposure`]); its turbidity is each sun position's.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SkyLight {
+    /// The analytic sky.
+    #[serde(flatten)]
+    pub sky: SkyParams,
+    /// Stratified rays per L2-grid cell towards the sky (their streams are seeded by L3's
+    /// seed).
+    pub rays_per_cell: u32,
+}
+
+impl Default for SkyLight {
+    fn default() -> Self {
+        Self {
+            sky: SkyParams::default(),
+            rays_per_cell: DEFAULT_SKY_RAYS,
+        }
+    }
+}
+
+impl SkyLight {
+    /// The sky over sun position `s` (refused as the sky model refuses it).
+    pub fn over(&self, s: &SunPosition) -> Result<Sky, BakeError> {
+        Sky::new(&s.sun, s.params.turbidity, &self.sky).map_err(|error| BakeError::Sky {
+            label: s.label.clone(),
+            error,
+        })
+    }
 }
 
 impl Default for BakeParams {
@@ -80,6 +116,7 @@ impl Default for BakeParams {
             share_repeat: true,
             repeat_reach_mm: None,
             incident_cells: None,
+            sky: Some(SkyLight::default()),
         }
     }
 }
@@ -141,6 +178,14 @@ pub enum BakeError {
         label: String,
         /// What the sun model reported.
         error: SunError,
+    },
+    /// The sky over a sun position could not be made.
+    #[error("sky over sun position {label}: {error}")]
+    Sky {
+        /// The sun position's label.
+        label: String,
+        /// What the sky model reported.
+        error: SkyError,
     },
     /// A material's scattering medium is invalid.
     #[error("material {name}: {source}")]
@@ -207,6 +252,8 @@ pub struct StageSeconds {
     pub shadow_s: f64,
     /// L2: the sun's power per cell and the BSSRDF gather.
     pub l2_s: f64,
+    /// The sky: its rays from every cell, and its L2.
+    pub sky_s: f64,
     /// L3: hemisphere rays and the response of the surface and the BSSRDF.
     pub l3_s: f64,
 }
@@ -219,6 +266,7 @@ impl StageSeconds {
         self.repeat_s += other.repeat_s;
         self.shadow_s += other.shadow_s;
         self.l2_s += other.l2_s;
+        self.sky_s += other.sky_s;
         self.l3_s += other.l3_s;
     }
 }
@@ -640,6 +688,19 @@ fn check_params(
             reason: "needs at least one cell in θ_l and in φ_l",
         });
     }
+    if let Some(sky) = &params.sky {
+        if sky.rays_per_cell == 0 {
+            return Err(BakeError::Param {
+                name: "sky rays_per_cell",
+                value: "0".into(),
+                reason: "needs at least one ray (bake without a sky instead)",
+            });
+        }
+        // Every sun position's sky, so a bad one is refused before anything is baked.
+        for s in suns {
+            sky.over(s)?;
+        }
+    }
     if let Some(reach) = params.repeat_reach_mm
         && !(reach.is_finite() && reach >= 0.0)
     {
@@ -929,7 +990,15 @@ impl<'a> WeaveLighting<'a> {
         secs.l2_s += seconds_since(t);
 
         let t = Instant::now();
-        let l3 = self.interreflection(&masks, &l2, to_sun, irradiance);
+        let sky = self.params.sky.as_ref().map(|p| p.over(s)).transpose()?;
+        let (l2, exposures) = match (&sky, &self.params.sky) {
+            (Some(sky), Some(p)) => self.sky_light(sky, p, l2),
+            _ => (l2, Vec::new()),
+        };
+        secs.sky_s += seconds_since(t);
+
+        let t = Instant::now();
+        let l3 = self.interreflection(&masks, &l2, &exposures, to_sun, irradiance);
         secs.l3_s += seconds_since(t);
 
         let yarns = (0..geometry.yarns().len())
@@ -941,6 +1010,7 @@ impl<'a> WeaveLighting<'a> {
                     shadow: masks[table].clone(),
                     l2: l2[table].clone(),
                     l3: l3[table].clone(),
+                    sky: exposures.get(table).cloned(),
                 }
             })
             .collect();
@@ -950,9 +1020,43 @@ impl<'a> WeaveLighting<'a> {
             lighting: BakedLighting {
                 to_sun,
                 irradiance,
+                sky,
                 yarns,
             },
         })
+    }
+
+    /// The sky's light on the baked yarns: each one's [`SkyExposure`] (as the file stores it)
+    /// and its L2 grid `sun_l2` with the sky's L2 added — the BSSRDF's response to `E_sky`,
+    /// each ray's share entering through F's incident cell of its own direction.
+    fn sky_light(
+        &self,
+        sky: &Sky,
+        params: &SkyLight,
+        sun_l2: Vec<RadianceGrid>,
+    ) -> (Vec<RadianceGrid>, Vec<SkyExposure>) {
+        let geometry = &self.p.geometry;
+        self.baked_yarns
+            .iter()
+            .zip(sun_l2)
+            .map(|(&y, sun_l2)| {
+                let k = self.kernels.of(y);
+                let (exposure, arriving) = SkyExposure::compute_arriving(
+                    geometry,
+                    self.p.backend.as_ref(),
+                    y,
+                    k.shape(),
+                    sky,
+                    self.p.tau,
+                    params.rays_per_cell,
+                    self.params.interreflection.seed,
+                    &|local| k.incident_cell(local),
+                );
+                let sky_l2 = k.directional_gather(&geometry.yarns()[y], &arriving);
+                let l2 = radiance::sum(&sun_l2, &sky_l2);
+                (store::as_stored(&l2), exposure.as_stored())
+            })
+            .unzip()
     }
 
     /// L3 of the baked yarns, one per entry of `masks` and `l2` (theirs): the bake's bounces
@@ -963,6 +1067,7 @@ impl<'a> WeaveLighting<'a> {
         &self,
         masks: &[ShadowMask],
         l2: &[RadianceGrid],
+        sky: &[SkyExposure],
         to_sun: glam::DVec3,
         irradiance: [f64; 3],
     ) -> Vec<RadianceGrid> {
@@ -979,6 +1084,7 @@ impl<'a> WeaveLighting<'a> {
                 shadow: &masks[self.table_of[y]],
                 kernel: self.kernels.of(y),
                 l2: &l2[self.table_of[y]],
+                sky: sky.get(self.table_of[y]),
             })
             .collect();
         let mut of_range = interreflection::bounces_of(

@@ -170,8 +170,17 @@ pub fn save(path: &Path, part: &BakePart) -> Result<usize, BakeStoreError> {
         ("yarns", part.yarns.to_string()),
         ("suns", part.times.len().to_string()),
         ("l2_exit_basis", basis.name()),
+        ("sky", has_sky(part).to_string()),
     ];
     Ok(tensor_file::write(path, FILE_FORMAT, &metadata, tensors)?)
+}
+
+/// Whether the part's tables include the sky's (all of them do, or none).
+fn has_sky(part: &BakePart) -> bool {
+    part.times
+        .iter()
+        .flat_map(|t| &t.tables)
+        .any(|y| y.sky.is_some())
 }
 
 /// Reads and checks a bake part: its format, checksum, and a range within its baked yarns.
@@ -190,6 +199,19 @@ pub fn load(path: &Path) -> Result<BakePart, BakeStoreError> {
     if suns == 0 {
         return Err(file.field_error("suns", "no sun position").into());
     }
+    let sky = match file.field("sky")? {
+        "true" => true,
+        "false" => false,
+        other => {
+            return Err(file
+                .field_error("sky", format!("{other} is not true or false"))
+                .into());
+        }
+    };
+    let tables = store::Tables {
+        l2_basis: basis,
+        sky,
+    };
     let surfaces = store::read_surfaces(&file)?;
     let repeat = store::read_repeat(&file, surfaces.len())?;
     let mut part = BakePart {
@@ -222,7 +244,7 @@ pub fn load(path: &Path) -> Result<BakePart, BakeStoreError> {
         };
         let tables = range
             .iter()
-            .map(|&j| store::read_yarn(&file, &format!("t{i}.y{j}"), &part.surfaces[j], basis))
+            .map(|&j| store::read_yarn(&file, &format!("t{i}.y{j}"), &part.surfaces[j], tables))
             .collect::<Result<_, _>>()?;
         part.times.push(PartTime {
             to_sun: DVec3::from_array(v3("to_sun")?),
@@ -312,6 +334,9 @@ pub fn join(
             BakedLighting {
                 to_sun: first.times[i].to_sun,
                 irradiance: first.times[i].irradiance,
+                // The sky model is the bake's, which a part does not hold: the bake file's
+                // reader makes it from the bake's parameters.
+                sky: None,
                 yarns,
             }
         })
@@ -337,6 +362,7 @@ mod tests {
             shadow: ShadowMask::from_values(1, 1, vec![j as f32 / 10.0]).unwrap(),
             l2: RadianceGrid::zeros(1, 1),
             l3: RadianceGrid::zeros(1, 1),
+            sky: None,
         }
     }
 

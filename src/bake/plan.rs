@@ -1325,7 +1325,13 @@ fn merge_bake(plan: &Plan, b: &PlanBake, out_dir: &Path, path: &Path) -> Result<
                 inconsistent("it holds another number of sun positions than its unit").into(),
             );
         }
-        for (s, lighting) in suns[run_start..].iter().zip(lighting) {
+        for (s, mut lighting) in suns[run_start..].iter().zip(lighting) {
+            lighting.sky = store::sky_over(&plan.params, s).map_err(|reason| {
+                BakeStoreError::Inconsistent {
+                    path: unit_path.clone(),
+                    reason,
+                }
+            })?;
             times.push(store::BakedTime {
                 label: s.label.clone(),
                 sun: s.clone(),

@@ -1,14 +1,16 @@
 //! The bake file: a tensor file ([`crate::tensor_file`]), like F's (`optics::store`).
 //!
-//! Tensors, per sun position `i` and yarn `j`: `t{i}.y{j}.S` (u8 `[nv, nu]`, S × 255 rounded:
-//! ≤ 0.002 error, where f32 would be four times the size for nothing the eye can see),
-//! `t{i}.y{j}.L2`, `t{i}.y{j}.L3` (f16 `[nv, nu, 3]`, W/(m² sr): the Lambertian-equivalent
-//! radiance `M / π`, as format 1 held), `t{i}.y{j}.L2_lobes` (i8 `[nv, nu, k − 1]`, or
-//! `[nv, nu, k − 1, 3]` per channel: L2's other exit-direction coefficients on the Zernike
-//! basis named by the metadata's `l2_exit_basis`, as ratios to the first, see
-//! [`split_l2`]); `t{i}.to_sun`,
-//! `t{i}.irradiance` (f64 `[3]`); per yarn `yarn_length_mm` (f64 `[yarns]`) and `phong`
-//! (f64 `[yarns, 5]`: K_d RGB, K_s, c).
+//! Tensors, per sun position `i` and yarn `j`: `t{i}.y{j}.S` (u8 `[nv, nu]`, S × 255 rounded: ≤
+//! 0.002 error, where f32 would be four times the size for nothing the eye can see),
+//! `t{i}.y{j}.L2`, `t{i}.y{j}.L3` (f16 `[nv, nu, 3]`, W/(m² sr): the Lambertian-equivalent radiance
+//! `M / π`, as format 1 held), `t{i}.y{j}.L2_lobes` (i8 `[nv, nu, k − 1]`, or `[nv, nu, k − 1, 3]`
+//! per channel: L2's other exit-direction coefficients on the Zernike basis named by the metadata's
+//! `l2_exit_basis`, as ratios to the first, see [`split_l2`]); `t{i}.to_sun`, `t{i}.irradiance`
+//! (f64 `[3]`); with a sky (the `params`' `sky`), `t{i}.y{j}.sky_E` (f16 `[nv, nu, 3]`, the sky's
+//! irradiance `E_sky` in W/m² on the L2 grid) and `t{i}.y{j}.sky_open` (u8 `[nv, nu]`, its openness
+//! × 255), the sky's L2 being part of `L2` and its inter-reflections of `L3`
+//! ([`crate::light::sky_exposure`]); per yarn `yarn_length_mm` (f64 `[yarns]`) and `phong` (f64
+//! `[yarns, 5]`: K_d RGB, K_s, c).
 //!
 //! With the weave's repeat shared ([`super::repeat`]) only the representative yarns have
 //! `t{i}.y{j}.*` tensors, and `yarn_representative` (u32 `[yarns]`) names the yarn whose
@@ -24,6 +26,7 @@ use super::repeat::RepeatClasses;
 use crate::light::exit_basis::ExitBasis;
 use crate::light::radiance::{BakedLighting, Phong, RadianceGrid, YarnLighting};
 use crate::light::shadow::ShadowMask;
+use crate::light::sky_exposure::{SkyExposure, openness_byte};
 use crate::tensor_file::{self, Dtype, Format, Tensor, TensorFile, TensorFileError};
 use glam::DVec3;
 use half::f16;
@@ -32,9 +35,10 @@ use thiserror::Error;
 
 /// The metadata's `format` of a bake file.
 pub const FORMAT: &str = "weavelight.bake";
+/// 4: sky light (`sky_E`, `sky_open`, the sky in `L2` and `L3`);
 /// 3: the checksum covers the header, the fingerprint the backend, the solid and this version;
 /// 2: L2's exit-direction lobes (`L2_lobes`, `l2_exit_basis`); 1 held a Lambertian L2 only.
-pub const FORMAT_VERSION: u32 = 3;
+pub const FORMAT_VERSION: u32 = 4;
 const FILE_FORMAT: Format = Format {
     name: FORMAT,
     version: FORMAT_VERSION,
@@ -224,6 +228,20 @@ pub(super) fn yarn_tensors(prefix: &str, yarn: &YarnLighting) -> Vec<Tensor> {
             rgb16(l3.values()),
         ),
     ];
+    if let Some(sky) = &yarn.sky {
+        out.push(Tensor::new(
+            format!("{prefix}.sky_E"),
+            Dtype::F16,
+            vec![sky.nv(), sky.nu(), 3],
+            rgb16(sky.irradiance()),
+        ));
+        out.push(Tensor::new(
+            format!("{prefix}.sky_open"),
+            Dtype::U8,
+            vec![sky.nv(), sky.nu()],
+            sky.openness().iter().map(|&o| openness_byte(o)).collect(),
+        ));
+    }
     if let Some(lobes) = lobes {
         let mut shape = vec![l2.nv(), l2.nu(), l2.basis().len() - 1];
         if LOBE_CHANNELS == LobeChannels::PerChannel {
@@ -461,7 +479,7 @@ fn decode(file: TensorFile) -> Result<Bake, BakeStoreError> {
         .times
         .iter()
         .enumerate()
-        .map(|(i, entry)| read_time(&file, i, entry, &surfaces, &repeat, header.l2_basis))
+        .map(|(i, entry)| read_time(&file, i, entry, &surfaces, &repeat, &header))
         .collect::<Result<_, _>>()?;
     let bake = Bake {
         fingerprint: header.fingerprint,
@@ -581,8 +599,12 @@ fn read_time(
     entry: &serde_json::Value,
     surfaces: &[YarnSurface],
     repeat: &RepeatClasses,
-    l2_basis: ExitBasis,
+    header: &Header,
 ) -> Result<BakedTime, BakeStoreError> {
+    let tables = Tables {
+        l2_basis: header.l2_basis,
+        sky: header.params.sky.is_some(),
+    };
     let v3 = |name: &str| -> Result<[f64; 3], TensorFileError> {
         let t = file.tensor_shaped(&format!("t{i}.{name}"), Dtype::F64, &[3])?;
         Ok(t.f64s().try_into().expect("shape [3]"))
@@ -592,7 +614,7 @@ fn read_time(
     for (j, surface) in surfaces.iter().enumerate() {
         let rep = repeat.representative(j);
         let yarn = if rep == j {
-            read_yarn(file, &format!("t{i}.y{j}"), surface, l2_basis)?
+            read_yarn(file, &format!("t{i}.y{j}"), surface, tables)?
         } else {
             // The tables are the representative's, the surface this yarn's own.
             YarnLighting {
@@ -603,25 +625,49 @@ fn read_time(
         };
         yarns.push(yarn);
     }
-    let sun = serde_json::from_value(entry["sun"].clone())
+    let sun: super::SunPosition = serde_json::from_value(entry["sun"].clone())
         .map_err(|e| file.field_error("times", format!("sun {i}: {e}")))?;
+    let sky = sky_over(&header.params, &sun).map_err(|e| file.field_error("params", e))?;
     Ok(BakedTime {
         label: entry["label"].as_str().unwrap_or_default().to_owned(),
         sun,
         lighting: BakedLighting {
             to_sun,
             irradiance,
+            sky,
             yarns,
         },
     })
 }
 
-/// One yarn's tables under one sun (`{prefix}.S`, `.L2`, `.L3`) on its surface.
+/// The sky of a bake's `params` over sun position `sun`, as the bake made it; `None` for a
+/// bake of the sun alone.
+pub(super) fn sky_over(
+    params: &BakeParams,
+    sun: &super::SunPosition,
+) -> Result<Option<crate::light::sky::Sky>, String> {
+    params
+        .sky
+        .as_ref()
+        .map(|p| p.over(sun))
+        .transpose()
+        .map_err(|e| e.to_string())
+}
+
+/// What a yarn's tables hold in a file: L2's exit basis, and whether there are sky tables.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Tables {
+    pub(super) l2_basis: ExitBasis,
+    pub(super) sky: bool,
+}
+
+/// One yarn's tables under one sun (`{prefix}.S`, `.L2`, `.L3`, and with a sky `.sky_E`,
+/// `.sky_open`) on its surface.
 pub(super) fn read_yarn(
     file: &TensorFile,
     prefix: &str,
     surface: &YarnSurface,
-    l2_basis: ExitBasis,
+    tables: Tables,
 ) -> Result<YarnLighting, BakeStoreError> {
     let s = file.tensor(&format!("{prefix}.S"), Dtype::U8)?;
     let &[nv, nu] = s.shape() else {
@@ -630,13 +676,38 @@ pub(super) fn read_yarn(
     let values = s.bytes().iter().map(|&b| f32::from(b) / 255.0).collect();
     let shadow = ShadowMask::from_values(nu, nv, values)
         .map_err(|e| inconsistent(file, format!("{prefix}.S: {e}")))?;
+    let l2 = read_grid(file, &format!("{prefix}.L2"), tables.l2_basis)?;
+    let sky = match tables.sky {
+        true => Some(read_sky(file, prefix, l2.nu(), l2.nv())?),
+        false => None,
+    };
     Ok(YarnLighting {
         length_mm: surface.length_mm,
         phong: surface.phong,
         shadow,
-        l2: read_grid(file, &format!("{prefix}.L2"), l2_basis)?,
+        l2,
         l3: read_grid(file, &format!("{prefix}.L3"), ExitBasis::LAMBERTIAN)?,
+        sky,
     })
+}
+
+/// `{prefix}.sky_E` and `.sky_open`, on the L2 grid of `nu × nv` cells.
+fn read_sky(
+    file: &TensorFile,
+    prefix: &str,
+    nu: usize,
+    nv: usize,
+) -> Result<SkyExposure, BakeStoreError> {
+    let e = file.tensor_shaped(&format!("{prefix}.sky_E"), Dtype::F16, &[nv, nu, 3])?;
+    let irradiance = e
+        .f16s_as_f32()
+        .chunks_exact(3)
+        .map(|c| [c[0], c[1], c[2]])
+        .collect();
+    let open = file.tensor_shaped(&format!("{prefix}.sky_open"), Dtype::U8, &[nv, nu])?;
+    let openness = open.bytes().iter().map(|&b| f32::from(b) / 255.0).collect();
+    SkyExposure::from_values(nu, nv, irradiance, openness)
+        .map_err(|e| inconsistent(file, format!("{prefix}: {e}")))
 }
 
 /// A radiance grid: `name` (f16 `[nv, nu, 3]`, the first coefficient) and, on a basis of

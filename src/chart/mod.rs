@@ -220,6 +220,7 @@ pub fn run(options: &ChartOptions, on_point: &dyn Fn(&str)) -> Result<ChartRepor
     let scene = ChartScene::new(
         &options.weave,
         options.sun,
+        plan.base.sky.map(|s| s.sky),
         options.view,
         (plan.width, plan.height),
         plan.baked_spp,

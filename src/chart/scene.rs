@@ -5,6 +5,7 @@ use super::ChartError;
 use super::measure::geometry_bytes;
 use crate::bake::{self, BakeParams, SunPosition};
 use crate::geometry::{FabricGeometry, GeometryOptions};
+use crate::light::sky::SkyParams;
 use crate::light::sun::SunParams;
 use crate::optics::grid::BssrdfParams;
 use crate::rays::select;
@@ -36,14 +37,18 @@ pub struct ChartScene {
     pub baked_spp: usize,
     /// Seed of the sub-pixel sample pattern and of the random streams.
     pub seed: u64,
+    /// The sky over the sun, if any: the truth's, and the one every baked point bakes.
+    pub sky: Option<SkyParams>,
 }
 
 impl ChartScene {
-    /// The scene of `weave` under the sun of `sun` (labelled by its local time), seen from
-    /// `view` at `width × height`.
+    /// The scene of `weave` under the sun of `sun` (labelled by its local time) and `sky`,
+    /// seen from `view` at `width × height`.
+    #[allow(clippy::too_many_arguments)]
     pub fn new(
         weave: &Path,
         sun: SunParams,
+        sky: Option<SkyParams>,
         view: View,
         (width, height): (usize, usize),
         baked_spp: usize,
@@ -69,15 +74,17 @@ impl ChartScene {
             height,
             baked_spp,
             seed,
+            sky,
         })
     }
 
     /// A string that changes with the weave file's bytes and every setting of the scene.
     pub fn fingerprint(&self) -> String {
         format!(
-            "weave-crc32:{:08x};sun:{};view:{};size:{}x{}",
+            "weave-crc32:{:08x};sun:{};sky:{};view:{};size:{}x{}",
             self.weave_crc32,
             serde_json::to_string(&self.sun.params).expect("sun parameters serialise"),
+            serde_json::to_string(&self.sky).expect("sky parameters serialise"),
             self.view.name(),
             self.width,
             self.height

@@ -30,6 +30,8 @@ pub enum Sweep {
     L3,
     /// L3's bounces between yarns.
     L3Bounces,
+    /// The sky's rays per L2 cell (no points when the chart has no sky).
+    SkyRays,
     /// Camera samples per pixel of the baked render (stratified, box filter), one bake.
     PixelSamples,
     /// The reference renderer's own convergence: low-spp renders against the truth.
@@ -40,7 +42,7 @@ pub enum Sweep {
 
 impl Sweep {
     /// Every sweep, in the order the chart runs them.
-    pub const ALL: [Sweep; 10] = [
+    pub const ALL: [Sweep; 11] = [
         Sweep::Photons,
         Sweep::IncidentGrid,
         Sweep::UvGrid,
@@ -48,6 +50,7 @@ impl Sweep {
         Sweep::Backend,
         Sweep::L3,
         Sweep::L3Bounces,
+        Sweep::SkyRays,
         Sweep::PixelSamples,
         Sweep::Reference,
         Sweep::Bssrdf,
@@ -63,6 +66,7 @@ impl Sweep {
             Sweep::Backend => "backend",
             Sweep::L3 => "l3",
             Sweep::L3Bounces => "l3-bounces",
+            Sweep::SkyRays => "sky-rays",
             Sweep::PixelSamples => "pixel-samples",
             Sweep::Reference => "reference",
             Sweep::Bssrdf => "bssrdf",
@@ -159,6 +163,7 @@ struct Grid {
     backends: Vec<&'static str>,
     l3_rays: Vec<u32>,
     l3_bounces: Vec<u32>,
+    sky_rays: Vec<u32>,
     pixel_samples: Vec<usize>,
 }
 
@@ -177,6 +182,7 @@ impl Plan {
             backends: vec!["embree-curve", "embree-segments", "obvhs-segments"],
             l3_rays: vec![0, 8, 32, 128],
             l3_bounces: vec![1, 2, 3, 4],
+            sky_rays: vec![4, 8, 16, 32, 64],
             pixel_samples: vec![1, 4, 16, 64, 256],
         };
         let bssrdf = BssrdfPlan {
@@ -225,6 +231,7 @@ impl Plan {
             backends: vec!["embree-curve", "obvhs-segments"],
             l3_rays: vec![0, 2],
             l3_bounces: vec![1, 3],
+            sky_rays: vec![4, 32],
             pixel_samples: vec![1, 4, 16],
         };
         let bssrdf = BssrdfPlan {
@@ -297,6 +304,29 @@ impl Plan {
         (self.width, self.height) = (width, height);
         self
     }
+
+    /// The plan with `sky` as every bake's second light (and so the truth's): `None` charts
+    /// the sun alone.
+    /// The `sky-rays` sweep keeps its own rays per cell, and has no points without a sky.
+    pub fn with_sky(mut self, sky: Option<crate::bake::SkyLight>) -> Self {
+        self.base.sky = sky;
+        self.points
+            .retain(|p| p.sweep != Sweep::SkyRays || sky.is_some());
+        for point in &mut self.points {
+            point.params.sky = match (point.sweep, sky) {
+                (Sweep::SkyRays, Some(sky)) => {
+                    let rays = point.value as u32;
+                    point.is_default = rays == sky.rays_per_cell && point.spp == self.baked_spp;
+                    Some(crate::bake::SkyLight {
+                        rays_per_cell: rays,
+                        ..sky
+                    })
+                }
+                _ => sky,
+            };
+        }
+        self
+    }
 }
 
 /// One bake of a sweep, before the plan marks it: its curve, label, swept value and bake.
@@ -333,6 +363,7 @@ impl Grid {
             Sweep::Backend => self.backend_variants(base),
             Sweep::L3 => self.l3_variants(base),
             Sweep::L3Bounces => self.l3_bounces_variants(base),
+            Sweep::SkyRays => self.sky_rays_variants(base),
             Sweep::PixelSamples => self
                 .pixel_samples
                 .iter()
@@ -491,6 +522,31 @@ impl Grid {
                     n => format!("{n} bounces"),
                 };
                 Variant::new("L3 bounces", label, f64::from(bounces), with_l3(base, l3))
+            })
+            .collect()
+    }
+}
+
+impl Grid {
+    /// The sky's rays per cell; the points' sky is the plan's ([`Plan::with_sky`]).
+    fn sky_rays_variants(&self, base: &BakeParams) -> Vec<Variant> {
+        let sky = base.sky.unwrap_or_default();
+        self.sky_rays
+            .iter()
+            .map(|&rays| {
+                let params = BakeParams {
+                    sky: Some(crate::bake::SkyLight {
+                        rays_per_cell: rays,
+                        ..sky
+                    }),
+                    ..base.clone()
+                };
+                Variant::new(
+                    "sky rays per cell",
+                    format!("sky {rays} rays"),
+                    f64::from(rays),
+                    params,
+                )
             })
             .collect()
     }

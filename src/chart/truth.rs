@@ -1,5 +1,6 @@
-//! The truth a chart measures against: the reference renderer's image of the chart's scene at
-//! full transport and high spp, with the variance of each pixel's mean, cached on disk so that a re-run reuses it.
+//! The truth a chart measures against: the reference renderer's image of the chart's scene at full
+//! transport and high spp, with the variance of each pixel's mean, cached on disk so that a re-run
+//! reuses it.
 //!
 //! The cache file is an EXR beside the chart (`reference-….exr`: RGB, `stderr.R/G/B` — the
 //! standard error of each pixel's mean — and `yarn_id.Y`), named by the settings that select
@@ -68,6 +69,14 @@ pub fn render_volumetric(
     let geometry = FabricGeometry::build(&fabric, &GeometryOptions::default())?;
     let backend = select::backend(geometry.tubes(), crate::bake::default_backend())?;
     let camera = scene.camera(&geometry)?;
+    let sky = scene
+        .sky
+        .map(|p| crate::light::sky::Sky::new(&scene.sun.sun, scene.sun.params.turbidity, &p))
+        .transpose()
+        .map_err(|e| ChartError::Setting {
+            name: "sky",
+            reason: e.to_string(),
+        })?;
     let settings = ReferenceSettings {
         samples_per_pixel: spp,
         seed,
@@ -80,6 +89,7 @@ pub fn render_volumetric(
             backend: backend.as_ref(),
             camera: &camera,
             sun: &scene.sun.sun,
+            sky: sky.as_ref(),
         },
         &settings,
         &|| {},

@@ -61,6 +61,8 @@ pub struct BakeArgs {
           value_parser = clap::value_parser!(u32).range(1..=64))]
     pub l3_bounces: u32,
     #[command(flatten)]
+    pub sky: super::SkyArgs,
+    #[command(flatten)]
     pub repeat: RepeatArgs,
     #[command(flatten)]
     pub cache: CacheArgs,
@@ -171,13 +173,15 @@ fn outputs(weaves: &[PathBuf], out: &Path) -> anyhow::Result<Vec<PathBuf>> {
 }
 
 /// The bake's parameters from the flags `bake` and `render` share: grid spacing, photons,
-/// L3's estimator, backend (default: [`bake::default_backend`]) and the repeat's sharing.
+/// L3's estimator, backend (default: [`bake::default_backend`]), the repeat's sharing and
+/// the sky.
 pub fn bake_params(
     uv_spacing_mm: f64,
     photons_per_direction: u64,
     interreflection: InterreflectionParams,
     backend: Option<&str>,
     repeat: &RepeatArgs,
+    sky: &super::SkyArgs,
 ) -> BakeParams {
     BakeParams {
         uv_spacing_mm,
@@ -187,6 +191,7 @@ pub fn bake_params(
         share_repeat: !repeat.no_share_repeat,
         repeat_reach_mm: repeat.repeat_reach,
         incident_cells: None,
+        sky: sky.sky_light(),
     }
 }
 
@@ -206,6 +211,7 @@ pub fn run(args: BakeArgs, global: &GlobalArgs) -> anyhow::Result<()> {
         },
         args.backend.as_deref(),
         &args.repeat,
+        &args.sky,
     );
     let outs = outputs(&args.weaves, &args.out)?;
 

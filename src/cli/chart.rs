@@ -23,7 +23,7 @@ pub struct ChartArgs {
     #[arg(long)]
     pub quick: bool,
     /// Sweeps to run, comma-separated [default: all]: photons, incident-grid, uv-grid,
-    /// tube-sides, backend, l3, l3-bounces, pixel-samples, reference, bssrdf.
+    /// tube-sides, backend, l3, l3-bounces, sky-rays, pixel-samples, reference, bssrdf.
     #[arg(long, value_delimiter = ',', value_name = "LIST")]
     pub sweeps: Option<Vec<Sweep>>,
     /// Output directory: chart.csv, chart.png, chart.svg, bssrdf.*, the cached reference.
@@ -40,6 +40,9 @@ pub struct ChartArgs {
     pub time: LocalTime,
     #[command(flatten)]
     pub place: super::PlaceArgs,
+    /// The sky over the sun, in the truth and in every bake.
+    #[command(flatten)]
+    pub sky: super::SkyArgs,
     /// Viewpoint: `top` or `oblique`.
     #[arg(long, value_enum, default_value = "oblique")]
     pub view: super::render_common::ViewArg,
@@ -71,7 +74,9 @@ fn plan(args: &ChartArgs) -> Plan {
         args.width.unwrap_or(plan.width),
         args.height.unwrap_or(plan.height),
     );
-    plan = plan.with_image(width, height);
+    plan = plan
+        .with_image(width, height)
+        .with_sky(args.sky.sky_light());
     if let Some(spp) = args.reference_spp {
         plan.reference_spp = spp;
     }

@@ -147,6 +147,81 @@ pub struct PlaceArgs {
     /// and time is the zone's, daylight saving included (replaces --utc-offset).
     #[arg(long, value_name = "ZONE", value_parser = parse_time_zone, conflicts_with = "utc_offset")]
     pub tz: Option<TimeZoneArg>,
+    /// Atmospheric turbidity, 2 (very clear) to 10 (hazy): it dims and colours the sun's beam
+    /// and shapes the sky.
+    #[arg(long, value_name = "T", default_value_t = weavelight::light::sun::SunParams::default().turbidity)]
+    pub turbidity: f64,
+}
+
+/// Which analytic sky (flags of `sun`, `bake`, `render` and `chart`).
+#[derive(Args, Debug, Clone, Copy)]
+pub struct SkyModelArgs {
+    /// The clear sky's model: Hosek & Wilkie (2012) or Preetham et al. (1999), which runs about
+    /// twice as bright.
+    #[arg(long, value_enum, default_value = "hosek-wilkie", value_name = "MODEL")]
+    pub sky_model: SkyModelArg,
+    /// Albedo of the ground under the sky, 0 to 1: what it sends back up brightens the sky
+    /// (Hosek–Wilkie; Preetham's sky has no ground). There is no ground in the scene itself.
+    #[arg(long, value_name = "A", default_value_t = weavelight::light::sky::DEFAULT_GROUND_ALBEDO)]
+    pub ground_albedo: f64,
+}
+
+impl SkyModelArgs {
+    /// The sky these flags name.
+    pub fn params(&self) -> weavelight::light::sky::SkyParams {
+        weavelight::light::sky::SkyParams {
+            model: self.sky_model.into(),
+            ground_albedo: self.ground_albedo,
+        }
+    }
+}
+
+/// `--sky-model`'s values.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum SkyModelArg {
+    /// Hosek & Wilkie, "An analytic model for full spectral sky-dome radiance" (2012).
+    HosekWilkie,
+    /// Preetham, Shirley & Smits, "A practical analytic model for daylight" (1999).
+    Preetham,
+}
+
+impl From<SkyModelArg> for weavelight::light::sky::SkyModel {
+    fn from(m: SkyModelArg) -> Self {
+        match m {
+            SkyModelArg::HosekWilkie => Self::HosekWilkie,
+            SkyModelArg::Preetham => Self::Preetham,
+        }
+    }
+}
+
+/// The sky as the second light of a bake or a render (flags of `bake`, `render`, `chart`).
+#[derive(Args, Debug, Clone, Copy)]
+pub struct SkyArgs {
+    /// Light by the sun alone, under a black sky (every shadow black but for light between
+    /// yarns).
+    #[arg(long)]
+    pub no_sky: bool,
+    #[command(flatten)]
+    pub model: SkyModelArgs,
+    /// Bake: stratified rays per L2-grid cell towards the sky.
+    #[arg(long, value_name = "N", default_value_t = weavelight::light::sky_exposure::DEFAULT_SKY_RAYS,
+          value_parser = clap::value_parser!(u32).range(1..))]
+    pub sky_rays: u32,
+}
+
+impl SkyArgs {
+    /// The bake's sky, `None` with --no-sky.
+    pub fn sky_light(&self) -> Option<weavelight::bake::SkyLight> {
+        (!self.no_sky).then(|| weavelight::bake::SkyLight {
+            sky: self.model.params(),
+            rays_per_cell: self.sky_rays,
+        })
+    }
+
+    /// The sky's model, `None` with --no-sky.
+    pub fn sky_params(&self) -> Option<weavelight::light::sky::SkyParams> {
+        (!self.no_sky).then(|| self.model.params())
+    }
 }
 
 /// An IANA time zone named on the command line, from jiff's bundled time zone database (the
@@ -222,6 +297,7 @@ impl PlaceArgs {
             utc_offset_h: self.utc_offset_h(date, time),
             latitude_deg: self.lat,
             longitude_deg: self.lon,
+            turbidity: self.turbidity,
             ..SunParams::default()
         }
     }

@@ -137,6 +137,7 @@ fn bake_weave(args: &RenderArgs, hidden: bool) -> anyhow::Result<Light> {
         },
         args.backend.as_deref(),
         &args.repeat,
+        &args.sky,
     );
     let bar = if hidden {
         ProgressBar::hidden()

@@ -119,6 +119,10 @@ pub struct RenderArgs {
     #[arg(long, value_name = "N", default_value_t = InterreflectionParams::default().bounces,
           value_parser = clap::value_parser!(u32).range(1..=64))]
     pub l3_bounces: u32,
+    /// The sky, the second light besides the sun (of the bake, for a WEAVE input, and of the
+    /// reference).
+    #[command(flatten)]
+    pub sky: super::SkyArgs,
     /// Bake (WEAVE input): sharing tables along the weave's repeat.
     #[command(flatten)]
     pub repeat: super::bake::RepeatArgs,
@@ -137,12 +141,17 @@ pub struct RenderArgs {
 }
 
 /// Flags that make the sun positions or the tables of a bake: a BAKE input has them fixed.
-pub const BAKE_TIME_FLAGS: [&str; 12] = [
+pub const BAKE_TIME_FLAGS: [&str; 17] = [
     "date",
     "lat",
     "lon",
     "utc_offset",
     "tz",
+    "turbidity",
+    "no_sky",
+    "sky_model",
+    "ground_albedo",
+    "sky_rays",
     "uv_spacing",
     "photons",
     "l3_rays",

@@ -91,6 +91,7 @@ fn render_suns(
         weave_file: args.input.clone(),
     };
     let weave_name = RenderArgs::weave_name(&args.input);
+    let sky = args.sky.sky_params();
     let mut images = Vec::new();
     for sun in suns {
         for shot in args.shots() {
@@ -100,10 +101,15 @@ fn render_suns(
                 "{msg:>14} {bar:30} {pos}/{len} rows {elapsed} (eta {eta})",
                 format!("reference {} {}", sun.params.time, shot.view.name()),
             );
-            let rendered =
-                pipeline::reference::render(scene, sun, &shot, &settings, &provenance, &|| {
-                    progress.inc(1)
-                })?;
+            let rendered = pipeline::reference::render(
+                scene,
+                sun,
+                sky.as_ref(),
+                &shot,
+                &settings,
+                &provenance,
+                &|| progress.inc(1),
+            )?;
             progress.finish_and_clear();
             let t = Instant::now();
             let reference = &rendered.reference;

@@ -3,7 +3,7 @@
 use super::GlobalArgs;
 use clap::Args;
 use serde::Serialize;
-use weavelight::light::sky::Sky;
+use weavelight::light::sky::{Sky, SkyParams};
 use weavelight::light::sun::{
     CivilDate, DEFAULT_YEAR, LocalTime, Sun, SunError, SunParams, spectrum,
 };
@@ -42,12 +42,11 @@ pub struct SunArgs {
     /// ΔT = TT − UT1 in seconds [default: estimated from the date].
     #[arg(long, value_name = "S", allow_negative_numbers = true)]
     pub delta_t: Option<f64>,
-    /// Atmospheric turbidity, 2 (very clear) to 10 (hazy); colours the beam.
-    #[arg(long, value_name = "T", default_value_t = 3.0)]
-    pub turbidity: f64,
-    /// Also describe Preetham's clear sky for this sun (an error when the sun is down).
+    /// Also describe the clear sky over this sun (an error when the sun is down).
     #[arg(long)]
     pub sky: bool,
+    #[command(flatten)]
+    pub sky_model: super::SkyModelArgs,
     /// Print one JSON object instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -70,7 +69,7 @@ impl SunArgs {
             pressure_hpa: self.pressure,
             temperature_c: self.temperature,
             delta_t_s: self.delta_t,
-            turbidity: self.turbidity,
+            turbidity: self.place.turbidity,
         }
     }
 }
@@ -91,6 +90,8 @@ struct Report {
 /// The sky's summary, on the sun's scale (linear sRGB, W/m² and W/m²/sr).
 #[derive(Serialize)]
 struct SkyReport {
+    model: &'static str,
+    ground_albedo: f64,
     zenith_luminance_cd_m2: f64,
     zenith_rgb: [f64; 3],
     horizontal_irradiance_rgb: [f64; 3],
@@ -99,11 +100,13 @@ struct SkyReport {
 }
 
 impl SkyReport {
-    fn new(sun: &Sun, turbidity: f64) -> anyhow::Result<Self> {
-        let sky = Sky::preetham(sun, turbidity)?;
+    fn new(sun: &Sun, turbidity: f64, params: &SkyParams) -> anyhow::Result<Self> {
+        let sky = Sky::new(sun, turbidity, params)?;
         let up = glam::DVec3::Z;
         let horizontal = sky.horizontal_irradiance();
         Ok(Self {
+            model: params.model.name(),
+            ground_albedo: params.ground_albedo,
             zenith_luminance_cd_m2: sky.yxy(up).map_or(0.0, |[y, _, _]| y),
             zenith_rgb: sky.radiance(up),
             horizontal_irradiance_rgb: horizontal,
@@ -143,7 +146,11 @@ pub fn run(args: SunArgs, _global: &GlobalArgs) -> anyhow::Result<()> {
         horizontal_irradiance_w_m2: sun.horizontal_irradiance_w_m2(),
         delta_t_s: params.delta_t()?,
         sky: if args.sky {
-            Some(SkyReport::new(&sun, params.turbidity)?)
+            Some(SkyReport::new(
+                &sun,
+                params.turbidity,
+                &args.sky_model.params(),
+            )?)
         } else {
             None
         },
@@ -204,8 +211,8 @@ fn print_text(report: &Report) {
     if let Some(sky) = &report.sky {
         let [r, g, b] = sky.horizontal_irradiance_rgb;
         println!(
-            "  sky (Preetham)      zenith {:.0} cd/m², {:.0} lx on the fabric plane",
-            sky.zenith_luminance_cd_m2, sky.horizontal_illuminance_lux
+            "  sky ({})  zenith {:.0} cd/m², {:.0} lx on the fabric plane",
+            sky.model, sky.zenith_luminance_cd_m2, sky.horizontal_illuminance_lux
         );
         println!("                      irradiance (linear sRGB, W/m²)  ({r:.1}, {g:.1}, {b:.1})");
     }

@@ -1,10 +1,10 @@
-//! L3, light between yarns (METHOD.md, "L3 (our reconstruction)"): in one bounce every cell of
-//! a yarn's L2 grid gathers the diffuse outgoing radiance (L1's diffuse lobe + L2) of the
-//! *other* yarns it sees, by cosine-weighted hemisphere sampling through the ray backend, and
-//! responds with its surface's `K_d/π` and — because the yarns are translucent and their `K_d`
-//! small — with the BSSRDF under diffuse incidence, gathered like L2. [`bounces_of`] repeats
-//! the gather on what the last bounce left ([`InterreflectionParams::bounces`], three by
-//! default) and sums the bounces.
+//! L3, light between yarns (METHOD.md, "L3 (our reconstruction)"): in one bounce every cell of a
+//! yarn's L2 grid gathers the diffuse outgoing radiance (L1's diffuse lobe + L2, under the sun and,
+//! when there is one, the sky) of the *other* yarns it sees, by cosine-weighted hemisphere sampling
+//! through the ray backend, and responds with its surface's `K_d/π` and — because the yarns are
+//! translucent and their `K_d` small — with the BSSRDF under diffuse incidence, gathered like L2.
+//! [`bounces_of`] repeats the gather on what the last bounce left
+//! ([`InterreflectionParams::bounces`], three by default) and sums the bounces.
 //!
 //! Each cell draws its directions from its own random stream (seed, bounce, yarn, cell), so the
 //! result does not depend on the thread count. The directions are stratified: the unit square that
@@ -15,7 +15,8 @@
 
 use super::radiance::{Phong, RadianceGrid};
 use super::shadow::ShadowMask;
-use super::subsurface::{CellPower, SubsurfaceKernel, add};
+use super::sky_exposure::SkyExposure;
+use super::subsurface::SubsurfaceKernel;
 use crate::geometry::FabricGeometry;
 use crate::geometry::tube::segment_of_triangle;
 use crate::optics::walker::stream_rng;
@@ -69,8 +70,10 @@ pub struct LitYarn<'a> {
     pub shadow: &'a ShadowMask,
     /// Its subsurface kernel, turning incident light into L2-like exit.
     pub kernel: &'a SubsurfaceKernel,
-    /// Its L2, the light L3's rays find when they hit it.
+    /// Its L2, the light L3's rays find when they hit it (the sky's L2 included).
     pub l2: &'a RadianceGrid,
+    /// The sky it sees, when there is a sky: its diffuse reflection is passed on too.
+    pub sky: Option<&'a SkyExposure>,
 }
 
 /// L3 of every yarn on its L2 grid, in geometry order.
@@ -106,7 +109,10 @@ pub fn one_bounce_of(
         let s = f64::from(y.shadow.at(u, v, length));
         let d = y.phong.diffuse(n, to_sun);
         let l2 = y.l2.at(u, v / length);
-        std::array::from_fn(|c| irradiance[c] * s * d[c] + f64::from(l2[c]))
+        let sky = y.sky.map_or([0.0; 3], |e| e.at(u, v / length).0);
+        std::array::from_fn(|c| {
+            irradiance[c] * s * d[c] + y.phong.kd[c] / PI * f64::from(sky[c]) + f64::from(l2[c])
+        })
     };
     gather(geometry, backend, yarns, targets, params, 1, &sunlit)
 }
@@ -211,7 +217,7 @@ fn gather(
             let (g, y) = (&geometry.yarns()[yi], &yarns[yi]);
             let (nu, nv) = y.kernel.shape();
             let length = g.length();
-            let (du, dv) = (TAU * g.radius() / nu as f64, length / nv as f64);
+            let dv = length / nv as f64;
             // Irradiance arriving at each cell from other yarns, W/m².
             let arriving: Vec<[f64; 3]> = (0..nu * nv)
                 .into_par_iter()
@@ -224,12 +230,8 @@ fn gather(
                     let mut rng = stream_rng(params.seed, stream);
                     let mut sum = [0.0f64; 3];
                     for k in 0..rays_per_cell {
-                        let (a, b) = (k % strata_phi, k / strata_phi);
-                        let r1 = (f64::from(a) + rng.random::<f64>()) / f64::from(strata_phi);
-                        let r2 = (f64::from(b) + rng.random::<f64>()) / f64::from(strata_r);
-                        let (sin_t, cos_t) = (r2.sqrt(), (1.0 - r2).sqrt());
-                        let (sp, cp) = (TAU * r1).sin_cos();
-                        let dir = frame.to_world(DVec3::new(sin_t * cp, sin_t * sp, cos_t));
+                        let local = stratified_cosine(k, (strata_phi, strata_r), &mut rng);
+                        let dir = frame.to_world(local);
                         let Ok(ray) = Ray::infinite(origin.as_vec3(), dir.as_vec3()) else {
                             continue;
                         };
@@ -245,15 +247,7 @@ fn gather(
                     sum.map(|s| PI * s / f64::from(rays_per_cell.max(1)))
                 })
                 .collect();
-            let mut entering = vec![CellPower::new(); nu * nv];
-            for (cell, e) in arriving.iter().enumerate() {
-                add(
-                    &mut entering[cell],
-                    y.kernel.diffuse_cell(),
-                    e.map(|x| x * du * dv),
-                );
-            }
-            let subsurface = y.kernel.gather_exitance(&entering);
+            let subsurface = y.kernel.diffuse_exitance(g, &arriving);
             let rgb = arriving
                 .iter()
                 .zip(subsurface.values())
@@ -279,9 +273,22 @@ fn rays_for_bounce(rays: u32, bounce: u32) -> u32 {
     }
 }
 
+/// Ray `k` of a stratified cosine-weighted set over the hemisphere around local `z`: the unit
+/// square that cosine-weighted sampling maps onto the hemisphere is cut into `strata`
+/// (azimuth × `sin²θ`) cells, and ray `k` is jittered in cell `k`.
+pub(crate) fn stratified_cosine(k: u32, strata: (u32, u32), rng: &mut impl Rng) -> DVec3 {
+    let (strata_phi, strata_r) = strata;
+    let (a, b) = (k % strata_phi, k / strata_phi);
+    let r1 = (f64::from(a) + rng.random::<f64>()) / f64::from(strata_phi);
+    let r2 = (f64::from(b) + rng.random::<f64>()) / f64::from(strata_r);
+    let (sin_t, cos_t) = (r2.sqrt(), (1.0 - r2).sqrt());
+    let (sp, cp) = (TAU * r1).sin_cos();
+    DVec3::new(sin_t * cp, sin_t * sp, cos_t)
+}
+
 /// Strata of `n` rays: `(azimuth, sin²θ)` counts whose product is `n`, as square as `n`'s
 /// divisors allow, with more azimuth strata (the wider range).
-fn strata(n: u32) -> (u32, u32) {
+pub(crate) fn strata(n: u32) -> (u32, u32) {
     let radial = (1..=n.max(1))
         .take_while(|d| d * d <= n)
         .filter(|d| n % d == 0)

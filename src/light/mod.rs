@@ -5,6 +5,7 @@ pub mod interreflection;
 pub mod radiance;
 pub mod shadow;
 pub mod sky;
+pub mod sky_exposure;
 pub mod subsurface;
 pub mod sun;
 

@@ -6,6 +6,8 @@
 
 use super::exit_basis::ExitBasis;
 use super::shadow::{ShadowMask, bilinear};
+use super::sky::Sky;
+use super::sky_exposure::{SkyExposure, mirrored_sky};
 use super::{RadianceComponents, SurfacePoint, SurfaceRadiance};
 use crate::weave::Material;
 use glam::{DVec3, Vec3};
@@ -239,6 +241,9 @@ pub struct YarnLighting {
     pub l2: RadianceGrid,
     /// Its interreflected light, L3.
     pub l3: RadianceGrid,
+    /// The sky it sees, on its L2 grid, when the bake has a sky (L1 under the sky; the sky's
+    /// L2 is in `l2` and its inter-reflections in `l3`).
+    pub sky: Option<SkyExposure>,
 }
 
 /// The baked lighting of a fabric under one sun: what `weavelight render` reads from a bake.
@@ -248,22 +253,54 @@ pub struct BakedLighting {
     pub to_sun: DVec3,
     /// Direct normal irradiance of the sun per channel, W/m².
     pub irradiance: [f64; 3],
+    /// The sky of this sun position, when the bake has one.
+    pub sky: Option<Sky>,
     /// One entry per yarn, in the geometry's order.
     pub yarns: Vec<YarnLighting>,
 }
 
 impl BakedLighting {
-    /// L1 at `point` towards `to_viewer`: `E · S(u, v) · Phong`.
+    /// L1 at `point` towards `to_viewer`: `E · S(u, v) · Phong` under the sun, and under the
+    /// sky `K_d/π · E_sky(u, v)` plus the glossy lobe's reflection of the sky in the mirror
+    /// direction, dimmed by the cell's openness (`light::sky_exposure`).
     pub fn l1(&self, point: &SurfacePoint, to_viewer: DVec3) -> Vec3 {
         let Some(y) = self.yarns.get(point.yarn as usize) else {
             return Vec3::ZERO;
         };
         let s = f64::from(y.shadow.at(point.u, point.v, y.length_mm));
         let f = y.phong.reflect(point.frame.z, self.to_sun, to_viewer);
-        Vec3::from_array(std::array::from_fn(|c| {
-            (self.irradiance[c] * s * f[c]) as f32
-        }))
+        let mut l1: [f64; 3] = std::array::from_fn(|c| self.irradiance[c] * s * f[c]);
+        if let (Some(sky), Some(exposure)) = (&self.sky, &y.sky) {
+            let (e, open) = exposure.at(point.u, point.v / y.length_mm);
+            let n = point.frame.z;
+            let glossy = mirrored_sky(sky, n, to_viewer, y.phong.exponent);
+            for c in 0..3 {
+                l1[c] +=
+                    y.phong.kd[c] / PI * f64::from(e[c]) + y.phong.ks * f64::from(open) * glossy[c];
+            }
+        }
+        Vec3::from_array(l1.map(|x| x as f32))
     }
+}
+
+/// The sum of two radiance grids of the same cells on the same exit basis (the sun's L2 and
+/// the sky's).
+///
+/// # Panics
+/// If their cells or bases differ: both come from one yarn's
+/// [`super::subsurface::SubsurfaceKernel`].
+pub fn sum(a: &RadianceGrid, b: &RadianceGrid) -> RadianceGrid {
+    assert!(
+        (a.nu(), a.nv(), a.basis()) == (b.nu(), b.nv(), b.basis()),
+        "radiance grids of different cells or bases"
+    );
+    let coefficients = a
+        .coefficients()
+        .iter()
+        .zip(b.coefficients())
+        .map(|(x, y)| std::array::from_fn(|c| x[c] + y[c]))
+        .collect();
+    RadianceGrid::with_basis(a.nu(), a.nv(), a.basis(), coefficients).expect("the same cells")
 }
 
 impl SurfaceRadiance for BakedLighting {

@@ -1,23 +1,75 @@
-//! The clear sky as a second, ambient light: Preetham, Shirley & Smits, "A practical analytic
-//! model for daylight", SIGGRAPH 1999.
+//! The clear sky as a second light: Hosek & Wilkie, "An analytic model for full spectral
+//! sky-dome radiance", SIGGRAPH 2012, by default, and Preetham, Shirley & Smits, "A practical
+//! analytic model for daylight", SIGGRAPH 1999, as the older option.
 //!
-//! Their model gives the sky's luminance and chromaticity in every direction as Perez et al.'s
-//! five-parameter distribution, with the parameters and the zenith values fitted as functions
-//! of turbidity and the sun's zenith angle. It holds for a sun above the horizon and
-//! turbidity 2–10, and is refused outside that. It runs bright compared with measured skies
-//! (Zotti, Wilkie & Purgathofer, WSCG 2007): under a 57° Moscow sun at turbidity 3 the sky
-//! gives 31 klx on the ground against 71 klx from the sun. Hosek–Wilkie (2012) would be closer,
-//! at the price of a large coefficient table.
+//! Both give the sky's radiance in every direction of the upper hemisphere as a function of the
+//! view's zenith angle θ and its angle γ to the sun, fitted to the sun's elevation and the
+//! atmosphere's turbidity (Hosek–Wilkie also to the ground's albedo, which brightens the sky by
+//! the light the ground sends back up). Hosek–Wilkie is fitted to simulations of the atmosphere
+//! with multiple scattering and holds down to the horizon; Preetham runs bright compared with
+//! measured skies (Zotti, Wilkie & Purgathofer, WSCG 2007). Under a 57° Moscow sun at
+//! turbidity 3 the sky lights the ground with 15 klx (Hosek–Wilkie, ground albedo 0.2: see the
+//! tests) or 31 klx (Preetham), against 71 klx from the sun.
+//!
+//! Hosek–Wilkie comes from the `hw-skymodel` crate: the authors' RGB dataset and evaluation,
+//! in f32, ported to Rust. Its RGB radiances are linear sRGB whose luminance times
+//! 683 lm/W is cd/m² (the dataset's convention, the same as the CIE XYZ one's).
 //!
 //! **Units.** The sky is expressed on the sun's scale (see [`super::sun`]): linear sRGB whose
 //! luminance, for the sun, equals its direct normal irradiance in W/m². The sky's luminance in
 //! cd/m² is multiplied by the sun's `irradiance_w_m2 / illuminance_lux`, so the ratio of sky to
 //! sun light is the photometric one of the model. `radiance` is then per steradian.
+//!
+//! Below the horizon the sky is black: there is no ground in the scene.
 
 use super::sun::{Sun, TURBIDITY, spectrum};
 use glam::DVec3;
+use hw_skymodel::rgb::{Channel, SkyParams as HwParams, SkyState};
+use serde::{Deserialize, Serialize};
 use std::f64::consts::{FRAC_PI_2, PI};
 use thiserror::Error;
+
+/// Which analytic sky.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SkyModel {
+    /// Hosek & Wilkie (2012), RGB dataset.
+    HosekWilkie,
+    /// Preetham, Shirley & Smits (1999).
+    Preetham,
+}
+
+impl SkyModel {
+    /// The model's name as flags and metadata write it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::HosekWilkie => "hosek-wilkie",
+            Self::Preetham => "preetham",
+        }
+    }
+}
+
+/// Ground albedo the sky is computed with by default: grass, soil and paving reflect 0.1–0.3
+/// of daylight; 0.2 is the usual middle value of daylighting tools.
+pub const DEFAULT_GROUND_ALBEDO: f64 = 0.2;
+
+/// What determines the sky besides the sun (whose turbidity the sky shares: one atmosphere).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SkyParams {
+    /// The analytic model.
+    pub model: SkyModel,
+    /// Albedo of the ground under the sky, 0–1 (Hosek–Wilkie; Preetham has none).
+    pub ground_albedo: f64,
+}
+
+impl Default for SkyParams {
+    fn default() -> Self {
+        Self {
+            model: SkyModel::HosekWilkie,
+            ground_albedo: DEFAULT_GROUND_ALBEDO,
+        }
+    }
+}
 
 /// Why a sky could not be made.
 #[derive(Debug, Clone, PartialEq, Error)]
@@ -28,9 +80,12 @@ pub enum SkyError {
          is no sky-only render at night)"
     )]
     SunBelowHorizon(f64),
-    /// The turbidity (held) is outside 2–10, where Preetham's fits hold.
-    #[error("turbidity {0} is outside 2–10, where Preetham's fits hold")]
+    /// The turbidity (held) is outside 2–10, where the sun's and Preetham's fits hold.
+    #[error("turbidity {0} is outside 2–10, where the sun's and the sky's fits hold")]
     Turbidity(f64),
+    /// The ground albedo (held) is not a number in 0–1.
+    #[error("ground albedo {0} is not a reflectance between 0 and 1")]
+    GroundAlbedo(f64),
 }
 
 /// Perez et al.'s distribution `F(θ, γ) = (1 + A e^{B / cos θ}) (1 + C e^{D γ} + E cos² γ)`,
@@ -64,28 +119,66 @@ impl Perez {
     }
 }
 
-/// Preetham's clear sky for one sun.
+/// The clear sky for one sun.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Sky {
     sun_direction: DVec3,
-    /// Perez distributions of luminance Y and chromaticities x, y.
-    perez: [Perez; 3],
-    /// Y (cd/m²), x, y at the zenith divided by their distribution's zenith value, so that
-    /// `value(ω) = zenith_over_f0 · F(ω)`.
-    zenith_over_f0: [f64; 3],
+    distribution: Distribution,
     /// Converts cd/m² into the sun's scale (W/m² per lux of the sun's beam).
     sun_scale: f64,
 }
 
+/// A model's radiance distribution for one sun.
+#[derive(Debug, Clone, PartialEq)]
+enum Distribution {
+    Preetham {
+        /// Perez distributions of luminance Y and chromaticities x, y.
+        perez: [Perez; 3],
+        /// Y (cd/m²), x, y at the zenith divided by their distribution's zenith value, so
+        /// that `value(ω) = zenith_over_f0 · F(ω)`.
+        zenith_over_f0: [f64; 3],
+    },
+    HosekWilkie(SkyState),
+}
+
 impl Sky {
-    /// The sky under `sun` (its apparent position) at `turbidity`.
+    /// The sky of `params` under `sun` (its apparent position) at the atmosphere's
+    /// `turbidity` (the sun's).
+    pub fn new(sun: &Sun, turbidity: f64, params: &SkyParams) -> Result<Sky, SkyError> {
+        match params.model {
+            SkyModel::Preetham => Self::preetham(sun, turbidity),
+            SkyModel::HosekWilkie => Self::hosek_wilkie(sun, turbidity, params.ground_albedo),
+        }
+    }
+
+    /// Hosek–Wilkie's sky under `sun` at `turbidity` over a ground of albedo `ground_albedo`.
+    pub fn hosek_wilkie(sun: &Sun, turbidity: f64, ground_albedo: f64) -> Result<Sky, SkyError> {
+        check_sun(sun, turbidity)?;
+        if !(0.0..=1.0).contains(&ground_albedo) {
+            return Err(SkyError::GroundAlbedo(ground_albedo));
+        }
+        // The model's fits run from the horizon to the zenith; a sun refracted just above the
+        // horizon has an apparent elevation a little over 0.
+        let elevation = sun
+            .apparent_elevation_deg
+            .to_radians()
+            .clamp(0.0, FRAC_PI_2);
+        let state = SkyState::new(&HwParams {
+            elevation: elevation as f32,
+            turbidity: turbidity as f32,
+            albedo: [ground_albedo as f32; 3],
+        })
+        .map_err(|_| SkyError::Turbidity(turbidity))?;
+        Ok(Sky {
+            sun_direction: sun.direction(),
+            distribution: Distribution::HosekWilkie(state),
+            sun_scale: sun.irradiance_w_m2 / sun.illuminance_lux,
+        })
+    }
+
+    /// Preetham's sky under `sun` at `turbidity`.
     pub fn preetham(sun: &Sun, turbidity: f64) -> Result<Sky, SkyError> {
-        if !sun.above_horizon || sun.illuminance_lux <= 0.0 {
-            return Err(SkyError::SunBelowHorizon(-sun.apparent_elevation_deg));
-        }
-        if !TURBIDITY.contains(&turbidity) {
-            return Err(SkyError::Turbidity(turbidity));
-        }
+        check_sun(sun, turbidity)?;
         let t = turbidity;
         let theta_s = sun.zenith_deg.to_radians().min(FRAC_PI_2);
         let perez = [
@@ -128,10 +221,20 @@ impl Sky {
         let zenith_over_f0 = std::array::from_fn(|i| zenith[i] / perez[i].eval(1.0, theta_s));
         Ok(Sky {
             sun_direction: sun.direction(),
-            perez,
-            zenith_over_f0,
+            distribution: Distribution::Preetham {
+                perez,
+                zenith_over_f0,
+            },
             sun_scale: sun.irradiance_w_m2 / sun.illuminance_lux,
         })
+    }
+
+    /// Which model this sky is.
+    pub fn model(&self) -> SkyModel {
+        match self.distribution {
+            Distribution::Preetham { .. } => SkyModel::Preetham,
+            Distribution::HosekWilkie(_) => SkyModel::HosekWilkie,
+        }
     }
 
     /// Luminance Y (cd/m²) and chromaticity (x, y) of the sky seen in unit direction
@@ -142,14 +245,49 @@ impl Sky {
             return None;
         }
         let gamma = direction.dot(self.sun_direction).clamp(-1.0, 1.0).acos();
-        Some(std::array::from_fn(|i| {
-            self.zenith_over_f0[i] * self.perez[i].eval(cos_theta, gamma)
-        }))
+        match &self.distribution {
+            Distribution::Preetham {
+                perez,
+                zenith_over_f0,
+            } => Some(std::array::from_fn(|i| {
+                zenith_over_f0[i] * perez[i].eval(cos_theta, gamma)
+            })),
+            Distribution::HosekWilkie(_) => {
+                let rgb = self.hosek_wilkie_rgb(cos_theta, gamma)?;
+                let [x, y, z] = spectrum::linear_srgb_to_xyz(rgb);
+                let sum = x + y + z;
+                (sum > 0.0).then(|| [y * spectrum::KM_LM_PER_W, x / sum, y / sum])
+            }
+        }
+    }
+
+    /// Hosek–Wilkie's RGB radiance in the dataset's units, clamped at 0.
+    fn hosek_wilkie_rgb(&self, cos_theta: f64, gamma: f64) -> Option<[f64; 3]> {
+        let Distribution::HosekWilkie(state) = &self.distribution else {
+            return None;
+        };
+        let theta = cos_theta.clamp(-1.0, 1.0).acos() as f32;
+        let channel = |c| f64::from(state.radiance(theta, gamma as f32, c)).max(0.0);
+        Some([
+            channel(Channel::R),
+            channel(Channel::G),
+            channel(Channel::B),
+        ])
     }
 
     /// Sky radiance towards the scene from `direction`, linear sRGB per steradian on the sun's
     /// scale; black below the horizon (the ground is not part of the sky).
     pub fn radiance(&self, direction: DVec3) -> [f64; 3] {
+        if let Distribution::HosekWilkie(_) = self.distribution {
+            if direction.z <= 0.0 {
+                return [0.0; 3];
+            }
+            let gamma = direction.dot(self.sun_direction).clamp(-1.0, 1.0).acos();
+            let scale = spectrum::KM_LM_PER_W * self.sun_scale;
+            return self
+                .hosek_wilkie_rgb(direction.z, gamma)
+                .map_or([0.0; 3], |rgb| rgb.map(|c| c * scale));
+        }
         let Some([lum, x, y]) = self.yxy(direction) else {
             return [0.0; 3];
         };
@@ -187,8 +325,19 @@ impl Sky {
     }
 }
 
-/// Preetham's zenith luminance, converted from kcd/m² to cd/m²:
-/// `Y_z = (4.0453 T − 4.9710) tan χ − 0.2155 T + 2.4192`, `χ = (4/9 − T/120)(π − 2 θ_s)`.
+/// A sky needs the sun up and a turbidity the fits hold for.
+fn check_sun(sun: &Sun, turbidity: f64) -> Result<(), SkyError> {
+    if !sun.above_horizon || sun.illuminance_lux <= 0.0 {
+        return Err(SkyError::SunBelowHorizon(-sun.apparent_elevation_deg));
+    }
+    if !TURBIDITY.contains(&turbidity) {
+        return Err(SkyError::Turbidity(turbidity));
+    }
+    Ok(())
+}
+
+/// Preetham's zenith luminance, converted from kcd/m² to cd/m²: `Y_z = (4.0453 T − 4.9710) tan χ −
+/// 0.2155 T + 2.4192`, `χ = (4/9 − T/120)(π − 2 θ_s)`.
 fn zenith_luminance_cd_m2(t: f64, theta_s: f64) -> f64 {
     let chi = (4.0 / 9.0 - t / 120.0) * (PI - 2.0 * theta_s);
     1000.0 * ((4.0453 * t - 4.9710) * chi.tan() - 0.2155 * t + 2.4192)
@@ -270,21 +419,111 @@ mod tests {
         assert!((spectrum::luminance(ambient) * PI - diffuse).abs() < 1e-9 * diffuse);
     }
 
+    fn hosek_wilkie_at(time: &str, date: &str) -> (Sun, Sky) {
+        let sun = Sun::lighting(&SunParams {
+            time: time.parse().unwrap(),
+            date: date.parse().unwrap(),
+            ..SunParams::default()
+        })
+        .unwrap();
+        let sky = Sky::new(&sun, 3.0, &SkyParams::default()).unwrap();
+        assert_eq!(sky.model(), SkyModel::HosekWilkie);
+        (sun, sky)
+    }
+
+    #[test]
+    fn hosek_wilkie_lights_the_ground_as_measured_clear_skies_do() {
+        // The CIE's fit to measured clear skies (Kittler; Gillette & Kusuda 1983) gives the
+        // diffuse illuminance on the ground as 0.8 + 15.5 √(sin h) klx at solar elevation h,
+        // with a scatter of measured skies about it of tens of per cent. Hosek–Wilkie at
+        // turbidity 3 keeps within 30 % of it from a high sun to a low one (measured: +17 % at
+        // 57°, +26 % at 32°, +22 % at 5°), where Preetham is twice as bright at noon.
+        for (time, date) in [
+            ("12:00", "2026-06-21"),
+            ("17:00", "2026-06-21"),
+            ("15:00", "2026-12-21"),
+        ] {
+            let (sun, sky) = hosek_wilkie_at(time, date);
+            let lux = spectrum::luminance(sky.horizontal_irradiance()) / sky.sun_scale;
+            let h = sun.apparent_elevation_deg.to_radians();
+            let cie = 1000.0 * (0.8 + 15.5 * h.sin().sqrt());
+            println!(
+                "{time} {date}: elevation {:.1}°, {lux:.0} lx against {cie:.0} lx ({:+.0} %)",
+                sun.apparent_elevation_deg,
+                100.0 * (lux / cie - 1.0)
+            );
+            assert!(
+                (lux / cie - 1.0).abs() < 0.3,
+                "{time} {date}: elevation {:.1}°, {lux:.0} lx against {cie:.0} lx",
+                sun.apparent_elevation_deg
+            );
+        }
+        let (sun, hw) = hosek_wilkie_at("12:00", "2026-06-21");
+        let preetham = Sky::preetham(&sun, 3.0).unwrap();
+        let ratio = spectrum::luminance(preetham.horizontal_irradiance())
+            / spectrum::luminance(hw.horizontal_irradiance());
+        assert!((1.5..2.5).contains(&ratio), "{ratio}");
+    }
+
+    #[test]
+    fn hosek_wilkie_is_blue_overhead_bright_round_the_sun_and_black_below() {
+        let (sun, sky) = hosek_wilkie_at("12:00", "2026-06-21");
+        let [lum, x, y] = sky.yxy(DVec3::Z).unwrap();
+        assert!(x < 0.3127 && y < 0.3290, "{x} {y}");
+        // yxy's luminance is the radiance's, in cd/m².
+        let rgb = sky.radiance(DVec3::Z);
+        assert!((spectrum::luminance(rgb) / sky.sun_scale - lum).abs() < 1e-6 * lum);
+        let d = sun.direction();
+        let up = d.z.asin() + 5f64.to_radians();
+        let near =
+            (DVec3::new(d.x, d.y, 0.0).normalize() * up.cos() + DVec3::Z * up.sin()).normalize();
+        let away = (DVec3::new(-d.y, d.x, 0.0).normalize() * d.z.asin().cos() + DVec3::Z * d.z)
+            .normalize();
+        let l = |v: DVec3| spectrum::luminance(sky.radiance(v));
+        assert!(l(near) > 2.0 * l(away), "{} {}", l(near), l(away));
+        assert_eq!(sky.radiance(-DVec3::Z), [0.0; 3]);
+        assert_eq!(
+            sky.radiance(DVec3::new(1.0, 0.0, -1e-9).normalize()),
+            [0.0; 3]
+        );
+        // A brighter ground brightens the sky.
+        let bright = Sky::hosek_wilkie(&sun, 3.0, 0.8).unwrap();
+        assert!(l(DVec3::Z) < spectrum::luminance(bright.radiance(DVec3::Z)));
+    }
+
+    #[test]
+    fn hosek_wilkie_refuses_what_its_fits_do_not_cover() {
+        let (sun, _) = hosek_wilkie_at("12:00", "2026-06-21");
+        for albedo in [-0.1, 1.5, f64::NAN] {
+            assert!(matches!(
+                Sky::hosek_wilkie(&sun, 3.0, albedo),
+                Err(SkyError::GroundAlbedo(_))
+            ));
+        }
+        assert_eq!(
+            Sky::hosek_wilkie(&sun, 12.0, 0.2),
+            Err(SkyError::Turbidity(12.0))
+        );
+    }
+
     #[test]
     fn sky_is_symmetric_about_the_sun_vertical() {
-        // Perez's distribution depends only on the view's zenith angle and its angle to the
-        // sun, so mirroring a view in the sun's vertical plane leaves its radiance unchanged.
-        let (sun, sky) = sky_at("16:00");
-        let s = DVec3::new(sun.direction().x, sun.direction().y, 0.0).normalize();
-        for (along, across, up) in [(0.3, 0.5, 0.4), (-0.7, 0.2, 0.1), (0.1, -0.9, 0.8)] {
-            let a = (s * along + s.cross(DVec3::Z) * across + DVec3::Z * up).normalize();
-            let b = (s * along - s.cross(DVec3::Z) * across + DVec3::Z * up).normalize();
-            let (la, lb) = (sky.radiance(a), sky.radiance(b));
-            for c in 0..3 {
-                assert!(
-                    (la[c] - lb[c]).abs() < 1e-9 * la[c].abs().max(1.0),
-                    "{la:?} {lb:?}"
-                );
+        // Both models depend only on the view's zenith angle and its angle to the sun, so
+        // mirroring a view in the sun's vertical plane leaves its radiance unchanged.
+        let (sun, preetham) = sky_at("16:00");
+        let hw = Sky::new(&sun, 3.0, &SkyParams::default()).unwrap();
+        for sky in [preetham, hw] {
+            let s = DVec3::new(sun.direction().x, sun.direction().y, 0.0).normalize();
+            for (along, across, up) in [(0.3, 0.5, 0.4), (-0.7, 0.2, 0.1), (0.1, -0.9, 0.8)] {
+                let a = (s * along + s.cross(DVec3::Z) * across + DVec3::Z * up).normalize();
+                let b = (s * along - s.cross(DVec3::Z) * across + DVec3::Z * up).normalize();
+                let (la, lb) = (sky.radiance(a), sky.radiance(b));
+                for c in 0..3 {
+                    assert!(
+                        (la[c] - lb[c]).abs() < 1e-5 * la[c].abs().max(1.0),
+                        "{la:?} {lb:?}"
+                    );
+                }
             }
         }
     }

@@ -196,6 +196,71 @@ impl SubsurfaceKernel {
         RadianceGrid::new(self.nu, self.nv, values).expect("one value per cell")
     }
 
+    /// [`gather_exitance`](Self::gather_exitance) under `irradiance` (W/m², one value per L2
+    /// cell of `yarn`) arriving diffusely, from the whole hemisphere: light from other yarns
+    /// (L3) and from the sky.
+    pub fn diffuse_exitance(&self, yarn: &YarnGeometry, irradiance: &[[f64; 3]]) -> RadianceGrid {
+        let area = self.cell_area(yarn);
+        let mut entering = vec![CellPower::new(); self.nu * self.nv];
+        for (cell, e) in entering.iter_mut().zip(irradiance) {
+            add(cell, self.diffuse_cell(), e.map(|x| x * area));
+        }
+        self.gather_exitance(&entering)
+    }
+
+    /// [`gather`](Self::gather) under irradiance that arrives from known directions: per L2
+    /// cell of `yarn`, `(incident cell, W/m²)` pairs binned by
+    /// [`incident_cell`](Self::incident_cell) (the sky's light, which is far from diffuse).
+    ///
+    /// The light leaving each cell — its Lambertian value, the energy — is gathered from every
+    /// incident cell exactly. Its exit lobe (the basis coefficients beyond the first) is that
+    /// of the same power arriving diffusely, scaled to that energy: the lobe is mostly the
+    /// yarn's shape (an optically thin yarn seen face-on sends out less than its Lambertian
+    /// mean, the chords towards the viewer being shorter than their average), and gathering it
+    /// from every incident cell would cost a basis-size multiple of the sky's many directions
+    /// per cell. `docs/bench/sky.md` measures both against the reference.
+    pub fn directional_gather(
+        &self,
+        yarn: &YarnGeometry,
+        irradiance: &[Vec<(u16, [f64; 3])>],
+    ) -> RadianceGrid {
+        let area = self.cell_area(yarn);
+        let mut entering = vec![CellPower::new(); self.nu * self.nv];
+        let mut diffuse = vec![CellPower::new(); self.nu * self.nv];
+        for ((cell, d), arriving) in entering.iter_mut().zip(&mut diffuse).zip(irradiance) {
+            for &(incident, e) in arriving {
+                let power = e.map(|x| x * area);
+                add(cell, incident, power);
+                add(d, self.diffuse_cell(), power);
+            }
+        }
+        let energy = self.gather_exitance(&entering);
+        let lobes = self.gather(&diffuse);
+        let k = self.basis.len();
+        let mut coefficients = lobes.coefficients().to_vec();
+        for ((cell, exact), lobe) in coefficients
+            .chunks_exact_mut(k)
+            .zip(energy.values())
+            .zip(lobes.values())
+        {
+            for c in 0..3 {
+                let scale = if lobe[c] > 0.0 {
+                    exact[c] / lobe[c]
+                } else {
+                    0.0
+                };
+                cell.iter_mut().for_each(|x| x[c] *= scale);
+            }
+        }
+        RadianceGrid::with_basis(self.nu, self.nv, self.basis, coefficients)
+            .expect("one coefficient set per cell")
+    }
+
+    /// The surface area of one L2 cell of `yarn`, mm².
+    fn cell_area(&self, yarn: &YarnGeometry) -> f64 {
+        TAU * yarn.radius() / self.nu as f64 * (yarn.length() / self.nv as f64)
+    }
+
     /// `nk` values per cell of `kernel` (laid out as `k`) summed over the power entering the
     /// cells within reach.
     fn convolve(&self, incident: &[CellPower], kernel: &[[f32; 3]], nk: usize) -> Vec<[f32; 3]> {
@@ -302,11 +367,11 @@ fn exit_coefficients(f: &BssrdfGrid, projection: &[Vec<f64>], weights: &[f64]) -
     r
 }
 
-/// How far F's exit directions are from Lambertian: `Σ |F − F̄| cos θ_v dω / Σ F cos θ_v dω`,
-/// with F summed over Δv (to keep Monte Carlo noise out of the measure) and `F̄` the
-/// cosine-weighted mean over exit directions of each (incident cell, Δu, channel). 0 for a
-/// perfectly Lambertian exit; the mean relative error of the stored radiance over exit
-/// directions. Noise still adds to it at few photons: measure with many.
+/// How far F's exit directions are from Lambertian: `Σ |F − F̄| cos θ_v dω / Σ F cos θ_v dω`, with
+/// F summed over Δv (to keep Monte Carlo noise out of the measure) and `F̄` the cosine-weighted
+/// mean over exit directions of each (incident cell, Δu, channel). 0 for a perfectly Lambertian
+/// exit; the mean relative error of the stored radiance over exit directions. Noise still adds to
+/// it at few photons: measure with many.
 pub fn exit_anisotropy(f: &BssrdfGrid) -> f64 {
     let d = f.dims();
     let axes = f.axes();

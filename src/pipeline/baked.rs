@@ -198,6 +198,7 @@ pub fn render(
         time: frame.time,
         view: shot.view,
         light: lighting.description(),
+        sky: lighting.bake().and_then(|b| b.params.sky.map(|s| s.sky)),
         backend: scene.backend.name(),
         samples_per_pixel: settings.samples_per_pixel,
         seed: settings.seed,

@@ -1,9 +1,9 @@
-//! The render pipeline as library calls: a [`Scene`] and its light in,
-//! images with typed metadata out. [`baked`] renders the paper's method (a bake's tables, or
-//! the direct sun alone); [`reference`](mod@reference) path-traces the same scene without tables. Both frame
-//! the camera the same way ([`Shot`]) and describe each image with one [`ImageMetadata`],
-//! which becomes the EXR's `weavelight/*` attributes. Writing files and printing is the
-//! caller's (the CLI's `render`); the physics is in `docs/METHOD.md`.
+//! The render pipeline as library calls: a [`Scene`] and its light in, images with typed metadata
+//! out. [`baked`] renders the paper's method (a bake's tables, or the direct sun alone);
+//! [`reference`](mod@reference) path-traces the same scene without tables. Both frame the camera
+//! the same way ([`Shot`]) and describe each image with one [`ImageMetadata`], which becomes the
+//! EXR's `weavelight/*` attributes. Writing files and printing is the caller's (the CLI's
+//! `render`); the physics is in `docs/METHOD.md`.
 
 pub mod baked;
 pub mod reference;
@@ -11,6 +11,7 @@ pub mod reference;
 use crate::bake::SunPosition;
 use crate::bake::store::Bake;
 use crate::geometry::GeometryOptions;
+use crate::light::sky::SkyParams;
 use crate::light::sun::LocalTime;
 use crate::light::sun::SunError;
 use crate::render::camera::{Camera, CameraError, Viewpoint};
@@ -106,6 +107,8 @@ pub struct ImageMetadata {
     pub view: Viewpoint,
     /// What light is computed, in words (`L1 + L2 + L3 (bake)`, …).
     pub light: &'static str,
+    /// The sky lighting the image besides the sun, if any.
+    pub sky: Option<SkyParams>,
     /// The ray backend's name.
     pub backend: &'static str,
     /// Samples per pixel.
@@ -161,6 +164,13 @@ impl ImageMetadata {
             ),
             ("weavelight/view", self.view.name().to_owned()),
             ("weavelight/light", self.light.to_owned()),
+            (
+                "weavelight/sky",
+                self.sky.as_ref().map_or_else(
+                    || "null".to_owned(),
+                    |sky| serde_json::to_string(sky).expect("sky serialises"),
+                ),
+            ),
             ("weavelight/backend", self.backend.to_owned()),
             (
                 "weavelight/samples_per_pixel",
@@ -208,9 +218,13 @@ impl ImageMetadata {
             world_to_ndc: Some(matrix(self.camera.world_to_ndc())),
             owner: None,
             comments: Some(format!(
-                "weavelight {}: {} of {}, {} view, {} {}; world in mm",
+                "weavelight {}: {}{} of {}, {} view, {} {}; world in mm",
                 env!("CARGO_PKG_VERSION"),
                 self.light,
+                match &self.sky {
+                    Some(sky) => format!(", sun and {} sky", sky.model.name()),
+                    None => ", sun alone".to_owned(),
+                },
                 self.weave,
                 self.view.name(),
                 p.date,
@@ -233,6 +247,14 @@ impl ImageMetadata {
 /// Why an image of the pipeline could not be made.
 #[derive(Debug, Error)]
 pub enum PipelineError {
+    /// The sky over a sun position could not be made.
+    #[error("sky over {label}: {error}")]
+    Sky {
+        /// The sun position's label.
+        label: String,
+        /// What the sky model reported.
+        error: crate::light::sky::SkyError,
+    },
     /// A time asked for is not one of the bake's.
     #[error("time {time} is not in the bake (baked: {baked}); bake it with --times")]
     TimeNotBaked {

@@ -3,7 +3,8 @@
 //! measures the bake against.
 //!
 //! It solves the bake's model (`docs/METHOD.md`: homogeneous medium behind an index-matched
-//! boundary, Phong surface term, directional sun, here a black background and no sky). A
+//! boundary, Phong surface term, directional sun and, when given, the analytic sky; no
+//! ground, and a black background for camera rays that miss the fabric). A
 //! camera sample traces to the first yarn surface, adds the surface term (exactly the bake's
 //! L1, [`Phong`] in the round tube's `(u, v)` frame), then enters the medium with its whole
 //! weight and random-walks it with a next-event estimate towards the sun at every scattering
@@ -12,10 +13,16 @@
 //! the next yarn: these **air hops** are limited by `max_bounces`. Its default,
 //! [`DEFAULT_MAX_BOUNCES`], is full transport: enough hops that more change the image's mean
 //! by less than 0.1 %, so the default image is the truth every accuracy figure is taken
-//! against. `max_bounces = 1` is what the bake models (L3 is one bounce): the reference then
-//! converges to the baked method's limit as its grids and photon counts are refined, and the
-//! gap between the two measures the one-bounce truncation. The surface bounce is followed by
-//! Russian roulette on its weight; the cost hardly grows with `max_bounces`
+//! against.
+//!
+//! **Sky.** Every ray through the air that leaves the fabric — a surface bounce, or a walk's exit,
+//! at any hop — picks up the sky's radiance in its direction, times the path's throughput: the sky
+//! is an environment light reached by escaping paths, seen through the yarns as far as walks pass
+//! through them. A ray that escapes does not count as an air hop, so even the last hop's surface
+//! and exits see the sky. `max_bounces = 1` is what the bake models (L3 is one bounce): the
+//! reference then converges to the baked method's limit as its grids and photon counts are refined,
+//! and the gap between the two measures the one-bounce truncation. The surface bounce is followed
+//! by Russian roulette on its weight; the cost hardly grows with `max_bounces`
 //! (`docs/bench/reference.md`).
 //!
 //! Where the reference and the bake differ (errors the chart measures, not choices to copy):
@@ -54,6 +61,7 @@ use super::integrator::{BACKGROUND, surface_point};
 use crate::geometry::FabricGeometry;
 use crate::light::SurfacePoint;
 use crate::light::radiance::Phong;
+use crate::light::sky::Sky;
 use crate::light::sun::Sun;
 use crate::optics::phase::Phase;
 use crate::optics::walker::stream_rng;
@@ -108,6 +116,8 @@ pub struct ReferenceScene<'a> {
     pub camera: &'a Camera,
     /// The sun lighting the scene.
     pub sun: &'a Sun,
+    /// The sky over it, if any.
+    pub sky: Option<&'a Sky>,
 }
 
 /// How the reference samples the image.
@@ -369,6 +379,7 @@ struct Tracer<'a> {
     tau: f64,
     to_sun: DVec3,
     sun_rgb: DVec3,
+    sky: Option<Sky>,
     max_bounces: u32,
 }
 
@@ -409,6 +420,7 @@ impl<'a> Tracer<'a> {
             tau,
             to_sun: scene.sun.direction(),
             sun_rgb: DVec3::from_array(scene.sun.rgb),
+            sky: scene.sky.cloned(),
             max_bounces,
         })
     }
@@ -457,7 +469,8 @@ impl<'a> Tracer<'a> {
                 let slot = if leg.hops == 0 { L1 } else { L3 };
                 out.layers[slot] += leg.throughput * self.sun_rgb * f * g;
             }
-            if leg.hops < self.max_bounces {
+            // The last hop's surface still reflects the sky (an escape is not a hop).
+            if leg.hops < self.max_bounces || self.sky.is_some() {
                 self.surface_bounce(point, to_viewer, optics.phong, leg, rng, out);
             }
         }
@@ -504,15 +517,30 @@ impl<'a> Tracer<'a> {
         let Ok(ray) = Ray::infinite(origin.as_vec3(), omega.as_vec3()) else {
             return;
         };
-        if let Some(next) = self.next_surface(&ray).filter(|h| h.is_entry(&ray)) {
-            let leg = Leg {
-                throughput: leg.throughput * weight,
-                hops: leg.hops + 1,
-                ..leg
-            };
-            let point = surface_point(self.geometry, self.shape, &next);
-            self.surface_event(&next, &point, ray.dir().as_dvec3(), leg, rng, out);
+        let throughput = leg.throughput * weight;
+        match self.next_surface(&ray) {
+            None => {
+                let slot = if leg.hops == 0 { L1 } else { L3 };
+                out.layers[slot] += throughput * self.sky_radiance(omega);
+            }
+            Some(next) if next.is_entry(&ray) && leg.hops < self.max_bounces => {
+                let leg = Leg {
+                    throughput,
+                    hops: leg.hops + 1,
+                    ..leg
+                };
+                let point = surface_point(self.geometry, self.shape, &next);
+                self.surface_event(&next, &point, ray.dir().as_dvec3(), leg, rng, out);
+            }
+            Some(_) => {}
         }
+    }
+
+    /// The sky's radiance arriving from `dir` (black without a sky, and below the horizon).
+    fn sky_radiance(&self, dir: DVec3) -> DVec3 {
+        self.sky
+            .as_ref()
+            .map_or(DVec3::ZERO, |sky| DVec3::from_array(sky.radiance(dir)))
     }
 
     /// Next-event estimate towards the sun from a scattering vertex at `pos`, the path having
@@ -618,7 +646,7 @@ impl<'a> Tracer<'a> {
         rng: &mut Pcg64Mcg,
         out: &mut PathSample,
     ) {
-        if leg.hops >= self.max_bounces {
+        if self.sky.is_none() && leg.hops >= self.max_bounces {
             return;
         }
         let Ok(ray) = Ray::new(
@@ -630,9 +658,13 @@ impl<'a> Tracer<'a> {
             return;
         };
         let Some(next) = self.next_surface(&ray) else {
+            out.layers[leg.medium_slot()] += leg.throughput * self.sky_radiance(dir);
             return;
         };
         if next.is_entry(&ray) {
+            if leg.hops >= self.max_bounces {
+                return;
+            }
             let leg = Leg {
                 hops: leg.hops + 1,
                 ..leg

@@ -131,6 +131,16 @@ pub fn xyz_to_linear_srgb(xyz: [f64; 3]) -> [f64; 3] {
     ]
 }
 
+/// Linear-light sRGB to CIE XYZ: the inverse of [`xyz_to_linear_srgb`] (IEC 61966-2-1).
+pub fn linear_srgb_to_xyz(rgb: [f64; 3]) -> [f64; 3] {
+    let [r, g, b] = rgb;
+    [
+        0.412_456_4 * r + 0.357_576_1 * g + 0.180_437_5 * b,
+        luminance(rgb),
+        0.019_333_9 * r + 0.119_192_0 * g + 0.950_304_1 * b,
+    ]
+}
+
 /// Relative luminance `Y` of a linear sRGB colour (the middle row of the sRGB→XYZ matrix).
 pub fn luminance(rgb: [f64; 3]) -> f64 {
     0.212_672_9 * rgb[0] + 0.715_152_2 * rgb[1] + 0.072_175_0 * rgb[2]
