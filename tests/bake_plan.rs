@@ -17,6 +17,7 @@ photons = 64
 l3_rays = 2
 seed = 7
 uv_spacing_mm = 0.08
+sky_rays = 2
 
 [suns]
 dates = ["2026-06-21", "2026-03-20"]
@@ -222,6 +223,8 @@ fn plan_units_and_merge_equal_the_single_machine_bake_byte_for_byte() {
             "7",
             "--uv-spacing",
             "0.08",
+            "--sky-rays",
+            "2",
             "--out",
             "plain.bake",
         ],
@@ -335,7 +338,7 @@ fn concurrent_units_share_one_f_cache_without_races() {
     // One weave under two names: two units needing the same F, run at once on an empty cache.
     std::fs::write(
         home.path().join("twice.toml"),
-        "[bake]\nbackend = \"obvhs-segments\"\nphotons = 64\nl3_rays = 1\nuv_spacing_mm = 0.1\n\
+        "[bake]\nbackend = \"obvhs-segments\"\nphotons = 64\nl3_rays = 1\nuv_spacing_mm = 0.1\nsky = false\n\
          [suns]\ntimes = [\"12:00\"]\n\
          [[fabric]]\nweave = \"weaves/basket-2.toml\"\nname = \"a\"\n\
          [[fabric]]\nweave = \"weaves/basket-2.toml\"\nname = \"b\"\n",
@@ -402,6 +405,7 @@ photons = 64
 l3_rays = 2
 seed = 7
 uv_spacing_mm = 0.08
+sky_rays = 2
 
 [suns]
 dates = ["2026-06-21"]

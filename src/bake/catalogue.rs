@@ -13,6 +13,10 @@
 //! photons = 4096
 //! l3_rays = 20
 //! l3_bounces = 3
+//! sky = true                   # false: the sun alone
+//! sky_rays = 16                # stratified rays per cell towards the sky
+//! sky_model = "hosek-wilkie"   # or "preetham"
+//! ground_albedo = 0.2
 //!
 //! [suns]
 //! dates = ["2026-06-21", "2026-12-21"]
@@ -25,6 +29,7 @@
 //! lat = 55.7558
 //! lon = 37.6173
 //! utc_offset = 3
+//! turbidity = 3                # optional: the atmosphere's haze, 2–10
 //!
 //! [[fabric]]
 //! weave = "weaves/paper.toml"  # relative to the catalogue
@@ -35,6 +40,7 @@
 
 use super::{BakeParams, SunPosition};
 use crate::light::interreflection::InterreflectionParams;
+use crate::light::sky::SkyModel;
 use crate::light::sun::{CivilDate, DEFAULT_YEAR, LocalTime, MOSCOW, Sun, SunError, SunParams};
 use serde::Deserialize;
 use std::collections::BTreeSet;
@@ -109,6 +115,10 @@ struct BakeSpec {
     seed: Option<Spanned<i64>>,
     share_repeat: Option<bool>,
     repeat_reach_mm: Option<Spanned<f64>>,
+    sky: Option<bool>,
+    sky_rays: Option<Spanned<i64>>,
+    sky_model: Option<Spanned<String>>,
+    ground_albedo: Option<Spanned<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -136,6 +146,7 @@ struct PlaceSpec {
     lat: Spanned<f64>,
     lon: Spanned<f64>,
     utc_offset: Spanned<f64>,
+    turbidity: Option<Spanned<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -165,6 +176,8 @@ pub struct Place {
     pub lon: f64,
     /// Local time minus UTC, hours.
     pub utc_offset_h: f64,
+    /// The atmosphere's turbidity there (2–10; `weavelight bake --turbidity`).
+    pub turbidity: f64,
 }
 
 /// A fabric of the catalogue.
@@ -284,6 +297,7 @@ impl Catalogue {
             utc_offset_h: place.utc_offset_h,
             latitude_deg: place.lat,
             longitude_deg: place.lon,
+            turbidity: place.turbidity,
             ..SunParams::default()
         }
     }
@@ -441,7 +455,60 @@ impl Validator<'_> {
             }
             params.repeat_reach_mm = Some(x);
         }
+        self.sky(b, &mut params)?;
         Ok(params)
+    }
+
+    /// The `[bake]` table's sky keys: `sky = false` bakes by the sun alone; the others set the
+    /// sky's rays and model, and are refused where there is no sky for them to set.
+    fn sky(&self, b: &BakeSpec, params: &mut BakeParams) -> Result<(), CatalogueError> {
+        if b.sky == Some(false) {
+            params.sky = None;
+            let set = [
+                b.sky_rays.as_ref().map(|v| ("bake.sky_rays", v.span())),
+                b.sky_model.as_ref().map(|v| ("bake.sky_model", v.span())),
+                b.ground_albedo
+                    .as_ref()
+                    .map(|v| ("bake.ground_albedo", v.span())),
+            ];
+            if let Some((field, span)) = set.into_iter().flatten().next() {
+                return Err(self.invalid(
+                    span,
+                    field,
+                    "sets the sky, which sky = false turns off".into(),
+                ));
+            }
+            return Ok(());
+        }
+        let sky = params.sky.get_or_insert_with(Default::default);
+        if let Some(r) = &b.sky_rays {
+            sky.rays_per_cell = self.count(r, "bake.sky_rays", 1, 1 << 16)? as u32;
+        }
+        if let Some(m) = &b.sky_model {
+            sky.sky.model = match m.get_ref().as_str() {
+                "hosek-wilkie" => SkyModel::HosekWilkie,
+                "preetham" => SkyModel::Preetham,
+                other => {
+                    return Err(self.invalid(
+                        m.span(),
+                        "bake.sky_model",
+                        format!("must be \"hosek-wilkie\" or \"preetham\", got {other:?}"),
+                    ));
+                }
+            };
+        }
+        if let Some(a) = &b.ground_albedo {
+            let x = *a.get_ref();
+            if !(x.is_finite() && (0.0..=1.0).contains(&x)) {
+                return Err(self.invalid(
+                    a.span(),
+                    "bake.ground_albedo",
+                    format!("must be a reflectance between 0 and 1, got {x}"),
+                ));
+            }
+            sky.sky.ground_albedo = x;
+        }
+        Ok(())
     }
 
     fn count(
@@ -638,6 +705,7 @@ impl Validator<'_> {
                 lat: MOSCOW.0,
                 lon: MOSCOW.1,
                 utc_offset_h: 3.0,
+                turbidity: SunParams::default().turbidity,
             }]);
         }
         self.bounded(specs.len(), specs[0].span(), "place", 1, limits::MAX_PLACES)?;
@@ -665,6 +733,20 @@ impl Validator<'_> {
                 lat: range(&p.lat, "place.lat", 90.0)?,
                 lon: range(&p.lon, "place.lon", 180.0)?,
                 utc_offset_h: range(&p.utc_offset, "place.utc_offset", 14.0)?,
+                turbidity: match &p.turbidity {
+                    None => SunParams::default().turbidity,
+                    Some(t) => {
+                        let x = *t.get_ref();
+                        if !(x.is_finite() && (2.0..=10.0).contains(&x)) {
+                            return Err(self.invalid(
+                                t.span(),
+                                "place.turbidity",
+                                format!("must be between 2 (very clear) and 10 (hazy), got {x}"),
+                            ));
+                        }
+                        x
+                    }
+                },
             });
         }
         Ok(out)
@@ -840,5 +922,47 @@ mod tests {
         assert_eq!(bakes.len(), 1);
         assert_eq!(bakes[0].suns.len(), 1);
         assert_eq!(bakes[0].file, Path::new("a/moscow-2026-06-21.bake"));
+    }
+
+    #[test]
+    fn the_sky_keys_set_the_bakes_sky_or_turn_it_off() {
+        let with = |keys: &str| parse(&format!("[[fabric]]\nweave = \"a.toml\"\n[bake]\n{keys}"));
+        let c = with("sky_rays = 4\nsky_model = \"preetham\"\nground_albedo = 0.5\n").unwrap();
+        let sky = c.params.sky.unwrap();
+        assert_eq!(sky.rays_per_cell, 4);
+        assert_eq!(sky.sky.model, SkyModel::Preetham);
+        assert_eq!(sky.sky.ground_albedo, 0.5);
+        assert_eq!(with("sky = false\n").unwrap().params.sky, None);
+        let e = with("sky = false\nsky_rays = 4\n").unwrap_err().to_string();
+        assert!(
+            e.contains(":5: bake.sky_rays: sets the sky, which sky = false"),
+            "{e}"
+        );
+        let e = with("ground_albedo = 1.5\n").unwrap_err().to_string();
+        assert!(
+            e.contains(":4: bake.ground_albedo: must be a reflectance"),
+            "{e}"
+        );
+        let e = with("sky_model = \"cie\"\n").unwrap_err().to_string();
+        assert!(e.contains(":4: bake.sky_model: must be"), "{e}");
+        let e = with("sky_rays = 0\n").unwrap_err().to_string();
+        assert!(e.contains(":4: bake.sky_rays: must be between 1"), "{e}");
+    }
+
+    #[test]
+    fn a_places_turbidity_reaches_its_suns() {
+        let place = |t: &str| {
+            parse(&format!(
+                "[[place]]\nname = \"x\"\nlat = 10\nlon = 20\nutc_offset = 1\n{t}\
+                 [[fabric]]\nweave = \"a.toml\"\n"
+            ))
+        };
+        let c = place("turbidity = 6.5\n").unwrap();
+        let bakes = c.bakes().unwrap();
+        assert!(bakes[0].suns.iter().all(|s| s.params.turbidity == 6.5));
+        let default = place("").unwrap().places[0].turbidity;
+        assert_eq!(default, SunParams::default().turbidity);
+        let e = place("turbidity = 12\n").unwrap_err().to_string();
+        assert!(e.contains(":6: place.turbidity: must be between 2"), "{e}");
     }
 }
