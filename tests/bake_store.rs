@@ -23,17 +23,7 @@ fn a_bake_round_trips_and_a_changed_weave_is_refused() {
         ..SunParams::default()
     }])
     .unwrap();
-    let params = BakeParams {
-        uv_spacing_mm: 0.05,
-        photons_per_direction: 64,
-        interreflection: InterreflectionParams {
-            rays_per_cell: 2,
-            seed: 3,
-            ..InterreflectionParams::default()
-        },
-        backend: "obvhs-segments".into(),
-        ..BakeParams::default()
-    };
+    let params = common::scene::coarse_bake_params();
     let baked = bake::bake(&weave, &suns, &params, None, &|_| {}).unwrap();
     let out = dir.path().join("paper.bake");
     let bytes = store::save(&out, &baked.bake).unwrap();

@@ -3,11 +3,14 @@
 //! determinism, the geometry questions its walk asks of Embree, and the baked method on the
 //! paper's scene.
 
+mod common;
+
+use common::scene::Scene;
 use glam::{DVec3, Vec3};
 use weavelight::bake::{self, BakeParams};
 use weavelight::geometry::{FabricGeometry, GeometryOptions};
 use weavelight::light::sun::{Sun, SunParams};
-use weavelight::rays::{Ray, RayBackend, select};
+use weavelight::rays::{Ray, select};
 use weavelight::render::camera::{Camera, Projection, View};
 use weavelight::render::direct::DirectSunLight;
 use weavelight::render::integrator::{self, RenderSettings, Translucency};
@@ -106,24 +109,6 @@ fn white_sun(to_sun: DVec3) -> Sun {
     }
 }
 
-struct Scene {
-    fabric: Fabric,
-    geometry: FabricGeometry,
-    backend: Box<dyn RayBackend>,
-}
-
-fn scene(fabric: Fabric) -> Scene {
-    let geometry = FabricGeometry::build(&fabric, &GeometryOptions::default()).unwrap();
-    let backend = select::backends(geometry.tubes(), &["embree-curve"])
-        .unwrap()
-        .remove(0);
-    Scene {
-        fabric,
-        geometry,
-        backend,
-    }
-}
-
 impl Scene {
     fn camera(&self, view: View, size: usize) -> Camera {
         let (lo, hi) = self.geometry.bounds();
@@ -179,7 +164,7 @@ fn layer(image: &ReferenceImage, name: &str) -> Vec<[f32; 3]> {
 /// energy-normalised Phong).
 #[test]
 fn opaque_black_medium_is_the_surface_term_alone() {
-    let s = scene(paper_with(
+    let s = Scene::new(paper_with(
         None,
         Some([0.0; 3]),
         Some(([0.09, 0.05, 0.02], 0.0)),
@@ -227,7 +212,7 @@ fn opaque_black_medium_is_the_surface_term_alone() {
 #[test]
 fn transparent_medium_leaves_only_the_surface_term() {
     let sun = noon();
-    let s = scene(paper_with(Some(0.0), None, None));
+    let s = Scene::new(paper_with(Some(0.0), None, None));
     let camera = s.camera(View::Top, 32);
     let r = s.reference(&camera, &sun, settings(2, 1, 0));
     for (rgb, l1) in r.image.rgb().iter().zip(layer(&r, "L1")) {
@@ -236,7 +221,7 @@ fn transparent_medium_leaves_only_the_surface_term() {
     assert!(layer(&r, "L2").iter().flatten().all(|&x| x == 0.0));
 
     let tau = 0.01;
-    let s = scene(paper_with(Some(tau), None, None));
+    let s = Scene::new(paper_with(Some(tau), None, None));
     let r = s.reference(&camera, &sun, settings(8, 1, 0));
     let e = sun.rgb.iter().copied().fold(0.0, f64::max);
     let bound = 0.9 * e * tau * 3.0 * 2.0 * RADIUS / (4.0 * std::f64::consts::PI);
@@ -265,7 +250,7 @@ fn transparent_medium_leaves_only_the_surface_term() {
 #[test]
 fn white_medium_conserves_energy() {
     let tau = 5.0;
-    let s = scene(single_yarn(material(tau, [1.0; 3], [0.0; 3], 0.0)));
+    let s = Scene::new(single_yarn(material(tau, [1.0; 3], [0.0; 3], 0.0)));
     let sun = white_sun(DVec3::new(0.0, 0.05, 1.0).normalize());
     let (out, se) = power_leaving(&s, &sun, 96);
     let length = s.geometry.yarns()[0].length();
@@ -303,7 +288,7 @@ fn white_medium_conserves_energy() {
 fn absorbing_medium_returns_what_the_photon_walker_says() {
     use weavelight::optics::{Launch, Medium, Shape, Walker};
     let (tau, albedo) = (5.0, [0.9, 0.5, 0.2]);
-    let s = scene(single_yarn(material(tau, albedo, [0.0; 3], 0.0)));
+    let s = Scene::new(single_yarn(material(tau, albedo, [0.0; 3], 0.0)));
     let sun = white_sun(DVec3::new(0.0, 0.05, 1.0).normalize());
     let (out, se) = power_leaving(&s, &sun, 128);
     let walker = Walker::new(
@@ -356,7 +341,7 @@ fn forward_scattering_sends_light_on_not_back() {
     let g = 0.3;
     let mut m = material(0.05, [1.0; 3], [0.0; 3], 0.0);
     m.hg_g = g;
-    let s = scene(single_yarn(m));
+    let s = Scene::new(single_yarn(m));
     // Tilted off the exact vertical, where Embree reports a straight yarn's hits many times.
     let sun = white_sun(DVec3::new(0.0, 0.01, 1.0).normalize());
     let image_sum = |to_eye: DVec3| -> f64 {
@@ -436,7 +421,7 @@ fn power_leaving(s: &Scene, sun: &Sun, directions: usize) -> ([f64; 3], [f64; 3]
 /// independent seeds scatter by it.
 #[test]
 fn standard_error_falls_as_one_over_root_spp_and_is_honest() {
-    let s = scene(
+    let s = Scene::new(
         weave::load(std::path::Path::new(concat!(
             env!("CARGO_MANIFEST_DIR"),
             "/weaves/paper.toml"
@@ -476,7 +461,7 @@ fn standard_error_falls_as_one_over_root_spp_and_is_honest() {
 /// Same seed, 1 or 2 threads: the same image, bit for bit, every layer.
 #[test]
 fn one_or_two_threads_give_identical_images() {
-    let s = scene(
+    let s = Scene::new(
         weave::load(std::path::Path::new(concat!(
             env!("CARGO_MANIFEST_DIR"),
             "/weaves/paper.toml"
@@ -583,7 +568,7 @@ fn grazing_rays_and_a_low_sun_stay_finite_and_non_negative() {
         -(0.5f64.to_radians().cos()),
         0.5f64.to_radians().sin(),
     ));
-    let s = scene(
+    let s = Scene::new(
         weave::load(std::path::Path::new(concat!(
             env!("CARGO_MANIFEST_DIR"),
             "/weaves/paper.toml"
@@ -594,7 +579,7 @@ fn grazing_rays_and_a_low_sun_stay_finite_and_non_negative() {
     check(&r);
     assert!(r.mean_rgb[0] > 0.0);
     // A 1 µm-wide image straddling the silhouette of a straight yarn, seen along −z.
-    let s = scene(single_yarn(material(5.0, [0.9; 3], [0.1; 3], 0.04)));
+    let s = Scene::new(single_yarn(material(5.0, [0.9; 3], [0.1; 3], 0.04)));
     for sun in [white_sun(DVec3::Z), low] {
         let camera = Camera::look_at(
             DVec3::new(0.0, RADIUS, 3.0),
@@ -617,7 +602,7 @@ fn refractive_and_mixed_tau_materials_are_refused() {
     let sun = noon();
     let mut m = material(5.0, [0.5; 3], [0.1; 3], 0.0);
     m.ior = Some(1.5);
-    let s = scene(single_yarn(m));
+    let s = Scene::new(single_yarn(m));
     let camera = s.camera(View::Top, 4);
     let scene = ReferenceScene {
         fabric: &s.fabric,
@@ -655,7 +640,7 @@ fn refractive_and_mixed_tau_materials_are_refused() {
         name: "dense".into(),
         ..material(8.0, [0.5; 3], [0.1; 3], 0.0)
     });
-    let s = self::scene(fabric);
+    let s = self::Scene::new(fabric);
     let scene = ReferenceScene {
         fabric: &s.fabric,
         geometry: &s.geometry,
@@ -682,7 +667,7 @@ fn refractive_and_mixed_tau_materials_are_refused() {
 #[test]
 fn baked_method_is_near_the_reference_on_the_paper_scene() {
     let path = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/weaves/paper.toml"));
-    let s = scene(weave::load(path).unwrap());
+    let s = Scene::new(weave::load(path).unwrap());
     let suns = bake::sun_positions(&[SunParams::default()]).unwrap();
     let cache = tempfile::tempdir().unwrap();
     let baked = bake::bake(

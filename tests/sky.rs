@@ -4,52 +4,38 @@
 //! their difference is the sky's light alone — and the bake's sky tables against what they are
 //! made from (file round trip, thread counts).
 
-use std::path::{Path, PathBuf};
+mod common;
+
+use common::scene::{Scene, coarse_bake_params};
+use std::path::Path;
 
 use weavelight::bake::{self, BakeParams, SkyLight, store};
-use weavelight::geometry::{FabricGeometry, GeometryOptions};
 use weavelight::light::interreflection::InterreflectionParams;
 use weavelight::light::sky::Sky;
 use weavelight::light::sun::SunParams;
-use weavelight::rays::{RayBackend, select};
 use weavelight::render::camera::{Camera, View};
 use weavelight::render::integrator::{self, RenderSettings};
 use weavelight::render::reference::{ReferenceScene, ReferenceSettings, render_reference};
-use weavelight::weave::{self, Fabric};
+use weavelight::weave;
 
-/// A weave file of one straight warp yarn along x (−1.5 to 1.5 mm, radius 0.2 mm) of `material`
-/// (a TOML table body), written into `dir`.
-fn lone_yarn(dir: &Path, material: &str) -> PathBuf {
-    let path = dir.join("lone.toml");
+/// The sky's share of layer `layer` on one straight warp yarn along x (−1.5 to 1.5 mm, radius
+/// 0.2 mm) of extinction `tau` (per mm), single-scattering albedo `albedo` and surface `kd`
+/// (grey; no gloss), seen from above at 64 spp.
+fn lone_yarn_sky_share(tau: f64, albedo: f64, kd: f64, layer: &str) -> SkyShare {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("lone.toml");
     std::fs::write(
         &path,
         format!(
-            "name = \"lone yarn\"\n[materials.m]\n{material}\n\
+            "name = \"lone yarn\"\n[materials.m]\ntau_per_mm = {tau:?}\n\
+             albedo = [{albedo:?}, {albedo:?}, {albedo:?}]\nkd = [{kd:?}, {kd:?}, {kd:?}]\n\
+             ks = 0.0\nphong_exponent = 1.0\n\
              [[yarn]]\nset = \"warp\"\nradius_mm = 0.2\nmaterial = \"m\"\n\
              points_mm = [[-1.5, 0, 0], [0, 0, 0], [1.5, 0, 0]]\n"
         ),
     )
     .unwrap();
-    path
-}
-
-struct Scene {
-    fabric: Fabric,
-    geometry: FabricGeometry,
-    backend: Box<dyn RayBackend>,
-}
-
-fn scene(path: &Path) -> Scene {
-    let fabric = weave::load(path).unwrap();
-    let geometry = FabricGeometry::build(&fabric, &GeometryOptions::default()).unwrap();
-    let backend = select::backends(geometry.tubes(), &["embree-curve"])
-        .unwrap()
-        .remove(0);
-    Scene {
-        fabric,
-        geometry,
-        backend,
-    }
+    sky_share(&path, layer, View::Top, 64)
 }
 
 fn params(sky: Option<SkyLight>) -> BakeParams {
@@ -91,7 +77,7 @@ struct SkyShare {
 }
 
 fn sky_share(path: &Path, layer: &str, view: View, spp: usize) -> SkyShare {
-    let s = scene(path);
+    let s = Scene::new(weave::load(path).unwrap());
     let suns = bake::sun_positions(&[SunParams::default()]).unwrap();
     let sky_light = SkyLight::default();
     let sky: Sky = sky_light.over(&suns[0]).unwrap();
@@ -186,13 +172,7 @@ fn assert_agrees(share: &SkyShare, relative: f64, what: &str) {
 /// bake's stored sky irradiance per cell against the reference's escaping surface bounces.
 #[test]
 fn sky_on_a_lone_diffuse_yarn_matches_the_reference() {
-    let dir = tempfile::tempdir().unwrap();
-    let path = lone_yarn(
-        dir.path(),
-        "tau_per_mm = 40.0\nalbedo = [0.0, 0.0, 0.0]\nkd = [0.3, 0.3, 0.3]\nks = 0.0\n\
-         phong_exponent = 1.0",
-    );
-    let share = sky_share(&path, "L1", View::Top, 64);
+    let share = lone_yarn_sky_share(40.0, 0.0, 0.3, "L1");
     assert_agrees(&share, 0.03, "sky L1, top");
 }
 
@@ -203,13 +183,7 @@ fn sky_on_a_lone_diffuse_yarn_matches_the_reference() {
 /// Lambertian exit, as the bake first had it, it was 10–29 % high.
 #[test]
 fn sky_under_a_lone_scattering_yarn_matches_the_reference() {
-    let dir = tempfile::tempdir().unwrap();
-    let path = lone_yarn(
-        dir.path(),
-        "tau_per_mm = 5.0\nalbedo = [0.9, 0.9, 0.9]\nkd = [0.0, 0.0, 0.0]\nks = 0.0\n\
-         phong_exponent = 1.0",
-    );
-    let share = sky_share(&path, "L2", View::Top, 64);
+    let share = lone_yarn_sky_share(5.0, 0.9, 0.0, "L2");
     assert_agrees(&share, 0.06, "sky L2, top");
 }
 
@@ -219,17 +193,7 @@ fn sky_under_a_lone_scattering_yarn_matches_the_reference() {
 fn sky_tables_round_trip_and_do_not_depend_on_threads() {
     let weave = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/weaves/paper.toml"));
     let suns = bake::sun_positions(&[SunParams::default()]).unwrap();
-    let params = BakeParams {
-        uv_spacing_mm: 0.05,
-        photons_per_direction: 64,
-        interreflection: InterreflectionParams {
-            rays_per_cell: 2,
-            seed: 3,
-            ..InterreflectionParams::default()
-        },
-        backend: "obvhs-segments".into(),
-        ..BakeParams::default()
-    };
+    let params = coarse_bake_params();
     assert!(params.sky.is_some(), "the default bake has a sky");
     let bake_on = |threads: usize| {
         rayon::ThreadPoolBuilder::new()

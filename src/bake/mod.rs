@@ -21,7 +21,7 @@ use crate::light::interreflection::{self, InterreflectionParams, LitYarn};
 use crate::light::radiance::{self, BakedLighting, Phong, RadianceGrid, YarnLighting};
 use crate::light::shadow::{ShadowError, ShadowMask};
 use crate::light::sky::{Sky, SkyError, SkyParams};
-use crate::light::sky_exposure::{DEFAULT_SKY_RAYS, SkyExposure};
+use crate::light::sky_exposure::{DEFAULT_SKY_RAYS, SkyExposure, SkyRays};
 use crate::light::subsurface::SubsurfaceKernel;
 use crate::light::sun::{LocalTime, Sun, SunError, SunParams};
 use crate::optics::MediumError;
@@ -1046,10 +1046,12 @@ impl<'a> WeaveLighting<'a> {
                     self.p.backend.as_ref(),
                     y,
                     k.shape(),
-                    sky,
-                    self.p.tau,
-                    params.rays_per_cell,
-                    self.params.interreflection.seed,
+                    &SkyRays {
+                        sky,
+                        tau_per_mm: self.p.tau,
+                        rays_per_cell: params.rays_per_cell,
+                        seed: self.params.interreflection.seed,
+                    },
                     &|local| k.incident_cell(local),
                 );
                 let sky_l2 = k.directional_gather(&geometry.yarns()[y], &arriving);

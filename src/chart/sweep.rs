@@ -5,7 +5,7 @@
 //! what they vary) and read from the cache for every other point (a cache warmed before the
 //! first point, so no point pays for it).
 
-use crate::bake::BakeParams;
+use crate::bake::{BakeParams, SkyLight};
 use crate::light::interreflection::InterreflectionParams;
 use crate::rays::select;
 use serde::Serialize;
@@ -170,9 +170,13 @@ struct Grid {
 impl Plan {
     /// The full chart: the product's defaults (`BakeParams::default()`, F's 16 × 16 incident
     /// cells, the renderer's default samples per pixel) at 160 × 120 pixels, a 1024-spp truth
-    /// image at full transport.
-    pub fn full(sweeps: &[Sweep]) -> Self {
-        let base = BakeParams::default();
+    /// image at full transport; `sky` is every bake's second light (and the truth's), `None`
+    /// charts the sun alone.
+    pub fn full(sweeps: &[Sweep], sky: Option<SkyLight>) -> Self {
+        let base = BakeParams {
+            sky,
+            ..BakeParams::default()
+        };
         let grid = Grid {
             photons: vec![256, 1024, 4096, 16384, 65536],
             incident: vec![4, 8, 16, 32],
@@ -210,9 +214,10 @@ impl Plan {
 
     /// The CI-sized chart: a coarse default (8 × 8 incident cells, 256 photons, 0.08 mm cells,
     /// 2 L3 rays per cell), 32 × 24 pixels, 16 spp baked, a 256-spp truth image, two or three
-    /// points per sweep.
-    pub fn quick(sweeps: &[Sweep]) -> Self {
+    /// points per sweep; `sky` as in [`full`](Self::full).
+    pub fn quick(sweeps: &[Sweep], sky: Option<SkyLight>) -> Self {
         let base = BakeParams {
+            sky,
             uv_spacing_mm: 0.08,
             photons_per_direction: 256,
             interreflection: InterreflectionParams {
@@ -302,29 +307,6 @@ impl Plan {
     /// Overrides the image size (both plans' sizes are defaults of the CLI).
     pub fn with_image(mut self, width: usize, height: usize) -> Self {
         (self.width, self.height) = (width, height);
-        self
-    }
-
-    /// The plan with `sky` as every bake's second light (and so the truth's): `None` charts
-    /// the sun alone.
-    /// The `sky-rays` sweep keeps its own rays per cell, and has no points without a sky.
-    pub fn with_sky(mut self, sky: Option<crate::bake::SkyLight>) -> Self {
-        self.base.sky = sky;
-        self.points
-            .retain(|p| p.sweep != Sweep::SkyRays || sky.is_some());
-        for point in &mut self.points {
-            point.params.sky = match (point.sweep, sky) {
-                (Sweep::SkyRays, Some(sky)) => {
-                    let rays = point.value as u32;
-                    point.is_default = rays == sky.rays_per_cell && point.spp == self.baked_spp;
-                    Some(crate::bake::SkyLight {
-                        rays_per_cell: rays,
-                        ..sky
-                    })
-                }
-                _ => sky,
-            };
-        }
         self
     }
 }
@@ -528,14 +510,16 @@ impl Grid {
 }
 
 impl Grid {
-    /// The sky's rays per cell; the points' sky is the plan's ([`Plan::with_sky`]).
+    /// The sky's rays per cell, none when `base` has no sky.
     fn sky_rays_variants(&self, base: &BakeParams) -> Vec<Variant> {
-        let sky = base.sky.unwrap_or_default();
+        let Some(sky) = base.sky else {
+            return Vec::new();
+        };
         self.sky_rays
             .iter()
             .map(|&rays| {
                 let params = BakeParams {
-                    sky: Some(crate::bake::SkyLight {
+                    sky: Some(SkyLight {
                         rays_per_cell: rays,
                         ..sky
                     }),

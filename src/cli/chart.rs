@@ -65,18 +65,17 @@ pub struct ChartArgs {
 /// reference samples the flags override.
 fn plan(args: &ChartArgs) -> Plan {
     let sweeps = args.sweeps.clone().unwrap_or_else(|| Sweep::ALL.to_vec());
+    let sky = args.sky.sky_light();
     let mut plan = if args.quick {
-        Plan::quick(&sweeps)
+        Plan::quick(&sweeps, sky)
     } else {
-        Plan::full(&sweeps)
+        Plan::full(&sweeps, sky)
     };
     let (width, height) = (
         args.width.unwrap_or(plan.width),
         args.height.unwrap_or(plan.height),
     );
-    plan = plan
-        .with_image(width, height)
-        .with_sky(args.sky.sky_light());
+    plan = plan.with_image(width, height);
     if let Some(spp) = args.reference_spp {
         plan.reference_spp = spp;
     }

@@ -45,11 +45,15 @@ pub type SkyArrival = Vec<(u16, [f64; 3])>;
 
 /// What the sky's rays are drawn and weighted by.
 #[derive(Clone, Copy)]
-struct SkyRays<'a> {
-    sky: &'a Sky,
-    tau_per_mm: f64,
-    rays_per_cell: u32,
-    seed: u64,
+pub struct SkyRays<'a> {
+    /// The sky they look at.
+    pub sky: &'a Sky,
+    /// Extinction of the yarns they cross, per mm.
+    pub tau_per_mm: f64,
+    /// Stratified rays per cell (at least one is traced).
+    pub rays_per_cell: u32,
+    /// The seed of their random streams.
+    pub seed: u64,
 }
 
 /// The sky a yarn's cells see.
@@ -76,27 +80,17 @@ pub struct SkyExposureSizeError {
 }
 
 impl SkyExposure {
-    /// Traces `rays_per_cell` stratified rays from the centre of every cell of yarn `yarn`'s
-    /// `nu × nv` grid (`u` around, `v` spread evenly along the yarn), skipping the yarn
-    /// itself, through yarns of extinction `tau_per_mm`.
-    #[allow(clippy::too_many_arguments)]
+    /// Traces `rays.rays_per_cell` stratified rays from the centre of every cell of yarn
+    /// `yarn`'s `nu × nv` grid (`u` around, `v` spread evenly along the yarn), skipping the
+    /// yarn itself.
     pub fn compute(
         geometry: &FabricGeometry,
         backend: &dyn RayBackend,
         yarn: usize,
         cells: (usize, usize),
-        sky: &Sky,
-        tau_per_mm: f64,
-        rays_per_cell: u32,
-        seed: u64,
+        rays: &SkyRays<'_>,
     ) -> Self {
-        let rays = SkyRays {
-            sky,
-            tau_per_mm,
-            rays_per_cell,
-            seed,
-        };
-        Self::trace(geometry, backend, yarn, cells, &rays, None).0
+        Self::trace(geometry, backend, yarn, cells, rays, None).0
     }
 
     /// [`compute`](Self::compute), and beside the tables the same `E_sky` of every cell split
@@ -105,25 +99,15 @@ impl SkyExposure {
     /// these, so F answers each part of the sky with its own incidence — the circumsolar sky
     /// arrives near the normal on a yarn's sunward side, where F's Lambertian-incidence cell
     /// would send too much of it back out (`docs/bench/sky.md`).
-    #[allow(clippy::too_many_arguments)]
     pub fn compute_arriving(
         geometry: &FabricGeometry,
         backend: &dyn RayBackend,
         yarn: usize,
         cells: (usize, usize),
-        sky: &Sky,
-        tau_per_mm: f64,
-        rays_per_cell: u32,
-        seed: u64,
+        rays: &SkyRays<'_>,
         bin: &(dyn Fn(DVec3) -> u16 + Sync),
     ) -> (Self, Vec<SkyArrival>) {
-        let rays = SkyRays {
-            sky,
-            tau_per_mm,
-            rays_per_cell,
-            seed,
-        };
-        Self::trace(geometry, backend, yarn, cells, &rays, Some(bin))
+        Self::trace(geometry, backend, yarn, cells, rays, Some(bin))
     }
 
     fn trace(
@@ -378,10 +362,12 @@ mod tests {
             s.backend.as_ref(),
             0,
             (nu, nv),
-            &sky,
-            2.0,
-            256,
-            7,
+            &SkyRays {
+                sky: &sky,
+                tau_per_mm: 2.0,
+                rays_per_cell: 256,
+                seed: 7,
+            },
         );
         let g = &s.geometry.yarns()[0];
         for iu in 0..nu {
@@ -474,10 +460,12 @@ mod tests {
                 s.backend.as_ref(),
                 0,
                 (nu, nv),
-                &sky,
-                tau,
-                256,
-                3,
+                &SkyRays {
+                    sky: &sky,
+                    tau_per_mm: tau,
+                    rays_per_cell: 256,
+                    seed: 3,
+                },
             );
             let g = &s.geometry.yarns()[0];
             let iu = top(&s);
@@ -528,10 +516,12 @@ mod tests {
                         s.backend.as_ref(),
                         1,
                         (8, 6),
-                        &sky,
-                        2.0,
-                        16,
-                        5,
+                        &SkyRays {
+                            sky: &sky,
+                            tau_per_mm: 2.0,
+                            rays_per_cell: 16,
+                            seed: 5,
+                        },
                     )
                 })
         };

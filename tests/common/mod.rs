@@ -5,6 +5,8 @@
 // Each test binary compiles this module and uses a part of it.
 #![allow(dead_code)]
 
+pub mod scene;
+
 use std::ffi::OsStr;
 use std::path::Path;
 use std::process::{Command, Output};
