@@ -333,8 +333,17 @@ mod tests {
         Scene::build(fabric, GeometryOptions::default(), "obvhs-segments").unwrap()
     }
 
-    /// `∫ L_sky cos θ dω` over the hemisphere around `n`, by a fine midpoint rule.
+    /// `∫ L_sky cos θ dω` over the hemisphere around `n`.
     fn open_irradiance(sky: &Sky, n: DVec3) -> [f64; 3] {
+        hemisphere_irradiance(sky, n, |_| 1.0)
+    }
+
+    /// `∫ L_sky(ω) T(ω) cos θ dω` over the hemisphere around `n`, by a fine midpoint rule.
+    fn hemisphere_irradiance(
+        sky: &Sky,
+        n: DVec3,
+        transmittance: impl Fn(DVec3) -> f64,
+    ) -> [f64; 3] {
         let (t, x) = (n.any_orthonormal_vector(), n);
         let y = x.cross(t);
         let (nt, np) = (200, 400);
@@ -345,6 +354,7 @@ mod tests {
                 let phi = (j as f64 + 0.5) / np as f64 * 2.0 * PI;
                 let d = x * theta.cos() + (t * phi.cos() + y * phi.sin()) * theta.sin();
                 let w = theta.cos() * theta.sin() * (PI / 2.0 / nt as f64) * (2.0 * PI / np as f64);
+                let w = w * transmittance(d);
                 let l = sky.radiance(d);
                 (0..3).for_each(|c| e[c] += l[c] * w);
             }
@@ -406,9 +416,6 @@ mod tests {
     /// 0.2 mm about y = 0, z = 0.6 mm; the real one is 6 mm long, which only rays within 10° of
     /// the horizon along x could tell apart).
     fn covered_irradiance(sky: &Sky, p: DVec3, n: DVec3, tau: f64) -> [f64; 3] {
-        let (t, x) = (n.any_orthonormal_vector(), n);
-        let y = x.cross(t);
-        let (nt, np) = (200, 400);
         let chord = |d: DVec3| {
             // In the yz plane: the ray from (p.y, p.z) along (d.y, d.z) against the circle.
             let (oy, oz) = (p.y, p.z - 0.6);
@@ -424,19 +431,7 @@ mod tests {
             let (t0, t1) = ((-b - disc.sqrt()) / a, (-b + disc.sqrt()) / a);
             (t1.max(0.0) - t0.max(0.0)).max(0.0)
         };
-        let mut e = [0.0; 3];
-        for i in 0..nt {
-            let theta = (i as f64 + 0.5) / nt as f64 * PI / 2.0;
-            for j in 0..np {
-                let phi = (j as f64 + 0.5) / np as f64 * 2.0 * PI;
-                let d = x * theta.cos() + (t * phi.cos() + y * phi.sin()) * theta.sin();
-                let w = theta.cos() * theta.sin() * (PI / 2.0 / nt as f64) * (2.0 * PI / np as f64);
-                let attenuation = (-tau * chord(d)).exp();
-                let l = sky.radiance(d);
-                (0..3).for_each(|c| e[c] += l[c] * w * attenuation);
-            }
-        }
-        e
+        hemisphere_irradiance(sky, n, |d| (-tau * chord(d)).exp())
     }
 
     #[test]
