@@ -52,20 +52,33 @@ impl RepeatClasses {
     /// The classes of `fabric`'s yarns under neighbourhoods of `reach_mm` (see the module docs).
     pub fn detect(fabric: &Fabric, reach_mm: f64) -> Self {
         let yarns = &fabric.yarns;
-        let near = neighbourhoods(fabric, reach_mm);
+        // Only a yarn that is the translate of another can share: the others' neighbourhoods
+        // (most of the memory of a large draft's detection) are never looked at.
+        let mut wanted = vec![false; yarns.len()];
+        for k in 0..yarns.len() {
+            for j in 0..k {
+                if translation(fabric, j, k).is_some() {
+                    (wanted[j], wanted[k]) = (true, true);
+                }
+            }
+        }
+        let points = control_points(fabric);
+        let near = neighbourhoods(fabric, &points, reach_mm, &wanted);
         // The matching pool is a hair wider, so a point at exactly `reach` is never in one
         // neighbourhood and missing from the other by rounding alone.
-        let mut pools = neighbourhoods(fabric, reach_mm + 2.0 * SAME_POINT_MM);
-        for pool in &mut pools {
-            pool.sort_by(|a, b| a.point.x.total_cmp(&b.point.x));
-        }
+        let pools: Vec<Pool> =
+            neighbourhoods(fabric, &points, reach_mm + 2.0 * SAME_POINT_MM, &wanted)
+                .into_iter()
+                .map(|indices| Pool::new(&points, indices))
+                .collect();
         let mut representative: Vec<usize> = Vec::with_capacity(yarns.len());
         for k in 0..yarns.len() {
             let rep = (0..k)
-                .filter(|&j| representative[j] == j)
+                .filter(|&j| wanted[k] && representative[j] == j)
                 .find(|&j| {
                     translation(fabric, j, k).is_some_and(|t| {
-                        covered(&near[j], t, &pools[k]) && covered(&near[k], -t, &pools[j])
+                        covered(&points, &near[j], t, &pools[k])
+                            && covered(&points, &near[k], -t, &pools[j])
                     })
                 })
                 .unwrap_or(k);
@@ -144,30 +157,43 @@ fn translation(fabric: &Fabric, j: usize, k: usize) -> Option<DVec3> {
         .then_some(t)
 }
 
-/// Control points of every other yarn within `reach_mm` of each yarn's control polygon, for
-/// every yarn. The points are bucketed in cubes of side `reach_mm`, so each polygon segment
-/// looks only at the few cubes its reach overlaps: linear in the fabric's size, not quadratic.
-fn neighbourhoods(fabric: &Fabric, reach_mm: f64) -> Vec<Vec<Neighbour>> {
+/// Every control point of the fabric with its kind, in yarn order: what neighbourhoods index.
+fn control_points(fabric: &Fabric) -> Vec<Neighbour> {
+    fabric
+        .yarns
+        .iter()
+        .flat_map(|y| {
+            y.control_points.iter().map(move |&point| Neighbour {
+                point,
+                material: y.material,
+                radius_bits: y.radius_mm.to_bits(),
+            })
+        })
+        .collect()
+}
+
+/// Control points of every other yarn within `reach_mm` of each yarn's control polygon, as
+/// indices into `points` ([`control_points`]), for every yarn that is `wanted` (none for the
+/// others). Indices, not copies: a 641 × 641 draft's neighbourhoods hold ~10⁸ points. The
+/// points are bucketed in cubes of side `reach_mm`, so each polygon segment looks only at the
+/// few cubes its reach overlaps: linear in the fabric's size, not quadratic.
+fn neighbourhoods(
+    fabric: &Fabric,
+    points: &[Neighbour],
+    reach_mm: f64,
+    wanted: &[bool],
+) -> Vec<Vec<u32>> {
     let cell = reach_mm.max(1e-3);
     let key = |p: DVec3| (p / cell).floor().as_i64vec3().to_array();
-    let points: Vec<(usize, Neighbour)> = fabric
+    let owner: Vec<usize> = fabric
         .yarns
         .iter()
         .enumerate()
-        .flat_map(|(m, y)| {
-            y.control_points.iter().map(move |&point| {
-                let n = Neighbour {
-                    point,
-                    material: y.material,
-                    radius_bits: y.radius_mm.to_bits(),
-                };
-                (m, n)
-            })
-        })
+        .flat_map(|(m, y)| std::iter::repeat_n(m, y.control_points.len()))
         .collect();
-    let mut cubes: HashMap<[i64; 3], Vec<usize>> = HashMap::new();
-    for (i, (_, n)) in points.iter().enumerate() {
-        cubes.entry(key(n.point)).or_default().push(i);
+    let mut cubes: HashMap<[i64; 3], Vec<u32>> = HashMap::new();
+    for (i, n) in points.iter().enumerate() {
+        cubes.entry(key(n.point)).or_default().push(i as u32);
     }
     // `taken[i] == j + 1`: point i is already in yarn j's neighbourhood.
     let mut taken = vec![0usize; points.len()];
@@ -176,6 +202,9 @@ fn neighbourhoods(fabric: &Fabric, reach_mm: f64) -> Vec<Vec<Neighbour>> {
         .iter()
         .enumerate()
         .map(|(j, yarn)| {
+            if !wanted[j] {
+                return Vec::new();
+            }
             let own = &yarn.control_points;
             let segments: Vec<(DVec3, DVec3)> = if own.len() == 1 {
                 vec![(own[0], own[0])]
@@ -189,13 +218,13 @@ fn neighbourhoods(fabric: &Fabric, reach_mm: f64) -> Vec<Vec<Neighbour>> {
                     for y in lo[1]..=hi[1] {
                         for z in lo[2]..=hi[2] {
                             for &i in cubes.get(&[x, y, z]).into_iter().flatten() {
-                                let (m, n) = &points[i];
-                                if *m != j
-                                    && taken[i] != j + 1
-                                    && point_segment_distance(n.point, a, b) <= reach_mm
+                                let iu = i as usize;
+                                if owner[iu] != j
+                                    && taken[iu] != j + 1
+                                    && point_segment_distance(points[iu].point, a, b) <= reach_mm
                                 {
-                                    taken[i] = j + 1;
-                                    found.push(*n);
+                                    taken[iu] = j + 1;
+                                    found.push(i);
                                 }
                             }
                         }
@@ -207,14 +236,49 @@ fn neighbourhoods(fabric: &Fabric, reach_mm: f64) -> Vec<Vec<Neighbour>> {
         .collect()
 }
 
-/// True when every neighbour moved by `t` is a point of `pool` (sorted by x) of the same kind.
-fn covered(neighbours: &[Neighbour], t: DVec3, pool: &[Neighbour]) -> bool {
-    neighbours.iter().all(|n| {
+/// A neighbourhood to look points up in: its indices into the control points sorted along the
+/// coordinate axis in which it is longest, so a lookup scans the few points level with the one
+/// sought (along a warp yarn, sorting by x would put a whole parallel neighbour in the window).
+struct Pool {
+    axis: usize,
+    sorted: Vec<u32>,
+}
+
+impl Pool {
+    fn new(points: &[Neighbour], mut sorted: Vec<u32>) -> Self {
+        let (lo, hi) = sorted.iter().fold(
+            (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+            |(lo, hi), &i| {
+                (
+                    lo.min(points[i as usize].point),
+                    hi.max(points[i as usize].point),
+                )
+            },
+        );
+        let extent = (hi - lo).to_array();
+        let axis = (0..3).fold(0, |best, a| if extent[a] > extent[best] { a } else { best });
+        sorted.sort_by(|&a, &b| {
+            points[a as usize].point[axis].total_cmp(&points[b as usize].point[axis])
+        });
+        Self { axis, sorted }
+    }
+}
+
+/// True when every neighbour moved by `t` is a point of `pool` of the same kind; both index
+/// `points`.
+fn covered(points: &[Neighbour], neighbours: &[u32], t: DVec3, pool: &Pool) -> bool {
+    let at = |i: u32| &points[i as usize];
+    let axis = pool.axis;
+    neighbours.iter().all(|&i| {
+        let n = at(i);
         let p = n.point + t;
-        let start = pool.partition_point(|q| q.point.x < p.x - SAME_POINT_MM);
-        pool[start..]
+        let start = pool
+            .sorted
+            .partition_point(|&q| at(q).point[axis] < p[axis] - SAME_POINT_MM);
+        pool.sorted[start..]
             .iter()
-            .take_while(|q| q.point.x <= p.x + SAME_POINT_MM)
+            .map(|&q| at(q))
+            .take_while(|q| q.point[axis] <= p[axis] + SAME_POINT_MM)
             .any(|q| {
                 q.material == n.material
                     && q.radius_bits == n.radius_bits

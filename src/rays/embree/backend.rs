@@ -57,6 +57,7 @@ use crate::rays::solid::{CapsuleChain, SegmentCylinder, TubeError};
 use crate::rays::{Hit, Ray, RayBackend};
 use glam::Vec3;
 use std::cell::RefCell;
+use std::sync::OnceLock;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 /// Rays closer than this to an end segment's direction (rad) are answered from the exact
@@ -153,8 +154,9 @@ pub struct EmbreeBackend {
     /// The yarns' axes and radii, to check a claim that a ray starts or ends inside a yarn.
     tubes: Vec<YarnTube>,
     /// The exact solid of each yarn (`embree-curve` and `embree-linear`), to recompute a yarn
-    /// whose crossings do not pair.
-    exact: Vec<Option<ExactYarn>>,
+    /// whose crossings do not pair: built on first use ([`Self::exact`]), since few yarns ever
+    /// need it and a 641 × 641 draft's pieces would take 1.5 GB.
+    exact: Vec<OnceLock<Option<ExactYarn>>>,
     /// `embree-linear`: each yarn's two ends as (yarn, end sample, unit end-segment direction),
     /// to find rays running along them.
     ends: Vec<(u32, Vec3, Vec3)>,
@@ -253,15 +255,7 @@ impl EmbreeBackend {
             scene,
             shape,
             tubes: tubes.to_vec(),
-            exact: tubes
-                .iter()
-                .enumerate()
-                .map(|(y, t)| match shape {
-                    TubeShape::Curve => SegmentCylinder::pieces(t, y).ok().map(ExactYarn::Mitred),
-                    TubeShape::Linear => CapsuleChain::new(t, y).ok().map(ExactYarn::Capsules),
-                    _ => None,
-                })
-                .collect(),
+            exact: tubes.iter().map(|_| OnceLock::new()).collect(),
             ends: if shape == TubeShape::Linear {
                 tubes
                     .iter()
@@ -375,7 +369,7 @@ impl EmbreeBackend {
             let yarn = group[0].0;
             if let Some(len) = self.yarn_length(ray, yarn, group, lenient) {
                 total += len;
-            } else if let Some(exact) = &self.exact[yarn as usize] {
+            } else if let Some(exact) = self.exact(yarn) {
                 self.counters.exact.fetch_add(1, Ordering::Relaxed);
                 total += exact.length(ray);
             } else {
@@ -473,9 +467,27 @@ impl EmbreeBackend {
         yarns
     }
 
+    /// `yarn`'s exact solid: mitred cylinder pieces (`embree-curve`) or a capsule chain
+    /// (`embree-linear`), the same whenever it is built; `None` for the other shapes.
+    fn exact(&self, yarn: u32) -> Option<&ExactYarn> {
+        let y = yarn as usize;
+        self.exact[y]
+            .get_or_init(|| {
+                let tube = &self.tubes[y];
+                match self.shape {
+                    TubeShape::Curve => {
+                        SegmentCylinder::pieces(tube, y).ok().map(ExactYarn::Mitred)
+                    }
+                    TubeShape::Linear => CapsuleChain::new(tube, y).ok().map(ExactYarn::Capsules),
+                    _ => None,
+                }
+            })
+            .as_ref()
+    }
+
     /// The first surface of `yarn`'s exact solid on `ray`, as a hit.
     fn exact_hit(&self, ray: &Ray, yarn: u32) -> Option<Hit> {
-        let Some(ExactYarn::Capsules(chain)) = &self.exact[yarn as usize] else {
+        let Some(ExactYarn::Capsules(chain)) = self.exact(yarn) else {
             return None;
         };
         let (o, d) = (ray.origin().as_dvec3(), ray.dir().as_dvec3());
@@ -663,7 +675,7 @@ impl RayBackend for EmbreeBackend {
             // Those yarns exactly, every other from Embree's crossings as usual.
             let exact: f64 = suspects
                 .iter()
-                .filter_map(|&y| self.exact[y as usize].as_ref())
+                .filter_map(|&y| self.exact(y))
                 .map(|e| e.length(ray))
                 .sum();
             let rest = SCRATCH.with_borrow_mut(|Scratch { raw, sorted }| {
