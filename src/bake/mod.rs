@@ -898,6 +898,22 @@ impl YarnKernels {
     }
 }
 
+/// `tables` as slots that [`hand_out`] empties.
+fn into_slots<T>(tables: Vec<T>) -> Vec<Option<T>> {
+    tables.into_iter().map(Some).collect()
+}
+
+/// A copy of the table in `slot`, or the table itself when this is its `last` use.
+fn hand_out<T: Clone>(slot: &mut Option<T>, last: bool) -> T {
+    if last {
+        slot.take()
+            .expect("a table is handed out after its last use")
+    } else {
+        slot.clone()
+            .expect("a table is handed out after its last use")
+    }
+}
+
 /// What lighting one weave under one sun needs that does not depend on the sun.
 struct WeaveLighting<'a> {
     p: &'a Prepared<'a>,
@@ -1001,16 +1017,24 @@ impl<'a> WeaveLighting<'a> {
         let l3 = self.interreflection(&masks, &l2, &exposures, to_sun, irradiance);
         secs.l3_s += seconds_since(t);
 
+        // Each table goes to its yarns: cloned for all but the last, which takes it, so a fabric
+        // with nothing to share holds its tables once, not twice.
+        let mut uses = vec![0usize; masks.len()];
+        self.table_of.iter().for_each(|&t| uses[t] += 1);
+        let (mut masks, mut l2, mut l3) = (into_slots(masks), into_slots(l2), into_slots(l3));
+        let mut exposures = into_slots(exposures);
         let yarns = (0..geometry.yarns().len())
             .map(|y| {
                 let table = self.table_of[y];
+                uses[table] -= 1;
+                let last = uses[table] == 0;
                 YarnLighting {
                     length_mm: geometry.yarns()[y].length(),
                     phong: self.phongs[y],
-                    shadow: masks[table].clone(),
-                    l2: l2[table].clone(),
-                    l3: l3[table].clone(),
-                    sky: exposures.get(table).cloned(),
+                    shadow: hand_out(&mut masks[table], last),
+                    l2: hand_out(&mut l2[table], last),
+                    l3: hand_out(&mut l3[table], last),
+                    sky: exposures.get_mut(table).map(|e| hand_out(e, last)),
                 }
             })
             .collect();
