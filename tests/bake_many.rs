@@ -120,8 +120,8 @@ fn repeat_shared_bake_is_within_monte_carlo_noise_of_the_unshared_one_in_the_int
         let mean_abs = a.iter().zip(b).map(|(p, q)| (p - q).abs()).sum::<f32>() / a.len() as f32;
         assert!(mean_abs < 1e-3, "yarn {y}: mean |ΔS| {mean_abs}");
     }
-    let l2 = relative_rms(sharing.iter().map(|&y| (&r.yarns[y].l2, &s.yarns[y].l2)));
-    let l2_floor = relative_rms(sharing.iter().map(|&y| (&r.yarns[y].l2, &n.yarns[y].l2)));
+    let l2 = relative_rms(sharing.iter().map(|&y| (&*r.yarns[y].l2, &*s.yarns[y].l2)));
+    let l2_floor = relative_rms(sharing.iter().map(|&y| (&*r.yarns[y].l2, &*n.yarns[y].l2)));
     assert!(l2_floor > 0.0, "the sky's rays make L2's noise");
     assert!(
         l2 <= 1.5 * l2_floor,
@@ -155,8 +155,8 @@ fn repeat_shared_bake_is_within_monte_carlo_noise_of_the_unshared_one_in_the_int
         sky <= 1.5 * sky_floor,
         "the sky of the sharing yarns differs by {sky}, another seed by {sky_floor}"
     );
-    let l3 = relative_rms(sharing.iter().map(|&y| (&r.yarns[y].l3, &s.yarns[y].l3)));
-    let floor = relative_rms(sharing.iter().map(|&y| (&r.yarns[y].l3, &n.yarns[y].l3)));
+    let l3 = relative_rms(sharing.iter().map(|&y| (&*r.yarns[y].l3, &*s.yarns[y].l3)));
+    let floor = relative_rms(sharing.iter().map(|&y| (&*r.yarns[y].l3, &*n.yarns[y].l3)));
     assert!(floor > 0.0);
     assert!(
         l3 <= 1.5 * floor,

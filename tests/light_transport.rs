@@ -328,9 +328,9 @@ fn lighting(
             .map(|i| YarnLighting {
                 length_mm: g.yarns()[i].length(),
                 phong: phong[g.yarns()[i].material()],
-                shadow: lit.masks[i].clone(),
-                l2: lit.l2[i].clone(),
-                l3: l3[i].clone(),
+                shadow: std::sync::Arc::new(lit.masks[i].clone()),
+                l2: std::sync::Arc::new(lit.l2[i].clone()),
+                l3: std::sync::Arc::new(l3[i].clone()),
                 sky: None,
             })
             .collect(),

@@ -16,7 +16,7 @@ pub mod plan;
 pub mod repeat;
 pub mod store;
 
-use crate::geometry::{FabricGeometry, GeometryError, GeometryOptions};
+use crate::geometry::{FabricGeometry, GeometryError, GeometryOptions, YarnGeometry};
 use crate::light::interreflection::{self, InterreflectionParams, LitYarn};
 use crate::light::radiance::{self, BakedLighting, Phong, RadianceGrid, YarnLighting};
 use crate::light::shadow::{ShadowError, ShadowMask};
@@ -37,6 +37,7 @@ use repeat::RepeatClasses;
 use serde::{Deserialize, Serialize};
 use std::ops::Range;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::time::Instant;
 use thiserror::Error;
 
@@ -868,24 +869,31 @@ struct YarnKernels {
 impl YarnKernels {
     /// The kernels of `geometry`'s yarns, yarn `y` using F `fs[f_of_yarn[y]]`.
     fn new(geometry: &FabricGeometry, fs: &[BssrdfGrid], f_of_yarn: &[usize]) -> Self {
-        let mut keys: Vec<(usize, u64)> = geometry
+        let key = |y: &YarnGeometry, f: usize| {
+            let (rows, steps) = SubsurfaceKernel::sharing_key(&fs[f], y.length());
+            (f, rows, steps, y.length())
+        };
+        // One kernel per (F, rows, rounded row length): every yarn of a key gives the same
+        // kernel, so the one built is the one each of them would have had.
+        let mut keys: Vec<(usize, usize, u64, f64)> = geometry
             .yarns()
             .iter()
             .zip(f_of_yarn)
-            .map(|(y, &f)| (f, y.length().to_bits()))
+            .map(|(y, &f)| key(y, f))
             .collect();
-        keys.sort_unstable();
-        keys.dedup();
+        keys.sort_by_key(|&(f, rows, steps, _)| (f, rows, steps));
+        keys.dedup_by_key(|&mut (f, rows, steps, _)| (f, rows, steps));
         let kernels = keys
             .par_iter()
-            .map(|&(f, length)| SubsurfaceKernel::new(&fs[f], f64::from_bits(length)))
+            .map(|&(f, _, _, length)| SubsurfaceKernel::new(&fs[f], length))
             .collect();
         let of_yarn = geometry
             .yarns()
             .iter()
             .zip(f_of_yarn)
             .map(|(y, &f)| {
-                keys.binary_search(&(f, y.length().to_bits()))
+                let (f, rows, steps, _) = key(y, f);
+                keys.binary_search_by_key(&(f, rows, steps), |&(f, r, s, _)| (f, r, s))
                     .expect("every key has a kernel")
             })
             .collect();
@@ -898,20 +906,9 @@ impl YarnKernels {
     }
 }
 
-/// `tables` as slots that [`hand_out`] empties.
-fn into_slots<T>(tables: Vec<T>) -> Vec<Option<T>> {
-    tables.into_iter().map(Some).collect()
-}
-
-/// A copy of the table in `slot`, or the table itself when this is its `last` use.
-fn hand_out<T: Clone>(slot: &mut Option<T>, last: bool) -> T {
-    if last {
-        slot.take()
-            .expect("a table is handed out after its last use")
-    } else {
-        slot.clone()
-            .expect("a table is handed out after its last use")
-    }
+/// `tables`, each made shareable.
+fn shared<T>(tables: Vec<T>) -> Vec<Arc<T>> {
+    tables.into_iter().map(Arc::new).collect()
 }
 
 /// What lighting one weave under one sun needs that does not depend on the sun.
@@ -1017,24 +1014,18 @@ impl<'a> WeaveLighting<'a> {
         let l3 = self.interreflection(&masks, &l2, &exposures, to_sun, irradiance);
         secs.l3_s += seconds_since(t);
 
-        // Each table goes to its yarns: cloned for all but the last, which takes it, so a fabric
-        // with nothing to share holds its tables once, not twice.
-        let mut uses = vec![0usize; masks.len()];
-        self.table_of.iter().for_each(|&t| uses[t] += 1);
-        let (mut masks, mut l2, mut l3) = (into_slots(masks), into_slots(l2), into_slots(l3));
-        let mut exposures = into_slots(exposures);
+        // Yarns of one repeat class share their representative's tables.
+        let (masks, l2, l3, exposures) = (shared(masks), shared(l2), shared(l3), shared(exposures));
         let yarns = (0..geometry.yarns().len())
             .map(|y| {
                 let table = self.table_of[y];
-                uses[table] -= 1;
-                let last = uses[table] == 0;
                 YarnLighting {
                     length_mm: geometry.yarns()[y].length(),
                     phong: self.phongs[y],
-                    shadow: hand_out(&mut masks[table], last),
-                    l2: hand_out(&mut l2[table], last),
-                    l3: hand_out(&mut l3[table], last),
-                    sky: exposures.get_mut(table).map(|e| hand_out(e, last)),
+                    shadow: Arc::clone(&masks[table]),
+                    l2: Arc::clone(&l2[table]),
+                    l3: Arc::clone(&l3[table]),
+                    sky: exposures.get(table).map(Arc::clone),
                 }
             })
             .collect();

@@ -359,9 +359,11 @@ mod tests {
                 ks: 0.0,
                 exponent: 1.0,
             },
-            shadow: ShadowMask::from_values(1, 1, vec![j as f32 / 10.0]).unwrap(),
-            l2: RadianceGrid::zeros(1, 1),
-            l3: RadianceGrid::zeros(1, 1),
+            shadow: std::sync::Arc::new(
+                ShadowMask::from_values(1, 1, vec![j as f32 / 10.0]).unwrap(),
+            ),
+            l2: std::sync::Arc::new(RadianceGrid::zeros(1, 1)),
+            l3: std::sync::Arc::new(RadianceGrid::zeros(1, 1)),
             sky: None,
         }
     }

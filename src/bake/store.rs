@@ -31,6 +31,7 @@ use crate::tensor_file::{self, Dtype, Format, Tensor, TensorFile, TensorFileErro
 use glam::DVec3;
 use half::f16;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use thiserror::Error;
 
 /// The metadata's `format` of a bake file.
@@ -684,10 +685,14 @@ pub(super) fn read_yarn(
     Ok(YarnLighting {
         length_mm: surface.length_mm,
         phong: surface.phong,
-        shadow,
-        l2,
-        l3: read_grid(file, &format!("{prefix}.L3"), ExitBasis::LAMBERTIAN)?,
-        sky,
+        shadow: Arc::new(shadow),
+        l2: Arc::new(l2),
+        l3: Arc::new(read_grid(
+            file,
+            &format!("{prefix}.L3"),
+            ExitBasis::LAMBERTIAN,
+        )?),
+        sky: sky.map(Arc::new),
     })
 }
 

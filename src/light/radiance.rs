@@ -12,6 +12,7 @@ use super::{RadianceComponents, SurfacePoint, SurfaceRadiance};
 use crate::weave::Material;
 use glam::{DVec3, Vec3};
 use std::f64::consts::PI;
+use std::sync::Arc;
 use thiserror::Error;
 
 /// The paper's Phong surface term, in its energy-normalised form: BRDF
@@ -228,7 +229,9 @@ pub fn lambertian_values(basis: ExitBasis, coefficients: &[[f32; 3]]) -> Vec<[f3
         .collect()
 }
 
-/// Everything one yarn needs at render time for one sun position.
+/// Everything one yarn needs at render time for one sun position. The tables are shared
+/// (`Arc`): yarns of one repeat class hold their representative's, not copies of them (a
+/// 641 × 641 draft's L2 grids are ~18 MB a yarn).
 #[derive(Clone, Debug, PartialEq)]
 pub struct YarnLighting {
     /// Arc length of the yarn's axis, mm (maps `v` to `t = v / length`).
@@ -236,14 +239,14 @@ pub struct YarnLighting {
     /// Its surface reflection (L1).
     pub phong: Phong,
     /// Its sunlight visibility `S`.
-    pub shadow: ShadowMask,
+    pub shadow: Arc<ShadowMask>,
     /// Its subsurface light, L2.
-    pub l2: RadianceGrid,
+    pub l2: Arc<RadianceGrid>,
     /// Its interreflected light, L3.
-    pub l3: RadianceGrid,
+    pub l3: Arc<RadianceGrid>,
     /// The sky it sees, on its L2 grid, when the bake has a sky (L1 under the sky; the sky's
     /// L2 is in `l2` and its inter-reflections in `l3`).
-    pub sky: Option<SkyExposure>,
+    pub sky: Option<Arc<SkyExposure>>,
 }
 
 /// The baked lighting of a fabric under one sun: what `weavelight render` reads from a bake.

@@ -44,6 +44,12 @@ pub type CellPower = Vec<(u16, [f32; 3])>;
 /// (`docs/bench/bias.md`), for 1.1 MB more in a two-sun bake and about 0.6 s more per sun.
 pub const DEFAULT_EXIT_BASIS: ExitBasis = ExitBasis::Zernike { order: 4 };
 
+/// Steps per F dv bin in which a kernel's row length is rounded. A row 0.05 % off its yarn's
+/// (at most half a step) moves the kernel's reach along the yarn by that fraction of a row, far
+/// below F's own noise; without the rounding a fabric whose yarns all differ a little in length
+/// (a 641 × 641 draft's 1282, by crimp) would build one kernel of several MB per yarn.
+pub const CELL_STEPS_PER_BIN: f64 = 1000.0;
+
 /// The L2 grid's shape on one yarn and the kernel between its cells.
 #[derive(Clone, Debug)]
 pub struct SubsurfaceKernel {
@@ -71,6 +77,25 @@ impl SubsurfaceKernel {
             .expect("Zernike bases project from any exit bins")
     }
 
+    /// The L2 rows of a yarn of arc length `length_mm` under `f` (one per dv bin of F, as near
+    /// as a whole number of them fits), and the length of a row in steps of
+    /// 1/[`CELL_STEPS_PER_BIN`] of that bin: the kernel is built for that rounded row length, so
+    /// yarns with the same rows and steps share one kernel ([`Self::sharing_key`]).
+    fn rows(f: &BssrdfGrid, length_mm: f64) -> (usize, u64) {
+        let bin_v = 2.0 * f.dv_max_mm / f.dims()[5] as f64;
+        let nv = ((length_mm / bin_v).round() as usize).max(1);
+        let steps = (length_mm / nv as f64 / bin_v * CELL_STEPS_PER_BIN)
+            .round()
+            .max(1.0);
+        (nv, steps as u64)
+    }
+
+    /// Yarns of F `f` whose keys are equal get equal kernels: the same rows, and row lengths
+    /// within 1/[`CELL_STEPS_PER_BIN`] of a bin of each other.
+    pub fn sharing_key(f: &BssrdfGrid, length_mm: f64) -> (usize, u64) {
+        Self::rows(f, length_mm)
+    }
+
     /// The kernel of `f` on a yarn of arc length `length_mm`, exit directions on `basis`
     /// (refused if `basis` is bins that do not divide F's exit bins).
     pub fn with_basis(
@@ -83,10 +108,10 @@ impl SubsurfaceKernel {
         let axes = f.axes();
         let projection = basis.projection(&axes.theta_v, &axes.phi_v)?;
         let nk = basis.len();
-        let bin_v = 2.0 * f.dv_max_mm / dv_bins as f64;
         let nu = du_bins;
-        let nv = ((length_mm / bin_v).round() as usize).max(1);
-        let cell_v = length_mm / nv as f64;
+        let (nv, steps) = Self::rows(f, length_mm);
+        let bin_v = 2.0 * f.dv_max_mm / dv_bins as f64;
+        let cell_v = steps as f64 / CELL_STEPS_PER_BIN * bin_v;
         let reach = ((f.dv_max_mm + 0.5 * cell_v) / cell_v).ceil() as usize;
         let cells = theta_l * phi_l;
         // Lambertian incidence: F's incident cells weighted by their share of cos θ dω.
