@@ -333,6 +333,25 @@ mod tests {
         Scene::build(fabric, GeometryOptions::default(), "obvhs-segments").unwrap()
     }
 
+    /// [`SkyExposure::compute`] of `yarn` in scene `s`.
+    fn exposure(
+        s: &Scene,
+        yarn: usize,
+        cells: (usize, usize),
+        sky: &Sky,
+        tau_per_mm: f64,
+        rays_per_cell: u32,
+        seed: u64,
+    ) -> SkyExposure {
+        let rays = SkyRays {
+            sky,
+            tau_per_mm,
+            rays_per_cell,
+            seed,
+        };
+        SkyExposure::compute(&s.geometry, s.backend.as_ref(), yarn, cells, &rays)
+    }
+
     /// `∫ L_sky cos θ dω` over the hemisphere around `n`.
     fn open_irradiance(sky: &Sky, n: DVec3) -> [f64; 3] {
         hemisphere_irradiance(sky, n, |_| 1.0)
@@ -367,18 +386,7 @@ mod tests {
         let sky = noon_sky();
         let s = scene(false, 2.0);
         let (nu, nv) = (8, 4);
-        let ex = SkyExposure::compute(
-            &s.geometry,
-            s.backend.as_ref(),
-            0,
-            (nu, nv),
-            &SkyRays {
-                sky: &sky,
-                tau_per_mm: 2.0,
-                rays_per_cell: 256,
-                seed: 7,
-            },
-        );
+        let ex = exposure(&s, 0, (nu, nv), &sky, 2.0, 256, 7);
         let g = &s.geometry.yarns()[0];
         for iu in 0..nu {
             let cell = nv / 2 * nu + iu;
@@ -450,18 +458,7 @@ mod tests {
         // The extinction is the computation's argument; the file's is left at 2/mm.
         let s = scene(true, 2.0);
         for tau in [0.0, 2.0, 8.0] {
-            let ex = SkyExposure::compute(
-                &s.geometry,
-                s.backend.as_ref(),
-                0,
-                (nu, nv),
-                &SkyRays {
-                    sky: &sky,
-                    tau_per_mm: tau,
-                    rays_per_cell: 256,
-                    seed: 3,
-                },
-            );
+            let ex = exposure(&s, 0, (nu, nv), &sky, tau, 256, 3);
             let g = &s.geometry.yarns()[0];
             let iu = top(&s);
             let cell = nv / 2 * nu + iu;
@@ -505,20 +502,7 @@ mod tests {
                 .num_threads(threads)
                 .build()
                 .unwrap()
-                .install(|| {
-                    SkyExposure::compute(
-                        &s.geometry,
-                        s.backend.as_ref(),
-                        1,
-                        (8, 6),
-                        &SkyRays {
-                            sky: &sky,
-                            tau_per_mm: 2.0,
-                            rays_per_cell: 16,
-                            seed: 5,
-                        },
-                    )
-                })
+                .install(|| exposure(&s, 1, (8, 6), &sky, 2.0, 16, 5))
         };
         assert_eq!(run(1), run(2));
     }
