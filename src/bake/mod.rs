@@ -1003,10 +1003,13 @@ impl<'a> WeaveLighting<'a> {
         secs.l2_s += seconds_since(t);
 
         let t = Instant::now();
-        let sky = self.params.sky.as_ref().map(|p| p.over(s)).transpose()?;
-        let (l2, exposures) = match (&sky, &self.params.sky) {
-            (Some(sky), Some(p)) => self.sky_light(sky, p, l2),
-            _ => (l2, Vec::new()),
+        let (sky, l2, exposures) = match &self.params.sky {
+            Some(p) => {
+                let sky = p.over(s)?;
+                let (l2, exposures) = self.sky_light(&sky, p, l2);
+                (Some(sky), l2, exposures)
+            }
+            None => (None, l2, Vec::new()),
         };
         secs.sky_s += seconds_since(t);
 
@@ -1056,7 +1059,7 @@ impl<'a> WeaveLighting<'a> {
             .zip(sun_l2)
             .map(|(&y, sun_l2)| {
                 let k = self.kernels.of(y);
-                let (exposure, arriving) = SkyExposure::compute_arriving(
+                let (exposure, arriving) = SkyExposure::compute(
                     geometry,
                     self.p.backend.as_ref(),
                     y,

@@ -40,7 +40,7 @@ pub const DEFAULT_SKY_RAYS: u32 = 16;
 const SKY_STREAMS: u64 = 1 << 63;
 
 /// One cell's `E_sky` split by the direction it arrives from: `(incident bin, W/m²)` pairs
-/// ([`SkyExposure::compute_arriving`]).
+/// ([`SkyExposure::compute`]).
 pub type SkyArrival = Vec<(u16, [f64; 3])>;
 
 /// What the sky's rays are drawn and weighted by.
@@ -82,41 +82,19 @@ pub struct SkyExposureSizeError {
 impl SkyExposure {
     /// Traces `rays.rays_per_cell` stratified rays from the centre of every cell of yarn
     /// `yarn`'s `nu × nv` grid (`u` around, `v` spread evenly along the yarn), skipping the
-    /// yarn itself.
+    /// yarn itself; returns the tables and beside them the same `E_sky` of every cell split by
+    /// the direction it arrives from: `(bin(ω), E)` pairs, `ω` in the cell's surface frame (`z`
+    /// outward) and `bin` F's incident cell of it. L2 under the sky is gathered from these, so F
+    /// answers each part of the sky with its own incidence — the circumsolar sky arrives near
+    /// the normal on a yarn's sunward side, where F's Lambertian-incidence cell would send too
+    /// much of it back out (`docs/bench/sky.md`).
     pub fn compute(
-        geometry: &FabricGeometry,
-        backend: &dyn RayBackend,
-        yarn: usize,
-        cells: (usize, usize),
-        rays: &SkyRays<'_>,
-    ) -> Self {
-        Self::trace(geometry, backend, yarn, cells, rays, None).0
-    }
-
-    /// [`compute`](Self::compute), and beside the tables the same `E_sky` of every cell split
-    /// by the direction it arrives from: `(bin(ω), E)` pairs, `ω` in the cell's surface frame
-    /// (`z` outward) and `bin` F's incident cell of it. L2 under the sky is gathered from
-    /// these, so F answers each part of the sky with its own incidence — the circumsolar sky
-    /// arrives near the normal on a yarn's sunward side, where F's Lambertian-incidence cell
-    /// would send too much of it back out (`docs/bench/sky.md`).
-    pub fn compute_arriving(
-        geometry: &FabricGeometry,
-        backend: &dyn RayBackend,
-        yarn: usize,
-        cells: (usize, usize),
-        rays: &SkyRays<'_>,
-        bin: &(dyn Fn(DVec3) -> u16 + Sync),
-    ) -> (Self, Vec<SkyArrival>) {
-        Self::trace(geometry, backend, yarn, cells, rays, Some(bin))
-    }
-
-    fn trace(
         geometry: &FabricGeometry,
         backend: &dyn RayBackend,
         yarn: usize,
         (nu, nv): (usize, usize),
         rays: &SkyRays<'_>,
-        bin: Option<&(dyn Fn(DVec3) -> u16 + Sync)>,
+        bin: &(dyn Fn(DVec3) -> u16 + Sync),
     ) -> (Self, Vec<SkyArrival>) {
         let SkyRays {
             sky,
@@ -139,7 +117,7 @@ impl SkyExposure {
                 let mut rng = stream_rng(seed, SKY_STREAMS | ((yarn as u64) << 32) | cell as u64);
                 let mut rays = Vec::with_capacity(rays_per_cell as usize);
                 let mut radiance = Vec::with_capacity(rays_per_cell as usize);
-                let mut bins = Vec::new();
+                let mut bins = Vec::with_capacity(rays_per_cell as usize);
                 for k in 0..rays_per_cell {
                     let local = stratified_cosine(k, strata, &mut rng);
                     let dir = frame.to_world(local);
@@ -152,9 +130,7 @@ impl SkyExposure {
                     if let Ok(ray) = Ray::infinite(origin, dir.as_vec3()) {
                         rays.push(ray);
                         radiance.push(l);
-                        if let Some(bin) = bin {
-                            bins.push(bin(local));
-                        }
+                        bins.push(bin(local));
                     }
                 }
                 let mut lengths = vec![0.0f32; rays.len()];
@@ -169,12 +145,10 @@ impl SkyExposure {
                         seen[c] += l[c] * t;
                         open[c] += l[c];
                     }
-                    if let Some(&b) = bins.get(i) {
-                        let e = l.map(|x| x * t * scale);
-                        match arriving.iter_mut().find(|(c, _)| *c == b) {
-                            Some((_, sum)) => (0..3).for_each(|c| sum[c] += e[c]),
-                            None => arriving.push((b, e)),
-                        }
+                    let e = l.map(|x| x * t * scale);
+                    match arriving.iter_mut().find(|(c, _)| *c == bins[i]) {
+                        Some((_, sum)) => (0..3).for_each(|c| sum[c] += e[c]),
+                        None => arriving.push((bins[i], e)),
                     }
                 }
                 let e = seen.map(|x| (x * scale) as f32);
@@ -187,7 +161,6 @@ impl SkyExposure {
                 (e, openness, arriving)
             })
             .collect();
-        // Without `bin` every cell's list is empty (nothing was binned).
         let mut irradiance = Vec::with_capacity(cells.len());
         let mut openness = Vec::with_capacity(cells.len());
         let mut arriving = Vec::with_capacity(cells.len());
@@ -349,7 +322,7 @@ mod tests {
             rays_per_cell,
             seed,
         };
-        SkyExposure::compute(&s.geometry, s.backend.as_ref(), yarn, cells, &rays)
+        SkyExposure::compute(&s.geometry, s.backend.as_ref(), yarn, cells, &rays, &|_| 0).0
     }
 
     /// `∫ L_sky cos θ dω` over the hemisphere around `n`.
