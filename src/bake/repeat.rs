@@ -52,14 +52,20 @@ impl RepeatClasses {
     /// The classes of `fabric`'s yarns under neighbourhoods of `reach_mm` (see the module docs).
     pub fn detect(fabric: &Fabric, reach_mm: f64) -> Self {
         let yarns = &fabric.yarns;
-        // Only a yarn that is the translate of another can share: the others' neighbourhoods
-        // (most of the memory of a large draft's detection) are never looked at.
+        // The earlier yarns each yarn is a translate of, with the translation, in yarn order:
+        // only these can share, so the other yarns' neighbourhoods (most of the memory of a
+        // large draft's detection) are never made.
+        let partners: Vec<Vec<(usize, DVec3)>> = (0..yarns.len())
+            .map(|k| {
+                (0..k)
+                    .filter_map(|j| translation(fabric, j, k).map(|t| (j, t)))
+                    .collect()
+            })
+            .collect();
         let mut wanted = vec![false; yarns.len()];
-        for k in 0..yarns.len() {
-            for j in 0..k {
-                if translation(fabric, j, k).is_some() {
-                    (wanted[j], wanted[k]) = (true, true);
-                }
+        for (k, earlier) in partners.iter().enumerate() {
+            for &(j, _) in earlier {
+                (wanted[j], wanted[k]) = (true, true);
             }
         }
         let points = control_points(fabric);
@@ -72,16 +78,15 @@ impl RepeatClasses {
                 .map(|indices| Pool::new(&points, indices))
                 .collect();
         let mut representative: Vec<usize> = Vec::with_capacity(yarns.len());
-        for k in 0..yarns.len() {
-            let rep = (0..k)
-                .filter(|&j| wanted[k] && representative[j] == j)
-                .find(|&j| {
-                    translation(fabric, j, k).is_some_and(|t| {
-                        covered(&points, &near[j], t, &pools[k])
-                            && covered(&points, &near[k], -t, &pools[j])
-                    })
+        for (k, earlier) in partners.iter().enumerate() {
+            let rep = earlier
+                .iter()
+                .find(|&&(j, t)| {
+                    representative[j] == j
+                        && covered(&points, &near[j], t, &pools[k])
+                        && covered(&points, &near[k], -t, &pools[j])
                 })
-                .unwrap_or(k);
+                .map_or(k, |&(j, _)| j);
             representative.push(rep);
         }
         Self { representative }
