@@ -86,6 +86,12 @@ seeds() {
         cp "$f" "$s/wif/draft-$((i++)).wif"
     done < <(find "$wifs" weaves -name '*.wif' -print0 | sort -z)
     cp "$s"/weave-toml/*.toml "$s"/wif/*.wif "$s/geometry/"
+    # And each pattern weave at 3 × 3 yarns: the fuzzer mutates small fabrics many times faster
+    # (a 3 × 3 plain weave builds in ~0.7 ms in this build, the 20 × 20 paper's scene in ~33 ms).
+    for f in weaves/*.toml; do
+        grep -q '^count = ' "$f" &&
+            sed 's/^count = [0-9]*/count = 3/' "$f" >"$s/geometry/small-$(basename "$f")"
+    done
     # A 2 × 2 plain weave baked with few photons, one sun, no L3; the smallest F grid.
     local tmp=$fuzz_dir/make-seeds
     rm -rf "$tmp"

@@ -31,7 +31,7 @@ pub enum Target {
     /// A BSSRDF (F) file: `optics::store::from_bytes`, the same way.
     Bssrdf,
     /// A weave file or a WIF draft (by content: `[WIF]` anywhere makes it a draft), loaded, then
-    /// its geometry built with the default options (spline axes, tubes, `(u, v)` grids) and
+    /// its geometry built with [`geometry_options`] (spline axes, tubes, `(u, v)` grids) and
     /// its interpenetrations found, as `weave info` does, for fabrics up to
     /// [`GEOMETRY_MAX_YARN_MM`] of yarn and [`GEOMETRY_MAX_POINTS`] control points. No rays are
     /// traced.
@@ -142,13 +142,30 @@ fn geometry(data: &[u8], scratch: &Path) {
     if too_large_to_build(&fabric) {
         return;
     }
-    if let Ok(geometry) = FabricGeometry::build(&fabric, &GeometryOptions::default()) {
+    if let Ok(geometry) = FabricGeometry::build(&fabric, &geometry_options()) {
         // Grids are built on first use: a bake builds every one it computes.
         for yarn in geometry.yarns() {
             let _ = yarn.grid();
         }
         let _ = geometry.interpenetrations();
         let _ = geometry.bounds();
+    }
+}
+
+/// The options the geometry target builds with: the default sections and overlap tolerance at
+/// a coarse resolution, one a user asks for with `bake --uv-spacing 0.1` and `export
+/// --chord-tolerance-mm 0.01 --max-segment-mm 1`.
+///
+/// The number of axis samples and grid rows scales with the resolution, not what the code does
+/// with them: at the defaults (1 µm chords, 20 µm rows) a 3 × 3 plain weave took 4 ms in the
+/// instrumented build, most of it evaluating the spline for rows, which held the target at
+/// ~60 executions a second. The default resolution is what every test and bake builds.
+pub fn geometry_options() -> GeometryOptions {
+    GeometryOptions {
+        chord_tolerance_mm: 0.01,
+        max_segment_mm: 1.0,
+        uv_spacing_mm: 0.1,
+        ..GeometryOptions::default()
     }
 }
 

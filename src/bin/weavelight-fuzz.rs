@@ -35,6 +35,7 @@ fn main() -> ExitCode {
     let mut scratch: Option<PathBuf> = None;
     afl::fuzz!(|data: &[u8]| {
         let dir = scratch.get_or_insert_with(|| {
+            run_rayon_inline();
             // The fork server is the parent of every child of one campaign: one folder each.
             let dir = scratch_root().join(format!(
                 "{}-{}",
@@ -51,6 +52,7 @@ fn main() -> ExitCode {
 
 /// Runs `target` once on each file, printing its time.
 fn replay(target: Target, files: &[String]) -> ExitCode {
+    run_rayon_inline();
     let dir = scratch_root().join(format!("{}-replay-{}", target.name(), std::process::id()));
     if let Err(e) = fuzzing::prepare_scratch(&dir) {
         eprintln!("{}: {e}", dir.display());
@@ -72,6 +74,19 @@ fn replay(target: Target, files: &[String]) -> ExitCode {
     }
     let _ = std::fs::remove_dir_all(&dir);
     status
+}
+
+/// Makes the calling thread rayon's only worker, so the targets' parallel loops run inline:
+/// one fuzzer is one core, and with a pool thread of its own every `par_iter` of a small input
+/// cost a hand-over and a wake-up (a tenth of the geometry target's time). Once per process;
+/// in the fuzzer's loop that is each forked child, after the fork (a thread started before it
+/// would not be in the child).
+fn run_rayon_inline() {
+    // An error means a pool exists already (never in this binary): it is used as it is.
+    let _ = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .use_current_thread()
+        .build_global();
 }
 
 fn scratch_root() -> PathBuf {

@@ -726,6 +726,12 @@ fn unit_max_z2(stretch: &Stretch) -> f64 {
         to_z2: z2_end / 4.0,
         length: 2.0,
     };
+    // The half cosine's `|g''| = π² |cos(π s)|` peaks at its ends, which the grid's second
+    // differences (each `2(1 − cos πh)/(πh)²` of the true value) never reach: its maximum is
+    // the end values' below, without the 6 000 cosines of the grid.
+    if unit.is_half_cosine() {
+        return z2_start.abs().max(z2_end.abs());
+    }
     let step = 1.0 / SAMPLES as f64;
     let interior = (1..SAMPLES).map(|k| {
         let s = k as f64 * step;
@@ -1282,6 +1288,36 @@ mod tests {
             length: 1.0,
         };
         assert!((side_change_clearance(&scaled) - lambda).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_half_cosine_s_largest_curvature_is_pi_squared_and_at_least_the_grid_s() {
+        let half_cosine = |length: f64| {
+            let mut s = Stretch {
+                from: 0.15,
+                to: -0.15,
+                from_z2: 0.0,
+                to_z2: 0.0,
+                length,
+            };
+            (s.from_z2, s.to_z2) = s.half_cosine_z2();
+            s
+        };
+        for length in [0.3, 1.0, 2.7] {
+            let stretch = half_cosine(length);
+            let max = unit_max_z2(&stretch);
+            assert!((max - PI * PI).abs() < 1e-9 * PI * PI, "{length}: {max}");
+            // The grid the shortcut skips stays below it.
+            let step = 1.0 / 2048.0;
+            let grid = (1..2048)
+                .map(|k| {
+                    let g = |s: f64| (PI * s).cos();
+                    let s = k as f64 * step;
+                    ((g(s + step) - 2.0 * g(s) + g(s - step)) / (step * step)).abs()
+                })
+                .fold(0.0, f64::max);
+            assert!(grid < max, "{grid} ≥ {max}");
+        }
     }
 
     #[test]
