@@ -52,16 +52,7 @@ impl RepeatClasses {
     /// The classes of `fabric`'s yarns under neighbourhoods of `reach_mm` (see the module docs).
     pub fn detect(fabric: &Fabric, reach_mm: f64) -> Self {
         let yarns = &fabric.yarns;
-        // The earlier yarns each yarn is a translate of, with the translation, in yarn order:
-        // only these can share, so the other yarns' neighbourhoods (most of the memory of a
-        // large draft's detection) are never made.
-        let partners: Vec<Vec<(usize, DVec3)>> = (0..yarns.len())
-            .map(|k| {
-                (0..k)
-                    .filter_map(|j| translation(fabric, j, k).map(|t| (j, t)))
-                    .collect()
-            })
-            .collect();
+        let partners = translates(fabric);
         let mut wanted = vec![false; yarns.len()];
         for (k, earlier) in partners.iter().enumerate() {
             for &(j, _) in earlier {
@@ -69,25 +60,41 @@ impl RepeatClasses {
             }
         }
         let points = control_points(fabric);
-        let near = neighbourhoods(fabric, &points, reach_mm, &wanted);
-        // The matching pool is a hair wider, so a point at exactly `reach` is never in one
-        // neighbourhood and missing from the other by rounding alone.
-        let pools: Vec<Pool> =
-            neighbourhoods(fabric, &points, reach_mm + 2.0 * SAME_POINT_MM, &wanted)
+        let (near, pools): (Vec<Vec<u32>>, Vec<Pool>) =
+            surroundings(fabric, &points, reach_mm, &wanted)
                 .into_iter()
-                .map(|indices| Pool::new(&points, indices))
-                .collect();
-        let mut representative: Vec<usize> = Vec::with_capacity(yarns.len());
-        for (k, earlier) in partners.iter().enumerate() {
-            let rep = earlier
+                .unzip();
+        // A yarn's representative is the first earlier translate that is a representative and
+        // whose surroundings match. Whether two yarns' surroundings match does not depend on
+        // the classes, so each yarn's first match among all its earlier translates is found in
+        // parallel; only when that one turns out not to be a representative does the search go
+        // on, in yarn order, past it (the same answer as trying representatives alone).
+        let matches = |k: usize, from: usize| {
+            partners[k][from..]
                 .iter()
-                .find(|&&(j, t)| {
-                    representative[j] == j
-                        && covered(&points, &near[j], t, &pools[k])
-                        && covered(&points, &near[k], -t, &pools[j])
+                .position(|&(j, t)| {
+                    covered_both_ways(&points, (&near[j], &pools[j]), (&near[k], &pools[k]), t)
                 })
-                .map_or(k, |&(j, _)| j);
-            representative.push(rep);
+                .map(|p| from + p)
+        };
+        let first_match: Vec<Option<usize>> = {
+            use rayon::prelude::*;
+            (0..yarns.len())
+                .into_par_iter()
+                .map(|k| matches(k, 0))
+                .collect()
+        };
+        let mut representative: Vec<usize> = Vec::with_capacity(yarns.len());
+        for (k, first) in first_match.into_iter().enumerate() {
+            let mut at = first;
+            while let Some(m) = at {
+                let j = partners[k][m].0;
+                if representative[j] == j {
+                    break;
+                }
+                at = matches(k, m + 1);
+            }
+            representative.push(at.map_or(k, |m| partners[k][m].0));
         }
         Self { representative }
     }
@@ -143,6 +150,39 @@ struct Neighbour {
     radius_bits: u64,
 }
 
+/// For each yarn, the earlier yarns it is a translate of, with the translation taking each onto
+/// it, in yarn order: only these can share, so the other yarns' neighbourhoods (most of the
+/// memory of a large draft's detection) are never made.
+///
+/// Being a translate is an equivalence (to [`SAME_POINT_MM`], thirteen orders of magnitude above
+/// the rounding of a translated weave), so each yarn is compared with one member of each group
+/// found so far, not with every earlier yarn: a 641 × 641 draft's ~400 000 pairs of parallel
+/// yarns, most of them the same shape, took a minute to compare point by point.
+fn translates(fabric: &Fabric) -> Vec<Vec<(usize, DVec3)>> {
+    // Each group's members in yarn order; the first is the one compared with.
+    let mut groups: Vec<Vec<usize>> = Vec::new();
+    let mut partners = Vec::with_capacity(fabric.yarns.len());
+    for k in 0..fabric.yarns.len() {
+        let group = groups
+            .iter()
+            .position(|members| translation(fabric, members[0], k).is_some());
+        let Some(g) = group else {
+            groups.push(vec![k]);
+            partners.push(Vec::new());
+            continue;
+        };
+        let start = |m: usize| fabric.yarns[m].control_points[0];
+        partners.push(
+            groups[g]
+                .iter()
+                .map(|&j| (j, start(k) - start(j)))
+                .collect(),
+        );
+        groups[g].push(k);
+    }
+    partners
+}
+
 /// The translation taking yarn `j` onto yarn `k`, if `k` is `j` moved.
 fn translation(fabric: &Fabric, j: usize, k: usize) -> Option<DVec3> {
     let (a, b) = (&fabric.yarns[j], &fabric.yarns[k]);
@@ -177,81 +217,180 @@ fn control_points(fabric: &Fabric) -> Vec<Neighbour> {
         .collect()
 }
 
-/// Control points of every other yarn within `reach_mm` of each yarn's control polygon, as
-/// indices into `points` ([`control_points`]), for every yarn that is `wanted` (none for the
-/// others). Indices, not copies: a 641 × 641 draft's neighbourhoods hold ~10⁸ points. The
-/// points are bucketed in cubes of side `reach_mm`, so each polygon segment looks only at the
-/// few cubes its reach overlaps: linear in the fabric's size, not quadratic.
-fn neighbourhoods(
+/// The surroundings of every yarn that is `wanted` (empty for the others), as indices into the
+/// fabric's control points ([`control_points`]): the points of every other yarn within `reach`
+/// of its control polygon, in index order, and the [`Pool`] of those within `reach + 2
+/// SAME_POINT_MM`, where a translated neighbour is looked for (a hair wider, so that a point at
+/// exactly `reach` is never in one neighbourhood and missing from the other by rounding alone).
+/// Indices, not copies: a 641 × 641 draft's neighbourhoods hold ~10⁸ points.
+///
+/// The points are bucketed in columns of side `reach / 2` over the fabric's plane (cloth is
+/// thin: a column holds its whole thickness), and each yarn's polygon is walked in runs of
+/// about `reach / 2`. A run looks at the columns its reach overlaps, and tests each point there
+/// first against the run's chord: the run's vertices lie within `δ` of the chord, so a point
+/// whose distance to the chord is below `reach − δ` is within reach of the run, and one above
+/// `reach + δ` is not. Only the thin band between is measured segment by segment. Testing
+/// every point against each of the polygon's short segments (0.1 mm on a dense draft) instead
+/// measured each point some twenty times and took a minute on a 641 × 641 draft.
+fn surroundings(
     fabric: &Fabric,
     points: &[Neighbour],
     reach_mm: f64,
     wanted: &[bool],
-) -> Vec<Vec<u32>> {
-    let cell = reach_mm.max(1e-3);
-    let key = |p: DVec3| (p / cell).floor().as_i64vec3().to_array();
-    let owner: Vec<usize> = fabric
-        .yarns
-        .iter()
-        .enumerate()
-        .flat_map(|(m, y)| std::iter::repeat_n(m, y.control_points.len()))
-        .collect();
-    let mut cubes: HashMap<[i64; 3], Vec<u32>> = HashMap::new();
-    for (i, n) in points.iter().enumerate() {
-        cubes.entry(key(n.point)).or_default().push(i as u32);
+) -> Vec<(Vec<u32>, Pool)> {
+    use rayon::prelude::*;
+    let pool_reach = reach_mm + 2.0 * SAME_POINT_MM;
+    let cell = (0.5 * reach_mm).max(1e-3);
+    let run_length = 2.0 * cell;
+    let key = |p: DVec3| {
+        let k = (p / cell).floor().as_i64vec3();
+        [k.x, k.y]
+    };
+    // Every point with its position and yarn beside its index, column by column: a run's scan
+    // then reads memory in order, and so do its marks (below), which are kept by position in
+    // this list rather than by point index (8 M scattered reads on a 641 × 641 draft).
+    struct Entry {
+        point: DVec3,
+        index: u32,
+        yarn: u32,
     }
-    // `taken[i] == j + 1`: point i is already in yarn j's neighbourhood.
-    let mut taken = vec![0usize; points.len()];
+    let mut keyed: Vec<([i64; 2], u32, u32)> = Vec::with_capacity(points.len());
+    for (m, yarn) in fabric.yarns.iter().enumerate() {
+        for &point in &yarn.control_points {
+            keyed.push((key(point), keyed.len() as u32, m as u32));
+        }
+    }
+    keyed.sort_unstable();
+    let mut columns: HashMap<[i64; 2], std::ops::Range<usize>> = HashMap::new();
+    let mut entries: Vec<Entry> = Vec::with_capacity(keyed.len());
+    for (position, &(k, index, yarn)) in keyed.iter().enumerate() {
+        columns.entry(k).or_insert(position..position).end = position + 1;
+        entries.push(Entry {
+            point: points[index as usize].point,
+            index,
+            yarn,
+        });
+    }
+    drop(keyed);
+    // Far above the rounding of the distances (~1e-15 mm), far below any length that matters.
+    const MARGIN_MM: f64 = 1e-9;
+    // Per thread, what each point is to the yarn being examined: `2(j + 1)` in its pool,
+    // `2(j + 1) + 1` near it too (anything else: not found yet).
+    // Made once per rayon job, and the jobs are kept to at most 16 (each a whole fabric's
+    // worth of zeroed memory: 33 MB for a 641 × 641 draft).
+    let marks = || vec![0u32; points.len()];
     fabric
         .yarns
-        .iter()
+        .par_iter()
         .enumerate()
-        .map(|(j, yarn)| {
+        .with_min_len(fabric.yarns.len().div_ceil(16).max(1))
+        .map_init(marks, |marks, (j, yarn)| {
             if !wanted[j] {
-                return Vec::new();
+                return (Vec::new(), Pool::new(points, Vec::new()));
             }
+            let (in_pool, in_near) = (2 * (j as u32 + 1), 2 * (j as u32 + 1) + 1);
             let own = &yarn.control_points;
-            let segments: Vec<(DVec3, DVec3)> = if own.len() == 1 {
-                vec![(own[0], own[0])]
-            } else {
-                own.windows(2).map(|s| (s[0], s[1])).collect()
-            };
-            let mut found = Vec::new();
-            for (a, b) in segments {
-                let (lo, hi) = (key(a.min(b) - reach_mm), key(a.max(b) + reach_mm));
+            let mut found: Vec<u32> = Vec::new();
+            let mut first = 0;
+            while first < own.len() {
+                // The run: vertices first..=last, at least one segment (or the lone point).
+                let mut last = (first + 1).min(own.len() - 1);
+                let mut length = own[first].distance(own[last]);
+                while last + 1 < own.len()
+                    && length + own[last].distance(own[last + 1]) <= run_length
+                {
+                    length += own[last].distance(own[last + 1]);
+                    last += 1;
+                }
+                let run = &own[first..=last];
+                let (a, b) = (run[0], run[run.len() - 1]);
+                let deviation = run
+                    .iter()
+                    .map(|&v| point_segment_distance(v, a, b))
+                    .fold(0.0, f64::max);
+                let (lo, hi) = run
+                    .iter()
+                    .fold((a, a), |(lo, hi), &v| (lo.min(v), hi.max(v)));
+                let (lo, hi) = (key(lo - pool_reach), key(hi + pool_reach));
                 for x in lo[0]..=hi[0] {
                     for y in lo[1]..=hi[1] {
-                        for z in lo[2]..=hi[2] {
-                            for &i in cubes.get(&[x, y, z]).into_iter().flatten() {
-                                let iu = i as usize;
-                                if owner[iu] != j
-                                    && taken[iu] != j + 1
-                                    && point_segment_distance(points[iu].point, a, b) <= reach_mm
-                                {
-                                    taken[iu] = j + 1;
-                                    found.push(i);
+                        let Some(range) = columns.get(&[x, y]) else {
+                            continue;
+                        };
+                        for (position, e) in entries[range.clone()].iter().enumerate() {
+                            let position = range.start + position;
+                            if e.yarn as usize == j {
+                                continue;
+                            }
+                            let p = e.point;
+                            let to_chord = point_segment_distance(p, a, b);
+                            if to_chord - deviation > pool_reach + MARGIN_MM {
+                                continue;
+                            }
+                            // Only now the mark (a scattered read): most points are far.
+                            let mark = &mut marks[position];
+                            if *mark == in_near {
+                                continue;
+                            }
+                            let distance = || {
+                                run.windows(2)
+                                    .map(|s| point_segment_distance(p, s[0], s[1]))
+                                    .fold(point_segment_distance(p, a, a), f64::min)
+                            };
+                            let within = |r: f64| {
+                                to_chord + deviation < r - MARGIN_MM
+                                    || (to_chord - deviation <= r + MARGIN_MM && distance() <= r)
+                            };
+                            if *mark != in_pool {
+                                if !within(pool_reach) {
+                                    continue;
                                 }
+                                found.push(position as u32);
+                                *mark = in_pool;
+                            }
+                            if within(reach_mm) {
+                                *mark = in_near;
                             }
                         }
                     }
                 }
+                if last + 1 >= own.len() {
+                    break;
+                }
+                first = last;
             }
-            found
+            let mut near: Vec<u32> = found
+                .iter()
+                .filter(|&&position| marks[position as usize] == in_near)
+                .map(|&position| entries[position as usize].index)
+                .collect();
+            near.sort_unstable();
+            let pool = Pool::new(
+                points,
+                found
+                    .iter()
+                    .map(|&position| entries[position as usize].index)
+                    .collect(),
+            );
+            (near, pool)
         })
         .collect()
 }
 
-/// A neighbourhood to look points up in: its indices into the control points sorted along the
-/// coordinate axis in which it is longest, so a lookup scans the few points level with the one
-/// sought (along a warp yarn, sorting by x would put a whole parallel neighbour in the window).
+/// A neighbourhood to look points up in: its points sorted along the coordinate axis in which
+/// it is longest, so a lookup scans the few points level with the one sought (along a warp
+/// yarn, sorting by x would put a whole parallel neighbour in the window). Each entry holds
+/// its coordinate on that axis as an `f32` beside the index, so sorting and searching read
+/// the pool in order (8 bytes a point) instead of the scattered points: rounding to `f32` keeps
+/// the order, so the window of a lookup rounded the same way holds every point it must.
 struct Pool {
     axis: usize,
-    sorted: Vec<u32>,
+    sorted: Vec<(f32, u32)>,
 }
 
 impl Pool {
-    fn new(points: &[Neighbour], mut sorted: Vec<u32>) -> Self {
-        let (lo, hi) = sorted.iter().fold(
+    fn new(points: &[Neighbour], indices: Vec<u32>) -> Self {
+        let (lo, hi) = indices.iter().fold(
             (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
             |(lo, hi), &i| {
                 (
@@ -262,34 +401,118 @@ impl Pool {
         );
         let extent = (hi - lo).to_array();
         let axis = (0..3).fold(0, |best, a| if extent[a] > extent[best] { a } else { best });
-        sorted.sort_by(|&a, &b| {
-            points[a as usize].point[axis].total_cmp(&points[b as usize].point[axis])
-        });
+        let mut sorted: Vec<(f32, u32)> = indices
+            .into_iter()
+            .map(|i| (points[i as usize].point[axis] as f32, i))
+            .collect();
+        sorted.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         Self { axis, sorted }
     }
 }
 
-/// True when every neighbour moved by `t` is a point of `pool` of the same kind; both index
-/// `points`.
-fn covered(points: &[Neighbour], neighbours: &[u32], t: DVec3, pool: &Pool) -> bool {
-    let at = |i: u32| &points[i as usize];
-    let axis = pool.axis;
-    neighbours.iter().all(|&i| {
-        let n = at(i);
+/// True when `j`'s neighbours moved by `t` are all points of `k`'s pool, and `k`'s moved back
+/// are all points of `j`'s (each a yarn's `(near, pool)`; all index `points`).
+///
+/// The two directions are checked in alternate chunks: when `j` lies at the fabric's edge, all
+/// of its neighbours are found around `k` and only `k`'s other side is missing, so checking one
+/// direction to the end first would cost a whole neighbourhood for every such pair.
+fn covered_both_ways(
+    points: &[Neighbour],
+    (near_j, pool_j): (&[u32], &Pool),
+    (near_k, pool_k): (&[u32], &Pool),
+    t: DVec3,
+) -> bool {
+    const CHUNK: usize = 256;
+    let mut forward = Lookup::new(pool_k);
+    let mut back = Lookup::new(pool_j);
+    let mut chunks_j = near_j.chunks(CHUNK);
+    let mut chunks_k = near_k.chunks(CHUNK);
+    loop {
+        let (a, b) = (chunks_j.next(), chunks_k.next());
+        if a.is_none() && b.is_none() {
+            return true;
+        }
+        let found = |chunk: Option<&[u32]>, lookup: &mut Lookup, t: DVec3| {
+            chunk.is_none_or(|c| {
+                c.iter()
+                    .all(|&i| lookup.contains(points, points[i as usize], t))
+            })
+        };
+        if !found(a, &mut forward, t) || !found(b, &mut back, -t) {
+            return false;
+        }
+    }
+}
+
+/// Point lookups in one [`Pool`], each starting its search where the last one ended: a yarn's
+/// neighbours come in index order, a neighbouring yarn's points one after the other along it,
+/// so the next translated point is usually level with the last one found.
+struct Lookup<'a> {
+    pool: &'a Pool,
+    cursor: usize,
+}
+
+impl<'a> Lookup<'a> {
+    fn new(pool: &'a Pool) -> Self {
+        Self { pool, cursor: 0 }
+    }
+
+    /// True when `n` moved by `t` is a point of the pool of the same kind.
+    fn contains(&mut self, points: &[Neighbour], n: Neighbour, t: DVec3) -> bool {
+        let axis = self.pool.axis;
+        let sorted = &self.pool.sorted;
         let p = n.point + t;
-        let start = pool
-            .sorted
-            .partition_point(|&q| at(q).point[axis] < p[axis] - SAME_POINT_MM);
-        pool.sorted[start..]
+        // A point at least `p − SAME_POINT_MM` along the axis has a key at least `low`, and
+        // one at most `p + SAME_POINT_MM` a key at most `high` (rounding is monotonic).
+        let (low, high) = (
+            (p[axis] - SAME_POINT_MM) as f32,
+            (p[axis] + SAME_POINT_MM) as f32,
+        );
+        let below = |q: (f32, u32)| q.0 < low;
+        // The first pool point not below the window (the index `partition_point` gives over the
+        // whole pool), by galloping from the cursor to a bracket `lo..=hi`, then a binary search.
+        let len = sorted.len();
+        let c = self.cursor.min(len);
+        let (mut lo, mut hi);
+        let mut step = 1;
+        if c < len && below(sorted[c]) {
+            // Every index up to c is below: look further on.
+            lo = c + 1;
+            hi = lo.min(len);
+            while hi < len && below(sorted[hi]) {
+                lo = hi + 1;
+                hi = (lo + step).min(len);
+                step *= 2;
+            }
+        } else {
+            // sorted[c] is not below (or c is the end): look back.
+            hi = c;
+            loop {
+                let probe = hi.saturating_sub(step);
+                if probe == 0 {
+                    lo = 0;
+                    break;
+                }
+                if below(sorted[probe]) {
+                    lo = probe + 1;
+                    break;
+                }
+                hi = probe;
+                step *= 2;
+            }
+        }
+        let start = lo + sorted[lo..hi].partition_point(|&q| below(q));
+        self.cursor = start;
+        sorted[start..]
             .iter()
-            .map(|&q| at(q))
-            .take_while(|q| q.point[axis] <= p[axis] + SAME_POINT_MM)
+            .take_while(|q| q.0 <= high)
+            .map(|&(_, q)| &points[q as usize])
             .any(|q| {
                 q.material == n.material
                     && q.radius_bits == n.radius_bits
                     && q.point.distance(p) <= SAME_POINT_MM
             })
-    })
+    }
 }
 
 #[cfg(test)]
@@ -333,6 +556,39 @@ mod tests {
             Some(classes.clone())
         );
         assert_eq!(RepeatClasses::from_table(vec![1, 1]), None);
+    }
+
+    #[test]
+    fn a_lookup_from_its_cursor_finds_what_a_search_of_the_whole_pool_finds() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(7);
+        // Points on a coarse lattice (so that many queries hit one exactly), two materials.
+        let points: Vec<Neighbour> = (0..400)
+            .map(|_| Neighbour {
+                point: DVec3::new(
+                    rng.random_range(0..20) as f64 * 0.1,
+                    rng.random_range(0..5) as f64 * 0.1,
+                    0.0,
+                ),
+                material: rng.random_range(0..2),
+                radius_bits: 0.1f64.to_bits(),
+            })
+            .collect();
+        let pool = Pool::new(&points, (0..200).collect());
+        let mut lookup = Lookup::new(&pool);
+        let mut hits = 0;
+        for _ in 0..2000 {
+            let n = points[rng.random_range(0..points.len())];
+            let t = DVec3::new(rng.random_range(-3..4) as f64 * 0.1, 0.0, 0.0);
+            let p = n.point + t;
+            let expected = pool.sorted.iter().any(|&(_, q)| {
+                let q = &points[q as usize];
+                q.material == n.material && q.point.distance(p) <= SAME_POINT_MM
+            });
+            assert_eq!(lookup.contains(&points, n, t), expected, "{p}");
+            hits += usize::from(expected);
+        }
+        assert!(hits > 200 && hits < 1800, "{hits} of 2000 found");
     }
 
     #[test]

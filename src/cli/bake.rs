@@ -363,11 +363,12 @@ fn print_summary(suns: &[SunPosition], run: &BakeRun, written: &Written<'_>) {
     }
     let s = &run.seconds;
     println!(
-        "{:.2} s (geometry {:.2}, F {:.2}, kernels {:.2}, shadows {:.2}, L2 {:.2}, \
-         L3 {:.2}, write {:.2}): {:.1} fabric × sun positions per minute",
+        "{:.2} s (geometry {:.2}, F {:.2}, repeat {:.2}, kernels {:.2}, shadows {:.2}, \
+         L2 {:.2}, L3 {:.2}, write {:.2}): {:.1} fabric × sun positions per minute",
         written.seconds,
         s.prepare_s,
         s.bssrdf_s,
+        s.repeat_s,
         s.kernels_s,
         s.shadow_s,
         s.l2_s,
