@@ -696,6 +696,57 @@ fn a_hand_placed_camera_renders_from_where_it_is_told() {
     }
 }
 
+/// `--region` frames part of the fabric: the top view's centre is the region's centre, the
+/// EXR names the region, and a region off the fabric is refused with the fabric's extent.
+#[test]
+fn a_region_frames_part_of_the_fabric() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let small = [
+        "--direct-only",
+        "--width",
+        "48",
+        "--height",
+        "32",
+        "--view",
+        "top",
+    ];
+    render_into(
+        &[&[PAPER, "--region", "4,6,10,10"][..], &small].concat(),
+        &out,
+    );
+    let image = read_exr(&out.join("paper-1200-top.exr")).unwrap();
+    assert_eq!(image.metadata("weavelight/region_mm"), Some("4,6,10,10"));
+    // The region's centre (7, 8, 0) maps to the middle of the image (NDC 0, 0).
+    let m = image.standard.world_to_ndc.unwrap();
+    let p = [7.0f32, 8.0, 0.0];
+    let ndc: Vec<f32> = (0..4)
+        .map(|j| (0..3).map(|i| p[i] * m[i][j]).sum::<f32>() + m[3][j])
+        .collect();
+    let (x, y) = (ndc[0] / ndc[3], ndc[1] / ndc[3]);
+    assert!(x.abs() < 1e-3 && y.abs() < 1e-3, "{ndc:?}");
+    // The whole fabric's image does not name a region.
+    render_into(&[&[PAPER][..], &small].concat(), &out);
+    let whole = read_exr(&out.join("paper-1200-top.exr")).unwrap();
+    assert_eq!(whole.metadata("weavelight/region_mm"), None);
+
+    for (bad, says) in [
+        ("30,30,40,40", "holds none of the fabric"),
+        ("10,0,4,4", "X0 < X1"),
+    ] {
+        let run = common::run(
+            ["render", PAPER, "--direct-only", "--region", bad, "--out"]
+                .into_iter()
+                .chain([out.to_str().unwrap()]),
+        );
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        assert!(
+            !run.status.success() && stderr.contains(says),
+            "{bad}: {stderr}"
+        );
+    }
+}
+
 /// A day in one command: `--from`, `--to`, `--every` give numbered frames (in time order, the
 /// time in each one's metadata) and a contact sheet; a bake of those times serves the same
 /// frames; sunrise and sunset are words.

@@ -16,7 +16,7 @@ use weavelight::geometry::GeometryOptions;
 use weavelight::light::interreflection::InterreflectionParams;
 use weavelight::light::sun::{CivilDate, LocalTime, SunParams};
 use weavelight::pipeline::{ImageMetadata, Shot};
-use weavelight::render::camera::{LookAt, View, Viewpoint};
+use weavelight::render::camera::{LookAt, Region, View, Viewpoint};
 use weavelight::render::image::{LinearImage, write_exr, write_png_preview};
 use weavelight::scene::{Scene, SceneError};
 use weavelight::weave::Fabric;
@@ -52,6 +52,16 @@ pub struct RenderArgs {
     /// `…-camera`.
     #[arg(long, value_name = "EYE:TARGET[:FOV]|FILE", value_parser = parse_camera, conflicts_with = "view")]
     pub camera: Option<LookAt>,
+    /// Frame only this rectangle of the fabric, mm: west, south, east and north edges, e.g.
+    /// `0,0,20,20` [default: the whole fabric]. For a large cloth whose yarns would be smaller
+    /// than a pixel (which --spp then averages, at its cost).
+    #[arg(
+        long,
+        value_name = "X0,Y0,X1,Y1",
+        allow_hyphen_values = true,
+        conflicts_with = "camera"
+    )]
+    pub region: Option<Region>,
     /// Parallel projection instead of the 30° pinhole.
     #[arg(long)]
     pub orthographic: bool,
@@ -264,6 +274,7 @@ impl RenderArgs {
                 ortho_width_mm: self.ortho_width,
                 width: self.width,
                 height: self.height,
+                region: self.region,
             })
             .collect()
     }

@@ -197,6 +197,7 @@ pub fn render(
         sun: frame.sun.clone(),
         time: frame.time,
         view: shot.view,
+        region: shot.region,
         light: lighting.description(),
         sky: lighting.bake().and_then(|b| b.params.sky.map(|s| s.sky)),
         backend: scene.backend.name(),

@@ -14,7 +14,7 @@ use crate::geometry::GeometryOptions;
 use crate::light::sky::SkyParams;
 use crate::light::sun::LocalTime;
 use crate::light::sun::SunError;
-use crate::render::camera::{Camera, CameraError, Viewpoint};
+use crate::render::camera::{Camera, CameraError, Region, Viewpoint};
 use crate::render::direct::DirectError;
 use crate::render::image::{ImageError, LinearImage, StandardAttributes};
 use crate::render::integrator::Translucency;
@@ -36,13 +36,20 @@ pub struct Shot {
     pub width: usize,
     /// Image height, pixels.
     pub height: usize,
+    /// The part of the fabric a preset frames (default: all of it).
+    pub region: Option<Region>,
 }
 
 impl Shot {
-    /// The camera of this shot (a preset framed on `scene`'s bounds, or placed by hand).
+    /// The camera of this shot (a preset framed on `scene`'s bounds or on its region, or
+    /// placed by hand).
     pub fn camera(&self, scene: &Scene) -> Result<Camera, CameraError> {
+        let bounds = match self.region {
+            Some(region) => region.frame(scene.bounds())?,
+            None => scene.bounds(),
+        };
         self.view.camera(
-            scene.bounds(),
+            bounds,
             self.orthographic,
             self.ortho_width_mm,
             self.width,
@@ -105,6 +112,8 @@ pub struct ImageMetadata {
     pub time: LocalTime,
     /// The viewpoint.
     pub view: Viewpoint,
+    /// The part of the fabric the viewpoint frames, if not all of it.
+    pub region: Option<Region>,
     /// What light is computed, in words (`L1 + L2 + L3 (bake)`, …).
     pub light: &'static str,
     /// The sky lighting the image besides the sun, if any.
@@ -187,6 +196,9 @@ impl ImageMetadata {
             ),
             ("weavelight/units", UNITS.to_owned()),
         ];
+        if let Some(region) = self.region {
+            attributes.push(("weavelight/region_mm", region.to_string()));
+        }
         if let Some(bake) = &self.bake {
             attributes.push(("weavelight/bake_params", bake.params_json.clone()));
             attributes.push(("weavelight/bake_fingerprint", bake.fingerprint.clone()));

@@ -61,6 +61,7 @@ pub fn render(
         sun: sun.clone(),
         time: sun.params.time,
         view: shot.view,
+        region: shot.region,
         light: LIGHT,
         sky: sky_params.copied(),
         backend: scene.backend.name(),

@@ -58,6 +58,19 @@ pub enum CameraError {
     /// The orthographic height (held, mm) is not a positive number.
     #[error("orthographic height {0} mm must be a positive number")]
     OrthographicHeight(f64),
+    /// A `--region` that holds none of the scene.
+    #[error(
+        "region {region} (mm) holds none of the fabric, which spans x {} to {}, y {} to {}",
+        lo.x, hi.x, lo.y, hi.y
+    )]
+    Region {
+        /// The region asked for.
+        region: Region,
+        /// The scene's lower corner, mm.
+        lo: DVec3,
+        /// Its upper corner, mm.
+        hi: DVec3,
+    },
     /// The scene bounds are empty or not finite.
     #[error("scene bounds {lo} – {hi} are empty or not finite")]
     Bounds {
@@ -151,6 +164,72 @@ impl std::str::FromStr for LookAt {
             eye: point(eye, "eye")?,
             target: point(target, "target")?,
             fov_deg,
+        })
+    }
+}
+
+/// A rectangle of the fabric's plane that a preset view frames instead of the whole fabric
+/// (`--region X0,Y0,X1,Y1`, mm): part of a large cloth at a pixel size that shows its yarns.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Region {
+    /// West and south edges, mm.
+    pub min: glam::DVec2,
+    /// East and north edges, mm.
+    pub max: glam::DVec2,
+}
+
+impl Region {
+    /// The box a preset frames for this region of a scene within `bounds`: the region across,
+    /// the scene's own height. Refused when the region holds none of the scene.
+    pub fn frame(&self, bounds: (DVec3, DVec3)) -> Result<(DVec3, DVec3), CameraError> {
+        let (lo, hi) = bounds;
+        let overlaps =
+            self.min.x < hi.x && self.max.x > lo.x && self.min.y < hi.y && self.max.y > lo.y;
+        if !overlaps {
+            return Err(CameraError::Region {
+                region: *self,
+                lo,
+                hi,
+            });
+        }
+        Ok((self.min.extend(lo.z), self.max.extend(hi.z)))
+    }
+}
+
+impl std::fmt::Display for Region {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{},{},{},{}",
+            self.min.x, self.min.y, self.max.x, self.max.y
+        )
+    }
+}
+
+impl std::str::FromStr for Region {
+    type Err = String;
+
+    /// `X0,Y0,X1,Y1`, mm: finite, with `X0 < X1` and `Y0 < Y1`.
+    fn from_str(spec: &str) -> Result<Self, String> {
+        let v: Vec<f64> = spec
+            .split(',')
+            .map(|x| x.trim().parse::<f64>())
+            .collect::<Result<_, _>>()
+            .map_err(|e| format!("`{spec}`: {e}"))?;
+        let [x0, y0, x1, y1] = v[..] else {
+            return Err(format!("`{spec}`: expected four numbers X0,Y0,X1,Y1 (mm)"));
+        };
+        if !v.iter().all(|c| c.is_finite()) {
+            return Err(format!("`{spec}`: the corners must be finite"));
+        }
+        if !(x0 < x1 && y0 < y1) {
+            return Err(format!(
+                "`{spec}`: the region must have X0 < X1 and Y0 < Y1 (west–south corner first)"
+            ));
+        }
+        Ok(Self {
+            min: glam::DVec2::new(x0, y0),
+            max: glam::DVec2::new(x1, y1),
         })
     }
 }
@@ -576,6 +655,38 @@ mod tests {
         assert!(matches!(e, Err(CameraError::Size { .. })));
         let nan = (DVec3::NAN, DVec3::ONE);
         assert!(Camera::framing(View::Top, nan, false, 8, 8).is_err());
+    }
+
+    #[test]
+    fn a_region_frames_its_rectangle_at_the_fabric_s_height_and_is_refused_off_it() {
+        let bounds = (DVec3::new(-10.0, -8.0, -0.3), DVec3::new(10.0, 8.0, 0.3));
+        let region: Region = "2, -1, 6, 3".parse().unwrap();
+        assert_eq!(region.to_string(), "2,-1,6,3");
+        let framed = region.frame(bounds).unwrap();
+        assert_eq!(
+            framed,
+            (DVec3::new(2.0, -1.0, -0.3), DVec3::new(6.0, 3.0, 0.3))
+        );
+        // The top view of it looks down at the region's centre and spans its 4 mm.
+        let camera = Camera::framing(View::Top, framed, true, 64, 64).unwrap();
+        let ray = camera.ray(32, 32, [0.0, 0.0]);
+        let at = ray.origin() - ray.dir() * (ray.origin().z / ray.dir().z);
+        assert!(
+            (at.x - 4.0).abs() < 1e-4 && (at.y - 1.0).abs() < 1e-4,
+            "{at}"
+        );
+        let Projection::Orthographic { height_mm } = camera.projection() else {
+            panic!("orthographic")
+        };
+        assert!((height_mm - 4.0 * (1.0 + 2.0 * FRAMING_MARGIN)).abs() < 1e-9);
+
+        let outside: Region = "11,0,12,1".parse().unwrap();
+        let e = outside.frame(bounds).unwrap_err();
+        assert!(matches!(e, CameraError::Region { .. }));
+        assert!(e.to_string().contains("holds none of the fabric"), "{e}");
+        for bad in ["1,2,3", "1,2,3,x", "3,0,1,1", "0,0,1,NaN", "0,1,1,1"] {
+            assert!(bad.parse::<Region>().is_err(), "{bad}");
+        }
     }
 
     #[test]
