@@ -317,11 +317,11 @@ fn fabric_frames_are_orthonormal_and_never_flip() {
             worst_dot = worst_dot.min(w[0].frame.normal.dot(w[1].frame.normal));
         }
         // A plain-weave yarn undulates in one plane: the RMF keeps its binormal across it.
-        let b0 = samples[0].frame.binormal;
+        let b0 = samples[0].frame.binormal();
         assert!(
             samples
                 .iter()
-                .all(|s| s.frame.binormal.dot(b0) > 1.0 - 1e-9)
+                .all(|s| s.frame.binormal().dot(b0) > 1.0 - 1e-9)
         );
     }
     assert!(

@@ -16,11 +16,15 @@ pub struct AxisFrame {
     pub tangent: DVec3,
     /// Unit normal, perpendicular to `tangent`; `u = 0` lies along it.
     pub normal: DVec3,
-    /// `tangent × normal`, unit length.
-    pub binormal: DVec3,
 }
 
 impl AxisFrame {
+    /// `tangent × normal`, unit length. Computed, not stored: a 641 × 641 draft holds
+    /// ~10⁷ axis samples, and the third vector was a fifth of their memory.
+    pub fn binormal(&self) -> DVec3 {
+        self.tangent.cross(self.normal)
+    }
+
     /// The frame with `tangent`, and the normal the component of `up` across it (so `u = 0`
     /// faces `up`, the fabric's normal `+z` for yarns), or any perpendicular if `up` is parallel.
     pub fn with_up(tangent: DVec3, up: DVec3) -> Self {
@@ -34,22 +38,18 @@ impl AxisFrame {
     }
 
     fn from_tangent_normal(tangent: DVec3, normal: DVec3) -> Self {
-        Self {
-            tangent,
-            normal,
-            binormal: tangent.cross(normal),
-        }
+        Self { tangent, normal }
     }
 
     /// The unit direction at angle `2π u` around the axis, from `normal` towards `binormal`.
     pub fn radial(&self, u: f64) -> DVec3 {
         let (sin, cos) = (std::f64::consts::TAU * u).sin_cos();
-        self.normal * cos + self.binormal * sin
+        self.normal * cos + self.binormal() * sin
     }
 
     /// `u ∈ [0, 1)` of a direction across the axis (its component along the tangent ignored).
     pub fn u_of(&self, dir: DVec3) -> f64 {
-        let phi = dir.dot(self.binormal).atan2(dir.dot(self.normal));
+        let phi = dir.dot(self.binormal()).atan2(dir.dot(self.normal));
         let u = phi / std::f64::consts::TAU;
         let u = if u < 0.0 { u + 1.0 } else { u };
         // atan2 of −0 and rounding can give exactly 1.0.
@@ -163,7 +163,7 @@ mod tests {
             assert!((f.tangent.length() - 1.0).abs() < 1e-12);
             assert!((f.normal.length() - 1.0).abs() < 1e-12);
             assert!(f.tangent.dot(f.normal).abs() < 1e-12);
-            assert!((f.tangent.cross(f.normal) - f.binormal).length() < 1e-12);
+            assert!((f.tangent.cross(f.normal) - f.binormal()).length() < 1e-12);
         }
         for w in frames.windows(2) {
             assert!(
@@ -187,7 +187,6 @@ mod tests {
         let first = AxisFrame {
             tangent: tan[0],
             normal: frenet_normal(0.0),
-            binormal: tan[0].cross(frenet_normal(0.0)),
         };
         let frames = rotation_minimising(&pts, &tan, first);
         let mut worst: f64 = 0.0;
@@ -215,7 +214,7 @@ mod tests {
         let tan = polyline_tangents(&pts);
         let frames = rotation_minimising(&pts, &tan, AxisFrame::with_up(tan[0], DVec3::Z));
         for f in &frames {
-            assert!((f.binormal.dot(DVec3::Y).abs() - 1.0).abs() < 1e-9);
+            assert!((f.binormal().dot(DVec3::Y).abs() - 1.0).abs() < 1e-9);
         }
     }
 

@@ -139,14 +139,11 @@ impl YarnSurface {
         let fb = b.frame.rotated_to(tangent);
         let w = ((t - a.t) / (b.t - a.t)).clamp(0.0, 1.0);
         // Signed angle from fa's normal to fb's normal about the tangent.
-        let angle = fb.normal.dot(fa.binormal).atan2(fb.normal.dot(fa.normal));
+        let binormal = fa.binormal();
+        let angle = fb.normal.dot(binormal).atan2(fb.normal.dot(fa.normal));
         let (sin, cos) = (w * angle).sin_cos();
-        let normal = fa.normal * cos + fa.binormal * sin;
-        AxisFrame {
-            tangent,
-            normal,
-            binormal: tangent.cross(normal),
-        }
+        let normal = fa.normal * cos + binormal * sin;
+        AxisFrame { tangent, normal }
     }
 
     /// The spline parameter at arc length `v` (clamped to `[0, length]`), bracketed by the
