@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
 # How build, bake and render grow with the fabric: for each weave, the wall time and peak
 # resident memory of `weave info` (the geometry), `bake` (one sun position, 12:00) and `render`
-# of that bake (1024 × 1024, top view), each a separate process timed by /usr/bin/time, with
-# the F cache warm (a first bake fills it). Prints one tab-separated row per weave and stage;
-# docs/bench/scale.md holds the latest figures.
+# of that bake (1024 × 1024, top view), each a separate process timed by /usr/bin/time, then
+# the three in one process (`render WEAVE` with the same bake flags: it builds the geometry
+# once, bakes in memory and renders), with the F cache warm (a first bake fills it). Prints one
+# tab-separated row per weave and stage (peak memory in MiB); docs/bench/scale.md holds the
+# latest figures.
 #
 #   scripts/bench-scale.sh [--bake-args "ARGS"] [--limit-gb N] [WEAVE ...]
 #
@@ -46,7 +48,7 @@ measure() {
     printf '%s\t%d\t%s\n' "$seconds" $((kb / 1024)) "$status"
 }
 
-printf 'weave\tyarns\tstage\tseconds\tpeak_MB\texit\n'
+printf 'weave\tyarns\tstage\tseconds\tpeak_MiB\texit\n'
 for weave in "${weaves[@]}"; do
     name=$(basename "$weave")
     yarns=$("$W" weave info "$weave" --json 2>/dev/null | python3 -c 'import json,sys; print(json.load(sys.stdin)["yarns"])')
@@ -64,5 +66,8 @@ for weave in "${weaves[@]}"; do
     else
         printf '%s\t%s\trender 1024² (top)\tnot run: no bake\n' "$name" "$yarns"
     fi
+    printf '%s\t%s\tbuild + bake + render, one process\t%s\n' "$name" "$yarns" \
+        "$(measure "$W" --quiet render "$weave" "${bake_args[@]}" --times 12:00 --view top \
+            --width 1024 --height 1024 --out "$work/img1")"
     rm -f "$work/b.bake"
 done

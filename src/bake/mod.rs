@@ -28,7 +28,6 @@ use crate::optics::MediumError;
 use crate::optics::grid::{BssrdfGrid, BssrdfParams, GridError};
 use crate::rays::RayBackend;
 use crate::rays::select::{self, SelectError};
-use crate::scene::{Scene, SceneError};
 use crate::timing::seconds_since;
 use crate::weave::{Fabric, WeaveError};
 use cache::BssrdfCache;
@@ -241,7 +240,8 @@ pub enum BakeError {
 /// [`BakeRun`]'s total).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct StageSeconds {
-    /// Weave files read, geometry and ray backend built.
+    /// Weave files read, geometry and ray backend built (not the repeat detection between
+    /// them: `repeat_s`).
     pub prepare_s: f64,
     /// Every distinct F read from the cache or baked.
     pub bssrdf_s: f64,
@@ -390,8 +390,14 @@ struct Prepared<'p> {
     fabric: Fabric,
     geometry: FabricGeometry,
     backend: Box<dyn RayBackend>,
+    classes: RepeatClasses,
+    /// The reach the classes were found with (`None`: sharing off).
+    repeat_reach_mm: Option<f64>,
     tau: f64,
+    /// Loading, geometry and backend, s.
     prepare_s: f64,
+    /// The repeat detection, s.
+    repeat_s: f64,
 }
 
 /// Bakes every weave file of `weaves` under `suns`. F of each distinct medium and radius is
@@ -544,9 +550,14 @@ fn bake_run(
     let t = Instant::now();
     let prepared: Vec<Prepared<'_>> = weaves
         .par_iter()
-        .map(|path| prepare(path, params))
+        .map(|path| prepare(path, params, suns))
         .collect::<Result<_, _>>()?;
-    total.prepare_s = seconds_since(t);
+    // The repeat detection runs inside each weave's preparation and is counted as its own stage
+    // (added per weave below): the wall time is split between the two in the weaves' ratio.
+    let (own, repeat) = prepared
+        .iter()
+        .fold((0.0, 0.0), |(a, b), p| (a + p.prepare_s, b + p.repeat_s));
+    total.prepare_s = seconds_since(t) * own / (own + repeat).max(f64::MIN_POSITIVE);
 
     let t = Instant::now();
     let distinct = DistinctBssrdfs::of(&prepared, params)?;
@@ -714,8 +725,15 @@ fn check_params(
     Ok(())
 }
 
-/// Reads one weave file, builds its geometry and ray backend.
-fn prepare<'p>(path: &'p Path, params: &BakeParams) -> Result<Prepared<'p>, BakeError> {
+/// Reads one weave file, builds its geometry, finds its repeat classes under `suns`, then builds
+/// its ray backend. The repeat comes before the backend because both hold much memory for a
+/// while: on a 641 × 641 draft the detection's neighbourhoods take ~1.4 GB and Embree's curves
+/// ~1.3 GB, and one after the other they never add up.
+fn prepare<'p>(
+    path: &'p Path,
+    params: &BakeParams,
+    suns: &[SunPosition],
+) -> Result<Prepared<'p>, BakeError> {
     let t = Instant::now();
     let bytes = crate::weave::source_bytes(path)?;
     let fabric = crate::weave::load(path)?;
@@ -729,18 +747,25 @@ fn prepare<'p>(path: &'p Path, params: &BakeParams) -> Result<Prepared<'p>, Bake
         uv_spacing_mm: params.uv_spacing_mm,
         ..GeometryOptions::default()
     };
-    let Scene {
-        fabric,
-        geometry,
-        backend,
-        ..
-    } = Scene::build(fabric, options, &params.backend).map_err(|e| match e {
-        SceneError::Geometry(source) => BakeError::Geometry {
+    let geometry =
+        FabricGeometry::build(&fabric, &options).map_err(|source| BakeError::Geometry {
             path: path.to_owned(),
             source,
-        },
-        SceneError::Backend(e) => BakeError::Backend(e),
-    })?;
+        })?;
+    let geometry_s = seconds_since(t);
+
+    let t = Instant::now();
+    let reach = params
+        .share_repeat
+        .then(|| repeat_reach_mm(params, &geometry, suns));
+    let classes = match reach {
+        Some(reach) => RepeatClasses::detect(&fabric, reach),
+        None => RepeatClasses::unshared(geometry.yarns().len()),
+    };
+    let repeat_s = seconds_since(t);
+
+    let t = Instant::now();
+    let backend = select::backend(geometry.tubes(), &params.backend)?;
     Ok(Prepared {
         path,
         bytes,
@@ -748,7 +773,10 @@ fn prepare<'p>(path: &'p Path, params: &BakeParams) -> Result<Prepared<'p>, Bake
         fabric,
         geometry,
         backend,
-        prepare_s: seconds_since(t),
+        classes,
+        repeat_reach_mm: reach,
+        prepare_s: geometry_s + seconds_since(t),
+        repeat_s,
     })
 }
 
@@ -769,15 +797,8 @@ fn light_weave(
         ..StageSeconds::default()
     };
 
-    let t = Instant::now();
-    let reach = params
-        .share_repeat
-        .then(|| repeat_reach_mm(params, &p.geometry, suns));
-    let classes = match reach {
-        Some(reach) => RepeatClasses::detect(&p.fabric, reach),
-        None => RepeatClasses::unshared(p.geometry.yarns().len()),
-    };
-    secs.repeat_s = seconds_since(t);
+    secs.repeat_s = p.repeat_s;
+    let classes = &p.classes;
 
     let t = Instant::now();
     let kernels = YarnKernels::new(&p.geometry, fs, f_of_yarn);
@@ -786,12 +807,12 @@ fn light_weave(
     let mut kept = match &l3_yarns {
         None => Kept::Every(Vec::with_capacity(suns.len())),
         Some(r) => Kept::Range {
-            yarns: lighting_range(&classes, r.clone())?,
+            yarns: lighting_range(classes, r.clone())?,
             surfaces: Vec::new(),
             times: Vec::with_capacity(suns.len()),
         },
     };
-    let lighting = WeaveLighting::new(p, &classes, &kernels, params, l3_yarns);
+    let lighting = WeaveLighting::new(p, classes, &kernels, params, l3_yarns);
     for s in suns {
         let time = lighting.light_sun(s, &mut secs)?;
         match &mut kept {
@@ -814,9 +835,9 @@ fn light_weave(
         kept,
         fingerprint: fingerprint(&p.bytes, params, suns),
         weave: p.path.display().to_string(),
-        repeat: classes,
+        repeat: classes.clone(),
         baked_yarns: lighting.baked_yarns.len(),
-        repeat_reach_mm: reach,
+        repeat_reach_mm: p.repeat_reach_mm,
         seconds: secs,
     })
 }
@@ -992,12 +1013,8 @@ impl<'a> WeaveLighting<'a> {
             .zip(&masks)
             .map(|(&y, mask)| {
                 let k = self.kernels.of(y);
-                store::as_stored(&k.gather(&k.sun_power(
-                    &geometry.yarns()[y],
-                    mask,
-                    to_sun,
-                    irradiance,
-                )))
+                let l2 = k.gather(&k.sun_power(&geometry.yarns()[y], mask, to_sun, irradiance));
+                store::as_stored(&l2.with_rows(self.table_rows(y)))
             })
             .collect();
         secs.l2_s += seconds_since(t);
@@ -1044,6 +1061,22 @@ impl<'a> WeaveLighting<'a> {
         })
     }
 
+    /// Rows along yarn `y` of its stored L2, L3 and sky tables: F's rows (the L2 kernel's),
+    /// or fewer where the bake's `(u, v)` spacing asks for cells of at least two of them. The
+    /// gather runs on F's rows either way, and the rows are averaged down after it: a 68 cm yarn
+    /// holds ~14 000 of F's rows (18 MB of L2 coefficients), which a bake at 1 mm cells, for a
+    /// frame whose pixels span 0.66 mm, does not need.
+    fn table_rows(&self, y: usize) -> usize {
+        let kernel_rows = self.kernels.of(y).shape().1;
+        let length = self.p.geometry.yarns()[y].length();
+        let asked = (length / self.params.uv_spacing_mm).round().max(1.0) as usize;
+        if asked * 2 <= kernel_rows {
+            asked
+        } else {
+            kernel_rows
+        }
+    }
+
     /// The sky's light on the baked yarns: each one's [`SkyExposure`] (as the file stores it)
     /// and its L2 grid `sun_l2` with the sky's L2 added — the BSSRDF's response to `E_sky`,
     /// each ray's share entering through F's incident cell of its own direction.
@@ -1072,9 +1105,12 @@ impl<'a> WeaveLighting<'a> {
                     },
                     &|local| k.incident_cell(local),
                 );
-                let sky_l2 = k.directional_gather(&geometry.yarns()[y], &arriving);
+                let rows = self.table_rows(y);
+                let sky_l2 = k
+                    .directional_gather(&geometry.yarns()[y], &arriving)
+                    .with_rows(rows);
                 let l2 = radiance::sum(&sun_l2, &sky_l2);
-                (store::as_stored(&l2), exposure.as_stored())
+                (store::as_stored(&l2), exposure.with_rows(rows).as_stored())
             })
             .unzip()
     }
@@ -1121,7 +1157,11 @@ impl<'a> WeaveLighting<'a> {
         .into_iter();
         (0..l2.len())
             .map(|i| match self.l3_yarns.contains(&i) {
-                true => of_range.next().expect("one grid per yarn of the range"),
+                // Gathered on F's rows, kept on L2's.
+                true => of_range
+                    .next()
+                    .expect("one grid per yarn of the range")
+                    .with_rows(l2[i].nv()),
                 false => RadianceGrid::zeros(l2[i].nu(), l2[i].nv()),
             })
             .collect()

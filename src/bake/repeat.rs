@@ -60,10 +60,7 @@ impl RepeatClasses {
             }
         }
         let points = control_points(fabric);
-        let (near, pools): (Vec<Vec<u32>>, Vec<Pool>) =
-            surroundings(fabric, &points, reach_mm, &wanted)
-                .into_iter()
-                .unzip();
+        let pools = surroundings(fabric, &points, reach_mm, &wanted);
         // A yarn's representative is the first earlier translate that is a representative and
         // whose surroundings match. Whether two yarns' surroundings match does not depend on
         // the classes, so each yarn's first match among all its earlier translates is found in
@@ -72,9 +69,7 @@ impl RepeatClasses {
         let matches = |k: usize, from: usize| {
             partners[k][from..]
                 .iter()
-                .position(|&(j, t)| {
-                    covered_both_ways(&points, (&near[j], &pools[j]), (&near[k], &pools[k]), t)
-                })
+                .position(|&(j, t)| covered_both_ways(&points, &pools[j], &pools[k], t))
                 .map(|p| from + p)
         };
         let first_match: Vec<Option<usize>> = {
@@ -146,8 +141,9 @@ pub fn default_reach_mm(thickness_mm: f64, min_elevation_deg: f64) -> f64 {
 #[derive(Clone, Copy, Debug)]
 struct Neighbour {
     point: DVec3,
-    material: usize,
-    radius_bits: u64,
+    /// Its yarn's material and radius, as an index into the fabric's distinct pairs of them
+    /// (32 bytes a point: a 641 × 641 draft has 8 M).
+    kind: u32,
 }
 
 /// For each yarn, the earlier yarns it is a translate of, with the translation taking each onto
@@ -204,29 +200,34 @@ fn translation(fabric: &Fabric, j: usize, k: usize) -> Option<DVec3> {
 
 /// Every control point of the fabric with its kind, in yarn order: what neighbourhoods index.
 fn control_points(fabric: &Fabric) -> Vec<Neighbour> {
-    fabric
-        .yarns
-        .iter()
-        .flat_map(|y| {
-            y.control_points.iter().map(move |&point| Neighbour {
-                point,
-                material: y.material,
-                radius_bits: y.radius_mm.to_bits(),
-            })
-        })
-        .collect()
+    let mut kinds: Vec<(usize, u64)> = Vec::new();
+    let total = fabric.yarns.iter().map(|y| y.control_points.len()).sum();
+    let mut points = Vec::with_capacity(total);
+    for y in &fabric.yarns {
+        let of = (y.material, y.radius_mm.to_bits());
+        let kind = kinds.iter().position(|&k| k == of).unwrap_or_else(|| {
+            kinds.push(of);
+            kinds.len() - 1
+        }) as u32;
+        points.extend(
+            y.control_points
+                .iter()
+                .map(|&point| Neighbour { point, kind }),
+        );
+    }
+    points
 }
 
 /// The surroundings of every yarn that is `wanted` (empty for the others), as indices into the
-/// fabric's control points ([`control_points`]): the points of every other yarn within `reach`
-/// of its control polygon, in index order, and the [`Pool`] of those within `reach + 2
-/// SAME_POINT_MM`, where a translated neighbour is looked for (a hair wider, so that a point at
+/// fabric's control points ([`control_points`]): the [`Pool`] of the points of every other yarn
+/// within `reach + 2 SAME_POINT_MM` of its control polygon, where a translated neighbour is
+/// looked for, those within `reach` marked near (the pool is a hair wider, so that a point at
 /// exactly `reach` is never in one neighbourhood and missing from the other by rounding alone).
 /// Indices, not copies: a 641 × 641 draft's neighbourhoods hold ~10⁸ points.
 ///
 /// The points are bucketed in columns of side `reach / 2` over the fabric's plane (cloth is
 /// thin: a column holds its whole thickness), and each yarn's polygon is walked in runs of
-/// about `reach / 2`. A run looks at the columns its reach overlaps, and tests each point there
+/// about `reach`. A run looks at the columns its reach overlaps, and tests each point there
 /// first against the run's chord: the run's vertices lie within `δ` of the chord, so a point
 /// whose distance to the chord is below `reach − δ` is within reach of the run, and one above
 /// `reach + δ` is not. Only the thin band between is measured segment by segment. Testing
@@ -237,7 +238,7 @@ fn surroundings(
     points: &[Neighbour],
     reach_mm: f64,
     wanted: &[bool],
-) -> Vec<(Vec<u32>, Pool)> {
+) -> Vec<Pool> {
     use rayon::prelude::*;
     let pool_reach = reach_mm + 2.0 * SAME_POINT_MM;
     let cell = (0.5 * reach_mm).max(1e-3);
@@ -286,7 +287,7 @@ fn surroundings(
         .with_min_len(fabric.yarns.len().div_ceil(16).max(1))
         .map_init(marks, |marks, (j, yarn)| {
             if !wanted[j] {
-                return (Vec::new(), Pool::new(points, Vec::new()));
+                return Pool::new(points, std::iter::empty());
             }
             let (in_pool, in_near) = (2 * (j as u32 + 1), 2 * (j as u32 + 1) + 1);
             let own = &yarn.control_points;
@@ -359,40 +360,41 @@ fn surroundings(
                 }
                 first = last;
             }
-            let mut near: Vec<u32> = found
-                .iter()
-                .filter(|&&position| marks[position as usize] == in_near)
-                .map(|&position| entries[position as usize].index)
-                .collect();
-            near.sort_unstable();
-            let pool = Pool::new(
+            Pool::new(
                 points,
-                found
-                    .iter()
-                    .map(|&position| entries[position as usize].index)
-                    .collect(),
-            );
-            (near, pool)
+                found.iter().map(|&position| {
+                    let near = marks[position as usize] == in_near;
+                    (entries[position as usize].index, near)
+                }),
+            )
         })
         .collect()
 }
 
-/// A neighbourhood to look points up in: its points sorted along the coordinate axis in which
-/// it is longest, so a lookup scans the few points level with the one sought (along a warp
-/// yarn, sorting by x would put a whole parallel neighbour in the window). Each entry holds
-/// its coordinate on that axis as an `f32` beside the index, so sorting and searching read
-/// the pool in order (8 bytes a point) instead of the scattered points: rounding to `f32` keeps
+/// A yarn's surroundings to look points up in: the points within reach of it and those a hair
+/// further, each marked whether it is near ([`surroundings`]), sorted along the coordinate axis
+/// in which they spread furthest, so a lookup scans the few points level with the one sought
+/// (along a warp yarn, sorting by x would put a whole parallel neighbour in the window). Each
+/// entry holds its coordinate on that axis as an `f32` beside the index, so sorting and
+/// searching read the pool in order instead of the scattered points: rounding to `f32` keeps
 /// the order, so the window of a lookup rounded the same way holds every point it must.
 struct Pool {
     axis: usize,
+    /// `(coordinate, index | NEAR)`: [`NEAR`] set for the points within `reach`.
     sorted: Vec<(f32, u32)>,
 }
 
+/// The bit of a pool entry's index that marks a point within `reach` (indices stay below it:
+/// the weave limits keep a fabric to a few tens of millions of control points).
+const NEAR: u32 = 1 << 31;
+
 impl Pool {
-    fn new(points: &[Neighbour], indices: Vec<u32>) -> Self {
-        let (lo, hi) = indices.iter().fold(
+    /// The pool of `entries`, `(index, near)` pairs into `points`.
+    fn new(points: &[Neighbour], entries: impl Iterator<Item = (u32, bool)>) -> Self {
+        let entries: Vec<(u32, bool)> = entries.collect();
+        let (lo, hi) = entries.iter().fold(
             (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
-            |(lo, hi), &i| {
+            |(lo, hi), &(i, _)| {
                 (
                     lo.min(points[i as usize].point),
                     hi.max(points[i as usize].point),
@@ -401,52 +403,58 @@ impl Pool {
         );
         let extent = (hi - lo).to_array();
         let axis = (0..3).fold(0, |best, a| if extent[a] > extent[best] { a } else { best });
-        let mut sorted: Vec<(f32, u32)> = indices
+        let mut sorted: Vec<(f32, u32)> = entries
             .into_iter()
-            .map(|i| (points[i as usize].point[axis] as f32, i))
+            .map(|(i, near)| {
+                assert!(i < NEAR, "control point index {i} past the pool's range");
+                (
+                    points[i as usize].point[axis] as f32,
+                    i | if near { NEAR } else { 0 },
+                )
+            })
             .collect();
         sorted.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         Self { axis, sorted }
     }
+
+    /// The points within `reach`, as indices, in the pool's order.
+    fn near(&self) -> impl Iterator<Item = u32> + '_ {
+        self.sorted
+            .iter()
+            .filter(|e| e.1 & NEAR != 0)
+            .map(|e| e.1 & !NEAR)
+    }
 }
 
-/// True when `j`'s neighbours moved by `t` are all points of `k`'s pool, and `k`'s moved back
-/// are all points of `j`'s (each a yarn's `(near, pool)`; all index `points`).
+/// True when `j`'s near points moved by `t` are all points of `k`'s pool, and `k`'s moved
+/// back are all points of `j`'s (all index `points`).
 ///
 /// The two directions are checked in alternate chunks: when `j` lies at the fabric's edge, all
 /// of its neighbours are found around `k` and only `k`'s other side is missing, so checking one
 /// direction to the end first would cost a whole neighbourhood for every such pair.
-fn covered_both_ways(
-    points: &[Neighbour],
-    (near_j, pool_j): (&[u32], &Pool),
-    (near_k, pool_k): (&[u32], &Pool),
-    t: DVec3,
-) -> bool {
+fn covered_both_ways(points: &[Neighbour], pool_j: &Pool, pool_k: &Pool, t: DVec3) -> bool {
     const CHUNK: usize = 256;
-    let mut forward = Lookup::new(pool_k);
-    let mut back = Lookup::new(pool_j);
-    let mut chunks_j = near_j.chunks(CHUNK);
-    let mut chunks_k = near_k.chunks(CHUNK);
+    let mut forward = (pool_j.near(), Lookup::new(pool_k), t);
+    let mut back = (pool_k.near(), Lookup::new(pool_j), -t);
     loop {
-        let (a, b) = (chunks_j.next(), chunks_k.next());
-        if a.is_none() && b.is_none() {
-            return true;
+        let mut done = true;
+        for (near, lookup, t) in [&mut forward, &mut back] {
+            for i in near.by_ref().take(CHUNK) {
+                done = false;
+                if !lookup.contains(points, points[i as usize], *t) {
+                    return false;
+                }
+            }
         }
-        let found = |chunk: Option<&[u32]>, lookup: &mut Lookup, t: DVec3| {
-            chunk.is_none_or(|c| {
-                c.iter()
-                    .all(|&i| lookup.contains(points, points[i as usize], t))
-            })
-        };
-        if !found(a, &mut forward, t) || !found(b, &mut back, -t) {
-            return false;
+        if done {
+            return true;
         }
     }
 }
 
-/// Point lookups in one [`Pool`], each starting its search where the last one ended: a yarn's
-/// neighbours come in index order, a neighbouring yarn's points one after the other along it,
-/// so the next translated point is usually level with the last one found.
+/// Point lookups in one [`Pool`], each starting its search where the last one ended: the points
+/// looked up come in another pool's order, along the same axis (a translate's pool spreads the
+/// same way), so the next one is usually level with the last one found.
 struct Lookup<'a> {
     pool: &'a Pool,
     cursor: usize,
@@ -506,12 +514,8 @@ impl<'a> Lookup<'a> {
         sorted[start..]
             .iter()
             .take_while(|q| q.0 <= high)
-            .map(|&(_, q)| &points[q as usize])
-            .any(|q| {
-                q.material == n.material
-                    && q.radius_bits == n.radius_bits
-                    && q.point.distance(p) <= SAME_POINT_MM
-            })
+            .map(|&(_, q)| &points[(q & !NEAR) as usize])
+            .any(|q| q.kind == n.kind && q.point.distance(p) <= SAME_POINT_MM)
     }
 }
 
@@ -570,11 +574,11 @@ mod tests {
                     rng.random_range(0..5) as f64 * 0.1,
                     0.0,
                 ),
-                material: rng.random_range(0..2),
-                radius_bits: 0.1f64.to_bits(),
+                kind: rng.random_range(0..2),
             })
             .collect();
-        let pool = Pool::new(&points, (0..200).collect());
+        let pool = Pool::new(&points, (0..200).map(|i| (i, i % 3 == 0)));
+        assert_eq!(pool.near().count(), 67);
         let mut lookup = Lookup::new(&pool);
         let mut hits = 0;
         for _ in 0..2000 {
@@ -582,8 +586,8 @@ mod tests {
             let t = DVec3::new(rng.random_range(-3..4) as f64 * 0.1, 0.0, 0.0);
             let p = n.point + t;
             let expected = pool.sorted.iter().any(|&(_, q)| {
-                let q = &points[q as usize];
-                q.material == n.material && q.point.distance(p) <= SAME_POINT_MM
+                let q = &points[(q & !NEAR) as usize];
+                q.kind == n.kind && q.point.distance(p) <= SAME_POINT_MM
             });
             assert_eq!(lookup.contains(&points, n, t), expected, "{p}");
             hits += usize::from(expected);

@@ -144,6 +144,21 @@ impl RadianceGrid {
         })
     }
 
+    /// The same radiance on `nv` rows along the yarn, each the length-weighted mean of the rows
+    /// it covers (the power leaving the yarn is kept); itself when it has no more rows than
+    /// that. A bake keeps L2 and L3 at the `(u, v)` spacing it was asked for where that is
+    /// coarser than F's rows (`BakeParams::uv_spacing_mm`).
+    pub fn with_rows(&self, nv: usize) -> Self {
+        if nv == 0 || nv >= self.nv {
+            return self.clone();
+        }
+        let row_len = self.nu * self.basis.len() * 3;
+        let flat =
+            super::shadow::average_rows(self.coefficients.as_flattened(), row_len, self.nv, nv);
+        let coefficients = flat.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+        Self::with_basis(self.nu, nv, self.basis, coefficients).expect("the rows' cells")
+    }
+
     /// A grid of `nu × nv` cells, all zero, in the Lambertian basis.
     pub fn zeros(nu: usize, nv: usize) -> Self {
         Self::new(nu, nv, vec![[0.0; 3]; nu * nv]).expect("sizes match")
@@ -317,5 +332,55 @@ impl SurfaceRadiance for BakedLighting {
             l2: Vec3::from_array(y.l2.towards(point.u, t, point.frame.to_local(to_viewer))),
             l3: Vec3::from_array(y.l3.at(point.u, t)),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fewer_rows_keep_the_power_and_average_whole_groups_exactly() {
+        let basis = ExitBasis::Zernike { order: 2 };
+        let (nu, nv, k) = (3, 10, basis.len());
+        let coefficients: Vec<[f32; 3]> = (0..nu * nv * k)
+            .map(|i| {
+                let x = i as f32;
+                [1.0 + 0.01 * x, 2.0 + (0.37 * x).sin(), 0.5]
+            })
+            .collect();
+        let grid = RadianceGrid::with_basis(nu, nv, basis, coefficients).unwrap();
+        let total = |g: &RadianceGrid| -> [f64; 3] {
+            let row_length = 1.0 / g.nv() as f64;
+            std::array::from_fn(|c| {
+                g.values().iter().map(|v| f64::from(v[c])).sum::<f64>() * row_length
+            })
+        };
+        // Rows in pairs: each new row is the mean of two, coefficient by coefficient.
+        let halved = grid.with_rows(5);
+        assert_eq!((halved.nu(), halved.nv(), halved.basis()), (nu, 5, basis));
+        for (cell, got) in halved.coefficients().chunks_exact(k).enumerate() {
+            let (iu, iv) = (cell % nu, cell / nu);
+            for (j, c) in got.iter().enumerate() {
+                let a = grid.coefficients()[((2 * iv) * nu + iu) * k + j];
+                let b = grid.coefficients()[((2 * iv + 1) * nu + iu) * k + j];
+                for ch in 0..3 {
+                    assert!((c[ch] - 0.5 * (a[ch] + b[ch])).abs() < 1e-5);
+                }
+            }
+        }
+        // Rows that do not divide evenly (10 onto 3) keep the integral along the yarn.
+        for rows in [5, 3, 1] {
+            let (a, b) = (total(&grid), total(&grid.with_rows(rows)));
+            for ch in 0..3 {
+                assert!(
+                    (a[ch] - b[ch]).abs() < 1e-5 * a[ch].abs(),
+                    "{rows}: {a:?} {b:?}"
+                );
+            }
+        }
+        // Never more rows than it has.
+        assert_eq!(grid.with_rows(10), grid);
+        assert_eq!(grid.with_rows(40), grid);
     }
 }

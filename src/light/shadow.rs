@@ -142,6 +142,30 @@ impl ShadowMask {
     }
 }
 
+/// A cell-centred grid's rows along the yarn averaged onto `new_nv` rows, each the mean of the
+/// old rows it covers weighted by the length it covers of each (so the integral along the
+/// yarn, and with it a table's power, is kept). `flat` holds `nv` rows of `row_len` values.
+pub(crate) fn average_rows(flat: &[f32], row_len: usize, nv: usize, new_nv: usize) -> Vec<f32> {
+    debug_assert_eq!(flat.len(), row_len * nv);
+    let scale = nv as f64 / new_nv as f64;
+    let mut out = vec![0.0f32; row_len * new_nv];
+    let mut sum = vec![0.0f64; row_len];
+    for (r, row) in out.chunks_exact_mut(row_len).enumerate() {
+        let (a, b) = (r as f64 * scale, (r + 1) as f64 * scale);
+        sum.fill(0.0);
+        for i in (a.floor() as usize)..(b.ceil() as usize).min(nv) {
+            let w = (b.min((i + 1) as f64) - a.max(i as f64)).max(0.0);
+            for (s, &x) in sum.iter_mut().zip(&flat[i * row_len..(i + 1) * row_len]) {
+                *s += w * f64::from(x);
+            }
+        }
+        for (o, s) in row.iter_mut().zip(&sum) {
+            *o = (s / scale) as f32;
+        }
+    }
+    out
+}
+
 /// Bilinear interpolation on a cell-centred `nu × nv` grid at `u ∈ [0,1)` (periodic) and
 /// `t = v / length ∈ [0,1]` (clamped), of up to three channels given by `fetch(iu, iv)`.
 pub(crate) fn bilinear(

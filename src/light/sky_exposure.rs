@@ -18,7 +18,7 @@
 //! the bake computes.
 
 use super::interreflection::{strata, stratified_cosine};
-use super::shadow::bilinear;
+use super::shadow::{average_rows, bilinear};
 use super::sky::Sky;
 use super::sun::spectrum::luminance;
 use crate::geometry::FabricGeometry;
@@ -228,6 +228,25 @@ impl SkyExposure {
             [self.openness[iv * self.nu + iu], 0.0, 0.0]
         })[0];
         (e, open)
+    }
+
+    /// The same tables on `nv` rows along the yarn, each the length-weighted mean of the rows
+    /// it covers (as [`RadianceGrid::with_rows`](super::radiance::RadianceGrid::with_rows)
+    /// does for the L2 it sits beside); itself when it has no more rows than that.
+    pub fn with_rows(&self, nv: usize) -> Self {
+        if nv == 0 || nv >= self.nv {
+            return self.clone();
+        }
+        let irradiance = average_rows(self.irradiance.as_flattened(), self.nu * 3, self.nv, nv)
+            .chunks_exact(3)
+            .map(|c| [c[0], c[1], c[2]])
+            .collect();
+        Self {
+            nu: self.nu,
+            nv,
+            irradiance,
+            openness: average_rows(&self.openness, self.nu, self.nv, nv),
+        }
     }
 
     /// The same tables as a bake file holds them: `E_sky` rounded to f16, openness to
