@@ -437,6 +437,8 @@ fn periodic_second_derivatives(knots: &[f64], points: &[DVec3]) -> Vec<DVec3> {
         .map(|i| curvature_rhs(hc(i - 1), hc(i), point(i - 1), point(i), point(i + 1)))
         .collect();
     let mut second = solve_cyclic_tridiagonal(&lower, &diag, &upper, &rhs);
+    // One more, exactly: a plain push would double the capacity the spline then keeps.
+    second.reserve_exact(1);
     second.push(second[0]);
     second
 }
