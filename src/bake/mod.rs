@@ -47,7 +47,9 @@ pub const DEFAULT_BAKE_PHOTONS: u64 = 1 << 12;
 /// Everything besides the weave and the suns that determines a bake.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct BakeParams {
-    /// Cell size of the shadow-mask grid, mm.
+    /// Cell size of the shadow-mask grid, mm; also the row height along the yarn of the stored
+    /// L2, L3 and sky tables where it spans at least two of F's rows (they are gathered on F's
+    /// rows and averaged onto it).
     pub uv_spacing_mm: f64,
     /// Photons per incident direction of each material's F.
     pub photons_per_direction: u64,

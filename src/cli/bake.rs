@@ -43,7 +43,8 @@ pub struct BakeArgs {
     /// obvhs-segments].
     #[arg(long, value_name = "NAME")]
     pub backend: Option<String>,
-    /// Shadow-mask grid cell size, mm.
+    /// Cell size of the shadow mask, mm; L2, L3 and the sky's tables are kept at it along the
+    /// yarn where it spans at least two rows of F (finer cells keep F's rows).
     #[arg(long, value_name = "MM", default_value_t = BakeParams::default().uv_spacing_mm)]
     pub uv_spacing: f64,
     /// Photons per incident direction of each material's BSSRDF F.

@@ -113,7 +113,8 @@ pub struct RenderArgs {
     /// Reference: air hops a path may make between yarns (1 is what the bake's L3 models).
     #[arg(long, value_name = "N", default_value_t = weavelight::render::reference::DEFAULT_MAX_BOUNCES)]
     pub max_bounces: u32,
-    /// Bake: shadow-mask and L2/L3 grid cell size, mm (WEAVE input).
+    /// Bake: cell size of the shadow mask, mm, and along the yarn of L2/L3 where it spans at
+    /// least two rows of F (WEAVE input).
     #[arg(long, value_name = "MM", default_value_t = BakeParams::default().uv_spacing_mm)]
     pub uv_spacing: f64,
     /// Bake: photons per incident direction of each material's BSSRDF F (WEAVE input).

@@ -18,7 +18,8 @@
 //!   rows of F's Δv bin height along the yarn; the kernel between two such cells is the exact
 //!   cell average of F's bins ([`SubsurfaceKernel`]), so the coarse gather conserves energy
 //!   exactly. The sun's power is collected from the fine shadow-mask grid into those cells,
-//!   keeping the incident direction of each fine point.
+//!   keeping the incident direction of each fine point. A bake whose cells are coarser than
+//!   two of F's rows keeps the result on its own rows instead (`RadianceGrid::with_rows`).
 //! - **Support**: only |Δv| ≤ V (F's support, which holds all but `dv_energy_tail` of the
 //!   exiting light) is gathered.
 
