@@ -174,8 +174,9 @@ pub fn geometry_options() -> GeometryOptions {
 /// The weave limits (`weave::limits`) admit real cloth up to 10 000 threads a set, whose
 /// geometry costs time in proportion to its size (a 641 × 641 draft's interpenetration search
 /// alone takes ~12 s, docs/BENCHMARKS.md): a fuzzer that raised a `count` would report that
-/// as a hang. The target builds fabrics up to 4.5× the paper's scene (0.87 m of yarn; ~0.2 s in
-/// the fuzz build), so that one over 5 s is a small input that takes long, the bug it is after.
+/// as a hang. The target builds fabrics up to 4.5× the paper's scene (0.87 m of yarn; 33 ms in
+/// the fuzz build at [`geometry_options`]), so that one over 5 s is a small input that takes
+/// long, the bug it is after.
 pub const GEOMETRY_MAX_YARN_MM: f64 = 4000.0;
 
 /// Most control points, over all yarns, that the geometry target builds (for the same reason:
