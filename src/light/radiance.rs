@@ -147,10 +147,11 @@ impl RadianceGrid {
     /// The same radiance on `nv` rows along the yarn, each the length-weighted mean of the rows
     /// it covers (the power leaving the yarn is kept); itself when it has no more rows than
     /// that. A bake keeps L2 and L3 at the `(u, v)` spacing it was asked for where that is
-    /// coarser than F's rows (`BakeParams::uv_spacing_mm`).
-    pub fn with_rows(&self, nv: usize) -> Self {
+    /// coarser than F's rows (`BakeParams::uv_spacing_mm`). By value: at the default cells
+    /// every grid keeps its rows, and is handed back rather than copied.
+    pub fn with_rows(self, nv: usize) -> Self {
         if nv == 0 || nv >= self.nv {
-            return self.clone();
+            return self;
         }
         let row_len = self.nu * self.basis.len() * 3;
         let flat =
@@ -357,7 +358,7 @@ mod tests {
             })
         };
         // Rows in pairs: each new row is the mean of two, coefficient by coefficient.
-        let halved = grid.with_rows(5);
+        let halved = grid.clone().with_rows(5);
         assert_eq!((halved.nu(), halved.nv(), halved.basis()), (nu, 5, basis));
         for (cell, got) in halved.coefficients().chunks_exact(k).enumerate() {
             let (iu, iv) = (cell % nu, cell / nu);
@@ -371,7 +372,7 @@ mod tests {
         }
         // Rows that do not divide evenly (10 onto 3) keep the integral along the yarn.
         for rows in [5, 3, 1] {
-            let (a, b) = (total(&grid), total(&grid.with_rows(rows)));
+            let (a, b) = (total(&grid), total(&grid.clone().with_rows(rows)));
             for ch in 0..3 {
                 assert!(
                     (a[ch] - b[ch]).abs() < 1e-5 * a[ch].abs(),
@@ -380,7 +381,7 @@ mod tests {
             }
         }
         // Never more rows than it has.
-        assert_eq!(grid.with_rows(10), grid);
-        assert_eq!(grid.with_rows(40), grid);
+        assert_eq!(grid.clone().with_rows(10), grid);
+        assert_eq!(grid.clone().with_rows(40), grid);
     }
 }

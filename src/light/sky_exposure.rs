@@ -233,9 +233,9 @@ impl SkyExposure {
     /// The same tables on `nv` rows along the yarn, each the length-weighted mean of the rows
     /// it covers (as [`RadianceGrid::with_rows`](super::radiance::RadianceGrid::with_rows)
     /// does for the L2 it sits beside); itself when it has no more rows than that.
-    pub fn with_rows(&self, nv: usize) -> Self {
+    pub fn with_rows(self, nv: usize) -> Self {
         if nv == 0 || nv >= self.nv {
-            return self.clone();
+            return self;
         }
         let irradiance = average_rows(self.irradiance.as_flattened(), self.nu * 3, self.nv, nv)
             .chunks_exact(3)
