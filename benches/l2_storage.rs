@@ -180,7 +180,8 @@ fn main() {
         let params = BssrdfParams {
             photons_per_direction: DEFAULT_BAKE_PHOTONS,
             seed,
-            ..BssrdfParams::for_material(&fabric.materials[material], yarns[0].radius()).unwrap()
+            ..BssrdfParams::for_material(&fabric.materials[material], yarns[0].bssrdf_radius())
+                .unwrap()
         };
         f_for(&params)
     };

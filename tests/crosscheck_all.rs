@@ -33,7 +33,7 @@ fn every_backend_matches_its_own_solid_on_1m_rays() {
 fn every_backend_matches_its_own_solid(rays: usize) {
     let tubes = plain_weave(&PatchSpec::default());
     assert!(tubes.len() >= 40);
-    let names = select::default_names();
+    let names = select::default_names(&tubes);
     let backends = select::backends(&tubes, &names).expect("valid patch");
     let refs: Vec<&dyn RayBackend> = backends.iter().map(|b| b.as_ref()).collect();
     let report = crosscheck::cross_check(&tubes, &refs, rays, 1, |_| {});
@@ -99,4 +99,53 @@ fn every_backend_matches_its_own_solid(rays: usize) {
     let a = &report.backends[0].answers;
     assert!(a.iter().filter(|x| x.hit.is_some()).count() > rays * 3 / 10);
     assert!(a.iter().filter(|x| x.length > 0.0).count() > rays * 3 / 10);
+}
+
+/// The flattened yarns of `weaves/plain-lens.toml` (lens sections): every backend that takes
+/// them agrees with the exact mitred lens pieces (`analytic`) or, for the triangle tubes, with
+/// the other backend of the same mesh, on 20 000 rays.
+#[test]
+fn backends_of_flattened_yarns_match_their_own_solid() {
+    use weavelight::geometry::{FabricGeometry, GeometryOptions};
+    let fabric = weavelight::weave::load(std::path::Path::new("weaves/plain-lens.toml")).unwrap();
+    let geometry = FabricGeometry::build(&fabric, &GeometryOptions::default()).unwrap();
+    let tubes = geometry.tubes();
+    assert!(tubes.iter().all(|t| t.round_radius().is_none()));
+    let names = select::default_names(tubes);
+    assert!(!names.contains(&"analytic-capsules") && !names.contains(&"embree-linear"));
+    let backends = select::backends(tubes, &names).expect("flattened tubes");
+    let refs: Vec<&dyn RayBackend> = backends.iter().map(|b| b.as_ref()).collect();
+    let rays = 20_000;
+    let report = crosscheck::cross_check(tubes, &refs, rays, 1, |_| {});
+    for p in &report.pairs {
+        eprintln!(
+            "{:<18} {:<18} agree {:.6} max|Δt| {:.2e} max|ΔL| {:.2e} {:?}",
+            p.a, p.b, p.hit_agreement, p.max_abs_dt_mm, p.max_abs_dl_mm, p.verdict
+        );
+    }
+    let failed: Vec<String> = report
+        .failures()
+        .map(|p| format!("{} vs {}: {p:?}", p.a, p.b))
+        .collect();
+    assert!(
+        failed.is_empty(),
+        "outside tolerance:\n{}",
+        failed.join("\n")
+    );
+    let mut judged = vec![("obvhs-segments", "analytic")];
+    if select::info("embree-segments").is_ok() {
+        judged.extend([
+            ("embree-segments", "analytic"),
+            ("embree-mesh", "obvhs-mesh"),
+            // The default's round curves trace the flattened yarns as exact pieces.
+            ("embree-segments", "obvhs-segments"),
+        ]);
+    }
+    for (fast, reference) in judged {
+        let p = pair(&report, fast, reference);
+        assert_eq!(p.verdict, Verdict::Ok, "{p:?}");
+        assert!(p.hit_agreement >= 0.9999, "{p:?}");
+    }
+    let a = &report.backends[0].answers;
+    assert!(a.iter().filter(|x| x.hit.is_some()).count() > rays * 3 / 10);
 }

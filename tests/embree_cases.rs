@@ -19,12 +19,12 @@ const STEP: f32 = 0.5;
 
 fn straight_yarn() -> YarnTube {
     let n = (2.0 * HALF / STEP) as usize;
-    YarnTube {
-        axis: (0..=n)
+    YarnTube::round(
+        (0..=n)
             .map(|k| Vec3::new(-HALF + STEP * k as f32, 0.0, 0.0))
             .collect(),
-        radius: R,
-    }
+        R,
+    )
 }
 
 const SHAPES: [TubeShape; 4] = [
@@ -103,7 +103,7 @@ fn raw_crossings(basis: CurveBasis, tube: &YarnTube, r: &Ray) -> Vec<(f32, bool)
     let mut b = SceneBuilder::new(&device, false).unwrap();
     let a = &tube.axis;
     let n = a.len() - 1;
-    let p = |v: Vec3| [v.x, v.y, v.z, tube.radius];
+    let p = |v: Vec3| [v.x, v.y, v.z, tube.round_radius().unwrap()];
     let (control, starts): (Vec<[f32; 4]>, Vec<u32>) = match basis {
         CurveBasis::CatmullRom | CurveBasis::BSpline => (
             std::iter::once(p(2.0 * a[0] - a[1]))

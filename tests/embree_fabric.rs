@@ -149,25 +149,10 @@ fn backend_names_round_trip() {
 
 #[test]
 fn bad_tubes_are_refused_with_the_reason() {
-    let good = YarnTube {
-        axis: vec![Vec3::ZERO, Vec3::X],
-        radius: 0.1,
-    };
+    let good = YarnTube::round(vec![Vec3::ZERO, Vec3::X], 0.1);
     let cases = [
-        (
-            YarnTube {
-                radius: -0.1,
-                ..good.clone()
-            },
-            "radius",
-        ),
-        (
-            YarnTube {
-                radius: f32::NAN,
-                ..good.clone()
-            },
-            "radius",
-        ),
+        (YarnTube::round(good.axis.clone(), -0.1), "radius"),
+        (YarnTube::round(good.axis.clone(), f32::NAN), "radius"),
         (
             YarnTube {
                 axis: vec![Vec3::ZERO],
@@ -202,24 +187,21 @@ fn bad_tubes_are_refused_with_the_reason() {
         }
     }
     // A bend tighter than the radius cannot be a round cubic curve.
-    let kink = YarnTube {
-        axis: vec![
+    let kink = YarnTube::round(
+        vec![
             Vec3::ZERO,
             Vec3::new(0.1, 0.0, 0.0),
             Vec3::new(0.1, 0.1, 0.0),
         ],
-        radius: 0.2,
-    };
+        0.2,
+    );
     let e = EmbreeBackend::new(std::slice::from_ref(&kink), TubeShape::Curve)
         .err()
         .unwrap();
     assert!(e.to_string().contains("curvature radius"), "{e}");
     assert!(EmbreeBackend::new(&[kink], TubeShape::Linear).is_ok());
     // A 174° turn: the mitre plane reaches r tan 87° = 1.9 mm back along a 1 mm segment.
-    let hairpin = YarnTube {
-        axis: vec![Vec3::ZERO, Vec3::X, Vec3::new(0.0, 0.1, 0.0)],
-        radius: 0.1,
-    };
+    let hairpin = YarnTube::round(vec![Vec3::ZERO, Vec3::X, Vec3::new(0.0, 0.1, 0.0)], 0.1);
     let e = EmbreeBackend::new(&[hairpin], TubeShape::Segments)
         .err()
         .unwrap();
@@ -244,7 +226,10 @@ fn joint_rays(tubes: &[YarnTube]) -> Vec<Ray> {
             for (i, angle) in [0.3f32, 1.0, 1.5, 2.2].into_iter().enumerate() {
                 let n = up * angle.cos() + side * angle.sin();
                 let d = -(n + t * 0.3 * i as f32).normalize();
-                rays.push(Ray::infinite(a[k] + tubes[y].radius * n - 3.0 * d, d).unwrap());
+                rays.push(
+                    Ray::infinite(a[k] + tubes[y].round_radius().unwrap() * n - 3.0 * d, d)
+                        .unwrap(),
+                );
             }
         }
     }

@@ -23,7 +23,7 @@ fn yarn(set: YarnSet, index: usize, radius: f64, points: Vec<DVec3>, periodic: b
     YarnPath {
         set,
         index,
-        radius_mm: radius,
+        section: weavelight::weave::Section::circle(radius),
         material: 0,
         control_points: points,
         periodic,
@@ -122,10 +122,14 @@ fn hit_points_on_the_mesh_map_to_uv_near_the_vertex_uv() {
             "triangle {tri}: v {} vs {mean_v}",
             q.v
         );
-        assert!(q.distance_from_axis <= surface.radius() + 1e-6);
-        assert!(q.distance_from_axis > 0.4 * surface.radius());
+        assert!(q.distance_from_axis <= surface.profile().round_radius().unwrap() + 1e-6);
+        assert!(q.distance_from_axis > 0.4 * surface.profile().round_radius().unwrap());
         let back = g.point_at(yarn, q.u, q.v);
-        assert!((back.distance(c) - (surface.radius() - q.distance_from_axis)).abs() < 1e-5);
+        assert!(
+            (back.distance(c) - (surface.profile().round_radius().unwrap() - q.distance_from_axis))
+                .abs()
+                < 1e-5
+        );
     }
     for ring in (0..rings).step_by(13) {
         for s in 0..sides {
@@ -145,7 +149,9 @@ fn hit_points_on_the_mesh_map_to_uv_near_the_vertex_uv() {
                 q.v,
                 m.uv[k].y
             );
-            assert!((q.distance_from_axis - surface.radius()).abs() < 1e-5);
+            assert!(
+                (q.distance_from_axis - surface.profile().round_radius().unwrap()).abs() < 1e-5
+            );
         }
     }
 }
@@ -215,13 +221,13 @@ fn yarns_crossing_too_low_are_reported_with_ids_and_position() {
 fn bad_yarns_and_options_are_refused_with_the_reason() {
     let ok = || yarn(YarnSet::Warp, 3, 0.2, vec![DVec3::ZERO, DVec3::X], false);
     let mut bad = ok();
-    bad.radius_mm = -0.1;
+    bad.section = weavelight::weave::Section::circle(-0.1);
     let err =
         FabricGeometry::build(&fabric(vec![ok(), bad]), &GeometryOptions::default()).unwrap_err();
     assert!(
         matches!(
             err,
-            GeometryError::Radius {
+            GeometryError::Section {
                 yarn: 1,
                 index: 3,
                 ..
@@ -231,7 +237,8 @@ fn bad_yarns_and_options_are_refused_with_the_reason() {
     );
     assert!(
         err.to_string()
-            .contains("radius_mm must be a positive number, got -0.1")
+            .contains("radius_mm must be a positive number, got -0.1"),
+        "{err}"
     );
 
     let mut nan = ok();

@@ -16,6 +16,7 @@ use weavelight::geometry::{FabricGeometry, GeometryOptions};
 fn max_deviation(g: &FabricGeometry, yarn: usize, basis: CurveBasis) -> (f64, f64) {
     let control: Vec<DVec3> = g
         .curve_control_points(yarn, basis)
+        .expect("round yarns")
         .iter()
         .map(|c| c.truncate().as_dvec3())
         .collect();
@@ -100,6 +101,8 @@ fn radius_rides_in_w() {
         &GeometryOptions::default(),
     )
     .unwrap();
-    let c = g.curve_control_points(3, CurveBasis::BSpline);
+    let c = g
+        .curve_control_points(3, CurveBasis::BSpline)
+        .expect("round yarns");
     assert!(c.iter().all(|p| p.w == 0.2));
 }

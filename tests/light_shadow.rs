@@ -26,7 +26,7 @@ fn straight(set: YarnSet, from: DVec3, to: DVec3) -> YarnPath {
     YarnPath {
         set,
         index: 0,
-        radius_mm: R,
+        section: weavelight::weave::Section::circle(R),
         material: 0,
         control_points: (0..=8).map(|k| from.lerp(to, k as f64 / 8.0)).collect(),
         periodic: false,

@@ -39,7 +39,7 @@ fn scene(materials: Vec<Material>, yarns: &[(f64, f64, usize)], len: f64) -> Fab
         .map(|(i, &(y, z, material))| YarnPath {
             set: YarnSet::Warp,
             index: i,
-            radius_mm: R,
+            section: weavelight::weave::Section::circle(R),
             material,
             control_points: (0..=8)
                 .map(|k| DVec3::new(len * (k as f64 / 8.0 - 0.5), y, z))
@@ -119,7 +119,7 @@ fn light(
 /// Power leaving a yarn as L2, W/m² · mm²: Σ π L2 · cell area.
 fn exiting(g: &FabricGeometry, yarn: usize, l2: &RadianceGrid) -> [f64; 3] {
     let y = &g.yarns()[yarn];
-    let area = TAU * y.radius() / l2.nu() as f64 * y.length() / l2.nv() as f64;
+    let area = y.perimeter() / l2.nu() as f64 * y.length() / l2.nv() as f64;
     let mut out = [0.0; 3];
     for v in l2.values() {
         (0..3).for_each(|c| out[c] += PI * f64::from(v[c]) * area);

@@ -15,10 +15,7 @@ const MESH: &[&str] = &["analytic-mesh", "obvhs-mesh"];
 
 fn straight(radius: f32) -> YarnTube {
     // Two segments, so the joint at x = 1 is exercised too.
-    YarnTube {
-        axis: vec![Vec3::ZERO, Vec3::X, Vec3::new(2.0, 0.0, 0.0)],
-        radius,
-    }
+    YarnTube::round(vec![Vec3::ZERO, Vec3::X, Vec3::new(2.0, 0.0, 0.0)], radius)
 }
 
 fn each(tubes: &[YarnTube], names: &[&str]) -> Vec<Box<dyn RayBackend>> {
@@ -144,8 +141,8 @@ fn rays_through_a_joint_count_it_once() {
     // A bend of 2α = 0.2 rad at the joint (1, 0, 0), in the xy plane.
     let alpha = 0.1f64;
     let r = 0.2f32;
-    let bent = YarnTube {
-        axis: vec![
+    let bent = YarnTube::round(
+        vec![
             Vec3::ZERO,
             Vec3::X,
             Vec3::new(
@@ -154,8 +151,8 @@ fn rays_through_a_joint_count_it_once() {
                 0.0,
             ),
         ],
-        radius: r,
-    };
+        r,
+    );
     for b in each(&[straight(r)], ROUND) {
         // In the joint's plane, perpendicular to the axis: one chord, not two.
         let ray = Ray::infinite(Vec3::new(1.0, 0.05, -1.0), Vec3::Z).unwrap();
@@ -351,10 +348,7 @@ fn hexagonal_tubes_have_the_polygons_chord() {
 
 #[test]
 fn impossible_tubes_are_refused_with_a_reason() {
-    let bad = YarnTube {
-        axis: vec![Vec3::ZERO, Vec3::ZERO],
-        radius: 0.1,
-    };
+    let bad = YarnTube::round(vec![Vec3::ZERO, Vec3::ZERO], 0.1);
     let err = select::backends(&[bad], &["obvhs-segments"])
         .err()
         .expect("refused");

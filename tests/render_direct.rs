@@ -41,7 +41,7 @@ fn straight(set: YarnSet, index: usize, from: DVec3, to: DVec3) -> YarnPath {
     YarnPath {
         set,
         index,
-        radius_mm: RADIUS,
+        section: weavelight::weave::Section::circle(RADIUS),
         material: 0,
         control_points: vec![from, 0.5 * (from + to), to],
         periodic: false,

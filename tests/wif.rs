@@ -191,7 +191,10 @@ fn good_drafts_import_with_the_reference_drawdown_and_heights() {
                 let weft_z = height_at(fabric, YarnSet::Weft, i, warp_y[j]);
                 assert_eq!(warp_z > 0.0, row[j], "{name}: warp end {j} at pick {i}");
                 assert_eq!(weft_z > 0.0, !row[j], "{name}: weft pick {i} at end {j}");
-                let (rw, rf) = (fabric.yarns[j].radius_mm, fabric.yarns[ends + i].radius_mm);
+                let (rw, rf) = (
+                    fabric.yarns[j].section.half_height(),
+                    fabric.yarns[ends + i].section.half_height(),
+                );
                 assert!(
                     ((warp_z - weft_z).abs() - (rw + rf)).abs() < 1e-9,
                     "{name}: touching"

@@ -604,7 +604,7 @@ impl DistinctBssrdfs {
             let mut of_weave = Vec::with_capacity(p.geometry.yarns().len());
             for y in p.geometry.yarns() {
                 let m = &p.fabric.materials[y.material()];
-                let bssrdf = bssrdf_params(m, y.radius(), params)?;
+                let bssrdf = bssrdf_params(m, y.bssrdf_radius(), params)?;
                 let key = serde_json::to_string(&bssrdf).expect("params serialise");
                 let user = format!("{}:{}", stem(p.path), m.name);
                 let i = match keys.iter().position(|k| *k == key) {

@@ -183,7 +183,7 @@ fn translates(fabric: &Fabric) -> Vec<Vec<(usize, DVec3)>> {
 fn translation(fabric: &Fabric, j: usize, k: usize) -> Option<DVec3> {
     let (a, b) = (&fabric.yarns[j], &fabric.yarns[k]);
     let same_kind = a.material == b.material
-        && a.radius_mm.to_bits() == b.radius_mm.to_bits()
+        && a.section.key() == b.section.key()
         && a.periodic == b.periodic
         && a.control_points.len() == b.control_points.len()
         && !a.control_points.is_empty();
@@ -200,11 +200,11 @@ fn translation(fabric: &Fabric, j: usize, k: usize) -> Option<DVec3> {
 
 /// Every control point of the fabric with its kind, in yarn order: what neighbourhoods index.
 fn control_points(fabric: &Fabric) -> Vec<Neighbour> {
-    let mut kinds: Vec<(usize, u64)> = Vec::new();
+    let mut kinds: Vec<(usize, (u8, u64, u64))> = Vec::new();
     let total = fabric.yarns.iter().map(|y| y.control_points.len()).sum();
     let mut points = Vec::with_capacity(total);
     for y in &fabric.yarns {
-        let of = (y.material, y.radius_mm.to_bits());
+        let of = (y.material, y.section.key());
         let kind = kinds.iter().position(|&k| k == of).unwrap_or_else(|| {
             kinds.push(of);
             kinds.len() - 1

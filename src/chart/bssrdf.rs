@@ -74,9 +74,10 @@ pub fn sweep(
         reason: "has no yarns".into(),
     })?;
     let material = &fabric.materials[yarn.material];
+    let radius_mm = crate::geometry::section::Profile::new(&yarn.section).bssrdf_radius();
     let base = BssrdfParams {
         seed,
-        ..BssrdfParams::for_material(material, yarn.radius_mm).map_err(|e| ChartError::Setting {
+        ..BssrdfParams::for_material(material, radius_mm).map_err(|e| ChartError::Setting {
             name: "material",
             reason: format!("{}: {e}", material.name),
         })?
@@ -143,7 +144,7 @@ pub fn sweep(
     }
     Ok(BssrdfReport {
         material: material.name.clone(),
-        radius_mm: yarn.radius_mm,
+        radius_mm,
         reference_photons: plan.reference_photons,
         cells: plan.cells.clone(),
         reference_s,

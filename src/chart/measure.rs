@@ -301,10 +301,10 @@ mod tests {
 
     #[test]
     fn mesh_primitives_grow_with_the_sides() {
-        let tube = YarnTube {
-            axis: vec![glam::Vec3::ZERO, glam::Vec3::X, 2.0 * glam::Vec3::X],
-            radius: 0.2,
-        };
+        let tube = YarnTube::round(
+            vec![glam::Vec3::ZERO, glam::Vec3::X, 2.0 * glam::Vec3::X],
+            0.2,
+        );
         use crate::rays::select::TubeShape;
         let six = geometry_bytes(std::slice::from_ref(&tube), TubeShape::Polygon(6));
         let twelve = geometry_bytes(std::slice::from_ref(&tube), TubeShape::Polygon(12));

@@ -208,7 +208,7 @@ fn f_bytes(
     let mut keys: Vec<(usize, u64)> = geometry
         .yarns()
         .iter()
-        .map(|y| (y.material(), y.radius().to_bits()))
+        .map(|y| (y.material(), y.bssrdf_radius().to_bits()))
         .collect();
     keys.sort_unstable();
     keys.dedup();

@@ -34,7 +34,7 @@ pub fn run(args: CheckArgs, global: &GlobalArgs) -> anyhow::Result<()> {
     let (scene, tubes) = load_scene(args.weave.as_deref())?;
     let names: Vec<&str> = match &args.backends {
         Some(list) => list.iter().map(String::as_str).collect(),
-        None => select::default_names(),
+        None => select::default_names(&tubes),
     };
     anyhow::ensure!(
         names.len() >= 2,

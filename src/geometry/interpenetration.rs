@@ -13,7 +13,12 @@
 //! 641 × 641 draft; see docs/weave-files.md for the figures.)
 //! Pairs whose polyline distance is within the overlap distance plus both sampling chord
 //! tolerances are refined by Newton's method on the two splines, so the decision is made on the
-//! exact axes: `|A(t_a) − B(t_b)| < r_a + r_b − tolerance`. Overlapping segment pairs of one yarn
+//! exact axes: `|A(t_a) − B(t_b)| < r_a + r_b − tolerance`. For flattened sections `r_a` and
+//! `r_b` are the sections' reach towards each other along the line between the two axis points
+//! (their support functions, in each yarn's section plane): exact for round yarns, for crossing
+//! straight yarns (the overlap of the sections' extents along their common normal is what
+//! decides) and for parallel ones side by side, and otherwise an overlap of the extents, which
+//! can report a contact the tubes do not have but never misses one. Overlapping segment pairs of one yarn
 //! pair are grouped into contiguous regions, and each region is reported once at its deepest
 //! point.
 //!
@@ -52,7 +57,7 @@ const CHUNK_LENGTH_MM: f64 = 0.5;
 pub fn find(geometry: &FabricGeometry, tolerance_mm: f64) -> Vec<Interpenetration> {
     use rayon::prelude::*;
     let yarns = geometry.yarns();
-    let max_radius = yarns.iter().map(|y| y.radius()).fold(0.0, f64::max);
+    let max_radius = yarns.iter().map(reach_of).fold(0.0, f64::max);
     let max_chord_error = geometry.options().chord_tolerance_mm;
     // Two segments can matter only when closer than this.
     let reach = 2.0 * max_radius + 2.0 * max_chord_error;
@@ -117,7 +122,41 @@ pub fn find(geometry: &FabricGeometry, tolerance_mm: f64) -> Vec<Interpenetratio
             found
         })
         .collect();
-    group_into_regions(contacts, |a, b| yarns[a].radius() + yarns[b].radius())
+    group_into_regions(contacts, |a, b| reach_of(&yarns[a]) + reach_of(&yarns[b]))
+}
+
+/// The farthest a yarn's surface lies from its axis, mm.
+fn reach_of(y: &super::YarnGeometry) -> f64 {
+    y.section().bounding_radius()
+}
+
+/// How far the sections of `ya` at `ta` and `yb` at `tb` reach towards each other along the
+/// line between their axis points `pa`, `pb`: `r_a + r_b` for round yarns.
+fn reach_between(
+    ya: &super::YarnGeometry,
+    ta: f64,
+    yb: &super::YarnGeometry,
+    tb: f64,
+    pa: DVec3,
+    pb: DVec3,
+) -> f64 {
+    if let (Some(ra), Some(rb)) = (ya.section().round_radius(), yb.section().round_radius()) {
+        return ra + rb;
+    }
+    let n = pb - pa;
+    if n.length_squared() < 1e-24 {
+        // The axes meet: every direction is as good; the larger of the sums of the reaches.
+        let h = ya.section().half_height() + yb.section().half_height();
+        let w = ya.section().half_width() + yb.section().half_width();
+        return h.max(w);
+    }
+    let n = n.normalize();
+    let across = |y: &super::YarnGeometry, t: f64, dir: DVec3| {
+        let f = y.surface().axis_frame_at(t);
+        y.profile()
+            .support(glam::DVec2::new(dir.dot(f.normal), dir.dot(f.binormal())))
+    };
+    across(ya, ta, n) + across(yb, tb, -n)
 }
 
 /// A cell's coordinates packed in one sortable key (21 bits each, offset to be non-negative:
@@ -187,7 +226,7 @@ fn chunk_contacts(
     let max_chord_error = geometry.options().chord_tolerance_mm;
     let (a, b) = if a.yarn < b.yarn { (a, b) } else { (b, a) };
     let (ya, yb) = (&yarns[a.yarn as usize], &yarns[b.yarn as usize]);
-    let limit = ya.radius() + yb.radius();
+    let limit = reach_of(ya) + reach_of(yb);
     let half = DVec3::splat(0.5 * reach);
     // Segments of one chunk whose own grown box meets the other chunk's box.
     let near = |c: &Chunk, other: &Chunk, samples: &[AxisSample]| -> Vec<usize> {
@@ -224,8 +263,9 @@ fn chunk_contacts(
             let tb = sb[j].t + fb * (sb[j + 1].t - sb[j].t);
             let (spline_a, spline_b) = (ya.surface().spline(), yb.surface().spline());
             let (ta, tb, d) = closest_on_splines(spline_a, spline_b, ta, tb);
+            let (pa, pb) = (spline_a.position(ta), spline_b.position(tb));
+            let limit = reach_between(ya, ta, yb, tb, pa, pb);
             if d < limit - tolerance_mm {
-                let (pa, pb) = (spline_a.position(ta), spline_b.position(tb));
                 out.push(Contact {
                     yarn_a: a.yarn,
                     yarn_b: b.yarn,
@@ -366,7 +406,7 @@ mod tests {
     /// Every segment pair of every yarn pair, no grid, no chunk boxes: what [`find`] must equal.
     fn find_brute_force(geometry: &FabricGeometry, tolerance_mm: f64) -> Vec<Interpenetration> {
         let yarns = geometry.yarns();
-        let max_radius = yarns.iter().map(|y| y.radius()).fold(0.0, f64::max);
+        let max_radius = yarns.iter().map(reach_of).fold(0.0, f64::max);
         let reach = 2.0 * max_radius + 2.0 * geometry.options().chord_tolerance_mm;
         let whole = |k: usize| Chunk {
             yarn: k as u32,
@@ -388,7 +428,7 @@ mod tests {
                 );
             }
         }
-        group_into_regions(contacts, |a, b| yarns[a].radius() + yarns[b].radius())
+        group_into_regions(contacts, |a, b| reach_of(&yarns[a]) + reach_of(&yarns[b]))
     }
 
     #[test]
@@ -399,8 +439,8 @@ mod tests {
             .repeat_tile()
             .unwrap()
             .tiled(6, 6);
-        let warp = ThreadSet::uniform(6, 0.9, 0.22, 0);
-        let weft = ThreadSet::uniform(6, 0.8, 0.18, 0);
+        let warp = ThreadSet::uniform(6, 0.9, crate::weave::Section::circle(0.22), 0);
+        let weft = ThreadSet::uniform(6, 0.8, crate::weave::Section::circle(0.18), 0);
         let fabric = Fabric {
             name: "tight twill".into(),
             materials: Vec::new(),

@@ -1,13 +1,14 @@
 //! Yarn geometry: from a [`Fabric`]'s control points to the tubes every
 //! ray backend and every lighting stage works on.
 //!
-//! A yarn is a smooth tube of constant radius around its axis. The axis is kept as a densely
-//! sampled polyline ([`YarnTube::axis`]); ray backends turn it into Embree curves, exact
-//! cylinder segments, or an N-gon triangle mesh ([`tube::TubeMesh`]).
+//! A yarn is a smooth tube of constant cross-section ([`section`]: a circle, an ellipse or a
+//! lens) around its axis. The axis is kept as a densely sampled polyline ([`YarnTube::axis`]);
+//! ray backends turn it into Embree curves (round yarns only), exact cylinder segments, or an
+//! N-gon triangle mesh ([`tube::TubeMesh`]).
 //!
 //! [`FabricGeometry::build`] is the entry point: per yarn a cubic spline through the control
 //! points ([`spline`]), its adaptive samples with rotation-minimising frames ([`frame`]), the
-//! exact round tube with its `(u,v)` parameterisation ([`uv`]; its grid is built on first use,
+//! exact tube with its `(u,v)` parameterisation ([`uv`]; its grid is built on first use,
 //! by [`YarnGeometry::grid`], so only the yarns a bake computes pay for one), and the f32
 //! [`YarnTube`] for the ray backends. [`interpenetration`] reports yarns that pass through
 //! each other; [`export`] writes the tubes as PLY or OBJ.
@@ -20,38 +21,62 @@ pub mod frame;
 pub mod gltf;
 pub mod interpenetration;
 pub mod patch;
+pub mod section;
 pub mod spline;
 pub mod tube;
 pub mod uv;
 
-use crate::weave::{Fabric, YarnPath, YarnSet};
+use crate::weave::{Fabric, Section, YarnPath, YarnSet};
 use glam::{DVec3, Vec3};
 use spline::{CubicSpline, EndCondition, SplineError};
 use thiserror::Error;
 use uv::{UvGrid, YarnSurface};
 
-/// One yarn's tube as every ray backend sees it: the sampled axis and the radius.
+/// One yarn's tube as every ray backend sees it: the sampled axis and the cross-section.
+///
+/// The section's height lies along the axis frame's normal: the rotation-minimising frame
+/// carried along the samples from `u = 0` facing `+z` at the first
+/// ([`tube::axis_frames`]), the frame every backend and the exact surface share.
 #[derive(Clone, Debug, PartialEq)]
 pub struct YarnTube {
     /// Axis samples in mm, in order along the yarn; consecutive samples are distinct.
     pub axis: Vec<Vec3>,
-    /// Tube radius, mm.
-    pub radius: f32,
+    /// The cross-section swept along the axis.
+    pub section: Section,
 }
 
 impl YarnTube {
+    /// A round tube of `radius` mm around `axis`.
+    pub fn round(axis: Vec<Vec3>, radius: f32) -> Self {
+        Self {
+            axis,
+            section: Section::circle(f64::from(radius)),
+        }
+    }
+
+    /// The radius of a round tube; `None` for a flattened one.
+    pub fn round_radius(&self) -> Option<f32> {
+        self.section.round_radius().map(|r| r as f32)
+    }
+
+    /// The farthest the tube's surface lies from its axis, mm (the radius of a round tube).
+    pub fn bounding_radius(&self) -> f32 {
+        self.section.bounding_radius() as f32
+    }
+
     /// Segments of the axis polyline as (start, end) pairs.
     pub fn segments(&self) -> impl Iterator<Item = (Vec3, Vec3)> + '_ {
         self.axis.windows(2).map(|w| (w[0], w[1]))
     }
 
-    /// Axis-aligned bounds of the tube (axis bounds grown by the radius).
+    /// Axis-aligned bounds of the tube (axis bounds grown by the bounding radius).
     pub fn bounds(&self) -> (Vec3, Vec3) {
+        let r = self.bounding_radius();
         let (lo, hi) = self.axis.iter().fold(
             (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
             |(lo, hi), p| (lo.min(*p), hi.max(*p)),
         );
-        (lo - Vec3::splat(self.radius), hi + Vec3::splat(self.radius))
+        (lo - Vec3::splat(r), hi + Vec3::splat(r))
     }
 }
 
@@ -160,17 +185,17 @@ pub enum GeometryError {
     /// The fabric has no yarns.
     #[error("fabric has no yarns")]
     NoYarns,
-    /// A yarn's radius is not a positive number.
-    #[error("yarn {yarn} ({set:?} {index}): radius_mm must be a positive number, got {radius}")]
-    Radius {
+    /// A yarn's section is refused (a size not a positive number, an upright lens).
+    #[error("yarn {yarn} ({set:?} {index}): {source}")]
+    Section {
         /// Index of the yarn in `Fabric::yarns`.
         yarn: usize,
         /// Its set (warp or weft).
         set: YarnSet,
         /// Its index within the set.
         index: usize,
-        /// The radius given, mm.
-        radius: f64,
+        /// What is wrong with it.
+        source: crate::weave::section::SectionError,
     },
     /// A yarn's control points do not make a spline.
     #[error("yarn {yarn} ({set:?} {index}): {source}")]
@@ -223,8 +248,8 @@ pub struct YarnGeometry {
     /// a range of yarns), and `weave info` or a render from a bake need none.
     grid: std::sync::OnceLock<UvGrid>,
     uv_spacing_mm: f64,
-    /// Largest `r κ` along the sampled axis: at 1 the tube folds onto itself on the inside of a
-    /// bend.
+    /// Largest `r κ` along the sampled axis (`r` the section's reach towards the centre of
+    /// curvature): at 1 the tube folds onto itself on the inside of a bend.
     max_bend: f64,
 }
 
@@ -235,14 +260,14 @@ impl YarnGeometry {
         options: &GeometryOptions,
     ) -> Result<Self, GeometryError> {
         let (set, index) = (yarn.set, yarn.index);
-        if !(yarn.radius_mm.is_finite() && yarn.radius_mm > 0.0) {
-            return Err(GeometryError::Radius {
+        yarn.section
+            .validate()
+            .map_err(|source| GeometryError::Section {
                 yarn: yarn_id,
                 set,
                 index,
-                radius: yarn.radius_mm,
-            });
-        }
+                source,
+            })?;
         let end = if yarn.periodic {
             EndCondition::PeriodicContinuation
         } else {
@@ -271,7 +296,7 @@ impl YarnGeometry {
         }
         let surface = YarnSurface::new(
             spline,
-            yarn.radius_mm,
+            &yarn.section,
             options.chord_tolerance_mm,
             options.max_segment_mm,
         );
@@ -281,7 +306,19 @@ impl YarnGeometry {
             .map(|s| {
                 let p = surface.spline().eval(s.t);
                 let speed2 = p.d1.length_squared();
-                (p.d1.cross(p.d2).length() / (speed2 * speed2.sqrt())) * yarn.radius_mm
+                match yarn.section.round_radius() {
+                    Some(r) => (p.d1.cross(p.d2).length() / (speed2 * speed2.sqrt())) * r,
+                    None => {
+                        // The section's reach towards the centre of curvature, times κ: the
+                        // curvature vector's support (the tube folds where 1 − κ·p reaches 0).
+                        let tangent = p.d1 / speed2.sqrt();
+                        let k = (p.d2 - tangent * tangent.dot(p.d2)) / speed2;
+                        let f = &s.frame;
+                        surface
+                            .profile()
+                            .support(glam::DVec2::new(k.dot(f.normal), k.dot(f.binormal())))
+                    }
+                }
             })
             .fold(0.0, f64::max);
         Ok(Self {
@@ -313,15 +350,30 @@ impl YarnGeometry {
     pub fn periodic(&self) -> bool {
         self.periodic
     }
-    /// Tube radius, mm.
-    pub fn radius(&self) -> f64 {
-        self.surface.radius()
+    /// The yarn's cross-section.
+    pub fn section(&self) -> &Section {
+        self.surface.profile().section()
+    }
+    /// The cross-section's curve, with `u` by arc length.
+    pub fn profile(&self) -> &section::Profile {
+        self.surface.profile()
+    }
+    /// Length of the cross-section's curve, mm (`2πr` for a round yarn).
+    pub fn perimeter(&self) -> f64 {
+        self.surface.profile().perimeter()
+    }
+    /// The radius of the round yarn whose F (the BSSRDF grid) this yarn's subsurface light is
+    /// taken from: its own for a round yarn; for a flattened one the circle of the same
+    /// perimeter, on which F's `Δu` (a fraction of the perimeter) spans the same length of
+    /// surface. That is an approximation: F of the flattened cylinder itself is not baked.
+    pub fn bssrdf_radius(&self) -> f64 {
+        self.profile().bssrdf_radius()
     }
     /// Arc length of the axis, mm.
     pub fn length(&self) -> f64 {
         self.surface.length()
     }
-    /// The round tube: spline axis (with its arc-length table), samples and frames, `(u,v)`.
+    /// The tube: spline axis (with its arc-length table), samples and frames, section, `(u,v)`.
     pub fn surface(&self) -> &YarnSurface {
         &self.surface
     }
@@ -336,10 +388,11 @@ impl YarnGeometry {
     }
     /// Cells in the grid (`nu · nv`), without building it.
     pub fn grid_cells(&self) -> usize {
-        let (nu, nv) = UvGrid::dimensions(self.radius(), self.length(), self.uv_spacing_mm);
+        let (nu, nv) = UvGrid::dimensions(self.perimeter(), self.length(), self.uv_spacing_mm);
         nu * nv
     }
-    /// Largest radius × curvature along the axis (≥ 1: the tube folds on the inside of a bend).
+    /// Largest reach × curvature along the axis (the radius of a round yarn; a flattened one's
+    /// reach towards the centre of curvature): ≥ 1, the tube folds on the inside of a bend.
     pub fn max_bend(&self) -> f64 {
         self.max_bend
     }
@@ -385,7 +438,7 @@ impl FabricGeometry {
                     .iter()
                     .map(|s| s.position.as_vec3())
                     .collect(),
-                radius: y.radius() as f32,
+                section: *y.section(),
             })
             .collect();
         Ok(Self {
@@ -416,13 +469,25 @@ impl FabricGeometry {
         let centres: Vec<DVec3> = samples.iter().map(|s| s.position).collect();
         let frames: Vec<frame::AxisFrame> = samples.iter().map(|s| s.frame).collect();
         let v: Vec<f64> = samples.iter().map(|s| s.v).collect();
-        tube::mesh_from_frames(&centres, &frames, &v, y.radius(), self.options.sides)
+        tube::mesh_from_frames(&centres, &frames, &v, y.profile(), self.options.sides)
     }
 
     /// Round-curve control points of yarn `yarn` for Embree (see [`tube::curve_control_points`]),
-    /// with end tangents from the periodic continuation where the yarn has one.
-    pub fn curve_control_points(&self, yarn: usize, basis: tube::CurveBasis) -> Vec<glam::Vec4> {
-        tube::curve_control_points(&self.tubes[yarn], basis, self.yarns[yarn].curve_ends())
+    /// with end tangents from the periodic continuation where the yarn has one; `None` for a
+    /// flattened yarn (round curves cannot be).
+    pub fn curve_control_points(
+        &self,
+        yarn: usize,
+        basis: tube::CurveBasis,
+    ) -> Option<Vec<glam::Vec4>> {
+        let tube = &self.tubes[yarn];
+        let radius = tube.round_radius()?;
+        Some(tube::curve_control_points(
+            tube,
+            radius,
+            basis,
+            self.yarns[yarn].curve_ends(),
+        ))
     }
 
     /// `(u,v)` of a surface point of yarn `yarn` (e.g. a ray hit), with an optional segment hint:
@@ -433,7 +498,7 @@ impl FabricGeometry {
             .uv_of(point.as_dvec3(), segment_hint)
     }
 
-    /// The point of yarn `yarn`'s round tube at `(u, v)`, mm.
+    /// The point of yarn `yarn`'s tube at `(u, v)`, mm.
     pub fn point_at(&self, yarn: usize, u: f64, v: f64) -> DVec3 {
         self.yarns[yarn].surface.point(u, v)
     }

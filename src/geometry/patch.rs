@@ -68,10 +68,7 @@ fn undulating_yarn(
             place(s * spec.pitch, z)
         })
         .collect();
-    YarnTube {
-        axis,
-        radius: spec.radius,
-    }
+    YarnTube::round(axis, spec.radius)
 }
 
 /// The same patch as a [`Fabric`] (red warp, green weft, as in the paper), so that it goes
@@ -94,7 +91,7 @@ pub fn plain_weave_fabric(spec: &PatchSpec) -> Fabric {
             YarnPath {
                 set,
                 index,
-                radius_mm: r,
+                section: crate::weave::Section::circle(r),
                 material: if set == YarnSet::Warp { 0 } else { 1 },
                 control_points,
                 periodic: crossings % 2 == 0,

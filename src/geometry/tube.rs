@@ -3,12 +3,16 @@
 //!
 //! **Mesh.** An N-gon cross-section (N = 6 in the paper) swept along the axis, each quad split
 //! into two triangles, closed by flat caps, with Phong vertex normals and `(u,v)` on every vertex.
-//! The polygon's vertices lie on the circle of the yarn's radius (so the flat faces are up to
-//! `r (1 − cos π/N)` inside the round tube; 13 % of r for N = 6).
+//! The polygon's vertices lie on the yarn's section at equal steps of `u` (arc length): on the
+//! circle from the top, so the flat faces are up to `r (1 − cos π/N)` inside the round tube
+//! (13 % of r for N = 6); on an ellipse or a lens from the end of the width (`u = ¼`), so an
+//! even N has both ends of the width and the mesh is as wide as the yarn. The vertex normals are
+//! the section's normals there.
 //!
 //! *Seam.* `u` wraps from 1 back to 0, and a texture coordinate cannot do both on one vertex, so
 //! every ring has N + 1 vertices: the last is a copy of the first (same position bit for bit,
-//! same normal) with `u = 1`. Interpolated `u` is then right on every face. The caps have their
+//! same normal) with `u` one more than the first's (`u₀ + 1`: 1 on a round yarn, 1.25 on a
+//! flattened one, whose vertex `u` run from `u₀ = ¼` and are meant modulo 1). Interpolated `u` is then right on every face. The caps have their
 //! own copies of the end rings with the flat cap normal, so the side normals stay radial. As an
 //! index graph the mesh therefore has seam and cap-rim boundaries, but welded by position (the
 //! copies are exact) every edge is shared by exactly two triangles: [`TubeMesh::open_edges`]
@@ -23,6 +27,7 @@
 
 use super::YarnTube;
 use super::frame::{self, AxisFrame};
+use super::section::Profile;
 use super::spline;
 use glam::{DVec3, Vec2, Vec3, Vec4};
 use std::collections::HashMap;
@@ -34,7 +39,8 @@ pub struct TubeMesh {
     pub positions: Vec<Vec3>,
     /// Phong (smooth) vertex normals, unit length, outward.
     pub normals: Vec<Vec3>,
-    /// `u ∈ [0,1]` around (1 only on the seam copy), `v` arc length along the axis in mm.
+    /// `u` around (from the polygon's first vertex's `u₀` to `u₀ + 1` on the seam copy; `u₀` 0 on
+    /// a round yarn), `v` arc length along the axis in mm.
     pub uv: Vec<Vec2>,
     /// Counter-clockwise seen from outside.
     pub triangles: Vec<[u32; 3]>,
@@ -87,12 +93,7 @@ pub fn mesh(tube: &YarnTube, sides: usize) -> TubeMesh {
     assert!(sides >= 3, "a tube needs at least 3 sides");
     assert!(tube.axis.len() >= 2, "a tube needs at least 2 axis samples");
     let centres: Vec<DVec3> = tube.axis.iter().map(|p| p.as_dvec3()).collect();
-    let tangents = frame::polyline_tangents(&centres);
-    let frames = frame::rotation_minimising(
-        &centres,
-        &tangents,
-        AxisFrame::with_up(tangents[0], DVec3::Z),
-    );
+    let frames = axis_frames(&centres);
     let mut v = Vec::with_capacity(centres.len());
     let mut acc = 0.0;
     for (k, c) in centres.iter().enumerate() {
@@ -101,7 +102,39 @@ pub fn mesh(tube: &YarnTube, sides: usize) -> TubeMesh {
         }
         v.push(acc);
     }
-    mesh_from_frames(&centres, &frames, &v, tube.radius as f64, sides)
+    mesh_from_frames(&centres, &frames, &v, &Profile::new(&tube.section), sides)
+}
+
+/// The frames a [`YarnTube`]'s section is placed in along its axis samples `centres`:
+/// rotation-minimising along the polyline (tangents by central differences) from `u = 0`
+/// facing `+z` at the first sample. The mesh and the exact solids of a flattened yarn both use
+/// these, so they orient its section alike.
+pub fn axis_frames(centres: &[DVec3]) -> Vec<AxisFrame> {
+    let tangents = frame::polyline_tangents(centres);
+    frame::rotation_minimising(
+        centres,
+        &tangents,
+        AxisFrame::with_up(tangents[0], DVec3::Z),
+    )
+}
+
+/// The height direction of each axis segment of a flattened yarn (sample `k` to `k + 1`): the
+/// [`axis_frames`] normals at its two ends, averaged and made perpendicular to the segment.
+/// The exact solids cut a segment's piece with the section placed so (its width along
+/// `segment × height`); two pieces meet exactly at their shared mitre plane wherever the two
+/// segments bend in the plane of their heights (a weave's yarns, which lie in vertical planes),
+/// and to second order in the twist elsewhere.
+pub fn segment_heights(centres: &[DVec3]) -> Vec<DVec3> {
+    let frames = axis_frames(centres);
+    centres
+        .windows(2)
+        .zip(frames.windows(2))
+        .map(|(c, f)| {
+            let axis = (c[1] - c[0]).normalize();
+            let n = f[0].normal + f[1].normal;
+            (n - axis * axis.dot(n)).normalize()
+        })
+        .collect()
 }
 
 /// The tube around `centres` with the given frames and arc lengths `v` (one per centre).
@@ -109,7 +142,7 @@ pub(crate) fn mesh_from_frames(
     centres: &[DVec3],
     frames: &[AxisFrame],
     v: &[f64],
-    radius: f64,
+    profile: &Profile,
     sides: usize,
 ) -> TubeMesh {
     let ring_len = sides + 1;
@@ -119,19 +152,21 @@ pub(crate) fn mesh_from_frames(
     m.positions.reserve(vertices);
     m.normals.reserve(vertices);
     m.uv.reserve(vertices);
-    let around: Vec<f64> = (0..sides).map(|s| s as f64 / sides as f64).collect();
+    let start = profile.polygon_start();
+    let around: Vec<f64> = (0..sides)
+        .map(|s| start + s as f64 / sides as f64)
+        .collect();
     for ((&c, f), &v) in centres.iter().zip(frames).zip(v) {
         let ring_start = m.positions.len();
         for &u in &around {
-            let dir = f.radial(u);
-            m.positions.push((c + radius * dir).as_vec3());
-            m.normals.push(dir.as_vec3());
+            m.positions.push((c + profile.offset(f, u)).as_vec3());
+            m.normals.push(profile.outward(f, u).as_vec3());
             m.uv.push(Vec2::new(u as f32, v as f32));
         }
-        // Seam copy: bitwise the same position and normal, u = 1.
+        // Seam copy: bitwise the same position and normal, u one turn on.
         m.positions.push(m.positions[ring_start]);
         m.normals.push(m.normals[ring_start]);
-        m.uv.push(Vec2::new(1.0, v as f32));
+        m.uv.push(Vec2::new((start + 1.0) as f32, v as f32));
     }
     let n = ring_len as u32;
     for r in 0..rings as u32 - 1 {
@@ -217,15 +252,20 @@ pub enum CurveEnds {
     Continued(Vec3),
 }
 
-/// Control points (xyz, radius in w) of a round curve reproducing `tube`'s axis, for an
+/// Control points (xyz, radius in w) of a round curve reproducing a round `tube`'s axis
+/// (`radius` its radius: round curves cannot be flattened), for an
 /// Embree `ROUND_CATMULL_ROM_CURVE` or `ROUND_BSPLINE_CURVE` with `axis.len() + 2` control
 /// points: segment `i` (from sample `i` to `i + 1`, `i < axis.len() − 1`) starts at control
 /// point `i`. Both reproduce the spline axis they were sampled from within half the sampling
 /// chord tolerance (tested in `tests/geometry_curves.rs`: 0.36 µm for Catmull-Rom, 0.32 µm for
 /// the B-spline at the default 1 µm), closer than the polyline itself.
-pub fn curve_control_points(tube: &YarnTube, basis: CurveBasis, ends: CurveEnds) -> Vec<Vec4> {
+pub fn curve_control_points(
+    tube: &YarnTube,
+    radius: f32,
+    basis: CurveBasis,
+    ends: CurveEnds,
+) -> Vec<Vec4> {
     let points: Vec<DVec3> = tube.axis.iter().map(|p| p.as_dvec3()).collect();
-    let radius = tube.radius;
     curve_control_points_f64(&points, basis, ends)
         .into_iter()
         .map(|p| p.as_vec3().extend(radius))
@@ -339,15 +379,15 @@ mod tests {
     use super::*;
 
     fn wavy_tube() -> YarnTube {
-        YarnTube {
-            axis: (0..=40)
+        YarnTube::round(
+            (0..=40)
                 .map(|k| {
                     let x = k as f32 * 0.1;
                     Vec3::new(x, 0.1 * x, 0.2 * (std::f32::consts::PI * x).cos())
                 })
                 .collect(),
-            radius: 0.2,
-        }
+            0.2,
+        )
     }
 
     #[test]
@@ -377,12 +417,12 @@ mod tests {
     #[test]
     fn mesh_volume_matches_the_prism() {
         // Straight tube: volume of an N-gon prism inscribed in the circle, (N/2) r² sin(2π/N) L.
-        let tube = YarnTube {
-            axis: (0..=10)
+        let tube = YarnTube::round(
+            (0..=10)
                 .map(|k| Vec3::new(k as f32 * 0.3, 0.0, 0.0))
                 .collect(),
-            radius: 0.25,
-        };
+            0.25,
+        );
         let sides = 6;
         let m = mesh(&tube, sides);
         let r = 0.25f64;
@@ -405,7 +445,7 @@ mod tests {
             assert!((n.length() - 1.0).abs() < 1e-5);
             if k < tube.axis.len() * ring_len {
                 let centre = tube.axis[k / ring_len];
-                let radial = (*p - centre) / tube.radius;
+                let radial = (*p - centre) / tube.round_radius().unwrap();
                 assert!((radial - *n).length() < 1e-4, "vertex {k}");
             }
         }

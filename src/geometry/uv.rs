@@ -1,14 +1,16 @@
-//! A yarn's surface and its `(u,v)` parameterisation: `u ∈ [0,1)` around the circumference
-//! (from the axis frame's normal towards its binormal), `v ∈ [0, length]` the arc length along
-//! the spline axis in mm. The surface is the exact round tube of the yarn's radius around the
-//! spline (a pipe surface), not its polygonal mesh, so `(u,v)` and the local frame do not depend
-//! on how the tube was tessellated.
+//! A yarn's surface and its `(u,v)` parameterisation: `u ∈ [0,1)` around the section by arc
+//! length (from the axis frame's normal towards its binormal; [`Profile`]), `v ∈ [0, length]`
+//! the arc length along the spline axis in mm. The surface is the exact tube of the yarn's
+//! section swept along the spline (a pipe surface for a round yarn), not its polygonal mesh, so
+//! `(u,v)` and the local frame do not depend on how the tube was tessellated.
 //!
 //! The angular reference between axis samples is the neighbouring samples' rotation-minimising
 //! frames carried to the local tangent and blended, so `u` is continuous along the whole yarn.
 
 use super::frame::{self, AxisFrame};
+use super::section::Profile;
 use super::spline::{CubicSpline, point_segment_distance};
+use crate::weave::Section;
 use glam::DVec3;
 
 /// An axis sample: spline parameter, arc length, position and rotation-minimising frame.
@@ -63,7 +65,7 @@ pub struct UvPoint {
     pub v: f64,
     /// Spline parameter of the nearest axis point.
     pub t: f64,
-    /// Distance of the point from the axis, mm (the radius for a point on the round tube; a
+    /// Distance of the point from the axis, mm (the radius for a point on a round tube; a
     /// little less for hits on the polygonal mesh).
     pub distance_from_axis: f64,
     /// Index of the axis segment (sample `k` to `k + 1`) holding the nearest axis point: the
@@ -71,11 +73,11 @@ pub struct UvPoint {
     pub segment: usize,
 }
 
-/// One yarn's round tube: spline axis, radius and the sampled axis with its frames.
+/// One yarn's tube: spline axis, section and the sampled axis with its frames.
 #[derive(Clone, Debug)]
 pub struct YarnSurface {
     spline: CubicSpline,
-    radius: f64,
+    profile: Profile,
     samples: Vec<AxisSample>,
 }
 
@@ -84,7 +86,7 @@ impl YarnSurface {
     /// frames along the samples from exact spline tangents, `u = 0` facing `+z` at the start.
     pub fn new(
         spline: CubicSpline,
-        radius: f64,
+        section: &Section,
         chord_tolerance_mm: f64,
         max_segment_mm: f64,
     ) -> Self {
@@ -106,7 +108,7 @@ impl YarnSurface {
             .collect();
         Self {
             spline,
-            radius,
+            profile: Profile::new(section),
             samples,
         }
     }
@@ -115,9 +117,9 @@ impl YarnSurface {
     pub fn spline(&self) -> &CubicSpline {
         &self.spline
     }
-    /// Tube radius, mm.
-    pub fn radius(&self) -> f64 {
-        self.radius
+    /// The cross-section, with `u` by arc length.
+    pub fn profile(&self) -> &Profile {
+        &self.profile
     }
     /// Axis samples, in order along the yarn.
     pub fn samples(&self) -> &[AxisSample] {
@@ -168,18 +170,19 @@ impl YarnSurface {
             .min(self.samples.len() - 2)
     }
 
-    /// The point of the round tube at `(u, v)` (`v` clamped to `[0, length]`).
+    /// The point of the tube at `(u, v)` (`v` clamped to `[0, length]`).
     pub fn point(&self, u: f64, v: f64) -> DVec3 {
         let t = self.parameter_at_v(v);
-        self.spline.position(t) + self.radius * self.axis_frame_at(t).radial(u)
+        self.spline.position(t) + self.profile.offset(&self.axis_frame_at(t), u)
     }
 
-    /// The local frame at `(u, v)`: x along the yarn, z the outward normal. On a pipe surface of
-    /// constant radius the normal is exactly the radial direction.
+    /// The local frame at `(u, v)`: x along the yarn, z the outward normal. The section lies in
+    /// the plane across the tangent, so the normal is the section's own, placed in that plane
+    /// (on a round tube, exactly the radial direction).
     pub fn frame(&self, u: f64, v: f64) -> SurfaceFrame {
         let t = self.parameter_at_v(v);
         let f = self.axis_frame_at(t);
-        SurfaceFrame::new(f.tangent, f.radial(u))
+        SurfaceFrame::new(f.tangent, self.profile.outward(&f, u))
     }
 
     /// `(u, v)` of a point on (or near) the tube: the nearest axis point by a polyline search
@@ -212,7 +215,7 @@ impl YarnSurface {
         let offset = p - on_axis;
         let across = offset - f.tangent * f.tangent.dot(offset);
         UvPoint {
-            u: f.u_of(across),
+            u: self.profile.u_across(&f, across),
             v: self.spline.arc_length_at(t),
             t,
             distance_from_axis: across.length(),
@@ -261,7 +264,7 @@ impl YarnSurface {
 pub struct UvGrid {
     nu: usize,
     nv: usize,
-    radius: f64,
+    profile: Profile,
     length: f64,
     rows: Vec<GridRow>,
 }
@@ -276,8 +279,8 @@ struct GridRow {
     curvature: DVec3,
 }
 
-/// One grid point: indices, `(u,v)`, position on the round tube, local frame and the area of
-/// its cell.
+/// One grid point: indices, `(u,v)`, position on the tube, local frame and the area of its
+/// cell.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct GridPoint {
     /// Index around the yarn.
@@ -290,27 +293,27 @@ pub struct GridPoint {
     pub v: f64,
     /// Position of the cell centre on the surface, mm.
     pub position: DVec3,
-    /// Whether the path continues past each end as a translated copy of itself (spans whole pattern
-    /// repeats), so the spline takes its end tangents from that continuation.
+    /// The local frame at the cell centre: x along the yarn, z the outward normal.
     pub frame: SurfaceFrame,
-    /// Area of the cell, mm²: `r Δφ Δv (1 − r κ·n̂)` (exact for the pipe surface at the cell
-    /// centre, so cells on the inside of a bend are smaller).
+    /// Area of the cell, mm²: `Δs Δv (1 − κ·p)` (`Δs` the cell's arc length around, `p` the
+    /// centre's offset from the axis; exact for the swept surface at the cell centre, so cells on
+    /// the inside of a bend are smaller).
     pub area_mm2: f64,
 }
 
 impl UvGrid {
-    /// Cells around and along a grid of `spacing_mm` on a tube of `radius` and `length`, mm:
-    /// known without building the grid.
-    pub fn dimensions(radius: f64, length: f64, spacing_mm: f64) -> (usize, usize) {
-        let nu = ((std::f64::consts::TAU * radius / spacing_mm).ceil() as usize).max(3);
+    /// Cells around and along a grid of `spacing_mm` on a tube whose section is `perimeter` mm
+    /// round and `length` mm long: known without building the grid.
+    pub fn dimensions(perimeter: f64, length: f64, spacing_mm: f64) -> (usize, usize) {
+        let nu = ((perimeter / spacing_mm).ceil() as usize).max(3);
         let nv = ((length / spacing_mm).ceil() as usize).max(1);
         (nu, nv)
     }
 
     fn new(surface: &YarnSurface, spacing_mm: f64) -> Self {
-        let radius = surface.radius;
+        let profile = surface.profile.clone();
         let length = surface.length();
-        let (nu, nv) = Self::dimensions(radius, length, spacing_mm);
+        let (nu, nv) = Self::dimensions(profile.perimeter(), length, spacing_mm);
         let spline = surface.spline();
         let rows = (0..nv)
             .map(|iv| {
@@ -331,7 +334,7 @@ impl UvGrid {
         Self {
             nu,
             nv,
-            radius,
+            profile,
             length,
             rows,
         }
@@ -357,10 +360,10 @@ impl UvGrid {
     pub fn index(&self, iu: usize, iv: usize) -> usize {
         iv * self.nu + iu
     }
-    /// Cell size around (`du` in mm of circumference) and along (`dv`, mm).
+    /// Cell size around (`du` in mm of the section's perimeter) and along (`dv`, mm).
     pub fn cell_size_mm(&self) -> (f64, f64) {
         (
-            std::f64::consts::TAU * self.radius / self.nu as f64,
+            self.profile.perimeter() / self.nu as f64,
             self.length / self.nv as f64,
         )
     }
@@ -375,16 +378,21 @@ impl UvGrid {
     pub fn point(&self, iu: usize, iv: usize) -> GridPoint {
         let row = &self.rows[iv];
         let u = (iu as f64 + 0.5) / self.nu as f64;
-        let outward = row.frame.radial(u);
+        let outward = self.profile.outward(&row.frame, u);
         let (du, dv) = self.cell_size_mm();
+        // κ·p: for a round tube r κ·n̂, written as it always was (bit for bit).
+        let bend = match self.profile.round_radius() {
+            Some(r) => r * row.curvature.dot(outward),
+            None => row.curvature.dot(self.profile.offset(&row.frame, u)),
+        };
         GridPoint {
             iu,
             iv,
             u,
             v: row.v,
-            position: row.centre + self.radius * outward,
+            position: row.centre + self.profile.offset(&row.frame, u),
             frame: SurfaceFrame::new(row.frame.tangent, outward),
-            area_mm2: du * dv * (1.0 - self.radius * row.curvature.dot(outward)),
+            area_mm2: du * dv * (1.0 - bend),
         }
     }
 
@@ -412,7 +420,7 @@ mod tests {
             })
             .collect();
         let spline = CubicSpline::new(&pts, EndCondition::PeriodicContinuation, 1e-6).unwrap();
-        YarnSurface::new(spline, 0.2, 1e-3, 0.25)
+        YarnSurface::new(spline, &Section::circle(0.2), 1e-3, 0.25)
     }
 
     #[test]
@@ -432,7 +440,7 @@ mod tests {
                     let q = s.uv_of(p, hint);
                     let du = (q.u - u).abs().min(1.0 - (q.u - u).abs());
                     worst_uv = worst_uv
-                        .max(du * s.radius() * std::f64::consts::TAU)
+                        .max(du * s.profile().perimeter())
                         .max((q.v - v).abs());
                     worst_point = worst_point.max(s.point(q.u, q.v).distance(p));
                     assert!((q.distance_from_axis - 0.2).abs() < 1e-9);
@@ -488,7 +496,7 @@ mod tests {
         // Known without building the grid (a bake's plan sizes every yarn's by it).
         assert_eq!(
             (g.nu(), g.nv()),
-            UvGrid::dimensions(s.radius(), s.length(), spacing)
+            UvGrid::dimensions(s.profile().perimeter(), s.length(), spacing)
         );
         let (du, dv) = g.cell_size_mm();
         assert!(du <= spacing && dv <= spacing);

@@ -284,7 +284,7 @@ impl SubsurfaceKernel {
 
     /// The surface area of one L2 cell of `yarn`, mm².
     fn cell_area(&self, yarn: &YarnGeometry) -> f64 {
-        TAU * yarn.radius() / self.nu as f64 * (yarn.length() / self.nv as f64)
+        yarn.perimeter() / self.nu as f64 * (yarn.length() / self.nv as f64)
     }
 
     /// `nk` values per cell of `kernel` (laid out as `k`) summed over the power entering the

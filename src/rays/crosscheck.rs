@@ -16,7 +16,8 @@
 
 use super::select::{self, BackendInfo, Precision, TubeShape};
 use super::{Ray, RayBackend};
-use crate::geometry::{self, YarnTube};
+use crate::geometry::section::Profile;
+use crate::geometry::{self, YarnTube, tube};
 use glam::{DVec3, Vec3};
 use rand::Rng;
 use rand_pcg::Pcg64;
@@ -52,20 +53,59 @@ pub struct TestRay {
 pub fn random_rays(tubes: &[YarnTube], n: usize, seed: u64) -> Vec<TestRay> {
     assert!(!tubes.is_empty(), "random rays need at least one tube");
     let (lo, hi) = geometry::bounds(tubes);
+    let flattened: Vec<Option<Flattened>> = tubes.iter().map(Flattened::of).collect();
     (0..n)
         .into_par_iter()
         .map(|k| {
             let mut rng = Pcg64::new(u128::from(seed), k as u128);
-            random_ray(tubes, lo, hi, &mut rng)
+            random_ray(tubes, &flattened, lo, hi, &mut rng)
         })
         .collect()
+}
+
+/// A flattened tube's section and the height direction of each segment: where its surface
+/// lies around a segment, as the exact pieces place it.
+struct Flattened {
+    profile: Profile,
+    heights: Vec<DVec3>,
+}
+
+impl Flattened {
+    fn of(tube: &YarnTube) -> Option<Self> {
+        if tube.round_radius().is_some() {
+            return None;
+        }
+        let centres: Vec<DVec3> = tube.axis.iter().map(|p| p.as_dvec3()).collect();
+        Some(Self {
+            profile: Profile::new(&tube.section),
+            heights: tube::segment_heights(&centres),
+        })
+    }
+
+    /// The section's point at `u` around segment `k` (axis direction `axis`), as an offset from
+    /// the axis, and the outward normal there.
+    fn around(&self, k: usize, axis: Vec3, u: f64) -> (Vec3, Vec3) {
+        let height = self.heights[k];
+        let width = axis.as_dvec3().cross(height);
+        let (p, n) = (self.profile.point(u), self.profile.normal(u));
+        (
+            (height * p.x + width * p.y).as_vec3(),
+            (height * n.x + width * n.y).as_vec3(),
+        )
+    }
 }
 
 /// Shadow rays (`Surface`) leave their surface with at least this cosine to the normal
 /// (≈ 6° above the tangent plane).
 pub const SURFACE_RAY_MIN_COS: f32 = 0.1;
 
-fn random_ray(tubes: &[YarnTube], lo: Vec3, hi: Vec3, rng: &mut Pcg64) -> TestRay {
+fn random_ray(
+    tubes: &[YarnTube],
+    flattened: &[Option<Flattened>],
+    lo: Vec3,
+    hi: Vec3,
+    rng: &mut Pcg64,
+) -> TestRay {
     let unit = |rng: &mut Pcg64| {
         let z: f32 = rng.random_range(-1.0..=1.0);
         let phi: f32 = rng.random_range(0.0..std::f32::consts::TAU);
@@ -94,15 +134,21 @@ fn random_ray(tubes: &[YarnTube], lo: Vec3, hi: Vec3, rng: &mut Pcg64) -> TestRa
     let segment = rng.random_range(0..tube.axis.len() - 1);
     let (a, b) = (tube.axis[segment], tube.axis[segment + 1]);
     let axis = (b - a).normalize();
-    let radial = {
-        let v = unit(rng);
-        (v - v.dot(axis) * axis).normalize_or(axis.any_orthonormal_vector())
+    // The surface point's offset from the axis and the outward normal there.
+    let (offset, radial) = match (&flattened[yarn], tube.round_radius()) {
+        (None, Some(r)) => {
+            let v = unit(rng);
+            let radial = (v - v.dot(axis) * axis).normalize_or(axis.any_orthonormal_vector());
+            (r * radial, radial)
+        }
+        (Some(f), _) => f.around(segment, axis, rng.random::<f64>()),
+        (None, None) => unreachable!("every flattened tube has its section"),
     };
     if choice < 0.85 {
         // Mid-segment, so that the point is on this segment's wall and not inside the
         // neighbouring piece (inside bends, a wall overhangs its mitre plane by r·tan(θ/2)).
         let p = a + rng.random_range(0.25f32..0.75) * (b - a);
-        let origin = p + tube.radius * radial;
+        let origin = p + offset;
         // A direction leaving the surface at least 6° above it, and a start 1e-4 mm out,
         // so that whether the ray meets its own yarn at t ≈ 0 is never decided by rounding.
         let dir = loop {
@@ -119,7 +165,7 @@ fn random_ray(tubes: &[YarnTube], lo: Vec3, hi: Vec3, rng: &mut Pcg64) -> TestRa
         }
     } else {
         let p = a + rng.random::<f32>() * (b - a);
-        let origin = p + 0.9 * tube.radius * rng.random::<f32>().sqrt() * radial;
+        let origin = p + 0.9 * rng.random::<f32>().sqrt() * offset;
         TestRay {
             ray: Ray::infinite(origin, unit(rng)).expect("finite ray"),
             skip_yarn: None,
@@ -207,7 +253,7 @@ pub fn run_backend(backend: &dyn RayBackend, rays: &[TestRay]) -> BackendRun {
 /// The size of the numbers a scene produces, for tolerances.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct SceneScale {
-    /// Largest yarn radius, mm.
+    /// Largest yarn radius (a flattened yarn's bounding radius), mm.
     pub radius_mm: f64,
     /// Largest |coordinate| a ray point takes: the box's far corner plus the distance from
     /// which outside rays start, mm. `f32` positions are good to `ε₃₂` times this.
@@ -243,7 +289,7 @@ impl SceneScale {
             max_curve_offset_mm: tubes.iter().map(catmull_rom_offset).fold(0.0, f64::max),
             radius_mm: tubes
                 .iter()
-                .map(|t| f64::from(t.radius))
+                .map(|t| f64::from(t.bounding_radius()))
                 .fold(0.0, f64::max),
             extent_mm: f64::from(far),
             max_bend_rad: bend,

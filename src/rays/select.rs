@@ -33,6 +33,13 @@ pub enum TubeShape {
     Polygon(usize),
 }
 
+impl TubeShape {
+    /// Whether the solid can only be round (capsules and round curves cannot be flattened).
+    pub fn round_only(self) -> bool {
+        matches!(self, Self::SphereJointed | Self::SmoothCurve)
+    }
+}
+
 /// How a backend computes: exactly in `f64` (from the `f32` ray), or in `f32`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Precision {
@@ -194,19 +201,32 @@ pub fn backends(
 }
 
 /// The analytic backends of the round solids (`analytic`, `analytic-capsules`) and every fast
-/// (non-brute-force) backend: the default set of `weavelight check`. (`analytic-mesh` is left
-/// out: brute force over every triangle, too slow for 100 000 rays.)
-pub fn default_names() -> Vec<&'static str> {
+/// (non-brute-force) backend that can trace `tubes`: the default set of `weavelight check`.
+/// (`analytic-mesh` is left out: brute force over every triangle, too slow for 100 000 rays.)
+/// Flattened yarns leave out the round-only solids (capsules, round curves).
+pub fn default_names(tubes: &[YarnTube]) -> Vec<&'static str> {
+    let flattened = tubes.iter().any(|t| t.round_radius().is_none());
     KNOWN
         .iter()
         .filter(|b| matches!(b.name, "analytic" | "analytic-capsules") || !b.brute_force)
+        .filter(|b| !(flattened && b.shape.round_only()))
         .map(|b| b.name)
         .collect()
 }
 
 /// Builds the backend called `name` over `tubes`: the one constructor by name, which the bake,
 /// the renderers and the CLI use to turn a `--backend` into a tracer.
+///
+/// Round curves cannot be flattened: `embree-curve` (the default where Embree is built) traces
+/// a fabric with elliptical or lens yarns as `embree-segments`, the same tube cut into exact
+/// pieces, and the backend's [`RayBackend::name`] says so. The other round-only solids
+/// (`embree-linear`, `analytic-capsules`) refuse such a fabric, naming the backends that take it.
 pub fn backend(tubes: &[YarnTube], name: &str) -> Result<Box<dyn RayBackend>, SelectError> {
+    let name = if name == "embree-curve" && tubes.iter().any(|t| t.round_radius().is_none()) {
+        "embree-segments"
+    } else {
+        name
+    };
     let info = info(name)?;
     let wrap = |source: TubeError| SelectError::Build {
         name: info.name,

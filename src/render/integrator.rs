@@ -217,8 +217,7 @@ struct Sample {
     surface: Option<(u32, f32, Vec3)>,
 }
 
-/// The surface point of a camera hit on `geometry`, `(u, v)` and frame from the exact round
-/// tube (not the backend's tessellation), found near the hit's primitive.
+/// The surface point of a camera hit on `geometry`, `(u, v)` and frame from the exact tube (not the backend's tessellation), found near the hit's primitive.
 pub fn surface_point(geometry: &FabricGeometry, shape: TubeShape, hit: &Hit) -> SurfacePoint {
     let yarn = &geometry.yarns()[hit.yarn as usize];
     let surface = yarn.surface();
@@ -231,12 +230,12 @@ pub fn surface_point(geometry: &FabricGeometry, shape: TubeShape, hit: &Hit) -> 
     // The axis frame at the nearest axis point gives both the point and the frame without
     // inverting the arc length again.
     let axis = surface.axis_frame_at(uv.t);
-    let outward = axis.radial(uv.u);
+    let outward = surface.profile().outward(&axis, uv.u);
     SurfacePoint {
         yarn: hit.yarn,
         u: uv.u,
         v: uv.v,
-        position: surface.spline().position(uv.t) + surface.radius() * outward,
+        position: surface.spline().position(uv.t) + surface.profile().offset(&axis, uv.u),
         frame: SurfaceFrame {
             x: axis.tangent,
             y: outward.cross(axis.tangent),

@@ -6,6 +6,9 @@
 //!   `[warp]` and `[weft]` sets (`count`, `pitch_mm`, `radius_mm`, `material`);
 //! - explicit `[[yarn]]` entries (`set`, `radius_mm`, `material`, `points_mm`, optional
 //!   `periodic`), as the paper gives its scene;
+//!
+//! A set or a yarn is round (`radius_mm`) unless it says `section = "ellipse"` or `"lens"`
+//! with `width_mm` and `height_mm` ([`Section`]);
 //! - `wif = "draft.wif"`, a WIF draft beside the file, with optional `[wif_optics]` for what WIF
 //!   does not carry (τ, gloss, …).
 //!
@@ -14,7 +17,7 @@
 
 use super::pattern::{self, Interlacing, Pattern, SatinFace, ThreadSet};
 use super::wif::{self, ColourOptics};
-use super::{Fabric, Loaded, Material, WeaveError, YarnPath, YarnSet, limits};
+use super::{Fabric, Loaded, Material, Section, WeaveError, YarnPath, YarnSet, limits};
 use glam::DVec3;
 use serde::Deserialize;
 use std::collections::BTreeMap;
@@ -55,8 +58,21 @@ struct PatternSpec {
 struct SetSpec {
     count: Spanned<i64>,
     pitch_mm: Spanned<f64>,
-    radius_mm: Spanned<f64>,
+    radius_mm: Option<Spanned<f64>>,
+    section: Option<Spanned<String>>,
+    width_mm: Option<Spanned<f64>>,
+    height_mm: Option<Spanned<f64>>,
     material: Spanned<String>,
+}
+
+/// A cross-section's keys in a set or a yarn: `radius_mm` for a round yarn, or `section` with
+/// `width_mm` and `height_mm`. (The keys are fields of the tables themselves: `flatten` would
+/// lose their spans and the refusal of unknown keys.)
+struct SectionSpec<'a> {
+    radius_mm: &'a Option<Spanned<f64>>,
+    section: &'a Option<Spanned<String>>,
+    width_mm: &'a Option<Spanned<f64>>,
+    height_mm: &'a Option<Spanned<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -75,7 +91,10 @@ struct MaterialSpec {
 #[serde(deny_unknown_fields)]
 struct YarnSpec {
     set: Spanned<String>,
-    radius_mm: Spanned<f64>,
+    radius_mm: Option<Spanned<f64>>,
+    section: Option<Spanned<String>>,
+    width_mm: Option<Spanned<f64>>,
+    height_mm: Option<Spanned<f64>>,
     material: Spanned<String>,
     points_mm: Spanned<Vec<[f64; 3]>>,
     #[serde(default)]
@@ -206,6 +225,80 @@ impl Validator<'_> {
             ));
         }
         Ok(x)
+    }
+
+    /// The section a set or yarn (`prefix`, in the table at `table`) asks for.
+    fn section(
+        &self,
+        spec: SectionSpec<'_>,
+        prefix: &str,
+        table: Range<usize>,
+    ) -> Result<Section, WeaveError> {
+        let f = |key: &str| format!("{prefix}.{key}");
+        let shape = spec
+            .section
+            .as_ref()
+            .map(|s| (s.get_ref().as_str(), s.span()));
+        let refuse = |v: &Option<Spanned<f64>>, key: &str, why: &str| match v.as_ref() {
+            Some(v) => Err(self.invalid(v.span(), &f(key), why.to_owned())),
+            None => Ok(()),
+        };
+        match shape {
+            None | Some(("circle", _)) => {
+                let why =
+                    "applies to section = \"ellipse\" or \"lens\"; a round yarn gives radius_mm";
+                refuse(spec.width_mm, "width_mm", why)?;
+                refuse(spec.height_mm, "height_mm", why)?;
+                let Some(r) = spec.radius_mm else {
+                    return Err(self.invalid(
+                        table,
+                        prefix,
+                        "missing: radius_mm (a round yarn), or section = \"ellipse\" | \"lens\" with width_mm and height_mm".into(),
+                    ));
+                };
+                Ok(Section::circle(self.thread_length(r, &f("radius_mm"))?))
+            }
+            Some((kind @ ("ellipse" | "lens"), span)) => {
+                refuse(
+                    spec.radius_mm,
+                    "radius_mm",
+                    "applies to a round yarn; a flattened one gives width_mm and height_mm",
+                )?;
+                let need = |v: &Option<Spanned<f64>>, key: &str| match v {
+                    Some(v) => self.thread_length(v, &f(key)),
+                    None => Err(self.invalid(
+                        span.clone(),
+                        &f(key),
+                        format!("missing: section = \"{kind}\" needs width_mm and height_mm"),
+                    )),
+                };
+                let (width_mm, height_mm) = (
+                    need(spec.width_mm, "width_mm")?,
+                    need(spec.height_mm, "height_mm")?,
+                );
+                let section = if kind == "ellipse" {
+                    Section::Ellipse {
+                        width_mm,
+                        height_mm,
+                    }
+                } else {
+                    Section::Lens {
+                        width_mm,
+                        height_mm,
+                    }
+                };
+                section.validate().map_err(|e| {
+                    let at = spec.height_mm.as_ref().map_or(span.clone(), Spanned::span);
+                    self.invalid(at, &f("height_mm"), e.to_string())
+                })?;
+                Ok(section)
+            }
+            Some((other, span)) => Err(self.invalid(
+                span,
+                &f("section"),
+                format!("must be \"circle\", \"ellipse\" or \"lens\", got {other:?}"),
+            )),
+        }
     }
 
     fn in_range(
@@ -427,7 +520,7 @@ impl Validator<'_> {
         spec: &Spanned<SetSpec>,
         set: &str,
         materials: &[Material],
-    ) -> Result<(usize, f64, f64, usize), WeaveError> {
+    ) -> Result<(usize, f64, Section, usize), WeaveError> {
         let s = spec.get_ref();
         let count = self.count(
             &s.count,
@@ -436,19 +529,31 @@ impl Validator<'_> {
             limits::MAX_THREADS_PER_SET,
         )?;
         let pitch = self.thread_length(&s.pitch_mm, &format!("{set}.pitch_mm"))?;
-        let radius = self.thread_length(&s.radius_mm, &format!("{set}.radius_mm"))?;
+        let keys = SectionSpec {
+            radius_mm: &s.radius_mm,
+            section: &s.section,
+            width_mm: &s.width_mm,
+            height_mm: &s.height_mm,
+        };
+        let section = self.section(keys, set, spec.span())?;
         let max = limits::MAX_RADIUS_PER_PITCH;
-        if radius > max * pitch {
+        let reach = section.half_width();
+        if reach > max * pitch {
+            let (key, value, span) = match (&s.radius_mm, &s.width_mm) {
+                (Some(r), _) => ("radius_mm", format!("{reach} mm"), r.span()),
+                (_, Some(w)) => ("width_mm", format!("half of {} mm", 2.0 * reach), w.span()),
+                _ => unreachable!("a section has a radius or a width"),
+            };
             return Err(self.invalid(
-                s.radius_mm.span(),
-                &format!("{set}.radius_mm"),
+                span,
+                &format!("{set}.{key}"),
                 format!(
-                    "{radius} mm is more than {max} × the pitch ({pitch} mm): the yarn would lie inside its neighbours"
+                    "{value} is more than {max} × the pitch ({pitch} mm): the yarn would lie inside its neighbours"
                 ),
             ));
         }
         let material = self.material_ref(&s.material, &format!("{set}.material"), materials)?;
-        Ok((count, pitch, radius, material))
+        Ok((count, pitch, section, material))
     }
 
     fn explicit_yarn(
@@ -512,7 +617,16 @@ impl Validator<'_> {
         Ok(YarnPath {
             set,
             index,
-            radius_mm: self.thread_length(&y.radius_mm, &f("radius_mm"))?,
+            section: self.section(
+                SectionSpec {
+                    radius_mm: &y.radius_mm,
+                    section: &y.section,
+                    width_mm: &y.width_mm,
+                    height_mm: &y.height_mm,
+                },
+                &format!("yarn[{k}]"),
+                spec.span(),
+            )?,
             material: self.material_ref(&y.material, &f("material"), materials)?,
             control_points: points,
             periodic: y.periodic,
@@ -960,7 +1074,10 @@ phong_exponent = 10
         ))
         .unwrap_err()
         .to_string();
-        assert!(err.contains("weft: missing field `radius_mm`"), "{err}");
+        assert!(
+            err.contains("weft: missing: radius_mm (a round yarn), or section"),
+            "{err}"
+        );
 
         let err = load(
             &TWILL

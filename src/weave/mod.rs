@@ -7,7 +7,10 @@
 pub mod file;
 pub mod limits;
 pub mod pattern;
+pub mod section;
 pub mod wif;
+
+pub use section::Section;
 
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
@@ -45,15 +48,15 @@ pub enum YarnSet {
     Weft,
 }
 
-/// One yarn: a path through control points with a radius and a material.
+/// One yarn: a path through control points with a cross-section and a material.
 #[derive(Clone, Debug, PartialEq)]
 pub struct YarnPath {
     /// Warp or weft.
     pub set: YarnSet,
     /// Index within its set (warp end or weft pick number, from 0).
     pub index: usize,
-    /// Yarn radius, mm.
-    pub radius_mm: f64,
+    /// The yarn's cross-section: round (the paper's) or flattened.
+    pub section: Section,
     /// Index into [`Fabric::materials`].
     pub material: usize,
     /// Points the yarn's axis passes through, in mm.
@@ -111,11 +114,15 @@ impl Fabric {
             .fold(0.0, f64::max)
     }
 
-    /// Axis-aligned bounds of the yarns: control points ± radius, mm. `None` without yarns.
+    /// Axis-aligned bounds of the yarns: control points ± the sections' bounding radius, mm.
+    /// `None` without yarns.
     pub fn bounds_mm(&self) -> Option<[DVec3; 2]> {
         self.yarns
             .iter()
-            .flat_map(|y| y.control_points.iter().map(move |p| (p, y.radius_mm)))
+            .flat_map(|y| {
+                let r = y.section.bounding_radius();
+                y.control_points.iter().map(move |p| (p, r))
+            })
             .map(|(p, r)| [*p - DVec3::splat(r), *p + DVec3::splat(r)])
             .reduce(|a, b| [a[0].min(b[0]), a[1].max(b[1])])
     }

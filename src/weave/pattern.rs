@@ -17,7 +17,7 @@
 //!   whole width `W` and, when the pattern tiles the cloth, `last − first = W` along the yarn
 //!   (see [`YarnPath::periodic`]).
 
-use super::{YarnPath, YarnSet};
+use super::{Section, YarnPath, YarnSet};
 use glam::DVec3;
 use std::collections::HashMap;
 use std::f64::consts::PI;
@@ -302,18 +302,18 @@ fn gcd(a: usize, b: usize) -> usize {
 pub struct ThreadSet {
     /// Width of each thread's cell across the cloth, mm.
     pub spacing_mm: Vec<f64>,
-    /// Each thread's radius, mm.
-    pub radius_mm: Vec<f64>,
+    /// Each thread's cross-section.
+    pub sections: Vec<Section>,
     /// Index into the fabric's materials, per thread.
     pub material: Vec<usize>,
 }
 
 impl ThreadSet {
     /// `count` identical threads.
-    pub fn uniform(count: usize, pitch_mm: f64, radius_mm: f64, material: usize) -> Self {
+    pub fn uniform(count: usize, pitch_mm: f64, section: Section, material: usize) -> Self {
         Self {
             spacing_mm: vec![pitch_mm; count],
-            radius_mm: vec![radius_mm; count],
+            sections: vec![section; count],
             material: vec![material; count],
         }
     }
@@ -352,9 +352,14 @@ impl ThreadSet {
             .collect()
     }
 
-    /// Every radius multiplied by `factor`.
-    pub fn scale_radii(&mut self, factor: f64) {
-        self.radius_mm.iter_mut().for_each(|r| *r *= factor);
+    /// Every section scaled by `factor`.
+    pub fn scale_sections(&mut self, factor: f64) {
+        self.sections.iter_mut().for_each(|s| *s = s.scaled(factor));
+    }
+
+    /// Whether every thread is round.
+    fn all_round(&self) -> bool {
+        self.sections.iter().all(|s| s.round_radius().is_some())
     }
 }
 
@@ -410,11 +415,14 @@ impl<'a> YarnsAlong<'a> {
     }
 
     /// Heights of yarn `k`'s axis at its crossings with every yarn of the other set, in
-    /// order: `±h`, `h` half the sum of the two radii, so that the crossing yarns touch.
+    /// order: `±h`, `h` half the sum of the two sections' half-heights (the radii of round
+    /// yarns), so that the crossing yarns touch.
     fn heights(&self, interlacing: &Interlacing, k: usize) -> Vec<f64> {
         (0..self.crossed.len())
             .map(|c| {
-                let h = (self.yarns.radius_mm[k] + self.crossed.radius_mm[c]) / 2.0;
+                let h = (self.yarns.sections[k].half_height()
+                    + self.crossed.sections[c].half_height())
+                    / 2.0;
                 if self.over(interlacing, k, c) { h } else { -h }
             })
             .collect()
@@ -668,7 +676,7 @@ pub fn yarn_paths(
             yarns.push(YarnPath {
                 set: set.set,
                 index: k,
-                radius_mm: set.yarns.radius_mm[k],
+                section: set.yarns.sections[k],
                 material: set.yarns.material[k],
                 control_points: path_points(
                     &heights,
@@ -712,6 +720,74 @@ fn side_change_clearance(stretch: &Stretch) -> f64 {
     // `unit` has length 2 and half-height 1, so `unit_end_z2` is unchanged; its shape
     // stretched to a length `2λ` is `(2λ s, g(s))`.
     clearance_of_unit_shape(|s| unit.height(s))
+}
+
+/// The shortest length `d` of side change `s` (its heights and unit shape, stretched to `d`)
+/// at which the yarn, of section `passing`, clears both yarns it crosses: the first at the
+/// stretch's start, its axis at `−from`, the second at its end, at `−to`.
+///
+/// Exact in the yarn's own vertical plane, where the check is decided: there the passing tube
+/// is the band of its half-height about the path (its section's height lies along the path's
+/// normal; off that plane the tube is thinner), and each crossed yarn, level at the crossing,
+/// shows its section (width along the path, height up). On 1 000 points of the path the band's
+/// normal segment must miss both sections ([`Section::line_interval`]); `d` is found by
+/// bisection to 1e-9 of its value. Round yarns keep the closed-form rule
+/// (`side_change_clearance`), which this reproduces (unit test).
+fn side_change_need(s: &Stretch, passing: &Section, crossed: [&Section; 2]) -> f64 {
+    const SAMPLES: usize = 1000;
+    let (u0, u1) = s.unit_end_z2();
+    let half = 0.5 * (s.from - s.to);
+    let band = passing.half_height();
+    let at = |d: f64| Stretch {
+        from: s.from,
+        to: s.to,
+        from_z2: u0 * half / (d * d),
+        to_z2: u1 * half / (d * d),
+        length: d,
+    };
+    let clears = |d: f64| {
+        let shape = at(d);
+        let centres = [(0.0, -s.from), (d, -s.to)];
+        (0..=SAMPLES).all(|k| {
+            let t = k as f64 / SAMPLES as f64;
+            let e = 1e-6;
+            let slope = (shape.height((t + e).min(1.0)) - shape.height((t - e).max(0.0)))
+                / (d * ((t + e).min(1.0) - (t - e).max(0.0)));
+            let (x, z) = (t * d, shape.height(t));
+            // Unit normal in the (x, z) plane; the band runs ± band along it.
+            let n = (-slope, 1.0);
+            let len = (n.0 * n.0 + n.1 * n.1).sqrt();
+            let n = (n.0 / len, n.1 / len);
+            centres.iter().zip(crossed).all(|(&(cx, cz), section)| {
+                // Section coordinates of the crossed yarn: h up, w along the path.
+                match section.line_interval((z - cz, x - cx), (n.1, n.0)) {
+                    // Touching (to rounding) is clear.
+                    Some((lo, hi)) => hi <= -band + 1e-12 * band || lo >= band - 1e-12 * band,
+                    None => true,
+                }
+            })
+        })
+    };
+    let reach = passing.bounding_radius()
+        + crossed[0]
+            .bounding_radius()
+            .max(crossed[1].bounding_radius());
+    let (mut lo, mut hi) = (0.0, 2.0 * reach);
+    while !clears(hi) {
+        hi *= 2.0;
+        if hi > 1e6 * reach {
+            return f64::INFINITY;
+        }
+    }
+    while hi - lo > 1e-9 * hi {
+        let mid = 0.5 * (lo + hi);
+        if clears(mid) {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    hi
 }
 
 /// Largest `|g''|` of a side change's unit shape (from +1 to −1 over `s ∈ [0, 1]`), by second
@@ -952,7 +1028,7 @@ pub fn check(
 }
 
 /// Tallies every pair of neighbouring threads of `set` (across the wrap too, where the cloth
-/// wraps) by spacing over the sum of their radii.
+/// wraps) by spacing over the sum of their half-widths (radii).
 fn see_overlaps(set: &YarnsAlong<'_>, overlaps: &mut DefectTally) {
     let threads = set.yarns;
     let n = threads.len();
@@ -964,7 +1040,7 @@ fn see_overlaps(set: &YarnsAlong<'_>, overlaps: &mut DefectTally) {
     for k in 0..pairs {
         let next = (k + 1) % n;
         let gap = (threads.spacing_mm[k] + threads.spacing_mm[next]) / 2.0;
-        let radii = threads.radius_mm[k] + threads.radius_mm[next];
+        let radii = threads.sections[k].half_width() + threads.sections[next].half_width();
         overlaps.see(gap / radii, || format!("{} {k} and {next}", set.plural()));
     }
 }
@@ -986,7 +1062,13 @@ struct StretchTallies {
     /// (clearance, largest |z''| of the unit shape) of a side change, by its unit shape's end
     /// curvatures: shapes repeat, so each is computed once.
     unit_shapes: HashMap<(u64, u64), (f64, f64)>,
+    /// The length a side change of flattened yarns needs, by its shape, heights and sections.
+    flattened: HashMap<FlattenedKey, f64>,
 }
+
+/// What fixes a flattened side change's need: its unit shape's end curvatures and its heights
+/// (bits), and the sections of the passing and the two crossed yarns.
+type FlattenedKey = ([u64; 4], [(u8, u64, u64); 3]);
 
 impl StretchTallies {
     fn new() -> Self {
@@ -994,6 +1076,7 @@ impl StretchTallies {
             tight: DefectTally::new(),
             folds: DefectTally::new(),
             unit_shapes: HashMap::new(),
+            flattened: HashMap::new(),
         }
     }
 
@@ -1004,11 +1087,15 @@ impl StretchTallies {
         let (yarns, crossed) = (set.yarns, set.crossed);
         let centres = crossed.centres_mm();
         let width = crossed.spacing_mm.iter().sum::<f64>();
-        let sum = |k: usize, c: usize| yarns.radius_mm[k] + crossed.radius_mm[c];
+        let sum = |k: usize, c: usize| {
+            yarns.sections[k].bounding_radius() + crossed.sections[c].bounding_radius()
+        };
+        let round = yarns.all_round() && crossed.all_round();
         for k in 0..yarns.len() {
             let heights = set.heights(interlacing, k);
             let shapes = stretches(&heights, &centres, width, set.periodic);
-            let radius = yarns.radius_mm[k];
+            // The bend lies in the plane of the yarn's height.
+            let radius = yarns.sections[k].half_height();
             for (c, s) in shapes.iter().enumerate() {
                 let next = (c + 1) % crossed.len();
                 let describe = || {
@@ -1024,12 +1111,37 @@ impl StretchTallies {
                 }
                 let (factor, unit_max) = self.unit_shape(s);
                 self.see_fold(s, radius, unit_max, &describe);
-                let need = factor * sum(k, c).max(sum(k, next));
-                self.tight.see(s.length / need, || {
-                    format!("{} (needs {factor:.3} × sum of radii)", describe())
-                });
+                if round {
+                    let need = factor * sum(k, c).max(sum(k, next));
+                    self.tight.see(s.length / need, || {
+                        format!("{} (needs {factor:.3} × sum of radii)", describe())
+                    });
+                } else {
+                    let need = self.flattened_need(
+                        s,
+                        &yarns.sections[k],
+                        [&crossed.sections[c], &crossed.sections[next]],
+                    );
+                    self.tight.see(s.length / need, || {
+                        format!("{} (needs {need:.4} mm between the crossings)", describe())
+                    });
+                }
             }
         }
+    }
+
+    /// The shortest length of the side change `s` at which a yarn of section `passing` clears
+    /// the sections of the two yarns it crosses, mm (cached by shape and sections).
+    fn flattened_need(&mut self, s: &Stretch, passing: &Section, crossed: [&Section; 2]) -> f64 {
+        let (a, b) = s.unit_end_z2();
+        let key = (
+            [a.to_bits(), b.to_bits(), s.from.to_bits(), s.to.to_bits()],
+            [passing.key(), crossed[0].key(), crossed[1].key()],
+        );
+        *self
+            .flattened
+            .entry(key)
+            .or_insert_with(|| side_change_need(s, passing, crossed))
     }
 
     /// (clearance, largest |z''| of the unit shape) of the side change `s`.
@@ -1158,8 +1270,8 @@ mod tests {
             .repeat_tile()
             .unwrap()
             .tiled(6, 6);
-        let warp = ThreadSet::uniform(6, 1.0, 0.2, 0);
-        let weft = ThreadSet::uniform(6, 1.2, 0.1, 1);
+        let warp = ThreadSet::uniform(6, 1.0, Section::circle(0.2), 0);
+        let weft = ThreadSet::uniform(6, 1.2, Section::circle(0.1), 1);
         let yarns = yarn_paths(&tile, &warp, &weft, true, true);
         assert_eq!(yarns.len(), 12);
         for i in 0..6 {
@@ -1211,6 +1323,48 @@ mod tests {
 
     /// The closed form gives what a bisection on the same samples gives (the method it
     /// replaced, 50 passes over the profile per shape), on shapes from gentle to sharp.
+    #[test]
+    fn the_flattened_rule_reproduces_the_round_clearance() {
+        // Round yarns through the band-and-section test need what the closed form says: the
+        // band of half-height r about the path must miss a circle of r, which is the path
+        // staying 2r from the crossed axis (to the band's sampling).
+        for (a, b) in [(-PI * PI, PI * PI), (0.0, 0.0), (0.0, PI * PI)] {
+            let r = 0.2;
+            let shape = Stretch {
+                from: r,
+                to: -r,
+                from_z2: a * r / 1.0,
+                to_z2: b * r / 1.0,
+                length: 1.0,
+            };
+            let round = Section::circle(r);
+            let need = side_change_need(&shape, &round, [&round, &round]);
+            let closed = side_change_clearance(&shape) * 2.0 * r;
+            assert!(
+                (need - closed).abs() < 2e-3 * closed,
+                "ends {a}, {b}: band test {need} mm, closed form {closed} mm"
+            );
+        }
+        // A lens passes a lens more closely than round yarns of its width would.
+        let lens = Section::Lens {
+            width_mm: 0.45,
+            height_mm: 0.12,
+        };
+        let half_cosine = Stretch {
+            from: 0.06,
+            to: -0.06,
+            from_z2: -PI * PI * 0.06 / 0.25,
+            to_z2: PI * PI * 0.06 / 0.25,
+            length: 0.5,
+        };
+        let need = side_change_need(&half_cosine, &lens, [&lens, &lens]);
+        assert!(need < CLEARANCE_PER_RADII * 0.45, "{need}");
+        assert!(
+            need > 0.45,
+            "{need}: the crossed lenses alone are 0.45 wide"
+        );
+    }
+
     #[test]
     fn the_clearance_in_closed_form_equals_the_bisection_s() {
         fn bisection(g: impl Fn(f64) -> f64) -> f64 {
@@ -1366,8 +1520,8 @@ mod tests {
     fn check_flags_overlaps_tight_crossings_and_floats_and_finds_the_fitting_scale() {
         let plain = Pattern::Plain.repeat_tile().unwrap().tiled(4, 4);
         // Pitch 1 mm, radii 0.3 mm: side by side fine (1 ≥ 0.6), crossings need 2.22 × 0.6.
-        let warp = ThreadSet::uniform(4, 1.0, 0.3, 0);
-        let weft = ThreadSet::uniform(4, 1.0, 0.3, 0);
+        let warp = ThreadSet::uniform(4, 1.0, Section::circle(0.3), 0);
+        let weft = ThreadSet::uniform(4, 1.0, Section::circle(0.3), 0);
         let report = check(&plain, &warp, &weft, true, true);
         assert!(report.overlaps.is_none());
         let tight = report.tight_crossings.as_ref().unwrap();
@@ -1378,14 +1532,14 @@ mod tests {
         let expected = 1.0 / (CLEARANCE_PER_RADII * 0.6);
         assert!((report.fitting_scale - expected).abs() < 1e-12);
         let (mut warp, mut weft) = (warp, weft);
-        warp.scale_radii(report.fitting_scale);
-        weft.scale_radii(report.fitting_scale);
+        warp.scale_sections(report.fitting_scale);
+        weft.scale_sections(report.fitting_scale);
         let fitted = check(&plain, &warp, &weft, true, true);
         assert!(fitted.tight_crossings.is_none() && fitted.overlaps.is_none());
         assert!(fitted.warnings().is_empty(), "{:?}", fitted.warnings());
 
         let floats = Interlacing::from_rows(&["10", "10"]).unwrap();
-        let set = ThreadSet::uniform(2, 1.0, 0.1, 0);
+        let set = ThreadSet::uniform(2, 1.0, Section::circle(0.1), 0);
         let report = check(&floats, &set, &set, true, true);
         assert_eq!(report.unbound_ends, [0, 1]);
         assert!(report.unbound_picks.is_empty());

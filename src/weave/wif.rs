@@ -21,7 +21,7 @@
 
 use super::limits::{MAX_CROSSINGS, MAX_SHAFTS, MAX_THREAD_LENGTH_MM, MAX_THREADS_PER_SET};
 use super::pattern::{self, Interlacing, ThreadSet};
-use super::{Fabric, Material, YarnSet};
+use super::{Fabric, Material, Section as YarnSection, YarnSet};
 use std::collections::{BTreeMap, BTreeSet};
 use thiserror::Error;
 
@@ -960,7 +960,11 @@ pub fn to_fabric(draft: &Draft, name: String, optics: &WifOptics) -> (Fabric, Ve
             .collect();
         ThreadSet {
             spacing_mm: threads.spacing_mm.clone(),
-            radius_mm: threads.thickness_mm.iter().map(|t| t / 2.0).collect(),
+            sections: threads
+                .thickness_mm
+                .iter()
+                .map(|t| YarnSection::circle(t / 2.0))
+                .collect(),
             material,
         }
     };
@@ -979,8 +983,8 @@ pub fn to_fabric(draft: &Draft, name: String, optics: &WifOptics) -> (Fabric, Ve
             .filter(|(t, s)| t > s)
             .count();
         let (lo, hi) = (
-            fold_min(&warp.radius_mm, &weft.radius_mm) * s,
-            fold_max(&warp.radius_mm, &weft.radius_mm) * s,
+            fold_min(&warp.sections, &weft.sections) * s,
+            fold_max(&warp.sections, &weft.sections) * s,
         );
         let range = if hi - lo < 5e-4 {
             format!("{lo:.3} mm")
@@ -995,8 +999,8 @@ pub fn to_fabric(draft: &Draft, name: String, optics: &WifOptics) -> (Fabric, Ve
         warnings.push(format!(
             "radii scaled by {s:.3} (to {range}) so that round yarns neither overlap nor cut into the yarns they cross at side changes{thicker}"
         ));
-        warp.scale_radii(s);
-        weft.scale_radii(s);
+        warp.scale_sections(s);
+        weft.scale_sections(s);
         // What is left to report after the fit (floats that never interlace).
         report = pattern::check(&interlacing, &warp, &weft, true, true);
     }
@@ -1011,12 +1015,18 @@ pub fn to_fabric(draft: &Draft, name: String, optics: &WifOptics) -> (Fabric, Ve
     (fabric, warnings)
 }
 
-fn fold_min(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().chain(b).copied().fold(f64::INFINITY, f64::min)
+fn fold_min(a: &[YarnSection], b: &[YarnSection]) -> f64 {
+    a.iter()
+        .chain(b)
+        .map(YarnSection::bounding_radius)
+        .fold(f64::INFINITY, f64::min)
 }
 
-fn fold_max(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().chain(b).copied().fold(0.0, f64::max)
+fn fold_max(a: &[YarnSection], b: &[YarnSection]) -> f64 {
+    a.iter()
+        .chain(b)
+        .map(YarnSection::bounding_radius)
+        .fold(0.0, f64::max)
 }
 
 #[cfg(test)]

@@ -93,10 +93,8 @@ mod tests {
             Analytic::new(&[straight(-1.0)]),
             Err(TubeError::Radius { .. })
         ));
-        let sharp = YarnTube {
-            axis: vec![Vec3::ZERO, Vec3::X, Vec3::new(1.0, 1.0, 0.0)],
-            radius: 1.2, // a 90° bend: the mitre reaches 1.2 mm back along a 1 mm segment
-        };
+        // A 90° bend: the mitre reaches 1.2 mm back along a 1 mm segment.
+        let sharp = YarnTube::round(vec![Vec3::ZERO, Vec3::X, Vec3::new(1.0, 1.0, 0.0)], 1.2);
         assert!(matches!(
             Analytic::new(&[sharp]),
             Err(TubeError::JointTooSharp { .. })

@@ -22,12 +22,12 @@ pub use mitred::Analytic;
 #[cfg(test)]
 fn straight(radius: f32) -> crate::geometry::YarnTube {
     use glam::Vec3;
-    crate::geometry::YarnTube {
-        axis: vec![
+    crate::geometry::YarnTube::round(
+        vec![
             Vec3::ZERO,
             Vec3::new(1.0, 0.0, 0.0),
             Vec3::new(2.0, 0.0, 0.0),
         ],
         radius,
-    }
+    )
 }

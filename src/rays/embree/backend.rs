@@ -151,8 +151,11 @@ pub struct EmbreeBackend {
     caps: Option<u32>,
     /// Outward normals of the end discs.
     cap_normals: Vec<Vec3>,
-    /// The yarns' axes and radii, to check a claim that a ray starts or ends inside a yarn.
+    /// The yarns' axes and sections, to check a claim that a ray starts or ends inside a yarn.
     tubes: Vec<YarnTube>,
+    /// Each flattened yarn's segment height directions ([`tube::segment_heights`]), built on
+    /// first use by [`Self::contains`].
+    heights: Vec<OnceLock<Vec<glam::DVec3>>>,
     /// The exact solid of each yarn (`embree-curve` and `embree-linear`), to recompute a yarn
     /// whose crossings do not pair: built on first use ([`Self::exact`]), since few yarns ever
     /// need it and a 641 × 641 draft's pieces would take 1.5 GB.
@@ -203,7 +206,8 @@ impl EmbreeBackend {
         }
         let mut builder = SceneBuilder::new(device, matches!(shape, TubeShape::Mesh { .. }))?;
         for tube in tubes {
-            let r = tube.radius;
+            // Round curves are refused for flattened yarns by `validate`.
+            let r = tube.round_radius().unwrap_or(0.0);
             let n = tube.axis.len() - 1; // segments
             match shape {
                 TubeShape::Curve => {
@@ -237,9 +241,10 @@ impl EmbreeBackend {
             for tube in tubes {
                 let a = &tube.axis;
                 let n = a.len() - 1;
-                discs.push(with_radius(a[0], tube.radius));
+                let r = tube.round_radius().unwrap_or(0.0);
+                discs.push(with_radius(a[0], r));
                 cap_normals.push((a[0] - a[1]).normalize());
-                discs.push(with_radius(a[n], tube.radius));
+                discs.push(with_radius(a[n], r));
                 cap_normals.push((a[n] - a[n - 1]).normalize());
             }
             let normals: Vec<[f32; 3]> = cap_normals.iter().map(|n| n.to_array()).collect();
@@ -248,13 +253,18 @@ impl EmbreeBackend {
             None
         };
         let scene = builder.commit()?;
-        let min_radius = tubes.iter().map(|t| t.radius).fold(f32::INFINITY, f32::min);
+        // The smallest reach of any section from its axis (a flattened yarn's half-height).
+        let min_radius = tubes
+            .iter()
+            .map(|t| t.section.half_width().min(t.section.half_height()) as f32)
+            .fold(f32::INFINITY, f32::min);
         let (lo, hi) = crate::geometry::bounds(tubes);
         let extent = (hi - lo).length().max(lo.abs().max(hi.abs()).length());
         Ok(Self {
             scene,
             shape,
             tubes: tubes.to_vec(),
+            heights: tubes.iter().map(|_| OnceLock::new()).collect(),
             exact: tubes.iter().map(|_| OnceLock::new()).collect(),
             ends: if shape == TubeShape::Linear {
                 tubes
@@ -276,7 +286,7 @@ impl EmbreeBackend {
                     .iter()
                     .map(|t| {
                         let (lo, hi) = t.bounds();
-                        let grow = Vec3::splat(0.01 * t.radius);
+                        let grow = Vec3::splat(0.01 * t.bounding_radius());
                         (lo - grow, hi + grow)
                     })
                     .collect()
@@ -445,7 +455,7 @@ impl EmbreeBackend {
             let w = end - ray.origin();
             let off_line = (w - w.dot(ray.dir()) * ray.dir()).length();
             if ray.dir().dot(dir).abs() >= cos_limit
-                && off_line <= self.tubes[yarn as usize].radius * 1.01
+                && off_line <= self.tubes[yarn as usize].bounding_radius() * 1.01
             {
                 yarns.push(yarn);
             }
@@ -504,16 +514,31 @@ impl EmbreeBackend {
         })
     }
 
-    /// Whether `p` lies inside yarn `yarn`, to within 1 % of its radius (the shapes differ
+    /// Whether `p` lies inside yarn `yarn`, to within 1 % of its size (the shapes differ
     /// from the polyline's capsules by less: Catmull-Rom bulges, inscribed N-gons, flat caps).
     /// Linear in the yarn's samples, but only asked when a ray seems to start or end inside.
     fn contains(&self, yarn: u32, p: Vec3) -> bool {
         let tube = &self.tubes[yarn as usize];
-        let reach = tube.radius * 1.01;
-        tube.segments().any(|(a, b)| {
+        if let Some(r) = tube.round_radius() {
+            let reach = r * 1.01;
+            return tube.segments().any(|(a, b)| {
+                let ab = b - a;
+                let s = ((p - a).dot(ab) / ab.length_squared()).clamp(0.0, 1.0);
+                (a + s * ab).distance_squared(p) <= reach * reach
+            });
+        }
+        let heights = self.heights[yarn as usize].get_or_init(|| {
+            let centres: Vec<glam::DVec3> = tube.axis.iter().map(|a| a.as_dvec3()).collect();
+            tube::segment_heights(&centres)
+        });
+        let p = p.as_dvec3();
+        tube.segments().zip(heights).any(|((a, b), &height)| {
+            let (a, b) = (a.as_dvec3(), b.as_dvec3());
             let ab = b - a;
             let s = ((p - a).dot(ab) / ab.length_squared()).clamp(0.0, 1.0);
-            (a + s * ab).distance_squared(p) <= reach * reach
+            let off = (p - (a + s * ab)) / 1.01;
+            let width = ab.normalize().cross(height);
+            tube.section.contains(off.dot(height), off.dot(width))
         })
     }
 }
@@ -547,7 +572,16 @@ fn with_radius(p: Vec3, r: f32) -> [f32; 4] {
 }
 
 fn validate(tube: &YarnTube, shape: TubeShape) -> Result<(), String> {
-    let r = tube.radius;
+    if matches!(shape, TubeShape::Curve | TubeShape::Linear) && tube.round_radius().is_none() {
+        return Err(format!(
+            "it has a {} section, and {} traces round curves only: use embree-segments (exact) \
+             or embree-mesh",
+            tube.section.shape_name(),
+            shape.backend_name()
+        ));
+    }
+    tube.section.validate().map_err(|e| e.to_string())?;
+    let r = tube.bounding_radius();
     if !(r.is_finite() && r > 0.0) {
         return Err(format!("radius {r} is not a positive finite number"));
     }

@@ -70,12 +70,12 @@ mod tests {
 
     #[test]
     fn pieces_of_a_straight_yarn_sum_to_the_cylinder_chord() {
-        let tube = YarnTube {
-            axis: (0..=10)
+        let tube = YarnTube::round(
+            (0..=10)
                 .map(|k| Vec3::new(k as f32 * 0.3, 0.0, 0.0))
                 .collect(),
-            radius: 0.2,
-        };
+            0.2,
+        );
         let pieces = SegmentCylinder::pieces(&tube, 0).unwrap();
         let (o, d) = (
             Vec3::new(1.05, 0.1, 1.0),

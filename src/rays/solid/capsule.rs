@@ -50,7 +50,7 @@ impl CapsuleChain {
     /// a union of capsules needs no cut planes.
     pub fn new(tube: &YarnTube, yarn: usize) -> Result<Self, TubeError> {
         let points = checked_axis(tube, yarn)?;
-        let radius = f64::from(tube.radius);
+        let radius = f64::from(super::validate::round_radius(tube, yarn, "capsules")?);
         let cylinders = points
             .windows(2)
             .map(|w| SegmentCylinder::flat(w[0], w[1], radius))

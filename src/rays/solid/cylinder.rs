@@ -1,14 +1,18 @@
-//! One axis segment of a yarn as an exact solid ([`SegmentCylinder`]): a round cylinder cut by
-//! the mitre planes at its joints or flat caps at the yarn's ends. The pieces of a yarn tile
+//! One axis segment of a yarn as an exact solid ([`SegmentCylinder`]): a cylinder of the yarn's
+//! section (round, elliptic, or a lens: the overlap of two round cylinders) cut by the mitre
+//! planes at its joints or flat caps at the yarn's ends. The pieces of a yarn tile
 //! its tube with no gaps or overlaps, so the length of a ray inside the tube is the plain sum
 //! of the pieces' [`Chord`]s: no entry/exit pairing is needed. `analytic`, `obvhs-segments` and
 //! `embree-segments` trace these pieces; `CapsuleChain` reuses flat-cut ones.
 
-use super::interval::infinite_cylinder_interval;
+use super::interval::{elliptic_cylinder_interval, infinite_cylinder_interval};
 use super::validate::{TubeError, checked_axis};
-use crate::geometry::YarnTube;
+use crate::geometry::section::Profile;
+use crate::geometry::{YarnTube, tube};
 use crate::rays::{Hit, Ray};
-use glam::DVec3;
+use crate::weave::Section;
+use crate::weave::section::lens_arc;
+use glam::{DVec2, DVec3};
 
 /// What bounds one end of a [`Chord`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -63,8 +67,9 @@ impl Chord {
     }
 }
 
-/// One segment of a yarn's axis polyline as a solid: the infinite cylinder of radius `r` around
-/// the segment's line, cut by a plane at each end. At a joint between two segments the plane is
+/// One segment of a yarn's axis polyline as a solid: the infinite cylinder of the yarn's section
+/// around the segment's line (round of radius `r`; or flattened, its height along the segment's
+/// [`tube::segment_heights`] direction), cut by a plane at each end. At a joint between two segments the plane is
 /// the bisector of their directions (normal `normalize(u_prev + u_next)`), shared bit for bit
 /// by both neighbours, so the two pieces meet exactly; at a yarn's ends it is perpendicular to
 /// the segment (a flat cap).
@@ -77,7 +82,9 @@ pub struct SegmentCylinder {
     end: DVec3,
     /// Unit direction from `start` to `end`.
     axis: DVec3,
+    /// The round wall's radius; a flattened wall's bounding radius.
     radius: f64,
+    wall: Wall,
     /// The piece keeps `start_normal · (x − start) ≥ 0`.
     start_normal: DVec3,
     /// The piece keeps `end_normal · (x − end) ≤ 0`.
@@ -86,16 +93,33 @@ pub struct SegmentCylinder {
     end_is_cap: bool,
 }
 
+/// A piece's wall across its axis.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Wall {
+    /// A circle of the piece's radius.
+    Round,
+    /// An ellipse of half-height `b` along `height` and half-width `a` along `axis × height`.
+    Ellipse { height: DVec3, a: f64, b: f64 },
+    /// A lens: the overlap of two circles of radius `r` whose centres lie `off` below and above
+    /// the axis along `height` (the upper arc's circle is centred below).
+    Lens { height: DVec3, r: f64, off: f64 },
+}
+
 impl SegmentCylinder {
     /// Cuts a tube into its segment pieces, in order along the axis.
     ///
     /// Refuses tubes on which the pieces would not tile the tube: the two planes of a segment
     /// must not meet inside its cylinder, which holds when `r (tan α₀ + tan α₁) < length`
     /// (`α` the half bend angle at each end) — for a smooth axis, when the radius is below the
-    /// radius of curvature, the same condition Embree's round curves need.
+    /// radius of curvature, the same condition Embree's round curves need (for a flattened
+    /// section `r` is its bounding radius).
     pub fn pieces(tube: &YarnTube, yarn: usize) -> Result<Vec<Self>, TubeError> {
-        let radius = tube.radius;
+        let radius = tube.bounding_radius();
         let points = checked_axis(tube, yarn)?;
+        let heights = match tube.section {
+            Section::Circle { .. } => Vec::new(),
+            _ => tube::segment_heights(&points),
+        };
         let n = points.len();
         let dirs: Vec<DVec3> = points
             .windows(2)
@@ -116,16 +140,31 @@ impl SegmentCylinder {
             planes.push(m.normalize());
         }
         planes.push(dirs[n - 2]);
-        let r = f64::from(radius);
+        let r = match tube.section {
+            Section::Circle { radius_mm } => f64::from(radius_mm as f32),
+            other => other.bounding_radius(),
+        };
+        let (a, b) = (tube.section.half_width(), tube.section.half_height());
+        let profile = (!heights.is_empty()).then(|| Profile::new(&tube.section));
         let mut pieces = Vec::with_capacity(n - 1);
         for (segment, &axis) in dirs.iter().enumerate() {
             let (start, end) = (points[segment], points[segment + 1]);
             let (n0, n1) = (planes[segment], planes[segment + 1]);
-            let tan_half = |m: DVec3| {
+            // How far a plane of normal m reaches along the axis over the section: r tan α for
+            // a round one; for a flattened one its support in the plane's tilt direction over
+            // cos α.
+            let reach_along = |m: DVec3| {
                 let c = m.dot(axis).clamp(-1.0, 1.0);
-                (1.0 - c * c).max(0.0).sqrt() / c
+                match &profile {
+                    None => r * (1.0 - c * c).max(0.0).sqrt() / c,
+                    Some(p) => {
+                        let height = heights[segment];
+                        let width = axis.cross(height);
+                        p.support(DVec2::new(m.dot(height), m.dot(width))) / c
+                    }
+                }
             };
-            let overhang = r * (tan_half(n0) + tan_half(n1));
+            let overhang = reach_along(n0) + reach_along(n1);
             if overhang.is_nan() || overhang >= (end - start).length() {
                 return Err(TubeError::JointTooSharp {
                     yarn,
@@ -133,11 +172,28 @@ impl SegmentCylinder {
                     radius,
                 });
             }
+            let wall = match tube.section {
+                Section::Circle { .. } => Wall::Round,
+                Section::Ellipse { .. } => Wall::Ellipse {
+                    height: heights[segment],
+                    a,
+                    b,
+                },
+                Section::Lens { .. } => {
+                    let (arc_r, _) = lens_arc(a, b);
+                    Wall::Lens {
+                        height: heights[segment],
+                        r: arc_r,
+                        off: arc_r - b,
+                    }
+                }
+            };
             pieces.push(Self {
                 start,
                 end,
                 axis,
                 radius: r,
+                wall,
                 start_normal: n0,
                 end_normal: n1,
                 start_is_cap: segment == 0,
@@ -156,6 +212,7 @@ impl SegmentCylinder {
             end,
             axis,
             radius,
+            wall: Wall::Round,
             start_normal: axis,
             end_normal: axis,
             start_is_cap: true,
@@ -167,9 +224,7 @@ impl SegmentCylinder {
     /// not be unit length (`t` is then in units of `|dir|`).
     #[inline]
     pub fn chord(&self, origin: DVec3, dir: DVec3, t_min: f64, t_max: f64) -> Option<Chord> {
-        // Infinite cylinder: |(w + t d)⊥|² = r², ⊥ = component across the axis.
-        let (mut lo, mut hi) =
-            infinite_cylinder_interval(self.start, self.axis, self.radius, origin, dir)?;
+        let (mut lo, mut hi) = self.wall_interval(origin, dir)?;
         let (mut enter, mut exit) = (Boundary::Wall, Boundary::Wall);
         let start_kind = if self.start_is_cap {
             Boundary::StartCap
@@ -226,6 +281,42 @@ impl SegmentCylinder {
         })
     }
 
+    /// The interval of the line inside the infinite cylinder of the piece's wall.
+    #[inline]
+    fn wall_interval(&self, origin: DVec3, dir: DVec3) -> Option<(f64, f64)> {
+        match self.wall {
+            // |(w + t d)⊥|² = r², ⊥ = component across the axis.
+            Wall::Round => {
+                infinite_cylinder_interval(self.start, self.axis, self.radius, origin, dir)
+            }
+            Wall::Ellipse { height, a, b } => elliptic_cylinder_interval(
+                self.start,
+                (height, b),
+                (self.axis.cross(height), a),
+                origin,
+                dir,
+            ),
+            Wall::Lens { height, r, off } => {
+                let upper = infinite_cylinder_interval(
+                    self.start - off * height,
+                    self.axis,
+                    r,
+                    origin,
+                    dir,
+                )?;
+                let lower = infinite_cylinder_interval(
+                    self.start + off * height,
+                    self.axis,
+                    r,
+                    origin,
+                    dir,
+                )?;
+                let (lo, hi) = (upper.0.max(lower.0), upper.1.min(lower.1));
+                (lo <= hi).then_some((lo, hi))
+            }
+        }
+    }
+
     /// Unit outward normal of the surface `boundary` at `point` (on that surface).
     pub fn outward_normal(&self, point: DVec3, boundary: Boundary) -> DVec3 {
         match boundary {
@@ -233,7 +324,26 @@ impl SegmentCylinder {
             Boundary::EndCap => self.end_normal,
             _ => {
                 let w = point - self.start;
-                (w - w.dot(self.axis) * self.axis).normalize_or_zero()
+                let across = w - w.dot(self.axis) * self.axis;
+                match self.wall {
+                    Wall::Round => across.normalize_or_zero(),
+                    Wall::Ellipse { height, a, b } => {
+                        let width = self.axis.cross(height);
+                        (height * (across.dot(height) / (b * b))
+                            + width * (across.dot(width) / (a * a)))
+                            .normalize_or_zero()
+                    }
+                    Wall::Lens { height, r, off } => {
+                        // On the arc whose circle the point lies on (the nearer to radius r).
+                        let (up, down) = (across + off * height, across - off * height);
+                        let from = if (up.length() - r).abs() <= (down.length() - r).abs() {
+                            up
+                        } else {
+                            down
+                        };
+                        from.normalize_or_zero()
+                    }
+                }
             }
         }
     }

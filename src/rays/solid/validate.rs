@@ -17,6 +17,27 @@ pub enum TubeError {
         /// The radius given, mm.
         radius: f32,
     },
+    /// A flattened section's size is refused.
+    #[error("yarn {yarn}: {source}")]
+    Section {
+        /// The yarn's index.
+        yarn: usize,
+        /// What is wrong with it.
+        source: crate::weave::section::SectionError,
+    },
+    /// A solid that is round by construction was asked for a flattened yarn.
+    #[error(
+        "yarn {yarn} has a {shape} section, and {solid} are round: trace it as mitred pieces \
+         (analytic, obvhs-segments, embree-segments) or as triangles (the mesh backends)"
+    )]
+    Flattened {
+        /// The yarn's index.
+        yarn: usize,
+        /// The section's shape (`ellipse`, `lens`).
+        shape: &'static str,
+        /// What the refusing solid is made of (`capsules`, `round curves`).
+        solid: &'static str,
+    },
     /// A triangle tube was asked for with fewer than 3 sides.
     #[error("a triangle tube needs at least 3 sides, got {0}")]
     Sides(usize),
@@ -61,12 +82,34 @@ pub enum TubeError {
     },
 }
 
-/// The axis samples of `tube` in `f64`, once its radius and samples are checked: a positive
-/// finite radius, at least two finite samples, no two consecutive ones equal.
+/// The radius of a round `tube`, refusing a flattened one for `solid` (what it is made of).
+pub(super) fn round_radius(
+    tube: &YarnTube,
+    yarn: usize,
+    solid: &'static str,
+) -> Result<f32, TubeError> {
+    tube.round_radius().ok_or(TubeError::Flattened {
+        yarn,
+        shape: tube.section.shape_name(),
+        solid,
+    })
+}
+
+/// The axis samples of `tube` in `f64`, once its section and samples are checked: a valid
+/// section (a positive finite radius), at least two finite samples, no two consecutive ones
+/// equal.
 pub(super) fn checked_axis(tube: &YarnTube, yarn: usize) -> Result<Vec<DVec3>, TubeError> {
-    let radius = tube.radius;
-    if !(radius.is_finite() && radius > 0.0) {
-        return Err(TubeError::Radius { yarn, radius });
+    match tube.section.round_radius() {
+        Some(r) => {
+            let radius = r as f32;
+            if !(radius.is_finite() && radius > 0.0) {
+                return Err(TubeError::Radius { yarn, radius });
+            }
+        }
+        None => tube
+            .section
+            .validate()
+            .map_err(|source| TubeError::Section { yarn, source })?,
     }
     let n = tube.axis.len();
     if n < 2 {
