@@ -292,3 +292,80 @@ fn the_interpenetration_check_measures_flattened_yarns_by_their_reach() {
     let g = FabricGeometry::build(&clear, &GeometryOptions::default()).unwrap();
     assert!(g.interpenetrations().is_empty());
 }
+
+/// The share of a top view's pixels showing a yarn (`yarn_id ≥ 0`) over a window of whole
+/// pitches in the middle of `weave`, orthographic, one sample at each pixel's centre.
+fn top_view_cover(weave: &str, centre: f64, span: f64) -> f64 {
+    use weavelight::light::sun::Sun;
+    use weavelight::render::camera::{Camera, Projection};
+    use weavelight::render::direct::DirectSunLight;
+    use weavelight::render::integrator::{self, RenderSettings, Translucency};
+    let fabric = weavelight::weave::load(std::path::Path::new(weave)).unwrap();
+    let geometry = FabricGeometry::build(&fabric, &GeometryOptions::default()).unwrap();
+    let backend = select::backend(geometry.tubes(), "obvhs-segments").unwrap();
+    let sun = Sun {
+        elevation_deg: 90.0,
+        apparent_elevation_deg: 90.0,
+        azimuth_deg: 0.0,
+        zenith_deg: 0.0,
+        air_mass: Some(1.0),
+        declination_deg: 0.0,
+        distance_au: 1.0,
+        irradiance_w_m2: 1000.0,
+        illuminance_lux: 1.0e5,
+        rgb: [1000.0; 3],
+        above_horizon: true,
+    };
+    let light = DirectSunLight::new(&fabric, &geometry, backend.as_ref(), &sun).unwrap();
+    let pixels = 400;
+    // Off the pitch's grid by a fraction of a pixel, so no yarn's edge falls on a row of pixel
+    // centres (which would count it twice over).
+    let centre = centre + 0.37 * span / pixels as f64;
+    let camera = Camera::look_at(
+        DVec3::new(centre, centre, 10.0),
+        DVec3::new(centre, centre, 0.0),
+        DVec3::Y,
+        Projection::Orthographic { height_mm: span },
+        pixels,
+        pixels,
+    )
+    .unwrap();
+    let settings = RenderSettings {
+        translucency: Translucency::Opaque,
+        ..RenderSettings::pixel_centres()
+    };
+    let image = integrator::render(
+        &camera,
+        &geometry,
+        backend.as_ref(),
+        &light,
+        5.0,
+        &settings,
+        &|| {},
+    )
+    .unwrap();
+    let ids = image.channel("yarn_id.Y").unwrap();
+    ids.iter().filter(|&&id| id >= 0.0).count() as f64 / ids.len() as f64
+}
+
+/// A dense draft renders as closed cloth: the top view's covered share matches the cover factor
+/// computed from the widths and spacings, within 5 % — and so does an open one, so the test
+/// is not passed by any image that is all yarn.
+#[test]
+fn the_top_view_covers_what_the_widths_and_spacings_say() {
+    for (weave, centre, span) in [
+        ("weaves/plain-lens.toml", 5.0, 5.0),
+        ("weaves/paper.toml", 10.0, 10.0),
+    ] {
+        let fabric = weavelight::weave::load(std::path::Path::new(weave)).unwrap();
+        let expected = fabric.cover_factor().unwrap().total;
+        let seen = top_view_cover(weave, centre, span);
+        eprintln!("{weave}: cover factor {expected:.4}, top view {seen:.4}");
+        assert!(
+            (seen - expected).abs() <= 0.05 * expected,
+            "{weave}: the top view covers {seen:.4}, the widths and spacings say {expected:.4}"
+        );
+    }
+    let dense = weavelight::weave::load(std::path::Path::new("weaves/plain-lens.toml")).unwrap();
+    assert!(dense.cover_factor().unwrap().total > 0.95);
+}

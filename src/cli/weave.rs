@@ -35,6 +35,29 @@ pub fn run(args: WeaveArgs, global: &GlobalArgs) -> anyhow::Result<()> {
     }
 }
 
+/// The fabric's distinct sections, in order of first use, with their yarn counts per set.
+fn section_counts(fabric: &weavelight::weave::Fabric) -> Vec<SectionCount> {
+    let mut out: Vec<SectionCount> = Vec::new();
+    for y in &fabric.yarns {
+        let k = match out.iter().position(|s| s.section.key() == y.section.key()) {
+            Some(k) => k,
+            None => {
+                out.push(SectionCount {
+                    section: y.section,
+                    warp: 0,
+                    weft: 0,
+                });
+                out.len() - 1
+            }
+        };
+        match y.set {
+            YarnSet::Warp => out[k].warp += 1,
+            YarnSet::Weft => out[k].weft += 1,
+        }
+    }
+    out
+}
+
 /// What `weave info --json` prints.
 #[derive(Serialize)]
 struct Info {
@@ -45,8 +68,21 @@ struct Info {
     /// `[ends, picks]` of one repeat of the weave, `null` for explicit yarns.
     repeat: Option<[usize; 2]>,
     materials: Vec<String>,
+    /// Each distinct cross-section with the yarns of each set that have it.
+    sections: Vec<SectionCount>,
+    /// The geometric cover factor from the yarns' widths and positions.
+    cover: Option<weavelight::weave::CoverFactor>,
     bbox_mm: Option<[[f64; 3]; 2]>,
     warnings: Vec<String>,
+}
+
+/// One distinct cross-section of a fabric and how many yarns of each set have it.
+#[derive(Serialize)]
+struct SectionCount {
+    #[serde(flatten)]
+    section: weavelight::weave::Section,
+    warp: usize,
+    weft: usize,
 }
 
 fn run_info(args: InfoArgs, _global: &GlobalArgs) -> anyhow::Result<()> {
@@ -70,6 +106,8 @@ fn run_info(args: InfoArgs, _global: &GlobalArgs) -> anyhow::Result<()> {
         weft: fabric.count(YarnSet::Weft),
         repeat: fabric.repeat.map(|(e, p)| [e, p]),
         materials: fabric.materials.iter().map(|m| m.name.clone()).collect(),
+        sections: section_counts(fabric),
+        cover: fabric.cover_factor(),
         bbox_mm: Some([lo.as_dvec3().to_array(), hi.as_dvec3().to_array()]),
         warnings,
     };
@@ -87,6 +125,21 @@ fn run_info(args: InfoArgs, _global: &GlobalArgs) -> anyhow::Result<()> {
         None => println!("repeat    none (explicit yarns)"),
     }
     println!("materials {}", info.materials.join(", "));
+    for (k, s) in info.sections.iter().enumerate() {
+        println!(
+            "{} {} ({} warp, {} weft)",
+            if k == 0 { "sections " } else { "          " },
+            s.section,
+            s.warp,
+            s.weft
+        );
+    }
+    if let Some(c) = info.cover {
+        println!(
+            "cover     {:.3} (warp {:.3}, weft {:.3}; from the widths and spacings)",
+            c.total, c.warp, c.weft
+        );
+    }
     if let Some([lo, hi]) = info.bbox_mm {
         println!(
             "bbox      [{:.3}, {:.3}, {:.3}] – [{:.3}, {:.3}, {:.3}] mm (tubes)",

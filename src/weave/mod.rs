@@ -87,6 +87,73 @@ impl Fabric {
     }
 }
 
+/// A fabric's geometric cover factor: the share of the cloth's area that yarns cover seen from
+/// above, from the yarns' widths and positions alone.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct CoverFactor {
+    /// The share of the cloth's width across the warp that warp yarns cover.
+    pub warp: f64,
+    /// The share of the cloth's length across the weft that weft yarns cover.
+    pub weft: f64,
+    /// Both: `warp + weft − warp × weft` (a point is bare only where both sets leave it bare).
+    pub total: f64,
+}
+
+impl Fabric {
+    /// The geometric cover factor (Peirce's): each set's yarns as straight bands of their
+    /// sections' widths at their positions across the cloth (a warp end's `y`, a weft pick's
+    /// `x`, where its path starts), their union over the cloth's extent across the set (the
+    /// other set's span), and the two combined as independent. `None` without yarns of both
+    /// sets.
+    pub fn cover_factor(&self) -> Option<CoverFactor> {
+        let set_cover = |set: YarnSet| -> Option<f64> {
+            let (across, along): (fn(&DVec3) -> f64, YarnSet) = match set {
+                YarnSet::Warp => (|p| p.y, YarnSet::Weft),
+                YarnSet::Weft => (|p| p.x, YarnSet::Warp),
+            };
+            // The cloth's extent across this set: where the other set's yarns run.
+            let (lo, hi) = self
+                .yarns
+                .iter()
+                .filter(|y| y.set == along)
+                .flat_map(|y| y.control_points.iter().map(across))
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
+                    (l.min(v), h.max(v))
+                });
+            let mut bands: Vec<(f64, f64)> = self
+                .yarns
+                .iter()
+                .filter(|y| y.set == set)
+                .filter_map(|y| y.control_points.first().map(|p| (across(p), y)))
+                .map(|(c, y)| {
+                    let a = y.section.half_width();
+                    ((c - a).max(lo), (c + a).min(hi))
+                })
+                .filter(|(a, b)| b > a)
+                .collect();
+            if !(hi - lo).is_finite() || hi <= lo {
+                return None;
+            }
+            bands.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let (mut covered, mut reach) = (0.0, f64::NEG_INFINITY);
+            for (a, b) in bands {
+                let start = a.max(reach);
+                if b > start {
+                    covered += b - start;
+                }
+                reach = reach.max(b);
+            }
+            Some(covered / (hi - lo))
+        };
+        let (warp, weft) = (set_cover(YarnSet::Warp)?, set_cover(YarnSet::Weft)?);
+        Some(CoverFactor {
+            warp,
+            weft,
+            total: warp + weft - warp * weft,
+        })
+    }
+}
+
 impl Fabric {
     /// The extinction τ (1/mm) every material shares. Shadow rays report one length inside
     /// yarns, not one per yarn, so `exp(−τL)` needs a single τ: when the materials differ the

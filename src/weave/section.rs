@@ -256,17 +256,22 @@ impl Section {
 }
 
 impl std::fmt::Display for Section {
+    /// `circle r 0.2 mm`, `lens 0.42 × 0.09 mm`: sizes to 0.1 µm.
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let mm = |x: f64| {
+            let s = format!("{x:.4}");
+            s.trim_end_matches('0').trim_end_matches('.').to_owned()
+        };
         match *self {
-            Self::Circle { radius_mm } => write!(f, "circle r {radius_mm} mm"),
+            Self::Circle { radius_mm } => write!(f, "circle r {} mm", mm(radius_mm)),
             Self::Ellipse {
                 width_mm,
                 height_mm,
-            } => write!(f, "ellipse {width_mm} × {height_mm} mm"),
+            } => write!(f, "ellipse {} × {} mm", mm(width_mm), mm(height_mm)),
             Self::Lens {
                 width_mm,
                 height_mm,
-            } => write!(f, "lens {width_mm} × {height_mm} mm"),
+            } => write!(f, "lens {} × {} mm", mm(width_mm), mm(height_mm)),
         }
     }
 }
