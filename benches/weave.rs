@@ -41,7 +41,14 @@ fn load(c: &mut Criterion) {
         b.iter(|| weave::read_wif(black_box(big)).unwrap())
     });
     group.bench_function("to_fabric (checks + control points)", |b| {
-        b.iter(|| weave::wif::to_fabric(black_box(&draft), String::new(), &Default::default()))
+        b.iter(|| {
+            weave::wif::to_fabric(
+                black_box(&draft),
+                String::new(),
+                &Default::default(),
+                Default::default(),
+            )
+        })
     });
     group.finish();
 }

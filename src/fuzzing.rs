@@ -128,6 +128,7 @@ fn wif_fabric(data: &[u8]) -> Option<(Fabric, Vec<String>)> {
         &draft,
         "fuzz".to_owned(),
         &weave::wif::WifOptics::default(),
+        Default::default(),
     ))
 }
 

@@ -369,3 +369,54 @@ fn the_top_view_covers_what_the_widths_and_spacings_say() {
     let dense = weavelight::weave::load(std::path::Path::new("weaves/plain-lens.toml")).unwrap();
     assert!(dense.cover_factor().unwrap().total > 0.95);
 }
+
+/// A dense WIF draft takes the packing rule's lenses by default, round yarns when its weave
+/// file asks (`wif_sections = "round"`), and a misspelt rule is refused with its line.
+#[test]
+fn wif_drafts_flatten_unless_asked_to_stay_round() {
+    let draft = std::fs::canonicalize("../shared/data/wif/good/two color liftplan.wif");
+    let Ok(draft) = draft else {
+        eprintln!("no shared WIF drafts here: skipped");
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let write = |name: &str, extra: &str| {
+        let path = dir.path().join(name);
+        std::fs::write(
+            &path,
+            format!("wif = {:?}\n{extra}", draft.to_str().unwrap()),
+        )
+        .unwrap();
+        path
+    };
+    let packed = weavelight::weave::load(&write("packed.toml", "")).unwrap();
+    assert!(matches!(packed.yarns[0].section, Section::Lens { .. }));
+    let round =
+        weavelight::weave::load(&write("round.toml", "wif_sections = \"round\"\n")).unwrap();
+    assert!(round.yarns[0].section.round_radius().is_some());
+    let (packed_cover, round_cover) = (
+        packed.cover_factor().unwrap().total,
+        round.cover_factor().unwrap().total,
+    );
+    assert!(
+        packed_cover > round_cover + 0.1,
+        "{packed_cover} vs {round_cover}"
+    );
+    // The lenses pass the real tubes' check as the round yarns do.
+    for fabric in [&packed, &round] {
+        let g = FabricGeometry::build(fabric, &GeometryOptions::default()).unwrap();
+        let deepest = g
+            .interpenetrations()
+            .iter()
+            .map(|i| i.depth_mm)
+            .fold(0.0, f64::max);
+        assert!(deepest < 1e-3, "{deepest} mm");
+    }
+    let err = weavelight::weave::load(&write("bad.toml", "wif_sections = \"flat\"\n"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains(":2: wif_sections: must be \"packed\" or \"round\""),
+        "{err}"
+    );
+}

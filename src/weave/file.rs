@@ -10,11 +10,13 @@
 //! A set or a yarn is round (`radius_mm`) unless it says `section = "ellipse"` or `"lens"`
 //! with `width_mm` and `height_mm` ([`Section`]);
 //! - `wif = "draft.wif"`, a WIF draft beside the file, with optional `[wif_optics]` for what WIF
-//!   does not carry (τ, gloss, …).
+//!   does not carry (τ, gloss, …) and `wif_sections = "packed" | "round"` (the packing rule,
+//!   the default, or round yarns).
 //!
 //! Every error names the file, the line and the field: TOML syntax and type errors through the
 //! spans `toml` reports, range checks through [`Spanned`] values.
 
+use super::packing::SectionRule;
 use super::pattern::{self, Interlacing, Pattern, SatinFace, ThreadSet};
 use super::wif::{self, ColourOptics};
 use super::{Fabric, Loaded, Material, Section, WeaveError, YarnPath, YarnSet, limits};
@@ -38,6 +40,7 @@ struct FileSpec {
     yarns: Vec<Spanned<YarnSpec>>,
     wif: Option<Spanned<String>>,
     wif_optics: Option<Spanned<OpticsSpec>>,
+    wif_sections: Option<Spanned<String>>,
 }
 
 /// Flat rather than a tagged enum: serde buffers tagged enums, which loses the spans.
@@ -727,6 +730,13 @@ pub fn parse(path: &Path, source: &str) -> Result<Loaded, WeaveError> {
             "only applies with wif = \"draft.wif\"".into(),
         ));
     }
+    if let Some(s) = &spec.wif_sections {
+        return Err(v.invalid(
+            s.span(),
+            "wif_sections",
+            "only applies with wif = \"draft.wif\"".into(),
+        ));
+    }
     let materials = spec
         .materials
         .iter()
@@ -901,7 +911,22 @@ fn wif_fabric(
             format!("the draft's colour table has no colour {colour}"),
         ));
     }
-    let (fabric, warnings) = wif::to_fabric(&draft, name, &optics);
+    let rule = match spec
+        .wif_sections
+        .as_ref()
+        .map(|s| (s.get_ref().as_str(), s.span()))
+    {
+        None | Some(("packed", _)) => SectionRule::Packed,
+        Some(("round", _)) => SectionRule::Round,
+        Some((other, span)) => {
+            return Err(v.invalid(
+                span,
+                "wif_sections",
+                format!("must be \"packed\" or \"round\", got {other:?}"),
+            ));
+        }
+    };
+    let (fabric, warnings) = wif::to_fabric(&draft, name, &optics, rule);
     Ok(Loaded { fabric, warnings })
 }
 

@@ -6,6 +6,7 @@
 
 pub mod file;
 pub mod limits;
+pub mod packing;
 pub mod pattern;
 pub mod section;
 pub mod wif;
@@ -294,7 +295,8 @@ pub fn load_with_warnings(path: &Path) -> Result<Loaded, WeaveError> {
                 path.file_stem()
                     .map_or_else(|| "draft".to_owned(), |s| s.to_string_lossy().into_owned())
             });
-            let (fabric, warnings) = wif::to_fabric(&draft, name, &wif::WifOptics::default());
+            let (fabric, warnings) =
+                wif::to_fabric(&draft, name, &wif::WifOptics::default(), Default::default());
             Ok(Loaded { fabric, warnings })
         }
         _ => Err(WeaveError::UnknownFormat {

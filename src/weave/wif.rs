@@ -14,10 +14,11 @@
 //! rising shed a lifted end lies over the pick; with a sinking shed the listed shafts sink, so
 //! an end that is *not* among them lies over.
 //!
-//! Thickness larger than spacing — common, since drafting programs give the yarn's free
-//! diameter while in cloth it flattens — cannot be flattened here (yarn tubes are round), so
-//! [`to_fabric`] scales every radius by one factor, the largest that leaves neighbours side by
-//! side, crossings clear and bends unfolded ([`pattern::check`]), and says so in a warning.
+//! Thickness larger than spacing is common, since drafting programs give the yarn's free
+//! diameter while in cloth it flattens: [`to_fabric`] gives the threads the sections of the
+//! packing rule ([`packing`](super::packing): round where round yarns fit, else lenses of the
+//! yarn's area no wider than the spacing, scaled together until the crossings clear) and says
+//! what it did in a warning.
 
 use super::limits::{MAX_CROSSINGS, MAX_SHAFTS, MAX_THREAD_LENGTH_MM, MAX_THREADS_PER_SET};
 use super::pattern::{self, Interlacing, ThreadSet};
@@ -925,7 +926,12 @@ fn material(name: String, linear_rgb: [f64; 3], optics: &ColourOptics) -> Materi
 /// The draft is taken as one tile of the cloth, so every yarn is periodic. Radii are half the
 /// thickness, scaled down together when needed so that no two yarns overlap (see the module
 /// documentation).
-pub fn to_fabric(draft: &Draft, name: String, optics: &WifOptics) -> (Fabric, Vec<String>) {
+pub fn to_fabric(
+    draft: &Draft,
+    name: String,
+    optics: &WifOptics,
+    rule: super::packing::SectionRule,
+) -> (Fabric, Vec<String>) {
     let mut warnings = draft.warnings.clone();
     let mut materials = Vec::new();
     // One material per colour and per thread range that sets its own optics.
@@ -968,12 +974,26 @@ pub fn to_fabric(draft: &Draft, name: String, optics: &WifOptics) -> (Fabric, Ve
             material,
         }
     };
-    let mut warp = thread_set(&draft.warp, YarnSet::Warp);
-    let mut weft = thread_set(&draft.weft, YarnSet::Weft);
+    let free_warp = thread_set(&draft.warp, YarnSet::Warp);
+    let free_weft = thread_set(&draft.weft, YarnSet::Weft);
     let interlacing = draft.interlacing();
-    let mut report = pattern::check(&interlacing, &warp, &weft, true, true);
-    if report.fitting_scale < 1.0 - 1e-9 {
-        let s = report.fitting_scale;
+    let (warp, weft, packing) = super::packing::pack(&interlacing, &free_warp, &free_weft, rule);
+    if packing.flattened {
+        warnings.push(format!(
+            "the draft is dense (round yarns would need scaling by {:.3}, for a cover of {:.3}): yarns flattened to lens sections {:.2} as high as wide{}, cover {:.3}, {:.0} % of the yarns' area kept",
+            packing.round_scale,
+            packing.round_cover,
+            packing.aspect,
+            if packing.scale < 1.0 {
+                format!(", scaled by {:.3} so that the crossings clear", packing.scale)
+            } else {
+                String::new()
+            },
+            packing.cover,
+            100.0 * packing.area_kept
+        ));
+    } else if packing.scale < 1.0 - 1e-9 {
+        let s = packing.scale;
         let thicker = draft
             .warp
             .thickness_mm
@@ -983,8 +1003,8 @@ pub fn to_fabric(draft: &Draft, name: String, optics: &WifOptics) -> (Fabric, Ve
             .filter(|(t, s)| t > s)
             .count();
         let (lo, hi) = (
-            fold_min(&warp.sections, &weft.sections) * s,
-            fold_max(&warp.sections, &weft.sections) * s,
+            fold_min(&warp.sections, &weft.sections),
+            fold_max(&warp.sections, &weft.sections),
         );
         let range = if hi - lo < 5e-4 {
             format!("{lo:.3} mm")
@@ -999,12 +1019,9 @@ pub fn to_fabric(draft: &Draft, name: String, optics: &WifOptics) -> (Fabric, Ve
         warnings.push(format!(
             "radii scaled by {s:.3} (to {range}) so that round yarns neither overlap nor cut into the yarns they cross at side changes{thicker}"
         ));
-        warp.scale_sections(s);
-        weft.scale_sections(s);
-        // What is left to report after the fit (floats that never interlace).
-        report = pattern::check(&interlacing, &warp, &weft, true, true);
     }
-    warnings.extend(report.warnings());
+    // What is left to report after the fit (floats that never interlace).
+    warnings.extend(pattern::check(&interlacing, &warp, &weft, true, true).warnings());
     let yarns = pattern::yarn_paths(&interlacing, &warp, &weft, true, true);
     let fabric = Fabric {
         name,
@@ -1123,7 +1140,12 @@ mod tests {
         assert_eq!(draft.warp.spacing_mm, [36.0 * decipoint; 2]);
         assert_eq!(draft.warp.thickness_mm, [18.0 * decipoint, 9.0 * decipoint]);
         assert_eq!(draft.weft.spacing_mm, [2.54; 2]);
-        let (fabric, _) = to_fabric(&draft, "t".into(), &WifOptics::default());
+        let (fabric, _) = to_fabric(
+            &draft,
+            "t".into(),
+            &WifOptics::default(),
+            Default::default(),
+        );
         let names: Vec<&str> = fabric.materials.iter().map(|m| m.name.as_str()).collect();
         assert_eq!(names, ["colour 1 #ff0080", "colour 2 #000000", "undyed"]);
         let bad = text.replace("Range=0,65535", "Range=0,255");
