@@ -465,7 +465,7 @@ fn render_shows_the_weave_s_warnings() {
         );
         let err = String::from_utf8_lossy(&run.stderr);
         assert!(
-            err.contains("warning:") && err.contains("radii scaled by"),
+            err.contains("warning:") && err.contains("yarns flattened to lens sections"),
             "{extra:?}: {err}"
         );
     }

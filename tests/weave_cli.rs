@@ -41,7 +41,14 @@ fn info_text_lists_warnings_of_a_wif_draft() {
     assert!(out.status.success());
     let stdout = String::from_utf8(out.stdout).unwrap();
     assert!(stdout.contains("yarns     10 (4 warp, 6 weft)"), "{stdout}");
-    assert!(stdout.contains("radii scaled by"), "{stdout}");
+    assert!(
+        stdout.contains("yarns flattened to lens sections"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("sections  lens ") && stdout.contains("cover     0.882"),
+        "{stdout}"
+    );
 }
 
 #[test]

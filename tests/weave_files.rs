@@ -168,7 +168,7 @@ fn wif_fabric_via_toml_and_directly() {
         via_toml
             .warnings
             .iter()
-            .any(|w| w.contains("radii scaled by")),
+            .any(|w| w.contains("yarns flattened to lens sections")),
         "{:?}",
         via_toml.warnings
     );

@@ -447,7 +447,9 @@ fn a_draft_of_varied_spacing_costs_time_in_proportion_to_its_size() {
     let info: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
     assert_eq!(info["yarns"], 120, "{info}");
     assert!(
-        info["warnings"].to_string().contains("radii scaled"),
+        info["warnings"]
+            .to_string()
+            .contains("yarns flattened to lens sections"),
         "{info}"
     );
     assert!(seconds < 5.0, "weave info took {seconds:.1} s");

@@ -734,46 +734,12 @@ fn side_change_clearance(stretch: &Stretch) -> f64 {
 /// bisection to 1e-9 of its value. Round yarns keep the closed-form rule
 /// (`side_change_clearance`), which this reproduces (unit test).
 fn side_change_need(s: &Stretch, passing: &Section, crossed: [&Section; 2]) -> f64 {
-    const SAMPLES: usize = 1000;
-    let (u0, u1) = s.unit_end_z2();
-    let half = 0.5 * (s.from - s.to);
-    let band = passing.half_height();
-    let at = |d: f64| Stretch {
-        from: s.from,
-        to: s.to,
-        from_z2: u0 * half / (d * d),
-        to_z2: u1 * half / (d * d),
-        length: d,
-    };
-    let clears = |d: f64| {
-        let shape = at(d);
-        let centres = [(0.0, -s.from), (d, -s.to)];
-        (0..=SAMPLES).all(|k| {
-            let t = k as f64 / SAMPLES as f64;
-            let e = 1e-6;
-            let slope = (shape.height((t + e).min(1.0)) - shape.height((t - e).max(0.0)))
-                / (d * ((t + e).min(1.0) - (t - e).max(0.0)));
-            let (x, z) = (t * d, shape.height(t));
-            // Unit normal in the (x, z) plane; the band runs ± band along it.
-            let n = (-slope, 1.0);
-            let len = (n.0 * n.0 + n.1 * n.1).sqrt();
-            let n = (n.0 / len, n.1 / len);
-            centres.iter().zip(crossed).all(|(&(cx, cz), section)| {
-                // Section coordinates of the crossed yarn: h up, w along the path.
-                match section.line_interval((z - cz, x - cx), (n.1, n.0)) {
-                    // Touching (to rounding) is clear.
-                    Some((lo, hi)) => hi <= -band + 1e-12 * band || lo >= band - 1e-12 * band,
-                    None => true,
-                }
-            })
-        })
-    };
     let reach = passing.bounding_radius()
         + crossed[0]
             .bounding_radius()
             .max(crossed[1].bounding_radius());
     let (mut lo, mut hi) = (0.0, 2.0 * reach);
-    while !clears(hi) {
+    while !side_change_clears(s, passing, crossed, hi) {
         hi *= 2.0;
         if hi > 1e6 * reach {
             return f64::INFINITY;
@@ -781,13 +747,48 @@ fn side_change_need(s: &Stretch, passing: &Section, crossed: [&Section; 2]) -> f
     }
     while hi - lo > 1e-9 * hi {
         let mid = 0.5 * (lo + hi);
-        if clears(mid) {
+        if side_change_clears(s, passing, crossed, mid) {
             hi = mid;
         } else {
             lo = mid;
         }
     }
     hi
+}
+
+/// Whether side change `s`, stretched to length `d`, clears both crossed sections (the test of
+/// [`side_change_need`]): one pass over the path's points.
+fn side_change_clears(s: &Stretch, passing: &Section, crossed: [&Section; 2], d: f64) -> bool {
+    const SAMPLES: usize = 1000;
+    let (u0, u1) = s.unit_end_z2();
+    let half = 0.5 * (s.from - s.to);
+    let band = passing.half_height();
+    let shape = Stretch {
+        from: s.from,
+        to: s.to,
+        from_z2: u0 * half / (d * d),
+        to_z2: u1 * half / (d * d),
+        length: d,
+    };
+    let centres = [(0.0, -s.from), (d, -s.to)];
+    (0..=SAMPLES).all(|k| {
+        let t = k as f64 / SAMPLES as f64;
+        let e = 1e-6;
+        let (t0, t1) = ((t - e).max(0.0), (t + e).min(1.0));
+        let slope = (shape.height(t1) - shape.height(t0)) / (d * (t1 - t0));
+        let (x, z) = (t * d, shape.height(t));
+        // Unit normal in the (x, z) plane; the band runs ± band along it.
+        let len = slope.hypot(1.0);
+        let n = (-slope / len, 1.0 / len);
+        centres.iter().zip(crossed).all(|(&(cx, cz), section)| {
+            // Section coordinates of the crossed yarn: h up, w along the path.
+            match section.line_interval((z - cz, x - cx), (n.1, n.0)) {
+                // Touching (to rounding) is clear.
+                Some((lo, hi)) => hi <= -band + 1e-12 * band || lo >= band - 1e-12 * band,
+                None => true,
+            }
+        })
+    })
 }
 
 /// Largest `|g''|` of a side change's unit shape (from +1 to −1 over `s ∈ [0, 1]`), by second
@@ -906,7 +907,7 @@ impl CheckReport {
         }
         if let Some(d) = &self.tight_crossings {
             out.push(format!(
-                "{} side change(s) between crossings are too close for round yarns to pass without cutting into the yarns they cross; worst: {}, ratio {:.3} of that",
+                "{} side change(s) between crossings are too close for the yarns to pass without cutting into the yarns they cross; worst: {}, ratio {:.3} of that",
                 d.count, d.worst_where, d.worst_ratio
             ));
         }
@@ -929,7 +930,7 @@ impl CheckReport {
         }
         if self.fitting_scale < 1.0 - 1e-9 {
             out.push(format!(
-                "multiplying every radius by {:.3} would remove the overlaps",
+                "multiplying every yarn's radius (or width and height) by {:.3} would remove the overlaps",
                 self.fitting_scale
             ));
         }
@@ -1010,6 +1011,7 @@ pub fn check(
     for set in &sets {
         stretches.see_set(interlacing, set);
     }
+    stretches.resolve_flattened();
     let [unbound_ends, unbound_picks] = sets.map(|set| unbound(interlacing, &set));
     let StretchTallies { tight, folds, .. } = stretches;
     let fitting_scale = overlaps
@@ -1064,6 +1066,50 @@ struct StretchTallies {
     unit_shapes: HashMap<(u64, u64), (f64, f64)>,
     /// The length a side change of flattened yarns needs, by its shape, heights and sections.
     flattened: HashMap<FlattenedKey, f64>,
+    /// Side changes of flattened yarns, tallied once every set is seen
+    /// ([`Self::resolve_flattened`]).
+    pending: Vec<FlattenedSideChange>,
+}
+
+/// A side change of a flattened yarn, waiting to be tallied.
+struct FlattenedSideChange {
+    stretch: Stretch,
+    passing: Section,
+    crossed: [Section; 2],
+    /// Where it is: the yarn's set and index, and the two it passes between.
+    set: YarnSet,
+    yarn: usize,
+    between: [usize; 2],
+}
+
+impl FlattenedSideChange {
+    fn key(&self) -> FlattenedKey {
+        let (a, b) = self.stretch.unit_end_z2();
+        (
+            [
+                a.to_bits(),
+                b.to_bits(),
+                self.stretch.from.to_bits(),
+                self.stretch.to.to_bits(),
+            ],
+            [
+                self.passing.key(),
+                self.crossed[0].key(),
+                self.crossed[1].key(),
+            ],
+        )
+    }
+    fn crossed(&self) -> [&Section; 2] {
+        [&self.crossed[0], &self.crossed[1]]
+    }
+    /// Where it is, as the report names it (`warp end 0 between picks 0 and 1`).
+    fn place(&self) -> String {
+        let [c, next] = self.between;
+        match self.set {
+            YarnSet::Warp => format!("warp end {} between picks {c} and {next}", self.yarn),
+            YarnSet::Weft => format!("weft pick {} between ends {c} and {next}", self.yarn),
+        }
+    }
 }
 
 /// What fixes a flattened side change's need: its unit shape's end curvatures and its heights
@@ -1077,6 +1123,7 @@ impl StretchTallies {
             folds: DefectTally::new(),
             unit_shapes: HashMap::new(),
             flattened: HashMap::new(),
+            pending: Vec::new(),
         }
     }
 
@@ -1117,31 +1164,81 @@ impl StretchTallies {
                         format!("{} (needs {factor:.3} × sum of radii)", describe())
                     });
                 } else {
-                    let need = self.flattened_need(
-                        s,
-                        &yarns.sections[k],
-                        [&crossed.sections[c], &crossed.sections[next]],
-                    );
-                    self.tight.see(s.length / need, || {
-                        format!("{} (needs {need:.4} mm between the crossings)", describe())
+                    self.pending.push(FlattenedSideChange {
+                        stretch: *s,
+                        passing: yarns.sections[k],
+                        crossed: [crossed.sections[c], crossed.sections[next]],
+                        set: set.set,
+                        yarn: k,
+                        between: [c, next],
                     });
                 }
             }
         }
     }
 
-    /// The shortest length of the side change `s` at which a yarn of section `passing` clears
-    /// the sections of the two yarns it crosses, mm (cached by shape and sections).
-    fn flattened_need(&mut self, s: &Stretch, passing: &Section, crossed: [&Section; 2]) -> f64 {
-        let (a, b) = s.unit_end_z2();
-        let key = (
-            [a.to_bits(), b.to_bits(), s.from.to_bits(), s.to.to_bits()],
-            [passing.key(), crossed[0].key(), crossed[1].key()],
-        );
-        *self
-            .flattened
-            .entry(key)
-            .or_insert_with(|| side_change_need(s, passing, crossed))
+    /// Tallies the side changes of flattened yarns. The fit needs only the worst ratio, and
+    /// only where it is below 1, so each is first tested at its own length (one pass; cached by
+    /// shape, sections and length, since a regular weave repeats them), and the length it
+    /// needs (a bisection of ~30 passes) is found only for the failing ones that could be the
+    /// worst: a failing one that clears at its length over the worst ratio so far is not.
+    fn resolve_flattened(&mut self) {
+        let pending = std::mem::take(&mut self.pending);
+        let mut clears_at: HashMap<(FlattenedKey, u64), bool> = HashMap::new();
+        let mut failing = Vec::new();
+        for p in &pending {
+            let key = (p.key(), p.stretch.length.to_bits());
+            let clear = *clears_at.entry(key).or_insert_with(|| {
+                side_change_clears(&p.stretch, &p.passing, p.crossed(), p.stretch.length)
+            });
+            if !clear {
+                failing.push(p);
+            }
+        }
+        let mut worst = f64::INFINITY;
+        let mut at_least_worst: std::collections::HashSet<(FlattenedKey, u64)> =
+            std::collections::HashSet::new();
+        for p in failing {
+            if let Some(&need) = self.flattened.get(&p.key()) {
+                // A repeat of one already measured.
+                let ratio = p.stretch.length / need;
+                worst = worst.min(ratio);
+                self.tight.see(ratio.min(1.0 - 1e-6), || {
+                    format!("{} (needs {need:.4} mm between the crossings)", p.place())
+                });
+                continue;
+            }
+            // Once a side change clears at the worst ratio so far, it does at every later (lower)
+            // one: its repeats need no new pass.
+            let place = (p.key(), p.stretch.length.to_bits());
+            let could_be_worst = worst.is_infinite()
+                || (!at_least_worst.contains(&place)
+                    && !side_change_clears(
+                        &p.stretch,
+                        &p.passing,
+                        p.crossed(),
+                        p.stretch.length / worst,
+                    ));
+            if !could_be_worst {
+                at_least_worst.insert(place);
+            }
+            let ratio = if could_be_worst {
+                let key = p.key();
+                let need = *self
+                    .flattened
+                    .entry(key)
+                    .or_insert_with(|| side_change_need(&p.stretch, &p.passing, p.crossed()));
+                p.stretch.length / need
+            } else {
+                // At least the worst so far, and below 1: counted, not the worst.
+                worst
+            };
+            worst = worst.min(ratio);
+            let need = p.stretch.length / ratio;
+            self.tight.see(ratio.min(1.0 - 1e-6), || {
+                format!("{} (needs {need:.4} mm between the crossings)", p.place())
+            });
+        }
     }
 
     /// (clearance, largest |z''| of the unit shape) of the side change `s`.

@@ -53,7 +53,7 @@
 use super::device::{Device, EmbreeError};
 use super::scene::{Crossing, CurveBasis, Scene, SceneBuilder};
 use crate::geometry::{YarnTube, tube};
-use crate::rays::solid::{CapsuleChain, SegmentCylinder, TubeError};
+use crate::rays::solid::{CapsuleChain, TubeError, YarnPieces};
 use crate::rays::{Hit, Ray, RayBackend};
 use glam::Vec3;
 use std::cell::RefCell;
@@ -230,7 +230,7 @@ impl EmbreeBackend {
                     builder.add_triangles(&mesh.positions, &mesh.triangles)?;
                 }
                 TubeShape::Segments => {
-                    let pieces = SegmentCylinder::pieces(tube, 0).expect("validated");
+                    let pieces = YarnPieces::new(tube, 0).expect("validated");
                     builder.add_clipped_cylinders(pieces)?;
                 }
             }
@@ -485,9 +485,7 @@ impl EmbreeBackend {
             .get_or_init(|| {
                 let tube = &self.tubes[y];
                 match self.shape {
-                    TubeShape::Curve => {
-                        SegmentCylinder::pieces(tube, y).ok().map(ExactYarn::Mitred)
-                    }
+                    TubeShape::Curve => YarnPieces::new(tube, y).ok().map(ExactYarn::Mitred),
                     TubeShape::Linear => CapsuleChain::new(tube, y).ok().map(ExactYarn::Capsules),
                     _ => None,
                 }
@@ -546,7 +544,7 @@ impl EmbreeBackend {
 /// A yarn's exact solid, for a yarn whose Embree crossings do not pair.
 enum ExactYarn {
     /// Mitred cylinder pieces with flat end caps (for `embree-curve`: the nearest exact solid).
-    Mitred(Vec<SegmentCylinder>),
+    Mitred(YarnPieces),
     /// The union of capsules: exactly `embree-linear`'s solid.
     Capsules(CapsuleChain),
 }
@@ -599,7 +597,7 @@ fn validate(tube: &YarnTube, shape: TubeShape) -> Result<(), String> {
             return Err(format!("{sides} sides; a tube mesh needs at least 3"));
         }
         TubeShape::Segments => {
-            match SegmentCylinder::pieces(tube, 0) {
+            match YarnPieces::new(tube, 0) {
                 Ok(_) => {}
                 Err(TubeError::JointTooSharp { segment, .. }) => {
                     return Err(format!(

@@ -9,7 +9,7 @@ use super::device::{Device, EmbreeError, ensure_ftz_daz};
 use super::segments;
 use super::sys;
 use crate::rays::Ray;
-use crate::rays::solid::SegmentCylinder;
+use crate::rays::solid::YarnPieces;
 use glam::Vec3;
 use std::ptr::NonNull;
 
@@ -53,7 +53,7 @@ pub struct Scene {
     device: Device,
     handle: NonNull<sys::RTCSceneTy>,
     /// The pieces user geometries point at; dropped after the scene is released.
-    pieces: Vec<Box<[SegmentCylinder]>>,
+    pieces: Vec<Box<YarnPieces>>,
 }
 
 // SAFETY: Embree allows concurrent queries on a committed scene from any thread, and `Scene`
@@ -242,18 +242,15 @@ impl SceneBuilder {
 
     /// Adds user geometry, one primitive per piece, intersected exactly (f64) by our callbacks.
     /// Returns the geometry id.
-    pub fn add_clipped_cylinders(
-        &mut self,
-        pieces: Vec<SegmentCylinder>,
-    ) -> Result<u32, EmbreeError> {
+    pub fn add_clipped_cylinders(&mut self, pieces: YarnPieces) -> Result<u32, EmbreeError> {
         let id = self.next_id;
         if pieces.is_empty() {
             return Err(bad(id, "no pieces"));
         }
-        // Every `SegmentCylinder` is valid by construction (`SegmentCylinder::pieces` checks).
+        // Every piece is valid by construction (`YarnPieces::new` checks).
         let count = u32::try_from(pieces.len()).map_err(|_| bad(id, "too many pieces"))?;
-        let pieces: Box<[SegmentCylinder]> = pieces.into_boxed_slice();
-        let user = pieces.as_ptr() as *mut std::ffi::c_void;
+        let pieces: Box<YarnPieces> = Box::new(pieces);
+        let user = std::ptr::from_ref::<YarnPieces>(&*pieces) as *mut std::ffi::c_void;
         let geometry = self.new_geometry(sys::RTCGeometryType::USER)?;
         // SAFETY: valid geometry; `user` points at `count` pieces that live in `self.scene`
         // (boxed, so they do not move) until after the scene is released; the callbacks read
@@ -661,12 +658,13 @@ impl Scene {
 struct Valid16([i32; 16]);
 
 /// # Safety
-/// Called by Embree with the user pointer set in `add_clipped_cylinders` and a valid primID.
+/// Called by Embree with the user pointer set in `add_clipped_cylinders` (a `YarnPieces`) and
+/// a primID below its length.
 unsafe extern "C" fn piece_bounds(args: *const sys::RTCBoundsFunctionArguments) {
     // SAFETY: see the contract.
     let args = unsafe { &*args };
-    let piece =
-        unsafe { &*(args.geometryUserPtr as *const SegmentCylinder).add(args.primID as usize) };
+    let pieces = unsafe { &*(args.geometryUserPtr as *const YarnPieces) };
+    let piece = &pieces.piece(args.primID as usize);
     let (lo, hi) = segments::bounds(piece);
     let out = unsafe { &mut *args.bounds_o };
     (out.lower_x, out.lower_y, out.lower_z) = (lo.x, lo.y, lo.z);
@@ -686,8 +684,8 @@ unsafe extern "C" fn piece_intersect(args: *const sys::RTCIntersectFunctionNArgu
     if args.N != 1 || unsafe { *args.valid } == 0 {
         return;
     }
-    let piece =
-        unsafe { &*(args.geometryUserPtr as *const SegmentCylinder).add(args.primID as usize) };
+    let pieces = unsafe { &*(args.geometryUserPtr as *const YarnPieces) };
+    let piece = &pieces.piece(args.primID as usize);
     let context = unsafe { &mut *(args.context as *mut QueryContext) };
     let rh = unsafe { &mut *(args.rayhit as *mut sys::RTCRayHit) };
     let o = Vec3::new(rh.ray.org_x, rh.ray.org_y, rh.ray.org_z);
@@ -735,8 +733,8 @@ unsafe extern "C" fn piece_occluded(args: *const sys::RTCOccludedFunctionNArgume
     if args.N != 1 || unsafe { *args.valid } == 0 {
         return;
     }
-    let piece =
-        unsafe { &*(args.geometryUserPtr as *const SegmentCylinder).add(args.primID as usize) };
+    let pieces = unsafe { &*(args.geometryUserPtr as *const YarnPieces) };
+    let piece = &pieces.piece(args.primID as usize);
     let ray = unsafe { &mut *(args.ray as *mut sys::RTCRay) };
     let o = Vec3::new(ray.org_x, ray.org_y, ray.org_z);
     let d = Vec3::new(ray.dir_x, ray.dir_y, ray.dir_z);

@@ -105,15 +105,40 @@ enum Wall {
     Lens { height: DVec3, r: f64, off: f64 },
 }
 
-impl SegmentCylinder {
+/// A tube's [`SegmentCylinder`]s, kept compact: the axis samples, the plane normal at each
+/// sample (a flat cap at each end, the bisector between) and, for a flattened yarn, each
+/// segment's height direction; [`piece`](Self::piece) makes segment `k`'s cylinder from them,
+/// bit for bit the one [`SegmentCylinder::pieces`] lists. 48 bytes a segment (72 flattened)
+/// where the pieces themselves take 184: what Embree's user geometry holds for a 641 × 641
+/// draft's 10⁷ segments.
+#[derive(Clone, Debug, PartialEq)]
+pub struct YarnPieces {
+    points: Vec<DVec3>,
+    planes: Vec<DVec3>,
+    /// Per segment, for a flattened section; empty for a round one.
+    heights: Vec<DVec3>,
+    /// The round wall's radius (of the `f32` tube); a flattened wall's bounding radius.
+    radius: f64,
+    kind: WallKind,
+}
+
+/// A wall's shape without its orientation (which each segment has of its own).
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum WallKind {
+    Round,
+    Ellipse { a: f64, b: f64 },
+    Lens { r: f64, off: f64 },
+}
+
+impl YarnPieces {
     /// Cuts a tube into its segment pieces, in order along the axis.
     ///
     /// Refuses tubes on which the pieces would not tile the tube: the two planes of a segment
     /// must not meet inside its cylinder, which holds when `r (tan α₀ + tan α₁) < length`
     /// (`α` the half bend angle at each end) — for a smooth axis, when the radius is below the
     /// radius of curvature, the same condition Embree's round curves need (for a flattened
-    /// section `r` is its bounding radius).
-    pub fn pieces(tube: &YarnTube, yarn: usize) -> Result<Vec<Self>, TubeError> {
+    /// section, `r tan α` is the section's reach in the plane's tilt).
+    pub fn new(tube: &YarnTube, yarn: usize) -> Result<Self, TubeError> {
         let radius = tube.bounding_radius();
         let points = checked_axis(tube, yarn)?;
         let heights = match tube.section {
@@ -145,11 +170,20 @@ impl SegmentCylinder {
             other => other.bounding_radius(),
         };
         let (a, b) = (tube.section.half_width(), tube.section.half_height());
+        let kind = match tube.section {
+            Section::Circle { .. } => WallKind::Round,
+            Section::Ellipse { .. } => WallKind::Ellipse { a, b },
+            Section::Lens { .. } => {
+                let (arc_r, _) = lens_arc(a, b);
+                WallKind::Lens {
+                    r: arc_r,
+                    off: arc_r - b,
+                }
+            }
+        };
         let profile = (!heights.is_empty()).then(|| Profile::new(&tube.section));
-        let mut pieces = Vec::with_capacity(n - 1);
         for (segment, &axis) in dirs.iter().enumerate() {
             let (start, end) = (points[segment], points[segment + 1]);
-            let (n0, n1) = (planes[segment], planes[segment + 1]);
             // How far a plane of normal m reaches along the axis over the section: r tan α for
             // a round one; for a flattened one its support in the plane's tilt direction over
             // cos α.
@@ -164,7 +198,7 @@ impl SegmentCylinder {
                     }
                 }
             };
-            let overhang = reach_along(n0) + reach_along(n1);
+            let overhang = reach_along(planes[segment]) + reach_along(planes[segment + 1]);
             if overhang.is_nan() || overhang >= (end - start).length() {
                 return Err(TubeError::JointTooSharp {
                     yarn,
@@ -172,35 +206,67 @@ impl SegmentCylinder {
                     radius,
                 });
             }
-            let wall = match tube.section {
-                Section::Circle { .. } => Wall::Round,
-                Section::Ellipse { .. } => Wall::Ellipse {
-                    height: heights[segment],
-                    a,
-                    b,
-                },
-                Section::Lens { .. } => {
-                    let (arc_r, _) = lens_arc(a, b);
-                    Wall::Lens {
-                        height: heights[segment],
-                        r: arc_r,
-                        off: arc_r - b,
-                    }
-                }
-            };
-            pieces.push(Self {
-                start,
-                end,
-                axis,
-                radius: r,
-                wall,
-                start_normal: n0,
-                end_normal: n1,
-                start_is_cap: segment == 0,
-                end_is_cap: segment == n - 2,
-            });
         }
-        Ok(pieces)
+        Ok(Self {
+            points,
+            planes,
+            heights,
+            radius: r,
+            kind,
+        })
+    }
+
+    /// Segments (pieces) of the tube.
+    pub fn len(&self) -> usize {
+        self.points.len() - 1
+    }
+
+    /// Whether the tube has no pieces (never: a checked axis has two samples).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Segment `k`'s piece.
+    #[inline]
+    pub fn piece(&self, k: usize) -> SegmentCylinder {
+        let (start, end) = (self.points[k], self.points[k + 1]);
+        let wall = match self.kind {
+            WallKind::Round => Wall::Round,
+            WallKind::Ellipse { a, b } => Wall::Ellipse {
+                height: self.heights[k],
+                a,
+                b,
+            },
+            WallKind::Lens { r, off } => Wall::Lens {
+                height: self.heights[k],
+                r,
+                off,
+            },
+        };
+        SegmentCylinder {
+            start,
+            end,
+            axis: (end - start).normalize(),
+            radius: self.radius,
+            wall,
+            start_normal: self.planes[k],
+            end_normal: self.planes[k + 1],
+            start_is_cap: k == 0,
+            end_is_cap: k + 2 == self.points.len(),
+        }
+    }
+
+    /// Every piece, in order along the axis.
+    pub fn iter(&self) -> impl Iterator<Item = SegmentCylinder> + '_ {
+        (0..self.len()).map(|k| self.piece(k))
+    }
+}
+
+impl SegmentCylinder {
+    /// Cuts a tube into its segment pieces, in order along the axis (see [`YarnPieces::new`]
+    /// for what is refused).
+    pub fn pieces(tube: &YarnTube, yarn: usize) -> Result<Vec<Self>, TubeError> {
+        Ok(YarnPieces::new(tube, yarn)?.iter().collect())
     }
 
     /// The cylinder of `radius` around `start → end` cut flat at both ends (both ends caps):

@@ -21,7 +21,7 @@ mod yarn_box;
 
 pub use capsule::{CapsuleChain, Span};
 pub(crate) use cylinder::hit_on_piece;
-pub use cylinder::{Boundary, Chord, SegmentCylinder};
+pub use cylinder::{Boundary, Chord, SegmentCylinder, YarnPieces};
 pub use triangles::{Crossing, YarnTriangles};
 pub use validate::TubeError;
 pub(crate) use yarn_box::YarnBox;
