@@ -52,7 +52,9 @@ pub struct SceneBuilder {
 pub struct Scene {
     device: Device,
     handle: NonNull<sys::RTCSceneTy>,
-    /// The pieces user geometries point at; dropped after the scene is released.
+    /// The pieces user geometries point at; dropped after the scene is released. Boxed: Embree
+    /// holds a pointer to each, which must not move when the list grows.
+    #[allow(clippy::vec_box)]
     pieces: Vec<Box<YarnPieces>>,
 }
 
