@@ -414,16 +414,49 @@ impl SegmentCylinder {
         }
     }
 
-    /// Axis-aligned box holding the piece. The piece is the convex hull of its two end
-    /// ellipses, each of semi-axes `r` and `r / cos α` (`α` the plane's tilt), so the segment's
-    /// box grown by the larger `r / cos α` holds it.
+    /// Axis-aligned box holding the piece: the box of its two end faces (the piece is their
+    /// convex hull, every point on a line along the axis between them). An end face is the
+    /// section placed in its plane of normal `n`: a section point `p` (across the axis) lies at
+    /// `p − (n·p / n·a) a`, so its extent along a world axis `e` is the section's support of
+    /// `e⊥ − (e·a / n·a) n⊥` (`⊥`: across the axis), exact for every wall.
     pub fn bounds(&self) -> (DVec3, DVec3) {
-        let grow = |m: DVec3| self.radius / m.dot(self.axis).abs();
-        let g = grow(self.start_normal).max(grow(self.end_normal));
-        (
-            self.start.min(self.end) - DVec3::splat(g),
-            self.start.max(self.end) + DVec3::splat(g),
-        )
+        let across = |v: DVec3| v - self.axis * v.dot(self.axis);
+        let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
+        for (centre, normal) in [(self.start, self.start_normal), (self.end, self.end_normal)] {
+            let tilt = across(normal) / normal.dot(self.axis);
+            let reach = |e: DVec3| self.wall_support(across(e) - tilt * e.dot(self.axis));
+            // The sections are symmetric about the axis: the reach is the same both ways.
+            let extent = DVec3::new(reach(DVec3::X), reach(DVec3::Y), reach(DVec3::Z));
+            lo = lo.min(centre - extent);
+            hi = hi.max(centre + extent);
+        }
+        // Rounding in the supports must not cut a rim off: a pad far below any chord's size.
+        let pad = DVec3::splat(1e-9 * self.radius);
+        (lo - pad, hi + pad)
+    }
+
+    /// The wall section's support of `q` (across the axis): the largest `p · q` over its points.
+    fn wall_support(&self, q: DVec3) -> f64 {
+        match self.wall {
+            Wall::Round => self.radius * q.length(),
+            Wall::Ellipse { height, a, b } => {
+                let width = self.axis.cross(height);
+                (b * q.dot(height)).hypot(a * q.dot(width))
+            }
+            Wall::Lens { height, r, off } => {
+                let width = self.axis.cross(height);
+                let (dh, dw) = (q.dot(height), q.dot(width));
+                let tip = (r * r - off * off).max(0.0).sqrt();
+                let half_angle = tip.atan2(off);
+                // The arc facing q (the upper's circle is centred `off` below), or a tip.
+                let (centre, along_h) = if dh >= 0.0 { (-off, dh) } else { (off, -dh) };
+                if dw.abs().atan2(along_h) <= half_angle {
+                    centre * dh + r * dh.hypot(dw)
+                } else {
+                    tip * dw.abs()
+                }
+            }
+        }
     }
 }
 
@@ -450,6 +483,62 @@ pub(crate) fn hit_on_piece(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn flattened_piece_bounds_hold_their_end_faces_and_are_tight() {
+        // A waving lens yarn: each piece's box holds its end faces' rims (sampled on the mitre
+        // planes), and touches them (the box is no larger than the faces need).
+        for section in [
+            Section::Lens {
+                width_mm: 0.5,
+                height_mm: 0.16,
+            },
+            Section::Ellipse {
+                width_mm: 0.5,
+                height_mm: 0.2,
+            },
+        ] {
+            let axis: Vec<glam::Vec3> = (0..=40)
+                .map(|k| {
+                    let x = 0.05 * k as f32;
+                    glam::Vec3::new(x, 0.02 * x, 0.1 * (std::f32::consts::PI * x).cos())
+                })
+                .collect();
+            let tube = YarnTube { axis, section };
+            let profile = Profile::new(&section);
+            for p in SegmentCylinder::pieces(&tube, 0).unwrap() {
+                let (lo, hi) = p.bounds();
+                let height = match p.wall {
+                    Wall::Ellipse { height, .. } | Wall::Lens { height, .. } => height,
+                    Wall::Round => unreachable!(),
+                };
+                let width = p.axis.cross(height);
+                let (mut seen_lo, mut seen_hi) =
+                    (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
+                for (centre, normal) in [(p.start, p.start_normal), (p.end, p.end_normal)] {
+                    for k in 0..2000 {
+                        let q = profile.point(k as f64 / 2000.0);
+                        let off = height * q.x + width * q.y;
+                        let x = centre + off - p.axis * (normal.dot(off) / normal.dot(p.axis));
+                        assert!(
+                            x.cmpge(lo - 1e-12).all() && x.cmple(hi + 1e-12).all(),
+                            "{x} outside {lo}..{hi}"
+                        );
+                        seen_lo = seen_lo.min(x);
+                        seen_hi = seen_hi.max(x);
+                    }
+                }
+                assert!(
+                    (seen_lo - lo).abs().max_element() < 1e-5,
+                    "{seen_lo} vs {lo}"
+                );
+                assert!(
+                    (seen_hi - hi).abs().max_element() < 1e-5,
+                    "{seen_hi} vs {hi}"
+                );
+            }
+        }
+    }
 
     #[test]
     fn piece_bounds_hold_the_rims_of_both_mitre_ellipses() {
