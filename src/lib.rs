@@ -21,6 +21,7 @@ pub mod geometry;
 pub mod light;
 pub mod optics;
 pub mod pipeline;
+pub mod quadratic;
 pub mod rays;
 pub mod render;
 pub mod scene;

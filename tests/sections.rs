@@ -229,45 +229,27 @@ fn the_interpenetration_check_measures_flattened_yarns_by_their_reach() {
     // Two straight lens yarns crossing at right angles, axes `gap` apart vertically: they
     // overlap by the sum of the half-heights minus the gap. Side by side, by the half-widths.
     let (a, b) = (lens().half_width(), lens().half_height());
+    // The overlaps of two straight lens yarns, each given by its two ends.
+    let overlaps = |first: [DVec3; 2], second: [DVec3; 2]| {
+        let yarns = vec![
+            straight(YarnSet::Warp, lens(), first[0], first[1]),
+            straight(YarnSet::Weft, lens(), second[0], second[1]),
+        ];
+        FabricGeometry::build(&fabric(yarns), &GeometryOptions::default())
+            .unwrap()
+            .interpenetrations()
+    };
+    let along_x = |y: f64, z: f64| [DVec3::new(-2.0, y, z), DVec3::new(2.0, y, z)];
+    let along_y = |z: f64| [DVec3::new(0.0, -2.0, z), DVec3::new(0.0, 2.0, z)];
     let gap = 0.12;
-    let crossing = fabric(vec![
-        straight(
-            YarnSet::Warp,
-            lens(),
-            DVec3::new(-2.0, 0.0, 0.0),
-            DVec3::new(2.0, 0.0, 0.0),
-        ),
-        straight(
-            YarnSet::Weft,
-            lens(),
-            DVec3::new(0.0, -2.0, gap),
-            DVec3::new(0.0, 2.0, gap),
-        ),
-    ]);
-    let g = FabricGeometry::build(&crossing, &GeometryOptions::default()).unwrap();
-    let found = g.interpenetrations();
+    let found = overlaps(along_x(0.0, 0.0), along_y(gap));
     assert_eq!(found.len(), 1, "{found:?}");
     assert!(
         (found[0].depth_mm - (2.0 * b - gap)).abs() < 1e-9,
         "{found:?}"
     );
     let side = 0.4;
-    let parallel = fabric(vec![
-        straight(
-            YarnSet::Warp,
-            lens(),
-            DVec3::new(-2.0, 0.0, 0.0),
-            DVec3::new(2.0, 0.0, 0.0),
-        ),
-        straight(
-            YarnSet::Warp,
-            lens(),
-            DVec3::new(-2.0, side, 0.0),
-            DVec3::new(2.0, side, 0.0),
-        ),
-    ]);
-    let g = FabricGeometry::build(&parallel, &GeometryOptions::default()).unwrap();
-    let found = g.interpenetrations();
+    let found = overlaps(along_x(0.0, 0.0), along_x(side, 0.0));
     assert_eq!(found.len(), 1, "{found:?}");
     assert!(
         (found[0].depth_mm - (2.0 * a - side)).abs() < 1e-9,
@@ -275,22 +257,7 @@ fn the_interpenetration_check_measures_flattened_yarns_by_their_reach() {
     );
     // Round yarns of the lens's width would report the crossing 0.34 mm deep; the lenses clear
     // it when the gap is their height.
-    let clear = fabric(vec![
-        straight(
-            YarnSet::Warp,
-            lens(),
-            DVec3::new(-2.0, 0.0, 0.0),
-            DVec3::new(2.0, 0.0, 0.0),
-        ),
-        straight(
-            YarnSet::Weft,
-            lens(),
-            DVec3::new(0.0, -2.0, 2.0 * b),
-            DVec3::new(0.0, 2.0, 2.0 * b),
-        ),
-    ]);
-    let g = FabricGeometry::build(&clear, &GeometryOptions::default()).unwrap();
-    assert!(g.interpenetrations().is_empty());
+    assert!(overlaps(along_x(0.0, 0.0), along_y(2.0 * b)).is_empty());
 }
 
 /// The share of a top view's pixels showing a yarn (`yarn_id ≥ 0`) over a window of whole

@@ -195,25 +195,11 @@ impl Section {
         let disc = |ch: f64, radius: f64, sh: f64, sw: f64| {
             let (ph, pw) = ((origin.0 - ch) / sh, origin.1 / sw);
             let (dh, dw) = (dir.0 / sh, dir.1 / sw);
-            let qa = dh * dh + dw * dw;
-            let half_b = ph * dh + pw * dw;
-            let qc = ph * ph + pw * pw - radius * radius;
-            let disc = half_b * half_b - qa * qc;
-            if disc < 0.0 {
-                return None;
-            }
-            // The roots without cancellation.
-            let q = if half_b >= 0.0 {
-                -(half_b + disc.sqrt())
-            } else {
-                -half_b + disc.sqrt()
-            };
-            let (t0, t1) = if q == 0.0 {
-                (0.0, 0.0)
-            } else {
-                (q / qa, qc / q)
-            };
-            Some((t0.min(t1), t0.max(t1)))
+            crate::quadratic::roots(
+                dh * dh + dw * dw,
+                ph * dh + pw * dw,
+                ph * ph + pw * pw - radius * radius,
+            )
         };
         match self {
             Self::Circle { .. } => disc(0.0, a, 1.0, 1.0),

@@ -2,6 +2,7 @@
 //! cylinder, ball), from roots computed without cancellation: a grazing chord is a difference
 //! of two nearly equal roots, and must keep its digits.
 
+use crate::quadratic::roots as quadratic_roots;
 use glam::DVec3;
 
 /// The interval of `t` in which `origin + t dir` lies inside the infinite cylinder of `radius`
@@ -68,21 +69,4 @@ pub(super) fn ball_interval(
         w.dot(dir),
         w.length_squared() - radius * radius,
     )
-}
-
-/// The real roots `t₀ ≤ t₁` of `a t² + 2 half_b t + c` (`a > 0`), computed stably: never by
-/// subtracting nearly equal numbers, which would lose half the digits of a grazing chord.
-#[inline]
-fn quadratic_roots(a: f64, half_b: f64, c: f64) -> Option<(f64, f64)> {
-    let disc = half_b * half_b - a * c;
-    if disc < 0.0 {
-        return None;
-    }
-    let q = if half_b >= 0.0 {
-        -(half_b + disc.sqrt())
-    } else {
-        -half_b + disc.sqrt()
-    };
-    let (t0, t1) = if q == 0.0 { (0.0, 0.0) } else { (q / a, c / q) };
-    Some((t0.min(t1), t0.max(t1)))
 }
