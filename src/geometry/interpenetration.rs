@@ -39,7 +39,8 @@ pub struct Interpenetration {
     pub yarn_b: usize,
     /// Midpoint between the two axes at the deepest point, mm.
     pub position_mm: [f64; 3],
-    /// `r_a + r_b` minus the axis distance there, mm (how far the tubes overlap).
+    /// `r_a + r_b` minus the axis distance there, mm (how far the tubes overlap; `r` a round
+    /// yarn's radius, a flattened one's reach towards the other).
     pub depth_mm: f64,
     /// Arc length along each yarn of the deepest point, mm.
     pub v_a_mm: f64,

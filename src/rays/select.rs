@@ -29,7 +29,7 @@ pub enum TubeShape {
     /// A round tube around the Catmull-Rom curve through the axis samples, closed by flat discs
     /// (Embree round curves).
     SmoothCurve,
-    /// The `n`-gon triangle tube of `geometry::tube::mesh` (vertices on the circle).
+    /// The `n`-gon triangle tube of `geometry::tube::mesh` (vertices on the yarn's section).
     Polygon(usize),
 }
 

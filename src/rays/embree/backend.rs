@@ -75,7 +75,7 @@ pub enum TubeShape {
     Curve,
     /// Round linear curves between the axis samples (cone segments joined by spheres).
     Linear,
-    /// Triangle tubes with an N-gon cross-section inscribed in the yarn's circle.
+    /// Triangle tubes with an N-gon cross-section inscribed in the yarn's section.
     Mesh {
         /// Sides of the cross-section, at least 3.
         sides: usize,
