@@ -214,6 +214,37 @@ impl Profile {
         }
     }
 
+    /// The section's point and outward normal at `u`, in section coordinates: one inversion of
+    /// the ellipse's arc length for both.
+    pub fn point_and_normal(&self, u: f64) -> (DVec2, DVec2) {
+        match &self.curve {
+            Curve::Ellipse { .. } => {
+                let (sin, cos) = self.ellipse_theta(u.rem_euclid(1.0)).sin_cos();
+                (
+                    DVec2::new(self.b * cos, self.a * sin),
+                    DVec2::new(cos / self.b, sin / self.a).normalize(),
+                )
+            }
+            _ => (self.point(u), self.normal(u)),
+        }
+    }
+
+    /// The offset from the axis and the unit outward normal at `u`, placed around an axis
+    /// point's frame: [`offset`](Self::offset) and [`outward`](Self::outward) in one.
+    pub fn placed(&self, frame: &AxisFrame, u: f64) -> (DVec3, DVec3) {
+        match self.curve {
+            Curve::Circle => (self.offset(frame, u), self.outward(frame, u)),
+            _ => {
+                let (p, n) = self.point_and_normal(u);
+                let binormal = frame.binormal();
+                (
+                    frame.normal * p.x + binormal * p.y,
+                    frame.normal * n.x + binormal * n.y,
+                )
+            }
+        }
+    }
+
     /// The section point at `u` placed around an axis point's frame: its offset from the axis,
     /// mm. For a circle `r · radial(u)`, exactly as the round tubes always were.
     pub fn offset(&self, frame: &AxisFrame, u: f64) -> DVec3 {

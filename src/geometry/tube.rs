@@ -159,8 +159,9 @@ pub(crate) fn mesh_from_frames(
     for ((&c, f), &v) in centres.iter().zip(frames).zip(v) {
         let ring_start = m.positions.len();
         for &u in &around {
-            m.positions.push((c + profile.offset(f, u)).as_vec3());
-            m.normals.push(profile.outward(f, u).as_vec3());
+            let (offset, outward) = profile.placed(f, u);
+            m.positions.push((c + offset).as_vec3());
+            m.normals.push(outward.as_vec3());
             m.uv.push(Vec2::new(u as f32, v as f32));
         }
         // Seam copy: bitwise the same position and normal, u one turn on.

@@ -378,19 +378,19 @@ impl UvGrid {
     pub fn point(&self, iu: usize, iv: usize) -> GridPoint {
         let row = &self.rows[iv];
         let u = (iu as f64 + 0.5) / self.nu as f64;
-        let outward = self.profile.outward(&row.frame, u);
+        let (offset, outward) = self.profile.placed(&row.frame, u);
         let (du, dv) = self.cell_size_mm();
         // κ·p: for a round tube r κ·n̂, written as it always was (bit for bit).
         let bend = match self.profile.round_radius() {
             Some(r) => r * row.curvature.dot(outward),
-            None => row.curvature.dot(self.profile.offset(&row.frame, u)),
+            None => row.curvature.dot(offset),
         };
         GridPoint {
             iu,
             iv,
             u,
             v: row.v,
-            position: row.centre + self.profile.offset(&row.frame, u),
+            position: row.centre + offset,
             frame: SurfaceFrame::new(row.frame.tangent, outward),
             area_mm2: du * dv * (1.0 - bend),
         }

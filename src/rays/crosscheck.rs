@@ -87,7 +87,7 @@ impl Flattened {
     fn around(&self, k: usize, axis: Vec3, u: f64) -> (Vec3, Vec3) {
         let height = self.heights[k];
         let width = axis.as_dvec3().cross(height);
-        let (p, n) = (self.profile.point(u), self.profile.normal(u));
+        let (p, n) = self.profile.point_and_normal(u);
         (
             (height * p.x + width * p.y).as_vec3(),
             (height * n.x + width * n.y).as_vec3(),

@@ -230,12 +230,12 @@ pub fn surface_point(geometry: &FabricGeometry, shape: TubeShape, hit: &Hit) -> 
     // The axis frame at the nearest axis point gives both the point and the frame without
     // inverting the arc length again.
     let axis = surface.axis_frame_at(uv.t);
-    let outward = surface.profile().outward(&axis, uv.u);
+    let (offset, outward) = surface.profile().placed(&axis, uv.u);
     SurfacePoint {
         yarn: hit.yarn,
         u: uv.u,
         v: uv.v,
-        position: surface.spline().position(uv.t) + surface.profile().offset(&axis, uv.u),
+        position: surface.spline().position(uv.t) + offset,
         frame: SurfaceFrame {
             x: axis.tangent,
             y: outward.cross(axis.tangent),

@@ -201,11 +201,16 @@ impl EmbreeBackend {
                 reason: "no yarns".into(),
             });
         }
-        for (yarn, tube) in tubes.iter().enumerate() {
-            validate(tube, shape).map_err(|reason| EmbreeError::BadTube { yarn, reason })?;
-        }
+        // Validating `embree-segments` cuts the pieces; they are kept for the upload.
+        let mut pieces = tubes
+            .iter()
+            .enumerate()
+            .map(|(yarn, tube)| {
+                validate(tube, shape).map_err(|reason| EmbreeError::BadTube { yarn, reason })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
         let mut builder = SceneBuilder::new(device, matches!(shape, TubeShape::Mesh { .. }))?;
-        for tube in tubes {
+        for (tube, pieces) in tubes.iter().zip(&mut pieces) {
             // Round curves are refused for flattened yarns by `validate`.
             let r = tube.round_radius().unwrap_or(0.0);
             let n = tube.axis.len() - 1; // segments
@@ -230,7 +235,7 @@ impl EmbreeBackend {
                     builder.add_triangles(&mesh.positions, &mesh.triangles)?;
                 }
                 TubeShape::Segments => {
-                    let pieces = YarnPieces::new(tube, 0).expect("validated");
+                    let pieces = pieces.take().expect("validate cuts the pieces");
                     builder.add_clipped_cylinders(pieces)?;
                 }
             }
@@ -569,7 +574,9 @@ fn with_radius(p: Vec3, r: f32) -> [f32; 4] {
     [p.x, p.y, p.z, r]
 }
 
-fn validate(tube: &YarnTube, shape: TubeShape) -> Result<(), String> {
+/// Refuses a tube `shape` cannot trace, with the reason; for `embree-segments`, returns the
+/// pieces the check cut.
+fn validate(tube: &YarnTube, shape: TubeShape) -> Result<Option<YarnPieces>, String> {
     if matches!(shape, TubeShape::Curve | TubeShape::Linear) && tube.round_radius().is_none() {
         return Err(format!(
             "it has a {} section, and {} traces round curves only: use embree-segments (exact) \
@@ -597,18 +604,16 @@ fn validate(tube: &YarnTube, shape: TubeShape) -> Result<(), String> {
             return Err(format!("{sides} sides; a tube mesh needs at least 3"));
         }
         TubeShape::Segments => {
-            match YarnPieces::new(tube, 0) {
-                Ok(_) => {}
-                Err(TubeError::JointTooSharp { segment, .. }) => {
-                    return Err(format!(
-                        "the axis bends too sharply around segment {segment} for radius {r} mm: \
-                         the mitre planes of its joints meet inside the tube, so it cannot be cut \
-                         into exact pieces"
-                    ));
-                }
+            return match YarnPieces::new(tube, 0) {
+                Ok(pieces) => Ok(Some(pieces)),
+                Err(TubeError::JointTooSharp { segment, .. }) => Err(format!(
+                    "the axis bends too sharply around segment {segment} for radius {r} mm: \
+                     the mitre planes of its joints meet inside the tube, so it cannot be cut \
+                     into exact pieces"
+                )),
                 // The checks above refuse everything else first.
-                Err(e) => return Err(e.to_string()),
-            }
+                Err(e) => Err(e.to_string()),
+            };
         }
         // Embree's swept-sphere cubic curves need the radius below the curvature radius.
         TubeShape::Curve => {
@@ -623,7 +628,7 @@ fn validate(tube: &YarnTube, shape: TubeShape) -> Result<(), String> {
         }
         _ => {}
     }
-    Ok(())
+    Ok(None)
 }
 
 /// Radius of the circle through three points (infinite if collinear).
