@@ -1199,19 +1199,13 @@ impl StretchTallies {
         let mut at_least_worst: std::collections::HashSet<(FlattenedKey, u64)> =
             std::collections::HashSet::new();
         for p in failing {
-            if let Some(&need) = self.flattened.get(&p.key()) {
-                // A repeat of one already measured.
-                let ratio = p.stretch.length / need;
-                worst = worst.min(ratio);
-                self.tight.see(ratio.min(1.0 - 1e-6), || {
-                    format!("{} (needs {need:.4} mm between the crossings)", p.place())
-                });
-                continue;
-            }
+            let key = p.key();
+            let measured = self.flattened.get(&key).copied();
             // Once a side change clears at the worst ratio so far, it does at every later (lower)
             // one: its repeats need no new pass.
-            let place = (p.key(), p.stretch.length.to_bits());
-            let could_be_worst = worst.is_infinite()
+            let place = (key, p.stretch.length.to_bits());
+            let could_be_worst = measured.is_some()
+                || worst.is_infinite()
                 || (!at_least_worst.contains(&place)
                     && !side_change_clears(
                         &p.stretch,
@@ -1219,18 +1213,17 @@ impl StretchTallies {
                         p.crossed(),
                         p.stretch.length / worst,
                     ));
-            if !could_be_worst {
-                at_least_worst.insert(place);
-            }
             let ratio = if could_be_worst {
-                let key = p.key();
-                let need = *self
-                    .flattened
-                    .entry(key)
-                    .or_insert_with(|| side_change_need(&p.stretch, &p.passing, p.crossed()));
+                // A repeat of one already measured, or measured now.
+                let need = measured.unwrap_or_else(|| {
+                    let need = side_change_need(&p.stretch, &p.passing, p.crossed());
+                    self.flattened.insert(place.0, need);
+                    need
+                });
                 p.stretch.length / need
             } else {
                 // At least the worst so far, and below 1: counted, not the worst.
+                at_least_worst.insert(place);
                 worst
             };
             worst = worst.min(ratio);
