@@ -180,8 +180,7 @@ fn main() {
         let params = BssrdfParams {
             photons_per_direction: DEFAULT_BAKE_PHOTONS,
             seed,
-            ..BssrdfParams::for_material(&fabric.materials[material], yarns[0].bssrdf_radius())
-                .unwrap()
+            ..BssrdfParams::for_section(&fabric.materials[material], yarns[0].section()).unwrap()
         };
         f_for(&params)
     };

@@ -8,6 +8,7 @@ fn small(photons: u64, medium: Medium) -> BssrdfParams {
     BssrdfParams {
         medium,
         radius_mm: 0.2,
+        section: None,
         grid: GridSpec {
             theta_l: 3,
             phi_l: 4,
@@ -288,4 +289,253 @@ fn unscattered_light_is_the_analytic_beam_and_not_in_f() {
     let clear = bake(&small(2_000, Medium::new(0.0, albedo, 0.0, None).unwrap()));
     assert!(clear.f.iter().all(|&f| f == 0.0));
     assert!(clear.unscattered.iter().all(|&u| (u - 1.0).abs() < 1e-12));
+}
+
+/// `small`'s grid for a flattened yarn of `section` (du 8: two entry cells).
+fn flat(photons: u64, medium: Medium, section: weavelight::weave::Section) -> BssrdfParams {
+    small(photons, medium).with_section(section)
+}
+
+fn ellipse() -> weavelight::weave::Section {
+    weavelight::weave::Section::Ellipse {
+        width_mm: 0.5,
+        height_mm: 0.25,
+    }
+}
+
+fn lens() -> weavelight::weave::Section {
+    weavelight::weave::Section::Lens {
+        width_mm: 0.42,
+        height_mm: 0.09,
+    }
+}
+
+/// A flattened yarn's F has an entry axis, and each entry cell balances its energy as the
+/// round F does (F's integral, what left beyond the support or unscattered, was reflected or
+/// absorbed: 1); a thin lens lets much more light through unscattered than the circle of its
+/// perimeter.
+#[test]
+fn flattened_f_conserves_energy_at_every_entry() {
+    let medium = Medium::new(4.0, [0.9, 0.5, 0.0], 0.0, Some(1.4)).unwrap();
+    for section in [ellipse(), lens()] {
+        let params = flat(20_000, medium, section);
+        let grid = bake(&params);
+        assert_eq!(grid.entry_cells(), 2);
+        assert_eq!(grid.f.len(), 2 * grid.dims().iter().product::<usize>());
+        let cells = 3 * 4;
+        for e in 0..2 {
+            for it in 0..3 {
+                for ip in 0..4 {
+                    let cell = (e * 3 + it) * 4 + ip;
+                    let integral = grid.exit_integral_at(e, it, ip);
+                    for c in 0..3 {
+                        let k = cell * 3 + c;
+                        let total = integral[c]
+                            + grid.outside_support[k]
+                            + grid.unscattered[k]
+                            + grid.absorbed[k]
+                            + grid.specular[cell];
+                        assert!(
+                            (total - 1.0).abs() < 1e-5,
+                            "{section:?} entry {e} cell {cell}: {total}"
+                        );
+                    }
+                }
+            }
+        }
+        assert_eq!(grid.specular.len(), 2 * cells);
+    }
+    let unscattered = |p: &BssrdfParams| {
+        let g = bake(p);
+        g.unscattered.iter().sum::<f64>() / g.unscattered.len() as f64
+    };
+    let thin = flat(20_000, medium, lens());
+    let round = BssrdfParams {
+        radius_mm: thin.radius_mm,
+        section: None,
+        ..thin
+    };
+    let (u_lens, u_round) = (unscattered(&thin), unscattered(&round));
+    assert!(
+        u_lens > 1.5 * u_round,
+        "lens {u_lens} against round {u_round}"
+    );
+}
+
+/// An ellipse that is nearly a circle has, at every entry, the round F of its radius within
+/// the Monte Carlo error: the entry frames, the exit's Δu from the entry and the bins' areas
+/// are those of the round cylinder.
+#[test]
+fn a_nearly_round_ellipse_has_the_round_f_at_every_entry() {
+    let medium = Medium::new(4.0, [0.95, 0.6, 0.2], 0.0, None).unwrap();
+    let ellipse = weavelight::weave::Section::Ellipse {
+        width_mm: 0.4,
+        height_mm: 0.4 * (1.0 - 1e-6),
+    };
+    let flat_params = flat(100_000, medium, ellipse);
+    let round_params = BssrdfParams {
+        section: None,
+        radius_mm: 0.2,
+        ..flat_params
+    };
+    let (flat, round) = (bake(&flat_params), bake(&round_params));
+    let per_entry = round.f.len();
+    let (mut n, mut chi2) = (0usize, 0.0);
+    for e in 0..flat.entry_cells() {
+        for i in 0..per_entry {
+            let (a, b) = (f64::from(flat.f[e * per_entry + i]), f64::from(round.f[i]));
+            let (sa, sb) = (
+                f64::from(flat.f_se[e * per_entry + i]),
+                f64::from(round.f_se[i]),
+            );
+            if a == 0.0 || b == 0.0 || sa > 0.1 * a || sb > 0.1 * b {
+                continue;
+            }
+            let z = (a - b) / (sa * sa + sb * sb).sqrt();
+            n += 1;
+            chi2 += z * z;
+        }
+    }
+    let mean_chi2 = chi2 / n as f64;
+    eprintln!("nearly round ellipse: {n} bins, mean z² {mean_chi2:.3}");
+    assert!(
+        n > 1000 && (mean_chi2 - 1.0).abs() < 0.15,
+        "mean z² {mean_chi2} over {n}"
+    );
+}
+
+/// Reciprocity on a flattened yarn, where the reverse path enters elsewhere: light entering
+/// in cell e along A and leaving Δ further on along B against light entering there along B and
+/// leaving at −Δ along A. The forward bin's exits straddle two entry cells equally, so it is
+/// compared with their mean (`lookup_at`, which maps every entry onto F's stored quarter by the
+/// section's symmetry). z = difference / combined standard error behaves like a unit normal.
+///
+/// That pairing is exact only where F does not change within an entry cell: on this 0.5 × 0.3 mm
+/// ellipse mean z² is 13.3, 2.87 and 1.13 at du = 8, 16 and 32 (a nearly round ellipse: 1.00 at
+/// du = 16), a bias of the bins that shrinks with them, not of the walk; so the test uses 32.
+#[test]
+fn flattened_f_is_reciprocal() {
+    let medium = Medium::new(4.0, [0.95, 0.6, 0.2], 0.0, None).unwrap();
+    let params = BssrdfParams {
+        grid: GridSpec {
+            du: 32,
+            ..small(1, medium).grid
+        },
+        ..flat(
+            200_000,
+            medium,
+            weavelight::weave::Section::Ellipse {
+                width_mm: 0.5,
+                height_mm: 0.3,
+            },
+        )
+    };
+    let grid = bake(&params);
+    let d = grid.dims();
+    let axes = grid.axes();
+    let centre = |edges: &[f64], i: usize| 0.5 * (edges[i] + edges[i + 1]);
+    let dir = |theta: f64, phi: f64| weavelight::optics::walker::direction(theta, phi);
+    // The standard error of the bin `lookup_at` reads: the same cell of F_se.
+    let se_grid = BssrdfGrid {
+        f: grid.f_se.clone(),
+        ..grid.clone()
+    };
+    let se_at =
+        |u: f64, a: glam::DVec3, delta: [f64; 2], b: glam::DVec3| se_grid.lookup_at(u, a, delta, b);
+    let (mut n, mut chi2, mut beyond4) = (0usize, 0.0, 0usize);
+    let w = 1.0 / d[4] as f64;
+    for e in 0..grid.entry_cells() {
+        let u_forward = (e as f64 + 0.5) * w;
+        for (ta, pa, tb, pb) in (0..d[0]).flat_map(|ta| {
+            (0..d[1]).flat_map(move |pa| {
+                (0..d[2]).flat_map(move |tb| (0..d[3]).map(move |pb| (ta, pa, tb, pb)))
+            })
+        }) {
+            let a = dir(centre(&axes.theta_l, ta), centre(&axes.phi_l, pa));
+            let b = dir(centre(&axes.theta_v, tb), centre(&axes.phi_v, pb));
+            for p in 0..d[4] {
+                for q in 0..d[5] {
+                    let delta = [centre(&axes.du, p), centre(&axes.dv, q)];
+                    let fwd = grid.lookup_at(u_forward, a, delta, b);
+                    let fwd_se = se_at(u_forward, a, delta, b);
+                    // The forward bin's exits are centred on the edge between two entry cells.
+                    let u_exit = (e as f64 + 1.0) * w + axes.du[p];
+                    let back = [u_exit - 0.5 * w, u_exit + 0.5 * w].map(|u| {
+                        (
+                            grid.lookup_at(u, b, [-delta[0], -delta[1]], a),
+                            se_at(u, b, [-delta[0], -delta[1]], a),
+                        )
+                    });
+                    for c in 0..3 {
+                        let (fi, si) = (f64::from(fwd[c]), f64::from(fwd_se[c]));
+                        let fj = 0.5 * f64::from(back[0].0[c] + back[1].0[c]);
+                        let sj = 0.5 * f64::from(back[0].1[c]).hypot(f64::from(back[1].1[c]));
+                        if fi == 0.0 || fj == 0.0 || si > 0.1 * fi || sj > 0.1 * fj {
+                            continue;
+                        }
+                        let z = (fi - fj) / (si * si + sj * sj).sqrt();
+                        n += 1;
+                        chi2 += z * z;
+                        beyond4 += usize::from(z.abs() > 4.0);
+                    }
+                }
+            }
+        }
+    }
+    let mean_chi2 = chi2 / n as f64;
+    eprintln!("flattened reciprocity: {n} pairs, mean z² {mean_chi2:.3}, {beyond4} beyond 4σ");
+    assert!(n > 1000, "only {n} pairs had well-measured bins");
+    assert!(
+        (mean_chi2 - 1.0).abs() < 0.25,
+        "mean z² = {mean_chi2} over {n} pairs"
+    );
+    assert!(beyond4 <= n / 500 + 1, "{beyond4} of {n} pairs beyond 4σ");
+}
+
+/// A flattened yarn's F is bit-identical for 1, 2 and 8 threads, survives its file, and its
+/// lookup honours the section's symmetry: an entry half round is the same entry, its mirror
+/// image across the height the mirrored directions and Δu.
+#[test]
+fn flattened_f_is_identical_for_any_thread_count_and_symmetric() {
+    let params = flat(
+        5_000,
+        Medium::new(4.0, [0.9, 0.5, 0.2], 0.3, Some(1.3)).unwrap(),
+        lens(),
+    );
+    let bakes: Vec<BssrdfGrid> = [1, 2, 8]
+        .iter()
+        .map(|&threads| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| bake(&params))
+        })
+        .collect();
+    assert_eq!(bakes[0], bakes[1]);
+    assert_eq!(bakes[0], bakes[2]);
+    let g = &bakes[0];
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("lens.safetensors");
+    weavelight::optics::store::save(&path, g).unwrap();
+    assert_eq!(
+        &weavelight::optics::store::load_expecting(&path, &params).unwrap(),
+        g
+    );
+    let a = glam::DVec3::new(0.3, 0.5, 0.8).normalize();
+    let b = glam::DVec3::new(-0.4, 0.2, 0.9).normalize();
+    let m = |d: glam::DVec3| glam::DVec3::new(d.x, -d.y, d.z);
+    let mut lit = 0;
+    for u in [0.02, 0.1, 0.2] {
+        for delta in [[0.0, 0.0], [0.07, 0.02], [-0.2, 0.1], [0.4, -0.05]] {
+            let f = g.lookup_at(u, a, delta, b);
+            lit += usize::from(f.iter().any(|&x| x > 0.0));
+            assert_eq!(g.lookup_at(u + 0.5, a, delta, b), f);
+            assert_eq!(g.lookup_at(1.0 - u, m(a), [-delta[0], delta[1]], m(b)), f);
+            assert_eq!(g.lookup_at(0.5 - u, m(a), [-delta[0], delta[1]], m(b)), f);
+        }
+    }
+    assert!(lit >= 6, "only {lit} of 12 lookups found light");
+    // The two entry cells differ: the lens is not the same seen from its top and its side.
+    assert_ne!(g.entry_values(0), g.entry_values(1));
 }

@@ -11,6 +11,7 @@ fn params() -> BssrdfParams {
     BssrdfParams {
         medium: Medium::new(4.0, [0.9, 0.5, 0.2], 0.0, Some(1.4)).unwrap(),
         radius_mm: 0.2,
+        section: None,
         grid: GridSpec {
             theta_l: 2,
             phi_l: 3,

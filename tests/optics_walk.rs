@@ -3,6 +3,7 @@
 use glam::DVec3;
 use weavelight::optics::walker::{Launch, stream_rng};
 use weavelight::optics::{Medium, Shape, Side, Walker};
+use weavelight::weave::Section;
 
 fn grey(tau: f64, albedo: f64, g: f64, n: Option<f64>) -> Medium {
     Medium::new(tau, [albedo; 3], g, n).unwrap()
@@ -33,13 +34,36 @@ fn van_de_hulst_slab() {
     );
 }
 
+/// The lens of `weaves/plain-lens.toml`, 0.42 × 0.09 mm.
+fn flat_lens() -> Shape {
+    Shape::flattened(&Section::Lens {
+        width_mm: 0.42,
+        height_mm: 0.09,
+    })
+    .unwrap()
+}
+
+/// An ellipse twice as wide as high.
+fn flat_ellipse() -> Shape {
+    Shape::flattened(&Section::Ellipse {
+        width_mm: 0.5,
+        height_mm: 0.25,
+    })
+    .unwrap()
+}
+
 /// Exits + absorbed = 1 on average to rounding, and albedo 1 absorbs nothing at all.
 #[test]
 fn energy_is_conserved() {
-    for shape in [Shape::slab(0.5).unwrap(), Shape::cylinder(0.2).unwrap()] {
+    for shape in [
+        Shape::slab(0.5).unwrap(),
+        Shape::cylinder(0.2).unwrap(),
+        flat_lens(),
+        flat_ellipse(),
+    ] {
         for n in [None, Some(1.5)] {
             let medium = Medium::new(5.0, [1.0, 0.8, 0.2], 0.5, n).unwrap();
-            let s = Walker::new(shape, medium).run(Launch::lambertian(), 50_000, 9);
+            let s = Walker::new(shape.clone(), medium).run(Launch::lambertian(), 50_000, 9);
             for c in 0..3 {
                 let total = s.reflectance.mean[c] + s.transmittance.mean[c] + s.absorbed.mean[c];
                 assert!(
@@ -134,10 +158,15 @@ fn thin_cylinder_tends_to_the_chord() {
 #[test]
 fn grazing_incidence_and_extreme_albedo() {
     let launch = Launch::from_degrees(89.9, 30.0).unwrap();
-    for shape in [Shape::slab(1.0).unwrap(), Shape::cylinder(0.2).unwrap()] {
+    for shape in [
+        Shape::slab(1.0).unwrap(),
+        Shape::cylinder(0.2).unwrap(),
+        flat_lens(),
+        flat_ellipse(),
+    ] {
         for albedo in [0.0, 1.0] {
             for n in [None, Some(1.5)] {
-                let walker = Walker::new(shape, grey(3.0, albedo, 0.0, n));
+                let walker = Walker::new(shape.clone(), grey(3.0, albedo, 0.0, n));
                 let s = walker.run(launch, 20_000, 4);
                 let [r, t, a] = [s.reflectance, s.transmittance, s.absorbed].map(|e| e.mean[0]);
                 for v in [
@@ -210,4 +239,123 @@ fn walk_is_identical_for_any_thread_count() {
         .collect();
     assert_eq!(runs[0], runs[1]);
     assert_eq!(runs[0], runs[2]);
+}
+
+/// The distance from `origin` (on or next to the convex polygon) along `dir` to where the line
+/// leaves the polygon: an independent chord of a section, from its curve sampled finely.
+fn polygon_exit(polygon: &[glam::DVec2], origin: glam::DVec2, dir: glam::DVec2) -> f64 {
+    let mut hi = f64::INFINITY;
+    let n = polygon.len();
+    let centre = polygon.iter().copied().sum::<glam::DVec2>() / n as f64;
+    for k in 0..n {
+        let (a, b) = (polygon[k], polygon[(k + 1) % n]);
+        let e = b - a;
+        let mut normal = glam::DVec2::new(e.y, -e.x);
+        if normal.dot(centre - a) > 0.0 {
+            normal = -normal;
+        }
+        let (f0, f1) = (normal.dot(origin - a), normal.dot(dir));
+        if f1 > 0.0 {
+            hi = hi.min(-f0 / f1);
+        }
+    }
+    hi
+}
+
+/// τ = 0 in a flattened cylinder: from entries all round the section, every photon leaves
+/// unscattered at the end of the chord of the section's curve (sampled at 2⁻¹⁸ of its
+/// perimeter), in its entry direction, the Δv of its run along the axis.
+#[test]
+fn empty_flattened_cylinder_passes_light_along_the_sections_chord() {
+    use weavelight::geometry::section::Profile;
+    for section in [
+        Section::Lens {
+            width_mm: 0.42,
+            height_mm: 0.09,
+        },
+        Section::Ellipse {
+            width_mm: 0.5,
+            height_mm: 0.25,
+        },
+    ] {
+        let shape = Shape::flattened(&section).unwrap();
+        let walker = Walker::new(shape.clone(), grey(0.0, 0.5, 0.0, None));
+        let profile = Profile::new(&section);
+        let n = 1 << 18;
+        let polygon: Vec<glam::DVec2> =
+            (0..n).map(|k| profile.point(k as f64 / n as f64)).collect();
+        let mut rng = stream_rng(8, 0);
+        for u in [0.0, 0.03, 0.2, 0.249, 0.26, 0.6, 0.9] {
+            let entry = shape.entry_at(u);
+            for (theta, phi) in [(0.0, 0.0), (30.0, 40.0), (60.0, 100.0), (85.0, 250.0)] {
+                let Launch::Direction(omega) = Launch::from_degrees(theta, phi).unwrap() else {
+                    unreachable!()
+                };
+                let mut exit = None;
+                let fate = walker.walk_from(&entry, omega, &mut rng, |e| exit = Some(*e));
+                let e = exit.expect("an empty body absorbs nothing");
+                assert_eq!((e.events, e.weight), (0, [1.0; 3]));
+                // Section coordinates (h, w) are (z, −y) of the walk's.
+                let d = -entry.to_world(omega);
+                let start = glam::DVec2::new(entry.point.z, -entry.point.y);
+                let chord = polygon_exit(&polygon, start, glam::DVec2::new(d.z, -d.y));
+                assert!(
+                    (fate.path_mm[0] - chord).abs() < 1e-6,
+                    "{section:?} u {u} θ {theta} φ {phi}: walk {} against chord {chord}",
+                    fate.path_mm[0]
+                );
+                assert!((e.delta[1] - chord * d.x).abs() < 1e-6);
+                let end = entry.point + d * fate.path_mm[0];
+                let surface = shape.surface_point(end);
+                assert!(surface.to_local(d).abs_diff_eq(e.dir_local, 1e-9));
+                assert!(e.dir_local.z > 0.0, "leaves outward");
+                let du = profile.u_of(glam::DVec2::new(end.z, -end.y)) - u;
+                let du = du - du.round();
+                assert!((e.delta[0] - du).abs() < 1e-9 || (e.delta[0] - du).abs() > 1.0 - 1e-9);
+            }
+        }
+    }
+}
+
+/// Cauchy's mean chord of a convex body under uniform random lines is 4V/S: for a long
+/// cylinder of a flattened section under Lambertian incidence spread evenly around its
+/// perimeter, 4 · area / perimeter. At τ = 0 the walk reproduces it within 3 standard errors.
+#[test]
+fn flattened_cylinder_has_cauchys_mean_chord() {
+    use weavelight::geometry::section::Profile;
+    for section in [
+        Section::Lens {
+            width_mm: 0.42,
+            height_mm: 0.09,
+        },
+        Section::Ellipse {
+            width_mm: 0.5,
+            height_mm: 0.25,
+        },
+    ] {
+        let shape = Shape::flattened(&section).unwrap();
+        let walker = Walker::new(shape.clone(), grey(0.0, 0.5, 0.0, None));
+        let mut rng = stream_rng(9, 0);
+        let launch = Launch::lambertian();
+        let photons = 400_000;
+        let (mut sum, mut sum_sq) = (0.0, 0.0);
+        for _ in 0..photons {
+            use rand::Rng;
+            let entry = shape.entry_at(rng.random::<f64>());
+            let path = walker
+                .walk_from(&entry, launch.sample(&mut rng), &mut rng, |_| {})
+                .path_mm[0];
+            sum += path;
+            sum_sq += path * path;
+        }
+        let n = f64::from(photons);
+        let mean = sum / n;
+        let se = ((sum_sq / n - mean * mean) / (n - 1.0)).sqrt();
+        let cauchy = 4.0 * section.area_mm2() / Profile::new(&section).perimeter();
+        eprintln!("{section:?}: mean chord {mean:.6} ± {se:.6}, Cauchy {cauchy:.6}");
+        assert!(
+            (mean - cauchy).abs() < 3.0 * se,
+            "{section:?}: mean chord {mean} ± {se}, Cauchy {cauchy}"
+        );
+    }
 }

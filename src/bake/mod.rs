@@ -604,7 +604,7 @@ impl DistinctBssrdfs {
             let mut of_weave = Vec::with_capacity(p.geometry.yarns().len());
             for y in p.geometry.yarns() {
                 let m = &p.fabric.materials[y.material()];
-                let bssrdf = bssrdf_params(m, y.bssrdf_radius(), params)?;
+                let bssrdf = bssrdf_params(m, y.section(), params)?;
                 let key = serde_json::to_string(&bssrdf).expect("params serialise");
                 let user = format!("{}:{}", stem(p.path), m.name);
                 let i = match keys.iter().position(|k| *k == key) {
@@ -658,12 +658,12 @@ impl DistinctBssrdfs {
 /// material's medium at the bake's photon count and incident grid.
 pub fn bssrdf_params(
     m: &crate::weave::Material,
-    radius_mm: f64,
+    section: &crate::weave::Section,
     params: &BakeParams,
 ) -> Result<BssrdfParams, BakeError> {
     let mut bssrdf = BssrdfParams {
         photons_per_direction: params.photons_per_direction,
-        ..BssrdfParams::for_material(m, radius_mm).map_err(|source| BakeError::Medium {
+        ..BssrdfParams::for_section(m, section).map_err(|source| BakeError::Medium {
             name: m.name.clone(),
             source,
         })?

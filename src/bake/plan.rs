@@ -415,7 +415,7 @@ fn survey(name: &str, weave: &Path, params: &BakeParams) -> Result<Surveyed, Pla
     let mut material_of_yarn = Vec::with_capacity(geometry.yarns().len());
     for y in geometry.yarns() {
         let m = &fabric.materials[y.material()];
-        let bssrdf = super::bssrdf_params(m, y.bssrdf_radius(), params).map_err(bake_error)?;
+        let bssrdf = super::bssrdf_params(m, y.section(), params).map_err(bake_error)?;
         f_of_yarn.push(super::cache::file_name(&bssrdf));
         material_of_yarn.push(format!("{name}:{}", m.name));
     }

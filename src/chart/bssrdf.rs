@@ -74,15 +74,14 @@ pub fn sweep(
         reason: "has no yarns".into(),
     })?;
     let material = &fabric.materials[yarn.material];
-    let radius_mm = crate::geometry::section::Profile::new(&yarn.section).bssrdf_radius();
     let base = BssrdfParams {
         seed,
-        ..BssrdfParams::for_material(material, radius_mm).map_err(|e| ChartError::Setting {
+        ..BssrdfParams::for_section(material, &yarn.section).map_err(|e| ChartError::Setting {
             name: "material",
             reason: format!("{}: {e}", material.name),
         })?
     };
-    let cells_total = base.grid.theta_l * base.grid.phi_l;
+    let cells_total = base.entry_cells() * base.grid.theta_l * base.grid.phi_l;
     if let Some(&bad) = plan.cells.iter().find(|&&c| c >= cells_total) {
         return Err(ChartError::Setting {
             name: "bssrdf cells",
@@ -144,7 +143,7 @@ pub fn sweep(
     }
     Ok(BssrdfReport {
         material: material.name.clone(),
-        radius_mm,
+        radius_mm: base.radius_mm,
         reference_photons: plan.reference_photons,
         cells: plan.cells.clone(),
         reference_s,

@@ -199,42 +199,43 @@ pub fn render_baked(
     })
 }
 
-/// Bytes of the F values of the distinct (material, radius) pairs of `geometry`'s yarns.
+/// Bytes of the F values of the distinct F (material and section) of `geometry`'s yarns.
 fn f_bytes(
     fabric: &crate::weave::Fabric,
     geometry: &FabricGeometry,
     params: &BakeParams,
 ) -> Result<usize, ChartError> {
-    let mut keys: Vec<(usize, u64)> = geometry
-        .yarns()
+    let mut distinct: Vec<BssrdfParams> = Vec::new();
+    for y in geometry.yarns() {
+        let mut f = BssrdfParams::for_section(&fabric.materials[y.material()], y.section())
+            .map_err(|e| ChartError::Setting {
+                name: "material",
+                reason: e.to_string(),
+            })?;
+        if let Some([theta_l, phi_l]) = params.incident_cells {
+            (f.grid.theta_l, f.grid.phi_l) = (theta_l, phi_l);
+        }
+        if !distinct.contains(&f) {
+            distinct.push(f);
+        }
+    }
+    Ok(distinct
         .iter()
-        .map(|y| (y.material(), y.bssrdf_radius().to_bits()))
-        .collect();
-    keys.sort_unstable();
-    keys.dedup();
-    keys.iter()
-        .map(|&(m, r)| {
-            let mut grid = BssrdfParams::for_material(&fabric.materials[m], f64::from_bits(r))
-                .map_err(|e| ChartError::Setting {
-                    name: "material",
-                    reason: e.to_string(),
-                })?
-                .grid;
-            if let Some([theta_l, phi_l]) = params.incident_cells {
-                (grid.theta_l, grid.phi_l) = (theta_l, phi_l);
-            }
+        .map(|f| {
+            let g = f.grid;
             let values = [
-                grid.theta_l,
-                grid.phi_l,
-                grid.theta_v,
-                grid.phi_v,
-                grid.du,
-                grid.dv,
+                f.entry_cells(),
+                g.theta_l,
+                g.phi_l,
+                g.theta_v,
+                g.phi_v,
+                g.du,
+                g.dv,
                 3,
             ]
             .iter()
             .product::<usize>();
-            Ok(values * std::mem::size_of::<f32>())
+            values * std::mem::size_of::<f32>()
         })
-        .sum()
+        .sum())
 }

@@ -13,6 +13,7 @@ use weavelight::optics::store::{self, StoreError};
 use weavelight::optics::{BssrdfGrid, BssrdfParams, GridSpec, Medium};
 use weavelight::tensor_file::TensorFileError;
 use weavelight::timing::seconds_since;
+use weavelight::weave::Section;
 
 #[derive(Args, Debug)]
 pub struct BakeBssrdfArgs {
@@ -36,9 +37,24 @@ pub struct BakeBssrdfArgs {
     /// Extinction coefficient τ, 1/mm.
     #[arg(long, default_value_t = 4.0, allow_negative_numbers = true)]
     pub tau: f64,
-    /// Yarn radius, mm.
-    #[arg(long, default_value_t = 0.2, allow_negative_numbers = true)]
+    /// Yarn radius, mm (a round yarn).
+    #[arg(
+        long,
+        default_value_t = 0.2,
+        allow_negative_numbers = true,
+        conflicts_with = "section"
+    )]
     pub radius: f64,
+    /// A flattened yarn's cross-section instead of a circle, `--width` across and `--height`
+    /// high (F then has an entry axis: where light enters around the section).
+    #[arg(long, value_enum, requires_all = ["width", "height"])]
+    pub section: Option<FlatSection>,
+    /// Full width of a flattened section, mm.
+    #[arg(long, requires = "section", allow_negative_numbers = true)]
+    pub width: Option<f64>,
+    /// Full height of a flattened section, mm.
+    #[arg(long, requires = "section", allow_negative_numbers = true)]
+    pub height: Option<f64>,
     /// Refractive index of the yarn (default: index-matched, as in the paper).
     #[arg(long, value_name = "N", allow_negative_numbers = true)]
     pub n: Option<f64>,
@@ -77,6 +93,15 @@ pub struct BakeBssrdfArgs {
     pub json: bool,
 }
 
+/// The flattened sections F can be baked for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum FlatSection {
+    /// An ellipse.
+    Ellipse,
+    /// Two circular arcs meeting at the ends of the width (lenticular).
+    Lens,
+}
+
 impl BakeBssrdfArgs {
     fn params(&self) -> anyhow::Result<BssrdfParams> {
         let paper = BssrdfParams::paper_yarn();
@@ -88,6 +113,7 @@ impl BakeBssrdfArgs {
         let params = BssrdfParams {
             medium: Medium::new(self.tau, albedo, self.g, self.n).context("medium")?,
             radius_mm: self.radius,
+            section: None,
             grid: GridSpec {
                 theta_l: self.theta_l,
                 phi_l: self.phi_l,
@@ -99,6 +125,23 @@ impl BakeBssrdfArgs {
             },
             photons_per_direction: self.photons,
             seed: self.seed,
+        };
+        let params = match (self.section, self.width, self.height) {
+            (Some(shape), Some(width_mm), Some(height_mm)) => {
+                let section = match shape {
+                    FlatSection::Ellipse => Section::Ellipse {
+                        width_mm,
+                        height_mm,
+                    },
+                    FlatSection::Lens => Section::Lens {
+                        width_mm,
+                        height_mm,
+                    },
+                };
+                section.validate().context("--section")?;
+                params.with_section(section)
+            }
+            _ => params,
         };
         params.validate()?;
         Ok(params)
@@ -114,7 +157,7 @@ pub fn run(args: BakeBssrdfArgs, global: &GlobalArgs) -> anyhow::Result<()> {
     let bar = if global.quiet {
         ProgressBar::hidden()
     } else {
-        ProgressBar::new((g.theta_l * g.phi_l) as u64).with_style(
+        ProgressBar::new((params.entry_cells() * g.theta_l * g.phi_l) as u64).with_style(
             ProgressStyle::with_template("{bar:40} {pos}/{len} incident directions, {eta} left")
                 .expect("valid template"),
         )
@@ -127,7 +170,7 @@ pub fn run(args: BakeBssrdfArgs, global: &GlobalArgs) -> anyhow::Result<()> {
     let bytes = std::fs::metadata(&args.output)
         .map(|m| m.len())
         .unwrap_or(0);
-    let worst = worst_energy_error(&grid, g);
+    let worst = worst_energy_error(&grid);
     let events_per_second = stats.simulated_events as f64 / bake_seconds;
     if args.json {
         println!(
@@ -193,14 +236,18 @@ fn reuse(args: &BakeBssrdfArgs, params: &BssrdfParams, quiet: bool) -> bool {
     }
 }
 
-/// The worst energy balance over the incident cells of `g` and the channels: F's integral plus what left
-/// beyond the support or unscattered, was reflected at entry or absorbed, must be 1.
-fn worst_energy_error(grid: &BssrdfGrid, g: GridSpec) -> f64 {
+/// The worst energy balance over the entry and incident cells and the channels: F's integral
+/// plus what left beyond the support or unscattered, was reflected at entry or absorbed, must
+/// be 1.
+fn worst_energy_error(grid: &BssrdfGrid) -> f64 {
+    let g = grid.params.grid;
     let mut worst = 0.0f64;
-    for it in 0..g.theta_l {
-        for ip in 0..g.phi_l {
-            let cell = it * g.phi_l + ip;
-            let integral = grid.exit_integral(it, ip);
+    for (e, it, ip) in (0..grid.entry_cells())
+        .flat_map(|e| (0..g.theta_l).flat_map(move |it| (0..g.phi_l).map(move |ip| (e, it, ip))))
+    {
+        {
+            let cell = (e * g.theta_l + it) * g.phi_l + ip;
+            let integral = grid.exit_integral_at(e, it, ip);
             for (c, f) in integral.iter().enumerate() {
                 let k = cell * 3 + c;
                 let total = f

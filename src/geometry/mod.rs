@@ -362,13 +362,6 @@ impl YarnGeometry {
     pub fn perimeter(&self) -> f64 {
         self.surface.profile().perimeter()
     }
-    /// The radius of the round yarn whose F (the BSSRDF grid) this yarn's subsurface light is
-    /// taken from: its own for a round yarn; for a flattened one the circle of the same
-    /// perimeter, on which F's `Δu` (a fraction of the perimeter) spans the same length of
-    /// surface. That is an approximation: F of the flattened cylinder itself is not baked.
-    pub fn bssrdf_radius(&self) -> f64 {
-        self.profile().bssrdf_radius()
-    }
     /// Arc length of the axis, mm.
     pub fn length(&self) -> f64 {
         self.surface.length()

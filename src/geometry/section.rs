@@ -104,13 +104,6 @@ impl Profile {
     pub fn round_radius(&self) -> Option<f64> {
         self.section.round_radius()
     }
-    /// The radius of the round yarn whose F a yarn of this section takes its subsurface light
-    /// from: a circle's own; otherwise the circle of the same perimeter, on which F's `Δu` (a
-    /// fraction of the perimeter) spans the same length of surface (an approximation: F of the
-    /// flattened cylinder itself is not baked).
-    pub fn bssrdf_radius(&self) -> f64 {
-        self.round_radius().unwrap_or(self.perimeter / TAU)
-    }
 
     /// The curve's point at `u` in section coordinates `(h, w)`, mm.
     pub fn point(&self, u: f64) -> DVec2 {

@@ -22,12 +22,17 @@
 //!   two of F's rows keeps the result on its own rows instead (`RadianceGrid::with_rows`).
 //! - **Support**: only |Δv| ≤ V (F's support, which holds all but `dv_energy_tail` of the
 //!   exiting light) is gathered.
+//! - **Flattened yarns**: where light enters around a flattened section changes where it
+//!   leaves, so the kernel has one slice per entry cell around half the section (`nu / 2`; the
+//!   other half is the same turned half round). The slices of the entries mirrored from F's
+//!   stored quarter are built from F mirrored ([`entry_symmetry`]), so the gather itself only
+//!   picks the slice of each entering cell. A round yarn's kernel has one slice.
 
 use super::exit_basis::{ExitBasis, ExitBasisError};
 use super::radiance::RadianceGrid;
 use super::shadow::ShadowMask;
 use crate::geometry::YarnGeometry;
-use crate::optics::grid::{BssrdfGrid, projected_solid_angle};
+use crate::optics::grid::{BssrdfGrid, entry_symmetry, projected_solid_angle};
 use glam::DVec3;
 use rayon::prelude::*;
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
@@ -63,8 +68,11 @@ pub struct SubsurfaceKernel {
     /// Rows of reach either side: the kernel is zero beyond.
     reach: usize,
     basis: ExitBasis,
-    /// `K[cell][ku][jv + reach][k]`, 1/(mm² sr): coefficient `k` of the radiance leaving a
-    /// cell per unit power entering a cell `ku` around and `jv` rows behind it.
+    /// Entry slices: 1 for a round yarn, `nu / 2` for a flattened one (module docs).
+    slices: usize,
+    /// `K[slice][cell][ku][jv + reach][k]`, 1/(mm² sr): coefficient `k` of the radiance leaving
+    /// a cell per unit power entering, in the slice's cell, a cell `ku` around and `jv` rows
+    /// behind it.
     k: Vec<[f32; 3]>,
     /// The same kernel's Lambertian-equivalent radiance, one value per entry of `k`'s lobes.
     exitance: Vec<[f32; 3]>,
@@ -125,7 +133,7 @@ impl SubsurfaceKernel {
                 ) / PI
             })
             .collect();
-        let radiance = exit_coefficients(f, &projection, &weights);
+        let slices = if f.entry_cells() > 1 { nu / 2 } else { 1 };
         // Fractions of each cell offset that fall in each of F's bins, per axis.
         let u_overlap: Vec<Vec<(usize, f64)>> = (0..nu)
             .map(|ku| {
@@ -140,22 +148,28 @@ impl SubsurfaceKernel {
             })
             .collect();
         let span = 2 * reach + 1;
-        let mut k = vec![[0.0f32; 3]; (cells + 1) * nu * span * nk];
-        for cell in 0..=cells {
-            for (ku, uo) in u_overlap.iter().enumerate() {
-                for (jv, vo) in v_overlap.iter().enumerate() {
-                    for kk in 0..nk {
-                        let mut sum = [0.0f64; 3];
-                        for &(bu, fu) in uo {
-                            for &(bv, fv) in vo {
-                                let r = &radiance
-                                    [(((cell * du_bins + bu) * dv_bins + bv) * nk + kk) * 3..][..3];
-                                for (s, r) in sum.iter_mut().zip(r) {
-                                    *s += r * fu * fv;
+        let per_slice = (cells + 1) * nu * span * nk;
+        let mut k = vec![[0.0f32; 3]; slices * per_slice];
+        for (slice, k) in k.chunks_exact_mut(per_slice).enumerate() {
+            let values = slice_values(f, slice, nu);
+            let radiance = exit_coefficients(&values, d, &projection, &weights);
+            for cell in 0..=cells {
+                for (ku, uo) in u_overlap.iter().enumerate() {
+                    for (jv, vo) in v_overlap.iter().enumerate() {
+                        for kk in 0..nk {
+                            let mut sum = [0.0f64; 3];
+                            for &(bu, fu) in uo {
+                                for &(bv, fv) in vo {
+                                    let r = &radiance
+                                        [(((cell * du_bins + bu) * dv_bins + bv) * nk + kk) * 3..]
+                                        [..3];
+                                    for (s, r) in sum.iter_mut().zip(r) {
+                                        *s += r * fu * fv;
+                                    }
                                 }
                             }
+                            k[((cell * nu + ku) * span + jv) * nk + kk] = sum.map(|x| x as f32);
                         }
-                        k[((cell * nu + ku) * span + jv) * nk + kk] = sum.map(|x| x as f32);
                     }
                 }
             }
@@ -170,9 +184,20 @@ impl SubsurfaceKernel {
             nv,
             reach,
             basis,
+            slices,
             k,
             exitance,
         })
+    }
+
+    /// The kernel slice of light entering around-cell `iu` (module docs).
+    #[inline]
+    fn slice_of(&self, iu: usize) -> usize {
+        if self.slices == 1 {
+            0
+        } else {
+            iu % self.slices
+        }
     }
 
     /// The exit-direction basis of the radiance [`gather`](Self::gather) returns.
@@ -292,6 +317,7 @@ impl SubsurfaceKernel {
     fn convolve(&self, incident: &[CellPower], kernel: &[[f32; 3]], nk: usize) -> Vec<[f32; 3]> {
         assert_eq!(incident.len(), self.nu * self.nv, "one power list per cell");
         let span = 2 * self.reach + 1;
+        let cells = self.theta_l * self.phi_l + 1;
         (0..self.nu * self.nv)
             .into_par_iter()
             .flat_map_iter(|p| {
@@ -305,8 +331,9 @@ impl SubsurfaceKernel {
                     let jv = iv_p + self.reach - iv_q;
                     for iu_q in 0..self.nu {
                         let ku = (iu_p + self.nu - iu_q) % self.nu;
+                        let slice = self.slice_of(iu_q) * cells;
                         for (cell, power) in &incident[iv_q * self.nu + iu_q] {
-                            let at = ((*cell as usize * self.nu + ku) * span + jv) * nk;
+                            let at = (((slice + *cell as usize) * self.nu + ku) * span + jv) * nk;
                             for (m, k) in m.iter_mut().zip(&kernel[at..at + nk]) {
                                 for c in 0..3 {
                                     m[c] += power[c] * k[c];
@@ -358,11 +385,55 @@ pub fn add(list: &mut CellPower, cell: u16, power: [f64; 3]) {
     }
 }
 
-/// `C[cell][Δu][Δv][k][c] = Σ_exit bins W[k][bin] · F`, 1/(mm² sr): F's exit bins projected
-/// on the basis whose projection is `projection`, for each incident cell and, as cell
-/// `θ_l · φ_l`, for Lambertian incidence (incident cells weighted by `weights`).
-fn exit_coefficients(f: &BssrdfGrid, projection: &[Vec<f64>], weights: &[f64]) -> Vec<f64> {
+/// F's values (laid out `[θ_l][φ_l][θ_v][φ_v][Δu][Δv][c]`) for light entering in kernel slice
+/// `slice` of a yarn `nu` cells around: F's own at a round yarn and at the entries of F's
+/// stored quarter, F mirrored (φ_l, φ_v and Δu reversed) at their mirror images.
+fn slice_values(f: &BssrdfGrid, slice: usize, nu: usize) -> std::borrow::Cow<'_, [f32]> {
+    if f.entry_cells() == 1 {
+        return f.entry_values(0).into();
+    }
+    // The entry at the slice's centre, in F's stored quarter.
+    let symmetry = entry_symmetry((slice as f64 + 0.5) / nu as f64);
+    let entry = ((symmetry.quarter_u * nu as f64) as usize).min(f.entry_cells() - 1);
+    let values = f.entry_values(entry);
+    if !symmetry.mirrored {
+        return values.into();
+    }
     let d = f.dims();
+    let mut out = Vec::with_capacity(values.len());
+    for it in 0..d[0] {
+        for ip in 0..d[1] {
+            for a in 0..d[2] {
+                for b in 0..d[3] {
+                    for p in 0..d[4] {
+                        // φ → −φ maps bin i of n over [0, 2π) to n − 1 − i; Δu → −Δu likewise.
+                        let at =
+                            (((((it * d[1] + d[1] - 1 - ip) * d[2] + a) * d[3] + d[3] - 1 - b)
+                                * d[4]
+                                + d[4]
+                                - 1
+                                - p)
+                                * d[5])
+                                * 3;
+                        out.extend_from_slice(&values[at..at + d[5] * 3]);
+                    }
+                }
+            }
+        }
+    }
+    out.into()
+}
+
+/// `C[cell][Δu][Δv][k][c] = Σ_exit bins W[k][bin] · F`, 1/(mm² sr): F's exit bins (`values` of
+/// one entry, of dimensions `d`) projected on the basis whose projection is `projection`, for
+/// each incident cell and, as cell `θ_l · φ_l`, for Lambertian incidence (incident cells
+/// weighted by `weights`).
+fn exit_coefficients(
+    values: &[f32],
+    d: [usize; 7],
+    projection: &[Vec<f64>],
+    weights: &[f64],
+) -> Vec<f64> {
     let (cells, exit_bins, nk) = (d[0] * d[1], d[2] * d[3], projection.len());
     // F is `[cell][exit bin][Δu][Δv][c]`: one contiguous block per (cell, exit bin).
     let block = d[4] * d[5] * 3;
@@ -370,7 +441,7 @@ fn exit_coefficients(f: &BssrdfGrid, projection: &[Vec<f64>], weights: &[f64]) -
     let mut r = vec![0.0; (cells + 1) * per_cell];
     for (cell, out) in r.chunks_exact_mut(per_cell).take(cells).enumerate() {
         for ab in 0..exit_bins {
-            let values = &f.f[(cell * exit_bins + ab) * block..][..block];
+            let values = &values[(cell * exit_bins + ab) * block..][..block];
             for (i, &v) in values.iter().enumerate() {
                 // Much of F's support is empty at a given exit direction.
                 if v == 0.0 {

@@ -3,8 +3,14 @@
 //!
 //! # Layout
 //!
-//! `F[θ_l][φ_l][θ_v][φ_v][Δu][Δv][c]`, row-major, `f32`, 1/(mm² sr), with
+//! `F[e][θ_l][φ_l][θ_v][φ_v][Δu][Δv][c]`, row-major, `f32`, 1/(mm² sr), with
 //!
+//! - e: where light enters around the section. A round yarn is alike seen from every point of
+//!   its surface, so it has one entry cell (and its F is the 7-D one of the paper). A flattened
+//!   yarn (ellipse or lens) is not: its F has `du / 4` entry cells, the Δu bins of the quarter
+//!   `u ∈ [0, ¼)` of the perimeter from the top to a side. The section's two mirror lines give
+//!   the rest ([`entry_symmetry`]): turning it half round (`u + ½`) changes nothing in the
+//!   entry and exit frames, and mirroring it across its height (`−u`) flips φ_l, φ_v and Δu.
 //! - θ_l, φ_l: the incident direction ω_l (toward the light) in the entry point's frame, as
 //!   cells: θ_l ∈ [0, 90°] in `theta_l` equal steps, φ_l ∈ [0°, 360°) from the axis x toward y
 //!   in `phi_l` equal steps. Photons of a cell arrive cosine-weighted over the cell, so F holds
@@ -29,9 +35,11 @@
 //! `outside_support`, `unscattered`, `specular` and `absorbed` is 1 (a test, not an assumption).
 
 use super::medium::Medium;
-use super::shape::Shape;
+use super::shape::{Shape, ShapeError};
 use super::walker::{Launch, Walker, add_scaled, stream_rng};
+use crate::weave::Section;
 use glam::DVec3;
+use rand::Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::{FRAC_PI_2, TAU};
@@ -84,8 +92,13 @@ pub const MAX_GRID_BINS: u64 = 1 << 26;
 pub struct BssrdfParams {
     /// The yarn's scattering medium.
     pub medium: Medium,
-    /// Yarn (cylinder) radius, mm.
+    /// Yarn (cylinder) radius, mm; for a flattened section, the radius of the circle of its
+    /// perimeter (F's Δu is a fraction of the perimeter, and its bins' areas follow from it).
     pub radius_mm: f64,
+    /// The section of a flattened yarn (an ellipse or a lens); `None` for the round cylinder
+    /// of `radius_mm`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub section: Option<Section>,
     /// F's grid sizes.
     pub grid: GridSpec,
     /// Photons launched per incident cell.
@@ -129,6 +142,16 @@ pub enum GridError {
     /// Fewer than 2 photons per direction (the count held): no standard error.
     #[error("photons per direction must be at least 2 (for a standard error), got {0}")]
     Photons(u64),
+    /// The flattened section is not a body F can be baked in.
+    #[error("yarn section: {0}")]
+    Section(#[from] ShapeError),
+    /// The flattened section's perimeter is not `2π · radius_mm` (perimeter and radius held).
+    #[error("radius_mm {1} is not the flattened section's perimeter {0} mm over 2π")]
+    Perimeter(f64, f64),
+    /// A flattened section's Δu cells (held) are not a multiple of 4, so its entry cells
+    /// (the Δu bins of a quarter of the perimeter) are not whole bins.
+    #[error("a flattened yarn's du must be a multiple of 4, got {0}")]
+    EntryCells(usize),
 }
 
 /// Photons per incident cell of the default bake: the knee of the error chart in
@@ -146,6 +169,7 @@ impl BssrdfParams {
         Self {
             medium: Medium::new(4.0, [0.95, 0.4, 0.3], 0.0, None).expect("valid constants"),
             radius_mm: 0.2,
+            section: None,
             grid: GridSpec::default(),
             photons_per_direction: DEFAULT_PHOTONS_PER_DIRECTION,
             seed: 1,
@@ -164,10 +188,61 @@ impl BssrdfParams {
         })
     }
 
+    /// The defaults for a yarn of `material` and cross-section `section`: the round F of a
+    /// circle, the F of the flattened cylinder otherwise.
+    pub fn for_section(
+        material: &crate::weave::Material,
+        section: &Section,
+    ) -> Result<Self, super::MediumError> {
+        let profile = crate::geometry::section::Profile::new(section);
+        Ok(Self {
+            section: section.round_radius().is_none().then_some(*section),
+            ..Self::for_material(material, profile.perimeter() / TAU)?
+        })
+    }
+
+    /// `self` for the flattened `section`, its radius that of the circle of its perimeter.
+    pub fn with_section(self, section: Section) -> Self {
+        let perimeter = crate::geometry::section::Profile::new(&section).perimeter();
+        Self {
+            radius_mm: section.round_radius().unwrap_or(perimeter / TAU),
+            section: section.round_radius().is_none().then_some(section),
+            ..self
+        }
+    }
+
+    /// The body the photons walk in.
+    pub fn shape(&self) -> Result<Shape, GridError> {
+        match &self.section {
+            None => Shape::cylinder(self.radius_mm).map_err(|_| GridError::Radius(self.radius_mm)),
+            Some(section) => Ok(Shape::flattened(section)?),
+        }
+    }
+
+    /// Entry cells of F: 1 for a round yarn, the `du / 4` Δu bins of a quarter perimeter for a
+    /// flattened one (module docs).
+    pub fn entry_cells(&self) -> usize {
+        if self.section.is_some() {
+            self.grid.du / 4
+        } else {
+            1
+        }
+    }
+
     /// Refuses sizes that cannot make a grid.
     pub fn validate(&self) -> Result<(), GridError> {
         if !(self.radius_mm.is_finite() && self.radius_mm > 0.0) {
             return Err(GridError::Radius(self.radius_mm));
+        }
+        if let Some(section) = &self.section {
+            let perimeter = self.shape()?.perimeter_mm().expect("a cylinder");
+            if (perimeter - TAU * self.radius_mm).abs() > 1e-9 * perimeter {
+                return Err(GridError::Perimeter(perimeter, self.radius_mm));
+            }
+            if self.grid.du % 4 != 0 {
+                return Err(GridError::EntryCells(self.grid.du));
+            }
+            debug_assert!(section.round_radius().is_none());
         }
         let g = &self.grid;
         // Δu needs an even count so its bin edges mirror about 0 (reciprocity maps Δ to −Δ).
@@ -187,10 +262,19 @@ impl BssrdfParams {
                 return Err(GridError::AxisTooLarge { axis, max, got });
             }
         }
-        let bins = [g.theta_l, g.phi_l, g.theta_v, g.phi_v, g.du, g.dv, 3]
-            .iter()
-            .map(|&n| n as u128)
-            .product::<u128>();
+        let bins = [
+            self.entry_cells(),
+            g.theta_l,
+            g.phi_l,
+            g.theta_v,
+            g.phi_v,
+            g.du,
+            g.dv,
+            3,
+        ]
+        .iter()
+        .map(|&n| n as u128)
+        .product::<u128>();
         if bins > MAX_GRID_BINS as u128 {
             return Err(GridError::TooLarge(bins));
         }
@@ -212,6 +296,7 @@ impl BssrdfParams {
         Self {
             medium: crate::optics::Medium::new(4.0, [0.9, 0.5, 0.2], 0.0, Some(1.4)).unwrap(),
             radius_mm: 0.2,
+            section: None,
             grid: GridSpec {
                 theta_l: 1,
                 phi_l: 1,
@@ -280,7 +365,7 @@ pub struct BssrdfGrid {
     pub f: Vec<f32>,
     /// Standard error of each F value.
     pub f_se: Vec<f32>,
-    /// Per incident cell `[θ_l][φ_l][c]`: light leaving by the lit half (|Δu| ≤ ¼) …
+    /// Per incident cell `[e][θ_l][φ_l][c]`: light leaving by the lit half (|Δu| ≤ ¼) …
     pub reflected: Vec<f64>,
     /// … and by the far half (|Δu| > ¼) of the circumference, both in or beyond the support.
     pub transmitted: Vec<f64>,
@@ -291,7 +376,7 @@ pub struct BssrdfGrid {
     /// Light leaving without a scattering event, anywhere (part of reflected + transmitted,
     /// not in F: see the module docs).
     pub unscattered: Vec<f64>,
-    /// Per incident cell `[θ_l][φ_l]`: reflected specularly at entry (refractive boundary).
+    /// Per incident cell `[e][θ_l][φ_l]`: reflected specularly at entry (refractive boundary).
     pub specular: Vec<f64>,
 }
 
@@ -318,9 +403,20 @@ pub struct BakeStats {
 }
 
 impl BssrdfGrid {
-    /// Dimensions of F: `[θ_l, φ_l, θ_v, φ_v, Δu, Δv, channel]`.
+    /// Dimensions of F at one entry cell: `[θ_l, φ_l, θ_v, φ_v, Δu, Δv, channel]`.
     pub fn dims(&self) -> [usize; 7] {
         dims(&self.params.grid)
+    }
+
+    /// Entry cells of F ([`BssrdfParams::entry_cells`]).
+    pub fn entry_cells(&self) -> usize {
+        self.params.entry_cells()
+    }
+
+    /// F's values at entry cell `entry`, laid out `[θ_l][φ_l][θ_v][φ_v][Δu][Δv][c]`.
+    pub fn entry_values(&self, entry: usize) -> &[f32] {
+        let n = self.dims().iter().product::<usize>();
+        &self.f[entry * n..(entry + 1) * n]
     }
 
     /// F's bin edges.
@@ -328,17 +424,29 @@ impl BssrdfGrid {
         Axes::new(&self.params.grid, self.dv_max_mm)
     }
 
-    /// Flat index of F's value at the given cell indices.
+    /// Flat index of F's value at the given cell indices (of entry cell 0).
     pub fn index(&self, cell: [usize; 7]) -> usize {
+        self.index_at(0, cell)
+    }
+
+    /// Flat index of F's value at entry cell `entry` and the given cell indices.
+    pub fn index_at(&self, entry: usize, cell: [usize; 7]) -> usize {
         let d = self.dims();
-        cell.iter().zip(d).fold(0, |acc, (&i, n)| {
+        debug_assert!(entry < self.entry_cells());
+        cell.iter().zip(d).fold(entry, |acc, (&i, n)| {
             debug_assert!(i < n);
             acc * n + i
         })
     }
 
-    /// ∫ F cos θ_v dA dω over the exit bins of incident cell (θ_l, φ_l), per channel.
+    /// ∫ F cos θ_v dA dω over the exit bins of incident cell (θ_l, φ_l), per channel (entry
+    /// cell 0).
     pub fn exit_integral(&self, theta_l: usize, phi_l: usize) -> [f64; 3] {
+        self.exit_integral_at(0, theta_l, phi_l)
+    }
+
+    /// [`exit_integral`](Self::exit_integral) at entry cell `entry`.
+    pub fn exit_integral_at(&self, entry: usize, theta_l: usize, phi_l: usize) -> [f64; 3] {
         let axes = self.axes();
         let d = self.dims();
         let area = self.bin_area_mm2();
@@ -352,7 +460,7 @@ impl BssrdfGrid {
                 for p in 0..d[4] {
                     for q in 0..d[5] {
                         for (c, t) in total.iter_mut().enumerate() {
-                            let v = self.f[self.index([theta_l, phi_l, a, b, p, q, c])];
+                            let v = self.f[self.index_at(entry, [theta_l, phi_l, a, b, p, q, c])];
                             *t += f64::from(v) * area * proj;
                         }
                     }
@@ -365,15 +473,45 @@ impl BssrdfGrid {
     /// F, 1/(mm² sr) per channel, of the cells holding incident direction `omega_l` (entry
     /// frame), exit position `delta` = (Δu, Δv) and exit direction `omega_v` (exit frame), both
     /// directions unit and outward; zero beyond the Δv support. Nearest cell, no interpolation.
+    /// Light enters at `u = 0` (on a round yarn every entry is alike).
     pub fn lookup(&self, omega_l: DVec3, delta: [f64; 2], omega_v: DVec3) -> [f32; 3] {
+        self.lookup_at(0.0, omega_l, delta, omega_v)
+    }
+
+    /// [`lookup`](Self::lookup) for light entering at `u_entry` around the section.
+    pub fn lookup_at(
+        &self,
+        u_entry: f64,
+        omega_l: DVec3,
+        delta: [f64; 2],
+        omega_v: DVec3,
+    ) -> [f32; 3] {
         let g = &self.params.grid;
         if delta[1].abs() > self.dv_max_mm || omega_l.z <= 0.0 || omega_v.z <= 0.0 {
             return [0.0; 3];
         }
-        let (tl, pl) = polar_azimuth(omega_l);
-        let (tv, pv) = polar_azimuth(omega_v);
+        let (entry, mirrored) = if self.entry_cells() > 1 {
+            let EntrySymmetry {
+                quarter_u,
+                mirrored,
+            } = entry_symmetry(u_entry);
+            let e = ((quarter_u * g.du as f64) as usize).min(self.entry_cells() - 1);
+            (e, mirrored)
+        } else {
+            (0, false)
+        };
+        let flip = |d: DVec3| {
+            if mirrored {
+                DVec3::new(d.x, -d.y, d.z)
+            } else {
+                d
+            }
+        };
+        let (tl, pl) = polar_azimuth(flip(omega_l));
+        let (tv, pv) = polar_azimuth(flip(omega_v));
         // Δu is periodic: fold it into [−½, ½).
-        let du = (delta[0] + 0.5).rem_euclid(1.0) - 0.5;
+        let du = if mirrored { -delta[0] } else { delta[0] };
+        let du = (du + 0.5).rem_euclid(1.0) - 0.5;
         let cell = [
             bin(tl, 0.0, FRAC_PI_2, g.theta_l),
             bin(pl, 0.0, TAU, g.phi_l),
@@ -383,7 +521,7 @@ impl BssrdfGrid {
             bin(delta[1], -self.dv_max_mm, self.dv_max_mm, g.dv),
             0,
         ];
-        let k = self.index(cell);
+        let k = self.index_at(entry, cell);
         [self.f[k], self.f[k + 1], self.f[k + 2]]
     }
 
@@ -401,13 +539,11 @@ impl BssrdfGrid {
         progress: impl Fn() + Sync,
     ) -> Result<(Self, BakeStats), GridError> {
         params.validate()?;
-        let shape =
-            Shape::cylinder(params.radius_mm).map_err(|_| GridError::Radius(params.radius_mm))?;
-        let walker = Walker::new(shape, params.medium);
+        let walker = Walker::new(params.shape()?, params.medium);
         let (dv_max_mm, pilot_events) = dv_support(&walker, params);
         let axes = Axes::new(&params.grid, dv_max_mm);
         let g = params.grid;
-        let cells: Vec<CellResult> = (0..g.theta_l * g.phi_l)
+        let cells: Vec<CellResult> = (0..params.entry_cells() * g.theta_l * g.phi_l)
             .into_par_iter()
             .map(|cell| {
                 let r = bake_cell(&walker, params, &axes, cell);
@@ -449,12 +585,11 @@ impl BssrdfGrid {
 /// The Δv half-width V, mm, that [`BssrdfGrid::bake`] picks for `params` by its pilot walk.
 pub fn dv_max_mm(params: &BssrdfParams) -> Result<f64, GridError> {
     params.validate()?;
-    let shape =
-        Shape::cylinder(params.radius_mm).map_err(|_| GridError::Radius(params.radius_mm))?;
-    Ok(dv_support(&Walker::new(shape, params.medium), params).0)
+    Ok(dv_support(&Walker::new(params.shape()?, params.medium), params).0)
 }
 
-/// F of incident cell `cell` (= θ_l index × φ_l cells + φ_l index) alone, laid out
+/// F of incident cell `cell` (= (entry cell × θ_l cells + θ_l index) × φ_l cells + φ_l index)
+/// alone, laid out
 /// `[θ_v][φ_v][Δu][Δv][c]`, bit for bit what [`BssrdfGrid::bake`] stores for it: for
 /// convergence studies that need many photons in a few cells.
 pub fn bake_incident_cell(
@@ -463,11 +598,38 @@ pub fn bake_incident_cell(
     cell: usize,
 ) -> Result<Vec<f32>, GridError> {
     params.validate()?;
-    let shape =
-        Shape::cylinder(params.radius_mm).map_err(|_| GridError::Radius(params.radius_mm))?;
-    let walker = Walker::new(shape, params.medium);
+    let walker = Walker::new(params.shape()?, params.medium);
     let axes = Axes::new(&params.grid, dv_max_mm);
     Ok(bake_cell(&walker, params, &axes, cell).f)
+}
+
+/// Where an entry at `u` falls in F's stored quarter, by the section's symmetry.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EntrySymmetry {
+    /// The equivalent entry's `u`, in `[0, ¼]`.
+    pub quarter_u: f64,
+    /// Whether the equivalent entry is the mirror image (across the section's height) of
+    /// `u`'s: then φ_l, φ_v and Δu change sign.
+    pub mirrored: bool,
+}
+
+/// The entry in `[0, ¼]` equivalent to one at `u` on a section symmetric about both its axes:
+/// `u + ½` is the same entry turned half round (a rotation, so frames and Δu are unchanged);
+/// `½ − u` its mirror image across the width and `−u` across the height (both reflections:
+/// y of every frame and Δu flip).
+pub fn entry_symmetry(u: f64) -> EntrySymmetry {
+    let half = u.rem_euclid(0.5);
+    if half <= 0.25 {
+        EntrySymmetry {
+            quarter_u: half,
+            mirrored: false,
+        }
+    } else {
+        EntrySymmetry {
+            quarter_u: 0.5 - half,
+            mirrored: true,
+        }
+    }
 }
 
 fn dims(g: &GridSpec) -> [usize; 7] {
@@ -487,9 +649,16 @@ fn dv_support(walker: &Walker, params: &BssrdfParams) -> (f64, u64) {
     let mut exits: Vec<(f64, f64)> = Vec::new();
     let mut rng = stream_rng(params.seed, cell_stream(u32::MAX as usize, 0));
     let launch = Launch::lambertian();
+    let flattened = params.section.is_some();
     for _ in 0..PILOT_PHOTONS {
+        // A flattened yarn's entries spread over the stored quarter of its perimeter.
+        let entry = walker.shape().entry_at(if flattened {
+            0.25 * rng.random::<f64>()
+        } else {
+            0.0
+        });
         let omega = launch.sample(&mut rng);
-        let fate = walker.walk(omega, &mut rng, |e| {
+        let fate = walker.walk_from(&entry, omega, &mut rng, |e| {
             if e.events > 0 {
                 exits.push((e.delta[1].abs(), e.weight.iter().sum()));
             }
@@ -534,7 +703,9 @@ fn bin(x: f64, lo: f64, hi: f64, n: usize) -> usize {
 
 fn bake_cell(walker: &Walker, params: &BssrdfParams, axes: &Axes, cell: usize) -> CellResult {
     let g = params.grid;
-    let (it, ip) = (cell / g.phi_l, cell % g.phi_l);
+    let (entry_cell, incident) = (cell / (g.theta_l * g.phi_l), cell % (g.theta_l * g.phi_l));
+    let (it, ip) = (incident / g.phi_l, incident % g.phi_l);
+    let flattened = params.section.is_some();
     let launch = Launch::cosine_cell(
         [axes.theta_l[it], axes.theta_l[it + 1]],
         [axes.phi_l[ip], axes.phi_l[ip + 1]],
@@ -552,8 +723,15 @@ fn bake_cell(walker: &Walker, params: &BssrdfParams, axes: &Axes, cell: usize) -
         let mut rng = stream_rng(params.seed, cell_stream(cell, chunk));
         let photons = super::walker::CHUNK_PHOTONS.min(n - chunk * super::walker::CHUNK_PHOTONS);
         for _ in 0..photons {
+            // Entries uniform in arc length over the entry cell, so F holds the cell's mean.
+            let entry = if flattened {
+                let u = (entry_cell as f64 + rng.random::<f64>()) / g.du as f64;
+                walker.shape().entry_at(u)
+            } else {
+                walker.shape().entry_at(0.0)
+            };
             let omega = launch.sample(&mut rng);
-            let fate = walker.walk(omega, &mut rng, |e| {
+            let fate = walker.walk_from(&entry, omega, &mut rng, |e| {
                 let side = if e.delta[0].abs() <= 0.25 {
                     &mut reflected
                 } else {

@@ -1,9 +1,12 @@
-//! The two bodies a photon walks in: a slab (to validate against published tables) and the
-//! infinite straight cylinder of the paper's yarn.
+//! The bodies a photon walks in: a slab (to validate against published tables), the infinite
+//! straight cylinder of the paper's yarn, and the straight cylinder of a flattened yarn's
+//! section (ellipse or lens).
 //!
-//! Both are placed so the entry point is the origin of the *entry frame*, which is also the
-//! world frame: x along the axis (cylinder) or along the surface (slab), z the outward normal
-//! at the entry point, y = z × x.
+//! The slab and the round cylinder are placed so the entry point is the origin of the *entry
+//! frame*, which is also the world frame: x along the axis (cylinder) or along the surface
+//! (slab), z the outward normal at the entry point, y = z × x. A flattened cylinder is not the
+//! same seen from every point of its surface, so light enters it at a point [`Entry`] of its
+//! own, with that point's frame:
 //!
 //! - Slab of thickness d: the medium fills −d ≤ z ≤ 0. The front face z = 0 has outward normal
 //!   +z and frame (x, y, z); the back face z = −d has outward normal −z and frame (x, −y, −z).
@@ -13,15 +16,22 @@
 //!   normal. An exit's position is (Δu, Δv): Δu = ψ / 2π ∈ [−½, ½) the fraction of the
 //!   circumference, increasing along x × z as the geometry module's `u` does, and Δv = Δx in mm
 //!   along the axis.
+//! - Flattened cylinder: axis along x through the origin, the section in the (y, z) plane with
+//!   the geometry module's section coordinates `(h, w) = (z, −y)`, so `u = 0` is the top
+//!   (`+z`) and `u` grows along x × z as on a round yarn. `u` is the fraction of the perimeter
+//!   by arc length ([`Profile`]); the frame at a surface point is x, y = normal × x, the normal
+//!   (the geometry module's surface frame). An exit's position is (Δu, Δv): Δu = u(exit) −
+//!   u(entry) folded into [−½, ½), Δv the run along the axis, mm.
 
-use glam::DVec3;
-use serde::{Deserialize, Serialize};
+use crate::geometry::frame::AxisFrame;
+use crate::geometry::section::Profile;
+use crate::weave::Section;
+use glam::{DVec2, DVec3};
 use std::f64::consts::TAU;
 use thiserror::Error;
 
 /// A convex body bounded by the medium's surface.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
+#[derive(Clone, Debug, PartialEq)]
 pub enum Shape {
     /// An infinite slab filling −thickness ≤ z ≤ 0.
     Slab {
@@ -33,6 +43,62 @@ pub enum Shape {
         /// Radius, mm.
         radius_mm: f64,
     },
+    /// An infinite cylinder of a flattened section (an ellipse or a lens), light entering its
+    /// side at any point around it. Built by [`Shape::flattened`].
+    Flattened(Flattened),
+}
+
+/// The straight cylinder of an elliptical or lenticular section, with what its chords need.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Flattened {
+    profile: Profile,
+    /// Half-width `a` (along −y) and half-height `b` (along z), mm.
+    a: f64,
+    b: f64,
+    /// For a lens, the radius of its two arcs and the distance of their centres from the axis
+    /// (the upper arc's centre is at z = −off, the lower's at z = +off); `None` for an ellipse.
+    lens: Option<(f64, f64)>,
+}
+
+/// Where light enters a body: the point, its frame and its `u` around the section.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Entry {
+    /// The entry point, world coordinates.
+    pub point: DVec3,
+    /// The entry frame: `None` where it is the world frame (slab, round cylinder), so that
+    /// their walks keep the exact arithmetic of a world-frame entry.
+    pub frame: Option<EntryFrame>,
+    /// `u` of the entry point (0 on the slab and the round cylinder).
+    pub u: f64,
+}
+
+/// A surface point's frame in world coordinates: x along the axis, z the outward normal,
+/// y = z × x.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EntryFrame {
+    /// The frame's x.
+    pub tangent: DVec3,
+    /// The frame's y.
+    pub bitangent: DVec3,
+    /// The outward normal (the frame's z).
+    pub normal: DVec3,
+}
+
+impl Entry {
+    /// `dir` from the entry frame into world coordinates.
+    #[inline]
+    pub fn to_world(&self, dir: DVec3) -> DVec3 {
+        match &self.frame {
+            None => dir,
+            Some(f) => dir.x * f.tangent + dir.y * f.bitangent + dir.z * f.normal,
+        }
+    }
+
+    /// The outward normal at the entry point, world coordinates.
+    #[inline]
+    pub fn normal(&self) -> DVec3 {
+        self.frame.map_or(DVec3::Z, |f| f.normal)
+    }
 }
 
 /// Why a shape was refused.
@@ -44,6 +110,12 @@ pub enum ShapeError {
     /// The cylinder radius (held, mm) is not a finite number > 0.
     #[error("cylinder radius must be a finite number > 0 mm, got {0}")]
     Radius(f64),
+    /// The section is a circle (held, mm): that body is [`Shape::Cylinder`].
+    #[error("a round section of radius {0} mm is the cylinder, not a flattened body")]
+    Round(f64),
+    /// The section is not a valid one.
+    #[error("flattened section: {0}")]
+    Section(#[from] crate::weave::section::SectionError),
 }
 
 /// Which face light leaves by: the entry side (reflection) or the far side (transmission).
@@ -101,20 +173,87 @@ impl Shape {
         }
     }
 
-    /// The entry point in world coordinates (its frame is the world frame).
+    /// The cylinder of the flattened `section` (an ellipse or a lens); refused for a circle
+    /// or an invalid section.
+    pub fn flattened(section: &Section) -> Result<Self, ShapeError> {
+        section.validate()?;
+        if let Some(r) = section.round_radius() {
+            return Err(ShapeError::Round(r));
+        }
+        let (a, b) = (section.half_width(), section.half_height());
+        let lens = matches!(section, Section::Lens { .. }).then(|| {
+            let (r, _) = crate::weave::section::lens_arc(a, b);
+            (r, r - b)
+        });
+        Ok(Shape::Flattened(Flattened {
+            profile: Profile::new(section),
+            a,
+            b,
+            lens,
+        }))
+    }
+
+    /// The body's perimeter around its axis, mm (`None` for the slab).
+    pub fn perimeter_mm(&self) -> Option<f64> {
+        match self {
+            Shape::Slab { .. } => None,
+            Shape::Cylinder { radius_mm } => Some(TAU * radius_mm),
+            Shape::Flattened(f) => Some(f.profile.perimeter()),
+        }
+    }
+
+    /// The entry point in world coordinates (its frame is the world frame; a flattened
+    /// cylinder's top, `u = 0`, where its frame is the world frame too).
     pub fn entry_point(&self) -> DVec3 {
-        match *self {
+        match self {
             Shape::Slab { .. } => DVec3::ZERO,
-            Shape::Cylinder { radius_mm } => DVec3::new(0.0, 0.0, radius_mm),
+            Shape::Cylinder { radius_mm } => DVec3::new(0.0, 0.0, *radius_mm),
+            Shape::Flattened(f) => DVec3::new(0.0, 0.0, f.b),
+        }
+    }
+
+    /// The entry at `u` around the section: the world-frame entry of
+    /// [`entry_point`](Self::entry_point) for the slab and the round cylinder (whose entries
+    /// are all alike), the point and frame at `u` for a flattened one.
+    pub fn entry_at(&self, u: f64) -> Entry {
+        match self {
+            Shape::Flattened(f) => {
+                let (offset, normal) = f.profile.placed(&WALK_AXIS, u);
+                Entry {
+                    point: offset,
+                    frame: Some(EntryFrame {
+                        tangent: DVec3::X,
+                        bitangent: normal.cross(DVec3::X),
+                        normal,
+                    }),
+                    u: u.rem_euclid(1.0),
+                }
+            }
+            _ => Entry {
+                point: self.entry_point(),
+                frame: None,
+                u: 0.0,
+            },
         }
     }
 
     /// Whether `p` is inside the medium (boundary included).
     #[inline]
     pub fn contains(&self, p: DVec3) -> bool {
-        match *self {
+        match self {
             Shape::Slab { thickness_mm } => p.z <= 0.0 && p.z >= -thickness_mm,
             Shape::Cylinder { radius_mm } => p.y * p.y + p.z * p.z <= radius_mm * radius_mm,
+            Shape::Flattened(f) => match f.lens {
+                None => {
+                    let (h, w) = (p.z / f.b, p.y / f.a);
+                    h * h + w * w <= 1.0
+                }
+                Some((r, off)) => {
+                    let r2 = r * r;
+                    let y2 = p.y * p.y;
+                    (p.z + off).powi(2) + y2 <= r2 && (p.z - off).powi(2) + y2 <= r2
+                }
+            },
         }
     }
 
@@ -122,6 +261,21 @@ impl Shape {
     #[inline]
     pub fn distance_to_exit(&self, p: DVec3, dir: DVec3) -> f64 {
         match *self {
+            Shape::Flattened(ref f) => match f.lens {
+                // The ellipse in coordinates scaled to the unit circle.
+                None => far_root(
+                    DVec2::new(p.y / f.a, p.z / f.b),
+                    DVec2::new(dir.y / f.a, dir.z / f.b),
+                    1.0,
+                ),
+                // Inside both discs, the segment ends where it leaves the first of them.
+                Some((r, off)) => {
+                    let d = DVec2::new(dir.y, dir.z);
+                    let upper = far_root(DVec2::new(p.y, p.z + off), d, r);
+                    let lower = far_root(DVec2::new(p.y, p.z - off), d, r);
+                    upper.min(lower)
+                }
+            },
             Shape::Slab { thickness_mm } => {
                 if dir.z > 0.0 {
                     (-p.z / dir.z).max(0.0)
@@ -132,20 +286,7 @@ impl Shape {
                 }
             }
             Shape::Cylinder { radius_mm } => {
-                let a = dir.y * dir.y + dir.z * dir.z;
-                if a == 0.0 {
-                    return f64::INFINITY;
-                }
-                let b = p.y * dir.y + p.z * dir.z;
-                // c ≤ 0 inside; clamp rounding so a point on the surface stays on it.
-                let c = (p.y * p.y + p.z * p.z - radius_mm * radius_mm).min(0.0);
-                let root = (b * b - a * c).sqrt();
-                // The larger root of a t² + 2 b t + c = 0, in the form that does not cancel.
-                if b > 0.0 {
-                    -c / (b + root)
-                } else {
-                    (root - b) / a
-                }
+                far_root(DVec2::new(p.y, p.z), DVec2::new(dir.y, dir.z), radius_mm)
             }
         }
     }
@@ -154,6 +295,18 @@ impl Shape {
     /// with its frame and its position relative to the entry point.
     pub fn surface_point(&self, p: DVec3) -> SurfacePoint {
         match *self {
+            Shape::Flattened(ref f) => {
+                let u = f.profile.u_of(DVec2::new(p.z, -p.y));
+                let n = f.profile.normal(u);
+                let normal = DVec3::new(0.0, -n.y, n.x);
+                SurfacePoint {
+                    side: Side::Front,
+                    delta: [if u >= 0.5 { u - 1.0 } else { u }, p.x],
+                    normal,
+                    tangent: DVec3::X,
+                    bitangent: normal.cross(DVec3::X),
+                }
+            }
             Shape::Slab { thickness_mm } => {
                 let front = p.z > -0.5 * thickness_mm;
                 let sign = if front { 1.0 } else { -1.0 };
@@ -183,6 +336,33 @@ impl Shape {
                 }
             }
         }
+    }
+}
+
+/// The axis frame of a flattened cylinder in walk coordinates: along x, its normal (`u = 0`,
+/// the section's height) along z, so its binormal x × z is −y.
+const WALK_AXIS: AxisFrame = AxisFrame {
+    tangent: DVec3::X,
+    normal: DVec3::Z,
+};
+
+/// The larger root `t` of `|p + t d| = r` in 2-D, for `p` inside the circle of radius `r` about
+/// the origin (infinite if `d` is zero: a line along the axis never leaves).
+#[inline]
+fn far_root(p: DVec2, d: DVec2, r: f64) -> f64 {
+    let a = d.length_squared();
+    if a == 0.0 {
+        return f64::INFINITY;
+    }
+    let b = p.dot(d);
+    // c ≤ 0 inside; clamp rounding so a point on the surface stays on it.
+    let c = (p.length_squared() - r * r).min(0.0);
+    let root = (b * b - a * c).sqrt();
+    // The larger root of a t² + 2 b t + c = 0, in the form that does not cancel.
+    if b > 0.0 {
+        -c / (b + root)
+    } else {
+        (root - b) / a
     }
 }
 

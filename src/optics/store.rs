@@ -1,12 +1,13 @@
 //! F on disk: a tensor file ([`crate::tensor_file`], readable with `safetensors.numpy.load_file`) whose
 //! `__metadata__` says what it is, how it was made and how to check it.
 //!
-//! Tensors: `F` and `F_se` (f32, `[θ_l, φ_l, θ_v, φ_v, Δu, Δv, channel]`, 1/(mm² sr)); the bin
+//! Tensors: `F` and `F_se` (f32, `[θ_l, φ_l, θ_v, φ_v, Δu, Δv, channel]`, 1/(mm² sr), with an
+//! entry axis `e` first for a flattened yarn, as the metadata's `axes` says); the bin
 //! edges `theta_l_edges_rad`, `phi_l_edges_rad`, `theta_v_edges_rad`, `phi_v_edges_rad`,
 //! `du_edges` (fraction of the circumference), `dv_edges_mm` (f64); per incident cell
 //! `reflected`, `transmitted`, `absorbed`, `outside_support`, `unscattered` (f64,
-//! `[θ_l, φ_l, channel]`) and
-//! `specular` (f64, `[θ_l, φ_l]`).
+//! `[θ_l, φ_l, channel]`, `e` first for a flattened yarn) and
+//! `specular` (f64, `[θ_l, φ_l]`, likewise).
 //!
 //! Metadata: `format` = `weavelight.bssrdf`, `format_version`, `params` (JSON of
 //! [`BssrdfParams`]: medium, radius, grid sizes, photons per direction, seed), `dv_max_mm`,
@@ -28,6 +29,20 @@ const FILE_FORMAT: Format = Format {
     version: FORMAT_VERSION,
 };
 const AXES: &str = "theta_l,phi_l,theta_v,phi_v,du,dv,channel";
+/// The axes of a flattened yarn's F, whose first is where light enters.
+const ENTRY_AXES: &str = "entry,theta_l,phi_l,theta_v,phi_v,du,dv,channel";
+
+/// The shapes of F and of its per-cell tallies and specular part: a round yarn's without an
+/// entry axis (the file of the paper's 7-D F), a flattened one's with it first.
+fn shapes(grid: &BssrdfGrid) -> [Vec<usize>; 3] {
+    let d = grid.dims();
+    let entry: Vec<usize> = match grid.entry_cells() {
+        1 => Vec::new(),
+        n => vec![n],
+    };
+    let with = |rest: &[usize]| [entry.as_slice(), rest].concat();
+    [with(&d), with(&[d[0], d[1], 3]), with(&[d[0], d[1]])]
+}
 /// F, F_se, the six bin edges and the six per-cell tallies.
 const TENSOR_COUNT: usize = 14;
 
@@ -70,8 +85,7 @@ fn edges(axes: &Axes) -> [(&'static str, &Vec<f64>); 6] {
 
 /// The tensors of `grid`.
 fn tensors(grid: &BssrdfGrid) -> Vec<Tensor> {
-    let d = grid.dims().to_vec();
-    let cells = vec![d[0], d[1], 3];
+    let [d, cells, incident] = shapes(grid);
     let mut t = vec![
         Tensor::f32s("F", d.clone(), &grid.f),
         Tensor::f32s("F_se", d.clone(), &grid.f_se),
@@ -80,7 +94,7 @@ fn tensors(grid: &BssrdfGrid) -> Vec<Tensor> {
         Tensor::f64s("reflected", cells.clone(), &grid.reflected),
         Tensor::f64s("transmitted", cells.clone(), &grid.transmitted),
         Tensor::f64s("unscattered", cells, &grid.unscattered),
-        Tensor::f64s("specular", vec![d[0], d[1]], &grid.specular),
+        Tensor::f64s("specular", incident, &grid.specular),
     ];
     for (name, values) in edges(&grid.axes()) {
         t.push(Tensor::f64s(name, vec![values.len()], values));
@@ -100,7 +114,15 @@ pub fn save(path: &Path, grid: &BssrdfGrid) -> Result<(), StoreError> {
             serde_json::to_string(&grid.params).expect("params serialise"),
         ),
         ("dv_max_mm", grid.dv_max_mm.to_string()),
-        ("axes", AXES.to_owned()),
+        (
+            "axes",
+            if grid.entry_cells() > 1 {
+                ENTRY_AXES
+            } else {
+                AXES
+            }
+            .to_owned(),
+        ),
         ("units", units.to_string()),
     ];
     tensor_file::write(path, FILE_FORMAT, &metadata, tensors(grid))?;
@@ -170,8 +192,7 @@ fn check_edges(file: &TensorFile, axes: &Axes) -> Result<(), StoreError> {
 
 /// `grid` filled with F and the per-cell tallies, each of the shape its parameters give.
 fn read_tensors(file: &TensorFile, grid: BssrdfGrid) -> Result<BssrdfGrid, StoreError> {
-    let d = grid.dims();
-    let (cells, incident) = ([d[0], d[1], 3], [d[0], d[1]]);
+    let [d, cells, incident] = shapes(&grid);
     let f32s = |name: &str| -> Result<Vec<f32>, TensorFileError> {
         Ok(file.tensor_shaped(name, Dtype::F32, &d)?.f32s())
     };

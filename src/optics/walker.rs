@@ -14,7 +14,7 @@
 use super::fresnel;
 use super::medium::Medium;
 use super::phase::Phase;
-use super::shape::{Shape, Side};
+use super::shape::{Entry, Shape, Side};
 use glam::DVec3;
 use rand::Rng;
 use rand_pcg::Pcg64Mcg;
@@ -151,7 +151,7 @@ pub struct PhotonFate {
 }
 
 /// A medium in a shape, ready to walk photons.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 pub struct Walker {
     shape: Shape,
     medium: Medium,
@@ -176,8 +176,8 @@ impl Walker {
     }
 
     /// The shape the photons walk in.
-    pub fn shape(&self) -> Shape {
-        self.shape
+    pub fn shape(&self) -> &Shape {
+        &self.shape
     }
 
     /// The medium the photons walk in.
@@ -185,23 +185,32 @@ impl Walker {
         self.medium
     }
 
-    /// Walks one photon entering along −`omega` (unit, entry frame, ω_z > 0); calls `on_exit`
-    /// if it leaves.
-    pub fn walk(
+    /// Walks one photon entering at the shape's [`entry_point`](Shape::entry_point) along
+    /// −`omega` (unit, entry frame, ω_z > 0); calls `on_exit` if it leaves.
+    pub fn walk(&self, omega: DVec3, rng: &mut impl Rng, on_exit: impl FnMut(&Exit)) -> PhotonFate {
+        self.walk_from(&self.shape.entry_at(0.0), omega, rng, on_exit)
+    }
+
+    /// Walks one photon entering at `entry` along −`omega` (unit, in the entry's frame,
+    /// ω_z > 0); calls `on_exit` if it leaves, with Δu measured from the entry's `u`.
+    pub fn walk_from(
         &self,
+        entry: &Entry,
         omega: DVec3,
         rng: &mut impl Rng,
         mut on_exit: impl FnMut(&Exit),
     ) -> PhotonFate {
         let mut fate = PhotonFate::default();
         let mut weight = [1.0; 3];
-        let mut dir = -omega;
+        let mut dir = -entry.to_world(omega);
         if let Some(n) = self.medium.ior() {
             // Split the weight at entry instead of choosing: the specular part is exact.
             let (r, cos_t) = fresnel::reflectance(omega.z, 1.0, n);
             fate.specular = r;
             match cos_t {
-                Some(cos_t) => dir = fresnel::refract(dir, -DVec3::Z, 1.0 / n, omega.z, cos_t),
+                Some(cos_t) => {
+                    dir = fresnel::refract(dir, -entry.normal(), 1.0 / n, omega.z, cos_t)
+                }
                 None => return fate,
             }
             weight = [1.0 - r; 3];
@@ -216,7 +225,7 @@ impl Walker {
             .max_by(|&a, &b| albedo[a].total_cmp(&albedo[b]))
             .expect("three channels");
         let entered = weight;
-        let mut pos = self.shape.entry_point();
+        let mut pos = entry.point;
         let mut events = 0u32;
         // Only the weights and the weighted path length change per event; what was absorbed and
         // how many events each channel saw follow from the event count in closed form below
@@ -260,9 +269,19 @@ impl Walker {
                     }
                 }
             }
+            let mut delta = surface.delta;
+            if entry.u != 0.0 {
+                // Δu from the entry, folded into [−½, ½) (the surface's is from u = 0).
+                delta[0] -= entry.u;
+                if delta[0] < -0.5 {
+                    delta[0] += 1.0;
+                } else if delta[0] >= 0.5 {
+                    delta[0] -= 1.0;
+                }
+            }
             on_exit(&Exit {
                 side: surface.side,
-                delta: surface.delta,
+                delta,
                 dir_local: surface.to_local(dir),
                 weight,
                 events,
