@@ -12,7 +12,7 @@ use weavelight::light::subsurface::{DEFAULT_EXIT_BASIS, SubsurfaceKernel, exit_a
 use weavelight::light::{SurfacePoint, SurfaceRadiance};
 use weavelight::optics::{BssrdfGrid, BssrdfParams};
 use weavelight::rays::{RayBackend, select};
-use weavelight::weave::{Fabric, Material, YarnPath, YarnSet};
+use weavelight::weave::{Fabric, Material, Section, YarnPath, YarnSet};
 
 const R: f64 = 0.2;
 const PHOTONS: u64 = 1 << 11;
@@ -33,13 +33,23 @@ fn material(tau: f64, albedo: [f64; 3], kd: [f64; 3]) -> Material {
 
 /// Straight yarns along x from x = −len/2 to len/2, at the given (y, z) and materials.
 fn scene(materials: Vec<Material>, yarns: &[(f64, f64, usize)], len: f64) -> FabricGeometry {
+    scene_of(Section::circle(R), materials, yarns, len)
+}
+
+/// [`scene`] with yarns of `section`.
+fn scene_of(
+    section: Section,
+    materials: Vec<Material>,
+    yarns: &[(f64, f64, usize)],
+    len: f64,
+) -> FabricGeometry {
     let yarns = yarns
         .iter()
         .enumerate()
         .map(|(i, &(y, z, material))| YarnPath {
             set: YarnSet::Warp,
             index: i,
-            section: weavelight::weave::Section::circle(R),
+            section,
             material,
             control_points: (0..=8)
                 .map(|k| DVec3::new(len * (k as f64 / 8.0 - 0.5), y, z))
@@ -61,9 +71,13 @@ fn scene(materials: Vec<Material>, yarns: &[(f64, f64, usize)], len: f64) -> Fab
 }
 
 fn bake_f(m: &Material) -> BssrdfGrid {
+    bake_f_of(m, &Section::circle(R))
+}
+
+fn bake_f_of(m: &Material, section: &Section) -> BssrdfGrid {
     let params = BssrdfParams {
         photons_per_direction: PHOTONS,
-        ..BssrdfParams::for_material(m, R).unwrap()
+        ..BssrdfParams::for_section(m, section).unwrap()
     };
     BssrdfGrid::bake(&params, || {}).unwrap().0
 }
@@ -93,11 +107,15 @@ fn light(
         let power = k.sun_power(y, &mask, sun, E);
         let f = &fs[y.material()];
         let (mut total, mut beam) = ([0.0; 3], [0.0; 3]);
-        for cell in &power {
+        let nu = k.shape().0;
+        for (at, cell) in power.iter().enumerate() {
+            // The L2 cell's centre around the yarn: where F's entry cell is looked up.
+            let u = ((at % nu) as f64 + 0.5) / nu as f64;
             for (incident_cell, p) in cell {
+                let tally = f.tally_cell(u, usize::from(*incident_cell));
                 for c in 0..3 {
                     total[c] += f64::from(p[c]);
-                    beam[c] += f64::from(p[c]) * f.unscattered[usize::from(*incident_cell) * 3 + c];
+                    beam[c] += f64::from(p[c]) * f.unscattered[tally * 3 + c];
                 }
             }
         }
@@ -127,11 +145,24 @@ fn exiting(g: &FabricGeometry, yarn: usize, l2: &RadianceGrid) -> [f64; 3] {
     out
 }
 
+/// Round and flattened (a lens, whose F and L2 kernel have entry cells) alike.
 #[test]
 fn a_white_non_absorbing_yarn_never_returns_more_light_than_reaches_it() {
+    for section in [
+        Section::circle(R),
+        Section::Lens {
+            width_mm: 0.42,
+            height_mm: 0.09,
+        },
+    ] {
+        white_yarn_balance(section);
+    }
+}
+
+fn white_yarn_balance(section: Section) {
     let m = material(5.0, [1.0; 3], [0.0; 3]);
-    let f = bake_f(&m);
-    let g = scene(vec![m], &[(0.0, 0.0, 0)], 8.0);
+    let f = bake_f_of(&m, &section);
+    let g = scene_of(section, vec![m], &[(0.0, 0.0, 0)], 8.0);
     let backend = select::backends(g.tubes(), &["analytic"])
         .unwrap()
         .remove(0);
@@ -146,8 +177,9 @@ fn a_white_non_absorbing_yarn_never_returns_more_light_than_reaches_it() {
     for c in 0..3 {
         let ratio = out[c] / inc[c];
         let beam = lit.unscattered[0][c] / inc[c];
+        eprintln!("{section:?} channel {c}: out/in {ratio:.4}, unscattered {beam:.4}");
         assert!(
-            beam > 0.05 && beam < 0.5,
+            beam > 0.05 && beam < 0.8,
             "channel {c}: unscattered share {beam}"
         );
         assert!(

@@ -328,9 +328,9 @@ fn flattened_f_conserves_energy_at_every_entry() {
                 for ip in 0..4 {
                     let cell = (e * 3 + it) * 4 + ip;
                     let integral = grid.exit_integral_at(e, it, ip);
-                    for c in 0..3 {
+                    for (c, f) in integral.iter().enumerate() {
                         let k = cell * 3 + c;
-                        let total = integral[c]
+                        let total = f
                             + grid.outside_support[k]
                             + grid.unscattered[k]
                             + grid.absorbed[k]

@@ -638,24 +638,28 @@ impl DistinctBssrdfs {
         let mut fs: Vec<BssrdfGrid> = Vec::with_capacity(self.params.len());
         let mut reports = Vec::with_capacity(self.params.len());
         for (bssrdf, materials) in &self.params {
-            let (f, cached) = cached_bssrdf(bssrdf, cache).map_err(|source| BakeError::Bssrdf {
-                name: materials.join(", "),
-                source,
-            })?;
+            let (mut f, cached) =
+                cached_bssrdf(bssrdf, cache).map_err(|source| BakeError::Bssrdf {
+                    name: materials.join(", "),
+                    source,
+                })?;
             progress(Stage::Bssrdf { cached });
             reports.push(BssrdfReport {
                 materials: materials.clone(),
                 cached,
                 exit_anisotropy: crate::light::subsurface::exit_anisotropy(&f),
             });
+            // The bake never reads F's standard error (the cache has it): without it F takes
+            // half the memory, 100 MB less for each flattened yarn's F.
+            f.f_se = Vec::new();
             fs.push(f);
         }
         Ok((fs, reports))
     }
 }
 
-/// The parameters of the F a yarn of material `m` and radius `radius_mm` is baked with: the
-/// material's medium at the bake's photon count and incident grid.
+/// The parameters of the F a yarn of material `m` and cross-section `section` is baked with:
+/// the material's medium in the section's body, at the bake's photon count and incident grid.
 pub fn bssrdf_params(
     m: &crate::weave::Material,
     section: &crate::weave::Section,

@@ -525,6 +525,25 @@ impl BssrdfGrid {
         [self.f[k], self.f[k + 1], self.f[k + 2]]
     }
 
+    /// Index into the per-cell tallies (`unscattered`, `absorbed`, …: `[e][θ_l][φ_l]`, times 3
+    /// for the per-channel ones) of light entering at `u_entry` around the section through
+    /// incident cell `incident` (θ_l index × φ_l cells + φ_l index, in the entry's own frame),
+    /// mapped onto F's stored quarter by the section's symmetry.
+    pub fn tally_cell(&self, u_entry: f64, incident: usize) -> usize {
+        let g = &self.params.grid;
+        if self.entry_cells() == 1 {
+            return incident;
+        }
+        let EntrySymmetry {
+            quarter_u,
+            mirrored,
+        } = entry_symmetry(u_entry);
+        let e = ((quarter_u * g.du as f64) as usize).min(self.entry_cells() - 1);
+        let (it, ip) = (incident / g.phi_l, incident % g.phi_l);
+        let ip = if mirrored { g.phi_l - 1 - ip } else { ip };
+        (e * g.theta_l + it) * g.phi_l + ip
+    }
+
     /// Surface area of one (Δu, Δv) bin, mm².
     pub fn bin_area_mm2(&self) -> f64 {
         let g = &self.params.grid;
