@@ -22,6 +22,11 @@ fn load(c: &mut Criterion) {
             "wif 641x641 multi treadled",
             root.join("tests/data/wif/good/multi-byte multi treadled.wif"),
         ),
+        // Every thread its own spacing: thousands of distinct flattened side changes.
+        (
+            "wif 60x60 varied spacing",
+            root.join("tests/data/wif/hard/varied-spacing-60.wif"),
+        ),
     ];
     let mut group = c.benchmark_group("weave_load");
     group.sample_size(20);

@@ -8,7 +8,9 @@ use weavelight::light::exit_basis::ExitBasis;
 use weavelight::light::interreflection::{self, InterreflectionParams, LitYarn};
 use weavelight::light::radiance::{BakedLighting, Phong, RadianceGrid, YarnLighting};
 use weavelight::light::shadow::ShadowMask;
-use weavelight::light::subsurface::{DEFAULT_EXIT_BASIS, SubsurfaceKernel, exit_anisotropy};
+use weavelight::light::subsurface::{
+    self, CellPower, DEFAULT_EXIT_BASIS, SubsurfaceKernel, exit_anisotropy,
+};
 use weavelight::light::{SurfacePoint, SurfaceRadiance};
 use weavelight::optics::{BssrdfGrid, BssrdfParams};
 use weavelight::rays::{RayBackend, select};
@@ -196,6 +198,94 @@ fn white_yarn_balance(section: Section) {
     // The Lambertian-exit storage is measured, not assumed.
     let a = exit_anisotropy(&f);
     assert!(a.is_finite() && a >= 0.0, "anisotropy {a}");
+}
+
+/// A flattened yarn's L2 has its section's symmetry: light entering its mirror image (cells
+/// `nu − 1 − iu`, incident directions `φ → −φ`) leaves as the mirror image (the same exitance,
+/// exit lobes mirrored), and light entering half a turn on (`iu + nu / 2`, the same
+/// directions) leaves half a turn on. The kernel stores one quarter of the entries and mirrors
+/// or turns the others at the gather, so this checks those against the cells it stores. The
+/// entering light is laid out by hand, uneven around and along the yarn.
+#[test]
+fn a_flattened_yarns_l2_has_its_sections_symmetry() {
+    let section = Section::Lens {
+        width_mm: 0.42,
+        height_mm: 0.09,
+    };
+    let m = material(6.0, [0.95, 0.4, 0.3], [0.0; 3]);
+    let f = bake_f_of(&m, &section);
+    let g = scene_of(section, vec![m], &[(0.0, 0.0, 0)], 4.0);
+    let y = &g.yarns()[0];
+    let kernel = SubsurfaceKernel::new(&f, y.length());
+    let (nu, nv) = kernel.shape();
+    let (phi_l, cells) = (f.dims()[1], f.dims()[0] * f.dims()[1]);
+    let mirrored_cell = |c: u16| {
+        let c = usize::from(c);
+        if c == cells {
+            c as u16
+        } else {
+            (c / phi_l * phi_l + phi_l - 1 - c % phi_l) as u16
+        }
+    };
+    // Light entering the half `iu < nu / 2`, from a few directions and diffusely.
+    let mut half = vec![CellPower::new(); nu * nv];
+    for iv in 0..nv {
+        for iu in 0..nu / 2 {
+            let w = 1.0 + ((iu * 5 + iv * 3) % 7) as f64;
+            let cell = &mut half[iv * nu + iu];
+            subsurface::add(cell, ((iu * 37 + iv) % cells) as u16, [w, 0.5 * w, 0.2 * w]);
+            if iv % 3 == 0 {
+                subsurface::add(cell, cells as u16, [0.3 * w; 3]);
+            }
+        }
+    }
+    let image = |map: &dyn Fn(usize, u16) -> (usize, u16)| {
+        let mut out = vec![CellPower::new(); nu * nv];
+        for iv in 0..nv {
+            for iu in 0..nu {
+                for &(c, p) in &half[iv * nu + iu] {
+                    let (ju, c) = map(iu, c);
+                    out[iv * nu + ju].push((c, p));
+                }
+            }
+        }
+        out
+    };
+    let mirrored = image(&|iu, c| (nu - 1 - iu, mirrored_cell(c)));
+    let turned = image(&|iu, c| ((iu + nu / 2) % nu, c));
+    let (l2, l2_mirrored, l2_turned) = (
+        kernel.gather(&half),
+        kernel.gather(&mirrored),
+        kernel.gather(&turned),
+    );
+    let nk = l2.basis().len();
+    let mirror = l2.basis().mirror();
+    let peak = l2.values().iter().map(|v| v[0]).fold(0.0f32, f32::max);
+    let (mut worst_mirror, mut worst_turn) = (0.0f32, 0.0f32);
+    for iv in 0..nv {
+        for iu in 0..nu {
+            let at = |ju: usize| (iv * nu + ju) * nk;
+            let (a, b, t) = (
+                &l2.coefficients()[at(iu)..][..nk],
+                &l2_mirrored.coefficients()[at(nu - 1 - iu)..][..nk],
+                &l2_turned.coefficients()[at((iu + nu / 2) % nu)..][..nk],
+            );
+            for c in 0..3 {
+                for (k, &(source, sign)) in mirror.iter().enumerate() {
+                    worst_mirror = worst_mirror.max((a[k][c] - sign * b[source][c]).abs() / peak);
+                    worst_turn = worst_turn.max((a[k][c] - t[k][c]).abs() / peak);
+                }
+            }
+        }
+    }
+    eprintln!(
+        "worst asymmetry {worst_mirror:.2e} (mirror), {worst_turn:.2e} (half turn) of the peak"
+    );
+    assert!(peak > 0.0);
+    assert!(
+        worst_mirror < 1e-5 && worst_turn < 1e-5,
+        "{worst_mirror}, {worst_turn}"
+    );
 }
 
 /// The exit-direction representation only redistributes L2 over exit directions: integrated

@@ -225,6 +225,25 @@ impl ExitBasis {
         }
     }
 
+    /// How a lobe's coefficients change when it is mirrored across its frame's x–z plane
+    /// (`φ → −φ`, the mirror image of an exit on a flattened yarn's other side): coefficient `k`
+    /// of the mirrored lobe is `sign · c[source]`, as `(source, sign)` per `k`. A Zernike
+    /// function's `cos mφ` is even and its `sin |m|φ` odd; bin `(a, b)` becomes `(a, φ − 1 − b)`.
+    pub fn mirror(&self) -> Vec<(usize, f32)> {
+        match *self {
+            ExitBasis::Zernike { order } => zernike_terms(order)
+                .enumerate()
+                .map(|(k, (_, m))| (k, if m < 0 { -1.0 } else { 1.0 }))
+                .collect(),
+            ExitBasis::Bins { theta, phi } => {
+                let (t, p) = (usize::from(theta), usize::from(phi));
+                (0..t * p)
+                    .map(|k| ((k / p) * p + (p - 1 - k % p), 1.0))
+                    .collect()
+            }
+        }
+    }
+
     /// `∫ B_k cos θ dω` over the hemisphere for each basis function: the exitance `π c_0` per
     /// unit coefficient (π for `k = 0` and 0 else for Zernike; each bin's projected solid angle
     /// for bins).
@@ -320,6 +339,34 @@ mod tests {
             }
         }
         s / nr as f64 * TAU / np as f64
+    }
+
+    #[test]
+    fn a_mirrored_lobe_is_the_lobe_at_mirrored_directions() {
+        for basis in [
+            ExitBasis::Zernike { order: 4 },
+            ExitBasis::Bins { theta: 4, phi: 8 },
+        ] {
+            let n = basis.len();
+            let c: Vec<f64> = (0..n).map(|k| ((k * 7 + 3) % 11) as f64 - 5.0).collect();
+            let mirror = basis.mirror();
+            let (mut at, mut at_mirrored) = (vec![0.0; n], vec![0.0; n]);
+            for (x, y) in [(0.3, 0.41), (-0.52, 0.13), (0.07, -0.66), (-0.2, -0.3)] {
+                let z = (1.0f64 - x * x - y * y).sqrt();
+                basis.evaluate([x, -y, z], &mut at_mirrored);
+                basis.evaluate([x, y, z], &mut at);
+                let lobe: f64 = c.iter().zip(&at_mirrored).map(|(c, b)| c * b).sum();
+                let mirrored: f64 = mirror
+                    .iter()
+                    .zip(&at)
+                    .map(|(&(source, sign), b)| f64::from(sign) * c[source] * b)
+                    .sum();
+                assert!(
+                    (lobe - mirrored).abs() < 1e-12,
+                    "{basis:?}: {lobe} vs {mirrored}"
+                );
+            }
+        }
     }
 
     #[test]

@@ -23,16 +23,18 @@
 //! - **Support**: only |Δv| ≤ V (F's support, which holds all but `dv_energy_tail` of the
 //!   exiting light) is gathered.
 //! - **Flattened yarns**: where light enters around a flattened section changes where it
-//!   leaves, so the kernel has one slice per entry cell around half the section (`nu / 2`; the
-//!   other half is the same turned half round). The slices of the entries mirrored from F's
-//!   stored quarter are built from F mirrored ([`entry_symmetry`]), so the gather itself only
-//!   picks the slice of each entering cell. A round yarn's kernel has one slice.
+//!   leaves, so the kernel has one slice per entry cell of F's stored quarter of the section
+//!   (`nu / 4`; a round yarn's has one). Light entering the other quarters takes the slice of
+//!   its equivalent entry by the section's symmetry (`optics::grid::entry_symmetry`): as it
+//!   is across half a turn, mirrored (incident cell, offset around and exit lobe reversed)
+//!   across a mirror line. Mirroring at the gather instead of storing mirrored slices halves
+//!   the kernel.
 
 use super::exit_basis::{ExitBasis, ExitBasisError};
 use super::radiance::RadianceGrid;
 use super::shadow::ShadowMask;
 use crate::geometry::YarnGeometry;
-use crate::optics::grid::{BssrdfGrid, entry_symmetry, projected_solid_angle};
+use crate::optics::grid::{BssrdfGrid, projected_solid_angle};
 use glam::DVec3;
 use rayon::prelude::*;
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
@@ -68,8 +70,10 @@ pub struct SubsurfaceKernel {
     /// Rows of reach either side: the kernel is zero beyond.
     reach: usize,
     basis: ExitBasis,
-    /// Entry slices: 1 for a round yarn, `nu / 2` for a flattened one (module docs).
+    /// Entry slices: 1 for a round yarn, `nu / 4` for a flattened one (module docs).
     slices: usize,
+    /// The exit basis's mirror ([`ExitBasis::mirror`]), for light entering a mirrored quarter.
+    mirror: Vec<(usize, f32)>,
     /// `K[slice][cell][ku][jv + reach][k]`, 1/(mm² sr): coefficient `k` of the radiance leaving
     /// a cell per unit power entering, in the slice's cell, a cell `ku` around and `jv` rows
     /// behind it.
@@ -133,7 +137,11 @@ impl SubsurfaceKernel {
                 ) / PI
             })
             .collect();
-        let slices = if f.entry_cells() > 1 { nu / 2 } else { 1 };
+        let slices = f.entry_cells();
+        debug_assert!(
+            slices == 1 || slices * 4 == nu,
+            "entry cells are a quarter's Δu bins"
+        );
         // Fractions of each cell offset that fall in each of F's bins, per axis.
         let u_overlap: Vec<Vec<(usize, f64)>> = (0..nu)
             .map(|ku| {
@@ -151,8 +159,7 @@ impl SubsurfaceKernel {
         let per_slice = (cells + 1) * nu * span * nk;
         let mut k = vec![[0.0f32; 3]; slices * per_slice];
         for (slice, k) in k.chunks_exact_mut(per_slice).enumerate() {
-            let values = slice_values(f, slice, nu);
-            let radiance = exit_coefficients(&values, d, &projection, &weights);
+            let radiance = exit_coefficients(f.entry_values(slice), d, &projection, &weights);
             for cell in 0..=cells {
                 for (ku, uo) in u_overlap.iter().enumerate() {
                     for (jv, vo) in v_overlap.iter().enumerate() {
@@ -185,19 +192,38 @@ impl SubsurfaceKernel {
             reach,
             basis,
             slices,
+            mirror: basis.mirror(),
             k,
             exitance,
         })
     }
 
-    /// The kernel slice of light entering around-cell `iu` (module docs).
+    /// The kernel slice of light entering around-cell `iu`, and whether that entry is the
+    /// slice's mirror image (module docs): cells of the quarters from the top and the bottom
+    /// towards `+w` are the slices' own (the bottom's half a turn on), the other two their
+    /// mirror images.
     #[inline]
-    fn slice_of(&self, iu: usize) -> usize {
+    fn slice_of(&self, iu: usize) -> (usize, bool) {
         if self.slices == 1 {
-            0
-        } else {
-            iu % self.slices
+            return (0, false);
         }
+        let (quarter, within) = (iu / self.slices, iu % self.slices);
+        if quarter % 2 == 0 {
+            (within, false)
+        } else {
+            (self.slices - 1 - within, true)
+        }
+    }
+
+    /// The incident cell of the mirror image of a direction in `cell` (`φ → −φ`; the diffuse
+    /// cell is its own).
+    #[inline]
+    fn mirrored_cell(&self, cell: usize) -> usize {
+        if cell == self.theta_l * self.phi_l {
+            return cell;
+        }
+        let (it, ip) = (cell / self.phi_l, cell % self.phi_l);
+        it * self.phi_l + (self.phi_l - 1 - ip)
     }
 
     /// The exit-direction basis of the radiance [`gather`](Self::gather) returns.
@@ -234,7 +260,7 @@ impl SubsurfaceKernel {
     /// Outgoing radiance of every cell, on the kernel's exit basis, from the power entering
     /// each cell (`incident[iv · nu + iu]`). Rows run in parallel; each sums in a fixed order.
     pub fn gather(&self, incident: &[CellPower]) -> RadianceGrid {
-        let coefficients = self.convolve(incident, &self.k, self.basis.len());
+        let coefficients = self.convolve(incident, &self.k, &self.mirror);
         RadianceGrid::with_basis(self.nu, self.nv, self.basis, coefficients)
             .expect("one coefficient set per cell")
     }
@@ -243,7 +269,7 @@ impl SubsurfaceKernel {
     /// the same values as its `values()`, for a basis-size fraction of the work (what L3,
     /// stored Lambertian, needs).
     pub fn gather_exitance(&self, incident: &[CellPower]) -> RadianceGrid {
-        let values = self.convolve(incident, &self.exitance, 1);
+        let values = self.convolve(incident, &self.exitance, &[(0, 1.0)]);
         RadianceGrid::new(self.nu, self.nv, values).expect("one value per cell")
     }
 
@@ -312,9 +338,16 @@ impl SubsurfaceKernel {
         yarn.perimeter() / self.nu as f64 * (yarn.length() / self.nv as f64)
     }
 
-    /// `nk` values per cell of `kernel` (laid out as `k`) summed over the power entering the
-    /// cells within reach.
-    fn convolve(&self, incident: &[CellPower], kernel: &[[f32; 3]], nk: usize) -> Vec<[f32; 3]> {
+    /// `mirror.len()` values per cell of `kernel` (laid out as `k`) summed over the power
+    /// entering the cells within reach; `mirror` is how a lobe of them mirrors
+    /// ([`ExitBasis::mirror`]), for light entering a mirrored quarter of a flattened yarn.
+    fn convolve(
+        &self,
+        incident: &[CellPower],
+        kernel: &[[f32; 3]],
+        mirror: &[(usize, f32)],
+    ) -> Vec<[f32; 3]> {
+        let nk = mirror.len();
         assert_eq!(incident.len(), self.nu * self.nv, "one power list per cell");
         let span = 2 * self.reach + 1;
         let cells = self.theta_l * self.phi_l + 1;
@@ -331,12 +364,28 @@ impl SubsurfaceKernel {
                     let jv = iv_p + self.reach - iv_q;
                     for iu_q in 0..self.nu {
                         let ku = (iu_p + self.nu - iu_q) % self.nu;
-                        let slice = self.slice_of(iu_q) * cells;
+                        let (slice, mirrored) = self.slice_of(iu_q);
+                        let slice = slice * cells;
                         for (cell, power) in &incident[iv_q * self.nu + iu_q] {
-                            let at = (((slice + *cell as usize) * self.nu + ku) * span + jv) * nk;
-                            for (m, k) in m.iter_mut().zip(&kernel[at..at + nk]) {
+                            let cell = usize::from(*cell);
+                            if !mirrored {
+                                let at = (((slice + cell) * self.nu + ku) * span + jv) * nk;
+                                for (m, k) in m.iter_mut().zip(&kernel[at..at + nk]) {
+                                    for c in 0..3 {
+                                        m[c] += power[c] * k[c];
+                                    }
+                                }
+                                continue;
+                            }
+                            // The mirror image: the incident direction, the offset around and
+                            // the exit lobe reversed.
+                            let ku = (self.nu - ku) % self.nu;
+                            let cell = self.mirrored_cell(cell);
+                            let at = (((slice + cell) * self.nu + ku) * span + jv) * nk;
+                            let k = &kernel[at..at + nk];
+                            for (m, &(source, sign)) in m.iter_mut().zip(mirror) {
                                 for c in 0..3 {
-                                    m[c] += power[c] * k[c];
+                                    m[c] += power[c] * sign * k[source][c];
                                 }
                             }
                         }
@@ -383,45 +432,6 @@ pub fn add(list: &mut CellPower, cell: u16, power: [f64; 3]) {
         Some((_, p)) => (0..3).for_each(|k| p[k] += power[k]),
         None => list.push((cell, power)),
     }
-}
-
-/// F's values (laid out `[θ_l][φ_l][θ_v][φ_v][Δu][Δv][c]`) for light entering in kernel slice
-/// `slice` of a yarn `nu` cells around: F's own at a round yarn and at the entries of F's
-/// stored quarter, F mirrored (φ_l, φ_v and Δu reversed) at their mirror images.
-fn slice_values(f: &BssrdfGrid, slice: usize, nu: usize) -> std::borrow::Cow<'_, [f32]> {
-    if f.entry_cells() == 1 {
-        return f.entry_values(0).into();
-    }
-    // The entry at the slice's centre, in F's stored quarter.
-    let symmetry = entry_symmetry((slice as f64 + 0.5) / nu as f64);
-    let entry = ((symmetry.quarter_u * nu as f64) as usize).min(f.entry_cells() - 1);
-    let values = f.entry_values(entry);
-    if !symmetry.mirrored {
-        return values.into();
-    }
-    let d = f.dims();
-    let mut out = Vec::with_capacity(values.len());
-    for it in 0..d[0] {
-        for ip in 0..d[1] {
-            for a in 0..d[2] {
-                for b in 0..d[3] {
-                    for p in 0..d[4] {
-                        // φ → −φ maps bin i of n over [0, 2π) to n − 1 − i; Δu → −Δu likewise.
-                        let at =
-                            (((((it * d[1] + d[1] - 1 - ip) * d[2] + a) * d[3] + d[3] - 1 - b)
-                                * d[4]
-                                + d[4]
-                                - 1
-                                - p)
-                                * d[5])
-                                * 3;
-                        out.extend_from_slice(&values[at..at + d[5] * 3]);
-                    }
-                }
-            }
-        }
-    }
-    out.into()
 }
 
 /// `C[cell][Δu][Δv][k][c] = Σ_exit bins W[k][bin] · F`, 1/(mm² sr): F's exit bins (`values` of
