@@ -7,7 +7,7 @@
 # tab-separated row per weave and stage (peak memory in MiB); docs/bench/scale.md holds the
 # latest figures.
 #
-#   scripts/bench-scale.sh [--bake-args "ARGS"] [--limit-gb N] [WEAVE ...]
+#   [WEAVELIGHT_BIN=PATH] scripts/bench-scale.sh [--bake-args "ARGS"] [--limit-gb N] [WEAVE ...]
 #
 # --bake-args: more flags for the timed bake (e.g. "--uv-spacing 1 --l3-rays 0 --no-sky" for a
 # coarse bake of a large draft; default: the bake's defaults); --limit-gb: the address
@@ -32,8 +32,14 @@ if [[ ${#weaves[@]} -eq 0 ]]; then
     weaves=("$drafts/many color single treadles.wif" weaves/paper.toml "$drafts/multi-byte liftplan.wif")
 fi
 
-cargo build --release --quiet
-W=$PWD/target/release/weavelight
+# WEAVELIGHT_BIN: another build to measure (e.g. an older commit's, for a before/after pair
+# on the same machine and day); by default this tree's release build.
+if [[ -n ${WEAVELIGHT_BIN:-} ]]; then
+    W=$WEAVELIGHT_BIN
+else
+    cargo build --release --quiet
+    W=$PWD/target/release/weavelight
+fi
 work=$(mktemp -d /tmp/weavelight-scale.XXXXXX)
 trap 'rm -rf "$work"' EXIT
 export WEAVELIGHT_CACHE_DIR=$work/cache
