@@ -12,7 +12,7 @@ use crate::geometry::{YarnTube, tube};
 use crate::rays::{Hit, Ray};
 use crate::weave::Section;
 use crate::weave::section::lens_arc;
-use glam::{DVec2, DVec3};
+use glam::{DVec2, DVec3, Vec3};
 
 /// What bounds one end of a [`Chord`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -105,16 +105,16 @@ enum Wall {
     Lens { height: DVec3, r: f64, off: f64 },
 }
 
-/// A tube's [`SegmentCylinder`]s, kept compact: the axis samples, the plane normal at each
-/// sample (a flat cap at each end, the bisector between) and, for a flattened yarn, each
-/// segment's height direction; [`piece`](Self::piece) makes segment `k`'s cylinder from them,
-/// bit for bit the one [`SegmentCylinder::pieces`] lists. 48 bytes a segment (72 flattened)
-/// where the pieces themselves take 184: what Embree's user geometry holds for a 641 × 641
-/// draft's 10⁷ segments.
+/// A tube's [`SegmentCylinder`]s, kept compact: the axis samples as the tube holds them (`f32`,
+/// so nothing is rounded) and, for a flattened yarn, each segment's height direction;
+/// [`piece`](Self::piece) makes segment `k`'s cylinder from them, its end planes (a flat cap at
+/// each end of the tube, the bisector of the neighbouring segments between) included, bit for
+/// bit the one [`SegmentCylinder::pieces`] lists. 12 bytes a segment (36 flattened) where the
+/// pieces themselves take 184: what Embree's user geometry holds for a 641 × 641 draft's 10⁷
+/// segments.
 #[derive(Clone, Debug, PartialEq)]
 pub struct YarnPieces {
-    points: Vec<DVec3>,
-    planes: Vec<DVec3>,
+    points: Vec<Vec3>,
     /// Per segment, for a flattened section; empty for a round one.
     heights: Vec<DVec3>,
     /// The round wall's radius (of the `f32` tube); a flattened wall's bounding radius.
@@ -150,19 +150,19 @@ impl YarnPieces {
             .windows(2)
             .map(|w| (w[1] - w[0]).normalize())
             .collect();
-        // Plane normals at every sample: caps at the ends, bisectors between.
+        // Plane normals at every sample: caps at the ends, bisectors between (made again by
+        // `plane` whenever a piece is, from the same arithmetic).
         let mut planes = Vec::with_capacity(n);
         planes.push(dirs[0]);
         for w in dirs.windows(2) {
-            let m = w[0] + w[1];
-            if m.length_squared() < 1e-12 {
+            if (w[0] + w[1]).length_squared() < 1e-12 {
                 return Err(TubeError::JointTooSharp {
                     yarn,
                     segment: planes.len() - 1,
                     radius,
                 });
             }
-            planes.push(m.normalize());
+            planes.push(bisector(w[0], w[1]));
         }
         planes.push(dirs[n - 2]);
         let r = match tube.section {
@@ -208,12 +208,36 @@ impl YarnPieces {
             }
         }
         Ok(Self {
-            points,
-            planes,
+            points: tube.axis.clone(),
             heights,
             radius: r,
             kind,
         })
+    }
+
+    /// Sample `j` of the axis.
+    #[inline]
+    fn point(&self, j: usize) -> DVec3 {
+        self.points[j].as_dvec3()
+    }
+
+    /// The unit direction of segment `k`.
+    #[inline]
+    fn direction(&self, k: usize) -> DVec3 {
+        (self.point(k + 1) - self.point(k)).normalize()
+    }
+
+    /// The plane normal at sample `j`: the first or last segment's direction at a cap, the
+    /// bisector of the two segments' directions at a joint.
+    #[inline]
+    fn plane(&self, j: usize) -> DVec3 {
+        if j == 0 {
+            self.direction(0)
+        } else if j + 1 == self.points.len() {
+            self.direction(j - 1)
+        } else {
+            bisector(self.direction(j - 1), self.direction(j))
+        }
     }
 
     /// Segments (pieces) of the tube.
@@ -229,7 +253,7 @@ impl YarnPieces {
     /// Segment `k`'s piece.
     #[inline]
     pub fn piece(&self, k: usize) -> SegmentCylinder {
-        let (start, end) = (self.points[k], self.points[k + 1]);
+        let (start, end) = (self.point(k), self.point(k + 1));
         let wall = match self.kind {
             WallKind::Round => Wall::Round,
             WallKind::Ellipse { a, b } => Wall::Ellipse {
@@ -249,8 +273,8 @@ impl YarnPieces {
             axis: (end - start).normalize(),
             radius: self.radius,
             wall,
-            start_normal: self.planes[k],
-            end_normal: self.planes[k + 1],
+            start_normal: self.plane(k),
+            end_normal: self.plane(k + 1),
             start_is_cap: k == 0,
             end_is_cap: k + 2 == self.points.len(),
         }
@@ -260,6 +284,12 @@ impl YarnPieces {
     pub fn iter(&self) -> impl Iterator<Item = SegmentCylinder> + '_ {
         (0..self.len()).map(|k| self.piece(k))
     }
+}
+
+/// The joint plane's normal between segments of unit directions `a` and `b`.
+#[inline]
+fn bisector(a: DVec3, b: DVec3) -> DVec3 {
+    (a + b).normalize()
 }
 
 impl SegmentCylinder {
