@@ -27,6 +27,46 @@ fn bake(params: &BssrdfParams) -> BssrdfGrid {
     BssrdfGrid::bake(params, || {}).unwrap().0
 }
 
+/// F of `params` baked on pools of 1, 2 and 8 threads.
+fn bake_on_1_2_8_threads(params: &BssrdfParams) -> Vec<BssrdfGrid> {
+    [1, 2, 8]
+        .iter()
+        .map(|&threads| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| bake(params))
+        })
+        .collect()
+}
+
+/// z = difference / combined standard error of pairs of F values that should agree, over the
+/// pairs whose bins are well measured (both non-zero, relative SE < 10 %, so that z is near
+/// normal).
+#[derive(Default)]
+struct ZScores {
+    n: usize,
+    chi2: f64,
+    beyond4: usize,
+}
+
+impl ZScores {
+    fn add(&mut self, (fi, si): (f64, f64), (fj, sj): (f64, f64)) {
+        if fi == 0.0 || fj == 0.0 || si > 0.1 * fi || sj > 0.1 * fj {
+            return;
+        }
+        let z = (fi - fj) / (si * si + sj * sj).sqrt();
+        self.n += 1;
+        self.chi2 += z * z;
+        self.beyond4 += usize::from(z.abs() > 4.0);
+    }
+
+    fn mean_chi2(&self) -> f64 {
+        self.chi2 / self.n as f64
+    }
+}
+
 /// ∫ F cos θ_v dA dω + outside support + unscattered + specular + absorbed = 1 per incident cell
 /// and channel;
 /// albedo 1 absorbs nothing; the reflected/transmitted split covers all that left.
@@ -83,7 +123,7 @@ fn assert_reciprocal(medium: Medium) {
     let params = small(400_000, medium);
     let grid = bake(&params);
     let d = grid.dims();
-    let (mut n, mut chi2, mut beyond4, mut compared) = (0usize, 0.0, 0usize, 0usize);
+    let (mut z, mut compared) = (ZScores::default(), 0usize);
     for a in 0..d[0] {
         for b in 0..d[1] {
             for a2 in 0..d[2] {
@@ -96,17 +136,11 @@ fn assert_reciprocal(medium: Medium) {
                                 if i >= j {
                                     continue; // each pair once, and not a bin with itself
                                 }
-                                let (fi, fj) = (grid.f[i] as f64, grid.f[j] as f64);
-                                let (si, sj) = (grid.f_se[i] as f64, grid.f_se[j] as f64);
                                 compared += 1;
-                                // Normal errors need enough photons per bin: relative SE < 10%.
-                                if si > 0.1 * fi || sj > 0.1 * fj || fi == 0.0 || fj == 0.0 {
-                                    continue;
-                                }
-                                let z = (fi - fj) / (si * si + sj * sj).sqrt();
-                                n += 1;
-                                chi2 += z * z;
-                                beyond4 += usize::from(z.abs() > 4.0);
+                                z.add(
+                                    (f64::from(grid.f[i]), f64::from(grid.f_se[i])),
+                                    (f64::from(grid.f[j]), f64::from(grid.f_se[j])),
+                                );
                             }
                         }
                     }
@@ -114,7 +148,7 @@ fn assert_reciprocal(medium: Medium) {
             }
         }
     }
-    let mean_chi2 = chi2 / n as f64;
+    let (n, mean_chi2, beyond4) = (z.n, z.mean_chi2(), z.beyond4);
     eprintln!("reciprocity: {n} of {compared} pairs, mean z² {mean_chi2:.3}, {beyond4} beyond 4σ");
     assert!(
         n > compared / 4,
@@ -135,16 +169,7 @@ fn f_is_identical_for_any_thread_count() {
         10_000,
         Medium::new(4.0, [0.9, 0.5, 0.2], 0.3, Some(1.3)).unwrap(),
     );
-    let bakes: Vec<BssrdfGrid> = [1, 2, 8]
-        .iter()
-        .map(|&threads| {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap();
-            pool.install(|| bake(&params))
-        })
-        .collect();
+    let bakes = bake_on_1_2_8_threads(&params);
     let bits = |g: &BssrdfGrid| {
         g.f.iter()
             .chain(&g.f_se)
@@ -442,7 +467,7 @@ fn flattened_f_is_reciprocal() {
     };
     let se_at =
         |u: f64, a: glam::DVec3, delta: [f64; 2], b: glam::DVec3| se_grid.lookup_at(u, a, delta, b);
-    let (mut n, mut chi2, mut beyond4) = (0usize, 0.0, 0usize);
+    let mut z = ZScores::default();
     let w = 1.0 / d[4] as f64;
     for e in 0..grid.entry_cells() {
         let u_forward = (e as f64 + 0.5) * w;
@@ -467,22 +492,15 @@ fn flattened_f_is_reciprocal() {
                         )
                     });
                     for c in 0..3 {
-                        let (fi, si) = (f64::from(fwd[c]), f64::from(fwd_se[c]));
                         let fj = 0.5 * f64::from(back[0].0[c] + back[1].0[c]);
                         let sj = 0.5 * f64::from(back[0].1[c]).hypot(f64::from(back[1].1[c]));
-                        if fi == 0.0 || fj == 0.0 || si > 0.1 * fi || sj > 0.1 * fj {
-                            continue;
-                        }
-                        let z = (fi - fj) / (si * si + sj * sj).sqrt();
-                        n += 1;
-                        chi2 += z * z;
-                        beyond4 += usize::from(z.abs() > 4.0);
+                        z.add((f64::from(fwd[c]), f64::from(fwd_se[c])), (fj, sj));
                     }
                 }
             }
         }
     }
-    let mean_chi2 = chi2 / n as f64;
+    let (n, mean_chi2, beyond4) = (z.n, z.mean_chi2(), z.beyond4);
     eprintln!("flattened reciprocity: {n} pairs, mean z² {mean_chi2:.3}, {beyond4} beyond 4σ");
     assert!(n > 1000, "only {n} pairs had well-measured bins");
     assert!(
@@ -502,16 +520,7 @@ fn flattened_f_is_identical_for_any_thread_count_and_symmetric() {
         Medium::new(4.0, [0.9, 0.5, 0.2], 0.3, Some(1.3)).unwrap(),
         lens(),
     );
-    let bakes: Vec<BssrdfGrid> = [1, 2, 8]
-        .iter()
-        .map(|&threads| {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap();
-            pool.install(|| bake(&params))
-        })
-        .collect();
+    let bakes = bake_on_1_2_8_threads(&params);
     assert_eq!(bakes[0], bakes[1]);
     assert_eq!(bakes[0], bakes[2]);
     let g = &bakes[0];

@@ -34,22 +34,26 @@ fn van_de_hulst_slab() {
     );
 }
 
-/// The lens of `weaves/plain-lens.toml`, 0.42 × 0.09 mm.
-fn flat_lens() -> Shape {
-    Shape::flattened(&Section::Lens {
-        width_mm: 0.42,
-        height_mm: 0.09,
-    })
-    .unwrap()
+/// The lens of `weaves/plain-lens.toml`, 0.42 × 0.09 mm, and an ellipse twice as wide as high.
+fn flat_sections() -> [Section; 2] {
+    [
+        Section::Lens {
+            width_mm: 0.42,
+            height_mm: 0.09,
+        },
+        Section::Ellipse {
+            width_mm: 0.5,
+            height_mm: 0.25,
+        },
+    ]
 }
 
-/// An ellipse twice as wide as high.
+fn flat_lens() -> Shape {
+    Shape::flattened(&flat_sections()[0]).unwrap()
+}
+
 fn flat_ellipse() -> Shape {
-    Shape::flattened(&Section::Ellipse {
-        width_mm: 0.5,
-        height_mm: 0.25,
-    })
-    .unwrap()
+    Shape::flattened(&flat_sections()[1]).unwrap()
 }
 
 /// Exits + absorbed = 1 on average to rounding, and albedo 1 absorbs nothing at all.
@@ -268,16 +272,7 @@ fn polygon_exit(polygon: &[glam::DVec2], origin: glam::DVec2, dir: glam::DVec2) 
 #[test]
 fn empty_flattened_cylinder_passes_light_along_the_sections_chord() {
     use weavelight::geometry::section::Profile;
-    for section in [
-        Section::Lens {
-            width_mm: 0.42,
-            height_mm: 0.09,
-        },
-        Section::Ellipse {
-            width_mm: 0.5,
-            height_mm: 0.25,
-        },
-    ] {
+    for section in flat_sections() {
         let shape = Shape::flattened(&section).unwrap();
         let walker = Walker::new(shape.clone(), grey(0.0, 0.5, 0.0, None));
         let profile = Profile::new(&section);
@@ -323,16 +318,7 @@ fn empty_flattened_cylinder_passes_light_along_the_sections_chord() {
 #[test]
 fn flattened_cylinder_has_cauchys_mean_chord() {
     use weavelight::geometry::section::Profile;
-    for section in [
-        Section::Lens {
-            width_mm: 0.42,
-            height_mm: 0.09,
-        },
-        Section::Ellipse {
-            width_mm: 0.5,
-            height_mm: 0.25,
-        },
-    ] {
+    for section in flat_sections() {
         let shape = Shape::flattened(&section).unwrap();
         let walker = Walker::new(shape.clone(), grey(0.0, 0.5, 0.0, None));
         let mut rng = stream_rng(9, 0);

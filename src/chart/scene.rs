@@ -221,21 +221,6 @@ fn f_bytes(
     }
     Ok(distinct
         .iter()
-        .map(|f| {
-            let g = f.grid;
-            let values = [
-                f.entry_cells(),
-                g.theta_l,
-                g.phi_l,
-                g.theta_v,
-                g.phi_v,
-                g.du,
-                g.dv,
-                3,
-            ]
-            .iter()
-            .product::<usize>();
-            values * std::mem::size_of::<f32>()
-        })
+        .map(|f| f.values() as usize * std::mem::size_of::<f32>())
         .sum())
 }

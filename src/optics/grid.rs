@@ -229,6 +229,25 @@ impl BssrdfParams {
         }
     }
 
+    /// How many values F of these parameters holds (every cell of every axis, and the three
+    /// channels), without overflow for any sizes.
+    pub fn values(&self) -> u128 {
+        let g = &self.grid;
+        [
+            self.entry_cells(),
+            g.theta_l,
+            g.phi_l,
+            g.theta_v,
+            g.phi_v,
+            g.du,
+            g.dv,
+            3,
+        ]
+        .iter()
+        .map(|&n| n as u128)
+        .product()
+    }
+
     /// Refuses sizes that cannot make a grid.
     pub fn validate(&self) -> Result<(), GridError> {
         if !(self.radius_mm.is_finite() && self.radius_mm > 0.0) {
@@ -262,19 +281,7 @@ impl BssrdfParams {
                 return Err(GridError::AxisTooLarge { axis, max, got });
             }
         }
-        let bins = [
-            self.entry_cells(),
-            g.theta_l,
-            g.phi_l,
-            g.theta_v,
-            g.phi_v,
-            g.du,
-            g.dv,
-            3,
-        ]
-        .iter()
-        .map(|&n| n as u128)
-        .product::<u128>();
+        let bins = self.values();
         if bins > MAX_GRID_BINS as u128 {
             return Err(GridError::TooLarge(bins));
         }
