@@ -242,21 +242,21 @@ fn reuse(args: &BakeBssrdfArgs, params: &BssrdfParams, quiet: bool) -> bool {
 fn worst_energy_error(grid: &BssrdfGrid) -> f64 {
     let g = grid.params.grid;
     let mut worst = 0.0f64;
-    for (e, it, ip) in (0..grid.entry_cells())
-        .flat_map(|e| (0..g.theta_l).flat_map(move |it| (0..g.phi_l).map(move |ip| (e, it, ip))))
-    {
-        {
-            let cell = (e * g.theta_l + it) * g.phi_l + ip;
-            let integral = grid.exit_integral_at(e, it, ip);
-            for (c, f) in integral.iter().enumerate() {
-                let k = cell * 3 + c;
-                let total = f
-                    + grid.outside_support[k]
-                    + grid.unscattered[k]
-                    + grid.absorbed[k]
-                    + grid.specular[cell];
-                worst = worst.max((total - 1.0).abs());
-            }
+    // Cells run entry-major, θ_l, then φ_l: the tallies' own order.
+    for cell in 0..grid.entry_cells() * g.theta_l * g.phi_l {
+        let (e, it, ip) = (
+            cell / (g.theta_l * g.phi_l),
+            cell / g.phi_l % g.theta_l,
+            cell % g.phi_l,
+        );
+        for (c, f) in grid.exit_integral_at(e, it, ip).iter().enumerate() {
+            let k = cell * 3 + c;
+            let total = f
+                + grid.outside_support[k]
+                + grid.unscattered[k]
+                + grid.absorbed[k]
+                + grid.specular[cell];
+            worst = worst.max((total - 1.0).abs());
         }
     }
     worst

@@ -194,11 +194,8 @@ impl BssrdfParams {
         material: &crate::weave::Material,
         section: &Section,
     ) -> Result<Self, super::MediumError> {
-        let profile = crate::geometry::section::Profile::new(section);
-        Ok(Self {
-            section: section.round_radius().is_none().then_some(*section),
-            ..Self::for_material(material, profile.perimeter() / TAU)?
-        })
+        // A circle keeps its radius exactly (2πr / 2π need not give r back to the bit).
+        Ok(Self::for_material(material, section.half_width())?.with_section(*section))
     }
 
     /// `self` for the flattened `section`, its radius that of the circle of its perimeter.
@@ -497,16 +494,7 @@ impl BssrdfGrid {
         if delta[1].abs() > self.dv_max_mm || omega_l.z <= 0.0 || omega_v.z <= 0.0 {
             return [0.0; 3];
         }
-        let (entry, mirrored) = if self.entry_cells() > 1 {
-            let EntrySymmetry {
-                quarter_u,
-                mirrored,
-            } = entry_symmetry(u_entry);
-            let e = ((quarter_u * g.du as f64) as usize).min(self.entry_cells() - 1);
-            (e, mirrored)
-        } else {
-            (0, false)
-        };
+        let (entry, mirrored) = self.entry_cell(u_entry);
         let flip = |d: DVec3| {
             if mirrored {
                 DVec3::new(d.x, -d.y, d.z)
@@ -532,6 +520,20 @@ impl BssrdfGrid {
         [self.f[k], self.f[k + 1], self.f[k + 2]]
     }
 
+    /// F's stored entry cell of light entering at `u_entry`, and whether that entry is the
+    /// mirror image of `u_entry`'s ([`entry_symmetry`]); `(0, false)` on a round yarn.
+    fn entry_cell(&self, u_entry: f64) -> (usize, bool) {
+        if self.entry_cells() == 1 {
+            return (0, false);
+        }
+        let EntrySymmetry {
+            quarter_u,
+            mirrored,
+        } = entry_symmetry(u_entry);
+        let e = (quarter_u * self.params.grid.du as f64) as usize;
+        (e.min(self.entry_cells() - 1), mirrored)
+    }
+
     /// Index into the per-cell tallies (`unscattered`, `absorbed`, …: `[e][θ_l][φ_l]`, times 3
     /// for the per-channel ones) of light entering at `u_entry` around the section through
     /// incident cell `incident` (θ_l index × φ_l cells + φ_l index, in the entry's own frame),
@@ -541,11 +543,7 @@ impl BssrdfGrid {
         if self.entry_cells() == 1 {
             return incident;
         }
-        let EntrySymmetry {
-            quarter_u,
-            mirrored,
-        } = entry_symmetry(u_entry);
-        let e = ((quarter_u * g.du as f64) as usize).min(self.entry_cells() - 1);
+        let (e, mirrored) = self.entry_cell(u_entry);
         let (it, ip) = (incident / g.phi_l, incident % g.phi_l);
         let ip = if mirrored { g.phi_l - 1 - ip } else { ip };
         (e * g.theta_l + it) * g.phi_l + ip
@@ -732,6 +730,8 @@ fn bake_cell(walker: &Walker, params: &BssrdfParams, axes: &Axes, cell: usize) -
     let (entry_cell, incident) = (cell / (g.theta_l * g.phi_l), cell % (g.theta_l * g.phi_l));
     let (it, ip) = (incident / g.phi_l, incident % g.phi_l);
     let flattened = params.section.is_some();
+    // A round yarn's entries are all the one world-frame entry.
+    let round_entry = walker.shape().entry_at(0.0);
     let launch = Launch::cosine_cell(
         [axes.theta_l[it], axes.theta_l[it + 1]],
         [axes.phi_l[ip], axes.phi_l[ip + 1]],
@@ -754,7 +754,7 @@ fn bake_cell(walker: &Walker, params: &BssrdfParams, axes: &Axes, cell: usize) -
                 let u = (entry_cell as f64 + rng.random::<f64>()) / g.du as f64;
                 walker.shape().entry_at(u)
             } else {
-                walker.shape().entry_at(0.0)
+                round_entry
             };
             let omega = launch.sample(&mut rng);
             let fate = walker.walk_from(&entry, omega, &mut rng, |e| {
