@@ -282,6 +282,15 @@ impl CubicSpline {
         t
     }
 
+    /// [`Self::arc_length_at`] for a `t` between two points `(t, arc length)` of one knot
+    /// interval, e.g. neighbouring axis samples: one short quadrature from `lo` instead of one
+    /// from the knot, and the exact inverse of [`Self::parameter_at_arc_length_within`] on that
+    /// stretch.
+    pub fn arc_length_at_within(&self, t: f64, lo: (f64, f64), hi: (f64, f64)) -> f64 {
+        let i = self.segment_of(0.5 * (lo.0 + hi.0));
+        lo.1 + self.arc_length_between(i, lo.0, t)
+    }
+
     /// `∫ |S'(t)| dt` from `a` to `b`, both on knot interval `i`.
     /// Pieces are at most a quarter of the knot interval long, so a short stretch (between
     /// two axis samples, say) costs one 5-point rule at the same accuracy.

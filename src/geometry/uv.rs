@@ -73,6 +73,18 @@ pub struct UvPoint {
     pub segment: usize,
 }
 
+/// A point's [`UvPoint`] with the axis point and frame it was measured from
+/// ([`YarnSurface::locate`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AxisLocation {
+    /// Where the point lies in the yarn's `(u,v)`.
+    pub uv: UvPoint,
+    /// The nearest point of the axis (at `uv.t`), mm.
+    pub axis_point: DVec3,
+    /// The axis frame there ([`YarnSurface::axis_frame_at`] of `uv.t`).
+    pub axis_frame: AxisFrame,
+}
+
 /// One yarn's tube: spline axis, section and the sampled axis with its frames.
 #[derive(Clone, Debug)]
 pub struct YarnSurface {
@@ -134,7 +146,11 @@ impl YarnSurface {
     /// the tangent at `t` and blended by angle, continuous along the yarn and equal to the
     /// sample frames at the samples.
     pub fn axis_frame_at(&self, t: f64) -> AxisFrame {
-        let k = self.sample_segment_of(t);
+        self.axis_frame_in(self.sample_segment_of(t), t)
+    }
+
+    /// [`Self::axis_frame_at`] with `t`'s sample interval `k` known.
+    fn axis_frame_in(&self, k: usize, t: f64) -> AxisFrame {
         let (a, b) = (&self.samples[k], &self.samples[k + 1]);
         let tangent = self.spline.tangent(t);
         let fa = a.frame.rotated_to(tangent);
@@ -170,6 +186,20 @@ impl YarnSurface {
             .min(self.samples.len() - 2)
     }
 
+    /// [`Self::sample_segment_of`] by a walk from interval `near`, for a `t` known to lie a
+    /// few intervals from it (a yarn has thousands of samples; a hit's are next to its hint).
+    fn sample_segment_near(&self, t: f64, near: usize) -> usize {
+        let last = self.samples.len() - 2;
+        let mut k = near.min(last);
+        while k > 0 && self.samples[k].t > t {
+            k -= 1;
+        }
+        while k < last && self.samples[k + 1].t <= t {
+            k += 1;
+        }
+        k
+    }
+
     /// The point of the tube at `(u, v)` (`v` clamped to `[0, length]`).
     pub fn point(&self, u: f64, v: f64) -> DVec3 {
         let t = self.parameter_at_v(v);
@@ -190,6 +220,12 @@ impl YarnSurface {
     /// [`UvPoint::segment`] of a neighbouring query; over all segments otherwise), refined by
     /// Newton's method on the spline.
     pub fn uv_of(&self, p: DVec3, hint: Option<usize>) -> UvPoint {
+        self.locate(p, hint).uv
+    }
+
+    /// [`Self::uv_of`] with the axis point and frame it was measured from, which place the
+    /// surface point and its frame without evaluating the axis again (a renderer's hit).
+    pub fn locate(&self, p: DVec3, hint: Option<usize>) -> AxisLocation {
         let segments = self.samples.len() - 1;
         let range = match hint {
             Some(h) => h.min(segments - 1).saturating_sub(2)..(h + 3).min(segments),
@@ -210,16 +246,24 @@ impl YarnSurface {
         let ab = b.position - a.position;
         let frac = ((p - a.position).dot(ab) / ab.length_squared()).clamp(0.0, 1.0);
         let t = self.nearest_parameter(p, a.t + frac * (b.t - a.t), segment);
+        // Newton stays within a sample of `segment`, so the interval holding `t` is a step or
+        // two away, and `v` is one short quadrature from that interval's first sample.
+        let k = self.sample_segment_near(t, segment);
+        let (a, b) = (&self.samples[k], &self.samples[k + 1]);
         let on_axis = self.spline.position(t);
-        let f = self.axis_frame_at(t);
+        let f = self.axis_frame_in(k, t);
         let offset = p - on_axis;
         let across = offset - f.tangent * f.tangent.dot(offset);
-        UvPoint {
-            u: self.profile.u_across(&f, across),
-            v: self.spline.arc_length_at(t),
-            t,
-            distance_from_axis: across.length(),
-            segment: self.sample_segment_of(t),
+        AxisLocation {
+            uv: UvPoint {
+                u: self.profile.u_across(&f, across),
+                v: self.spline.arc_length_at_within(t, (a.t, a.v), (b.t, b.v)),
+                t,
+                distance_from_axis: across.length(),
+                segment: k,
+            },
+            axis_point: on_axis,
+            axis_frame: f,
         }
     }
 

@@ -226,16 +226,16 @@ pub fn surface_point(geometry: &FabricGeometry, shape: TubeShape, hit: &Hit) -> 
         TubeShape::Polygon(sides) => segment_of_triangle(hit.primitive as usize, sides, segments),
         _ => hit.primitive as usize,
     };
-    let uv = surface.uv_of(hit.point.as_dvec3(), Some(hint));
-    // The axis frame at the nearest axis point gives both the point and the frame without
-    // inverting the arc length again.
-    let axis = surface.axis_frame_at(uv.t);
+    // The axis point and frame the hit was measured from give both the surface point and its
+    // frame without inverting the arc length again.
+    let at = surface.locate(hit.point.as_dvec3(), Some(hint));
+    let (uv, axis) = (at.uv, at.axis_frame);
     let (offset, outward) = surface.profile().placed(&axis, uv.u);
     SurfacePoint {
         yarn: hit.yarn,
         u: uv.u,
         v: uv.v,
-        position: surface.spline().position(uv.t) + offset,
+        position: at.axis_point + offset,
         frame: SurfaceFrame {
             x: axis.tangent,
             y: outward.cross(axis.tangent),
