@@ -28,6 +28,7 @@ use crate::optics::MediumError;
 use crate::optics::grid::{BssrdfGrid, BssrdfParams, GridError};
 use crate::rays::RayBackend;
 use crate::rays::select::{self, SelectError};
+use crate::scene::{BuildSeconds, Scene};
 use crate::timing::seconds_since;
 use crate::weave::{Fabric, WeaveError};
 use cache::BssrdfCache;
@@ -390,6 +391,8 @@ struct Prepared<'p> {
     path: &'p Path,
     bytes: Vec<u8>,
     fabric: Fabric,
+    /// The weave-level warnings of loading it (yarns scaled to fit, defaults assumed).
+    warnings: Vec<String>,
     geometry: FabricGeometry,
     backend: Box<dyn RayBackend>,
     classes: RepeatClasses,
@@ -398,8 +401,26 @@ struct Prepared<'p> {
     tau: f64,
     /// Loading, geometry and backend, s.
     prepare_s: f64,
+    /// Of `prepare_s`, the loading and geometry; the rest is the backend.
+    geometry_s: f64,
     /// The repeat detection, s.
     repeat_s: f64,
+}
+
+impl Prepared<'_> {
+    /// The weave's fabric, geometry and backend as a [`Scene`] to render.
+    fn into_scene(self) -> Scene {
+        Scene {
+            options: self.geometry.options().clone(),
+            fabric: self.fabric,
+            geometry: self.geometry,
+            backend: self.backend,
+            build_seconds: BuildSeconds {
+                geometry_s: self.geometry_s,
+                backend_s: self.prepare_s - self.geometry_s,
+            },
+        }
+    }
 }
 
 /// Bakes every weave file of `weaves` under `suns`. F of each distinct medium and radius is
@@ -414,32 +435,42 @@ pub fn bake_weaves(
     cache: Option<&BssrdfCache>,
     progress: &(dyn Fn(Stage) + Sync),
 ) -> Result<BakeRun, BakeError> {
-    let (lit, bssrdf, seconds) = bake_run(weaves, suns, params, cache, progress, None)?;
-    let weaves = lit
-        .into_iter()
-        .map(|w| {
-            let Kept::Every(times) = w.kept else {
-                unreachable!("a bake of every yarn keeps every yarn's tables")
-            };
-            Baked {
-                bake: store::Bake {
-                    fingerprint: w.fingerprint,
-                    weave: w.weave,
-                    params: params.clone(),
-                    repeat: w.repeat,
-                    times,
-                },
-                baked_yarns: w.baked_yarns,
-                repeat_reach_mm: w.repeat_reach_mm,
-                seconds: w.seconds,
-            }
-        })
-        .collect();
+    let (lit, _, bssrdf, seconds) = bake_run(weaves, suns, params, cache, progress, None)?;
     Ok(BakeRun {
-        weaves,
+        weaves: lit.into_iter().map(|w| w.into_baked(params)).collect(),
         bssrdf,
         seconds,
     })
+}
+
+/// [`bake`], keeping what the bake built to light the weave: the fabric, its geometry and the
+/// ray backend, ready to render the bake on (a render of a weave file in one process builds
+/// them once, not twice).
+pub fn bake_with_scene(
+    weave_path: &Path,
+    suns: &[SunPosition],
+    params: &BakeParams,
+    cache: Option<&BssrdfCache>,
+    progress: &(dyn Fn(Stage) + Sync),
+) -> Result<BakedScene, BakeError> {
+    let (mut lit, mut prepared, _, _) =
+        bake_run(&[weave_path], suns, params, cache, progress, None)?;
+    let p = prepared.remove(0);
+    Ok(BakedScene {
+        baked: lit.remove(0).into_baked(params),
+        warnings: p.warnings.clone(),
+        scene: p.into_scene(),
+    })
+}
+
+/// What [`bake_with_scene`] made.
+pub struct BakedScene {
+    /// The bake, as [`bake`] makes it.
+    pub baked: Baked,
+    /// The fabric, geometry and backend it was lit on (`options` the bake's grid).
+    pub scene: Scene,
+    /// The weave-level warnings of loading the weave file, for the user.
+    pub warnings: Vec<String>,
 }
 
 /// What [`bake_yarn_range`] made.
@@ -487,7 +518,7 @@ pub fn bake_yarn_range(
     l3_yarns: Range<usize>,
 ) -> Result<YarnRangeRun, BakeError> {
     let range = l3_yarns.clone();
-    let (mut lit, bssrdf, seconds) =
+    let (mut lit, _, bssrdf, seconds) =
         bake_run(&[weave], suns, params, cache, progress, Some(l3_yarns))?;
     let w = lit.remove(0);
     let Kept::Range {
@@ -536,21 +567,42 @@ struct LitWeave {
     seconds: StageSeconds,
 }
 
-/// [`bake_weaves`], with L3 of only the baked yarns `l3_yarns` when given; the run's F
-/// reports and stage times.
-fn bake_run(
-    weaves: &[&Path],
+impl LitWeave {
+    /// The bake of a weave whose every yarn's tables were kept.
+    fn into_baked(self, params: &BakeParams) -> Baked {
+        let Kept::Every(times) = self.kept else {
+            unreachable!("a bake of every yarn keeps every yarn's tables")
+        };
+        Baked {
+            bake: store::Bake {
+                fingerprint: self.fingerprint,
+                weave: self.weave,
+                params: params.clone(),
+                repeat: self.repeat,
+                times,
+            },
+            baked_yarns: self.baked_yarns,
+            repeat_reach_mm: self.repeat_reach_mm,
+            seconds: self.seconds,
+        }
+    }
+}
+
+/// [`bake_weaves`], with L3 of only the baked yarns `l3_yarns` when given; the prepared
+/// weaves (fabric, geometry, backend), the run's F reports and stage times.
+fn bake_run<'p>(
+    weaves: &[&'p Path],
     suns: &[SunPosition],
     params: &BakeParams,
     cache: Option<&BssrdfCache>,
     progress: &(dyn Fn(Stage) + Sync),
     l3_yarns: Option<Range<usize>>,
-) -> Result<(Vec<LitWeave>, Vec<BssrdfReport>, StageSeconds), BakeError> {
+) -> Result<LitRun<'p>, BakeError> {
     check_params(weaves, suns, params)?;
     let mut total = StageSeconds::default();
 
     let t = Instant::now();
-    let prepared: Vec<Prepared<'_>> = weaves
+    let prepared: Vec<Prepared<'p>> = weaves
         .par_iter()
         .map(|path| prepare(path, params, suns))
         .collect::<Result<_, _>>()?;
@@ -564,11 +616,22 @@ fn bake_run(
     let t = Instant::now();
     let distinct = DistinctBssrdfs::of(&prepared, params)?;
     let (fs, reports) = distinct.load_or_bake(cache, progress)?;
+    let mut fs: Vec<Option<BssrdfGrid>> = fs.into_iter().map(Some).collect();
     total.bssrdf_s = seconds_since(t);
 
     let mut baked = Vec::with_capacity(prepared.len());
-    for (p, f_of_yarn) in prepared.iter().zip(&distinct.of_yarn) {
-        let weave = light_weave(p, &fs, f_of_yarn, suns, params, l3_yarns.clone(), progress)?;
+    for (w, (p, f_of_yarn)) in prepared.iter().zip(&distinct.of_yarn).enumerate() {
+        let t = Instant::now();
+        let kernels = YarnKernels::new(&p.geometry, &fs, f_of_yarn);
+        let kernels_s = seconds_since(t);
+        // F is read only to make the kernels: each goes once no later weave needs it (a
+        // flattened yarn's F is 100 MB, as much as the kernels made from it).
+        for (i, f) in fs.iter_mut().enumerate() {
+            if !distinct.of_yarn[w + 1..].iter().any(|of| of.contains(&i)) {
+                *f = None;
+            }
+        }
+        let weave = light_weave(p, &kernels, kernels_s, suns, params, l3_yarns.clone(), progress)?;
         total.add(&StageSeconds {
             prepare_s: 0.0,
             bssrdf_s: 0.0,
@@ -582,8 +645,16 @@ fn bake_run(
             ..weave
         });
     }
-    Ok((baked, reports, total))
+    Ok((baked, prepared, reports, total))
 }
+
+/// What [`bake_run`] made: each weave lit and as prepared, the F reports and the stage times.
+type LitRun<'p> = (
+    Vec<LitWeave>,
+    Vec<Prepared<'p>>,
+    Vec<BssrdfReport>,
+    StageSeconds,
+);
 
 /// The distinct F of a bake run: one per distinct (medium, radius) over all weaves, keyed by
 /// its full parameters (the same material parameters give the same F).
@@ -742,7 +813,7 @@ fn prepare<'p>(
 ) -> Result<Prepared<'p>, BakeError> {
     let t = Instant::now();
     let bytes = crate::weave::source_bytes(path)?;
-    let fabric = crate::weave::load(path)?;
+    let crate::weave::Loaded { fabric, warnings } = crate::weave::load_with_warnings(path)?;
     let tau = fabric
         .common_tau_per_mm()
         .map_err(|list| BakeError::MixedTau {
@@ -777,11 +848,13 @@ fn prepare<'p>(
         bytes,
         tau,
         fabric,
+        warnings,
         geometry,
         backend,
         classes,
         repeat_reach_mm: reach,
         prepare_s: geometry_s + seconds_since(t),
+        geometry_s,
         repeat_s,
     })
 }
@@ -791,8 +864,8 @@ fn prepare<'p>(
 /// only, when given).
 fn light_weave(
     p: &Prepared<'_>,
-    fs: &[BssrdfGrid],
-    f_of_yarn: &[usize],
+    kernels: &YarnKernels,
+    kernels_s: f64,
     suns: &[SunPosition],
     params: &BakeParams,
     l3_yarns: Option<Range<usize>>,
@@ -806,9 +879,7 @@ fn light_weave(
     secs.repeat_s = p.repeat_s;
     let classes = &p.classes;
 
-    let t = Instant::now();
-    let kernels = YarnKernels::new(&p.geometry, fs, f_of_yarn);
-    secs.kernels_s = seconds_since(t);
+    secs.kernels_s = kernels_s;
 
     let mut kept = match &l3_yarns {
         None => Kept::Every(Vec::with_capacity(suns.len())),
@@ -818,7 +889,7 @@ fn light_weave(
             times: Vec::with_capacity(suns.len()),
         },
     };
-    let lighting = WeaveLighting::new(p, classes, &kernels, params, l3_yarns);
+    let lighting = WeaveLighting::new(p, classes, kernels, params, l3_yarns);
     for s in suns {
         let time = lighting.light_sun(s, &mut secs)?;
         match &mut kept {
@@ -894,10 +965,13 @@ struct YarnKernels {
 }
 
 impl YarnKernels {
-    /// The kernels of `geometry`'s yarns, yarn `y` using F `fs[f_of_yarn[y]]`.
-    fn new(geometry: &FabricGeometry, fs: &[BssrdfGrid], f_of_yarn: &[usize]) -> Self {
+    /// The kernels of `geometry`'s yarns, yarn `y` using F `fs[f_of_yarn[y]]` (which must be
+    /// kept).
+    fn new(geometry: &FabricGeometry, fs: &[Option<BssrdfGrid>], f_of_yarn: &[usize]) -> Self {
+        let fs: Vec<Option<&BssrdfGrid>> = fs.iter().map(Option::as_ref).collect();
+        let f_of = |f: usize| fs[f].expect("F is kept until its last weave's kernels");
         let key = |y: &YarnGeometry, f: usize| {
-            let (rows, steps) = SubsurfaceKernel::sharing_key(&fs[f], y.length());
+            let (rows, steps) = SubsurfaceKernel::sharing_key(f_of(f), y.length());
             (f, rows, steps, y.length())
         };
         // One kernel per (F, rows, rounded row length): every yarn of a key gives the same
@@ -912,7 +986,7 @@ impl YarnKernels {
         keys.dedup_by_key(|&mut (f, rows, steps, _)| (f, rows, steps));
         let kernels = keys
             .par_iter()
-            .map(|&(f, _, _, length)| SubsurfaceKernel::new(&fs[f], length))
+            .map(|&(f, _, _, length)| SubsurfaceKernel::new(f_of(f), length))
             .collect();
         let of_yarn = geometry
             .yarns()

@@ -63,6 +63,9 @@ struct Light {
     weave_path: PathBuf,
     load_s: f64,
     bake_s: f64,
+    /// What a bake in this process lit the weave on, with the weave's warnings: the scene to
+    /// render on, when the render asks for the same backend.
+    prebuilt: Option<(Scene, Vec<String>)>,
 }
 
 /// The times `args` asks of a bake (`None`: every baked time).
@@ -111,6 +114,7 @@ fn load_bake(args: &RenderArgs) -> anyhow::Result<Light> {
         weave_path,
         load_s,
         bake_s: 0.0,
+        prebuilt: None,
     })
 }
 
@@ -125,6 +129,7 @@ fn bake_weave(args: &RenderArgs, hidden: bool) -> anyhow::Result<Light> {
             weave_path,
             load_s: 0.0,
             bake_s: 0.0,
+            prebuilt: None,
         });
     }
     let params = super::bake::bake_params(
@@ -153,7 +158,7 @@ fn bake_weave(args: &RenderArgs, hidden: bool) -> anyhow::Result<Light> {
         bake::Stage::SunPosition => bar.inc(1),
     };
     let t = Instant::now();
-    let baked = bake::bake(
+    let baked = bake::bake_with_scene(
         &args.input,
         &suns,
         &params,
@@ -164,10 +169,11 @@ fn bake_weave(args: &RenderArgs, hidden: bool) -> anyhow::Result<Light> {
     bar.finish_and_clear();
     let bake_s = seconds_since(t);
     Ok(Light {
-        lighting: Lighting::baked(baked.bake, None)?,
+        lighting: Lighting::baked(baked.baked.bake, None)?,
         weave_path,
         load_s: 0.0,
         bake_s,
+        prebuilt: Some((baked.scene, baked.warnings)),
     })
 }
 
@@ -186,23 +192,38 @@ pub fn run(args: RenderArgs, global: &GlobalArgs) -> anyhow::Result<()> {
         return super::render_reference::run(&args, global);
     }
     let hidden = global.quiet || args.json;
-    let light = match kind {
+    let mut light = match kind {
         InputKind::Bake => load_bake(&args)?,
         InputKind::Weave => bake_weave(&args, hidden)?,
     };
     let t = Instant::now();
-    // The weave-level warnings (yarns scaled to fit, defaults assumed) as `weave info` gives them.
-    let fabric = super::load_fabric(&light.weave_path.to_string_lossy(), global.quiet)?;
-    let load_s = light.load_s + seconds_since(t);
     // The render's geometry and backend are the bake's: the grid the tables were made on.
+    let backend = args.backend_name(light.lighting.backend());
+    let scene = match light.prebuilt.take() {
+        Some((scene, warnings)) => {
+            // The weave-level warnings (yarns scaled to fit, defaults assumed) as `weave info`
+            // gives them.
+            if !global.quiet {
+                for w in &warnings {
+                    eprintln!("warning: {}: {w}", light.weave_path.display());
+                }
+            }
+            // Baked here with the render's own flags, so with the backend asked for.
+            debug_assert_eq!(light.lighting.backend(), Some(backend.as_str()));
+            scene
+        }
+        None => {
+            let fabric = super::load_fabric(&light.weave_path.to_string_lossy(), global.quiet)?;
+            render_common::build_scene(
+                fabric,
+                light.lighting.geometry_options(),
+                &backend,
+                &light.weave_path,
+            )?
+        }
+    };
+    let load_s = light.load_s + seconds_since(t);
     let lighting = &light.lighting;
-    let backend = args.backend_name(lighting.backend());
-    let scene = render_common::build_scene(
-        fabric,
-        lighting.geometry_options(),
-        &backend,
-        &light.weave_path,
-    )?;
     let images = render_frames(&args, &scene, &light, hidden)?;
     if args.json {
         render_common::print_json(&Report {
