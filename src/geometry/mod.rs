@@ -300,11 +300,14 @@ impl YarnGeometry {
             options.chord_tolerance_mm,
             options.max_segment_mm,
         );
+        let mut knot_interval = 0;
         let max_bend = surface
             .samples()
             .iter()
             .map(|s| {
-                let p = surface.spline().eval(s.t);
+                let spline = surface.spline();
+                knot_interval = spline.segment_near(s.t, knot_interval);
+                let p = spline.eval_in(knot_interval, s.t);
                 let speed2 = p.d1.length_squared();
                 match yarn.section.round_radius() {
                     Some(r) => (p.d1.cross(p.d2).length() / (speed2 * speed2.sqrt())) * r,

@@ -181,6 +181,20 @@ impl CubicSpline {
         i.saturating_sub(1).min(self.segment_count() - 1)
     }
 
+    /// [`Self::segment_of`] by a walk from interval `near`: for increasing parameters (a
+    /// yarn's samples), each a step or two from the last, instead of a binary search each.
+    pub fn segment_near(&self, t: f64, near: usize) -> usize {
+        let last = self.segment_count() - 1;
+        let mut i = near.min(last);
+        while i > 0 && self.knots[i] > t {
+            i -= 1;
+        }
+        while i < last && self.knots[i + 1] <= t {
+            i += 1;
+        }
+        i
+    }
+
     /// Position and derivatives at `t`. Outside `[0, t_end]` the end cubic is extended, which
     /// for a periodic spline is *not* the continuation: use [`Self::eval_continued`] there.
     pub fn eval(&self, t: f64) -> SplinePoint {
@@ -230,7 +244,12 @@ impl CubicSpline {
     /// Arc length from the start to parameter `t`, mm.
     pub fn arc_length_at(&self, t: f64) -> f64 {
         let t = t.clamp(0.0, self.parameter_end());
-        let i = self.segment_of(t);
+        self.arc_length_in(self.segment_of(t), t)
+    }
+
+    /// [`Self::arc_length_at`] of a `t` in `[0, t_end]` on knot interval `i`
+    /// ([`Self::segment_of`]).
+    pub fn arc_length_in(&self, i: usize, t: f64) -> f64 {
         self.arc_at_knot[i] + self.arc_length_between(i, self.knots[i], t)
     }
 

@@ -103,17 +103,31 @@ impl YarnSurface {
         max_segment_mm: f64,
     ) -> Self {
         let params = spline.sample(chord_tolerance_mm, max_segment_mm);
-        let positions: Vec<DVec3> = params.iter().map(|&t| spline.position(t)).collect();
-        let tangents: Vec<DVec3> = params.iter().map(|&t| spline.tangent(t)).collect();
+        // The samples increase along the spline: each one's knot interval is found by a step
+        // from the last one's, and one evaluation there gives position and tangent.
+        let mut i = 0;
+        let (mut positions, mut tangents, mut v) = (
+            Vec::with_capacity(params.len()),
+            Vec::with_capacity(params.len()),
+            Vec::with_capacity(params.len()),
+        );
+        for &t in &params {
+            i = spline.segment_near(t, i);
+            let s = spline.eval_in(i, t);
+            positions.push(s.position);
+            tangents.push(s.d1.normalize());
+            v.push(spline.arc_length_in(i, t.clamp(0.0, spline.parameter_end())));
+        }
         let first = AxisFrame::with_up(tangents[0], DVec3::Z);
         let frames = frame::rotation_minimising(&positions, &tangents, first);
         let samples = params
             .iter()
+            .zip(v)
             .zip(positions)
             .zip(frames)
-            .map(|((&t, position), frame)| AxisSample {
+            .map(|(((&t, v), position), frame)| AxisSample {
                 t,
-                v: spline.arc_length_at(t),
+                v,
                 position,
                 frame,
             })

@@ -25,6 +25,7 @@
 
 use super::Section;
 use super::pattern::{self, Interlacing, ThreadSet};
+use rayon::prelude::*;
 
 /// Which sections a WIF draft's threads get: the weave file key `wif_sections`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -118,9 +119,12 @@ pub fn pack(
     let best = if round.scale >= 1.0 - 1e-9 || rule == SectionRule::Round {
         round
     } else {
-        let lenses = ASPECTS
-            .iter()
-            .map(|&aspect| fitted(lenses(warp, aspect), lenses(weft, aspect), aspect, true));
+        // Each aspect's check is independent (and on a 641 × 641 draft ~0.2 s): all at once,
+        // then the same choice in the same order as one by one.
+        let lenses: Vec<Candidate> = ASPECTS
+            .par_iter()
+            .map(|&aspect| fitted(lenses(warp, aspect), lenses(weft, aspect), aspect, true))
+            .collect();
         std::iter::once(round)
             .chain(lenses)
             .max_by(|a, b| {
