@@ -477,10 +477,12 @@ impl SegmentCylinder {
                 let width = self.axis.cross(height);
                 let (dh, dw) = (q.dot(height), q.dot(width));
                 let tip = (r * r - off * off).max(0.0).sqrt();
-                let half_angle = tip.atan2(off);
-                // The arc facing q (the upper's circle is centred `off` below), or a tip.
+                // The arc facing q (the upper's circle is centred `off` below), or a tip: the
+                // arc when q's angle from the height, of (along_h, |dw|), is at most the tip's,
+                // of (off, tip). Both lie in [0, π] and along_h ≥ 0, so the sign of their cross
+                // product decides, without the two atan2 of every piece's bounds.
                 let (centre, along_h) = if dh >= 0.0 { (-off, dh) } else { (off, -dh) };
-                if dw.abs().atan2(along_h) <= half_angle {
+                if off * dw.abs() <= tip * along_h {
                     centre * dh + r * dh.hypot(dw)
                 } else {
                     tip * dw.abs()
