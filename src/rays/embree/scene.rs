@@ -90,10 +90,12 @@ impl SceneBuilder {
             handle,
             pieces: Vec::new(),
         };
+        // COMPACT: Embree's smaller BVH layout. On a 641 × 641 draft's 10.7 M lens pieces it
+        // holds 110 MiB less at the same render time (docs/bench/scale.md).
         let flags = if robust {
-            sys::RTCSceneFlags::ROBUST
+            sys::RTCSceneFlags(sys::RTCSceneFlags::ROBUST.0 | sys::RTCSceneFlags::COMPACT.0)
         } else {
-            sys::RTCSceneFlags::NONE
+            sys::RTCSceneFlags::COMPACT
         };
         // SAFETY: valid scene; flags and quality are valid enum values.
         unsafe {
