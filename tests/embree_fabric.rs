@@ -151,25 +151,25 @@ fn backend_names_round_trip() {
 fn bad_tubes_are_refused_with_the_reason() {
     let good = YarnTube::round(vec![Vec3::ZERO, Vec3::X], 0.1);
     let cases = [
-        (YarnTube::round(good.axis.clone(), -0.1), "radius"),
-        (YarnTube::round(good.axis.clone(), f32::NAN), "radius"),
+        (YarnTube::round(good.axis.to_vec(), -0.1), "radius"),
+        (YarnTube::round(good.axis.to_vec(), f32::NAN), "radius"),
         (
             YarnTube {
-                axis: vec![Vec3::ZERO],
+                axis: vec![Vec3::ZERO].into(),
                 ..good.clone()
             },
             "axis samples",
         ),
         (
             YarnTube {
-                axis: vec![Vec3::ZERO, Vec3::ZERO],
+                axis: vec![Vec3::ZERO, Vec3::ZERO].into(),
                 ..good.clone()
             },
             "coincide",
         ),
         (
             YarnTube {
-                axis: vec![Vec3::ZERO, Vec3::new(f32::INFINITY, 0.0, 0.0)],
+                axis: vec![Vec3::ZERO, Vec3::new(f32::INFINITY, 0.0, 0.0)].into(),
                 ..good.clone()
             },
             "not finite",

@@ -221,9 +221,11 @@ fn the_rays_own_yarn_is_skipped() {
     // Yarn 0 along x at y = 0, yarn 1 along x at y = 1.
     let r = 0.2f32;
     let mut other = straight(r);
-    for p in &mut other.axis {
-        p.y = 1.0;
-    }
+    other.axis = other
+        .axis
+        .iter()
+        .map(|p| Vec3::new(p.x, 1.0, p.z))
+        .collect();
     let tubes = [straight(r), other];
     for b in each(
         &tubes,

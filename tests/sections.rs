@@ -128,7 +128,10 @@ fn the_mesh_is_watertight_and_holds_the_polygon_of_the_section() {
         let axis: Vec<Vec3> = (0..=10)
             .map(|k| Vec3::new(0.3 * k as f32, 0.0, 0.0))
             .collect();
-        let tube = YarnTube { axis, section };
+        let tube = YarnTube {
+            axis: axis.into(),
+            section,
+        };
         let sides = 6;
         let m = tube::mesh(&tube, sides);
         assert_eq!(m.open_edges(), 0);

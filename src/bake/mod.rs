@@ -631,7 +631,15 @@ fn bake_run<'p>(
                 *f = None;
             }
         }
-        let weave = light_weave(p, &kernels, kernels_s, suns, params, l3_yarns.clone(), progress)?;
+        let weave = light_weave(
+            p,
+            &kernels,
+            kernels_s,
+            suns,
+            params,
+            l3_yarns.clone(),
+            progress,
+        )?;
         total.add(&StageSeconds {
             prepare_s: 0.0,
             bssrdf_s: 0.0,

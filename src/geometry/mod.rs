@@ -29,6 +29,7 @@ pub mod uv;
 use crate::weave::{Fabric, Section, YarnPath, YarnSet};
 use glam::{DVec3, Vec3};
 use spline::{CubicSpline, EndCondition, SplineError};
+use std::sync::Arc;
 use thiserror::Error;
 use uv::{UvGrid, YarnSurface};
 
@@ -39,8 +40,10 @@ use uv::{UvGrid, YarnSurface};
 /// ([`tube::axis_frames`]), the frame every backend and the exact surface share.
 #[derive(Clone, Debug, PartialEq)]
 pub struct YarnTube {
-    /// Axis samples in mm, in order along the yarn; consecutive samples are distinct.
-    pub axis: Vec<Vec3>,
+    /// Axis samples in mm, in order along the yarn; consecutive samples are distinct. Shared
+    /// (`Arc`) with the backends that keep them (the exact pieces), not copied: 12 bytes a
+    /// sample, 10⁷ samples on a 641 × 641 draft.
+    pub axis: Arc<[Vec3]>,
     /// The cross-section swept along the axis.
     pub section: Section,
 }
@@ -49,7 +52,7 @@ impl YarnTube {
     /// A round tube of `radius` mm around `axis`.
     pub fn round(axis: Vec<Vec3>, radius: f32) -> Self {
         Self {
-            axis,
+            axis: axis.into(),
             section: Section::circle(f64::from(radius)),
         }
     }
@@ -433,7 +436,8 @@ impl FabricGeometry {
                     .samples()
                     .iter()
                     .map(|s| s.position.as_vec3())
-                    .collect(),
+                    .collect::<Vec<_>>()
+                    .into(),
                 section: *y.section(),
             })
             .collect();

@@ -216,7 +216,7 @@ impl EmbreeBackend {
             let n = tube.axis.len() - 1; // segments
             match shape {
                 TubeShape::Curve => {
-                    let a = &tube.axis;
+                    let a: &[Vec3] = &tube.axis;
                     let mut control = Vec::with_capacity(n + 3);
                     control.push(with_radius(2.0 * a[0] - a[1], r));
                     control.extend(a.iter().map(|&p| with_radius(p, r)));
@@ -244,7 +244,7 @@ impl EmbreeBackend {
         let caps = if shape == TubeShape::Curve {
             let mut discs = Vec::with_capacity(2 * tubes.len());
             for tube in tubes {
-                let a = &tube.axis;
+                let a: &[Vec3] = &tube.axis;
                 let n = a.len() - 1;
                 let r = tube.round_radius().unwrap_or(0.0);
                 discs.push(with_radius(a[0], r));

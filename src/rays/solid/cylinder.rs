@@ -13,6 +13,7 @@ use crate::rays::{Hit, Ray};
 use crate::weave::Section;
 use crate::weave::section::lens_arc;
 use glam::{DVec2, DVec3, Vec3};
+use std::sync::Arc;
 
 /// What bounds one end of a [`Chord`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -114,9 +115,11 @@ enum Wall {
 /// segments.
 #[derive(Clone, Debug, PartialEq)]
 pub struct YarnPieces {
-    points: Vec<Vec3>,
-    /// Per segment, for a flattened section; empty for a round one.
-    heights: Vec<DVec3>,
+    /// The tube's own samples (shared with it, not copied).
+    points: Arc<[Vec3]>,
+    /// Per segment, the unit height of a flattened section (in `f32`: made perpendicular to
+    /// the segment again with each piece); empty for a round one.
+    heights: Vec<Vec3>,
     /// The round wall's radius (of the `f32` tube); a flattened wall's bounding radius.
     radius: f64,
     kind: WallKind,
@@ -143,7 +146,10 @@ impl YarnPieces {
         let points = checked_axis(tube, yarn)?;
         let heights = match tube.section {
             Section::Circle { .. } => Vec::new(),
-            _ => tube::segment_heights(&points),
+            _ => tube::segment_heights(&points)
+                .iter()
+                .map(|h| h.as_vec3())
+                .collect(),
         };
         let n = points.len();
         let dirs: Vec<DVec3> = points
@@ -192,7 +198,7 @@ impl YarnPieces {
                 match &profile {
                     None => r * (1.0 - c * c).max(0.0).sqrt() / c,
                     Some(p) => {
-                        let height = heights[segment];
+                        let height = unit_height(heights[segment], axis);
                         let width = axis.cross(height);
                         p.support(DVec2::new(m.dot(height), m.dot(width))) / c
                     }
@@ -208,7 +214,7 @@ impl YarnPieces {
             }
         }
         Ok(Self {
-            points: tube.axis.clone(),
+            points: Arc::clone(&tube.axis),
             heights,
             radius: r,
             kind,
@@ -254,15 +260,17 @@ impl YarnPieces {
     #[inline]
     pub fn piece(&self, k: usize) -> SegmentCylinder {
         let (start, end) = (self.point(k), self.point(k + 1));
+        let axis = (end - start).normalize();
+        let height = || unit_height(self.heights[k], axis);
         let wall = match self.kind {
             WallKind::Round => Wall::Round,
             WallKind::Ellipse { a, b } => Wall::Ellipse {
-                height: self.heights[k],
+                height: height(),
                 a,
                 b,
             },
             WallKind::Lens { r, off } => Wall::Lens {
-                height: self.heights[k],
+                height: height(),
                 r,
                 off,
             },
@@ -270,7 +278,7 @@ impl YarnPieces {
         SegmentCylinder {
             start,
             end,
-            axis: (end - start).normalize(),
+            axis,
             radius: self.radius,
             wall,
             start_normal: self.plane(k),
@@ -492,6 +500,14 @@ impl SegmentCylinder {
     }
 }
 
+/// A stored `f32` segment height as the unit vector across `axis` (f32 rounding leaves it
+/// ~10⁻⁷ off both), the same wherever a piece is made.
+#[inline]
+fn unit_height(height: Vec3, axis: DVec3) -> DVec3 {
+    let h = height.as_dvec3();
+    (h - axis * axis.dot(h)).normalize()
+}
+
 /// The [`Hit`] of `ray` at distance `t` on surface `boundary` of `piece`.
 pub(crate) fn hit_on_piece(
     piece: &SegmentCylinder,
@@ -536,7 +552,10 @@ mod tests {
                     glam::Vec3::new(x, 0.02 * x, 0.1 * (std::f32::consts::PI * x).cos())
                 })
                 .collect();
-            let tube = YarnTube { axis, section };
+            let tube = YarnTube {
+                axis: axis.into(),
+                section,
+            };
             let profile = Profile::new(&section);
             for p in SegmentCylinder::pieces(&tube, 0).unwrap() {
                 let (lo, hi) = p.bounds();
