@@ -9,7 +9,7 @@
 
 use super::frame::{self, AxisFrame};
 use super::section::Profile;
-use super::spline::{CubicSpline, point_segment_distance};
+use super::spline::{CubicSpline, SplinePoint, point_segment_distance};
 use crate::weave::Section;
 use glam::DVec3;
 
@@ -165,8 +165,12 @@ impl YarnSurface {
 
     /// [`Self::axis_frame_at`] with `t`'s sample interval `k` known.
     fn axis_frame_in(&self, k: usize, t: f64) -> AxisFrame {
+        self.axis_frame_with(k, t, self.spline.tangent(t))
+    }
+
+    /// [`Self::axis_frame_in`] with the unit tangent at `t` known.
+    fn axis_frame_with(&self, k: usize, t: f64, tangent: DVec3) -> AxisFrame {
         let (a, b) = (&self.samples[k], &self.samples[k + 1]);
-        let tangent = self.spline.tangent(t);
         let fa = a.frame.rotated_to(tangent);
         let fb = b.frame.rotated_to(tangent);
         let w = ((t - a.t) / (b.t - a.t)).clamp(0.0, 1.0);
@@ -259,13 +263,13 @@ impl YarnSurface {
         let (a, b) = (&self.samples[segment], &self.samples[segment + 1]);
         let ab = b.position - a.position;
         let frac = ((p - a.position).dot(ab) / ab.length_squared()).clamp(0.0, 1.0);
-        let t = self.nearest_parameter(p, a.t + frac * (b.t - a.t), segment);
+        let (t, at) = self.nearest_parameter(p, a.t + frac * (b.t - a.t), segment);
         // Newton stays within a sample of `segment`, so the interval holding `t` is a step or
         // two away, and `v` is one short quadrature from that interval's first sample.
         let k = self.sample_segment_near(t, segment);
         let (a, b) = (&self.samples[k], &self.samples[k + 1]);
-        let on_axis = self.spline.position(t);
-        let f = self.axis_frame_in(k, t);
+        let on_axis = at.position;
+        let f = self.axis_frame_with(k, t, at.d1.normalize());
         let offset = p - on_axis;
         let across = offset - f.tangent * f.tangent.dot(offset);
         AxisLocation {
@@ -282,13 +286,17 @@ impl YarnSurface {
     }
 
     /// Newton's method for the axis parameter nearest `p`, from `t0`, kept within the sample
-    /// segments next to `segment` (where the polyline search put it) and the spline's range.
-    fn nearest_parameter(&self, p: DVec3, t0: f64, segment: usize) -> f64 {
+    /// segments next to `segment` (where the polyline search put it) and the spline's range;
+    /// with the spline's position and derivatives there. Each step's knot interval is a walk
+    /// from the last one's, not a search of the whole yarn's.
+    fn nearest_parameter(&self, p: DVec3, t0: f64, segment: usize) -> (f64, SplinePoint) {
         let lo = self.samples[segment.saturating_sub(1)].t;
         let hi = self.samples[(segment + 2).min(self.samples.len() - 1)].t;
         let mut t = t0;
+        let mut i = self.spline.segment_of(t);
         for _ in 0..20 {
-            let s = self.spline.eval(t);
+            i = self.spline.segment_near(t, i);
+            let s = self.spline.eval_in(i, t);
             let d = s.position - p;
             let grad = d.dot(s.d1);
             let hess = s.d1.dot(s.d1) + d.dot(s.d2);
@@ -306,7 +314,8 @@ impl YarnSurface {
                 break;
             }
         }
-        t
+        i = self.spline.segment_near(t, i);
+        (t, self.spline.eval_in(i, t))
     }
 
     /// The `(u,v)` grid of this surface with cells about `spacing_mm` on a side.
