@@ -79,14 +79,10 @@ fn f_conserves_energy_per_incident_direction() {
             for ip in 0..4 {
                 let cell = it * 4 + ip;
                 let integral = grid.exit_integral(it, ip);
-                for c in 0..3 {
+                let totals = grid.energy_at(0, it, ip);
+                for (c, &total) in totals.iter().enumerate() {
                     let k = cell * 3 + c;
                     let left = grid.reflected[k] + grid.transmitted[k];
-                    let total = integral[c]
-                        + grid.outside_support[k]
-                        + grid.unscattered[k]
-                        + grid.absorbed[k]
-                        + grid.specular[cell];
                     // F is stored as f32: its integral carries rounding of ~1e-7 per bin.
                     assert!(
                         (total - 1.0).abs() < 1e-5,
@@ -352,14 +348,7 @@ fn flattened_f_conserves_energy_at_every_entry() {
             for it in 0..3 {
                 for ip in 0..4 {
                     let cell = (e * 3 + it) * 4 + ip;
-                    let integral = grid.exit_integral_at(e, it, ip);
-                    for (c, f) in integral.iter().enumerate() {
-                        let k = cell * 3 + c;
-                        let total = f
-                            + grid.outside_support[k]
-                            + grid.unscattered[k]
-                            + grid.absorbed[k]
-                            + grid.specular[cell];
+                    for total in grid.energy_at(e, it, ip) {
                         assert!(
                             (total - 1.0).abs() < 1e-5,
                             "{section:?} entry {e} cell {cell}: {total}"

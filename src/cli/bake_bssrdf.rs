@@ -242,21 +242,13 @@ fn reuse(args: &BakeBssrdfArgs, params: &BssrdfParams, quiet: bool) -> bool {
 fn worst_energy_error(grid: &BssrdfGrid) -> f64 {
     let g = grid.params.grid;
     let mut worst = 0.0f64;
-    // Cells run entry-major, θ_l, then φ_l: the tallies' own order.
-    for cell in 0..grid.entry_cells() * g.theta_l * g.phi_l {
-        let (e, it, ip) = (
-            cell / (g.theta_l * g.phi_l),
-            cell / g.phi_l % g.theta_l,
-            cell % g.phi_l,
-        );
-        for (c, f) in grid.exit_integral_at(e, it, ip).iter().enumerate() {
-            let k = cell * 3 + c;
-            let total = f
-                + grid.outside_support[k]
-                + grid.unscattered[k]
-                + grid.absorbed[k]
-                + grid.specular[cell];
-            worst = worst.max((total - 1.0).abs());
+    for e in 0..grid.entry_cells() {
+        for it in 0..g.theta_l {
+            for ip in 0..g.phi_l {
+                for total in grid.energy_at(e, it, ip) {
+                    worst = worst.max((total - 1.0).abs());
+                }
+            }
         }
     }
     worst

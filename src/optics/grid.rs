@@ -474,6 +474,24 @@ impl BssrdfGrid {
         total
     }
 
+    /// What became of the light entering entry cell `entry` through incident cell
+    /// `(theta_l, phi_l)`, per channel: [`exit_integral_at`](Self::exit_integral_at) plus what
+    /// left beyond the support or unscattered, was absorbed or reflected at entry. Energy
+    /// conservation makes it 1, up to F's `f32` rounding.
+    pub fn energy_at(&self, entry: usize, theta_l: usize, phi_l: usize) -> [f64; 3] {
+        let g = &self.params.grid;
+        let cell = (entry * g.theta_l + theta_l) * g.phi_l + phi_l;
+        let integral = self.exit_integral_at(entry, theta_l, phi_l);
+        std::array::from_fn(|c| {
+            let k = cell * 3 + c;
+            integral[c]
+                + self.outside_support[k]
+                + self.unscattered[k]
+                + self.absorbed[k]
+                + self.specular[cell]
+        })
+    }
+
     /// F, 1/(mm² sr) per channel, of the cells holding incident direction `omega_l` (entry
     /// frame), exit position `delta` = (Δu, Δv) and exit direction `omega_v` (exit frame), both
     /// directions unit and outward; zero beyond the Δv support. Nearest cell, no interpolation.
