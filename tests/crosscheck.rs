@@ -1,6 +1,8 @@
 //! The cross-check on the built-in 40-yarn woven patch: the obvhs backends against the exact
 //! references on random rays (from outside, shadow rays off yarn surfaces, rays from inside).
 
+mod common;
+
 use weavelight::geometry::patch::{PatchSpec, plain_weave};
 use weavelight::rays::RayBackend;
 use weavelight::rays::crosscheck::{self, PairStats, Report};
@@ -66,13 +68,7 @@ fn obvhs_mesh_matches_the_exact_hexagon_reference() {
 #[test]
 fn random_rays_do_not_depend_on_the_thread_count() {
     let tubes = plain_weave(&PatchSpec::default());
-    let with = |threads| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(|| crosscheck::random_rays(&tubes, 5_000, 11))
-    };
+    let with = |threads| common::on_threads(threads, || crosscheck::random_rays(&tubes, 5_000, 11));
     assert_eq!(with(1), with(3));
     assert_ne!(with(1), crosscheck::random_rays(&tubes, 5_000, 12));
 }

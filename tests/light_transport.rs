@@ -1,6 +1,8 @@
 //! L1, L2 and L3 on hand-made scenes: energy balance, the absorbing limit, a single yarn's
 //! empty inter-reflection, colour bleeding, and thread-count independence.
 
+mod common;
+
 use glam::DVec3;
 use std::f64::consts::{PI, TAU};
 use weavelight::geometry::{FabricGeometry, GeometryOptions};
@@ -559,11 +561,7 @@ fn red_next_to_green_bleeds_green_into_red_whatever_the_thread_count() {
     let sun = DVec3::new(0.1, 0.2, 1.0).normalize();
     let lit = light(&g, backend.as_ref(), &fs, 5.0, sun);
     let run = |threads: usize| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(|| l3_of(&g, backend.as_ref(), &lit, &phong, sun))
+        common::on_threads(threads, || l3_of(&g, backend.as_ref(), &lit, &phong, sun))
     };
     let l3 = run(1);
     assert_eq!(l3, run(2), "L3 depends on the thread count");
@@ -688,11 +686,9 @@ fn multi_bounce_l3_conserves_energy_and_converges_between_white_yarns() {
     );
     // Any thread count, the same bytes; a range of one yarn, the whole's L3 of that yarn.
     let run = |threads: usize| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(|| l3_bounces(&g, backend.as_ref(), &lit, &phong, sun, (3, both)))
+        common::on_threads(threads, || {
+            l3_bounces(&g, backend.as_ref(), &lit, &phong, sun, (3, both))
+        })
     };
     let whole = run(1);
     assert_eq!(whole, run(2), "multi-bounce L3 depends on the thread count");

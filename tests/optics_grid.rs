@@ -1,5 +1,7 @@
 //! The grid function F: energy, reciprocity, determinism and its Δv support.
 
+mod common;
+
 use weavelight::optics::grid::{bake_incident_cell, dv_max_mm, projected_solid_angle};
 use weavelight::optics::{BssrdfGrid, BssrdfParams, GridSpec, Medium};
 
@@ -31,13 +33,7 @@ fn bake(params: &BssrdfParams) -> BssrdfGrid {
 fn bake_on_1_2_8_threads(params: &BssrdfParams) -> Vec<BssrdfGrid> {
     [1, 2, 8]
         .iter()
-        .map(|&threads| {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap();
-            pool.install(|| bake(params))
-        })
+        .map(|&threads| common::on_threads(threads, || bake(params)))
         .collect()
 }
 

@@ -1,5 +1,7 @@
 //! The photon walker against published tables and analytic limits.
 
+mod common;
+
 use glam::DVec3;
 use weavelight::optics::walker::{Launch, stream_rng};
 use weavelight::optics::{Medium, Shape, Side, Walker};
@@ -234,11 +236,7 @@ fn walk_is_identical_for_any_thread_count() {
     let runs: Vec<_> = [1, 2, 8]
         .iter()
         .map(|&threads| {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap();
-            pool.install(|| walker.run(Launch::lambertian(), 100_000, 11))
+            common::on_threads(threads, || walker.run(Launch::lambertian(), 100_000, 11))
         })
         .collect();
     assert_eq!(runs[0], runs[1]);

@@ -471,11 +471,7 @@ fn one_or_two_threads_give_identical_images() {
     let sun = noon();
     let camera = s.camera(View::Oblique, 24);
     let render = |threads: usize| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(|| s.reference(&camera, &sun, settings(3, 9, 1)))
+        common::on_threads(threads, || s.reference(&camera, &sun, settings(3, 9, 1)))
     };
     let (one, two) = (render(1), render(2));
     assert_eq!(one.image.rgb(), two.image.rgb());

@@ -196,11 +196,9 @@ fn sky_tables_round_trip_and_do_not_depend_on_threads() {
     let params = coarse_bake_params();
     assert!(params.sky.is_some(), "the default bake has a sky");
     let bake_on = |threads: usize| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(|| bake::bake(weave, &suns, &params, None, &|_| {}).unwrap())
+        common::on_threads(threads, || {
+            bake::bake(weave, &suns, &params, None, &|_| {}).unwrap()
+        })
     };
     let (one, two) = (bake_on(1), bake_on(2));
     let dir = tempfile::tempdir().unwrap();

@@ -11,6 +11,16 @@ use std::ffi::OsStr;
 use std::path::Path;
 use std::process::{Command, Output};
 
+/// `f` run on a rayon pool of `threads` threads: what the tests that a fixed seed gives the
+/// same result whatever the thread count compare.
+pub fn on_threads<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("a thread pool")
+        .install(f)
+}
+
 /// A `weavelight` command that runs in `home` and keeps its F cache (`--cache-dir`, through
 /// `WEAVELIGHT_CACHE_DIR`) under it. The caller keeps `home` alive while the command runs.
 pub fn weavelight(home: &tempfile::TempDir) -> Command {
