@@ -184,15 +184,7 @@ impl CubicSpline {
     /// [`Self::segment_of`] by a walk from interval `near`: for increasing parameters (a
     /// yarn's samples), each a step or two from the last, instead of a binary search each.
     pub fn segment_near(&self, t: f64, near: usize) -> usize {
-        let last = self.segment_count() - 1;
-        let mut i = near.min(last);
-        while i > 0 && self.knots[i] > t {
-            i -= 1;
-        }
-        while i < last && self.knots[i + 1] <= t {
-            i += 1;
-        }
-        i
+        interval_near(|i| self.knots[i], self.segment_count() - 1, t, near)
     }
 
     /// Position and derivatives at `t`. Outside `[0, t_end]` the end cubic is extended, which
@@ -392,6 +384,24 @@ pub fn point_segment_distance(p: DVec3, a: DVec3, b: DVec3) -> f64 {
 /// Drops every point closer than `min_distance` to the previous kept one. The last point is
 /// always kept (a periodic path's last point is its first translated by one repeat): a kept
 /// interior point too close to it is dropped instead.
+/// The last `i` in `0..=last` with `start(i) ≤ t` (0 if none) for increasing `start`: what
+/// a binary search of the starts gives, by a walk from `near`, for a `t` a step or two from it.
+pub(crate) fn interval_near(
+    start: impl Fn(usize) -> f64,
+    last: usize,
+    t: f64,
+    near: usize,
+) -> usize {
+    let mut i = near.min(last);
+    while i > 0 && start(i) > t {
+        i -= 1;
+    }
+    while i < last && start(i + 1) <= t {
+        i += 1;
+    }
+    i
+}
+
 fn merge_close_points(points: &[DVec3], min_distance: f64) -> Vec<DVec3> {
     let mut kept: Vec<DVec3> = Vec::with_capacity(points.len());
     for (k, &p) in points.iter().enumerate() {

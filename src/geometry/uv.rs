@@ -9,7 +9,7 @@
 
 use super::frame::{self, AxisFrame};
 use super::section::Profile;
-use super::spline::{CubicSpline, SplinePoint, point_segment_distance};
+use super::spline::{CubicSpline, SplinePoint, interval_near, point_segment_distance};
 use crate::weave::Section;
 use glam::DVec3;
 
@@ -160,15 +160,10 @@ impl YarnSurface {
     /// the tangent at `t` and blended by angle, continuous along the yarn and equal to the
     /// sample frames at the samples.
     pub fn axis_frame_at(&self, t: f64) -> AxisFrame {
-        self.axis_frame_in(self.sample_segment_of(t), t)
+        self.axis_frame_with(self.sample_segment_of(t), t, self.spline.tangent(t))
     }
 
-    /// [`Self::axis_frame_at`] with `t`'s sample interval `k` known.
-    fn axis_frame_in(&self, k: usize, t: f64) -> AxisFrame {
-        self.axis_frame_with(k, t, self.spline.tangent(t))
-    }
-
-    /// [`Self::axis_frame_in`] with the unit tangent at `t` known.
+    /// [`Self::axis_frame_at`] with `t`'s sample interval `k` and the unit tangent there known.
     fn axis_frame_with(&self, k: usize, t: f64, tangent: DVec3) -> AxisFrame {
         let (a, b) = (&self.samples[k], &self.samples[k + 1]);
         let fa = a.frame.rotated_to(tangent);
@@ -207,15 +202,7 @@ impl YarnSurface {
     /// [`Self::sample_segment_of`] by a walk from interval `near`, for a `t` known to lie a
     /// few intervals from it (a yarn has thousands of samples; a hit's are next to its hint).
     fn sample_segment_near(&self, t: f64, near: usize) -> usize {
-        let last = self.samples.len() - 2;
-        let mut k = near.min(last);
-        while k > 0 && self.samples[k].t > t {
-            k -= 1;
-        }
-        while k < last && self.samples[k + 1].t <= t {
-            k += 1;
-        }
-        k
+        interval_near(|k| self.samples[k].t, self.samples.len() - 2, t, near)
     }
 
     /// The point of the tube at `(u, v)` (`v` clamped to `[0, length]`).
