@@ -435,11 +435,11 @@ pub fn bake_weaves(
     cache: Option<&BssrdfCache>,
     progress: &(dyn Fn(Stage) + Sync),
 ) -> Result<BakeRun, BakeError> {
-    let (lit, _, bssrdf, seconds) = bake_run(weaves, suns, params, cache, progress, None)?;
+    let run = bake_run(weaves, suns, params, cache, progress, None)?;
     Ok(BakeRun {
-        weaves: lit.into_iter().map(|w| w.into_baked(params)).collect(),
-        bssrdf,
-        seconds,
+        weaves: run.lit.into_iter().map(|w| w.into_baked(params)).collect(),
+        bssrdf: run.bssrdf,
+        seconds: run.seconds,
     })
 }
 
@@ -453,12 +453,11 @@ pub fn bake_with_scene(
     cache: Option<&BssrdfCache>,
     progress: &(dyn Fn(Stage) + Sync),
 ) -> Result<BakedScene, BakeError> {
-    let (mut lit, mut prepared, _, _) =
-        bake_run(&[weave_path], suns, params, cache, progress, None)?;
-    let p = prepared.remove(0);
+    let mut run = bake_run(&[weave_path], suns, params, cache, progress, None)?;
+    let mut p = run.prepared.remove(0);
     Ok(BakedScene {
-        baked: lit.remove(0).into_baked(params),
-        warnings: p.warnings.clone(),
+        baked: run.lit.remove(0).into_baked(params),
+        warnings: std::mem::take(&mut p.warnings),
         scene: p.into_scene(),
     })
 }
@@ -518,8 +517,12 @@ pub fn bake_yarn_range(
     l3_yarns: Range<usize>,
 ) -> Result<YarnRangeRun, BakeError> {
     let range = l3_yarns.clone();
-    let (mut lit, _, bssrdf, seconds) =
-        bake_run(&[weave], suns, params, cache, progress, Some(l3_yarns))?;
+    let LitRun {
+        mut lit,
+        bssrdf,
+        seconds,
+        ..
+    } = bake_run(&[weave], suns, params, cache, progress, Some(l3_yarns))?;
     let w = lit.remove(0);
     let Kept::Range {
         surfaces, times, ..
@@ -653,16 +656,25 @@ fn bake_run<'p>(
             ..weave
         });
     }
-    Ok((baked, prepared, reports, total))
+    Ok(LitRun {
+        lit: baked,
+        prepared,
+        bssrdf: reports,
+        seconds: total,
+    })
 }
 
-/// What [`bake_run`] made: each weave lit and as prepared, the F reports and the stage times.
-type LitRun<'p> = (
-    Vec<LitWeave>,
-    Vec<Prepared<'p>>,
-    Vec<BssrdfReport>,
-    StageSeconds,
-);
+/// What [`bake_run`] made.
+struct LitRun<'p> {
+    /// Each weave's kept tables, in the order given.
+    lit: Vec<LitWeave>,
+    /// Each weave as prepared (fabric, geometry, backend), in the same order.
+    prepared: Vec<Prepared<'p>>,
+    /// The F of each distinct material, with whether it was read from the cache.
+    bssrdf: Vec<BssrdfReport>,
+    /// Every stage's wall time over the whole run.
+    seconds: StageSeconds,
+}
 
 /// The distinct F of a bake run: one per distinct (medium, radius) over all weaves, keyed by
 /// its full parameters (the same material parameters give the same F).
@@ -976,8 +988,11 @@ impl YarnKernels {
     /// The kernels of `geometry`'s yarns, yarn `y` using F `fs[f_of_yarn[y]]` (which must be
     /// kept).
     fn new(geometry: &FabricGeometry, fs: &[Option<BssrdfGrid>], f_of_yarn: &[usize]) -> Self {
-        let fs: Vec<Option<&BssrdfGrid>> = fs.iter().map(Option::as_ref).collect();
-        let f_of = |f: usize| fs[f].expect("F is kept until its last weave's kernels");
+        let f_of = |f: usize| {
+            fs[f]
+                .as_ref()
+                .expect("F is kept until its last weave's kernels")
+        };
         let key = |y: &YarnGeometry, f: usize| {
             let (rows, steps) = SubsurfaceKernel::sharing_key(f_of(f), y.length());
             (f, rows, steps, y.length())

@@ -64,7 +64,7 @@ struct Light {
     load_s: f64,
     bake_s: f64,
     /// What a bake in this process lit the weave on, with the weave's warnings: the scene to
-    /// render on, when the render asks for the same backend.
+    /// render on (the bake was made with the render's own flags, so its backend).
     prebuilt: Option<(Scene, Vec<String>)>,
 }
 
