@@ -170,8 +170,9 @@ fn opaque_black_medium_is_the_surface_term_alone() {
         Some(([0.09, 0.05, 0.02], 0.0)),
     ));
     let sun = noon();
-    let camera = s.camera(View::Oblique, 40);
-    let reference = s.reference(&camera, &sun, settings(2, 3, 0));
+    let camera = s.camera(View::Oblique, 96);
+    // One sample, the pixel's centre in both.
+    let reference = s.reference(&camera, &sun, settings(1, 3, 0));
     let direct = DirectSunLight::new(&s.fabric, &s.geometry, s.backend.as_ref(), &sun).unwrap();
     let baked_l1 = integrator::render(
         &camera,
@@ -182,7 +183,7 @@ fn opaque_black_medium_is_the_surface_term_alone() {
         // The reference with no air hop sees nothing behind the first surface.
         &RenderSettings {
             translucency: Translucency::Opaque,
-            ..RenderSettings::everywhere(2, 3)
+            ..RenderSettings::everywhere(1, 3)
         },
         &|| {},
     )
@@ -455,6 +456,40 @@ fn standard_error_falls_as_one_over_root_spp_and_is_honest() {
     assert!(
         (0.43..1.71).contains(&(spread / claimed)),
         "spread {spread} vs claimed SE {claimed}"
+    );
+}
+
+/// Each pixel's standard error is honest: two seeds' images differ, pixel by pixel, by what
+/// their standard errors say. Samples stratified over the pixel scatter more than their mean
+/// does, so their spread alone claimed 12–25 % too much noise (the ratio below was 0.64–0.78).
+#[test]
+fn per_pixel_standard_error_is_the_scatter_between_seeds() {
+    let s = Scene::new(
+        weave::load(std::path::Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/weaves/paper.toml"
+        )))
+        .unwrap(),
+    );
+    let sun = noon();
+    let camera = s.camera(View::Oblique, 96);
+    let a = s.reference(&camera, &sun, settings(16, 3, 1));
+    let b = s.reference(&camera, &sun, settings(16, 4, 1));
+    let (mut observed, mut claimed) = (0.0, 0.0);
+    for i in 0..a.variance.len() {
+        let (x, y) = (a.image.rgb()[i], b.image.rgb()[i]);
+        if x == [0.0; 3] && y == [0.0; 3] {
+            continue;
+        }
+        for c in 0..3 {
+            observed += f64::from(x[c] - y[c]).powi(2);
+            claimed += f64::from(a.variance[i][c] + b.variance[i][c]);
+        }
+    }
+    let ratio = observed / claimed;
+    assert!(
+        (0.85..1.15).contains(&ratio),
+        "squared difference / claimed variance {ratio}"
     );
 }
 

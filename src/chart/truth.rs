@@ -105,11 +105,14 @@ pub fn render_volumetric(
 
 /// The fingerprint a cache file for these settings must carry.
 fn fingerprint(scene: &ChartScene, spp: usize, seed: u64) -> String {
-    // What renders it: a cache written by another renderer or version is stale.
+    // What renders it: a cache written by another renderer or version is stale, and so is one
+    // whose standard errors came from another sampling design.
     format!(
-        "{};spp:{spp};seed:{seed};renderer:render::reference max_bounces {} weavelight {}",
+        "{};spp:{spp};seed:{seed};renderer:render::reference max_bounces {} stderr_batches {} \
+         weavelight {}",
         scene.fingerprint(),
         TRUTH_MAX_BOUNCES,
+        crate::render::reference::batches(spp),
         env!("CARGO_PKG_VERSION")
     )
 }

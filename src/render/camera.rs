@@ -543,17 +543,45 @@ impl Camera {
 /// within it), from a generator seeded by `seed` and the pixel's index alone: the pattern does
 /// not depend on which thread renders the pixel, or in what order.
 pub fn pixel_samples(n: usize, seed: u64, pixel: u64) -> Vec<[f64; 2]> {
-    use rand::Rng;
     if n <= 1 {
         return vec![[0.5, 0.5]];
     }
-    // SplitMix64-style mixing so neighbouring pixels get unrelated streams.
+    n_rooks(n, &mut pixel_rng(seed, pixel))
+}
+
+/// `batches` independent sets of [`pixel_samples`]' N-rooks pattern, `per_batch` samples each,
+/// one after the other (a set of one sample is uniform over the pixel).
+///
+/// Stratification lowers the variance of a pixel's mean below what the spread of its samples
+/// says, so that spread overstates the noise (by 12–25 % in the reference's images). The means
+/// of independent batches scatter by exactly their variance: the reference takes its standard
+/// error from them.
+pub fn pixel_sample_batches(
+    batches: usize,
+    per_batch: usize,
+    seed: u64,
+    pixel: u64,
+) -> Vec<[f64; 2]> {
+    let mut rng = pixel_rng(seed, pixel);
+    (0..batches)
+        .flat_map(|_| n_rooks(per_batch, &mut rng))
+        .collect()
+}
+
+/// The generator of one pixel's sub-pixel positions: SplitMix64-style mixing of seed and
+/// pixel, so that neighbouring pixels get unrelated streams.
+fn pixel_rng(seed: u64, pixel: u64) -> Pcg64Mcg {
     let mut z = seed ^ pixel.wrapping_mul(0x9E37_79B9_7F4A_7C15);
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    let mut rng = Pcg64Mcg::seed_from_u64(z ^ (z >> 31));
+    Pcg64Mcg::seed_from_u64(z ^ (z >> 31))
+}
+
+/// `n` jittered N-rooks positions in `[0, 1)²`.
+fn n_rooks(n: usize, rng: &mut Pcg64Mcg) -> Vec<[f64; 2]> {
+    use rand::Rng;
     let mut rows: Vec<usize> = (0..n).collect();
-    rows.shuffle(&mut rng);
+    rows.shuffle(rng);
     let cell = 1.0 / n as f64;
     rows.into_iter()
         .enumerate()

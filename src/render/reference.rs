@@ -50,11 +50,17 @@
 //! limits (a million events, 64 boundary crossings) is counted in
 //! [`ReferenceImage::lost_paths`].
 //!
+//! **Standard error.** A pixel's samples are [`STDERR_BATCHES`] independent sets of stratified
+//! sub-pixel positions ([`pixel_sample_batches`]; fewer where the sample count needs it,
+//! [`batches`]), and its standard error is the scatter of the sets' means. The spread of single
+//! samples would overstate it, stratification making their mean steadier than independent
+//! samples' (by 12–25 % on the paper's scene, `docs/bench/reference.md`).
+//!
 //! **Determinism.** Every pixel draws from its own random stream (seed, pixel index) and its
-//! sub-pixel offsets from [`pixel_samples`]; sums run in a fixed order, so the image is the
+//! sub-pixel offsets from [`pixel_sample_batches`]; sums run in a fixed order, so the image is the
 //! same bytes whatever the number of threads.
 
-use super::camera::{Camera, pixel_samples};
+use super::camera::{Camera, pixel_sample_batches, pixel_samples};
 use super::direct::{DirectError, sun_transmittance, sunlit_yarn_materials};
 use super::image::{ImageError, LinearImage};
 use super::integrator::{BACKGROUND, surface_point};
@@ -78,6 +84,21 @@ use thiserror::Error;
 
 /// Camera paths per pixel by default.
 pub const DEFAULT_SAMPLES_PER_PIXEL: usize = 16;
+
+/// Independent sets of stratified sub-pixel samples a pixel's standard error is taken from
+/// (module docs): 7 degrees of freedom per pixel, while each set of `spp / 8` keeps most of
+/// stratification's gain at the silhouettes.
+pub const STDERR_BATCHES: usize = 8;
+
+/// The sets a pixel of `spp` samples is drawn in: the largest divisor of `spp` up to
+/// [`STDERR_BATCHES`], so that the sets are equal; `spp` sets of one sample (independent
+/// samples, stratified in no set) where `spp` has no divisor from 2 to that; 1 for one sample.
+pub fn batches(spp: usize) -> usize {
+    match (2..=STDERR_BATCHES.min(spp)).rev().find(|b| spp % b == 0) {
+        Some(b) => b,
+        None => spp.max(1),
+    }
+}
 
 /// Air hops by default: full transport. On the paper's scene, 16 hops against 64 change the
 /// image mean by less than 0.1 % in every channel (`docs/bench/reference.md`); light that
@@ -226,13 +247,21 @@ pub fn render_reference(
                     let index = (py * width + px) as u64;
                     let mut rng = stream_rng(settings.seed, index);
                     let mut pixel = Pixel::default();
-                    for (i, offset) in pixel_samples(spp, settings.seed, index)
-                        .into_iter()
-                        .enumerate()
-                    {
+                    let sets = batches(spp);
+                    let per_set = spp / sets;
+                    // One sample is the pixel's centre, as in the baked renderer.
+                    let offsets = if spp == 1 {
+                        pixel_samples(1, settings.seed, index)
+                    } else {
+                        pixel_sample_batches(sets, per_set, settings.seed, index)
+                    };
+                    for (i, offset) in offsets.into_iter().enumerate() {
                         let ray = camera.ray(px, py, offset);
                         let sample = tracer.camera_sample(&ray, &mut rng);
                         pixel.add(&sample, i == 0);
+                        if (i + 1) % per_set == 0 {
+                            pixel.end_batch(per_set);
+                        }
                     }
                     pixel
                 })
@@ -256,16 +285,19 @@ fn finish(
     let n = spp as f64;
     let background = DVec3::from_array(BACKGROUND.map(f64::from));
     let mean_of = |p: &Pixel| p.sum.iter().copied().sum::<DVec3>() / n + background * p.misses / n;
+    let sets = batches(spp) as f64;
     let variance: Vec<[f32; 3]> = pixels
         .iter()
         .map(|p| {
             if spp < 2 {
                 return [f32::NAN; 3];
             }
-            // `sum_sq` holds every sample's total (the background's for a miss): this is the
-            // unbiased sample variance, divided by n for the variance of the mean.
+            // `batch_sq` holds the square of every set's mean total (the background's for a
+            // miss): the unbiased variance of the sets' means, divided by their count for the
+            // variance of the pixel's mean (equal sets: the mean of theirs).
             let mean = mean_of(p);
-            let var = ((p.sum_sq / n - mean * mean) * n / (n - 1.0)).max(DVec3::ZERO) / n;
+            let var =
+                ((p.batch_sq / sets - mean * mean) * sets / (sets - 1.0)).max(DVec3::ZERO) / sets;
             var.as_vec3().to_array()
         })
         .collect();
@@ -301,6 +333,7 @@ fn finish(
         ("weavelight/max_bounces", settings.max_bounces.to_string()),
         ("weavelight/mean_rgb", fmt3(mean_rgb)),
         ("weavelight/mean_stderr", fmt3(mean_stderr)),
+        ("weavelight/stderr_batches", batches(spp).to_string()),
         ("weavelight/lost_paths", lost_paths.to_string()),
     ] {
         image.set_metadata(key, &value)?;
@@ -335,8 +368,10 @@ struct PathSample {
 #[derive(Clone, Copy, Debug, Default)]
 struct Pixel {
     sum: [DVec3; 3],
-    /// Sum of squares of each sample's total, per channel.
-    sum_sq: DVec3,
+    /// Sum of the current set's sample totals, per channel.
+    batch_sum: DVec3,
+    /// Sum of the squares of the finished sets' mean totals, per channel.
+    batch_sq: DVec3,
     misses: f64,
     surface: Option<(u32, f32, Vec3)>,
     lost: u64,
@@ -354,11 +389,18 @@ impl Pixel {
         for k in 0..3 {
             self.sum[k] += s.layers[k];
         }
-        self.sum_sq += total * total;
+        self.batch_sum += total;
         self.lost += s.lost;
         if first {
             self.surface = s.surface;
         }
+    }
+
+    /// Closes a set of `size` samples (see [`batches`]).
+    fn end_batch(&mut self, size: usize) {
+        let mean = self.batch_sum / size as f64;
+        self.batch_sq += mean * mean;
+        self.batch_sum = DVec3::ZERO;
     }
 }
 
