@@ -257,7 +257,16 @@ fn paper_scene_exports_media_sun_camera_and_watertight_meshes() {
     let origin = vec3(lookat.attribute("origin").unwrap());
     let target = vec3(lookat.attribute("target").unwrap());
     let up = vec3(lookat.attribute("up").unwrap());
-    assert!((origin - camera.eye()).length() < 1e-9);
+    // Every shape and the camera are moved so that the fabric's centre is the origin.
+    let shift = -0.5 * (lo.as_dvec3() + hi.as_dvec3());
+    assert!((origin - (camera.eye() + shift)).length() < 1e-9);
+    for shape in &shapes {
+        let translate = named(*shape, "transform", "to_world")
+            .children()
+            .find(|c| c.has_tag_name("translate"))
+            .expect("each shape is translated");
+        assert!((vec3(translate.attribute("value").unwrap()) - shift).length() < 1e-12);
+    }
     assert!(((target - origin).normalize() - camera.forward()).length() < 1e-12);
     assert!((up - camera.up()).length() < 1e-12);
     let film = sensor.children().find(|c| c.has_tag_name("film")).unwrap();

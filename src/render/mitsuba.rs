@@ -15,6 +15,13 @@
 //!   sensor with the renderer's [`Camera`]'s eye, target and up, an `hdrfilm` of its size and
 //!   a box reconstruction filter; the `volpath` integrator.
 //!
+//! **Placement.** The PLY files keep weavelight's coordinates, and the scene moves every shape
+//! and the camera by [`placement`] (a translation, which changes no light) so that the fabric's
+//! centre is Mitsuba's origin. Mitsuba offsets a ray leaving a surface by a length that grows
+//! with the point's coordinates; at the fabric's own place (its centre 11 mm from the origin for
+//! the paper's scene) that darkened Mitsuba's image by 0.1–0.3 % against the same scene at the
+//! origin, and by 0.04 % more per mm further (`docs/bench/mitsuba.md`).
+//!
 //! What it does not hold: the paper's `L1`, Phong surface reflection. Mitsuba 3 has no Phong
 //! BSDF (its `roughplastic`/`plastic` are microfacet/Fresnel models, not `K_d`, `K_s`, `c`), and
 //! a `null` boundary cannot carry one, so the exported scene is the yarns' volume transport
@@ -124,6 +131,14 @@ pub fn write_scene(
     })
 }
 
+/// The translation the scene applies to every shape and the camera: minus the centre of the
+/// fabric's bounds, so that Mitsuba's coordinates (and with them its ray offsets) are as small
+/// as the fabric allows (module docs).
+pub fn placement(geometry: &FabricGeometry) -> DVec3 {
+    let (lo, hi) = geometry.bounds();
+    -0.5 * (lo.as_dvec3() + hi.as_dvec3())
+}
+
 /// `x, y, z` with enough digits to round-trip an f64.
 fn vec3(v: DVec3) -> String {
     format!("{:?}, {:?}, {:?}", v.x, v.y, v.z)
@@ -158,8 +173,9 @@ fn scene_xml(
     let _ = writeln!(w, "<?xml version=\"1.0\" encoding=\"utf-8\"?>");
     let _ = writeln!(
         w,
-        "<!-- {}\n     Scene unit: 1 unit = 1 mm (sigma_t in 1/mm).\n     Included: every yarn as a PLY tube with an interior homogeneous medium (sigma_t = tau,\n     albedo, isotropic or Henyey-Greenstein phase), an index-matched (null) or dielectric\n     boundary; the sun as a directional emitter (irradiance = linear-sRGB colour, W/m2);\n     the camera; the volpath integrator.\n     Not included: the paper's L1 Phong surface reflection (Mitsuba 3 has no Phong BSDF and a\n     null boundary carries none) and the sky. -->",
-        escape(comment)
+        "<!-- {}\n     Scene unit: 1 unit = 1 mm (sigma_t in 1/mm).\n     Included: every yarn as a PLY tube with an interior homogeneous medium (sigma_t = tau,\n     albedo, isotropic or Henyey-Greenstein phase), an index-matched (null) or dielectric\n     boundary; the sun as a directional emitter (irradiance = linear-sRGB colour, W/m2);\n     the camera; the volpath integrator.\n     Placement: every shape and the camera are translated by {} mm (the PLY files keep\n     weavelight's coordinates), so that the fabric's centre is at the origin, where\n     Mitsuba's ray offsets, which grow with the coordinates, are smallest.\n     Not included: the paper's L1 Phong surface reflection (Mitsuba 3 has no Phong BSDF and a\n     null boundary carries none) and the sky. -->",
+        escape(comment),
+        vec3(placement(geometry))
     );
     let _ = writeln!(w, "<scene version=\"3.0.0\">");
     let _ = writeln!(
@@ -167,7 +183,9 @@ fn scene_xml(
         "  <integrator type=\"volpath\">\n    <integer name=\"max_depth\" value=\"-1\"/>\n  </integrator>"
     );
     // Sensor.
-    let target = camera.eye() + camera.forward();
+    let shift = placement(geometry);
+    let eye = camera.eye() + shift;
+    let target = eye + camera.forward();
     let (kind, fov, scale) = match camera.projection() {
         Projection::Perspective { vertical_fov_deg } => {
             ("perspective", Some(vertical_fov_deg), None)
@@ -193,7 +211,7 @@ fn scene_xml(
     let _ = writeln!(
         w,
         "      <lookat origin=\"{}\" target=\"{}\" up=\"{}\"/>\n    </transform>",
-        vec3(camera.eye()),
+        vec3(eye),
         vec3(target),
         vec3(camera.up())
     );
@@ -242,9 +260,10 @@ fn scene_xml(
         let ior = fabric.materials[material].ior;
         let _ = writeln!(
             w,
-            "  <shape type=\"ply\" id=\"{}\">\n    <string name=\"filename\" value=\"{}\"/>",
+            "  <shape type=\"ply\" id=\"{}\">\n    <string name=\"filename\" value=\"{}\"/>\n    <transform name=\"to_world\">\n      <translate value=\"{}\"/>\n    </transform>",
             mesh.name,
-            file.to_string_lossy().replace('\\', "/")
+            file.to_string_lossy().replace('\\', "/"),
+            vec3(shift)
         );
         match ior {
             None => {
