@@ -94,6 +94,8 @@ struct Lit {
     incident: Vec<[f64; 3]>,
     /// … and the part of it that crosses unscattered (F's `unscattered`, not L2).
     unscattered: Vec<[f64; 3]>,
+    /// The yarns' extinction τ, 1/mm.
+    tau: f64,
 }
 
 fn light(
@@ -135,6 +137,7 @@ fn light(
         l2,
         incident,
         unscattered,
+        tau,
     }
 }
 
@@ -513,6 +516,7 @@ fn lit_yarns<'a>(g: &FabricGeometry, lit: &'a Lit, phong: &[Phong]) -> Vec<LitYa
             kernel: &lit.kernels[i],
             l2: &lit.l2[i],
             sky: None,
+            tau_per_mm: lit.tau,
         })
         .collect()
 }
@@ -530,6 +534,58 @@ fn l3_of(
         bounces: 1,
     };
     interreflection::one_bounce(g, backend, &lit_yarns(g, lit, phong), sun, E, &params)
+}
+
+/// L3's gather rays see through the yarns they meet, as the camera does: a black yarn of a
+/// nearly transparent medium (transmittance 0.9996 across it) between a target yarn and a
+/// white-surfaced lit one leaves the target's L3 as it is without that yarn in the scene, ray for
+/// ray; taken as opaque, the same yarn hides most of the lit one.
+#[test]
+fn l3_sees_through_a_transparent_yarn_as_if_it_were_not_there() {
+    let tau = 1e-3;
+    let target = material(tau, [0.0; 3], [0.5; 3]);
+    let black = material(tau, [0.0; 3], [0.0; 3]);
+    let white = material(tau, [0.0; 3], [0.8; 3]);
+    let phong = [
+        Phong::from_material(&target),
+        Phong::from_material(&black),
+        Phong::from_material(&white),
+    ];
+    let fs = [bake_f(&target), bake_f(&black), bake_f(&white)];
+    let sun = DVec3::new(0.1, 0.2, 1.0).normalize();
+    // The target first in both scenes, so its gather rays are the same; 0.1 mm gaps.
+    let (a, b, c) = ((-0.5, 0.0, 0), (0.0, 0.0, 1), (0.5, 0.0, 2));
+    let materials = || vec![target.clone(), black.clone(), white.clone()];
+    let l3_of_target = |yarns: &[(f64, f64, usize)], opaque_between: bool| -> f64 {
+        let g = scene(materials(), yarns, 4.0);
+        let backend = select::backends(g.tubes(), &["obvhs-segments"])
+            .unwrap()
+            .remove(0);
+        let lit = light(&g, backend.as_ref(), &fs, tau, sun);
+        let mut lit_yarns = lit_yarns(&g, &lit, &phong);
+        if opaque_between {
+            lit_yarns[1].tau_per_mm = 1e6;
+        }
+        let params = InterreflectionParams {
+            rays_per_cell: 16,
+            seed: 7,
+            bounces: 1,
+        };
+        let l3 = interreflection::one_bounce(&g, backend.as_ref(), &lit_yarns, sun, E, &params);
+        l3[0].values().iter().map(|v| f64::from(v[0])).sum()
+    };
+    let alone = l3_of_target(&[a, c], false);
+    let through = l3_of_target(&[a, b, c], false);
+    let blocked = l3_of_target(&[a, b, c], true);
+    assert!(alone > 0.0);
+    assert!(
+        (0.995..=1.0001).contains(&(through / alone)),
+        "through a transparent yarn {through}, without it {alone}"
+    );
+    assert!(
+        blocked < 0.5 * alone,
+        "behind an opaque yarn {blocked}, without it {alone}"
+    );
 }
 
 #[test]

@@ -1244,6 +1244,8 @@ impl<'a> WeaveLighting<'a> {
                 kernel: self.kernels.of(y),
                 l2: &l2[self.table_of[y]],
                 sky: sky.get(self.table_of[y]),
+                tau_per_mm: self.p.fabric.materials[self.p.geometry.yarns()[y].material()]
+                    .tau_per_mm,
             })
             .collect();
         let mut of_range = interreflection::bounces_of(

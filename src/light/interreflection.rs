@@ -3,6 +3,9 @@
 //! when there is one, the sky) of the *other* yarns it sees, by cosine-weighted hemisphere sampling
 //! through the ray backend, and responds with its surface's `K_d/π` and — because the yarns are
 //! translucent and their `K_d` small — with the BSSRDF under diffuse incidence, gathered like L2.
+//! A gather ray that meets a yarn also sees what lies behind it through it, by the transmittance
+//! `exp(−τ L)` of its chord, as camera rays do (`rays::behind`): the yarns are translucent, and
+//! near a yarn's silhouette, where the chords are short, most of the light behind gets through.
 //! [`bounces_of`] repeats the gather on what the last bounce left
 //! ([`InterreflectionParams::bounces`], three by default) and sums the bounces.
 //!
@@ -20,6 +23,7 @@ use super::subsurface::SubsurfaceKernel;
 use crate::geometry::FabricGeometry;
 use crate::geometry::tube::segment_of_triangle;
 use crate::optics::walker::stream_rng;
+use crate::rays::behind::SurfacesBehind;
 use crate::rays::select::{self, TubeShape};
 use crate::rays::{Ray, RayBackend};
 use glam::DVec3;
@@ -74,7 +78,15 @@ pub struct LitYarn<'a> {
     pub l2: &'a RadianceGrid,
     /// The sky it sees, when there is a sky: its diffuse reflection is passed on too.
     pub sky: Option<&'a SkyExposure>,
+    /// Its medium's extinction τ, 1/mm: a gather ray that meets the yarn also sees what lies
+    /// behind it, by the transmittance `exp(−τ L)` of its chord.
+    pub tau_per_mm: f64,
 }
+
+/// Transmittance below which a gather ray is not followed through the yarn it met: what lies
+/// behind would add less than this fraction of its radiance (the camera's floor,
+/// `render::integrator::MIN_SEE_THROUGH`).
+const MIN_SEE_THROUGH: f64 = 1e-3;
 
 /// L3 of every yarn on its L2 grid, in geometry order.
 pub fn one_bounce(
@@ -239,6 +251,21 @@ fn gather(
                             Some(hit) if hit.yarn as usize != yi && hit.is_entry(&ray) => {
                                 let l = at_hit(&hit);
                                 (0..3).for_each(|c| sum[c] += l[c]);
+                                // The yarns are translucent: what lies behind the yarn met
+                                // shows through it unscattered, as the camera sees it.
+                                let behind = SurfacesBehind::new(
+                                    backend,
+                                    yarns.len(),
+                                    hit,
+                                    ray.dir(),
+                                    true,
+                                    yarns[hit.yarn as usize].tau_per_mm,
+                                    MIN_SEE_THROUGH,
+                                );
+                                for (next, t) in behind.filter(|(h, _)| h.yarn as usize != yi) {
+                                    let l = at_hit(&next);
+                                    (0..3).for_each(|c| sum[c] += t * l[c]);
+                                }
                             }
                             _ => {}
                         }

@@ -14,6 +14,7 @@
 //! `&[YarnTube]` it was built from.
 
 pub mod analytic;
+pub mod behind;
 pub mod crosscheck;
 #[allow(unsafe_code)]
 pub mod embree;

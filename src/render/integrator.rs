@@ -43,8 +43,9 @@ use crate::geometry::FabricGeometry;
 use crate::geometry::tube::segment_of_triangle;
 use crate::geometry::uv::SurfaceFrame;
 use crate::light::{RadianceComponents, SurfacePoint, SurfaceRadiance};
+use crate::rays::behind::SurfacesBehind;
 use crate::rays::select::{self, TubeShape};
-use crate::rays::{Hit, Ray, RayBackend};
+use crate::rays::{Hit, RayBackend};
 use glam::Vec3;
 use rayon::prelude::*;
 
@@ -146,69 +147,6 @@ impl RenderSettings {
 /// behind would add less than this fraction of its radiance.
 pub const MIN_SEE_THROUGH: f64 = 1e-3;
 
-/// Most surfaces behind the first that a camera ray adds (a fabric is a few yarns thick; with
-/// τ d ≥ 1 the transmittance falls below [`MIN_SEE_THROUGH`] well before).
-const MAX_SURFACES_BEHIND: usize = 8;
-
-/// Most entries and exits a camera ray is followed through between two surfaces seen from the
-/// air (overlapping tubes nest; a ray that needs more is taken as lost in the fabric).
-const MAX_CROSSINGS: usize = 32;
-
-/// Rays go on from a surface point this far along their direction, mm (as the reference's).
-const CONTINUE_OFFSET_MM: f32 = 1e-3;
-
-/// Where a camera ray that met `hit` (an entry into a yarn, or an exit for a ray that came in
-/// by a tube's open end) next meets a yarn from the air, and the length of yarn it crosses on
-/// the way, mm. `None` when it leaves the fabric first (or a surface was missed).
-///
-/// Tubes may overlap, so the ray keeps the yarns it is inside; its length inside yarns counts
-/// where it is inside at least one of them, as `RayBackend::attenuation_length` counts it.
-fn surface_behind(
-    backend: &dyn RayBackend,
-    yarns: usize,
-    hit: &Hit,
-    dir: Vec3,
-    first_is_entry: bool,
-) -> (Option<Hit>, f32) {
-    let mut inside = [0u32; MAX_CROSSINGS];
-    let mut depth = 0usize;
-    if first_is_entry {
-        inside[0] = hit.yarn;
-        depth = 1;
-    }
-    let mut origin = hit.point;
-    let mut length = 0.0f32;
-    for _ in 0..MAX_CROSSINGS {
-        let Ok(ray) = Ray::new(origin, dir, CONTINUE_OFFSET_MM, f32::INFINITY) else {
-            break;
-        };
-        let Some(next) = backend
-            .closest_hit(&ray)
-            .filter(|h| (h.yarn as usize) < yarns)
-        else {
-            break;
-        };
-        if depth > 0 {
-            length += next.t;
-        }
-        if next.is_entry(&ray) {
-            if depth == 0 {
-                return (Some(next), length);
-            }
-            if depth == MAX_CROSSINGS {
-                break;
-            }
-            inside[depth] = next.yarn;
-            depth += 1;
-        } else if let Some(k) = inside[..depth].iter().position(|&y| y == next.yarn) {
-            inside.copy_within(k + 1..depth, k);
-            depth -= 1;
-        }
-        origin = next.point;
-    }
-    (None, length)
-}
-
 /// What one camera sample found.
 #[derive(Clone, Copy, Debug, Default)]
 struct Sample {
@@ -276,17 +214,18 @@ pub fn render(
         if settings.translucency == Translucency::SeeThrough {
             // What lies behind, seen through the yarns in front: light from other yarns, so
             // it is L3's (as in the reference, whose paths reach it by an air hop).
-            let (mut last, mut entry, mut transmittance) = (hit, hit.is_entry(&ray), 1.0f64);
-            for _ in 0..MAX_SURFACES_BEHIND {
-                let (behind, length) =
-                    surface_behind(backend, geometry.yarns().len(), &last, ray.dir(), entry);
-                transmittance *= (-tau_per_mm * f64::from(length)).exp();
-                let Some(next) = behind.filter(|_| transmittance >= MIN_SEE_THROUGH) else {
-                    break;
-                };
+            let behind = SurfacesBehind::new(
+                backend,
+                geometry.yarns().len(),
+                hit,
+                ray.dir(),
+                hit.is_entry(&ray),
+                tau_per_mm,
+                MIN_SEE_THROUGH,
+            );
+            for (next, transmittance) in behind {
                 let seen = light.radiance(&surface_point(geometry, shape, &next), to_viewer);
                 radiance.l3 += seen.total() * transmittance as f32;
-                (last, entry) = (next, true);
             }
         }
         Sample {
