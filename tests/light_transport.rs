@@ -536,15 +536,19 @@ fn l3_of(
     interreflection::one_bounce(g, backend, &lit_yarns(g, lit, phong), sun, E, &params)
 }
 
-/// L3's gather rays see through the yarns they meet, as the camera does: a black yarn of a
-/// nearly transparent medium (transmittance 0.9996 across it) between a target yarn and a
-/// white-surfaced lit one leaves the target's L3 as it is without that yarn in the scene, ray for
-/// ray; taken as opaque, the same yarn hides most of the lit one.
+/// L3's gather rays see through the yarns they meet, as the camera does: a black yarn (no
+/// surface reflection, no scattering) of a nearly transparent medium (transmittance 0.9996
+/// across it) between a target yarn and a white-surfaced lit one leaves the target's L3 as it
+/// is without that yarn in the scene, ray for ray; taken as opaque, the same yarn hides most of
+/// the lit one.
 #[test]
 fn l3_sees_through_a_transparent_yarn_as_if_it_were_not_there() {
     let tau = 1e-3;
     let target = material(tau, [0.0; 3], [0.5; 3]);
-    let black = material(tau, [0.0; 3], [0.0; 3]);
+    let black = Material {
+        ks: 0.0,
+        ..material(tau, [0.0; 3], [0.0; 3])
+    };
     let white = material(tau, [0.0; 3], [0.8; 3]);
     let phong = [
         Phong::from_material(&target),

@@ -11,7 +11,7 @@
 //! [bake]                       # optional: `weavelight bake`'s defaults
 //! backend = "obvhs-segments"
 //! photons = 4096
-//! l3_rays = 20
+//! l3_rays = 12
 //! l3_bounces = 3
 //! sky = true                   # false: the sun alone
 //! sky_rays = 16                # stratified rays per cell towards the sky

@@ -60,8 +60,10 @@ pub const MAX_UNITS: usize = 1_000_000;
 
 /// CPU seconds of one sun position's shadow mask and L2 per baked grid cell.
 pub const CORE_S_PER_CELL: f64 = 1.4e-6;
-/// CPU seconds of one L3 ray per baked grid cell and sun position.
-pub const CORE_S_PER_CELL_RAY: f64 = 0.1e-6;
+/// CPU seconds of one L3 ray per baked grid cell and sun position: twice the fit's 0.1 µs since
+/// a gather ray that meets a yarn goes on through it (two more queries; the paper's L3 took
+/// 1.95× as long at the same rays, `docs/bench/bias.md`).
+pub const CORE_S_PER_CELL_RAY: f64 = 0.2e-6;
 /// CPU seconds a task spends besides its suns: start, weave, geometry, backend, kernels.
 pub const CORE_S_PER_TASK: f64 = 0.5;
 /// CPU seconds of baking one F at 4096 photons per direction (the first task to need it; the
@@ -1500,7 +1502,7 @@ mod tests {
             yarn_ranges(&[20_000; 16], 20.0, 1.5, None, target, 1),
             all_of(16)
         );
-        // 250 yarns of 10⁷ cells: one sun is ~8 500 core-s, S + L2 3 500 of them.
+        // 250 yarns of 10⁷ cells: one sun is ~13 500 core-s at 20 rays, S + L2 3 500 of them.
         let huge = [10_000_000u64; 250];
         let ranges = yarn_ranges(&huge, 20.0, 1.5, None, target, 1);
         assert!(ranges.len() > 1, "{ranges:?}");
@@ -1521,9 +1523,9 @@ mod tests {
     #[test]
     fn past_the_shared_s_and_l2_more_ranges_do_not_help() {
         // S + L2 of the whole fabric alone exceed the target: each range's L3 is kept about
-        // as large as the S + L2 it recomputes (L3 = 20 × 0.1 / 1.4 of it: 2 ranges).
+        // as large as the S + L2 it recomputes (L3 = 12 × 0.2 / 1.4 of it: 2 ranges).
         let cells = [1_000_000_000u64; 8];
-        let ranges = yarn_ranges(&cells, 20.0, 1.5, None, 60.0, 1);
+        let ranges = yarn_ranges(&cells, 12.0, 1.5, None, 60.0, 1);
         assert_eq!(ranges, [0..4, 4..8]);
         // No L3 rays: nothing to split.
         assert_eq!(yarn_ranges(&cells, 0.0, 1.5, None, 60.0, 1), all_of(8));

@@ -1,8 +1,10 @@
 //! L3, light between yarns (METHOD.md, "L3 (our reconstruction)"): in one bounce every cell of a
-//! yarn's L2 grid gathers the diffuse outgoing radiance (L1's diffuse lobe + L2, under the sun and,
-//! when there is one, the sky) of the *other* yarns it sees, by cosine-weighted hemisphere sampling
-//! through the ray backend, and responds with its surface's `K_d/π` and — because the yarns are
-//! translucent and their `K_d` small — with the BSSRDF under diffuse incidence, gathered like L2.
+//! yarn's L2 grid gathers the radiance the *other* yarns it sees send towards it — under the sun
+//! their whole Phong lobe and their L2 in that direction (its exit lobes), under the sky their
+//! diffuse reflection and L2 — by cosine-weighted hemisphere sampling through the ray backend,
+//! and responds with its surface's `K_d/π` and — because the yarns are translucent and their
+//! `K_d` small — with the BSSRDF under diffuse incidence, gathered like L2. The glossy lobe
+//! matters: a yarn's flank mirrors the sun onto its neighbours (`docs/bench/bias.md`).
 //! A gather ray that meets a yarn also sees what lies behind it through it, by the transmittance
 //! `exp(−τ L)` of its chord, as camera rays do (`rays::behind`): the yarns are translucent, and
 //! near a yarn's silhouette, where the chords are short, most of the light behind gets through.
@@ -54,12 +56,13 @@ fn bounces_before_the_field() -> u32 {
 pub const DEFAULT_BOUNCES: u32 = 3;
 
 impl Default for InterreflectionParams {
-    /// 20 stratified rays per cell (5 azimuth × 4 polar strata): the cells are about F's bin
-    /// size, and L3 is a smooth, small term. Measured on the paper's scene, 20 stratified rays
-    /// leave less noise than the 32 unstratified rays this default replaces (`docs/bench/bake.md`).
+    /// 12 stratified rays per cell (4 azimuth × 3 polar strata): the cells are about F's bin
+    /// size, and L3 is a smooth, small term. On the paper's scene at 1024² (`docs/bench/bias.md`)
+    /// 12 rays leave L3 noise of 0.013–0.022 per pixel against 0.012–0.021 at 20, and the same
+    /// error against the truth, in 60 % of L3's time.
     fn default() -> Self {
         Self {
-            rays_per_cell: 20,
+            rays_per_cell: 12,
             seed: 1,
             bounces: DEFAULT_BOUNCES,
         }
@@ -113,14 +116,16 @@ pub fn one_bounce_of(
     irradiance: [f64; 3],
     params: &InterreflectionParams,
 ) -> Vec<RadianceGrid> {
-    let sunlit = |h: usize, u: f64, v: f64| -> [f64; 3] {
+    // What the yarn sends towards the gathering point: its whole Phong lobe under the sun and
+    // its L2 in that direction (its exit lobes), as the camera would see them from there.
+    let sunlit = |h: usize, u: f64, v: f64, to_gatherer: DVec3| -> [f64; 3] {
         let y = &yarns[h];
         let g = &geometry.yarns()[h];
         let length = g.length();
-        let n = g.surface().frame(u, v).z;
+        let frame = g.surface().frame(u, v);
         let s = f64::from(y.shadow.at(u, v, length));
-        let d = y.phong.diffuse(n, to_sun);
-        let l2 = y.l2.at(u, v / length);
+        let d = y.phong.reflect(frame.z, to_sun, to_gatherer);
+        let l2 = y.l2.towards(u, v / length, frame.to_local(to_gatherer));
         let sky = y.sky.map_or([0.0; 3], |e| e.at(u, v / length).0);
         std::array::from_fn(|c| {
             irradiance[c] * s * d[c] + y.phong.kd[c] / PI * f64::from(sky[c]) + f64::from(l2[c])
@@ -169,7 +174,8 @@ pub fn bounces_of(
     for bounce in 2..=bounces {
         let final_bounce = bounce == bounces;
         let previous = &last;
-        let from_last = |h: usize, u: f64, v: f64| -> [f64; 3] {
+        // A bounce's grid is Lambertian: the same radiance in every direction.
+        let from_last = |h: usize, u: f64, v: f64, _: DVec3| -> [f64; 3] {
             let length = geometry.yarns()[h].length();
             previous[table_of[h]].at(u, v / length).map(f64::from)
         };
@@ -191,8 +197,9 @@ pub fn bounces_of(
         .collect()
 }
 
-/// One bounce: every cell of each of `targets` gathers the radiance `outgoing(yarn, u, v)`
-/// (mm along the yarn for `v`) of the other yarns its hemisphere rays hit, and responds by its
+/// One bounce: every cell of each of `targets` gathers the radiance `outgoing(yarn, u, v, ω)`
+/// (mm along the yarn for `v`; `ω` the unit direction back along the ray, in the world) of the
+/// other yarns its hemisphere rays hit, and responds by its
 /// surface's `K_d/π` and its subsurface kernel. Bounce `bounce` draws its rays from streams of
 /// its own (the first bounce's are those of a one-bounce bake).
 fn gather(
@@ -202,13 +209,13 @@ fn gather(
     targets: &[usize],
     params: &InterreflectionParams,
     bounce: u32,
-    outgoing: &(dyn Fn(usize, f64, f64) -> [f64; 3] + Sync),
+    outgoing: &(dyn Fn(usize, f64, f64, DVec3) -> [f64; 3] + Sync),
 ) -> Vec<RadianceGrid> {
     let sides = match select::info(backend.name()).map(|i| i.shape) {
         Ok(TubeShape::Polygon(n)) => Some(n),
         _ => None,
     };
-    let at_hit = |hit: &crate::rays::Hit| -> [f64; 3] {
+    let at_hit = |hit: &crate::rays::Hit, to_gatherer: DVec3| -> [f64; 3] {
         let h = hit.yarn as usize;
         let tube = &geometry.tubes()[h];
         let hint = match sides {
@@ -216,7 +223,7 @@ fn gather(
             None => hit.primitive as usize,
         };
         let uv = geometry.uv_of(h, hit.point, Some(hint));
-        outgoing(h, uv.u, uv.v)
+        outgoing(h, uv.u, uv.v, to_gatherer)
     };
     // Bounce 1 keeps the streams a one-bounce bake always had; later ones are offset in the
     // stream's high bits, which yarn and cell indices never reach.
@@ -249,7 +256,7 @@ fn gather(
                         };
                         match backend.closest_hit(&ray) {
                             Some(hit) if hit.yarn as usize != yi && hit.is_entry(&ray) => {
-                                let l = at_hit(&hit);
+                                let l = at_hit(&hit, -dir);
                                 (0..3).for_each(|c| sum[c] += l[c]);
                                 // The yarns are translucent: what lies behind the yarn met
                                 // shows through it unscattered, as the camera sees it.
@@ -263,7 +270,7 @@ fn gather(
                                     MIN_SEE_THROUGH,
                                 );
                                 for (next, t) in behind.filter(|(h, _)| h.yarn as usize != yi) {
-                                    let l = at_hit(&next);
+                                    let l = at_hit(&next, -dir);
                                     (0..3).for_each(|c| sum[c] += t * l[c]);
                                 }
                             }

@@ -50,13 +50,6 @@ impl Phong {
         let glossy = self.ks * (self.exponent + 2.0) / (2.0 * PI) * lobe;
         self.kd.map(|kd| (kd / PI + glossy) * cos_l)
     }
-
-    /// The diffuse part alone, BRDF × `cos θ_l` (what inter-reflection passes on: the glossy
-    /// lobe is too narrow to matter between yarns).
-    pub fn diffuse(&self, n: DVec3, to_light: DVec3) -> [f64; 3] {
-        let cos_l = n.dot(to_light).max(0.0);
-        self.kd.map(|kd| kd / PI * cos_l)
-    }
 }
 
 /// Why a radiance grid could not be made.

@@ -26,10 +26,11 @@
 //! (`docs/bench/reference.md`).
 //!
 //! Where the reference and the bake differ (errors the chart measures, not choices to copy):
-//! - light leaves the medium in the walk's directions; the bake stores L2's exit dependence to
-//!   first order (`light::subsurface::DEFAULT_EXIT_BASIS`) and L3 as Lambertian;
-//! - at a secondary yarn the whole Phong lobe reflects and the walk may return to the yarn it
-//!   left; the bake's L3 passes on only the diffuse lobe and skips a yarn's view of itself;
+//! - light leaves the medium in the walk's directions; the bake stores L2's exit dependence on a
+//!   truncated basis (`light::subsurface::DEFAULT_EXIT_BASIS`) and L3 as Lambertian;
+//! - the walk may return to the yarn it left, and every bounce reflects the whole Phong lobe;
+//!   the bake's L3 skips a yarn's view of itself, and its bounces after the first pass on
+//!   Lambertian light;
 //! - yarns are the backend's solid with their real curvature; F assumes a straight cylinder.
 //!
 //! **Colour.** All materials share one τ (the ray backends report one length inside yarns; the
