@@ -422,13 +422,7 @@ fn power_leaving(s: &Scene, sun: &Sun, directions: usize) -> ([f64; 3], [f64; 3]
 /// independent seeds scatter by it.
 #[test]
 fn standard_error_falls_as_one_over_root_spp_and_is_honest() {
-    let s = Scene::new(
-        weave::load(std::path::Path::new(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/weaves/paper.toml"
-        )))
-        .unwrap(),
-    );
+    let s = Scene::new(paper_with(None, None, None));
     let sun = noon();
     let camera = s.camera(View::Top, 32);
     let low = s.reference(&camera, &sun, settings(4, 1, 1));
@@ -464,13 +458,7 @@ fn standard_error_falls_as_one_over_root_spp_and_is_honest() {
 /// does, so their spread alone claimed 12–25 % too much noise (the ratio below was 0.64–0.78).
 #[test]
 fn per_pixel_standard_error_is_the_scatter_between_seeds() {
-    let s = Scene::new(
-        weave::load(std::path::Path::new(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/weaves/paper.toml"
-        )))
-        .unwrap(),
-    );
+    let s = Scene::new(paper_with(None, None, None));
     let sun = noon();
     let camera = s.camera(View::Oblique, 96);
     let a = s.reference(&camera, &sun, settings(16, 3, 1));
@@ -496,13 +484,7 @@ fn per_pixel_standard_error_is_the_scatter_between_seeds() {
 /// Same seed, 1 or 2 threads: the same image, bit for bit, every layer.
 #[test]
 fn one_or_two_threads_give_identical_images() {
-    let s = Scene::new(
-        weave::load(std::path::Path::new(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/weaves/paper.toml"
-        )))
-        .unwrap(),
-    );
+    let s = Scene::new(paper_with(None, None, None));
     let sun = noon();
     let camera = s.camera(View::Oblique, 24);
     let render = |threads: usize| {
@@ -599,13 +581,7 @@ fn grazing_rays_and_a_low_sun_stay_finite_and_non_negative() {
         -(0.5f64.to_radians().cos()),
         0.5f64.to_radians().sin(),
     ));
-    let s = Scene::new(
-        weave::load(std::path::Path::new(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/weaves/paper.toml"
-        )))
-        .unwrap(),
-    );
+    let s = Scene::new(paper_with(None, None, None));
     let r = s.reference(&s.camera(View::Oblique, 24), &low, settings(4, 1, 1));
     check(&r);
     assert!(r.mean_rgb[0] > 0.0);
