@@ -455,7 +455,7 @@ fn standard_error_falls_as_one_over_root_spp_and_is_honest() {
 
 /// Each pixel's standard error is honest: two seeds' images differ, pixel by pixel, by what
 /// their standard errors say. Samples stratified over the pixel scatter more than their mean
-/// does, so their spread alone claimed 12–25 % too much noise (the ratio below was 0.64–0.78).
+/// does, so their spread alone claimed 14–25 % too much noise (the ratio below was 0.64–0.78).
 #[test]
 fn per_pixel_standard_error_is_the_scatter_between_seeds() {
     let s = Scene::new(paper_with(None, None, None));

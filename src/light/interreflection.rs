@@ -86,11 +86,6 @@ pub struct LitYarn<'a> {
     pub tau_per_mm: f64,
 }
 
-/// Transmittance below which a gather ray is not followed through the yarn it met: what lies
-/// behind would add less than this fraction of its radiance (the camera's floor,
-/// `render::integrator::MIN_SEE_THROUGH`).
-const MIN_SEE_THROUGH: f64 = 1e-3;
-
 /// L3 of every yarn on its L2 grid, in geometry order.
 pub fn one_bounce(
     geometry: &FabricGeometry,
@@ -256,10 +251,8 @@ fn gather(
                         };
                         match backend.closest_hit(&ray) {
                             Some(hit) if hit.yarn as usize != yi && hit.is_entry(&ray) => {
-                                let l = at_hit(&hit, -dir);
-                                (0..3).for_each(|c| sum[c] += l[c]);
-                                // The yarns are translucent: what lies behind the yarn met
-                                // shows through it unscattered, as the camera sees it.
+                                // The yarn met, and what lies behind it shows through it
+                                // unscattered, as the camera sees it.
                                 let behind = SurfacesBehind::new(
                                     backend,
                                     yarns.len(),
@@ -267,10 +260,12 @@ fn gather(
                                     ray.dir(),
                                     true,
                                     yarns[hit.yarn as usize].tau_per_mm,
-                                    MIN_SEE_THROUGH,
                                 );
-                                for (next, t) in behind.filter(|(h, _)| h.yarn as usize != yi) {
-                                    let l = at_hit(&next, -dir);
+                                for (seen, t) in std::iter::once((hit, 1.0))
+                                    .chain(behind)
+                                    .filter(|(h, _)| h.yarn as usize != yi)
+                                {
+                                    let l = at_hit(&seen, -dir);
                                     (0..3).for_each(|c| sum[c] += t * l[c]);
                                 }
                             }

@@ -9,6 +9,10 @@
 use super::{Hit, Ray, RayBackend};
 use glam::Vec3;
 
+/// Transmittance below which a ray is not followed further through the yarns: what lies behind
+/// would add less than this fraction of its radiance.
+pub const MIN_SEE_THROUGH: f64 = 1e-3;
+
 /// Most surfaces behind the first that are returned (a fabric is a few yarns thick; with
 /// τ d ≥ 1 the transmittance falls below any useful floor well before).
 const MAX_SURFACES_BEHIND: usize = 8;
@@ -21,14 +25,14 @@ const MAX_CROSSINGS: usize = 32;
 const CONTINUE_OFFSET_MM: f32 = 1e-3;
 
 /// The surfaces a ray meets from the air behind `first`, nearest first, with the
-/// transmittance from `first` to each; it stops once the transmittance falls below `floor`.
+/// transmittance from `first` to each; it stops once the transmittance falls below
+/// [`MIN_SEE_THROUGH`].
 pub struct SurfacesBehind<'a> {
     backend: &'a dyn RayBackend,
     /// Hits on yarns from this index on (a backend's extra shapes) are not yarns.
     yarns: usize,
     dir: Vec3,
     tau_per_mm: f64,
-    floor: f64,
     last: Hit,
     entry: bool,
     transmittance: f64,
@@ -38,7 +42,7 @@ pub struct SurfacesBehind<'a> {
 impl<'a> SurfacesBehind<'a> {
     /// The surfaces behind `first`, met by a ray along `dir` (an entry into its yarn, or an exit
     /// for a ray that came in by a tube's open end: `first_is_entry`) through yarns of
-    /// extinction `tau_per_mm`, while more than `floor` of the light gets through.
+    /// extinction `tau_per_mm`.
     pub fn new(
         backend: &'a dyn RayBackend,
         yarns: usize,
@@ -46,14 +50,12 @@ impl<'a> SurfacesBehind<'a> {
         dir: Vec3,
         first_is_entry: bool,
         tau_per_mm: f64,
-        floor: f64,
     ) -> Self {
         Self {
             backend,
             yarns,
             dir,
             tau_per_mm,
-            floor,
             last: first,
             entry: first_is_entry,
             transmittance: 1.0,
@@ -74,7 +76,7 @@ impl Iterator for SurfacesBehind<'_> {
         let (behind, length) =
             next_from_air(self.backend, self.yarns, &self.last, self.dir, self.entry);
         self.transmittance *= (-self.tau_per_mm * f64::from(length)).exp();
-        let next = behind.filter(|_| self.transmittance >= self.floor)?;
+        let next = behind.filter(|_| self.transmittance >= MIN_SEE_THROUGH)?;
         (self.last, self.entry, self.seen) = (next, true, self.seen + 1);
         Some((next, self.transmittance))
     }

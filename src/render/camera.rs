@@ -543,17 +543,15 @@ impl Camera {
 /// within it), from a generator seeded by `seed` and the pixel's index alone: the pattern does
 /// not depend on which thread renders the pixel, or in what order.
 pub fn pixel_samples(n: usize, seed: u64, pixel: u64) -> Vec<[f64; 2]> {
-    if n <= 1 {
-        return vec![[0.5, 0.5]];
-    }
-    n_rooks(n, &mut pixel_rng(seed, pixel))
+    pixel_sample_batches(1, n, seed, pixel)
 }
 
 /// `batches` independent sets of [`pixel_samples`]' N-rooks pattern, `per_batch` samples each,
-/// one after the other (a set of one sample is uniform over the pixel).
+/// one after the other (a set of one sample is uniform over the pixel; one sample in all is the
+/// pixel centre, as for [`pixel_samples`]).
 ///
 /// Stratification lowers the variance of a pixel's mean below what the spread of its samples
-/// says, so that spread overstates the noise (by 12–25 % in the reference's images). The means
+/// says, so that spread overstates the noise (by 14–25 % in the reference's images). The means
 /// of independent batches scatter by exactly their variance: the reference takes its standard
 /// error from them.
 pub fn pixel_sample_batches(
@@ -562,6 +560,9 @@ pub fn pixel_sample_batches(
     seed: u64,
     pixel: u64,
 ) -> Vec<[f64; 2]> {
+    if batches * per_batch <= 1 {
+        return vec![[0.5, 0.5]];
+    }
     let mut rng = pixel_rng(seed, pixel);
     (0..batches)
         .flat_map(|_| n_rooks(per_batch, &mut rng))

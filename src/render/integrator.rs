@@ -143,9 +143,7 @@ impl RenderSettings {
     }
 }
 
-/// Transmittance below which a camera ray is not followed further through the yarns: what lies
-/// behind would add less than this fraction of its radiance.
-pub const MIN_SEE_THROUGH: f64 = 1e-3;
+pub use crate::rays::behind::MIN_SEE_THROUGH;
 
 /// What one camera sample found.
 #[derive(Clone, Copy, Debug, Default)]
@@ -221,7 +219,6 @@ pub fn render(
                 ray.dir(),
                 hit.is_entry(&ray),
                 tau_per_mm,
-                MIN_SEE_THROUGH,
             );
             for (next, transmittance) in behind {
                 let seen = light.radiance(&surface_point(geometry, shape, &next), to_viewer);

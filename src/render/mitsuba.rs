@@ -168,6 +168,7 @@ fn scene_xml(
     spp: usize,
     comment: &str,
 ) -> String {
+    let shift = placement(geometry);
     let mut x = String::new();
     let w = &mut x;
     let _ = writeln!(w, "<?xml version=\"1.0\" encoding=\"utf-8\"?>");
@@ -175,7 +176,7 @@ fn scene_xml(
         w,
         "<!-- {}\n     Scene unit: 1 unit = 1 mm (sigma_t in 1/mm).\n     Included: every yarn as a PLY tube with an interior homogeneous medium (sigma_t = tau,\n     albedo, isotropic or Henyey-Greenstein phase), an index-matched (null) or dielectric\n     boundary; the sun as a directional emitter (irradiance = linear-sRGB colour, W/m2);\n     the camera; the volpath integrator.\n     Placement: every shape and the camera are translated by {} mm (the PLY files keep\n     weavelight's coordinates), so that the fabric's centre is at the origin, where\n     Mitsuba's ray offsets, which grow with the coordinates, are smallest.\n     Not included: the paper's L1 Phong surface reflection (Mitsuba 3 has no Phong BSDF and a\n     null boundary carries none) and the sky. -->",
         escape(comment),
-        vec3(placement(geometry))
+        vec3(shift)
     );
     let _ = writeln!(w, "<scene version=\"3.0.0\">");
     let _ = writeln!(
@@ -183,7 +184,6 @@ fn scene_xml(
         "  <integrator type=\"volpath\">\n    <integer name=\"max_depth\" value=\"-1\"/>\n  </integrator>"
     );
     // Sensor.
-    let shift = placement(geometry);
     let eye = camera.eye() + shift;
     let target = eye + camera.forward();
     let (kind, fov, scale) = match camera.projection() {

@@ -55,13 +55,13 @@
 //! sub-pixel positions ([`pixel_sample_batches`]; fewer where the sample count needs it,
 //! [`batches`]), and its standard error is the scatter of the sets' means. The spread of single
 //! samples would overstate it, stratification making their mean steadier than independent
-//! samples' (by 12–25 % on the paper's scene, `docs/bench/reference.md`).
+//! samples' (by 14–25 % on the paper's scene, `docs/bench/reference.md`).
 //!
 //! **Determinism.** Every pixel draws from its own random stream (seed, pixel index) and its
 //! sub-pixel offsets from [`pixel_sample_batches`]; sums run in a fixed order, so the image is the
 //! same bytes whatever the number of threads.
 
-use super::camera::{Camera, pixel_sample_batches, pixel_samples};
+use super::camera::{Camera, pixel_sample_batches};
 use super::direct::{DirectError, sun_transmittance, sunlit_yarn_materials};
 use super::image::{ImageError, LinearImage};
 use super::integrator::{BACKGROUND, surface_point};
@@ -239,6 +239,8 @@ pub fn render_reference(
     let camera = scene.camera;
     let (width, height) = (camera.width(), camera.height());
     let spp = settings.samples_per_pixel;
+    let sets = batches(spp);
+    let per_set = spp / sets;
 
     let rows: Vec<Vec<Pixel>> = (0..height)
         .into_par_iter()
@@ -248,14 +250,8 @@ pub fn render_reference(
                     let index = (py * width + px) as u64;
                     let mut rng = stream_rng(settings.seed, index);
                     let mut pixel = Pixel::default();
-                    let sets = batches(spp);
-                    let per_set = spp / sets;
                     // One sample is the pixel's centre, as in the baked renderer.
-                    let offsets = if spp == 1 {
-                        pixel_samples(1, settings.seed, index)
-                    } else {
-                        pixel_sample_batches(sets, per_set, settings.seed, index)
-                    };
+                    let offsets = pixel_sample_batches(sets, per_set, settings.seed, index);
                     for (i, offset) in offsets.into_iter().enumerate() {
                         let ray = camera.ray(px, py, offset);
                         let sample = tracer.camera_sample(&ray, &mut rng);
