@@ -440,6 +440,43 @@ fn l2_vanishes_as_the_yarn_becomes_absorbing_and_opaque() {
     );
 }
 
+/// Light that leaves an optically thick yarn leaves where it entered, so the L2 kernel keeps it
+/// in the cell it entered: τ = 400/mm (a mean free path of 2.5 µm against cells 79 µm round)
+/// leaves at most a few per cent of a cell's light in the cells beside it, the same on either
+/// side. F around the yarn is the mean from one cell to another (`optics::grid`); a histogram
+/// of the offset from the entry point, averaged over cells, kept half of it in the cell and
+/// sent a quarter to each neighbour, whatever τ: the straight yarn's L2 5–8 % too dark of
+/// `docs/bench/bias.md`.
+#[test]
+fn an_optically_thick_yarns_light_leaves_the_cell_it_entered() {
+    let m = material(400.0, [0.6, 0.6, 0.6], [0.0; 3]);
+    let f = bake_f(&m);
+    let g = scene(vec![m], &[(0.0, 0.0, 0)], 4.0);
+    let yarn = &g.yarns()[0];
+    let k = SubsurfaceKernel::new(&f, yarn.length());
+    let (nu, nv) = k.shape();
+    let (iu, iv) = (3, nv / 2);
+    let mut entering = vec![CellPower::new(); nu * nv];
+    subsurface::add(&mut entering[iv * nu + iu], k.diffuse_cell(), [1.0; 3]);
+    let out = k.gather_exitance(&entering);
+    // Exitance summed along the yarn, per cell around it.
+    let around: Vec<f64> = (0..nu)
+        .map(|u| (0..nv).map(|v| f64::from(out.get(u, v)[0])).sum())
+        .collect();
+    let total: f64 = around.iter().sum();
+    let (own, left, right) = (
+        around[iu] / total,
+        around[iu - 1] / total,
+        around[iu + 1] / total,
+    );
+    eprintln!("share in the entry cell {own:.4}, beside it {left:.4} and {right:.4}");
+    assert!(own > 0.9, "{own} of the light stays in its cell");
+    assert!(
+        (left - right).abs() < 0.01 && left + right > 1.0 - own - 1e-3,
+        "{left} and {right} beside it, {own} in it"
+    );
+}
+
 fn lighting(
     g: &FabricGeometry,
     lit: &Lit,

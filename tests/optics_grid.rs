@@ -98,7 +98,8 @@ fn f_conserves_energy_per_incident_direction() {
     }
 }
 
-/// Reciprocity: F(A → Δ, B) = F(B → −Δ, A) for direction cells A, B and position bins Δ, within
+/// Reciprocity: F(A → Δ, B) = F(B → −Δ, A) for direction cells A, B and position cells Δ
+/// (around the yarn the offset `k` mirrors to `−k`, along it bin `q` to `dv − 1 − q`), within
 /// the Monte Carlo error — z = difference / combined standard error behaves like a unit normal.
 #[test]
 fn f_is_reciprocal() {
@@ -124,7 +125,8 @@ fn assert_reciprocal(medium: Medium) {
                         for q in 0..d[5] {
                             for c in 0..3 {
                                 let i = grid.index([a, b, a2, b2, p, q, c]);
-                                let j = grid.index([a2, b2, a, b, d[4] - 1 - p, d[5] - 1 - q, c]);
+                                let mirrored_p = (d[4] - p) % d[4];
+                                let j = grid.index([a2, b2, a, b, mirrored_p, d[5] - 1 - q, c]);
                                 if i >= j {
                                     continue; // each pair once, and not a bin with itself
                                 }
@@ -172,7 +174,7 @@ fn f_is_identical_for_any_thread_count() {
     assert_eq!(bits(&bakes[0]), bits(&bakes[2]));
     assert_eq!(bakes[0], bakes[2]);
     // Lookup finds the stored values: the cell of normal incidence and exit at Δ = 0 is
-    // θ 0, φ 0 (φ of the normal is 0), Δu bin 4 of 8 (Δu = 0 starts it), Δv middle bin 3 of 6.
+    // θ 0, φ 0 (φ of the normal is 0), Δu cell 4 of 8 (offset 0), Δv middle bin 3 of 6.
     let g = &bakes[0];
     let k = g.index([0, 0, 0, 0, 4, 3, 0]);
     let hit = g.lookup(glam::DVec3::Z, [0.0, 0.0], glam::DVec3::Z);
@@ -415,20 +417,21 @@ fn a_nearly_round_ellipse_has_the_round_f_at_every_entry() {
 }
 
 /// Reciprocity on a flattened yarn, where the reverse path enters elsewhere: light entering
-/// in cell e along A and leaving Δ further on along B against light entering there along B and
-/// leaving at −Δ along A. The forward bin's exits straddle two entry cells equally, so it is
-/// compared with their mean (`lookup_at`, which maps every entry onto F's stored quarter by the
-/// section's symmetry). z = difference / combined standard error behaves like a unit normal.
+/// cell e along A and leaving by the cell k around along B against light entering that cell
+/// along B and leaving by cell e along A (`lookup_at`, which maps every entry onto F's stored
+/// quarter by the section's symmetry). F around the yarn is the mean from one cell to another,
+/// so the pairing is exact at any du. z = difference / combined standard error behaves like a
+/// unit normal.
 ///
-/// That pairing is exact only where F does not change within an entry cell: on this 0.5 × 0.3 mm
-/// ellipse mean z² is 13.3, 2.87 and 1.13 at du = 8, 16 and 32 (a nearly round ellipse: 1.00 at
-/// du = 16), a bias of the bins that shrinks with them, not of the walk; so the test uses 32.
+/// (A histogram of the offset from the entry point, F's tally before its cells, paired its
+/// bins exactly only where F did not change within an entry cell: on this ellipse mean z² was
+/// 13.3, 2.87 and 1.13 at du = 8, 16 and 32.)
 #[test]
 fn flattened_f_is_reciprocal() {
     let medium = Medium::new(4.0, [0.95, 0.6, 0.2], 0.0, None).unwrap();
     let params = BssrdfParams {
         grid: GridSpec {
-            du: 32,
+            du: 16,
             ..small(1, medium).grid
         },
         ..flat(
@@ -468,18 +471,16 @@ fn flattened_f_is_reciprocal() {
                     let delta = [centre(&axes.du, p), centre(&axes.dv, q)];
                     let fwd = grid.lookup_at(u_forward, a, delta, b);
                     let fwd_se = se_at(u_forward, a, delta, b);
-                    // The forward bin's exits are centred on the edge between two entry cells.
-                    let u_exit = (e as f64 + 1.0) * w + axes.du[p];
-                    let back = [u_exit - 0.5 * w, u_exit + 0.5 * w].map(|u| {
-                        (
-                            grid.lookup_at(u, b, [-delta[0], -delta[1]], a),
-                            se_at(u, b, [-delta[0], -delta[1]], a),
-                        )
-                    });
+                    // The centre of the exit cell, `delta[0]` (a whole number of cells) on.
+                    let u_exit = u_forward + delta[0];
+                    let reverse = [-delta[0], -delta[1]];
+                    let back = grid.lookup_at(u_exit, b, reverse, a);
+                    let back_se = se_at(u_exit, b, reverse, a);
                     for c in 0..3 {
-                        let fj = 0.5 * f64::from(back[0].0[c] + back[1].0[c]);
-                        let sj = 0.5 * f64::from(back[0].1[c]).hypot(f64::from(back[1].1[c]));
-                        z.add((f64::from(fwd[c]), f64::from(fwd_se[c])), (fj, sj));
+                        z.add(
+                            (f64::from(fwd[c]), f64::from(fwd_se[c])),
+                            (f64::from(back[c]), f64::from(back_se[c])),
+                        );
                     }
                 }
             }

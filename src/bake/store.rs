@@ -280,10 +280,12 @@ pub enum LobeChannels {
     Shared,
 }
 
-/// What the bake writes: per-channel lobe ratios keep the paper's scene, two suns, at
-/// 10.2 MB with Zernike order 1; shared ones at 9.1 MB, and within F's noise of them (see
-/// `docs/bench/bake.md`).
-pub const LOBE_CHANNELS: LobeChannels = LobeChannels::Shared;
+/// What the bake writes: one lobe per channel. A yarn's channels differ in albedo, so in how
+/// much of their light has scattered once, whose exit lobe is far from the multiply scattered
+/// light's: a shared lobe (the channel-summed L2's, a third of the bytes) made a green yarn's
+/// red and blue L2 3 % too bright seen from above, and the paper's scene 0.003–0.005 worse
+/// per pixel (`docs/bench/bias.md`), for 5.3 MB against 7.9 MB in a two-sun bake of it.
+pub const LOBE_CHANNELS: LobeChannels = LobeChannels::PerChannel;
 
 /// L2 as the file holds it: the Lambertian-equivalent `c_0` per cell and channel (f16), and
 /// for a directional basis the other coefficients as ratios `c_k / (b_k c_0)` in i8, per

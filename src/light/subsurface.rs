@@ -13,11 +13,12 @@
 //!   evaluates them from the view direction in the cell's frame; L3, which gathers what
 //!   leaves towards other yarns from all directions, uses the hemispherical mean.
 //!   `docs/bench/bake.md` measures every basis against F's full exit bins.
-//! - **Resolution**: F is piecewise constant on its `(Δu, Δv)` bins, so nothing is gained by
-//!   gathering on a finer grid than those bins. L2 lives on a grid of F's `du` cells around and
-//!   rows of F's Δv bin height along the yarn; the kernel between two such cells is the exact
-//!   cell average of F's bins ([`SubsurfaceKernel`]), so the coarse gather conserves energy
-//!   exactly. The sun's power is collected from the fine shadow-mask grid into those cells,
+//! - **Resolution**: nothing is gained by gathering on a finer grid than F's `(Δu, Δv)` cells.
+//!   L2 lives on a grid of F's `du` cells around and rows of F's Δv bin height along the yarn.
+//!   Around the yarn, F's Δu cells already hold the kernel between two such cells (the mean
+//!   from an entry cell to the exit cell `k` around, `optics::grid`), exact whatever F's shape
+//!   within a cell; along it, the kernel is the cell average of F's Δv bins, exact for F
+//!   constant within a bin. Both conserve energy exactly. The sun's power is collected from the fine shadow-mask grid into those cells,
 //!   keeping the incident direction of each fine point. A bake whose cells are coarser than
 //!   two of F's rows keeps the result on its own rows instead (`RadianceGrid::with_rows`).
 //! - **Support**: only |Δv| ≤ V (F's support, which holds all but `dv_energy_tail` of the
@@ -142,17 +143,14 @@ impl SubsurfaceKernel {
             slices == 1 || slices * 4 == nu,
             "entry cells are a quarter's Δu bins"
         );
-        // Fractions of each cell offset that fall in each of F's bins, per axis.
-        let u_overlap: Vec<Vec<(usize, f64)>> = (0..nu)
-            .map(|ku| {
-                let centre = ku as f64 / nu as f64;
-                overlaps(centre, 1.0 / nu as f64, &axes.du, true)
-            })
-            .collect();
+        // Around the yarn F holds the kernel between cells already (its Δu cell of offset
+        // `ku`, `optics::grid`); along it, the fractions of each row offset in F's Δv bins.
+        let u_overlap: Vec<Vec<(usize, f64)>> =
+            (0..nu).map(|ku| vec![((ku + nu / 2) % nu, 1.0)]).collect();
         let v_overlap: Vec<Vec<(usize, f64)>> = (0..=2 * reach)
             .map(|j| {
                 let centre = (j as f64 - reach as f64) * cell_v;
-                overlaps(centre, cell_v, &axes.dv, false)
+                overlaps(centre, cell_v, &axes.dv)
             })
             .collect();
         let span = 2 * reach + 1;
@@ -518,20 +516,13 @@ pub fn exit_anisotropy(f: &BssrdfGrid) -> f64 {
 }
 
 /// `(bin, fraction of the interval)` for every bin of `edges` that the interval of `width`
-/// centred on `centre` overlaps; periodic with period 1 if `periodic`.
-fn overlaps(centre: f64, width: f64, edges: &[f64], periodic: bool) -> Vec<(usize, f64)> {
+/// centred on `centre` overlaps.
+fn overlaps(centre: f64, width: f64, edges: &[f64]) -> Vec<(usize, f64)> {
     let (lo, hi) = (centre - 0.5 * width, centre + 0.5 * width);
-    let shifts: &[f64] = if periodic { &[-1.0, 0.0, 1.0] } else { &[0.0] };
-    let mut out = Vec::new();
-    for b in 0..edges.len() - 1 {
-        let mut f = 0.0;
-        for s in shifts {
-            let overlap = (hi.min(edges[b + 1] + s) - lo.max(edges[b] + s)).max(0.0);
-            f += overlap / width;
-        }
-        if f > 0.0 {
-            out.push((b, f));
-        }
-    }
-    out
+    (0..edges.len() - 1)
+        .filter_map(|b| {
+            let overlap = (hi.min(edges[b + 1]) - lo.max(edges[b])).max(0.0);
+            (overlap > 0.0).then_some((b, overlap / width))
+        })
+        .collect()
 }

@@ -16,8 +16,18 @@
 //!   in `phi_l` equal steps. Photons of a cell arrive cosine-weighted over the cell, so F holds
 //!   the cell's average, and the grid is reciprocal when the exit-direction cells are the same.
 //! - θ_v, φ_v: the exit direction in the exit point's frame, cells as for ω_l.
-//! - Δu ∈ [−½, ½): the exit point's angle about the axis from the entry point, as a fraction of
-//!   the circumference (increasing along x × z, the geometry module's u), `du` equal steps.
+//! - Δu: the exit point's angle about the axis from the entry point, as a fraction of the
+//!   circumference (increasing along x × z, the geometry module's u), in `du` cells of width
+//!   `h = 1/du` **centred** on the offsets `k h`, `k = −du/2 … du/2 − 1` (periodic). F at offset
+//!   `k` is not the mean over the offsets in its cell but the mean from an entry cell of width
+//!   `h` to the exit cell `k` cells around it: each exit is tallied at the two offsets either
+//!   side of its Δu with weights linear in the distance (a tent of half-width `h`, the
+//!   distribution of the offset between two points drawn uniformly from cells `k` apart). That
+//!   is the kernel between L2's cells exactly ([`crate::light::subsurface`]), where a histogram
+//!   of Δu is exact only for a density flat within each bin: F peaks at Δu = 0 in a width
+//!   below one cell, and its histogram made L2 5–8 % too dark on a straight yarn
+//!   (`docs/bench/bias.md`). A flattened yarn's entries are drawn uniformly in their entry
+//!   cell, so its exits are tallied by the exit's own cell, which is the same mean.
 //! - Δv ∈ [−V, V] mm along the axis, `dv` equal steps. V is the |Δv| within which all but
 //!   `dv_energy_tail` (default 10⁻³) of the light leaving under Lambertian incidence exits,
 //!   found by a pilot walk; what leaves beyond V is tallied per incident cell as
@@ -339,6 +349,30 @@ fn edges(lo: f64, hi: f64, n: usize) -> Vec<f64> {
         .collect()
 }
 
+/// The Δu cells' edges: `du` cells of width `1/du` centred on the offsets `k/du` (module docs).
+fn du_edges(du: usize) -> Vec<f64> {
+    let half = 0.5 / du as f64;
+    edges(-0.5 - half, 0.5 - half, du)
+}
+
+/// F's Δu cell of the offset `k = round(Δu · du)`, as an index `0..du` (offset `−du/2` first).
+#[inline]
+fn du_cell(offset: i64, du: usize) -> usize {
+    (offset + du as i64 / 2).rem_euclid(du as i64) as usize
+}
+
+/// The two Δu cells a scattered exit at `delta_u` is tallied in and their weights: the tent
+/// of half-width one cell about each offset `k/du` (module docs).
+#[inline]
+fn du_tent(delta_u: f64, du: usize) -> [(usize, f64); 2] {
+    let t = delta_u * du as f64;
+    let below = t.floor();
+    let w = t - below;
+    [
+        (du_cell(below as i64, du), 1.0 - w),
+        (du_cell(below as i64 + 1, du), w),
+    ]
+}
 impl Axes {
     /// The bin edges of `grid`, with Δv over `[−dv_max_mm, dv_max_mm]`.
     pub fn new(grid: &GridSpec, dv_max_mm: f64) -> Self {
@@ -347,7 +381,7 @@ impl Axes {
             phi_l: edges(0.0, TAU, grid.phi_l),
             theta_v: edges(0.0, FRAC_PI_2, grid.theta_v),
             phi_v: edges(0.0, TAU, grid.phi_v),
-            du: edges(-0.5, 0.5, grid.du),
+            du: du_edges(grid.du),
             dv: edges(-dv_max_mm, dv_max_mm, grid.dv),
         }
     }
@@ -522,15 +556,14 @@ impl BssrdfGrid {
         };
         let (tl, pl) = polar_azimuth(flip(omega_l));
         let (tv, pv) = polar_azimuth(flip(omega_v));
-        // Δu is periodic: fold it into [−½, ½).
+        // Δu is periodic: the nearest offset's cell.
         let du = if mirrored { -delta[0] } else { delta[0] };
-        let du = (du + 0.5).rem_euclid(1.0) - 0.5;
         let cell = [
             bin(tl, 0.0, FRAC_PI_2, g.theta_l),
             bin(pl, 0.0, TAU, g.phi_l),
             bin(tv, 0.0, FRAC_PI_2, g.theta_v),
             bin(pv, 0.0, TAU, g.phi_v),
-            bin(du, -0.5, 0.5, g.du),
+            du_cell((du * g.du as f64).round() as i64, g.du),
             bin(delta[1], -self.dv_max_mm, self.dv_max_mm, g.dv),
             0,
         ];
@@ -768,12 +801,9 @@ fn bake_cell(walker: &Walker, params: &BssrdfParams, axes: &Axes, cell: usize) -
         let photons = super::walker::CHUNK_PHOTONS.min(n - chunk * super::walker::CHUNK_PHOTONS);
         for _ in 0..photons {
             // Entries uniform in arc length over the entry cell, so F holds the cell's mean.
-            let entry = if flattened {
-                let u = (entry_cell as f64 + rng.random::<f64>()) / g.du as f64;
-                walker.shape().entry_at(u)
-            } else {
-                round_entry
-            };
+            let u_entry =
+                flattened.then(|| (entry_cell as f64 + rng.random::<f64>()) / g.du as f64);
+            let entry = u_entry.map_or(round_entry, |u| walker.shape().entry_at(u));
             let omega = launch.sample(&mut rng);
             let fate = walker.walk_from(&entry, omega, &mut rng, |e| {
                 let side = if e.delta[0].abs() <= 0.25 {
@@ -793,12 +823,27 @@ fn bake_cell(walker: &Walker, params: &BssrdfParams, axes: &Axes, cell: usize) -
                 let (theta, phi) = polar_azimuth(e.dir_local);
                 let a = bin(theta, 0.0, FRAC_PI_2, g.theta_v);
                 let b = bin(phi, 0.0, TAU, g.phi_v);
-                let p = bin(e.delta[0], -0.5, 0.5, g.du);
                 let q = bin(e.delta[1], -v, v, g.dv);
-                let k = (((a * g.phi_v + b) * g.du + p) * g.dv + q) * 3;
-                for c in 0..3 {
-                    sum[k + c] += e.weight[c];
-                    sum_sq[k + c] += e.weight[c] * e.weight[c];
+                // Around the yarn, the exit's cell from the entry's (module docs): a flattened
+                // yarn's entry is uniform in its cell, a round yarn's is the tent's mean of it.
+                let around = match u_entry {
+                    Some(u) => {
+                        let cells = |x: f64| (x * g.du as f64).floor() as i64;
+                        let offset = cells(u + e.delta[0]) - cells(u);
+                        [(du_cell(offset, g.du), 1.0), (0, 0.0)]
+                    }
+                    None => du_tent(e.delta[0], g.du),
+                };
+                for (p, share) in around {
+                    if share == 0.0 {
+                        continue;
+                    }
+                    let k = (((a * g.phi_v + b) * g.du + p) * g.dv + q) * 3;
+                    for c in 0..3 {
+                        let w = share * e.weight[c];
+                        sum[k + c] += w;
+                        sum_sq[k + c] += w * w;
+                    }
                 }
             });
             specular += fate.specular;
@@ -837,5 +882,37 @@ fn bake_cell(walker: &Walker, params: &BssrdfParams, axes: &Axes, cell: usize) -
         unscattered: per_photon(unscattered),
         specular: specular / nf,
         simulated_events,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The tent keeps an exit's weight and its mean offset: shares sum to 1 and average to
+    /// Δu, an exit at an offset lands wholly in that offset's cell, one half-way between two
+    /// offsets half in each, and Δu is periodic.
+    #[test]
+    fn the_tent_splits_an_exit_between_the_offsets_either_side() {
+        let du = 16;
+        let offset_of = |cell: usize| (cell as f64 - (du / 2) as f64) / du as f64;
+        for delta_u in [-0.5, -0.31, -0.03125, 0.0, 0.01, 0.2, 0.4999] {
+            let shares = du_tent(delta_u, du);
+            assert!((shares[0].1 + shares[1].1 - 1.0).abs() < 1e-12);
+            // The upper offset may wrap to −½: unwrap it to compare means.
+            let offsets = shares.map(|(c, w)| {
+                let o = offset_of(c);
+                (if o < delta_u - 0.25 { o + 1.0 } else { o }, w)
+            });
+            let mean: f64 = offsets.iter().map(|(o, w)| o * w).sum();
+            assert!((mean - delta_u).abs() < 1e-12, "{delta_u}: {shares:?}");
+        }
+        assert_eq!(du_tent(0.0, du)[0], (du / 2, 1.0));
+        assert_eq!(du_tent(2.0 / 16.0, du)[0], (du / 2 + 2, 1.0));
+        let half = du_tent(0.5 / 16.0, du);
+        assert_eq!(half, [(du / 2, 0.5), (du / 2 + 1, 0.5)]);
+        assert_eq!(du_tent(-0.5, du)[0], (0, 1.0));
+        assert_eq!(du_tent(0.5, du)[0], (0, 1.0));
+        assert_eq!(du_edges(4), vec![-0.625, -0.375, -0.125, 0.125, 0.375]);
     }
 }

@@ -4,7 +4,9 @@
 //! Tensors: `F` and `F_se` (f32, `[θ_l, φ_l, θ_v, φ_v, Δu, Δv, channel]`, 1/(mm² sr), with an
 //! entry axis `e` first for a flattened yarn, as the metadata's `axes` says); the bin
 //! edges `theta_l_edges_rad`, `phi_l_edges_rad`, `theta_v_edges_rad`, `phi_v_edges_rad`,
-//! `du_edges` (fraction of the circumference), `dv_edges_mm` (f64); per incident cell
+//! `du_edges` (fraction of the circumference: cells centred on the offsets `k / du`, F at each
+//! the mean from one cell around the yarn to another, see [`super::grid`]), `dv_edges_mm`
+//! (f64); per incident cell
 //! `reflected`, `transmitted`, `absorbed`, `outside_support`, `unscattered` (f64,
 //! `[θ_l, φ_l, channel]`, `e` first for a flattened yarn) and
 //! `specular` (f64, `[θ_l, φ_l]`, likewise).
@@ -21,9 +23,10 @@ use thiserror::Error;
 
 /// The metadata's `format` of a F file.
 pub const FORMAT: &str = "weavelight.bssrdf";
-/// 3: the checksum covers the header too; 2: F without the unscattered beam, which has its own
+/// 4: F's Δu holds the kernel between cells (`optics::grid`), not a histogram of offsets; 3: the
+/// checksum covers the header too; 2: F without the unscattered beam, which has its own
 /// tensor `unscattered`.
-pub const FORMAT_VERSION: u32 = 3;
+pub const FORMAT_VERSION: u32 = 4;
 const FILE_FORMAT: Format = Format {
     name: FORMAT,
     version: FORMAT_VERSION,
