@@ -280,12 +280,14 @@ pub enum LobeChannels {
     Shared,
 }
 
-/// What the bake writes: one lobe per channel. A yarn's channels differ in albedo, so in how
-/// much of their light has scattered once, whose exit lobe is far from the multiply scattered
-/// light's: a shared lobe (the channel-summed L2's, a third of the bytes) made a green yarn's
-/// red and blue L2 3 % too bright seen from above, and the paper's scene 0.003–0.005 worse
-/// per pixel (`docs/bench/bias.md`), for 5.3 MB against 7.9 MB in a two-sun bake of it.
-pub const LOBE_CHANNELS: LobeChannels = LobeChannels::PerChannel;
+/// What the bake writes: one lobe for the three channels. Per channel, a yarn's singly
+/// scattered channels (low albedo) keep their own exit lobes, which gave a green yarn's red and
+/// blue L2 3 % less from above; but on the paper's scene per-channel lobes follow F's noise
+/// (their 1024² crops up to 2.4 points darker at 16 384 photons than at 4096, where shared
+/// lobes move less than 1) and at 16 384 photons they are 0.006–0.011 worse per pixel than
+/// shared ones (`docs/bench/bias.md`). Shared lobes also keep
+/// the paper's two-sun bake at 5.3 MB against 7.9 MB.
+pub const LOBE_CHANNELS: LobeChannels = LobeChannels::Shared;
 
 /// L2 as the file holds it: the Lambertian-equivalent `c_0` per cell and channel (f16), and
 /// for a directional basis the other coefficients as ratios `c_k / (b_k c_0)` in i8, per
