@@ -64,7 +64,7 @@ pub const CELL_STEPS_PER_BIN: f64 = 1000.0;
 pub struct SubsurfaceKernel {
     theta_l: usize,
     phi_l: usize,
-    /// Cells around the yarn (F's Δu bins).
+    /// Cells around the yarn (as many as F's Δu cells).
     nu: usize,
     /// Rows along the yarn.
     nv: usize,
@@ -141,7 +141,7 @@ impl SubsurfaceKernel {
         let slices = f.entry_cells();
         debug_assert!(
             slices == 1 || slices * 4 == nu,
-            "entry cells are a quarter's Δu bins"
+            "entry cells are a quarter's cells around the yarn"
         );
         // Around the yarn F holds the kernel between cells already (its Δu cell of offset
         // `ku`, `optics::grid`); along it, the fractions of each row offset in F's Δv bins.

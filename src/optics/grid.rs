@@ -7,8 +7,8 @@
 //!
 //! - e: where light enters around the section. A round yarn is alike seen from every point of
 //!   its surface, so it has one entry cell (and its F is the 7-D one of the paper). A flattened
-//!   yarn (ellipse or lens) is not: its F has `du / 4` entry cells, the Δu bins of the quarter
-//!   `u ∈ [0, ¼)` of the perimeter from the top to a side. The section's two mirror lines give
+//!   yarn (ellipse or lens) is not: its F has `du / 4` entry cells, the cells `[e/du, (e+1)/du)`
+//!   of the quarter `u ∈ [0, ¼)` of the perimeter from the top to a side (L2's cells there). The section's two mirror lines give
 //!   the rest ([`entry_symmetry`]): turning it half round (`u + ½`) changes nothing in the
 //!   entry and exit frames, and mirroring it across its height (`−u`) flips φ_l, φ_v and Δu.
 //! - θ_l, φ_l: the incident direction ω_l (toward the light) in the entry point's frame, as
@@ -159,7 +159,7 @@ pub enum GridError {
     #[error("radius_mm {1} is not the flattened section's perimeter {0} mm over 2π")]
     Perimeter(f64, f64),
     /// A flattened section's Δu cells (held) are not a multiple of 4, so its entry cells
-    /// (the Δu bins of a quarter of the perimeter) are not whole bins.
+    /// (the cells around the yarn in a quarter of the perimeter) are not whole cells.
     #[error("a flattened yarn's du must be a multiple of 4, got {0}")]
     EntryCells(usize),
 }
@@ -226,8 +226,8 @@ impl BssrdfParams {
         }
     }
 
-    /// Entry cells of F: 1 for a round yarn, the `du / 4` Δu bins of a quarter perimeter for a
-    /// flattened one (module docs).
+    /// Entry cells of F: 1 for a round yarn, the `du / 4` cells around a quarter of the
+    /// perimeter for a flattened one (module docs).
     pub fn entry_cells(&self) -> usize {
         if self.section.is_some() {
             self.grid.du / 4
