@@ -285,8 +285,8 @@ pub enum LobeChannels {
 /// blue L2 3 % less from above; but on the paper's scene per-channel lobes follow F's noise
 /// (their 1024² crops up to 2.4 points darker at 16 384 photons than at 4096, where shared
 /// lobes move less than 1) and at 16 384 photons they are 0.006–0.011 worse per pixel than
-/// shared ones (`docs/bench/bias.md`). Shared lobes also keep
-/// the paper's two-sun bake at 5.3 MB against 7.9 MB.
+/// shared ones (`docs/bench/bias.md`). Shared lobes also keep the paper's two-sun bake at
+/// 5.3 MB against 7.9 MB.
 pub const LOBE_CHANNELS: LobeChannels = LobeChannels::Shared;
 
 /// L2 as the file holds it: the Lambertian-equivalent `c_0` per cell and channel (f16), and

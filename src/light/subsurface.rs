@@ -18,8 +18,9 @@
 //!   Around the yarn, F's Δu cells already hold the kernel between two such cells (the mean
 //!   from an entry cell to the exit cell `k` around, `optics::grid`), exact whatever F's shape
 //!   within a cell; along it, the kernel is the cell average of F's Δv bins, exact for F
-//!   constant within a bin. Both conserve energy exactly. The sun's power is collected from the fine shadow-mask grid into those cells,
-//!   keeping the incident direction of each fine point. A bake whose cells are coarser than
+//!   constant within a bin. Both conserve energy exactly. The sun's power is collected from
+//!   the fine shadow-mask grid into those cells, keeping the incident direction of each fine
+//!   point. A bake whose cells are coarser than
 //!   two of F's rows keeps the result on its own rows instead (`RadianceGrid::with_rows`).
 //! - **Support**: only |Δv| ≤ V (F's support, which holds all but `dv_energy_tail` of the
 //!   exiting light) is gathered.
@@ -35,7 +36,7 @@ use super::exit_basis::{ExitBasis, ExitBasisError};
 use super::radiance::RadianceGrid;
 use super::shadow::ShadowMask;
 use crate::geometry::YarnGeometry;
-use crate::optics::grid::{BssrdfGrid, projected_solid_angle};
+use crate::optics::grid::{BssrdfGrid, du_cell, projected_solid_angle};
 use glam::DVec3;
 use rayon::prelude::*;
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
@@ -143,10 +144,9 @@ impl SubsurfaceKernel {
             slices == 1 || slices * 4 == nu,
             "entry cells are a quarter's cells around the yarn"
         );
-        // Around the yarn F holds the kernel between cells already (its Δu cell of offset
-        // `ku`, `optics::grid`); along it, the fractions of each row offset in F's Δv bins.
-        let u_overlap: Vec<Vec<(usize, f64)>> =
-            (0..nu).map(|ku| vec![((ku + nu / 2) % nu, 1.0)]).collect();
+        // Around the yarn F holds the kernel between cells already: offset `ku` reads F's Δu
+        // cell of that offset (`optics::grid`). Along it, the fractions of each row offset that
+        // fall in F's Δv bins.
         let v_overlap: Vec<Vec<(usize, f64)>> = (0..=2 * reach)
             .map(|j| {
                 let centre = (j as f64 - reach as f64) * cell_v;
@@ -159,18 +159,16 @@ impl SubsurfaceKernel {
         for (slice, k) in k.chunks_exact_mut(per_slice).enumerate() {
             let radiance = exit_coefficients(f.entry_values(slice), d, &projection, &weights);
             for cell in 0..=cells {
-                for (ku, uo) in u_overlap.iter().enumerate() {
+                for ku in 0..nu {
+                    let bu = du_cell(ku as i64, du_bins);
                     for (jv, vo) in v_overlap.iter().enumerate() {
                         for kk in 0..nk {
                             let mut sum = [0.0f64; 3];
-                            for &(bu, fu) in uo {
-                                for &(bv, fv) in vo {
-                                    let r = &radiance
-                                        [(((cell * du_bins + bu) * dv_bins + bv) * nk + kk) * 3..]
-                                        [..3];
-                                    for (s, r) in sum.iter_mut().zip(r) {
-                                        *s += r * fu * fv;
-                                    }
+                            for &(bv, fv) in vo {
+                                let r = &radiance
+                                    [(((cell * du_bins + bu) * dv_bins + bv) * nk + kk) * 3..][..3];
+                                for (s, r) in sum.iter_mut().zip(r) {
+                                    *s += r * fv;
                                 }
                             }
                             k[((cell * nu + ku) * span + jv) * nk + kk] = sum.map(|x| x as f32);

@@ -7,9 +7,9 @@
 //!
 //! - e: where light enters around the section. A round yarn is alike seen from every point of
 //!   its surface, so it has one entry cell (and its F is the 7-D one of the paper). A flattened
-//!   yarn (ellipse or lens) is not: its F has `du / 4` entry cells, the cells `[e/du, (e+1)/du)`
-//!   of the quarter `u ∈ [0, ¼)` of the perimeter from the top to a side (L2's cells there). The section's two mirror lines give
-//!   the rest ([`entry_symmetry`]): turning it half round (`u + ½`) changes nothing in the
+//!   yarn (ellipse or lens) is not: its F has `du / 4` entry cells, the cells
+//!   `[e/du, (e+1)/du)` of the quarter `u ∈ [0, ¼)` of the perimeter from the top to a side
+//!   (L2's cells there). The section's two mirror lines give the rest ([`entry_symmetry`]): turning it half round (`u + ½`) changes nothing in the
 //!   entry and exit frames, and mirroring it across its height (`−u`) flips φ_l, φ_v and Δu.
 //! - θ_l, φ_l: the incident direction ω_l (toward the light) in the entry point's frame, as
 //!   cells: θ_l ∈ [0, 90°] in `theta_l` equal steps, φ_l ∈ [0°, 360°) from the axis x toward y
@@ -355,9 +355,11 @@ fn du_edges(du: usize) -> Vec<f64> {
     edges(-0.5 - half, 0.5 - half, du)
 }
 
-/// F's Δu cell of the offset `k = round(Δu · du)`, as an index `0..du` (offset `−du/2` first).
+/// F's Δu cell of the offset of `offset` cells around the yarn (`round(Δu · du)`, periodic), as
+/// an index `0..du` (offset `−du/2` first): where F holds the kernel between two of L2's cells
+/// that far apart.
 #[inline]
-fn du_cell(offset: i64, du: usize) -> usize {
+pub fn du_cell(offset: i64, du: usize) -> usize {
     (offset + du as i64 / 2).rem_euclid(du as i64) as usize
 }
 
@@ -373,6 +375,23 @@ fn du_tent(delta_u: f64, du: usize) -> [(usize, f64); 2] {
         (du_cell(below as i64 + 1, du), w),
     ]
 }
+
+/// The Δu cells a scattered exit `delta_u` from its entry is tallied in, with their shares
+/// (module docs): for a flattened yarn, entering at `u` in its entry cell `cell`, the exit's
+/// own cell (the second share is 0); for a round one (`entry` none), the tent about the
+/// offsets either side.
+#[inline]
+fn du_shares(entry: Option<(usize, f64)>, delta_u: f64, du: usize) -> [(usize, f64); 2] {
+    match entry {
+        Some((cell, u)) => {
+            let exit = ((u + delta_u) * du as f64).floor() as i64;
+            let around = du_cell(exit - cell as i64, du);
+            [(around, 1.0), (around, 0.0)]
+        }
+        None => du_tent(delta_u, du),
+    }
+}
+
 impl Axes {
     /// The bin edges of `grid`, with Δv over `[−dv_max_mm, dv_max_mm]`.
     pub fn new(grid: &GridSpec, dv_max_mm: f64) -> Self {
@@ -824,17 +843,8 @@ fn bake_cell(walker: &Walker, params: &BssrdfParams, axes: &Axes, cell: usize) -
                 let a = bin(theta, 0.0, FRAC_PI_2, g.theta_v);
                 let b = bin(phi, 0.0, TAU, g.phi_v);
                 let q = bin(e.delta[1], -v, v, g.dv);
-                // Around the yarn, the exit's cell from the entry's (module docs): a flattened
-                // yarn's entry is uniform in its cell, a round yarn's is the tent's mean of it.
-                let around = match u_entry {
-                    Some(u) => {
-                        let cells = |x: f64| (x * g.du as f64).floor() as i64;
-                        let offset = cells(u + e.delta[0]) - cells(u);
-                        [(du_cell(offset, g.du), 1.0), (0, 0.0)]
-                    }
-                    None => du_tent(e.delta[0], g.du),
-                };
-                for (p, share) in around {
+                let entered = u_entry.map(|u| (entry_cell, u));
+                for (p, share) in du_shares(entered, e.delta[0], g.du) {
                     if share == 0.0 {
                         continue;
                     }
