@@ -124,7 +124,8 @@ fn per_yarn_error(a: &LinearImage, b: &LinearImage, yarns: usize) -> Vec<f64> {
 }
 
 /// Which yarns belong to a group of the error table.
-type Membership<'a> = Box<dyn Fn(usize) -> bool + 'a>;
+/// Whether yarn `y` belongs to a group under sun position `t`: `(t, y)`.
+type Membership<'a> = Box<dyn Fn(usize, usize) -> bool + 'a>;
 
 fn render_all(geometry: &FabricGeometry, bake: &store::Bake, side: usize) -> Vec<LinearImage> {
     let backend = select::backend(geometry.tubes(), &bake.params.backend).unwrap();
@@ -197,7 +198,8 @@ fn repeat(paper: &Path) {
             .zip(&reference_images)
             .map(|(b, a)| per_yarn_error(a, b, n))
             .collect();
-        let classes = &baked.bake.repeat;
+        // Each sun position has its own classes; the images are 2 views per sun.
+        let classes = |t: usize| &baked.bake.times[t].repeat;
         let edge = |y: usize| {
             let yarn = &fabric.yarns[y];
             let count = fabric.count(yarn.set);
@@ -206,24 +208,29 @@ fn repeat(paper: &Path) {
         let groups: [(&str, Membership<'_>); 4] = [
             (
                 "baked (own tables)",
-                Box::new(|y| classes.is_representative(y)),
+                Box::new(|t, y| classes(t).is_representative(y)),
             ),
             (
                 "shared (a representative's tables)",
-                Box::new(|y| !classes.is_representative(y)),
+                Box::new(|t, y| !classes(t).is_representative(y)),
             ),
-            ("edge: first/last 2 of each set", Box::new(|y| edge(y) < 2)),
-            ("interior: the rest", Box::new(|y| edge(y) >= 2)),
+            (
+                "edge: first/last 2 of each set",
+                Box::new(|_, y| edge(y) < 2),
+            ),
+            ("interior: the rest", Box::new(|_, y| edge(y) >= 2)),
         ];
         for (name, member) in &groups {
-            let members: Vec<usize> = (0..n).filter(|&y| member(y)).collect();
-            if members.is_empty() {
+            let members = |image: usize| (0..n).filter(move |&y| member(image / 2, y));
+            let count: usize = (0..errs.len()).map(|i| members(i).count()).sum();
+            if count == 0 {
                 continue;
             }
             let stat = |e: &[Vec<f64>]| {
                 let all: Vec<f64> = e
                     .iter()
-                    .flat_map(|img| members.iter().map(move |&y| img[y]))
+                    .enumerate()
+                    .flat_map(|(i, img)| members(i).map(move |y| img[y]))
                     .collect();
                 let mean = all.iter().sum::<f64>() / all.len() as f64;
                 (mean, all.iter().copied().fold(0.0, f64::max))
@@ -237,7 +244,7 @@ fn repeat(paper: &Path) {
                 "| {reach_text} | {} | {} | {name} | {} | {mean:.2e} | {max:.2e} | {noise_mean:.2e} | {noise_max:.2e} |",
                 baked.baked_yarns,
                 file_bytes(&baked.bake),
-                members.len()
+                count / errs.len()
             );
         }
     }

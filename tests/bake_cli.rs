@@ -63,7 +63,7 @@ fn several_weaves_go_to_one_file_each_in_a_directory_whatever_the_thread_count()
     // One thread or two: every tensor identical.
     for (a, b) in loaded[..2].iter().zip(&loaded[2..]) {
         assert_eq!(a.fingerprint, b.fingerprint);
-        assert_eq!(a.repeat, b.repeat);
+        assert_eq!(a.times[0].repeat, b.times[0].repeat);
         assert_eq!(a.times[0].lighting, b.times[0].lighting);
     }
 }

@@ -95,7 +95,7 @@ fn repeat_shared_bake_is_within_monte_carlo_noise_of_the_unshared_one_in_the_int
     let reference = bake::bake(&paper, &suns, &unshared, None, &|_| {}).unwrap();
     let shared = bake::bake(&paper, &suns, &shared_params, None, &|_| {}).unwrap();
     let noise = bake::bake(&paper, &suns, &other_seed, None, &|_| {}).unwrap();
-    let classes = &shared.bake.repeat;
+    let classes = &shared.bake.times[0].repeat;
     assert!(
         shared.baked_yarns < 40 && shared.baked_yarns == classes.class_count(),
         "{} yarns baked",
@@ -170,10 +170,10 @@ fn repeat_shared_bake_is_within_monte_carlo_noise_of_the_unshared_one_in_the_int
     let small = store::save(&b, &shared.bake).unwrap();
     assert!(small * 2 < full, "{small} vs {full} bytes");
     let back = store::load_for_weave(&b, &paper).unwrap();
-    assert_eq!(&back.repeat, classes);
-    // A file without the table (every yarn baked, as files before sharing were) shares nothing.
+    assert_eq!(&back.times[0].repeat, classes);
+    // A file without the table (every yarn baked) shares nothing.
     let per_yarn = store::load_for_weave(&a, &paper).unwrap();
-    assert_eq!(per_yarn.repeat, RepeatClasses::unshared(40));
+    assert_eq!(per_yarn.times[0].repeat, RepeatClasses::unshared(40));
     for y in 0..40 {
         let rep = classes.representative(y);
         assert_eq!(
@@ -185,6 +185,48 @@ fn repeat_shared_bake_is_within_monte_carlo_noise_of_the_unshared_one_in_the_int
             s.yarns[y].length_mm
         );
     }
+}
+
+#[test]
+fn each_sun_shares_as_far_as_its_own_elevation_allows_whatever_suns_share_the_bake() {
+    // 05:00 in Moscow in June is ~7° up: its shadow rays run far across the patch, so few
+    // yarns may share; at noon (57°) most do. Baked together, each sun keeps its own classes
+    // and its tables are those of its bake alone, bit for bit.
+    let paper = weave("paper.toml");
+    let params = coarse(2, 3);
+    let both = bake::bake(&paper, &suns(&["05:00", "12:00"]), &params, None, &|_| {}).unwrap();
+    let low = bake::bake(&paper, &suns(&["05:00"]), &params, None, &|_| {}).unwrap();
+    let noon = bake::bake(&paper, &suns(&["12:00"]), &params, None, &|_| {}).unwrap();
+    let counts = &both.baked_yarns_per_sun;
+    assert_eq!(counts, &[low.baked_yarns, noon.baked_yarns]);
+    assert!(
+        counts[1] < counts[0],
+        "noon bakes fewer yarns than the low sun: {counts:?}"
+    );
+    assert_eq!(both.baked_yarns, counts[0]);
+    for (t, alone) in both.bake.times.iter().zip([&low, &noon]) {
+        let a = &alone.bake.times[0];
+        assert_eq!(t.repeat, a.repeat, "{}", t.label);
+        assert_eq!(t.lighting, a.lighting, "{}", t.label);
+    }
+    // The file keeps each sun's classes, and only each sun's representatives' tables.
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("day.bake");
+    store::save(&path, &both.bake).unwrap();
+    let back = store::load_for_weave(&path, &paper).unwrap();
+    for (b, t) in back.times.iter().zip(&both.bake.times) {
+        assert_eq!(b.repeat, t.repeat, "{}", t.label);
+    }
+    let file = std::fs::read(&path).unwrap();
+    let has = |name: &str| file.windows(name.len()).any(|w| w == name.as_bytes());
+    let shared_at_noon = (0..40)
+        .find(|&y| {
+            both.bake.times[0].repeat.is_representative(y)
+                && !both.bake.times[1].repeat.is_representative(y)
+        })
+        .expect("a yarn baked under the low sun shares at noon");
+    assert!(has(&format!("t0.y{shared_at_noon}.L3")));
+    assert!(!has(&format!("t1.y{shared_at_noon}.L3")));
 }
 
 #[test]

@@ -396,8 +396,10 @@ fn concurrent_units_share_one_f_cache_without_races() {
     assert!(a == b, "the same weave and suns gave two different files");
 }
 
-/// One fabric, one date × 4 suns: with `--suns-per-unit 2 --max-unit-yarns 6`, 2 runs of suns
-/// × 3 ranges of its 16 baked yarns (6, 5, 5).
+/// One fabric, one date × 4 suns (12:00, 13:00, 16:00, 19:00): with `--suns-per-unit 2
+/// --max-unit-yarns 6`, 2 runs of suns; the first in 3 ranges of the 16 yarns its suns bake
+/// (6, 5, 5), the second in 5 ranges of the 28 that the low 19:00 sun bakes (16:00 bakes
+/// fewer, so its last ranges hold fewer yarns or none).
 const SPLIT_CATALOGUE: &str = r#"
 [bake]
 backend = "obvhs-segments"
@@ -410,7 +412,7 @@ sky_rays = 2
 [suns]
 dates = ["2026-06-21"]
 times = ["12:00"]
-ranges = [{ from = "13:00", to = "15:00", every = "01:00" }]
+ranges = [{ from = "13:00", to = "19:00", every = "03:00" }]
 
 [[place]]
 name = "moscow"
@@ -476,28 +478,33 @@ fn a_fabric_split_by_yarn_ranges_merges_to_the_single_machine_bake_byte_for_byte
         "cache-single",
     ));
 
-    // 2 runs of suns, each cut into the same 3 ranges tiling the 16 baked yarns.
-    assert_eq!(plan["bakes"][0]["baked_yarns"], 16);
+    // 2 runs of suns: 3 ranges tiling the first run's 16 baked yarns, 5 the second's 28 (the
+    // 19:00 sun's; each sun's classes are found at its own reach).
+    assert_eq!(plan["bakes"][0]["baked_yarns"], 28);
     let units = plan["units"].as_array().unwrap();
-    let layout: Vec<(u64, u64, u64, u64)> = units
+    let layout: Vec<(u64, u64, u64, u64, u64)> = units
         .iter()
         .map(|u| {
             let f = |k: &str| u[k].as_u64().unwrap();
-            (f("first_sun"), f("suns"), f("first_yarn"), f("yarns"))
+            let yarns = (f("first_yarn"), f("yarns"));
+            (
+                f("first_sun"),
+                f("suns"),
+                f("baked_yarns"),
+                yarns.0,
+                yarns.1,
+            )
         })
         .collect();
-    let ranges = [(0, 6), (6, 5), (11, 5)];
-    let expected: Vec<_> = [0, 2]
-        .into_iter()
-        .flat_map(|s| ranges.map(|(y, n)| (s, 2, y, n)))
-        .collect();
-    assert_eq!(layout, expected);
+    let first = [(0, 6), (6, 5), (11, 5)].map(|(y, n)| (0, 2, 16, y, n));
+    let second = [(0, 6), (6, 6), (12, 6), (18, 5), (23, 5)].map(|(y, n)| (2, 2, 28, y, n));
+    assert_eq!(layout, [&first[..], &second[..]].concat());
     assert_eq!(plan["totals"]["fabric_suns"], 4);
     // A range pays S and L2 of every yarn and L3 of its own: the 6-yarn range costs more.
     let cost = |i: usize| units[i]["core_seconds"].as_f64().unwrap();
     assert!(cost(0) > cost(1), "{} vs {}", cost(0), cost(1));
 
-    for unit in 0..5 {
+    for unit in 0..7 {
         let u = unit.to_string();
         let threads = if unit % 2 == 0 { "2" } else { "1" };
         ok(run(&home, &unit_args(&u, "dist", threads), "cache-units"));
@@ -505,7 +512,7 @@ fn a_fabric_split_by_yarn_ranges_merges_to_the_single_machine_bake_byte_for_byte
     assert!(h.join("dist/units/unit-000000.part").exists());
     assert!(!h.join("dist/units/unit-000000.bake").exists());
 
-    // Unit 5 (the last range of the second run) not run yet: the merge names it.
+    // Unit 7 (the last range of the second run) not run yet: the merge names it.
     let out = run(
         &home,
         &["bake", "--merge", "plan.json", "--out", "dist", "--json"],
@@ -513,18 +520,18 @@ fn a_fabric_split_by_yarn_ranges_merges_to_the_single_machine_bake_byte_for_byte
     );
     assert_eq!(out.status.code(), Some(3));
     let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    assert_eq!(report["resubmit_array"], "5");
+    assert_eq!(report["resubmit_array"], "7");
     assert_eq!(report["bad_units"][0]["status"], "missing");
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(
         stderr.contains(
-            "unit 5 (twill-2-2 × moscow 2026-06-21, 14:00–15:00 (2 sun positions), \
-             baked yarns 11–15 of 16): missing"
+            "unit 7 (twill-2-2 × moscow 2026-06-21, 16:00–19:00 (2 sun positions), \
+             baked yarns 23–27 of 28): missing"
         ),
         "{stderr}"
     );
     assert!(!h.join("dist").join(SPLIT_FILE).exists());
-    ok(run(&home, &unit_args("5", "dist", "2"), "cache-units"));
+    ok(run(&home, &unit_args("7", "dist", "2"), "cache-units"));
 
     // A finished range is not baked again: its part is left as it was.
     let part = h.join("dist/units/unit-000003.part");
@@ -611,7 +618,7 @@ fn a_fabric_split_by_yarn_ranges_merges_to_the_single_machine_bake_byte_for_byte
 fn a_damaged_or_foreign_part_is_named_by_the_merge() {
     let (home, _) = split_plan();
     let h = home.path();
-    for unit in 0..6 {
+    for unit in 0..8 {
         ok(run(&home, &unit_args(&unit.to_string(), "d", "2"), "c"));
     }
     let part = |i: usize| h.join(format!("d/units/unit-00000{i}.part"));
@@ -634,7 +641,7 @@ fn a_damaged_or_foreign_part_is_named_by_the_merge() {
     let reason = |i: usize| bad[i]["reason"].as_str().unwrap().to_owned();
     assert!(reason(0).contains("checksum mismatch"), "{}", reason(0));
     assert!(
-        reason(1).contains("made for another plan") && reason(1).contains("baked-yarns:6..11"),
+        reason(1).contains("made for another plan") && reason(1).contains("baked-yarns:6..12"),
         "{}",
         reason(1)
     );
@@ -666,7 +673,7 @@ fn a_plan_whose_yarn_ranges_do_not_tile_the_baked_yarns_is_refused() {
             2,
             "yarns",
             6,
-            "unit 2: not a range of bake 0's 16 baked yarns",
+            "unit 2: not a range of its run's 16 baked yarns",
         ),
         ("empty", 2, "yarns", 0, "unit 2: no yarns"),
         ("another run", 4, "first_sun", 0, in_order),

@@ -209,7 +209,7 @@ fn a_bake_whose_fingerprint_does_not_match_its_header_is_refused() {
     let (out, mut bake) = small_bake(dir.path());
     assert!(
         bake.fingerprint
-            .contains(";solid:MitredCylinders/F64;format:4"),
+            .contains(";solid:MitredCylinders/F64;format:5"),
         "{}",
         bake.fingerprint
     );

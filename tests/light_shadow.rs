@@ -152,6 +152,58 @@ fn a_sun_half_a_degree_above_the_horizon_gives_finite_masks() {
 }
 
 #[test]
+fn a_low_suns_mask_traced_in_legs_is_the_whole_rays_to_the_files_byte() {
+    // At 1° the rays cross the whole patch; the mask stops a ray after its first leg where that
+    // leg is already opaque. Against each point's whole ray from the backend: equal to rounding
+    // where it is not dark, and where it is, both are 0 in the file's byte (S < 1/510).
+    let fabric = weavelight::weave::load(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/weaves/paper.toml"
+    )))
+    .unwrap();
+    let options = GeometryOptions {
+        uv_spacing_mm: 0.05,
+        ..GeometryOptions::default()
+    };
+    let g = FabricGeometry::build(&fabric, &options).unwrap();
+    let el = 1f64.to_radians();
+    let az = 80f64.to_radians();
+    let sun = DVec3::new(az.sin() * el.cos(), az.cos() * el.cos(), el.sin());
+    for name in ["embree-curve", "obvhs-segments"] {
+        let backend = select::backends(g.tubes(), &[name]).unwrap().remove(0);
+        let (mut dark, mut lit) = (0usize, 0usize);
+        for yarn in [3, 12, 30] {
+            let mask = ShadowMask::compute(&g, backend.as_ref(), yarn, sun, TAU).unwrap();
+            let grid = g.yarns()[yarn].grid();
+            for iv in 0..grid.nv() {
+                for iu in 0..grid.nu() {
+                    let p = grid.point(iu, iv);
+                    if p.frame.z.dot(sun) <= 0.0 {
+                        continue;
+                    }
+                    let ray = Ray::infinite(p.position.as_vec3(), sun.as_vec3()).unwrap();
+                    let whole = backend.attenuation_length(&ray, Some(yarn as u32));
+                    let expected = (-TAU * f64::from(whole)).exp() as f32;
+                    let s = mask.get(iu, iv);
+                    let byte = |s: f32| (s * 255.0).round() as u8;
+                    if expected < 1.0 / 510.0 {
+                        dark += 1;
+                        assert_eq!(byte(s), 0, "{name} yarn {yarn} ({iu}, {iv}): S {s}");
+                    } else {
+                        lit += 1;
+                        assert!(
+                            (s - expected).abs() <= 1e-4 * expected.max(1e-2),
+                            "{name} yarn {yarn} ({iu}, {iv}): S {s}, whole ray {expected}"
+                        );
+                    }
+                }
+            }
+        }
+        assert!(dark > 100 && lit > 10, "{name}: dark {dark}, lit {lit}");
+    }
+}
+
+#[test]
 fn bad_sun_directions_and_densities_are_refused() {
     let g = scene(false);
     let backend = select::backends(g.tubes(), &["analytic"])

@@ -65,7 +65,8 @@ pub struct BakeParams {
     #[serde(default)]
     pub share_repeat: bool,
     /// How far a yarn's neighbourhood reaches for [`share_repeat`](Self::share_repeat), mm;
-    /// `None`: [`repeat::default_reach_mm`] of the fabric's thickness and the lowest sun.
+    /// `None`: [`repeat::default_reach_mm`] of the fabric's thickness and each sun's own elevation
+    /// ([`SunClasses`]): a fixed reach gives every sun the same classes.
     #[serde(default)]
     pub repeat_reach_mm: Option<f64>,
     /// Incident-direction cells `[θ_l, φ_l]` of each material's F; `None`: F's default
@@ -291,9 +292,13 @@ pub struct BssrdfReport {
 pub struct Baked {
     /// The bake itself, as written to its file.
     pub bake: store::Bake,
-    /// Yarns actually baked (repeat classes; all yarns without `share_repeat`).
+    /// Yarns actually baked under the sun position with the most (repeat classes; all yarns
+    /// without `share_repeat`).
     pub baked_yarns: usize,
-    /// The neighbourhood reach the repeat classes were found with, mm (`None`: not shared).
+    /// Yarns baked under each sun position, in the bake's order.
+    pub baked_yarns_per_sun: Vec<usize>,
+    /// The largest neighbourhood reach the repeat classes were found with (the lowest sun's),
+    /// mm (`None`: not shared).
     pub repeat_reach_mm: Option<f64>,
     /// This weave's stages (`prepare_s` overlaps other weaves'; `bssrdf_s` is the run's).
     pub seconds: StageSeconds,
@@ -395,9 +400,8 @@ struct Prepared<'p> {
     warnings: Vec<String>,
     geometry: FabricGeometry,
     backend: Box<dyn RayBackend>,
-    classes: RepeatClasses,
-    /// The reach the classes were found with (`None`: sharing off).
-    repeat_reach_mm: Option<f64>,
+    /// The repeat classes under each sun position, and the reaches they were found with.
+    repeat: SunClasses,
     tau: f64,
     /// Loading, geometry and backend, s.
     prepare_s: f64,
@@ -477,9 +481,11 @@ pub struct YarnRangeRun {
     /// The range's tables under every sun position, with the fingerprint
     /// [`part::range_fingerprint`] of the whole weave's bake of those suns.
     pub part: part::BakePart,
-    /// Yarns the whole weave's bake bakes (the range is among them).
+    /// Yarns the whole weave's bake bakes under its sun with the most (the range is among
+    /// them).
     pub baked_yarns: usize,
-    /// The neighbourhood reach the repeat classes were found with, mm (`None`: not shared).
+    /// The largest neighbourhood reach the repeat classes were found with (the lowest sun's),
+    /// mm (`None`: not shared).
     pub repeat_reach_mm: Option<f64>,
     /// The F of each distinct material, with whether it was read from the cache.
     pub bssrdf: Vec<BssrdfReport>,
@@ -524,21 +530,17 @@ pub fn bake_yarn_range(
         ..
     } = bake_run(&[weave], suns, params, cache, progress, Some(l3_yarns))?;
     let w = lit.remove(0);
-    let Kept::Range {
-        surfaces, times, ..
-    } = w.kept
-    else {
+    let Kept::Range { surfaces, times } = w.kept else {
         unreachable!("a bake of a yarn range keeps the range's tables")
     };
     Ok(YarnRangeRun {
         part: part::BakePart::new(
             part::range_fingerprint(&w.fingerprint, &range),
             range,
-            w.repeat,
             surfaces,
             times,
         ),
-        baked_yarns: w.baked_yarns,
+        baked_yarns: w.baked_yarns.iter().copied().max().unwrap_or(0),
         repeat_reach_mm: w.repeat_reach_mm,
         bssrdf,
         seconds,
@@ -551,8 +553,6 @@ enum Kept {
     Every(Vec<store::BakedTime>),
     /// A yarn range's (the run's L3 was of the range only), and every yarn's surface.
     Range {
-        /// The range's yarns, as geometry indices.
-        yarns: Vec<usize>,
         surfaces: Vec<store::YarnSurface>,
         times: Vec<part::PartTime>,
     },
@@ -563,8 +563,8 @@ struct LitWeave {
     kept: Kept,
     fingerprint: String,
     weave: String,
-    repeat: RepeatClasses,
-    baked_yarns: usize,
+    /// Yarns baked under each sun position.
+    baked_yarns: Vec<usize>,
     repeat_reach_mm: Option<f64>,
     /// This weave's stages (`prepare_s` overlaps other weaves'; `bssrdf_s` is the run's).
     seconds: StageSeconds,
@@ -581,10 +581,10 @@ impl LitWeave {
                 fingerprint: self.fingerprint,
                 weave: self.weave,
                 params: params.clone(),
-                repeat: self.repeat,
                 times,
             },
-            baked_yarns: self.baked_yarns,
+            baked_yarns: self.baked_yarns.iter().copied().max().unwrap_or(0),
+            baked_yarns_per_sun: self.baked_yarns,
             repeat_reach_mm: self.repeat_reach_mm,
             seconds: self.seconds,
         }
@@ -822,7 +822,7 @@ fn check_params(
     Ok(())
 }
 
-/// Reads one weave file, builds its geometry, finds its repeat classes under `suns`, then builds
+/// Reads one weave file, builds its geometry, finds its repeat classes under each of `suns`, then builds
 /// its ray backend. The repeat comes before the backend because both hold much memory for a
 /// while: on a 641 × 641 draft the detection's neighbourhoods take ~1.4 GB and Embree's curves
 /// ~1.3 GB, and one after the other they never add up.
@@ -852,13 +852,7 @@ fn prepare<'p>(
     let geometry_s = seconds_since(t);
 
     let t = Instant::now();
-    let reach = params
-        .share_repeat
-        .then(|| repeat_reach_mm(params, &geometry, suns));
-    let classes = match reach {
-        Some(reach) => RepeatClasses::detect(&fabric, reach),
-        None => RepeatClasses::unshared(geometry.yarns().len()),
-    };
+    let repeat = SunClasses::detect(params, &fabric, &geometry, suns);
     let repeat_s = seconds_since(t);
 
     let t = Instant::now();
@@ -871,8 +865,7 @@ fn prepare<'p>(
         warnings,
         geometry,
         backend,
-        classes,
-        repeat_reach_mm: reach,
+        repeat,
         prepare_s: geometry_s + seconds_since(t),
         geometry_s,
         repeat_s,
@@ -897,33 +890,34 @@ fn light_weave(
     };
 
     secs.repeat_s = p.repeat_s;
-    let classes = &p.classes;
-
     secs.kernels_s = kernels_s;
 
     let mut kept = match &l3_yarns {
         None => Kept::Every(Vec::with_capacity(suns.len())),
-        Some(r) => Kept::Range {
-            yarns: lighting_range(classes, r.clone())?,
-            surfaces: Vec::new(),
-            times: Vec::with_capacity(suns.len()),
-        },
+        Some(r) => {
+            check_range(&p.repeat, r)?;
+            Kept::Range {
+                surfaces: Vec::new(),
+                times: Vec::with_capacity(suns.len()),
+            }
+        }
     };
-    let lighting = WeaveLighting::new(p, classes, kernels, params, l3_yarns);
-    for s in suns {
-        let time = lighting.light_sun(s, &mut secs)?;
+    let lighting = WeaveLighting::new(p, kernels, params, l3_yarns.clone());
+    for (s, classes) in suns.iter().zip(&p.repeat.classes) {
+        let time = lighting.light_sun(s, classes, &mut secs)?;
         match &mut kept {
             Kept::Every(times) => times.push(time),
             // Only the range's tables outlive the sun.
-            Kept::Range {
-                yarns,
-                surfaces,
-                times,
-            } => {
+            Kept::Range { surfaces, times } => {
                 if surfaces.is_empty() {
                     *surfaces = part::surfaces_of(&time.lighting);
                 }
-                times.push(part::PartTime::of_yarns(&time.lighting, yarns));
+                let range = l3_yarns.clone().expect("a range unit has its range");
+                times.push(part::PartTime::of_range(
+                    &time.lighting,
+                    &time.repeat,
+                    range,
+                ));
             }
         }
         progress(Stage::SunPosition);
@@ -932,35 +926,99 @@ fn light_weave(
         kept,
         fingerprint: fingerprint(&p.bytes, params, suns),
         weave: p.path.display().to_string(),
-        repeat: classes.clone(),
-        baked_yarns: lighting.baked_yarns.len(),
-        repeat_reach_mm: p.repeat_reach_mm,
+        baked_yarns: p
+            .repeat
+            .classes
+            .iter()
+            .map(RepeatClasses::class_count)
+            .collect(),
+        repeat_reach_mm: p.repeat.largest_reach_mm(),
         seconds: secs,
     })
 }
 
-/// The yarns (geometry indices) of the baked yarns `range` of `classes`, refused when the
-/// range is empty or past the baked yarns.
-fn lighting_range(classes: &RepeatClasses, range: Range<usize>) -> Result<Vec<usize>, BakeError> {
-    let baked = part::baked_yarns(classes);
-    baked
-        .get(range.clone())
-        .filter(|r| !r.is_empty())
-        .map(<[usize]>::to_vec)
-        .ok_or_else(|| BakeError::Param {
+/// Refuses a yarn range that is empty or past the baked yarns of every sun position.
+fn check_range(repeat: &SunClasses, range: &Range<usize>) -> Result<(), BakeError> {
+    let most = repeat.most_baked();
+    if range.is_empty() || range.end > most {
+        return Err(BakeError::Param {
             name: "yarn range",
-            value: format!(
-                "{}..{} of {} baked yarns",
-                range.start,
-                range.end,
-                baked.len()
-            ),
+            value: format!("{}..{} of {most} baked yarns", range.start, range.end),
             reason: "must be a non-empty range of the baked yarns",
-        })
+        });
+    }
+    Ok(())
+}
+
+/// A weave's repeat classes under each sun position of a bake ([`repeat`]): how far a yarn's
+/// light comes from follows the sun's elevation, so a high sun lets most yarns share their
+/// tables and a sun near the horizon few, and each sun's tables are shared as far as that
+/// sun allows rather than as far as the lowest sun of the bake does.
+pub(crate) struct SunClasses {
+    /// The classes under each sun position, in the bake's order.
+    pub(crate) classes: Vec<RepeatClasses>,
+    /// The reach each sun's classes were found with, mm (`None`: sharing off).
+    pub(crate) reaches_mm: Option<Vec<f64>>,
+}
+
+impl SunClasses {
+    /// The classes of `fabric` (built as `geometry`) under each of `suns`: every yarn its own
+    /// without [`BakeParams::share_repeat`], else [`RepeatClasses::detect`] at each sun's
+    /// [`repeat_reach_mm`] (once per distinct reach).
+    pub(crate) fn detect(
+        params: &BakeParams,
+        fabric: &Fabric,
+        geometry: &FabricGeometry,
+        suns: &[SunPosition],
+    ) -> Self {
+        if !params.share_repeat {
+            return Self {
+                classes: vec![RepeatClasses::unshared(geometry.yarns().len()); suns.len()],
+                reaches_mm: None,
+            };
+        }
+        let reaches: Vec<f64> = suns
+            .iter()
+            .map(|s| repeat_reach_mm(params, geometry, std::slice::from_ref(s)))
+            .collect();
+        let mut found: Vec<(u64, RepeatClasses)> = Vec::new();
+        let classes = reaches
+            .iter()
+            .map(|&r| {
+                if let Some((_, c)) = found.iter().find(|(bits, _)| *bits == r.to_bits()) {
+                    return c.clone();
+                }
+                let c = RepeatClasses::detect(fabric, r);
+                found.push((r.to_bits(), c.clone()));
+                c
+            })
+            .collect();
+        Self {
+            classes,
+            reaches_mm: Some(reaches),
+        }
+    }
+
+    /// The most yarns any sun position bakes: what the yarn ranges of a plan tile.
+    pub(crate) fn most_baked(&self) -> usize {
+        self.classes
+            .iter()
+            .map(RepeatClasses::class_count)
+            .max()
+            .unwrap_or(0)
+    }
+
+    /// The largest reach (the lowest sun's), mm; `None` with sharing off.
+    pub(crate) fn largest_reach_mm(&self) -> Option<f64> {
+        self.reaches_mm
+            .as_ref()
+            .map(|r| r.iter().copied().fold(0.0, f64::max))
+    }
 }
 
 /// How far the repeat classes look around each yarn, mm: [`BakeParams::repeat_reach_mm`], or
-/// [`repeat::default_reach_mm`] of the fabric's thickness and the lowest of `suns`.
+/// [`repeat::default_reach_mm`] of the fabric's thickness and the lowest of `suns` (a bake
+/// finds each sun's classes at that sun's own reach, [`SunClasses`]).
 pub fn repeat_reach_mm(
     params: &BakeParams,
     geometry: &FabricGeometry,
@@ -1040,25 +1098,27 @@ struct WeaveLighting<'a> {
     p: &'a Prepared<'a>,
     kernels: &'a YarnKernels,
     params: &'a BakeParams,
+    phongs: Vec<Phong>,
+    /// The positions among each sun's baked yarns whose L3 is computed (`None`: all of them,
+    /// as but in a yarn-range unit of a plan); the others' L3 is left zero.
+    l3_yarns: Option<Range<usize>>,
+}
+
+/// Which yarns one sun position's tables are computed for, and who uses them.
+struct SunTables {
     /// The yarns whose tables are computed: the representatives of their classes.
     baked_yarns: Vec<usize>,
     /// Where yarn `y`'s tables are among `baked_yarns`' (its representative's position).
     table_of: Vec<usize>,
-    phongs: Vec<Phong>,
-    /// The positions in `baked_yarns` whose L3 is computed (all of them but in a yarn-range
-    /// unit of a plan); the others' L3 is left zero.
+    /// The positions in `baked_yarns` whose L3 is computed.
     l3_yarns: Range<usize>,
 }
 
-impl<'a> WeaveLighting<'a> {
-    fn new(
-        p: &'a Prepared<'a>,
-        classes: &RepeatClasses,
-        kernels: &'a YarnKernels,
-        params: &'a BakeParams,
-        l3_yarns: Option<Range<usize>>,
-    ) -> Self {
-        let yarn_count = p.geometry.yarns().len();
+impl SunTables {
+    /// The tables of `classes`, L3 of the positions `l3_yarns` among the baked yarns (those
+    /// this sun has of them) or of all.
+    fn new(classes: &RepeatClasses, l3_yarns: Option<Range<usize>>) -> Self {
+        let yarn_count = classes.len();
         let baked_yarns: Vec<usize> = (0..yarn_count)
             .filter(|&y| classes.is_representative(y))
             .collect();
@@ -1069,40 +1129,54 @@ impl<'a> WeaveLighting<'a> {
         let table_of = (0..yarn_count)
             .map(|y| slot[classes.representative(y)])
             .collect();
+        let n = baked_yarns.len();
+        let l3_yarns = l3_yarns.map_or(0..n, |r| r.start.min(n)..r.end.min(n));
+        Self {
+            baked_yarns,
+            table_of,
+            l3_yarns,
+        }
+    }
+}
+
+impl<'a> WeaveLighting<'a> {
+    fn new(
+        p: &'a Prepared<'a>,
+        kernels: &'a YarnKernels,
+        params: &'a BakeParams,
+        l3_yarns: Option<Range<usize>>,
+    ) -> Self {
         let phongs = p
             .geometry
             .yarns()
             .iter()
             .map(|y| Phong::from_material(&p.fabric.materials[y.material()]))
             .collect();
-        // A range past the baked yarns is refused before (`lighting_range`).
-        let l3_yarns = l3_yarns
-            .filter(|r| r.end <= baked_yarns.len())
-            .unwrap_or(0..baked_yarns.len());
         Self {
             p,
             kernels,
             params,
-            baked_yarns,
-            table_of,
             phongs,
             l3_yarns,
         }
     }
 
-    /// Every yarn's S, L2 and L3 under the sun position `s` (the representatives computed,
-    /// the others sharing their tables); each stage's time added to `secs`.
+    /// Every yarn's S, L2 and L3 under the sun position `s` (the representatives of
+    /// `classes` computed, the others sharing their tables); each stage's time added to
+    /// `secs`.
     fn light_sun(
         &self,
         s: &SunPosition,
+        classes: &RepeatClasses,
         secs: &mut StageSeconds,
     ) -> Result<store::BakedTime, BakeError> {
         let (geometry, backend) = (&self.p.geometry, self.p.backend.as_ref());
         let to_sun = s.sun.direction();
         let irradiance = s.sun.rgb;
+        let tables = SunTables::new(classes, self.l3_yarns.clone());
 
         let t = Instant::now();
-        let masks: Vec<ShadowMask> = self
+        let masks: Vec<ShadowMask> = tables
             .baked_yarns
             .iter()
             .map(|&y| ShadowMask::compute(geometry, backend, y, to_sun, self.p.tau))
@@ -1110,7 +1184,7 @@ impl<'a> WeaveLighting<'a> {
         secs.shadow_s += seconds_since(t);
 
         let t = Instant::now();
-        let l2: Vec<_> = self
+        let l2: Vec<_> = tables
             .baked_yarns
             .par_iter()
             .zip(&masks)
@@ -1126,7 +1200,7 @@ impl<'a> WeaveLighting<'a> {
         let (sky, l2, exposures) = match &self.params.sky {
             Some(p) => {
                 let sky = p.over(s)?;
-                let (l2, exposures) = self.sky_light(&sky, p, l2);
+                let (l2, exposures) = self.sky_light(&tables, &sky, p, l2);
                 (Some(sky), l2, exposures)
             }
             None => (None, l2, Vec::new()),
@@ -1134,14 +1208,14 @@ impl<'a> WeaveLighting<'a> {
         secs.sky_s += seconds_since(t);
 
         let t = Instant::now();
-        let l3 = self.interreflection(&masks, &l2, &exposures, to_sun, irradiance);
+        let l3 = self.interreflection(&tables, &masks, &l2, &exposures, to_sun, irradiance);
         secs.l3_s += seconds_since(t);
 
         // Yarns of one repeat class share their representative's tables.
         let (masks, l2, l3, exposures) = (shared(masks), shared(l2), shared(l3), shared(exposures));
         let yarns = (0..geometry.yarns().len())
             .map(|y| {
-                let table = self.table_of[y];
+                let table = tables.table_of[y];
                 YarnLighting {
                     length_mm: geometry.yarns()[y].length(),
                     phong: self.phongs[y],
@@ -1155,6 +1229,7 @@ impl<'a> WeaveLighting<'a> {
         Ok(store::BakedTime {
             label: s.label.clone(),
             sun: s.clone(),
+            repeat: classes.clone(),
             lighting: BakedLighting {
                 to_sun,
                 irradiance,
@@ -1185,12 +1260,14 @@ impl<'a> WeaveLighting<'a> {
     /// each ray's share entering through F's incident cell of its own direction.
     fn sky_light(
         &self,
+        tables: &SunTables,
         sky: &Sky,
         params: &SkyLight,
         sun_l2: Vec<RadianceGrid>,
     ) -> (Vec<RadianceGrid>, Vec<SkyExposure>) {
         let geometry = &self.p.geometry;
-        self.baked_yarns
+        tables
+            .baked_yarns
             .iter()
             .zip(sun_l2)
             .map(|(&y, sun_l2)| {
@@ -1224,6 +1301,7 @@ impl<'a> WeaveLighting<'a> {
     /// range sees them all).
     fn interreflection(
         &self,
+        tables: &SunTables,
         masks: &[ShadowMask],
         l2: &[RadianceGrid],
         sky: &[SkyExposure],
@@ -1240,10 +1318,10 @@ impl<'a> WeaveLighting<'a> {
         let lit: Vec<LitYarn<'_>> = (0..self.p.geometry.yarns().len())
             .map(|y| LitYarn {
                 phong: self.phongs[y],
-                shadow: &masks[self.table_of[y]],
+                shadow: &masks[tables.table_of[y]],
                 kernel: self.kernels.of(y),
-                l2: &l2[self.table_of[y]],
-                sky: sky.get(self.table_of[y]),
+                l2: &l2[tables.table_of[y]],
+                sky: sky.get(tables.table_of[y]),
                 tau_per_mm: self.p.fabric.materials[self.p.geometry.yarns()[y].material()]
                     .tau_per_mm,
             })
@@ -1252,16 +1330,16 @@ impl<'a> WeaveLighting<'a> {
             &self.p.geometry,
             self.p.backend.as_ref(),
             &lit,
-            &self.baked_yarns,
-            &self.table_of,
-            &self.baked_yarns[self.l3_yarns.clone()],
+            &tables.baked_yarns,
+            &tables.table_of,
+            &tables.baked_yarns[tables.l3_yarns.clone()],
             to_sun,
             irradiance,
             &self.params.interreflection,
         )
         .into_iter();
         (0..l2.len())
-            .map(|i| match self.l3_yarns.contains(&i) {
+            .map(|i| match tables.l3_yarns.contains(&i) {
                 // Gathered on F's rows, kept on L2's.
                 true => of_range
                     .next()

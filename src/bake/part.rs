@@ -4,13 +4,17 @@
 //!
 //! A tensor file ([`crate::tensor_file`]) of format `weavelight.bake-part`, its tensors named
 //! and stored as in the bake file ([`super::store`]), so that the merged file is the
-//! single-machine bake byte for byte: `yarn_length_mm` and `phong` of every yarn and
-//! `yarn_representative` (the merged file needs them whole), `t{i}.to_sun` and
-//! `t{i}.irradiance` per sun position, and `t{i}.y{j}.S`, `.L2`, `.L2_lobes`, `.L3` of the
-//! range's yarns `j` only. Metadata: `fingerprint` (the unit's: its bake's with the range, so
-//! the part of another range, plan or weave is told apart), `first_yarn` and `yarns` (the
-//! range among the baked yarns, the repeat representatives in yarn order), `suns`,
-//! `l2_exit_basis`; the tensor file's checksum covers them all, so a damaged part is refused.
+//! single-machine bake byte for byte: `yarn_length_mm` and `phong` of every yarn (the merged
+//! file needs them whole), `t{i}.to_sun`, `t{i}.irradiance` and `t{i}.yarn_representative`
+//! per sun position, and `t{i}.y{j}.S`, `.L2`, `.L2_lobes`, `.L3` of the range's yarns `j`
+//! only. Metadata: `fingerprint` (the unit's: its bake's with the range, so the part of
+//! another range, plan or weave is told apart), `first_yarn` and `yarns` (the range among the
+//! baked yarns, the repeat representatives in yarn order), `suns`, `l2_exit_basis`; the tensor
+//! file's checksum covers them all, so a damaged part is refused.
+//!
+//! The repeat classes are per sun position ([`super::store`]), so each sun has its own list of
+//! baked yarns; a range counts positions in each sun's list, and the ranges of a bake tile
+//! the longest of them (a sun with fewer baked yarns has fewer, or none, in the last ranges).
 
 use super::repeat::RepeatClasses;
 use super::store::{self, BakeStoreError, YarnSurface};
@@ -23,8 +27,8 @@ use std::path::{Path, PathBuf};
 
 /// The metadata's `format` of a bake part.
 pub const FORMAT: &str = "weavelight.bake-part";
-/// The bake part's format version.
-pub const FORMAT_VERSION: u32 = 1;
+/// The bake part's format version: 2 holds the repeat classes per sun position.
+pub const FORMAT_VERSION: u32 = 2;
 const FILE_FORMAT: Format = Format {
     name: FORMAT,
     version: FORMAT_VERSION,
@@ -39,8 +43,6 @@ pub struct BakePart {
     pub first_yarn: usize,
     /// Baked yarns in the range.
     pub yarns: usize,
-    /// Which yarn's tables each yarn uses (the baked yarns are its representatives).
-    pub repeat: RepeatClasses,
     /// Every yarn's length and surface.
     surfaces: Vec<YarnSurface>,
     /// The part under each of its sun positions, in order.
@@ -54,7 +56,10 @@ pub struct PartTime {
     pub to_sun: DVec3,
     /// The sun's irradiance per channel.
     pub irradiance: [f64; 3],
-    /// The tables of the range's baked yarns, in order.
+    /// Which yarn's tables each yarn uses under this sun (the baked yarns are its
+    /// representatives).
+    pub repeat: RepeatClasses,
+    /// The tables of the range's baked yarns under this sun, in order.
     pub tables: Vec<YarnLighting>,
 }
 
@@ -83,24 +88,41 @@ pub(super) fn surfaces_of(lighting: &BakedLighting) -> Vec<YarnSurface> {
         .collect()
 }
 
+/// The geometry's yarns of the baked yarns `range` under `repeat` (positions among its
+/// representatives, those past its last one left out).
+pub fn range_yarns(repeat: &RepeatClasses, range: Range<usize>) -> Vec<usize> {
+    baked_yarns(repeat)
+        .into_iter()
+        .skip(range.start)
+        .take(range.len())
+        .collect()
+}
+
 impl PartTime {
-    /// The tables of the yarns `yarns` (geometry indices) in `lighting`.
-    pub(super) fn of_yarns(lighting: &BakedLighting, yarns: &[usize]) -> Self {
+    /// The tables in `lighting` of the baked yarns `range` of `repeat`.
+    pub(super) fn of_range(
+        lighting: &BakedLighting,
+        repeat: &RepeatClasses,
+        range: Range<usize>,
+    ) -> Self {
         Self {
             to_sun: lighting.to_sun,
             irradiance: lighting.irradiance,
-            tables: yarns.iter().map(|&y| lighting.yarns[y].clone()).collect(),
+            repeat: repeat.clone(),
+            tables: range_yarns(repeat, range)
+                .into_iter()
+                .map(|y| lighting.yarns[y].clone())
+                .collect(),
         }
     }
 }
 
 impl BakePart {
-    /// The part of the baked yarns `range` (positions among `repeat`'s representatives) with
+    /// The part of the baked yarns `range` (positions among each sun's representatives) with
     /// every yarn's `surfaces` and the range's tables under each sun, `times`.
     pub(super) fn new(
         fingerprint: String,
         range: Range<usize>,
-        repeat: RepeatClasses,
         surfaces: Vec<YarnSurface>,
         times: Vec<PartTime>,
     ) -> Self {
@@ -108,20 +130,24 @@ impl BakePart {
             fingerprint,
             first_yarn: range.start,
             yarns: range.len(),
-            repeat,
             surfaces,
             times,
         }
     }
 
-    /// The geometry's yarns of the range (indices into every yarn).
-    fn range_yarns(&self) -> Vec<usize> {
-        baked_yarns(&self.repeat)
-            .into_iter()
-            .skip(self.first_yarn)
-            .take(self.yarns)
-            .collect()
+    /// The range among the baked yarns.
+    fn range(&self) -> Range<usize> {
+        self.first_yarn..self.first_yarn + self.yarns
     }
+}
+
+/// The most baked yarns of any of `times`: what the ranges of a run of suns tile.
+fn most_baked(times: &[PartTime]) -> usize {
+    times
+        .iter()
+        .map(|t| baked_yarns(&t.repeat).len())
+        .max()
+        .unwrap_or(0)
 }
 
 /// Writes `part` to `path` atomically (a temporary file renamed); returns its size in bytes.
@@ -130,10 +156,12 @@ pub fn save(path: &Path, part: &BakePart) -> Result<usize, BakeStoreError> {
         path: path.to_owned(),
         reason: reason.to_owned(),
     };
+    // A sun with fewer baked yarns than the run's most may have none in this range.
     let basis = part
         .times
-        .first()
-        .and_then(|t| t.tables.first())
+        .iter()
+        .flat_map(|t| &t.tables)
+        .next()
         .map(|y| y.l2.basis())
         .ok_or_else(|| unsupported("a bake part of no sun position or no yarn"))?;
     let uniform = part
@@ -146,9 +174,7 @@ pub fn save(path: &Path, part: &BakePart) -> Result<usize, BakeStoreError> {
             "L2 must be on one Zernike exit basis for every yarn",
         ));
     }
-    let yarns = part.range_yarns();
     let mut tensors: Vec<Tensor> = Vec::from(store::surfaces_tensors(&part.surfaces));
-    tensors.extend(store::repeat_tensor(&part.repeat));
     for (i, t) in part.times.iter().enumerate() {
         tensors.push(Tensor::f64s(
             format!("t{i}.to_sun"),
@@ -160,7 +186,11 @@ pub fn save(path: &Path, part: &BakePart) -> Result<usize, BakeStoreError> {
             vec![3],
             &t.irradiance,
         ));
-        for (&j, yarn) in yarns.iter().zip(&t.tables) {
+        tensors.extend(store::repeat_tensor(i, &t.repeat));
+        for (j, yarn) in range_yarns(&t.repeat, part.range())
+            .into_iter()
+            .zip(&t.tables)
+        {
             tensors.extend(store::yarn_tensors(&format!("t{i}.y{j}"), yarn));
         }
     }
@@ -213,26 +243,13 @@ pub fn load(path: &Path) -> Result<BakePart, BakeStoreError> {
         sky,
     };
     let surfaces = store::read_surfaces(&file)?;
-    let repeat = store::read_repeat(&file, surfaces.len())?;
     let mut part = BakePart {
         fingerprint: file.field("fingerprint")?.to_owned(),
         first_yarn,
         yarns,
-        repeat,
         surfaces,
         times: Vec::new(),
     };
-    let range = part.range_yarns();
-    if yarns == 0 || range.len() != yarns {
-        return Err(store::inconsistent(
-            &file,
-            format!(
-                "yarn range {first_yarn}..{} is not within its {} baked yarns",
-                first_yarn.saturating_add(yarns),
-                baked_yarns(&part.repeat).len()
-            ),
-        ));
-    }
     for i in 0..suns {
         let v3 = |name: &str| -> Result<[f64; 3], BakeStoreError> {
             let t = file.tensor_shaped(
@@ -242,27 +259,39 @@ pub fn load(path: &Path) -> Result<BakePart, BakeStoreError> {
             )?;
             Ok(t.f64s().try_into().expect("shape [3]"))
         };
-        let tables = range
-            .iter()
-            .map(|&j| store::read_yarn(&file, &format!("t{i}.y{j}"), &part.surfaces[j], tables))
+        let repeat = store::read_repeat(&file, i, part.surfaces.len())?;
+        let tables = range_yarns(&repeat, part.range())
+            .into_iter()
+            .map(|j| store::read_yarn(&file, &format!("t{i}.y{j}"), &part.surfaces[j], tables))
             .collect::<Result<_, _>>()?;
         part.times.push(PartTime {
             to_sun: DVec3::from_array(v3("to_sun")?),
             irradiance: v3("irradiance")?,
+            repeat,
             tables,
         });
+    }
+    let most = most_baked(&part.times);
+    if yarns == 0 || first_yarn.saturating_add(yarns) > most {
+        return Err(store::inconsistent(
+            &file,
+            format!(
+                "yarn range {first_yarn}..{} is not within its {most} baked yarns",
+                first_yarn.saturating_add(yarns),
+            ),
+        ));
     }
     Ok(part)
 }
 
 /// The lighting under each sun position of the parts `parts` (each read from its path) that
 /// together hold every baked yarn of one run of sun positions, in range order: every yarn's
-/// tables (a shared yarn's those of its representative, with its own surface), and the
-/// repeat classes. Refuses parts that do not tile the baked yarns or disagree on the weave
-/// (yarns, surfaces, repeat classes) or the suns.
+/// tables (a shared yarn's those of its representative, with its own surface), with that
+/// sun's repeat classes. Refuses parts that do not tile the baked yarns or disagree on the
+/// weave (yarns, surfaces, repeat classes) or the suns.
 pub fn join(
     parts: &[(PathBuf, BakePart)],
-) -> Result<(RepeatClasses, Vec<BakedLighting>), BakeStoreError> {
+) -> Result<Vec<(RepeatClasses, BakedLighting)>, BakeStoreError> {
     let inconsistent = |path: &Path, reason: String| BakeStoreError::Inconsistent {
         path: path.to_owned(),
         reason,
@@ -270,10 +299,15 @@ pub fn join(
     let (first_path, first) = parts
         .first()
         .ok_or_else(|| inconsistent(Path::new(""), "no parts to join".into()))?;
-    let baked = baked_yarns(&first.repeat);
+    let most = most_baked(&first.times);
     let mut next = 0;
     for (path, p) in parts {
-        if p.repeat != first.repeat || p.surfaces != first.surfaces {
+        let same_repeat = p.times.len() == first.times.len()
+            && p.times
+                .iter()
+                .zip(&first.times)
+                .all(|(a, b)| a.repeat == b.repeat);
+        if !same_repeat || p.surfaces != first.surfaces {
             return Err(inconsistent(
                 path,
                 format!(
@@ -293,6 +327,16 @@ pub fn join(
                 format!("its suns differ from those of {}", first_path.display()),
             ));
         }
+        let whole = p
+            .times
+            .iter()
+            .all(|t| t.tables.len() == range_yarns(&t.repeat, p.range()).len());
+        if !whole {
+            return Err(inconsistent(
+                path,
+                "it holds another number of tables than its range's baked yarns".into(),
+            ));
+        }
         if p.first_yarn != next {
             return Err(inconsistent(
                 path,
@@ -305,18 +349,19 @@ pub fn join(
         }
         next += p.yarns;
     }
-    if next != baked.len() {
+    if next != most {
         return Err(inconsistent(
             &parts[parts.len() - 1].0,
-            format!("the parts end at baked yarn {next} of {}", baked.len()),
+            format!("the parts end at baked yarn {next} of {most}"),
         ));
     }
     let lighting = (0..first.times.len())
         .map(|i| {
+            let repeat = &first.times[i].repeat;
             let mut tables = parts.iter().flat_map(|(_, p)| &p.times[i].tables);
             let mut yarns: Vec<YarnLighting> = Vec::with_capacity(first.surfaces.len());
             for (j, surface) in first.surfaces.iter().enumerate() {
-                let rep = first.repeat.representative(j);
+                let rep = repeat.representative(j);
                 let tables = if rep == j {
                     tables
                         .next()
@@ -331,17 +376,18 @@ pub fn join(
                     ..tables
                 });
             }
-            BakedLighting {
+            let lighting = BakedLighting {
                 to_sun: first.times[i].to_sun,
                 irradiance: first.times[i].irradiance,
                 // The sky model is the bake's, which a part does not hold: the bake file's
                 // reader makes it from the bake's parameters.
                 sky: None,
                 yarns,
-            }
+            };
+            (repeat.clone(), lighting)
         })
         .collect();
-    Ok((first.repeat.clone(), lighting))
+    Ok(lighting)
 }
 
 #[cfg(test)]
@@ -370,35 +416,65 @@ mod tests {
 
     /// The part of the yarns `range` of 4 unshared yarns under one sun towards `to_sun`.
     fn part_of(range: Range<usize>, to_sun: DVec3) -> (PathBuf, BakePart) {
+        part_under(range, &[(RepeatClasses::unshared(4), to_sun)])
+    }
+
+    /// The part of the baked yarns `range` of 4 yarns under suns towards `suns`' directions,
+    /// each with its classes.
+    fn part_under(range: Range<usize>, suns: &[(RepeatClasses, DVec3)]) -> (PathBuf, BakePart) {
         let surfaces = (0..4)
             .map(|j| YarnSurface {
                 length_mm: table(j).length_mm,
                 phong: table(j).phong,
             })
             .collect();
-        let times = vec![PartTime {
-            to_sun,
-            irradiance: [1.0; 3],
-            tables: range.clone().map(table).collect(),
-        }];
+        let times = suns
+            .iter()
+            .map(|(repeat, to_sun)| PartTime {
+                to_sun: *to_sun,
+                irradiance: [1.0; 3],
+                repeat: repeat.clone(),
+                tables: range_yarns(repeat, range.clone())
+                    .into_iter()
+                    .map(table)
+                    .collect(),
+            })
+            .collect();
         let path = PathBuf::from(format!("part-{}-{}", range.start, range.end));
-        let part = BakePart::new(
-            "f".into(),
-            range,
-            RepeatClasses::unshared(4),
-            surfaces,
-            times,
-        );
-        (path, part)
+        (path, BakePart::new("f".into(), range, surfaces, times))
     }
 
     #[test]
     fn parts_that_tile_the_baked_yarns_join_in_yarn_order() {
         let parts = [part_of(0..1, DVec3::Z), part_of(1..4, DVec3::Z)];
-        let (repeat, lighting) = join(&parts).unwrap();
-        assert_eq!(repeat, RepeatClasses::unshared(4));
+        let lighting = join(&parts).unwrap();
         assert_eq!(lighting.len(), 1);
-        assert_eq!(lighting[0].yarns, (0..4).map(table).collect::<Vec<_>>());
+        assert_eq!(lighting[0].0, RepeatClasses::unshared(4));
+        assert_eq!(lighting[0].1.yarns, (0..4).map(table).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn each_sun_joins_its_own_baked_yarns() {
+        // Under the low sun every yarn is baked; under the high one yarn 3 shares yarn 1's
+        // tables, so the high sun's baked yarns are 0, 1, 2 and the range 2..4 holds yarn 2
+        // alone.
+        let high = RepeatClasses::from_table(vec![0, 1, 2, 1]).unwrap();
+        let suns = [
+            (RepeatClasses::unshared(4), DVec3::X),
+            (high.clone(), DVec3::Z),
+        ];
+        let parts = [part_under(0..2, &suns), part_under(2..4, &suns)];
+        assert_eq!(parts[1].1.times[1].tables.len(), 1);
+        let lighting = join(&parts).unwrap();
+        assert_eq!(lighting[0].1.yarns, (0..4).map(table).collect::<Vec<_>>());
+        assert_eq!(lighting[1].0, high);
+        let shadow = |j: usize| lighting[1].1.yarns[j].shadow.values()[0];
+        assert_eq!(
+            (0..4).map(shadow).collect::<Vec<_>>(),
+            [0.0, 0.1, 0.2, 0.1],
+            "yarn 3 has yarn 1's tables"
+        );
+        assert_eq!(lighting[1].1.yarns[3].length_mm, 4.0, "and its own surface");
     }
 
     #[test]

@@ -13,8 +13,9 @@
 //! as a bake part ([`super::part`]) that the merge joins with the run's other parts. Everything
 //! that could make a unit's tables depend on which suns or yarns share its run is fixed by the
 //! plan:
-//! - the repeat classes' reach ([`super::repeat`]) depends on the lowest sun of the bake, so
-//!   the plan computes it from the whole file's suns and every unit bakes with it;
+//! - the repeat classes ([`super::repeat`]) of each sun position are found at that sun's own
+//!   reach ([`super::SunClasses`]), so they do not depend on which suns share a unit, and the
+//!   yarn ranges of a run of suns tile the baked yarns of its sun with the most;
 //! - L3's random streams are seeded per (seed, yarn, cell), not by run order or by the other
 //!   yarns computed, S and L2 of a yarn depend on that yarn alone, and F is a function of its
 //!   parameters alone (cached or baked, the same numbers);
@@ -33,7 +34,7 @@
 use super::catalogue::{Catalogue, CatalogueBake, CatalogueError};
 use super::part;
 use super::store::{self, BakeStoreError};
-use super::{BakeError, BakeParams, SunPosition, repeat::RepeatClasses};
+use super::{BakeError, BakeParams, SunPosition};
 use crate::geometry::{FabricGeometry, GeometryOptions};
 use crate::light::sun::SunParams;
 use crate::timing::seconds_since;
@@ -46,8 +47,9 @@ use thiserror::Error;
 
 /// The plan file's `format`.
 pub const FORMAT: &str = "weavelight.bake-plan";
-/// The plan file's `format_version`: 2 added the units' yarn ranges (`first_yarn`, `yarns`).
-pub const FORMAT_VERSION: u32 = 2;
+/// The plan file's `format_version`: 3 finds each sun position's repeat classes at its own
+/// reach (units' `baked_yarns`); 2 added the units' yarn ranges (`first_yarn`, `yarns`).
+pub const FORMAT_VERSION: u32 = 3;
 /// Largest plan file read, bytes.
 pub const MAX_PLAN_BYTES: u64 = 1 << 30;
 /// Most units in one plan.
@@ -177,10 +179,10 @@ pub struct PlanBake {
     pub sun_set: usize,
     /// The file, relative to the output directory.
     pub file: PathBuf,
-    /// The repeat classes' reach every unit of this file bakes with, mm (from the file's
-    /// lowest sun; `None`: no sharing).
+    /// The largest reach its units find repeat classes with, mm: its lowest sun's (each sun
+    /// position's classes are found at its own reach; `None`: no sharing).
     pub repeat_reach_mm: Option<f64>,
-    /// Yarns baked (repeat representatives).
+    /// Yarns baked under its sun position with the most (repeat representatives).
     pub baked_yarns: usize,
     /// The merged file's fingerprint ([`super::fingerprint`] of the weave, the plan's
     /// parameters and all the set's suns).
@@ -198,13 +200,16 @@ pub struct PlanUnit {
     pub first_sun: usize,
     /// How many sun positions it bakes.
     pub suns: usize,
+    /// Yarns baked under the one of its sun positions with the most: what the yarn ranges of
+    /// its run of suns tile.
+    pub baked_yarns: usize,
     /// The first of its yarns among the bake's baked yarns (the repeat representatives in yarn
     /// order; 0 for a unit of all of them).
     pub first_yarn: usize,
-    /// How many baked yarns it bakes ([`PlanBake::baked_yarns`] for a unit of all of them,
+    /// How many baked yarns it bakes ([`baked_yarns`](Self::baked_yarns) for a unit of all of them,
     /// which writes a bake file; fewer: a bake part, [`super::part`]).
     pub yarns: usize,
-    /// The fingerprint of the unit's own file (its suns, the plan's reach; for a yarn range,
+    /// The fingerprint of the unit's own file (its suns; for a yarn range,
     /// [`part::range_fingerprint`] of it).
     pub fingerprint: String,
     /// Expected cost relative to the plan's mean unit.
@@ -582,23 +587,7 @@ fn plan_bake(
     per_unit: usize,
     options: &PlanOptions,
 ) -> (PlanBake, Vec<PlanUnit>) {
-    let reach = params
-        .share_repeat
-        .then(|| super::repeat_reach_mm(params, &s.geometry, &b.suns));
-    let classes = match reach {
-        Some(r) => RepeatClasses::detect(&s.fabric, r),
-        None => RepeatClasses::unshared(s.geometry.yarns().len()),
-    };
     let yarns = s.geometry.yarns();
-    let baked: Vec<usize> = (0..yarns.len())
-        .filter(|&y| classes.is_representative(y))
-        .collect();
-    let cells_of_baked: Vec<u64> = baked
-        .iter()
-        .map(|&y| yarns[y].grid_cells() as u64)
-        .collect();
-    let baked_cells: u64 = cells_of_baked.iter().sum();
-    let unit_params = unit_params(params, reach);
     let rays = f64::from(params.interreflection.rays_per_cell);
     let bounces = params.interreflection.bounces;
     let mut distinct_f = s.f_of_yarn.clone();
@@ -606,18 +595,37 @@ fn plan_bake(
     distinct_f.dedup();
     let fs = distinct_f.len() as f64;
     let f_core_s = fs * CORE_S_PER_F_4096 * params.photons_per_direction as f64 / 4096.0;
-    let ranges = yarn_ranges(
-        &cells_of_baked,
-        rays,
-        CORE_S_PER_TASK + f_core_s,
-        options.max_unit_yarns,
-        options.task_core_seconds(),
-        params.interreflection.bounces,
-    );
     let mut units = Vec::new();
+    let (mut most_baked, mut largest_reach) = (0, None::<f64>);
     for (k, suns) in b.suns.chunks(per_unit).enumerate() {
+        // Each sun's classes are its own ([`super::SunClasses`]); a run's yarn ranges tile the
+        // baked yarns of its sun with the most, and are sized by them.
+        let classes = super::SunClasses::detect(params, &s.fabric, &s.geometry, suns);
+        largest_reach = classes
+            .largest_reach_mm()
+            .map(|r| largest_reach.map_or(r, |l| l.max(r)));
+        let widest = classes
+            .classes
+            .iter()
+            .max_by_key(|c| c.class_count())
+            .expect("a run has a sun");
+        let baked = part::baked_yarns(widest);
+        most_baked = most_baked.max(baked.len());
+        let cells_of_baked: Vec<u64> = baked
+            .iter()
+            .map(|&y| yarns[y].grid_cells() as u64)
+            .collect();
+        let baked_cells: u64 = cells_of_baked.iter().sum();
+        let ranges = yarn_ranges(
+            &cells_of_baked,
+            rays,
+            CORE_S_PER_TASK + f_core_s,
+            options.max_unit_yarns,
+            options.task_core_seconds(),
+            params.interreflection.bounces,
+        );
         let n = suns.len() as f64;
-        let fingerprint = super::fingerprint(&s.bytes, &unit_params, suns);
+        let fingerprint = super::fingerprint(&s.bytes, params, suns);
         for range in &ranges {
             let range_cells: u64 = cells_of_baked[range.clone()].iter().sum();
             // A unit of every yarn holds every yarn's tables under all its suns; a range, one
@@ -635,6 +643,7 @@ fn plan_bake(
                 bake: usize::MAX,
                 first_sun: k * per_unit,
                 suns: suns.len(),
+                baked_yarns: baked.len(),
                 first_yarn: range.start,
                 yarns: range.len(),
                 fingerprint: if range.len() == baked.len() {
@@ -653,8 +662,8 @@ fn plan_bake(
             fabric: b.fabric,
             sun_set,
             file: b.file.clone(),
-            repeat_reach_mm: reach,
-            baked_yarns: baked.len(),
+            repeat_reach_mm: largest_reach,
+            baked_yarns: most_baked,
             fingerprint: super::fingerprint(&s.bytes, params, &b.suns),
             units: Vec::new(),
         },
@@ -715,14 +724,6 @@ pub fn yarn_ranges(
             start - len..start
         })
         .collect()
-}
-
-/// The parameters a unit bakes with: the plan's, with the bake file's reach fixed.
-fn unit_params(params: &BakeParams, reach: Option<f64>) -> BakeParams {
-    BakeParams {
-        repeat_reach_mm: reach,
-        ..params.clone()
-    }
 }
 
 /// CPUs, memory and time for every task: enough CPUs for the longest unit to take about
@@ -856,11 +857,12 @@ fn check_consistent(plan: &Plan) -> Result<(), String> {
             if unit
                 .first_yarn
                 .checked_add(unit.yarns)
-                .is_none_or(|e| e > b.baked_yarns)
+                .is_none_or(|e| e > unit.baked_yarns)
+                || unit.baked_yarns > b.baked_yarns
             {
                 return Err(format!(
-                    "unit {u}: not a range of bake {i}'s {} baked yarns",
-                    b.baked_yarns
+                    "unit {u}: not a range of its run's {} baked yarns (bake {i}'s most: {})",
+                    unit.baked_yarns, b.baked_yarns
                 ));
             }
         }
@@ -868,12 +870,13 @@ fn check_consistent(plan: &Plan) -> Result<(), String> {
         // are yarn ranges of its suns that follow each other from the first baked yarn to the
         // last.
         let mut next_sun = 0;
-        let mut open_run: Option<(usize, usize)> = None;
+        let mut open_run: Option<(usize, usize, usize)> = None;
         let mut next_yarn = 0;
         for &u in &b.units {
             let unit = &plan.units[u];
-            let run = open_run.unwrap_or((next_sun, unit.suns));
-            if (unit.first_sun, unit.suns) != run || unit.first_yarn != next_yarn {
+            let run = open_run.unwrap_or((next_sun, unit.suns, unit.baked_yarns));
+            if (unit.first_sun, unit.suns, unit.baked_yarns) != run || unit.first_yarn != next_yarn
+            {
                 return Err(format!(
                     "bake {i}: its units do not cover its suns and baked yarns in order"
                 ));
@@ -883,7 +886,7 @@ fn check_consistent(plan: &Plan) -> Result<(), String> {
                 next_sun += unit.suns;
             }
             next_yarn += unit.yarns;
-            if next_yarn == b.baked_yarns {
+            if next_yarn == unit.baked_yarns {
                 (open_run, next_yarn) = (None, 0);
             }
         }
@@ -919,7 +922,7 @@ pub fn unit_part_file(out_dir: &Path, index: usize) -> PathBuf {
 /// Whether unit `index` bakes a range of its bake's baked yarns rather than all of them.
 pub fn is_yarn_range(plan: &Plan, index: usize) -> bool {
     let u = &plan.units[index];
-    u.yarns != plan.bakes[u.bake].baked_yarns
+    u.yarns != u.baked_yarns
 }
 
 /// The file unit `index` writes: [`unit_part_file`] for a yarn range, else [`unit_file`].
@@ -946,7 +949,7 @@ pub fn describe_unit(plan: &Plan, index: usize) -> String {
             ", baked yarns {}–{} of {}",
             u.first_yarn,
             u.first_yarn + u.yarns - 1,
-            b.baked_yarns
+            u.baked_yarns
         )
     } else {
         String::new()
@@ -1082,18 +1085,18 @@ pub fn run_unit(
             });
         }
         let suns = unit_suns(plan, b, unit.first_sun, unit.suns)?;
-        let params = unit_params(&plan.params, b.repeat_reach_mm);
+        let params = &plan.params;
         let weave = plan.fabrics[b.fabric].weave.as_path();
         let bake_error = |source| PlanError::Bake {
             context: format!("unit {index} ({})", describe_unit(plan, index)),
             source,
         };
         let check = |baked_yarns: usize, fingerprint: &str| {
-            if baked_yarns != b.baked_yarns {
+            if baked_yarns != unit.baked_yarns {
                 return Err(PlanError::BakedYarns {
                     index,
                     baked: baked_yarns,
-                    planned: b.baked_yarns,
+                    planned: unit.baked_yarns,
                 });
             }
             if fingerprint != unit.fingerprint {
@@ -1107,13 +1110,13 @@ pub fn run_unit(
         };
         let (bytes, bssrdf, stage_seconds) = if is_yarn_range(plan, index) {
             let run =
-                super::bake_yarn_range(weave, &suns, &params, cache, progress, unit.yarn_range())
+                super::bake_yarn_range(weave, &suns, params, cache, progress, unit.yarn_range())
                     .map_err(bake_error)?;
             check(run.baked_yarns, &run.part.fingerprint)?;
             (part::save(&out, &run.part)?, run.bssrdf, run.seconds)
         } else {
-            let run = super::bake_weaves(&[weave], &suns, &params, cache, progress)
-                .map_err(bake_error)?;
+            let run =
+                super::bake_weaves(&[weave], &suns, params, cache, progress).map_err(bake_error)?;
             let baked = &run.weaves[0];
             check(baked.baked_yarns, &baked.bake.fingerprint)?;
             (store::save(&out, &baked.bake)?, run.bssrdf, run.seconds)
@@ -1282,7 +1285,6 @@ fn merge_bake(plan: &Plan, b: &PlanBake, out_dir: &Path, path: &Path) -> Result<
     let set = &plan.sun_sets[b.sun_set];
     let suns = unit_suns(plan, b, 0, set.suns.len())?;
     let mut times = Vec::with_capacity(suns.len());
-    let mut repeat: Option<RepeatClasses> = None;
     let mut rest = b.units.as_slice();
     while let Some(&first) = rest.first() {
         let run_start = plan.units[first].first_sun;
@@ -1292,7 +1294,7 @@ fn merge_bake(plan: &Plan, b: &PlanBake, out_dir: &Path, path: &Path) -> Result<
             .count();
         let (run, after) = rest.split_at(run_len);
         rest = after;
-        let (unit_path, run_repeat, lighting) = if is_yarn_range(plan, first) {
+        let (unit_path, lighting) = if is_yarn_range(plan, first) {
             let mut parts = run
                 .iter()
                 .map(|&u| {
@@ -1300,34 +1302,28 @@ fn merge_bake(plan: &Plan, b: &PlanBake, out_dir: &Path, path: &Path) -> Result<
                     part::load(&p).map(|part| (p, part))
                 })
                 .collect::<Result<Vec<_>, _>>()?;
-            let (r, lighting) = part::join(&parts)?;
-            (parts.swap_remove(0).0, r, lighting)
+            let lighting = part::join(&parts)?;
+            (parts.swap_remove(0).0, lighting)
         } else {
             let p = unit_file(out_dir, first);
             let unit = store::load(&p)?;
-            let lighting = unit.times.into_iter().map(|t| t.lighting).collect();
-            (p, unit.repeat, lighting)
+            let lighting = unit
+                .times
+                .into_iter()
+                .map(|t| (t.repeat, t.lighting))
+                .collect();
+            (p, lighting)
         };
         let inconsistent = |reason: &str| BakeStoreError::Inconsistent {
             path: unit_path.clone(),
             reason: reason.into(),
         };
-        match &repeat {
-            None => repeat = Some(run_repeat),
-            Some(r) if *r != run_repeat => {
-                return Err(inconsistent(
-                    "its repeat classes differ from the other units' of the same file",
-                )
-                .into());
-            }
-            Some(_) => {}
-        }
         if lighting.len() != plan.units[first].suns {
             return Err(
                 inconsistent("it holds another number of sun positions than its unit").into(),
             );
         }
-        for (s, mut lighting) in suns[run_start..].iter().zip(lighting) {
+        for (s, (repeat, mut lighting)) in suns[run_start..].iter().zip(lighting) {
             lighting.sky = store::sky_over(&plan.params, s).map_err(|reason| {
                 BakeStoreError::Inconsistent {
                     path: unit_path.clone(),
@@ -1337,6 +1333,7 @@ fn merge_bake(plan: &Plan, b: &PlanBake, out_dir: &Path, path: &Path) -> Result<
             times.push(store::BakedTime {
                 label: s.label.clone(),
                 sun: s.clone(),
+                repeat,
                 lighting,
             });
         }
@@ -1345,7 +1342,6 @@ fn merge_bake(plan: &Plan, b: &PlanBake, out_dir: &Path, path: &Path) -> Result<
         fingerprint: b.fingerprint.clone(),
         weave: plan.fabrics[b.fabric].weave.display().to_string(),
         params: plan.params.clone(),
-        repeat: repeat.expect("a bake has at least one unit"),
         times,
     };
     if let Some(dir) = path.parent() {

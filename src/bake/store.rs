@@ -12,9 +12,11 @@
 //! ([`crate::light::sky_exposure`]); per yarn `yarn_length_mm` (f64 `[yarns]`) and `phong` (f64
 //! `[yarns, 5]`: K_d RGB, K_s, c).
 //!
-//! With the weave's repeat shared ([`super::repeat`]) only the representative yarns have
-//! `t{i}.y{j}.*` tensors, and `yarn_representative` (u32 `[yarns]`) names the yarn whose
-//! tables each yarn uses; a file without it shares nothing.
+//! With the weave's repeat shared ([`super::repeat`]) only the representative yarns of sun
+//! position `i` have `t{i}.y{j}.*` tensors, and `t{i}.yarn_representative` (u32 `[yarns]`) names
+//! the yarn whose tables each yarn uses under that sun; a sun position without it shares
+//! nothing. The classes are per sun because how far a yarn's light comes from depends on the
+//! sun's elevation: a high sun lets most of a weave's yarns share, a sun near the horizon few.
 //!
 //! Metadata: `format` = `weavelight.bake`, `format_version`, `fingerprint` (see
 //! [`super::fingerprint`]), `weave`, `params` (JSON of [`BakeParams`]), `times` (JSON list of
@@ -36,10 +38,11 @@ use thiserror::Error;
 
 /// The metadata's `format` of a bake file.
 pub const FORMAT: &str = "weavelight.bake";
+/// 5: repeat classes per sun position (`t{i}.yarn_representative`);
 /// 4: sky light (`sky_E`, `sky_open`, the sky in `L2` and `L3`);
 /// 3: the checksum covers the header, the fingerprint the backend, the solid and this version;
 /// 2: L2's exit-direction lobes (`L2_lobes`, `l2_exit_basis`); 1 held a Lambertian L2 only.
-pub const FORMAT_VERSION: u32 = 4;
+pub const FORMAT_VERSION: u32 = 5;
 const FILE_FORMAT: Format = Format {
     name: FORMAT,
     version: FORMAT_VERSION,
@@ -56,8 +59,6 @@ pub struct Bake {
     pub weave: String,
     /// The parameters the bake was made with.
     pub params: BakeParams,
-    /// Which yarn's tables each yarn uses (in memory every yarn has its own copy).
-    pub repeat: RepeatClasses,
     /// The lighting under each sun position, in the order baked.
     pub times: Vec<BakedTime>,
 }
@@ -69,6 +70,9 @@ pub struct BakedTime {
     pub label: String,
     /// The sun position's parameters and the sun, for the renderer's metadata.
     pub sun: super::SunPosition,
+    /// Which yarn's tables each yarn uses under this sun (in memory every yarn has its own
+    /// copy).
+    pub repeat: RepeatClasses,
     /// The shadow masks, L2 and L3 tables of every yarn under this sun.
     pub lighting: BakedLighting,
 }
@@ -128,6 +132,11 @@ impl Bake {
         self.times.iter().find(|t| t.label == label)
     }
 
+    /// Yarns of the weave (baked or sharing a representative's tables).
+    pub fn yarns(&self) -> usize {
+        self.times.first().map_or(0, |t| t.lighting.yarns.len())
+    }
+
     /// Bytes the lighting occupies in the file's tensors.
     pub fn tensor_bytes(&self) -> usize {
         tensors(self).iter().map(|t| t.bytes.len()).sum()
@@ -137,9 +146,8 @@ impl Bake {
 /// The file's tensors of `bake` (in any order: the writer sorts them).
 fn tensors(bake: &Bake) -> Vec<Tensor> {
     let mut out = Vec::from(surface_tensors(&bake.times[0].lighting.yarns));
-    out.extend(repeat_tensor(&bake.repeat));
     for (i, t) in bake.times.iter().enumerate() {
-        out.extend(time_tensors(i, &t.lighting, &bake.repeat));
+        out.extend(time_tensors(i, &t.lighting, &t.repeat));
     }
     out
 }
@@ -172,8 +180,9 @@ pub(super) fn surfaces_tensors(surfaces: &[YarnSurface]) -> [Tensor; 2] {
     ]
 }
 
-/// `yarn_representative`, written only when some yarn uses another's tables.
-pub(super) fn repeat_tensor(repeat: &RepeatClasses) -> Option<Tensor> {
+/// `t{i}.yarn_representative` of sun position `i`, written only when some yarn uses another's
+/// tables.
+pub(super) fn repeat_tensor(i: usize, repeat: &RepeatClasses) -> Option<Tensor> {
     let table = repeat.table();
     (0..table.len())
         .any(|j| !repeat.is_representative(j))
@@ -182,16 +191,23 @@ pub(super) fn repeat_tensor(repeat: &RepeatClasses) -> Option<Tensor> {
                 .iter()
                 .flat_map(|&r| (r as u32).to_le_bytes())
                 .collect();
-            Tensor::new("yarn_representative", Dtype::U32, vec![table.len()], bytes)
+            Tensor::new(
+                format!("t{i}.yarn_representative"),
+                Dtype::U32,
+                vec![table.len()],
+                bytes,
+            )
         })
 }
 
-/// Sun position `i`: the sun's direction and irradiance, and each representative's tables.
+/// Sun position `i`: the sun's direction and irradiance, its repeat classes and each
+/// representative's tables.
 fn time_tensors(i: usize, lighting: &BakedLighting, repeat: &RepeatClasses) -> Vec<Tensor> {
     let mut out = vec![
         Tensor::f64s(format!("t{i}.to_sun"), vec![3], &lighting.to_sun.to_array()),
         Tensor::f64s(format!("t{i}.irradiance"), vec![3], &lighting.irradiance),
     ];
+    out.extend(repeat_tensor(i, repeat));
     for (j, yarn) in lighting.yarns.iter().enumerate() {
         if repeat.is_representative(j) {
             out.extend(yarn_tensors(&format!("t{i}.y{j}"), yarn));
@@ -479,18 +495,16 @@ pub fn from_bytes(path: &Path, bytes: Vec<u8>) -> Result<Bake, BakeStoreError> {
 fn decode(file: TensorFile) -> Result<Bake, BakeStoreError> {
     let header = read_header(&file)?;
     let surfaces = read_surfaces(&file)?;
-    let repeat = read_repeat(&file, surfaces.len())?;
     let times = header
         .times
         .iter()
         .enumerate()
-        .map(|(i, entry)| read_time(&file, i, entry, &surfaces, &repeat, &header))
+        .map(|(i, entry)| read_time(&file, i, entry, &surfaces, &header))
         .collect::<Result<_, _>>()?;
     let bake = Bake {
         fingerprint: header.fingerprint,
         weave: header.weave,
         params: header.params,
-        repeat,
         times,
     };
     check_fingerprint(&file, &bake)?;
@@ -584,17 +598,20 @@ pub(super) fn read_surfaces(file: &TensorFile) -> Result<Vec<YarnSurface>, Tenso
     Ok(surfaces)
 }
 
-/// Which yarn's tables each yarn uses: `yarn_representative`, or each its own without it.
+/// Which yarn's tables each yarn uses under sun position `i`: `t{i}.yarn_representative`, or
+/// each its own without it.
 pub(super) fn read_repeat(
     file: &TensorFile,
+    i: usize,
     yarns: usize,
 ) -> Result<RepeatClasses, BakeStoreError> {
-    let Some(table) = file.optional_tensor("yarn_representative", Dtype::U32)? else {
+    let name = format!("t{i}.yarn_representative");
+    let Some(table) = file.optional_tensor(&name, Dtype::U32)? else {
         return Ok(RepeatClasses::unshared(yarns));
     };
     let table = table.expect_shape(&[yarns])?.u32s();
     RepeatClasses::from_table(table.into_iter().map(|r| r as usize).collect())
-        .ok_or_else(|| inconsistent(file, "yarn_representative names a yarn that is not baked"))
+        .ok_or_else(|| inconsistent(file, format!("{name} names a yarn that is not baked")))
 }
 
 /// Sun position `i`: its `times` entry and tensors `t{i}.*`.
@@ -603,9 +620,9 @@ fn read_time(
     i: usize,
     entry: &serde_json::Value,
     surfaces: &[YarnSurface],
-    repeat: &RepeatClasses,
     header: &Header,
 ) -> Result<BakedTime, BakeStoreError> {
+    let repeat = read_repeat(file, i, surfaces.len())?;
     let tables = Tables {
         l2_basis: header.l2_basis,
         sky: header.params.sky.is_some(),
@@ -636,6 +653,7 @@ fn read_time(
     Ok(BakedTime {
         label: entry["label"].as_str().unwrap_or_default().to_owned(),
         sun,
+        repeat,
         lighting: BakedLighting {
             to_sun,
             irradiance,

@@ -83,8 +83,9 @@ pub struct RepeatArgs {
     /// noise of L3; yarns near the patch's edge are always baked on their own).
     #[arg(long)]
     pub no_share_repeat: bool,
-    /// How far a yarn's neighbourhood reaches when sharing along the repeat, mm [default: the
-    /// fabric's thickness over tan(lowest sun elevation), plus two thicknesses].
+    /// How far a yarn's neighbourhood reaches when sharing along the repeat, mm, for every sun
+    /// position [default: per sun, the fabric's thickness over tan(sun elevation), plus two
+    /// thicknesses].
     #[arg(long, value_name = "MM", conflicts_with = "no_share_repeat")]
     pub repeat_reach: Option<f64>,
 }
@@ -302,8 +303,9 @@ fn json_report(
                 "weave": b.bake.weave,
                 "out": out,
                 "fingerprint": b.bake.fingerprint,
-                "yarns": b.bake.repeat.len(),
+                "yarns": b.bake.yarns(),
                 "baked_yarns": b.baked_yarns,
+                "baked_yarns_per_sun": b.baked_yarns_per_sun,
                 "repeat_reach_mm": b.repeat_reach_mm,
                 "bytes": bytes,
                 "stage_seconds": b.seconds,
@@ -316,12 +318,13 @@ fn json_report(
         "out": args.out,
         "fingerprint": first.bake.fingerprint,
         "backend": params.backend,
-        "times": suns.iter().map(|s| json!({
+        "times": suns.iter().zip(&first.baked_yarns_per_sun).map(|(s, baked)| json!({
             "label": s.label,
             "elevation_deg": s.sun.apparent_elevation_deg,
             "azimuth_deg": s.sun.azimuth_deg,
+            "baked_yarns": baked,
         })).collect::<Vec<_>>(),
-        "yarns": first.bake.repeat.len(),
+        "yarns": first.bake.yarns(),
         "baked_yarns": first.baked_yarns,
         "repeat_reach_mm": first.repeat_reach_mm,
         "bssrdf": run.bssrdf,
@@ -354,12 +357,16 @@ fn print_summary(suns: &[SunPosition], run: &BakeRun, written: &Written<'_>) {
         );
     }
     for ((b, out), bytes) in run.weaves.iter().zip(written.outs).zip(written.bytes) {
+        let fewest = b.baked_yarns_per_sun.iter().min().copied().unwrap_or(0);
+        let baked = match fewest == b.baked_yarns {
+            true => b.baked_yarns.to_string(),
+            false => format!("{fewest}–{}", b.baked_yarns),
+        };
         println!(
-            "wrote {} ({:.2} MB, {} of {} yarns baked)",
+            "wrote {} ({:.2} MB, {baked} of {} yarns baked)",
             out.display(),
             *bytes as f64 / 1e6,
-            b.baked_yarns,
-            b.bake.repeat.len()
+            b.bake.yarns()
         );
     }
     let s = &run.seconds;

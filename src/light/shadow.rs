@@ -42,6 +42,16 @@ pub enum ShadowError {
     },
 }
 
+/// Optical depth past which a point is dark: `exp(−6.25) < 1/510`, half a step of the bake
+/// file's `S × 255` byte, so the byte is 0 however much more lies beyond.
+const OPAQUE_DEPTH: f64 = 6.25;
+
+/// The first leg of a shadow ray that does not leave the fabric soon, in [`OPAQUE_DEPTH`]s of
+/// yarn: a ray towards a sun near the horizon crosses the whole patch (tens of yarns, most of
+/// a bake's time at sunrise), but a quarter of its first `4 · OPAQUE_DEPTH / τ` mm in yarn
+/// already makes it dark, and the rest is traced only where it did not.
+const FIRST_LEG_DEPTHS: f64 = 4.0;
+
 /// `S` at every grid point of one yarn, laid out as [`UvGrid::index`](crate::geometry::uv::UvGrid::index).
 #[derive(Clone, Debug, PartialEq)]
 pub struct ShadowMask {
@@ -74,6 +84,8 @@ impl ShadowMask {
             .grid();
         let (nu, nv) = (grid.nu(), grid.nv());
         let dir = to_sun.as_vec3();
+        let top = geometry.bounds().1.z;
+        let first_leg = (FIRST_LEG_DEPTHS * OPAQUE_DEPTH / tau_per_mm) as f32;
         let rows: Vec<Vec<f32>> = (0..nv)
             .into_par_iter()
             .map(|iv| {
@@ -81,7 +93,16 @@ impl ShadowMask {
                     .filter_map(|iu| {
                         let p = grid.point(iu, iv);
                         (p.frame.z.dot(to_sun) > 0.0).then(|| {
-                            let ray = Ray::infinite(p.position.as_vec3(), dir)
+                            let origin = p.position.as_vec3();
+                            // Past the fabric's top there is nothing: a ray that gets there
+                            // within the first leg is traced whole, as one query.
+                            let leaves_at =
+                                (top - origin.z).max(0.0) / dir.z.max(f32::MIN_POSITIVE);
+                            let end = match leaves_at <= first_leg {
+                                true => f32::INFINITY,
+                                false => first_leg,
+                            };
+                            let ray = Ray::new(origin, dir, 0.0, end)
                                 .expect("grid points are finite and the direction is unit");
                             (iu, ray)
                         })
@@ -90,6 +111,27 @@ impl ShadowMask {
                 let rays: Vec<Ray> = lit.iter().map(|(_, r)| *r).collect();
                 let mut lengths = vec![0.0f32; rays.len()];
                 backend.attenuation_length_many(&rays, Some(yarn as u32), &mut lengths);
+                // The rest of a long ray (a low sun's) only where the first leg left it less
+                // than opaque: past OPAQUE_DEPTH the point's S rounds to 0 in the bake file
+                // whatever lies further on.
+                let (rest, of): (Vec<Ray>, Vec<usize>) = rays
+                    .iter()
+                    .zip(&lengths)
+                    .enumerate()
+                    .filter(|(_, (r, l))| {
+                        r.t_max().is_finite() && tau_per_mm * f64::from(**l) < OPAQUE_DEPTH
+                    })
+                    .map(|(k, (r, _))| {
+                        let on = Ray::new(r.origin(), dir, r.t_max(), f32::INFINITY)
+                            .expect("the rest of a valid ray");
+                        (on, k)
+                    })
+                    .unzip();
+                let mut more = vec![0.0f32; rest.len()];
+                backend.attenuation_length_many(&rest, Some(yarn as u32), &mut more);
+                for (k, l) in of.into_iter().zip(more) {
+                    lengths[k] += l;
+                }
                 let mut row = vec![0.0f32; nu];
                 for ((iu, _), l) in lit.iter().zip(lengths) {
                     row[*iu] = (-tau_per_mm * f64::from(l)).exp() as f32;
