@@ -870,3 +870,46 @@ fn the_sky_lights_the_fabric_unless_no_sky_is_given() {
         assert!(err.contains(reason), "{flag} {value}: {err}");
     }
 }
+
+#[test]
+fn a_sequences_frames_are_the_frames_rendered_one_by_one() {
+    // Two times and two views: each view is traced once and shaded under both suns. Each
+    // frame's pixels are those of a render of its time alone (whose bake is of that sun
+    // alone, with the same tables: each sun's classes are its own), every layer to the bit.
+    let dir = tempfile::tempdir().unwrap();
+    let both = render(
+        &dir.path().join("both"),
+        &[
+            "--times",
+            "12:00,17:00",
+            "--view",
+            "top,oblique",
+            "--spp",
+            "4",
+        ],
+    );
+    let images = written(&both);
+    assert_eq!(images.len(), 4);
+    for (k, time) in ["17:00", "12:00"].into_iter().enumerate() {
+        let alone = render(
+            &dir.path().join(format!("alone-{k}")),
+            &["--times", time, "--view", "top,oblique", "--spp", "4"],
+        );
+        let name = |p: &PathBuf| p.file_name().unwrap().to_owned();
+        for (exr, _) in written(&alone) {
+            let same = images
+                .iter()
+                .find(|(e, _)| name(e) == name(&exr))
+                .expect("the sequence has the frame");
+            let (a, b) = (read_exr(&same.0).unwrap(), read_exr(&exr).unwrap());
+            let bits = |i: &LinearImage| -> Vec<u32> {
+                let mut v: Vec<u32> = i.rgb().iter().flatten().map(|x| x.to_bits()).collect();
+                for c in LAYERS {
+                    v.extend(i.channel(c).unwrap().iter().map(|x| x.to_bits()));
+                }
+                v
+            };
+            assert!(bits(&a) == bits(&b), "{} differs", exr.display());
+        }
+    }
+}

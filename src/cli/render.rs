@@ -242,6 +242,11 @@ pub fn run(args: RenderArgs, global: &GlobalArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The most pixels a shot may have to be traced once for all the frames of a sequence: its
+/// samples take ~0.5 KB a pixel at the default 16 samples on the silhouettes (300 MB at
+/// 1024 × 1024 on the paper's weave, measured), so 2048 × 2048 keeps each shot under ~2 GB.
+const MAX_TRACED_PIXELS: usize = 2048 * 2048;
+
 /// Renders and writes every frame × view of `light` on `scene`, printing a line per image.
 fn render_frames(
     args: &RenderArgs,
@@ -267,6 +272,10 @@ fn render_frames(
     let shots = args.shots();
     // Per shot, the day's thumbnails for its contact sheet (a day's sequence only).
     let mut thumbs: Vec<Vec<LinearImage>> = vec![Vec::new(); shots.len()];
+    // Several frames: each shot is traced once and shaded under every sun (what the camera's
+    // rays meet does not depend on the sun), while its samples fit in memory.
+    let trace_once = frames.len() > 1 && args.width * args.height <= MAX_TRACED_PIXELS;
+    let mut traced: Vec<Option<baked::TracedShot>> = shots.iter().map(|_| None).collect();
     for (index, frame) in frames.iter().enumerate() {
         for (s, shot) in shots.iter().enumerate() {
             let progress = render_common::row_progress(
@@ -275,15 +284,29 @@ fn render_frames(
                 "{msg:>14} {bar:30} {pos}/{len} rows {elapsed}",
                 format!("{} {}", frame.time, shot.view.name()),
             );
-            let rendered = baked::render(
-                scene,
-                &light.lighting,
-                frame,
-                shot,
-                &settings,
-                &provenance,
-                &|| progress.inc(1),
-            )?;
+            let rendered = if trace_once {
+                let t = Instant::now();
+                let view = match &mut traced[s] {
+                    Some(view) => view,
+                    slot => slot.insert(baked::trace(scene, shot, &settings, &|| progress.inc(1))?),
+                };
+                let shaded =
+                    baked::shade(scene, &light.lighting, frame, view, &settings, &provenance)?;
+                baked::Rendered {
+                    render_s: seconds_since(t),
+                    ..shaded
+                }
+            } else {
+                baked::render(
+                    scene,
+                    &light.lighting,
+                    frame,
+                    shot,
+                    &settings,
+                    &provenance,
+                    &|| progress.inc(1),
+                )?
+            };
             progress.finish_and_clear();
             let t = Instant::now();
             let stem = if args.day.is_set() {

@@ -169,7 +169,7 @@ pub struct Rendered {
 }
 
 /// Renders `frame` of `lighting` on `scene` for `shot`; `on_row` is called once per finished
-/// row.
+/// row. The same as [`trace`] then [`shade`].
 pub fn render(
     scene: &Scene,
     lighting: &Lighting,
@@ -179,18 +179,66 @@ pub fn render(
     provenance: &Provenance,
     on_row: &(dyn Fn() + Sync),
 ) -> Result<Rendered, PipelineError> {
-    let camera = shot.camera(scene)?;
     let t = Instant::now();
-    let mut image = integrator::render(
+    let view = trace(scene, shot, settings, on_row)?;
+    let mut rendered = shade(scene, lighting, frame, &view, settings, provenance)?;
+    rendered.render_s = seconds_since(t);
+    Ok(rendered)
+}
+
+/// What `shot`'s camera sees of `scene`, before any light: one trace serves every frame of a
+/// day ([`integrator::ViewSamples`]).
+pub struct TracedShot {
+    shot: Shot,
+    camera: crate::render::camera::Camera,
+    samples: integrator::ViewSamples,
+}
+
+impl TracedShot {
+    /// Bytes its samples hold in memory.
+    pub fn bytes(&self) -> usize {
+        self.samples.bytes()
+    }
+}
+
+/// Traces `shot` of `scene` ([`integrator::ViewSamples::trace`]); `on_row` is called once per
+/// finished row.
+pub fn trace(
+    scene: &Scene,
+    shot: &Shot,
+    settings: &RenderSettings,
+    on_row: &(dyn Fn() + Sync),
+) -> Result<TracedShot, PipelineError> {
+    let camera = shot.camera(scene)?;
+    let samples = integrator::ViewSamples::trace(
         &camera,
         &scene.geometry,
         scene.backend.as_ref(),
-        frame.radiance(),
         scene.fabric.largest_tau_per_mm(),
         settings,
         on_row,
-    )?;
+    );
+    Ok(TracedShot {
+        shot: *shot,
+        camera,
+        samples,
+    })
+}
+
+/// The image of the traced shot `view` under `frame` of `lighting`, its metadata set;
+/// `render_s` is the shading's time.
+pub fn shade(
+    scene: &Scene,
+    lighting: &Lighting,
+    frame: &Frame<'_>,
+    view: &TracedShot,
+    settings: &RenderSettings,
+    provenance: &Provenance,
+) -> Result<Rendered, PipelineError> {
+    let t = Instant::now();
+    let mut image = view.samples.shade(frame.radiance())?;
     let render_s = seconds_since(t);
+    let shot = &view.shot;
     let metadata = ImageMetadata {
         weave: scene.fabric.name.clone(),
         provenance: provenance.clone(),
@@ -207,7 +255,7 @@ pub fn render(
         geometry: scene.options.clone(),
         bake: lighting.bake().map(BakeStamp::of),
         place_text: PlaceText::Json,
-        camera: camera.clone(),
+        camera: view.camera.clone(),
     };
     metadata.write_to(&mut image)?;
     Ok(Rendered {

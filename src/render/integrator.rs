@@ -34,6 +34,11 @@
 //! shown alone, as if in front of a black velvet, so that no light is added that the method
 //! did not compute.
 //!
+//! **Traced once, shaded per sun** ([`ViewSamples`]): what the camera's samples meet — the
+//! hits, their `(u, v)` and frames, the surfaces seen through them and the transmittances —
+//! does not depend on the light, so a render is a trace and then a shade, and a day's frames
+//! of one view share the trace (bit for bit the frames rendered one by one).
+//!
 //! Pixels are independent and their samples depend only on the seed and the pixel's index
 //! ([`pixel_samples`]), so the image is the same whatever the number of threads.
 
@@ -149,8 +154,8 @@ pub use crate::rays::behind::MIN_SEE_THROUGH;
 #[derive(Clone, Copy, Debug, Default)]
 struct Sample {
     radiance: RadianceComponents,
-    /// `(yarn, distance mm, normal)` if a yarn was hit.
-    surface: Option<(u32, f32, Vec3)>,
+    /// Whether a yarn was hit.
+    hit: bool,
 }
 
 /// The surface point of a camera hit on `geometry`, `(u, v)` and frame from the exact tube (not the backend's tessellation), found near the hit's primitive.
@@ -183,7 +188,7 @@ pub fn surface_point(geometry: &FabricGeometry, shape: TubeShape, hit: &Hit) -> 
 /// Renders `geometry` seen by `camera`, hits from `backend` (built on `geometry.tubes()`),
 /// light from `light`; `tau_per_mm` is the yarns' extinction, for [`Translucency::SeeThrough`]
 /// (the τ the light's shadow masks were made with). `on_row` is called once per finished row
-/// (for progress bars).
+/// (for progress bars). The same as [`ViewSamples::trace`] then [`ViewSamples::shade`].
 pub fn render(
     camera: &Camera,
     geometry: &FabricGeometry,
@@ -193,121 +198,268 @@ pub fn render(
     settings: &RenderSettings,
     on_row: &(dyn Fn() + Sync),
 ) -> Result<LinearImage, ImageError> {
-    let (width, height) = (camera.width(), camera.height());
-    // A backend not in the table (e.g. a test's own) gets segment-index hints.
-    let shape = select::info(backend.name()).map_or(TubeShape::MitredCylinders, |i| i.shape);
-    let spp = settings.samples_per_pixel.max(1);
+    ViewSamples::trace(camera, geometry, backend, tau_per_mm, settings, on_row).shade(light)
+}
 
-    let trace = |px: usize, py: usize, offset: [f64; 2]| -> Sample {
-        let ray = camera.ray(px, py, offset);
-        let Some(hit) = backend.closest_hit(&ray) else {
-            return Sample::default();
+/// What every camera sample of one view sees, before any light: the surfaces each sample
+/// meets (the first, and those seen through it with their transmittance) and the pixels'
+/// layers. Nothing here depends on the sun, so a day's frames of one view trace it once and
+/// [`shade`](Self::shade) it under each sun: the rays, the `(u, v)` of their hits and the
+/// walks through the yarns are most of a frame's time, the tables' lookups the rest.
+pub struct ViewSamples {
+    width: usize,
+    height: usize,
+    /// The surfaces the samples see, each sample's in a run: its hit, then what lies behind.
+    seen: Vec<Seen>,
+    /// Every sample, pixel by pixel in row order: a centre for a pixel that is not
+    /// integrated, else its stratified samples.
+    samples: Vec<SampleSeen>,
+    /// Per pixel, its first sample in `samples` (and one past the last pixel's last).
+    pixel_start: Vec<usize>,
+    /// Per pixel, whether it is integrated (the mean of its samples) or its centre alone.
+    integrated: Vec<bool>,
+    /// Per pixel, what its centre hit.
+    surfaces: Vec<CentreSurface>,
+}
+
+/// What `(yarn, distance mm, normal)` a pixel's centre hit, if any: the id, depth and normal
+/// layers.
+type CentreSurface = Option<(u32, f32, Vec3)>;
+
+/// A pixel's centre sample: the surfaces it sees, its direction towards the eye, its hit.
+type Centre = (Vec<Seen>, Vec3, CentreSurface);
+
+/// One surface a sample sees.
+#[derive(Clone, Copy, Debug)]
+struct Seen {
+    point: SurfacePoint,
+    /// 1 for the hit; for a surface behind it, the transmittance of the yarns in between.
+    transmittance: f64,
+}
+
+/// One camera sample: its run of [`Seen`] surfaces (none: it missed every yarn).
+#[derive(Clone, Copy, Debug)]
+struct SampleSeen {
+    first: usize,
+    count: u32,
+    to_viewer: Vec3,
+}
+
+impl ViewSamples {
+    /// Traces every pixel's centre, then `settings.samples_per_pixel` stratified samples in
+    /// the pixels [`settings.integration`](RenderSettings::integration) integrates;
+    /// `on_row` is called once per finished row.
+    pub fn trace(
+        camera: &Camera,
+        geometry: &FabricGeometry,
+        backend: &dyn RayBackend,
+        tau_per_mm: f64,
+        settings: &RenderSettings,
+        on_row: &(dyn Fn() + Sync),
+    ) -> Self {
+        let (width, height) = (camera.width(), camera.height());
+        // A backend not in the table (e.g. a test's own) gets segment-index hints.
+        let shape = select::info(backend.name()).map_or(TubeShape::MitredCylinders, |i| i.shape);
+        let spp = settings.samples_per_pixel.max(1);
+
+        // The surfaces one sample sees, appended to `out`; and its hit's `(yarn, t, normal)`.
+        let trace = |px: usize, py: usize, offset: [f64; 2], out: &mut Vec<Seen>| {
+            let ray = camera.ray(px, py, offset);
+            let to_viewer = -ray.dir();
+            let hit = backend
+                .closest_hit(&ray)
+                .filter(|hit| (hit.yarn as usize) < geometry.yarns().len());
+            let Some(hit) = hit else {
+                return (to_viewer, None);
+            };
+            let point = surface_point(geometry, shape, &hit);
+            let surface = (hit.yarn, hit.t, point.frame.z.as_vec3());
+            out.push(Seen {
+                point,
+                transmittance: 1.0,
+            });
+            if settings.translucency == Translucency::SeeThrough {
+                // What lies behind, seen through the yarns in front.
+                let behind = SurfacesBehind::new(
+                    backend,
+                    geometry.yarns().len(),
+                    hit,
+                    ray.dir(),
+                    hit.is_entry(&ray),
+                    tau_per_mm,
+                );
+                out.extend(behind.map(|(next, transmittance)| Seen {
+                    point: surface_point(geometry, shape, &next),
+                    transmittance,
+                }));
+            }
+            (to_viewer, Some(surface))
         };
-        if hit.yarn as usize >= geometry.yarns().len() {
-            return Sample::default();
-        }
-        let point = surface_point(geometry, shape, &hit);
-        let to_viewer = -ray.dir().as_dvec3();
-        let mut radiance = light.radiance(&point, to_viewer);
-        if settings.translucency == Translucency::SeeThrough {
-            // What lies behind, seen through the yarns in front: light from other yarns, so
-            // it is L3's (as in the reference, whose paths reach it by an air hop).
-            let behind = SurfacesBehind::new(
-                backend,
-                geometry.yarns().len(),
-                hit,
-                ray.dir(),
-                hit.is_entry(&ray),
-                tau_per_mm,
-            );
-            for (next, transmittance) in behind {
-                let seen = light.radiance(&surface_point(geometry, shape, &next), to_viewer);
-                radiance.l3 += seen.total() * transmittance as f32;
-            }
-        }
-        Sample {
-            radiance,
-            surface: Some((hit.yarn, hit.t, point.frame.z.as_vec3())),
-        }
-    };
 
-    // Pass 1: every pixel's centre, which also gives the id, depth and normal layers.
-    let centres: Vec<Sample> = (0..width * height)
-        .into_par_iter()
-        .map(|i| trace(i % width, i / width, [0.5, 0.5]))
-        .collect();
-    let id = |x: usize, y: usize| centres[y * width + x].surface.map(|s| s.0);
-    let integrated = |px: usize, py: usize| -> bool {
-        match settings.integration {
-            _ if spp == 1 => false,
-            PixelIntegration::Everywhere => true,
-            PixelIntegration::Silhouettes => {
-                let here = id(px, py);
-                let (x0, x1) = (px.saturating_sub(1), (px + 1).min(width - 1));
-                let (y0, y1) = (py.saturating_sub(1), (py + 1).min(height - 1));
-                (y0..=y1).any(|y| (x0..=x1).any(|x| id(x, y) != here))
+        // Pass 1: every pixel's centre, which also gives the id, depth and normal layers.
+        let centres: Vec<Centre> = (0..width * height)
+            .into_par_iter()
+            .map(|i| {
+                let mut seen = Vec::new();
+                let (to_viewer, surface) = trace(i % width, i / width, [0.5, 0.5], &mut seen);
+                (seen, to_viewer, surface)
+            })
+            .collect();
+        let id = |x: usize, y: usize| centres[y * width + x].2.map(|s| s.0);
+        let integrated = |px: usize, py: usize| -> bool {
+            match settings.integration {
+                _ if spp == 1 => false,
+                PixelIntegration::Everywhere => true,
+                PixelIntegration::Silhouettes => {
+                    let here = id(px, py);
+                    let (x0, x1) = (px.saturating_sub(1), (px + 1).min(width - 1));
+                    let (y0, y1) = (py.saturating_sub(1), (py + 1).min(height - 1));
+                    (y0..=y1).any(|y| (x0..=x1).any(|x| id(x, y) != here))
+                }
             }
-        }
-    };
+        };
 
-    // Pass 2: the integrated pixels' stratified samples.
-    let rows: Vec<Vec<Pixel>> = (0..height)
-        .into_par_iter()
-        .map(|py| {
-            let row = (0..width)
-                .map(|px| {
+        // Pass 2: the integrated pixels' stratified samples, row by row.
+        // A row's surfaces seen, its samples' `(surfaces, to_viewer)` and its pixels' `(samples,
+        // integrated)`.
+        type Row = (Vec<Seen>, Vec<(u32, Vec3)>, Vec<(u32, bool)>);
+        let rows: Vec<Row> = (0..height)
+            .into_par_iter()
+            .map(|py| {
+                let (mut seen, mut samples, mut per_pixel) = (Vec::new(), Vec::new(), Vec::new());
+                for px in 0..width {
                     let centre = &centres[py * width + px];
                     if !integrated(px, py) {
-                        let r = centre.radiance;
-                        return Pixel {
-                            components: [r.l1, r.l2, r.l3],
-                            background: if centre.surface.is_none() { 1.0 } else { 0.0 },
-                            surface: centre.surface,
-                        };
+                        seen.extend_from_slice(&centre.0);
+                        samples.push((centre.0.len() as u32, centre.1));
+                        per_pixel.push((1, false));
+                        continue;
                     }
                     let index = (py * width + px) as u64;
                     let offsets = pixel_samples(spp, settings.seed, index);
-                    let mut sum = [Vec3::ZERO; 3];
-                    let mut misses = 0usize;
                     for &offset in &offsets {
-                        let s = trace(px, py, offset);
-                        let r = s.radiance;
-                        sum[0] += r.l1;
-                        sum[1] += r.l2;
-                        sum[2] += r.l3;
-                        misses += usize::from(s.surface.is_none());
+                        let before = seen.len();
+                        let (to_viewer, _) = trace(px, py, offset, &mut seen);
+                        samples.push(((seen.len() - before) as u32, to_viewer));
                     }
-                    let scale = 1.0 / offsets.len() as f32;
-                    Pixel {
-                        components: sum.map(|c| c * scale),
-                        background: misses as f32 * scale,
-                        surface: centre.surface,
-                    }
-                })
-                .collect();
-            on_row();
-            row
-        })
-        .collect();
+                    per_pixel.push((offsets.len() as u32, true));
+                }
+                on_row();
+                (seen, samples, per_pixel)
+            })
+            .collect();
 
-    let pixels: Vec<Pixel> = rows.into_iter().flatten().collect();
-    let layer =
-        |k: usize| -> Vec<[f32; 3]> { pixels.iter().map(|p| p.components[k].to_array()).collect() };
-    let background = Vec3::from_array(BACKGROUND);
-    let rgb: Vec<[f32; 3]> = pixels
-        .iter()
-        .map(|p| {
-            let [l1, l2, l3] = p.components;
-            (l1 + l2 + l3 + background * p.background).to_array()
-        })
-        .collect();
-    let mut image = LinearImage::from_rgb(width, height, rgb)?;
-    image.add_rgb_layer("L1", &layer(0))?;
-    image.add_rgb_layer("L2", &layer(1))?;
-    image.add_rgb_layer("L3", &layer(2))?;
-    let surfaces: Vec<_> = pixels.iter().map(|p| p.surface).collect();
-    add_surface_layers(&mut image, &surfaces)?;
-    Ok(image)
+        let surfaces = centres.iter().map(|c| c.2).collect();
+        drop(centres);
+        let mut view = Self {
+            width,
+            height,
+            seen: Vec::with_capacity(rows.iter().map(|r| r.0.len()).sum()),
+            samples: Vec::with_capacity(rows.iter().map(|r| r.1.len()).sum()),
+            pixel_start: Vec::with_capacity(width * height + 1),
+            integrated: Vec::with_capacity(width * height),
+            surfaces,
+        };
+        for (seen, samples, per_pixel) in rows {
+            let mut first = view.seen.len();
+            let mut samples = samples.into_iter();
+            for (count, integrated) in per_pixel {
+                view.pixel_start.push(view.samples.len());
+                view.integrated.push(integrated);
+                for (n, to_viewer) in samples.by_ref().take(count as usize) {
+                    view.samples.push(SampleSeen {
+                        first,
+                        count: n,
+                        to_viewer,
+                    });
+                    first += n as usize;
+                }
+            }
+            view.seen.extend(seen);
+        }
+        view.pixel_start.push(view.samples.len());
+        view
+    }
+
+    /// The image of this view under `light`: each sample's radiance, that of the surfaces it
+    /// sees through its first added to its L3 times their transmittance (light from other
+    /// yarns, as in the reference, whose paths reach it by an air hop); a pixel the mean of
+    /// its samples.
+    pub fn shade(&self, light: &dyn SurfaceRadiance) -> Result<LinearImage, ImageError> {
+        let radiance = |s: &SampleSeen| -> Sample {
+            let Some((hit, behind)) = self.seen[s.first..s.first + s.count as usize].split_first()
+            else {
+                return Sample::default();
+            };
+            let to_viewer = s.to_viewer.as_dvec3();
+            let mut radiance = light.radiance(&hit.point, to_viewer);
+            for seen in behind {
+                let l = light.radiance(&seen.point, to_viewer);
+                radiance.l3 += l.total() * seen.transmittance as f32;
+            }
+            Sample {
+                radiance,
+                hit: true,
+            }
+        };
+        let pixels: Vec<Pixel> = (0..self.width * self.height)
+            .into_par_iter()
+            .map(|i| {
+                let samples = &self.samples[self.pixel_start[i]..self.pixel_start[i + 1]];
+                if !self.integrated[i] {
+                    let s = radiance(&samples[0]);
+                    let r = s.radiance;
+                    return Pixel {
+                        components: [r.l1, r.l2, r.l3],
+                        background: if s.hit { 0.0 } else { 1.0 },
+                    };
+                }
+                let mut sum = [Vec3::ZERO; 3];
+                let mut misses = 0usize;
+                for sample in samples {
+                    let s = radiance(sample);
+                    let r = s.radiance;
+                    sum[0] += r.l1;
+                    sum[1] += r.l2;
+                    sum[2] += r.l3;
+                    misses += usize::from(!s.hit);
+                }
+                let scale = 1.0 / samples.len() as f32;
+                Pixel {
+                    components: sum.map(|c| c * scale),
+                    background: misses as f32 * scale,
+                }
+            })
+            .collect();
+
+        let layer = |k: usize| -> Vec<[f32; 3]> {
+            pixels.iter().map(|p| p.components[k].to_array()).collect()
+        };
+        let background = Vec3::from_array(BACKGROUND);
+        let rgb: Vec<[f32; 3]> = pixels
+            .iter()
+            .map(|p| {
+                let [l1, l2, l3] = p.components;
+                (l1 + l2 + l3 + background * p.background).to_array()
+            })
+            .collect();
+        let mut image = LinearImage::from_rgb(self.width, self.height, rgb)?;
+        image.add_rgb_layer("L1", &layer(0))?;
+        image.add_rgb_layer("L2", &layer(1))?;
+        image.add_rgb_layer("L3", &layer(2))?;
+        add_surface_layers(&mut image, &self.surfaces)?;
+        Ok(image)
+    }
+
+    /// Bytes this view's samples hold in memory.
+    pub fn bytes(&self) -> usize {
+        use std::mem::size_of;
+        self.seen.len() * size_of::<Seen>()
+            + self.samples.len() * size_of::<SampleSeen>()
+            + self.pixel_start.len() * size_of::<usize>()
+            + self.integrated.len()
+            + self.surfaces.len() * size_of::<CentreSurface>()
+    }
 }
 
 /// Adds the layers of what each pixel's first sample hit, `(yarn, depth mm, normal)` or
@@ -331,12 +483,10 @@ pub fn add_surface_layers(
     Ok(())
 }
 
-/// One finished pixel: the mean of each component over its samples, and the first sample's
-/// surface.
+/// One finished pixel: the mean of each component over its samples.
 #[derive(Clone, Copy, Debug)]
 struct Pixel {
     components: [Vec3; 3],
     /// Fraction of the samples that missed every yarn.
     background: f32,
-    surface: Option<(u32, f32, Vec3)>,
 }
