@@ -62,6 +62,39 @@ fn several_weaves_in_one_run_equal_their_single_bakes_bit_for_bit() {
     }
 }
 
+/// A bake of several suns keeps L3's gather rays and the sky's rays from one sun to the next
+/// (what they meet does not depend on the sun); each sun's S, L2, L3 and sky tables are still
+/// bit for bit those of baking that sun alone, which traces every ray afresh. The second sun
+/// reads what the first kept for the yarns both bake.
+#[test]
+fn a_bake_of_many_suns_holds_each_suns_own_bake_bit_for_bit() {
+    let paper = weave("paper.toml");
+    let times = ["17:00", "12:00"];
+    let params = BakeParams {
+        interreflection: InterreflectionParams {
+            rays_per_cell: 4,
+            seed: 3,
+            bounces: 2,
+        },
+        ..coarse(4, 3)
+    };
+    assert!(params.sky.is_some(), "the sky's rays are kept too");
+    let all = bake::bake(&paper, &suns(&times), &params, None, &|_| {}).unwrap();
+    for (time, many) in times.iter().zip(&all.bake.times) {
+        let alone = bake::bake(&paper, &suns(&[time]), &params, None, &|_| {}).unwrap();
+        let alone = &alone.bake.times[0];
+        assert_eq!(many.repeat, alone.repeat, "{time}");
+        assert!(
+            many.lighting
+                .yarns
+                .iter()
+                .any(|y| y.l3.values().iter().any(|v| v[1] > 0.0)),
+            "{time}: no L3"
+        );
+        assert_eq!(many.lighting, alone.lighting, "{time}");
+    }
+}
+
 /// Relative RMS difference of two sets of grids: `sqrt(Σ |a − b|² / Σ |a|²)`.
 fn relative_rms<'a>(pairs: impl Iterator<Item = (&'a RadianceGrid, &'a RadianceGrid)>) -> f64 {
     let (mut num, mut den) = (0.0f64, 0.0f64);

@@ -697,7 +697,61 @@ fn l3_bounces(
     };
     let all: Vec<usize> = (0..g.yarns().len()).collect();
     let yarns = lit_yarns(g, lit, phong);
-    interreflection::bounces_of(g, backend, &yarns, &all, &all, targets, sun, E, &params)
+    let paths = interreflection::GatherPaths::unkept();
+    interreflection::bounces_of(
+        g, backend, &yarns, &all, &all, targets, sun, E, &params, &paths,
+    )
+}
+
+/// L3's gather rays kept from one sun to the next (`GatherPaths`, as a bake of many suns keeps
+/// them) give, bit for bit, the L3 that tracing them again gives, under a second sun whose
+/// light is not the first's; a second sun traces nothing more, and paths without room to keep
+/// them give the same L3 too. On Embree and on obvhs.
+#[test]
+fn a_kept_gather_is_the_gather_traced_again() {
+    let red = material(5.0, [0.9, 0.2, 0.2], [0.09, 0.02, 0.02]);
+    let green = material(5.0, [0.2, 0.85, 0.25], [0.02, 0.085, 0.025]);
+    let phong = [Phong::from_material(&red), Phong::from_material(&green)];
+    let fs = [bake_f(&red), bake_f(&green)];
+    let g = scene(vec![red, green], &[(-0.25, 0.0, 0), (0.25, 0.0, 1)], 4.0);
+    let params = InterreflectionParams {
+        rays_per_cell: 16,
+        seed: 7,
+        bounces: 3,
+    };
+    let all = [0, 1];
+    let suns = [
+        DVec3::new(0.1, 0.2, 1.0).normalize(),
+        DVec3::new(-0.7, 0.3, 0.35).normalize(),
+    ];
+    for backend in select::backends(g.tubes(), &["embree-curve", "obvhs-segments"]).unwrap() {
+        let backend = backend.as_ref();
+        let kept = interreflection::GatherPaths::new(2, 3, usize::MAX);
+        let no_room = interreflection::GatherPaths::new(2, 3, 0);
+        let mut surfaces = Vec::new();
+        for sun in suns {
+            let lit = light(&g, backend, &fs, 5.0, sun);
+            let yarns = lit_yarns(&g, &lit, &phong);
+            let l3 = |paths: &interreflection::GatherPaths| {
+                interreflection::bounces_of(
+                    &g, backend, &yarns, &all, &all, &all, sun, E, &params, paths,
+                )
+            };
+            let traced = l3(&interreflection::GatherPaths::unkept());
+            assert!(traced[0].values().iter().any(|v| v[0] > 0.0), "no L3");
+            assert_eq!(
+                l3(&kept),
+                traced,
+                "{}: the kept gather differs",
+                backend.name()
+            );
+            assert_eq!(l3(&no_room), traced, "{}", backend.name());
+            surfaces.push(kept.kept_surfaces());
+        }
+        assert!(surfaces[0] > 0, "{}: nothing kept", backend.name());
+        assert_eq!(surfaces[0], surfaces[1], "{}: traced again", backend.name());
+        assert_eq!(no_room.kept_surfaces(), 0);
+    }
 }
 
 /// Multi-bounce L3 on two white, non-absorbing yarns side by side, 0.1 mm apart. A white yarn gives

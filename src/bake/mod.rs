@@ -17,11 +17,11 @@ pub mod repeat;
 pub mod store;
 
 use crate::geometry::{FabricGeometry, GeometryError, GeometryOptions, YarnGeometry};
-use crate::light::interreflection::{self, InterreflectionParams, LitYarn};
+use crate::light::interreflection::{self, GatherPaths, InterreflectionParams, LitYarn};
 use crate::light::radiance::{self, BakedLighting, Phong, RadianceGrid, YarnLighting};
 use crate::light::shadow::{ShadowError, ShadowMask};
 use crate::light::sky::{Sky, SkyError, SkyParams};
-use crate::light::sky_exposure::{DEFAULT_SKY_RAYS, SkyExposure, SkyRays};
+use crate::light::sky_exposure::{self, DEFAULT_SKY_RAYS, SkyExposure, SkyPaths, SkyRays};
 use crate::light::subsurface::SubsurfaceKernel;
 use crate::light::sun::{LocalTime, Sun, SunError, SunParams};
 use crate::optics::MediumError;
@@ -902,7 +902,7 @@ fn light_weave(
             }
         }
     };
-    let lighting = WeaveLighting::new(p, kernels, params, l3_yarns.clone());
+    let lighting = WeaveLighting::new(p, kernels, params, l3_yarns.clone(), suns.len());
     for (s, classes) in suns.iter().zip(&p.repeat.classes) {
         let time = lighting.light_sun(s, classes, &mut secs)?;
         match &mut kept {
@@ -1102,6 +1102,10 @@ struct WeaveLighting<'a> {
     /// The positions among each sun's baked yarns whose L3 is computed (`None`: all of them,
     /// as but in a yarn-range unit of a plan); the others' L3 is left zero.
     l3_yarns: Option<Range<usize>>,
+    /// L3's gather rays, traced under the first sun that needs them and kept for the others.
+    gather_paths: GatherPaths,
+    /// The sky's rays, the same.
+    sky_paths: SkyPaths,
 }
 
 /// Which yarns one sun position's tables are computed for, and who uses them.
@@ -1145,7 +1149,21 @@ impl<'a> WeaveLighting<'a> {
         kernels: &'a YarnKernels,
         params: &'a BakeParams,
         l3_yarns: Option<Range<usize>>,
+        suns: usize,
     ) -> Self {
+        // One sun uses each ray once: nothing to keep them for.
+        let yarns = p.geometry.yarns().len();
+        let (gather_paths, sky_paths) = match suns {
+            0 | 1 => (GatherPaths::unkept(), SkyPaths::unkept()),
+            _ => (
+                GatherPaths::new(
+                    yarns,
+                    params.interreflection.bounces,
+                    interreflection::DEFAULT_KEPT_SURFACES,
+                ),
+                SkyPaths::new(yarns, sky_exposure::DEFAULT_KEPT_SKY_RAYS),
+            ),
+        };
         let phongs = p
             .geometry
             .yarns()
@@ -1158,6 +1176,8 @@ impl<'a> WeaveLighting<'a> {
             params,
             phongs,
             l3_yarns,
+            gather_paths,
+            sky_paths,
         }
     }
 
@@ -1284,6 +1304,7 @@ impl<'a> WeaveLighting<'a> {
                         seed: self.params.interreflection.seed,
                     },
                     &|local| k.incident_cell(local),
+                    &self.sky_paths,
                 );
                 let rows = self.table_rows(y);
                 let sky_l2 = k
@@ -1336,6 +1357,7 @@ impl<'a> WeaveLighting<'a> {
             to_sun,
             irradiance,
             &self.params.interreflection,
+            &self.gather_paths,
         )
         .into_iter();
         (0..l2.len())

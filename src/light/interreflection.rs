@@ -32,6 +32,8 @@ use glam::DVec3;
 use rand::Rng;
 use rayon::prelude::*;
 use std::f64::consts::{PI, TAU};
+use std::sync::OnceLock;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// How L3 is estimated.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -111,6 +113,21 @@ pub fn one_bounce_of(
     irradiance: [f64; 3],
     params: &InterreflectionParams,
 ) -> Vec<RadianceGrid> {
+    let paths = GatherPaths::unkept();
+    let sun = (to_sun, irradiance);
+    first_bounce(geometry, backend, yarns, targets, sun, params, &paths)
+}
+
+/// [`one_bounce_of`], its rays' paths read from `paths` where they are kept there.
+fn first_bounce(
+    geometry: &FabricGeometry,
+    backend: &dyn RayBackend,
+    yarns: &[LitYarn<'_>],
+    targets: &[usize],
+    (to_sun, irradiance): (DVec3, [f64; 3]),
+    params: &InterreflectionParams,
+    paths: &GatherPaths,
+) -> Vec<RadianceGrid> {
     // What the yarn sends towards the gathering point: its whole Phong lobe under the sun and
     // its L2 in that direction (its exit lobes), as the camera would see them from there.
     let sunlit = |h: usize, u: f64, v: f64, to_gatherer: DVec3| -> [f64; 3] {
@@ -126,11 +143,125 @@ pub fn one_bounce_of(
             irradiance[c] * s * d[c] + y.phong.kd[c] / PI * f64::from(sky[c]) + f64::from(l2[c])
         })
     };
-    gather(geometry, backend, yarns, targets, params, 1, &sunlit)
+    gather(geometry, backend, yarns, targets, params, 1, paths, &sunlit)
+}
+
+/// What the gather rays of each yarn's cells meet, kept from one sun position of a bake to the
+/// next. Where a cell's rays go and which surfaces they see (with the transmittance in front
+/// of each) does not depend on the sun: each cell draws its directions from its own stream.
+/// Only the radiance found there does. So a bake of many suns traces each yarn's gather once
+/// per bounce and shades it under every sun, and the result is bit for bit that of tracing it
+/// again (`a_kept_gather_is_the_gather_traced_again`). A day's bake spends most of its L3 time
+/// in these rays (`docs/bench/bake.md`).
+pub struct GatherPaths {
+    yarns: usize,
+    /// Bounce `b` (from 1) of yarn `y` at `(b − 1) · yarns + y`, once traced and kept.
+    kept: Vec<OnceLock<YarnPaths>>,
+    /// The surfaces the kept paths may still hold; a gather past it is traced and not kept.
+    room: AtomicUsize,
+}
+
+/// The most surfaces [`GatherPaths`] keeps by default: 2²⁴ (56 B each, 0.9 GB). The paper's
+/// 40 yarns hold ~1.7 M over three bounces; a fabric whose paths would not fit traces the
+/// rest under every sun, as a bake of one sun does.
+pub const DEFAULT_KEPT_SURFACES: usize = 1 << 24;
+
+/// One yarn's gather in one bounce: cell `c`'s surfaces are `seen[start[c]..start[c + 1]]`, in
+/// the order its rays met them.
+struct YarnPaths {
+    start: Vec<u32>,
+    seen: Vec<SeenSurface>,
+}
+
+/// A surface a gather ray met from the air: the yarn and the point `(u, v mm)` it met, the
+/// transmittance of the yarns in front of it, and the direction back along the ray.
+struct SeenSurface {
+    yarn: u32,
+    u: f64,
+    v: f64,
+    transmittance: f64,
+    to_gatherer: DVec3,
+}
+
+impl GatherPaths {
+    /// Room for the paths of `yarns` yarns over `bounces` bounces, at most `surfaces`
+    /// surfaces in all.
+    pub fn new(yarns: usize, bounces: u32, surfaces: usize) -> Self {
+        Self {
+            yarns,
+            kept: (0..yarns * bounces.max(1) as usize)
+                .map(|_| OnceLock::new())
+                .collect(),
+            room: AtomicUsize::new(surfaces),
+        }
+    }
+
+    /// Keeps nothing: every gather is traced (a bake of one sun).
+    pub fn unkept() -> Self {
+        Self::new(0, 0, 0)
+    }
+
+    /// The surfaces kept so far.
+    pub fn kept_surfaces(&self) -> usize {
+        self.kept
+            .iter()
+            .filter_map(OnceLock::get)
+            .map(|p| p.seen.len())
+            .sum()
+    }
+
+    fn slot(&self, bounce: u32, yarn: usize) -> Option<&OnceLock<YarnPaths>> {
+        let i = (bounce as usize - 1) * self.yarns + yarn;
+        (yarn < self.yarns).then(|| self.kept.get(i)).flatten()
+    }
+
+    /// Yarn `yarn`'s paths in bounce `bounce`: the kept ones, else `trace`'s, kept where
+    /// there is room.
+    fn get_or_trace(
+        &self,
+        bounce: u32,
+        yarn: usize,
+        trace: impl FnOnce() -> YarnPaths,
+    ) -> PathsRef<'_> {
+        let Some(slot) = self.slot(bounce, yarn) else {
+            return PathsRef::Traced(trace());
+        };
+        if let Some(p) = slot.get() {
+            return PathsRef::Kept(p);
+        }
+        let paths = trace();
+        let n = paths.seen.len();
+        let fits = self
+            .room
+            .fetch_update(Ordering::Relaxed, Ordering::Relaxed, |r| r.checked_sub(n))
+            .is_ok();
+        if !fits {
+            return PathsRef::Traced(paths);
+        }
+        // `gather` asks for one yarn at a time, so the slot is still empty.
+        PathsRef::Kept(slot.get_or_init(|| paths))
+    }
+}
+
+/// Paths kept in a [`GatherPaths`] or traced for one use.
+enum PathsRef<'a> {
+    Kept(&'a YarnPaths),
+    Traced(YarnPaths),
+}
+
+impl std::ops::Deref for PathsRef<'_> {
+    type Target = YarnPaths;
+    fn deref(&self) -> &YarnPaths {
+        match self {
+            PathsRef::Kept(p) => p,
+            PathsRef::Traced(p) => p,
+        }
+    }
 }
 
 /// L3 with `params.bounces` bounces between yarns, for the yarns `targets` (indices into the
-/// geometry), in that order: the first bounce is [`one_bounce_of`]; bounce `k + 1` gathers,
+/// geometry), in that order, the rays' paths read from `paths` where they are kept there (and
+/// kept there where it has room): the first bounce is [`one_bounce_of`]; bounce `k + 1` gathers,
 /// the same way, the light bounce `k` left on every yarn (its grid read as Lambertian
 /// radiance), and L3 is their sum. Bounce `k + 1` needs bounce `k` on every yarn that any
 /// target sees, so the intermediate bounces are computed for every table: `table_of[y]` is
@@ -152,14 +283,14 @@ pub fn bounces_of(
     to_sun: DVec3,
     irradiance: [f64; 3],
     params: &InterreflectionParams,
+    paths: &GatherPaths,
 ) -> Vec<RadianceGrid> {
     let bounces = params.bounces.max(1);
+    let sun = (to_sun, irradiance);
     if bounces == 1 {
-        return one_bounce_of(
-            geometry, backend, yarns, targets, to_sun, irradiance, params,
-        );
+        return first_bounce(geometry, backend, yarns, targets, sun, params, paths);
     }
-    let mut last = one_bounce_of(geometry, backend, yarns, tables, to_sun, irradiance, params);
+    let mut last = first_bounce(geometry, backend, yarns, tables, sun, params, paths);
     // L3's grids are Lambertian: their values are all they hold. A target `y` is a table's
     // yarn, so its grid in a bounce over `tables` is `table_of[y]`.
     let mut total: Vec<Vec<[f32; 3]>> = targets
@@ -175,7 +306,9 @@ pub fn bounces_of(
             previous[table_of[h]].at(u, v / length).map(f64::from)
         };
         let asked = if final_bounce { targets } else { tables };
-        let next = gather(geometry, backend, yarns, asked, params, bounce, &from_last);
+        let next = gather(
+            geometry, backend, yarns, asked, params, bounce, paths, &from_last,
+        );
         for (i, (sum, &y)) in total.iter_mut().zip(targets).enumerate() {
             let grid = &next[if final_bounce { i } else { table_of[y] }];
             for (s, v) in sum.iter_mut().zip(grid.values()) {
@@ -196,7 +329,9 @@ pub fn bounces_of(
 /// (mm along the yarn for `v`; `ω` the unit direction back along the ray, in the world) of the
 /// other yarns its hemisphere rays hit, and responds by its
 /// surface's `K_d/π` and its subsurface kernel. Bounce `bounce` draws its rays from streams of
-/// its own (the first bounce's are those of a one-bounce bake).
+/// its own (the first bounce's are those of a one-bounce bake). What the rays meet comes from
+/// `paths` where it is kept there; the sum over them is the same either way.
+#[allow(clippy::too_many_arguments)]
 fn gather(
     geometry: &FabricGeometry,
     backend: &dyn RayBackend,
@@ -204,73 +339,28 @@ fn gather(
     targets: &[usize],
     params: &InterreflectionParams,
     bounce: u32,
+    paths: &GatherPaths,
     outgoing: &(dyn Fn(usize, f64, f64, DVec3) -> [f64; 3] + Sync),
 ) -> Vec<RadianceGrid> {
-    let sides = match select::info(backend.name()).map(|i| i.shape) {
-        Ok(TubeShape::Polygon(n)) => Some(n),
-        _ => None,
-    };
-    let at_hit = |hit: &crate::rays::Hit, to_gatherer: DVec3| -> [f64; 3] {
-        let h = hit.yarn as usize;
-        let tube = &geometry.tubes()[h];
-        let hint = match sides {
-            Some(n) => segment_of_triangle(hit.primitive as usize, n, tube.axis.len() - 1),
-            None => hit.primitive as usize,
-        };
-        let uv = geometry.uv_of(h, hit.point, Some(hint));
-        outgoing(h, uv.u, uv.v, to_gatherer)
-    };
-    // Bounce 1 keeps the streams a one-bounce bake always had; later ones are offset in the
-    // stream's high bits, which yarn and cell indices never reach.
-    let stream_base = u64::from(bounce - 1) << 56;
     let rays_per_cell = rays_for_bounce(params.rays_per_cell, bounce);
-    let (strata_phi, strata_r) = strata(rays_per_cell);
     targets
         .iter()
         .map(|&yi| {
             let (g, y) = (&geometry.yarns()[yi], &yarns[yi]);
             let (nu, nv) = y.kernel.shape();
-            let length = g.length();
-            let dv = length / nv as f64;
-            // Irradiance arriving at each cell from other yarns, W/m².
+            let seen = paths.get_or_trace(bounce, yi, || {
+                trace_gather(geometry, backend, yarns, yi, (nu, nv), params, bounce)
+            });
+            // Irradiance arriving at each cell from other yarns, W/m², in the order the rays
+            // met the surfaces (so the sum is the same whether the paths were kept or not).
             let arriving: Vec<[f64; 3]> = (0..nu * nv)
                 .into_par_iter()
                 .map(|cell| {
-                    let (iu, iv) = (cell % nu, cell / nu);
-                    let (u, v) = ((iu as f64 + 0.5) / nu as f64, (iv as f64 + 0.5) * dv);
-                    let frame = g.surface().frame(u, v);
-                    let origin = g.surface().point(u, v) + 1e-4 * frame.z;
-                    let stream = stream_base | ((yi as u64) << 32) | cell as u64;
-                    let mut rng = stream_rng(params.seed, stream);
+                    let (a, b) = (seen.start[cell] as usize, seen.start[cell + 1] as usize);
                     let mut sum = [0.0f64; 3];
-                    for k in 0..rays_per_cell {
-                        let local = stratified_cosine(k, (strata_phi, strata_r), &mut rng);
-                        let dir = frame.to_world(local);
-                        let Ok(ray) = Ray::infinite(origin.as_vec3(), dir.as_vec3()) else {
-                            continue;
-                        };
-                        match backend.closest_hit(&ray) {
-                            Some(hit) if hit.yarn as usize != yi && hit.is_entry(&ray) => {
-                                // The yarn met, and what lies behind it shows through it
-                                // unscattered, as the camera sees it.
-                                let behind = SurfacesBehind::new(
-                                    backend,
-                                    yarns.len(),
-                                    hit,
-                                    ray.dir(),
-                                    true,
-                                    yarns[hit.yarn as usize].tau_per_mm,
-                                );
-                                for (seen, t) in std::iter::once((hit, 1.0))
-                                    .chain(behind)
-                                    .filter(|(h, _)| h.yarn as usize != yi)
-                                {
-                                    let l = at_hit(&seen, -dir);
-                                    (0..3).for_each(|c| sum[c] += t * l[c]);
-                                }
-                            }
-                            _ => {}
-                        }
+                    for s in &seen.seen[a..b] {
+                        let l = outgoing(s.yarn as usize, s.u, s.v, s.to_gatherer);
+                        (0..3).for_each(|c| sum[c] += s.transmittance * l[c]);
                     }
                     // Cosine-weighted sampling: E = π/N Σ L.
                     sum.map(|s| PI * s / f64::from(rays_per_cell.max(1)))
@@ -287,6 +377,95 @@ fn gather(
             RadianceGrid::new(nu, nv, rgb).expect("one value per cell")
         })
         .collect()
+}
+
+/// What the hemisphere rays of bounce `bounce` from each of yarn `yi`'s `nu × nv` cells meet:
+/// the first yarn each ray enters (not `yi`) and what lies behind it, seen through it by
+/// `exp(−τ L)` of the chord, as the camera sees it (`rays::behind`).
+fn trace_gather(
+    geometry: &FabricGeometry,
+    backend: &dyn RayBackend,
+    yarns: &[LitYarn<'_>],
+    yi: usize,
+    (nu, nv): (usize, usize),
+    params: &InterreflectionParams,
+    bounce: u32,
+) -> YarnPaths {
+    let sides = match select::info(backend.name()).map(|i| i.shape) {
+        Ok(TubeShape::Polygon(n)) => Some(n),
+        _ => None,
+    };
+    let surface_of = |hit: &crate::rays::Hit, transmittance: f64, to_gatherer: DVec3| {
+        let h = hit.yarn as usize;
+        let tube = &geometry.tubes()[h];
+        let hint = match sides {
+            Some(n) => segment_of_triangle(hit.primitive as usize, n, tube.axis.len() - 1),
+            None => hit.primitive as usize,
+        };
+        let uv = geometry.uv_of(h, hit.point, Some(hint));
+        SeenSurface {
+            yarn: hit.yarn,
+            u: uv.u,
+            v: uv.v,
+            transmittance,
+            to_gatherer,
+        }
+    };
+    // Bounce 1 keeps the streams a one-bounce bake always had; later ones are offset in the
+    // stream's high bits, which yarn and cell indices never reach.
+    let stream_base = u64::from(bounce - 1) << 56;
+    let rays_per_cell = rays_for_bounce(params.rays_per_cell, bounce);
+    let (strata_phi, strata_r) = strata(rays_per_cell);
+    let g = &geometry.yarns()[yi];
+    let dv = g.length() / nv as f64;
+    let cells: Vec<Vec<SeenSurface>> = (0..nu * nv)
+        .into_par_iter()
+        .map(|cell| {
+            let (iu, iv) = (cell % nu, cell / nu);
+            let (u, v) = ((iu as f64 + 0.5) / nu as f64, (iv as f64 + 0.5) * dv);
+            let frame = g.surface().frame(u, v);
+            let origin = g.surface().point(u, v) + 1e-4 * frame.z;
+            let stream = stream_base | ((yi as u64) << 32) | cell as u64;
+            let mut rng = stream_rng(params.seed, stream);
+            let mut seen = Vec::new();
+            for k in 0..rays_per_cell {
+                let local = stratified_cosine(k, (strata_phi, strata_r), &mut rng);
+                let dir = frame.to_world(local);
+                let Ok(ray) = Ray::infinite(origin.as_vec3(), dir.as_vec3()) else {
+                    continue;
+                };
+                match backend.closest_hit(&ray) {
+                    Some(hit) if hit.yarn as usize != yi && hit.is_entry(&ray) => {
+                        // The yarn met, and what lies behind it shows through it unscattered.
+                        let behind = SurfacesBehind::new(
+                            backend,
+                            yarns.len(),
+                            hit,
+                            ray.dir(),
+                            true,
+                            yarns[hit.yarn as usize].tau_per_mm,
+                        );
+                        seen.extend(
+                            std::iter::once((hit, 1.0))
+                                .chain(behind)
+                                .filter(|(h, _)| h.yarn as usize != yi)
+                                .map(|(h, t)| surface_of(&h, t, -dir)),
+                        );
+                    }
+                    _ => {}
+                }
+            }
+            seen
+        })
+        .collect();
+    let mut start = Vec::with_capacity(cells.len() + 1);
+    start.push(0u32);
+    let mut seen = Vec::with_capacity(cells.iter().map(Vec::len).sum());
+    for cell in cells {
+        seen.extend(cell);
+        start.push(u32::try_from(seen.len()).expect("a yarn's gather meets < 2³² surfaces"));
+    }
+    YarnPaths { start, seen }
 }
 
 /// Hemisphere rays per cell of bounce `bounce` when the first has `rays`: a quarter of them

@@ -27,6 +27,8 @@ use crate::rays::{Ray, RayBackend};
 use glam::DVec3;
 use rayon::prelude::*;
 use std::f64::consts::PI;
+use std::sync::OnceLock;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// Stratified rays per cell by default: 16. `weavelight chart`'s `sky-rays` sweep finds 4 to
 /// 64 rays within 0.0012 of each other on the paper's scene at 160 × 120 (0.1544 at 4, 0.1536
@@ -87,7 +89,10 @@ impl SkyExposure {
     /// outward) and `bin` F's incident cell of it. L2 under the sky is gathered from these, so F
     /// answers each part of the sky with its own incidence — the circumsolar sky arrives near
     /// the normal on a yarn's sunward side, where F's Lambertian-incidence cell would send too
-    /// much of it back out (`docs/bench/sky.md`).
+    /// much of it back out (`docs/bench/sky.md`). The rays' lengths through the other yarns
+    /// come from `paths` where they are kept there (and are kept there where it has room; a
+    /// yarn's `bin` must be the same in every call that shares `paths`).
+    #[allow(clippy::too_many_arguments)]
     pub fn compute(
         geometry: &FabricGeometry,
         backend: &dyn RayBackend,
@@ -95,6 +100,7 @@ impl SkyExposure {
         (nu, nv): (usize, usize),
         rays: &SkyRays<'_>,
         bin: &(dyn Fn(DVec3) -> u16 + Sync),
+        paths: &SkyPaths,
     ) -> (Self, Vec<SkyArrival>) {
         let SkyRays {
             sky,
@@ -102,53 +108,35 @@ impl SkyExposure {
             rays_per_cell,
             seed,
         } = *rays;
-        let g = &geometry.yarns()[yarn];
-        let dv = g.length() / nv as f64;
         let rays_per_cell = rays_per_cell.max(1);
-        let strata = strata(rays_per_cell);
+        let traced = paths.get_or_trace(yarn, rays_per_cell, || {
+            trace_sky(geometry, backend, yarn, (nu, nv), rays_per_cell, seed, bin)
+        });
+        let per_cell = rays_per_cell as usize;
         let cells: Vec<([f32; 3], f32, SkyArrival)> = (0..nu * nv)
             .into_par_iter()
             .map(|cell| {
-                let (iu, iv) = (cell % nu, cell / nu);
-                let (u, v) = ((iu as f64 + 0.5) / nu as f64, (iv as f64 + 0.5) * dv);
-                let frame = g.surface().frame(u, v);
-                // Off the surface as L3's rays start, so a ray cannot meet the yarn it leaves.
-                let origin = (g.surface().point(u, v) + 1e-4 * frame.z).as_vec3();
-                let mut rng = stream_rng(seed, SKY_STREAMS | ((yarn as u64) << 32) | cell as u64);
-                let mut rays = Vec::with_capacity(rays_per_cell as usize);
-                let mut radiance = Vec::with_capacity(rays_per_cell as usize);
-                let mut bins = Vec::with_capacity(rays_per_cell as usize);
-                for k in 0..rays_per_cell {
-                    let local = stratified_cosine(k, strata, &mut rng);
-                    let dir = frame.to_world(local);
-                    // The draw comes first: a ray below the horizon still uses its stratum's
-                    // numbers, so each stratum keeps its place in the stream.
-                    let l = sky.radiance(dir);
-                    if l == [0.0; 3] {
-                        continue;
-                    }
-                    if let Ok(ray) = Ray::infinite(origin, dir.as_vec3()) {
-                        rays.push(ray);
-                        radiance.push(l);
-                        bins.push(bin(local));
-                    }
-                }
-                let mut lengths = vec![0.0f32; rays.len()];
-                backend.attenuation_length_many(&rays, Some(yarn as u32), &mut lengths);
                 // Cosine-weighted sampling: E = π/N Σ L.
                 let scale = PI / f64::from(rays_per_cell);
                 let (mut seen, mut open) = ([0.0f64; 3], [0.0f64; 3]);
                 let mut arriving = SkyArrival::new();
-                for (i, (l, length)) in radiance.iter().zip(&lengths).enumerate() {
-                    let t = (-tau_per_mm * f64::from(*length)).exp();
+                for ray in &traced.rays[cell * per_cell..(cell + 1) * per_cell] {
+                    // The sky is black below the horizon (`Sky::radiance`), where no ray was
+                    // traced; a ray the sky sends nothing along adds nothing.
+                    let Some(length) = ray.length else { continue };
+                    let l = sky.radiance(ray.dir);
+                    if l == [0.0; 3] {
+                        continue;
+                    }
+                    let t = (-tau_per_mm * f64::from(length)).exp();
                     for c in 0..3 {
                         seen[c] += l[c] * t;
                         open[c] += l[c];
                     }
                     let e = l.map(|x| x * t * scale);
-                    match arriving.iter_mut().find(|(c, _)| *c == bins[i]) {
+                    match arriving.iter_mut().find(|(c, _)| *c == ray.bin) {
                         Some((_, sum)) => (0..3).for_each(|c| sum[c] += e[c]),
-                        None => arriving.push((bins[i], e)),
+                        None => arriving.push((ray.bin, e)),
                     }
                 }
                 let e = seen.map(|x| (x * scale) as f32);
@@ -289,6 +277,163 @@ pub fn mirrored_sky(sky: &Sky, n: DVec3, to_viewer: DVec3, exponent: f64) -> [f6
     l.map(|x| x * lobe)
 }
 
+/// The sky rays of each yarn's cells and their lengths through the other yarns, kept from one
+/// sun position of a bake to the next: the rays' directions come from each cell's own stream
+/// and what they cross does not depend on the sun; only the sky's radiance along them does. A
+/// bake of many suns traces each yarn's sky rays once and weighs them by every sun's sky; the
+/// tables are bit for bit those of tracing them again.
+pub struct SkyPaths {
+    /// Yarn `y`'s rays, once traced and kept.
+    kept: Vec<OnceLock<YarnSkyRays>>,
+    /// The rays the kept paths may still hold; a yarn's rays past it are traced and not kept.
+    room: AtomicUsize,
+}
+
+/// The most sky rays [`SkyPaths`] keeps by default: 2²³ (40 B each, 340 MB). The paper's 40
+/// yarns at 16 rays a cell hold 2.6 M; a fabric whose rays would not fit traces the rest under
+/// every sun, as a bake of one sun does.
+pub const DEFAULT_KEPT_SKY_RAYS: usize = 1 << 23;
+
+/// One yarn's sky rays, `rays_per_cell` a cell in grid order, each cell's in its stream's
+/// order.
+struct YarnSkyRays {
+    rays_per_cell: u32,
+    rays: Vec<SkyRay>,
+}
+
+/// One sky ray: its direction in the world, F's incident cell of it in the cell's frame, and its
+/// length through the other yarns, mm (`None`: below the horizon, or no ray could start there).
+struct SkyRay {
+    dir: DVec3,
+    bin: u16,
+    length: Option<f32>,
+}
+
+impl SkyPaths {
+    /// Room for the sky rays of `yarns` yarns, at most `rays` in all.
+    pub fn new(yarns: usize, rays: usize) -> Self {
+        Self {
+            kept: (0..yarns).map(|_| OnceLock::new()).collect(),
+            room: AtomicUsize::new(rays),
+        }
+    }
+
+    /// Keeps nothing: every yarn's rays are traced (a bake of one sun).
+    pub fn unkept() -> Self {
+        Self::new(0, 0)
+    }
+
+    /// The rays kept so far.
+    pub fn kept_rays(&self) -> usize {
+        self.kept
+            .iter()
+            .filter_map(OnceLock::get)
+            .map(|r| r.rays.len())
+            .sum()
+    }
+
+    /// Yarn `yarn`'s rays at `rays_per_cell` a cell: the kept ones, else `trace`'s, kept where
+    /// there is room.
+    fn get_or_trace(
+        &self,
+        yarn: usize,
+        rays_per_cell: u32,
+        trace: impl FnOnce() -> YarnSkyRays,
+    ) -> KeptOrTraced<'_> {
+        let Some(slot) = self.kept.get(yarn) else {
+            return KeptOrTraced::Traced(trace());
+        };
+        if let Some(r) = slot.get().filter(|r| r.rays_per_cell == rays_per_cell) {
+            return KeptOrTraced::Kept(r);
+        }
+        let rays = trace();
+        let fits = slot.get().is_none()
+            && self
+                .room
+                .fetch_update(Ordering::Relaxed, Ordering::Relaxed, |r| {
+                    r.checked_sub(rays.rays.len())
+                })
+                .is_ok();
+        if !fits {
+            return KeptOrTraced::Traced(rays);
+        }
+        KeptOrTraced::Kept(slot.get_or_init(|| rays))
+    }
+}
+
+/// Sky rays kept in a [`SkyPaths`] or traced for one use.
+enum KeptOrTraced<'a> {
+    Kept(&'a YarnSkyRays),
+    Traced(YarnSkyRays),
+}
+
+impl std::ops::Deref for KeptOrTraced<'_> {
+    type Target = YarnSkyRays;
+    fn deref(&self) -> &YarnSkyRays {
+        match self {
+            KeptOrTraced::Kept(r) => r,
+            KeptOrTraced::Traced(r) => r,
+        }
+    }
+}
+
+/// Yarn `yarn`'s `rays_per_cell` stratified cosine-weighted rays from the centre of each of
+/// its `nu × nv` cells (`u` around, `v` spread evenly along the yarn), with their lengths
+/// through the other yarns.
+fn trace_sky(
+    geometry: &FabricGeometry,
+    backend: &dyn RayBackend,
+    yarn: usize,
+    (nu, nv): (usize, usize),
+    rays_per_cell: u32,
+    seed: u64,
+    bin: &(dyn Fn(DVec3) -> u16 + Sync),
+) -> YarnSkyRays {
+    let g = &geometry.yarns()[yarn];
+    let dv = g.length() / nv as f64;
+    let strata = strata(rays_per_cell);
+    let cells: Vec<Vec<SkyRay>> = (0..nu * nv)
+        .into_par_iter()
+        .map(|cell| {
+            let (iu, iv) = (cell % nu, cell / nu);
+            let (u, v) = ((iu as f64 + 0.5) / nu as f64, (iv as f64 + 0.5) * dv);
+            let frame = g.surface().frame(u, v);
+            // Off the surface as L3's rays start, so a ray cannot meet the yarn it leaves.
+            let origin = (g.surface().point(u, v) + 1e-4 * frame.z).as_vec3();
+            let mut rng = stream_rng(seed, SKY_STREAMS | ((yarn as u64) << 32) | cell as u64);
+            let mut cell_rays = Vec::with_capacity(rays_per_cell as usize);
+            let mut traced = Vec::with_capacity(rays_per_cell as usize);
+            for k in 0..rays_per_cell {
+                // Each stratum keeps its place in the stream, whatever the sky.
+                let local = stratified_cosine(k, strata, &mut rng);
+                let dir = frame.to_world(local);
+                let ray = (dir.z > 0.0)
+                    .then(|| Ray::infinite(origin, dir.as_vec3()).ok())
+                    .flatten();
+                if let Some(ray) = ray {
+                    traced.push((k as usize, ray));
+                }
+                cell_rays.push(SkyRay {
+                    dir,
+                    bin: bin(local),
+                    length: None,
+                });
+            }
+            let rays: Vec<Ray> = traced.iter().map(|(_, r)| *r).collect();
+            let mut lengths = vec![0.0f32; rays.len()];
+            backend.attenuation_length_many(&rays, Some(yarn as u32), &mut lengths);
+            for ((k, _), length) in traced.iter().zip(lengths) {
+                cell_rays[*k].length = Some(length);
+            }
+            cell_rays
+        })
+        .collect();
+    YarnSkyRays {
+        rays_per_cell,
+        rays: cells.into_iter().flatten().collect(),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -341,7 +486,53 @@ mod tests {
             rays_per_cell,
             seed,
         };
-        SkyExposure::compute(&s.geometry, s.backend.as_ref(), yarn, cells, &rays, &|_| 0).0
+        let paths = SkyPaths::unkept();
+        SkyExposure::compute(
+            &s.geometry,
+            s.backend.as_ref(),
+            yarn,
+            cells,
+            &rays,
+            &|_| 0,
+            &paths,
+        )
+        .0
+    }
+
+    /// The sky's rays kept from one sky to the next give, bit for bit, the tables of tracing
+    /// them again, under a second sky whose sun is elsewhere; the second traces nothing more.
+    #[test]
+    fn kept_sky_rays_are_the_rays_traced_again() {
+        let s = scene(true, 2.0);
+        let evening = SunParams {
+            time: "17:30".parse().unwrap(),
+            ..SunParams::default()
+        };
+        let evening = Sky::new(
+            &Sun::lighting(&evening).unwrap(),
+            3.0,
+            &SkyParams::default(),
+        );
+        let kept = SkyPaths::new(2, usize::MAX);
+        let mut rays = Vec::new();
+        for sky in [noon_sky(), evening.unwrap()] {
+            let sky_rays = SkyRays {
+                sky: &sky,
+                tau_per_mm: 2.0,
+                rays_per_cell: 8,
+                seed: 5,
+            };
+            let bin = |local: DVec3| u16::from(local.z > 0.5);
+            let with = |paths: &SkyPaths| {
+                let backend = s.backend.as_ref();
+                SkyExposure::compute(&s.geometry, backend, 0, (8, 4), &sky_rays, &bin, paths)
+            };
+            let traced = with(&SkyPaths::unkept());
+            assert!(traced.0.openness().iter().any(|&o| o > 0.0 && o < 1.0));
+            assert_eq!(with(&kept), traced);
+            rays.push(kept.kept_rays());
+        }
+        assert_eq!(rays, [8 * 4 * 8, 8 * 4 * 8]);
     }
 
     /// `∫ L_sky cos θ dω` over the hemisphere around `n`.
