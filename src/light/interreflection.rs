@@ -162,8 +162,8 @@ pub struct GatherPaths {
 }
 
 /// The most surfaces [`GatherPaths`] keeps by default: 2²⁴ (56 B each, 0.9 GB). The paper's
-/// 40 yarns hold ~1.7 M over three bounces; a fabric whose paths would not fit traces the
-/// rest under every sun, as a bake of one sun does.
+/// 40 yarns hold 1.5 M over three bounces (86 MB); a fabric whose paths would not fit traces
+/// the rest under every sun, as a bake of one sun does.
 pub const DEFAULT_KEPT_SURFACES: usize = 1 << 24;
 
 /// One yarn's gather in one bounce: cell `c`'s surfaces are `seen[start[c]..start[c + 1]]`, in

@@ -290,8 +290,8 @@ pub struct SkyPaths {
 }
 
 /// The most sky rays [`SkyPaths`] keeps by default: 2²³ (40 B each, 340 MB). The paper's 40
-/// yarns at 16 rays a cell hold 2.6 M; a fabric whose rays would not fit traces the rest under
-/// every sun, as a bake of one sun does.
+/// yarns at 16 rays a cell hold 1.9 M (75 MB); a fabric whose rays would not fit traces the
+/// rest under every sun, as a bake of one sun does.
 pub const DEFAULT_KEPT_SKY_RAYS: usize = 1 << 23;
 
 /// One yarn's sky rays, `rays_per_cell` a cell in grid order, each cell's in its stream's
