@@ -10,7 +10,7 @@
 //! ```toml
 //! [bake]                       # optional: `weavelight bake`'s defaults
 //! backend = "obvhs-segments"
-//! photons = 4096
+//! photons = 16384
 //! l3_rays = 12
 //! l3_bounces = 3
 //! sky = true                   # false: the sun alone

@@ -41,9 +41,13 @@ use std::sync::Arc;
 use std::time::Instant;
 use thiserror::Error;
 
-/// Photons per incident direction of the F baked for a bake by default: 2¹² keeps F's
-/// integrals within ~1 % (the L2 kernel sums many bins) and the whole bake within seconds.
-pub const DEFAULT_BAKE_PHOTONS: u64 = 1 << 12;
+/// Photons per incident direction of the F baked for a bake by default, `bake-bssrdf`'s too
+/// ([`crate::optics::grid::DEFAULT_PHOTONS_PER_DIRECTION`], 2¹⁴): since F's cells around the
+/// yarn hold the kernel between L2's cells, F's noise reaches the image, and on the paper's
+/// 1024² crops 2¹⁴ is 0.004–0.008 better per pixel than 2¹² at three of four frames (0.003
+/// worse at the fourth), while 2¹⁶ is within 0.002 of 2¹⁴ (`docs/bench/bias.md`). F is baked once per material and cached
+/// (0.5 s a material here, against 0.15 s at 2¹²).
+pub const DEFAULT_BAKE_PHOTONS: u64 = crate::optics::grid::DEFAULT_PHOTONS_PER_DIRECTION;
 
 /// Everything besides the weave and the suns that determines a bake.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
