@@ -18,6 +18,7 @@
 //! much of its variance, since what a cell sees (sky, its own yarn, a neighbour) changes in
 //! large patches over the hemisphere (`docs/bench/bake.md` measures how much).
 
+use super::kept::{Kept, KeptOrTraced};
 use super::radiance::{Phong, RadianceGrid};
 use super::shadow::ShadowMask;
 use super::sky_exposure::SkyExposure;
@@ -32,8 +33,6 @@ use glam::DVec3;
 use rand::Rng;
 use rayon::prelude::*;
 use std::f64::consts::{PI, TAU};
-use std::sync::OnceLock;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// How L3 is estimated.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -155,10 +154,8 @@ fn first_bounce(
 /// in these rays (`docs/bench/bake.md`).
 pub struct GatherPaths {
     yarns: usize,
-    /// Bounce `b` (from 1) of yarn `y` at `(b − 1) · yarns + y`, once traced and kept.
-    kept: Vec<OnceLock<YarnPaths>>,
-    /// The surfaces the kept paths may still hold; a gather past it is traced and not kept.
-    room: AtomicUsize,
+    /// Bounce `b` (from 1) of yarn `y` at `(b − 1) · yarns + y`; room counted in surfaces.
+    kept: Kept<YarnPaths>,
 }
 
 /// The most surfaces [`GatherPaths`] keeps by default: 2²⁴ (56 B each, 0.9 GB). The paper's
@@ -189,10 +186,7 @@ impl GatherPaths {
     pub fn new(yarns: usize, bounces: u32, surfaces: usize) -> Self {
         Self {
             yarns,
-            kept: (0..yarns * bounces.max(1) as usize)
-                .map(|_| OnceLock::new())
-                .collect(),
-            room: AtomicUsize::new(surfaces),
+            kept: Kept::new(yarns * bounces.max(1) as usize, surfaces),
         }
     }
 
@@ -203,16 +197,7 @@ impl GatherPaths {
 
     /// The surfaces kept so far.
     pub fn kept_surfaces(&self) -> usize {
-        self.kept
-            .iter()
-            .filter_map(OnceLock::get)
-            .map(|p| p.seen.len())
-            .sum()
-    }
-
-    fn slot(&self, bounce: u32, yarn: usize) -> Option<&OnceLock<YarnPaths>> {
-        let i = (bounce as usize - 1) * self.yarns + yarn;
-        (yarn < self.yarns).then(|| self.kept.get(i)).flatten()
+        self.kept.values().map(|p| p.seen.len()).sum()
     }
 
     /// Yarn `yarn`'s paths in bounce `bounce`: the kept ones, else `trace`'s, kept where
@@ -222,40 +207,14 @@ impl GatherPaths {
         bounce: u32,
         yarn: usize,
         trace: impl FnOnce() -> YarnPaths,
-    ) -> PathsRef<'_> {
-        let Some(slot) = self.slot(bounce, yarn) else {
-            return PathsRef::Traced(trace());
+    ) -> KeptOrTraced<'_, YarnPaths> {
+        // A yarn past the paths' yarns gets a slot past the end, which keeps nothing.
+        let slot = match yarn < self.yarns {
+            true => (bounce as usize - 1) * self.yarns + yarn,
+            false => usize::MAX,
         };
-        if let Some(p) = slot.get() {
-            return PathsRef::Kept(p);
-        }
-        let paths = trace();
-        let n = paths.seen.len();
-        let fits = self
-            .room
-            .fetch_update(Ordering::Relaxed, Ordering::Relaxed, |r| r.checked_sub(n))
-            .is_ok();
-        if !fits {
-            return PathsRef::Traced(paths);
-        }
-        // `gather` asks for one yarn at a time, so the slot is still empty.
-        PathsRef::Kept(slot.get_or_init(|| paths))
-    }
-}
-
-/// Paths kept in a [`GatherPaths`] or traced for one use.
-enum PathsRef<'a> {
-    Kept(&'a YarnPaths),
-    Traced(YarnPaths),
-}
-
-impl std::ops::Deref for PathsRef<'_> {
-    type Target = YarnPaths;
-    fn deref(&self) -> &YarnPaths {
-        match self {
-            PathsRef::Kept(p) => p,
-            PathsRef::Traced(p) => p,
-        }
+        self.kept
+            .get_or_trace(slot, |_| true, |p| p.seen.len(), trace)
     }
 }
 

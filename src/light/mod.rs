@@ -2,6 +2,7 @@
 
 pub mod exit_basis;
 pub mod interreflection;
+mod kept;
 pub mod radiance;
 pub mod shadow;
 pub mod sky;

@@ -18,6 +18,7 @@
 //! the bake computes.
 
 use super::interreflection::{strata, stratified_cosine};
+use super::kept::{Kept, KeptOrTraced};
 use super::shadow::{average_rows, bilinear};
 use super::sky::Sky;
 use super::sun::spectrum::luminance;
@@ -27,8 +28,6 @@ use crate::rays::{Ray, RayBackend};
 use glam::DVec3;
 use rayon::prelude::*;
 use std::f64::consts::PI;
-use std::sync::OnceLock;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// Stratified rays per cell by default: 16. `weavelight chart`'s `sky-rays` sweep finds 4 to
 /// 64 rays within 0.0012 of each other on the paper's scene at 160 × 120 (0.1544 at 4, 0.1536
@@ -283,10 +282,8 @@ pub fn mirrored_sky(sky: &Sky, n: DVec3, to_viewer: DVec3, exponent: f64) -> [f6
 /// bake of many suns traces each yarn's sky rays once and weighs them by every sun's sky; the
 /// tables are bit for bit those of tracing them again.
 pub struct SkyPaths {
-    /// Yarn `y`'s rays, once traced and kept.
-    kept: Vec<OnceLock<YarnSkyRays>>,
-    /// The rays the kept paths may still hold; a yarn's rays past it are traced and not kept.
-    room: AtomicUsize,
+    /// Yarn `y`'s rays at slot `y`; room counted in rays.
+    kept: Kept<YarnSkyRays>,
 }
 
 /// The most sky rays [`SkyPaths`] keeps by default: 2²³ (40 B each, 340 MB). The paper's 40
@@ -313,8 +310,7 @@ impl SkyPaths {
     /// Room for the sky rays of `yarns` yarns, at most `rays` in all.
     pub fn new(yarns: usize, rays: usize) -> Self {
         Self {
-            kept: (0..yarns).map(|_| OnceLock::new()).collect(),
-            room: AtomicUsize::new(rays),
+            kept: Kept::new(yarns, rays),
         }
     }
 
@@ -325,11 +321,7 @@ impl SkyPaths {
 
     /// The rays kept so far.
     pub fn kept_rays(&self) -> usize {
-        self.kept
-            .iter()
-            .filter_map(OnceLock::get)
-            .map(|r| r.rays.len())
-            .sum()
+        self.kept.values().map(|r| r.rays.len()).sum()
     }
 
     /// Yarn `yarn`'s rays at `rays_per_cell` a cell: the kept ones, else `trace`'s, kept where
@@ -339,41 +331,9 @@ impl SkyPaths {
         yarn: usize,
         rays_per_cell: u32,
         trace: impl FnOnce() -> YarnSkyRays,
-    ) -> KeptOrTraced<'_> {
-        let Some(slot) = self.kept.get(yarn) else {
-            return KeptOrTraced::Traced(trace());
-        };
-        if let Some(r) = slot.get().filter(|r| r.rays_per_cell == rays_per_cell) {
-            return KeptOrTraced::Kept(r);
-        }
-        let rays = trace();
-        let fits = slot.get().is_none()
-            && self
-                .room
-                .fetch_update(Ordering::Relaxed, Ordering::Relaxed, |r| {
-                    r.checked_sub(rays.rays.len())
-                })
-                .is_ok();
-        if !fits {
-            return KeptOrTraced::Traced(rays);
-        }
-        KeptOrTraced::Kept(slot.get_or_init(|| rays))
-    }
-}
-
-/// Sky rays kept in a [`SkyPaths`] or traced for one use.
-enum KeptOrTraced<'a> {
-    Kept(&'a YarnSkyRays),
-    Traced(YarnSkyRays),
-}
-
-impl std::ops::Deref for KeptOrTraced<'_> {
-    type Target = YarnSkyRays;
-    fn deref(&self) -> &YarnSkyRays {
-        match self {
-            KeptOrTraced::Kept(r) => r,
-            KeptOrTraced::Traced(r) => r,
-        }
+    ) -> KeptOrTraced<'_, YarnSkyRays> {
+        let fits = |r: &YarnSkyRays| r.rays_per_cell == rays_per_cell;
+        self.kept.get_or_trace(yarn, fits, |r| r.rays.len(), trace)
     }
 }
 
