@@ -534,7 +534,11 @@ pub fn bake_yarn_range(
         ..
     } = bake_run(&[weave], suns, params, cache, progress, Some(l3_yarns))?;
     let w = lit.remove(0);
-    let Kept::Range { surfaces, times } = w.kept else {
+    let baked_yarns = w.most_baked();
+    let Kept::Range {
+        surfaces, times, ..
+    } = w.kept
+    else {
         unreachable!("a bake of a yarn range keeps the range's tables")
     };
     Ok(YarnRangeRun {
@@ -544,7 +548,7 @@ pub fn bake_yarn_range(
             surfaces,
             times,
         ),
-        baked_yarns: w.baked_yarns.iter().copied().max().unwrap_or(0),
+        baked_yarns,
         repeat_reach_mm: w.repeat_reach_mm,
         bssrdf,
         seconds,
@@ -557,6 +561,8 @@ enum Kept {
     Every(Vec<store::BakedTime>),
     /// A yarn range's (the run's L3 was of the range only), and every yarn's surface.
     Range {
+        /// The positions among each sun's baked yarns whose tables are kept.
+        range: Range<usize>,
         surfaces: Vec<store::YarnSurface>,
         times: Vec<part::PartTime>,
     },
@@ -575,8 +581,14 @@ struct LitWeave {
 }
 
 impl LitWeave {
+    /// Yarns baked under the sun position with the most.
+    fn most_baked(&self) -> usize {
+        self.baked_yarns.iter().copied().max().unwrap_or(0)
+    }
+
     /// The bake of a weave whose every yarn's tables were kept.
     fn into_baked(self, params: &BakeParams) -> Baked {
+        let baked_yarns = self.most_baked();
         let Kept::Every(times) = self.kept else {
             unreachable!("a bake of every yarn keeps every yarn's tables")
         };
@@ -587,7 +599,7 @@ impl LitWeave {
                 params: params.clone(),
                 times,
             },
-            baked_yarns: self.baked_yarns.iter().copied().max().unwrap_or(0),
+            baked_yarns,
             baked_yarns_per_sun: self.baked_yarns,
             repeat_reach_mm: self.repeat_reach_mm,
             seconds: self.seconds,
@@ -901,6 +913,7 @@ fn light_weave(
         Some(r) => {
             check_range(&p.repeat, r)?;
             Kept::Range {
+                range: r.clone(),
                 surfaces: Vec::new(),
                 times: Vec::with_capacity(suns.len()),
             }
@@ -912,15 +925,18 @@ fn light_weave(
         match &mut kept {
             Kept::Every(times) => times.push(time),
             // Only the range's tables outlive the sun.
-            Kept::Range { surfaces, times } => {
+            Kept::Range {
+                range,
+                surfaces,
+                times,
+            } => {
                 if surfaces.is_empty() {
                     *surfaces = part::surfaces_of(&time.lighting);
                 }
-                let range = l3_yarns.clone().expect("a range unit has its range");
                 times.push(part::PartTime::of_range(
                     &time.lighting,
                     &time.repeat,
-                    range,
+                    range.clone(),
                 ));
             }
         }

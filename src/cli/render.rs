@@ -284,28 +284,19 @@ fn render_frames(
                 "{msg:>14} {bar:30} {pos}/{len} rows {elapsed}",
                 format!("{} {}", frame.time, shot.view.name()),
             );
-            let rendered = if trace_once {
-                let t = Instant::now();
-                let view = match &mut traced[s] {
-                    Some(view) => view,
-                    slot => slot.insert(baked::trace(scene, shot, &settings, &|| progress.inc(1))?),
-                };
-                let shaded =
-                    baked::shade(scene, &light.lighting, frame, view, &settings, &provenance)?;
-                baked::Rendered {
-                    render_s: seconds_since(t),
-                    ..shaded
-                }
-            } else {
-                baked::render(
-                    scene,
-                    &light.lighting,
-                    frame,
-                    shot,
-                    &settings,
-                    &provenance,
-                    &|| progress.inc(1),
-                )?
+            // `baked::render`, with the trace kept for the shot's next frame where it fits.
+            let t = Instant::now();
+            let view = match &mut traced[s] {
+                Some(view) => view,
+                slot => slot.insert(baked::trace(scene, shot, &settings, &|| progress.inc(1))?),
+            };
+            let shaded = baked::shade(scene, &light.lighting, frame, view, &settings, &provenance)?;
+            if !trace_once {
+                traced[s] = None;
+            }
+            let rendered = baked::Rendered {
+                render_s: seconds_since(t),
+                ..shaded
             };
             progress.finish_and_clear();
             let t = Instant::now();

@@ -194,13 +194,6 @@ pub struct TracedShot {
     samples: integrator::ViewSamples,
 }
 
-impl TracedShot {
-    /// Bytes its samples hold in memory.
-    pub fn bytes(&self) -> usize {
-        self.samples.bytes()
-    }
-}
-
 /// Traces `shot` of `scene` ([`integrator::ViewSamples::trace`]); `on_row` is called once per
 /// finished row.
 pub fn trace(

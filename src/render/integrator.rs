@@ -214,10 +214,10 @@ pub struct ViewSamples {
     /// Every sample, pixel by pixel in row order: a centre for a pixel that is not
     /// integrated, else its stratified samples.
     samples: Vec<SampleSeen>,
-    /// Per pixel, its first sample in `samples` (and one past the last pixel's last).
+    /// Per pixel, its first sample in `samples` (and one past the last pixel's last): one
+    /// sample is the centre alone, more are an integrated pixel's stratified samples (at
+    /// least two: a single sample per pixel integrates nothing).
     pixel_start: Vec<usize>,
-    /// Per pixel, whether it is integrated (the mean of its samples) or its centre alone.
-    integrated: Vec<bool>,
     /// Per pixel, what its centre hit.
     surfaces: Vec<CentreSurface>,
 }
@@ -320,9 +320,9 @@ impl ViewSamples {
         };
 
         // Pass 2: the integrated pixels' stratified samples, row by row.
-        // A row's surfaces seen, its samples' `(surfaces, to_viewer)` and its pixels' `(samples,
-        // integrated)`.
-        type Row = (Vec<Seen>, Vec<(u32, Vec3)>, Vec<(u32, bool)>);
+        // A row's surfaces seen, its samples' `(surfaces, to_viewer)` and its pixels' sample
+        // counts.
+        type Row = (Vec<Seen>, Vec<(u32, Vec3)>, Vec<u32>);
         let rows: Vec<Row> = (0..height)
             .into_par_iter()
             .map(|py| {
@@ -332,7 +332,7 @@ impl ViewSamples {
                     if !integrated(px, py) {
                         seen.extend_from_slice(&centre.0);
                         samples.push((centre.0.len() as u32, centre.1));
-                        per_pixel.push((1, false));
+                        per_pixel.push(1);
                         continue;
                     }
                     let index = (py * width + px) as u64;
@@ -342,7 +342,7 @@ impl ViewSamples {
                         let (to_viewer, _) = trace(px, py, offset, &mut seen);
                         samples.push(((seen.len() - before) as u32, to_viewer));
                     }
-                    per_pixel.push((offsets.len() as u32, true));
+                    per_pixel.push(offsets.len() as u32);
                 }
                 on_row();
                 (seen, samples, per_pixel)
@@ -357,15 +357,13 @@ impl ViewSamples {
             seen: Vec::with_capacity(rows.iter().map(|r| r.0.len()).sum()),
             samples: Vec::with_capacity(rows.iter().map(|r| r.1.len()).sum()),
             pixel_start: Vec::with_capacity(width * height + 1),
-            integrated: Vec::with_capacity(width * height),
             surfaces,
         };
         for (seen, samples, per_pixel) in rows {
             let mut first = view.seen.len();
             let mut samples = samples.into_iter();
-            for (count, integrated) in per_pixel {
+            for count in per_pixel {
                 view.pixel_start.push(view.samples.len());
-                view.integrated.push(integrated);
                 for (n, to_viewer) in samples.by_ref().take(count as usize) {
                     view.samples.push(SampleSeen {
                         first,
@@ -406,8 +404,8 @@ impl ViewSamples {
             .into_par_iter()
             .map(|i| {
                 let samples = &self.samples[self.pixel_start[i]..self.pixel_start[i + 1]];
-                if !self.integrated[i] {
-                    let s = radiance(&samples[0]);
+                if let [centre] = samples {
+                    let s = radiance(centre);
                     let r = s.radiance;
                     return Pixel {
                         components: [r.l1, r.l2, r.l3],
@@ -449,16 +447,6 @@ impl ViewSamples {
         image.add_rgb_layer("L3", &layer(2))?;
         add_surface_layers(&mut image, &self.surfaces)?;
         Ok(image)
-    }
-
-    /// Bytes this view's samples hold in memory.
-    pub fn bytes(&self) -> usize {
-        use std::mem::size_of;
-        self.seen.len() * size_of::<Seen>()
-            + self.samples.len() * size_of::<SampleSeen>()
-            + self.pixel_start.len() * size_of::<usize>()
-            + self.integrated.len()
-            + self.surfaces.len() * size_of::<CentreSurface>()
     }
 }
 
