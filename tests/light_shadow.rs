@@ -117,8 +117,8 @@ fn a_yarn_under_another_is_shadowed_by_the_chord_through_it() {
     }
 }
 
-#[test]
-fn a_sun_half_a_degree_above_the_horizon_gives_finite_masks() {
+/// The paper's weave at 50 µm cells.
+fn paper_geometry() -> FabricGeometry {
     let fabric = weavelight::weave::load(std::path::Path::new(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/weaves/paper.toml"
@@ -128,13 +128,23 @@ fn a_sun_half_a_degree_above_the_horizon_gives_finite_masks() {
         uv_spacing_mm: 0.05,
         ..GeometryOptions::default()
     };
-    let g = FabricGeometry::build(&fabric, &options).unwrap();
+    FabricGeometry::build(&fabric, &options).unwrap()
+}
+
+/// The unit direction to a sun `elevation_deg` above the horizon at azimuth `azimuth_deg`
+/// (clockwise from north).
+fn sun_at(elevation_deg: f64, azimuth_deg: f64) -> DVec3 {
+    let (el, az) = (elevation_deg.to_radians(), azimuth_deg.to_radians());
+    DVec3::new(az.sin() * el.cos(), az.cos() * el.cos(), el.sin())
+}
+
+#[test]
+fn a_sun_half_a_degree_above_the_horizon_gives_finite_masks() {
+    let g = paper_geometry();
     let backend = select::backends(g.tubes(), &["obvhs-segments"])
         .unwrap()
         .remove(0);
-    let el = 0.5f64.to_radians();
-    let az = 250f64.to_radians();
-    let sun = DVec3::new(az.sin() * el.cos(), az.cos() * el.cos(), el.sin());
+    let sun = sun_at(0.5, 250.0);
     let (mut lit, mut dark) = (0usize, 0usize);
     for yarn in [0, 7, 25] {
         let mask = ShadowMask::compute(&g, backend.as_ref(), yarn, sun, TAU).unwrap();
@@ -156,19 +166,8 @@ fn a_low_suns_mask_traced_in_legs_is_the_whole_rays_to_the_files_byte() {
     // At 1° the rays cross the whole patch; the mask stops a ray after its first leg where that
     // leg is already opaque. Against each point's whole ray from the backend: equal to rounding
     // where it is not dark, and where it is, both are 0 in the file's byte (S < 1/510).
-    let fabric = weavelight::weave::load(std::path::Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/weaves/paper.toml"
-    )))
-    .unwrap();
-    let options = GeometryOptions {
-        uv_spacing_mm: 0.05,
-        ..GeometryOptions::default()
-    };
-    let g = FabricGeometry::build(&fabric, &options).unwrap();
-    let el = 1f64.to_radians();
-    let az = 80f64.to_radians();
-    let sun = DVec3::new(az.sin() * el.cos(), az.cos() * el.cos(), el.sin());
+    let g = paper_geometry();
+    let sun = sun_at(1.0, 80.0);
     for name in ["embree-curve", "obvhs-segments"] {
         let backend = select::backends(g.tubes(), &[name]).unwrap().remove(0);
         let (mut dark, mut lit) = (0usize, 0usize);
