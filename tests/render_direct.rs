@@ -405,3 +405,111 @@ fn a_yarn_behind_another_shows_through_it_by_the_chord_s_transmittance() {
         assert!(inside > 15, "{name}: only {inside} pixels over the weft");
     }
 }
+
+/// A radiance of one constant value per yarn whose surfaces have a glossy lobe: what a hit
+/// mirrors of another yarn is then known exactly.
+struct GlossyConstantPerYarn {
+    radiance: [f32; 2],
+    phong: weavelight::light::radiance::Phong,
+}
+
+impl SurfaceRadiance for GlossyConstantPerYarn {
+    fn radiance(
+        &self,
+        point: &SurfacePoint,
+        _to_viewer: DVec3,
+    ) -> weavelight::light::RadianceComponents {
+        weavelight::light::RadianceComponents {
+            l2: glam::Vec3::splat(self.radiance[point.yarn as usize]),
+            ..Default::default()
+        }
+    }
+
+    fn glossy_surface(&self, _yarn: u32) -> Option<weavelight::light::radiance::Phong> {
+        Some(self.phong)
+    }
+}
+
+/// Seen from straight above, the weft's flanks steeper than 45° mirror what lies below them:
+/// over the warp (|y| < r) that is the warp, of radiance 1, so L3 there is the lobe's
+/// reflectance `K_s cos θ_v (c + 2)/(c + 1)` and nothing else; the weft's top half mirrors
+/// the sky (not this term), and the warp mirrors the black weft or nothing. Checked pixel by
+/// pixel on both backends' exact round tubes, against the render without mirrored yarns.
+#[test]
+fn a_glossy_flank_mirrors_the_yarn_beside_it_by_the_lobe_s_reflectance() {
+    let fabric = fabric(true);
+    let geometry = FabricGeometry::build(&fabric, &GeometryOptions::default()).unwrap();
+    let phong = weavelight::light::radiance::Phong {
+        kd: [0.0; 3],
+        ks: 0.3,
+        exponent: 10.0,
+    };
+    let light = GlossyConstantPerYarn {
+        radiance: [1.0, 0.0],
+        phong,
+    };
+    let (n, size_mm) = (81, 1.2);
+    let camera = Camera::look_at(
+        DVec3::new(0.0, 0.0, 10.0),
+        DVec3::ZERO,
+        DVec3::Y,
+        Projection::Orthographic { height_mm: size_mm },
+        n,
+        n,
+    )
+    .unwrap();
+    for name in ["embree-curve", "obvhs-segments"] {
+        let backend = select::backends(geometry.tubes(), &[name]).unwrap();
+        let backend = backend[0].as_ref();
+        let render = |mirror_yarns| {
+            let settings = RenderSettings {
+                translucency: Translucency::Opaque,
+                mirror_yarns,
+                ..RenderSettings::pixel_centres()
+            };
+            integrator::render(&camera, &geometry, backend, &light, TAU, &settings, &|| {}).unwrap()
+        };
+        let (with, without) = (render(true), render(false));
+        let (l3, l3_without) = (
+            with.channel("L3.R").unwrap(),
+            without.channel("L3.R").unwrap(),
+        );
+        let (ids, nz) = (
+            with.channel("yarn_id.Y").unwrap(),
+            with.channel("normal.Z").unwrap(),
+        );
+        let mut mirrored = 0;
+        for py in 0..n {
+            for px in 0..n {
+                let i = py * n + px;
+                assert_eq!(l3_without[i], 0.0, "{name}: nothing else adds to L3 here");
+                let (x, y) = (
+                    (px as f64 + 0.5) / n as f64 * size_mm - 0.5 * size_mm,
+                    0.5 * size_mm - (py as f64 + 0.5) / n as f64 * size_mm,
+                );
+                let got = f64::from(l3[i]);
+                if ids[i] != 1.0 {
+                    assert_eq!(got, 0.0, "{name}: ({x:.3}, {y:.3}) is not on the weft");
+                    continue;
+                }
+                let want = phong.mirror_reflectance(f64::from(nz[i]));
+                if x.abs() > 0.8 * RADIUS && y.abs() < 0.8 * RADIUS {
+                    // Steeper than 53°: the mirror ray goes down onto the warp.
+                    assert!(
+                        (got - want).abs() < 1e-5,
+                        "{name}: ({x:.3}, {y:.3}): {got} against {want}"
+                    );
+                    mirrored += 1;
+                } else if x.abs() < 0.6 * RADIUS || y.abs() > 1.2 * RADIUS {
+                    // Gentler than 37°, or beside the warp: the mirror ray leaves upwards or
+                    // misses the warp.
+                    assert_eq!(got, 0.0, "{name}: ({x:.3}, {y:.3})");
+                }
+            }
+        }
+        assert!(
+            mirrored > 40,
+            "{name}: only {mirrored} pixels mirror the warp"
+        );
+    }
+}

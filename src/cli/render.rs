@@ -262,6 +262,7 @@ fn render_frames(
         seed: args.seed,
         integration: args.antialias,
         translucency: args.translucency,
+        mirror_yarns: !args.no_mirrored_yarns,
     };
     let provenance = Provenance {
         input: args.input.clone(),

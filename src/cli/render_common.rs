@@ -91,6 +91,10 @@ pub struct RenderArgs {
     /// there (opaque tubes, the paper's renderer). The reference renderer always sees through.
     #[arg(long, value_enum, default_value = "see-through", value_name = "YARNS")]
     pub translucency: weavelight::render::integrator::Translucency,
+    /// Leave out the other yarns mirrored in each hit's glossy lobe (one ray a sample in the
+    /// mirror direction; the sky's and the sun's reflections are L1's and stay).
+    #[arg(long)]
+    pub no_mirrored_yarns: bool,
     /// Seed of the sub-pixel sample pattern.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,

@@ -51,4 +51,12 @@ impl RadianceComponents {
 pub trait SurfaceRadiance: Sync {
     /// `to_viewer` is the unit world direction from the point towards the eye.
     fn radiance(&self, point: &SurfacePoint, to_viewer: DVec3) -> RadianceComponents;
+
+    /// The surface of yarn `yarn` when its glossy lobe mirrors the other yarns towards the
+    /// eye (`render::integrator`, "Mirrored yarns"); `None`, the default, for light that holds
+    /// nothing between yarns (the direct sun alone), or a surface without a glossy lobe.
+    fn glossy_surface(&self, yarn: u32) -> Option<radiance::Phong> {
+        let _ = yarn;
+        None
+    }
 }

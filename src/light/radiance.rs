@@ -50,6 +50,25 @@ impl Phong {
         let glossy = self.ks * (self.exponent + 2.0) / (2.0 * PI) * lobe;
         self.kd.map(|kd| (kd / PI + glossy) * cos_l)
     }
+
+    /// What the glossy lobe reflects towards a viewer at `cos_v` to the normal of a radiance
+    /// uniform across the lobe, as a fraction of it: `K_s cos θ_v (c + 2)/(c + 1)`, the lobe's
+    /// integral with `cos θ_l` taken at its centre. A lookup in the mirror direction times this
+    /// is how the sky ([`mirrored_sky`]) and the other yarns (`render::integrator`) are
+    /// mirrored.
+    pub fn mirror_reflectance(&self, cos_v: f64) -> f64 {
+        self.ks * mirror_lobe(cos_v, self.exponent)
+    }
+}
+
+/// `cos θ_v (c + 2)/(c + 1)`, 0 for a viewer behind the surface: the integral over the sphere
+/// of the normalised Phong lobe of exponent `c` times `cos θ_l`, with `cos θ_l` taken at the
+/// lobe's centre.
+pub fn mirror_lobe(cos_v: f64, exponent: f64) -> f64 {
+    if cos_v <= 0.0 {
+        return 0.0;
+    }
+    cos_v * (exponent + 2.0) / (exponent + 1.0)
 }
 
 /// Why a radiance grid could not be made.
@@ -326,6 +345,11 @@ impl SurfaceRadiance for BakedLighting {
             l2: Vec3::from_array(y.l2.towards(point.u, t, point.frame.to_local(to_viewer))),
             l3: Vec3::from_array(y.l3.at(point.u, t)),
         }
+    }
+
+    fn glossy_surface(&self, yarn: u32) -> Option<Phong> {
+        let phong = self.yarns.get(yarn as usize)?.phong;
+        (phong.ks > 0.0).then_some(phong)
     }
 }
 

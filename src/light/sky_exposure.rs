@@ -272,7 +272,7 @@ pub fn mirrored_sky(sky: &Sky, n: DVec3, to_viewer: DVec3, exponent: f64) -> [f6
     }
     let mirror = 2.0 * cos_v * n - to_viewer;
     let l = sky.radiance(mirror);
-    let lobe = cos_v * (exponent + 2.0) / (exponent + 1.0);
+    let lobe = super::radiance::mirror_lobe(cos_v, exponent);
     l.map(|x| x * lobe)
 }
 

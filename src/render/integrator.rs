@@ -30,6 +30,16 @@
 //! the transmittance, and so on while more than [`MIN_SEE_THROUGH`] gets through. This is
 //! what the reference's paths do when they cross a yarn unscattered (`docs/METHOD.md`).
 //!
+//! **Mirrored yarns** ([`RenderSettings::mirror_yarns`], on by default): a yarn's glossy lobe
+//! reflects what lies in it, and where that is another yarn — a flank beside its neighbour's
+//! sunlit flank, the weft where it climbs out from under the warp — the bake cannot hold it,
+//! since L3 is stored as one radiance for every exit direction and a glossy reflection follows
+//! the eye. So each sample's hit sends one ray in the view's mirror direction; the yarn it meets
+//! adds its radiance towards the hit (L1 + L2 in that direction + L3, from the same tables)
+//! times the lobe's reflectance `K_s cos θ_v (c + 2)/(c + 1)` to L3, the same mirror-direction
+//! lookup that reflects the sky in L1 (`light::sky_exposure::mirrored_sky`). On two yarns side
+//! by side this was most of what L3 lacked (`docs/bench/bias.md`).
+//!
 //! Background: rays that miss every yarn see [`BACKGROUND`], black — the fabric sample is
 //! shown alone, as if in front of a black velvet, so that no light is added that the method
 //! did not compute.
@@ -50,7 +60,7 @@ use crate::geometry::uv::SurfaceFrame;
 use crate::light::{RadianceComponents, SurfacePoint, SurfaceRadiance};
 use crate::rays::behind::SurfacesBehind;
 use crate::rays::select::{self, TubeShape};
-use crate::rays::{Hit, RayBackend};
+use crate::rays::{Hit, Ray, RayBackend};
 use glam::Vec3;
 use rayon::prelude::*;
 
@@ -114,6 +124,8 @@ pub struct RenderSettings {
     pub integration: PixelIntegration,
     /// Whether camera rays see through the yarns.
     pub translucency: Translucency,
+    /// Whether the hits' glossy lobes mirror the other yarns (one ray per sample).
+    pub mirror_yarns: bool,
 }
 
 impl Default for RenderSettings {
@@ -123,6 +135,7 @@ impl Default for RenderSettings {
             seed: 1,
             integration: PixelIntegration::default(),
             translucency: Translucency::default(),
+            mirror_yarns: true,
         }
     }
 }
@@ -149,6 +162,9 @@ impl RenderSettings {
 }
 
 pub use crate::rays::behind::MIN_SEE_THROUGH;
+
+/// A mirror ray leaves this far above its hit, mm (as L3's gather rays).
+const MIRROR_OFFSET_MM: f64 = 1e-4;
 
 /// What one camera sample found.
 #[derive(Clone, Copy, Debug, Default)]
@@ -211,6 +227,8 @@ pub struct ViewSamples {
     height: usize,
     /// The surfaces the samples see, each sample's in a run: its hit, then what lies behind.
     seen: Vec<Seen>,
+    /// The surfaces the samples' glossy rays meet, each sample's in a run.
+    mirrored: Vec<Mirrored>,
     /// Every sample, pixel by pixel in row order: a centre for a pixel that is not
     /// integrated, else its stratified samples.
     samples: Vec<SampleSeen>,
@@ -226,8 +244,9 @@ pub struct ViewSamples {
 /// layers.
 type CentreSurface = Option<(u32, f32, Vec3)>;
 
-/// A pixel's centre sample: the surfaces it sees, its direction towards the eye, its hit.
-type Centre = (Vec<Seen>, Vec3, CentreSurface);
+/// A pixel's centre sample: the surfaces it sees and mirrors, its direction towards the eye,
+/// its hit.
+type Centre = (Vec<Seen>, Vec<Mirrored>, Vec3, CentreSurface);
 
 /// One surface a sample sees.
 #[derive(Clone, Copy, Debug)]
@@ -237,11 +256,22 @@ struct Seen {
     transmittance: f64,
 }
 
-/// One camera sample: its run of [`Seen`] surfaces (none: it missed every yarn).
+/// The surface a sample's hit mirrors: the first yarn its mirror ray meets from the air.
+#[derive(Clone, Copy, Debug)]
+struct Mirrored {
+    point: SurfacePoint,
+    /// Unit direction from it back towards the hit.
+    to_hit: Vec3,
+}
+
+/// One camera sample: its run of [`Seen`] surfaces (none: it missed every yarn) and of
+/// [`Mirrored`] ones.
 #[derive(Clone, Copy, Debug)]
 struct SampleSeen {
     first: usize,
     count: u32,
+    mirrored_first: usize,
+    mirrored_count: u32,
     to_viewer: Vec3,
 }
 
@@ -262,8 +292,23 @@ impl ViewSamples {
         let shape = select::info(backend.name()).map_or(TubeShape::MitredCylinders, |i| i.shape);
         let spp = settings.samples_per_pixel.max(1);
 
-        // The surfaces one sample sees, appended to `out`; and its hit's `(yarn, t, normal)`.
-        let trace = |px: usize, py: usize, offset: [f64; 2], out: &mut Vec<Seen>| {
+        let yarns = geometry.yarns().len();
+        // What lies behind `hit` along `dir`, seen through its yarn.
+        let behind = |hit: Hit, dir: Vec3, entry: bool| {
+            SurfacesBehind::new(backend, yarns, hit, dir, entry, tau_per_mm).map(
+                |(next, transmittance)| Seen {
+                    point: surface_point(geometry, shape, &next),
+                    transmittance,
+                },
+            )
+        };
+        // The surfaces one sample sees, appended to `out`, and the one its hit mirrors, to
+        // `mirrored`; and its hit's `(yarn, t, normal)`.
+        let trace = |px: usize,
+                     py: usize,
+                     offset: [f64; 2],
+                     out: &mut Vec<Seen>,
+                     mirrored: &mut Vec<Mirrored>| {
             let ray = camera.ray(px, py, offset);
             let to_viewer = -ray.dir();
             let hit = backend
@@ -280,18 +325,24 @@ impl ViewSamples {
             });
             if settings.translucency == Translucency::SeeThrough {
                 // What lies behind, seen through the yarns in front.
-                let behind = SurfacesBehind::new(
-                    backend,
-                    geometry.yarns().len(),
-                    hit,
-                    ray.dir(),
-                    hit.is_entry(&ray),
-                    tau_per_mm,
-                );
-                out.extend(behind.map(|(next, transmittance)| Seen {
-                    point: surface_point(geometry, shape, &next),
-                    transmittance,
-                }));
+                out.extend(behind(hit, ray.dir(), hit.is_entry(&ray)));
+            }
+            let (n, v) = (point.frame.z, to_viewer.as_dvec3());
+            let cos_v = n.dot(v);
+            if settings.mirror_yarns && hit.is_entry(&ray) && cos_v > 0.0 {
+                // The yarn in the mirror direction, if any (the sky there is L1's).
+                let mirror = (2.0 * cos_v * n - v).normalize().as_vec3();
+                let origin = (point.position + MIRROR_OFFSET_MM * n).as_vec3();
+                if let Ok(ray) = Ray::infinite(origin, mirror)
+                    && let Some(next) = backend
+                        .closest_hit(&ray)
+                        .filter(|h| (h.yarn as usize) < yarns && h.is_entry(&ray))
+                {
+                    mirrored.push(Mirrored {
+                        point: surface_point(geometry, shape, &next),
+                        to_hit: -mirror,
+                    });
+                }
             }
             (to_viewer, Some(surface))
         };
@@ -300,12 +351,13 @@ impl ViewSamples {
         let centres: Vec<Centre> = (0..width * height)
             .into_par_iter()
             .map(|i| {
-                let mut seen = Vec::new();
-                let (to_viewer, surface) = trace(i % width, i / width, [0.5, 0.5], &mut seen);
-                (seen, to_viewer, surface)
+                let (mut seen, mut mirrored) = (Vec::new(), Vec::new());
+                let (to_viewer, surface) =
+                    trace(i % width, i / width, [0.5, 0.5], &mut seen, &mut mirrored);
+                (seen, mirrored, to_viewer, surface)
             })
             .collect();
-        let id = |x: usize, y: usize| centres[y * width + x].2.map(|s| s.0);
+        let id = |x: usize, y: usize| centres[y * width + x].3.map(|s| s.0);
         let integrated = |px: usize, py: usize| -> bool {
             match settings.integration {
                 _ if spp == 1 => false,
@@ -320,60 +372,71 @@ impl ViewSamples {
         };
 
         // Pass 2: the integrated pixels' stratified samples, row by row.
-        // A row's surfaces seen, its samples' `(surfaces, to_viewer)` and its pixels' sample
-        // counts.
-        type Row = (Vec<Seen>, Vec<(u32, Vec3)>, Vec<u32>);
+        // A row's surfaces seen and mirrored, its samples' `(surfaces, mirrored, to_viewer)`
+        // and its pixels' sample counts.
+        type Row = (Vec<Seen>, Vec<Mirrored>, Vec<(u32, u32, Vec3)>, Vec<u32>);
         let rows: Vec<Row> = (0..height)
             .into_par_iter()
             .map(|py| {
-                let (mut seen, mut samples, mut per_pixel) = (Vec::new(), Vec::new(), Vec::new());
+                let (mut seen, mut mirrored) = (Vec::new(), Vec::new());
+                let (mut samples, mut per_pixel) = (Vec::new(), Vec::new());
                 for px in 0..width {
                     let centre = &centres[py * width + px];
                     if !integrated(px, py) {
                         seen.extend_from_slice(&centre.0);
-                        samples.push((centre.0.len() as u32, centre.1));
+                        mirrored.extend_from_slice(&centre.1);
+                        samples.push((centre.0.len() as u32, centre.1.len() as u32, centre.2));
                         per_pixel.push(1);
                         continue;
                     }
                     let index = (py * width + px) as u64;
                     let offsets = pixel_samples(spp, settings.seed, index);
                     for &offset in &offsets {
-                        let before = seen.len();
-                        let (to_viewer, _) = trace(px, py, offset, &mut seen);
-                        samples.push(((seen.len() - before) as u32, to_viewer));
+                        let (before, before_mirrored) = (seen.len(), mirrored.len());
+                        let (to_viewer, _) = trace(px, py, offset, &mut seen, &mut mirrored);
+                        samples.push((
+                            (seen.len() - before) as u32,
+                            (mirrored.len() - before_mirrored) as u32,
+                            to_viewer,
+                        ));
                     }
                     per_pixel.push(offsets.len() as u32);
                 }
                 on_row();
-                (seen, samples, per_pixel)
+                (seen, mirrored, samples, per_pixel)
             })
             .collect();
 
-        let surfaces = centres.iter().map(|c| c.2).collect();
+        let surfaces = centres.iter().map(|c| c.3).collect();
         drop(centres);
         let mut view = Self {
             width,
             height,
             seen: Vec::with_capacity(rows.iter().map(|r| r.0.len()).sum()),
-            samples: Vec::with_capacity(rows.iter().map(|r| r.1.len()).sum()),
+            mirrored: Vec::with_capacity(rows.iter().map(|r| r.1.len()).sum()),
+            samples: Vec::with_capacity(rows.iter().map(|r| r.2.len()).sum()),
             pixel_start: Vec::with_capacity(width * height + 1),
             surfaces,
         };
-        for (seen, samples, per_pixel) in rows {
-            let mut first = view.seen.len();
+        for (seen, mirrored, samples, per_pixel) in rows {
+            let (mut first, mut mirrored_first) = (view.seen.len(), view.mirrored.len());
             let mut samples = samples.into_iter();
             for count in per_pixel {
                 view.pixel_start.push(view.samples.len());
-                for (n, to_viewer) in samples.by_ref().take(count as usize) {
+                for (n, m, to_viewer) in samples.by_ref().take(count as usize) {
                     view.samples.push(SampleSeen {
                         first,
                         count: n,
+                        mirrored_first,
+                        mirrored_count: m,
                         to_viewer,
                     });
                     first += n as usize;
+                    mirrored_first += m as usize;
                 }
             }
             view.seen.extend(seen);
+            view.mirrored.extend(mirrored);
         }
         view.pixel_start.push(view.samples.len());
         view
@@ -394,6 +457,12 @@ impl ViewSamples {
             for seen in behind {
                 let l = light.radiance(&seen.point, to_viewer);
                 radiance.l3 += l.total() * seen.transmittance as f32;
+            }
+            let mirrored = &self.mirrored[s.mirrored_first..][..s.mirrored_count as usize];
+            if let (Some(phong), [m]) = (light.glossy_surface(hit.point.yarn), mirrored) {
+                let reflectance = phong.mirror_reflectance(hit.point.frame.z.dot(to_viewer));
+                let l = light.radiance(&m.point, m.to_hit.as_dvec3());
+                radiance.l3 += l.total() * reflectance as f32;
             }
             Sample {
                 radiance,
