@@ -327,9 +327,10 @@ fn a_pixel_is_the_mean_of_its_sub_pixel_samples() {
     }
 }
 
-/// A surface radiance of one constant value per yarn, Lambertian: what a camera ray adds from
-/// each surface it sees is then known exactly.
-struct ConstantPerYarn([f32; 2]);
+/// A surface radiance of one constant value per yarn, Lambertian, and the glossy lobe its
+/// surfaces mirror other yarns with (if any): what a camera ray adds from each surface it sees
+/// or mirrors is then known exactly.
+struct ConstantPerYarn([f32; 2], Option<weavelight::light::radiance::Phong>);
 
 impl SurfaceRadiance for ConstantPerYarn {
     fn radiance(
@@ -341,6 +342,10 @@ impl SurfaceRadiance for ConstantPerYarn {
             l2: glam::Vec3::splat(self.0[point.yarn as usize]),
             ..Default::default()
         }
+    }
+
+    fn glossy_surface(&self, _yarn: u32) -> Option<weavelight::light::radiance::Phong> {
+        self.1
     }
 }
 
@@ -354,7 +359,7 @@ impl SurfaceRadiance for ConstantPerYarn {
 fn a_yarn_behind_another_shows_through_it_by_the_chord_s_transmittance() {
     let fabric = fabric(true);
     let geometry = FabricGeometry::build(&fabric, &GeometryOptions::default()).unwrap();
-    let light = ConstantPerYarn([1.0, 0.0]);
+    let light = ConstantPerYarn([1.0, 0.0], None);
     // One pixel row across the weft along x, at y = 0 over the warp's axis.
     let (w, h) = (41, 1);
     let width_mm = 0.8;
@@ -406,30 +411,6 @@ fn a_yarn_behind_another_shows_through_it_by_the_chord_s_transmittance() {
     }
 }
 
-/// A radiance of one constant value per yarn whose surfaces have a glossy lobe: what a hit
-/// mirrors of another yarn is then known exactly.
-struct GlossyConstantPerYarn {
-    radiance: [f32; 2],
-    phong: weavelight::light::radiance::Phong,
-}
-
-impl SurfaceRadiance for GlossyConstantPerYarn {
-    fn radiance(
-        &self,
-        point: &SurfacePoint,
-        _to_viewer: DVec3,
-    ) -> weavelight::light::RadianceComponents {
-        weavelight::light::RadianceComponents {
-            l2: glam::Vec3::splat(self.radiance[point.yarn as usize]),
-            ..Default::default()
-        }
-    }
-
-    fn glossy_surface(&self, _yarn: u32) -> Option<weavelight::light::radiance::Phong> {
-        Some(self.phong)
-    }
-}
-
 /// Seen from straight above, the weft's flanks steeper than 45° mirror what lies below them:
 /// over the warp (|y| < r) that is the warp, of radiance 1, so L3 there is the lobe's
 /// reflectance `K_s cos θ_v (c + 2)/(c + 1)` and nothing else; the weft's top half mirrors
@@ -444,10 +425,7 @@ fn a_glossy_flank_mirrors_the_yarn_beside_it_by_the_lobe_s_reflectance() {
         ks: 0.3,
         exponent: 10.0,
     };
-    let light = GlossyConstantPerYarn {
-        radiance: [1.0, 0.0],
-        phong,
-    };
+    let light = ConstantPerYarn([1.0, 0.0], Some(phong));
     let (n, size_mm) = (81, 1.2);
     let camera = Camera::look_at(
         DVec3::new(0.0, 0.0, 10.0),
