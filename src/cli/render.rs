@@ -244,7 +244,9 @@ pub fn run(args: RenderArgs, global: &GlobalArgs) -> anyhow::Result<()> {
 
 /// The most pixels a shot may have to be traced once for all the frames of a sequence: its
 /// samples take ~0.5 KB a pixel at the default 16 samples on the silhouettes (300 MB at
-/// 1024 × 1024 on the paper's weave, measured), so 2048 × 2048 keeps each shot under ~2 GB.
+/// 1024 × 1024 on the paper's weave) and the yarns they mirror ~0.25 KB more (a 1024² top
+/// view's render peaks at 1.36 GB against 1.11 GB without them), so 2048 × 2048 keeps each
+/// shot under ~3 GB.
 const MAX_TRACED_PIXELS: usize = 2048 * 2048;
 
 /// Renders and writes every frame × view of `light` on `scene`, printing a line per image.
