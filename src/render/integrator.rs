@@ -227,7 +227,7 @@ pub struct ViewSamples {
     height: usize,
     /// The surfaces the samples see, each sample's in a run: its hit, then what lies behind.
     seen: Vec<Seen>,
-    /// The surfaces the samples' glossy rays meet, each sample's in a run.
+    /// The yarns the samples' mirror rays meet, each sample's (none or one) in a run.
     mirrored: Vec<Mirrored>,
     /// Every sample, pixel by pixel in row order: a centre for a pixel that is not
     /// integrated, else its stratified samples.
