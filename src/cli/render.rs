@@ -264,7 +264,9 @@ fn render_frames(
         seed: args.seed,
         integration: args.antialias,
         translucency: args.translucency,
-        mirror_yarns: !args.no_mirrored_yarns,
+        // Only a bake's light holds the other yarns' radiance; under the direct sun alone the
+        // mirror rays would be traced for nothing (`SurfaceRadiance::glossy_surface`).
+        mirror_yarns: !args.no_mirrored_yarns && light.lighting.bake().is_some(),
     };
     let provenance = Provenance {
         input: args.input.clone(),

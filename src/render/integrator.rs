@@ -244,9 +244,17 @@ pub struct ViewSamples {
 /// layers.
 type CentreSurface = Option<(u32, f32, Vec3)>;
 
-/// A pixel's centre sample: the surfaces it sees and mirrors, its direction towards the eye,
-/// its hit.
-type Centre = (Vec<Seen>, Vec<Mirrored>, Vec3, CentreSurface);
+/// A pixel's centre sample.
+struct Centre {
+    /// The surfaces it sees: its hit, then what lies behind.
+    seen: Vec<Seen>,
+    /// The yarn its hit mirrors, if any.
+    mirrored: Vec<Mirrored>,
+    /// Its direction towards the eye.
+    to_viewer: Vec3,
+    /// What it hit.
+    surface: CentreSurface,
+}
 
 /// One surface a sample sees.
 #[derive(Clone, Copy, Debug)]
@@ -293,15 +301,6 @@ impl ViewSamples {
         let spp = settings.samples_per_pixel.max(1);
 
         let yarns = geometry.yarns().len();
-        // What lies behind `hit` along `dir`, seen through its yarn.
-        let behind = |hit: Hit, dir: Vec3, entry: bool| {
-            SurfacesBehind::new(backend, yarns, hit, dir, entry, tau_per_mm).map(
-                |(next, transmittance)| Seen {
-                    point: surface_point(geometry, shape, &next),
-                    transmittance,
-                },
-            )
-        };
         // The surfaces one sample sees, appended to `out`, and the one its hit mirrors, to
         // `mirrored`; and its hit's `(yarn, t, normal)`.
         let trace = |px: usize,
@@ -325,7 +324,18 @@ impl ViewSamples {
             });
             if settings.translucency == Translucency::SeeThrough {
                 // What lies behind, seen through the yarns in front.
-                out.extend(behind(hit, ray.dir(), hit.is_entry(&ray)));
+                let behind = SurfacesBehind::new(
+                    backend,
+                    yarns,
+                    hit,
+                    ray.dir(),
+                    hit.is_entry(&ray),
+                    tau_per_mm,
+                );
+                out.extend(behind.map(|(next, transmittance)| Seen {
+                    point: surface_point(geometry, shape, &next),
+                    transmittance,
+                }));
             }
             let (n, v) = (point.frame.z, to_viewer.as_dvec3());
             let cos_v = n.dot(v);
@@ -354,10 +364,15 @@ impl ViewSamples {
                 let (mut seen, mut mirrored) = (Vec::new(), Vec::new());
                 let (to_viewer, surface) =
                     trace(i % width, i / width, [0.5, 0.5], &mut seen, &mut mirrored);
-                (seen, mirrored, to_viewer, surface)
+                Centre {
+                    seen,
+                    mirrored,
+                    to_viewer,
+                    surface,
+                }
             })
             .collect();
-        let id = |x: usize, y: usize| centres[y * width + x].3.map(|s| s.0);
+        let id = |x: usize, y: usize| centres[y * width + x].surface.map(|s| s.0);
         let integrated = |px: usize, py: usize| -> bool {
             match settings.integration {
                 _ if spp == 1 => false,
@@ -383,9 +398,13 @@ impl ViewSamples {
                 for px in 0..width {
                     let centre = &centres[py * width + px];
                     if !integrated(px, py) {
-                        seen.extend_from_slice(&centre.0);
-                        mirrored.extend_from_slice(&centre.1);
-                        samples.push((centre.0.len() as u32, centre.1.len() as u32, centre.2));
+                        seen.extend_from_slice(&centre.seen);
+                        mirrored.extend_from_slice(&centre.mirrored);
+                        samples.push((
+                            centre.seen.len() as u32,
+                            centre.mirrored.len() as u32,
+                            centre.to_viewer,
+                        ));
                         per_pixel.push(1);
                         continue;
                     }
@@ -407,7 +426,7 @@ impl ViewSamples {
             })
             .collect();
 
-        let surfaces = centres.iter().map(|c| c.3).collect();
+        let surfaces = centres.iter().map(|c| c.surface).collect();
         drop(centres);
         let mut view = Self {
             width,
