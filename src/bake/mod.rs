@@ -20,12 +20,14 @@ use crate::geometry::{FabricGeometry, GeometryError, GeometryOptions, YarnGeomet
 use crate::light::interreflection::{self, GatherPaths, InterreflectionParams, LitYarn};
 use crate::light::radiance::{self, BakedLighting, Phong, RadianceGrid, YarnLighting};
 use crate::light::shadow::{ShadowError, ShadowMask};
+use crate::light::single_scatter::{self, ExitDirections};
 use crate::light::sky::{Sky, SkyError, SkyParams};
 use crate::light::sky_exposure::{self, DEFAULT_SKY_RAYS, SkyExposure, SkyPaths, SkyRays};
 use crate::light::subsurface::SubsurfaceKernel;
 use crate::light::sun::{LocalTime, Sun, SunError, SunParams};
 use crate::optics::MediumError;
 use crate::optics::grid::{BssrdfGrid, BssrdfParams, GridError};
+use crate::optics::medium::Medium;
 use crate::rays::RayBackend;
 use crate::rays::select::{self, SelectError};
 use crate::scene::{BuildSeconds, Scene};
@@ -81,6 +83,12 @@ pub struct BakeParams {
     /// The sky as a second light (`None`: the sun alone, as bakes without the field were).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sky: Option<SkyLight>,
+    /// The sun's single scattering in round, index-matched yarns is computed in each yarn's
+    /// own bent shape (`light::single_scatter`) and F gathers only the light of two events or
+    /// more; `false`: F's straight cylinder holds all of it. On by default; absent from (and
+    /// `false` in) older files, which were baked without it.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub single_scatter: bool,
 }
 
 /// The sky as a bake's second light: its model, and how its light on each cell is sampled
@@ -125,6 +133,7 @@ impl Default for BakeParams {
             repeat_reach_mm: None,
             incident_cells: None,
             sky: Some(SkyLight::default()),
+            single_scatter: true,
         }
     }
 }
@@ -641,12 +650,13 @@ fn bake_run<'p>(
     let mut baked = Vec::with_capacity(prepared.len());
     for (w, (p, f_of_yarn)) in prepared.iter().zip(&distinct.of_yarn).enumerate() {
         let t = Instant::now();
-        let kernels = YarnKernels::new(&p.geometry, &fs, f_of_yarn);
+        let kernels = YarnKernels::new(&p.geometry, &fs, &distinct.f_params(), f_of_yarn);
         let kernels_s = seconds_since(t);
         // F is read only to make the kernels: each goes once no later weave needs it (a
         // flattened yarn's F is 100 MB, as much as the kernels made from it).
         for (i, f) in fs.iter_mut().enumerate() {
-            if !distinct.of_yarn[w + 1..].iter().any(|of| of.contains(&i)) {
+            let needed = |of: &Vec<YarnFs>| of.iter().any(|y| y.all == i || y.sun == i);
+            if !distinct.of_yarn[w + 1..].iter().any(needed) {
                 *f = None;
             }
         }
@@ -693,12 +703,24 @@ struct LitRun<'p> {
 }
 
 /// The distinct F of a bake run: one per distinct (medium, radius) over all weaves, keyed by
-/// its full parameters (the same material parameters give the same F).
+/// its full parameters (the same material parameters give the same F), and for the yarns
+/// whose sun's single scattering is computed in their own shape, the F of the same material
+/// without single scattering.
 struct DistinctBssrdfs {
     /// Each F's parameters and the materials that use it (`weave-file-stem:material`).
     params: Vec<(BssrdfParams, Vec<String>)>,
-    /// Index into `params` of every yarn of every weave.
-    of_yarn: Vec<Vec<usize>>,
+    /// The F of every yarn of every weave.
+    of_yarn: Vec<Vec<YarnFs>>,
+}
+
+/// The two F a yarn's L2 gathers with, as indices into [`DistinctBssrdfs::params`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct YarnFs {
+    /// Every scattered exit: the sky's light and the light from other yarns.
+    all: usize,
+    /// The sun's light: `all`, or where the single scattering is computed apart
+    /// ([`light::single_scatter`](crate::light::single_scatter)), the F without it.
+    sun: usize,
 }
 
 impl DistinctBssrdfs {
@@ -712,21 +734,35 @@ impl DistinctBssrdfs {
             for y in p.geometry.yarns() {
                 let m = &p.fabric.materials[y.material()];
                 let bssrdf = bssrdf_params(m, y.section(), params)?;
-                let key = serde_json::to_string(&bssrdf).expect("params serialise");
                 let user = format!("{}:{}", stem(p.path), m.name);
-                let i = match keys.iter().position(|k| *k == key) {
-                    Some(i) => i,
-                    None => {
-                        keys.push(key);
-                        distinct.push((bssrdf, Vec::new()));
-                        keys.len() - 1
+                let mut index_of = |bssrdf: BssrdfParams, user: String| {
+                    let key = serde_json::to_string(&bssrdf).expect("params serialise");
+                    let i = match keys.iter().position(|k| *k == key) {
+                        Some(i) => i,
+                        None => {
+                            keys.push(key);
+                            distinct.push((bssrdf, Vec::new()));
+                            keys.len() - 1
+                        }
+                    };
+                    let users = &mut distinct[i].1;
+                    if !users.contains(&user) {
+                        users.push(user);
                     }
+                    i
                 };
-                let users = &mut distinct[i].1;
-                if !users.contains(&user) {
-                    users.push(user);
-                }
-                of_weave.push(i);
+                let all = index_of(bssrdf, user.clone());
+                let apart = params.single_scatter && single_scatter::applies(y, &bssrdf.medium);
+                let sun = if apart {
+                    let bssrdf = BssrdfParams {
+                        multiple_only: true,
+                        ..bssrdf
+                    };
+                    index_of(bssrdf, format!("{user} (multiple scattering)"))
+                } else {
+                    all
+                };
+                of_weave.push(YarnFs { all, sun });
             }
             of_yarn.push(of_weave);
         }
@@ -734,6 +770,11 @@ impl DistinctBssrdfs {
             params: distinct,
             of_yarn,
         })
+    }
+
+    /// The parameters of every distinct F, in order.
+    fn f_params(&self) -> Vec<BssrdfParams> {
+        self.params.iter().map(|(p, _)| *p).collect()
     }
 
     /// Every distinct F, read from `cache` or baked, in order, with its report.
@@ -1055,17 +1096,26 @@ pub fn repeat_reach_mm(
 }
 
 /// The L2 kernels of one weave: one per distinct (F, yarn length), since yarns of one
-/// material and length share it, and which one each yarn uses.
+/// material and length share it, and which ones each yarn uses.
 struct YarnKernels {
     kernels: Vec<SubsurfaceKernel>,
-    /// Index into `kernels`, per yarn of the geometry.
-    of_yarn: Vec<usize>,
+    /// Per yarn of the geometry: indices into `kernels` of its kernel of every scattered exit
+    /// and of its sun's kernel (the same, or the one without single scattering).
+    of_yarn: Vec<(usize, usize)>,
+    /// Per yarn whose sun's single scattering is computed apart: its medium and the exit
+    /// directions it is evaluated at.
+    single: Vec<Option<(Medium, Arc<ExitDirections>)>>,
 }
 
 impl YarnKernels {
-    /// The kernels of `geometry`'s yarns, yarn `y` using F `fs[f_of_yarn[y]]` (which must be
-    /// kept).
-    fn new(geometry: &FabricGeometry, fs: &[Option<BssrdfGrid>], f_of_yarn: &[usize]) -> Self {
+    /// The kernels of `geometry`'s yarns, yarn `y` using the F of `fs` that `f_of_yarn[y]`
+    /// names (which must be kept); `params[i]` are the parameters of `fs[i]`.
+    fn new(
+        geometry: &FabricGeometry,
+        fs: &[Option<BssrdfGrid>],
+        params: &[BssrdfParams],
+        f_of_yarn: &[YarnFs],
+    ) -> Self {
         let f_of = |f: usize| {
             fs[f]
                 .as_ref()
@@ -1081,7 +1131,7 @@ impl YarnKernels {
             .yarns()
             .iter()
             .zip(f_of_yarn)
-            .map(|(y, &f)| key(y, f))
+            .flat_map(|(y, fs)| [key(y, fs.all), key(y, fs.sun)])
             .collect();
         keys.sort_by_key(|&(f, rows, steps, _)| (f, rows, steps));
         keys.dedup_by_key(|&mut (f, rows, steps, _)| (f, rows, steps));
@@ -1089,22 +1139,75 @@ impl YarnKernels {
             .par_iter()
             .map(|&(f, _, _, length)| SubsurfaceKernel::new(f_of(f), length))
             .collect();
+        let index = |y: &YarnGeometry, f: usize| {
+            let (f, rows, steps, _) = key(y, f);
+            keys.binary_search_by_key(&(f, rows, steps), |&(f, r, s, _)| (f, r, s))
+                .expect("every key has a kernel")
+        };
         let of_yarn = geometry
             .yarns()
             .iter()
             .zip(f_of_yarn)
-            .map(|(y, &f)| {
-                let (f, rows, steps, _) = key(y, f);
-                keys.binary_search_by_key(&(f, rows, steps), |&(f, r, s, _)| (f, r, s))
-                    .expect("every key has a kernel")
+            .map(|(y, fs)| (index(y, fs.all), index(y, fs.sun)))
+            .collect();
+        // The exit directions of each F that leaves single scattering out, shared by its yarns.
+        let mut directions: Vec<(usize, Arc<ExitDirections>)> = Vec::new();
+        let single = f_of_yarn
+            .iter()
+            .map(|fs| {
+                (fs.sun != fs.all).then(|| {
+                    let d = match directions.iter().find(|(f, _)| *f == fs.sun) {
+                        Some((_, d)) => d.clone(),
+                        None => {
+                            let d = Arc::new(ExitDirections::new(
+                                &f_of(fs.sun).axes(),
+                                crate::light::subsurface::DEFAULT_EXIT_BASIS,
+                            ));
+                            directions.push((fs.sun, d.clone()));
+                            d
+                        }
+                    };
+                    (params[fs.sun].medium, d)
+                })
             })
             .collect();
-        Self { kernels, of_yarn }
+        Self {
+            kernels,
+            of_yarn,
+            single,
+        }
     }
 
-    /// The kernel of yarn `y`.
+    /// The kernel of yarn `y` for every scattered exit.
     fn of(&self, y: usize) -> &SubsurfaceKernel {
-        &self.kernels[self.of_yarn[y]]
+        &self.kernels[self.of_yarn[y].0]
+    }
+
+    /// The L2 of yarn `y` under the sun: its kernel's gather of the sun's power, plus, where it
+    /// is computed apart, the single scattering in the yarn's own shape.
+    fn sun_l2(
+        &self,
+        yarn: &YarnGeometry,
+        y: usize,
+        mask: &ShadowMask,
+        to_sun: glam::DVec3,
+        irradiance: [f64; 3],
+    ) -> RadianceGrid {
+        let k = &self.kernels[self.of_yarn[y].1];
+        let gathered = k.gather(&k.sun_power(yarn, mask, to_sun, irradiance));
+        let Some((medium, directions)) = &self.single[y] else {
+            return gathered;
+        };
+        let single = single_scatter::sun_single_scatter(
+            yarn,
+            medium,
+            k.shape(),
+            directions,
+            mask,
+            to_sun,
+            irradiance,
+        );
+        gathered.plus(&single)
     }
 }
 
@@ -1229,8 +1332,9 @@ impl<'a> WeaveLighting<'a> {
             .par_iter()
             .zip(&masks)
             .map(|(&y, mask)| {
-                let k = self.kernels.of(y);
-                let l2 = k.gather(&k.sun_power(&geometry.yarns()[y], mask, to_sun, irradiance));
+                let l2 = self
+                    .kernels
+                    .sun_l2(&geometry.yarns()[y], y, mask, to_sun, irradiance);
                 store::as_stored(&l2.with_rows(self.table_rows(y)))
             })
             .collect();

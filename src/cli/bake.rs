@@ -66,6 +66,8 @@ pub struct BakeArgs {
     #[command(flatten)]
     pub repeat: RepeatArgs,
     #[command(flatten)]
+    pub subsurface: SubsurfaceArgs,
+    #[command(flatten)]
     pub cache: CacheArgs,
     #[command(flatten)]
     pub batch: super::bake_plan::CatalogueArgs,
@@ -88,6 +90,16 @@ pub struct RepeatArgs {
     /// thicknesses].
     #[arg(long, value_name = "MM", conflicts_with = "no_share_repeat")]
     pub repeat_reach: Option<f64>,
+}
+
+/// How L2 is gathered (flags of `bake` and `render`).
+#[derive(Args, Debug, Clone, Copy)]
+pub struct SubsurfaceArgs {
+    /// Leave the sun's single scattering in F, tabulated on a straight cylinder, instead of
+    /// computing it in each round yarn's own bent shape (the default, more accurate on bent
+    /// yarns: `docs/bench/bias.md`).
+    #[arg(long)]
+    pub no_exact_single_scatter: bool,
 }
 
 /// Where `bake` and `render` (of a WEAVE) keep each material's F between runs.
@@ -175,15 +187,14 @@ fn outputs(weaves: &[PathBuf], out: &Path) -> anyhow::Result<Vec<PathBuf>> {
 }
 
 /// The bake's parameters from the flags `bake` and `render` share: grid spacing, photons,
-/// L3's estimator, backend (default: [`bake::default_backend`]), the repeat's sharing and
-/// the sky.
+/// L3's estimator, backend (default: [`bake::default_backend`]), the repeat's sharing, the
+/// sky and how L2 is gathered.
 pub fn bake_params(
     uv_spacing_mm: f64,
     photons_per_direction: u64,
     interreflection: InterreflectionParams,
     backend: Option<&str>,
-    repeat: &RepeatArgs,
-    sky: &super::SkyArgs,
+    (repeat, sky, subsurface): (&RepeatArgs, &super::SkyArgs, &SubsurfaceArgs),
 ) -> BakeParams {
     BakeParams {
         uv_spacing_mm,
@@ -194,6 +205,7 @@ pub fn bake_params(
         repeat_reach_mm: repeat.repeat_reach,
         incident_cells: None,
         sky: sky.sky_light(),
+        single_scatter: !subsurface.no_exact_single_scatter,
     }
 }
 
@@ -212,8 +224,7 @@ pub fn run(args: BakeArgs, global: &GlobalArgs) -> anyhow::Result<()> {
             bounces: args.l3_bounces,
         },
         args.backend.as_deref(),
-        &args.repeat,
-        &args.sky,
+        (&args.repeat, &args.sky, &args.subsurface),
     );
     let outs = outputs(&args.weaves, &args.out)?;
 

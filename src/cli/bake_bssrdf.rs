@@ -125,6 +125,7 @@ impl BakeBssrdfArgs {
             },
             photons_per_direction: self.photons,
             seed: self.seed,
+            multiple_only: false,
         };
         let params = match (self.section, self.width, self.height) {
             (Some(shape), Some(width_mm), Some(height_mm)) => {

@@ -141,8 +141,7 @@ fn bake_weave(args: &RenderArgs, hidden: bool) -> anyhow::Result<Light> {
             bounces: args.l3_bounces,
         },
         args.backend.as_deref(),
-        &args.repeat,
-        &args.sky,
+        (&args.repeat, &args.sky, &args.subsurface),
     );
     let bar = if hidden {
         ProgressBar::hidden()

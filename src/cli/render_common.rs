@@ -141,6 +141,9 @@ pub struct RenderArgs {
     /// Bake (WEAVE input): sharing tables along the weave's repeat.
     #[command(flatten)]
     pub repeat: super::bake::RepeatArgs,
+    /// Bake (WEAVE input): how L2 is gathered.
+    #[command(flatten)]
+    pub subsurface: super::bake::SubsurfaceArgs,
     #[command(flatten)]
     pub cache: super::bake::CacheArgs,
     /// Output directory (created if missing).

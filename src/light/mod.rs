@@ -5,6 +5,7 @@ pub mod interreflection;
 mod kept;
 pub mod radiance;
 pub mod shadow;
+pub mod single_scatter;
 pub mod sky;
 pub mod sky_exposure;
 pub mod subsurface;

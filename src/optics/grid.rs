@@ -115,6 +115,13 @@ pub struct BssrdfParams {
     pub photons_per_direction: u64,
     /// Seed of the photons' random streams.
     pub seed: u64,
+    /// F leaves out the light that scattered exactly once (it holds the light of two events
+    /// or more): the bake computes the sun's single scattering in each yarn's own bent
+    /// geometry instead (`light::single_scatter`) and gathers only the rest with F. `false`
+    /// (F holds every scattered exit) is left out of the serialised parameters, so the files
+    /// of every F from before keep their keys.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub multiple_only: bool,
 }
 
 /// Why F could not be baked.
@@ -183,6 +190,7 @@ impl BssrdfParams {
             grid: GridSpec::default(),
             photons_per_direction: DEFAULT_PHOTONS_PER_DIRECTION,
             seed: 1,
+            multiple_only: false,
         }
     }
 
@@ -322,6 +330,7 @@ impl BssrdfParams {
             },
             photons_per_direction: 10,
             seed,
+            multiple_only: false,
         }
     }
 }
@@ -833,6 +842,9 @@ fn bake_cell(walker: &Walker, params: &BssrdfParams, axes: &Axes, cell: usize) -
                 add_scaled(side, &e.weight, 1.0);
                 if e.events == 0 {
                     add_scaled(&mut unscattered, &e.weight, 1.0);
+                    return;
+                }
+                if e.events == 1 && params.multiple_only {
                     return;
                 }
                 if e.delta[1].abs() > v {

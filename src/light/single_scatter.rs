@@ -1,0 +1,434 @@
+//! The sun's single scattering in a yarn's own geometry, the part of L2 that F from a straight
+//! cylinder gets most wrong on a bent yarn (`docs/METHOD.md`, "Single scattering in the yarn's
+//! own shape"; `docs/bench/bias.md` measures it).
+//!
+//! # What it computes, and why
+//!
+//! Light that scatters once inside a yarn leaves along a straight line from one scattering
+//! point, so its radiance is a one-dimensional integral along the line of sight into the yarn:
+//!
+//! `L_ss(ω) = ∫₀^ℓ α τ e^{−τ t} p(−ω_sun · ω) E e^{−τ ℓ_sun(x_t)} S(x_t) dt`,
+//!
+//! `x_t` the point `t` along the chord of length `ℓ` behind the exit point, `ℓ_sun(x)` the path
+//! from `x` towards the sun inside the yarn, `S` the shadow mask where that path leaves it (the
+//! other yarns' attenuation) and `p` the phase function. At the paper's optical thickness (τ d
+//! = 2) this is over half of what leaves the yarn even at albedo 0.9, and it is what a bend
+//! changes most: over a crown the line of sight stays longer in the sunlit top of the arch,
+//! and a cell on the outside of a bend is larger than F's straight cell, so F's gather, which
+//! spreads light in the straight cylinder's cells, makes a crown too bright from above and too
+//! dark seen along the yarn.
+//!
+//! Here the integral is taken in the yarn's local shape: at each L2 cell the **torus** of the
+//! axis's curvature there (a straight cylinder where the axis is straight), which holds the
+//! bend to second order over the few tenths of a millimetre the light travels (`e^{−τ t}`).
+//! The chord and the sun's path are found by marching the torus and bisecting its surface;
+//! the integral is 4-point Gauss–Legendre in `1 − e^{−τ t}`, where the attenuation is uniform.
+//! Each cell's radiance is evaluated at the projected-solid-angle centre of each of F's exit
+//! bins and projected on the L2 grid's exit basis exactly as F's bins are
+//! ([`ExitBasis::projection`]), so the result adds to a gather of F that leaves single
+//! scattering out ([`BssrdfParams::multiple_only`](crate::optics::grid::BssrdfParams)).
+//!
+//! It applies to round, index-matched yarns ([`applies`]): a flattened section is not a torus
+//! and a refractive boundary bends both lines; those keep F's single scattering.
+
+use super::exit_basis::ExitBasis;
+use super::radiance::RadianceGrid;
+use super::shadow::ShadowMask;
+use crate::geometry::YarnGeometry;
+use crate::geometry::frame::AxisFrame;
+use crate::optics::grid::Axes;
+use crate::optics::medium::Medium;
+use crate::optics::phase::Phase;
+use glam::DVec3;
+use rayon::prelude::*;
+
+/// Optical depth beyond which the line of sight and the sun's path are not followed:
+/// `e^{−7} < 10⁻³` of the light is left there.
+const DEPTH_CUTOFF: f64 = 7.0;
+
+/// Gauss–Legendre nodes and weights on [0, 1], 4 points (exact for polynomials of degree 7).
+const GAUSS: [(f64, f64); 4] = [
+    (0.069_431_844_202_973_71, 0.173_927_422_568_726_93),
+    (0.330_009_478_207_571_87, 0.326_072_577_431_273_07),
+    (0.669_990_521_792_428_1, 0.326_072_577_431_273_07),
+    (0.930_568_155_797_026_3, 0.173_927_422_568_726_93),
+];
+
+/// Marching step as a fraction of the radius: no part of a torus of bend radius above the
+/// yarn's radius is thinner along a line than a quarter of it, so no exit is stepped over.
+const MARCH_STEP: f64 = 0.25;
+
+/// Most false-position steps to the surface (it converges in a handful where the surface is
+/// smooth; a line grazing it takes more).
+const ROOT_ITERATIONS: u32 = 40;
+
+/// Whether the sun's single scattering of a yarn of `medium` on `yarn` is computed here: a
+/// round section and an index-matched boundary.
+pub fn applies(yarn: &YarnGeometry, medium: &Medium) -> bool {
+    yarn.profile().round_radius().is_some() && medium.ior().is_none()
+}
+
+/// The exit directions the single scattering is evaluated at and their projection on an exit
+/// basis: one direction per exit bin of F.
+#[derive(Clone, Debug)]
+pub struct ExitDirections {
+    /// Unit directions in a surface frame (x along the yarn, z the outward normal).
+    local: Vec<DVec3>,
+    /// `projection[k][bin]`, [`ExitBasis::projection`] on F's exit bins.
+    projection: Vec<Vec<f64>>,
+    basis: ExitBasis,
+}
+
+impl ExitDirections {
+    /// The centres of F's exit bins (`axes`' θ_v, φ_v edges), projected on `basis`.
+    pub fn new(axes: &Axes, basis: ExitBasis) -> Self {
+        let (theta, phi) = (&axes.theta_v, &axes.phi_v);
+        let mut local = Vec::with_capacity((theta.len() - 1) * (phi.len() - 1));
+        for a in theta.windows(2) {
+            // The projected-solid-angle centre: sin²θ halfway between the edges'.
+            let sin = (0.5 * (a[0].sin().powi(2) + a[1].sin().powi(2))).sqrt();
+            let cos = (1.0 - sin * sin).max(0.0).sqrt();
+            for b in phi.windows(2) {
+                let (sp, cp) = (0.5 * (b[0] + b[1])).sin_cos();
+                local.push(DVec3::new(sin * cp, sin * sp, cos));
+            }
+        }
+        let projection = basis
+            .projection(theta, phi)
+            .expect("the L2 kernel's basis projects from these bins");
+        Self {
+            local,
+            projection,
+            basis,
+        }
+    }
+}
+
+/// The sun's once-scattered light leaving every cell of `yarn`'s L2 grid of `nu × nv` cells,
+/// on `directions`' basis: W/(m² sr), to be added to a gather of F without single scattering.
+/// `mask` is the yarn's shadow mask under `to_sun` (unit), `irradiance` the sun's normal
+/// irradiance per channel, W/m². Rows run in parallel; the result does not depend on the
+/// thread count.
+#[allow(clippy::too_many_arguments)]
+pub fn sun_single_scatter(
+    yarn: &YarnGeometry,
+    medium: &Medium,
+    (nu, nv): (usize, usize),
+    directions: &ExitDirections,
+    mask: &ShadowMask,
+    to_sun: DVec3,
+    irradiance: [f64; 3],
+) -> RadianceGrid {
+    let r = yarn
+        .profile()
+        .round_radius()
+        .expect("single scattering is computed on round yarns");
+    let tau = medium.tau_per_mm();
+    let albedo = medium.albedo();
+    let phase = Phase::from_g(medium.g());
+    let length = yarn.length();
+    let surface = yarn.surface();
+    let spline = yarn.spline();
+    let max_t = DEPTH_CUTOFF / tau.max(f64::MIN_POSITIVE);
+    let nk = directions.basis.len();
+    let coefficients: Vec<[f32; 3]> = (0..nv)
+        .into_par_iter()
+        .flat_map_iter(|iv| {
+            let v = (iv as f64 + 0.5) * length / nv as f64;
+            let t = surface.parameter_at_v(v);
+            let s = spline.eval(t);
+            let frame = surface.axis_frame_at(t);
+            let speed2 = s.d1.length_squared();
+            let curvature = (s.d2 - frame.tangent * frame.tangent.dot(s.d2)) / speed2;
+            let tube = LocalTube::new(s.position, frame, r, curvature);
+            let mut row = vec![[0.0f32; 3]; nu * nk];
+            for iu in 0..nu {
+                let u = (iu as f64 + 0.5) / nu as f64;
+                let normal = frame.radial(u);
+                let (x, y) = (frame.tangent, normal.cross(frame.tangent));
+                let point = s.position + r * normal;
+                let cell = &mut row[iu * nk..][..nk];
+                for (bin, local) in directions.local.iter().enumerate() {
+                    let omega = local.x * x + local.y * y + local.z * normal;
+                    let l = cell_radiance(
+                        &tube, point, omega, tau, max_t, &phase, mask, to_sun, v, length,
+                    );
+                    if l == 0.0 {
+                        continue;
+                    }
+                    for (k, w) in directions.projection.iter().enumerate() {
+                        for c in 0..3 {
+                            cell[k][c] += (w[bin] * l * albedo[c] * irradiance[c]) as f32;
+                        }
+                    }
+                }
+            }
+            row.into_iter()
+        })
+        .collect();
+    RadianceGrid::with_basis(nu, nv, directions.basis, coefficients)
+        .expect("one coefficient set per cell")
+}
+
+/// `L_ss / (α E)` leaving `point` along `omega` (unit, outward): the integral of the module
+/// docs without the albedo and the irradiance, which are the only per-channel factors.
+#[allow(clippy::too_many_arguments)]
+fn cell_radiance(
+    tube: &LocalTube,
+    point: DVec3,
+    omega: DVec3,
+    tau: f64,
+    max_t: f64,
+    phase: &Phase,
+    mask: &ShadowMask,
+    to_sun: DVec3,
+    v: f64,
+    length: f64,
+) -> f64 {
+    let into = -omega;
+    let chord = tube.exit_distance(point, into, max_t);
+    // ∫₀^ℓ τ e^{−τt} g(t) dt = ∫₀^{s_max} g(t(s)) ds with s = 1 − e^{−τt}.
+    let s_max = -(-tau * chord).exp_m1();
+    if s_max <= 0.0 {
+        return 0.0;
+    }
+    let p = phase.density(-to_sun.dot(omega));
+    let mut sum = 0.0;
+    for (node, weight) in GAUSS {
+        let t = -(-node * s_max).ln_1p() / tau;
+        let x = point + t * into;
+        let to_surface = tube.exit_distance(x, to_sun, max_t);
+        if to_surface >= max_t {
+            continue;
+        }
+        let (u_out, v_out) = tube.uv_of(x + to_surface * to_sun, v);
+        let lit = f64::from(mask.at(u_out, v_out.clamp(0.0, length), length));
+        sum += weight * lit * (-tau * to_surface).exp();
+    }
+    p * s_max * sum
+}
+
+/// A yarn about one axis point, to second order: the torus of the axis's curvature there, or
+/// the straight cylinder where the axis is straight.
+struct LocalTube {
+    centre: DVec3,
+    frame: AxisFrame,
+    radius: f64,
+    bend: Option<Bend>,
+}
+
+/// The torus of a bent axis: its centre of curvature, the unit vector towards it from the
+/// axis point, the torus's axis (the binormal of the bend) and the bend's radius.
+struct Bend {
+    centre: DVec3,
+    inward: DVec3,
+    axis: DVec3,
+    radius: f64,
+}
+
+impl LocalTube {
+    /// The tube of `radius` about `centre`, the axis's frame `frame` and curvature vector
+    /// `curvature` (1/mm, towards the centre of curvature) there.
+    fn new(centre: DVec3, frame: AxisFrame, radius: f64, curvature: DVec3) -> Self {
+        let kappa = curvature.length();
+        // A bend radius 10⁶ times the yarn's moves the surface by 10⁻⁶ of a radius over the
+        // light's reach: the straight cylinder's closed form is as good.
+        let bend = (kappa * radius > 1e-6).then(|| {
+            let inward = curvature / kappa;
+            Bend {
+                centre: centre + inward / kappa,
+                inward,
+                axis: frame.tangent.cross(inward),
+                radius: 1.0 / kappa,
+            }
+        });
+        Self {
+            centre,
+            frame,
+            radius,
+            bend,
+        }
+    }
+
+    /// The signed distance of `p` from the surface of the torus of `bend`: negative inside.
+    fn signed_distance(&self, bend: &Bend, p: DVec3) -> f64 {
+        let q = p - bend.centre;
+        let height = q.dot(bend.axis);
+        let rho = (q - bend.axis * height).length();
+        (rho - bend.radius).hypot(height) - self.radius
+    }
+
+    /// How far a line from `p` (inside or on the surface) along unit `dir` runs inside the
+    /// straight cylinder of the axis point's tangent before it leaves, at most `max`.
+    fn straight_exit(&self, p: DVec3, dir: DVec3, max: f64) -> f64 {
+        let t = self.frame.tangent;
+        let q = p - self.centre;
+        let (q, d) = (q - t * t.dot(q), dir - t * t.dot(dir));
+        let a = d.length_squared();
+        if a < 1e-24 {
+            return max;
+        }
+        let (b, c) = (q.dot(d), q.length_squared() - self.radius * self.radius);
+        let root = (b * b - a * c).max(0.0).sqrt();
+        ((-b + root) / a).clamp(0.0, max)
+    }
+
+    /// How far a line from `p` (inside or on the surface) along unit `dir` runs inside before it
+    /// leaves, at most `max`.
+    ///
+    /// On a torus: the straight cylinder's exit is the first guess (the bend moves it by a
+    /// fraction of the chord), the surface is bracketed between half of it and it (or the
+    /// first point outside past it, stepping a quarter radius, which no exit is thinner than)
+    /// and found by false position on the signed distance, which is smooth there; a few
+    /// evaluations instead of a march from the start.
+    fn exit_distance(&self, p: DVec3, dir: DVec3, max: f64) -> f64 {
+        let Some(bend) = &self.bend else {
+            return self.straight_exit(p, dir, max);
+        };
+        let g = |t: f64| self.signed_distance(bend, p + t * dir);
+        let guess = self.straight_exit(p, dir, max).max(1e-9 * self.radius);
+        let step = MARCH_STEP * self.radius;
+        let (mut lo, mut g_lo) = (0.5 * guess, g(0.5 * guess));
+        if g_lo >= 0.0 {
+            // The torus leaves before half the straight chord (its inner side): march from the
+            // start, where the line is inside.
+            (lo, g_lo) = (0.0, -0.0);
+            loop {
+                let next = (lo + step).min(0.5 * guess);
+                let g_next = g(next);
+                if g_next >= 0.0 {
+                    return self.false_position(&g, (lo, g_lo), (next, g_next));
+                }
+                (lo, g_lo) = (next, g_next);
+            }
+        }
+        let (mut hi, mut g_hi) = (guess, g(guess));
+        while g_hi < 0.0 {
+            if hi >= max {
+                return max;
+            }
+            (lo, g_lo) = (hi, g_hi);
+            hi = (hi + step).min(max);
+            g_hi = g(hi);
+        }
+        self.false_position(&g, (lo, g_lo), (hi, g_hi))
+    }
+
+    /// The root of `g` between `inside` (`g ≤ 0`) and `outside` (`g ≥ 0`), by the Illinois
+    /// variant of false position, to 10⁻⁹ of the radius.
+    fn false_position(
+        &self,
+        g: &impl Fn(f64) -> f64,
+        (mut a, mut ga): (f64, f64),
+        (mut b, mut gb): (f64, f64),
+    ) -> f64 {
+        let tolerance = 1e-9 * self.radius;
+        let mut side = 0;
+        for _ in 0..ROOT_ITERATIONS {
+            if b - a <= tolerance {
+                break;
+            }
+            let denominator = gb - ga;
+            let mut t = if denominator > 0.0 {
+                b - gb * (b - a) / denominator
+            } else {
+                0.5 * (a + b)
+            };
+            if !(t > a && t < b) {
+                t = 0.5 * (a + b);
+            }
+            let gt = g(t);
+            if gt < 0.0 {
+                (a, ga) = (t, gt);
+                if side == -1 {
+                    gb *= 0.5;
+                }
+                side = -1;
+            } else {
+                (b, gb) = (t, gt);
+                if side == 1 {
+                    ga *= 0.5;
+                }
+                side = 1;
+            }
+        }
+        0.5 * (a + b)
+    }
+
+    /// `(u, v)` of surface point `s` of the tube whose axis point has arc length `v`.
+    fn uv_of(&self, s: DVec3, v: f64) -> (f64, f64) {
+        match &self.bend {
+            None => {
+                let q = s - self.centre;
+                let along = self.frame.tangent.dot(q);
+                (self.frame.u_of(q - self.frame.tangent * along), v + along)
+            }
+            Some(b) => {
+                let q = s - b.centre;
+                let height = q.dot(b.axis);
+                let in_plane = q - b.axis * height;
+                let rho = in_plane.length();
+                let radial = in_plane / rho.max(f64::MIN_POSITIVE);
+                // The angle round the bend from the axis point (radial −inward there), positive
+                // along the tangent.
+                let angle = radial.dot(self.frame.tangent).atan2(-radial.dot(b.inward));
+                // The offset from the axis, carried back to the axis point's frame.
+                let across = -(rho - b.radius) * b.inward + height * b.axis;
+                (self.frame.u_of(across), v + b.radius * angle)
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn frame() -> AxisFrame {
+        AxisFrame {
+            tangent: DVec3::X,
+            normal: DVec3::Z,
+        }
+    }
+
+    /// The torus's chords agree with the straight cylinder's as the bend straightens, and on a
+    /// tight bend a line along the axis's tangent from the top stays inside longer over a
+    /// crown (the bend away beneath it) and leaves sooner in a trough.
+    #[test]
+    fn chords_follow_the_bend() {
+        let r = 0.2;
+        let top = DVec3::new(0.0, 0.0, r);
+        let down_along = DVec3::new(1.0, 0.0, -1.0).normalize();
+        let straight = LocalTube::new(DVec3::ZERO, frame(), r, DVec3::ZERO);
+        // 2r (−n·d)/|d⊥|²: the 45° line from the top of a straight cylinder.
+        let exact = 2.0 * r * (0.5f64.sqrt()) / 0.5;
+        assert!((straight.exit_distance(top, down_along, 10.0) - exact).abs() < 1e-12);
+        let nearly = LocalTube::new(DVec3::ZERO, frame(), r, DVec3::new(0.0, 0.0, -1e-4));
+        assert!((nearly.exit_distance(top, down_along, 10.0) - exact).abs() < 1e-4);
+        // Crown: curvature towards −z (the centre of curvature below).
+        let crown = LocalTube::new(DVec3::ZERO, frame(), r, DVec3::new(0.0, 0.0, -2.0));
+        let trough = LocalTube::new(DVec3::ZERO, frame(), r, DVec3::new(0.0, 0.0, 2.0));
+        let (c, t) = (
+            crown.exit_distance(top, down_along, 10.0),
+            trough.exit_distance(top, down_along, 10.0),
+        );
+        assert!(
+            c > 1.2 * exact && t < 0.9 * exact,
+            "crown {c}, trough {t}, {exact}"
+        );
+        // Straight down through the crown's top is a diameter either way.
+        assert!((crown.exit_distance(top, -DVec3::Z, 10.0) - 2.0 * r).abs() < 1e-6);
+        // Where the line leaves is on the surface: u half a turn round and v back at 0 for the
+        // diameter; and a point found from the torus maps back to its own (u, v).
+        let (u, v) = crown.uv_of(DVec3::new(0.0, 0.0, -r), 3.0);
+        assert!((u - 0.5).abs() < 1e-9 && (v - 3.0).abs() < 1e-9);
+        let angle = 0.3f64;
+        let on = DVec3::new(0.5 * angle.sin(), 0.0, 0.5 * angle.cos() - 0.5) + 0.2 * DVec3::Y;
+        let (u, v) = crown.uv_of(on, 1.0);
+        // frame: u = 0 along +z, growing towards tangent × normal = −y; +y is u = ¾.
+        assert!(
+            (u - 0.75).abs() < 1e-9 && (v - (1.0 + 0.5 * angle)).abs() < 1e-9,
+            "{u} {v}"
+        );
+    }
+}
