@@ -58,9 +58,12 @@ const GAUSS: [(f64, f64); 4] = [
 /// yarn's radius is thinner along a line than a quarter of it, so no exit is stepped over.
 const MARCH_STEP: f64 = 0.25;
 
-/// Most false-position steps to the surface (it converges in a handful where the surface is
-/// smooth; a line grazing it takes more).
-const ROOT_ITERATIONS: u32 = 40;
+/// Newton steps to the surface before falling back to bisection: from the straight chord's
+/// exit it converges in two or three.
+const NEWTON_STEPS: u32 = 8;
+
+/// Bisections of a bracket of the surface: 2⁻²⁴ of a quarter radius, below 10⁻⁸ mm.
+const BISECTIONS: u32 = 24;
 
 /// Whether the sun's single scattering of a yarn of `medium` on `yarn` is computed here: a
 /// round section and an index-matched boundary.
@@ -250,12 +253,21 @@ impl LocalTube {
         }
     }
 
-    /// The signed distance of `p` from the surface of the torus of `bend`: negative inside.
-    fn signed_distance(&self, bend: &Bend, p: DVec3) -> f64 {
-        let q = p - bend.centre;
+    /// The signed distance of `p + t dir` from the surface of the torus of `bend` (negative
+    /// inside), and its derivative in `t`.
+    fn signed_distance(&self, bend: &Bend, p: DVec3, dir: DVec3, t: f64) -> (f64, f64) {
+        let q = p + t * dir - bend.centre;
         let height = q.dot(bend.axis);
-        let rho = (q - bend.axis * height).length();
-        (rho - bend.radius).hypot(height) - self.radius
+        let in_plane = q - bend.axis * height;
+        let rho = in_plane.length();
+        let across = rho - bend.radius;
+        let distance = (across * across + height * height).sqrt();
+        let slope = if distance > 0.0 && rho > 0.0 {
+            (across * in_plane.dot(dir) / rho + height * bend.axis.dot(dir)) / distance
+        } else {
+            0.0
+        };
+        (distance - self.radius, slope)
     }
 
     /// How far a line from `p` (inside or on the surface) along unit `dir` runs inside the
@@ -276,83 +288,68 @@ impl LocalTube {
     /// How far a line from `p` (inside or on the surface) along unit `dir` runs inside before it
     /// leaves, at most `max`.
     ///
-    /// On a torus: the straight cylinder's exit is the first guess (the bend moves it by a
-    /// fraction of the chord), the surface is bracketed between half of it and it (or the
-    /// first point outside past it, stepping a quarter radius, which no exit is thinner than)
-    /// and found by false position on the signed distance, which is smooth there; a few
-    /// evaluations instead of a march from the start.
+    /// On a torus: Newton's method on the signed distance from the straight cylinder's exit,
+    /// which the bend moves by a fraction of the chord; the steps are kept in a bracket of the
+    /// surface (half the straight chord inside, then the points found on either side), and
+    /// where a step leaves it, or the line leaves before half the straight chord (the inner
+    /// side of a tight bend), the bracket is found by stepping a quarter radius, which no exit
+    /// is thinner than, and closed by bisection.
     fn exit_distance(&self, p: DVec3, dir: DVec3, max: f64) -> f64 {
         let Some(bend) = &self.bend else {
             return self.straight_exit(p, dir, max);
         };
-        let g = |t: f64| self.signed_distance(bend, p + t * dir);
-        let guess = self.straight_exit(p, dir, max).max(1e-9 * self.radius);
-        let step = MARCH_STEP * self.radius;
-        let (mut lo, mut g_lo) = (0.5 * guess, g(0.5 * guess));
-        if g_lo >= 0.0 {
-            // The torus leaves before half the straight chord (its inner side): march from the
-            // start, where the line is inside.
-            (lo, g_lo) = (0.0, -0.0);
-            loop {
-                let next = (lo + step).min(0.5 * guess);
-                let g_next = g(next);
-                if g_next >= 0.0 {
-                    return self.false_position(&g, (lo, g_lo), (next, g_next));
-                }
-                (lo, g_lo) = (next, g_next);
-            }
-        }
-        let (mut hi, mut g_hi) = (guess, g(guess));
-        while g_hi < 0.0 {
-            if hi >= max {
-                return max;
-            }
-            (lo, g_lo) = (hi, g_hi);
-            hi = (hi + step).min(max);
-            g_hi = g(hi);
-        }
-        self.false_position(&g, (lo, g_lo), (hi, g_hi))
-    }
-
-    /// The root of `g` between `inside` (`g ≤ 0`) and `outside` (`g ≥ 0`), by the Illinois
-    /// variant of false position, to 10⁻⁹ of the radius.
-    fn false_position(
-        &self,
-        g: &impl Fn(f64) -> f64,
-        (mut a, mut ga): (f64, f64),
-        (mut b, mut gb): (f64, f64),
-    ) -> f64 {
+        let g = |t: f64| self.signed_distance(bend, p, dir, t);
         let tolerance = 1e-9 * self.radius;
-        let mut side = 0;
-        for _ in 0..ROOT_ITERATIONS {
-            if b - a <= tolerance {
+        let guess = self.straight_exit(p, dir, max).max(tolerance);
+        let mut lo = 0.5 * guess;
+        if g(lo).0 >= 0.0 {
+            return self.march(&g, 0.0, 0.5 * guess);
+        }
+        let mut hi = max;
+        let mut t = guess;
+        for _ in 0..NEWTON_STEPS {
+            let (distance, slope) = g(t);
+            if distance.abs() <= tolerance {
+                return t;
+            }
+            if distance < 0.0 {
+                lo = t;
+            } else {
+                hi = t;
+            }
+            let next = t - distance / slope;
+            if !(slope > 0.0 && next > lo && next < hi) {
                 break;
             }
-            let denominator = gb - ga;
-            let mut t = if denominator > 0.0 {
-                b - gb * (b - a) / denominator
-            } else {
-                0.5 * (a + b)
-            };
-            if !(t > a && t < b) {
-                t = 0.5 * (a + b);
+            t = next;
+        }
+        if hi >= max && g(max).0 < 0.0 {
+            return max;
+        }
+        self.march(&g, lo, hi)
+    }
+
+    /// The first surface between `inside` (a distance along the line still inside) and
+    /// `limit`: steps of a quarter radius to the first point outside, then bisection.
+    fn march(&self, g: &impl Fn(f64) -> (f64, f64), mut inside: f64, limit: f64) -> f64 {
+        let step = MARCH_STEP * self.radius;
+        let mut outside = inside;
+        while outside < limit {
+            outside = (inside + step).min(limit);
+            if g(outside).0 >= 0.0 {
+                break;
             }
-            let gt = g(t);
-            if gt < 0.0 {
-                (a, ga) = (t, gt);
-                if side == -1 {
-                    gb *= 0.5;
-                }
-                side = -1;
+            inside = outside;
+        }
+        for _ in 0..BISECTIONS {
+            let mid = 0.5 * (inside + outside);
+            if g(mid).0 < 0.0 {
+                inside = mid;
             } else {
-                (b, gb) = (t, gt);
-                if side == 1 {
-                    ga *= 0.5;
-                }
-                side = 1;
+                outside = mid;
             }
         }
-        0.5 * (a + b)
+        0.5 * (inside + outside)
     }
 
     /// `(u, v)` of surface point `s` of the tube whose axis point has arc length `v`.
