@@ -846,3 +846,86 @@ fn multi_bounce_l3_conserves_energy_and_converges_between_white_yarns() {
     let range = l3_bounces(&g, backend.as_ref(), &lit, &phong, sun, (3, &[1]));
     assert_eq!(range[0], whole[1]);
 }
+
+/// On a straight yarn, F's own case, the single scattering computed in the yarn's shape
+/// (`light::single_scatter`) is what F's photons say of it: the light F holds less when it
+/// leaves single scattering out (`multiple_only`) comes back, in total and where it leaves
+/// around the yarn, under a sun from the side that lights one flank and leaves the other dark.
+#[test]
+fn single_scattering_in_the_yarns_shape_is_fs_own_on_a_straight_yarn() {
+    use weavelight::light::single_scatter::{ExitDirections, applies, sun_single_scatter};
+    use weavelight::optics::Medium;
+    let m = material(5.0, [0.9, 0.5, 0.2], [0.0; 3]);
+    let params = BssrdfParams {
+        photons_per_direction: 1 << 13,
+        ..BssrdfParams::for_section(&m, &Section::circle(R)).unwrap()
+    };
+    let all = BssrdfGrid::bake(&params, || {}).unwrap().0;
+    let multiple = BssrdfGrid::bake(
+        &BssrdfParams {
+            multiple_only: true,
+            ..params
+        },
+        || {},
+    )
+    .unwrap()
+    .0;
+    let g = scene(vec![m.clone()], &[(0.0, 0.0, 0)], 6.0);
+    let backend = select::backends(g.tubes(), &["analytic"])
+        .unwrap()
+        .remove(0);
+    let sun = DVec3::new(0.2, -0.6, 0.75).normalize();
+    let y = &g.yarns()[0];
+    let medium = Medium::try_from(&m).unwrap();
+    assert!(applies(y, &medium));
+    let mask = ShadowMask::compute(&g, backend.as_ref(), 0, sun, 5.0).unwrap();
+    let (k_all, k_multiple) = (
+        SubsurfaceKernel::new(&all, y.length()),
+        SubsurfaceKernel::new(&multiple, y.length()),
+    );
+    let power = k_all.sun_power(y, &mask, sun, E);
+    let (from_all, from_multiple) = (k_all.gather(&power), k_multiple.gather(&power));
+    let directions = ExitDirections::new(&multiple.axes(), DEFAULT_EXIT_BASIS);
+    let exact = sun_single_scatter(y, &medium, k_all.shape(), &directions, &mask, sun, E);
+    let (nu, nv) = k_all.shape();
+    // Per channel and cell around the yarn, the mean over the yarn's middle third (its ends
+    // lose light F's infinite cylinder keeps).
+    let profile = |grid: &RadianceGrid| {
+        let mut p = vec![[0.0f64; 3]; nu];
+        for iv in nv / 3..2 * nv / 3 {
+            for (iu, p) in p.iter_mut().enumerate() {
+                let v = grid.get(iu, iv);
+                (0..3).for_each(|c| p[c] += f64::from(v[c]));
+            }
+        }
+        p
+    };
+    let (pa, pm, pe) = (profile(&from_all), profile(&from_multiple), profile(&exact));
+    for c in 0..3 {
+        let f_single: Vec<f64> = (0..nu).map(|iu| pa[iu][c] - pm[iu][c]).collect();
+        let computed: Vec<f64> = (0..nu).map(|iu| pe[iu][c]).collect();
+        let (sf, sc): (f64, f64) = (f_single.iter().sum(), computed.iter().sum());
+        let share = sf / pa.iter().map(|p| p[c]).sum::<f64>();
+        eprintln!("channel {c}: single scattering F {sf:.4}, computed {sc:.4}, share {share:.3}");
+        // Single scattering is a large part of what leaves an optically thin yarn …
+        assert!(share > 0.3, "channel {c}: single-scattering share {share}");
+        // … and the two agree within F's binning and noise.
+        assert!(
+            (sc / sf - 1.0).abs() < 0.03,
+            "channel {c}: {sc} against {sf}"
+        );
+        let peak = f_single.iter().cloned().fold(0.0, f64::max);
+        let worst = (0..nu)
+            .map(|iu| (computed[iu] - f_single[iu]).abs() / peak)
+            .fold(0.0, f64::max);
+        eprintln!("channel {c}: largest difference around the yarn {worst:.3} of the peak");
+        for iu in 0..nu {
+            assert!(
+                (computed[iu] - f_single[iu]).abs() < 0.06 * peak,
+                "channel {c}, cell {iu} around: {} against {}",
+                computed[iu],
+                f_single[iu]
+            );
+        }
+    }
+}
