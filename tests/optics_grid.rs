@@ -22,6 +22,7 @@ fn small(photons: u64, medium: Medium) -> BssrdfParams {
         },
         photons_per_direction: photons,
         seed: 5,
+        multiple_only: false,
     }
 }
 
@@ -533,4 +534,31 @@ fn flattened_f_is_identical_for_any_thread_count_and_symmetric() {
     assert!(lit >= 6, "only {lit} of 12 lookups found light");
     // The two entry cells differ: the lens is not the same seen from its top and its side.
     assert_ne!(g.entry_values(0), g.entry_values(1));
+}
+
+/// F without single scattering is F with the exits after one event left out: from the same
+/// photons, never above F in any bin, below it by the once-scattered light (the larger part at
+/// a low albedo), and on the same support along the yarn (the pilot walk is the same).
+#[test]
+fn f_without_single_scattering_is_f_less_its_once_scattered_exits() {
+    let params = small(4000, Medium::new(5.0, [0.9, 0.5, 0.2], 0.0, None).unwrap());
+    let all = bake(&params);
+    let multiple = bake(&BssrdfParams {
+        multiple_only: true,
+        ..params
+    });
+    assert_eq!(all.dv_max_mm, multiple.dv_max_mm);
+    assert_eq!(all.f.len(), multiple.f.len());
+    let (mut sum_all, mut sum_multiple) = ([0.0f64; 3], [0.0f64; 3]);
+    for (i, (&a, &m)) in all.f.iter().zip(&multiple.f).enumerate() {
+        assert!(m <= a, "bin {i}: {m} above F's {a}");
+        sum_all[i % 3] += f64::from(a);
+        sum_multiple[i % 3] += f64::from(m);
+    }
+    let single: Vec<f64> = (0..3).map(|c| 1.0 - sum_multiple[c] / sum_all[c]).collect();
+    // The channel of albedo 0.9 scatters on most; the one of 0.2 leaves mostly after one.
+    assert!(
+        single[0] > 0.2 && single[0] < single[1] && single[1] < single[2] && single[2] < 0.98,
+        "{single:?}"
+    );
 }

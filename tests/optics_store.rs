@@ -23,6 +23,7 @@ fn params() -> BssrdfParams {
         },
         photons_per_direction: 2000,
         seed: 3,
+        multiple_only: false,
     }
 }
 
