@@ -177,8 +177,9 @@ fn f_is_cached_where_caches_belong() {
         .flatten()
         .map(|e| e.file_name().to_string_lossy().into_owned())
         .collect();
+    // One material: its F, and its F without single scattering for the sun's gather.
     assert!(
-        files.len() == 1 && files[0].starts_with("bssrdf-"),
+        files.len() == 2 && files.iter().all(|f| f.starts_with("bssrdf-")),
         "{files:?}"
     );
     assert!(!home.path().join(".weavelight-cache").exists());

@@ -383,9 +383,14 @@ fn concurrent_units_share_one_f_cache_without_races() {
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
-    // One F, complete, no temporary left behind.
-    assert_eq!(cache.len(), 1, "{cache:?}");
-    assert!(cache[0].starts_with("bssrdf-") && cache[0].ends_with(".safetensors"));
+    // One material's two F (its own, and without single scattering for the sun's gather),
+    // complete, no temporary left behind.
+    assert_eq!(cache.len(), 2, "{cache:?}");
+    assert!(
+        cache
+            .iter()
+            .all(|f| f.starts_with("bssrdf-") && f.ends_with(".safetensors"))
+    );
     ok(run(
         &home,
         &["bake", "--merge", "plan.json", "--out", "d"],

@@ -929,3 +929,82 @@ fn single_scattering_in_the_yarns_shape_is_fs_own_on_a_straight_yarn() {
         }
     }
 }
+
+/// Under the sky, what an L3 gather ray finds on the yarn it meets includes that yarn's glossy
+/// lobe mirroring the sky, as L1 has it for the eye: two yarns side by side of a black medium
+/// (no L2), no sun, a uniform view of the sky on every cell. Their L3 is their diffuse
+/// response to each other's diffuse and glossy reflection of the sky, so it grows with `K_s`,
+/// linearly (L3's response is diffuse: `K_s` enters only through the light it is sent).
+#[test]
+fn l3_carries_the_sky_a_neighbours_glossy_lobe_mirrors() {
+    use weavelight::light::interreflection::SkySeen;
+    use weavelight::light::sky::{Sky, SkyParams};
+    use weavelight::light::sky_exposure::SkyExposure;
+    use weavelight::light::sun::SunParams;
+    let m = material(5.0, [0.0; 3], [0.0; 3]);
+    let f = bake_f(&m);
+    let g = scene(vec![m], &[(-0.25, 0.0, 0), (0.25, 0.0, 0)], 3.0);
+    let backend = select::backends(g.tubes(), &["analytic"])
+        .unwrap()
+        .remove(0);
+    let position = weavelight::bake::sun_positions(&[SunParams::default()])
+        .unwrap()
+        .remove(0);
+    let sky = Sky::new(
+        &position.sun,
+        position.params.turbidity,
+        &SkyParams::default(),
+    )
+    .unwrap();
+    let sun = position.sun.direction();
+    let lit = light(&g, backend.as_ref(), std::slice::from_ref(&f), 5.0, sun);
+    let exposures: Vec<SkyExposure> = lit
+        .l2
+        .iter()
+        .map(|l2| {
+            let cells = l2.nu() * l2.nv();
+            SkyExposure::from_values(l2.nu(), l2.nv(), vec![[100.0; 3]; cells], vec![1.0; cells])
+                .unwrap()
+        })
+        .collect();
+    let params = InterreflectionParams {
+        rays_per_cell: 16,
+        seed: 7,
+        bounces: 1,
+    };
+    let l3 = |ks: f64| -> f64 {
+        let phong = Phong {
+            kd: [0.5; 3],
+            ks,
+            exponent: 10.0,
+        };
+        let yarns: Vec<LitYarn<'_>> = (0..2)
+            .map(|i| LitYarn {
+                sky: Some(SkySeen {
+                    exposure: &exposures[i],
+                    sky: &sky,
+                }),
+                ..lit_yarns(&g, &lit, &[phong])[i]
+            })
+            .collect();
+        // No sun: only the sky's light is passed on.
+        let grids =
+            interreflection::one_bounce(&g, backend.as_ref(), &yarns, sun, [0.0; 3], &params);
+        grids
+            .iter()
+            .flat_map(|grid| grid.values())
+            .map(|v| f64::from(v[0] + v[1] + v[2]))
+            .sum()
+    };
+    let (none, one, two) = (l3(0.0), l3(0.04), l3(0.08));
+    eprintln!("L3 summed over the cells at K_s 0, 0.04, 0.08: {none:.3} {one:.3} {two:.3}");
+    assert!(
+        none > 0.0 && one > 1.05 * none,
+        "the glossy sky light adds too little"
+    );
+    let (first, second) = (one - none, two - one);
+    assert!(
+        (second / first - 1.0).abs() < 1e-3,
+        "{second} against {first}"
+    );
+}

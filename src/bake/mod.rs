@@ -17,7 +17,7 @@ pub mod repeat;
 pub mod store;
 
 use crate::geometry::{FabricGeometry, GeometryError, GeometryOptions, YarnGeometry};
-use crate::light::interreflection::{self, GatherPaths, InterreflectionParams, LitYarn};
+use crate::light::interreflection::{self, GatherPaths, InterreflectionParams, LitYarn, SkySeen};
 use crate::light::radiance::{self, BakedLighting, Phong, RadianceGrid, YarnLighting};
 use crate::light::shadow::{ShadowError, ShadowMask};
 use crate::light::single_scatter::{self, ExitDirections};
@@ -1352,7 +1352,14 @@ impl<'a> WeaveLighting<'a> {
         secs.sky_s += seconds_since(t);
 
         let t = Instant::now();
-        let l3 = self.interreflection(&tables, &masks, &l2, &exposures, to_sun, irradiance);
+        let l3 = self.interreflection(
+            &tables,
+            &masks,
+            &l2,
+            (&exposures, sky.as_ref()),
+            to_sun,
+            irradiance,
+        );
         secs.l3_s += seconds_since(t);
 
         // Yarns of one repeat class share their representative's tables.
@@ -1449,7 +1456,7 @@ impl<'a> WeaveLighting<'a> {
         tables: &SunTables,
         masks: &[ShadowMask],
         l2: &[RadianceGrid],
-        sky: &[SkyExposure],
+        (sky, sky_radiance): (&[SkyExposure], Option<&Sky>),
         to_sun: glam::DVec3,
         irradiance: [f64; 3],
     ) -> Vec<RadianceGrid> {
@@ -1466,7 +1473,12 @@ impl<'a> WeaveLighting<'a> {
                 shadow: &masks[tables.table_of[y]],
                 kernel: self.kernels.of(y),
                 l2: &l2[tables.table_of[y]],
-                sky: sky.get(tables.table_of[y]),
+                sky: sky_radiance.and_then(|sky_radiance| {
+                    sky.get(tables.table_of[y]).map(|exposure| SkySeen {
+                        exposure,
+                        sky: sky_radiance,
+                    })
+                }),
                 tau_per_mm: self.p.fabric.materials[self.p.geometry.yarns()[y].material()]
                     .tau_per_mm,
             })

@@ -394,9 +394,10 @@ struct Surveyed {
     fabric: crate::weave::Fabric,
     geometry: FabricGeometry,
     cells: u64,
-    /// Cache file name of the F of each yarn.
+    /// Cache file name of every F the yarns need: each yarn's, and its F without single
+    /// scattering where the bake computes that apart (`YarnFs` in the bake).
     f_of_yarn: Vec<String>,
-    /// `fabric:material` per yarn.
+    /// `fabric:material` per entry of `f_of_yarn`.
     material_of_yarn: Vec<String>,
 }
 
@@ -425,6 +426,13 @@ fn survey(name: &str, weave: &Path, params: &BakeParams) -> Result<Surveyed, Pla
         let bssrdf = super::bssrdf_params(m, y.section(), params).map_err(bake_error)?;
         f_of_yarn.push(super::cache::file_name(&bssrdf));
         material_of_yarn.push(format!("{name}:{}", m.name));
+        if params.single_scatter && crate::light::single_scatter::applies(y, &bssrdf.medium) {
+            f_of_yarn.push(super::cache::file_name(&crate::optics::BssrdfParams {
+                multiple_only: true,
+                ..bssrdf
+            }));
+            material_of_yarn.push(format!("{name}:{} (multiple scattering)", m.name));
+        }
     }
     Ok(Surveyed {
         bytes_fingerprint: super::weave_fingerprint(&bytes),

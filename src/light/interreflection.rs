@@ -1,7 +1,7 @@
 //! L3, light between yarns (METHOD.md, "L3 (our reconstruction)"): in one bounce every cell of a
 //! yarn's L2 grid gathers the radiance the *other* yarns it sees send towards it — under the sun
 //! their whole Phong lobe and their L2 in that direction (its exit lobes), under the sky their
-//! diffuse reflection and L2 — by cosine-weighted hemisphere sampling through the ray backend,
+//! diffuse reflection, their glossy lobe's reflection of the sky and L2 — by cosine-weighted hemisphere sampling through the ray backend,
 //! and responds with its surface's `K_d/π` and — because the yarns are translucent and their
 //! `K_d` small — with the BSSRDF under diffuse incidence, gathered like L2. The glossy lobe
 //! matters: a yarn's flank mirrors the sun onto its neighbours (`docs/bench/bias.md`).
@@ -19,8 +19,9 @@
 //! large patches over the hemisphere (`docs/bench/bake.md` measures how much).
 
 use super::kept::{Kept, KeptOrTraced};
-use super::radiance::{Phong, RadianceGrid};
+use super::radiance::{Phong, RadianceGrid, sky_reflection};
 use super::shadow::ShadowMask;
+use super::sky::Sky;
 use super::sky_exposure::SkyExposure;
 use super::subsurface::SubsurfaceKernel;
 use crate::geometry::FabricGeometry;
@@ -80,11 +81,25 @@ pub struct LitYarn<'a> {
     pub kernel: &'a SubsurfaceKernel,
     /// Its L2, the light L3's rays find when they hit it (the sky's L2 included).
     pub l2: &'a RadianceGrid,
-    /// The sky it sees, when there is a sky: its diffuse reflection is passed on too.
-    pub sky: Option<&'a SkyExposure>,
+    /// The sky it sees, when there is a sky: its diffuse and glossy reflection of the sky are
+    /// passed on too.
+    pub sky: Option<SkySeen<'a>>,
     /// Its medium's extinction τ, 1/mm: a gather ray that meets the yarn also sees what lies
     /// behind it, by the transmittance `exp(−τ L)` of its chord.
     pub tau_per_mm: f64,
+}
+
+/// The sky a yarn sees and the sky's radiance: what its surface reflects of the sky towards a
+/// gathering point ([`sky_reflection`]), its glossy lobe mirroring the sky as L1 does for the
+/// eye. A green yarn's red and blue are mostly that glossy light (`K_s` white, `K_d` small):
+/// without it, L3 of two yarns side by side under the sky was 0.69 and 0.53 of the truth's in
+/// red and blue (`docs/bench/bias.md`).
+#[derive(Clone, Copy)]
+pub struct SkySeen<'a> {
+    /// What each of its cells receives of the sky, and its openness.
+    pub exposure: &'a SkyExposure,
+    /// The sky's radiance by direction.
+    pub sky: &'a Sky,
 }
 
 /// L3 of every yarn on its L2 grid, in geometry order.
@@ -137,10 +152,11 @@ fn first_bounce(
         let s = f64::from(y.shadow.at(u, v, length));
         let d = y.phong.reflect(frame.z, to_sun, to_gatherer);
         let l2 = y.l2.towards(u, v / length, frame.to_local(to_gatherer));
-        let sky = y.sky.map_or([0.0; 3], |e| e.at(u, v / length).0);
-        std::array::from_fn(|c| {
-            irradiance[c] * s * d[c] + y.phong.kd[c] / PI * f64::from(sky[c]) + f64::from(l2[c])
-        })
+        let sky = y.sky.map_or([0.0; 3], |seen| {
+            let at = seen.exposure.at(u, v / length);
+            sky_reflection(&y.phong, at, seen.sky, frame.z, to_gatherer)
+        });
+        std::array::from_fn(|c| irradiance[c] * s * d[c] + sky[c] + f64::from(l2[c]))
     };
     gather(geometry, backend, yarns, targets, params, 1, paths, &sunlit)
 }

@@ -293,6 +293,23 @@ pub struct YarnLighting {
     pub sky: Option<Arc<SkyExposure>>,
 }
 
+/// What a surface of `phong` and normal `n` reflects of the sky towards `to_viewer` (unit),
+/// given what its cell sees of the sky (`(E_sky, openness)`, [`SkyExposure::at`]): `K_d/π ·
+/// E_sky` and the glossy lobe's reflection of the sky in the mirror direction, dimmed by the
+/// openness. The sky's part of L1, and what a gather ray of L3 finds on the yarn it meets.
+pub fn sky_reflection(
+    phong: &Phong,
+    (e, open): ([f32; 3], f32),
+    sky: &Sky,
+    n: DVec3,
+    to_viewer: DVec3,
+) -> [f64; 3] {
+    let glossy = mirrored_sky(sky, n, to_viewer, phong.exponent);
+    std::array::from_fn(|c| {
+        phong.kd[c] / PI * f64::from(e[c]) + phong.ks * f64::from(open) * glossy[c]
+    })
+}
+
 /// The baked lighting of a fabric under one sun: what `weavelight render` reads from a bake.
 #[derive(Clone, Debug, PartialEq)]
 pub struct BakedLighting {
@@ -318,13 +335,9 @@ impl BakedLighting {
         let f = y.phong.reflect(point.frame.z, self.to_sun, to_viewer);
         let mut l1: [f64; 3] = std::array::from_fn(|c| self.irradiance[c] * s * f[c]);
         if let (Some(sky), Some(exposure)) = (&self.sky, &y.sky) {
-            let (e, open) = exposure.at(point.u, point.v / y.length_mm);
-            let n = point.frame.z;
-            let glossy = mirrored_sky(sky, n, to_viewer, y.phong.exponent);
-            for c in 0..3 {
-                l1[c] +=
-                    y.phong.kd[c] / PI * f64::from(e[c]) + y.phong.ks * f64::from(open) * glossy[c];
-            }
+            let seen = exposure.at(point.u, point.v / y.length_mm);
+            let l = sky_reflection(&y.phong, seen, sky, point.frame.z, to_viewer);
+            (0..3).for_each(|c| l1[c] += l[c]);
         }
         Vec3::from_array(l1.map(|x| x as f32))
     }
