@@ -62,6 +62,10 @@ const MARCH_STEP: f64 = 0.25;
 /// exit it converges in two or three.
 const NEWTON_STEPS: u32 = 8;
 
+/// How close to the surface an exit is taken as found, in radii: 10⁻⁶ of one, far below the
+/// shadow mask's 20 µm cells.
+const SURFACE_TOLERANCE: f64 = 1e-6;
+
 /// Bisections of a bracket of the surface: 2⁻²⁴ of a quarter radius, below 10⁻⁸ mm.
 const BISECTIONS: u32 = 24;
 
@@ -299,7 +303,7 @@ impl LocalTube {
             return self.straight_exit(p, dir, max);
         };
         let g = |t: f64| self.signed_distance(bend, p, dir, t);
-        let tolerance = 1e-9 * self.radius;
+        let tolerance = SURFACE_TOLERANCE * self.radius;
         let guess = self.straight_exit(p, dir, max).max(tolerance);
         let mut lo = 0.5 * guess;
         if g(lo).0 >= 0.0 {
@@ -320,6 +324,11 @@ impl LocalTube {
             let next = t - distance / slope;
             if !(slope > 0.0 && next > lo && next < hi) {
                 break;
+            }
+            // Newton's error squares at each step: once a step is below the tolerance, the
+            // next point is within it of the surface.
+            if (next - t).abs() <= tolerance {
+                return next;
             }
             t = next;
         }
