@@ -853,7 +853,9 @@ fn multi_bounce_l3_conserves_energy_and_converges_between_white_yarns() {
 /// around the yarn, under a sun from the side that lights one flank and leaves the other dark.
 #[test]
 fn single_scattering_in_the_yarns_shape_is_fs_own_on_a_straight_yarn() {
-    use weavelight::light::single_scatter::{ExitDirections, applies, sun_single_scatter};
+    use weavelight::light::single_scatter::{
+        ExitDirections, YarnSunlight, applies, sun_single_scatter,
+    };
     use weavelight::optics::Medium;
     let m = material(5.0, [0.9, 0.5, 0.2], [0.0; 3]);
     let params = BssrdfParams {
@@ -886,7 +888,12 @@ fn single_scattering_in_the_yarns_shape_is_fs_own_on_a_straight_yarn() {
     let power = k_all.sun_power(y, &mask, sun, E);
     let (from_all, from_multiple) = (k_all.gather(&power), k_multiple.gather(&power));
     let directions = ExitDirections::new(&multiple.axes(), DEFAULT_EXIT_BASIS);
-    let exact = sun_single_scatter(y, &medium, k_all.shape(), &directions, &mask, sun, E);
+    let light = YarnSunlight {
+        to_sun: sun,
+        irradiance: E,
+        mask: &mask,
+    };
+    let exact = sun_single_scatter(y, &medium, k_all.shape(), &directions, light);
     let (nu, nv) = k_all.shape();
     // Per channel and cell around the yarn, the mean over the yarn's middle third (its ends
     // lose light F's infinite cylinder keeps).

@@ -20,7 +20,7 @@ use crate::geometry::{FabricGeometry, GeometryError, GeometryOptions, YarnGeomet
 use crate::light::interreflection::{self, GatherPaths, InterreflectionParams, LitYarn, SkySeen};
 use crate::light::radiance::{self, BakedLighting, Phong, RadianceGrid, YarnLighting};
 use crate::light::shadow::{ShadowError, ShadowMask};
-use crate::light::single_scatter::{self, ExitDirections};
+use crate::light::single_scatter::{self, ExitDirections, YarnSunlight};
 use crate::light::sky::{Sky, SkyError, SkyParams};
 use crate::light::sky_exposure::{self, DEFAULT_SKY_RAYS, SkyExposure, SkyPaths, SkyRays};
 use crate::light::subsurface::SubsurfaceKernel;
@@ -752,15 +752,9 @@ impl DistinctBssrdfs {
                     i
                 };
                 let all = index_of(bssrdf, user.clone());
-                let apart = params.single_scatter && single_scatter::applies(y, &bssrdf.medium);
-                let sun = if apart {
-                    let bssrdf = BssrdfParams {
-                        multiple_only: true,
-                        ..bssrdf
-                    };
-                    index_of(bssrdf, format!("{user} (multiple scattering)"))
-                } else {
-                    all
+                let sun = match sun_bssrdf_params(&bssrdf, y, params) {
+                    Some(sun) => index_of(sun, format!("{user} (multiple scattering)")),
+                    None => all,
                 };
                 of_weave.push(YarnFs { all, sun });
             }
@@ -825,6 +819,20 @@ pub fn bssrdf_params(
         bssrdf.grid.phi_l = phi_l;
     }
     Ok(bssrdf)
+}
+
+/// The F of the sun's gather on yarn `y` whose F is `bssrdf`, where it is another: the same F
+/// without single scattering, which the bake then computes in the yarn's own shape
+/// (`light::single_scatter`); `None` where F holds it all.
+pub(crate) fn sun_bssrdf_params(
+    bssrdf: &BssrdfParams,
+    y: &YarnGeometry,
+    params: &BakeParams,
+) -> Option<BssrdfParams> {
+    (params.single_scatter && single_scatter::applies(y, &bssrdf.medium)).then_some(BssrdfParams {
+        multiple_only: true,
+        ..*bssrdf
+    })
 }
 
 fn check_params(
@@ -1198,15 +1206,12 @@ impl YarnKernels {
         let Some((medium, directions)) = &self.single[y] else {
             return gathered;
         };
-        let single = single_scatter::sun_single_scatter(
-            yarn,
-            medium,
-            k.shape(),
-            directions,
-            mask,
+        let sun = YarnSunlight {
             to_sun,
             irradiance,
-        );
+            mask,
+        };
+        let single = single_scatter::sun_single_scatter(yarn, medium, k.shape(), directions, sun);
         gathered.plus(&single)
     }
 }

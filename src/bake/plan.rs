@@ -426,11 +426,8 @@ fn survey(name: &str, weave: &Path, params: &BakeParams) -> Result<Surveyed, Pla
         let bssrdf = super::bssrdf_params(m, y.section(), params).map_err(bake_error)?;
         f_of_yarn.push(super::cache::file_name(&bssrdf));
         material_of_yarn.push(format!("{name}:{}", m.name));
-        if params.single_scatter && crate::light::single_scatter::applies(y, &bssrdf.medium) {
-            f_of_yarn.push(super::cache::file_name(&crate::optics::BssrdfParams {
-                multiple_only: true,
-                ..bssrdf
-            }));
+        if let Some(sun) = super::sun_bssrdf_params(&bssrdf, y, params) {
+            f_of_yarn.push(super::cache::file_name(&sun));
             material_of_yarn.push(format!("{name}:{} (multiple scattering)", m.name));
         }
     }

@@ -111,20 +111,27 @@ impl ExitDirections {
     }
 }
 
+/// The sun as it reaches one yarn: the unit direction towards it, its normal irradiance per
+/// channel (W/m²) and the yarn's shadow mask under it.
+#[derive(Clone, Copy)]
+pub struct YarnSunlight<'a> {
+    /// Unit direction towards the sun, scene frame.
+    pub to_sun: DVec3,
+    /// Normal irradiance per channel, W/m².
+    pub irradiance: [f64; 3],
+    /// The yarn's shadow mask under this sun.
+    pub mask: &'a ShadowMask,
+}
+
 /// The sun's once-scattered light leaving every cell of `yarn`'s L2 grid of `nu × nv` cells,
 /// on `directions`' basis: W/(m² sr), to be added to a gather of F without single scattering.
-/// `mask` is the yarn's shadow mask under `to_sun` (unit), `irradiance` the sun's normal
-/// irradiance per channel, W/m². Rows run in parallel; the result does not depend on the
-/// thread count.
-#[allow(clippy::too_many_arguments)]
+/// Rows run in parallel; the result does not depend on the thread count.
 pub fn sun_single_scatter(
     yarn: &YarnGeometry,
     medium: &Medium,
     (nu, nv): (usize, usize),
     directions: &ExitDirections,
-    mask: &ShadowMask,
-    to_sun: DVec3,
-    irradiance: [f64; 3],
+    sun: YarnSunlight<'_>,
 ) -> RadianceGrid {
     let r = yarn
         .profile()
@@ -132,11 +139,16 @@ pub fn sun_single_scatter(
         .expect("single scattering is computed on round yarns");
     let tau = medium.tau_per_mm();
     let albedo = medium.albedo();
-    let phase = Phase::from_g(medium.g());
     let length = yarn.length();
     let surface = yarn.surface();
     let spline = yarn.spline();
-    let max_t = DEPTH_CUTOFF / tau.max(f64::MIN_POSITIVE);
+    let line = LineOfSight {
+        tau,
+        max_t: DEPTH_CUTOFF / tau.max(f64::MIN_POSITIVE),
+        phase: Phase::from_g(medium.g()),
+        sun,
+        length,
+    };
     let nk = directions.basis.len();
     let coefficients: Vec<[f32; 3]> = (0..nv)
         .into_par_iter()
@@ -157,15 +169,13 @@ pub fn sun_single_scatter(
                 let cell = &mut row[iu * nk..][..nk];
                 for (bin, local) in directions.local.iter().enumerate() {
                     let omega = local.x * x + local.y * y + local.z * normal;
-                    let l = cell_radiance(
-                        &tube, point, omega, tau, max_t, &phase, mask, to_sun, v, length,
-                    );
+                    let l = line.radiance(&tube, point, omega, v);
                     if l == 0.0 {
                         continue;
                     }
                     for (k, w) in directions.projection.iter().enumerate() {
                         for c in 0..3 {
-                            cell[k][c] += (w[bin] * l * albedo[c] * irradiance[c]) as f32;
+                            cell[k][c] += (w[bin] * l * albedo[c] * sun.irradiance[c]) as f32;
                         }
                     }
                 }
@@ -177,42 +187,48 @@ pub fn sun_single_scatter(
         .expect("one coefficient set per cell")
 }
 
-/// `L_ss / (α E)` leaving `point` along `omega` (unit, outward): the integral of the module
-/// docs without the albedo and the irradiance, which are the only per-channel factors.
-#[allow(clippy::too_many_arguments)]
-fn cell_radiance(
-    tube: &LocalTube,
-    point: DVec3,
-    omega: DVec3,
+/// The integral of the module docs along one line of sight into a yarn, for one medium and
+/// one sun.
+struct LineOfSight<'a> {
+    /// Extinction, 1/mm.
     tau: f64,
+    /// How far the line and the sun's paths are followed, mm ([`DEPTH_CUTOFF`]).
     max_t: f64,
-    phase: &Phase,
-    mask: &ShadowMask,
-    to_sun: DVec3,
-    v: f64,
+    phase: Phase,
+    sun: YarnSunlight<'a>,
+    /// The yarn's arc length, mm (the shadow mask's `v` range).
     length: f64,
-) -> f64 {
-    let into = -omega;
-    let chord = tube.exit_distance(point, into, max_t);
-    // ∫₀^ℓ τ e^{−τt} g(t) dt = ∫₀^{s_max} g(t(s)) ds with s = 1 − e^{−τt}.
-    let s_max = -(-tau * chord).exp_m1();
-    if s_max <= 0.0 {
-        return 0.0;
-    }
-    let p = phase.density(-to_sun.dot(omega));
-    let mut sum = 0.0;
-    for (node, weight) in GAUSS {
-        let t = -(-node * s_max).ln_1p() / tau;
-        let x = point + t * into;
-        let to_surface = tube.exit_distance(x, to_sun, max_t);
-        if to_surface >= max_t {
-            continue;
+}
+
+impl LineOfSight<'_> {
+    /// `L_ss / (α E)` leaving `point` (on `tube`, at arc length `v`) along `omega` (unit,
+    /// outward): the integral without the albedo and the irradiance, the only per-channel
+    /// factors.
+    fn radiance(&self, tube: &LocalTube, point: DVec3, omega: DVec3, v: f64) -> f64 {
+        let (tau, to_sun) = (self.tau, self.sun.to_sun);
+        let into = -omega;
+        let chord = tube.exit_distance(point, into, self.max_t);
+        // ∫₀^ℓ τ e^{−τt} g(t) dt = ∫₀^{s_max} g(t(s)) ds with s = 1 − e^{−τt}.
+        let s_max = -(-tau * chord).exp_m1();
+        if s_max <= 0.0 {
+            return 0.0;
         }
-        let (u_out, v_out) = tube.uv_of(x + to_surface * to_sun, v);
-        let lit = f64::from(mask.at(u_out, v_out.clamp(0.0, length), length));
-        sum += weight * lit * (-tau * to_surface).exp();
+        let p = self.phase.density(-to_sun.dot(omega));
+        let mut sum = 0.0;
+        for (node, weight) in GAUSS {
+            let t = -(-node * s_max).ln_1p() / tau;
+            let x = point + t * into;
+            let to_surface = tube.exit_distance(x, to_sun, self.max_t);
+            if to_surface >= self.max_t {
+                continue;
+            }
+            let (u_out, v_out) = tube.uv_of(x + to_surface * to_sun, v);
+            let v_out = v_out.clamp(0.0, self.length);
+            let lit = f64::from(self.sun.mask.at(u_out, v_out, self.length));
+            sum += weight * lit * (-tau * to_surface).exp();
+        }
+        p * s_max * sum
     }
-    p * s_max * sum
 }
 
 /// A yarn about one axis point, to second order: the torus of the axis's curvature there, or
