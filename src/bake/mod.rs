@@ -1212,7 +1212,7 @@ impl YarnKernels {
             mask,
         };
         let single = single_scatter::sun_single_scatter(yarn, medium, k.shape(), directions, sun);
-        gathered.plus(&single)
+        radiance::sum(&gathered, &single)
     }
 }
 

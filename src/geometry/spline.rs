@@ -100,6 +100,16 @@ pub struct SplinePoint {
     pub d2: DVec3,
 }
 
+impl SplinePoint {
+    /// The curvature vector `d²C/ds²` (1/mm, across the tangent, towards the centre of
+    /// curvature) at this point of the curve.
+    pub fn curvature(&self) -> DVec3 {
+        let speed2 = self.d1.length_squared();
+        let tangent = self.d1 / speed2.sqrt();
+        (self.d2 - tangent * tangent.dot(self.d2)) / speed2
+    }
+}
+
 impl CubicSpline {
     /// The spline through `points` (merging points closer than `merge_distance_mm`).
     pub fn new(

@@ -374,9 +374,7 @@ impl UvGrid {
                 let v = (iv as f64 + 0.5) * length / nv as f64;
                 let t = surface.parameter_at_v(v);
                 let s = spline.eval(t);
-                let speed2 = s.d1.length_squared();
-                let tangent = s.d1 / speed2.sqrt();
-                let curvature = (s.d2 - tangent * tangent.dot(s.d2)) / speed2;
+                let curvature = s.curvature();
                 GridRow {
                     v,
                     centre: s.position,

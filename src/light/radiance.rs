@@ -172,22 +172,6 @@ impl RadianceGrid {
         Self::with_basis(self.nu, nv, self.basis, coefficients).expect("the rows' cells")
     }
 
-    /// The sum of two grids of the same cells and basis, cell by cell and coefficient by
-    /// coefficient: the radiance of two kinds of light leaving the same surface.
-    pub fn plus(&self, other: &Self) -> Self {
-        assert!(
-            (self.nu, self.nv, self.basis) == (other.nu, other.nv, other.basis),
-            "grids of the same cells and basis"
-        );
-        let coefficients = self
-            .coefficients
-            .iter()
-            .zip(&other.coefficients)
-            .map(|(a, b)| std::array::from_fn(|c| a[c] + b[c]))
-            .collect();
-        Self::with_basis(self.nu, self.nv, self.basis, coefficients).expect("the same cells")
-    }
-
     /// A grid of `nu × nv` cells, all zero, in the Lambertian basis.
     pub fn zeros(nu: usize, nv: usize) -> Self {
         Self::new(nu, nv, vec![[0.0; 3]; nu * nv]).expect("sizes match")

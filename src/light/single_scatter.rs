@@ -157,9 +157,7 @@ pub fn sun_single_scatter(
             let t = surface.parameter_at_v(v);
             let s = spline.eval(t);
             let frame = surface.axis_frame_at(t);
-            let speed2 = s.d1.length_squared();
-            let curvature = (s.d2 - frame.tangent * frame.tangent.dot(s.d2)) / speed2;
-            let tube = LocalTube::new(s.position, frame, r, curvature);
+            let tube = LocalTube::new(s.position, frame, r, s.curvature());
             let mut row = vec![[0.0f32; 3]; nu * nk];
             for iu in 0..nu {
                 let u = (iu as f64 + 0.5) / nu as f64;
