@@ -36,11 +36,14 @@ use super::radiance::RadianceGrid;
 use super::shadow::ShadowMask;
 use crate::geometry::YarnGeometry;
 use crate::geometry::frame::AxisFrame;
+use crate::geometry::spline::{CubicSpline, EndCondition};
+use crate::geometry::uv::YarnSurface;
 use crate::optics::grid::Axes;
 use crate::optics::medium::Medium;
 use crate::optics::phase::Phase;
 use glam::DVec3;
 use rayon::prelude::*;
+use std::cell::Cell;
 
 /// Optical depth beyond which the line of sight and the sun's path are not followed:
 /// `e^{−7} < 10⁻³` of the light is left there.
@@ -65,6 +68,15 @@ const NEWTON_STEPS: u32 = 8;
 /// How close to the surface an exit is taken as found, in radii: 10⁻⁶ of one, far below the
 /// shadow mask's 20 µm cells.
 const SURFACE_TOLERANCE: f64 = 1e-6;
+
+/// How far along the yarn from its cell, in radii, a line may leave the cell's torus before it
+/// is followed in the yarn's own tube instead: the torus is the bend to second order, and the
+/// paper's crimp changes its curvature over a few radii.
+const TORUS_REACH: f64 = 1.0;
+
+/// Newton steps to the axis point nearest a point of the tube (from the last one's, two or
+/// three).
+const NEAREST_STEPS: u32 = 8;
 
 /// Bisections of a bracket of the surface: 2⁻²⁴ of a quarter radius, below 10⁻⁸ mm.
 const BISECTIONS: u32 = 24;
@@ -157,7 +169,17 @@ pub fn sun_single_scatter(
             let t = surface.parameter_at_v(v);
             let s = spline.eval(t);
             let frame = surface.axis_frame_at(t);
-            let tube = LocalTube::new(s.position, frame, r, s.curvature());
+            let body = YarnBody {
+                local: LocalTube::new(s.position, frame, r, s.curvature()),
+                swept: SweptTube {
+                    surface,
+                    spline,
+                    radius: r,
+                },
+                t,
+                segment: spline.segment_of(t),
+                speed: s.d1.length(),
+            };
             let mut row = vec![[0.0f32; 3]; nu * nk];
             for iu in 0..nu {
                 let u = (iu as f64 + 0.5) / nu as f64;
@@ -167,7 +189,7 @@ pub fn sun_single_scatter(
                 let cell = &mut row[iu * nk..][..nk];
                 for (bin, local) in directions.local.iter().enumerate() {
                     let omega = local.x * x + local.y * y + local.z * normal;
-                    let l = line.radiance(&tube, point, omega, v);
+                    let l = line.radiance(&body, point, omega, v);
                     if l == 0.0 {
                         continue;
                     }
@@ -202,10 +224,10 @@ impl LineOfSight<'_> {
     /// `L_ss / (α E)` leaving `point` (on `tube`, at arc length `v`) along `omega` (unit,
     /// outward): the integral without the albedo and the irradiance, the only per-channel
     /// factors.
-    fn radiance(&self, tube: &LocalTube, point: DVec3, omega: DVec3, v: f64) -> f64 {
+    fn radiance(&self, body: &YarnBody, point: DVec3, omega: DVec3, v: f64) -> f64 {
         let (tau, to_sun) = (self.tau, self.sun.to_sun);
         let into = -omega;
-        let chord = tube.exit_distance(point, into, self.max_t);
+        let chord = body.exit(point, into, self.max_t).distance;
         // ∫₀^ℓ τ e^{−τt} g(t) dt = ∫₀^{s_max} g(t(s)) ds with s = 1 − e^{−τt}.
         let s_max = -(-tau * chord).exp_m1();
         if s_max <= 0.0 {
@@ -216,16 +238,169 @@ impl LineOfSight<'_> {
         for (node, weight) in GAUSS {
             let t = -(-node * s_max).ln_1p() / tau;
             let x = point + t * into;
-            let to_surface = tube.exit_distance(x, to_sun, self.max_t);
-            if to_surface >= self.max_t {
+            let exit = body.exit(x, to_sun, self.max_t);
+            if exit.distance >= self.max_t {
                 continue;
             }
-            let (u_out, v_out) = tube.uv_of(x + to_surface * to_sun, v);
+            let (u_out, v_out) = body.uv_of(x + exit.distance * to_sun, v, exit.axis);
             let v_out = v_out.clamp(0.0, self.length);
             let lit = f64::from(self.sun.mask.at(u_out, v_out, self.length));
-            sum += weight * lit * (-tau * to_surface).exp();
+            sum += weight * lit * (-tau * exit.distance).exp();
         }
         p * s_max * sum
+    }
+}
+
+/// Where a line leaves a yarn: how far along it, and the spline parameter of the axis point
+/// nearest the exit where it was found on the swept tube.
+struct Exit {
+    distance: f64,
+    axis: Option<f64>,
+}
+
+/// A yarn about one L2 cell: the torus of the axis's curvature there, which holds the bend to
+/// second order, and the yarn's own tube about its spline axis for the lines that leave the
+/// torus further along the yarn than [`TORUS_REACH`] radii from the cell. A low sun nearly
+/// along a crimped yarn lights its lee slope through the crest ahead, where the curvature is
+/// not the cell's: the torus of an inflection point is a straight cylinder, whose path towards
+/// the sun runs on along the axis out of the light's reach.
+struct YarnBody<'a> {
+    local: LocalTube,
+    swept: SweptTube<'a>,
+    /// The cell's axis parameter, its spline segment and `|dS/dt|` there.
+    t: f64,
+    segment: usize,
+    speed: f64,
+}
+
+impl YarnBody<'_> {
+    /// How far a line from `p` (inside or on the surface) along unit `dir` runs inside before
+    /// it leaves, at most `max`.
+    fn exit(&self, p: DVec3, dir: DVec3, max: f64) -> Exit {
+        let distance = self.local.exit_distance(p, dir, max);
+        let along = (p + distance * dir - self.local.centre).dot(self.local.frame.tangent);
+        if along.abs() <= TORUS_REACH * self.local.radius {
+            return Exit {
+                distance,
+                axis: None,
+            };
+        }
+        let hint = Cell::new((self.t + along / self.speed, self.segment));
+        let distance = self.swept.exit_distance(p, dir, distance, max, &hint);
+        Exit {
+            distance,
+            axis: Some(hint.get().0),
+        }
+    }
+
+    /// `(u, v)` of surface point `s` where a line from the cell at arc length `v` left, found
+    /// on the swept tube at axis parameter `axis` or on the torus.
+    fn uv_of(&self, s: DVec3, v: f64, axis: Option<f64>) -> (f64, f64) {
+        match axis {
+            None => self.local.uv_of(s, v),
+            Some(t) => self.swept.uv_of(s, t),
+        }
+    }
+}
+
+/// A yarn's own tube: the points within its radius of its spline axis.
+struct SweptTube<'a> {
+    surface: &'a YarnSurface,
+    spline: &'a CubicSpline,
+    radius: f64,
+}
+
+impl SweptTube<'_> {
+    /// The axis point nearest `q`, by Newton's method on the spline parameter from `t` (a
+    /// point within the tube has one nearest axis point where the bend radius exceeds the
+    /// yarn's): its parameter and the offset `q − S(t)`.
+    fn nearest(&self, q: DVec3, (t, segment): (f64, usize)) -> ((f64, usize), DVec3) {
+        let end = self.spline.parameter_end();
+        let periodic = self.spline.end_condition() != EndCondition::Natural;
+        let (mut t, mut i) = (t, segment);
+        let at = |t: f64, i: &mut usize| {
+            // The periodic continuation: `S(t + k T) = S(t) + k D`.
+            let k = if periodic { (t / end).floor() } else { 0.0 };
+            let local = if periodic {
+                t - k * end
+            } else {
+                t.clamp(0.0, end)
+            };
+            *i = self.spline.segment_near(local, *i);
+            let mut s = self.spline.eval_in(*i, local);
+            s.position += k * self.spline.repeat_offset();
+            s
+        };
+        let mut s = at(t, &mut i);
+        for _ in 0..NEAREST_STEPS {
+            let d = s.position - q;
+            let (grad, speed2) = (d.dot(s.d1), s.d1.length_squared());
+            let hess = speed2 + d.dot(s.d2);
+            // Far from the axis the Hessian can vanish: a gradient step scaled by the speed.
+            let step = if hess > 1e-3 * speed2 {
+                grad / hess
+            } else {
+                grad / speed2
+            };
+            let next = if periodic {
+                t - step
+            } else {
+                (t - step).clamp(0.0, end)
+            };
+            let done = (next - t).abs() < 1e-10 * end.max(1.0);
+            t = next;
+            s = at(t, &mut i);
+            if done {
+                break;
+            }
+        }
+        ((t, i), q - s.position)
+    }
+
+    /// How far a line from `p` along unit `dir` runs inside before it leaves, at most `max`,
+    /// from `guess` (the torus's answer). `hint` holds an axis parameter near the line's
+    /// points on entry, and the exit's on return.
+    fn exit_distance(
+        &self,
+        p: DVec3,
+        dir: DVec3,
+        guess: f64,
+        max: f64,
+        hint: &Cell<(f64, usize)>,
+    ) -> f64 {
+        let g = |t: f64| {
+            let (axis, offset) = self.nearest(p + t * dir, hint.get());
+            hint.set(axis);
+            let distance = offset.length();
+            let slope = if distance > 0.0 {
+                offset.dot(dir) / distance
+            } else {
+                0.0
+            };
+            (distance - self.radius, slope)
+        };
+        let exit = exit_from_guess(&g, guess, max, self.radius);
+        // The hint is the last point evaluated's: leave it at the exit's.
+        g(exit);
+        exit
+    }
+
+    /// `(u, v)` of surface point `s` whose nearest axis point has parameter `t`.
+    fn uv_of(&self, s: DVec3, t: f64) -> (f64, f64) {
+        let (end, length) = (self.spline.parameter_end(), self.spline.length());
+        let turns = if self.spline.end_condition() == EndCondition::Natural {
+            0.0
+        } else {
+            (t / end).floor()
+        };
+        let t = t - turns * end;
+        let frame = self.surface.axis_frame_at(t);
+        let offset = s - turns * self.spline.repeat_offset() - self.spline.eval(t).position;
+        let across = offset - frame.tangent * frame.tangent.dot(offset);
+        (
+            frame.u_of(across),
+            self.spline.arc_length_at(t) + turns * length,
+        )
     }
 }
 
@@ -317,62 +492,7 @@ impl LocalTube {
             return self.straight_exit(p, dir, max);
         };
         let g = |t: f64| self.signed_distance(bend, p, dir, t);
-        let tolerance = SURFACE_TOLERANCE * self.radius;
-        let guess = self.straight_exit(p, dir, max).max(tolerance);
-        let mut lo = 0.5 * guess;
-        if g(lo).0 >= 0.0 {
-            return self.march(&g, 0.0, 0.5 * guess);
-        }
-        let mut hi = max;
-        let mut t = guess;
-        for _ in 0..NEWTON_STEPS {
-            let (distance, slope) = g(t);
-            if distance.abs() <= tolerance {
-                return t;
-            }
-            if distance < 0.0 {
-                lo = t;
-            } else {
-                hi = t;
-            }
-            let next = t - distance / slope;
-            if !(slope > 0.0 && next > lo && next < hi) {
-                break;
-            }
-            // Newton's error squares at each step: once a step is below the tolerance, the
-            // next point is within it of the surface.
-            if (next - t).abs() <= tolerance {
-                return next;
-            }
-            t = next;
-        }
-        if hi >= max && g(max).0 < 0.0 {
-            return max;
-        }
-        self.march(&g, lo, hi)
-    }
-
-    /// The first surface between `inside` (a distance along the line still inside) and
-    /// `limit`: steps of a quarter radius to the first point outside, then bisection.
-    fn march(&self, g: &impl Fn(f64) -> (f64, f64), mut inside: f64, limit: f64) -> f64 {
-        let step = MARCH_STEP * self.radius;
-        let mut outside = inside;
-        while outside < limit {
-            outside = (inside + step).min(limit);
-            if g(outside).0 >= 0.0 {
-                break;
-            }
-            inside = outside;
-        }
-        for _ in 0..BISECTIONS {
-            let mid = 0.5 * (inside + outside);
-            if g(mid).0 < 0.0 {
-                inside = mid;
-            } else {
-                outside = mid;
-            }
-        }
-        0.5 * (inside + outside)
+        exit_from_guess(&g, self.straight_exit(p, dir, max), max, self.radius)
     }
 
     /// `(u, v)` of surface point `s` of the tube whose axis point has arc length `v`.
@@ -398,6 +518,86 @@ impl LocalTube {
             }
         }
     }
+}
+
+/// Where a line leaves a tube of `radius`, given `g(t)`: its signed distance from the surface
+/// `t` along the line (negative inside) and that distance's derivative; from a `guess` near
+/// the exit, at most `max`.
+///
+/// Newton's method on the signed distance from the guess; the steps are kept in a bracket of
+/// the surface (half the guess inside, then the points found on either side), and where a
+/// step leaves it, or the line leaves before half the guess (the inner side of a tight bend),
+/// the bracket is found by stepping a quarter radius, which no exit is thinner than, and
+/// closed by bisection.
+fn exit_from_guess(g: &impl Fn(f64) -> (f64, f64), guess: f64, max: f64, radius: f64) -> f64 {
+    let tolerance = SURFACE_TOLERANCE * radius;
+    let guess = guess.max(tolerance);
+    let mut lo = 0.5 * guess;
+    if g(lo).0 >= 0.0 {
+        return march(g, 0.0, 0.5 * guess, radius);
+    }
+    let mut hi = max;
+    let mut t = guess;
+    for _ in 0..NEWTON_STEPS {
+        let (distance, slope) = g(t);
+        if distance.abs() <= tolerance {
+            return t;
+        }
+        if distance < 0.0 {
+            lo = t;
+        } else {
+            hi = t;
+        }
+        let next = t - distance / slope;
+        if !(slope > 0.0 && next > lo && next < hi) {
+            break;
+        }
+        // Newton's error squares at each step: once a step is below the tolerance, the next
+        // point is within it of the surface.
+        if (next - t).abs() <= tolerance {
+            return next;
+        }
+        t = next;
+    }
+    if hi >= max && g(max).0 < 0.0 {
+        return max;
+    }
+    march(g, lo, hi, radius)
+}
+
+/// The first surface between `inside` (a distance along the line still inside) and `limit`:
+/// steps of a quarter radius to the first point outside, then Newton's method kept in that
+/// bracket, bisecting where a step would leave it.
+fn march(g: &impl Fn(f64) -> (f64, f64), mut inside: f64, limit: f64, radius: f64) -> f64 {
+    let step = MARCH_STEP * radius;
+    let mut outside = inside;
+    while outside < limit {
+        outside = (inside + step).min(limit);
+        if g(outside).0 >= 0.0 {
+            break;
+        }
+        inside = outside;
+    }
+    let tolerance = SURFACE_TOLERANCE * radius;
+    let mut t = 0.5 * (inside + outside);
+    for _ in 0..BISECTIONS {
+        let (distance, slope) = g(t);
+        if distance.abs() <= tolerance {
+            return t;
+        }
+        if distance < 0.0 {
+            inside = t;
+        } else {
+            outside = t;
+        }
+        let next = t - distance / slope;
+        t = if slope > 0.0 && next > inside && next < outside {
+            next
+        } else {
+            0.5 * (inside + outside)
+        };
+    }
+    t
 }
 
 #[cfg(test)]
@@ -450,5 +650,69 @@ mod tests {
             (u - 0.75).abs() < 1e-9 && (v - (1.0 + 0.5 * angle)).abs() < 1e-9,
             "{u} {v}"
         );
+    }
+    /// A line from the inflection of a crimped yarn up its slope, along the axis's tangent,
+    /// never leaves the cell's torus (a straight cylinder there); in the yarn it leaves below
+    /// the crest, where a brute-force march against the axis polyline finds the surface too.
+    #[test]
+    fn the_swept_tube_follows_the_crimp_the_torus_does_not() {
+        use crate::geometry::spline::point_segment_distance;
+        use crate::weave::section::Section;
+        let r = 0.2;
+        let points: Vec<DVec3> = (0..=80)
+            .map(|i| {
+                let x = i as f64 * 0.025;
+                DVec3::new(x, 0.0, 0.2 * (std::f64::consts::PI * x).sin())
+            })
+            .collect();
+        let spline = CubicSpline::new(&points, EndCondition::Natural, 1e-9).unwrap();
+        let surface = YarnSurface::new(spline, &Section::circle(r), 1e-5, 0.01);
+        let spline = surface.spline();
+        // The sine is point-symmetric about its inflection at x = 1: half the arc length.
+        let t = surface.parameter_at_v(0.5 * surface.length());
+        let s = spline.eval(t);
+        assert!((s.position - DVec3::X).length() < 1e-6, "{:?}", s.position);
+        let frame = surface.axis_frame_at(t);
+        let body = YarnBody {
+            local: LocalTube::new(s.position, frame, r, s.curvature()),
+            swept: SweptTube {
+                surface: &surface,
+                spline,
+                radius: r,
+            },
+            t,
+            segment: spline.segment_of(t),
+            speed: s.d1.length(),
+        };
+        let up_slope = -frame.tangent;
+        let max = 1.4;
+        assert_eq!(body.local.exit_distance(s.position, up_slope, max), max);
+        let exit = body.exit(s.position, up_slope, max);
+        assert!(
+            exit.distance < 1.0 && exit.axis.is_some(),
+            "{}",
+            exit.distance
+        );
+        // The first point of the line farther than r from the axis polyline, by 1 µm steps.
+        let from_axis = |q: DVec3| {
+            surface
+                .samples()
+                .windows(2)
+                .map(|w| point_segment_distance(q, w[0].position, w[1].position))
+                .fold(f64::INFINITY, f64::min)
+        };
+        let brute = (0..)
+            .map(|i| i as f64 * 1e-3)
+            .find(|&d| from_axis(s.position + d * up_slope) > r)
+            .unwrap();
+        assert!(
+            (exit.distance - brute).abs() < 2e-3,
+            "{} {brute}",
+            exit.distance
+        );
+        // Its (u, v) is the surface point's own: the tube's point there is the exit.
+        let q = s.position + exit.distance * up_slope;
+        let (u, v) = body.uv_of(q, 0.5 * surface.length(), exit.axis);
+        assert!((surface.point(u, v) - q).length() < 1e-5, "{u} {v}");
     }
 }
