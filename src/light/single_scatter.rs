@@ -347,12 +347,13 @@ impl SweptTube<'_> {
             } else {
                 (t - step).clamp(0.0, end)
             };
-            let done = (next - t).abs() < 1e-10 * end.max(1.0);
-            t = next;
-            s = at(t, &mut i);
-            if done {
+            // Newton's error squares at each step: after one this small, the point's offset
+            // from `S(t)` is the nearest one's to second order in the step.
+            if (next - t).abs() < 1e-10 * end.max(1.0) {
                 break;
             }
+            t = next;
+            s = at(t, &mut i);
         }
         ((t, i), q - s.position)
     }
@@ -379,10 +380,9 @@ impl SweptTube<'_> {
             };
             (distance - self.radius, slope)
         };
-        let exit = exit_from_guess(&g, guess, max, self.radius);
-        // The hint is the last point evaluated's: leave it at the exit's.
-        g(exit);
-        exit
+        // Every way out of the search returns the point it evaluated last (or one within the
+        // surface tolerance of it), so the hint is left at the exit's axis point.
+        exit_from_guess(&g, guess, max, self.radius)
     }
 
     /// `(u, v)` of surface point `s` whose nearest axis point has parameter `t`.
@@ -566,17 +566,21 @@ fn exit_from_guess(g: &impl Fn(f64) -> (f64, f64), guess: f64, max: f64, radius:
 }
 
 /// The first surface between `inside` (a distance along the line still inside) and `limit`:
-/// steps of a quarter radius to the first point outside, then Newton's method kept in that
-/// bracket, bisecting where a step would leave it.
+/// steps to the first point outside, then Newton's method kept in that bracket, bisecting
+/// where a step would leave it. Each step is the larger of a quarter radius and the point's
+/// depth below the surface: the distance from the axis changes no faster than along the line,
+/// so the ball of that depth about the point is inside.
 fn march(g: &impl Fn(f64) -> (f64, f64), mut inside: f64, limit: f64, radius: f64) -> f64 {
     let step = MARCH_STEP * radius;
+    let mut depth = -g(inside).0;
     let mut outside = inside;
     while outside < limit {
-        outside = (inside + step).min(limit);
-        if g(outside).0 >= 0.0 {
+        outside = (inside + step.max(depth)).min(limit);
+        let distance = g(outside).0;
+        if distance >= 0.0 {
             break;
         }
-        inside = outside;
+        (inside, depth) = (outside, -distance);
     }
     let tolerance = SURFACE_TOLERANCE * radius;
     let mut t = 0.5 * (inside + outside);
