@@ -1,5 +1,6 @@
 //! L3, light between yarns (METHOD.md, "L3 (our reconstruction)"): in one bounce every cell of a
-//! yarn's L2 grid gathers the radiance the *other* yarns it sees send towards it — under the sun
+//! yarn's L2 grid gathers the radiance the yarns it sees send towards it (its own too, where a
+//! bend lets one part of a yarn see another: a crimp's trough sees its crests) — under the sun
 //! their whole Phong lobe and their L2 in that direction (its exit lobes), under the sky their
 //! diffuse reflection, their glossy lobe's reflection of the sky and L2 — by cosine-weighted hemisphere sampling through the ray backend,
 //! and responds with its surface's `K_d/π` and — because the yarns are translucent and their
@@ -302,7 +303,7 @@ pub fn bounces_of(
 
 /// One bounce: every cell of each of `targets` gathers the radiance `outgoing(yarn, u, v, ω)`
 /// (mm along the yarn for `v`; `ω` the unit direction back along the ray, in the world) of the
-/// other yarns its hemisphere rays hit, and responds by its
+/// yarns its hemisphere rays hit (its own included), and responds by its
 /// surface's `K_d/π` and its subsurface kernel. Bounce `bounce` draws its rays from streams of
 /// its own (the first bounce's are those of a one-bounce bake). What the rays meet comes from
 /// `paths` where it is kept there; the sum over them is the same either way.
@@ -326,7 +327,7 @@ fn gather(
             let seen = paths.get_or_trace(bounce, yi, || {
                 trace_gather(geometry, backend, yarns, yi, (nu, nv), params, bounce)
             });
-            // Irradiance arriving at each cell from other yarns, W/m², in the order the rays
+            // Irradiance arriving at each cell from the yarns, W/m², in the order the rays
             // met the surfaces (so the sum is the same whether the paths were kept or not).
             let arriving: Vec<[f64; 3]> = (0..nu * nv)
                 .into_par_iter()
@@ -410,8 +411,9 @@ fn trace_gather(
                     continue;
                 };
                 match backend.closest_hit(&ray) {
-                    Some(hit) if hit.yarn as usize != yi && hit.is_entry(&ray) => {
-                        // The yarn met, and what lies behind it shows through it unscattered.
+                    // The yarn met — its own, too, where a bend lets a cell see another part
+                    // of it — and what lies behind it shows through it unscattered.
+                    Some(hit) if hit.is_entry(&ray) => {
                         let behind = SurfacesBehind::new(
                             backend,
                             yarns.len(),
@@ -423,7 +425,6 @@ fn trace_gather(
                         seen.extend(
                             std::iter::once((hit, 1.0))
                                 .chain(behind)
-                                .filter(|(h, _)| h.yarn as usize != yi)
                                 .map(|(h, t)| surface_of(&h, t, -dir)),
                         );
                     }
