@@ -216,6 +216,66 @@ impl CubicSpline {
         p
     }
 
+    /// The whole periods `t` lies beyond the spline's start and its parameter within the
+    /// first period, `(k, t − k T)`, on the periodic continuation; `(0, t)` for a natural
+    /// spline and for a `t` in `[0, T]` (the end itself included).
+    pub fn period_of(&self, t: f64) -> (f64, f64) {
+        let end = self.parameter_end();
+        if self.end == EndCondition::Natural || (0.0..=end).contains(&t) {
+            return (0.0, t);
+        }
+        let k = (t / end).floor();
+        (k, t - k * end)
+    }
+
+    /// [`Self::eval_continued`] with the knot interval found by a walk from `near`, which is
+    /// left at the interval evaluated: for a run of nearby parameters (a point followed along
+    /// a line) instead of a binary search each.
+    pub fn eval_continued_near(&self, t: f64, near: &mut usize) -> SplinePoint {
+        let (k, local) = self.period_of(t);
+        *near = self.segment_near(local, *near);
+        let mut s = self.eval_in(*near, local);
+        s.position += k * self.repeat_offset();
+        s
+    }
+
+    /// The parameter in `range` of the curve's point nearest `p`, by Newton's method on
+    /// `(S(t) − p) · S'(t)` from `t0` (clamped to `range`), at most `steps` steps, stopping
+    /// once a step is below `tolerance` of the parameter range; with the curve's position and
+    /// derivatives there. Evaluated on the periodic continuation
+    /// ([`Self::eval_continued_near`]), so an unbounded `range` follows a periodic yarn past
+    /// its ends; `near` is the knot interval to walk from, and is left at the result's.
+    pub fn nearest_parameter(
+        &self,
+        p: DVec3,
+        t0: f64,
+        (lo, hi): (f64, f64),
+        near: &mut usize,
+        (steps, tolerance): (u32, f64),
+    ) -> (f64, SplinePoint) {
+        let mut t = t0.clamp(lo, hi);
+        for _ in 0..steps {
+            let s = self.eval_continued_near(t, near);
+            let d = s.position - p;
+            let grad = d.dot(s.d1);
+            let hess = s.d1.dot(s.d1) + d.dot(s.d2);
+            // Far from the axis (beyond the radius of curvature) the Hessian can vanish: fall
+            // back to a gradient step scaled by the speed.
+            let step = if hess > 1e-3 * s.d1.dot(s.d1) {
+                grad / hess
+            } else {
+                grad / s.d1.dot(s.d1)
+            };
+            let next = (t - step).clamp(lo, hi);
+            let done = (next - t).abs() < tolerance * self.parameter_end().max(1.0);
+            t = next;
+            if done {
+                break;
+            }
+        }
+        (t, self.eval_continued_near(t, near))
+    }
+
     /// Evaluation on knot interval `i`.
     pub fn eval_in(&self, i: usize, t: f64) -> SplinePoint {
         let (t0, t1) = (self.knots[i], self.knots[i + 1]);

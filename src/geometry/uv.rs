@@ -272,37 +272,15 @@ impl YarnSurface {
         }
     }
 
-    /// Newton's method for the axis parameter nearest `p`, from `t0`, kept within the sample
-    /// segments next to `segment` (where the polyline search put it) and the spline's range;
-    /// with the spline's position and derivatives there. Each step's knot interval is a walk
-    /// from the last one's, not a search of the whole yarn's.
+    /// The axis parameter nearest `p` ([`CubicSpline::nearest_parameter`]), from `t0`, kept
+    /// within the sample segments next to `segment` (where the polyline search put it) and the
+    /// spline's range; with the spline's position and derivatives there.
     fn nearest_parameter(&self, p: DVec3, t0: f64, segment: usize) -> (f64, SplinePoint) {
         let lo = self.samples[segment.saturating_sub(1)].t;
         let hi = self.samples[(segment + 2).min(self.samples.len() - 1)].t;
-        let mut t = t0;
-        let mut i = self.spline.segment_of(t);
-        for _ in 0..20 {
-            i = self.spline.segment_near(t, i);
-            let s = self.spline.eval_in(i, t);
-            let d = s.position - p;
-            let grad = d.dot(s.d1);
-            let hess = s.d1.dot(s.d1) + d.dot(s.d2);
-            // Far from the axis (beyond the radius of curvature) the Hessian can vanish: fall
-            // back to a gradient step scaled by the speed.
-            let step = if hess > 1e-3 * s.d1.dot(s.d1) {
-                grad / hess
-            } else {
-                grad / s.d1.dot(s.d1)
-            };
-            let next = (t - step).clamp(lo, hi);
-            let done = (next - t).abs() < 1e-14 * self.spline.parameter_end().max(1.0);
-            t = next;
-            if done {
-                break;
-            }
-        }
-        i = self.spline.segment_near(t, i);
-        (t, self.spline.eval_in(i, t))
+        let mut i = self.spline.segment_of(t0);
+        self.spline
+            .nearest_parameter(p, t0, (lo, hi), &mut i, (20, 1e-14))
     }
 
     /// The `(u,v)` grid of this surface with cells about `spacing_mm` on a side.

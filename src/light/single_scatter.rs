@@ -78,6 +78,10 @@ const TORUS_REACH: f64 = 1.0;
 /// three).
 const NEAREST_STEPS: u32 = 8;
 
+/// The step that ends them, as a fraction of the spline's parameter range: far below the
+/// surface tolerance along the yarn.
+const NEAREST_TOLERANCE: f64 = 1e-10;
+
 /// Bisections of a bracket of the surface: 2⁻²⁴ of a quarter radius, below 10⁻⁸ mm.
 const BISECTIONS: u32 = 24;
 
@@ -153,7 +157,6 @@ pub fn sun_single_scatter(
     let albedo = medium.albedo();
     let length = yarn.length();
     let surface = yarn.surface();
-    let spline = yarn.spline();
     let line = LineOfSight {
         tau,
         max_t: DEPTH_CUTOFF / tau.max(f64::MIN_POSITIVE),
@@ -166,26 +169,14 @@ pub fn sun_single_scatter(
         .into_par_iter()
         .flat_map_iter(|iv| {
             let v = (iv as f64 + 0.5) * length / nv as f64;
-            let t = surface.parameter_at_v(v);
-            let s = spline.eval(t);
-            let frame = surface.axis_frame_at(t);
-            let body = YarnBody {
-                local: LocalTube::new(s.position, frame, r, s.curvature()),
-                swept: SweptTube {
-                    surface,
-                    spline,
-                    radius: r,
-                },
-                t,
-                segment: spline.segment_of(t),
-                speed: s.d1.length(),
-            };
+            let body = YarnBody::at(surface, r, surface.parameter_at_v(v));
+            let (centre, frame) = (body.local.centre, body.local.frame);
             let mut row = vec![[0.0f32; 3]; nu * nk];
             for iu in 0..nu {
                 let u = (iu as f64 + 0.5) / nu as f64;
                 let normal = frame.radial(u);
                 let (x, y) = (frame.tangent, normal.cross(frame.tangent));
-                let point = s.position + r * normal;
+                let point = centre + r * normal;
                 let cell = &mut row[iu * nk..][..nk];
                 for (bin, local) in directions.local.iter().enumerate() {
                     let omega = local.x * x + local.y * y + local.z * normal;
@@ -273,7 +264,24 @@ struct YarnBody<'a> {
     speed: f64,
 }
 
-impl YarnBody<'_> {
+impl<'a> YarnBody<'a> {
+    /// The yarn of `surface` (round, of `radius`) about its axis point at parameter `t`.
+    fn at(surface: &'a YarnSurface, radius: f64, t: f64) -> Self {
+        let spline = surface.spline();
+        let s = spline.eval(t);
+        Self {
+            local: LocalTube::new(s.position, surface.axis_frame_at(t), radius, s.curvature()),
+            swept: SweptTube {
+                surface,
+                spline,
+                radius,
+            },
+            t,
+            segment: spline.segment_of(t),
+            speed: s.d1.length(),
+        }
+    }
+
     /// How far a line from `p` (inside or on the surface) along unit `dir` runs inside before
     /// it leaves, at most `max`.
     fn exit(&self, p: DVec3, dir: DVec3, max: f64) -> Exit {
@@ -311,51 +319,23 @@ struct SweptTube<'a> {
 }
 
 impl SweptTube<'_> {
-    /// The axis point nearest `q`, by Newton's method on the spline parameter from `t` (a
-    /// point within the tube has one nearest axis point where the bend radius exceeds the
-    /// yarn's): its parameter and the offset `q − S(t)`.
-    fn nearest(&self, q: DVec3, (t, segment): (f64, usize)) -> ((f64, usize), DVec3) {
-        let end = self.spline.parameter_end();
-        let periodic = self.spline.end_condition() != EndCondition::Natural;
-        let (mut t, mut i) = (t, segment);
-        let at = |t: f64, i: &mut usize| {
-            // The periodic continuation: `S(t + k T) = S(t) + k D`.
-            let k = if periodic { (t / end).floor() } else { 0.0 };
-            let local = if periodic {
-                t - k * end
-            } else {
-                t.clamp(0.0, end)
-            };
-            *i = self.spline.segment_near(local, *i);
-            let mut s = self.spline.eval_in(*i, local);
-            s.position += k * self.spline.repeat_offset();
-            s
+    /// The axis point nearest `q`, from `t` and its knot interval (a point within the tube
+    /// has one nearest axis point where the bend radius exceeds the yarn's): its parameter and
+    /// knot interval, and the offset `q − S(t)`. A periodic yarn's axis runs on past its ends.
+    fn nearest(&self, q: DVec3, (t, mut segment): (f64, usize)) -> ((f64, usize), DVec3) {
+        let range = if self.spline.end_condition() == EndCondition::Natural {
+            (0.0, self.spline.parameter_end())
+        } else {
+            (f64::NEG_INFINITY, f64::INFINITY)
         };
-        let mut s = at(t, &mut i);
-        for _ in 0..NEAREST_STEPS {
-            let d = s.position - q;
-            let (grad, speed2) = (d.dot(s.d1), s.d1.length_squared());
-            let hess = speed2 + d.dot(s.d2);
-            // Far from the axis the Hessian can vanish: a gradient step scaled by the speed.
-            let step = if hess > 1e-3 * speed2 {
-                grad / hess
-            } else {
-                grad / speed2
-            };
-            let next = if periodic {
-                t - step
-            } else {
-                (t - step).clamp(0.0, end)
-            };
-            // Newton's error squares at each step: after one this small, the point's offset
-            // from `S(t)` is the nearest one's to second order in the step.
-            if (next - t).abs() < 1e-10 * end.max(1.0) {
-                break;
-            }
-            t = next;
-            s = at(t, &mut i);
-        }
-        ((t, i), q - s.position)
+        let (t, at) = self.spline.nearest_parameter(
+            q,
+            t,
+            range,
+            &mut segment,
+            (NEAREST_STEPS, NEAREST_TOLERANCE),
+        );
+        ((t, segment), q - at.position)
     }
 
     /// How far a line from `p` along unit `dir` runs inside before it leaves, at most `max`,
@@ -385,21 +365,16 @@ impl SweptTube<'_> {
         exit_from_guess(&g, guess, max, self.radius)
     }
 
-    /// `(u, v)` of surface point `s` whose nearest axis point has parameter `t`.
+    /// `(u, v)` of surface point `s` whose nearest axis point has parameter `t` (on the
+    /// periodic continuation, `v` past the yarn's length).
     fn uv_of(&self, s: DVec3, t: f64) -> (f64, f64) {
-        let (end, length) = (self.spline.parameter_end(), self.spline.length());
-        let turns = if self.spline.end_condition() == EndCondition::Natural {
-            0.0
-        } else {
-            (t / end).floor()
-        };
-        let t = t - turns * end;
+        let (turns, t) = self.spline.period_of(t);
         let frame = self.surface.axis_frame_at(t);
         let offset = s - turns * self.spline.repeat_offset() - self.spline.eval(t).position;
         let across = offset - frame.tangent * frame.tangent.dot(offset);
         (
             frame.u_of(across),
-            self.spline.arc_length_at(t) + turns * length,
+            self.spline.arc_length_at(t) + turns * self.spline.length(),
         )
     }
 }
@@ -671,27 +646,15 @@ mod tests {
             .collect();
         let spline = CubicSpline::new(&points, EndCondition::Natural, 1e-9).unwrap();
         let surface = YarnSurface::new(spline, &Section::circle(r), 1e-5, 0.01);
-        let spline = surface.spline();
         // The sine is point-symmetric about its inflection at x = 1: half the arc length.
         let t = surface.parameter_at_v(0.5 * surface.length());
-        let s = spline.eval(t);
-        assert!((s.position - DVec3::X).length() < 1e-6, "{:?}", s.position);
-        let frame = surface.axis_frame_at(t);
-        let body = YarnBody {
-            local: LocalTube::new(s.position, frame, r, s.curvature()),
-            swept: SweptTube {
-                surface: &surface,
-                spline,
-                radius: r,
-            },
-            t,
-            segment: spline.segment_of(t),
-            speed: s.d1.length(),
-        };
-        let up_slope = -frame.tangent;
+        let body = YarnBody::at(&surface, r, t);
+        let s = body.local.centre;
+        assert!((s - DVec3::X).length() < 1e-6, "{s:?}");
+        let up_slope = -body.local.frame.tangent;
         let max = 1.4;
-        assert_eq!(body.local.exit_distance(s.position, up_slope, max), max);
-        let exit = body.exit(s.position, up_slope, max);
+        assert_eq!(body.local.exit_distance(s, up_slope, max), max);
+        let exit = body.exit(s, up_slope, max);
         assert!(
             exit.distance < 1.0 && exit.axis.is_some(),
             "{}",
@@ -707,7 +670,7 @@ mod tests {
         };
         let brute = (0..)
             .map(|i| i as f64 * 1e-3)
-            .find(|&d| from_axis(s.position + d * up_slope) > r)
+            .find(|&d| from_axis(s + d * up_slope) > r)
             .unwrap();
         assert!(
             (exit.distance - brute).abs() < 2e-3,
@@ -715,7 +678,7 @@ mod tests {
             exit.distance
         );
         // Its (u, v) is the surface point's own: the tube's point there is the exit.
-        let q = s.position + exit.distance * up_slope;
+        let q = s + exit.distance * up_slope;
         let (u, v) = body.uv_of(q, 0.5 * surface.length(), exit.axis);
         assert!((surface.point(u, v) - q).length() < 1e-5, "{u} {v}");
     }
